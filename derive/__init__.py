@@ -1,0 +1,1 @@
+"""Model file -> validated model -> CasADi expressions of the rigid-body dynamics."""

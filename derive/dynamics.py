@@ -1,0 +1,247 @@
+"""Closed-form rigid-body dynamics as CasADi SX graphs, chosen by cost.
+
+Formulations (DESIGN.md lists the measured costs):
+- M0 by the composite-rigid-body recursion (CRBA), not as the Jacobian of an inverse-dynamics pass.
+- G0, C0 qd and the RNEA by the recursive Newton-Euler algorithm in joint frames.
+- f = M0^-1 (-(C0 qd + G0)) by an unrolled LDL^T solve, never by an explicit inverse.
+- df/dt = -M0^-1 [d/dt RNEA(q, qd, a)] at a = f held fixed: one forward-mode pass along
+  (qd, qdd) that reuses the LDL^T factors. Expanding gives
+  M0 df/dt = -(d/dt)(C0 qd + G0) - (dM0/dt) f, the formula of DESIGN.md.
+- C0 from the Christoffel symbols, assembled from two Jacobian products of M0:
+  C0 = 1/2 (dM0/dt + J - J^T) with J = d(M0 qd)/dq (qd held), so dM0/dt = C0 + C0^T.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .kinematics import Chain, build_chain, forward_kinematics, joint_rotations
+from .model import RobotModel
+
+_Z = ca.DM([0.0, 0.0, 1.0])
+
+
+def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
+    return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                      a[0] * b[1] - a[1] * b[0])
+
+
+def _skew(v: ca.SX) -> ca.SX:
+    return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]),
+                      ca.horzcat(-v[1], v[0], 0))
+
+
+def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
+    """Joint torques tau = M0 qdd + C0 qd + G0 (armature included), Newton-Euler in joint frames."""
+    n = q.numel()
+    Rs = joint_rotations(chain, q)
+    w = ca.SX.zeros(3)
+    wd = ca.SX.zeros(3)
+    # The base accelerates upwards at -g: gravity acts on every body without a separate term.
+    a = -ca.DM(chain.gravity) if gravity else ca.SX.zeros(3)
+    forces, moments = [], []
+    for i in range(n):
+        Et = Rs[i].T
+        p = ca.DM(chain.placements[i].p)
+        a = ca.mtimes(Et, a + _cross(wd, p) + _cross(w, _cross(w, p)))
+        w_in = ca.mtimes(Et, w)
+        w = w_in + qd[i] * _Z
+        wd = ca.mtimes(Et, wd) + qdd[i] * _Z + _cross(w_in, qd[i] * _Z)
+        c = ca.DM(chain.com[i])
+        Ic = ca.DM(chain.inertia[i])
+        ac = a + _cross(wd, c) + _cross(w, _cross(w, c))
+        F = chain.mass[i] * ac
+        forces.append(F)
+        moments.append(ca.mtimes(Ic, wd) + _cross(w, ca.mtimes(Ic, w)) + _cross(c, F))
+    tau = [None] * n
+    f = ca.SX.zeros(3)
+    m = ca.SX.zeros(3)
+    for i in reversed(range(n)):
+        if i + 1 < n:
+            Rc = Rs[i + 1]
+            pc = ca.DM(chain.placements[i + 1].p)
+            f_c = ca.mtimes(Rc, f)
+            m = moments[i] + ca.mtimes(Rc, m) + _cross(pc, f_c)
+            f = forces[i] + f_c
+        else:
+            f, m = forces[i], moments[i]
+        tau[i] = m[2] + chain.armature[i] * qdd[i]
+    return ca.vertcat(*tau)
+
+
+def crba(chain: Chain, q: ca.SX) -> ca.SX:
+    """Joint-space inertia M0(q) by composite bodies (mass, first moment, inertia about origin)."""
+    n = q.numel()
+    Rs = joint_rotations(chain, q)
+    mass = [ca.SX(chain.mass[i]) for i in range(n)]
+    h = [ca.SX(ca.DM(chain.mass[i] * chain.com[i])) for i in range(n)]
+    # Rotational inertia about the joint-frame origin (parallel-axis theorem, numeric).
+    inertia = [ca.SX(ca.DM(chain.inertia[i] - chain.mass[i] * _skew_np(chain.com[i]) @
+                           _skew_np(chain.com[i]))) for i in range(n)]
+    for j in reversed(range(1, n)):
+        R = Rs[j]
+        p = ca.DM(chain.placements[j].p)
+        hr = ca.mtimes(R, h[j])
+        Sp, Sh = _skew(p), _skew(hr)
+        inertia[j - 1] = (inertia[j - 1] + ca.mtimes([R, inertia[j], R.T])
+                          - mass[j] * ca.mtimes(Sp, Sp) - ca.mtimes(Sp, Sh) - ca.mtimes(Sh, Sp))
+        h[j - 1] = h[j - 1] + mass[j] * p + hr
+        mass[j - 1] = mass[j - 1] + mass[j]
+    M = ca.SX.zeros(n, n)
+    for i in range(n):
+        moment = ca.mtimes(inertia[i], _Z)
+        force = _cross(_Z, h[i])
+        M[i, i] = moment[2] + chain.armature[i]
+        for j in reversed(range(i)):
+            R = Rs[j + 1]
+            p = ca.DM(chain.placements[j + 1].p)
+            force = ca.mtimes(R, force)
+            moment = ca.mtimes(R, moment) + _cross(p, force)
+            M[i, j] = moment[2]
+            M[j, i] = moment[2]
+    return M
+
+
+def _skew_np(v: np.ndarray) -> np.ndarray:
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+@dataclass(frozen=True)
+class LDLT:
+    """Unrolled M = L D L^T (L unit lower triangular); shared by every solve with the same M."""
+
+    L: list[list[ca.SX]]
+    d: list[ca.SX]
+    dinv: list[ca.SX]
+
+    @staticmethod
+    def factor(M: ca.SX) -> LDLT:
+        n = M.shape[0]
+        L = [[ca.SX(0)] * n for _ in range(n)]
+        d: list[ca.SX] = [ca.SX(0)] * n
+        dinv: list[ca.SX] = [ca.SX(0)] * n
+        for j in range(n):
+            s = M[j, j]
+            for k in range(j):
+                s = s - L[j][k] * L[j][k] * d[k]
+            d[j] = s
+            dinv[j] = 1 / s
+            for i in range(j + 1, n):
+                s = M[i, j]
+                for k in range(j):
+                    s = s - L[i][k] * L[j][k] * d[k]
+                L[i][j] = s * dinv[j]
+        return LDLT(L, d, dinv)
+
+    def solve(self, b: ca.SX) -> ca.SX:
+        n = len(self.d)
+        y = [b[i] for i in range(n)]
+        for i in range(n):
+            for k in range(i):
+                y[i] = y[i] - self.L[i][k] * y[k]
+        x = [y[i] * self.dinv[i] for i in range(n)]
+        for i in reversed(range(n)):
+            for k in range(i + 1, n):
+                x[i] = x[i] - self.L[k][i] * x[k]
+        return ca.vertcat(*x)
+
+
+# Every quantity the project derives: name -> (inputs, description). One C kernel each.
+QUANTITIES: dict[str, tuple[tuple[str, ...], str]] = {
+    "M0": (("q",), "joint-space inertia M0(q), n x n, armature on the diagonal"),
+    "C0": (("q", "qd"), "Coriolis/centrifugal matrix C0(q, qd), Christoffel-consistent"),
+    "G0": (("q",), "gravity torque G0(q)"),
+    "C0qd": (("q", "qd"), "Coriolis/centrifugal torque C0(q, qd) qd"),
+    "dM0dt": (("q", "qd"), "dM0/dt = C0 + C0^T"),
+    "dC0dt": (("q", "qd", "qdd"), "dC0/dt along (qd, qdd)"),
+    "dG0dt": (("q", "qd"), "dG0/dt along qd"),
+    "f": (("q", "qd"), "free acceleration f = M0^-1 (-C0 qd - G0)"),
+    "dfdt": (("q", "qd", "qdd"), "df/dt along (qd, qdd)"),
+    "fk": (("q",), "base-frame poses of the n DH link frames, n 4x4 blocks"),
+    "ctrl_dyn": (("q", "qd", "qdd"), "M0(q) and df/dt in one pass, for the controller step"),
+}
+
+
+class Dynamics:
+    """Symbolic dynamics of one model; `functions()` gives a casadi.Function per quantity."""
+
+    def __init__(self, model: RobotModel) -> None:
+        self.model = model
+        self.chain = build_chain(model)
+        n = model.n
+        self.q = ca.SX.sym("q", n)
+        self.qd = ca.SX.sym("qd", n)
+        self.qdd = ca.SX.sym("qdd", n)
+        self._cache: dict[str, ca.SX] = {}
+
+    @property
+    def symbols(self) -> dict[str, ca.SX]:
+        return {"q": self.q, "qd": self.qd, "qdd": self.qdd}
+
+    def _rnea(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
+        return rnea(self.chain, q, qd, qdd, gravity)
+
+    def _free_accel(self, M: ca.SX) -> tuple[LDLT, ca.SX]:
+        zero = ca.SX.zeros(self.model.n)
+        factors = LDLT.factor(M)
+        return factors, factors.solve(-self._rnea(self.q, self.qd, zero))
+
+    def _dfdt(self, factors: LDLT, f: ca.SX) -> ca.SX:
+        # Directional derivative of RNEA(q, qd, a) along (qd, qdd) with a a free symbol, then a = f.
+        a = ca.SX.sym("a", self.model.n)
+        x = ca.vertcat(self.q, self.qd)
+        dx = ca.vertcat(self.qd, self.qdd)
+        drnea = ca.jtimes(self._rnea(self.q, self.qd, a), x, dx)
+        drnea = ca.substitute(drnea, a, f)
+        return factors.solve(-drnea)
+
+    def expr(self, name: str) -> ca.SX:
+        if name in self._cache:
+            return self._cache[name]
+        q, qd, qdd = self.q, self.qd, self.qdd
+        n = self.model.n
+        zero = ca.SX.zeros(n)
+        if name == "M0":
+            out = crba(self.chain, q)
+        elif name == "G0":
+            out = self._rnea(q, zero, zero)
+        elif name == "C0qd":
+            out = self._rnea(q, qd, zero, gravity=False)
+        elif name == "dM0dt":
+            out = ca.jtimes(self.expr("M0"), q, qd)
+        elif name == "C0":
+            M = self.expr("M0")
+            J = ca.jacobian(ca.mtimes(M, qd), q)
+            out = 0.5 * (self.expr("dM0dt") + J - J.T)
+        elif name == "dC0dt":
+            out = ca.jtimes(self.expr("C0"), ca.vertcat(q, qd), ca.vertcat(qd, qdd))
+        elif name == "dG0dt":
+            out = ca.jtimes(self.expr("G0"), q, qd)
+        elif name == "f":
+            out = self._free_accel(self.expr("M0"))[1]
+        elif name == "dfdt":
+            factors, f = self._free_accel(self.expr("M0"))
+            out = self._dfdt(factors, f)
+        elif name == "fk":
+            out = ca.vertcat(*forward_kinematics(self.chain, q))
+        elif name == "ctrl_dyn":
+            M = self.expr("M0")
+            factors, f = self._free_accel(M)
+            out = ca.vertcat(ca.reshape(M, n * n, 1), self._dfdt(factors, f))
+        else:
+            raise KeyError(name)
+        self._cache[name] = out
+        return out
+
+    def function(self, name: str) -> ca.Function:
+        inputs, _ = QUANTITIES[name]
+        syms = self.symbols
+        expr = self.expr(name)
+        return ca.Function(name, [syms[s] for s in inputs], [ca.densify(expr)],
+                           list(inputs), ["out"])
+
+    def functions(self) -> dict[str, ca.Function]:
+        return {name: self.function(name) for name in QUANTITIES}

@@ -1,0 +1,368 @@
+"""The robot model file: TOML in, a validated, immutable `RobotModel` out.
+
+Every failure is a `ModelError` naming the file, the field path (`links[2].inertia`) and the
+reason. Unknown keys are errors too: a typo must not silently fall back to a default.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from .errors import ModelError
+from .expr import ExprError, parse_value
+
+FORMAT_VERSION = 1
+_IDENT = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
+_ANGLE_SCALE = {"rad": sp.Integer(1), "deg": sp.pi / 180}
+_LENGTH_SCALE = {"m": sp.Integer(1), "mm": sp.Rational(1, 1000)}
+ESTIMATORS = ("backward", "lowpass")
+
+
+@dataclass(frozen=True)
+class Joint:
+    name: str
+    alpha: sp.Expr  # exact, rad
+    a: sp.Expr  # exact, m
+    d: sp.Expr  # exact, m
+    theta_offset: sp.Expr  # exact, rad
+    q_min: float
+    q_max: float
+    qd_max: float
+    tau_max: float
+    armature: float  # reflected rotor inertia, kg m^2
+    viscous: float  # N m s / rad, plant only
+    coulomb: float  # N m, plant only
+
+
+@dataclass(frozen=True)
+class Link:
+    name: str
+    mass: float
+    com: np.ndarray  # (3,), link frame, m
+    inertia: np.ndarray  # (3, 3) about the COM, link frame, kg m^2
+
+
+@dataclass(frozen=True)
+class ControllerDefaults:
+    sample_time: float
+    phi: np.ndarray
+    lam: np.ndarray
+    k: np.ndarray
+    beta: np.ndarray
+    estimator: str
+    lowpass_cutoff_hz: float
+    lowpass_damping: float
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    path: str
+    sha256: str
+    name: str
+    title: str
+    convention: str  # "modified" (Craig) or "standard"
+    gravity: np.ndarray  # (3,), base frame, m/s^2
+    constants: Mapping[str, float]
+    joints: tuple[Joint, ...]
+    links: tuple[Link, ...]
+    controller: ControllerDefaults
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+    @property
+    def q_min(self) -> np.ndarray:
+        return np.array([j.q_min for j in self.joints])
+
+    @property
+    def q_max(self) -> np.ndarray:
+        return np.array([j.q_max for j in self.joints])
+
+    @property
+    def qd_max(self) -> np.ndarray:
+        return np.array([j.qd_max for j in self.joints])
+
+    @property
+    def tau_max(self) -> np.ndarray:
+        return np.array([j.tau_max for j in self.joints])
+
+    @property
+    def armature(self) -> np.ndarray:
+        return np.array([j.armature for j in self.joints])
+
+
+class _Reader:
+    """Typed access to a TOML table that records the field path for error messages."""
+
+    def __init__(self, file: str, table: Mapping[str, Any], path: str) -> None:
+        if not isinstance(table, Mapping):
+            raise ModelError(file, path or "(top level)", "expected a table")
+        self.file, self.table, self.path = file, table, path
+        self.used: set[str] = set()
+
+    def field(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def fail(self, key: str, reason: str) -> ModelError:
+        return ModelError(self.file, self.field(key), reason)
+
+    def has(self, key: str) -> bool:
+        return key in self.table
+
+    def raw(self, key: str, default: Any = ...) -> Any:
+        self.used.add(key)
+        if key not in self.table:
+            if default is ...:
+                raise self.fail(key, "missing required field")
+            return default
+        return self.table[key]
+
+    def sub(self, key: str) -> _Reader:
+        return _Reader(self.file, self.raw(key), self.field(key))
+
+    def items(self, key: str) -> list[_Reader]:
+        value = self.raw(key)
+        if not isinstance(value, list) or not value:
+            raise self.fail(key, "expected a non-empty array of tables")
+        return [_Reader(self.file, v, f"{self.field(key)}[{i}]") for i, v in enumerate(value)]
+
+    def text(self, key: str, choices: Sequence[str] | None = None, default: Any = ...) -> str:
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            raise self.fail(key, f"expected a string, got {type(value).__name__}")
+        if choices is not None and value not in choices:
+            raise self.fail(key, f"'{value}' is not one of {', '.join(choices)}")
+        return value
+
+    def exact(self, key: str, names: Mapping[str, sp.Expr], default: Any = ...) -> sp.Expr:
+        try:
+            return parse_value(self.raw(key, default), names)
+        except ExprError as exc:
+            raise self.fail(key, str(exc)) from None
+
+    def real(self, key: str, names: Mapping[str, sp.Expr], *, default: Any = ...,
+             positive: bool = False, nonneg: bool = False) -> float:
+        value = float(self.exact(key, names, default))
+        if positive and not value > 0:
+            raise self.fail(key, f"must be positive, got {value:g}")
+        if nonneg and not value >= 0:
+            raise self.fail(key, f"must be non-negative, got {value:g}")
+        return value
+
+    def vector(self, key: str, names: Mapping[str, sp.Expr], size: int,
+               default: Any = ...) -> list[sp.Expr]:
+        value = self.raw(key, default)
+        if not isinstance(value, list) or len(value) != size:
+            raise self.fail(key, f"expected an array of {size} values")
+        out = []
+        for i, v in enumerate(value):
+            try:
+                out.append(parse_value(v, names))
+            except ExprError as exc:
+                raise ModelError(self.file, f"{self.field(key)}[{i}]", str(exc)) from None
+        return out
+
+    def per_joint(self, key: str, names: Mapping[str, sp.Expr], n: int,
+                  positive: bool = True) -> np.ndarray:
+        value = self.raw(key)
+        values = (self.vector(key, names, n) if isinstance(value, list)
+                  else [self.exact(key, names)] * n)
+        arr = np.array([float(v) for v in values])
+        if positive and not np.all(arr > 0):
+            raise self.fail(key, "every value must be positive")
+        return arr
+
+    def done(self) -> None:
+        unknown = sorted(set(self.table) - self.used)
+        if unknown:
+            raise self.fail(unknown[0], "unknown field (a typo?)")
+
+
+def _sources(r: _Reader, keys: Sequence[str]) -> None:
+    """Every number's provenance must be stated: the file says where each value comes from."""
+    src = r.sub("source")
+    for key in keys:
+        text = src.text(key)
+        if not text.strip():
+            src.fail(key, "must say where the value comes from ('estimate' is honest)")
+    src.done()
+
+
+def _check_inertia(r: _Reader, inertia: np.ndarray, waived: bool) -> None:
+    if not np.allclose(inertia, inertia.T, rtol=0, atol=1e-12 * max(1.0, np.abs(inertia).max())):
+        raise r.fail("inertia", "not symmetric")
+    eig = np.linalg.eigvalsh(inertia)
+    if not eig[0] > 0:
+        raise r.fail("inertia", f"not positive definite (smallest eigenvalue {eig[0]:g})")
+    if waived:
+        return
+    tol = 1e-12 * eig.sum()
+    for i in range(3):
+        if eig[i] > eig[(i + 1) % 3] + eig[(i + 2) % 3] + tol:
+            raise r.fail("inertia", "principal moments violate the triangle inequality "
+                         f"({eig[0]:g}, {eig[1]:g}, {eig[2]:g}); a published set that does may "
+                         "say so in 'nonphysical_inertia'")
+
+
+def _finite(r: _Reader, key: str, value: float) -> float:
+    if not math.isfinite(value):
+        raise r.fail(key, "must be finite")
+    return value
+
+
+def load_model(path: str | Path) -> RobotModel:
+    """Parse and validate a model file. Raises `ModelError` on any defect."""
+    file = str(path)
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise ModelError(file, "(file)", exc.strerror or str(exc)) from None
+    try:
+        doc = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ModelError(file, "(file)", "not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(file, "(syntax)", f"invalid TOML: {exc}") from None
+    top = _Reader(file, doc, "")
+
+    fmt = top.raw("format")
+    if fmt != FORMAT_VERSION:
+        raise top.fail("format", f"unsupported format {fmt!r} (this smcgen reads {FORMAT_VERSION})")
+
+    robot = top.sub("robot")
+    name = robot.text("name")
+    if not _IDENT.match(name):
+        raise robot.fail("name", "must be a lowercase C identifier of at most 32 characters")
+    title = robot.text("title")
+    convention = robot.text("dh_convention", ("modified", "standard"))
+    angle = _ANGLE_SCALE[robot.text("angle_unit", tuple(_ANGLE_SCALE))]
+    length = _LENGTH_SCALE[robot.text("length_unit", tuple(_LENGTH_SCALE))]
+    base: dict[str, sp.Expr] = {"pi": sp.pi}
+    gravity = np.array([float(g) for g in robot.vector("gravity", base, 3)])
+    if not np.all(np.isfinite(gravity)):
+        raise robot.fail("gravity", "must be finite")
+    robot.text("gravity_source")
+    robot.done()
+
+    names = dict(base)
+    constants: dict[str, float] = {}
+    if top.has("constants"):
+        consts = top.sub("constants")
+        for key in consts.table:
+            if not _IDENT.match(key) or key == "pi":
+                raise consts.fail(key, "constant names are lowercase identifiers other than 'pi'")
+            c = consts.sub(key)
+            names[key] = c.exact("value", names)
+            constants[key] = float(names[key])
+            c.text("source")
+            c.done()
+            consts.used.add(key)
+        consts.done()
+
+    joints: list[Joint] = []
+    for jr in top.items("joints"):
+        jtype = jr.text("type", ("revolute", "prismatic"))
+        if jtype != "revolute":
+            raise jr.fail("type", "prismatic joints are not supported yet")
+        lim = jr.vector("position_limits", names, 2)
+        q_min, q_max = (float(v * angle) for v in lim)
+        if not q_min < q_max:
+            raise jr.fail("position_limits", f"min {q_min:g} must be below max {q_max:g}")
+        fr = jr.sub("friction")
+        joint = Joint(
+            name=jr.text("name"),
+            alpha=jr.exact("alpha", names) * angle,
+            a=jr.exact("a", names) * length,
+            d=jr.exact("d", names) * length,
+            theta_offset=jr.exact("theta_offset", names) * angle,
+            q_min=q_min,
+            q_max=q_max,
+            qd_max=jr.real("velocity_limit", names, positive=True),
+            tau_max=jr.real("torque_limit", names, positive=True),
+            armature=jr.real("armature", names, nonneg=True),
+            viscous=fr.real("viscous", names, nonneg=True),
+            coulomb=fr.real("coulomb", names, nonneg=True),
+        )
+        fr.done()
+        _sources(jr, ("geometry", "limits", "armature", "friction"))
+        jr.done()
+        joints.append(joint)
+
+    links: list[Link] = []
+    for lr in top.items("links"):
+        mass = lr.real("mass", names, positive=True)
+        com = np.array([float(v * length) for v in lr.vector("com", names, 3)])
+        rows = lr.raw("inertia")
+        if not isinstance(rows, list) or len(rows) != 3:
+            raise lr.fail("inertia", "expected a 3x3 array (three rows of three)")
+        inertia = np.zeros((3, 3))
+        for i, row in enumerate(rows):
+            if not isinstance(row, list) or len(row) != 3:
+                raise ModelError(file, f"{lr.field('inertia')}[{i}]", "expected a row of 3 values")
+            for j, v in enumerate(row):
+                try:
+                    inertia[i, j] = float(parse_value(v, names) * length**2)
+                except ExprError as exc:
+                    raise ModelError(file, f"{lr.field('inertia')}[{i}][{j}]", str(exc)) from None
+        waiver = lr.text("nonphysical_inertia", default="")
+        _check_inertia(lr, inertia, waived=bool(waiver.strip()))
+        _sources(lr, ("mass", "com", "inertia"))
+        links.append(Link(name=lr.text("name"), mass=_finite(lr, "mass", mass), com=com,
+                          inertia=inertia))
+        lr.done()
+
+    if len(links) != len(joints):
+        raise top.fail("links", f"{len(links)} links for {len(joints)} joints (one link per joint)")
+    for kind, items in (("joints", joints), ("links", links)):
+        seen: set[str] = set()
+        for i, item in enumerate(items):
+            if not _IDENT.match(item.name):
+                raise ModelError(file, f"{kind}[{i}].name", "must be a lowercase identifier")
+            if item.name in seen:
+                raise ModelError(file, f"{kind}[{i}].name", f"duplicate name '{item.name}'")
+            seen.add(item.name)
+
+    n = len(joints)
+    cr = top.sub("controller")
+    beta = cr.per_joint("beta", names, n)
+    if not np.all((beta > 1) & (beta < 2)):
+        raise cr.fail("beta", "must lie strictly between 1 and 2 (the paper's condition)")
+    controller = ControllerDefaults(
+        sample_time=cr.real("sample_time", names, positive=True),
+        phi=cr.per_joint("phi", names, n),
+        lam=cr.per_joint("lambda", names, n),
+        k=cr.per_joint("k", names, n),
+        beta=beta,
+        estimator=cr.text("estimator", ESTIMATORS),
+        lowpass_cutoff_hz=cr.real("lowpass_cutoff_hz", names, positive=True),
+        lowpass_damping=cr.real("lowpass_damping", names, positive=True),
+    )
+    if controller.lowpass_cutoff_hz >= 0.5 / controller.sample_time:
+        raise cr.fail("lowpass_cutoff_hz", "must be below the Nyquist frequency 1/(2 sample_time)")
+    cr.text("source")
+    cr.done()
+    top.done()
+
+    return RobotModel(
+        path=file,
+        sha256=hashlib.sha256(data).hexdigest(),
+        name=name,
+        title=title,
+        convention=convention,
+        gravity=gravity,
+        constants=constants,
+        joints=tuple(joints),
+        links=tuple(links),
+        controller=controller,
+    )

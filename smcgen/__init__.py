@@ -1,0 +1,3 @@
+"""smcgen: robot model -> closed-form dynamics -> embedded C for N-SSOTSMC + TDE."""
+
+__version__ = "0.1.0"

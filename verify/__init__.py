@@ -1,0 +1,1 @@
+"""Independent checks: Pinocchio models, the numpy reference controller, the closed loop."""
