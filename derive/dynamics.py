@@ -160,8 +160,8 @@ QUANTITIES: dict[str, tuple[tuple[str, ...], str]] = {
     "dG0dt": (("q", "qd"), "dG0/dt along qd"),
     "f": (("q", "qd"), "free acceleration f = M0^-1 (-C0 qd - G0)"),
     "dfdt": (("q", "qd", "qdd"), "df/dt along (qd, qdd)"),
-    "fk": (("q",), "base-frame poses of the n DH link frames, n 4x4 blocks"),
-    "ctrl_dyn": (("q", "qd", "qdd"), "M0(q) and df/dt in one pass, for the controller step"),
+    "fk": (("q",), "base-frame poses of the n DH link frames: n column-major 4x4 blocks"),
+    "ctrl_dyn": (("q", "qd", "qdd"), "M0 (n x n) then df/dt (n) in one pass, for the controller"),
 }
 
 
@@ -226,7 +226,7 @@ class Dynamics:
             factors, f = self._free_accel(self.expr("M0"))
             out = self._dfdt(factors, f)
         elif name == "fk":
-            out = ca.vertcat(*forward_kinematics(self.chain, q))
+            out = ca.vertcat(*[ca.reshape(T, 16, 1) for T in forward_kinematics(self.chain, q)])
         elif name == "ctrl_dyn":
             M = self.expr("M0")
             factors, f = self._free_accel(M)

@@ -1,0 +1,1 @@
+"""Derived expressions + controller -> C sources and headers."""
