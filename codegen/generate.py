@@ -102,8 +102,8 @@ def generate(model: RobotModel, progress: Callable[[str], None] | None = None) -
         "cutoff": c.lowpass_cutoff_hz,
         "lp": {"td": c.sample_time, "cutoff": c.lowpass_cutoff_hz, "damping": c.lowpass_damping,
                # column-major, like every matrix of the API
-               "A": _c_list(lp.A.T, cfg), "B": _c_list(lp.B, cfg), "C": _c_list(lp.C.T, cfg),
-               "D": _c_list(lp.D, cfg)},
+               "A": _c_list(lp.A.T, cfg), "B": _c_list(lp.B, cfg), "C": _c_list(lp.C, cfg),
+               "D": _c_list(np.array([lp.D]), cfg)},
         "gains": {"phi": _c_list(c.phi, cfg), "lam": _c_list(c.lam, cfg), "k": _c_list(c.k, cfg),
                   "beta": _c_list(c.beta, cfg), "tau_max": _c_list(model.tau_max, cfg),
                   "td": _c_list(np.array([c.sample_time]), cfg), "estimator": estimator},

@@ -94,3 +94,13 @@ class PinocchioDynamics:
     def fk(self, q: np.ndarray, frame: str) -> np.ndarray:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.model.getFrameId(frame)].homogeneous.copy()
+
+
+def from_urdf_with_armature(path: str | Path, model: RobotModel) -> pin.Model:
+    """URDF carries no standard armature element: set it from the model file."""
+    pm = from_urdf(path)
+    pm.gravity = pin.Motion(np.array(model.gravity), np.zeros(3))
+    for joint in model.joints:
+        jid = pm.getJointId(joint.name)
+        pm.armature[pm.idx_vs[jid]] = joint.armature
+    return pm

@@ -114,12 +114,11 @@ typedef struct {
 typedef struct {
   ets_marse_gains gains;
   ets_marse_real q_prev[ETS_MARSE_N];     /* position at k-1 */
-  ets_marse_real v_prev[ETS_MARSE_N];     /* velocity estimate at k-1 */
-  ets_marse_real filt[2 * ETS_MARSE_N];   /* low-pass states (velocity, acceleration) per joint */
+  ets_marse_real vraw_prev[ETS_MARSE_N];  /* raw velocity at k-1 (measured or differenced) */
+  ets_marse_real filt[6 * ETS_MARSE_N];   /* per joint: low-pass states of v, a and the TDE's E[.] */
   ets_marse_real a_prev[ETS_MARSE_N];     /* acceleration estimate at k-1 */
-  ets_marse_real a_prev2[ETS_MARSE_N];    /* acceleration estimate at k-2 */
-  ets_marse_real dfdt_prev[ETS_MARSE_N];  /* df/dt at k-1, for the TDE (14) */
-  ets_marse_real du_prev[ETS_MARSE_N];    /* dU/dt at k-1 as applied, for the TDE (14) */
+  ets_marse_real dp_prev[ETS_MARSE_N];    /* df/dt + dU as applied at k-1, for the TDE (14) */
+  ets_marse_real dp_prev2[ETS_MARSE_N];   /* the same at k-2 */
   ets_marse_real u[ETS_MARSE_N];          /* integrated U = M0^-1 tau as applied */
   ets_marse_real tau[ETS_MARSE_N];        /* last applied torque, N m */
   ets_marse_real dh_hat[ETS_MARSE_N];     /* last TDE estimate dH/dt, for logging */
@@ -141,7 +140,8 @@ int ets_marse_reset(ets_marse_state *s, const ets_marse_real q0[ETS_MARSE_N]);
 int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains);
 
 /* One sampling period. q: sampled positions; qd: sampled velocities or NULL (then estimated from
- * q); ref: desired trajectory at this sample; tau: torque to apply (always written). */
+ * q; choose one for the whole run, the TDE is matched to it); ref: desired trajectory at this
+ * sample; tau: torque to apply (always written). */
 int ets_marse_step(ets_marse_state *s, const ets_marse_real q[ETS_MARSE_N], const ets_marse_real *qd,
                       const ets_marse_reference *ref, ets_marse_real tau[ETS_MARSE_N]);
 

@@ -1,0 +1,79 @@
+"""Export a model as URDF, so other tools (Pinocchio, ROS, simulators) load the same robot.
+
+Each revolute joint's origin is the constant placement of its joint frame (axis z); the child
+link is the joint frame, with the inertial expressed there. A fixed joint adds each DH link
+frame as `<link>_dh`. URDF has no armature element: it is written as a comment-free
+`<smcgen:armature>` extension that URDF parsers ignore, and verification sets it from the model.
+"""
+
+from __future__ import annotations
+
+import math
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from .kinematics import Placement, build_chain
+from .model import RobotModel
+
+
+def rpy(R: np.ndarray) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw (R = Rz(y) Ry(p) Rx(r)) of a rotation matrix."""
+    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    if abs(math.cos(pitch)) < 1e-12:  # gimbal lock: put everything in roll
+        return math.atan2(-R[1, 2], R[1, 1]), pitch, 0.0
+    return math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])
+
+
+def _num(x: float) -> str:
+    return repr(float(x) + 0.0)  # + 0.0 turns -0.0 into 0.0
+
+
+def _origin(pl: Placement) -> str:
+    xyz = " ".join(_num(v) for v in pl.p)
+    r = " ".join(_num(v) for v in rpy(pl.R))
+    return f'<origin xyz="{xyz}" rpy="{r}"/>'
+
+
+def to_urdf(model: RobotModel) -> str:
+    chain = build_chain(model)
+    out = ['<?xml version="1.0"?>',
+           f"<!-- Exported by smcgen from {model.path.split('/')[-1]} "
+           f"(sha256 {model.sha256[:16]}). Gravity in the base frame: "
+           f"{' '.join(_num(g) for g in model.gravity)} m/s^2. -->",
+           f'<robot name={quoteattr(model.name)} '
+           'xmlns:smcgen="https://smcgen.invalid/urdf">',
+           '  <link name="base_link"/>']
+    parent = "base_link"
+    for i, (joint, link) in enumerate(zip(model.joints, model.links, strict=True)):
+        I = chain.inertia[i]
+        body = f"{link.name}_joint_frame"
+        out += [
+            f'  <link name="{body}">',
+            "    <inertial>",
+            f'      <origin xyz="{" ".join(_num(v) for v in chain.com[i])}" rpy="0 0 0"/>',
+            f'      <mass value="{_num(link.mass)}"/>',
+            f'      <inertia ixx="{_num(I[0, 0])}" ixy="{_num(I[0, 1])}" ixz="{_num(I[0, 2])}" '
+            f'iyy="{_num(I[1, 1])}" iyz="{_num(I[1, 2])}" izz="{_num(I[2, 2])}"/>',
+            "    </inertial>",
+            "  </link>",
+            f'  <joint name="{joint.name}" type="revolute">',
+            f'    <parent link="{parent}"/>',
+            f'    <child link="{body}"/>',
+            f"    {_origin(chain.placements[i])}",
+            '    <axis xyz="0 0 1"/>',
+            f'    <limit lower="{_num(joint.q_min)}" upper="{_num(joint.q_max)}" '
+            f'effort="{_num(joint.tau_max)}" velocity="{_num(joint.qd_max)}"/>',
+            f'    <dynamics damping="{_num(joint.viscous)}" friction="{_num(joint.coulomb)}"/>',
+            f'    <smcgen:armature value="{_num(joint.armature)}"/>',
+            "  </joint>",
+            f'  <link name="{link.name}"/>',
+            f'  <joint name="{link.name}_dh" type="fixed">',
+            f'    <parent link="{body}"/>',
+            f'    <child link="{link.name}"/>',
+            f"    {_origin(chain.to_link[i])}",
+            "  </joint>",
+        ]
+        parent = body
+    out.append("</robot>")
+    return "\n".join(out) + "\n"

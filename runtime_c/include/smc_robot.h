@@ -1,0 +1,20 @@
+/* Robot-independent names for one generated robot, chosen at compile time:
+ *   -DSMC_ROBOT=ets_marse -DSMC_ROBOT_UPPER=ETS_MARSE -DSMC_HEADER='"ets_marse.h"'
+ * The runtime's programs and tests are written once against these names. */
+#ifndef SMC_ROBOT_H
+#define SMC_ROBOT_H
+
+#include SMC_HEADER
+
+#define SMC_CAT_(a, b) a##_##b
+#define SMC_CAT(a, b) SMC_CAT_(a, b)
+#define SMC(name) SMC_CAT(SMC_ROBOT, name)
+#define SMC_C(name) SMC_CAT(SMC_ROBOT_UPPER, name)
+
+#define SMC_N SMC_C(N)
+typedef SMC(real) smc_real;
+typedef SMC(gains) smc_gains;
+typedef SMC(state) smc_state;
+typedef SMC(reference) smc_reference;
+
+#endif

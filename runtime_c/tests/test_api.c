@@ -1,0 +1,207 @@
+/* Behaviour of the generated controller's C API: status codes, first torque, NaN handling,
+ * saturation with anti-windup, reentrancy, gains validation. Built for double and for float. */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "smc_robot.h"
+
+#ifdef SMC_USE_FLOAT
+#define TOL 1e-4
+#else
+#define TOL 1e-10
+#endif
+
+static int failures = 0;
+#define CHECK(cond, what)                                              \
+  do {                                                                 \
+    if (!(cond)) {                                                     \
+      fprintf(stderr, "FAIL %s:%d: %s\n", __FILE__, __LINE__, what);   \
+      ++failures;                                                      \
+    }                                                                  \
+  } while (0)
+
+static unsigned long rng_state = 12345u;
+static double uniform(double lo, double hi) {
+  rng_state = rng_state * 1103515245u + 12345u;
+  return lo + (hi - lo) * (double)((rng_state >> 8) & 0xFFFFu) / 65535.0;
+}
+
+static double rel_err(const smc_real *a, const smc_real *b, int n) {
+  double num = 0, den = 0;
+  int i;
+  for (i = 0; i < n; ++i) {
+    num += ((double)a[i] - (double)b[i]) * ((double)a[i] - (double)b[i]);
+    den += (double)b[i] * (double)b[i];
+  }
+  return sqrt(num) / (den > 0 ? sqrt(den) : 1.0);
+}
+
+static void rest_reference(smc_reference *ref, const smc_real *q) {
+  int i;
+  for (i = 0; i < SMC_N; ++i) {
+    ref->q[i] = q[i];
+    ref->qd[i] = ref->qdd[i] = ref->qddd[i] = 0;
+  }
+}
+
+static void random_posture(smc_real *q) {
+  int i;
+  for (i = 0; i < SMC_N; ++i) q[i] = (smc_real)uniform(0.2, 0.9);
+}
+
+static void test_first_torque_holds_the_arm(void) {
+  smc_gains g;
+  smc_state s;
+  smc_reference ref;
+  smc_real q[SMC_N], G[SMC_N], tau[SMC_N];
+  int status;
+  SMC(default_gains)(&g);
+  random_posture(q);
+  status = SMC(init)(&s, &g, q);
+  CHECK(status == SMC_C(OK), "init at a reachable posture is OK");
+  SMC(G0)(q, G);
+  CHECK(rel_err(s.tau, G, SMC_N) < TOL, "torque after init equals G0");
+  rest_reference(&ref, q);
+  status = SMC(step)(&s, q, NULL, &ref, tau);
+  CHECK(status == SMC_C(OK), "step at rest is OK");
+  /* At rest on the reference every error is zero, sign(0) = 0 and the torque stays G0. */
+  CHECK(rel_err(tau, G, SMC_N) < TOL, "first step at rest keeps the holding torque");
+}
+
+static void test_nonfinite_input_leaves_state(void) {
+  smc_gains g;
+  smc_state s, before;
+  smc_reference ref;
+  smc_real q[SMC_N], bad[SMC_N], tau[SMC_N];
+  int i, status;
+  SMC(default_gains)(&g);
+  random_posture(q);
+  SMC(init)(&s, &g, q);
+  rest_reference(&ref, q);
+  for (i = 0; i < 5; ++i) SMC(step)(&s, q, NULL, &ref, tau);
+  memcpy(&before, &s, sizeof s);
+  memcpy(bad, q, sizeof q);
+  bad[SMC_N / 2] = (smc_real)NAN;
+  status = SMC(step)(&s, bad, NULL, &ref, tau);
+  CHECK(status == SMC_C(ERR_NONFINITE), "NaN position is refused");
+  CHECK(memcmp(&before, &s, sizeof s) == 0, "state untouched by a NaN sample");
+  CHECK(memcmp(tau, s.tau, sizeof tau) == 0, "last valid torque written");
+  bad[SMC_N / 2] = (smc_real)INFINITY;
+  status = SMC(step)(&s, q, bad, &ref, tau);
+  CHECK(status == SMC_C(ERR_NONFINITE), "infinite velocity is refused");
+  ref.qddd[0] = (smc_real)NAN;
+  status = SMC(step)(&s, q, NULL, &ref, tau);
+  CHECK(status == SMC_C(ERR_NONFINITE), "NaN reference is refused");
+  CHECK(memcmp(&before, &s, sizeof s) == 0, "state still untouched");
+  ref.qddd[0] = 0;
+  status = SMC(step)(&s, q, NULL, &ref, tau);
+  CHECK(status >= 0, "the next valid sample continues");
+}
+
+static void test_errors(void) {
+  smc_gains g;
+  smc_state s;
+  smc_reference ref;
+  smc_real q[SMC_N], tau[SMC_N];
+  memset(&s, 0, sizeof s);
+  random_posture(q);
+  rest_reference(&ref, q);
+  CHECK(SMC(step)(&s, q, NULL, &ref, tau) == SMC_C(ERR_NOT_INITIALIZED), "not initialised");
+  CHECK(tau[0] == 0, "zero torque before init");
+  SMC(default_gains)(&g);
+  CHECK(SMC(init)(NULL, &g, q) == SMC_C(ERR_NULL), "NULL state");
+  CHECK(SMC(init)(&s, &g, NULL) == SMC_C(ERR_NULL), "NULL q0");
+  CHECK(SMC(step)(&s, q, NULL, &ref, NULL) == SMC_C(ERR_NULL), "NULL torque");
+  g.beta[0] = (smc_real)2.5;
+  CHECK(SMC(init)(&s, &g, q) == SMC_C(ERR_BAD_GAINS), "beta outside (1, 2)");
+  SMC(default_gains)(&g);
+  g.td = 0;
+  CHECK(SMC(init)(&s, &g, q) == SMC_C(ERR_BAD_GAINS), "zero sampling period");
+  SMC(default_gains)(&g);
+  g.law = 7;
+  CHECK(SMC(init)(&s, &g, q) == SMC_C(ERR_BAD_GAINS), "unknown law");
+  SMC(default_gains)(&g);
+  g.k[1] = (smc_real)NAN;
+  CHECK(SMC(init)(&s, &g, q) == SMC_C(ERR_BAD_GAINS), "NaN gain");
+  SMC(default_gains)(&g);
+  CHECK(SMC(init)(&s, &g, q) >= 0, "valid again");
+  g.phi[0] = -1;
+  CHECK(SMC(set_gains)(&s, &g) == SMC_C(ERR_BAD_GAINS), "set_gains validates");
+}
+
+static void test_saturation_antiwindup(void) {
+  smc_gains g;
+  smc_state s;
+  smc_reference ref;
+  smc_real q[SMC_N], tau[SMC_N], M[SMC_N * SMC_N], Mu[SMC_N];
+  int i, j, k, status = 0, saturated = 0;
+  SMC(default_gains)(&g);
+  random_posture(q);
+  SMC(init)(&s, &g, q);
+  for (i = 0; i < SMC_N; ++i) g.tau_max[i] = (smc_real)0.05;
+  CHECK(SMC(set_gains)(&s, &g) == SMC_C(OK), "tighter limits accepted");
+  rest_reference(&ref, q);
+  ref.q[0] += (smc_real)0.3; /* a large error drives the torque into the limits */
+  for (k = 0; k < 50; ++k) {
+    status = SMC(step)(&s, q, NULL, &ref, tau);
+    saturated |= status == SMC_C(SATURATED);
+    for (i = 0; i < SMC_N; ++i) CHECK(fabs((double)tau[i]) <= (double)g.tau_max[i], "within limits");
+  }
+  CHECK(saturated, "saturation reported");
+  SMC(M0)(q, M);
+  for (i = 0; i < SMC_N; ++i) {
+    double acc = 0;
+    for (j = 0; j < SMC_N; ++j) acc += (double)M[i + j * SMC_N] * (double)s.u[j];
+    Mu[i] = (smc_real)acc;
+  }
+  CHECK(rel_err(Mu, s.tau, SMC_N) < 100 * TOL, "U follows the applied torque (anti-windup)");
+}
+
+static void drive(smc_state *s, int k, double phase, smc_real *tau) {
+  smc_reference ref;
+  smc_real q[SMC_N];
+  int i;
+  for (i = 0; i < SMC_N; ++i) {
+    q[i] = (smc_real)(0.5 + 0.01 * sin(phase + 0.01 * k + i));
+    ref.q[i] = (smc_real)0.5;
+    ref.qd[i] = ref.qdd[i] = ref.qddd[i] = 0;
+  }
+  SMC(step)(s, q, NULL, &ref, tau);
+}
+
+static void test_reentrancy(void) {
+  smc_gains g;
+  smc_state a, b, a1, b1;
+  smc_real q0[SMC_N], ta[SMC_N], tb[SMC_N], ta1[SMC_N], tb1[SMC_N];
+  int i, k, same = 1;
+  SMC(default_gains)(&g);
+  for (i = 0; i < SMC_N; ++i) q0[i] = (smc_real)0.5;
+  SMC(init)(&a, &g, q0);
+  SMC(init)(&b, &g, q0);
+  a1 = a;
+  b1 = b;
+  for (k = 0; k < 200; ++k) { /* interleaved */
+    drive(&a, k, 0.0, ta);
+    drive(&b, k, 1.0, tb);
+  }
+  for (k = 0; k < 200; ++k) drive(&a1, k, 0.0, ta1); /* each alone */
+  for (k = 0; k < 200; ++k) drive(&b1, k, 1.0, tb1);
+  for (i = 0; i < SMC_N; ++i) same &= ta[i] == ta1[i] && tb[i] == tb1[i];
+  CHECK(same, "two interleaved instances give the torques of one each");
+  CHECK(memcmp(ta, tb, sizeof ta) != 0, "and the two runs differ");
+}
+
+int main(void) {
+  test_first_torque_holds_the_arm();
+  test_nonfinite_input_leaves_state();
+  test_errors();
+  test_saturation_antiwindup();
+  test_reentrancy();
+  if (failures) {
+    fprintf(stderr, "%d check(s) failed\n", failures);
+    return 1;
+  }
+  printf("all API checks passed\n");
+  return 0;
+}
