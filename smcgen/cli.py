@@ -1,0 +1,206 @@
+"""The `smcgen` command: generate, urdf, verify, simulate, bench, and `run` (the main job).
+
+Bad input ends in one line `smcgen: error: FILE: FIELD: REASON` and exit code 2, no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from smcgen import __version__
+from smcgen.derive.errors import ModelError
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_MODEL = ROOT / "models" / "ets_marse.toml"
+
+
+def _console():  # noqa: ANN202 - rich is imported lazily to keep `--help` fast
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+@contextmanager
+def _progress(label: str, enabled: bool = True):  # noqa: ANN202
+    """A spinner with the current stage; yields a callback taking a message."""
+    if not enabled or not sys.stderr.isatty():
+        yield lambda _msg: None
+        return
+    with _console().status(label) as status:
+        yield lambda msg: status.update(f"{label}: {msg}")
+
+
+def _load(path: str):  # noqa: ANN202
+    from smcgen.derive.model import load_model
+
+    return load_model(path)
+
+
+def _write_json(path: str | None, data: dict[str, Any]) -> None:
+    if path:
+        Path(path).write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from smcgen.codegen.generate import generate, stale_diff, write
+
+    model = _load(args.model)
+    out = Path(args.out) if args.out else ROOT / "generated" / model.name
+    t0 = time.perf_counter()
+    with _progress(f"generating {model.name}") as step:
+        gen = generate(model, progress=step)
+    elapsed = time.perf_counter() - t0
+    if args.check:
+        diff = stale_diff(gen, out)
+        if diff:
+            sys.stdout.write(diff)
+            print(f"smcgen: {out} is stale for {args.model}: run 'smcgen generate {args.model}'",
+                  file=sys.stderr)
+            return 1
+        print(f"{out}: up to date with {args.model}")
+        return 0
+    write(gen, out)
+    flops = gen.flops("ctrl_dyn")
+    print(f"wrote {len(gen.files)} files, {gen.total_bytes / 1024:.1f} KiB, to {out} "
+          f"in {elapsed:.2f} s; controller dynamics (M0, df/dt): {flops} flops")
+    return 0
+
+
+def cmd_urdf(args: argparse.Namespace) -> int:
+    from smcgen.derive.urdf import to_urdf
+
+    text = to_urdf(_load(args.model))
+    Path(args.output).write_text(text)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    from smcgen.verify.checks import print_report, run_checks
+
+    model = _load(args.model)
+    with _progress(f"verifying {model.name}") as step:
+        report = run_checks(model, states=args.states, progress=step)
+    print_report(report)
+    _write_json(args.json, report.to_json())
+    return 0 if report.passed else 1
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from smcgen.verify.simulate import print_table, run_comparison
+
+    model = _load(args.model)
+    with _progress(f"simulating {model.name}") as step:
+        result = run_comparison(model, subjects=args.subject, controllers=args.controller,
+                                backend=args.backend, duration=args.duration,
+                                plot_dir=args.plot, csv_dir=args.csv, progress=step)
+    print_table(result)
+    _write_json(args.json, result.to_json())
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from smcgen.verify.bench import run_bench
+
+    model = _load(args.model)
+    result = run_bench(model, quick=args.quick)
+    _write_json(args.json, result)
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """The main job: regenerate, build, verify, simulate, print the summary."""
+    ns = argparse.Namespace
+    steps: list[tuple[str, Callable[[], int]]] = [
+        ("generate", lambda: cmd_generate(ns(model=args.model, out=None, check=False))),
+        ("verify", lambda: cmd_verify(ns(model=args.model, states=args.states, json=None))),
+        ("simulate", lambda: cmd_simulate(ns(model=args.model, subject="all",
+                                             controller="both", backend="c", duration=None,
+                                             plot=args.plot, csv=args.plot, json=args.json))),
+    ]
+    for name, fn in steps:
+        print(f"\n== smcgen {name} ==", flush=True)
+        code = fn()
+        if code != 0:
+            print(f"smcgen run: {name} failed (exit {code})", file=sys.stderr)
+            return code
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="smcgen", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"smcgen {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    g = sub.add_parser("generate", help="write generated/<robot>/ from a model file")
+    g.add_argument("model")
+    g.add_argument("--out", help="output folder (default generated/<robot>)")
+    g.add_argument("--check", action="store_true", help="compare only; diff and exit 1 if stale")
+    g.set_defaults(func=cmd_generate)
+
+    u = sub.add_parser("urdf", help="export the model as URDF")
+    u.add_argument("model")
+    u.add_argument("-o", "--output", required=True)
+    u.set_defaults(func=cmd_urdf)
+
+    v = sub.add_parser("verify", help="generated C vs Pinocchio and the Python reference")
+    v.add_argument("model")
+    v.add_argument("--states", type=_positive_int, default=10000)
+    v.add_argument("--json")
+    v.set_defaults(func=cmd_verify)
+
+    s = sub.add_parser("simulate", help="closed-loop comparison of Table 3 and Fig. 3")
+    s.add_argument("model")
+    s.add_argument("--subject", choices=["1", "2", "all"], default="all")
+    s.add_argument("--controller", choices=["nsotsmc", "sosmc", "both"], default="both")
+    s.add_argument("--backend", choices=["c", "python"], default="c",
+                   help="the generated C (default) or the Python reference controller")
+    s.add_argument("--duration", type=float, help="seconds (default: the whole exercise)")
+    s.add_argument("--json")
+    s.add_argument("--plot", help="folder for the Fig. 3 PNGs")
+    s.add_argument("--csv", help="folder for one CSV per run")
+    s.set_defaults(func=cmd_simulate)
+
+    b = sub.add_parser("bench", help="speed and size, side by side with Pinocchio and Python")
+    b.add_argument("model")
+    b.add_argument("--json")
+    b.add_argument("--quick", action="store_true", help="few repetitions (CI)")
+    b.set_defaults(func=cmd_bench)
+
+    r = sub.add_parser("run", help="the main job: generate, verify, simulate, summarise")
+    r.add_argument("model", nargs="?", default=str(DEFAULT_MODEL.relative_to(Path.cwd()))
+                   if DEFAULT_MODEL.is_relative_to(Path.cwd()) else str(DEFAULT_MODEL))
+    r.add_argument("--states", type=_positive_int, default=10000)
+    r.add_argument("--plot", default="out")
+    r.add_argument("--json", default="out/summary.json")
+    r.set_defaults(func=cmd_run)
+    return p
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError("must be a positive integer")
+    return value
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ModelError as exc:
+        print(f"smcgen: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
