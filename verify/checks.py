@@ -1,0 +1,342 @@
+"""`smcgen verify`: the generated C against Pinocchio and against the Python reference.
+
+1. every dynamics kernel against Pinocchio at random states within the limits, near-singular
+   postures and limit velocities;
+2. one controller step, C against the reference, from the same random state and memory;
+3. the closed loop: the C controller drives the simulated plant along the exercise while the
+   reference is fed the same samples; torques and internal states compared at every step;
+4. the float build against double along the same run;
+5. the SOSMC baseline the same way as 2 and 3.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from smcgen.derive.model import RobotModel
+
+from .pinocchio_model import PinocchioDynamics, from_model
+from .reference import Gains, Memory, ReferenceController
+from .runtime import ESTIMATORS, LAWS, Controller, Library, load
+
+KERNEL_TOL = 1e-12  # normwise relative, exact quantities in double
+FD_TOL = 1e-6  # dC0/dt against a central difference with step h: error O(h^2) + O(eps/h)
+STEP_TOL = 1e-9  # controller torques and states, C against the reference
+# float build, one step from the double controller's state: float rounding (6e-8) of the
+# positions is amplified by the backward differences, 1/td^2 = 4e6 for the acceleration.
+FLOAT_TOL = 1e-3
+
+
+@dataclass
+class Check:
+    name: str
+    max_abs_err: float
+    max_rel_err: float
+    tol: float
+    detail: str = ""
+
+    @property
+    def passed(self) -> bool:
+        return bool(np.isfinite(self.max_rel_err) and self.max_rel_err <= self.tol)
+
+
+@dataclass
+class Report:
+    model: str
+    checks: list[Check] = field(default_factory=list)
+    seconds: float = 0.0
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"model": self.model, "passed": self.passed, "seconds": self.seconds,
+                "checks": [{"name": c.name, "max_abs_err": c.max_abs_err,
+                            "max_rel_err": c.max_rel_err, "tol": c.tol, "passed": c.passed,
+                            "detail": c.detail} for c in self.checks]}
+
+
+class _Errors:
+    """Max absolute error and max normwise relative error ||got - want|| / ||want||.
+
+    A quantity that vanishes at some state (G0 with the arm hanging straight) has no relative
+    error there: the denominator is floored at 1e-3 of the largest ||want|| seen, so such a
+    state is judged against the quantity's own scale (its absolute error stays at rounding
+    level, ~1e-16 of the scale, where 1e-12 relative to a vanishing value would ask for
+    more digits than double has)."""
+
+    FLOOR = 1e-3
+
+    def __init__(self) -> None:
+        self.abs = 0.0
+        self.pairs: list[tuple[float, float]] = []
+
+    def add(self, got: np.ndarray, want: np.ndarray) -> None:
+        diff = np.ravel(got) - np.ravel(want)
+        self.abs = max(self.abs, float(np.abs(diff).max()) if diff.size else 0.0)
+        err = float(np.linalg.norm(diff))
+        self.pairs.append((err if np.isfinite(err) else np.inf, float(np.linalg.norm(want))))
+
+    @property
+    def rel(self) -> float:
+        if not self.pairs:
+            return 0.0
+        err, scale = np.array(self.pairs).T
+        floor = self.FLOOR * scale.max()
+        return float(np.max(err / np.maximum(scale, floor if floor > 0 else 1.0)))
+
+    def fail(self) -> None:
+        self.pairs.append((np.inf, 1.0))
+
+
+def sample_states(model: RobotModel, count: int, seed: int = 0) -> list[tuple[np.ndarray, ...]]:
+    """Random (q, qd, qdd) within the limits, plus near-singular postures and limit velocities."""
+    rng = np.random.default_rng(seed)
+    n = model.n
+    lo, hi, vmax = model.q_min, model.q_max, model.qd_max
+    states = [(rng.uniform(lo, hi), rng.uniform(-vmax, vmax), rng.uniform(-20, 20, n))
+              for _ in range(count)]
+    # Near-singular: joints at (or just off) zero, where axes of a DH chain line up, clipped
+    # into the limits; and every joint at a limit.
+    for eps in (0.0, 1e-9, 1e-6, 1e-3):
+        for j in range(n):
+            q = rng.uniform(lo, hi)
+            q[j] = np.clip(eps, lo[j], hi[j])
+            states.append((q, rng.uniform(-vmax, vmax), rng.uniform(-20, 20, n)))
+        states.append((np.clip(np.full(n, eps), lo, hi), rng.uniform(-vmax, vmax),
+                       rng.uniform(-20, 20, n)))
+    for sign in (-1.0, 1.0):
+        for q in (lo, hi):
+            states.append((q.copy(), sign * vmax, sign * np.full(n, 20.0)))
+        states.append((rng.uniform(lo, hi), sign * vmax, rng.uniform(-20, 20, n)))
+    return states
+
+
+def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
+                  states: list[tuple[np.ndarray, ...]]) -> list[Check]:
+    n = model.n
+    names = ["M0", "C0", "G0", "C0qd", "dM0dt", "dC0dt", "dG0dt", "f", "dfdt", "fk", "ctrl_dyn"]
+    errs = {k: _Errors() for k in names}
+    frames = [lk.name for lk in model.links]
+    for q, qd, qdd in states:
+        M = pd.M(q)
+        C = pd.C(q, qd)
+        want = {
+            "M0": M.ravel(order="F"), "C0": C.ravel(order="F"), "G0": pd.G(q),
+            "C0qd": C @ qd, "dM0dt": (C + C.T).ravel(order="F"), "dG0dt": pd.dGdt(q, qd),
+            "f": pd.f(q, qd), "dfdt": pd.dfdt(q, qd, qdd),
+            "fk": np.concatenate([pd.fk(q, fr).ravel(order="F") for fr in frames]),
+        }
+        want["ctrl_dyn"] = np.concatenate([want["M0"], want["dfdt"]])
+        h = 1e-4 / max(1.0, float(np.linalg.norm(np.concatenate([qd, qdd]))))
+        want["dC0dt"] = ((pd.C(q + h * qd, qd + h * qdd) - pd.C(q - h * qd, qd - h * qdd))
+                         / (2 * h)).ravel(order="F")
+        args = {"M0": (q,), "G0": (q,), "fk": (q,), "dC0dt": (q, qd, qdd),
+                "dfdt": (q, qd, qdd), "ctrl_dyn": (q, qd, qdd)}
+        for name in names:
+            got = lib.kernel(name, *args.get(name, (q, qd)), out_size=want[name].size)
+            errs[name].add(got, want[name])
+    # Sanity of the reference itself: C + C^T = dM/dt (Pinocchio's C is Christoffel-consistent).
+    return [Check(f"kernel {k} vs Pinocchio" + (" (central difference)" if k == "dC0dt" else ""),
+                  e.abs, e.rel, FD_TOL if k == "dC0dt" else KERNEL_TOL, f"{len(states)} states")
+            for k, e in errs.items()]
+
+
+def _random_memory(model: RobotModel, rng: np.random.Generator, q: np.ndarray,
+                   g: Gains) -> Memory:
+    n = model.n
+    v = rng.uniform(-1, 1, n) * model.qd_max
+    return Memory(q_prev=q - g.td * v, vraw_prev=v + rng.normal(0, 0.05, n),
+                  filt_v=np.column_stack([v, rng.normal(0, 5, n)]),
+                  filt_a=np.column_stack([rng.normal(0, 5, n), rng.normal(0, 500, n)]),
+                  filt_known=np.column_stack([rng.normal(0, 50, n), rng.normal(0, 5000, n)]),
+                  a_prev=rng.normal(0, 5, n), dp_prev=rng.normal(0, 50, n),
+                  dp_prev2=rng.normal(0, 50, n), u=rng.normal(0, 3, n),
+                  tau=np.clip(rng.normal(0, 5, n), -model.tau_max, model.tau_max),
+                  dh_hat=np.zeros(n), rho=np.zeros(n))
+
+
+def _load_memory(ctrl: Controller, mem: Memory) -> None:
+    s = ctrl.state
+    n = ctrl.lib.n
+    for name in ("q_prev", "vraw_prev", "a_prev", "dp_prev", "dp_prev2", "u", "tau"):
+        getattr(s, name)[:] = list(getattr(mem, name))
+    filt = np.zeros((n, 6))
+    filt[:, 0:2], filt[:, 2:4], filt[:, 4:6] = mem.filt_v, mem.filt_a, mem.filt_known
+    s.filt[:] = list(filt.ravel())
+
+
+def _compare_state(ctrl: Controller, mem: Memory, errs: _Errors) -> None:
+    n = ctrl.lib.n
+    filt = ctrl.field("filt").reshape(n, 6)
+    errs.add(np.concatenate([ctrl.field("u"), ctrl.field("a_prev"), ctrl.field("dp_prev"),
+                             ctrl.field("dh_hat"), filt.ravel()]),
+             np.concatenate([mem.u, mem.a_prev, mem.dp_prev, mem.dh_hat,
+                             np.hstack([mem.filt_v, mem.filt_a, mem.filt_known]).ravel()]))
+
+
+def check_steps(model: RobotModel, lib: Library, pd: PinocchioDynamics, law: str, count: int,
+                seed: int = 1) -> list[Check]:
+    """One step from the same random state and memory, both estimators, first steps included."""
+    rng = np.random.default_rng(seed)
+    tau_err, state_err = _Errors(), _Errors()
+    cases = {"saturated": 0, "rho>0": 0, "rho<0": 0, "first": 0, "status_mismatch": 0}
+    for i in range(count):
+        estimator = ("backward", "lowpass")[i % 2]
+        g = Gains.from_model(model, law, estimator)
+        ref_ctrl = ReferenceController(model, pd, g)
+        c_ctrl = Controller(lib, law=law, estimator=estimator)
+        q = rng.uniform(model.q_min, model.q_max)
+        c_ctrl.init(q)
+        ref_ctrl.init(q)
+        first = i % 10 == 0
+        if first:
+            q_now = q + rng.normal(0, 1e-4, model.n)
+            cases["first"] += 1
+        else:
+            mem = _random_memory(model, rng, q, g)
+            ref_ctrl.mem = mem
+            _load_memory(c_ctrl, mem)
+            q_now = q
+        ref = (q_now + rng.normal(0, 0.05, model.n), rng.normal(0, 1, model.n),
+               rng.normal(0, 5, model.n), rng.normal(0, 50, model.n))
+        s_c, t_c = c_ctrl.step(q_now, ref)
+        s_r, t_r = ref_ctrl.step(q_now, ref)
+        cases["status_mismatch"] += s_c != s_r
+        cases["saturated"] += s_r == 1
+        rho = ref_ctrl.mem.rho
+        cases["rho>0"] += int(np.sum(rho > 0))
+        cases["rho<0"] += int(np.sum(rho < 0))
+        tau_err.add(t_c, t_r)
+        _compare_state(c_ctrl, ref_ctrl.mem, state_err)
+    detail = ", ".join(f"{k} {v}" for k, v in cases.items())
+    if cases["status_mismatch"]:
+        tau_err.fail()
+    return [Check(f"{law} step torque, C vs reference", tau_err.abs, tau_err.rel, STEP_TOL,
+                  f"{count} steps: {detail}"),
+            Check(f"{law} step state (U, TDE memory, filters)", state_err.abs, state_err.rel,
+                  STEP_TOL, f"{count} steps")]
+
+
+def _snapshot(src: ctypes.Structure) -> ctypes.Structure:
+    copy = type(src)()
+    ctypes.memmove(ctypes.addressof(copy), ctypes.addressof(src), ctypes.sizeof(src))
+    return copy
+
+
+def _copy_struct(src: ctypes.Structure, dst: ctypes.Structure) -> None:
+    """Field by field, converting double arrays to float ones."""
+    for name, _ in src._fields_:
+        value = getattr(src, name)
+        if isinstance(value, ctypes.Structure):
+            _copy_struct(value, getattr(dst, name))
+        elif isinstance(value, ctypes.Array):
+            getattr(dst, name)[:] = list(value)
+        else:
+            setattr(dst, name, value)
+
+
+def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
+                      duration: float | None, with_float: bool) -> list[Check]:
+    from .simulate import simulate
+    from .trajectory import exercise_for
+    from .world import build_world
+
+    world = build_world(model, 1)
+    exercise = exercise_for(model)
+    lib = load(model.name, model.n)
+    c_ctrl = Controller(lib, law=law)
+    ref_ctrl = ReferenceController(model, pd, Gains.from_model(model, law))
+    f_ctrl = Controller(load(model.name, model.n, "float"), law=law) if with_float else None
+    tau_err, state_err, float_err = _Errors(), _Errors(), _Errors()
+    mismatched = 0
+    float_sq = np.zeros(2)
+    before: list[ctypes.Structure] = []
+
+    def observe(k: int, sample: np.ndarray, ref: tuple, status: int, tau: np.ndarray) -> None:
+        nonlocal mismatched
+        if k == 0:
+            ref_ctrl.init(sample_q0)
+            if f_ctrl:
+                f_ctrl.init(sample_q0)
+        s_r, t_r = ref_ctrl.step(sample, ref)
+        mismatched += s_r != status
+        tau_err.add(tau, t_r)
+        _compare_state(c_ctrl, ref_ctrl.mem, state_err)
+        if f_ctrl:
+            # The float controller steps from the double one's state of the sample before:
+            # the error of one step, not rounding accumulated through the sliding mode's sign().
+            if before:
+                _copy_struct(before[0], f_ctrl.state)
+            _, t_f = f_ctrl.step(sample, ref)
+            float_err.add(t_f, tau)
+            float_sq[:] += (float(np.sum((t_f - tau) ** 2)), float(np.sum(tau**2)))
+            before[:] = [_snapshot(c_ctrl.state)]
+
+    # The controllers under comparison must start from the sample the C one started from.
+    sample_q0 = None
+    original_init = c_ctrl.init
+
+    def init_and_record(q0: np.ndarray) -> int:
+        nonlocal sample_q0
+        sample_q0 = q0.copy()
+        return original_init(q0)
+
+    c_ctrl.init = init_and_record  # type: ignore[method-assign]
+    run = simulate(model, world, exercise, c_ctrl, law, duration, observer=observe)
+    steps = run.t.size
+    if mismatched:
+        tau_err.fail()
+    checks = [Check(f"{law} closed loop torque, C vs reference", tau_err.abs, tau_err.rel,
+                    STEP_TOL, f"{steps} steps ({steps * model.controller.sample_time:.1f} s), "
+                    f"status mismatches {mismatched}"),
+              Check(f"{law} closed loop state (U, TDE memory, filters)", state_err.abs,
+                    state_err.rel, STEP_TOL, f"{steps} steps")]
+    if f_ctrl:
+        rms = float(np.sqrt(float_sq[0] / float_sq[1]))
+        checks.append(Check(f"{law} float build vs double (torque, one step each)",
+                            float_err.abs, float_err.rel, FLOAT_TOL,
+                            f"RMS over the run {rms:.2e}"))
+    return checks
+
+
+def run_checks(model: RobotModel, states: int = 10000, loop_seconds: float | None = None,
+               progress: Callable[[str], None] | None = None) -> Report:
+    say = progress or (lambda _m: None)
+    t0 = time.perf_counter()
+    report = Report(model.name)
+    say("building the runtime")
+    lib = load(model.name, model.n)
+    pd = PinocchioDynamics(from_model(model))
+    say(f"kernels at {states} states")
+    report.checks += check_kernels(model, lib, pd, sample_states(model, states))
+    step_count = max(200, states // 10)
+    for law in LAWS:
+        say(f"{law}: {step_count} single steps")
+        report.checks += check_steps(model, lib, pd, law, step_count)
+        say(f"{law}: closed loop")
+        report.checks += check_closed_loop(model, pd, law, loop_seconds,
+                                           with_float=law == "nsotsmc")
+    report.seconds = time.perf_counter() - t0
+    return report
+
+
+def print_report(report: Report) -> None:
+    width = max(len(c.name) for c in report.checks)
+    print(f"{'check':<{width}}  {'max abs err':>11}  {'max rel err':>11}  {'tol':>7}  result")
+    for c in report.checks:
+        print(f"{c.name:<{width}}  {c.max_abs_err:>11.2e}  {c.max_rel_err:>11.2e}  "
+              f"{c.tol:>7.0e}  {'pass' if c.passed else 'FAIL'}   {c.detail}")
+    failed = sum(not c.passed for c in report.checks)
+    print(f"{report.model}: {len(report.checks) - failed} passed, {failed} failed "
+          f"({report.seconds:.1f} s)")
+
+
+__all__ = ["ESTIMATORS", "Report", "print_report", "run_checks"]
