@@ -16,10 +16,10 @@ from pathlib import Path
 
 import jinja2
 import numpy as np
-
-from smcgen import __version__
 from smcgen.derive.dynamics import QUANTITIES, Dynamics
 from smcgen.derive.model import RobotModel
+
+from smcgen import __version__
 
 from .c.config import CConfig
 from .c.printer import print_function

@@ -1,7 +1,7 @@
 """DH rows as joint frames: every joint is `A_i · RotZ(q_i + offset_i) · B_i` with constant A, B.
 
 Modified DH (Craig):  A = RotX(alpha_{i-1}) TransX(a_{i-1}),  B = TransZ(d_i)
-Standard DH:          A = I,                                 B = TransZ(d_i) TransX(a_i) RotX(alpha_i)
+Standard DH:          A = I,  B = TransZ(d_i) TransX(a_i) RotX(alpha_i)
 
 The *joint frame* J_i = (previous) · A_i · RotZ(theta_i) has the joint axis as its z axis and its
 origin on the axis, for both conventions. Dynamics run in joint frames, where each parent-to-child

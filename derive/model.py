@@ -6,6 +6,7 @@ reason. Unknown keys are errors too: a typo must not silently fall back to a def
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import math
 import re
@@ -123,6 +124,10 @@ class _Reader:
     def raw(self, key: str, default: Any = ...) -> Any:
         self.used.add(key)
         if key not in self.table:
+            typo = difflib.get_close_matches(key, [k for k in self.table if k not in self.used],
+                                             n=1, cutoff=0.75)
+            if typo:
+                raise self.fail(typo[0], f"unknown field (did you mean '{key}'?)")
             if default is ...:
                 raise self.fail(key, "missing required field")
             return default

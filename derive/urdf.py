@@ -16,6 +16,9 @@ import numpy as np
 from .kinematics import Placement, build_chain
 from .model import RobotModel
 
+_INERTIA_KEYS = {"ixx": (0, 0), "ixy": (0, 1), "ixz": (0, 2), "iyy": (1, 1), "iyz": (1, 2),
+                 "izz": (2, 2)}
+
 
 def rpy(R: np.ndarray) -> tuple[float, float, float]:
     """URDF roll-pitch-yaw (R = Rz(y) Ry(p) Rx(r)) of a rotation matrix."""
@@ -46,15 +49,15 @@ def to_urdf(model: RobotModel) -> str:
            '  <link name="base_link"/>']
     parent = "base_link"
     for i, (joint, link) in enumerate(zip(model.joints, model.links, strict=True)):
-        I = chain.inertia[i]
+        inertia = chain.inertia[i]
         body = f"{link.name}_joint_frame"
         out += [
             f'  <link name="{body}">',
             "    <inertial>",
             f'      <origin xyz="{" ".join(_num(v) for v in chain.com[i])}" rpy="0 0 0"/>',
             f'      <mass value="{_num(link.mass)}"/>',
-            f'      <inertia ixx="{_num(I[0, 0])}" ixy="{_num(I[0, 1])}" ixz="{_num(I[0, 2])}" '
-            f'iyy="{_num(I[1, 1])}" iyz="{_num(I[1, 2])}" izz="{_num(I[2, 2])}"/>',
+            "      <inertia " + " ".join(
+                f'{key}="{_num(inertia[r, c])}"' for key, (r, c) in _INERTIA_KEYS.items()) + "/>",
             "    </inertial>",
             "  </link>",
             f'  <joint name="{joint.name}" type="revolute">',

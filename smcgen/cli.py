@@ -21,14 +21,14 @@ ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MODEL = ROOT / "models" / "ets_marse.toml"
 
 
-def _console():  # noqa: ANN202 - rich is imported lazily to keep `--help` fast
+def _console():
     from rich.console import Console
 
     return Console(stderr=True)
 
 
 @contextmanager
-def _progress(label: str, enabled: bool = True):  # noqa: ANN202
+def _progress(label: str, enabled: bool = True):
     """A spinner with the current stage; yields a callback taking a message."""
     if not enabled or not sys.stderr.isatty():
         yield lambda _msg: None
@@ -37,7 +37,7 @@ def _progress(label: str, enabled: bool = True):  # noqa: ANN202
         yield lambda msg: status.update(f"{label}: {msg}")
 
 
-def _load(path: str):  # noqa: ANN202
+def _load(path: str):
     from smcgen.derive.model import load_model
 
     return load_model(path)

@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
 from smcgen.derive.model import RobotModel
 
 from .pinocchio_model import PinocchioDynamics, from_model
@@ -28,9 +27,11 @@ from .runtime import ESTIMATORS, LAWS, Controller, Library, load
 KERNEL_TOL = 1e-12  # normwise relative, exact quantities in double
 FD_TOL = 1e-6  # dC0/dt against a central difference with step h: error O(h^2) + O(eps/h)
 STEP_TOL = 1e-9  # controller torques and states, C against the reference
-# float build, one step from the double controller's state: float rounding (6e-8) of the
-# positions is amplified by the backward differences, 1/td^2 = 4e6 for the acceleration.
-FLOAT_TOL = 1e-3
+# Float build, one step from the double controller's state. The floor is the positions' own
+# rounding: a float q of 4 rad carries 2.4e-7 rad, which the second difference at td = 500 us
+# turns into ~1 rad/s^2 of acceleration, i.e. 1e-3..1e-2 of a torque through M0 and the TDE.
+# (Measured: ETS-MARSE 3e-4, PUMA 560 with joints to 4.6 rad 3e-3; RMS over a run 2e-5/2e-4.)
+FLOAT_TOL = 1e-2
 
 
 @dataclass
@@ -121,7 +122,6 @@ def sample_states(model: RobotModel, count: int, seed: int = 0) -> list[tuple[np
 
 def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
                   states: list[tuple[np.ndarray, ...]]) -> list[Check]:
-    n = model.n
     names = ["M0", "C0", "G0", "C0qd", "dM0dt", "dC0dt", "dG0dt", "f", "dfdt", "fk", "ctrl_dyn"]
     errs = {k: _Errors() for k in names}
     frames = [lk.name for lk in model.links]

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-
 from smcgen.derive.model import RobotModel
 
 

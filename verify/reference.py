@@ -12,7 +12,6 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.signal import cont2discrete
-
 from smcgen.derive.model import RobotModel
 
 from .pinocchio_model import PinocchioDynamics

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from smcgen.derive.errors import ModelError
 
 ROOT = Path(__file__).resolve().parent.parent

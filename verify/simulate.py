@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-
 from smcgen.derive.model import RobotModel
 
 from .reference import Gains, ReferenceController
@@ -100,7 +99,7 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
     """Run the sampled-data loop. `observer(k, q_meas, ref, status, tau)` sees every sample;
     `fault(k, q_meas)` may corrupt the sample the controller receives (fault injection)."""
     td = model.controller.sample_time
-    steps = int(round((duration or exercise.duration) / td))
+    steps = round((duration or exercise.duration) / td)
     rng = np.random.default_rng(seed)
     n = model.n
     q, v = exercise.start.copy(), np.zeros(n)

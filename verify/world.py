@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-
 from smcgen.derive.model import RobotModel
 
 from .pinocchio_model import from_model

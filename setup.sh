@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Set up everything smcgen needs on a fresh Debian machine: compilers, CMake, Eigen, the
+# Cortex-M cross compiler and emulator (apt-get), and a virtual environment with the pinned
+# Python packages (pip). Idempotent: a second run only checks.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+debs=(cmake gcc g++ clang make libeigen3-dev gcc-arm-none-eabi libnewlib-arm-none-eabi
+      qemu-system-arm python3-venv)
+missing=()
+for d in "${debs[@]}"; do
+  dpkg-query -W -f='${Status}' "$d" 2>/dev/null | grep -q "install ok installed" || missing+=("$d")
+done
+if ((${#missing[@]})); then
+  echo "setup: installing ${missing[*]}"
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
+fi
+
+PY=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+if [ ! -f .venv/.installed ] || [ pyproject.toml -nt .venv/.installed ]; then
+  if ! { .venv/bin/pip install -q --upgrade pip && .venv/bin/pip install -q -e '.[dev]'; } \
+      > .venv/pip.log 2>&1; then
+    cat .venv/pip.log >&2
+    exit 1
+  fi
+  touch .venv/.installed
+fi
+echo "setup: ready (.venv/bin/smcgen)"

@@ -1,0 +1,33 @@
+"""Cached per-model objects the tests share: models, derivations, Pinocchio twins."""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+from smcgen.derive.dynamics import Dynamics
+from smcgen.derive.model import RobotModel, load_model
+from smcgen.verify.pinocchio_model import PinocchioDynamics, from_model
+
+ROOT = Path(__file__).resolve().parent.parent
+MODELS = sorted((ROOT / "models").glob("*.toml"))
+
+
+@cache
+def model(name: str) -> RobotModel:
+    return load_model(ROOT / "models" / f"{name}.toml")
+
+
+@cache
+def dynamics(name: str) -> Dynamics:
+    return Dynamics(model(name))
+
+
+@cache
+def functions(name: str) -> dict:
+    return dynamics(name).functions()
+
+
+@cache
+def pinocchio(name: str) -> PinocchioDynamics:
+    return PinocchioDynamics(from_model(model(name)))

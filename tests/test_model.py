@@ -1,0 +1,118 @@
+"""Model files: the default parses as documented; every defect is one clear line, exit code 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from smcgen.derive.errors import ModelError
+from smcgen.derive.model import load_model
+
+from .support import ROOT, model
+
+BASE = (ROOT / "models" / "ets_marse.toml").read_text()
+
+
+def test_ets_marse_is_table_1() -> None:
+    m = model("ets_marse")
+    assert m.n == 7 and m.convention == "modified"
+    alphas = [float(j.alpha) for j in m.joints]
+    assert np.allclose(alphas, np.array([0, -1, 1, -1, 1, -1, -1]) * np.pi / 2)
+    assert [float(j.d) for j in m.joints] == [0.0, 0.0, 0.28, 0.0, 0.27, 0.0, 0.0]
+    assert float(m.joints[5].theta_offset) == pytest.approx(-np.pi / 2)
+    assert list(m.gravity) == [0.0, 0.0, 9.81]
+    c = m.controller
+    assert (c.phi[0], c.lam[0], c.k[0], c.beta[0], c.sample_time) == (15.7, 42.2, 15, 1.5, 5e-4)
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    return path
+
+
+def _replace(old: str, new: str, count: int = 1) -> str:
+    assert old in BASE, old
+    return BASE.replace(old, new, count)
+
+
+CASES = {
+    "truncated": (BASE[: len(BASE) // 3] + "[[joints", "(syntax)", "invalid TOML"),
+    "missing field": (_replace('velocity_limit = 2.0\n', ''), "joints[0].velocity_limit",
+                      "missing"),
+    "unknown field (typo)": (_replace("mass = 1.2", "mas = 1.2"), "links[0].mas", "unknown field"),
+    "wrong type": (_replace('dh_convention = "modified"', "dh_convention = 3"),
+                   "robot.dh_convention", "expected a string"),
+    "unknown convention": (_replace('"modified"', '"craig"'), "robot.dh_convention", "not one of"),
+    "nan": (_replace("mass = 1.2", "mass = nan"), "links[0].mass", "non-finite"),
+    "infinity": (_replace("torque_limit = 40.0", "torque_limit = inf"), "joints[0].torque_limit",
+                 "non-finite"),
+    "huge number": (_replace("mass = 1.2", "mass = 1e300"), "links[0].mass", "exceeds"),
+    "negative mass": (_replace("mass = 1.2", "mass = -1.2"), "links[0].mass", "positive"),
+    "zero mass": (_replace("mass = 1.2", "mass = 0"), "links[0].mass", "positive"),
+    "asymmetric inertia": (_replace("[[0.01, 0, 0], [0, 0.01, 0]", "[[0.01, 0.002, 0], [0, 0.01, 0]"),
+                           "links[0].inertia", "not symmetric"),
+    "inertia not positive definite": (
+        _replace("[[0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.01]]", "[[0.01, 0, 0], [0, -0.01, 0], [0, 0, 0.01]]"),
+        "links[0].inertia", "positive definite"),
+    "triangle inequality": (
+        _replace("[[0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.01]]", "[[0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.03]]"),
+        "links[0].inertia", "triangle inequality"),
+    "unknown constant": (_replace('d = "d_e"', 'd = "d_elbow"'), "joints[2].d", "unknown name 'd_elbow'"),
+    "call in expression": (_replace('d = "d_e"', "d = \"__import__('os').getcwd()\""),
+                           "joints[2].d", "not allowed"),
+    "attribute in expression": (_replace('d = "d_e"', 'd = "d_e.real"'), "joints[2].d", "Attribute"),
+    "dunder name": (_replace('d = "d_e"', 'd = "__builtins__"'), "joints[2].d", "unknown name"),
+    "look-alike unicode": (_replace('d = "d_e"', 'd = "d\u0435"'), "joints[2].d", "non-ASCII"),
+    "limits min > max": (_replace('position_limits = ["0", "140*pi/180"]',
+                                  'position_limits = ["140*pi/180", "0"]'),
+                         "joints[0].position_limits", "below max"),
+    "joint/link count mismatch": (BASE[: BASE.rindex("[[links]]")] + BASE[BASE.index("[controller]"):],
+                                  "links", "6 links for 7 joints"),
+    "beta out of range": (_replace("beta = 1.5", "beta = 2.5"), "controller.beta", "between 1 and 2"),
+    "missing source": (_replace('source = { mass = "estimate (reference file: 1.2 kg near the shoulder)", ',
+                                'source = { '), "links[0].source.mass", "missing"),
+    "duplicate name": (_replace('name = "shoulder_flexion"', 'name = "shoulder_abduction"'),
+                       "joints[1].name", "duplicate"),
+    "bad robot name": (_replace('name = "ets_marse"', 'name = "ETS MARSE"'), "robot.name", "identifier"),
+    "future format": (_replace("format = 1", "format = 2"), "format", "unsupported"),
+    "prismatic": (_replace('type = "revolute"', 'type = "prismatic"'), "joints[0].type",
+                  "not supported"),
+    "cutoff above Nyquist": (_replace("lowpass_cutoff_hz = 20.0", "lowpass_cutoff_hz = 5000"),
+                             "controller.lowpass_cutoff_hz", "Nyquist"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_bad_model_names_file_field_and_reason(tmp_path: Path, case: str) -> None:
+    text, field, reason = CASES[case]
+    path = _write(tmp_path, text)
+    with pytest.raises(ModelError) as info:
+        load_model(path)
+    err = info.value
+    assert err.file == str(path)
+    assert field in err.field, err
+    assert reason in err.reason, err
+
+
+def test_missing_file() -> None:
+    with pytest.raises(ModelError, match="No such file"):
+        load_model("/nonexistent/robot.toml")
+
+
+@pytest.mark.parametrize("command", ["generate", "urdf", "verify", "simulate"])
+def test_cli_bad_model_exit_2_one_line_nothing_written(tmp_path: Path, command: str) -> None:
+    path = _write(tmp_path, CASES["asymmetric inertia"][0])
+    out = tmp_path / "out"
+    extra = {"generate": ["--out", str(out)], "urdf": ["-o", str(out)],
+             "verify": ["--json", str(out)], "simulate": ["--json", str(out)]}[command]
+    proc = subprocess.run([sys.executable, "-m", "smcgen.cli", command, str(path), *extra],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert lines[0] == f"smcgen: error: {path}: links[0].inertia: not symmetric"
+    assert not out.exists()
