@@ -1,0 +1,116 @@
+"""Generated code: golden files, determinism, and the properties embedded integrators rely on."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from smcgen.codegen.generate import generate, stale_diff, write
+
+from .support import ROOT, model
+
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2"]
+
+
+@pytest.fixture(scope="module", params=["ets_marse", "puma560"])
+def generated(request: pytest.FixtureRequest):  # noqa: ANN201
+    return request.param, generate(model(request.param))
+
+
+def test_generated_folder_is_up_to_date(generated, request: pytest.FixtureRequest) -> None:  # noqa: ANN001
+    name, gen = generated
+    folder = ROOT / "generated" / name
+    if request.config.getoption("--update-golden"):
+        write(gen, folder)
+    diff = stale_diff(gen, folder)
+    assert not diff, (f"generated/{name} is stale; run 'smcgen generate models/{name}.toml' or "
+                      f"'pytest --update-golden'\n{diff[:20000]}")
+
+
+def test_regeneration_is_byte_identical_across_processes(tmp_path: Path) -> None:
+    outs = []
+    for seed in ("1", "2"):
+        out = tmp_path / seed
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        subprocess.run([sys.executable, "-m", "smcgen.cli", "generate",
+                        str(ROOT / "models" / "ets_marse.toml"), "--out", str(out)],
+                       check=True, env=env, capture_output=True)
+        outs.append({p.name: p.read_bytes() for p in sorted(out.iterdir())})
+    assert outs[0] == outs[1]
+    assert outs[0] == {p.name: p.read_bytes() for p in sorted((ROOT / "generated" / "ets_marse").iterdir())}
+
+
+def test_check_reports_a_stale_file_with_a_diff(tmp_path: Path) -> None:
+    out = tmp_path / "gen"
+    cli = [sys.executable, "-m", "smcgen.cli", "generate", str(ROOT / "models" / "ets_marse.toml"),
+           "--out", str(out)]
+    subprocess.run(cli, check=True, capture_output=True)
+    victim = out / "ets_marse_G0.c"
+    victim.write_text(victim.read_text().replace("out[1] =", "out[1] = 0 *", 1))
+    proc = subprocess.run([*cli, "--check"], capture_output=True, text=True)
+    assert proc.returncode == 1
+    assert "ets_marse_G0.c" in proc.stdout and "-  out[1] = 0 *" in proc.stdout
+    assert "stale" in proc.stderr
+
+
+def test_banner_names_version_and_model_hash(generated) -> None:  # noqa: ANN001
+    name, gen = generated
+    sha = model(name).sha256[:16]
+    for fname, text in gen.files.items():
+        if fname.endswith((".c", ".h", ".hpp")):
+            assert f"sha256 {sha}" in text.splitlines()[0] and "Do not edit" in text, fname
+
+
+def test_only_math_h_is_included(generated) -> None:  # noqa: ANN001
+    name, gen = generated
+    for fname, text in gen.files.items():
+        if fname.endswith((".c", ".h")):
+            includes = re.findall(r"#include\s+(\S+)", text)
+            assert all(i in ("<math.h>", f'"{name}.h"') for i in includes), (fname, includes)
+
+
+def _objects(folder: Path, tmp_path: Path, *flags: str) -> list[Path]:
+    objs = []
+    for src in sorted(folder.glob("*.c")):
+        obj = tmp_path / (src.stem + ("_f" if flags else "") + ".o")
+        subprocess.run(["gcc", *STRICT, *flags, "-fstack-usage", "-c", str(src), "-o", str(obj),
+                        f"-I{folder}"], check=True, capture_output=True)
+        objs.append(obj)
+    return objs
+
+
+@pytest.mark.parametrize("name", ["ets_marse", "puma560"])
+def test_objects_have_no_heap_no_writable_globals_and_prefixed_symbols(name: str,
+                                                                      tmp_path: Path) -> None:
+    objs = _objects(ROOT / "generated" / name, tmp_path)
+    out = subprocess.run(["nm", *map(str, objs)], check=True, capture_output=True, text=True).stdout
+    symbols = [line.split() for line in out.splitlines() if line and not line.endswith(":")]
+    defined = [(kind, sym) for *_, kind, sym in symbols if kind not in "U"]
+    undefined = {sym for *_, kind, sym in symbols if kind == "U"}
+    assert not undefined & {"malloc", "calloc", "realloc", "free"}, undefined
+    assert not [s for k, s in defined if k in "DdBbCGgSs"], "writable data in generated objects"
+    exported = [s for k, s in defined if k.isupper()]
+    assert exported and all(s.startswith(f"{name}_") for s in exported), exported
+    assert not [s for _, s in defined if s.startswith("_") or "__" in s]
+
+
+def test_float_build_is_clean_under_double_promotion(tmp_path: Path) -> None:
+    _objects(ROOT / "generated" / "ets_marse", tmp_path, "-DSMC_USE_FLOAT", "-Wdouble-promotion")
+
+
+def test_step_stack_is_within_4_kib(tmp_path: Path) -> None:
+    _objects(ROOT / "generated" / "ets_marse", tmp_path)
+    usage: dict[str, int] = {}
+    for su in tmp_path.glob("*.su"):
+        for line in su.read_text().splitlines():
+            loc, size, kind = line.rsplit(None, 2)
+            assert kind == "static", line  # no variable-length frames
+            usage[loc.rsplit(":", 1)[-1]] = int(size)
+    # step's frame plus the deepest thing it calls (the fused dynamics kernel or the solver).
+    callees = [usage.get(k, 0) for k in ("ets_marse_ctrl_dyn", "solve_spd", "sig_powers")]
+    assert usage["ets_marse_step"] + max(callees) <= 4096, usage

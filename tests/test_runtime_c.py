@@ -1,0 +1,74 @@
+"""runtime_c: the CMake project builds and its C tests pass for every robot; smc_replay agrees
+with the library called from Python."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smcgen.verify.runtime import Controller, build, load
+
+from .support import ROOT, model
+
+
+@pytest.fixture(scope="module", params=["ets_marse", "puma560"])
+def build_dir(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    name = request.param
+    out = tmp_path_factory.mktemp(f"rt_{name}")
+    subprocess.run(["cmake", "-S", str(ROOT / "runtime_c"), "-B", str(out), f"-DROBOT={name}",
+                    "-DCMAKE_BUILD_TYPE=Release"], check=True, capture_output=True)
+    proc = subprocess.run(["cmake", "--build", str(out), "-j2"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
+    return out
+
+
+def test_ctest_passes(build_dir: Path) -> None:
+    proc = subprocess.run(["ctest", "--output-on-failure"], cwd=build_dir, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-6000:]
+    for name in ("api", "api_float", "api_asan_ubsan", "eigen_llt", "compiles_as_cxx",
+                 "example_loop"):
+        assert f" {name} " in proc.stdout, name
+
+
+def test_replay_matches_the_library(build_dir: Path) -> None:
+    robot = next(r for r in ("ets_marse", "puma560") if f"rt_{r}" in build_dir.name)
+    m = model(robot)
+    n = m.n
+    rng = np.random.default_rng(4)
+    q0 = 0.5 * (m.q_min + m.q_max)
+    rows = []
+    for k in range(400):
+        q = q0 + 0.01 * np.sin(0.02 * k + np.arange(n)) + 1e-5 * rng.standard_normal(n)
+        ref = (q0 + 0.01 * np.sin(0.02 * k) * np.ones(n), 0.2 * np.cos(0.02 * k) * np.ones(n),
+               np.zeros(n), np.zeros(n))
+        rows.append((q, ref))
+    csv = ",".join(f"c{i}" for i in range(5 * n)) + "\n" + "".join(
+        ",".join(repr(float(x)) for x in np.concatenate([q, *ref])) + "\n" for q, ref in rows)
+    proc = subprocess.run([str(build_dir / "smc_replay"), "--law", "sosmc"], input=csv,
+                          capture_output=True, text=True, check=True)
+    lines = proc.stdout.strip().splitlines()
+    assert lines[0].startswith("status,tau_0") and len(lines) == len(rows) + 1
+    replay = np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
+    ctrl = Controller(load(robot, n), law="sosmc")
+    ctrl.init(rows[0][0])
+    for (q, ref), got in zip(rows, replay, strict=True):
+        status, tau = ctrl.step(q, ref)
+        assert status == int(got[0])
+        assert np.array_equal(tau, got[1:])  # %.17g round-trips a double exactly
+
+
+def test_replay_rejects_a_malformed_line(build_dir: Path) -> None:
+    proc = subprocess.run([str(build_dir / "smc_replay")], input="header\n1,2,3\n",
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "line 2" in proc.stderr
+
+
+def test_build_refuses_a_robot_without_generated_code() -> None:
+    from smcgen.derive.errors import ModelError
+
+    with pytest.raises(ModelError, match="run smcgen generate first"):
+        build("no_such_robot")
