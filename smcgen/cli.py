@@ -45,6 +45,7 @@ def _load(path: str):
 
 def _write_json(path: str | None, data: dict[str, Any]) -> None:
     if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 

@@ -1,0 +1,216 @@
+"""`smcgen bench`: speed and size of the generated controller, side by side in one run.
+
+Timings are medians over interleaved rounds in one pinned process (runtime_c/bench), printed as
+ratios; nothing here is asserted. The Python reference is timed in this process right after.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from smcgen.codegen.generate import generate
+from smcgen.derive.model import RobotModel
+
+from .pinocchio_model import PinocchioDynamics, from_model
+from .reference import Gains, ReferenceController
+from .toolchain import CORTEX_M, ROOT, cmeel_prefix, compile_objects, python, robot_defines, size_of
+
+BENCH_SRC = ROOT / "runtime_c" / "bench" / "bench_main.cpp"
+
+
+def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
+    pm = from_model(model)
+    rows = [" ".join(repr(float(g)) for g in model.gravity)]
+    for i in range(1, pm.njoints):
+        pl, inertia = pm.jointPlacements[i], pm.inertias[i]
+        vals = [*pl.rotation.ravel(), *pl.translation, inertia.mass, *inertia.lever,
+                *inertia.inertia.ravel(), pm.armature[i - 1]]
+        rows.append(" ".join(repr(float(v)) for v in vals))
+    path.write_text("\n".join(rows) + "\n")
+
+
+def _build_bench(model: RobotModel, work: Path) -> dict[str, Path]:
+    prefix = cmeel_prefix()
+    inc = [f"-I{ROOT / 'runtime_c' / 'include'}", f"-I{ROOT / 'generated' / model.name}",
+           f"-I{prefix / 'include'}", "-I/usr/include/eigen3"]
+    main_obj = work / "bench_main.o"
+    # The definitions Pinocchio's CMake config exports (its joint variant needs the larger MPL
+    # limits; template instantiation links against libpinocchio_default).
+    pin_defs = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+                "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
+                "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
+    subprocess.run(["g++", "-O2", "-std=c++17", "-DNDEBUG", *pin_defs, *robot_defines(model.name),
+                    *inc,
+                    "-c", str(BENCH_SRC), "-o", str(main_obj)], check=True, capture_output=True)
+    variants = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3")}
+    exes = {}
+    for name, flags in variants.items():
+        objs = compile_objects(model.name, work / name, flags=flags)
+        exe = work / f"bench_{name}"
+        subprocess.run(["g++", str(main_obj), *map(str, objs), f"-L{prefix / 'lib'}",
+                        "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}", "-lm", "-o",
+                        str(exe)], check=True, capture_output=True)
+        exes[name] = exe
+    return exes
+
+
+def _run_bench(exes: dict[str, Path], model_file: Path, rounds: int, batch: int,
+               repeats: int) -> dict[str, dict[str, float]]:
+    """Alternate the binaries `repeats` times; median of their medians per candidate."""
+    samples: dict[str, dict[str, list[float]]] = {k: {} for k in exes}
+    for _ in range(repeats):
+        for name, exe in exes.items():
+            out = subprocess.run([str(exe), str(model_file), str(rounds), str(batch)],
+                                 check=True, capture_output=True, text=True).stdout
+            for line in out.splitlines():
+                key, value = line.split()
+                samples[name].setdefault(key, []).append(float(value))
+    return {name: {k: float(np.median(v)) for k, v in per.items()}
+            for name, per in samples.items()}
+
+
+def _python_step_ns(model: RobotModel, count: int) -> float:
+    pd = PinocchioDynamics(from_model(model))
+    ctrl = ReferenceController(model, pd, Gains.from_model(model, estimator="backward"))
+    q0 = 0.5 * (model.q_min + model.q_max)
+    ctrl.init(q0)
+    z = np.zeros(model.n)
+    times = []
+    for k in range(count):
+        q = q0 + 0.005 * np.sin(0.1 * k + np.arange(model.n))
+        t0 = time.perf_counter_ns()
+        ctrl.step(q, (q0, z, z, z))
+        times.append(time.perf_counter_ns() - t0)
+    return float(np.median(times))
+
+
+def _generate_seconds(model: RobotModel, work: Path) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([python(), "-m", "smcgen.cli", "generate", model.path, "--out",
+                    str(work / "gen")], check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def _compile_seconds(model: RobotModel, work: Path) -> tuple[float, dict[str, int]]:
+    """Serial -O2 compile of the whole folder, and -fstack-usage per function."""
+    t0 = time.perf_counter()
+    compile_objects(model.name, work / "stack", flags=("-O2", "-fstack-usage"))
+    seconds = time.perf_counter() - t0
+    stack: dict[str, int] = {}
+    for su in (work / "stack").glob("*.su"):
+        for line in su.read_text().splitlines():
+            loc, size, _ = line.rsplit(None, 2)
+            stack[loc.rsplit(":", 1)[-1]] = int(size)
+    return seconds, stack
+
+
+def _sim_speed(model: RobotModel) -> float:
+    from .simulate import make_controller, simulate
+    from .trajectory import exercise_for
+    from .world import build_world
+
+    world = build_world(model, 1)
+    t0 = time.perf_counter()
+    simulate(model, world, exercise_for(model), make_controller(model, world, "nsotsmc", "c"),
+             "nsotsmc", duration=2.0)
+    return 2.0 / (time.perf_counter() - t0)
+
+
+def cortex_m_sizes(model: RobotModel, work: Path) -> dict[str, dict[str, int]]:
+    if shutil.which("arm-none-eabi-gcc") is None:
+        return {}
+    return {target: size_of(compile_objects(model.name, work / target, cc="arm-none-eabi-gcc",
+                                            flags=("-O2", *flags)))
+            for target, flags in CORTEX_M.items()}
+
+
+def run_bench(model: RobotModel, quick: bool = False) -> dict[str, Any]:
+    rounds, batch, repeats = (30, 200, 1) if quick else (200, 500, 3)
+    with tempfile.TemporaryDirectory(prefix="smcgen-bench-") as tmp:
+        work = Path(tmp)
+        model_file = work / "model.txt"
+        _write_pinocchio_model(model, model_file)
+        exes = _build_bench(model, work)
+        timings = _run_bench(exes, model_file, rounds, batch, repeats)
+        py_ns = _python_step_ns(model, 300 if quick else 3000)
+        gen_s = _generate_seconds(model, work)
+        compile_s, stack = _compile_seconds(model, work)
+        sizes = cortex_m_sizes(model, work)
+    gen = generate(model)
+    step_flops = gen.flops("ctrl_dyn")
+    o2 = timings["O2"]
+    step_stack = stack.get(f"{model.name}_step", 0) + max(
+        stack.get(f"{model.name}_ctrl_dyn", 0), stack.get("solve_spd", 0))
+    result = {
+        "model": model.name,
+        "machine": f"{platform.processor() or platform.machine()}, {_cpu_name()}",
+        "quick": quick,
+        "step_ns": {"smcgen_c": o2["smcgen_step"], "smcgen_c_x86_64_v3":
+                    timings["O2_x86-64-v3"]["smcgen_step"], "pinocchio_cpp": o2["pinocchio_step"],
+                    "python_reference": py_ns},
+        "dynamics_ns": {"smcgen_ctrl_dyn": o2["smcgen_ctrl_dyn"],
+                        "pinocchio_crba_abaderiv": o2["pinocchio_crba_abaderiv"]},
+        "kernel_ns": {k.removeprefix("smcgen_"): v for k, v in o2.items()
+                      if k.startswith("smcgen_") and k not in ("smcgen_step",)},
+        "ratio_pinocchio_over_smcgen": o2["pinocchio_step"] / o2["smcgen_step"],
+        "ratio_python_over_smcgen": py_ns / o2["smcgen_step"],
+        "generate_s": gen_s,
+        "compile_s": compile_s,
+        "generated_c_bytes": gen.total_bytes,
+        "step_flops": step_flops,
+        "kernel_flops": {k.name: k.flops for k in gen.kernels},
+        "max_stack_bytes": step_stack,
+        "stack_bytes": dict(sorted(stack.items())),
+        "cortex_m": sizes,
+        "sim_seconds_per_wall_second": _sim_speed(model),
+    }
+    print(markdown(result))
+    return result
+
+
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"
+
+
+def markdown(r: dict[str, Any]) -> str:
+    s, d = r["step_ns"], r["dynamics_ns"]
+    lines = [f"Benchmark of {r['model']} on {r['machine']}" + (" (quick mode)" if r["quick"] else ""),
+             "", "| what | figure |", "|---|---|",
+             f"| controller step, generated C, -O2 | {s['smcgen_c']:.0f} ns |",
+             f"| controller step, generated C, -O2 -march=x86-64-v3 | {s['smcgen_c_x86_64_v3']:.0f} ns |",
+             f"| same law by hand with Pinocchio C++ (crba + computeABADerivatives) | {s['pinocchio_cpp']:.0f} ns |",
+             f"| same law, Python reference (numpy + Pinocchio bindings) | {s['python_reference'] / 1000:.1f} us |",
+             f"| ratio Pinocchio C++ / smcgen | {r['ratio_pinocchio_over_smcgen']:.1f}x |",
+             f"| ratio Python / smcgen | {r['ratio_python_over_smcgen']:.0f}x |",
+             f"| M0 + df/dt: smcgen ctrl_dyn / Pinocchio crba + ABA derivatives | {d['smcgen_ctrl_dyn']:.0f} ns / {d['pinocchio_crba_abaderiv']:.0f} ns |",
+             f"| kernels (ns) | {', '.join(f'{k} {v:.0f}' for k, v in r['kernel_ns'].items())} |",
+             f"| step flops (M0 + df/dt kernel, counted) | {r['step_flops']} |",
+             f"| generation (fresh process, derive + emit) | {r['generate_s']:.2f} s |",
+             f"| compile of generated/{r['model']} at -O2 (serial) | {r['compile_s']:.2f} s |",
+             f"| generated C | {r['generated_c_bytes'] / 1024:.1f} KiB |",
+             f"| stack of step (+ deepest callee) | {r['max_stack_bytes']} B |",
+             f"| closed-loop simulation speed | {r['sim_seconds_per_wall_second']:.2f} simulated s per s |"]
+    for target, sz in r["cortex_m"].items():
+        lines.append(f"| {target} .text/.data/.bss | {sz['text']}/{sz['data']}/{sz['bss']} B |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from smcgen.derive.model import load_model
+
+    print(json.dumps(run_bench(load_model(ROOT / "models" / "ets_marse.toml"), quick=True)))
