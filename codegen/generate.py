@@ -11,7 +11,7 @@ import os
 import shutil
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import jinja2
@@ -22,7 +22,7 @@ from smcgen.derive.model import RobotModel
 from smcgen import __version__
 
 from .c.config import CConfig
-from .c.printer import print_function
+from .c.printer import PrintedFunction, print_function
 from .differentiator import design_lowpass
 
 _TEMPLATES = Path(__file__).parent / "c" / "templates"
@@ -56,6 +56,23 @@ class Generated:
         return next(k.flops for k in self.kernels if k.name == name)
 
 
+# df/dt needs M0 (its LDL^T factors) anyway, so it costs what the fused controller kernel costs:
+# it is printed as a view of ctrl_dyn's output (which holds M0, then df/dt) rather than as a
+# second copy of the same 40 KB of code.
+VIEWS: dict[str, tuple[str, Callable[[int], int]]] = {"dfdt": ("ctrl_dyn", lambda n: n * n)}
+
+
+def _view(cfg: CConfig, source: Kernel, offset: int, size: int) -> PrintedFunction:
+    body = "\n".join([
+        f"  {cfg.real} all[{source.out_size}];",
+        "  int i;",
+        f"  {source.symbol}({', '.join(source.inputs)}, all);",
+        f"  for (i = 0; i < {size}; ++i) out[i] = all[{offset} + i];",
+    ])
+    return PrintedFunction(body=body, locals_count=0, flops=source.flops,
+                           transcendentals=source.transcendentals)
+
+
 def _env() -> jinja2.Environment:
     return jinja2.Environment(loader=jinja2.FileSystemLoader(str(_TEMPLATES)),
                               undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
@@ -81,14 +98,22 @@ def generate(model: RobotModel, progress: Callable[[str], None] | None = None) -
     for name, (inputs, doc) in QUANTITIES.items():
         step(f"printing {name}")
         fn = dyn.function(name)
-        printed = print_function(fn, list(inputs), cfg)
         size = fn.sparsity_out(0).numel()
+        printed = (PrintedFunction("", 0, 0, 0) if name in VIEWS
+                   else print_function(fn, list(inputs), cfg))
         eigen_out = {n * n: "Matrix", n: "Vector", 16 * n: "Poses"}.get(size, "Vector")
         kernels.append(Kernel(name=name, symbol=cfg.symbol(name), file=f"{model.name}_{name}.c",
                               doc=doc, inputs=inputs, out_size=size, eigen_out=eigen_out,
                               body=printed.body, flops=printed.flops,
                               transcendentals=printed.transcendentals,
                               locals=printed.locals_count))
+    by_name = {k.name: k for k in kernels}
+    for i, k in enumerate(kernels):
+        if k.name in VIEWS:
+            source, offset = VIEWS[k.name]
+            view = _view(cfg, by_name[source], offset(n), k.out_size)
+            kernels[i] = replace(k, body=view.body, flops=view.flops,
+                                 transcendentals=view.transcendentals, locals=0)
     c = model.controller
     lp = design_lowpass(c.lowpass_cutoff_hz, c.lowpass_damping, c.sample_time)
     estimator = {"backward": f"{cfg.upper}_ESTIMATOR_BACKWARD",

@@ -59,7 +59,8 @@ def _structs(n: int, real: type) -> tuple[type, type, type]:
         _fields_ = [("gains", Gains), ("q_prev", real * n), ("vraw_prev", real * n),
                     ("filt", real * (6 * n)), ("a_prev", real * n), ("dp_prev", real * n),
                     ("dp_prev2", real * n), ("u", real * n), ("tau", real * n),
-                    ("dh_hat", real * n), ("rho", real * n), ("steps", ctypes.c_ulong),
+                    ("dh_hat", real * n), ("rho", real * n), ("inv_td", real),
+                    ("inv_phi", real * n), ("inv_beta_phi", real * n), ("steps", ctypes.c_ulong),
                     ("initialized", ctypes.c_int)]
 
     return Gains, Reference, State

@@ -2,23 +2,27 @@
 
 Why not CasADi's own code generator: its `casadi_real=float` output still calls double `sin`
 and prints unsuffixed literals (so -Wdouble-promotion fails), and its SX code declares every
-intermediate as a fresh local. Here every value lives in one of the Function's `sz_w()` work
-slots — CasADi's own live-range reuse — printed as scalar locals, literals go through the robot's
-`R()` macro and math through its `SIN()/COS()/SQRT()` macros, so one source serves double and
-float. Inputs and constants are never copied: their uses print the input element or literal.
+intermediate as a local of its own. Here literals go through the robot's `R()` macro and math
+through its `SIN()/COS()/SQRT()` macros, so one source serves double and float, and a value used
+once is written into the expression that uses it instead of a temporary (kept short enough to
+read). Evaluation order is exactly CasADi's: every operand that is itself a sum (or product) is
+parenthesised on the right, so no floating-point operation is re-associated.
 """
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 
 import casadi as ca
 
 from .config import CConfig
 
-_BINARY = {ca.OP_ADD: "+", ca.OP_SUB: "-", ca.OP_MUL: "*", ca.OP_DIV: "/"}
+_BINARY = {ca.OP_ADD: ("+", 1), ca.OP_SUB: ("-", 1), ca.OP_MUL: ("*", 2), ca.OP_DIV: ("/", 2)}
 _CALL1 = {ca.OP_SIN: "SIN", ca.OP_COS: "COS", ca.OP_SQRT: "SQRT", ca.OP_FABS: "FABS"}
 _FLOPS = {ca.OP_ADD, ca.OP_SUB, ca.OP_MUL, ca.OP_DIV, ca.OP_NEG, ca.OP_SQ, ca.OP_TWICE, ca.OP_INV}
+_ATOM, _UNARY = 4, 3
+MAX_INLINE_CHARS = 72  # an expression longer than this gets a temporary of its own
 
 
 @dataclass(frozen=True)
@@ -39,53 +43,74 @@ def literal(value: float, cfg: CConfig) -> str:
     return f"(-{body})" if text.startswith("-") else body
 
 
+def _paren(expr: tuple[str, int], needed: int) -> str:
+    text, prec = expr
+    return text if prec >= needed else f"({text})"
+
+
 def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
                    output_name: str = "out") -> PrintedFunction:
     """Straight-line C for a single-output SX Function with dense output."""
     if fn.n_out() != 1 or not fn.sparsity_out(0).is_dense():
         raise ValueError(f"{fn.name()}: expected one dense output")
-    ref: dict[int, str] = {}
+    count = fn.n_instructions()
+    # SSA: value k is what instruction k writes; slot -> current value while scanning.
+    ops = [fn.instruction_id(k) for k in range(count)]
+    slot_value: dict[int, int] = {}
+    operands: list[list[int]] = []
+    for k in range(count):
+        args = fn.instruction_input(k) if ops[k] not in (ca.OP_INPUT, ca.OP_CONST) else []
+        operands.append([slot_value[a] for a in args])
+        if ops[k] != ca.OP_OUTPUT:
+            slot_value[fn.instruction_output(k)[0]] = k
+    uses = Counter(v for vs in operands for v in vs)
+    for k in range(count):  # SQ and TWICE print their operand twice: it needs a name
+        if ops[k] in (ca.OP_SQ, ca.OP_TWICE):
+            uses[operands[k][0]] += 1
+
+    expr: dict[int, tuple[str, int]] = {}
     lines: list[str] = []
-    written: set[int] = set()
+    names: list[str] = []
     flops = transcendentals = 0
-    for k in range(fn.n_instructions()):
-        op = fn.instruction_id(k)
-        args = fn.instruction_input(k)
-        res = fn.instruction_output(k)
+    for k in range(count):
+        op = ops[k]
         if op == ca.OP_INPUT:
-            ref[res[0]] = f"{input_names[args[0]]}[{args[1]}]"
+            i, nz = fn.instruction_input(k)
+            expr[k] = (f"{input_names[i]}[{nz}]", _ATOM)
             continue
         if op == ca.OP_CONST:
-            ref[res[0]] = literal(fn.instruction_constant(k), cfg)
+            expr[k] = (literal(fn.instruction_constant(k), cfg), _ATOM)  # "(-R(x))" if negative
             continue
+        a = [expr[v] for v in operands[k]]
         if op == ca.OP_OUTPUT:
-            lines.append(f"{output_name}[{res[1]}] = {ref[args[0]]};")
+            lines.append(f"{output_name}[{fn.instruction_output(k)[1]}] = {a[0][0]};")
             continue
-        a = [ref[i] for i in args]
         if op in _BINARY:
-            rhs = f"{a[0]} {_BINARY[op]} {a[1]}"
+            sym, prec = _BINARY[op]
+            # Left operand of equal precedence needs no parentheses ((a + b) + c); the right
+            # one always does, so a - (b - c) and a + (b + c) keep CasADi's order.
+            value = (f"{_paren(a[0], prec)} {sym} {_paren(a[1], prec + 1)}", prec)
         elif op == ca.OP_NEG:
-            rhs = f"-{a[0]}"
+            value = (f"-{_paren(a[0], _ATOM)}", _UNARY)
         elif op == ca.OP_SQ:
-            rhs = f"{a[0]} * {a[0]}"
+            value = (f"{_paren(a[0], 3)} * {_paren(a[0], 3)}", 2)
         elif op == ca.OP_TWICE:
-            rhs = f"{a[0]} + {a[0]}"
+            value = (f"{_paren(a[0], 2)} + {_paren(a[0], 2)}", 1)
         elif op == ca.OP_INV:
-            rhs = f"{literal(1.0, cfg)} / {a[0]}"
+            value = (f"{literal(1.0, cfg)} / {_paren(a[0], 3)}", 2)
         elif op in _CALL1:
-            rhs = f"{cfg.macro(_CALL1[op])}({a[0]})"
+            value = (f"{cfg.macro(_CALL1[op])}({a[0][0]})", _ATOM)
             transcendentals += 1
         else:
             raise ValueError(f"{fn.name()}: CasADi operation {op} has no C printing yet")
         flops += op in _FLOPS
-        out = res[0]
-        lines.append(f"w{out} = {rhs};")
-        written.add(out)
-        ref[out] = f"w{out}"
-    decl = []
-    names = [f"w{i}" for i in sorted(written)]
-    for i in range(0, len(names), 12):
-        decl.append(f"{cfg.real} {', '.join(names[i:i + 12])};")
-    body = "\n".join("  " + line for line in decl + lines)
+        if uses[k] == 1 and len(value[0]) <= MAX_INLINE_CHARS:
+            expr[k] = value
+        else:
+            name = f"t{len(names)}"
+            names.append(name)
+            lines.append(f"{cfg.real} {name} = {value[0]};")
+            expr[k] = (name, _ATOM)
+    body = "\n".join("  " + line for line in lines)
     return PrintedFunction(body=body, locals_count=len(names), flops=flops,
                            transcendentals=transcendentals)

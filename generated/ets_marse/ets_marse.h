@@ -123,6 +123,9 @@ typedef struct {
   ets_marse_real tau[ETS_MARSE_N];        /* last applied torque, N m */
   ets_marse_real dh_hat[ETS_MARSE_N];     /* last TDE estimate dH/dt, for logging */
   ets_marse_real rho[ETS_MARSE_N];        /* last sliding variable (9), for logging */
+  ets_marse_real inv_td;                /* derived from the gains: 1/td, 1/phi, 1/(beta phi) */
+  ets_marse_real inv_phi[ETS_MARSE_N];
+  ets_marse_real inv_beta_phi[ETS_MARSE_N];
   unsigned long steps;
   int initialized;
 } ets_marse_state;

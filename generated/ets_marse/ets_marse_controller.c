@@ -162,11 +162,22 @@ int ets_marse_reset(ets_marse_state *s, const real q0[N]) {
   return saturated ? ETS_MARSE_SATURATED : ETS_MARSE_OK;
 }
 
+/* Reciprocals of the gains, so a step multiplies instead of dividing. */
+static void derive_constants(ets_marse_state *s) {
+  int i;
+  s->inv_td = R(1.0) / s->gains.td;
+  for (i = 0; i < N; ++i) {
+    s->inv_phi[i] = R(1.0) / s->gains.phi[i];
+    s->inv_beta_phi[i] = R(1.0) / (s->gains.beta[i] * s->gains.phi[i]);
+  }
+}
+
 int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains, const real q0[N]) {
   if (!s || !gains || !q0) return ETS_MARSE_ERR_NULL;
   s->initialized = 0;
   if (!gains_valid(gains)) return ETS_MARSE_ERR_BAD_GAINS;
   s->gains = *gains;
+  derive_constants(s);
   return ets_marse_reset(s, q0);
 }
 
@@ -174,6 +185,7 @@ int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains) {
   if (!s || !gains) return ETS_MARSE_ERR_NULL;
   if (!gains_valid(gains)) return ETS_MARSE_ERR_BAD_GAINS;
   s->gains = *gains;
+  derive_constants(s);
   return ETS_MARSE_OK;
 }
 
@@ -203,6 +215,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   real v[N], a[N], vraw[N], filt[6 * N], dyn[N * N + N], u[N], dh[N], rho[N], t[N], ts[N];
   const real *M = dyn;
   const real *dfdt = dyn + N * N;
+  real inv_td;
   int i, j, saturated = 0;
   if (!tau) return ETS_MARSE_ERR_NULL;
   if (!s || !s->initialized) {
@@ -212,6 +225,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   for (i = 0; i < N; ++i) tau[i] = s->tau[i];
   if (!q || !ref) return ETS_MARSE_ERR_NULL;
   g = &s->gains;
+  inv_td = s->inv_td;
   if (!all_finite(q, N) || (qd && !all_finite(qd, N)) || !all_finite(ref->q, N) ||
       !all_finite(ref->qd, N) || !all_finite(ref->qdd, N) || !all_finite(ref->qddd, N))
     return ETS_MARSE_ERR_NONFINITE;
@@ -219,7 +233,9 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
    * difference), optionally both low-passed. known[i]: E[df/dt + dU] of the TDE (14). */
   for (i = 0; i < N; ++i) {
-    const real araw = ((vraw[i] = qd ? qd[i] : (q[i] - s->q_prev[i]) / g->td) - s->vraw_prev[i]) / g->td;
+    real araw;
+    vraw[i] = qd ? qd[i] : (q[i] - s->q_prev[i]) * inv_td;
+    araw = (vraw[i] - s->vraw_prev[i]) * inv_td;
     real known = qd ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
     if (g->estimator == ETS_MARSE_ESTIMATOR_LOWPASS) {
       v[i] = lowpass(s->filt + 6 * i, vraw[i], filt + 6 * i);
@@ -230,7 +246,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
       a[i] = araw;
       for (j = 0; j < 6; ++j) filt[6 * i + j] = s->filt[6 * i + j];
     }
-    dh[i] = (a[i] - s->a_prev[i]) / g->td - known; /* (14) */
+    dh[i] = (a[i] - s->a_prev[i]) * inv_td - known; /* (14) */
   }
 
   ets_marse_ctrl_dyn(q, v, a, dyn);
@@ -247,11 +263,11 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
       sig_powers(mu2, g->beta[i], &pb, &p2b);
       rho[i] = mu1 + g->phi[i] * pb;                               /* (9) */
       dui = -dfdt[i] - dh[i] + ref->qddd[i] - g->lambda[i] * dde
-            - p2b / (g->beta[i] * g->phi[i]) - g->k[i] * sign_of(rho[i]);   /* (16) */
+            - p2b * s->inv_beta_phi[i] - g->k[i] * sign_of(rho[i]);         /* (16) */
     } else {
       rho[i] = mu1 + g->phi[i] * mu2;
       dh[i] = R(0.0);
-      dui = -dfdt[i] + ref->qddd[i] - g->lambda[i] * dde - mu2 / g->phi[i]
+      dui = -dfdt[i] + ref->qddd[i] - g->lambda[i] * dde - mu2 * s->inv_phi[i]
             - g->k[i] * sign_of(rho[i]);
     }
     u[i] = s->u[i] + g->td * dui;
@@ -273,7 +289,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
     for (j = 0; j < 6; ++j) s->filt[6 * i + j] = filt[6 * i + j];
     s->a_prev[i] = a[i];
     s->dp_prev2[i] = s->dp_prev[i];
-    s->dp_prev[i] = dfdt[i] + (u[i] - s->u[i]) / g->td; /* df/dt + dU as applied */
+    s->dp_prev[i] = dfdt[i] + (u[i] - s->u[i]) * inv_td; /* df/dt + dU as applied */
     s->u[i] = u[i];
     s->tau[i] = ts[i];
     s->dh_hat[i] = dh[i];

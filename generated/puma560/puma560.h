@@ -123,6 +123,9 @@ typedef struct {
   puma560_real tau[PUMA560_N];        /* last applied torque, N m */
   puma560_real dh_hat[PUMA560_N];     /* last TDE estimate dH/dt, for logging */
   puma560_real rho[PUMA560_N];        /* last sliding variable (9), for logging */
+  puma560_real inv_td;                /* derived from the gains: 1/td, 1/phi, 1/(beta phi) */
+  puma560_real inv_phi[PUMA560_N];
+  puma560_real inv_beta_phi[PUMA560_N];
   unsigned long steps;
   int initialized;
 } puma560_state;
