@@ -1,0 +1,33 @@
+/* Runs the controller along a recorded run on the target and prints every torque, so the host
+ * can compare the target's arithmetic and C library with its own. The run is in recorded_run.h
+ * (written by smcgen.verify.cortexm): RUN_STEPS samples of q (N), then q_d, qd_d, qdd_d, qddd_d. */
+#include <stdio.h>
+
+#include "recorded_run.h"
+#include "smc_robot.h"
+
+int main(void) {
+  smc_gains g;
+  smc_state s;
+  smc_reference ref;
+  smc_real q[SMC_N], tau[SMC_N];
+  int k, i, status;
+  SMC(default_gains)(&g);
+  g.law = RUN_LAW;
+  for (k = 0; k < RUN_STEPS; ++k) {
+    const double *row = run_data[k];
+    for (i = 0; i < SMC_N; ++i) {
+      q[i] = (smc_real)row[i];
+      ref.q[i] = (smc_real)row[SMC_N + i];
+      ref.qd[i] = (smc_real)row[2 * SMC_N + i];
+      ref.qdd[i] = (smc_real)row[3 * SMC_N + i];
+      ref.qddd[i] = (smc_real)row[4 * SMC_N + i];
+    }
+    if (k == 0 && SMC(init)(&s, &g, q) < 0) return 1;
+    status = SMC(step)(&s, q, 0, &ref, tau);
+    printf("%d", status);
+    for (i = 0; i < SMC_N; ++i) printf(" %.17g", (double)tau[i]);
+    printf("\n");
+  }
+  return 0;
+}

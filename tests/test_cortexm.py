@@ -1,0 +1,69 @@
+"""The controller proved on the target's instruction set and C library: Cortex-M7 (double FPU)
+and Cortex-M4F (float) builds under QEMU reproduce the host's torques along a recorded run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smcgen.verify import cortexm
+from smcgen.verify.checks import FLOAT_TOL, STEP_TOL
+from smcgen.verify.runtime import Controller, load
+from smcgen.verify.simulate import make_controller, simulate
+from smcgen.verify.trajectory import exercise_for
+from smcgen.verify.world import build_world
+
+from .support import model
+
+pytestmark = pytest.mark.skipif(not cortexm.available(), reason="run ./setup.sh (arm toolchain)")
+STEPS = 400
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray, dict]:
+    m = model("ets_marse")
+    world = build_world(m, 1)
+    rows: list[np.ndarray] = []
+    simulate(m, world, exercise_for(m), make_controller(m, world, "nsotsmc", "c"), "nsotsmc",
+             duration=STEPS * m.controller.sample_time,
+             observer=lambda k, q, ref, status, tau: rows.append(np.concatenate([q, *ref])))
+    data = np.array(rows)
+    work = tmp_path_factory.mktemp("cortexm")
+    header = work / "recorded_run.h"
+    cortexm.write_run(header, data, law=0)
+    host = {}
+    for precision in ("double", "float"):
+        ctrl = Controller(load(m.name, m.n, precision))
+        taus = []
+        for k, row in enumerate(data):
+            q = row[: m.n]
+            if k == 0:
+                ctrl.init(q)
+            taus.append(ctrl.step(q, tuple(row[m.n * i: m.n * (i + 1)] for i in range(1, 5)))[1])
+        host[precision] = np.array(taus)
+    return header, data, host
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    err = np.linalg.norm(a - b, axis=1)
+    scale = np.linalg.norm(b, axis=1)
+    return float(np.max(err / np.maximum(scale, 1e-3 * scale.max())))
+
+
+@pytest.mark.parametrize("target, precision, tol", [
+    ("cortex-m7", "double", STEP_TOL), ("cortex-m7", "float", FLOAT_TOL),
+    ("cortex-m4f", "float", FLOAT_TOL)])
+def test_target_matches_host(recorded: tuple, tmp_path: Path, target: str, precision: str,
+                             tol: float) -> None:
+    header, data, host = recorded
+    elf, sizes = cortexm.build_replay("ets_marse", target, header, tmp_path, precision)
+    out = cortexm.run_qemu(elf, target)
+    assert out.shape == (STEPS, 8)
+    assert np.all(out[:, 0] >= 0)
+    err = _rel(out[:, 1:], host[precision])
+    print(f"{target} {precision}: .text {sizes['text']} B, max relative torque error vs host "
+          f"{err:.2e}")
+    assert err <= tol
+    assert sizes["data"] == 0 and sizes["bss"] == 0  # no writable globals on the target either
