@@ -9,6 +9,12 @@ Formulations (DESIGN.md lists the measured costs):
   M0 df/dt = -(d/dt)(C0 qd + G0) - (dM0/dt) f, the formula of DESIGN.md.
 - C0 from the Christoffel symbols, assembled from two Jacobian products of M0:
   C0 = 1/2 (dM0/dt + J - J^T) with J = d(M0 qd)/dq (qd held), so dM0/dt = C0 + C0^T.
+
+Every expression is built over c = cos(q) and s = sin(q) as symbols of their own, and derivatives
+with respect to q go through them (dc = -s dq, ds = c dq). Differentiating sin(q) directly would
+create a fresh cos(q) node per use (SX does not share them), and C compilers may not merge libm
+calls (errno): the kernels would call sin/cos four times as often. c and s are replaced by
+cos(q), sin(q) once, when a Function is made.
 """
 
 from __future__ import annotations
@@ -34,10 +40,10 @@ def _skew(v: ca.SX) -> ca.SX:
                       ca.horzcat(-v[1], v[0], 0))
 
 
-def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
+def rnea(chain: Chain, c: ca.SX, s: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
     """Joint torques tau = M0 qdd + C0 qd + G0 (armature included), Newton-Euler in joint frames."""
-    n = q.numel()
-    Rs = joint_rotations(chain, q)
+    n = qd.numel()
+    Rs = joint_rotations(chain, c, s)
     w = ca.SX.zeros(3)
     wd = ca.SX.zeros(3)
     # The base accelerates upwards at -g: gravity acts on every body without a separate term.
@@ -72,10 +78,10 @@ def rnea(chain: Chain, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) ->
     return ca.vertcat(*tau)
 
 
-def crba(chain: Chain, q: ca.SX) -> ca.SX:
+def crba(chain: Chain, c: ca.SX, s: ca.SX) -> ca.SX:
     """Joint-space inertia M0(q) by composite bodies (mass, first moment, inertia about origin)."""
-    n = q.numel()
-    Rs = joint_rotations(chain, q)
+    n = c.numel()
+    Rs = joint_rotations(chain, c, s)
     mass = [ca.SX(chain.mass[i]) for i in range(n)]
     h = [ca.SX(ca.DM(chain.mass[i] * chain.com[i])) for i in range(n)]
     # Rotational inertia about the joint-frame origin (parallel-axis theorem, numeric).
@@ -175,58 +181,68 @@ class Dynamics:
         self.q = ca.SX.sym("q", n)
         self.qd = ca.SX.sym("qd", n)
         self.qdd = ca.SX.sym("qdd", n)
+        self.c = ca.SX.sym("c", n)  # cos(q)
+        self.s = ca.SX.sym("s", n)  # sin(q)
         self._cache: dict[str, ca.SX] = {}
 
     @property
     def symbols(self) -> dict[str, ca.SX]:
         return {"q": self.q, "qd": self.qd, "qdd": self.qdd}
 
-    def _rnea(self, q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
-        return rnea(self.chain, q, qd, qdd, gravity)
+    def _rnea(self, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
+        return rnea(self.chain, self.c, self.s, qd, qdd, gravity)
+
+    def d_dt(self, expr: ca.SX, along_qdd: bool = False) -> ca.SX:
+        """Time derivative along q' = qd (and qd' = qdd if along_qdd), through c and s."""
+        x = [self.c, self.s] + ([self.qd] if along_qdd else [])
+        dx = [-self.s * self.qd, self.c * self.qd] + ([self.qdd] if along_qdd else [])
+        return ca.jtimes(expr, ca.vertcat(*x), ca.vertcat(*dx))
+
+    def d_dq(self, expr: ca.SX) -> ca.SX:
+        """Jacobian with respect to q, through c and s: one forward seed per joint."""
+        seeds = ca.vertcat(ca.diag(-self.s), ca.diag(self.c))
+        return ca.jtimes(expr, ca.vertcat(self.c, self.s), seeds)
 
     def _free_accel(self, M: ca.SX) -> tuple[LDLT, ca.SX]:
         zero = ca.SX.zeros(self.model.n)
         factors = LDLT.factor(M)
-        return factors, factors.solve(-self._rnea(self.q, self.qd, zero))
+        return factors, factors.solve(-self._rnea(self.qd, zero))
 
     def _dfdt(self, factors: LDLT, f: ca.SX) -> ca.SX:
         # Directional derivative of RNEA(q, qd, a) along (qd, qdd) with a a free symbol, then a = f.
         a = ca.SX.sym("a", self.model.n)
-        x = ca.vertcat(self.q, self.qd)
-        dx = ca.vertcat(self.qd, self.qdd)
-        drnea = ca.jtimes(self._rnea(self.q, self.qd, a), x, dx)
-        drnea = ca.substitute(drnea, a, f)
+        drnea = ca.substitute(self.d_dt(self._rnea(self.qd, a), along_qdd=True), a, f)
         return factors.solve(-drnea)
 
     def expr(self, name: str) -> ca.SX:
         if name in self._cache:
             return self._cache[name]
-        q, qd, qdd = self.q, self.qd, self.qdd
+        qd = self.qd
         n = self.model.n
         zero = ca.SX.zeros(n)
         if name == "M0":
-            out = crba(self.chain, q)
+            out = crba(self.chain, self.c, self.s)
         elif name == "G0":
-            out = self._rnea(q, zero, zero)
+            out = self._rnea(zero, zero)
         elif name == "C0qd":
-            out = self._rnea(q, qd, zero, gravity=False)
+            out = self._rnea(qd, zero, gravity=False)
         elif name == "dM0dt":
-            out = ca.jtimes(self.expr("M0"), q, qd)
+            out = self.d_dt(self.expr("M0"))
         elif name == "C0":
-            M = self.expr("M0")
-            J = ca.jacobian(ca.mtimes(M, qd), q)
+            J = self.d_dq(ca.mtimes(self.expr("M0"), qd))
             out = 0.5 * (self.expr("dM0dt") + J - J.T)
         elif name == "dC0dt":
-            out = ca.jtimes(self.expr("C0"), ca.vertcat(q, qd), ca.vertcat(qd, qdd))
+            out = self.d_dt(self.expr("C0"), along_qdd=True)
         elif name == "dG0dt":
-            out = ca.jtimes(self.expr("G0"), q, qd)
+            out = self.d_dt(self.expr("G0"))
         elif name == "f":
             out = self._free_accel(self.expr("M0"))[1]
         elif name == "dfdt":
             factors, f = self._free_accel(self.expr("M0"))
             out = self._dfdt(factors, f)
         elif name == "fk":
-            out = ca.vertcat(*[ca.reshape(T, 16, 1) for T in forward_kinematics(self.chain, q)])
+            out = ca.vertcat(*[ca.reshape(T, 16, 1)
+                               for T in forward_kinematics(self.chain, self.c, self.s)])
         elif name == "ctrl_dyn":
             M = self.expr("M0")
             factors, f = self._free_accel(M)
@@ -239,7 +255,8 @@ class Dynamics:
     def function(self, name: str) -> ca.Function:
         inputs, _ = QUANTITIES[name]
         syms = self.symbols
-        expr = self.expr(name)
+        expr = ca.substitute(self.expr(name), ca.vertcat(self.c, self.s),
+                             ca.vertcat(ca.cos(self.q), ca.sin(self.q)))
         return ca.Function(name, [syms[s] for s in inputs], [ca.densify(expr)],
                            list(inputs), ["out"])
 

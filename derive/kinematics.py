@@ -107,20 +107,18 @@ def rot_z_sx(c: ca.SX, s: ca.SX) -> ca.SX:
     return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
 
 
-def joint_rotations(chain: Chain, q: ca.SX) -> list[ca.SX]:
-    """R_i: parent joint frame -> joint frame i (x_parent = R_i x_i), constants folded in."""
-    out = []
-    for i, pl in enumerate(chain.placements):
-        out.append(ca.mtimes(ca.DM(pl.R), rot_z_sx(ca.cos(q[i]), ca.sin(q[i]))))
-    return out
+def joint_rotations(chain: Chain, c: ca.SX, s: ca.SX) -> list[ca.SX]:
+    """R_i: parent joint frame -> joint frame i (x_parent = R_i x_i), constants folded in.
+    c, s stand for cos(q), sin(q) (see dynamics.py: why they are symbols of their own)."""
+    return [ca.mtimes(ca.DM(pl.R), rot_z_sx(c[i], s[i])) for i, pl in enumerate(chain.placements)]
 
 
-def forward_kinematics(chain: Chain, q: ca.SX) -> list[ca.SX]:
+def forward_kinematics(chain: Chain, c: ca.SX, s: ca.SX) -> list[ca.SX]:
     """4x4 base-frame poses of every DH link frame."""
     R = ca.SX.eye(3)
     p = ca.SX.zeros(3)
     poses = []
-    for i, Ri in enumerate(joint_rotations(chain, q)):
+    for i, Ri in enumerate(joint_rotations(chain, c, s)):
         p = p + ca.mtimes(R, ca.DM(chain.placements[i].p))
         R = ca.mtimes(R, Ri)
         B = chain.to_link[i]

@@ -72,7 +72,7 @@ def _run_bench(exes: dict[str, Path], model_file: Path, rounds: int, batch: int,
             out = subprocess.run([str(exe), str(model_file), str(rounds), str(batch)],
                                  check=True, capture_output=True, text=True).stdout
             for line in out.splitlines():
-                key, value = line.split()
+                key, value = line.split()  # one "name figure" per line
                 samples[name].setdefault(key, []).append(float(value))
     return {name: {k: float(np.median(v)) for k, v in per.items()}
             for name, per in samples.items()}
@@ -161,6 +161,7 @@ def run_bench(model: RobotModel, quick: bool = False) -> dict[str, Any]:
                         "pinocchio_crba_abaderiv": o2["pinocchio_crba_abaderiv"]},
         "kernel_ns": {k.removeprefix("smcgen_"): v for k, v in o2.items()
                       if k.startswith("smcgen_") and k not in ("smcgen_step",)},
+        "step_saturated_share": o2["saturated_share"],
         "ratio_pinocchio_over_smcgen": o2["pinocchio_step"] / o2["smcgen_step"],
         "ratio_python_over_smcgen": py_ns / o2["smcgen_step"],
         "generate_s": gen_s,

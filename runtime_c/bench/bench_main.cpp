@@ -101,8 +101,9 @@ int main(int argc, char** argv) {
   const pinocchio::Model model = load_model(argv[1]);
   const int rounds = std::atoi(argv[2]), batch = std::atoi(argv[3]);
 
-  // A rotating set of states along a smooth closed path (velocities of ~2 rad/s, as in use,
-  // so neither controller saturates), with random postures for the kernels.
+  // A rotating set of states: a small periodic motion about a random posture, tracked exactly
+  // by the reference, so neither controller saturates (the operating point of a hold); the
+  // kernels get random velocities and accelerations.
   std::mt19937 gen(3);
   std::uniform_real_distribution<double> uq(0.2, 1.0), uv(-1.0, 1.0);
   constexpr int S = 64;
@@ -113,11 +114,10 @@ int main(int argc, char** argv) {
   for (int s = 0; s < S; ++s) {
     const double ph = 2 * M_PI * s / S;
     for (int i = 0; i < N; ++i) {
-      qs[s][i] = q0[i] + 0.005 * std::sin(ph + i);
+      qs[s][i] = q0[i] + 2e-5 * std::sin(ph + i);
       vs[s][i] = uv(gen); as[s][i] = 10 * uv(gen);
-      refs[s].q[i] = q0[i] + 0.005 * std::sin(ph + i + 0.1);
-      refs[s].qd[i] = 0.005 * std::cos(ph + i) * 2 * M_PI / (S * 5e-4);
-      refs[s].qdd[i] = 0; refs[s].qddd[i] = 0;
+      refs[s].q[i] = qs[s][i];
+      refs[s].qd[i] = refs[s].qdd[i] = refs[s].qddd[i] = 0;
     }
   }
   smc_gains g;
@@ -158,6 +158,9 @@ int main(int argc, char** argv) {
       c.ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / batch);
     }
   }
+  int saturated = 0;
+  for (int s = 0; s < S; ++s) saturated += SMC(step)(&st, qs[s].data(), nullptr, &refs[s], out) == SMC_C(SATURATED);
+  std::printf("saturated_share %.3f\n", saturated / double(S));
   for (auto& c : cands) {
     std::nth_element(c.ns.begin(), c.ns.begin() + c.ns.size() / 2, c.ns.end());
     std::printf("%s %.1f\n", c.name, c.ns[c.ns.size() / 2]);

@@ -1,0 +1,100 @@
+/* libFuzzer target for the generated controller and kernels (clang -fsanitize=fuzzer,address,
+ * undefined). The input is read as raw doubles, so NaN, infinities, subnormals and huge values
+ * all occur. Properties, checked on every input:
+ *   - every torque written is finite and within the limits, whatever the input;
+ *   - a non-finite input gives ERR_NONFINITE and leaves the torque at its last valid value;
+ *   - finite positions within the limits give finite kernel outputs. */
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "smc_robot.h"
+
+static const double q_min[SMC_N] = SMC_FUZZ_Q_MIN;
+static const double q_max[SMC_N] = SMC_FUZZ_Q_MAX;
+
+static size_t take(const uint8_t **data, size_t *size, double *out, size_t count) {
+  size_t i, got = 0;
+  for (i = 0; i < count; ++i) {
+    if (*size >= sizeof(double)) {
+      memcpy(&out[i], *data, sizeof(double));
+      *data += sizeof(double);
+      *size -= sizeof(double);
+      ++got;
+    } else {
+      out[i] = 0.0;
+    }
+  }
+  return got;
+}
+
+static int finite_all(const double *x, int n) {
+  int i;
+  for (i = 0; i < n; ++i)
+    if (!isfinite(x[i])) return 0;
+  return 1;
+}
+
+static void check_torque(const smc_gains *g, const double *tau) {
+  int i;
+  for (i = 0; i < SMC_N; ++i)
+    if (!isfinite(tau[i]) || fabs(tau[i]) > g->tau_max[i]) abort();
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
+  smc_gains g;
+  smc_state s;
+  smc_reference ref;
+  double q[SMC_N], qd[SMC_N], tau[SMC_N], before[SMC_N], out[16 * SMC_N + SMC_N * SMC_N];
+  int i, k, status;
+  uint8_t mode;
+  if (size < 1) return 0;
+  mode = data[0];
+  ++data;
+  --size;
+  SMC(default_gains)(&g);
+  g.law = mode & 1;
+  g.estimator = (mode >> 1) & 1;
+  /* Start at a posture inside the limits, scaled by the input's first bytes. */
+  for (i = 0; i < SMC_N; ++i) {
+    uint8_t b = size > (size_t)i ? data[i] : 128;
+    q[i] = q_min[i] + (q_max[i] - q_min[i]) * (b / 255.0);
+  }
+  if (SMC(init)(&s, &g, q) < 0) abort(); /* a posture within the limits must initialise */
+  check_torque(&g, s.tau);
+  for (k = 0; k < 8 && size > 0; ++k) {
+    take(&data, &size, q, SMC_N);
+    take(&data, &size, qd, SMC_N);
+    take(&data, &size, ref.q, SMC_N);
+    take(&data, &size, ref.qd, SMC_N);
+    take(&data, &size, ref.qdd, SMC_N);
+    take(&data, &size, ref.qddd, SMC_N);
+    memcpy(before, s.tau, sizeof before);
+    status = SMC(step)(&s, q, (mode & 4) ? qd : NULL, &ref, tau);
+    check_torque(&g, tau);
+    if (!finite_all(q, SMC_N) || ((mode & 4) && !finite_all(qd, SMC_N)) ||
+        !finite_all(ref.q, SMC_N) || !finite_all(ref.qd, SMC_N) ||
+        !finite_all(ref.qdd, SMC_N) || !finite_all(ref.qddd, SMC_N)) {
+      if (status != SMC_C(ERR_NONFINITE) || memcmp(tau, before, sizeof tau) != 0) abort();
+    }
+    if (status < 0 && memcmp(tau, before, sizeof tau) != 0) abort();
+    /* Kernels at a posture clamped into the limits must be finite. */
+    for (i = 0; i < SMC_N; ++i) {
+      double x = isfinite(q[i]) ? q[i] : 0.0;
+      q[i] = x < q_min[i] ? q_min[i] : (x > q_max[i] ? q_max[i] : x);
+      qd[i] = isfinite(qd[i]) && fabs(qd[i]) < 10.0 ? qd[i] : 1.0;
+    }
+    SMC(M0)(q, out);
+    if (!finite_all(out, SMC_N * SMC_N)) abort();
+    SMC(G0)(q, out);
+    if (!finite_all(out, SMC_N)) abort();
+    SMC(f)(q, qd, out);
+    if (!finite_all(out, SMC_N)) abort();
+    SMC(ctrl_dyn)(q, qd, qd, out);
+    if (!finite_all(out, SMC_N * SMC_N + SMC_N)) abort();
+    SMC(fk)(q, out);
+    if (!finite_all(out, 16 * SMC_N)) abort();
+  }
+  return 0;
+}

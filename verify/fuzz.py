@@ -1,0 +1,40 @@
+"""libFuzzer on the generated controller and kernels (runtime_c/fuzz/fuzz_step.c)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+from smcgen.derive.model import RobotModel
+
+from .toolchain import ROOT, robot_defines
+
+FUZZ_SRC = ROOT / "runtime_c" / "fuzz" / "fuzz_step.c"
+
+
+def available() -> bool:
+    return shutil.which("clang") is not None
+
+
+def build_fuzzer(model: RobotModel, work: Path) -> Path:
+    gen = ROOT / "generated" / model.name
+    limits = [f"-DSMC_FUZZ_Q_MIN={{{', '.join(repr(float(x)) for x in model.q_min)}}}",
+              f"-DSMC_FUZZ_Q_MAX={{{', '.join(repr(float(x)) for x in model.q_max)}}}"]
+    exe = work / f"fuzz_{model.name}"
+    subprocess.run(["clang", "-g", "-O1", "-fsanitize=fuzzer,address,undefined",
+                    "-fno-sanitize-recover=all", *robot_defines(model.name), *limits,
+                    f"-I{gen}", f"-I{ROOT / 'runtime_c' / 'include'}", str(FUZZ_SRC),
+                    *map(str, sorted(gen.glob("*.c"))), "-lm", "-o", str(exe)],
+                   check=True, capture_output=True)
+    return exe
+
+
+def run_fuzzer(exe: Path, seconds: int, corpus: Path) -> tuple[int, str]:
+    """Exit code and libFuzzer's last lines; 0 means no crash, no UB, no property violated."""
+    corpus.mkdir(parents=True, exist_ok=True)
+    proc = subprocess.run([str(exe), str(corpus), f"-max_total_time={seconds}", "-max_len=2048",
+                           "-print_final_stats=1"], capture_output=True, text=True,
+                          timeout=seconds + 120)
+    tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-25:])
+    return proc.returncode, tail
