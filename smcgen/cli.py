@@ -107,6 +107,31 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_faults(args: argparse.Namespace) -> int:
+    from smcgen.verify.faults import print_faults, run_faults
+
+    model = _load(args.model)
+    with _progress("injecting faults"):
+        outcomes = run_faults(model, law=args.controller)
+    print_faults(outcomes)
+    _write_json(args.json, {"scenarios": [{"name": o.scenario.name,
+                                           "description": o.scenario.description,
+                                           "passed": o.passed, "failures": o.failures,
+                                           **o.figures} for o in outcomes]})
+    return 0 if all(o.passed for o in outcomes) else 1
+
+
+def cmd_fuzz(args: argparse.Namespace) -> int:
+    from smcgen.verify.fuzz import build_fuzzer, run_fuzzer
+
+    model = _load(args.model)
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    code, tail = run_fuzzer(build_fuzzer(model, work), args.seconds, work / "corpus")
+    print(tail)
+    return 0 if code == 0 else 1
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from smcgen.verify.bench import run_bench
 
@@ -168,6 +193,18 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", help="folder for the Fig. 3 PNGs")
     s.add_argument("--csv", help="folder for one CSV per run")
     s.set_defaults(func=cmd_simulate)
+
+    fa = sub.add_parser("faults", help="fault injection in the closed loop (ETS-MARSE)")
+    fa.add_argument("model")
+    fa.add_argument("--controller", choices=["nsotsmc", "sosmc"], default="nsotsmc")
+    fa.add_argument("--json")
+    fa.set_defaults(func=cmd_faults)
+
+    fz = sub.add_parser("fuzz", help="libFuzzer on the generated step and kernels")
+    fz.add_argument("model")
+    fz.add_argument("--seconds", type=_positive_int, default=600)
+    fz.add_argument("--work", default="build/fuzz", help="folder for the binary and corpus")
+    fz.set_defaults(func=cmd_fuzz)
 
     b = sub.add_parser("bench", help="speed and size, side by side with Pinocchio and Python")
     b.add_argument("model")

@@ -9,7 +9,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from smcgen.codegen.generate import generate, stale_diff, write
 
 from .support import ROOT, model
@@ -18,11 +17,11 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2"]
 
 
 @pytest.fixture(scope="module", params=["ets_marse", "puma560"])
-def generated(request: pytest.FixtureRequest):  # noqa: ANN201
+def generated(request: pytest.FixtureRequest):
     return request.param, generate(model(request.param))
 
 
-def test_generated_folder_is_up_to_date(generated, request: pytest.FixtureRequest) -> None:  # noqa: ANN001
+def test_generated_folder_is_up_to_date(generated, request: pytest.FixtureRequest) -> None:
     name, gen = generated
     folder = ROOT / "generated" / name
     if request.config.getoption("--update-golden"):
@@ -58,7 +57,7 @@ def test_check_reports_a_stale_file_with_a_diff(tmp_path: Path) -> None:
     assert "stale" in proc.stderr
 
 
-def test_banner_names_version_and_model_hash(generated) -> None:  # noqa: ANN001
+def test_banner_names_version_and_model_hash(generated) -> None:
     name, gen = generated
     sha = model(name).sha256[:16]
     for fname, text in gen.files.items():
@@ -66,7 +65,7 @@ def test_banner_names_version_and_model_hash(generated) -> None:  # noqa: ANN001
             assert f"sha256 {sha}" in text.splitlines()[0] and "Do not edit" in text, fname
 
 
-def test_only_math_h_is_included(generated) -> None:  # noqa: ANN001
+def test_only_math_h_is_included(generated) -> None:
     name, gen = generated
     for fname, text in gen.files.items():
         if fname.endswith((".c", ".h")):

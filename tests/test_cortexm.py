@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from smcgen.verify import cortexm
 from smcgen.verify.checks import FLOAT_TOL, STEP_TOL
 from smcgen.verify.runtime import Controller, load
@@ -57,7 +56,7 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
     ("cortex-m4f", "float", FLOAT_TOL)])
 def test_target_matches_host(recorded: tuple, tmp_path: Path, target: str, precision: str,
                              tol: float) -> None:
-    header, data, host = recorded
+    header, _, host = recorded
     elf, sizes = cortexm.build_replay("ets_marse", target, header, tmp_path, precision)
     out = cortexm.run_qemu(elf, target)
     assert out.shape == (STEPS, 8)

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from smcgen.verify.runtime import Controller, build, load
 
 from .support import ROOT, model

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from smcgen.codegen.generate import generate, write
 from smcgen.derive.model import load_model
 from smcgen.verify import checks
@@ -59,7 +58,7 @@ def test_a_perturbed_law_fails(monkeypatch: pytest.MonkeyPatch) -> None:
     lib = checks.load(m.name, m.n)
     original = ReferenceController.step
 
-    def step(self, q, ref, qd=None):  # noqa: ANN001, ANN202
+    def step(self, q, ref, qd=None):
         status, tau = original(self, q, ref, qd)
         return status, tau * (1 + 1e-8)
 

@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from smcgen.codegen.generate import generate
 from smcgen.derive.model import RobotModel
 
@@ -190,25 +189,31 @@ def _cpu_name() -> str:
 
 def markdown(r: dict[str, Any]) -> str:
     s, d = r["step_ns"], r["dynamics_ns"]
-    lines = [f"Benchmark of {r['model']} on {r['machine']}" + (" (quick mode)" if r["quick"] else ""),
-             "", "| what | figure |", "|---|---|",
-             f"| controller step, generated C, -O2 | {s['smcgen_c']:.0f} ns |",
-             f"| controller step, generated C, -O2 -march=x86-64-v3 | {s['smcgen_c_x86_64_v3']:.0f} ns |",
-             f"| same law by hand with Pinocchio C++ (crba + computeABADerivatives) | {s['pinocchio_cpp']:.0f} ns |",
-             f"| same law, Python reference (numpy + Pinocchio bindings) | {s['python_reference'] / 1000:.1f} us |",
-             f"| ratio Pinocchio C++ / smcgen | {r['ratio_pinocchio_over_smcgen']:.1f}x |",
-             f"| ratio Python / smcgen | {r['ratio_python_over_smcgen']:.0f}x |",
-             f"| M0 + df/dt: smcgen ctrl_dyn / Pinocchio crba + ABA derivatives | {d['smcgen_ctrl_dyn']:.0f} ns / {d['pinocchio_crba_abaderiv']:.0f} ns |",
-             f"| kernels (ns) | {', '.join(f'{k} {v:.0f}' for k, v in r['kernel_ns'].items())} |",
-             f"| step flops (M0 + df/dt kernel, counted) | {r['step_flops']} |",
-             f"| generation (fresh process, derive + emit) | {r['generate_s']:.2f} s |",
-             f"| compile of generated/{r['model']} at -O2 (serial) | {r['compile_s']:.2f} s |",
-             f"| generated C | {r['generated_c_bytes'] / 1024:.1f} KiB |",
-             f"| stack of step (+ deepest callee) | {r['max_stack_bytes']} B |",
-             f"| closed-loop simulation speed | {r['sim_seconds_per_wall_second']:.2f} simulated s per s |"]
-    for target, sz in r["cortex_m"].items():
-        lines.append(f"| {target} .text/.data/.bss | {sz['text']}/{sz['data']}/{sz['bss']} B |")
-    return "\n".join(lines)
+    kernels = ", ".join(f"{k} {v:.0f}" for k, v in r["kernel_ns"].items())
+    rows = [
+        ("controller step, generated C, -O2", f"{s['smcgen_c']:.0f} ns"),
+        ("controller step, generated C, -O2 -march=x86-64-v3", f"{s['smcgen_c_x86_64_v3']:.0f} ns"),
+        ("same law by hand with Pinocchio C++ (crba + computeABADerivatives)",
+         f"{s['pinocchio_cpp']:.0f} ns"),
+        ("same law, Python reference (numpy + Pinocchio bindings)",
+         f"{s['python_reference'] / 1000:.1f} us"),
+        ("ratio Pinocchio C++ / smcgen", f"{r['ratio_pinocchio_over_smcgen']:.1f}x"),
+        ("ratio Python / smcgen", f"{r['ratio_python_over_smcgen']:.0f}x"),
+        ("M0 + df/dt: smcgen ctrl_dyn / Pinocchio crba + ABA derivatives",
+         f"{d['smcgen_ctrl_dyn']:.0f} ns / {d['pinocchio_crba_abaderiv']:.0f} ns"),
+        ("kernels alone (ns)", kernels),
+        ("flops of M0 + df/dt (counted from the algorithm)", str(r["step_flops"])),
+        ("generation (fresh process, derive + emit)", f"{r['generate_s']:.2f} s"),
+        (f"compile of generated/{r['model']} at -O2 (serial)", f"{r['compile_s']:.2f} s"),
+        ("generated C", f"{r['generated_c_bytes'] / 1024:.1f} KiB"),
+        ("stack of step (+ deepest callee)", f"{r['max_stack_bytes']} B"),
+        ("closed-loop simulation speed", f"{r['sim_seconds_per_wall_second']:.2f} simulated s/s"),
+    ]
+    rows += [(f"{t} .text/.data/.bss", f"{z['text']}/{z['data']}/{z['bss']} B")
+             for t, z in r["cortex_m"].items()]
+    head = f"Benchmark of {r['model']} on {r['machine']}" + (" (quick)" if r["quick"] else "")
+    return "\n".join([head, "", "| what | figure |", "|---|---|",
+                      *(f"| {a} | {b} |" for a, b in rows)])
 
 
 if __name__ == "__main__":  # pragma: no cover

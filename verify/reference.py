@@ -70,6 +70,7 @@ class Memory:
     tau: np.ndarray
     dh_hat: np.ndarray = field(default_factory=lambda: np.zeros(0))
     rho: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    missed: int = 0  # samples refused since the last valid one
 
 
 def sig(x: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -103,11 +104,13 @@ class ReferenceController:
         q_d, qd_d, qdd_d, qddd_d = ref
         inputs = [q, *ref] + ([qd] if qd is not None else [])
         if not all(np.all(np.isfinite(x)) for x in inputs):
+            m.missed += 1  # a refused sample: the next differences span the gap
             return ERR_NONFINITE, m.tau.copy()
+        gap = g.td * (m.missed + 1)
 
         # Estimates: velocity and acceleration by backward differences, optionally low-passed.
-        vraw = qd if qd is not None else (q - m.q_prev) / g.td
-        araw = (vraw - m.vraw_prev) / g.td
+        vraw = qd if qd is not None else (q - m.q_prev) / gap
+        araw = (vraw - m.vraw_prev) / gap
         # What the estimator makes of the known acceleration change df/dt + dU (see (14)).
         known = m.dp_prev if qd is not None else 0.5 * (m.dp_prev + m.dp_prev2)
         filt = (m.filt_v, m.filt_a, m.filt_known)
@@ -119,7 +122,7 @@ class ReferenceController:
             v, a = vraw, araw
 
         # (14): dH_hat = qddd(t - td) - df/dt(t - td) - dU(t - td), td qddd(t - td) = a(k) - a(k-1).
-        dh = (a - m.a_prev) / g.td - known
+        dh = (a - m.a_prev) / gap - known
 
         e, de, dde = q - q_d, v - qd_d, a - qdd_d
         mu1 = de + g.lam * e  # (5)
@@ -147,5 +150,5 @@ class ReferenceController:
         self.mem = replace(m, q_prev=q.copy(), vraw_prev=vraw.copy(), filt_v=filt[0],
                            filt_a=filt[1], filt_known=filt[2], a_prev=a.copy(),
                            dp_prev=dfdt + (u - m.u) / g.td, dp_prev2=m.dp_prev.copy(), u=u,
-                           tau=tau_sat, dh_hat=dh, rho=rho)
+                           tau=tau_sat, dh_hat=dh, rho=rho, missed=0)
         return (SATURATED if saturated else OK), tau_sat.copy()

@@ -61,6 +61,7 @@ def _structs(n: int, real: type) -> tuple[type, type, type]:
                     ("dp_prev2", real * n), ("u", real * n), ("tau", real * n),
                     ("dh_hat", real * n), ("rho", real * n), ("inv_td", real),
                     ("inv_phi", real * n), ("inv_beta_phi", real * n), ("steps", ctypes.c_ulong),
+                    ("missed", ctypes.c_ulong),
                     ("initialized", ctypes.c_int)]
 
     return Gains, Reference, State

@@ -95,9 +95,13 @@ def make_controller(model: RobotModel, world: World, law: str, backend: str) -> 
 def simulate(model: RobotModel, world: World, exercise: Exercise, controller: ControllerLike,
              label: str, duration: float | None = None, seed: int = 1,
              observer: Callable[[int, np.ndarray, tuple, int, np.ndarray], None] | None = None,
-             fault: Callable[[int, np.ndarray], np.ndarray] | None = None) -> Run:
-    """Run the sampled-data loop. `observer(k, q_meas, ref, status, tau)` sees every sample;
-    `fault(k, q_meas)` may corrupt the sample the controller receives (fault injection)."""
+             fault: Callable[[int, np.ndarray], np.ndarray] | None = None,
+             extra_torque: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None,
+             period: Callable[[int], float] | None = None) -> Run:
+    """Run the sampled-data loop. `observer(k, q_meas, ref, status, tau)` sees every sample.
+    Fault injection: `fault(k, q_meas)` may corrupt the sample the controller receives,
+    `extra_torque(t, q, v)` adds to the human disturbance, `period(k)` is the true length of
+    sampling period k (jitter; the controller still assumes td)."""
     td = model.controller.sample_time
     steps = round((duration or exercise.duration) / td)
     rng = np.random.default_rng(seed)
@@ -106,13 +110,13 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
     logs = {name: np.zeros((steps, n)) for name in ("q", "v", "q_meas", "q_d", "qd_d", "tau")}
     status_log = np.zeros(steps, dtype=int)
     controller.init(world.encoder(q, rng))
-    h = td / SUBSTEPS
     acc = world.acceleration
+    t = 0.0
     for k in range(steps):
-        t = k * td
+        h = (period(k) if period else td) / SUBSTEPS
         q_meas = world.encoder(q, rng)
         sample = fault(k, q_meas) if fault else q_meas
-        ref = exercise.reference(t)
+        ref = exercise.reference(k * td)  # the controller's own clock
         status, tau = controller.step(sample, ref)
         if observer:
             observer(k, sample, ref, status, tau)
@@ -121,20 +125,28 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
         status_log[k] = status
         for s in range(SUBSTEPS):  # RK4 with the torque held (zero-order hold)
             ts = t + s * h
-            d0 = world.disturbance(ts)
-            dm = world.disturbance(ts + 0.5 * h)
-            d1 = world.disturbance(ts + h)
-            a1 = acc(q, v, tau - d0)
-            v2 = v + 0.5 * h * a1
-            a2 = acc(q + 0.5 * h * v, v2, tau - dm)
-            v3 = v + 0.5 * h * a2
-            a3 = acc(q + 0.5 * h * v2, v3, tau - dm)
-            v4 = v + h * a3
-            a4 = acc(q + h * v3, v4, tau - d1)
+            d0, dm, d1 = (world.disturbance(x) for x in (ts, ts + 0.5 * h, ts + h))
+            if extra_torque:
+                a1 = acc(q, v, tau - d0 - extra_torque(ts, q, v))
+                q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+                a2 = acc(q2, v2, tau - dm - extra_torque(ts + 0.5 * h, q2, v2))
+                q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+                a3 = acc(q3, v3, tau - dm - extra_torque(ts + 0.5 * h, q3, v3))
+                q4, v4 = q + h * v3, v + h * a3
+                a4 = acc(q4, v4, tau - d1 - extra_torque(ts + h, q4, v4))
+            else:
+                a1 = acc(q, v, tau - d0)
+                v2 = v + 0.5 * h * a1
+                a2 = acc(q + 0.5 * h * v, v2, tau - dm)
+                v3 = v + 0.5 * h * a2
+                a3 = acc(q + 0.5 * h * v2, v3, tau - dm)
+                v4 = v + h * a3
+                a4 = acc(q + h * v3, v4, tau - d1)
             q = q + (h / 6) * (v + 2 * v2 + 2 * v3 + v4)
             v = v + (h / 6) * (a1 + 2 * a2 + 2 * a3 + a4)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise FloatingPointError(f"{label}: the plant diverged at t = {t:.4f} s")
+        t += SUBSTEPS * h
     return Run(subject=world.subject.number, controller=label, t=np.arange(steps) * td,
                status=status_log, joints=exercise.joints, labels=exercise.labels, **logs)
 

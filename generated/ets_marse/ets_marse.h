@@ -81,7 +81,8 @@ void ets_marse_ctrl_dyn(const ets_marse_real q[ETS_MARSE_N], const ets_marse_rea
  * negative means the call was refused and the state is unchanged. */
 #define ETS_MARSE_OK 0
 #define ETS_MARSE_SATURATED 1          /* a torque hit its limit; U and the TDE follow the applied torque */
-#define ETS_MARSE_ERR_NONFINITE (-1)   /* a non-finite input or result: last valid torque written */
+#define ETS_MARSE_ERR_NONFINITE (-1)   /* a non-finite input or result: last valid torque written;
+                                       the state only counts the refused sample (missed) */
 #define ETS_MARSE_ERR_NOT_INITIALIZED (-2)
 #define ETS_MARSE_ERR_BAD_GAINS (-3)
 #define ETS_MARSE_ERR_NULL (-4)
@@ -127,6 +128,7 @@ typedef struct {
   ets_marse_real inv_phi[ETS_MARSE_N];
   ets_marse_real inv_beta_phi[ETS_MARSE_N];
   unsigned long steps;
+  unsigned long missed;             /* samples refused (non-finite) since the last valid one */
   int initialized;
 } ets_marse_state;
 

@@ -158,6 +158,7 @@ int ets_marse_reset(ets_marse_state *s, const real q0[N]) {
     s->rho[i] = R(0.0);
   }
   s->steps = 0;
+  s->missed = 0;
   s->initialized = 1;
   return saturated ? ETS_MARSE_SATURATED : ETS_MARSE_OK;
 }
@@ -225,10 +226,13 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   for (i = 0; i < N; ++i) tau[i] = s->tau[i];
   if (!q || !ref) return ETS_MARSE_ERR_NULL;
   g = &s->gains;
-  inv_td = s->inv_td;
   if (!all_finite(q, N) || (qd && !all_finite(qd, N)) || !all_finite(ref->q, N) ||
-      !all_finite(ref->qd, N) || !all_finite(ref->qdd, N) || !all_finite(ref->qddd, N))
+      !all_finite(ref->qd, N) || !all_finite(ref->qdd, N) || !all_finite(ref->qddd, N)) {
+    s->missed += 1; /* the only trace a refused sample leaves: the next differences span it */
     return ETS_MARSE_ERR_NONFINITE;
+  }
+  /* Differences over a gap of refused samples span (missed + 1) periods. */
+  inv_td = s->inv_td / (real)(s->missed + 1);
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
    * difference), optionally both low-passed. known[i]: E[df/dt + dU] of the TDE (14). */
@@ -289,7 +293,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
     for (j = 0; j < 6; ++j) s->filt[6 * i + j] = filt[6 * i + j];
     s->a_prev[i] = a[i];
     s->dp_prev2[i] = s->dp_prev[i];
-    s->dp_prev[i] = dfdt[i] + (u[i] - s->u[i]) * inv_td; /* df/dt + dU as applied */
+    s->dp_prev[i] = dfdt[i] + (u[i] - s->u[i]) * s->inv_td; /* df/dt + dU as applied */
     s->u[i] = u[i];
     s->tau[i] = ts[i];
     s->dh_hat[i] = dh[i];
@@ -297,5 +301,6 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
     tau[i] = ts[i];
   }
   s->steps += 1;
+  s->missed = 0;
   return saturated ? ETS_MARSE_SATURATED : ETS_MARSE_OK;
 }

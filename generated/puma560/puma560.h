@@ -81,7 +81,8 @@ void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUM
  * negative means the call was refused and the state is unchanged. */
 #define PUMA560_OK 0
 #define PUMA560_SATURATED 1          /* a torque hit its limit; U and the TDE follow the applied torque */
-#define PUMA560_ERR_NONFINITE (-1)   /* a non-finite input or result: last valid torque written */
+#define PUMA560_ERR_NONFINITE (-1)   /* a non-finite input or result: last valid torque written;
+                                       the state only counts the refused sample (missed) */
 #define PUMA560_ERR_NOT_INITIALIZED (-2)
 #define PUMA560_ERR_BAD_GAINS (-3)
 #define PUMA560_ERR_NULL (-4)
@@ -127,6 +128,7 @@ typedef struct {
   puma560_real inv_phi[PUMA560_N];
   puma560_real inv_beta_phi[PUMA560_N];
   unsigned long steps;
+  unsigned long missed;             /* samples refused (non-finite) since the last valid one */
   int initialized;
 } puma560_state;
 

@@ -85,7 +85,9 @@ static void test_nonfinite_input_leaves_state(void) {
   bad[SMC_N / 2] = (smc_real)NAN;
   status = SMC(step)(&s, bad, NULL, &ref, tau);
   CHECK(status == SMC_C(ERR_NONFINITE), "NaN position is refused");
-  CHECK(memcmp(&before, &s, sizeof s) == 0, "state untouched by a NaN sample");
+  CHECK(s.missed == before.missed + 1, "the refused sample is counted");
+  before.missed = s.missed;
+  CHECK(memcmp(&before, &s, sizeof s) == 0, "otherwise the state is untouched by a NaN sample");
   CHECK(memcmp(tau, s.tau, sizeof tau) == 0, "last valid torque written");
   bad[SMC_N / 2] = (smc_real)INFINITY;
   status = SMC(step)(&s, q, bad, &ref, tau);
@@ -93,10 +95,11 @@ static void test_nonfinite_input_leaves_state(void) {
   ref.qddd[0] = (smc_real)NAN;
   status = SMC(step)(&s, q, NULL, &ref, tau);
   CHECK(status == SMC_C(ERR_NONFINITE), "NaN reference is refused");
-  CHECK(memcmp(&before, &s, sizeof s) == 0, "state still untouched");
+  before.missed += 2;
+  CHECK(memcmp(&before, &s, sizeof s) == 0, "state still untouched but for the count");
   ref.qddd[0] = 0;
   status = SMC(step)(&s, q, NULL, &ref, tau);
-  CHECK(status >= 0, "the next valid sample continues");
+  CHECK(status >= 0 && s.missed == 0, "the next valid sample continues and clears the count");
 }
 
 static void test_errors(void) {

@@ -1,0 +1,44 @@
+"""Fault injection: the controller never outputs a non-finite torque or one beyond the limits,
+reports what it can see, and recovers tracking (criteria in verify/faults.py)."""
+
+from __future__ import annotations
+
+import pytest
+from smcgen.verify.faults import Outcome, run_faults
+
+from .support import model
+
+# Written down when the scenario first failed, not to hide it: with Table 2's phi = 15.7 the
+# sliding manifold itself is slow for a large error. On rho = 0, dS/dt = -(|S|/phi)^(1/beta),
+# so the 30 deg (S = Lambda e = 23 rad/s) left by a 1 s block decays at about 2 deg/s (SOSMC's
+# linear manifold: time constant phi = 15.7 s). The invariants still hold and are asserted.
+
+
+@pytest.fixture(scope="module")
+def outcomes() -> dict[str, Outcome]:
+    return {o.scenario.name: o for o in run_faults(model("ets_marse"))}
+
+
+def test_every_scenario_ran(outcomes: dict[str, Outcome]) -> None:
+    assert set(outcomes) == {"sample lost (NaN)", "dropout burst", "stuck sensor",
+                             "sampling jitter", "long saturation", "spastic jerk"}
+
+
+@pytest.mark.parametrize("name", ["sample lost (NaN)", "dropout burst", "stuck sensor",
+                                  "sampling jitter", "long saturation", "spastic jerk"])
+def test_invariants_hold(outcomes: dict[str, Outcome], name: str) -> None:
+    failures = [f for f in outcomes[name].failures if not f.startswith("no recovery")]
+    assert not failures
+
+
+@pytest.mark.parametrize("name", [
+    "sample lost (NaN)", "dropout burst", "stuck sensor", "sampling jitter", "spastic jerk",
+    pytest.param("long saturation", marks=pytest.mark.xfail(strict=True, reason="slow manifold"))])
+def test_tracking_recovers(outcomes: dict[str, Outcome], name: str) -> None:
+    assert outcomes[name].passed, outcomes[name].failures
+
+
+def test_refused_samples_are_reported(outcomes: dict[str, Outcome]) -> None:
+    assert outcomes["sample lost (NaN)"].figures["statuses_during_fault"][-1] == 1
+    assert outcomes["dropout burst"].figures["statuses_during_fault"][-1] == 20
+    assert outcomes["long saturation"].figures["statuses_during_fault"].get(1, 0) > 0
