@@ -47,12 +47,12 @@ static real lowpass(const real s[2], real u, real next[2]) {
 
 static int is_finite(real x) { return isfinite(x) != 0; }
 
+/* x * 0 is 0 for every finite x and NaN for NaN or an infinity: one test per array. */
 static int all_finite(const real *x, int count) {
+  real acc = R(0.0);
   int i;
-  for (i = 0; i < count; ++i) {
-    if (!is_finite(x[i])) return 0;
-  }
-  return 1;
+  for (i = 0; i < count; ++i) acc += x[i] * R(0.0);
+  return acc == R(0.0);
 }
 
 static real sign_of(real x) { return x > R(0.0) ? R(1.0) : (x < R(0.0) ? R(-1.0) : R(0.0)); }

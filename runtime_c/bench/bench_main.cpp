@@ -130,6 +130,10 @@ int main(int argc, char** argv) {
   Vec tau;
   volatile double sink = 0;
 
+  // Each batch starts from the state after init (restored outside the timed region): with no
+  // plant closing the loop, the switching term would otherwise wind U up into saturation.
+  const smc_state st0 = st;
+  const PinocchioController pc0 = pc;
   struct Candidate { const char* name; std::function<void(int)> call; std::vector<double> ns; };
   std::vector<Candidate> cands = {
       {"smcgen_step", [&](int s) { SMC(step)(&st, qs[s].data(), nullptr, &refs[s], out); sink = sink + out[0]; }, {}},
@@ -152,6 +156,9 @@ int main(int argc, char** argv) {
   };
   for (int r = 0; r < rounds; ++r) {
     for (auto& c : cands) {
+      st = st0;
+      pc.q_prev = pc0.q_prev; pc.v_prev = pc0.v_prev; pc.a_prev = pc0.a_prev;
+      pc.dp1 = pc0.dp1; pc.dp2 = pc0.dp2; pc.u = pc0.u;
       const auto t0 = Clock::now();
       for (int b = 0; b < batch; ++b) c.call(b % S);
       const auto t1 = Clock::now();
@@ -159,8 +166,9 @@ int main(int argc, char** argv) {
     }
   }
   int saturated = 0;
-  for (int s = 0; s < S; ++s) saturated += SMC(step)(&st, qs[s].data(), nullptr, &refs[s], out) == SMC_C(SATURATED);
-  std::printf("saturated_share %.3f\n", saturated / double(S));
+  st = st0;
+  for (int b = 0; b < batch; ++b) saturated += SMC(step)(&st, qs[b % S].data(), nullptr, &refs[b % S], out) == SMC_C(SATURATED);
+  std::printf("saturated_share %.3f\n", saturated / double(batch));
   for (auto& c : cands) {
     std::nth_element(c.ns.begin(), c.ns.begin() + c.ns.size() / 2, c.ns.end());
     std::printf("%s %.1f\n", c.name, c.ns[c.ns.size() / 2]);
