@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from .support import MODELS
+from .support import FIGURES, MODELS
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -15,3 +15,11 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 @pytest.fixture(params=[p.stem for p in MODELS])
 def robot(request: pytest.FixtureRequest) -> str:
     return request.param
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
+    """Figures the tests measured (sizes, achieved errors): printed, never asserted as timings."""
+    if FIGURES:
+        terminalreporter.section("smcgen figures")
+        for line in FIGURES:
+            terminalreporter.write_line(line)

@@ -11,6 +11,7 @@ from smcgen.verify.pinocchio_model import PinocchioDynamics, from_model
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = sorted((ROOT / "models").glob("*.toml"))
+FIGURES: list[str] = []  # lines for the end-of-run summary (see conftest.py)
 
 
 @cache

@@ -14,7 +14,7 @@ from smcgen.verify.simulate import make_controller, simulate
 from smcgen.verify.trajectory import exercise_for
 from smcgen.verify.world import build_world
 
-from .support import model
+from .support import FIGURES, model
 
 pytestmark = pytest.mark.skipif(not cortexm.available(), reason="run ./setup.sh (arm toolchain)")
 STEPS = 400
@@ -62,7 +62,7 @@ def test_target_matches_host(recorded: tuple, tmp_path: Path, target: str, preci
     assert out.shape == (STEPS, 8)
     assert np.all(out[:, 0] >= 0)
     err = _rel(out[:, 1:], host[precision])
-    print(f"{target} {precision}: .text {sizes['text']} B, max relative torque error vs host "
-          f"{err:.2e}")
+    FIGURES.append(f"{target} ({precision}): .text/.data/.bss {sizes['text']}/{sizes['data']}/"
+                   f"{sizes['bss']} B, max relative torque error vs host {err:.2e}")
     assert err <= tol
     assert sizes["data"] == 0 and sizes["bss"] == 0  # no writable globals on the target either

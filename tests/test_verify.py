@@ -16,12 +16,14 @@ from smcgen.verify.pinocchio_model import PinocchioDynamics
 from smcgen.verify.reference import ReferenceController
 from smcgen.verify.runtime import Library, build
 
-from .support import ROOT, model, pinocchio
+from .support import FIGURES, ROOT, model, pinocchio
 
 
 @pytest.mark.parametrize("name", ["ets_marse", "puma560"])
 def test_verify_passes(name: str) -> None:
     report = checks.run_checks(model(name), states=300, loop_seconds=1.0)
+    for c in report.checks:
+        FIGURES.append(f"verify {name}: {c.name}: max rel err {c.max_rel_err:.2e} (tol {c.tol:g})")
     failed = [c for c in report.checks if not c.passed]
     assert not failed, failed
     names = " ".join(c.name for c in report.checks)
