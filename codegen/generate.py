@@ -22,7 +22,7 @@ from smcgen.derive.model import RobotModel
 from smcgen import __version__
 
 from .c.config import CConfig
-from .c.printer import PrintedFunction, print_function
+from .c.printer import PrintedFunction, literal, print_function
 from .differentiator import design_lowpass
 
 _TEMPLATES = Path(__file__).parent / "c" / "templates"
@@ -80,8 +80,6 @@ def _env() -> jinja2.Environment:
 
 
 def _c_list(values: np.ndarray, cfg: CConfig) -> str:
-    from .c.printer import literal
-
     return ", ".join(literal(float(v), cfg) for v in np.ravel(values))
 
 

@@ -35,11 +35,6 @@ class Placement:
     def identity() -> Placement:
         return Placement(np.eye(3), np.zeros(3))
 
-    def homogeneous(self) -> np.ndarray:
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = self.R, self.p
-        return T
-
 
 def exact_cos_sin(angle: sp.Expr) -> tuple[float, float]:
     return float(sp.cos(angle)), float(sp.sin(angle))

@@ -213,8 +213,7 @@ def parser() -> argparse.ArgumentParser:
     b.set_defaults(func=cmd_bench)
 
     r = sub.add_parser("run", help="the main job: generate, verify, simulate, summarise")
-    r.add_argument("model", nargs="?", default=str(DEFAULT_MODEL.relative_to(Path.cwd()))
-                   if DEFAULT_MODEL.is_relative_to(Path.cwd()) else str(DEFAULT_MODEL))
+    r.add_argument("model", nargs="?", default=str(DEFAULT_MODEL))
     r.add_argument("--states", type=_positive_int, default=10000)
     r.add_argument("--plot", default="out")
     r.add_argument("--json", default="out/summary.json")

@@ -10,6 +10,7 @@ import json
 import platform
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -21,7 +22,7 @@ from smcgen.derive.model import RobotModel
 
 from .pinocchio_model import PinocchioDynamics, from_model
 from .reference import Gains, ReferenceController
-from .toolchain import CORTEX_M, ROOT, cmeel_prefix, compile_objects, python, robot_defines, size_of
+from .toolchain import CORTEX_M, ROOT, cmeel_prefix, compile_objects, robot_defines, size_of
 
 BENCH_SRC = ROOT / "runtime_c" / "bench" / "bench_main.cpp"
 
@@ -94,7 +95,7 @@ def _python_step_ns(model: RobotModel, count: int) -> float:
 
 def _generate_seconds(model: RobotModel, work: Path) -> float:
     t0 = time.perf_counter()
-    subprocess.run([python(), "-m", "smcgen.cli", "generate", model.path, "--out",
+    subprocess.run([sys.executable, "-m", "smcgen.cli", "generate", model.path, "--out",
                     str(work / "gen")], check=True, capture_output=True)
     return time.perf_counter() - t0
 

@@ -22,7 +22,7 @@ from smcgen.derive.model import RobotModel
 
 from .pinocchio_model import PinocchioDynamics, from_model
 from .reference import Gains, Memory, ReferenceController
-from .runtime import ESTIMATORS, LAWS, Controller, Library, load
+from .runtime import LAWS, Controller, Library, load
 
 KERNEL_TOL = 1e-12  # normwise relative, exact quantities in double
 FD_TOL = 1e-6  # dC0/dt against a central difference with step h: error O(h^2) + O(eps/h)
@@ -243,6 +243,42 @@ def _copy_struct(src: ctypes.Structure, dst: ctypes.Structure) -> None:
             setattr(dst, name, value)
 
 
+class _Lockstep:
+    """Drives the plant with the C controller and, on the same samples, steps the reference (and
+    the float build) beside it, recording how far they are apart at every step."""
+
+    def __init__(self, c_ctrl: Controller, ref_ctrl: ReferenceController,
+                 f_ctrl: Controller | None) -> None:
+        self.c, self.ref, self.f = c_ctrl, ref_ctrl, f_ctrl
+        self.tau_err, self.state_err, self.float_err = _Errors(), _Errors(), _Errors()
+        self.mismatched = 0
+        self.float_sq = np.zeros(2)
+        self._before: ctypes.Structure | None = None
+
+    def init(self, q0: np.ndarray) -> int:
+        self.ref.init(q0)
+        if self.f:
+            self.f.init(q0)
+        return self.c.init(q0)
+
+    def step(self, q: np.ndarray, ref: tuple[np.ndarray, ...],
+             qd: np.ndarray | None = None) -> tuple[int, np.ndarray]:
+        before = _snapshot(self.c.state)
+        status, tau = self.c.step(q, ref, qd)
+        s_r, t_r = self.ref.step(q, ref, qd)
+        self.mismatched += s_r != status
+        self.tau_err.add(tau, t_r)
+        _compare_state(self.c, self.ref.mem, self.state_err)
+        if self.f:
+            # The float build steps from the double one's state: the error of one step, not
+            # rounding accumulated through the sliding mode's sign() over the run.
+            _copy_struct(before, self.f.state)
+            _, t_f = self.f.step(q, ref, qd)
+            self.float_err.add(t_f, tau)
+            self.float_sq += (float(np.sum((t_f - tau) ** 2)), float(np.sum(tau**2)))
+        return status, tau
+
+
 def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
                       duration: float | None, with_float: bool) -> list[Check]:
     from .simulate import simulate
@@ -250,59 +286,24 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
     from .world import build_world
 
     world = build_world(model, 1)
-    exercise = exercise_for(model)
-    lib = load(model.name, model.n)
-    c_ctrl = Controller(lib, law=law)
-    ref_ctrl = ReferenceController(model, pd, Gains.from_model(model, law))
-    f_ctrl = Controller(load(model.name, model.n, "float"), law=law) if with_float else None
-    tau_err, state_err, float_err = _Errors(), _Errors(), _Errors()
-    mismatched = 0
-    float_sq = np.zeros(2)
-    before: list[ctypes.Structure] = []
-
-    def observe(k: int, sample: np.ndarray, ref: tuple, status: int, tau: np.ndarray) -> None:
-        nonlocal mismatched
-        if k == 0:
-            ref_ctrl.init(sample_q0)
-            if f_ctrl:
-                f_ctrl.init(sample_q0)
-        s_r, t_r = ref_ctrl.step(sample, ref)
-        mismatched += s_r != status
-        tau_err.add(tau, t_r)
-        _compare_state(c_ctrl, ref_ctrl.mem, state_err)
-        if f_ctrl:
-            # The float controller steps from the double one's state of the sample before:
-            # the error of one step, not rounding accumulated through the sliding mode's sign().
-            if before:
-                _copy_struct(before[0], f_ctrl.state)
-            _, t_f = f_ctrl.step(sample, ref)
-            float_err.add(t_f, tau)
-            float_sq[:] += (float(np.sum((t_f - tau) ** 2)), float(np.sum(tau**2)))
-            before[:] = [_snapshot(c_ctrl.state)]
-
-    # The controllers under comparison must start from the sample the C one started from.
-    sample_q0 = None
-    original_init = c_ctrl.init
-
-    def init_and_record(q0: np.ndarray) -> int:
-        nonlocal sample_q0
-        sample_q0 = q0.copy()
-        return original_init(q0)
-
-    c_ctrl.init = init_and_record  # type: ignore[method-assign]
-    run = simulate(model, world, exercise, c_ctrl, law, duration, observer=observe)
+    lock = _Lockstep(Controller(load(model.name, model.n), law=law),
+                     ReferenceController(model, pd, Gains.from_model(model, law)),
+                     Controller(load(model.name, model.n, "float"), law=law) if with_float
+                     else None)
+    run = simulate(model, world, exercise_for(model), lock, law, duration)
     steps = run.t.size
-    if mismatched:
-        tau_err.fail()
-    checks = [Check(f"{law} closed loop torque, C vs reference", tau_err.abs, tau_err.rel,
-                    STEP_TOL, f"{steps} steps ({steps * model.controller.sample_time:.1f} s), "
-                    f"status mismatches {mismatched}"),
-              Check(f"{law} closed loop state (U, TDE memory, filters)", state_err.abs,
-                    state_err.rel, STEP_TOL, f"{steps} steps")]
-    if f_ctrl:
-        rms = float(np.sqrt(float_sq[0] / float_sq[1]))
+    if lock.mismatched:
+        lock.tau_err.fail()
+    checks = [Check(f"{law} closed loop torque, C vs reference", lock.tau_err.abs,
+                    lock.tau_err.rel, STEP_TOL,
+                    f"{steps} steps ({steps * model.controller.sample_time:.1f} s), "
+                    f"status mismatches {lock.mismatched}"),
+              Check(f"{law} closed loop state (U, TDE memory, filters)", lock.state_err.abs,
+                    lock.state_err.rel, STEP_TOL, f"{steps} steps")]
+    if lock.f:
+        rms = float(np.sqrt(lock.float_sq[0] / lock.float_sq[1]))
         checks.append(Check(f"{law} float build vs double (torque, one step each)",
-                            float_err.abs, float_err.rel, FLOAT_TOL,
+                            lock.float_err.abs, lock.float_err.rel, FLOAT_TOL,
                             f"RMS over the run {rms:.2e}"))
     return checks
 
@@ -338,5 +339,3 @@ def print_report(report: Report) -> None:
     print(f"{report.model}: {len(report.checks) - failed} passed, {failed} failed "
           f"({report.seconds:.1f} s)")
 
-
-__all__ = ["ESTIMATORS", "Report", "print_report", "run_checks"]

@@ -18,8 +18,6 @@ from smcgen.derive.errors import ModelError
 ROOT = Path(__file__).resolve().parent.parent
 RUNTIME = ROOT / "runtime_c"
 
-STATUS = {0: "ok", 1: "saturated", -1: "nonfinite", -2: "not_initialized", -3: "bad_gains",
-          -4: "null"}
 LAWS = {"nsotsmc": 0, "sosmc": 1}
 ESTIMATORS = {"backward": 0, "lowpass": 1}
 

@@ -17,7 +17,7 @@ import csv
 import multiprocessing
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -56,7 +56,6 @@ class Run:
     status: np.ndarray
     joints: tuple[int, ...]
     labels: tuple[str, ...]
-    extra: dict[str, np.ndarray] = field(default_factory=dict)
 
     def metrics(self) -> dict[str, Any]:
         j = list(self.joints)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 import sysconfig
 from pathlib import Path
 
@@ -49,6 +48,3 @@ def cmeel_prefix() -> Path:
     """Where the `pin` wheel keeps Pinocchio's headers and libraries."""
     return Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
 
-
-def python() -> str:
-    return sys.executable
