@@ -134,7 +134,7 @@ def cortex_m_sizes(model: RobotModel, work: Path) -> dict[str, dict[str, int]]:
 
 
 def run_bench(model: RobotModel, quick: bool = False) -> dict[str, Any]:
-    rounds, batch, repeats = (30, 200, 1) if quick else (200, 500, 3)
+    rounds, batch, repeats = (30, 200, 1) if quick else (500, 200, 3)
     with tempfile.TemporaryDirectory(prefix="smcgen-bench-") as tmp:
         work = Path(tmp)
         model_file = work / "model.txt"

@@ -277,11 +277,15 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
     u[i] = s->u[i] + g->td * dui;
   }
 
-  for (i = 0; i < N; ++i) {
-    real acc = R(0.0);
-    for (j = 0; j < N; ++j) acc += M[i + j * N] * u[j];
-    t[i] = acc;
-  }
+  /* tau = M0 U, unrolled by the generator (N is known): no loop overhead on the hot path. */
+  t[0] = M[0] * u[0] + M[7] * u[1] + M[14] * u[2] + M[21] * u[3] + M[28] * u[4] + M[35] * u[5] + M[42] * u[6];
+  t[1] = M[1] * u[0] + M[8] * u[1] + M[15] * u[2] + M[22] * u[3] + M[29] * u[4] + M[36] * u[5] + M[43] * u[6];
+  t[2] = M[2] * u[0] + M[9] * u[1] + M[16] * u[2] + M[23] * u[3] + M[30] * u[4] + M[37] * u[5] + M[44] * u[6];
+  t[3] = M[3] * u[0] + M[10] * u[1] + M[17] * u[2] + M[24] * u[3] + M[31] * u[4] + M[38] * u[5] + M[45] * u[6];
+  t[4] = M[4] * u[0] + M[11] * u[1] + M[18] * u[2] + M[25] * u[3] + M[32] * u[4] + M[39] * u[5] + M[46] * u[6];
+  t[5] = M[5] * u[0] + M[12] * u[1] + M[19] * u[2] + M[26] * u[3] + M[33] * u[4] + M[40] * u[5] + M[47] * u[6];
+  t[6] = M[6] * u[0] + M[13] * u[1] + M[20] * u[2] + M[27] * u[3] + M[34] * u[4] + M[41] * u[5] + M[48] * u[6];
+
   clamp_torque(g->tau_max, t, ts, &saturated);
   if (saturated && !solve_spd(M, ts, u)) return ETS_MARSE_ERR_NONFINITE;
   if (!all_finite(ts, N) || !all_finite(u, N) || !all_finite(dfdt, N) || !all_finite(a, N))
