@@ -41,6 +41,7 @@ class Kernel:
     flops: int
     transcendentals: int
     locals: int
+    view_of: str = ""  # the kernel whose output this one reads (see VIEWS)
 
 
 @dataclass(frozen=True)
@@ -111,7 +112,7 @@ def generate(model: RobotModel, progress: Callable[[str], None] | None = None) -
             source, offset = VIEWS[k.name]
             view = _view(cfg, by_name[source], offset(n), k.out_size)
             kernels[i] = replace(k, body=view.body, flops=view.flops,
-                                 transcendentals=view.transcendentals, locals=0)
+                                 transcendentals=view.transcendentals, locals=0, view_of=source)
     c = model.controller
     lp = design_lowpass(c.lowpass_cutoff_hz, c.lowpass_damping, c.sample_time)
     estimator = {"backward": f"{cfg.upper}_ESTIMATOR_BACKWARD",
