@@ -135,6 +135,7 @@ def cortex_m_sizes(model: RobotModel, work: Path) -> dict[str, dict[str, int]]:
 
 def run_bench(model: RobotModel, quick: bool = False) -> dict[str, Any]:
     rounds, batch, repeats = (30, 200, 1) if quick else (500, 200, 3)
+    gen = generate(model)
     with tempfile.TemporaryDirectory(prefix="smcgen-bench-") as tmp:
         work = Path(tmp)
         model_file = work / "model.txt"
@@ -145,7 +146,6 @@ def run_bench(model: RobotModel, quick: bool = False) -> dict[str, Any]:
         gen_s = _generate_seconds(model, work)
         compile_s, stack = _compile_seconds(model, work)
         sizes = cortex_m_sizes(model, work)
-    gen = generate(model)
     step_flops = gen.flops("ctrl_dyn")
     o2 = timings["O2"]
     step_stack = stack.get(f"{model.name}_step", 0) + max(
