@@ -113,9 +113,9 @@ def test_urdf_model_agrees(tmp_path: Path, case: tuple, reference: dict) -> None
     path = tmp_path / f"{name}.urdf"
     path.write_text(to_urdf(m))
     pu = PinocchioDynamics(from_urdf_with_armature(path, m))
-    other = _reference(pu, Q[:, :200], QD[:, :200], QDD[:, :200])
-    for key in ("M0", "C0", "G0", "f", "dfdt"):
-        assert _rel(other[key], reference[key][:, :200]) <= TOL, key
+    other = _reference(pu, Q, QD, QDD)
+    for key in ("M0", "C0", "G0", "f", "dfdt", "dG0dt"):
+        assert _rel(other[key], reference[key]) <= TOL, key
 
 
 def test_forward_kinematics(case: tuple) -> None:
