@@ -7,8 +7,10 @@ Formulations (DESIGN.md lists the measured costs):
 - df/dt = -M0^-1 [d/dt RNEA(q, qd, a)] at a = f held fixed: one forward-mode pass along
   (qd, qdd) that reuses the LDL^T factors. Expanding gives
   M0 df/dt = -(d/dt)(C0 qd + G0) - (dM0/dt) f, the formula of DESIGN.md.
-- C0 from the Christoffel symbols, assembled from two Jacobian products of M0:
-  C0 = 1/2 (dM0/dt + J - J^T) with J = d(M0 qd)/dq (qd held), so dM0/dt = C0 + C0^T.
+- C0, the Christoffel matrix, from one Jacobian of the RNEA: C0 qd = sum_jk c_ijk qd_j qd_k with
+  Christoffel symbols c_ijk symmetric in j and k, so d(C0 qd)/d(qd) = 2 C0 exactly (2,220 flops
+  for ETS-MARSE, against 2,711 for 1/2 (dM0/dt + J - J^T) with J = d(M0 qd)/dq), and
+  dM0/dt = C0 + C0^T holds by construction.
 
 Every expression is built over c = cos(q) and s = sin(q) as symbols of their own, and derivatives
 with respect to q go through them (dc = -s dq, ds = c dq). Differentiating sin(q) directly would
@@ -198,11 +200,6 @@ class Dynamics:
         dx = [-self.s * self.qd, self.c * self.qd] + ([self.qdd] if along_qdd else [])
         return ca.jtimes(expr, ca.vertcat(*x), ca.vertcat(*dx))
 
-    def d_dq(self, expr: ca.SX) -> ca.SX:
-        """Jacobian with respect to q, through c and s: one forward seed per joint."""
-        seeds = ca.vertcat(ca.diag(-self.s), ca.diag(self.c))
-        return ca.jtimes(expr, ca.vertcat(self.c, self.s), seeds)
-
     def _free_accel(self, M: ca.SX) -> tuple[LDLT, ca.SX]:
         zero = ca.SX.zeros(self.model.n)
         factors = LDLT.factor(M)
@@ -229,8 +226,7 @@ class Dynamics:
         elif name == "dM0dt":
             out = self.d_dt(self.expr("M0"))
         elif name == "C0":
-            J = self.d_dq(ca.mtimes(self.expr("M0"), qd))
-            out = 0.5 * (self.expr("dM0dt") + J - J.T)
+            out = 0.5 * ca.jacobian(self.expr("C0qd"), qd)
         elif name == "dC0dt":
             out = self.d_dt(self.expr("C0"), along_qdd=True)
         elif name == "dG0dt":
