@@ -96,10 +96,11 @@ def generate(model: RobotModel, progress: Callable[[str], None] | None = None) -
     kernels = []
     for name, (inputs, doc) in QUANTITIES.items():
         step(f"printing {name}")
-        fn = dyn.function(name)
-        size = fn.sparsity_out(0).numel()
-        printed = (PrintedFunction("", 0, 0, 0) if name in VIEWS
-                   else print_function(fn, list(inputs), cfg))
+        if name in VIEWS:  # printed below from its source kernel: no Function needed
+            size, printed = dyn.expr(name).numel(), PrintedFunction("", 0, 0, 0)
+        else:
+            fn = dyn.function(name)
+            size, printed = fn.sparsity_out(0).numel(), print_function(fn, list(inputs), cfg)
         eigen_out = {n * n: "Matrix", n: "Vector", 16 * n: "Poses"}.get(size, "Vector")
         kernels.append(Kernel(name=name, symbol=cfg.symbol(name), file=f"{model.name}_{name}.c",
                               doc=doc, inputs=inputs, out_size=size, eigen_out=eigen_out,

@@ -14,17 +14,19 @@ from .support import ROOT, model
 
 
 @pytest.fixture(scope="module", params=["ets_marse", "puma560"])
-def build_dir(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
+def built(request: pytest.FixtureRequest,
+          tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path]:
     name = request.param
     out = tmp_path_factory.mktemp(f"rt_{name}")
     subprocess.run(["cmake", "-S", str(ROOT / "runtime_c"), "-B", str(out), f"-DROBOT={name}",
                     "-DCMAKE_BUILD_TYPE=Release"], check=True, capture_output=True)
     proc = subprocess.run(["cmake", "--build", str(out), "-j2"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
-    return out
+    return name, out
 
 
-def test_ctest_passes(build_dir: Path) -> None:
+def test_ctest_passes(built: tuple[str, Path]) -> None:
+    _, build_dir = built
     proc = subprocess.run(["ctest", "--output-on-failure"], cwd=build_dir, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-6000:]
@@ -33,8 +35,8 @@ def test_ctest_passes(build_dir: Path) -> None:
         assert f" {name} " in proc.stdout, name
 
 
-def test_replay_matches_the_library(build_dir: Path) -> None:
-    robot = next(r for r in ("ets_marse", "puma560") if f"rt_{r}" in build_dir.name)
+def test_replay_matches_the_library(built: tuple[str, Path]) -> None:
+    robot, build_dir = built
     m = model(robot)
     n = m.n
     rng = np.random.default_rng(4)
@@ -60,7 +62,8 @@ def test_replay_matches_the_library(build_dir: Path) -> None:
         assert np.array_equal(tau, got[1:])  # %.17g round-trips a double exactly
 
 
-def test_replay_rejects_a_malformed_line(build_dir: Path) -> None:
+def test_replay_rejects_a_malformed_line(built: tuple[str, Path]) -> None:
+    _, build_dir = built
     proc = subprocess.run([str(build_dir / "smc_replay")], input="header\n1,2,3\n",
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "line 2" in proc.stderr

@@ -110,6 +110,7 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
     status_log = np.zeros(steps, dtype=int)
     controller.init(world.encoder(q, rng))
     acc = world.acceleration
+    extra = extra_torque or (lambda _t, _q, _v: 0.0)
     t = 0.0
     for k in range(steps):
         h = (period(k) if period else td) / SUBSTEPS
@@ -125,22 +126,13 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
         for s in range(SUBSTEPS):  # RK4 with the torque held (zero-order hold)
             ts = t + s * h
             d0, dm, d1 = (world.disturbance(x) for x in (ts, ts + 0.5 * h, ts + h))
-            if extra_torque:
-                a1 = acc(q, v, tau - d0 - extra_torque(ts, q, v))
-                q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-                a2 = acc(q2, v2, tau - dm - extra_torque(ts + 0.5 * h, q2, v2))
-                q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-                a3 = acc(q3, v3, tau - dm - extra_torque(ts + 0.5 * h, q3, v3))
-                q4, v4 = q + h * v3, v + h * a3
-                a4 = acc(q4, v4, tau - d1 - extra_torque(ts + h, q4, v4))
-            else:
-                a1 = acc(q, v, tau - d0)
-                v2 = v + 0.5 * h * a1
-                a2 = acc(q + 0.5 * h * v, v2, tau - dm)
-                v3 = v + 0.5 * h * a2
-                a3 = acc(q + 0.5 * h * v2, v3, tau - dm)
-                v4 = v + h * a3
-                a4 = acc(q + h * v3, v4, tau - d1)
+            a1 = acc(q, v, tau - d0 - extra(ts, q, v))
+            q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+            a2 = acc(q2, v2, tau - dm - extra(ts + 0.5 * h, q2, v2))
+            q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+            a3 = acc(q3, v3, tau - dm - extra(ts + 0.5 * h, q3, v3))
+            q4, v4 = q + h * v3, v + h * a3
+            a4 = acc(q4, v4, tau - d1 - extra(ts + h, q4, v4))
             q = q + (h / 6) * (v + 2 * v2 + 2 * v3 + v4)
             v = v + (h / 6) * (a1 + 2 * a2 + 2 * a3 + a4)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
