@@ -1,12 +1,13 @@
 """Emit `generated/<robot>/` from a model: dynamics kernels, controller, headers, README.
 
-Deterministic by construction: no timestamps, no absolute paths, sorted iteration, and literals
-printed with Python's shortest round-trip repr.
+Deterministic by construction: no timestamps, no absolute paths, sorted iteration, and every
+number printed by `numbers.py` from exact or plain IEEE arithmetic (never BLAS/LAPACK/libm).
 """
 
 from __future__ import annotations
 
 import difflib
+import json
 import os
 import shutil
 import tempfile
@@ -21,9 +22,10 @@ from smcgen.derive.model import RobotModel
 
 from smcgen import __version__
 
+from .c import layout
 from .c.config import CConfig
 from .c.printer import PrintedFunction, literal, print_function
-from .differentiator import design_lowpass
+from .numbers import prose
 
 _TEMPLATES = Path(__file__).parent / "c" / "templates"
 
@@ -115,7 +117,6 @@ def generate(model: RobotModel, progress: Callable[[str], None] | None = None) -
             kernels[i] = replace(k, body=view.body, flops=view.flops,
                                  transcendentals=view.transcendentals, locals=0, view_of=source)
     c = model.controller
-    lp = design_lowpass(c.lowpass_cutoff_hz, c.lowpass_damping, c.sample_time)
     estimator = {"backward": f"{cfg.upper}_ESTIMATOR_BACKWARD",
                  "lowpass": f"{cfg.upper}_ESTIMATOR_LOWPASS"}[c.estimator]
     ctx = {
@@ -123,15 +124,22 @@ def generate(model: RobotModel, progress: Callable[[str], None] | None = None) -
         "title": model.title, "sha256": model.sha256, "version": __version__,
         "kernels": kernels, "model_file": f"models/{Path(model.path).name}",
         "joint_names": ", ".join(j.name for j in model.joints), "convention": model.convention,
-        "gravity": list(map(float, model.gravity)), "td": c.sample_time,
-        "cutoff": c.lowpass_cutoff_hz,
-        "lp": {"td": c.sample_time, "cutoff": c.lowpass_cutoff_hz, "damping": c.lowpass_damping,
-               # column-major, like every matrix of the API
-               "A": _c_list(lp.A.T, cfg), "B": _c_list(lp.B, cfg), "C": _c_list(lp.C, cfg),
-               "D": _c_list(np.array([lp.D]), cfg)},
+        "gravity": [prose(g) for g in model.gravity], "td": prose(c.sample_time),
+        "cutoff": prose(c.lowpass_cutoff_hz), "damping": prose(c.lowpass_damping),
+        "max_missed": c.max_missed,
         "gains": {"phi": _c_list(c.phi, cfg), "lam": _c_list(c.lam, cfg), "k": _c_list(c.k, cfg),
                   "beta": _c_list(c.beta, cfg), "tau_max": _c_list(model.tau_max, cfg),
-                  "td": _c_list(np.array([c.sample_time]), cfg), "estimator": estimator},
+                  "td": literal(c.sample_time, cfg),
+                  "lowpass_hz": literal(c.lowpass_cutoff_hz, cfg),
+                  "lowpass_zeta": literal(c.lowpass_damping, cfg),
+                  "max_missed": c.max_missed, "estimator": estimator},
+        "status": [(name, f"({v})" if v < 0 else str(v), _c_comment(doc))
+                   for name, (v, doc) in layout.STATUS.items()],
+        "estimators": [(k, v, doc) for k, (v, doc) in layout.ESTIMATORS.items()],
+        "laws": [(k, v, doc) for k, (v, doc) in layout.LAWS.items()],
+        "magic": f"0x{layout.MAGIC:08X}",
+        "structs": [(name, [_field_line(f, cfg) for f in fields])
+                    for name, fields in layout.STRUCTS.items()],
     }
     env = _env()
     step("rendering templates")
@@ -142,8 +150,10 @@ def generate(model: RobotModel, progress: Callable[[str], None] | None = None) -
     }
     readme_ctx = dict(ctx, gains={
         "phi": _plain(c.phi), "lam": _plain(c.lam), "k": _plain(c.k), "beta": _plain(c.beta),
-        "tau_max": _plain(model.tau_max)})
+        "tau_max": _plain(model.tau_max)},
+        status_rows=[(name, v, doc) for name, (v, doc) in layout.STATUS.items()])
     files["README.md"] = env.get_template("README.md.j2").render(readme_ctx)
+    files[f"{model.name}_layout.json"] = json.dumps(layout.manifest(n), indent=1) + "\n"
     kernel_t = env.get_template("kernel.c.j2")
     for k in kernels:
         files[k.file] = kernel_t.render(ctx, k=k)
@@ -152,7 +162,25 @@ def generate(model: RobotModel, progress: Callable[[str], None] | None = None) -
 
 def _plain(values: np.ndarray) -> str:
     uniq = np.unique(values)
-    return f"{uniq[0]:g}" if uniq.size == 1 else "(" + ", ".join(f"{v:g}" for v in values) + ")"
+    return prose(uniq[0]) if uniq.size == 1 else "(" + ", ".join(map(prose, values)) + ")"
+
+
+def _c_comment(text: str, width: int = 96) -> str:
+    """A /* */ block wrapped to `width` columns."""
+    words, lines, line = text.split(), [], ""
+    for w in words:
+        if line and len(line) + 1 + len(w) > width - 3:
+            lines.append(line)
+            line = w
+        else:
+            line = f"{line} {w}" if line else w
+    lines.append(line)
+    return "/* " + "\n * ".join(lines) + " */"
+
+
+def _field_line(f: layout.Field, cfg: CConfig) -> tuple[str, str]:
+    decl = f.c_decl(cfg.prefix, cfg.upper)
+    return decl, " " * max(1, 36 - len(decl)) + f"/* {f.doc.replace('ROBOT_', cfg.upper + '_')} */"
 
 
 def stale_diff(gen: Generated, out_dir: Path) -> str:

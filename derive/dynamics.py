@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 
 from .kinematics import Chain, build_chain, forward_kinematics, joint_rotations
 from .model import RobotModel
@@ -85,10 +84,9 @@ def crba(chain: Chain, c: ca.SX, s: ca.SX) -> ca.SX:
     n = c.numel()
     Rs = joint_rotations(chain, c, s)
     mass = [ca.SX(chain.mass[i]) for i in range(n)]
-    h = [ca.SX(ca.DM(chain.mass[i] * chain.com[i])) for i in range(n)]
-    # Rotational inertia about the joint-frame origin (parallel-axis theorem, numeric).
-    inertia = [ca.SX(ca.DM(chain.inertia[i] - chain.mass[i] * _skew_np(chain.com[i]) @
-                           _skew_np(chain.com[i]))) for i in range(n)]
+    h = [ca.SX(ca.DM(chain.first_moment[i])) for i in range(n)]
+    # Rotational inertia about the joint-frame origin (parallel axes, exact in the chain).
+    inertia = [ca.SX(ca.DM(chain.inertia_origin[i])) for i in range(n)]
     for j in reversed(range(1, n)):
         R = Rs[j]
         p = ca.DM(chain.placements[j].p)
@@ -111,10 +109,6 @@ def crba(chain: Chain, c: ca.SX, s: ca.SX) -> ca.SX:
             M[i, j] = moment[2]
             M[j, i] = moment[2]
     return M
-
-
-def _skew_np(v: np.ndarray) -> np.ndarray:
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ _IDENT = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
 _ANGLE_SCALE = {"rad": sp.Integer(1), "deg": sp.pi / 180}
 _LENGTH_SCALE = {"m": sp.Integer(1), "mm": sp.Rational(1, 1000)}
 ESTIMATORS = ("backward", "lowpass")
+DEFAULT_FAULT_TIMEOUT = "0.02"  # s of refused samples in a row before the controller faults out
 
 
 @dataclass(frozen=True)
@@ -48,9 +49,22 @@ class Joint:
 @dataclass(frozen=True)
 class Link:
     name: str
-    mass: float
-    com: np.ndarray  # (3,), link frame, m
-    inertia: np.ndarray  # (3, 3) about the COM, link frame, kg m^2
+    mass_exact: sp.Expr  # kg
+    com_exact: sp.ImmutableMatrix  # (3, 1), link frame, m
+    inertia_exact: sp.ImmutableMatrix  # (3, 3) about the COM, link frame, kg m^2
+
+    # Doubles for checks and exporters; the derivation composes the exact values (kinematics.py).
+    @property
+    def mass(self) -> float:
+        return float(self.mass_exact)
+
+    @property
+    def com(self) -> np.ndarray:
+        return np.array([float(v) for v in self.com_exact])
+
+    @property
+    def inertia(self) -> np.ndarray:
+        return np.array([[float(self.inertia_exact[i, j]) for j in range(3)] for i in range(3)])
 
 
 @dataclass(frozen=True)
@@ -63,6 +77,7 @@ class ControllerDefaults:
     estimator: str
     lowpass_cutoff_hz: float
     lowpass_damping: float
+    max_missed: int  # refused samples in a row before the controller faults out (fault_timeout)
 
 
 @dataclass(frozen=True)
@@ -306,25 +321,29 @@ def load_model(path: str | Path) -> RobotModel:
 
     links: list[Link] = []
     for lr in top.items("links"):
-        mass = lr.real("mass", names, positive=True)
-        com = np.array([float(v * length) for v in lr.vector("com", names, 3)])
+        mass = lr.exact("mass", names)
+        if not float(mass) > 0:
+            raise lr.fail("mass", f"must be positive, got {float(mass):g}")
+        com = sp.ImmutableMatrix([v * length for v in lr.vector("com", names, 3)])
         rows = lr.raw("inertia")
         if not isinstance(rows, list) or len(rows) != 3:
             raise lr.fail("inertia", "expected a 3x3 array (three rows of three)")
-        inertia = np.zeros((3, 3))
+        inertia = [[sp.Integer(0)] * 3 for _ in range(3)]
         for i, row in enumerate(rows):
             if not isinstance(row, list) or len(row) != 3:
                 raise ModelError(file, f"{lr.field('inertia')}[{i}]", "expected a row of 3 values")
             for j, v in enumerate(row):
                 try:
-                    inertia[i, j] = float(parse_value(v, names) * length**2)
+                    inertia[i][j] = parse_value(v, names) * length**2
                 except ExprError as exc:
                     raise ModelError(file, f"{lr.field('inertia')}[{i}][{j}]", str(exc)) from None
+        link = Link(name=lr.text("name"), mass_exact=mass, com_exact=com,
+                    inertia_exact=sp.ImmutableMatrix(inertia))
         waiver = lr.text("nonphysical_inertia", default="")
-        _check_inertia(lr, inertia, waived=bool(waiver.strip()))
+        _check_inertia(lr, link.inertia, waived=bool(waiver.strip()))
         _sources(lr, ("mass", "com", "inertia"))
-        links.append(Link(name=lr.text("name"), mass=_finite(lr, "mass", mass), com=com,
-                          inertia=inertia))
+        _finite(lr, "mass", link.mass)
+        links.append(link)
         lr.done()
 
     if len(links) != len(joints):
@@ -343,8 +362,12 @@ def load_model(path: str | Path) -> RobotModel:
     beta = cr.per_joint("beta", names, n)
     if not np.all((beta > 1) & (beta < 2)):
         raise cr.fail("beta", "must lie strictly between 1 and 2 (the paper's condition)")
+    sample_time = cr.real("sample_time", names, positive=True)
+    timeout = cr.real("fault_timeout", names, default=DEFAULT_FAULT_TIMEOUT, positive=True)
+    if timeout > 10.0 or timeout < sample_time:
+        raise cr.fail("fault_timeout", f"must lie between sample_time and 10 s, got {timeout:g}")
     controller = ControllerDefaults(
-        sample_time=cr.real("sample_time", names, positive=True),
+        sample_time=sample_time,
         phi=cr.per_joint("phi", names, n),
         lam=cr.per_joint("lambda", names, n),
         k=cr.per_joint("k", names, n),
@@ -352,6 +375,7 @@ def load_model(path: str | Path) -> RobotModel:
         estimator=cr.text("estimator", ESTIMATORS),
         lowpass_cutoff_hz=cr.real("lowpass_cutoff_hz", names, positive=True),
         lowpass_damping=cr.real("lowpass_damping", names, positive=True),
+        max_missed=round(timeout / sample_time),
     )
     if controller.lowpass_cutoff_hz >= 0.5 / controller.sample_time:
         raise cr.fail("lowpass_cutoff_hz", "must be below the Nyquist frequency 1/(2 sample_time)")

@@ -43,6 +43,17 @@ def _load(path: str):
     return load_model(path)
 
 
+def _generated(args: argparse.Namespace) -> Path | None:
+    """The folder of generated code a command builds and checks (default generated/<robot>)."""
+    return Path(args.generated) if getattr(args, "generated", None) else None
+
+
+def _add_generated(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--generated", metavar="DIR",
+                   help="folder of generated code to use (default generated/<robot>, as "
+                        "written by 'smcgen generate'; pass what 'generate --out' wrote)")
+
+
 def _write_json(path: str | None, data: dict[str, Any]) -> None:
     if path:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -88,7 +99,8 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
     model = _load(args.model)
     with _progress(f"verifying {model.name}") as step:
-        report = run_checks(model, states=args.states, progress=step)
+        report = run_checks(model, states=args.states, progress=step,
+                            generated=_generated(args))
     print_report(report)
     _write_json(args.json, report.to_json())
     return 0 if report.passed else 1
@@ -101,7 +113,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     with _progress(f"simulating {model.name}") as step:
         result = run_comparison(model, subjects=args.subject, controllers=args.controller,
                                 backend=args.backend, duration=args.duration,
-                                plot_dir=args.plot, csv_dir=args.csv, progress=step)
+                                plot_dir=args.plot, csv_dir=args.csv, progress=step,
+                                generated=_generated(args))
     print_table(result)
     _write_json(args.json, result.to_json())
     return 0
@@ -112,7 +125,7 @@ def cmd_faults(args: argparse.Namespace) -> int:
 
     model = _load(args.model)
     with _progress("injecting faults"):
-        outcomes = run_faults(model, law=args.controller)
+        outcomes = run_faults(model, law=args.controller, generated=_generated(args))
     print_faults(outcomes)
     _write_json(args.json, {"scenarios": [{"name": o.scenario.name,
                                            "description": o.scenario.description,
@@ -136,7 +149,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from smcgen.verify.bench import run_bench
 
     model = _load(args.model)
-    result = run_bench(model, quick=args.quick)
+    result = run_bench(model, quick=args.quick, generated=_generated(args))
     _write_json(args.json, result)
     return 0
 
@@ -180,6 +193,7 @@ def parser() -> argparse.ArgumentParser:
     v.add_argument("model")
     v.add_argument("--states", type=_positive_int, default=10000)
     v.add_argument("--json")
+    _add_generated(v)
     v.set_defaults(func=cmd_verify)
 
     s = sub.add_parser("simulate", help="closed-loop comparison of Table 3 and Fig. 3")
@@ -192,12 +206,14 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--json")
     s.add_argument("--plot", help="folder for the Fig. 3 PNGs")
     s.add_argument("--csv", help="folder for one CSV per run")
+    _add_generated(s)
     s.set_defaults(func=cmd_simulate)
 
     fa = sub.add_parser("faults", help="fault injection in the closed loop (ETS-MARSE)")
     fa.add_argument("model")
     fa.add_argument("--controller", choices=["nsotsmc", "sosmc"], default="nsotsmc")
     fa.add_argument("--json")
+    _add_generated(fa)
     fa.set_defaults(func=cmd_faults)
 
     fz = sub.add_parser("fuzz", help="libFuzzer on the generated step and kernels")
@@ -210,6 +226,7 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("model")
     b.add_argument("--json")
     b.add_argument("--quick", action="store_true", help="few repetitions (CI)")
+    _add_generated(b)
     b.set_defaults(func=cmd_bench)
 
     r = sub.add_parser("run", help="the main job: generate, verify, simulate, summarise")

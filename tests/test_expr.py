@@ -3,7 +3,7 @@
 import pytest
 import sympy as sp
 from smcgen.derive.expr import ExprError, parse_value
-from smcgen.derive.kinematics import exact_cos_sin
+from smcgen.derive.kinematics import to_float
 
 NAMES = {"pi": sp.pi, "d_e": sp.Rational(28, 100)}
 
@@ -19,7 +19,8 @@ def test_values_are_exact(text: object, value: sp.Expr) -> None:
 
 @pytest.mark.parametrize("angle", ["pi/2", "-pi/2", "pi", "3*pi/2", "-pi"])
 def test_multiples_of_half_pi_give_exact_rotations(angle: str) -> None:
-    c, s = exact_cos_sin(parse_value(angle, NAMES))
+    value = parse_value(angle, NAMES)
+    c, s = to_float(sp.cos(value)), to_float(sp.sin(value))
     assert c in (0.0, 1.0, -1.0) and s in (0.0, 1.0, -1.0)
 
 

@@ -22,6 +22,7 @@ from smcgen.derive.model import RobotModel
 
 from .pinocchio_model import PinocchioDynamics, from_model
 from .reference import Gains, ReferenceController
+from .runtime import default_generated
 from .toolchain import CORTEX_M, ROOT, cmeel_prefix, compile_objects, robot_defines, size_of
 
 BENCH_SRC = ROOT / "runtime_c" / "bench" / "bench_main.cpp"
@@ -38,9 +39,9 @@ def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
     path.write_text("\n".join(rows) + "\n")
 
 
-def _build_bench(model: RobotModel, work: Path) -> dict[str, Path]:
+def _build_bench(model: RobotModel, work: Path, generated: Path) -> dict[str, Path]:
     prefix = cmeel_prefix()
-    inc = [f"-I{ROOT / 'runtime_c' / 'include'}", f"-I{ROOT / 'generated' / model.name}",
+    inc = [f"-I{ROOT / 'runtime_c' / 'include'}", f"-I{generated}",
            f"-I{prefix / 'include'}", "-I/usr/include/eigen3"]
     main_obj = work / "bench_main.o"
     # The definitions Pinocchio's CMake config exports (its joint variant needs the larger MPL
@@ -54,7 +55,7 @@ def _build_bench(model: RobotModel, work: Path) -> dict[str, Path]:
     variants = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3")}
     exes = {}
     for name, flags in variants.items():
-        objs = compile_objects(model.name, work / name, flags=flags)
+        objs = compile_objects(model.name, work / name, flags=flags, generated=generated)
         exe = work / f"bench_{name}"
         subprocess.run(["g++", str(main_obj), *map(str, objs), f"-L{prefix / 'lib'}",
                         "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}", "-lm", "-o",
@@ -100,10 +101,12 @@ def _generate_seconds(model: RobotModel, work: Path) -> float:
     return time.perf_counter() - t0
 
 
-def _compile_seconds(model: RobotModel, work: Path) -> tuple[float, dict[str, int]]:
+def _compile_seconds(model: RobotModel, work: Path,
+                     generated: Path) -> tuple[float, dict[str, int]]:
     """Serial -O2 compile of the whole folder, and -fstack-usage per function."""
     t0 = time.perf_counter()
-    compile_objects(model.name, work / "stack", flags=("-O2", "-fstack-usage"))
+    compile_objects(model.name, work / "stack", flags=("-O2", "-fstack-usage"),
+                    generated=generated)
     seconds = time.perf_counter() - t0
     stack: dict[str, int] = {}
     for su in (work / "stack").glob("*.su"):
@@ -113,39 +116,42 @@ def _compile_seconds(model: RobotModel, work: Path) -> tuple[float, dict[str, in
     return seconds, stack
 
 
-def _sim_speed(model: RobotModel) -> float:
+def _sim_speed(model: RobotModel, generated: Path) -> float:
     from .simulate import make_controller, simulate
     from .trajectory import exercise_for
     from .world import build_world
 
     world = build_world(model, 1)
     t0 = time.perf_counter()
-    simulate(model, world, exercise_for(model), make_controller(model, world, "nsotsmc", "c"),
-             "nsotsmc", duration=2.0)
+    ctrl = make_controller(model, world, "nsotsmc", "c", generated)
+    simulate(model, world, exercise_for(model), ctrl, "nsotsmc", duration=2.0)
     return 2.0 / (time.perf_counter() - t0)
 
 
-def cortex_m_sizes(model: RobotModel, work: Path) -> dict[str, dict[str, int]]:
+def cortex_m_sizes(model: RobotModel, work: Path,
+                   generated: Path | None = None) -> dict[str, dict[str, int]]:
     if shutil.which("arm-none-eabi-gcc") is None:
         return {}
     return {target: size_of(compile_objects(model.name, work / target, cc="arm-none-eabi-gcc",
-                                            flags=("-O2", *flags)))
+                                            flags=("-O2", *flags), generated=generated))
             for target, flags in CORTEX_M.items()}
 
 
-def run_bench(model: RobotModel, quick: bool = False) -> dict[str, Any]:
+def run_bench(model: RobotModel, quick: bool = False,
+              generated: Path | None = None) -> dict[str, Any]:
+    generated = generated or default_generated(model.name)
     rounds, batch, repeats = (30, 200, 1) if quick else (500, 200, 3)
     gen = generate(model)
     with tempfile.TemporaryDirectory(prefix="smcgen-bench-") as tmp:
         work = Path(tmp)
         model_file = work / "model.txt"
         _write_pinocchio_model(model, model_file)
-        exes = _build_bench(model, work)
+        exes = _build_bench(model, work, generated)
         timings = _run_bench(exes, model_file, rounds, batch, repeats)
         py_ns = _python_step_ns(model, 300 if quick else 3000)
         gen_s = _generate_seconds(model, work)
-        compile_s, stack = _compile_seconds(model, work)
-        sizes = cortex_m_sizes(model, work)
+        compile_s, stack = _compile_seconds(model, work, generated)
+        sizes = cortex_m_sizes(model, work, generated)
     step_flops = gen.flops("ctrl_dyn")
     o2 = timings["O2"]
     step_stack = stack.get(f"{model.name}_step", 0) + max(
@@ -172,7 +178,7 @@ def run_bench(model: RobotModel, quick: bool = False) -> dict[str, Any]:
         "max_stack_bytes": step_stack,
         "stack_bytes": dict(sorted(stack.items())),
         "cortex_m": sizes,
-        "sim_seconds_per_wall_second": _sim_speed(model),
+        "sim_seconds_per_wall_second": _sim_speed(model, generated),
     }
     print(markdown(result))
     return result

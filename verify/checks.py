@@ -15,6 +15,7 @@ import ctypes
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -280,15 +281,17 @@ class _Lockstep:
 
 
 def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
-                      duration: float | None, with_float: bool) -> list[Check]:
+                      duration: float | None, with_float: bool,
+                      generated: Path | None = None) -> list[Check]:
     from .simulate import simulate
     from .trajectory import exercise_for
     from .world import build_world
 
     world = build_world(model, 1)
-    lock = _Lockstep(Controller(load(model.name, model.n), law=law),
+    lock = _Lockstep(Controller(load(model.name, model.n, generated=generated), law=law),
                      ReferenceController(model, pd, Gains.from_model(model, law)),
-                     Controller(load(model.name, model.n, "float"), law=law) if with_float
+                     Controller(load(model.name, model.n, "float", generated=generated), law=law)
+                     if with_float
                      else None)
     run = simulate(model, world, exercise_for(model), lock, law, duration)
     steps = run.t.size
@@ -309,12 +312,13 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
 
 
 def run_checks(model: RobotModel, states: int = 10000, loop_seconds: float | None = None,
-               progress: Callable[[str], None] | None = None) -> Report:
+               progress: Callable[[str], None] | None = None,
+               generated: Path | None = None) -> Report:
     say = progress or (lambda _m: None)
     t0 = time.perf_counter()
     report = Report(model.name)
     say("building the runtime")
-    lib = load(model.name, model.n)
+    lib = load(model.name, model.n, generated=generated)
     pd = PinocchioDynamics(from_model(model))
     say(f"kernels at {states} states")
     report.checks += check_kernels(model, lib, pd, sample_states(model, states))
@@ -324,7 +328,7 @@ def run_checks(model: RobotModel, states: int = 10000, loop_seconds: float | Non
         report.checks += check_steps(model, lib, pd, law, step_count)
         say(f"{law}: closed loop")
         report.checks += check_closed_loop(model, pd, law, loop_seconds,
-                                           with_float=law == "nsotsmc")
+                                           with_float=law == "nsotsmc", generated=generated)
     report.seconds = time.perf_counter() - t0
     return report
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -137,7 +138,8 @@ def _judge(model: RobotModel, sc: Scenario, run: Run, nominal: Run) -> Outcome:
     return out
 
 
-def run_faults(model: RobotModel, law: str = "nsotsmc") -> list[Outcome]:
+def run_faults(model: RobotModel, law: str = "nsotsmc",
+               generated: Path | None = None) -> list[Outcome]:
     if model.name != "ets_marse":
         raise ValueError("the fault scenarios are written for ETS-MARSE's exercise")
     exercise = exercise_for(model)
@@ -150,9 +152,9 @@ def run_faults(model: RobotModel, law: str = "nsotsmc") -> list[Outcome]:
         fault = (lambda k, q: sc.fault(k, q, mem)) if sc and sc.fault else None
         period = ((lambda k: td * (1 + sc.jitter * rng.uniform(-1, 1))
                    if k * td >= T_FAULT else td) if sc and sc.jitter else None)
-        return simulate(model, world, exercise, make_controller(model, world, law, "c"), law,
-                        DURATION, fault=fault, extra_torque=sc.extra_torque if sc else None,
-                        period=period)
+        ctrl = make_controller(model, world, law, "c", generated)
+        return simulate(model, world, exercise, ctrl, law, DURATION, fault=fault,
+                        extra_torque=sc.extra_torque if sc else None, period=period)
 
     nominal = one(None)
     return [_judge(model, sc, one(sc), nominal) for sc in _scenarios(model)]

@@ -1,6 +1,6 @@
 """The independent Python reference of the controller: equations (5)-(16) in plain numpy.
 
-Written from the paper and DESIGN.md, not from the C. Every model quantity comes from
+Written from the paper and docs/design.md, not from the C. Every model quantity comes from
 Pinocchio (M0 from crba, G0 from computeGeneralizedGravity, df/dt from computeABADerivatives),
 never from the CasADi expressions, and the low-pass filter is discretised by scipy rather than
 python-control, so a mistake in either tool chain shows up as a disagreement.
@@ -16,7 +16,7 @@ from smcgen.derive.model import RobotModel
 
 from .pinocchio_model import PinocchioDynamics
 
-OK, SATURATED, ERR_NONFINITE = 0, 1, -1
+OK, SATURATED, ERR_NONFINITE, ERR_NUMERIC, ERR_TIMEOUT = 0, 1, -1, -5, -6
 
 
 @dataclass(frozen=True)
@@ -27,14 +27,19 @@ class Gains:
     beta: np.ndarray
     tau_max: np.ndarray
     td: float
+    lowpass_hz: float
+    lowpass_zeta: float
     estimator: str  # "backward" | "lowpass"
     law: str  # "nsotsmc" | "sosmc"
+    max_missed: int  # refused samples in a row before the controller faults out
 
     @staticmethod
     def from_model(model: RobotModel, law: str = "nsotsmc", estimator: str | None = None) -> Gains:
         c = model.controller
         return Gains(phi=c.phi, lam=c.lam, k=c.k, beta=c.beta, tau_max=model.tau_max,
-                     td=c.sample_time, estimator=estimator or c.estimator, law=law)
+                     td=c.sample_time, lowpass_hz=c.lowpass_cutoff_hz,
+                     lowpass_zeta=c.lowpass_damping, estimator=estimator or c.estimator, law=law,
+                     max_missed=c.max_missed)
 
 
 class LowPass:
@@ -81,13 +86,19 @@ def sig(x: np.ndarray, a: np.ndarray) -> np.ndarray:
 class ReferenceController:
     def __init__(self, model: RobotModel, dyn: PinocchioDynamics, gains: Gains) -> None:
         self.model, self.dyn, self.g = model, dyn, gains
-        c = model.controller
-        self.lowpass = LowPass(c.lowpass_cutoff_hz, c.lowpass_damping, gains.td)
+        self.lowpass = LowPass(gains.lowpass_hz, gains.lowpass_zeta, gains.td)
         self.mem: Memory | None = None
+        self.faulted = False
+
+    def set_gains(self, gains: Gains) -> None:
+        """New gains between samples, U and the memory kept (the filter follows td)."""
+        self.g = gains
+        self.lowpass = LowPass(gains.lowpass_hz, gains.lowpass_zeta, gains.td)
 
     def init(self, q0: np.ndarray) -> int:
-        """At rest at q0, U0 = M0^-1 G0: the first torque holds the arm (DESIGN.md)."""
+        """At rest at q0, U0 = M0^-1 G0: the first torque holds the arm (docs/design.md)."""
         n = self.model.n
+        self.faulted = False
         tau = np.clip(self.dyn.G(q0), -self.g.tau_max, self.g.tau_max)
         z = np.zeros(n)
         self.mem = Memory(q_prev=q0.copy(), vraw_prev=z.copy(), filt_v=np.zeros((n, 2)),
@@ -102,10 +113,11 @@ class ReferenceController:
         m, g = self.mem, self.g
         assert m is not None, "init first"
         q_d, qd_d, qdd_d, qddd_d = ref
+        if self.faulted:
+            return ERR_TIMEOUT, np.zeros(self.model.n)
         inputs = [q, *ref] + ([qd] if qd is not None else [])
         if not all(np.all(np.isfinite(x)) for x in inputs):
-            m.missed += 1  # a refused sample: the next differences span the gap
-            return ERR_NONFINITE, m.tau.copy()
+            return self._refuse(ERR_NONFINITE)
         gap = g.td * (m.missed + 1)
 
         # Estimates: velocity and acceleration by backward differences, optionally low-passed.
@@ -145,10 +157,21 @@ class ReferenceController:
         if saturated:  # anti-windup: U and the TDE memory follow the applied torque
             u = np.linalg.solve(M, tau_sat)
         if not (np.all(np.isfinite(tau_sat)) and np.all(np.isfinite(u))):
-            return ERR_NONFINITE, m.tau.copy()
+            return self._refuse(ERR_NUMERIC)
 
         self.mem = replace(m, q_prev=q.copy(), vraw_prev=vraw.copy(), filt_v=filt[0],
                            filt_a=filt[1], filt_known=filt[2], a_prev=a.copy(),
                            dp_prev=dfdt + (u - m.u) / g.td, dp_prev2=m.dp_prev.copy(), u=u,
                            tau=tau_sat, dh_hat=dh, rho=rho, missed=0)
         return (SATURATED if saturated else OK), tau_sat.copy()
+
+    def _refuse(self, status: int) -> tuple[int, np.ndarray]:
+        """A refused sample is counted (the next differences span the gap) and holds the last
+        torque; more than max_missed in a row fault out with zero torque until init."""
+        m = self.mem
+        assert m is not None
+        m.missed += 1
+        if m.missed > self.g.max_missed:
+            self.faulted = True
+            return ERR_TIMEOUT, np.zeros(self.model.n)
+        return status, m.tau.copy()

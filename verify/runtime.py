@@ -1,12 +1,15 @@
 """The compiled runtime from Python: build `runtime_c` for a robot and call it through ctypes.
 
-The ctypes structs mirror `generated/<robot>/<robot>.h`; the C API tests and the step-by-step
-comparison with the reference would both fail on a layout mismatch.
+The ctypes structures are built from `<robot>_layout.json`, which the generator writes from the
+same description as the header (codegen/c/layout.py); a test compares them with the offsets
+the C compiler lays out.
 """
 
 from __future__ import annotations
 
 import ctypes
+import hashlib
+import json
 import shutil
 import subprocess
 from dataclasses import dataclass
@@ -18,18 +21,30 @@ from smcgen.derive.errors import ModelError
 ROOT = Path(__file__).resolve().parent.parent
 RUNTIME = ROOT / "runtime_c"
 
-LAWS = {"nsotsmc": 0, "sosmc": 1}
-ESTIMATORS = {"backward": 0, "lowpass": 1}
+LAWS = ("nsotsmc", "sosmc")
+
+
+def default_generated(robot: str) -> Path:
+    return ROOT / "generated" / robot
+
+
+def build_dir_for(robot: str, generated: Path) -> Path:
+    """One build folder per generated folder, so two folders of one robot never share a cache."""
+    generated = generated.resolve()
+    if generated == default_generated(robot).resolve():
+        return ROOT / "build" / robot
+    tag = hashlib.sha256(str(generated).encode()).hexdigest()[:10]
+    return ROOT / "build" / f"{robot}-{tag}"
 
 
 def build(robot: str, generated: Path | None = None, build_dir: Path | None = None,
           targets: tuple[str, ...] | None = None, quiet: bool = True) -> Path:
     """Configure (once) and build the runtime for `robot`; returns the build folder."""
-    generated = generated or ROOT / "generated" / robot
+    generated = (generated or default_generated(robot)).resolve()
     if not (generated / f"{robot}.h").is_file():
         raise ModelError(str(generated), "(generated code)",
                          f"no generated code for '{robot}': run smcgen generate first")
-    build_dir = build_dir or ROOT / "build" / robot
+    build_dir = build_dir or build_dir_for(robot, generated)
     if shutil.which("cmake") is None:
         raise ModelError("cmake", "(toolchain)", "cmake is not installed: run ./setup.sh")
     out = subprocess.DEVNULL if quiet else None
@@ -44,25 +59,31 @@ def build(robot: str, generated: Path | None = None, build_dir: Path | None = No
     return build_dir
 
 
-def _structs(n: int, real: type) -> tuple[type, type, type]:
-    class Gains(ctypes.Structure):
-        _fields_ = [("phi", real * n), ("lambda_", real * n), ("k", real * n),
-                    ("beta", real * n), ("tau_max", real * n), ("td", real),
-                    ("estimator", ctypes.c_int), ("law", ctypes.c_int)]
+_SCALARS = {"int": ctypes.c_int, "ulong": ctypes.c_ulong}
+# Python names of C fields that are Python keywords.
+_PY_NAMES = {"lambda": "lambda_"}
 
-    class Reference(ctypes.Structure):
-        _fields_ = [("q", real * n), ("qd", real * n), ("qdd", real * n), ("qddd", real * n)]
 
-    class State(ctypes.Structure):
-        _fields_ = [("gains", Gains), ("q_prev", real * n), ("vraw_prev", real * n),
-                    ("filt", real * (6 * n)), ("a_prev", real * n), ("dp_prev", real * n),
-                    ("dp_prev2", real * n), ("u", real * n), ("tau", real * n),
-                    ("dh_hat", real * n), ("rho", real * n), ("inv_td", real),
-                    ("inv_phi", real * n), ("inv_beta_phi", real * n), ("steps", ctypes.c_ulong),
-                    ("missed", ctypes.c_ulong),
-                    ("initialized", ctypes.c_int)]
+def structs_from_layout(layout: dict, real: type) -> dict[str, type]:
+    """ctypes.Structure classes for every struct of a generated layout manifest."""
+    out: dict[str, type] = {}
+    for name, fields in layout["structs"].items():
+        members = []
+        for f in fields:
+            base = real if f["type"] == "real" else _SCALARS.get(f["type"]) or out[f["type"]]
+            members.append((_PY_NAMES.get(f["name"], f["name"]),
+                            base * f["count"] if f["count"] else base))
+        out[name] = type(name.capitalize(), (ctypes.Structure,), {"_fields_": members})
+    return out
 
-    return Gains, Reference, State
+
+def read_layout(generated: Path, robot: str) -> dict:
+    path = generated / f"{robot}_layout.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ModelError(str(path), "(generated code)",
+                         f"no readable layout manifest ({exc}): regenerate the folder") from None
 
 
 @dataclass
@@ -74,9 +95,16 @@ class Library:
     lib: ctypes.CDLL
     real: type
     dtype: type
+    layout: dict
 
     def __post_init__(self) -> None:
-        self.Gains, self.Reference, self.State = _structs(self.n, self.real)
+        if self.layout["n"] != self.n:
+            raise ModelError(self.robot, "(generated code)",
+                             f"generated for {self.layout['n']} joints, the model has {self.n}")
+        structs = structs_from_layout(self.layout, self.real)
+        self.Gains, self.Reference, self.State = (structs[k]
+                                                  for k in ("gains", "reference", "state"))
+        self.status = self.layout["status"]
         p = ctypes.POINTER(self.real)
         L, r = self.lib, self.robot
         for name, argc in (("M0", 1), ("C0", 2), ("G0", 1), ("C0qd", 2), ("dM0dt", 2),
@@ -116,9 +144,9 @@ class Controller:
                  velocity_measured: bool = False) -> None:
         self.lib = lib
         self.gains = lib.default_gains()
-        self.gains.law = LAWS[law]
+        self.gains.law = lib.layout["laws"][law]
         if estimator is not None:
-            self.gains.estimator = ESTIMATORS[estimator]
+            self.gains.estimator = lib.layout["estimators"][estimator]
         self.state = lib.State()
         self.ref = lib.Reference()
         self.velocity_measured = velocity_measured
@@ -132,6 +160,12 @@ class Controller:
     def init(self, q0: np.ndarray) -> int:
         q = np.ascontiguousarray(q0, dtype=self.lib.dtype)
         return self._init(ctypes.byref(self.state), ctypes.byref(self.gains), self.lib._ptr(q))
+
+    def set_gains(self, gains: ctypes.Structure | None = None) -> int:
+        if gains is not None:
+            self.gains = gains
+        return self.lib.lib[f"{self.lib.robot}_set_gains"](ctypes.byref(self.state),
+                                                            ctypes.byref(self.gains))
 
     def step(self, q: np.ndarray, ref: tuple[np.ndarray, ...],
              qd: np.ndarray | None = None) -> tuple[int, np.ndarray]:
@@ -152,10 +186,13 @@ class Controller:
         return np.array(getattr(self.state, name), dtype=np.float64)
 
 
-def load(robot: str, n: int, precision: str = "double", build_dir: Path | None = None) -> Library:
-    build_dir = build(robot, build_dir=build_dir)
+def load(robot: str, n: int, precision: str = "double", build_dir: Path | None = None,
+         generated: Path | None = None) -> Library:
+    generated = generated or default_generated(robot)
+    build_dir = build(robot, generated=generated, build_dir=build_dir)
     suffix = "_float" if precision == "float" else ""
     path = build_dir / f"libsmc_{robot}{suffix}_shared.so"
     real = ctypes.c_float if precision == "float" else ctypes.c_double
     dtype = np.float32 if precision == "float" else np.float64
-    return Library(robot=robot, n=n, lib=ctypes.CDLL(str(path)), real=real, dtype=dtype)
+    return Library(robot=robot, n=n, lib=ctypes.CDLL(str(path)), real=real, dtype=dtype,
+                   layout=read_layout(generated, robot))

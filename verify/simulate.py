@@ -80,7 +80,8 @@ class Run:
         }
 
 
-def make_controller(model: RobotModel, world: World, law: str, backend: str) -> ControllerLike:
+def make_controller(model: RobotModel, world: World, law: str, backend: str,
+                    generated: Path | None = None) -> ControllerLike:
     if backend == "python":
         from .pinocchio_model import PinocchioDynamics, from_model
 
@@ -88,7 +89,7 @@ def make_controller(model: RobotModel, world: World, law: str, backend: str) -> 
                                    Gains.from_model(model, law))
     from .runtime import Controller, load
 
-    return Controller(load(model.name, model.n), law=law)
+    return Controller(load(model.name, model.n, generated=generated), law=law)
 
 
 def simulate(model: RobotModel, world: World, exercise: Exercise, controller: ControllerLike,
@@ -154,25 +155,26 @@ class Comparison:
                                  for s, v in PAPER_TABLE3.items()}}
 
 
-def _one(args: tuple[RobotModel, int, str, str, float | None]) -> Run:
-    model, subject, law, backend, duration = args
+def _one(args: tuple[RobotModel, int, str, str, float | None, Path | None]) -> Run:
+    model, subject, law, backend, duration, generated = args
     world = build_world(model, subject)
     exercise = exercise_for(model)
-    return simulate(model, world, exercise, make_controller(model, world, law, backend), law,
-                    duration)
+    return simulate(model, world, exercise,
+                    make_controller(model, world, law, backend, generated), law, duration)
 
 
 def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = "both",
                    backend: str = "c", duration: float | None = None,
                    plot_dir: str | None = None, csv_dir: str | None = None,
-                   progress: Callable[[str], None] | None = None) -> Comparison:
+                   progress: Callable[[str], None] | None = None,
+                   generated: Path | None = None) -> Comparison:
     subs = [1, 2] if subjects == "all" else [int(subjects)]
     laws = ["nsotsmc", "sosmc"] if controllers == "both" else [controllers]
-    jobs = [(model, s, law, backend, duration) for s in subs for law in laws]
+    jobs = [(model, s, law, backend, duration, generated) for s in subs for law in laws]
     if backend == "c":  # build once, before the workers load the library
         from .runtime import build
 
-        build(model.name)
+        build(model.name, generated=generated)
     report = progress or (lambda _m: None)
     runs: list[Run] = []
     ctx = multiprocessing.get_context("fork")

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from ..numbers import c_literal
 from .config import CConfig
 
 _BINARY = {ca.OP_ADD: ("+", 1), ca.OP_SUB: ("-", 1), ca.OP_MUL: ("*", 2), ca.OP_DIV: ("/", 2)}
@@ -34,13 +35,7 @@ class PrintedFunction:
 
 
 def literal(value: float, cfg: CConfig) -> str:
-    text = repr(float(value))
-    if text in ("inf", "-inf", "nan"):
-        raise ValueError(f"non-finite constant {text} in an expression")
-    if "e" not in text and "." not in text:
-        text += ".0"
-    body = f"{cfg.macro('R')}({text.lstrip('-')})"
-    return f"(-{body})" if text.startswith("-") else body
+    return c_literal(value, cfg.macro("R"))
 
 
 def _paren(expr: tuple[str, int], needed: int) -> str:

@@ -78,75 +78,95 @@ void ets_marse_ctrl_dyn(const ets_marse_real q[ETS_MARSE_N], const ets_marse_rea
 /* ---- Controller ---- */
 
 /* Status codes returned by init/reset/set_gains/step. Non-negative means a torque was computed;
- * negative means the call was refused and the state is unchanged. */
+ * negative means the call was refused (what each writes to tau is said here). */
+/* a torque was computed */
 #define ETS_MARSE_OK 0
-#define ETS_MARSE_SATURATED 1          /* a torque hit its limit; U and the TDE follow the applied torque */
-#define ETS_MARSE_ERR_NONFINITE (-1)   /* a non-finite input or result: last valid torque written;
-                                       the state only counts the refused sample (missed) */
+/* a torque hit its limit; U and the TDE follow the applied torque */
+#define ETS_MARSE_SATURATED 1
+/* a non-finite input: the last valid torque is written, the sample is counted in missed,
+ * nothing else changes */
+#define ETS_MARSE_ERR_NONFINITE (-1)
+/* the state was never initialised or is corrupted (MAGIC): zero torque */
 #define ETS_MARSE_ERR_NOT_INITIALIZED (-2)
+/* gains out of range (at init/set_gains, or found so in the state by step: zero torque) */
 #define ETS_MARSE_ERR_BAD_GAINS (-3)
+/* a required pointer is NULL (zero torque where tau is given) */
 #define ETS_MARSE_ERR_NULL (-4)
+/* finite inputs, but the law produced a non-finite value: handled like ERR_NONFINITE (last
+ * torque, counted in missed) */
+#define ETS_MARSE_ERR_NUMERIC (-5)
+/* more than gains.max_missed samples refused in a row: zero torque, latched until init or reset */
+#define ETS_MARSE_ERR_TIMEOUT (-6)
 
 #define ETS_MARSE_ESTIMATOR_BACKWARD 0 /* backward differences (the paper) */
-#define ETS_MARSE_ESTIMATOR_LOWPASS 1  /* second-order low-pass differentiator */
+#define ETS_MARSE_ESTIMATOR_LOWPASS 1 /* second-order low-pass differentiator */
 
-#define ETS_MARSE_LAW_NSOTSMC 0        /* N-SSOTSMC + TDE, equations (5)-(16) */
-#define ETS_MARSE_LAW_SOSMC 1          /* conventional SOSMC baseline: beta = 1, no TDE */
+#define ETS_MARSE_LAW_NSOTSMC 0 /* N-SSOTSMC + TDE, equations (5)-(16) */
+#define ETS_MARSE_LAW_SOSMC 1 /* conventional SOSMC baseline: beta = 1, no TDE */
+
+#define ETS_MARSE_MAGIC 0x534D4347UL /* state.magic after a successful init */
 
 typedef struct {
-  ets_marse_real phi[ETS_MARSE_N];      /* varphi of (9), > 0 */
-  ets_marse_real lambda[ETS_MARSE_N];   /* Lambda of (5), > 0 */
-  ets_marse_real k[ETS_MARSE_N];        /* switching gain K of (11), > 0 */
-  ets_marse_real beta[ETS_MARSE_N];     /* exponent of (9), 1 < beta < 2 (ignored by SOSMC) */
-  ets_marse_real tau_max[ETS_MARSE_N];  /* symmetric torque limits, N m, > 0 */
+  ets_marse_real phi[ETS_MARSE_N];    /* varphi of (9), > 0 */
+  ets_marse_real lambda[ETS_MARSE_N]; /* Lambda of (5), > 0 */
+  ets_marse_real k[ETS_MARSE_N];      /* switching gain K of (11), > 0 */
+  ets_marse_real beta[ETS_MARSE_N];   /* exponent of (9), 1 < beta < 2 (ignored by SOSMC) */
+  ets_marse_real tau_max[ETS_MARSE_N]; /* torque limits, N m, (0, drive limit of the model] */
   ets_marse_real td;                  /* sampling period = TDE delay, s */
-  int estimator;                  /* ETS_MARSE_ESTIMATOR_* */
-  int law;                        /* ETS_MARSE_LAW_* */
+  ets_marse_real lowpass_hz;          /* low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td) */
+  ets_marse_real lowpass_zeta;        /* low-pass damping ratio, > 0 */
+  int estimator;                      /* ETS_MARSE_ESTIMATOR_* */
+  int law;                            /* ETS_MARSE_LAW_* */
+  int max_missed;                     /* refused samples in a row before ERR_TIMEOUT, >= 0 */
 } ets_marse_gains;
 
 typedef struct {
-  ets_marse_real q[ETS_MARSE_N];     /* desired position, rad */
-  ets_marse_real qd[ETS_MARSE_N];    /* desired velocity, rad/s */
-  ets_marse_real qdd[ETS_MARSE_N];   /* desired acceleration, rad/s^2 */
-  ets_marse_real qddd[ETS_MARSE_N];  /* desired jerk, rad/s^3 */
+  ets_marse_real q[ETS_MARSE_N];      /* desired position, rad */
+  ets_marse_real qd[ETS_MARSE_N];     /* desired velocity, rad/s */
+  ets_marse_real qdd[ETS_MARSE_N];    /* desired acceleration, rad/s^2 */
+  ets_marse_real qddd[ETS_MARSE_N];   /* desired jerk, rad/s^3 */
 } ets_marse_reference;
 
-/* All memory of the controller: fixed size, no pointers, copyable. */
+
+/* All memory of the controller: fixed size, no pointers, copyable. Write it only through init,
+ * reset and set_gains: step re-checks the gains and MAGIC every sample and refuses a state
+ * that was never initialised or was overwritten. */
 typedef struct {
-  ets_marse_gains gains;
-  ets_marse_real q_prev[ETS_MARSE_N];     /* position at k-1 */
-  ets_marse_real vraw_prev[ETS_MARSE_N];  /* raw velocity at k-1 (measured or differenced) */
-  ets_marse_real filt[6 * ETS_MARSE_N];   /* per joint: low-pass states of v, a and the TDE's E[.] */
-  ets_marse_real a_prev[ETS_MARSE_N];     /* acceleration estimate at k-1 */
-  ets_marse_real dp_prev[ETS_MARSE_N];    /* df/dt + dU as applied at k-1, for the TDE (14) */
-  ets_marse_real dp_prev2[ETS_MARSE_N];   /* the same at k-2 */
-  ets_marse_real u[ETS_MARSE_N];          /* integrated U = M0^-1 tau as applied */
-  ets_marse_real tau[ETS_MARSE_N];        /* last applied torque, N m */
-  ets_marse_real dh_hat[ETS_MARSE_N];     /* last TDE estimate dH/dt, for logging */
-  ets_marse_real rho[ETS_MARSE_N];        /* last sliding variable (9), for logging */
-  ets_marse_real inv_td;                /* derived from the gains: 1/td, 1/phi, 1/(beta phi) */
-  ets_marse_real inv_phi[ETS_MARSE_N];
-  ets_marse_real inv_beta_phi[ETS_MARSE_N];
-  unsigned long steps;
-  unsigned long missed;             /* samples refused (non-finite) since the last valid one */
-  int initialized;
+  ets_marse_gains gains;              /* as validated by init/set_gains, re-checked every step */
+  unsigned long magic;                /* ETS_MARSE_MAGIC once init succeeded: tells a state from garbage */
+  ets_marse_real q_prev[ETS_MARSE_N]; /* position at k-1 */
+  ets_marse_real vraw_prev[ETS_MARSE_N]; /* raw velocity at k-1 (measured or differenced) */
+  ets_marse_real filt[6 * ETS_MARSE_N]; /* per joint: low-pass states of v, a and the TDE's E[.] */
+  ets_marse_real a_prev[ETS_MARSE_N]; /* acceleration estimate at k-1 */
+  ets_marse_real dp_prev[ETS_MARSE_N]; /* df/dt + dU as applied at k-1, for the TDE (14) */
+  ets_marse_real dp_prev2[ETS_MARSE_N]; /* the same at k-2 */
+  ets_marse_real u[ETS_MARSE_N];      /* integrated U = M0^-1 tau as applied */
+  ets_marse_real tau[ETS_MARSE_N];    /* last applied torque, N m */
+  ets_marse_real dh_hat[ETS_MARSE_N]; /* last TDE estimate dH/dt, for logging */
+  ets_marse_real rho[ETS_MARSE_N];    /* last sliding variable (9), for logging */
+  unsigned long steps;                /* samples that produced a torque */
+  unsigned long missed;               /* samples refused in a row (any reason) since the last valid */
+  int faulted;                        /* 1 after ERR_TIMEOUT, until init or reset */
 } ets_marse_state;
 
-/* Defaults from the model file (Table 2 of the paper unless the file says otherwise). */
+/* Defaults from the model file (Table 2 of the paper unless the file says otherwise); tau_max
+ * are the model's drive limits, which set_gains may lower but never raise. */
 void ets_marse_default_gains(ets_marse_gains *gains);
 
-/* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. */
+/* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
+ * anything before (stack garbage): init is the one call that does not read it. */
 int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains, const ets_marse_real q0[ETS_MARSE_N]);
 
 /* Forget all memory and start at rest at q0, keeping the gains. */
 int ets_marse_reset(ets_marse_state *s, const ets_marse_real q0[ETS_MARSE_N]);
 
-/* Replace the gains between steps (U is kept, so the torque stays continuous). */
+/* Replace the gains between steps (U is kept, so the torque stays continuous). td, the
+ * low-pass cutoff and damping may change too: step discretises the filter from them. */
 int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains);
 
 /* One sampling period. q: sampled positions; qd: sampled velocities or NULL (then estimated from
  * q; choose one for the whole run, the TDE is matched to it); ref: desired trajectory at this
- * sample; tau: torque to apply (always written). */
+ * sample; tau: torque to apply (always written, finite, within gains.tau_max). */
 int ets_marse_step(ets_marse_state *s, const ets_marse_real q[ETS_MARSE_N], const ets_marse_real *qd,
                       const ets_marse_reference *ref, ets_marse_real tau[ETS_MARSE_N]);
 

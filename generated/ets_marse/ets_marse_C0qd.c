@@ -48,9 +48,9 @@ void ets_marse_C0qd(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd
   ets_marse_real t41 = t19 * t39 + t10 * t25;
   ets_marse_real t42 = t16 * t40 + t17 * t41;
   ets_marse_real t43 = t30 * t26 - t31 * t42;
-  ets_marse_real t44 = ETS_MARSE_R(0.15000000000000002) * t34;
-  ets_marse_real t45 = t43 - ETS_MARSE_R(0.15000000000000002) * t35 + t36 * t44;
-  ets_marse_real t46 = ETS_MARSE_R(0.002) * t35 + (t34 * t37 - t36 * t38) - ETS_MARSE_R(0.06000000000000001) * t45;
+  ets_marse_real t44 = ETS_MARSE_R(0.15) * t34;
+  ets_marse_real t45 = t43 - ETS_MARSE_R(0.15) * t35 + t36 * t44;
+  ets_marse_real t46 = ETS_MARSE_R(0.002) * t35 + (t34 * t37 - t36 * t38) - ETS_MARSE_R(0.06) * t45;
   ets_marse_real t47 = ETS_MARSE_SIN(q[5]);
   ets_marse_real t48 = ETS_MARSE_COS(q[5]);
   ets_marse_real t49 = t16 * t18 - t17 * t11 - t33 * qd[3];
@@ -99,9 +99,9 @@ void ets_marse_C0qd(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd
   ets_marse_real t92 = ETS_MARSE_R(0.25) * t83 - (t57 * t90 + t56 * t91);
   ets_marse_real t93 = t46 + (t47 * t78 + t48 * t89) - ETS_MARSE_R(0.27) * t92;
   ets_marse_real t94 = ETS_MARSE_R(0.002) * t50;
-  ets_marse_real t95 = ETS_MARSE_R(0.15000000000000002) * t50;
-  ets_marse_real t96 = t68 + ETS_MARSE_R(0.15000000000000002) * t58 + t36 * t95;
-  ets_marse_real t97 = ETS_MARSE_R(0.002) * t58 + (t36 * t94 - t50 * t37) + ETS_MARSE_R(0.06000000000000001) * t96;
+  ets_marse_real t95 = ETS_MARSE_R(0.15) * t50;
+  ets_marse_real t96 = t68 + ETS_MARSE_R(0.15) * t58 + t36 * t95;
+  ets_marse_real t97 = ETS_MARSE_R(0.002) * t58 + (t36 * t94 - t50 * t37) + ETS_MARSE_R(0.06) * t96;
   ets_marse_real t98 = ETS_MARSE_R(0.03) * t51;
   ets_marse_real t99 = t74 + ETS_MARSE_R(0.03) * t58 + t59 * t98;
   ets_marse_real t100 = ETS_MARSE_R(0.0004) * t58 + (t59 * t55 - t51 * t80) + ETS_MARSE_R(0.0075) * t99;

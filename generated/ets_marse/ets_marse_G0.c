@@ -35,12 +35,12 @@ void ets_marse_G0(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[7]) {
   ets_marse_real t28 = ETS_MARSE_R(0.25) * t24;
   ets_marse_real t29 = ETS_MARSE_R(0.25) * (t23 * t22 - t3 * t21);
   ets_marse_real t30 = ETS_MARSE_R(0.25) * t21 + (t23 * t28 - t3 * t29);
-  ets_marse_real t31 = t16 * t20 - t2 * t26 - ETS_MARSE_R(0.06000000000000001) * t21 - ETS_MARSE_R(0.27) * t30;
+  ets_marse_real t31 = t16 * t20 - t2 * t26 - ETS_MARSE_R(0.06) * t21 - ETS_MARSE_R(0.27) * t30;
   ets_marse_real t32 = ETS_MARSE_R(0.0075) * t18 + t23 * t19;
   ets_marse_real t33 = ETS_MARSE_R(0.25) * t22 + (t23 * t29 + t3 * t28);
   ets_marse_real t34 = ETS_MARSE_R(0.5) * t18;
   ets_marse_real t35 = t16 * t33 + t2 * t34;
-  ets_marse_real t36 = ETS_MARSE_R(0.06000000000000001) * t15 + t32 + ETS_MARSE_R(0.27) * t35;
+  ets_marse_real t36 = ETS_MARSE_R(0.06) * t15 + t32 + ETS_MARSE_R(0.27) * t35;
   ets_marse_real t37 = (-ETS_MARSE_R(0.06)) * t8 + (t9 * t31 - t4 * t36);
   ets_marse_real t38 = t1 * t27 - t12 * t37;
   ets_marse_real t39 = ETS_MARSE_R(0.4) * t15 + t35;

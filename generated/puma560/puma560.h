@@ -78,42 +78,62 @@ void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUM
 /* ---- Controller ---- */
 
 /* Status codes returned by init/reset/set_gains/step. Non-negative means a torque was computed;
- * negative means the call was refused and the state is unchanged. */
+ * negative means the call was refused (what each writes to tau is said here). */
+/* a torque was computed */
 #define PUMA560_OK 0
-#define PUMA560_SATURATED 1          /* a torque hit its limit; U and the TDE follow the applied torque */
-#define PUMA560_ERR_NONFINITE (-1)   /* a non-finite input or result: last valid torque written;
-                                       the state only counts the refused sample (missed) */
+/* a torque hit its limit; U and the TDE follow the applied torque */
+#define PUMA560_SATURATED 1
+/* a non-finite input: the last valid torque is written, the sample is counted in missed,
+ * nothing else changes */
+#define PUMA560_ERR_NONFINITE (-1)
+/* the state was never initialised or is corrupted (MAGIC): zero torque */
 #define PUMA560_ERR_NOT_INITIALIZED (-2)
+/* gains out of range (at init/set_gains, or found so in the state by step: zero torque) */
 #define PUMA560_ERR_BAD_GAINS (-3)
+/* a required pointer is NULL (zero torque where tau is given) */
 #define PUMA560_ERR_NULL (-4)
+/* finite inputs, but the law produced a non-finite value: handled like ERR_NONFINITE (last
+ * torque, counted in missed) */
+#define PUMA560_ERR_NUMERIC (-5)
+/* more than gains.max_missed samples refused in a row: zero torque, latched until init or reset */
+#define PUMA560_ERR_TIMEOUT (-6)
 
 #define PUMA560_ESTIMATOR_BACKWARD 0 /* backward differences (the paper) */
-#define PUMA560_ESTIMATOR_LOWPASS 1  /* second-order low-pass differentiator */
+#define PUMA560_ESTIMATOR_LOWPASS 1 /* second-order low-pass differentiator */
 
-#define PUMA560_LAW_NSOTSMC 0        /* N-SSOTSMC + TDE, equations (5)-(16) */
-#define PUMA560_LAW_SOSMC 1          /* conventional SOSMC baseline: beta = 1, no TDE */
+#define PUMA560_LAW_NSOTSMC 0 /* N-SSOTSMC + TDE, equations (5)-(16) */
+#define PUMA560_LAW_SOSMC 1 /* conventional SOSMC baseline: beta = 1, no TDE */
+
+#define PUMA560_MAGIC 0x534D4347UL /* state.magic after a successful init */
 
 typedef struct {
-  puma560_real phi[PUMA560_N];      /* varphi of (9), > 0 */
-  puma560_real lambda[PUMA560_N];   /* Lambda of (5), > 0 */
-  puma560_real k[PUMA560_N];        /* switching gain K of (11), > 0 */
-  puma560_real beta[PUMA560_N];     /* exponent of (9), 1 < beta < 2 (ignored by SOSMC) */
-  puma560_real tau_max[PUMA560_N];  /* symmetric torque limits, N m, > 0 */
-  puma560_real td;                  /* sampling period = TDE delay, s */
-  int estimator;                  /* PUMA560_ESTIMATOR_* */
-  int law;                        /* PUMA560_LAW_* */
+  puma560_real phi[PUMA560_N];        /* varphi of (9), > 0 */
+  puma560_real lambda[PUMA560_N];     /* Lambda of (5), > 0 */
+  puma560_real k[PUMA560_N];          /* switching gain K of (11), > 0 */
+  puma560_real beta[PUMA560_N];       /* exponent of (9), 1 < beta < 2 (ignored by SOSMC) */
+  puma560_real tau_max[PUMA560_N];    /* torque limits, N m, (0, drive limit of the model] */
+  puma560_real td;                    /* sampling period = TDE delay, s */
+  puma560_real lowpass_hz;            /* low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td) */
+  puma560_real lowpass_zeta;          /* low-pass damping ratio, > 0 */
+  int estimator;                      /* PUMA560_ESTIMATOR_* */
+  int law;                            /* PUMA560_LAW_* */
+  int max_missed;                     /* refused samples in a row before ERR_TIMEOUT, >= 0 */
 } puma560_gains;
 
 typedef struct {
-  puma560_real q[PUMA560_N];     /* desired position, rad */
-  puma560_real qd[PUMA560_N];    /* desired velocity, rad/s */
-  puma560_real qdd[PUMA560_N];   /* desired acceleration, rad/s^2 */
-  puma560_real qddd[PUMA560_N];  /* desired jerk, rad/s^3 */
+  puma560_real q[PUMA560_N];          /* desired position, rad */
+  puma560_real qd[PUMA560_N];         /* desired velocity, rad/s */
+  puma560_real qdd[PUMA560_N];        /* desired acceleration, rad/s^2 */
+  puma560_real qddd[PUMA560_N];       /* desired jerk, rad/s^3 */
 } puma560_reference;
 
-/* All memory of the controller: fixed size, no pointers, copyable. */
+
+/* All memory of the controller: fixed size, no pointers, copyable. Write it only through init,
+ * reset and set_gains: step re-checks the gains and MAGIC every sample and refuses a state
+ * that was never initialised or was overwritten. */
 typedef struct {
-  puma560_gains gains;
+  puma560_gains gains;                /* as validated by init/set_gains, re-checked every step */
+  unsigned long magic;                /* PUMA560_MAGIC once init succeeded: tells a state from garbage */
   puma560_real q_prev[PUMA560_N];     /* position at k-1 */
   puma560_real vraw_prev[PUMA560_N];  /* raw velocity at k-1 (measured or differenced) */
   puma560_real filt[6 * PUMA560_N];   /* per joint: low-pass states of v, a and the TDE's E[.] */
@@ -124,29 +144,29 @@ typedef struct {
   puma560_real tau[PUMA560_N];        /* last applied torque, N m */
   puma560_real dh_hat[PUMA560_N];     /* last TDE estimate dH/dt, for logging */
   puma560_real rho[PUMA560_N];        /* last sliding variable (9), for logging */
-  puma560_real inv_td;                /* derived from the gains: 1/td, 1/phi, 1/(beta phi) */
-  puma560_real inv_phi[PUMA560_N];
-  puma560_real inv_beta_phi[PUMA560_N];
-  unsigned long steps;
-  unsigned long missed;             /* samples refused (non-finite) since the last valid one */
-  int initialized;
+  unsigned long steps;                /* samples that produced a torque */
+  unsigned long missed;               /* samples refused in a row (any reason) since the last valid */
+  int faulted;                        /* 1 after ERR_TIMEOUT, until init or reset */
 } puma560_state;
 
-/* Defaults from the model file (Table 2 of the paper unless the file says otherwise). */
+/* Defaults from the model file (Table 2 of the paper unless the file says otherwise); tau_max
+ * are the model's drive limits, which set_gains may lower but never raise. */
 void puma560_default_gains(puma560_gains *gains);
 
-/* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. */
+/* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
+ * anything before (stack garbage): init is the one call that does not read it. */
 int puma560_init(puma560_state *s, const puma560_gains *gains, const puma560_real q0[PUMA560_N]);
 
 /* Forget all memory and start at rest at q0, keeping the gains. */
 int puma560_reset(puma560_state *s, const puma560_real q0[PUMA560_N]);
 
-/* Replace the gains between steps (U is kept, so the torque stays continuous). */
+/* Replace the gains between steps (U is kept, so the torque stays continuous). td, the
+ * low-pass cutoff and damping may change too: step discretises the filter from them. */
 int puma560_set_gains(puma560_state *s, const puma560_gains *gains);
 
 /* One sampling period. q: sampled positions; qd: sampled velocities or NULL (then estimated from
  * q; choose one for the whole run, the TDE is matched to it); ref: desired trajectory at this
- * sample; tau: torque to apply (always written). */
+ * sample; tau: torque to apply (always written, finite, within gains.tau_max). */
 int puma560_step(puma560_state *s, const puma560_real q[PUMA560_N], const puma560_real *qd,
                       const puma560_reference *ref, puma560_real tau[PUMA560_N]);
 

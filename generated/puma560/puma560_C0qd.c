@@ -53,8 +53,8 @@ void puma560_C0qd(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560
   puma560_real t46 = PUMA560_R(0.15005) * t16;
   puma560_real t47 = t22 + PUMA560_R(0.0203) * t42 + (t23 * t44 - t16 * t46);
   puma560_real t48 = t35 * t45 + t34 * t47;
-  puma560_real t49 = PUMA560_R(0.45080000000000003) * t36;
-  puma560_real t50 = t48 + PUMA560_R(0.45080000000000003) * t37 + t38 * t49;
+  puma560_real t49 = PUMA560_R(0.4508) * t36;
+  puma560_real t50 = t48 + PUMA560_R(0.4508) * t37 + t38 * t49;
   puma560_real t51 = PUMA560_R(0.0018) * t37 + (t38 * t39 - t36 * t40) + PUMA560_R(0.369656) * t50;
   puma560_real t52 = PUMA560_COS(q[4]);
   puma560_real t53 = PUMA560_SIN(q[4]);
@@ -100,8 +100,8 @@ void puma560_C0qd(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560
   puma560_real t93 = PUMA560_R(0.34) * t76 + (t60 * t91 - t61 * t92);
   puma560_real t94 = t51 + (t52 * t86 - t53 * t90) + PUMA560_R(0.4318) * t93;
   puma560_real t95 = PUMA560_R(0.0018) * t54;
-  puma560_real t96 = PUMA560_R(0.45080000000000003) * t54;
-  puma560_real t97 = t69 - PUMA560_R(0.45080000000000003) * t62 + t38 * t96;
+  puma560_real t96 = PUMA560_R(0.4508) * t54;
+  puma560_real t97 = t69 - PUMA560_R(0.4508) * t62 + t38 * t96;
   puma560_real t98 = t38 * t95 - t54 * t40 - PUMA560_R(0.0018) * t62 + PUMA560_R(0.369656) * t97;
   puma560_real t99 = PUMA560_R(0.0004) * t62 + (t63 * t59 - t55 * t87) - (t61 * t79 + t60 * t85);
   puma560_real t100 = PUMA560_R(0.34) * t75 + (t60 * t92 + t61 * t91);

@@ -31,31 +31,73 @@
 
 typedef puma560_real real;
 
-/* Low-pass F(s) = wc^2 / (s^2 + 2 zeta wc s + wc^2), 20.0 Hz, zeta = 0.7071,
- * discretised (Tustin) by python-control at td = 0.0005 s: s' = A s + B u, y = C s + D u. */
-static const real LP_A[4] = { PUMA560_R(0.9981118310016582), (-PUMA560_R(7.552675993368113)), PUMA560_R(0.00047827879457192036), PUMA560_R(0.913115178287816) };
-static const real LP_B[2] = { PUMA560_R(0.0018881689983417905), PUMA560_R(7.552675993368113) };
-static const real LP_C[2] = { PUMA560_R(0.999055915500829), PUMA560_R(0.00023913939728597699) };
-static const real LP_D = PUMA560_R(0.0009440844991708952);
+/* Drive limits of the model file: no gains, and no memory a caller overwrites, raise them. */
+static const real TAU_LIMIT[N] = { PUMA560_R(97.6), PUMA560_R(186.4), PUMA560_R(89.4), PUMA560_R(24.2), PUMA560_R(20.1), PUMA560_R(21.3) };
 
-/* One low-pass sample: output now, next state into next[2]. */
-static real lowpass(const real s[2], real u, real next[2]) {
-  next[0] = LP_A[0] * s[0] + LP_A[2] * s[1] + LP_B[0] * u;
-  next[1] = LP_A[1] * s[0] + LP_A[3] * s[1] + LP_B[1] * u;
-  return LP_C[0] * s[0] + LP_C[1] * s[1] + LP_D * u;
+#ifdef SMC_USE_FLOAT
+#define REAL_MAX R(3.40282347e38)
+typedef unsigned int real_bits; /* the same 32 bits as a float (checked below) */
+#define EXP_MASK 0x7F800000U
+#else
+#define REAL_MAX R(1.7976931348623157e308)
+typedef unsigned long long real_bits;
+#define EXP_MASK 0x7FF0000000000000ULL
+#endif
+/* Compile-time check that real_bits has the size of real (a negative array size otherwise). */
+typedef char real_bits_matches_real[sizeof(real_bits) == sizeof(real) ? 1 : -1];
+
+/* Finite iff the exponent bits are not all ones: a test on the representation, so it holds
+ * under -ffast-math / -Ofast too, where isfinite(x) and x != x may be folded to constants. */
+static int is_finite(real x) {
+  union { real r; real_bits b; } v;
+  v.r = x;
+  return (v.b & EXP_MASK) != EXP_MASK;
 }
 
-static int is_finite(real x) { return isfinite(x) != 0; }
-
-/* x * 0 is 0 for every finite x and NaN for NaN or an infinity: one test per array. */
 static int all_finite(const real *x, int count) {
-  real acc = R(0.0);
-  int i;
-  for (i = 0; i < count; ++i) acc += x[i] * R(0.0);
-  return acc == R(0.0);
+  int i, ok = 1;
+  for (i = 0; i < count; ++i) ok &= is_finite(x[i]);
+  return ok;
 }
 
 static real sign_of(real x) { return x > R(0.0) ? R(1.0) : (x < R(0.0) ? R(-1.0) : R(0.0)); }
+
+/* Low-pass F(s) = wc^2 / (s^2 + 2 zeta wc s + wc^2), discretised by Tustin at td in closed form
+ * (the filter of the gains, so td, cutoff and damping have one owner): with h = td / 2 and
+ * D = 1 + 2 zeta wc h + (wc h)^2,
+ *   A = [1 + 2 zeta wc h - (wc h)^2, 2 h; -2 h wc^2, 1 - 2 zeta wc h - (wc h)^2] / D,
+ *   B = [td h wc^2, td wc^2] / D,  C = [1 + 2 zeta wc h, h] / D,  D0 = (wc h)^2 / D
+ * for s' = A s + B u, y = C s + D0 u (the state-space form python-control and scipy produce). */
+typedef struct {
+  real a[4]; /* column-major */
+  real b[2];
+  real c[2];
+  real d;
+} lowpass_coeffs;
+
+static void lowpass_design(const puma560_gains *g, lowpass_coeffs *f) {
+  const real wc = R(2.0) * R(3.14159265358979323846) * g->lowpass_hz;
+  const real h = R(0.5) * g->td;
+  const real zw = R(2.0) * g->lowpass_zeta * wc * h;
+  const real wh2 = (wc * h) * (wc * h);
+  const real inv = R(1.0) / (R(1.0) + zw + wh2);
+  f->a[0] = (R(1.0) + zw - wh2) * inv;
+  f->a[1] = -R(2.0) * h * wc * wc * inv;
+  f->a[2] = R(2.0) * h * inv;
+  f->a[3] = (R(1.0) - zw - wh2) * inv;
+  f->b[0] = g->td * h * wc * wc * inv;
+  f->b[1] = g->td * wc * wc * inv;
+  f->c[0] = (R(1.0) + zw) * inv;
+  f->c[1] = h * inv;
+  f->d = wh2 * inv;
+}
+
+/* One low-pass sample: output now, next state into next[2]. */
+static real lowpass(const lowpass_coeffs *f, const real s[2], real u, real next[2]) {
+  next[0] = f->a[0] * s[0] + f->a[2] * s[1] + f->b[0] * u;
+  next[1] = f->a[1] * s[0] + f->a[3] * s[1] + f->b[1] * u;
+  return f->c[0] * s[0] + f->c[1] * s[1] + f->d * u;
+}
 
 /* Solve M x = b for symmetric positive-definite M (column-major) by LDL^T; 0 if not SPD. */
 static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
@@ -87,19 +129,23 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
   return 1;
 }
 
+/* Every gain within its range and finite (NaN fails every comparison written as !(x > y));
+ * tau_max within the model's drive limits. */
 static int gains_valid(const puma560_gains *g) {
-  int i;
-  if (!(g->td > R(0.0)) || !is_finite(g->td)) return 0;
-  if (g->estimator != PUMA560_ESTIMATOR_BACKWARD && g->estimator != PUMA560_ESTIMATOR_LOWPASS) return 0;
-  if (g->law != PUMA560_LAW_NSOTSMC && g->law != PUMA560_LAW_SOSMC) return 0;
+  int i, ok;
+  ok = is_finite(g->td) && g->td > R(0.0) && is_finite(g->lowpass_hz) && g->lowpass_hz > R(0.0) &&
+       g->lowpass_hz * g->td < R(0.5) && is_finite(g->lowpass_zeta) && g->lowpass_zeta > R(0.0) &&
+       g->max_missed >= 0 &&
+       (g->estimator == PUMA560_ESTIMATOR_BACKWARD || g->estimator == PUMA560_ESTIMATOR_LOWPASS) &&
+       (g->law == PUMA560_LAW_NSOTSMC || g->law == PUMA560_LAW_SOSMC);
   for (i = 0; i < N; ++i) {
-    if (!(g->phi[i] > R(0.0)) || !(g->lambda[i] > R(0.0)) || !(g->k[i] > R(0.0))) return 0;
-    if (!(g->tau_max[i] > R(0.0))) return 0;
-    if (!(g->beta[i] > R(1.0) && g->beta[i] < R(2.0))) return 0;
-    if (!is_finite(g->phi[i]) || !is_finite(g->lambda[i]) || !is_finite(g->k[i]) ||
-        !is_finite(g->tau_max[i])) return 0;
+    ok &= is_finite(g->phi[i]) && g->phi[i] > R(0.0);
+    ok &= is_finite(g->lambda[i]) && g->lambda[i] > R(0.0);
+    ok &= is_finite(g->k[i]) && g->k[i] > R(0.0);
+    ok &= g->beta[i] > R(1.0) && g->beta[i] < R(2.0);
+    ok &= g->tau_max[i] > R(0.0) && g->tau_max[i] <= TAU_LIMIT[i];
   }
-  return 1;
+  return ok;
 }
 
 void puma560_default_gains(puma560_gains *g) {
@@ -107,7 +153,6 @@ void puma560_default_gains(puma560_gains *g) {
   static const real lambda[N] = { PUMA560_R(42.2), PUMA560_R(42.2), PUMA560_R(42.2), PUMA560_R(42.2), PUMA560_R(42.2), PUMA560_R(42.2) };
   static const real k[N] = { PUMA560_R(15.0), PUMA560_R(15.0), PUMA560_R(15.0), PUMA560_R(15.0), PUMA560_R(15.0), PUMA560_R(15.0) };
   static const real beta[N] = { PUMA560_R(1.5), PUMA560_R(1.5), PUMA560_R(1.5), PUMA560_R(1.5), PUMA560_R(1.5), PUMA560_R(1.5) };
-  static const real tau_max[N] = { PUMA560_R(97.6), PUMA560_R(186.4), PUMA560_R(89.4), PUMA560_R(24.2), PUMA560_R(20.1), PUMA560_R(21.3) };
   int i;
   if (!g) return;
   for (i = 0; i < N; ++i) {
@@ -115,13 +160,17 @@ void puma560_default_gains(puma560_gains *g) {
     g->lambda[i] = lambda[i];
     g->k[i] = k[i];
     g->beta[i] = beta[i];
-    g->tau_max[i] = tau_max[i];
+    g->tau_max[i] = TAU_LIMIT[i];
   }
   g->td = PUMA560_R(0.0005);
+  g->lowpass_hz = PUMA560_R(20.0);
+  g->lowpass_zeta = PUMA560_R(0.7071);
   g->estimator = PUMA560_ESTIMATOR_LOWPASS;
   g->law = PUMA560_LAW_NSOTSMC;
+  g->max_missed = 40;
 }
 
+/* Clamp to the limits; NaN stays NaN (the caller's finiteness test refuses it). */
 static void clamp_torque(const real *limit, const real in[N], real out[N], int *saturated) {
   int i;
   for (i = 0; i < N; ++i) {
@@ -132,19 +181,37 @@ static void clamp_torque(const real *limit, const real in[N], real out[N], int *
   }
 }
 
-int puma560_reset(puma560_state *s, const real q0[N]) {
+static void zero_torque(real tau[N]) {
+  int i;
+  for (i = 0; i < N; ++i) tau[i] = R(0.0);
+}
+
+/* The torque of a refused sample: the last one applied, made finite and bounded whatever the
+ * memory holds. */
+static void hold_torque(const puma560_state *s, real tau[N]) {
+  int i, saturated = 0;
+  for (i = 0; i < N; ++i) tau[i] = is_finite(s->tau[i]) ? s->tau[i] : R(0.0);
+  clamp_torque(s->gains.tau_max, tau, tau, &saturated);
+}
+
+/* A state step may use: initialised (MAGIC) and gains still valid. */
+static int state_status(const puma560_state *s) {
+  if (s->magic != PUMA560_MAGIC) return PUMA560_ERR_NOT_INITIALIZED;
+  if (!gains_valid(&s->gains)) return PUMA560_ERR_BAD_GAINS;
+  return PUMA560_OK;
+}
+
+static int start_at_rest(puma560_state *s, const real q0[N]) {
   real M[N * N];
   real G[N];
   real u[N];
   real tau[N];
   int i, j, saturated = 0;
-  if (!s || !q0) return PUMA560_ERR_NULL;
-  if (!gains_valid(&s->gains)) return PUMA560_ERR_BAD_GAINS;
   if (!all_finite(q0, N)) return PUMA560_ERR_NONFINITE;
   puma560_M0(q0, M);
   puma560_G0(q0, G);
   clamp_torque(s->gains.tau_max, G, tau, &saturated);
-  if (!solve_spd(M, tau, u) || !all_finite(u, N)) return PUMA560_ERR_NONFINITE;
+  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) return PUMA560_ERR_NUMERIC;
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q0[i];
     s->vraw_prev[i] = R(0.0);
@@ -159,98 +226,121 @@ int puma560_reset(puma560_state *s, const real q0[N]) {
   }
   s->steps = 0;
   s->missed = 0;
-  s->initialized = 1;
+  s->faulted = 0;
+  s->magic = PUMA560_MAGIC;
   return saturated ? PUMA560_SATURATED : PUMA560_OK;
-}
-
-/* Reciprocals of the gains, so a step multiplies instead of dividing. */
-static void derive_constants(puma560_state *s) {
-  int i;
-  s->inv_td = R(1.0) / s->gains.td;
-  for (i = 0; i < N; ++i) {
-    s->inv_phi[i] = R(1.0) / s->gains.phi[i];
-    s->inv_beta_phi[i] = R(1.0) / (s->gains.beta[i] * s->gains.phi[i]);
-  }
 }
 
 int puma560_init(puma560_state *s, const puma560_gains *gains, const real q0[N]) {
   if (!s || !gains || !q0) return PUMA560_ERR_NULL;
-  s->initialized = 0;
+  s->magic = 0;
   if (!gains_valid(gains)) return PUMA560_ERR_BAD_GAINS;
   s->gains = *gains;
-  derive_constants(s);
-  return puma560_reset(s, q0);
+  return start_at_rest(s, q0);
+}
+
+int puma560_reset(puma560_state *s, const real q0[N]) {
+  int status;
+  if (!s || !q0) return PUMA560_ERR_NULL;
+  status = state_status(s);
+  if (status != PUMA560_OK) return status;
+  s->magic = 0;
+  return start_at_rest(s, q0);
 }
 
 int puma560_set_gains(puma560_state *s, const puma560_gains *gains) {
   if (!s || !gains) return PUMA560_ERR_NULL;
+  if (s->magic != PUMA560_MAGIC) return PUMA560_ERR_NOT_INITIALIZED;
   if (!gains_valid(gains)) return PUMA560_ERR_BAD_GAINS;
   s->gains = *gains;
-  derive_constants(s);
   return PUMA560_OK;
 }
 
-/* sig(x)^p = |x|^p sign(x); both powers of the law from one pow (or one sqrt at beta = 1.5). */
+/* sig(x)^beta and sig(x)^(2 - beta), sig(x)^p = |x|^p sign(x), from one power c = |x|^(beta-1):
+ * |x|^beta = |x| c and |x|^(2-beta) = |x| / c. c >= |x| for |x| < 1 and c <= |x| above, so c
+ * never underflows to 0 or overflows: both results are finite for every finite x (the first
+ * saturates at REAL_MAX) and exact to a few ulp, 0, subnormal and huge x included. One sqrt at
+ * beta = 1.5, the paper's value. */
 static void sig_powers(real x, real beta, real *p_beta, real *p_2mbeta) {
-  real ax = PUMA560_FABS(x);
-  real a, b;
-  if (ax == R(0.0)) {
-    *p_beta = R(0.0);
-    *p_2mbeta = R(0.0);
+  const real ax = PUMA560_FABS(x);
+  real c, a, b;
+  if (!(ax > R(0.0))) { /* 0 (and NaN, which the step refuses as ERR_NUMERIC) */
+    *p_beta = x;
+    *p_2mbeta = x;
     return;
   }
-  if (beta == R(1.5)) {
-    b = PUMA560_SQRT(ax);
-    a = ax * b;
+  if (ax > REAL_MAX) {
+    a = b = REAL_MAX;
+  } else if (beta == R(1.5)) {
+    c = PUMA560_SQRT(ax);
+    a = ax * c;
+    b = c;
   } else {
-    a = PUMA560_POW(ax, beta);
-    b = ax * ax / a;
+    c = PUMA560_POW(ax, beta - R(1.0));
+    a = ax * c;
+    b = ax / c;
   }
+  if (a > REAL_MAX) a = REAL_MAX;
   *p_beta = PUMA560_COPYSIGN(a, x);
   *p_2mbeta = PUMA560_COPYSIGN(b, x);
+}
+
+/* A refused sample: counted (the next differences span the gap), the last torque held; more
+ * than max_missed in a row latch ERR_TIMEOUT with zero torque. */
+static int refuse(puma560_state *s, int status, real tau[N]) {
+  s->missed += 1;
+  if (s->missed > (unsigned long)s->gains.max_missed) {
+    s->faulted = 1;
+    zero_torque(tau);
+    return PUMA560_ERR_TIMEOUT;
+  }
+  hold_torque(s, tau);
+  return status;
 }
 
 int puma560_step(puma560_state *s, const real q[N], const real *qd,
                       const puma560_reference *ref, real tau[N]) {
   const puma560_gains *g;
+  lowpass_coeffs lp;
   real v[N], a[N], vraw[N], filt[6 * N], dyn[N * N + N], u[N], dh[N], rho[N], t[N], ts[N];
   const real *M = dyn;
   const real *dfdt = dyn + N * N;
-  real inv_td;
-  int i, j, saturated = 0;
+  real inv_td, gap_inv, td;
+  int i, j, status, saturated = 0;
   if (!tau) return PUMA560_ERR_NULL;
-  if (!s || !s->initialized) {
-    for (i = 0; i < N; ++i) tau[i] = R(0.0);
-    return s ? PUMA560_ERR_NOT_INITIALIZED : PUMA560_ERR_NULL;
-  }
-  for (i = 0; i < N; ++i) tau[i] = s->tau[i];
+  zero_torque(tau);
+  if (!s) return PUMA560_ERR_NULL;
+  status = state_status(s);
+  if (status != PUMA560_OK) return status;
+  if (s->faulted) return PUMA560_ERR_TIMEOUT;
   if (!q || !ref) return PUMA560_ERR_NULL;
   g = &s->gains;
   if (!all_finite(q, N) || (qd && !all_finite(qd, N)) || !all_finite(ref->q, N) ||
-      !all_finite(ref->qd, N) || !all_finite(ref->qdd, N) || !all_finite(ref->qddd, N)) {
-    s->missed += 1; /* the only trace a refused sample leaves: the next differences span it */
-    return PUMA560_ERR_NONFINITE;
-  }
+      !all_finite(ref->qd, N) || !all_finite(ref->qdd, N) || !all_finite(ref->qddd, N))
+    return refuse(s, PUMA560_ERR_NONFINITE, tau);
+  td = g->td;
+  inv_td = R(1.0) / td;
   /* Differences over a gap of refused samples span (missed + 1) periods. */
-  inv_td = s->inv_td / (real)(s->missed + 1);
+  gap_inv = s->missed ? inv_td / (real)(s->missed + 1) : inv_td;
+  if (g->estimator == PUMA560_ESTIMATOR_LOWPASS) lowpass_design(g, &lp);
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
-   * difference), optionally both low-passed. known[i]: E[df/dt + dU] of the TDE (14). */
+   * difference), optionally both low-passed. known: E[df/dt + dU] of the TDE (14). */
   for (i = 0; i < N; ++i) {
-    real araw;
-    vraw[i] = qd ? qd[i] : (q[i] - s->q_prev[i]) * inv_td;
-    araw = (vraw[i] - s->vraw_prev[i]) * inv_td;
-    real known = qd ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
+    real araw, known;
+    vraw[i] = qd ? qd[i] : (q[i] - s->q_prev[i]) * gap_inv;
+    araw = (vraw[i] - s->vraw_prev[i]) * gap_inv;
+    known = qd ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
     if (g->estimator == PUMA560_ESTIMATOR_LOWPASS) {
-      v[i] = lowpass(s->filt + 6 * i, vraw[i], filt + 6 * i);
-      a[i] = lowpass(s->filt + 6 * i + 2, araw, filt + 6 * i + 2);
-      known = lowpass(s->filt + 6 * i + 4, known, filt + 6 * i + 4);
+      v[i] = lowpass(&lp, s->filt + 6 * i, vraw[i], filt + 6 * i);
+      a[i] = lowpass(&lp, s->filt + 6 * i + 2, araw, filt + 6 * i + 2);
+      known = lowpass(&lp, s->filt + 6 * i + 4, known, filt + 6 * i + 4);
     } else {
       v[i] = vraw[i];
       a[i] = araw;
       for (j = 0; j < 6; ++j) filt[6 * i + j] = s->filt[6 * i + j];
     }
-    dh[i] = (a[i] - s->a_prev[i]) * inv_td - known; /* (14) */
+    dh[i] = (a[i] - s->a_prev[i]) * gap_inv - known; /* (14) */
   }
 
   puma560_ctrl_dyn(q, v, a, dyn);
@@ -267,14 +357,14 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd,
       sig_powers(mu2, g->beta[i], &pb, &p2b);
       rho[i] = mu1 + g->phi[i] * pb;                               /* (9) */
       dui = -dfdt[i] - dh[i] + ref->qddd[i] - g->lambda[i] * dde
-            - p2b * s->inv_beta_phi[i] - g->k[i] * sign_of(rho[i]);         /* (16) */
+            - p2b / (g->beta[i] * g->phi[i]) - g->k[i] * sign_of(rho[i]);   /* (16) */
     } else {
       rho[i] = mu1 + g->phi[i] * mu2;
       dh[i] = R(0.0);
-      dui = -dfdt[i] + ref->qddd[i] - g->lambda[i] * dde - mu2 * s->inv_phi[i]
+      dui = -dfdt[i] + ref->qddd[i] - g->lambda[i] * dde - mu2 / g->phi[i]
             - g->k[i] * sign_of(rho[i]);
     }
-    u[i] = s->u[i] + g->td * dui;
+    u[i] = s->u[i] + td * dui;
   }
 
   /* tau = M0 U, unrolled by the generator (N is known): no loop overhead on the hot path. */
@@ -286,9 +376,9 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd,
   t[5] = M[5] * u[0] + M[11] * u[1] + M[17] * u[2] + M[23] * u[3] + M[29] * u[4] + M[35] * u[5];
 
   clamp_torque(g->tau_max, t, ts, &saturated);
-  if (saturated && !solve_spd(M, ts, u)) return PUMA560_ERR_NONFINITE;
-  if (!all_finite(ts, N) || !all_finite(u, N) || !all_finite(dfdt, N) || !all_finite(a, N))
-    return PUMA560_ERR_NONFINITE;
+  if (!all_finite(ts, N) || (saturated && !solve_spd(M, ts, u)) || !all_finite(u, N) ||
+      !all_finite(dfdt, N) || !all_finite(a, N) || !all_finite(filt, 6 * N))
+    return refuse(s, PUMA560_ERR_NUMERIC, tau);
 
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q[i];
@@ -296,7 +386,7 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd,
     for (j = 0; j < 6; ++j) s->filt[6 * i + j] = filt[6 * i + j];
     s->a_prev[i] = a[i];
     s->dp_prev2[i] = s->dp_prev[i];
-    s->dp_prev[i] = dfdt[i] + (u[i] - s->u[i]) * s->inv_td; /* df/dt + dU as applied */
+    s->dp_prev[i] = dfdt[i] + (u[i] - s->u[i]) * inv_td; /* df/dt + dU as applied */
     s->u[i] = u[i];
     s->tau[i] = ts[i];
     s->dh_hat[i] = dh[i];

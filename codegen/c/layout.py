@@ -1,0 +1,111 @@
+"""The controller's public memory and codes, described once.
+
+The header template prints these structs and codes; the generator also writes them as
+`<robot>_layout.json` beside the C, and the ctypes binding (verify/runtime.py) builds its
+structures from that file, so the binding always matches the code it loads. A test compares
+every offset and size with what the C compiler lays out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Field:
+    name: str
+    ctype: str  # "real", "int", "ulong" or the name of another struct of STRUCTS
+    count: int  # multiple of N (arrays), 0 for a scalar
+    doc: str
+
+    def c_decl(self, prefix: str, upper: str) -> str:
+        base = {"real": f"{prefix}_real", "int": "int", "ulong": "unsigned long"}.get(
+            self.ctype, f"{prefix}_{self.ctype}")
+        if not self.count:
+            return f"{base} {self.name};"
+        size = f"{upper}_N" if self.count == 1 else f"{self.count} * {upper}_N"
+        return f"{base} {self.name}[{size}];"
+
+
+# Struct name -> fields, in memory order. Units are SI; angles of revolute joints in rad.
+STRUCTS: dict[str, tuple[Field, ...]] = {
+    "gains": (
+        Field("phi", "real", 1, "varphi of (9), > 0"),
+        Field("lambda", "real", 1, "Lambda of (5), > 0"),
+        Field("k", "real", 1, "switching gain K of (11), > 0"),
+        Field("beta", "real", 1, "exponent of (9), 1 < beta < 2 (ignored by SOSMC)"),
+        Field("tau_max", "real", 1, "torque limits, N m, (0, drive limit of the model]"),
+        Field("td", "real", 0, "sampling period = TDE delay, s"),
+        Field("lowpass_hz", "real", 0, "low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td)"),
+        Field("lowpass_zeta", "real", 0, "low-pass damping ratio, > 0"),
+        Field("estimator", "int", 0, "ROBOT_ESTIMATOR_*"),
+        Field("law", "int", 0, "ROBOT_LAW_*"),
+        Field("max_missed", "int", 0, "refused samples in a row before ERR_TIMEOUT, >= 0"),
+    ),
+    "reference": (
+        Field("q", "real", 1, "desired position, rad"),
+        Field("qd", "real", 1, "desired velocity, rad/s"),
+        Field("qdd", "real", 1, "desired acceleration, rad/s^2"),
+        Field("qddd", "real", 1, "desired jerk, rad/s^3"),
+    ),
+    "state": (
+        Field("gains", "gains", 0, "as validated by init/set_gains, re-checked every step"),
+        Field("magic", "ulong", 0, "ROBOT_MAGIC once init succeeded: tells a state from garbage"),
+        Field("q_prev", "real", 1, "position at k-1"),
+        Field("vraw_prev", "real", 1, "raw velocity at k-1 (measured or differenced)"),
+        Field("filt", "real", 6, "per joint: low-pass states of v, a and the TDE's E[.]"),
+        Field("a_prev", "real", 1, "acceleration estimate at k-1"),
+        Field("dp_prev", "real", 1, "df/dt + dU as applied at k-1, for the TDE (14)"),
+        Field("dp_prev2", "real", 1, "the same at k-2"),
+        Field("u", "real", 1, "integrated U = M0^-1 tau as applied"),
+        Field("tau", "real", 1, "last applied torque, N m"),
+        Field("dh_hat", "real", 1, "last TDE estimate dH/dt, for logging"),
+        Field("rho", "real", 1, "last sliding variable (9), for logging"),
+        Field("steps", "ulong", 0, "samples that produced a torque"),
+        Field("missed", "ulong", 0, "samples refused in a row (any reason) since the last valid"),
+        Field("faulted", "int", 0, "1 after ERR_TIMEOUT, until init or reset"),
+    ),
+}
+
+# Status codes of init/reset/set_gains/step: name -> (value, meaning). Non-negative: a torque
+# was computed. Negative: the call was refused.
+STATUS: dict[str, tuple[int, str]] = {
+    "OK": (0, "a torque was computed"),
+    "SATURATED": (1, "a torque hit its limit; U and the TDE follow the applied torque"),
+    "ERR_NONFINITE": (-1, "a non-finite input: the last valid torque is written, the sample is "
+                          "counted in missed, nothing else changes"),
+    "ERR_NOT_INITIALIZED": (-2, "the state was never initialised or is corrupted (MAGIC): zero "
+                                "torque"),
+    "ERR_BAD_GAINS": (-3, "gains out of range (at init/set_gains, or found so in the state by "
+                          "step: zero torque)"),
+    "ERR_NULL": (-4, "a required pointer is NULL (zero torque where tau is given)"),
+    "ERR_NUMERIC": (-5, "finite inputs, but the law produced a non-finite value: handled like "
+                        "ERR_NONFINITE (last torque, counted in missed)"),
+    "ERR_TIMEOUT": (-6, "more than gains.max_missed samples refused in a row: zero torque, "
+                        "latched until init or reset"),
+}
+
+ESTIMATORS: dict[str, tuple[int, str]] = {
+    "backward": (0, "backward differences (the paper)"),
+    "lowpass": (1, "second-order low-pass differentiator"),
+}
+
+LAWS: dict[str, tuple[int, str]] = {
+    "nsotsmc": (0, "N-SSOTSMC + TDE, equations (5)-(16)"),
+    "sosmc": (1, "conventional SOSMC baseline: beta = 1, no TDE"),
+}
+
+MAGIC = 0x534D4347  # "SMCG"; fits the 32 bits an unsigned long has everywhere
+
+
+def manifest(n: int) -> dict:
+    """What `<robot>_layout.json` holds: enough to lay out every struct without the header."""
+    return {
+        "n": n,
+        "structs": {name: [{"name": f.name, "type": f.ctype, "count": f.count * n}
+                           for f in fields] for name, fields in STRUCTS.items()},
+        "status": {k: v for k, (v, _) in STATUS.items()},
+        "estimators": {k: v for k, (v, _) in ESTIMATORS.items()},
+        "laws": {k: v for k, (v, _) in LAWS.items()},
+        "magic": MAGIC,
+    }
