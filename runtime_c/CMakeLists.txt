@@ -49,9 +49,29 @@ target_compile_definitions(smc_${ROBOT}_float PUBLIC SMC_USE_FLOAT)
 smc_program(test_api_float tests/test_api.c smc_${ROBOT}_float)
 target_compile_options(test_api_float PRIVATE -Wdouble-promotion)
 
+# -Ofast / -ffast-math, common on Cortex-M: the NaN checks must survive it.
+smc_library(smc_${ROBOT}_fastmath STATIC -Ofast)
+smc_program(test_api_fastmath tests/test_api.c smc_${ROBOT}_fastmath)
+target_compile_options(test_api_fastmath PRIVATE -Ofast)
+
+# White-box tests of the law's helpers: the test includes the generated controller source.
+function(smc_helpers_test name lib)
+  add_executable(${name} tests/test_law_helpers.c)
+  target_compile_options(${name} PRIVATE ${STRICT} ${ARGN})
+  target_compile_definitions(${name} PRIVATE SMC_CONTROLLER_SOURCE="${ROBOT}_controller.c")
+  target_link_libraries(${name} PRIVATE ${lib})
+endfunction()
+smc_helpers_test(test_law_helpers smc_${ROBOT})
+smc_helpers_test(test_law_helpers_float smc_${ROBOT}_float)
+smc_helpers_test(test_law_helpers_fastmath smc_${ROBOT}_fastmath -Ofast)
+
 enable_testing()
 add_test(NAME api COMMAND test_api)
 add_test(NAME api_float COMMAND test_api_float)
+add_test(NAME api_fastmath COMMAND test_api_fastmath)
+add_test(NAME law_helpers COMMAND test_law_helpers)
+add_test(NAME law_helpers_float COMMAND test_law_helpers_float)
+add_test(NAME law_helpers_fastmath COMMAND test_law_helpers_fastmath)
 add_test(NAME example_loop COMMAND control_loop 2000)
 
 if(SMC_SANITIZE)

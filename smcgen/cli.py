@@ -140,7 +140,8 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
     model = _load(args.model)
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
-    code, tail = run_fuzzer(build_fuzzer(model, work), args.seconds, work / "corpus")
+    exe = build_fuzzer(model, work, fast_math=args.fast_math, generated=_generated(args))
+    code, tail = run_fuzzer(exe, args.seconds, work / "corpus")
     print(tail)
     return 0 if code == 0 else 1
 
@@ -220,6 +221,8 @@ def parser() -> argparse.ArgumentParser:
     fz.add_argument("model")
     fz.add_argument("--seconds", type=_positive_int, default=600)
     fz.add_argument("--work", default="build/fuzz", help="folder for the binary and corpus")
+    fz.add_argument("--fast-math", action="store_true", help="build everything with -Ofast")
+    _add_generated(fz)
     fz.set_defaults(func=cmd_fuzz)
 
     b = sub.add_parser("bench", help="speed and size, side by side with Pinocchio and Python")

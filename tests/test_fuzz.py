@@ -81,8 +81,9 @@ def test_hostile_values_through_the_cli(tmp_path: Path, value: str) -> None:
 
 
 @pytest.mark.skipif(not fuzz.available(), reason="clang with libFuzzer: run ./setup.sh")
-def test_libfuzzer_on_step_and_kernels(tmp_path: Path) -> None:
-    exe = fuzz.build_fuzzer(model("ets_marse"), tmp_path)
-    code, tail = fuzz.run_fuzzer(exe, SECONDS, tmp_path / "corpus")
+@pytest.mark.parametrize("fast_math", [False, True], ids=["O1", "Ofast"])
+def test_libfuzzer_on_step_and_kernels(tmp_path: Path, fast_math: bool) -> None:
+    exe = fuzz.build_fuzzer(model("ets_marse"), tmp_path, fast_math=fast_math)
+    code, tail = fuzz.run_fuzzer(exe, SECONDS // 2, tmp_path / "corpus")
     assert code == 0, tail
     assert "Done" in tail

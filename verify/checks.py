@@ -14,7 +14,7 @@ from __future__ import annotations
 import ctypes
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -282,24 +282,33 @@ class _Lockstep:
 
 def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
                       duration: float | None, with_float: bool,
-                      generated: Path | None = None) -> list[Check]:
+                      generated: Path | None = None, td: float | None = None,
+                      estimator: str | None = None) -> list[Check]:
+    """The C controller in the loop, the reference (and the float build) on the same samples.
+    `td` runs both at another sampling period than the model's (set at run time in the C)."""
     from .simulate import simulate
     from .trajectory import exercise_for
     from .world import build_world
 
+    def c_controller(precision: str) -> Controller:
+        ctrl = Controller(load(model.name, model.n, precision, generated=generated), law=law,
+                          estimator=estimator)
+        if td:
+            ctrl.gains.td = td
+        return ctrl
+
+    gains = Gains.from_model(model, law, estimator)
     world = build_world(model, 1)
-    lock = _Lockstep(Controller(load(model.name, model.n, generated=generated), law=law),
-                     ReferenceController(model, pd, Gains.from_model(model, law)),
-                     Controller(load(model.name, model.n, "float", generated=generated), law=law)
-                     if with_float
-                     else None)
-    run = simulate(model, world, exercise_for(model), lock, law, duration)
+    lock = _Lockstep(c_controller("double"),
+                     ReferenceController(model, pd, replace(gains, td=td or gains.td)),
+                     c_controller("float") if with_float else None)
+    run = simulate(model, world, exercise_for(model), lock, law, duration, td=td)
     steps = run.t.size
     if lock.mismatched:
         lock.tau_err.fail()
     checks = [Check(f"{law} closed loop torque, C vs reference", lock.tau_err.abs,
                     lock.tau_err.rel, STEP_TOL,
-                    f"{steps} steps ({steps * model.controller.sample_time:.1f} s), "
+                    f"{steps} steps ({steps * (td or model.controller.sample_time):.1f} s), "
                     f"status mismatches {lock.mismatched}"),
               Check(f"{law} closed loop state (U, TDE memory, filters)", lock.state_err.abs,
                     lock.state_err.rel, STEP_TOL, f"{steps} steps")]

@@ -17,12 +17,16 @@ def available() -> bool:
     return shutil.which("clang") is not None
 
 
-def build_fuzzer(model: RobotModel, work: Path) -> Path:
-    gen = ROOT / "generated" / model.name
+def build_fuzzer(model: RobotModel, work: Path, fast_math: bool = False,
+                 generated: Path | None = None) -> Path:
+    """The fuzzer binary; `fast_math` builds harness and library with -Ofast (the finiteness
+    checks must hold there too)."""
+    gen = generated or ROOT / "generated" / model.name
     limits = [f"-DSMC_FUZZ_Q_MIN={{{', '.join(repr(float(x)) for x in model.q_min)}}}",
               f"-DSMC_FUZZ_Q_MAX={{{', '.join(repr(float(x)) for x in model.q_max)}}}"]
-    exe = work / f"fuzz_{model.name}"
-    subprocess.run(["clang", "-g", "-O1", "-fsanitize=fuzzer,address,undefined",
+    exe = work / f"fuzz_{model.name}{'_fastmath' if fast_math else ''}"
+    opt = ["-Ofast"] if fast_math else ["-O1"]
+    subprocess.run(["clang", "-g", *opt, "-fsanitize=fuzzer,address,undefined",
                     "-fno-sanitize-recover=all", *robot_defines(model.name), *limits,
                     f"-I{gen}", f"-I{ROOT / 'runtime_c' / 'include'}", str(FUZZ_SRC),
                     *map(str, sorted(gen.glob("*.c"))), "-lm", "-o", str(exe)],

@@ -97,12 +97,13 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
              observer: Callable[[int, np.ndarray, tuple, int, np.ndarray], None] | None = None,
              fault: Callable[[int, np.ndarray], np.ndarray] | None = None,
              extra_torque: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None,
-             period: Callable[[int], float] | None = None) -> Run:
+             period: Callable[[int], float] | None = None, td: float | None = None) -> Run:
     """Run the sampled-data loop. `observer(k, q_meas, ref, status, tau)` sees every sample.
     Fault injection: `fault(k, q_meas)` may corrupt the sample the controller receives,
     `extra_torque(t, q, v)` adds to the human disturbance, `period(k)` is the true length of
-    sampling period k (jitter; the controller still assumes td)."""
-    td = model.controller.sample_time
+    sampling period k (jitter; the controller still assumes td). `td` is the controller's
+    period (default the model's; the controller must be set to the same)."""
+    td = td or model.controller.sample_time
     steps = round((duration or exercise.duration) / td)
     rng = np.random.default_rng(seed)
     n = model.n

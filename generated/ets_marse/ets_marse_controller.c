@@ -36,10 +36,12 @@ static const real TAU_LIMIT[N] = { ETS_MARSE_R(40.0), ETS_MARSE_R(40.0), ETS_MAR
 
 #ifdef SMC_USE_FLOAT
 #define REAL_MAX R(3.40282347e38)
+#define REAL_MIN R(1.17549435e-38) /* smallest normal */
 typedef unsigned int real_bits; /* the same 32 bits as a float (checked below) */
 #define EXP_MASK 0x7F800000U
 #else
 #define REAL_MAX R(1.7976931348623157e308)
+#define REAL_MIN R(2.2250738585072014e-308)
 typedef unsigned long long real_bits;
 #define EXP_MASK 0x7FF0000000000000ULL
 #endif
@@ -258,9 +260,10 @@ int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains) {
 
 /* sig(x)^beta and sig(x)^(2 - beta), sig(x)^p = |x|^p sign(x), from one power c = |x|^(beta-1):
  * |x|^beta = |x| c and |x|^(2-beta) = |x| / c. c >= |x| for |x| < 1 and c <= |x| above, so c
- * never underflows to 0 or overflows: both results are finite for every finite x (the first
- * saturates at REAL_MAX) and exact to a few ulp, 0, subnormal and huge x included. One sqrt at
- * beta = 1.5, the paper's value. */
+ * never underflows to 0 or overflows: both results are finite for every x (the first saturates
+ * at REAL_MAX) and within a few ulp, 0, subnormal and huge x included. Where c itself is
+ * subnormal (|x| near the bottom of the range) it has lost digits, and the second power is
+ * taken directly. One sqrt at beta = 1.5, the paper's value. */
 static void sig_powers(real x, real beta, real *p_beta, real *p_2mbeta) {
   const real ax = ETS_MARSE_FABS(x);
   real c, a, b;
@@ -278,7 +281,7 @@ static void sig_powers(real x, real beta, real *p_beta, real *p_2mbeta) {
   } else {
     c = ETS_MARSE_POW(ax, beta - R(1.0));
     a = ax * c;
-    b = ax / c;
+    b = c >= REAL_MIN ? ax / c : ETS_MARSE_POW(ax, R(2.0) - beta);
   }
   if (a > REAL_MAX) a = REAL_MAX;
   *p_beta = ETS_MARSE_COPYSIGN(a, x);
@@ -322,7 +325,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   inv_td = R(1.0) / td;
   /* Differences over a gap of refused samples span (missed + 1) periods. */
   gap_inv = s->missed ? inv_td / (real)(s->missed + 1) : inv_td;
-  if (g->estimator == ETS_MARSE_ESTIMATOR_LOWPASS) lowpass_design(g, &lp);
+  lowpass_design(g, &lp); /* a few flops: cheaper than keeping a derived copy in sync */
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
    * difference), optionally both low-passed. known: E[df/dt + dU] of the TDE (14). */

@@ -1,8 +1,12 @@
 /* libFuzzer target for the generated controller and kernels (clang -fsanitize=fuzzer,address,
  * undefined). The input is read as raw doubles, so NaN, infinities, subnormals and huge values
- * all occur. Properties, checked on every input:
+ * all occur. The first bytes choose the law, the estimator, measured velocities, a legal beta
+ * per joint in (1, 2) and a small max_missed, so the timeout is reached too. Built also with
+ * -Ofast (SMC_FUZZ_FAST_MATH), where the library's NaN checks must still hold. Properties,
+ * checked on every input:
  *   - every torque written is finite and within the limits, whatever the input;
- *   - a non-finite input gives ERR_NONFINITE and leaves the torque at its last valid value;
+ *   - a non-finite input gives ERR_NONFINITE and the last valid torque, or ERR_TIMEOUT and zero
+ *     torque once more than max_missed samples in a row were refused;
  *   - finite positions within the limits give finite kernel outputs. */
 #include <math.h>
 #include <stdint.h>
@@ -29,17 +33,24 @@ static size_t take(const uint8_t **data, size_t *size, double *out, size_t count
   return got;
 }
 
+/* On the bits, like the library: isfinite() may be folded away under -Ofast. */
+static int finite_one(double x) {
+  uint64_t b;
+  memcpy(&b, &x, sizeof b);
+  return (b & 0x7FF0000000000000ULL) != 0x7FF0000000000000ULL;
+}
+
 static int finite_all(const double *x, int n) {
   int i;
   for (i = 0; i < n; ++i)
-    if (!isfinite(x[i])) return 0;
+    if (!finite_one(x[i])) return 0;
   return 1;
 }
 
 static void check_torque(const smc_gains *g, const double *tau) {
   int i;
   for (i = 0; i < SMC_N; ++i)
-    if (!isfinite(tau[i]) || fabs(tau[i]) > g->tau_max[i]) abort();
+    if (!finite_one(tau[i]) || fabs(tau[i]) > g->tau_max[i]) abort();
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
@@ -56,6 +67,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   SMC(default_gains)(&g);
   g.law = mode & 1;
   g.estimator = (mode >> 1) & 1;
+  g.max_missed = (mode >> 3) & 3;
+  for (i = 0; i < SMC_N; ++i) { /* beta in (1, 2): 1 + (b + 1) / 257 */
+    uint8_t b = size > (size_t)(SMC_N + i) ? data[SMC_N + i] : 128;
+    g.beta[i] = 1.0 + (b + 1.0) / 257.0;
+  }
   /* Start at a posture inside the limits, scaled by the input's first bytes. */
   for (i = 0; i < SMC_N; ++i) {
     uint8_t b = size > (size_t)i ? data[i] : 128;
@@ -63,7 +79,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   }
   if (SMC(init)(&s, &g, q) < 0) abort(); /* a posture within the limits must initialise */
   check_torque(&g, s.tau);
-  for (k = 0; k < 8 && size > 0; ++k) {
+  for (k = 0; k < 12 && size > 0; ++k) {
     take(&data, &size, q, SMC_N);
     take(&data, &size, qd, SMC_N);
     take(&data, &size, ref.q, SMC_N);
@@ -73,17 +89,22 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     memcpy(before, s.tau, sizeof before);
     status = SMC(step)(&s, q, (mode & 4) ? qd : NULL, &ref, tau);
     check_torque(&g, tau);
-    if (!finite_all(q, SMC_N) || ((mode & 4) && !finite_all(qd, SMC_N)) ||
-        !finite_all(ref.q, SMC_N) || !finite_all(ref.qd, SMC_N) ||
-        !finite_all(ref.qdd, SMC_N) || !finite_all(ref.qddd, SMC_N)) {
+    if (status == SMC_C(ERR_TIMEOUT)) {
+      for (i = 0; i < SMC_N; ++i)
+        if (tau[i] != 0.0) abort();
+    } else if (!finite_all(q, SMC_N) || ((mode & 4) && !finite_all(qd, SMC_N)) ||
+               !finite_all(ref.q, SMC_N) || !finite_all(ref.qd, SMC_N) ||
+               !finite_all(ref.qdd, SMC_N) || !finite_all(ref.qddd, SMC_N)) {
       if (status != SMC_C(ERR_NONFINITE) || memcmp(tau, before, sizeof tau) != 0) abort();
+    } else if (status < 0 && (status != SMC_C(ERR_NUMERIC) ||
+                              memcmp(tau, before, sizeof tau) != 0)) {
+      abort(); /* finite input: only a numeric refusal, holding the torque */
     }
-    if (status < 0 && memcmp(tau, before, sizeof tau) != 0) abort();
     /* Kernels at a posture clamped into the limits must be finite. */
     for (i = 0; i < SMC_N; ++i) {
-      double x = isfinite(q[i]) ? q[i] : 0.0;
+      double x = finite_one(q[i]) ? q[i] : 0.0;
       q[i] = x < q_min[i] ? q_min[i] : (x > q_max[i] ? q_max[i] : x);
-      qd[i] = isfinite(qd[i]) && fabs(qd[i]) < 10.0 ? qd[i] : 1.0;
+      qd[i] = finite_one(qd[i]) && fabs(qd[i]) < 10.0 ? qd[i] : 1.0;
     }
     SMC(M0)(q, out);
     if (!finite_all(out, SMC_N * SMC_N)) abort();

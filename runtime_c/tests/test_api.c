@@ -1,5 +1,7 @@
 /* Behaviour of the generated controller's C API: status codes, first torque, NaN handling,
- * saturation with anti-windup, reentrancy, gains validation. Built for double and for float. */
+ * saturation with anti-windup, reentrancy, gains validation, and what a careless caller can do
+ * to the state (never initialise it, write gains into it, feed NaN forever). Built for double,
+ * float, ASan+UBSan and -Ofast (where isfinite() may be folded away). */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -195,7 +197,169 @@ static void test_reentrancy(void) {
   CHECK(memcmp(ta, tb, sizeof ta) != 0, "and the two runs differ");
 }
 
+static int all_zero(const smc_real *tau) {
+  int i, z = 1;
+  for (i = 0; i < SMC_N; ++i) z &= tau[i] == 0;
+  return z;
+}
+
+static int bounded(const smc_real *tau, const smc_gains *g) {
+  int i, ok = 1;
+  for (i = 0; i < SMC_N; ++i) ok &= fabs((double)tau[i]) <= (double)g->tau_max[i];
+  return ok;
+}
+
+/* Stack garbage, zeroed memory and random bytes: never a torque. */
+static void test_uninitialised_state_is_refused(void) {
+  static const unsigned char patterns[] = {0x00, 0xFF, 0xA5, 0x41, 0x7F};
+  smc_gains g;
+  smc_state s;
+  smc_reference ref;
+  smc_real q[SMC_N], tau[SMC_N];
+  unsigned char *bytes = (unsigned char *)&s;
+  size_t i, p;
+  random_posture(q);
+  rest_reference(&ref, q);
+  SMC(default_gains)(&g);
+  for (p = 0; p < sizeof patterns + 20; ++p) {
+    for (i = 0; i < sizeof s; ++i)
+      bytes[i] = p < sizeof patterns ? patterns[p] : (unsigned char)(uniform(0, 255.99));
+    tau[0] = 1;
+    CHECK(SMC(step)(&s, q, NULL, &ref, tau) == SMC_C(ERR_NOT_INITIALIZED), "garbage state refused");
+    CHECK(all_zero(tau), "zero torque from a garbage state");
+    CHECK(SMC(reset)(&s, q) == SMC_C(ERR_NOT_INITIALIZED), "reset refuses a garbage state");
+    CHECK(SMC(set_gains)(&s, &g) == SMC_C(ERR_NOT_INITIALIZED), "set_gains too");
+  }
+  CHECK(SMC(init)(&s, &g, q) == SMC_C(OK), "init accepts whatever memory it is given");
+}
+
+/* Gains written straight into the state: re-checked by every step, never a torque beyond the
+ * drive limits. */
+static void test_gains_written_into_the_state(void) {
+  smc_gains g, limits;
+  smc_state s;
+  smc_reference ref;
+  smc_real q[SMC_N], tau[SMC_N];
+  int c, status;
+  SMC(default_gains)(&limits);
+  random_posture(q);
+  rest_reference(&ref, q);
+  for (c = 0; c < 13; ++c) {
+    SMC(default_gains)(&g);
+    SMC(init)(&s, &g, q);
+    switch (c) {
+      case 0: s.gains.tau_max[0] = (smc_real)NAN; break;
+      case 1: s.gains.tau_max[1] = -1; break;
+      case 2: s.gains.tau_max[2] = limits.tau_max[2] * 2; break; /* above the drive limit */
+      case 3: s.gains.tau_max[0] = (smc_real)INFINITY; break;
+      case 4: s.gains.td = (smc_real)NAN; break;
+      case 5: s.gains.td = -s.gains.td; break;
+      case 6: s.gains.estimator = 9; break;
+      case 7: s.gains.law = -1; break;
+      case 8: s.gains.beta[0] = 2; break;
+      case 9: s.gains.lowpass_hz = (smc_real)1 / s.gains.td; break; /* above Nyquist */
+      case 10: s.gains.max_missed = -1; break;
+      case 11: s.gains.k[3 % SMC_N] = (smc_real)NAN; break;
+      default: s.gains.lambda[0] = 0; break;
+    }
+    tau[0] = 1;
+    status = SMC(step)(&s, q, NULL, &ref, tau);
+    CHECK(status == SMC_C(ERR_BAD_GAINS), "gains written into the state are re-checked");
+    CHECK(all_zero(tau), "zero torque with invalid gains in the state");
+    CHECK(SMC(set_gains)(&s, &g) == SMC_C(OK), "set_gains repairs the state");
+    CHECK(SMC(step)(&s, q, NULL, &ref, tau) >= 0, "and the next step runs");
+  }
+  SMC(default_gains)(&g);
+  g.tau_max[0] = limits.tau_max[0] * (smc_real)1.01;
+  CHECK(SMC(init)(&s, &g, q) == SMC_C(ERR_BAD_GAINS), "tau_max above the drive limit refused");
+}
+
+/* A sensor that stays NaN: the last torque is held max_missed times, then zero, latched. */
+static void test_timeout_latches_zero_torque(void) {
+  smc_gains g;
+  smc_state s;
+  smc_reference ref;
+  smc_real q[SMC_N], bad[SMC_N], tau[SMC_N];
+  int k, status;
+  SMC(default_gains)(&g);
+  g.max_missed = 3;
+  random_posture(q);
+  rest_reference(&ref, q);
+  SMC(init)(&s, &g, q);
+  for (k = 0; k < 5; ++k) SMC(step)(&s, q, NULL, &ref, tau);
+  memcpy(bad, q, sizeof q);
+  bad[0] = (smc_real)NAN;
+  for (k = 0; k < 3; ++k) {
+    status = SMC(step)(&s, bad, NULL, &ref, tau);
+    CHECK(status == SMC_C(ERR_NONFINITE) && memcmp(tau, s.tau, sizeof tau) == 0,
+          "refused samples up to max_missed hold the torque");
+  }
+  status = SMC(step)(&s, bad, NULL, &ref, tau);
+  CHECK(status == SMC_C(ERR_TIMEOUT) && all_zero(tau), "one more: timeout, zero torque");
+  status = SMC(step)(&s, q, NULL, &ref, tau);
+  CHECK(status == SMC_C(ERR_TIMEOUT) && all_zero(tau), "latched: a valid sample does not clear it");
+  CHECK(SMC(reset)(&s, q) >= 0, "reset clears the fault");
+  CHECK(SMC(step)(&s, q, NULL, &ref, tau) >= 0, "and the controller runs again");
+}
+
+/* Every legal beta, both estimators, joints at rest for a long time (|mu2| decays towards
+ * subnormal and 0): never a refused sample. */
+static void test_any_legal_beta_at_rest(void) {
+  static const double betas[] = {1.0001, 1.05, 1.2, 1.5, 1.7, 1.9, 1.9999};
+  smc_gains g;
+  smc_state s;
+  smc_reference ref;
+  smc_real q[SMC_N], tau[SMC_N];
+  size_t b;
+  int est, k, i, refused = 0, unbounded = 0;
+  random_posture(q);
+  rest_reference(&ref, q);
+  for (b = 0; b < sizeof betas / sizeof betas[0]; ++b) {
+    for (est = 0; est < 2; ++est) {
+      SMC(default_gains)(&g);
+      for (i = 0; i < SMC_N; ++i) g.beta[i] = (smc_real)betas[b];
+      g.estimator = est;
+      SMC(init)(&s, &g, q);
+      ref.q[0] = q[0] + (smc_real)1e-3; /* one joint moves a little, the others rest */
+      for (k = 0; k < 3000; ++k) {
+        refused += SMC(step)(&s, q, NULL, &ref, tau) < 0;
+        unbounded += !bounded(tau, &g) || !isfinite((double)tau[0]);
+      }
+      ref.q[0] = q[0];
+    }
+  }
+  CHECK(refused == 0, "no refused sample at rest for any legal beta");
+  CHECK(unbounded == 0, "torques finite and bounded");
+}
+
+/* td, cutoff and damping changed at run time: accepted and used (the filter follows). */
+static void test_td_changes_at_run_time(void) {
+  smc_gains g;
+  smc_state s;
+  smc_reference ref;
+  smc_real q[SMC_N], tau[SMC_N];
+  int k, ok = 1;
+  SMC(default_gains)(&g);
+  g.estimator = SMC_C(ESTIMATOR_LOWPASS);
+  random_posture(q);
+  rest_reference(&ref, q);
+  SMC(init)(&s, &g, q);
+  g.td = (smc_real)1e-3;
+  g.lowpass_hz = 40;
+  g.lowpass_zeta = (smc_real)0.9;
+  CHECK(SMC(set_gains)(&s, &g) == SMC_C(OK), "new td and filter accepted");
+  for (k = 0; k < 500; ++k) ok &= SMC(step)(&s, q, NULL, &ref, tau) >= 0;
+  CHECK(ok, "steps at the new td");
+  g.lowpass_hz = (smc_real)500.1; /* Nyquist at 1 ms is 500 Hz */
+  CHECK(SMC(set_gains)(&s, &g) == SMC_C(ERR_BAD_GAINS), "cutoff above Nyquist refused");
+}
+
 int main(void) {
+  test_uninitialised_state_is_refused();
+  test_gains_written_into_the_state();
+  test_timeout_latches_zero_torque();
+  test_any_legal_beta_at_rest();
+  test_td_changes_at_run_time();
   test_first_torque_holds_the_arm();
   test_nonfinite_input_leaves_state();
   test_errors();
