@@ -1,12 +1,12 @@
 """Closed-form rigid-body dynamics as CasADi SX graphs, chosen by cost.
 
-Formulations (DESIGN.md lists the measured costs):
+Formulations (docs/design.md lists the measured costs):
 - M0 by the composite-rigid-body recursion (CRBA), not as the Jacobian of an inverse-dynamics pass.
 - G0, C0 qd and the RNEA by the recursive Newton-Euler algorithm in joint frames.
 - f = M0^-1 (-(C0 qd + G0)) by an unrolled LDL^T solve, never by an explicit inverse.
 - df/dt = -M0^-1 [d/dt RNEA(q, qd, a)] at a = f held fixed: one forward-mode pass along
   (qd, qdd) that reuses the LDL^T factors. Expanding gives
-  M0 df/dt = -(d/dt)(C0 qd + G0) - (dM0/dt) f, the formula of DESIGN.md.
+  M0 df/dt = -(d/dt)(C0 qd + G0) - (dM0/dt) f, the formula of docs/design.md.
 - C0, the Christoffel matrix, from one Jacobian of the RNEA: C0 qd = sum_jk c_ijk qd_j qd_k with
   Christoffel symbols c_ijk symmetric in j and k, so d(C0 qd)/d(qd) = 2 C0 exactly (2,220 flops
   for ETS-MARSE, against 2,711 for 1/2 (dM0/dt + J - J^T) with J = d(M0 qd)/dq), and

@@ -116,3 +116,17 @@ def test_cli_bad_model_exit_2_one_line_nothing_written(tmp_path: Path, command: 
     assert len(lines) == 1 and "Traceback" not in proc.stderr
     assert lines[0] == f"smcgen: error: {path}: links[0].inertia: not symmetric"
     assert not out.exists()
+
+
+# Corke's Robotics Toolbox, mdl_puma560 (Armstrong, Khatib, Burdick 1986): motor-side Coulomb
+# friction Tc = [Tc+, Tc-] and gear ratios G. The model file's joint-side Coulomb friction is
+# |G| (Tc+ - Tc-) / 2.
+PUMA_TC = [(0.395, -0.435), (0.126, -0.071), (0.132, -0.105), (11.2e-3, -16.9e-3),
+           (9.26e-3, -14.5e-3), (3.96e-3, -10.5e-3)]
+PUMA_G = [-62.6111, 107.815, -53.7063, 76.0364, 71.923, 76.686]
+
+
+def test_puma560_coulomb_friction_is_the_published_table() -> None:
+    m = load_model(ROOT / "models" / "puma560.toml")
+    for joint, (tp, tn), g in zip(m.joints, PUMA_TC, PUMA_G, strict=True):
+        assert joint.coulomb == pytest.approx(abs(g) * (tp - tn) / 2, rel=1e-15), joint.name

@@ -14,7 +14,7 @@ from smcgen.derive.model import load_model
 from smcgen.verify import checks
 from smcgen.verify.pinocchio_model import PinocchioDynamics
 from smcgen.verify.reference import ReferenceController
-from smcgen.verify.runtime import Library, build
+from smcgen.verify.runtime import Library, build, read_layout
 
 from .support import FIGURES, ROOT, model, pinocchio
 
@@ -42,6 +42,37 @@ def test_cli_json_and_exit_code(tmp_path: Path) -> None:
     assert data["passed"] is True
     assert {"name", "max_abs_err", "max_rel_err", "tol", "passed"} <= set(data["checks"][0])
     assert "passed, 0 failed" in proc.stdout
+
+
+@pytest.mark.parametrize("td", [1e-3, 2.5e-4], ids=["1ms", "250us"])
+@pytest.mark.parametrize("estimator", ["lowpass", "backward"])
+def test_td_set_at_run_time_matches_the_reference(td: float, estimator: str) -> None:
+    """The code generated for td = 500 us, run at another td set in the gains: the C filter
+    and TDE follow, and the closed loop matches the reference (whose filter is scipy's)."""
+    m = model("ets_marse")
+    result = checks.check_closed_loop(m, pinocchio("ets_marse"), "nsotsmc", 1.0, False,
+                                      td=td, estimator=estimator)
+    for c in result:
+        FIGURES.append(f"td = {td:g} s, {estimator}: {c.name}: {c.max_rel_err:.2e} ({c.detail})")
+    assert all(c.passed for c in result), result
+    assert f"{round(1.0 / td)} steps" in result[0].detail
+
+
+def test_verify_and_simulate_use_the_folder_generate_wrote(tmp_path: Path) -> None:
+    model_file = str(ROOT / "models" / "puma560.toml")
+    out = tmp_path / "elsewhere"
+    cli = [sys.executable, "-m", "smcgen.cli"]
+    subprocess.run([*cli, "generate", model_file, "--out", str(out)], check=True,
+                   capture_output=True)
+    report = checks.run_checks(model("puma560"), states=30, loop_seconds=0.3, generated=out)
+    assert report.passed, [c for c in report.checks if not c.passed]
+    proc = subprocess.run([*cli, "simulate", model_file, "--subject", "1", "--controller",
+                           "sosmc", "--duration", "0.2", "--generated", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    proc = subprocess.run([*cli, "verify", model_file, "--generated", str(tmp_path / "none")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "run smcgen generate first" in proc.stderr
 
 
 def test_a_perturbed_reference_fails(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -81,7 +112,7 @@ def test_a_perturbed_kernel_fails(tmp_path: Path) -> None:
     import ctypes
 
     lib = Library("ets_marse", 7, ctypes.CDLL(str(bdir / "libsmc_ets_marse_shared.so")),
-                  ctypes.c_double, np.float64)
+                  ctypes.c_double, np.float64, read_layout(gen_dir, "ets_marse"))
     m = model("ets_marse")
     kernel = checks.check_kernels(m, lib, pinocchio("ets_marse"), checks.sample_states(m, 20))
     failed = {c.name.split()[1] for c in kernel if not c.passed}

@@ -28,11 +28,14 @@ from .runtime import LAWS, Controller, Library, load
 KERNEL_TOL = 1e-12  # normwise relative, exact quantities in double
 FD_TOL = 1e-6  # dC0/dt against a central difference with step h: error O(h^2) + O(eps/h)
 STEP_TOL = 1e-9  # controller torques and states, C against the reference
-# Float build, one step from the double controller's state. The floor is the positions' own
-# rounding: a float q of 4 rad carries 2.4e-7 rad, which the second difference at td = 500 us
-# turns into ~1 rad/s^2 of acceleration, i.e. 1e-3..1e-2 of a torque through M0 and the TDE.
-# (Measured: ETS-MARSE 3e-4, PUMA 560 with joints to 4.6 rad 3e-3; RMS over a run 2e-5/2e-4.)
-FLOAT_TOL = 1e-2
+# Float build, one step from the double controller's state, judged against what the sensor
+# already does to the torque: the same step with every position moved by one encoder count.
+# A float position carries ~6e-8 of relative rounding (2.4e-7 rad at 4 rad), one count is
+# 2 pi / (2000 gear) = 2.6e-5..3.1e-5 rad, and both pass through the same 1/td^2 of the second
+# difference, the same TDE and M0: the float build's error is a fixed fraction of one count's
+# effect, whatever the machine's libm does in the last bit. A relative-to-torque tolerance
+# instead passed or failed by machine (PUMA 560: 2.8e-3 on one, 2.8e-2 on another).
+FLOAT_TOL = 0.1  # float error over the run / RMS effect of one encoder count
 
 
 @dataclass
@@ -249,11 +252,16 @@ class _Lockstep:
     the float build) beside it, recording how far they are apart at every step."""
 
     def __init__(self, c_ctrl: Controller, ref_ctrl: ReferenceController,
-                 f_ctrl: Controller | None) -> None:
+                 f_ctrl: Controller | None, count: np.ndarray | None = None,
+                 count_ctrl: Controller | None = None) -> None:
         self.c, self.ref, self.f = c_ctrl, ref_ctrl, f_ctrl
         self.tau_err, self.state_err, self.float_err = _Errors(), _Errors(), _Errors()
         self.mismatched = 0
-        self.float_sq = np.zeros(2)
+        # One encoder count per joint, alternating in sign, and a double controller to apply it.
+        self.count = None if count is None else count * (-1.0) ** np.arange(count.size)
+        self.count_ctrl = count_ctrl
+        self.float_abs: list[float] = []
+        self.count_abs: list[float] = []
         self._before: ctypes.Structure | None = None
 
     def init(self, q0: np.ndarray) -> int:
@@ -270,13 +278,18 @@ class _Lockstep:
         self.mismatched += s_r != status
         self.tau_err.add(tau, t_r)
         _compare_state(self.c, self.ref.mem, self.state_err)
-        if self.f:
+        if self.f and self.count_ctrl is not None and self.count is not None:
             # The float build steps from the double one's state: the error of one step, not
-            # rounding accumulated through the sliding mode's sign() over the run.
+            # rounding accumulated through the sliding mode's sign() over the run. Beside it,
+            # the double build from the same state with the positions one count off.
             _copy_struct(before, self.f.state)
             _, t_f = self.f.step(q, ref, qd)
             self.float_err.add(t_f, tau)
-            self.float_sq += (float(np.sum((t_f - tau) ** 2)), float(np.sum(tau**2)))
+            ctypes.memmove(ctypes.addressof(self.count_ctrl.state), ctypes.addressof(before),
+                           ctypes.sizeof(before))
+            _, t_c = self.count_ctrl.step(q + self.count, ref, qd)
+            self.float_abs.append(float(np.linalg.norm(t_f - tau)))
+            self.count_abs.append(float(np.linalg.norm(t_c - tau)))
         return status, tau
 
 
@@ -301,7 +314,8 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
     world = build_world(model, 1)
     lock = _Lockstep(c_controller("double"),
                      ReferenceController(model, pd, replace(gains, td=td or gains.td)),
-                     c_controller("float") if with_float else None)
+                     c_controller("float") if with_float else None, count=world.resolution,
+                     count_ctrl=c_controller("double") if with_float else None)
     run = simulate(model, world, exercise_for(model), lock, law, duration, td=td)
     steps = run.t.size
     if lock.mismatched:
@@ -313,10 +327,13 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
               Check(f"{law} closed loop state (U, TDE memory, filters)", lock.state_err.abs,
                     lock.state_err.rel, STEP_TOL, f"{steps} steps")]
     if lock.f:
-        rms = float(np.sqrt(lock.float_sq[0] / lock.float_sq[1]))
-        checks.append(Check(f"{law} float build vs double (torque, one step each)",
-                            lock.float_err.abs, lock.float_err.rel, FLOAT_TOL,
-                            f"RMS over the run {rms:.2e}"))
+        count_rms = float(np.sqrt(np.mean(np.square(lock.count_abs))))
+        ratio = max(lock.float_abs) / count_rms if count_rms > 0 else np.inf
+        checks.append(Check(f"{law} float build vs double, in encoder counts (one step each)",
+                            lock.float_err.abs, ratio, FLOAT_TOL,
+                            f"max |tau_f - tau| {max(lock.float_abs):.2e} N m, one count moves "
+                            f"tau by {count_rms:.2e} N m RMS; relative to tau "
+                            f"{lock.float_err.rel:.1e}"))
     return checks
 
 

@@ -3,8 +3,8 @@
 Everything here is the *true* robot the controller does not know: the exoskeleton with other
 masses, centres of mass and armature than its model file, the wearer's arm, joint friction, a
 bounded continuous human disturbance (the paper's Assumption 3), and the encoder that samples
-it. Numbers are estimates unless a source is named; the reference notes are
-../shared/reference/ets-marse-parameters.md.
+it. Numbers are estimates unless a source is named; docs/ets-marse-parameters.md gives the
+reasoning behind each.
 """
 
 from __future__ import annotations
