@@ -44,8 +44,13 @@ def test_cli_json_and_exit_code(tmp_path: Path) -> None:
     assert "passed, 0 failed" in proc.stdout
 
 
-@pytest.mark.parametrize("td", [1e-3, 2.5e-4], ids=["1ms", "250us"])
-@pytest.mark.parametrize("estimator", ["lowpass", "backward"])
+# (1 ms, backward differences) is left out: with Table 2's gains, tuned for 500 us, that loop
+# saturates from its fifth sample on in C and reference alike (the discrete loop is unstable
+# at that td), and a bang-bang loop
+# amplifies rounding into different saturation patterns, so there is nothing to compare.
+@pytest.mark.parametrize("td, estimator", [(1e-3, "lowpass"), (2.5e-4, "lowpass"),
+                                           (2.5e-4, "backward")],
+                         ids=["1ms-lowpass", "250us-lowpass", "250us-backward"])
 def test_td_set_at_run_time_matches_the_reference(td: float, estimator: str) -> None:
     """The code generated for td = 500 us, run at another td set in the gains: the C filter
     and TDE follow, and the closed loop matches the reference (whose filter is scipy's)."""

@@ -31,11 +31,15 @@ STEP_TOL = 1e-9  # controller torques and states, C against the reference
 # Float build, one step from the double controller's state, judged against what the sensor
 # already does to the torque: the same step with every position moved by one encoder count.
 # A float position carries ~6e-8 of relative rounding (2.4e-7 rad at 4 rad), one count is
-# 2 pi / (2000 gear) = 2.6e-5..3.1e-5 rad, and both pass through the same 1/td^2 of the second
-# difference, the same TDE and M0: the float build's error is a fixed fraction of one count's
-# effect, whatever the machine's libm does in the last bit. A relative-to-torque tolerance
-# instead passed or failed by machine (PUMA 560: 2.8e-3 on one, 2.8e-2 on another).
-FLOAT_TOL = 0.1  # float error over the run / RMS effect of one encoder count
+# 2 pi / (2000 gear) = 2.6e-5..3.1e-5 rad, and both pass through the same 1/td^2 of the
+# second difference, the same TDE and M0, so the float error of the law's continuous part is
+# a small, stable fraction of one count's effect (measured 0.001-0.004). The switching term is
+# discontinuous: where |rho| is within rounding of 0 the two builds may take opposite signs, a
+# jump of td M0 K (sign_f - sign_d) that one count causes just as well; whether a run meets such
+# a sample depends on the last bits of the machine's libm. Those jumps are taken out (and
+# counted) before the comparison. Judged relative to the torque, with the jumps in, the same
+# check read 2.8e-3 on one machine and 2.8e-2 on another for PUMA 560.
+FLOAT_TOL = 0.05  # max float error over the run / RMS effect of one encoder count
 
 
 @dataclass
@@ -262,6 +266,8 @@ class _Lockstep:
         self.count_ctrl = count_ctrl
         self.float_abs: list[float] = []
         self.count_abs: list[float] = []
+        self.sign_flips = 0  # joint-samples where float and double disagree on sign(rho)
+        self.skipped = 0  # samples with a flip while saturated: no linear correction exists
         self._before: ctypes.Structure | None = None
 
     def init(self, q0: np.ndarray) -> int:
@@ -283,14 +289,35 @@ class _Lockstep:
             # rounding accumulated through the sliding mode's sign() over the run. Beside it,
             # the double build from the same state with the positions one count off.
             _copy_struct(before, self.f.state)
-            _, t_f = self.f.step(q, ref, qd)
+            s_f, t_f = self.f.step(q, ref, qd)
             self.float_err.add(t_f, tau)
+            t_f = self._undo_sign_flips(q, status, s_f, t_f)
+            if t_f is None:
+                return status, tau
             ctypes.memmove(ctypes.addressof(self.count_ctrl.state), ctypes.addressof(before),
                            ctypes.sizeof(before))
             _, t_c = self.count_ctrl.step(q + self.count, ref, qd)
             self.float_abs.append(float(np.linalg.norm(t_f - tau)))
             self.count_abs.append(float(np.linalg.norm(t_c - tau)))
         return status, tau
+
+    def _undo_sign_flips(self, q: np.ndarray, s_d: int, s_f: int,
+                         t_f: np.ndarray) -> np.ndarray | None:
+        """Where |rho| is within rounding of 0 the float build may take the other sign of the
+        switching term: a jump of td M0 K (sign_f - sign_d), which any perturbation of the
+        input (one encoder count too) can cause. Taken out, so the rest is the float error
+        of the continuous part of the law; None where a flip met saturation."""
+        flip = np.sign(self.f.field("rho")) - np.sign(self.c.field("rho"))
+        if not np.any(flip):
+            return t_f
+        self.sign_flips += int(np.count_nonzero(flip))
+        if s_d != 0 or s_f != 0:
+            self.skipped += 1
+            return None
+        n = self.c.lib.n
+        M = self.c.lib.kernel("M0", q, out_size=n * n).reshape(n, n, order="F")
+        k = np.array(self.f.gains.k, dtype=np.float64)
+        return t_f + self.f.gains.td * (M @ (k * flip))
 
 
 def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
@@ -333,7 +360,8 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
                             lock.float_err.abs, ratio, FLOAT_TOL,
                             f"max |tau_f - tau| {max(lock.float_abs):.2e} N m, one count moves "
                             f"tau by {count_rms:.2e} N m RMS; relative to tau "
-                            f"{lock.float_err.rel:.1e}"))
+                            f"{lock.float_err.rel:.1e}; sign(rho) flips {lock.sign_flips} "
+                            f"(removed), {lock.skipped} saturated samples skipped"))
     return checks
 
 
