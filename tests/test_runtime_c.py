@@ -30,7 +30,8 @@ def test_ctest_passes(built: tuple[str, Path]) -> None:
     proc = subprocess.run(["ctest", "--output-on-failure"], cwd=build_dir, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-6000:]
-    for name in ("api", "api_float", "api_asan_ubsan", "eigen_llt", "compiles_as_cxx",
+    for name in ("api", "api_float", "api_fastmath", "api_asan_ubsan", "law_helpers",
+                 "law_helpers_float", "law_helpers_fastmath", "eigen_llt", "compiles_as_cxx",
                  "example_loop"):
         assert f" {name} " in proc.stdout, name
 
@@ -74,3 +75,24 @@ def test_build_refuses_a_robot_without_generated_code() -> None:
 
     with pytest.raises(ModelError, match="run smcgen generate first"):
         build("no_such_robot")
+
+
+@pytest.mark.parametrize("hz, zeta, td", [(20.0, 0.707, 5e-4), (20.0, 0.707, 1e-3),
+                                          (20.0, 0.707, 2.5e-4), (5.0, 0.3, 5e-4),
+                                          (150.0, 1.5, 1e-3), (999.0, 0.707, 5e-4)])
+def test_c_lowpass_is_python_controls_tustin(built: tuple[str, Path], hz: float, zeta: float,
+                                             td: float) -> None:
+    """The closed-form Tustin in the C against python-control's c2d (and the reference's scipy)."""
+    from smcgen.verify.filter_design import design_lowpass
+    from smcgen.verify.reference import LowPass
+
+    _, build_dir = built
+    out = subprocess.run([str(build_dir / "test_law_helpers"), "coeffs", repr(hz), repr(zeta),
+                          repr(td)], check=True, capture_output=True, text=True).stdout
+    got = np.array([float(x) for x in out.split()])
+    lp = design_lowpass(hz, zeta, td)
+    want = np.concatenate([lp.A.ravel(order="F"), lp.B, lp.C, [lp.D]])
+    assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
+    sp = LowPass(hz, zeta, td)
+    assert np.allclose(np.concatenate([sp.A.ravel(order="F"), sp.B, sp.C, [sp.D]]), want,
+                       rtol=0, atol=1e-12 * np.max(np.abs(want)))

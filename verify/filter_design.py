@@ -1,9 +1,12 @@
-"""The controller's low-pass filter, designed in continuous time, discretised by python-control.
+"""The controller's low-pass filter as python-control designs it: the cross-check of the C.
 
 F(s) = wc^2 / (s^2 + 2 zeta wc s + wc^2) filters the raw velocity and the raw acceleration
 (backward differences) alike, so both estimates carry the same delay, and the TDE passes its
 model terms through the same F (see the controller's comment on (14)). Tustin (bilinear): no
 extra sample of delay, stable for every cutoff below Nyquist, exact unit gain at DC.
+
+The generated C discretises F itself, in closed form, from the gains (so td has one owner and
+no LAPACK digits reach a generated file); tests compare its coefficients with these.
 """
 
 from __future__ import annotations
