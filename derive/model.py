@@ -9,7 +9,8 @@ from __future__ import annotations
 import difflib
 import hashlib
 import math
-import re
+import os
+import stat
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -21,9 +22,10 @@ import sympy as sp
 
 from .errors import ModelError
 from .expr import ExprError, parse_value
+from .names import IDENT as _IDENT
+from .names import robot_name_problem, title_problem
 
 FORMAT_VERSION = 1
-_IDENT = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
 _ANGLE_SCALE = {"rad": sp.Integer(1), "deg": sp.pi / 180}
 _LENGTH_SCALE = {"m": sp.Integer(1), "mm": sp.Rational(1, 1000)}
 ESTIMATORS = ("backward", "lowpass")
@@ -92,6 +94,16 @@ class RobotModel:
     joints: tuple[Joint, ...]
     links: tuple[Link, ...]
     controller: ControllerDefaults
+
+    def __post_init__(self) -> None:
+        # The name becomes file and symbol names: checked here too, not only by the loader,
+        # so a model built or replaced in code cannot write outside its folder.
+        problem = robot_name_problem(self.name)
+        if problem:
+            raise ModelError(self.path, "robot.name", problem)
+        problem = title_problem(self.title)
+        if problem:
+            raise ModelError(self.path, "robot.title", problem)
 
     @property
     def n(self) -> int:
@@ -178,7 +190,14 @@ class _Reader:
             raise self.fail(key, f"must be positive, got {value:g}")
         if nonneg and not value >= 0:
             raise self.fail(key, f"must be non-negative, got {value:g}")
+        problem = float_range_problem(value)
+        if problem:
+            raise self.fail(key, problem)
         return value
+
+    def angle(self, key: str, names: Mapping[str, sp.Expr], unit: str) -> sp.Expr:
+        """An angle in rad from a value in the file's angle_unit."""
+        return _to_rad(self, key, self.exact(key, names), unit)
 
     def vector(self, key: str, names: Mapping[str, sp.Expr], size: int,
                default: Any = ...) -> list[sp.Expr]:
@@ -201,12 +220,34 @@ class _Reader:
         arr = np.array([float(v) for v in values])
         if positive and not np.all(arr > 0):
             raise self.fail(key, "every value must be positive")
+        for v in arr:
+            problem = float_range_problem(float(v))
+            if problem:
+                raise self.fail(key, problem)
         return arr
 
     def done(self) -> None:
         unknown = sorted(set(self.table) - self.used)
         if unknown:
             raise self.fail(unknown[0], "unknown field (a typo?)")
+
+
+FLOAT_MIN_NORMAL, FLOAT_MAX = 1.1754943508222875e-38, 3.4028234663852886e38
+
+
+def float_range_problem(value: float) -> str | None:
+    """Every number that reaches the generated C must survive its float build."""
+    if value != 0 and not FLOAT_MIN_NORMAL <= abs(value) <= FLOAT_MAX:
+        return (f"{value:g} is outside the range of float ({FLOAT_MIN_NORMAL:.3g} to "
+                f"{FLOAT_MAX:.3g} in magnitude), which the float build of the C needs")
+    return None
+
+
+def _to_rad(r: _Reader, key: str, value: sp.Expr, unit: str) -> sp.Expr:
+    if unit == "deg" and value.has(sp.pi):
+        raise r.fail(key, "uses pi, but angle_unit is \"deg\" (pi/2 would mean 1.57 degrees): "
+                     "write degrees, or set angle_unit = \"rad\"")
+    return value * _ANGLE_SCALE[unit]
 
 
 def _sources(r: _Reader, keys: Sequence[str]) -> None:
@@ -241,19 +282,49 @@ def _finite(r: _Reader, key: str, value: float) -> float:
     return value
 
 
+MAX_FILE_BYTES = 1 << 20  # a model file is a few KiB; anything near this is not one
+MAX_JOINTS = 20  # the expanded kernels grow ~N^1.8 in size: 20 joints is ~3.7 MB of C
+
+
+def _size_estimate(n: int) -> str:
+    """Rough size of all generated kernels for n joints, from the measured growth."""
+    return f"{3.7 * (n / 20) ** 1.8:.0f} MB for {n}"
+
+
+def _read_regular_file(file: str) -> bytes:
+    """The bytes of a regular file of bounded size: a FIFO, a device or /dev/zero is refused
+    before it is opened, so nothing blocks or fills memory."""
+    try:
+        info = os.stat(file)
+        if not stat.S_ISREG(info.st_mode):
+            raise ModelError(file, "(file)", "not a regular file")
+        if info.st_size > MAX_FILE_BYTES:
+            raise ModelError(file, "(file)", f"{info.st_size} bytes: larger than a model file "
+                             f"can be ({MAX_FILE_BYTES} bytes)")
+        with open(file, "rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ModelError(file, "(file)", exc.strerror or str(exc)) from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ModelError(file, "(file)", f"larger than a model file can be ({MAX_FILE_BYTES} "
+                         "bytes)")
+    return data
+
+
 def load_model(path: str | Path) -> RobotModel:
     """Parse and validate a model file. Raises `ModelError` on any defect."""
     file = str(path)
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise ModelError(file, "(file)", exc.strerror or str(exc)) from None
+    data = _read_regular_file(file)
     try:
         doc = tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError:
         raise ModelError(file, "(file)", "not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise ModelError(file, "(syntax)", f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ModelError(file, "(syntax)", "arrays or tables nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer of thousands of digits
+        raise ModelError(file, "(syntax)", f"unreadable value: {exc}") from None
     top = _Reader(file, doc, "")
 
     fmt = top.raw("format")
@@ -262,11 +333,15 @@ def load_model(path: str | Path) -> RobotModel:
 
     robot = top.sub("robot")
     name = robot.text("name")
-    if not _IDENT.match(name):
-        raise robot.fail("name", "must be a lowercase C identifier of at most 32 characters")
+    problem = robot_name_problem(name)
+    if problem:
+        raise robot.fail("name", problem)
     title = robot.text("title")
+    problem = title_problem(title)
+    if problem:
+        raise robot.fail("title", problem)
     convention = robot.text("dh_convention", ("modified", "standard"))
-    angle = _ANGLE_SCALE[robot.text("angle_unit", tuple(_ANGLE_SCALE))]
+    angle_unit = robot.text("angle_unit", tuple(_ANGLE_SCALE))
     length = _LENGTH_SCALE[robot.text("length_unit", tuple(_LENGTH_SCALE))]
     base: dict[str, sp.Expr] = {"pi": sp.pi}
     gravity = np.array([float(g) for g in robot.vector("gravity", base, 3)])
@@ -291,21 +366,27 @@ def load_model(path: str | Path) -> RobotModel:
         consts.done()
 
     joints: list[Joint] = []
-    for jr in top.items("joints"):
+    joint_tables = top.items("joints")
+    if len(joint_tables) > MAX_JOINTS:
+        raise top.fail("joints", f"{len(joint_tables)} joints: at most {MAX_JOINTS} are "
+                       f"supported (the expanded kernels grow ~N^1.8: about 3.7 MB of C and "
+                       f"minutes of compile at 20 joints, ~{_size_estimate(len(joint_tables))})")
+    for jr in joint_tables:
         jtype = jr.text("type", ("revolute", "prismatic"))
         if jtype != "revolute":
             raise jr.fail("type", "prismatic joints are not supported yet")
         lim = jr.vector("position_limits", names, 2)
-        q_min, q_max = (float(v * angle) for v in lim)
+        q_min, q_max = (float(_to_rad(jr, f"position_limits[{i}]", v, angle_unit))
+                        for i, v in enumerate(lim))
         if not q_min < q_max:
             raise jr.fail("position_limits", f"min {q_min:g} must be below max {q_max:g}")
         fr = jr.sub("friction")
         joint = Joint(
             name=jr.text("name"),
-            alpha=jr.exact("alpha", names) * angle,
+            alpha=jr.angle("alpha", names, angle_unit),
             a=jr.exact("a", names) * length,
             d=jr.exact("d", names) * length,
-            theta_offset=jr.exact("theta_offset", names) * angle,
+            theta_offset=jr.angle("theta_offset", names, angle_unit),
             q_min=q_min,
             q_max=q_max,
             qd_max=jr.real("velocity_limit", names, positive=True),

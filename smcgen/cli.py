@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -54,6 +55,25 @@ def _add_generated(p: argparse.ArgumentParser) -> None:
                         "written by 'smcgen generate'; pass what 'generate --out' wrote)")
 
 
+def _output_file(path: str | None, option: str) -> None:
+    """Refuse, before any work, a file option that names a folder or sits under a file."""
+    if not path:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise ModelError(path, option, "is a folder; give a file name")
+    parent = next((a for a in p.absolute().parents if a.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise ModelError(path, option, f"{parent} is a file, not a folder")
+
+
+def _output_dir(path: str | None, option: str) -> None:
+    if path and Path(path).exists() and not Path(path).is_dir():
+        raise ModelError(path, option, "is a file; give a folder")
+    if path:
+        _output_file(str(Path(path) / "x"), option)
+
+
 def _write_json(path: str | None, data: dict[str, Any]) -> None:
     if path:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -61,7 +81,8 @@ def _write_json(path: str | None, data: dict[str, Any]) -> None:
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from smcgen.codegen.generate import generate, stale_diff, write
+    from smcgen.codegen.generate import generate
+    from smcgen.codegen.output import stale_diff, write
 
     model = _load(args.model)
     out = Path(args.out) if args.out else ROOT / "generated" / model.name
@@ -70,7 +91,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         gen = generate(model, progress=step)
     elapsed = time.perf_counter() - t0
     if args.check:
-        diff = stale_diff(gen, out)
+        diff = stale_diff(gen.files, out)
         if diff:
             sys.stdout.write(diff)
             print(f"smcgen: {out} is stale for {args.model}: run 'smcgen generate {args.model}'",
@@ -78,7 +99,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
             return 1
         print(f"{out}: up to date with {args.model}")
         return 0
-    write(gen, out)
+    write(gen.files, out, model.name)
     flops = gen.flops("ctrl_dyn")
     print(f"wrote {len(gen.files)} files, {gen.total_bytes / 1024:.1f} KiB, to {out} "
           f"in {elapsed:.2f} s; controller dynamics (M0, df/dt): {flops} flops")
@@ -88,6 +109,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 def cmd_urdf(args: argparse.Namespace) -> int:
     from smcgen.derive.urdf import to_urdf
 
+    _output_file(args.output, "--output")
     text = to_urdf(_load(args.model))
     Path(args.output).write_text(text)
     print(f"wrote {args.output}")
@@ -203,7 +225,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--controller", choices=["nsotsmc", "sosmc", "both"], default="both")
     s.add_argument("--backend", choices=["c", "python"], default="c",
                    help="the generated C (default) or the Python reference controller")
-    s.add_argument("--duration", type=float, help="seconds (default: the whole exercise)")
+    s.add_argument("--duration", type=_duration, help="seconds (default: the whole exercise)")
     s.add_argument("--json")
     s.add_argument("--plot", help="folder for the Fig. 3 PNGs")
     s.add_argument("--csv", help="folder for one CSV per run")
@@ -241,6 +263,16 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _duration(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive, finite duration, got {text}")
+    return value
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value <= 0:
@@ -251,9 +283,17 @@ def _positive_int(text: str) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
+        for option in ("json",):
+            _output_file(getattr(args, option, None), f"--{option}")
+        for option in ("csv", "plot", "work"):
+            _output_dir(getattr(args, option, None), f"--{option}")
         return args.func(args)
     except ModelError as exc:
         print(f"smcgen: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file the user named could not be read or written
+        where = exc.filename or "(file)"
+        print(f"smcgen: error: {where}: (file): {exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -9,7 +9,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from smcgen.codegen.generate import generate, stale_diff, write
+from smcgen.codegen.generate import generate
+from smcgen.codegen.output import stale_diff, write
 
 from .support import ROOT, model
 
@@ -25,8 +26,8 @@ def test_generated_folder_is_up_to_date(generated, request: pytest.FixtureReques
     name, gen = generated
     folder = ROOT / "generated" / name
     if request.config.getoption("--update-golden"):
-        write(gen, folder)
-    diff = stale_diff(gen, folder)
+        write(gen.files, folder, name)
+    diff = stale_diff(gen.files, folder)
     assert not diff, (f"generated/{name} is stale; run 'smcgen generate models/{name}.toml' or "
                       f"'pytest --update-golden'\n{diff[:20000]}")
 

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from smcgen.codegen.generate import generate, write
+from smcgen.codegen.generate import generate
+from smcgen.codegen.output import write
 from smcgen.derive.model import load_model
 from smcgen.verify import checks
 from smcgen.verify.pinocchio_model import PinocchioDynamics
@@ -111,7 +112,7 @@ def test_a_perturbed_kernel_fails(tmp_path: Path) -> None:
     path = tmp_path / "ets_marse.toml"
     path.write_text(text)
     gen_dir = tmp_path / "generated" / "ets_marse"
-    write(generate(load_model(path)), gen_dir)
+    write(generate(load_model(path)).files, gen_dir, "ets_marse")
     bdir = build("ets_marse", generated=gen_dir, build_dir=tmp_path / "build",
                  targets=("smc_ets_marse_shared",))
     import ctypes

@@ -323,9 +323,10 @@ class _Lockstep:
 def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
                       duration: float | None, with_float: bool,
                       generated: Path | None = None, td: float | None = None,
-                      estimator: str | None = None) -> list[Check]:
+                      estimator: str | None = None,
+                      beta: np.ndarray | None = None) -> list[Check]:
     """The C controller in the loop, the reference (and the float build) on the same samples.
-    `td` runs both at another sampling period than the model's (set at run time in the C)."""
+    `td` and `beta` run both with other gains than the model's (set at run time in the C)."""
     from .simulate import simulate
     from .trajectory import exercise_for
     from .world import build_world
@@ -335,9 +336,13 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
                           estimator=estimator)
         if td:
             ctrl.gains.td = td
+        if beta is not None:
+            ctrl.gains.beta[:] = list(beta)
         return ctrl
 
     gains = Gains.from_model(model, law, estimator)
+    if beta is not None:
+        gains = replace(gains, beta=np.asarray(beta, dtype=float))
     world = build_world(model, 1)
     lock = _Lockstep(c_controller("double"),
                      ReferenceController(model, pd, replace(gains, td=td or gains.td)),
@@ -347,12 +352,19 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
     steps = run.t.size
     if lock.mismatched:
         lock.tau_err.fail()
+    refused = int(np.sum(run.status < 0))
     checks = [Check(f"{law} closed loop torque, C vs reference", lock.tau_err.abs,
                     lock.tau_err.rel, STEP_TOL,
                     f"{steps} steps ({steps * (td or model.controller.sample_time):.1f} s), "
                     f"status mismatches {lock.mismatched}"),
               Check(f"{law} closed loop state (U, TDE memory, filters)", lock.state_err.abs,
-                    lock.state_err.rel, STEP_TOL, f"{steps} steps")]
+                    lock.state_err.rel, STEP_TOL, f"{steps} steps"),
+              # A fault-free run must never refuse a sample (a law that produces NaN once a
+              # joint rests would, and the comparison above could still agree with a
+              # reference that refuses the same way).
+              Check(f"{law} closed loop refused samples", refused, refused, 0.0,
+                    f"{steps} steps, beta "
+                    + ", ".join(f"{b:.4g}" for b in sorted(set(gains.beta))))]
     if lock.f:
         count_rms = float(np.sqrt(np.mean(np.square(lock.count_abs))))
         ratio = max(lock.float_abs) / count_rms if count_rms > 0 else np.inf

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
 
 from .simulate import Run, make_controller, simulate
@@ -141,7 +142,9 @@ def _judge(model: RobotModel, sc: Scenario, run: Run, nominal: Run) -> Outcome:
 def run_faults(model: RobotModel, law: str = "nsotsmc",
                generated: Path | None = None) -> list[Outcome]:
     if model.name != "ets_marse":
-        raise ValueError("the fault scenarios are written for ETS-MARSE's exercise")
+        raise ModelError(model.path, "robot.name", "the fault scenarios are written for "
+                         "ETS-MARSE's exercise and world; there are none for "
+                         f"'{model.name}' yet")
     exercise = exercise_for(model)
     td = model.controller.sample_time
 

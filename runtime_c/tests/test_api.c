@@ -302,14 +302,15 @@ static void test_timeout_latches_zero_torque(void) {
   CHECK(SMC(step)(&s, q, NULL, &ref, tau) >= 0, "and the controller runs again");
 }
 
-/* Every legal beta, both estimators, joints at rest for a long time (|mu2| decays towards
- * subnormal and 0): never a refused sample. */
+/* Every legal beta, both estimators, joints at rest for 10 s: with the low-pass estimator the
+ * filter states, and so |mu2|, decay through the subnormal range to 0, where a power computed
+ * as |x|^2 / |x|^beta once gave 0/0 and froze the robot. Never a refused sample. */
 static void test_any_legal_beta_at_rest(void) {
   static const double betas[] = {1.0001, 1.05, 1.2, 1.5, 1.7, 1.9, 1.9999};
   smc_gains g;
   smc_state s;
   smc_reference ref;
-  smc_real q[SMC_N], tau[SMC_N];
+  smc_real q[SMC_N], qk[SMC_N], tau[SMC_N];
   size_t b;
   int est, k, i, refused = 0, unbounded = 0;
   random_posture(q);
@@ -320,12 +321,12 @@ static void test_any_legal_beta_at_rest(void) {
       for (i = 0; i < SMC_N; ++i) g.beta[i] = (smc_real)betas[b];
       g.estimator = est;
       SMC(init)(&s, &g, q);
-      ref.q[0] = q[0] + (smc_real)1e-3; /* one joint moves a little, the others rest */
-      for (k = 0; k < 3000; ++k) {
-        refused += SMC(step)(&s, q, NULL, &ref, tau) < 0;
+      for (k = 0; k < 20000; ++k) {
+        /* one small jump of the measured posture excites the estimator; then rest */
+        for (i = 0; i < SMC_N; ++i) qk[i] = q[i] + (k >= 100 ? (smc_real)1e-4 : 0);
+        refused += SMC(step)(&s, qk, NULL, &ref, tau) < 0;
         unbounded += !bounded(tau, &g) || !isfinite((double)tau[0]);
       }
-      ref.q[0] = q[0];
     }
   }
   CHECK(refused == 0, "no refused sample at rest for any legal beta");
