@@ -210,7 +210,17 @@ class _Reader:
                 out.append(parse_value(v, names))
             except ExprError as exc:
                 raise ModelError(self.file, f"{self.field(key)}[{i}]", str(exc)) from None
+            problem = float_range_problem(float(out[-1]))
+            if problem:
+                raise ModelError(self.file, f"{self.field(key)}[{i}]", problem)
         return out
+
+    def length(self, key: str, names: Mapping[str, sp.Expr], scale: sp.Expr) -> sp.Expr:
+        value = self.exact(key, names) * scale
+        problem = float_range_problem(float(value))
+        if problem:
+            raise self.fail(key, problem)
+        return value
 
     def per_joint(self, key: str, names: Mapping[str, sp.Expr], n: int,
                   positive: bool = True) -> np.ndarray:
@@ -384,8 +394,8 @@ def load_model(path: str | Path) -> RobotModel:
         joint = Joint(
             name=jr.text("name"),
             alpha=jr.angle("alpha", names, angle_unit),
-            a=jr.exact("a", names) * length,
-            d=jr.exact("d", names) * length,
+            a=jr.length("a", names, length),
+            d=jr.length("d", names, length),
             theta_offset=jr.angle("theta_offset", names, angle_unit),
             q_min=q_min,
             q_max=q_max,
@@ -418,6 +428,9 @@ def load_model(path: str | Path) -> RobotModel:
                     inertia[i][j] = parse_value(v, names) * length**2
                 except ExprError as exc:
                     raise ModelError(file, f"{lr.field('inertia')}[{i}][{j}]", str(exc)) from None
+                problem = float_range_problem(float(inertia[i][j]))
+                if problem:
+                    raise ModelError(file, f"{lr.field('inertia')}[{i}][{j}]", problem)
         link = Link(name=lr.text("name"), mass_exact=mass, com_exact=com,
                     inertia_exact=sp.ImmutableMatrix(inertia))
         waiver = lr.text("nonphysical_inertia", default="")

@@ -107,6 +107,19 @@ def test_generate_refuses_a_file_or_another_robots_folder(tmp_path: Path, target
         assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
+@pytest.mark.parametrize("out", [".", ".."])
+def test_out_dot_and_dotdot_write_only_their_own_files(tmp_path: Path, out: str) -> None:
+    cwd = tmp_path / "a" / "b"
+    cwd.mkdir(parents=True)
+    target = cwd if out == "." else cwd.parent
+    (target / "README.md").write_text("# mine\n")
+    _one_line_exit_2(_run("generate", str(ETS), "--out", out, cwd=cwd))  # README.md is theirs
+    assert (target / "README.md").read_text() == "# mine\n"
+    (target / "README.md").unlink()
+    assert _run("generate", str(ETS), "--out", out, cwd=cwd).returncode == 0
+    assert (target / "ets_marse.h").is_file()
+
+
 def test_files_no_longer_generated_are_removed_but_only_those(tmp_path: Path) -> None:
     gen = generate(model("ets_marse")).files
     out = tmp_path / "g"

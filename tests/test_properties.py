@@ -60,7 +60,15 @@ source = "t"
 """
 
 ALPHAS = ["0", '"pi/2"', '"-pi/2"', '"pi"']
-real = st.floats(-0.4, 0.4, allow_nan=False)
+
+
+def physical(lo: float, hi: float) -> st.SearchStrategy[float]:
+    """Floats in [lo, hi], with magnitudes below 1e-12 taken as 0: the loader refuses numbers
+    a float build of the C cannot hold (below 1.2e-38), and no robot has such a length."""
+    return st.floats(lo, hi, allow_nan=False).map(lambda x: 0.0 if abs(x) < 1e-12 else x)
+
+
+real = physical(-0.4, 0.4)
 
 
 @st.composite
@@ -68,12 +76,13 @@ def robots(draw: st.DrawFn) -> str:
     n = draw(st.integers(1, 8))
     g = np.array(draw(st.lists(st.floats(-1, 1), min_size=3, max_size=3))) + np.array([0, 0, 1e-3])
     g = 9.81 * g / np.linalg.norm(g)
+    g[np.abs(g) < 1e-12] = 0.0
     text = HEADER.format(convention=draw(st.sampled_from(["modified", "standard"])),
                          g0=float(g[0]), g1=float(g[1]), g2=float(g[2]))
     for i in range(n):
-        alpha = draw(st.one_of(st.sampled_from(ALPHAS), st.floats(-3, 3).map(repr)))
+        alpha = draw(st.one_of(st.sampled_from(ALPHAS), physical(-3, 3).map(repr)))
         text += JOINT.format(i=i, alpha=alpha, a=draw(real), d=draw(real),
-                             offset=draw(st.floats(-3, 3)), armature=draw(st.floats(0, 0.3)))
+                             offset=draw(physical(-3, 3)), armature=draw(physical(0, 0.3)))
     for i in range(n):
         moments = draw(st.lists(st.floats(1e-3, 0.1), min_size=3, max_size=3))
         principal = np.diag([moments[1] + moments[2], moments[0] + moments[2],
@@ -82,7 +91,8 @@ def robots(draw: st.DrawFn) -> str:
         R = pin.exp3(axis)
         inertia = R @ principal @ R.T
         inertia = 0.5 * (inertia + inertia.T)
-        com = draw(st.lists(st.floats(-0.2, 0.2), min_size=3, max_size=3))
+        inertia[np.abs(inertia) < 1e-15] = 0.0  # below float range is refused (see physical)
+        com = draw(st.lists(physical(-0.2, 0.2), min_size=3, max_size=3))
         text += LINK.format(i=i, mass=draw(st.floats(0.1, 5.0)), c0=com[0], c1=com[1], c2=com[2],
                             **{f"I{r}{c}": float(inertia[r, c]) for r in range(3)
                                for c in range(r, 3)})
