@@ -15,11 +15,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from smcgen import __version__
+from smcgen import __version__, paths
 from smcgen.derive.errors import ModelError
-
-ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_MODEL = ROOT / "models" / "ets_marse.toml"
 
 
 def _console():
@@ -39,9 +36,11 @@ def _progress(label: str, enabled: bool = True):
 
 
 def _load(path: str):
+    """A model file, or the name of a shipped robot (`smcgen generate ets_marse`)."""
     from smcgen.derive.model import load_model
 
-    return load_model(path)
+    shipped = paths.shipped_model(path) if not Path(path).exists() else None
+    return load_model(shipped or path)
 
 
 def _generated(args: argparse.Namespace) -> Path | None:
@@ -85,7 +84,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from smcgen.codegen.output import stale_diff, write
 
     model = _load(args.model)
-    out = Path(args.out) if args.out else ROOT / "generated" / model.name
+    out = Path(args.out) if args.out else paths.default_generated(model.name)
     t0 = time.perf_counter()
     with _progress(f"generating {model.name}") as step:
         gen = generate(model, progress=step)
@@ -122,7 +121,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     model = _load(args.model)
     with _progress(f"verifying {model.name}") as step:
         report = run_checks(model, states=args.states, progress=step,
-                            generated=_generated(args))
+                            generated=_generated(args), loop_seconds=args.loop_seconds)
     print_report(report)
     _write_json(args.json, report.to_json())
     return 0 if report.passed else 1
@@ -160,7 +159,7 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
     from smcgen.verify.fuzz import build_fuzzer, run_fuzzer
 
     model = _load(args.model)
-    work = Path(args.work)
+    work = Path(args.work) if args.work else paths.cache_dir() / "fuzz" / model.name
     work.mkdir(parents=True, exist_ok=True)
     exe = build_fuzzer(model, work, fast_math=args.fast_math, generated=_generated(args))
     code, tail = run_fuzzer(exe, args.seconds, work / "corpus")
@@ -182,7 +181,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     ns = argparse.Namespace
     steps: list[tuple[str, Callable[[], int]]] = [
         ("generate", lambda: cmd_generate(ns(model=args.model, out=None, check=False))),
-        ("verify", lambda: cmd_verify(ns(model=args.model, states=args.states, json=None))),
+        ("verify", lambda: cmd_verify(ns(model=args.model, states=args.states, json=None,
+                                         loop_seconds=None))),
         ("simulate", lambda: cmd_simulate(ns(model=args.model, subject="all",
                                              controller="both", backend="c", duration=None,
                                              plot=args.plot, csv=args.plot, json=args.json))),
@@ -196,31 +196,49 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_cache(args: argparse.Namespace) -> int:
+    """Where build folders and fuzzing corpora go; --clear removes them."""
+    import shutil
+
+    where = paths.cache_dir()
+    if args.clear and where.is_dir():
+        shutil.rmtree(where)
+        print(f"removed {where}")
+    else:
+        print(where)
+    return 0
+
+
+MODEL_HELP = "a model file, or the name of a shipped robot (ets_marse, puma560)"
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="smcgen", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"smcgen {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     g = sub.add_parser("generate", help="write generated/<robot>/ from a model file")
-    g.add_argument("model")
+    g.add_argument("model", help=MODEL_HELP)
     g.add_argument("--out", help="output folder (default generated/<robot>)")
     g.add_argument("--check", action="store_true", help="compare only; diff and exit 1 if stale")
     g.set_defaults(func=cmd_generate)
 
     u = sub.add_parser("urdf", help="export the model as URDF")
-    u.add_argument("model")
+    u.add_argument("model", help=MODEL_HELP)
     u.add_argument("-o", "--output", required=True)
     u.set_defaults(func=cmd_urdf)
 
     v = sub.add_parser("verify", help="generated C vs Pinocchio and the Python reference")
-    v.add_argument("model")
+    v.add_argument("model", help=MODEL_HELP)
     v.add_argument("--states", type=_positive_int, default=10000)
     v.add_argument("--json")
+    v.add_argument("--loop-seconds", type=_duration,
+                   help="closed-loop checks over this much of the exercise (default: all)")
     _add_generated(v)
     v.set_defaults(func=cmd_verify)
 
     s = sub.add_parser("simulate", help="closed-loop comparison of Table 3 and Fig. 3")
-    s.add_argument("model")
+    s.add_argument("model", help=MODEL_HELP)
     s.add_argument("--subject", choices=["1", "2", "all"], default="all")
     s.add_argument("--controller", choices=["nsotsmc", "sosmc", "both"], default="both")
     s.add_argument("--backend", choices=["c", "python"], default="c",
@@ -233,33 +251,38 @@ def parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_simulate)
 
     fa = sub.add_parser("faults", help="fault injection in the closed loop (ETS-MARSE)")
-    fa.add_argument("model")
+    fa.add_argument("model", help=MODEL_HELP)
     fa.add_argument("--controller", choices=["nsotsmc", "sosmc"], default="nsotsmc")
     fa.add_argument("--json")
     _add_generated(fa)
     fa.set_defaults(func=cmd_faults)
 
     fz = sub.add_parser("fuzz", help="libFuzzer on the generated step and kernels")
-    fz.add_argument("model")
+    fz.add_argument("model", help=MODEL_HELP)
     fz.add_argument("--seconds", type=_positive_int, default=600)
-    fz.add_argument("--work", default="build/fuzz", help="folder for the binary and corpus")
+    fz.add_argument("--work", help="folder for the binary and corpus (default: the cache)")
     fz.add_argument("--fast-math", action="store_true", help="build everything with -Ofast")
     _add_generated(fz)
     fz.set_defaults(func=cmd_fuzz)
 
     b = sub.add_parser("bench", help="speed and size, side by side with Pinocchio and Python")
-    b.add_argument("model")
+    b.add_argument("model", help=MODEL_HELP)
     b.add_argument("--json")
     b.add_argument("--quick", action="store_true", help="few repetitions (CI)")
     _add_generated(b)
     b.set_defaults(func=cmd_bench)
 
     r = sub.add_parser("run", help="the main job: generate, verify, simulate, summarise")
-    r.add_argument("model", nargs="?", default=str(DEFAULT_MODEL))
+    r.add_argument("model", nargs="?", default="ets_marse",
+                   help="model file or shipped robot (default ets_marse)")
     r.add_argument("--states", type=_positive_int, default=10000)
     r.add_argument("--plot", default="out")
     r.add_argument("--json", default="out/summary.json")
     r.set_defaults(func=cmd_run)
+
+    c = sub.add_parser("cache", help="print (or --clear) the folder of build caches")
+    c.add_argument("--clear", action="store_true")
+    c.set_defaults(func=cmd_cache)
     return p
 
 

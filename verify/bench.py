@@ -20,12 +20,11 @@ import numpy as np
 from smcgen.codegen.generate import generate
 from smcgen.derive.model import RobotModel
 
+from smcgen.paths import default_generated, models_dir, runtime_dir
+
 from .pinocchio_model import PinocchioDynamics, from_model
 from .reference import Gains, ReferenceController
-from .runtime import default_generated
-from .toolchain import CORTEX_M, ROOT, cmeel_prefix, compile_objects, robot_defines, size_of
-
-BENCH_SRC = ROOT / "runtime_c" / "bench" / "bench_main.cpp"
+from .toolchain import CORTEX_M, cmeel_prefix, compile_objects, robot_defines, size_of
 
 
 def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
@@ -41,7 +40,7 @@ def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
 
 def _build_bench(model: RobotModel, work: Path, generated: Path) -> dict[str, Path]:
     prefix = cmeel_prefix()
-    inc = [f"-I{ROOT / 'runtime_c' / 'include'}", f"-I{generated}",
+    inc = [f"-I{runtime_dir() / 'include'}", f"-I{generated}",
            f"-I{prefix / 'include'}", "-I/usr/include/eigen3"]
     main_obj = work / "bench_main.o"
     # The definitions Pinocchio's CMake config exports (its joint variant needs the larger MPL
@@ -49,9 +48,9 @@ def _build_bench(model: RobotModel, work: Path, generated: Path) -> dict[str, Pa
     pin_defs = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
                 "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
                 "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
+    source = runtime_dir() / "bench" / "bench_main.cpp"
     subprocess.run(["g++", "-O2", "-std=c++17", "-DNDEBUG", *pin_defs, *robot_defines(model.name),
-                    *inc,
-                    "-c", str(BENCH_SRC), "-o", str(main_obj)], check=True, capture_output=True)
+                    *inc, "-c", str(source), "-o", str(main_obj)], check=True, capture_output=True)
     variants = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3")}
     exes = {}
     for name, flags in variants.items():
@@ -226,4 +225,4 @@ def markdown(r: dict[str, Any]) -> str:
 if __name__ == "__main__":  # pragma: no cover
     from smcgen.derive.model import load_model
 
-    print(json.dumps(run_bench(load_model(ROOT / "models" / "ets_marse.toml"), quick=True)))
+    print(json.dumps(run_bench(load_model(models_dir() / "ets_marse.toml"), quick=True)))

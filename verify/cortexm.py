@@ -9,9 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .toolchain import CORTEX_M, ROOT, compile_objects, robot_defines, size_of
+from smcgen.paths import default_generated, runtime_dir
 
-CORTEXM_DIR = ROOT / "runtime_c" / "cortexm"
+from .toolchain import CORTEX_M, compile_objects, robot_defines, size_of
+
 BOARDS = {"cortex-m7": "mps2-an500", "cortex-m4f": "mps2-an386"}
 
 
@@ -29,21 +30,24 @@ def write_run(path: Path, rows: np.ndarray, law: int) -> None:
 
 
 def build_replay(robot: str, target: str, run_header: Path, work: Path,
-                 precision: str = "double") -> tuple[Path, dict[str, int]]:
+                 precision: str = "double",
+                 generated: Path | None = None) -> tuple[Path, dict[str, int]]:
+    generated = generated or default_generated(robot)
+    cortexm = runtime_dir() / "cortexm"
     flags = list(CORTEX_M[target])
     if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
         flags.append("-DSMC_USE_FLOAT")
     if precision == "double" and "-DSMC_USE_FLOAT" in flags:
         raise ValueError(f"{target} has no double-precision FPU: use the float build")
     objs = compile_objects(robot, work / f"{target}_{precision}", cc="arm-none-eabi-gcc",
-                           flags=("-O2", *flags))
+                           flags=("-O2", *flags), generated=generated)
     sizes = size_of(objs)
     elf = work / f"replay_{target}_{precision}.elf"
     subprocess.run(["arm-none-eabi-gcc", "-O2", *flags, *robot_defines(robot),
-                    f"-I{ROOT / 'generated' / robot}", f"-I{ROOT / 'runtime_c' / 'include'}",
+                    f"-I{generated}", f"-I{runtime_dir() / 'include'}",
                     f"-I{run_header.parent}", "--specs=rdimon.specs", "-T",
-                    str(CORTEXM_DIR / "mps2.ld"), str(CORTEXM_DIR / "startup.c"),
-                    str(CORTEXM_DIR / "replay_test.c"), *map(str, objs), "-lm", "-o", str(elf)],
+                    str(cortexm / "mps2.ld"), str(cortexm / "startup.c"),
+                    str(cortexm / "replay_test.c"), *map(str, objs), "-lm", "-o", str(elf)],
                    check=True, capture_output=True)
     return elf, sizes
 

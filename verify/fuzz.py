@@ -8,9 +8,9 @@ from pathlib import Path
 
 from smcgen.derive.model import RobotModel
 
-from .toolchain import ROOT, robot_defines
+from smcgen.paths import default_generated, runtime_dir
 
-FUZZ_SRC = ROOT / "runtime_c" / "fuzz" / "fuzz_step.c"
+from .toolchain import robot_defines
 
 
 def available() -> bool:
@@ -21,14 +21,15 @@ def build_fuzzer(model: RobotModel, work: Path, fast_math: bool = False,
                  generated: Path | None = None) -> Path:
     """The fuzzer binary; `fast_math` builds harness and library with -Ofast (the finiteness
     checks must hold there too)."""
-    gen = generated or ROOT / "generated" / model.name
+    gen = generated or default_generated(model.name)
     limits = [f"-DSMC_FUZZ_Q_MIN={{{', '.join(repr(float(x)) for x in model.q_min)}}}",
               f"-DSMC_FUZZ_Q_MAX={{{', '.join(repr(float(x)) for x in model.q_max)}}}"]
     exe = work / f"fuzz_{model.name}{'_fastmath' if fast_math else ''}"
     opt = ["-Ofast"] if fast_math else ["-O1"]
     subprocess.run(["clang", "-g", *opt, "-fsanitize=fuzzer,address,undefined",
                     "-fno-sanitize-recover=all", *robot_defines(model.name), *limits,
-                    f"-I{gen}", f"-I{ROOT / 'runtime_c' / 'include'}", str(FUZZ_SRC),
+                    f"-I{gen}", f"-I{runtime_dir() / 'include'}",
+                    str(runtime_dir() / "fuzz" / "fuzz_step.c"),
                     *map(str, sorted(gen.glob("*.c"))), "-lm", "-o", str(exe)],
                    check=True, capture_output=True)
     return exe

@@ -8,7 +8,6 @@ the C compiler lays out.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import json
 import shutil
 import subprocess
@@ -18,23 +17,10 @@ from pathlib import Path
 import numpy as np
 from smcgen.derive.errors import ModelError
 
-ROOT = Path(__file__).resolve().parent.parent
-RUNTIME = ROOT / "runtime_c"
+from smcgen import paths
+from smcgen.paths import default_generated
 
 LAWS = ("nsotsmc", "sosmc")
-
-
-def default_generated(robot: str) -> Path:
-    return ROOT / "generated" / robot
-
-
-def build_dir_for(robot: str, generated: Path) -> Path:
-    """One build folder per generated folder, so two folders of one robot never share a cache."""
-    generated = generated.resolve()
-    if generated == default_generated(robot).resolve():
-        return ROOT / "build" / robot
-    tag = hashlib.sha256(str(generated).encode()).hexdigest()[:10]
-    return ROOT / "build" / f"{robot}-{tag}"
 
 
 def build(robot: str, generated: Path | None = None, build_dir: Path | None = None,
@@ -44,12 +30,13 @@ def build(robot: str, generated: Path | None = None, build_dir: Path | None = No
     if not (generated / f"{robot}.h").is_file():
         raise ModelError(str(generated), "(generated code)",
                          f"no generated code for '{robot}': run smcgen generate first")
-    build_dir = build_dir or build_dir_for(robot, generated)
+    build_dir = build_dir or paths.build_dir(robot, generated)
     if shutil.which("cmake") is None:
         raise ModelError("cmake", "(toolchain)", "cmake is not installed: run ./setup.sh")
     out = subprocess.DEVNULL if quiet else None
     if not (build_dir / "CMakeCache.txt").is_file():
-        subprocess.run(["cmake", "-S", str(RUNTIME), "-B", str(build_dir), f"-DROBOT={robot}",
+        subprocess.run(["cmake", "-S", str(paths.runtime_dir()), "-B", str(build_dir),
+                        f"-DROBOT={robot}",
                         f"-DGENERATED_DIR={generated}", "-DCMAKE_BUILD_TYPE=Release"],
                        check=True, stdout=out)
     cmd = ["cmake", "--build", str(build_dir), "-j2"]

@@ -6,7 +6,8 @@ import subprocess
 import sysconfig
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from smcgen.paths import default_generated
+
 STRICT_C = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 CORTEX_M = {
     # Cortex-M7 with the double-precision FPU (e.g. STM32H7, the MPS2-AN500 board in QEMU).
@@ -25,7 +26,7 @@ def robot_defines(robot: str) -> list[str]:
 def compile_objects(robot: str, out: Path, cc: str = "gcc", flags: tuple[str, ...] = ("-O2",),
                     generated: Path | None = None) -> list[Path]:
     """Compile every generated source of `robot` into out/; returns the object files."""
-    src_dir = generated or ROOT / "generated" / robot
+    src_dir = generated or default_generated(robot)
     out.mkdir(parents=True, exist_ok=True)
     objs = []
     for src in sorted(src_dir.glob("*.c")):

@@ -1,0 +1,60 @@
+"""The Python API, for CI pipelines and notebooks: the same steps as the command line.
+
+    from smcgen import api
+    model = api.load("models/my_arm.toml")          # or a shipped robot: api.load("puma560")
+    folder = api.generate(model, "firmware/gen")    # writes only files smcgen owns
+    assert api.check(model, folder) == ""           # '' when the folder is current
+    report = api.verify(model, folder, states=500)  # the content of `smcgen verify --json`
+    assert report["passed"]
+
+Errors in the user's input raise `smcgen.derive.errors.ModelError` (file, field, reason).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from smcgen import paths
+from smcgen.derive.model import RobotModel, load_model
+
+ModelLike = RobotModel | str | Path
+
+
+def load(model: ModelLike) -> RobotModel:
+    """A validated model from a file, or from the name of a shipped robot."""
+    if isinstance(model, RobotModel):
+        return model
+    shipped = paths.shipped_model(str(model)) if not Path(model).exists() else None
+    return load_model(shipped or model)
+
+
+def generate(model: ModelLike, out: str | Path | None = None) -> Path:
+    """Generate into `out` (default ./generated/<robot>); returns the folder."""
+    from smcgen.codegen.generate import generate as generate_files
+    from smcgen.codegen.output import write
+
+    m = load(model)
+    folder = Path(out) if out is not None else paths.default_generated(m.name)
+    write(generate_files(m).files, folder, m.name)
+    return folder
+
+
+def check(model: ModelLike, folder: str | Path | None = None) -> str:
+    """'' if `folder` holds exactly what the model generates, else a diff (and strays)."""
+    from smcgen.codegen.generate import generate as generate_files
+    from smcgen.codegen.output import stale_diff
+
+    m = load(model)
+    target = Path(folder) if folder is not None else paths.default_generated(m.name)
+    return stale_diff(generate_files(m).files, target)
+
+
+def verify(model: ModelLike, folder: str | Path | None = None, states: int = 1000,
+           loop_seconds: float | None = None) -> dict[str, Any]:
+    """The generated C in `folder` against Pinocchio and the reference; `smcgen verify --json`."""
+    from smcgen.verify.checks import run_checks
+
+    m = load(model)
+    target = Path(folder) if folder is not None else None
+    return run_checks(m, states=states, loop_seconds=loop_seconds, generated=target).to_json()
