@@ -260,12 +260,12 @@ def test_pi_in_degrees_is_refused_and_mm_scales_every_length(tmp_path: Path) -> 
     assert np.allclose(m_mm.links[2].inertia, m_m.links[2].inertia / 1e6)
 
 
-def _chain(n: int, tau: str = "10.0") -> str:
+def _chain(n: int, tau: str = "10.0", alpha: str = '"pi/2"') -> str:
     joints = "".join(f"""
 [[joints]]
 name = "j{i}"
 type = "revolute"
-alpha = "pi/2"
+alpha = {alpha}
 a = 0.1
 d = 0
 theta_offset = 0
@@ -320,9 +320,16 @@ def test_a_torque_limit_float_cannot_hold_is_refused(tmp_path: Path) -> None:
     assert "torque_limit" in line and "float" in line
 
 
-def test_a_one_joint_robot_builds_clean(tmp_path: Path) -> None:
+@pytest.mark.parametrize("n, alpha", [(1, '"pi/2"'), (3, "0")],
+                         ids=["one joint", "axes parallel to gravity (G0 = 0)"])
+def test_degenerate_robots_build_clean(tmp_path: Path, n: int, alpha: str) -> None:
+    """Kernels that do not read an input (C0 of one joint, G0 of a SCARA-like arm) still
+    compile under -Werror."""
     out = tmp_path / "chain"
-    output.write(generate(load_model(_model_file(tmp_path, _chain(1)))).files, out, "chain")
+    output.write(generate(load_model(_model_file(tmp_path, _chain(n, alpha=alpha)))).files, out,
+                 "chain")
+    if alpha == "0":
+        assert "(void)q;" in (out / "chain_G0.c").read_text()
     for flags in ([], ["-DSMC_USE_FLOAT", "-Wdouble-promotion"]):
         for src in sorted(out.glob("*.c")):
             subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2",
