@@ -23,6 +23,7 @@ from smcgen import __version__
 from .c import layout
 from .c.config import CConfig
 from .c.printer import PrintedFunction, literal, print_function
+from .c.wrap import wrap_source
 from .numbers import UnprintableNumber, prose
 from .output import MANIFEST, manifest_text
 
@@ -154,6 +155,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Gene
         "magic": f"0x{layout.MAGIC:08X}",
         "structs": [(name, [_field_line(f, cfg) for f in fields])
                     for name, fields in layout.STRUCTS.items()],
+        "api_functions": [k.name for k in kernels] + list(layout.FUNCTIONS),
     }
     env = _env()
     step("rendering templates")
@@ -172,6 +174,10 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Gene
     kernel_t = env.get_template("kernel.c.j2")
     for k in kernels:
         files[k.file] = kernel_t.render(ctx, k=k)
+    files["CMakeLists.txt"] = env.get_template("CMakeLists.txt.j2").render(
+        ctx, c_files=sorted(f for f in files if f.endswith(".c")))
+    files = {name: wrap_source(text) if name.endswith((".c", ".h", ".hpp")) else text
+             for name, text in files.items()}
     files[MANIFEST] = manifest_text(files, model.name)
     return Generated(files=dict(sorted(files.items())), kernels=tuple(kernels))
 

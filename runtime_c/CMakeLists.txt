@@ -14,10 +14,12 @@ endif()
 set(CMAKE_C_FLAGS_RELEASE "-O2")
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
-file(GLOB ROBOT_SOURCES CONFIGURE_DEPENDS "${GENERATED_DIR}/*.c")
-if(NOT ROBOT_SOURCES)
-  message(FATAL_ERROR "no generated sources in ${GENERATED_DIR}: run smcgen generate first")
+if(NOT EXISTS "${GENERATED_DIR}/CMakeLists.txt")
+  message(FATAL_ERROR "no generated code in ${GENERATED_DIR}: run smcgen generate first")
 endif()
+# The generated folder's own CMakeLists (what an integrator adds too) lists its sources.
+add_subdirectory("${GENERATED_DIR}" "${CMAKE_BINARY_DIR}/generated" EXCLUDE_FROM_ALL)
+set(ROBOT_SOURCES ${${ROBOT_UPPER}_SOURCES})
 set(STRICT -std=c99 -Wall -Wextra -Wpedantic -Werror)
 set(ROBOT_DEFS SMC_ROBOT=${ROBOT} SMC_ROBOT_UPPER=${ROBOT_UPPER} SMC_HEADER="${ROBOT}.h")
 

@@ -114,3 +114,53 @@ def test_step_stack_is_within_4_kib(tmp_path: Path) -> None:
     # step's frame plus the deepest thing it calls (the fused dynamics kernel or the solver).
     callees = [usage.get(k, 0) for k in ("ets_marse_ctrl_dyn", "solve_spd", "sig_powers")]
     assert usage["ets_marse_step"] + max(callees) <= 4096, usage
+
+
+_CALLER = """#include "{robot}.h"
+int main(void) {{
+  {robot}_gains g;
+  {robot}_state s;
+  {robot}_real q[{upper}_N] = {{0}};
+  {robot}_default_gains(&g);
+  return {robot}_init(&s, &g, q) < 0;
+}}
+"""
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_the_generated_folder_is_a_cmake_subdirectory(tmp_path: Path, precision: str) -> None:
+    """An integrator's project: add_subdirectory(<generated folder>), link the robot's target."""
+    robot = "puma560"
+    target = robot if precision == "double" else f"{robot}_float"
+    (tmp_path / "main.c").write_text(_CALLER.format(robot=robot, upper=robot.upper()))
+    (tmp_path / "CMakeLists.txt").write_text(
+        "cmake_minimum_required(VERSION 3.16)\nproject(firmware C)\n"
+        f'add_subdirectory("{ROOT / "generated" / robot}" generated)\n'
+        f"add_executable(firmware main.c)\ntarget_link_libraries(firmware PRIVATE {target})\n")
+    build = tmp_path / "build"
+    subprocess.run(["cmake", "-S", str(tmp_path), "-B", str(build)], check=True,
+                   capture_output=True)
+    subprocess.run(["cmake", "--build", str(build), "-j2"], check=True, capture_output=True)
+    assert subprocess.run([str(build / "firmware")]).returncode == 0
+
+
+def test_float_objects_do_not_link_with_a_double_caller(tmp_path: Path) -> None:
+    """The ABI guard: a caller compiled for double and objects built for float (or the other
+    way round) fail at link time instead of passing doubles where floats are read."""
+    robot = "puma560"
+    folder = ROOT / "generated" / robot
+    main = tmp_path / "main.c"
+    main.write_text(_CALLER.format(robot=robot, upper=robot.upper()))
+    objects = {}
+    for precision, flags in (("double", []), ("float", ["-DSMC_USE_FLOAT"])):
+        out = tmp_path / precision
+        out.mkdir()
+        objects[precision] = _objects(folder, out, *flags)
+    for caller, flags in (("double", []), ("float", ["-DSMC_USE_FLOAT"])):
+        for lib in ("double", "float"):
+            proc = subprocess.run(["gcc", "-std=c99", *flags, f"-I{folder}", str(main),
+                                   *map(str, objects[lib]), "-lm", "-o", str(tmp_path / "a.out")],
+                                  capture_output=True, text=True)
+            assert (proc.returncode == 0) == (caller == lib), (caller, lib, proc.stderr[-500:])
+            if caller != lib:
+                assert "undefined reference" in proc.stderr

@@ -11,8 +11,10 @@ import ctypes
 import json
 import shutil
 import subprocess
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from smcgen.derive.errors import ModelError
@@ -93,21 +95,25 @@ class Library:
                                                   for k in ("gains", "reference", "state"))
         self.status = self.layout["status"]
         p = ctypes.POINTER(self.real)
-        L, r = self.lib, self.robot
         for name, argc in (("M0", 1), ("C0", 2), ("G0", 1), ("C0qd", 2), ("dM0dt", 2),
                            ("dC0dt", 3), ("dG0dt", 2), ("f", 2), ("dfdt", 3), ("fk", 1),
                            ("ctrl_dyn", 3)):
-            fn = getattr(L, f"{r}_{name}")
+            fn = self.fn(name)
             fn.argtypes = [p] * (argc + 1)
             fn.restype = None
-        L[f"{r}_default_gains"].argtypes = [ctypes.POINTER(self.Gains)]
-        L[f"{r}_init"].argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Gains), p]
-        L[f"{r}_reset"].argtypes = [ctypes.POINTER(self.State), p]
-        L[f"{r}_set_gains"].argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Gains)]
-        L[f"{r}_step"].argtypes = [ctypes.POINTER(self.State), p, p,
-                                   ctypes.POINTER(self.Reference), p]
+        self.fn("default_gains").argtypes = [ctypes.POINTER(self.Gains)]
+        self.fn("init").argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Gains), p]
+        self.fn("reset").argtypes = [ctypes.POINTER(self.State), p]
+        self.fn("set_gains").argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Gains)]
+        self.fn("step").argtypes = [ctypes.POINTER(self.State), p, p,
+                                    ctypes.POINTER(self.Reference), p]
         for name in ("init", "reset", "set_gains", "step"):
-            L[f"{r}_{name}"].restype = ctypes.c_int
+            self.fn(name).restype = ctypes.c_int
+
+    def fn(self, name: str) -> Callable[..., Any]:
+        """The library's function `name`, under its symbol for this precision (ABI guard)."""
+        precision = "float" if self.real is ctypes.c_float else "double"
+        return self.lib[f"{self.robot}_{name}{self.layout['symbol_suffix'][precision]}"]
 
     def _ptr(self, a: np.ndarray) -> ctypes._Pointer:
         return a.ctypes.data_as(ctypes.POINTER(self.real))
@@ -115,12 +121,12 @@ class Library:
     def kernel(self, name: str, *args: np.ndarray, out_size: int) -> np.ndarray:
         ins = [np.ascontiguousarray(a, dtype=self.dtype) for a in args]
         out = np.zeros(out_size, dtype=self.dtype)
-        getattr(self.lib, f"{self.robot}_{name}")(*[self._ptr(a) for a in ins], self._ptr(out))
+        self.fn(name)(*[self._ptr(a) for a in ins], self._ptr(out))
         return out.astype(np.float64)
 
     def default_gains(self) -> ctypes.Structure:
         g = self.Gains()
-        self.lib[f"{self.robot}_default_gains"](ctypes.byref(g))
+        self.fn("default_gains")(ctypes.byref(g))
         return g
 
 
@@ -140,9 +146,8 @@ class Controller:
         self._tau = np.zeros(lib.n, dtype=lib.dtype)
         self._q = np.zeros(lib.n, dtype=lib.dtype)
         self._qd = np.zeros(lib.n, dtype=lib.dtype)
-        r = lib.robot
-        self._step = lib.lib[f"{r}_step"]
-        self._init = lib.lib[f"{r}_init"]
+        self._step = lib.fn("step")
+        self._init = lib.fn("init")
 
     def init(self, q0: np.ndarray) -> int:
         q = np.ascontiguousarray(q0, dtype=self.lib.dtype)
@@ -151,8 +156,7 @@ class Controller:
     def set_gains(self, gains: ctypes.Structure | None = None) -> int:
         if gains is not None:
             self.gains = gains
-        return self.lib.lib[f"{self.lib.robot}_set_gains"](ctypes.byref(self.state),
-                                                            ctypes.byref(self.gains))
+        return self.lib.fn("set_gains")(ctypes.byref(self.state), ctypes.byref(self.gains))
 
     def step(self, q: np.ndarray, ref: tuple[np.ndarray, ...],
              qd: np.ndarray | None = None) -> tuple[int, np.ndarray]:

@@ -95,6 +95,11 @@ LAWS: dict[str, tuple[int, str]] = {
     "sosmc": (1, "conventional SOSMC baseline: beta = 1, no TDE"),
 }
 
+# The controller's functions (besides one per kernel); in the float build each symbol carries
+# SYMBOL_SUFFIX["float"], the ABI guard of the header.
+FUNCTIONS = ("default_gains", "init", "reset", "set_gains", "step")
+SYMBOL_SUFFIX = {"double": "", "float": "_f"}
+
 MAGIC = 0x534D4347  # "SMCG"; fits the 32 bits an unsigned long has everywhere
 
 
@@ -107,5 +112,6 @@ def manifest(n: int) -> dict:
         "status": {k: v for k, (v, _) in STATUS.items()},
         "estimators": {k: v for k, (v, _) in ESTIMATORS.items()},
         "laws": {k: v for k, (v, _) in LAWS.items()},
+        "symbol_suffix": SYMBOL_SUFFIX,
         "magic": MAGIC,
     }

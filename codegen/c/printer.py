@@ -104,7 +104,7 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
         else:
             name = f"t{len(names)}"
             names.append(name)
-            lines.append(f"{cfg.real} {name} = {value[0]};")
+            lines.append(f"const {cfg.real} {name} = {value[0]};")
             expr[k] = (name, _ATOM)
     body = "\n".join("  " + line for line in lines)
     return PrintedFunction(body=body, locals_count=len(names), flops=flops,

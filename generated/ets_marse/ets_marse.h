@@ -2,7 +2,8 @@
 #ifndef ETS_MARSE_H
 #define ETS_MARSE_H
 
-/* ETS-MARSE 7-DOF upper-limb exoskeleton: closed-form dynamics kernels and the N-SSOTSMC + TDE controller (Brahmi et al.),
+/* ETS-MARSE 7-DOF upper-limb exoskeleton: closed-form dynamics kernels and the N-SSOTSMC + TDE
+    controller (Brahmi et al.),
  * with the conventional SOSMC baseline. C99, only <math.h>, no heap, no writable globals.
  *
  * Conventions: SI units (rad, rad/s, N m, kg m^2); arrays of length ETS_MARSE_N are joint-ordered;
@@ -35,6 +36,30 @@ typedef double ets_marse_real;
 #define ETS_MARSE_MODEL_SHA256 "42460024cd7b1d56ffc6b3f721f787511b8080b3e6f5048ee6639b083e616767"
 #define ETS_MARSE_GENERATOR_VERSION "0.1.0"
 
+/* ABI guard: in the float build every function has a symbol name of its own (suffix _f), so
+ * objects built for float never link with callers compiled for double, or the other way. */
+#ifdef SMC_USE_FLOAT
+#define ETS_MARSE_SYMBOL(name) ets_marse_##name##_f
+#else
+#define ETS_MARSE_SYMBOL(name) ets_marse_##name
+#endif
+#define ets_marse_M0 ETS_MARSE_SYMBOL(M0)
+#define ets_marse_C0 ETS_MARSE_SYMBOL(C0)
+#define ets_marse_G0 ETS_MARSE_SYMBOL(G0)
+#define ets_marse_C0qd ETS_MARSE_SYMBOL(C0qd)
+#define ets_marse_dM0dt ETS_MARSE_SYMBOL(dM0dt)
+#define ets_marse_dC0dt ETS_MARSE_SYMBOL(dC0dt)
+#define ets_marse_dG0dt ETS_MARSE_SYMBOL(dG0dt)
+#define ets_marse_f ETS_MARSE_SYMBOL(f)
+#define ets_marse_dfdt ETS_MARSE_SYMBOL(dfdt)
+#define ets_marse_fk ETS_MARSE_SYMBOL(fk)
+#define ets_marse_ctrl_dyn ETS_MARSE_SYMBOL(ctrl_dyn)
+#define ets_marse_default_gains ETS_MARSE_SYMBOL(default_gains)
+#define ets_marse_init ETS_MARSE_SYMBOL(init)
+#define ets_marse_reset ETS_MARSE_SYMBOL(reset)
+#define ets_marse_set_gains ETS_MARSE_SYMBOL(set_gains)
+#define ets_marse_step ETS_MARSE_SYMBOL(step)
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -45,34 +70,42 @@ extern "C" {
 void ets_marse_M0(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[49]);
 
 /* Coriolis/centrifugal matrix C0(q, qd), Christoffel-consistent. out: 49 values. */
-void ets_marse_C0(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], ets_marse_real out[49]);
+void ets_marse_C0(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    ets_marse_real out[49]);
 
 /* gravity torque G0(q). out: 7 values. */
 void ets_marse_G0(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[7]);
 
 /* Coriolis/centrifugal torque C0(q, qd) qd. out: 7 values. */
-void ets_marse_C0qd(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], ets_marse_real out[7]);
+void ets_marse_C0qd(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    ets_marse_real out[7]);
 
 /* dM0/dt = C0 + C0^T. out: 49 values. */
-void ets_marse_dM0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], ets_marse_real out[49]);
+void ets_marse_dM0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    ets_marse_real out[49]);
 
 /* dC0/dt along (qd, qdd). out: 49 values. */
-void ets_marse_dC0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[49]);
+void ets_marse_dC0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[49]);
 
 /* dG0/dt along qd. out: 7 values. */
-void ets_marse_dG0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], ets_marse_real out[7]);
+void ets_marse_dG0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    ets_marse_real out[7]);
 
 /* free acceleration f = M0^-1 (-C0 qd - G0). out: 7 values. */
-void ets_marse_f(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], ets_marse_real out[7]);
+void ets_marse_f(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    ets_marse_real out[7]);
 
 /* df/dt along (qd, qdd). out: 7 values. */
-void ets_marse_dfdt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[7]);
+void ets_marse_dfdt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], const
+    ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[7]);
 
 /* base-frame poses of the n DH link frames: n column-major 4x4 blocks. out: 112 values. */
 void ets_marse_fk(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[112]);
 
 /* M0 (n x n) then df/dt (n) in one pass, for the controller. out: 56 values. */
-void ets_marse_ctrl_dyn(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[56]);
+void ets_marse_ctrl_dyn(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[56]);
 
 
 /* ---- Controller ---- */
@@ -133,7 +166,8 @@ typedef struct {
  * that was never initialised or was overwritten. */
 typedef struct {
   ets_marse_gains gains;              /* as validated by init/set_gains, re-checked every step */
-  unsigned long magic;                /* ETS_MARSE_MAGIC once init succeeded: tells a state from garbage */
+  unsigned long magic;                /* ETS_MARSE_MAGIC once init succeeded: tells a state from
+      garbage */
   ets_marse_real q_prev[ETS_MARSE_N]; /* position at k-1 */
   ets_marse_real vraw_prev[ETS_MARSE_N]; /* raw velocity at k-1 (measured or differenced) */
   ets_marse_real filt[6 * ETS_MARSE_N]; /* per joint: low-pass states of v, a and the TDE's E[.] */
@@ -145,7 +179,8 @@ typedef struct {
   ets_marse_real dh_hat[ETS_MARSE_N]; /* last TDE estimate dH/dt, for logging */
   ets_marse_real rho[ETS_MARSE_N];    /* last sliding variable (9), for logging */
   unsigned long steps;                /* samples that produced a torque */
-  unsigned long missed;               /* samples refused in a row (any reason) since the last valid */
+  unsigned long missed;               /* samples refused in a row (any reason) since the last valid
+      */
   int faulted;                        /* 1 after ERR_TIMEOUT, until init or reset */
 } ets_marse_state;
 
@@ -155,7 +190,8 @@ void ets_marse_default_gains(ets_marse_gains *gains);
 
 /* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
  * anything before (stack garbage): init is the one call that does not read it. */
-int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains, const ets_marse_real q0[ETS_MARSE_N]);
+int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains, const ets_marse_real
+    q0[ETS_MARSE_N]);
 
 /* Forget all memory and start at rest at q0, keeping the gains. */
 int ets_marse_reset(ets_marse_state *s, const ets_marse_real q0[ETS_MARSE_N]);
@@ -167,7 +203,8 @@ int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains);
 /* One sampling period. q: sampled positions; qd: sampled velocities or NULL (then estimated from
  * q; choose one for the whole run, the TDE is matched to it); ref: desired trajectory at this
  * sample; tau: torque to apply (always written, finite, within gains.tau_max). */
-int ets_marse_step(ets_marse_state *s, const ets_marse_real q[ETS_MARSE_N], const ets_marse_real *qd,
+int ets_marse_step(ets_marse_state *s, const ets_marse_real q[ETS_MARSE_N], const ets_marse_real
+    *qd,
                       const ets_marse_reference *ref, ets_marse_real tau[ETS_MARSE_N]);
 
 #ifdef __cplusplus

@@ -71,12 +71,18 @@ inline int step(ets_marse_state& s, const Vector& q, const ets_marse_reference& 
   return ets_marse_step(&s, q.data(), nullptr, &ref, tau.data());
 }
 
-inline Eigen::Map<const Vector> torque(const ets_marse_state& s) { return Eigen::Map<const Vector>(s.tau); }
-inline Eigen::Map<const Vector> u(const ets_marse_state& s) { return Eigen::Map<const Vector>(s.u); }
-inline Eigen::Map<Vector> desired_position(ets_marse_reference& r) { return Eigen::Map<Vector>(r.q); }
-inline Eigen::Map<Vector> desired_velocity(ets_marse_reference& r) { return Eigen::Map<Vector>(r.qd); }
-inline Eigen::Map<Vector> desired_acceleration(ets_marse_reference& r) { return Eigen::Map<Vector>(r.qdd); }
-inline Eigen::Map<Vector> desired_jerk(ets_marse_reference& r) { return Eigen::Map<Vector>(r.qddd); }
+inline Eigen::Map<const Vector> torque(const ets_marse_state& s) { return Eigen::Map<const
+    Vector>(s.tau); }
+inline Eigen::Map<const Vector> u(const ets_marse_state& s) { return Eigen::Map<const Vector>(s.u);
+    }
+inline Eigen::Map<Vector> desired_position(ets_marse_reference& r) { return Eigen::Map<Vector>(r.q);
+    }
+inline Eigen::Map<Vector> desired_velocity(ets_marse_reference& r) { return
+    Eigen::Map<Vector>(r.qd); }
+inline Eigen::Map<Vector> desired_acceleration(ets_marse_reference& r) { return
+    Eigen::Map<Vector>(r.qdd); }
+inline Eigen::Map<Vector> desired_jerk(ets_marse_reference& r) { return Eigen::Map<Vector>(r.qddd);
+    }
 
 }  // namespace ets_marse
 

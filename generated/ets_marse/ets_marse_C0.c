@@ -3,299 +3,357 @@
  * 2220 flops, 12 sin/cos/sqrt, 532 locals. */
 #include "ets_marse.h"
 
-void ets_marse_C0(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], ets_marse_real out[49]) {
-  ets_marse_real t0 = ETS_MARSE_SIN(q[1]);
-  ets_marse_real t1 = ETS_MARSE_COS(q[1]);
-  ets_marse_real t2 = ETS_MARSE_R(0.01) * t1;
-  ets_marse_real t3 = ETS_MARSE_R(0.01) * qd[1];
-  ets_marse_real t4 = qd[1] * t1;
-  ets_marse_real t5 = (-ETS_MARSE_R(0.05)) * ((-ETS_MARSE_R(0.05)) * t4 + (-ETS_MARSE_R(0.05)) * qd[1] * t1);
-  ets_marse_real t6 = ETS_MARSE_COS(q[2]);
-  ets_marse_real t7 = ETS_MARSE_SIN(q[2]);
-  ets_marse_real t8 = t7 * t0;
-  ets_marse_real t9 = qd[2] * t8 - t6 * t4;
-  ets_marse_real t10 = t1 * qd[0];
-  ets_marse_real t11 = t10 + qd[2];
-  ets_marse_real t12 = ETS_MARSE_R(0.002) * t11;
-  ets_marse_real t13 = t0 * qd[0];
-  ets_marse_real t14 = t7 * t13 + t6 * qd[1];
-  ets_marse_real t15 = ETS_MARSE_R(0.002) * t1;
-  ets_marse_real t16 = ETS_MARSE_R(0.008) * t14;
-  ets_marse_real t17 = ETS_MARSE_R(0.008) * t8;
-  ets_marse_real t18 = ETS_MARSE_R(0.008) * t9 + (t12 * t8 + t14 * t15 - (t16 * t1 + t11 * t17));
-  ets_marse_real t19 = ETS_MARSE_R(0.2) * t14 * t1 + t11 * (ETS_MARSE_R(0.2) * t8) - ETS_MARSE_R(0.2) * t9;
-  ets_marse_real t20 = ETS_MARSE_COS(q[3]);
-  ets_marse_real t21 = ETS_MARSE_SIN(q[3]);
-  ets_marse_real t22 = qd[1] * t0;
-  ets_marse_real t23 = t6 * t0;
-  ets_marse_real t24 = t20 * t1 - t21 * t23;
-  ets_marse_real t25 = t20 * t9 + t21 * t22 - qd[3] * t24;
-  ets_marse_real t26 = t7 * qd[1] - t6 * t13;
-  ets_marse_real t27 = t21 * t26 + t20 * t11;
-  ets_marse_real t28 = ETS_MARSE_R(0.0005) * t27;
-  ets_marse_real t29 = t14 + qd[3];
-  ets_marse_real t30 = ETS_MARSE_R(0.0005) * t24;
-  ets_marse_real t31 = ETS_MARSE_R(0.002) * t29;
-  ets_marse_real t32 = ETS_MARSE_R(0.002) * t8;
-  ets_marse_real t33 = ETS_MARSE_R(0.002) * t25 + (t28 * t8 + t29 * t30 - (t31 * t24 + t27 * t32));
-  ets_marse_real t34 = ETS_MARSE_R(0.28) * t14;
-  ets_marse_real t35 = ETS_MARSE_R(0.28) * t8;
-  ets_marse_real t36 = t34 * t1 + t11 * t35 - ETS_MARSE_R(0.28) * t9;
-  ets_marse_real t37 = (-ETS_MARSE_R(0.15)) * t29;
-  ets_marse_real t38 = (-ETS_MARSE_R(0.15)) * t8;
-  ets_marse_real t39 = t36 + (-ETS_MARSE_R(0.15)) * t25 - (t37 * t24 + t27 * t38);
-  ets_marse_real t40 = ETS_MARSE_COS(q[4]);
-  ets_marse_real t41 = ETS_MARSE_SIN(q[4]);
-  ets_marse_real t42 = t7 * t4 + qd[2] * t23;
-  ets_marse_real t43 = t20 * t23 + t21 * t1;
-  ets_marse_real t44 = t40 * t8 + t41 * t43;
-  ets_marse_real t45 = t40 * t25 + t41 * t42 + qd[4] * t44;
-  ets_marse_real t46 = t27 + qd[4];
-  ets_marse_real t47 = ETS_MARSE_R(0.0005) * t46;
-  ets_marse_real t48 = t20 * t26 - t21 * t11;
-  ets_marse_real t49 = t40 * t29 - t41 * t48;
-  ets_marse_real t50 = ETS_MARSE_R(0.0005) * t24;
-  ets_marse_real t51 = ETS_MARSE_R(0.002) * t49;
-  ets_marse_real t52 = ETS_MARSE_R(0.002) * t44;
-  ets_marse_real t53 = ETS_MARSE_R(0.002) * t45 + (t47 * t44 + t49 * t50 - (t51 * t24 + t46 * t52));
-  ets_marse_real t54 = ETS_MARSE_R(0.28) * t26;
-  ets_marse_real t55 = ETS_MARSE_R(0.28) * t23;
-  ets_marse_real t56 = ETS_MARSE_R(0.28) * t42 + (t54 * t1 - t11 * t55);
-  ets_marse_real t57 = t34 * t8 + t14 * t35 - (t54 * t23 + t26 * t55);
-  ets_marse_real t58 = t20 * t56 + t21 * t57;
-  ets_marse_real t59 = t40 * t36 - t41 * t58;
-  ets_marse_real t60 = ETS_MARSE_R(0.15) * t49;
-  ets_marse_real t61 = ETS_MARSE_R(0.15) * t44;
-  ets_marse_real t62 = t59 - ETS_MARSE_R(0.15) * t45 + (t60 * t24 + t46 * t61);
-  ets_marse_real t63 = ETS_MARSE_SIN(q[5]);
-  ets_marse_real t64 = ETS_MARSE_COS(q[5]);
-  ets_marse_real t65 = t20 * t22 - t21 * t9 + qd[3] * t43;
-  ets_marse_real t66 = t41 * t8 - t40 * t43;
-  ets_marse_real t67 = t64 * t66 - t63 * t24;
-  ets_marse_real t68 = t63 * t45 - t64 * t65 + qd[5] * t67;
-  ets_marse_real t69 = t49 + qd[5];
-  ets_marse_real t70 = ETS_MARSE_R(0.0004) * t69;
-  ets_marse_real t71 = t40 * t48 + t41 * t29;
-  ets_marse_real t72 = t64 * t71 - t63 * t46;
-  ets_marse_real t73 = ETS_MARSE_R(0.0004) * t44;
-  ets_marse_real t74 = ETS_MARSE_R(0.0004) * t72;
-  ets_marse_real t75 = ETS_MARSE_R(0.0004) * t67;
-  ets_marse_real t76 = ETS_MARSE_R(0.0002) * t68 + (t70 * t67 + t72 * t73 - (t74 * t44 + t69 * t75));
-  ets_marse_real t77 = ETS_MARSE_COS(q[6]);
-  ets_marse_real t78 = ETS_MARSE_SIN(q[6]);
-  ets_marse_real t79 = t40 * t42 - t41 * t25 - qd[4] * t66;
-  ets_marse_real t80 = t63 * t66 + t64 * t24;
-  ets_marse_real t81 = t78 * t80 + t77 * t44;
-  ets_marse_real t82 = t63 * t71 + t64 * t46;
-  ets_marse_real t83 = t78 * t82 + t77 * t69;
-  ets_marse_real t84 = ETS_MARSE_R(0.0004) * t83;
-  ets_marse_real t85 = t72 + qd[6];
-  ets_marse_real t86 = ETS_MARSE_R(0.0004) * t81;
-  ets_marse_real t87 = ETS_MARSE_R(0.0004) * t85;
-  ets_marse_real t88 = ETS_MARSE_R(0.0004) * t67;
-  ets_marse_real t89 = ETS_MARSE_R(0.0002) * (t77 * t68 - t78 * t79 - qd[6] * t81) + (t84 * t67 + t85 * t86 - (t87 * t81 + t83 * t88));
-  ets_marse_real t90 = t77 * t82 - t78 * t69;
-  ets_marse_real t91 = ETS_MARSE_R(0.0002) * t90;
-  ets_marse_real t92 = t77 * t80 - t78 * t44;
-  ets_marse_real t93 = ETS_MARSE_R(0.0002) * t92;
-  ets_marse_real t94 = t78 * t68 + t77 * t79 + qd[6] * t92;
-  ets_marse_real t95 = t91 * t67 + t85 * t93 - (t87 * t92 + t90 * t88) - ETS_MARSE_R(0.0004) * t94;
-  ets_marse_real t96 = t40 * t58 + t41 * t36;
-  ets_marse_real t97 = ETS_MARSE_R(0.27) * t71;
-  ets_marse_real t98 = ETS_MARSE_R(0.27) * t66;
-  ets_marse_real t99 = t96 + ETS_MARSE_R(0.27) * t79 + (t97 * t24 + t46 * t98);
-  ets_marse_real t100 = t20 * t57 - t21 * t56;
-  ets_marse_real t101 = ETS_MARSE_R(0.27) * t49;
-  ets_marse_real t102 = ETS_MARSE_R(0.27) * t44;
-  ets_marse_real t103 = t100 + (t97 * t66 + t71 * t98 + (t101 * t44 + t49 * t102));
-  ets_marse_real t104 = t64 * t99 + t63 * t103;
-  ets_marse_real t105 = ETS_MARSE_R(0.03) * t85;
-  ets_marse_real t106 = ETS_MARSE_R(0.03) * t67;
-  ets_marse_real t107 = t104 + ETS_MARSE_R(0.03) * t94 + (t105 * t92 + t90 * t106);
-  ets_marse_real t108 = t95 - ETS_MARSE_R(0.0075) * t107;
-  ets_marse_real t109 = t76 + (t77 * t89 - t78 * t108);
-  ets_marse_real t110 = t64 * t45 + t63 * t65 - qd[5] * t80;
-  ets_marse_real t111 = ETS_MARSE_R(0.0002) * t82;
-  ets_marse_real t112 = ETS_MARSE_R(0.0002) * t80;
-  ets_marse_real t113 = ETS_MARSE_R(0.0004) * t110 + (t111 * t44 + t69 * t112 - (t70 * t80 + t82 * t73));
-  ets_marse_real t114 = t59 - ETS_MARSE_R(0.27) * t45 + (t101 * t24 + t46 * t102);
-  ets_marse_real t115 = ETS_MARSE_R(0.03) * t69;
-  ets_marse_real t116 = ETS_MARSE_R(0.03) * t44;
-  ets_marse_real t117 = t114 - ETS_MARSE_R(0.03) * t110 + (t115 * t80 + t82 * t116);
-  ets_marse_real t118 = ETS_MARSE_R(0.0004) * t110 + (t91 * t81 + t83 * t93 - (t84 * t92 + t90 * t86));
-  ets_marse_real t119 = t63 * t99 - t64 * t103;
-  ets_marse_real t120 = ETS_MARSE_R(0.03) * t83;
-  ets_marse_real t121 = ETS_MARSE_R(0.03) * t81;
-  ets_marse_real t122 = ETS_MARSE_R(0.03) * t110 - (t78 * t119 + t77 * t114) - (t120 * t92 + t90 * t121);
-  ets_marse_real t123 = t118 + ETS_MARSE_R(0.0075) * t122;
-  ets_marse_real t124 = t113 - ETS_MARSE_R(0.0075) * t117 + t123;
-  ets_marse_real t125 = t77 * t119 - t78 * t114 - (t120 * t81 + t83 * t121 + (t105 * t67 + t85 * t106));
-  ets_marse_real t126 = ETS_MARSE_R(0.25) * t125;
-  ets_marse_real t127 = ETS_MARSE_R(0.25) * t122;
-  ets_marse_real t128 = ETS_MARSE_R(0.25) * t117 - (t78 * t126 + t77 * t127);
-  ets_marse_real t129 = t53 - ETS_MARSE_R(0.06) * t62 + (t63 * t109 + t64 * t124) - ETS_MARSE_R(0.27) * t128;
-  ets_marse_real t130 = ETS_MARSE_R(0.002) * t71;
-  ets_marse_real t131 = ETS_MARSE_R(0.002) * t66;
-  ets_marse_real t132 = ETS_MARSE_R(0.002) * t79 + (t130 * t24 + t46 * t131 - (t47 * t66 + t71 * t50));
-  ets_marse_real t133 = ETS_MARSE_R(0.15) * t71;
-  ets_marse_real t134 = ETS_MARSE_R(0.15) * t66;
-  ets_marse_real t135 = t96 + ETS_MARSE_R(0.15) * t79 + (t133 * t24 + t46 * t134);
-  ets_marse_real t136 = ETS_MARSE_R(0.0004) * t79 + (t74 * t80 + t82 * t75 - (t111 * t67 + t72 * t112));
-  ets_marse_real t137 = ETS_MARSE_R(0.03) * t72;
-  ets_marse_real t138 = ETS_MARSE_R(0.03) * t67;
-  ets_marse_real t139 = t104 + ETS_MARSE_R(0.03) * t79 + (t137 * t80 + t82 * t138);
-  ets_marse_real t140 = t136 + ETS_MARSE_R(0.0075) * t139 - (t78 * t89 + t77 * t108);
-  ets_marse_real t141 = ETS_MARSE_R(0.25) * (t119 - (t137 * t67 + t72 * t138 + (t115 * t44 + t69 * t116)));
-  ets_marse_real t142 = t141 + (t77 * t126 - t78 * t127);
-  ets_marse_real t143 = ETS_MARSE_R(0.25) * t139 + ETS_MARSE_R(0.25) * t107;
-  ets_marse_real t144 = t63 * t142 + t64 * t143;
-  ets_marse_real t145 = t132 + ETS_MARSE_R(0.06) * t135 + t140 + ETS_MARSE_R(0.27) * t144;
-  ets_marse_real t146 = t33 + (-ETS_MARSE_R(0.06)) * t39 + (t40 * t129 - t41 * t145);
-  ets_marse_real t147 = ETS_MARSE_R(0.002) * t48;
-  ets_marse_real t148 = ETS_MARSE_R(0.002) * t43;
-  ets_marse_real t149 = ETS_MARSE_R(0.0005) * t65 + (t147 * t8 - t29 * t148 - (t48 * t32 - t31 * t43));
-  ets_marse_real t150 = t51 * t66 + t71 * t52 - (t130 * t44 + t49 * t131) - ETS_MARSE_R(0.0005) * t65;
-  ets_marse_real t151 = t150 + (t64 * t109 - t63 * t124);
-  ets_marse_real t152 = t149 - t151;
-  ets_marse_real t153 = ETS_MARSE_R(0.4) * t135 + t144;
-  ets_marse_real t154 = ETS_MARSE_R(0.4) * t62 + t128;
-  ets_marse_real t155 = t18 - ETS_MARSE_R(0.2) * t19 + (t20 * t146 - t21 * t152) - ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t39 + (t41 * t153 + t40 * t154));
-  ets_marse_real t156 = ETS_MARSE_R(0.008) * t26;
-  ets_marse_real t157 = ETS_MARSE_R(0.008) * t23;
-  ets_marse_real t158 = ETS_MARSE_R(0.008) * t42 + (t156 * t1 - t11 * t157 - (t26 * t15 - t12 * t23));
-  ets_marse_real t159 = ETS_MARSE_R(0.2) * t42 + (ETS_MARSE_R(0.2) * t26 * t1 - t11 * (ETS_MARSE_R(0.2) * t23));
-  ets_marse_real t160 = ETS_MARSE_R(0.002) * t42 + (t147 * t24 - t27 * t148 - (t48 * t30 - t28 * t43));
-  ets_marse_real t161 = (-ETS_MARSE_R(0.15)) * t48;
-  ets_marse_real t162 = (-ETS_MARSE_R(0.15)) * t43;
-  ets_marse_real t163 = t58 - (-ETS_MARSE_R(0.15)) * t42 - (t161 * t24 - t27 * t162);
-  ets_marse_real t164 = t160 - (-ETS_MARSE_R(0.06)) * t163 + (t41 * t129 + t40 * t145);
-  ets_marse_real t165 = ETS_MARSE_R(0.4) * (t100 - (t37 * t8 + t29 * t38 - (t161 * t43 + t48 * t162)));
-  ets_marse_real t166 = ETS_MARSE_R(0.4) * (t100 + (t133 * t66 + t71 * t134 + (t60 * t44 + t49 * t61)));
-  ets_marse_real t167 = t20 * (ETS_MARSE_R(0.4) * t163 + (t40 * t153 - t41 * t154)) - t21 * (t165 - (t64 * t142 - t63 * t143 - t166));
-  ets_marse_real t168 = t158 + ETS_MARSE_R(0.2) * t159 + t164 + ETS_MARSE_R(0.28) * t167;
-  ets_marse_real t169 = qd[1] * t2 - t3 * t1 - ETS_MARSE_R(0.01) * t4 - t5 + (t6 * t155 - t7 * t168);
-  ets_marse_real t170 = ETS_MARSE_R(0.01) * t0;
-  ets_marse_real t171 = t26 * t17 - t16 * t23 - (t156 * t8 - t14 * t157) - ETS_MARSE_R(0.002) * t22;
-  ets_marse_real t172 = t171 - (t21 * t146 + t20 * t152);
-  ets_marse_real t173 = t0 * t169 + t1 * (ETS_MARSE_R(0.01) * t22 + (t3 * t0 - qd[1] * t170) - t172);
+void ets_marse_C0(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    ets_marse_real out[49]) {
+  const ets_marse_real t0 = ETS_MARSE_SIN(q[1]);
+  const ets_marse_real t1 = ETS_MARSE_COS(q[1]);
+  const ets_marse_real t2 = ETS_MARSE_R(0.01) * t1;
+  const ets_marse_real t3 = ETS_MARSE_R(0.01) * qd[1];
+  const ets_marse_real t4 = qd[1] * t1;
+  const ets_marse_real t5 = (-ETS_MARSE_R(0.05)) * ((-ETS_MARSE_R(0.05)) * t4 + (-ETS_MARSE_R(0.05))
+      * qd[1] * t1);
+  const ets_marse_real t6 = ETS_MARSE_COS(q[2]);
+  const ets_marse_real t7 = ETS_MARSE_SIN(q[2]);
+  const ets_marse_real t8 = t7 * t0;
+  const ets_marse_real t9 = qd[2] * t8 - t6 * t4;
+  const ets_marse_real t10 = t1 * qd[0];
+  const ets_marse_real t11 = t10 + qd[2];
+  const ets_marse_real t12 = ETS_MARSE_R(0.002) * t11;
+  const ets_marse_real t13 = t0 * qd[0];
+  const ets_marse_real t14 = t7 * t13 + t6 * qd[1];
+  const ets_marse_real t15 = ETS_MARSE_R(0.002) * t1;
+  const ets_marse_real t16 = ETS_MARSE_R(0.008) * t14;
+  const ets_marse_real t17 = ETS_MARSE_R(0.008) * t8;
+  const ets_marse_real t18 = ETS_MARSE_R(0.008) * t9 + (t12 * t8 + t14 * t15 - (t16 * t1 + t11 *
+      t17));
+  const ets_marse_real t19 = ETS_MARSE_R(0.2) * t14 * t1 + t11 * (ETS_MARSE_R(0.2) * t8) -
+      ETS_MARSE_R(0.2) * t9;
+  const ets_marse_real t20 = ETS_MARSE_COS(q[3]);
+  const ets_marse_real t21 = ETS_MARSE_SIN(q[3]);
+  const ets_marse_real t22 = qd[1] * t0;
+  const ets_marse_real t23 = t6 * t0;
+  const ets_marse_real t24 = t20 * t1 - t21 * t23;
+  const ets_marse_real t25 = t20 * t9 + t21 * t22 - qd[3] * t24;
+  const ets_marse_real t26 = t7 * qd[1] - t6 * t13;
+  const ets_marse_real t27 = t21 * t26 + t20 * t11;
+  const ets_marse_real t28 = ETS_MARSE_R(0.0005) * t27;
+  const ets_marse_real t29 = t14 + qd[3];
+  const ets_marse_real t30 = ETS_MARSE_R(0.0005) * t24;
+  const ets_marse_real t31 = ETS_MARSE_R(0.002) * t29;
+  const ets_marse_real t32 = ETS_MARSE_R(0.002) * t8;
+  const ets_marse_real t33 = ETS_MARSE_R(0.002) * t25 + (t28 * t8 + t29 * t30 - (t31 * t24 + t27 *
+      t32));
+  const ets_marse_real t34 = ETS_MARSE_R(0.28) * t14;
+  const ets_marse_real t35 = ETS_MARSE_R(0.28) * t8;
+  const ets_marse_real t36 = t34 * t1 + t11 * t35 - ETS_MARSE_R(0.28) * t9;
+  const ets_marse_real t37 = (-ETS_MARSE_R(0.15)) * t29;
+  const ets_marse_real t38 = (-ETS_MARSE_R(0.15)) * t8;
+  const ets_marse_real t39 = t36 + (-ETS_MARSE_R(0.15)) * t25 - (t37 * t24 + t27 * t38);
+  const ets_marse_real t40 = ETS_MARSE_COS(q[4]);
+  const ets_marse_real t41 = ETS_MARSE_SIN(q[4]);
+  const ets_marse_real t42 = t7 * t4 + qd[2] * t23;
+  const ets_marse_real t43 = t20 * t23 + t21 * t1;
+  const ets_marse_real t44 = t40 * t8 + t41 * t43;
+  const ets_marse_real t45 = t40 * t25 + t41 * t42 + qd[4] * t44;
+  const ets_marse_real t46 = t27 + qd[4];
+  const ets_marse_real t47 = ETS_MARSE_R(0.0005) * t46;
+  const ets_marse_real t48 = t20 * t26 - t21 * t11;
+  const ets_marse_real t49 = t40 * t29 - t41 * t48;
+  const ets_marse_real t50 = ETS_MARSE_R(0.0005) * t24;
+  const ets_marse_real t51 = ETS_MARSE_R(0.002) * t49;
+  const ets_marse_real t52 = ETS_MARSE_R(0.002) * t44;
+  const ets_marse_real t53 = ETS_MARSE_R(0.002) * t45 + (t47 * t44 + t49 * t50 - (t51 * t24 + t46 *
+      t52));
+  const ets_marse_real t54 = ETS_MARSE_R(0.28) * t26;
+  const ets_marse_real t55 = ETS_MARSE_R(0.28) * t23;
+  const ets_marse_real t56 = ETS_MARSE_R(0.28) * t42 + (t54 * t1 - t11 * t55);
+  const ets_marse_real t57 = t34 * t8 + t14 * t35 - (t54 * t23 + t26 * t55);
+  const ets_marse_real t58 = t20 * t56 + t21 * t57;
+  const ets_marse_real t59 = t40 * t36 - t41 * t58;
+  const ets_marse_real t60 = ETS_MARSE_R(0.15) * t49;
+  const ets_marse_real t61 = ETS_MARSE_R(0.15) * t44;
+  const ets_marse_real t62 = t59 - ETS_MARSE_R(0.15) * t45 + (t60 * t24 + t46 * t61);
+  const ets_marse_real t63 = ETS_MARSE_SIN(q[5]);
+  const ets_marse_real t64 = ETS_MARSE_COS(q[5]);
+  const ets_marse_real t65 = t20 * t22 - t21 * t9 + qd[3] * t43;
+  const ets_marse_real t66 = t41 * t8 - t40 * t43;
+  const ets_marse_real t67 = t64 * t66 - t63 * t24;
+  const ets_marse_real t68 = t63 * t45 - t64 * t65 + qd[5] * t67;
+  const ets_marse_real t69 = t49 + qd[5];
+  const ets_marse_real t70 = ETS_MARSE_R(0.0004) * t69;
+  const ets_marse_real t71 = t40 * t48 + t41 * t29;
+  const ets_marse_real t72 = t64 * t71 - t63 * t46;
+  const ets_marse_real t73 = ETS_MARSE_R(0.0004) * t44;
+  const ets_marse_real t74 = ETS_MARSE_R(0.0004) * t72;
+  const ets_marse_real t75 = ETS_MARSE_R(0.0004) * t67;
+  const ets_marse_real t76 = ETS_MARSE_R(0.0002) * t68 + (t70 * t67 + t72 * t73 - (t74 * t44 + t69 *
+      t75));
+  const ets_marse_real t77 = ETS_MARSE_COS(q[6]);
+  const ets_marse_real t78 = ETS_MARSE_SIN(q[6]);
+  const ets_marse_real t79 = t40 * t42 - t41 * t25 - qd[4] * t66;
+  const ets_marse_real t80 = t63 * t66 + t64 * t24;
+  const ets_marse_real t81 = t78 * t80 + t77 * t44;
+  const ets_marse_real t82 = t63 * t71 + t64 * t46;
+  const ets_marse_real t83 = t78 * t82 + t77 * t69;
+  const ets_marse_real t84 = ETS_MARSE_R(0.0004) * t83;
+  const ets_marse_real t85 = t72 + qd[6];
+  const ets_marse_real t86 = ETS_MARSE_R(0.0004) * t81;
+  const ets_marse_real t87 = ETS_MARSE_R(0.0004) * t85;
+  const ets_marse_real t88 = ETS_MARSE_R(0.0004) * t67;
+  const ets_marse_real t89 = ETS_MARSE_R(0.0002) * (t77 * t68 - t78 * t79 - qd[6] * t81) + (t84 *
+      t67 + t85 * t86 - (t87 * t81 + t83 * t88));
+  const ets_marse_real t90 = t77 * t82 - t78 * t69;
+  const ets_marse_real t91 = ETS_MARSE_R(0.0002) * t90;
+  const ets_marse_real t92 = t77 * t80 - t78 * t44;
+  const ets_marse_real t93 = ETS_MARSE_R(0.0002) * t92;
+  const ets_marse_real t94 = t78 * t68 + t77 * t79 + qd[6] * t92;
+  const ets_marse_real t95 = t91 * t67 + t85 * t93 - (t87 * t92 + t90 * t88) - ETS_MARSE_R(0.0004) *
+      t94;
+  const ets_marse_real t96 = t40 * t58 + t41 * t36;
+  const ets_marse_real t97 = ETS_MARSE_R(0.27) * t71;
+  const ets_marse_real t98 = ETS_MARSE_R(0.27) * t66;
+  const ets_marse_real t99 = t96 + ETS_MARSE_R(0.27) * t79 + (t97 * t24 + t46 * t98);
+  const ets_marse_real t100 = t20 * t57 - t21 * t56;
+  const ets_marse_real t101 = ETS_MARSE_R(0.27) * t49;
+  const ets_marse_real t102 = ETS_MARSE_R(0.27) * t44;
+  const ets_marse_real t103 = t100 + (t97 * t66 + t71 * t98 + (t101 * t44 + t49 * t102));
+  const ets_marse_real t104 = t64 * t99 + t63 * t103;
+  const ets_marse_real t105 = ETS_MARSE_R(0.03) * t85;
+  const ets_marse_real t106 = ETS_MARSE_R(0.03) * t67;
+  const ets_marse_real t107 = t104 + ETS_MARSE_R(0.03) * t94 + (t105 * t92 + t90 * t106);
+  const ets_marse_real t108 = t95 - ETS_MARSE_R(0.0075) * t107;
+  const ets_marse_real t109 = t76 + (t77 * t89 - t78 * t108);
+  const ets_marse_real t110 = t64 * t45 + t63 * t65 - qd[5] * t80;
+  const ets_marse_real t111 = ETS_MARSE_R(0.0002) * t82;
+  const ets_marse_real t112 = ETS_MARSE_R(0.0002) * t80;
+  const ets_marse_real t113 = ETS_MARSE_R(0.0004) * t110 + (t111 * t44 + t69 * t112 - (t70 * t80 +
+      t82 * t73));
+  const ets_marse_real t114 = t59 - ETS_MARSE_R(0.27) * t45 + (t101 * t24 + t46 * t102);
+  const ets_marse_real t115 = ETS_MARSE_R(0.03) * t69;
+  const ets_marse_real t116 = ETS_MARSE_R(0.03) * t44;
+  const ets_marse_real t117 = t114 - ETS_MARSE_R(0.03) * t110 + (t115 * t80 + t82 * t116);
+  const ets_marse_real t118 = ETS_MARSE_R(0.0004) * t110 + (t91 * t81 + t83 * t93 - (t84 * t92 + t90
+      * t86));
+  const ets_marse_real t119 = t63 * t99 - t64 * t103;
+  const ets_marse_real t120 = ETS_MARSE_R(0.03) * t83;
+  const ets_marse_real t121 = ETS_MARSE_R(0.03) * t81;
+  const ets_marse_real t122 = ETS_MARSE_R(0.03) * t110 - (t78 * t119 + t77 * t114) - (t120 * t92 +
+      t90 * t121);
+  const ets_marse_real t123 = t118 + ETS_MARSE_R(0.0075) * t122;
+  const ets_marse_real t124 = t113 - ETS_MARSE_R(0.0075) * t117 + t123;
+  const ets_marse_real t125 = t77 * t119 - t78 * t114 - (t120 * t81 + t83 * t121 + (t105 * t67 + t85
+      * t106));
+  const ets_marse_real t126 = ETS_MARSE_R(0.25) * t125;
+  const ets_marse_real t127 = ETS_MARSE_R(0.25) * t122;
+  const ets_marse_real t128 = ETS_MARSE_R(0.25) * t117 - (t78 * t126 + t77 * t127);
+  const ets_marse_real t129 = t53 - ETS_MARSE_R(0.06) * t62 + (t63 * t109 + t64 * t124) -
+      ETS_MARSE_R(0.27) * t128;
+  const ets_marse_real t130 = ETS_MARSE_R(0.002) * t71;
+  const ets_marse_real t131 = ETS_MARSE_R(0.002) * t66;
+  const ets_marse_real t132 = ETS_MARSE_R(0.002) * t79 + (t130 * t24 + t46 * t131 - (t47 * t66 + t71
+      * t50));
+  const ets_marse_real t133 = ETS_MARSE_R(0.15) * t71;
+  const ets_marse_real t134 = ETS_MARSE_R(0.15) * t66;
+  const ets_marse_real t135 = t96 + ETS_MARSE_R(0.15) * t79 + (t133 * t24 + t46 * t134);
+  const ets_marse_real t136 = ETS_MARSE_R(0.0004) * t79 + (t74 * t80 + t82 * t75 - (t111 * t67 + t72
+      * t112));
+  const ets_marse_real t137 = ETS_MARSE_R(0.03) * t72;
+  const ets_marse_real t138 = ETS_MARSE_R(0.03) * t67;
+  const ets_marse_real t139 = t104 + ETS_MARSE_R(0.03) * t79 + (t137 * t80 + t82 * t138);
+  const ets_marse_real t140 = t136 + ETS_MARSE_R(0.0075) * t139 - (t78 * t89 + t77 * t108);
+  const ets_marse_real t141 = ETS_MARSE_R(0.25) * (t119 - (t137 * t67 + t72 * t138 + (t115 * t44 +
+      t69 * t116)));
+  const ets_marse_real t142 = t141 + (t77 * t126 - t78 * t127);
+  const ets_marse_real t143 = ETS_MARSE_R(0.25) * t139 + ETS_MARSE_R(0.25) * t107;
+  const ets_marse_real t144 = t63 * t142 + t64 * t143;
+  const ets_marse_real t145 = t132 + ETS_MARSE_R(0.06) * t135 + t140 + ETS_MARSE_R(0.27) * t144;
+  const ets_marse_real t146 = t33 + (-ETS_MARSE_R(0.06)) * t39 + (t40 * t129 - t41 * t145);
+  const ets_marse_real t147 = ETS_MARSE_R(0.002) * t48;
+  const ets_marse_real t148 = ETS_MARSE_R(0.002) * t43;
+  const ets_marse_real t149 = ETS_MARSE_R(0.0005) * t65 + (t147 * t8 - t29 * t148 - (t48 * t32 - t31
+      * t43));
+  const ets_marse_real t150 = t51 * t66 + t71 * t52 - (t130 * t44 + t49 * t131) -
+      ETS_MARSE_R(0.0005) * t65;
+  const ets_marse_real t151 = t150 + (t64 * t109 - t63 * t124);
+  const ets_marse_real t152 = t149 - t151;
+  const ets_marse_real t153 = ETS_MARSE_R(0.4) * t135 + t144;
+  const ets_marse_real t154 = ETS_MARSE_R(0.4) * t62 + t128;
+  const ets_marse_real t155 = t18 - ETS_MARSE_R(0.2) * t19 + (t20 * t146 - t21 * t152) -
+      ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t39 + (t41 * t153 + t40 * t154));
+  const ets_marse_real t156 = ETS_MARSE_R(0.008) * t26;
+  const ets_marse_real t157 = ETS_MARSE_R(0.008) * t23;
+  const ets_marse_real t158 = ETS_MARSE_R(0.008) * t42 + (t156 * t1 - t11 * t157 - (t26 * t15 - t12
+      * t23));
+  const ets_marse_real t159 = ETS_MARSE_R(0.2) * t42 + (ETS_MARSE_R(0.2) * t26 * t1 - t11 *
+      (ETS_MARSE_R(0.2) * t23));
+  const ets_marse_real t160 = ETS_MARSE_R(0.002) * t42 + (t147 * t24 - t27 * t148 - (t48 * t30 - t28
+      * t43));
+  const ets_marse_real t161 = (-ETS_MARSE_R(0.15)) * t48;
+  const ets_marse_real t162 = (-ETS_MARSE_R(0.15)) * t43;
+  const ets_marse_real t163 = t58 - (-ETS_MARSE_R(0.15)) * t42 - (t161 * t24 - t27 * t162);
+  const ets_marse_real t164 = t160 - (-ETS_MARSE_R(0.06)) * t163 + (t41 * t129 + t40 * t145);
+  const ets_marse_real t165 = ETS_MARSE_R(0.4) * (t100 - (t37 * t8 + t29 * t38 - (t161 * t43 + t48 *
+      t162)));
+  const ets_marse_real t166 = ETS_MARSE_R(0.4) * (t100 + (t133 * t66 + t71 * t134 + (t60 * t44 + t49
+      * t61)));
+  const ets_marse_real t167 = t20 * (ETS_MARSE_R(0.4) * t163 + (t40 * t153 - t41 * t154)) - t21 *
+      (t165 - (t64 * t142 - t63 * t143 - t166));
+  const ets_marse_real t168 = t158 + ETS_MARSE_R(0.2) * t159 + t164 + ETS_MARSE_R(0.28) * t167;
+  const ets_marse_real t169 = qd[1] * t2 - t3 * t1 - ETS_MARSE_R(0.01) * t4 - t5 + (t6 * t155 - t7 *
+      t168);
+  const ets_marse_real t170 = ETS_MARSE_R(0.01) * t0;
+  const ets_marse_real t171 = t26 * t17 - t16 * t23 - (t156 * t8 - t14 * t157) - ETS_MARSE_R(0.002)
+      * t22;
+  const ets_marse_real t172 = t171 - (t21 * t146 + t20 * t152);
+  const ets_marse_real t173 = t0 * t169 + t1 * (ETS_MARSE_R(0.01) * t22 + (t3 * t0 - qd[1] * t170) -
+      t172);
   out[0] = -(ETS_MARSE_R(0.5) * t173);
-  ets_marse_real t174 = ETS_MARSE_R(0.01) * t10 * t0 + t13 * t2 - (ETS_MARSE_R(0.01) * t13 * t1 + t10 * t170);
-  ets_marse_real t175 = (-ETS_MARSE_R(0.05)) * ((-ETS_MARSE_R(0.05)) * t13 * t1 + t10 * ((-ETS_MARSE_R(0.05)) * t0));
+  const ets_marse_real t174 = ETS_MARSE_R(0.01) * t10 * t0 + t13 * t2 - (ETS_MARSE_R(0.01) * t13 *
+      t1 + t10 * t170);
+  const ets_marse_real t175 = (-ETS_MARSE_R(0.05)) * ((-ETS_MARSE_R(0.05)) * t13 * t1 + t10 *
+      ((-ETS_MARSE_R(0.05)) * t0));
   out[1] = ETS_MARSE_R(0.5) * (t174 - t175 + (t7 * t155 + t6 * t168));
   out[2] = ETS_MARSE_R(0.5) * t172;
   out[3] = ETS_MARSE_R(0.5) * t164;
   out[4] = ETS_MARSE_R(0.5) * t151;
   out[5] = ETS_MARSE_R(0.5) * t140;
   out[6] = ETS_MARSE_R(0.5) * t123;
-  ets_marse_real t176 = qd[2] * t6 - t6 * t10;
-  ets_marse_real t177 = ETS_MARSE_R(0.008) * t6;
-  ets_marse_real t178 = ETS_MARSE_R(0.2) * (t11 * (ETS_MARSE_R(0.2) * t6) - ETS_MARSE_R(0.2) * t176);
-  ets_marse_real t179 = t21 * t7;
-  ets_marse_real t180 = t20 * t176 + t21 * t13 - qd[3] * t179;
-  ets_marse_real t181 = ETS_MARSE_R(0.0005) * t179;
-  ets_marse_real t182 = ETS_MARSE_R(0.002) * t6;
-  ets_marse_real t183 = ETS_MARSE_R(0.002) * t180 + (t28 * t6 + t29 * t181 - (t31 * t179 + t27 * t182));
-  ets_marse_real t184 = ETS_MARSE_R(0.28) * t6;
-  ets_marse_real t185 = t11 * t184 - ETS_MARSE_R(0.28) * t176;
-  ets_marse_real t186 = (-ETS_MARSE_R(0.15)) * t6;
-  ets_marse_real t187 = t185 + (-ETS_MARSE_R(0.15)) * t180 - (t37 * t179 + t27 * t186);
-  ets_marse_real t188 = t7 * t10 - qd[2] * t7;
-  ets_marse_real t189 = t20 * t7;
-  ets_marse_real t190 = t40 * t6 - t41 * t189;
-  ets_marse_real t191 = t40 * t180 + t41 * t188 + qd[4] * t190;
-  ets_marse_real t192 = ETS_MARSE_R(0.0005) * t179;
-  ets_marse_real t193 = ETS_MARSE_R(0.002) * t190;
-  ets_marse_real t194 = ETS_MARSE_R(0.002) * t191 + (t47 * t190 + t49 * t192 - (t51 * t179 + t46 * t193));
-  ets_marse_real t195 = ETS_MARSE_R(0.28) * t7;
-  ets_marse_real t196 = ETS_MARSE_R(0.28) * t188 + t11 * t195;
-  ets_marse_real t197 = t54 * t7 + t26 * t195 + (t34 * t6 + t14 * t184);
-  ets_marse_real t198 = t20 * t196 + t21 * t197;
-  ets_marse_real t199 = t40 * t185 - t41 * t198;
-  ets_marse_real t200 = ETS_MARSE_R(0.15) * t190;
-  ets_marse_real t201 = t199 - ETS_MARSE_R(0.15) * t191 + (t60 * t179 + t46 * t200);
-  ets_marse_real t202 = t20 * t13 - t21 * t176 - qd[3] * t189;
-  ets_marse_real t203 = t40 * t189 + t41 * t6;
-  ets_marse_real t204 = t64 * t203 - t63 * t179;
-  ets_marse_real t205 = t63 * t191 - t64 * t202 + qd[5] * t204;
-  ets_marse_real t206 = ETS_MARSE_R(0.0004) * t190;
-  ets_marse_real t207 = ETS_MARSE_R(0.0004) * t204;
-  ets_marse_real t208 = ETS_MARSE_R(0.0002) * t205 + (t70 * t204 + t72 * t206 - (t74 * t190 + t69 * t207));
-  ets_marse_real t209 = t40 * t188 - t41 * t180 - qd[4] * t203;
-  ets_marse_real t210 = t63 * t203 + t64 * t179;
-  ets_marse_real t211 = t78 * t210 + t77 * t190;
-  ets_marse_real t212 = ETS_MARSE_R(0.0004) * t211;
-  ets_marse_real t213 = ETS_MARSE_R(0.0004) * t204;
-  ets_marse_real t214 = ETS_MARSE_R(0.0002) * (t77 * t205 - t78 * t209 - qd[6] * t211) + (t84 * t204 + t85 * t212 - (t87 * t211 + t83 * t213));
-  ets_marse_real t215 = t77 * t210 - t78 * t190;
-  ets_marse_real t216 = ETS_MARSE_R(0.0002) * t215;
-  ets_marse_real t217 = t78 * t205 + t77 * t209 + qd[6] * t215;
-  ets_marse_real t218 = t91 * t204 + t85 * t216 - (t87 * t215 + t90 * t213) - ETS_MARSE_R(0.0004) * t217;
-  ets_marse_real t219 = t40 * t198 + t41 * t185;
-  ets_marse_real t220 = ETS_MARSE_R(0.27) * t203;
-  ets_marse_real t221 = t219 + ETS_MARSE_R(0.27) * t209 + (t97 * t179 + t46 * t220);
-  ets_marse_real t222 = t20 * t197 - t21 * t196;
-  ets_marse_real t223 = ETS_MARSE_R(0.27) * t190;
-  ets_marse_real t224 = t222 + (t97 * t203 + t71 * t220 + (t101 * t190 + t49 * t223));
-  ets_marse_real t225 = t64 * t221 + t63 * t224;
-  ets_marse_real t226 = ETS_MARSE_R(0.03) * t204;
-  ets_marse_real t227 = t225 + ETS_MARSE_R(0.03) * t217 + (t105 * t215 + t90 * t226);
-  ets_marse_real t228 = t218 - ETS_MARSE_R(0.0075) * t227;
-  ets_marse_real t229 = t208 + (t77 * t214 - t78 * t228);
-  ets_marse_real t230 = t64 * t191 + t63 * t202 - qd[5] * t210;
-  ets_marse_real t231 = ETS_MARSE_R(0.0002) * t210;
-  ets_marse_real t232 = ETS_MARSE_R(0.0004) * t230 + (t111 * t190 + t69 * t231 - (t70 * t210 + t82 * t206));
-  ets_marse_real t233 = t199 - ETS_MARSE_R(0.27) * t191 + (t101 * t179 + t46 * t223);
-  ets_marse_real t234 = ETS_MARSE_R(0.03) * t190;
-  ets_marse_real t235 = t233 - ETS_MARSE_R(0.03) * t230 + (t115 * t210 + t82 * t234);
-  ets_marse_real t236 = ETS_MARSE_R(0.0004) * t230 + (t91 * t211 + t83 * t216 - (t84 * t215 + t90 * t212));
-  ets_marse_real t237 = t63 * t221 - t64 * t224;
-  ets_marse_real t238 = ETS_MARSE_R(0.03) * t211;
-  ets_marse_real t239 = ETS_MARSE_R(0.03) * t230 - (t78 * t237 + t77 * t233) - (t120 * t215 + t90 * t238);
-  ets_marse_real t240 = t236 + ETS_MARSE_R(0.0075) * t239;
-  ets_marse_real t241 = t232 - ETS_MARSE_R(0.0075) * t235 + t240;
-  ets_marse_real t242 = t77 * t237 - t78 * t233 - (t120 * t211 + t83 * t238 + (t105 * t204 + t85 * t226));
-  ets_marse_real t243 = ETS_MARSE_R(0.25) * t242;
-  ets_marse_real t244 = ETS_MARSE_R(0.25) * t239;
-  ets_marse_real t245 = ETS_MARSE_R(0.25) * t235 - (t78 * t243 + t77 * t244);
-  ets_marse_real t246 = t194 - ETS_MARSE_R(0.06) * t201 + (t63 * t229 + t64 * t241) - ETS_MARSE_R(0.27) * t245;
-  ets_marse_real t247 = ETS_MARSE_R(0.002) * t203;
-  ets_marse_real t248 = ETS_MARSE_R(0.002) * t209 + (t130 * t179 + t46 * t247 - (t47 * t203 + t71 * t192));
-  ets_marse_real t249 = ETS_MARSE_R(0.15) * t203;
-  ets_marse_real t250 = t219 + ETS_MARSE_R(0.15) * t209 + (t133 * t179 + t46 * t249);
-  ets_marse_real t251 = ETS_MARSE_R(0.0004) * t209 + (t74 * t210 + t82 * t207 - (t111 * t204 + t72 * t231));
-  ets_marse_real t252 = ETS_MARSE_R(0.03) * t204;
-  ets_marse_real t253 = t225 + ETS_MARSE_R(0.03) * t209 + (t137 * t210 + t82 * t252);
-  ets_marse_real t254 = t251 + ETS_MARSE_R(0.0075) * t253 - (t78 * t214 + t77 * t228);
-  ets_marse_real t255 = ETS_MARSE_R(0.25) * (t237 - (t137 * t204 + t72 * t252 + (t115 * t190 + t69 * t234)));
-  ets_marse_real t256 = t255 + (t77 * t243 - t78 * t244);
-  ets_marse_real t257 = ETS_MARSE_R(0.25) * t253 + ETS_MARSE_R(0.25) * t227;
-  ets_marse_real t258 = t63 * t256 + t64 * t257;
-  ets_marse_real t259 = t248 + ETS_MARSE_R(0.06) * t250 + t254 + ETS_MARSE_R(0.27) * t258;
-  ets_marse_real t260 = t183 + (-ETS_MARSE_R(0.06)) * t187 + (t40 * t246 - t41 * t259);
-  ets_marse_real t261 = ETS_MARSE_R(0.002) * t189;
-  ets_marse_real t262 = ETS_MARSE_R(0.0005) * t202 + (t147 * t6 + t29 * t261 - (t31 * t189 + t48 * t182));
-  ets_marse_real t263 = t51 * t203 + t71 * t193 - (t130 * t190 + t49 * t247) - ETS_MARSE_R(0.0005) * t202;
-  ets_marse_real t264 = t263 + (t64 * t229 - t63 * t241);
-  ets_marse_real t265 = t262 - t264;
-  ets_marse_real t266 = ETS_MARSE_R(0.008) * t176 + (t12 * t6 - t11 * t177) - t178 + (t20 * t260 - t21 * t265);
-  ets_marse_real t267 = ETS_MARSE_R(0.4) * t250 + t258;
-  ets_marse_real t268 = ETS_MARSE_R(0.4) * t201 + t245;
-  ets_marse_real t269 = ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t187 + (t41 * t267 + t40 * t268));
-  ets_marse_real t270 = t266 - t269;
-  ets_marse_real t271 = ETS_MARSE_R(0.008) * t7;
-  ets_marse_real t272 = ETS_MARSE_R(0.2) * (ETS_MARSE_R(0.2) * t188 + t11 * (ETS_MARSE_R(0.2) * t7));
-  ets_marse_real t273 = ETS_MARSE_R(0.002) * t188 + (t147 * t179 + t27 * t261 - (t28 * t189 + t48 * t181));
-  ets_marse_real t274 = (-ETS_MARSE_R(0.15)) * t189;
-  ets_marse_real t275 = t198 - (-ETS_MARSE_R(0.15)) * t188 - (t161 * t179 + t27 * t274);
-  ets_marse_real t276 = t273 - (-ETS_MARSE_R(0.06)) * t275 + (t41 * t246 + t40 * t259);
-  ets_marse_real t277 = ETS_MARSE_R(0.4) * (t222 - (t37 * t6 + t29 * t186 + (t161 * t189 + t48 * t274)));
-  ets_marse_real t278 = ETS_MARSE_R(0.4) * (t222 + (t133 * t203 + t71 * t249 + (t60 * t190 + t49 * t200)));
-  ets_marse_real t279 = t20 * (ETS_MARSE_R(0.4) * t275 + (t40 * t267 - t41 * t268)) - t21 * (t277 - (t64 * t256 - t63 * t257 - t278));
-  ets_marse_real t280 = ETS_MARSE_R(0.008) * t188 + (t11 * t271 - t12 * t7) + t272 + t276 + ETS_MARSE_R(0.28) * t279;
-  ets_marse_real t281 = t6 * t270 - t7 * t280 - (ETS_MARSE_R(0.01) * t10 + ETS_MARSE_R(0.005000000000000001) * t10);
-  ets_marse_real t282 = t16 * t7 + t26 * t177 - (t156 * t6 + t14 * t271) - ETS_MARSE_R(0.002) * t13;
-  ets_marse_real t283 = t282 - (t21 * t260 + t20 * t265);
-  ets_marse_real t284 = -(ETS_MARSE_R(0.5) * (t0 * t281 + t1 * (ETS_MARSE_R(0.01) * t13 - t283)));
+  const ets_marse_real t176 = qd[2] * t6 - t6 * t10;
+  const ets_marse_real t177 = ETS_MARSE_R(0.008) * t6;
+  const ets_marse_real t178 = ETS_MARSE_R(0.2) * (t11 * (ETS_MARSE_R(0.2) * t6) - ETS_MARSE_R(0.2) *
+      t176);
+  const ets_marse_real t179 = t21 * t7;
+  const ets_marse_real t180 = t20 * t176 + t21 * t13 - qd[3] * t179;
+  const ets_marse_real t181 = ETS_MARSE_R(0.0005) * t179;
+  const ets_marse_real t182 = ETS_MARSE_R(0.002) * t6;
+  const ets_marse_real t183 = ETS_MARSE_R(0.002) * t180 + (t28 * t6 + t29 * t181 - (t31 * t179 + t27
+      * t182));
+  const ets_marse_real t184 = ETS_MARSE_R(0.28) * t6;
+  const ets_marse_real t185 = t11 * t184 - ETS_MARSE_R(0.28) * t176;
+  const ets_marse_real t186 = (-ETS_MARSE_R(0.15)) * t6;
+  const ets_marse_real t187 = t185 + (-ETS_MARSE_R(0.15)) * t180 - (t37 * t179 + t27 * t186);
+  const ets_marse_real t188 = t7 * t10 - qd[2] * t7;
+  const ets_marse_real t189 = t20 * t7;
+  const ets_marse_real t190 = t40 * t6 - t41 * t189;
+  const ets_marse_real t191 = t40 * t180 + t41 * t188 + qd[4] * t190;
+  const ets_marse_real t192 = ETS_MARSE_R(0.0005) * t179;
+  const ets_marse_real t193 = ETS_MARSE_R(0.002) * t190;
+  const ets_marse_real t194 = ETS_MARSE_R(0.002) * t191 + (t47 * t190 + t49 * t192 - (t51 * t179 +
+      t46 * t193));
+  const ets_marse_real t195 = ETS_MARSE_R(0.28) * t7;
+  const ets_marse_real t196 = ETS_MARSE_R(0.28) * t188 + t11 * t195;
+  const ets_marse_real t197 = t54 * t7 + t26 * t195 + (t34 * t6 + t14 * t184);
+  const ets_marse_real t198 = t20 * t196 + t21 * t197;
+  const ets_marse_real t199 = t40 * t185 - t41 * t198;
+  const ets_marse_real t200 = ETS_MARSE_R(0.15) * t190;
+  const ets_marse_real t201 = t199 - ETS_MARSE_R(0.15) * t191 + (t60 * t179 + t46 * t200);
+  const ets_marse_real t202 = t20 * t13 - t21 * t176 - qd[3] * t189;
+  const ets_marse_real t203 = t40 * t189 + t41 * t6;
+  const ets_marse_real t204 = t64 * t203 - t63 * t179;
+  const ets_marse_real t205 = t63 * t191 - t64 * t202 + qd[5] * t204;
+  const ets_marse_real t206 = ETS_MARSE_R(0.0004) * t190;
+  const ets_marse_real t207 = ETS_MARSE_R(0.0004) * t204;
+  const ets_marse_real t208 = ETS_MARSE_R(0.0002) * t205 + (t70 * t204 + t72 * t206 - (t74 * t190 +
+      t69 * t207));
+  const ets_marse_real t209 = t40 * t188 - t41 * t180 - qd[4] * t203;
+  const ets_marse_real t210 = t63 * t203 + t64 * t179;
+  const ets_marse_real t211 = t78 * t210 + t77 * t190;
+  const ets_marse_real t212 = ETS_MARSE_R(0.0004) * t211;
+  const ets_marse_real t213 = ETS_MARSE_R(0.0004) * t204;
+  const ets_marse_real t214 = ETS_MARSE_R(0.0002) * (t77 * t205 - t78 * t209 - qd[6] * t211) + (t84
+      * t204 + t85 * t212 - (t87 * t211 + t83 * t213));
+  const ets_marse_real t215 = t77 * t210 - t78 * t190;
+  const ets_marse_real t216 = ETS_MARSE_R(0.0002) * t215;
+  const ets_marse_real t217 = t78 * t205 + t77 * t209 + qd[6] * t215;
+  const ets_marse_real t218 = t91 * t204 + t85 * t216 - (t87 * t215 + t90 * t213) -
+      ETS_MARSE_R(0.0004) * t217;
+  const ets_marse_real t219 = t40 * t198 + t41 * t185;
+  const ets_marse_real t220 = ETS_MARSE_R(0.27) * t203;
+  const ets_marse_real t221 = t219 + ETS_MARSE_R(0.27) * t209 + (t97 * t179 + t46 * t220);
+  const ets_marse_real t222 = t20 * t197 - t21 * t196;
+  const ets_marse_real t223 = ETS_MARSE_R(0.27) * t190;
+  const ets_marse_real t224 = t222 + (t97 * t203 + t71 * t220 + (t101 * t190 + t49 * t223));
+  const ets_marse_real t225 = t64 * t221 + t63 * t224;
+  const ets_marse_real t226 = ETS_MARSE_R(0.03) * t204;
+  const ets_marse_real t227 = t225 + ETS_MARSE_R(0.03) * t217 + (t105 * t215 + t90 * t226);
+  const ets_marse_real t228 = t218 - ETS_MARSE_R(0.0075) * t227;
+  const ets_marse_real t229 = t208 + (t77 * t214 - t78 * t228);
+  const ets_marse_real t230 = t64 * t191 + t63 * t202 - qd[5] * t210;
+  const ets_marse_real t231 = ETS_MARSE_R(0.0002) * t210;
+  const ets_marse_real t232 = ETS_MARSE_R(0.0004) * t230 + (t111 * t190 + t69 * t231 - (t70 * t210 +
+      t82 * t206));
+  const ets_marse_real t233 = t199 - ETS_MARSE_R(0.27) * t191 + (t101 * t179 + t46 * t223);
+  const ets_marse_real t234 = ETS_MARSE_R(0.03) * t190;
+  const ets_marse_real t235 = t233 - ETS_MARSE_R(0.03) * t230 + (t115 * t210 + t82 * t234);
+  const ets_marse_real t236 = ETS_MARSE_R(0.0004) * t230 + (t91 * t211 + t83 * t216 - (t84 * t215 +
+      t90 * t212));
+  const ets_marse_real t237 = t63 * t221 - t64 * t224;
+  const ets_marse_real t238 = ETS_MARSE_R(0.03) * t211;
+  const ets_marse_real t239 = ETS_MARSE_R(0.03) * t230 - (t78 * t237 + t77 * t233) - (t120 * t215 +
+      t90 * t238);
+  const ets_marse_real t240 = t236 + ETS_MARSE_R(0.0075) * t239;
+  const ets_marse_real t241 = t232 - ETS_MARSE_R(0.0075) * t235 + t240;
+  const ets_marse_real t242 = t77 * t237 - t78 * t233 - (t120 * t211 + t83 * t238 + (t105 * t204 +
+      t85 * t226));
+  const ets_marse_real t243 = ETS_MARSE_R(0.25) * t242;
+  const ets_marse_real t244 = ETS_MARSE_R(0.25) * t239;
+  const ets_marse_real t245 = ETS_MARSE_R(0.25) * t235 - (t78 * t243 + t77 * t244);
+  const ets_marse_real t246 = t194 - ETS_MARSE_R(0.06) * t201 + (t63 * t229 + t64 * t241) -
+      ETS_MARSE_R(0.27) * t245;
+  const ets_marse_real t247 = ETS_MARSE_R(0.002) * t203;
+  const ets_marse_real t248 = ETS_MARSE_R(0.002) * t209 + (t130 * t179 + t46 * t247 - (t47 * t203 +
+      t71 * t192));
+  const ets_marse_real t249 = ETS_MARSE_R(0.15) * t203;
+  const ets_marse_real t250 = t219 + ETS_MARSE_R(0.15) * t209 + (t133 * t179 + t46 * t249);
+  const ets_marse_real t251 = ETS_MARSE_R(0.0004) * t209 + (t74 * t210 + t82 * t207 - (t111 * t204 +
+      t72 * t231));
+  const ets_marse_real t252 = ETS_MARSE_R(0.03) * t204;
+  const ets_marse_real t253 = t225 + ETS_MARSE_R(0.03) * t209 + (t137 * t210 + t82 * t252);
+  const ets_marse_real t254 = t251 + ETS_MARSE_R(0.0075) * t253 - (t78 * t214 + t77 * t228);
+  const ets_marse_real t255 = ETS_MARSE_R(0.25) * (t237 - (t137 * t204 + t72 * t252 + (t115 * t190 +
+      t69 * t234)));
+  const ets_marse_real t256 = t255 + (t77 * t243 - t78 * t244);
+  const ets_marse_real t257 = ETS_MARSE_R(0.25) * t253 + ETS_MARSE_R(0.25) * t227;
+  const ets_marse_real t258 = t63 * t256 + t64 * t257;
+  const ets_marse_real t259 = t248 + ETS_MARSE_R(0.06) * t250 + t254 + ETS_MARSE_R(0.27) * t258;
+  const ets_marse_real t260 = t183 + (-ETS_MARSE_R(0.06)) * t187 + (t40 * t246 - t41 * t259);
+  const ets_marse_real t261 = ETS_MARSE_R(0.002) * t189;
+  const ets_marse_real t262 = ETS_MARSE_R(0.0005) * t202 + (t147 * t6 + t29 * t261 - (t31 * t189 +
+      t48 * t182));
+  const ets_marse_real t263 = t51 * t203 + t71 * t193 - (t130 * t190 + t49 * t247) -
+      ETS_MARSE_R(0.0005) * t202;
+  const ets_marse_real t264 = t263 + (t64 * t229 - t63 * t241);
+  const ets_marse_real t265 = t262 - t264;
+  const ets_marse_real t266 = ETS_MARSE_R(0.008) * t176 + (t12 * t6 - t11 * t177) - t178 + (t20 *
+      t260 - t21 * t265);
+  const ets_marse_real t267 = ETS_MARSE_R(0.4) * t250 + t258;
+  const ets_marse_real t268 = ETS_MARSE_R(0.4) * t201 + t245;
+  const ets_marse_real t269 = ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t187 + (t41 * t267 + t40 *
+      t268));
+  const ets_marse_real t270 = t266 - t269;
+  const ets_marse_real t271 = ETS_MARSE_R(0.008) * t7;
+  const ets_marse_real t272 = ETS_MARSE_R(0.2) * (ETS_MARSE_R(0.2) * t188 + t11 * (ETS_MARSE_R(0.2)
+      * t7));
+  const ets_marse_real t273 = ETS_MARSE_R(0.002) * t188 + (t147 * t179 + t27 * t261 - (t28 * t189 +
+      t48 * t181));
+  const ets_marse_real t274 = (-ETS_MARSE_R(0.15)) * t189;
+  const ets_marse_real t275 = t198 - (-ETS_MARSE_R(0.15)) * t188 - (t161 * t179 + t27 * t274);
+  const ets_marse_real t276 = t273 - (-ETS_MARSE_R(0.06)) * t275 + (t41 * t246 + t40 * t259);
+  const ets_marse_real t277 = ETS_MARSE_R(0.4) * (t222 - (t37 * t6 + t29 * t186 + (t161 * t189 + t48
+      * t274)));
+  const ets_marse_real t278 = ETS_MARSE_R(0.4) * (t222 + (t133 * t203 + t71 * t249 + (t60 * t190 +
+      t49 * t200)));
+  const ets_marse_real t279 = t20 * (ETS_MARSE_R(0.4) * t275 + (t40 * t267 - t41 * t268)) - t21 *
+      (t277 - (t64 * t256 - t63 * t257 - t278));
+  const ets_marse_real t280 = ETS_MARSE_R(0.008) * t188 + (t11 * t271 - t12 * t7) + t272 + t276 +
+      ETS_MARSE_R(0.28) * t279;
+  const ets_marse_real t281 = t6 * t270 - t7 * t280 - (ETS_MARSE_R(0.01) * t10 +
+      ETS_MARSE_R(0.005000000000000001) * t10);
+  const ets_marse_real t282 = t16 * t7 + t26 * t177 - (t156 * t6 + t14 * t271) - ETS_MARSE_R(0.002)
+      * t13;
+  const ets_marse_real t283 = t282 - (t21 * t260 + t20 * t265);
+  const ets_marse_real t284 = -(ETS_MARSE_R(0.5) * (t0 * t281 + t1 * (ETS_MARSE_R(0.01) * t13 -
+      t283)));
   out[7] = t284;
   out[8] = ETS_MARSE_R(0.5) * (t7 * t270 + t6 * t280);
   out[9] = ETS_MARSE_R(0.5) * t283;
@@ -303,91 +361,111 @@ void ets_marse_C0(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[E
   out[11] = ETS_MARSE_R(0.5) * t264;
   out[12] = ETS_MARSE_R(0.5) * t254;
   out[13] = ETS_MARSE_R(0.5) * t240;
-  ets_marse_real t285 = t20 * t14 - qd[3] * t20;
-  ets_marse_real t286 = ETS_MARSE_R(0.0005) * t20;
-  ets_marse_real t287 = (-ETS_MARSE_R(0.15)) * t285 - t37 * t20;
-  ets_marse_real t288 = ETS_MARSE_R(0.002) * t285 + (t29 * t286 - t31 * t20) + (-ETS_MARSE_R(0.06)) * t287;
-  ets_marse_real t289 = t41 * t21;
-  ets_marse_real t290 = t40 * t285 - t41 * t26 + qd[4] * t289;
-  ets_marse_real t291 = ETS_MARSE_R(0.0005) * t20;
-  ets_marse_real t292 = ETS_MARSE_R(0.002) * t289;
-  ets_marse_real t293 = ETS_MARSE_R(0.002) * t290 + (t47 * t289 + t49 * t291 - (t51 * t20 + t46 * t292));
-  ets_marse_real t294 = ETS_MARSE_R(0.15) * t289;
-  ets_marse_real t295 = t60 * t20 + t46 * t294 - ETS_MARSE_R(0.15) * t290;
-  ets_marse_real t296 = qd[3] * t21 - t21 * t14;
-  ets_marse_real t297 = t40 * t21;
-  ets_marse_real t298 = t64 * t297 + t63 * t20;
-  ets_marse_real t299 = t63 * t290 - t64 * t296 - qd[5] * t298;
-  ets_marse_real t300 = ETS_MARSE_R(0.0004) * t289;
-  ets_marse_real t301 = ETS_MARSE_R(0.0004) * t298;
-  ets_marse_real t302 = ETS_MARSE_R(0.0002) * t299 + (t72 * t300 - t70 * t298 - (t74 * t289 - t69 * t301));
-  ets_marse_real t303 = qd[4] * t297 - (t40 * t26 + t41 * t285);
-  ets_marse_real t304 = t64 * t20 - t63 * t297;
-  ets_marse_real t305 = t78 * t304 + t77 * t289;
-  ets_marse_real t306 = ETS_MARSE_R(0.0004) * t305;
-  ets_marse_real t307 = ETS_MARSE_R(0.0004) * t298;
-  ets_marse_real t308 = ETS_MARSE_R(0.0002) * (t77 * t299 - t78 * t303 - qd[6] * t305) + (t85 * t306 - t84 * t298 - (t87 * t305 - t83 * t307));
-  ets_marse_real t309 = t77 * t304 - t78 * t289;
-  ets_marse_real t310 = ETS_MARSE_R(0.0002) * t309;
-  ets_marse_real t311 = t78 * t299 + t77 * t303 + qd[6] * t309;
-  ets_marse_real t312 = t85 * t310 - t91 * t298 - (t87 * t309 - t90 * t307) - ETS_MARSE_R(0.0004) * t311;
-  ets_marse_real t313 = ETS_MARSE_R(0.27) * t297;
-  ets_marse_real t314 = ETS_MARSE_R(0.27) * t303 + (t97 * t20 - t46 * t313);
-  ets_marse_real t315 = ETS_MARSE_R(0.27) * t289;
-  ets_marse_real t316 = t101 * t289 + t49 * t315 - (t97 * t297 + t71 * t313);
-  ets_marse_real t317 = t64 * t314 + t63 * t316;
-  ets_marse_real t318 = ETS_MARSE_R(0.03) * t298;
-  ets_marse_real t319 = t317 + ETS_MARSE_R(0.03) * t311 + (t105 * t309 - t90 * t318);
-  ets_marse_real t320 = t312 - ETS_MARSE_R(0.0075) * t319;
-  ets_marse_real t321 = t302 + (t77 * t308 - t78 * t320);
-  ets_marse_real t322 = t64 * t290 + t63 * t296 - qd[5] * t304;
-  ets_marse_real t323 = ETS_MARSE_R(0.0002) * t304;
-  ets_marse_real t324 = ETS_MARSE_R(0.0004) * t322 + (t111 * t289 + t69 * t323 - (t70 * t304 + t82 * t300));
-  ets_marse_real t325 = t101 * t20 + t46 * t315 - ETS_MARSE_R(0.27) * t290;
-  ets_marse_real t326 = ETS_MARSE_R(0.03) * t289;
-  ets_marse_real t327 = t325 - ETS_MARSE_R(0.03) * t322 + (t115 * t304 + t82 * t326);
-  ets_marse_real t328 = ETS_MARSE_R(0.0004) * t322 + (t91 * t305 + t83 * t310 - (t84 * t309 + t90 * t306));
-  ets_marse_real t329 = t63 * t314 - t64 * t316;
-  ets_marse_real t330 = ETS_MARSE_R(0.03) * t305;
-  ets_marse_real t331 = ETS_MARSE_R(0.03) * t322 - (t78 * t329 + t77 * t325) - (t120 * t309 + t90 * t330);
-  ets_marse_real t332 = t328 + ETS_MARSE_R(0.0075) * t331;
-  ets_marse_real t333 = t324 - ETS_MARSE_R(0.0075) * t327 + t332;
-  ets_marse_real t334 = t77 * t329 - t78 * t325 - (t120 * t305 + t83 * t330 - (t105 * t298 + t85 * t318));
-  ets_marse_real t335 = ETS_MARSE_R(0.25) * t334;
-  ets_marse_real t336 = ETS_MARSE_R(0.25) * t331;
-  ets_marse_real t337 = ETS_MARSE_R(0.25) * t327 - (t78 * t335 + t77 * t336);
-  ets_marse_real t338 = t293 - ETS_MARSE_R(0.06) * t295 + (t63 * t321 + t64 * t333) - ETS_MARSE_R(0.27) * t337;
-  ets_marse_real t339 = ETS_MARSE_R(0.002) * t297;
-  ets_marse_real t340 = ETS_MARSE_R(0.002) * t303 + (t130 * t20 - t46 * t339 - (t71 * t291 - t47 * t297));
-  ets_marse_real t341 = ETS_MARSE_R(0.15) * t297;
-  ets_marse_real t342 = ETS_MARSE_R(0.15) * t303 + (t133 * t20 - t46 * t341);
-  ets_marse_real t343 = ETS_MARSE_R(0.0004) * t303 + (t74 * t304 - t82 * t301 - (t72 * t323 - t111 * t298));
-  ets_marse_real t344 = ETS_MARSE_R(0.03) * t298;
-  ets_marse_real t345 = t317 + ETS_MARSE_R(0.03) * t303 + (t137 * t304 - t82 * t344);
-  ets_marse_real t346 = t343 + ETS_MARSE_R(0.0075) * t345 - (t78 * t308 + t77 * t320);
-  ets_marse_real t347 = ETS_MARSE_R(0.25) * (t329 - (t115 * t289 + t69 * t326 - (t137 * t298 + t72 * t344)));
-  ets_marse_real t348 = t347 + (t77 * t335 - t78 * t336);
-  ets_marse_real t349 = ETS_MARSE_R(0.25) * t345 + ETS_MARSE_R(0.25) * t319;
-  ets_marse_real t350 = t63 * t348 + t64 * t349;
-  ets_marse_real t351 = t340 + ETS_MARSE_R(0.06) * t342 + t346 + ETS_MARSE_R(0.27) * t350;
-  ets_marse_real t352 = t288 + (t40 * t338 - t41 * t351);
-  ets_marse_real t353 = ETS_MARSE_R(0.002) * t21;
-  ets_marse_real t354 = t71 * t292 - t51 * t297 - (t130 * t289 - t49 * t339) - ETS_MARSE_R(0.0005) * t296;
-  ets_marse_real t355 = t354 + (t64 * t321 - t63 * t333);
-  ets_marse_real t356 = ETS_MARSE_R(0.0005) * t296 + (t31 * t21 - t29 * t353) - t355;
-  ets_marse_real t357 = ETS_MARSE_R(0.4) * t342 + t350;
-  ets_marse_real t358 = ETS_MARSE_R(0.4) * t295 + t337;
-  ets_marse_real t359 = ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t287 + (t41 * t357 + t40 * t358));
-  ets_marse_real t360 = ETS_MARSE_R(0.002) * t14 + (t20 * t352 - t21 * t356) - t359;
-  ets_marse_real t361 = t147 * t20 - t27 * t353 - (t48 * t286 - t28 * t21) - ETS_MARSE_R(0.002) * t26;
-  ets_marse_real t362 = (-ETS_MARSE_R(0.15)) * t21;
-  ets_marse_real t363 = (-ETS_MARSE_R(0.15)) * t26 - (t161 * t20 - t27 * t362);
-  ets_marse_real t364 = t361 - (-ETS_MARSE_R(0.06)) * t363 + (t41 * t338 + t40 * t351);
-  ets_marse_real t365 = ETS_MARSE_R(0.4) * (t60 * t289 + t49 * t294 - (t133 * t297 + t71 * t341));
-  ets_marse_real t366 = ETS_MARSE_R(0.4) * (t161 * t21 + t48 * t362) - (t64 * t348 - t63 * t349 - t365);
-  ets_marse_real t367 = ETS_MARSE_R(0.28) * (t20 * (ETS_MARSE_R(0.4) * t363 + (t40 * t357 - t41 * t358)) - t21 * t366);
-  ets_marse_real t368 = t156 - ETS_MARSE_R(0.002) * t26 - ETS_MARSE_R(0.008) * t26 + t364 + t367;
-  ets_marse_real t369 = t21 * t352 + t20 * t356;
+  const ets_marse_real t285 = t20 * t14 - qd[3] * t20;
+  const ets_marse_real t286 = ETS_MARSE_R(0.0005) * t20;
+  const ets_marse_real t287 = (-ETS_MARSE_R(0.15)) * t285 - t37 * t20;
+  const ets_marse_real t288 = ETS_MARSE_R(0.002) * t285 + (t29 * t286 - t31 * t20) +
+      (-ETS_MARSE_R(0.06)) * t287;
+  const ets_marse_real t289 = t41 * t21;
+  const ets_marse_real t290 = t40 * t285 - t41 * t26 + qd[4] * t289;
+  const ets_marse_real t291 = ETS_MARSE_R(0.0005) * t20;
+  const ets_marse_real t292 = ETS_MARSE_R(0.002) * t289;
+  const ets_marse_real t293 = ETS_MARSE_R(0.002) * t290 + (t47 * t289 + t49 * t291 - (t51 * t20 +
+      t46 * t292));
+  const ets_marse_real t294 = ETS_MARSE_R(0.15) * t289;
+  const ets_marse_real t295 = t60 * t20 + t46 * t294 - ETS_MARSE_R(0.15) * t290;
+  const ets_marse_real t296 = qd[3] * t21 - t21 * t14;
+  const ets_marse_real t297 = t40 * t21;
+  const ets_marse_real t298 = t64 * t297 + t63 * t20;
+  const ets_marse_real t299 = t63 * t290 - t64 * t296 - qd[5] * t298;
+  const ets_marse_real t300 = ETS_MARSE_R(0.0004) * t289;
+  const ets_marse_real t301 = ETS_MARSE_R(0.0004) * t298;
+  const ets_marse_real t302 = ETS_MARSE_R(0.0002) * t299 + (t72 * t300 - t70 * t298 - (t74 * t289 -
+      t69 * t301));
+  const ets_marse_real t303 = qd[4] * t297 - (t40 * t26 + t41 * t285);
+  const ets_marse_real t304 = t64 * t20 - t63 * t297;
+  const ets_marse_real t305 = t78 * t304 + t77 * t289;
+  const ets_marse_real t306 = ETS_MARSE_R(0.0004) * t305;
+  const ets_marse_real t307 = ETS_MARSE_R(0.0004) * t298;
+  const ets_marse_real t308 = ETS_MARSE_R(0.0002) * (t77 * t299 - t78 * t303 - qd[6] * t305) + (t85
+      * t306 - t84 * t298 - (t87 * t305 - t83 * t307));
+  const ets_marse_real t309 = t77 * t304 - t78 * t289;
+  const ets_marse_real t310 = ETS_MARSE_R(0.0002) * t309;
+  const ets_marse_real t311 = t78 * t299 + t77 * t303 + qd[6] * t309;
+  const ets_marse_real t312 = t85 * t310 - t91 * t298 - (t87 * t309 - t90 * t307) -
+      ETS_MARSE_R(0.0004) * t311;
+  const ets_marse_real t313 = ETS_MARSE_R(0.27) * t297;
+  const ets_marse_real t314 = ETS_MARSE_R(0.27) * t303 + (t97 * t20 - t46 * t313);
+  const ets_marse_real t315 = ETS_MARSE_R(0.27) * t289;
+  const ets_marse_real t316 = t101 * t289 + t49 * t315 - (t97 * t297 + t71 * t313);
+  const ets_marse_real t317 = t64 * t314 + t63 * t316;
+  const ets_marse_real t318 = ETS_MARSE_R(0.03) * t298;
+  const ets_marse_real t319 = t317 + ETS_MARSE_R(0.03) * t311 + (t105 * t309 - t90 * t318);
+  const ets_marse_real t320 = t312 - ETS_MARSE_R(0.0075) * t319;
+  const ets_marse_real t321 = t302 + (t77 * t308 - t78 * t320);
+  const ets_marse_real t322 = t64 * t290 + t63 * t296 - qd[5] * t304;
+  const ets_marse_real t323 = ETS_MARSE_R(0.0002) * t304;
+  const ets_marse_real t324 = ETS_MARSE_R(0.0004) * t322 + (t111 * t289 + t69 * t323 - (t70 * t304 +
+      t82 * t300));
+  const ets_marse_real t325 = t101 * t20 + t46 * t315 - ETS_MARSE_R(0.27) * t290;
+  const ets_marse_real t326 = ETS_MARSE_R(0.03) * t289;
+  const ets_marse_real t327 = t325 - ETS_MARSE_R(0.03) * t322 + (t115 * t304 + t82 * t326);
+  const ets_marse_real t328 = ETS_MARSE_R(0.0004) * t322 + (t91 * t305 + t83 * t310 - (t84 * t309 +
+      t90 * t306));
+  const ets_marse_real t329 = t63 * t314 - t64 * t316;
+  const ets_marse_real t330 = ETS_MARSE_R(0.03) * t305;
+  const ets_marse_real t331 = ETS_MARSE_R(0.03) * t322 - (t78 * t329 + t77 * t325) - (t120 * t309 +
+      t90 * t330);
+  const ets_marse_real t332 = t328 + ETS_MARSE_R(0.0075) * t331;
+  const ets_marse_real t333 = t324 - ETS_MARSE_R(0.0075) * t327 + t332;
+  const ets_marse_real t334 = t77 * t329 - t78 * t325 - (t120 * t305 + t83 * t330 - (t105 * t298 +
+      t85 * t318));
+  const ets_marse_real t335 = ETS_MARSE_R(0.25) * t334;
+  const ets_marse_real t336 = ETS_MARSE_R(0.25) * t331;
+  const ets_marse_real t337 = ETS_MARSE_R(0.25) * t327 - (t78 * t335 + t77 * t336);
+  const ets_marse_real t338 = t293 - ETS_MARSE_R(0.06) * t295 + (t63 * t321 + t64 * t333) -
+      ETS_MARSE_R(0.27) * t337;
+  const ets_marse_real t339 = ETS_MARSE_R(0.002) * t297;
+  const ets_marse_real t340 = ETS_MARSE_R(0.002) * t303 + (t130 * t20 - t46 * t339 - (t71 * t291 -
+      t47 * t297));
+  const ets_marse_real t341 = ETS_MARSE_R(0.15) * t297;
+  const ets_marse_real t342 = ETS_MARSE_R(0.15) * t303 + (t133 * t20 - t46 * t341);
+  const ets_marse_real t343 = ETS_MARSE_R(0.0004) * t303 + (t74 * t304 - t82 * t301 - (t72 * t323 -
+      t111 * t298));
+  const ets_marse_real t344 = ETS_MARSE_R(0.03) * t298;
+  const ets_marse_real t345 = t317 + ETS_MARSE_R(0.03) * t303 + (t137 * t304 - t82 * t344);
+  const ets_marse_real t346 = t343 + ETS_MARSE_R(0.0075) * t345 - (t78 * t308 + t77 * t320);
+  const ets_marse_real t347 = ETS_MARSE_R(0.25) * (t329 - (t115 * t289 + t69 * t326 - (t137 * t298 +
+      t72 * t344)));
+  const ets_marse_real t348 = t347 + (t77 * t335 - t78 * t336);
+  const ets_marse_real t349 = ETS_MARSE_R(0.25) * t345 + ETS_MARSE_R(0.25) * t319;
+  const ets_marse_real t350 = t63 * t348 + t64 * t349;
+  const ets_marse_real t351 = t340 + ETS_MARSE_R(0.06) * t342 + t346 + ETS_MARSE_R(0.27) * t350;
+  const ets_marse_real t352 = t288 + (t40 * t338 - t41 * t351);
+  const ets_marse_real t353 = ETS_MARSE_R(0.002) * t21;
+  const ets_marse_real t354 = t71 * t292 - t51 * t297 - (t130 * t289 - t49 * t339) -
+      ETS_MARSE_R(0.0005) * t296;
+  const ets_marse_real t355 = t354 + (t64 * t321 - t63 * t333);
+  const ets_marse_real t356 = ETS_MARSE_R(0.0005) * t296 + (t31 * t21 - t29 * t353) - t355;
+  const ets_marse_real t357 = ETS_MARSE_R(0.4) * t342 + t350;
+  const ets_marse_real t358 = ETS_MARSE_R(0.4) * t295 + t337;
+  const ets_marse_real t359 = ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t287 + (t41 * t357 + t40 *
+      t358));
+  const ets_marse_real t360 = ETS_MARSE_R(0.002) * t14 + (t20 * t352 - t21 * t356) - t359;
+  const ets_marse_real t361 = t147 * t20 - t27 * t353 - (t48 * t286 - t28 * t21) -
+      ETS_MARSE_R(0.002) * t26;
+  const ets_marse_real t362 = (-ETS_MARSE_R(0.15)) * t21;
+  const ets_marse_real t363 = (-ETS_MARSE_R(0.15)) * t26 - (t161 * t20 - t27 * t362);
+  const ets_marse_real t364 = t361 - (-ETS_MARSE_R(0.06)) * t363 + (t41 * t338 + t40 * t351);
+  const ets_marse_real t365 = ETS_MARSE_R(0.4) * (t60 * t289 + t49 * t294 - (t133 * t297 + t71 *
+      t341));
+  const ets_marse_real t366 = ETS_MARSE_R(0.4) * (t161 * t21 + t48 * t362) - (t64 * t348 - t63 *
+      t349 - t365);
+  const ets_marse_real t367 = ETS_MARSE_R(0.28) * (t20 * (ETS_MARSE_R(0.4) * t363 + (t40 * t357 -
+      t41 * t358)) - t21 * t366);
+  const ets_marse_real t368 = t156 - ETS_MARSE_R(0.002) * t26 - ETS_MARSE_R(0.008) * t26 + t364 +
+      t367;
+  const ets_marse_real t369 = t21 * t352 + t20 * t356;
   out[14] = -(ETS_MARSE_R(0.5) * (t0 * (t6 * t360 - t7 * t368) + t1 * t369));
   out[15] = ETS_MARSE_R(0.5) * (t7 * t360 + t6 * t368);
   out[16] = -(ETS_MARSE_R(0.5) * t369);
@@ -395,79 +473,95 @@ void ets_marse_C0(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[E
   out[18] = ETS_MARSE_R(0.5) * t355;
   out[19] = ETS_MARSE_R(0.5) * t346;
   out[20] = ETS_MARSE_R(0.5) * t332;
-  ets_marse_real t370 = t28 - ETS_MARSE_R(0.002) * t27 - ETS_MARSE_R(0.002) * t27 - ETS_MARSE_R(0.018) * t27;
-  ets_marse_real t371 = qd[4] * t40 - t40 * t27;
-  ets_marse_real t372 = ETS_MARSE_R(0.002) * t40;
-  ets_marse_real t373 = ETS_MARSE_R(0.15) * t40;
-  ets_marse_real t374 = t46 * t373 - ETS_MARSE_R(0.15) * t371;
-  ets_marse_real t375 = ETS_MARSE_R(0.002) * t371 + (t47 * t40 - t46 * t372) - ETS_MARSE_R(0.06) * t374;
-  ets_marse_real t376 = t64 * t41;
-  ets_marse_real t377 = t63 * t371 + t64 * t48 + qd[5] * t376;
-  ets_marse_real t378 = ETS_MARSE_R(0.0004) * t40;
-  ets_marse_real t379 = ETS_MARSE_R(0.0004) * t376;
-  ets_marse_real t380 = ETS_MARSE_R(0.0002) * t377 + (t70 * t376 + t72 * t378 - (t74 * t40 + t69 * t379));
-  ets_marse_real t381 = t41 * t27 - qd[4] * t41;
-  ets_marse_real t382 = t63 * t41;
-  ets_marse_real t383 = t78 * t382 + t77 * t40;
-  ets_marse_real t384 = ETS_MARSE_R(0.0004) * t383;
-  ets_marse_real t385 = ETS_MARSE_R(0.0004) * t376;
-  ets_marse_real t386 = ETS_MARSE_R(0.0002) * (t77 * t377 - t78 * t381 - qd[6] * t383) + (t84 * t376 + t85 * t384 - (t87 * t383 + t83 * t385));
-  ets_marse_real t387 = t77 * t382 - t78 * t40;
-  ets_marse_real t388 = ETS_MARSE_R(0.0002) * t387;
-  ets_marse_real t389 = t78 * t377 + t77 * t381 + qd[6] * t387;
-  ets_marse_real t390 = t91 * t376 + t85 * t388 - (t87 * t387 + t90 * t385) - ETS_MARSE_R(0.0004) * t389;
-  ets_marse_real t391 = ETS_MARSE_R(0.27) * t41;
-  ets_marse_real t392 = ETS_MARSE_R(0.27) * t381 + t46 * t391;
-  ets_marse_real t393 = ETS_MARSE_R(0.27) * t40;
-  ets_marse_real t394 = t97 * t41 + t71 * t391 + (t101 * t40 + t49 * t393);
-  ets_marse_real t395 = t64 * t392 + t63 * t394;
-  ets_marse_real t396 = ETS_MARSE_R(0.03) * t376;
-  ets_marse_real t397 = t395 + ETS_MARSE_R(0.03) * t389 + (t105 * t387 + t90 * t396);
-  ets_marse_real t398 = t390 - ETS_MARSE_R(0.0075) * t397;
-  ets_marse_real t399 = t380 + (t77 * t386 - t78 * t398);
-  ets_marse_real t400 = t64 * t371 - t63 * t48 - qd[5] * t382;
-  ets_marse_real t401 = ETS_MARSE_R(0.0002) * t382;
-  ets_marse_real t402 = ETS_MARSE_R(0.0004) * t400 + (t111 * t40 + t69 * t401 - (t70 * t382 + t82 * t378));
-  ets_marse_real t403 = t46 * t393 - ETS_MARSE_R(0.27) * t371;
-  ets_marse_real t404 = ETS_MARSE_R(0.03) * t40;
-  ets_marse_real t405 = t403 - ETS_MARSE_R(0.03) * t400 + (t115 * t382 + t82 * t404);
-  ets_marse_real t406 = ETS_MARSE_R(0.0004) * t400 + (t91 * t383 + t83 * t388 - (t84 * t387 + t90 * t384));
-  ets_marse_real t407 = t63 * t392 - t64 * t394;
-  ets_marse_real t408 = ETS_MARSE_R(0.03) * t383;
-  ets_marse_real t409 = ETS_MARSE_R(0.03) * t400 - (t78 * t407 + t77 * t403) - (t120 * t387 + t90 * t408);
-  ets_marse_real t410 = t406 + ETS_MARSE_R(0.0075) * t409;
-  ets_marse_real t411 = t402 - ETS_MARSE_R(0.0075) * t405 + t410;
-  ets_marse_real t412 = t77 * t407 - t78 * t403 - (t120 * t383 + t83 * t408 + (t105 * t376 + t85 * t396));
-  ets_marse_real t413 = ETS_MARSE_R(0.25) * t412;
-  ets_marse_real t414 = ETS_MARSE_R(0.25) * t409;
-  ets_marse_real t415 = ETS_MARSE_R(0.25) * t405 - (t78 * t413 + t77 * t414);
-  ets_marse_real t416 = t375 + (t63 * t399 + t64 * t411) - ETS_MARSE_R(0.27) * t415;
-  ets_marse_real t417 = ETS_MARSE_R(0.002) * t41;
-  ets_marse_real t418 = ETS_MARSE_R(0.15) * t41;
-  ets_marse_real t419 = ETS_MARSE_R(0.15) * t381 + t46 * t418;
-  ets_marse_real t420 = ETS_MARSE_R(0.002) * t381 + (t46 * t417 - t47 * t41) + ETS_MARSE_R(0.06) * t419;
-  ets_marse_real t421 = ETS_MARSE_R(0.0004) * t381 + (t74 * t382 + t82 * t379 - (t111 * t376 + t72 * t401));
-  ets_marse_real t422 = ETS_MARSE_R(0.03) * t376;
-  ets_marse_real t423 = t395 + ETS_MARSE_R(0.03) * t381 + (t137 * t382 + t82 * t422);
-  ets_marse_real t424 = t421 + ETS_MARSE_R(0.0075) * t423 - (t78 * t386 + t77 * t398);
-  ets_marse_real t425 = ETS_MARSE_R(0.25) * (t407 - (t137 * t376 + t72 * t422 + (t115 * t40 + t69 * t404)));
-  ets_marse_real t426 = t425 + (t77 * t413 - t78 * t414);
-  ets_marse_real t427 = ETS_MARSE_R(0.25) * t423 + ETS_MARSE_R(0.25) * t397;
-  ets_marse_real t428 = t63 * t426 + t64 * t427;
-  ets_marse_real t429 = t420 + t424 + ETS_MARSE_R(0.27) * t428;
-  ets_marse_real t430 = t370 + (t40 * t416 - t41 * t429);
-  ets_marse_real t431 = t51 * t41 + t71 * t372 - (t130 * t40 + t49 * t417) + ETS_MARSE_R(0.0005) * t48;
-  ets_marse_real t432 = t431 + (t64 * t399 - t63 * t411);
-  ets_marse_real t433 = ETS_MARSE_R(0.0005) * t48 + t432;
-  ets_marse_real t434 = ETS_MARSE_R(0.4) * t419 + t428;
-  ets_marse_real t435 = ETS_MARSE_R(0.4) * t374 + t415;
-  ets_marse_real t436 = ETS_MARSE_R(0.28) * (t41 * t434 + t40 * t435 - (-ETS_MARSE_R(0.12)) * t27);
-  ets_marse_real t437 = t20 * t430 + t21 * t433 - t436;
-  ets_marse_real t438 = t41 * t416 + t40 * t429;
-  ets_marse_real t439 = t64 * t426 - t63 * t427 - ETS_MARSE_R(0.4) * (t133 * t41 + t71 * t418 + (t60 * t40 + t49 * t373));
-  ets_marse_real t440 = t20 * (t40 * t434 - t41 * t435) + t21 * ((-ETS_MARSE_R(0.12)) * t29 + t439);
-  ets_marse_real t441 = t438 + ETS_MARSE_R(0.28) * t440;
-  ets_marse_real t442 = t21 * t430 - t20 * t433;
+  const ets_marse_real t370 = t28 - ETS_MARSE_R(0.002) * t27 - ETS_MARSE_R(0.002) * t27 -
+      ETS_MARSE_R(0.018) * t27;
+  const ets_marse_real t371 = qd[4] * t40 - t40 * t27;
+  const ets_marse_real t372 = ETS_MARSE_R(0.002) * t40;
+  const ets_marse_real t373 = ETS_MARSE_R(0.15) * t40;
+  const ets_marse_real t374 = t46 * t373 - ETS_MARSE_R(0.15) * t371;
+  const ets_marse_real t375 = ETS_MARSE_R(0.002) * t371 + (t47 * t40 - t46 * t372) -
+      ETS_MARSE_R(0.06) * t374;
+  const ets_marse_real t376 = t64 * t41;
+  const ets_marse_real t377 = t63 * t371 + t64 * t48 + qd[5] * t376;
+  const ets_marse_real t378 = ETS_MARSE_R(0.0004) * t40;
+  const ets_marse_real t379 = ETS_MARSE_R(0.0004) * t376;
+  const ets_marse_real t380 = ETS_MARSE_R(0.0002) * t377 + (t70 * t376 + t72 * t378 - (t74 * t40 +
+      t69 * t379));
+  const ets_marse_real t381 = t41 * t27 - qd[4] * t41;
+  const ets_marse_real t382 = t63 * t41;
+  const ets_marse_real t383 = t78 * t382 + t77 * t40;
+  const ets_marse_real t384 = ETS_MARSE_R(0.0004) * t383;
+  const ets_marse_real t385 = ETS_MARSE_R(0.0004) * t376;
+  const ets_marse_real t386 = ETS_MARSE_R(0.0002) * (t77 * t377 - t78 * t381 - qd[6] * t383) + (t84
+      * t376 + t85 * t384 - (t87 * t383 + t83 * t385));
+  const ets_marse_real t387 = t77 * t382 - t78 * t40;
+  const ets_marse_real t388 = ETS_MARSE_R(0.0002) * t387;
+  const ets_marse_real t389 = t78 * t377 + t77 * t381 + qd[6] * t387;
+  const ets_marse_real t390 = t91 * t376 + t85 * t388 - (t87 * t387 + t90 * t385) -
+      ETS_MARSE_R(0.0004) * t389;
+  const ets_marse_real t391 = ETS_MARSE_R(0.27) * t41;
+  const ets_marse_real t392 = ETS_MARSE_R(0.27) * t381 + t46 * t391;
+  const ets_marse_real t393 = ETS_MARSE_R(0.27) * t40;
+  const ets_marse_real t394 = t97 * t41 + t71 * t391 + (t101 * t40 + t49 * t393);
+  const ets_marse_real t395 = t64 * t392 + t63 * t394;
+  const ets_marse_real t396 = ETS_MARSE_R(0.03) * t376;
+  const ets_marse_real t397 = t395 + ETS_MARSE_R(0.03) * t389 + (t105 * t387 + t90 * t396);
+  const ets_marse_real t398 = t390 - ETS_MARSE_R(0.0075) * t397;
+  const ets_marse_real t399 = t380 + (t77 * t386 - t78 * t398);
+  const ets_marse_real t400 = t64 * t371 - t63 * t48 - qd[5] * t382;
+  const ets_marse_real t401 = ETS_MARSE_R(0.0002) * t382;
+  const ets_marse_real t402 = ETS_MARSE_R(0.0004) * t400 + (t111 * t40 + t69 * t401 - (t70 * t382 +
+      t82 * t378));
+  const ets_marse_real t403 = t46 * t393 - ETS_MARSE_R(0.27) * t371;
+  const ets_marse_real t404 = ETS_MARSE_R(0.03) * t40;
+  const ets_marse_real t405 = t403 - ETS_MARSE_R(0.03) * t400 + (t115 * t382 + t82 * t404);
+  const ets_marse_real t406 = ETS_MARSE_R(0.0004) * t400 + (t91 * t383 + t83 * t388 - (t84 * t387 +
+      t90 * t384));
+  const ets_marse_real t407 = t63 * t392 - t64 * t394;
+  const ets_marse_real t408 = ETS_MARSE_R(0.03) * t383;
+  const ets_marse_real t409 = ETS_MARSE_R(0.03) * t400 - (t78 * t407 + t77 * t403) - (t120 * t387 +
+      t90 * t408);
+  const ets_marse_real t410 = t406 + ETS_MARSE_R(0.0075) * t409;
+  const ets_marse_real t411 = t402 - ETS_MARSE_R(0.0075) * t405 + t410;
+  const ets_marse_real t412 = t77 * t407 - t78 * t403 - (t120 * t383 + t83 * t408 + (t105 * t376 +
+      t85 * t396));
+  const ets_marse_real t413 = ETS_MARSE_R(0.25) * t412;
+  const ets_marse_real t414 = ETS_MARSE_R(0.25) * t409;
+  const ets_marse_real t415 = ETS_MARSE_R(0.25) * t405 - (t78 * t413 + t77 * t414);
+  const ets_marse_real t416 = t375 + (t63 * t399 + t64 * t411) - ETS_MARSE_R(0.27) * t415;
+  const ets_marse_real t417 = ETS_MARSE_R(0.002) * t41;
+  const ets_marse_real t418 = ETS_MARSE_R(0.15) * t41;
+  const ets_marse_real t419 = ETS_MARSE_R(0.15) * t381 + t46 * t418;
+  const ets_marse_real t420 = ETS_MARSE_R(0.002) * t381 + (t46 * t417 - t47 * t41) +
+      ETS_MARSE_R(0.06) * t419;
+  const ets_marse_real t421 = ETS_MARSE_R(0.0004) * t381 + (t74 * t382 + t82 * t379 - (t111 * t376 +
+      t72 * t401));
+  const ets_marse_real t422 = ETS_MARSE_R(0.03) * t376;
+  const ets_marse_real t423 = t395 + ETS_MARSE_R(0.03) * t381 + (t137 * t382 + t82 * t422);
+  const ets_marse_real t424 = t421 + ETS_MARSE_R(0.0075) * t423 - (t78 * t386 + t77 * t398);
+  const ets_marse_real t425 = ETS_MARSE_R(0.25) * (t407 - (t137 * t376 + t72 * t422 + (t115 * t40 +
+      t69 * t404)));
+  const ets_marse_real t426 = t425 + (t77 * t413 - t78 * t414);
+  const ets_marse_real t427 = ETS_MARSE_R(0.25) * t423 + ETS_MARSE_R(0.25) * t397;
+  const ets_marse_real t428 = t63 * t426 + t64 * t427;
+  const ets_marse_real t429 = t420 + t424 + ETS_MARSE_R(0.27) * t428;
+  const ets_marse_real t430 = t370 + (t40 * t416 - t41 * t429);
+  const ets_marse_real t431 = t51 * t41 + t71 * t372 - (t130 * t40 + t49 * t417) +
+      ETS_MARSE_R(0.0005) * t48;
+  const ets_marse_real t432 = t431 + (t64 * t399 - t63 * t411);
+  const ets_marse_real t433 = ETS_MARSE_R(0.0005) * t48 + t432;
+  const ets_marse_real t434 = ETS_MARSE_R(0.4) * t419 + t428;
+  const ets_marse_real t435 = ETS_MARSE_R(0.4) * t374 + t415;
+  const ets_marse_real t436 = ETS_MARSE_R(0.28) * (t41 * t434 + t40 * t435 - (-ETS_MARSE_R(0.12)) *
+      t27);
+  const ets_marse_real t437 = t20 * t430 + t21 * t433 - t436;
+  const ets_marse_real t438 = t41 * t416 + t40 * t429;
+  const ets_marse_real t439 = t64 * t426 - t63 * t427 - ETS_MARSE_R(0.4) * (t133 * t41 + t71 * t418
+      + (t60 * t40 + t49 * t373));
+  const ets_marse_real t440 = t20 * (t40 * t434 - t41 * t435) + t21 * ((-ETS_MARSE_R(0.12)) * t29 +
+      t439);
+  const ets_marse_real t441 = t438 + ETS_MARSE_R(0.28) * t440;
+  const ets_marse_real t442 = t21 * t430 - t20 * t433;
   out[21] = -(ETS_MARSE_R(0.5) * (t0 * (t6 * t437 - t7 * t441) + t1 * t442));
   out[22] = ETS_MARSE_R(0.5) * (t7 * t437 + t6 * t441);
   out[23] = -(ETS_MARSE_R(0.5) * t442);
@@ -475,48 +569,60 @@ void ets_marse_C0(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[E
   out[25] = ETS_MARSE_R(0.5) * t432;
   out[26] = ETS_MARSE_R(0.5) * t424;
   out[27] = ETS_MARSE_R(0.5) * t410;
-  ets_marse_real t443 = t63 * t49 - qd[5] * t63;
-  ets_marse_real t444 = ETS_MARSE_R(0.0004) * t63;
-  ets_marse_real t445 = t78 * t64;
-  ets_marse_real t446 = ETS_MARSE_R(0.0004) * t445;
-  ets_marse_real t447 = ETS_MARSE_R(0.0004) * t63;
-  ets_marse_real t448 = ETS_MARSE_R(0.0002) * (t77 * t443 + t78 * t71 - qd[6] * t445) + (t85 * t446 - t84 * t63 - (t87 * t445 - t83 * t447));
-  ets_marse_real t449 = t77 * t64;
-  ets_marse_real t450 = ETS_MARSE_R(0.0002) * t449;
-  ets_marse_real t451 = t78 * t443 - t77 * t71 + qd[6] * t449;
-  ets_marse_real t452 = t85 * t450 - t91 * t63 - (t87 * t449 - t90 * t447) - ETS_MARSE_R(0.0004) * t451;
-  ets_marse_real t453 = ETS_MARSE_R(0.03) * t63;
-  ets_marse_real t454 = ETS_MARSE_R(0.03) * t451 + (t105 * t449 - t90 * t453);
-  ets_marse_real t455 = t452 - ETS_MARSE_R(0.0075) * t454;
-  ets_marse_real t456 = ETS_MARSE_R(0.0002) * t443 + (t69 * t444 - t70 * t63) + (t77 * t448 - t78 * t455);
-  ets_marse_real t457 = t64 * t49 - qd[5] * t64;
-  ets_marse_real t458 = ETS_MARSE_R(0.0002) * t64;
-  ets_marse_real t459 = t115 * t64 - ETS_MARSE_R(0.03) * t457;
-  ets_marse_real t460 = ETS_MARSE_R(0.0004) * t457 + (t69 * t458 - t70 * t64) - ETS_MARSE_R(0.0075) * t459;
-  ets_marse_real t461 = ETS_MARSE_R(0.0004) * t457 + (t91 * t445 + t83 * t450 - (t84 * t449 + t90 * t446));
-  ets_marse_real t462 = ETS_MARSE_R(0.03) * t445;
-  ets_marse_real t463 = ETS_MARSE_R(0.03) * t457 - (t120 * t449 + t90 * t462);
-  ets_marse_real t464 = t461 + ETS_MARSE_R(0.0075) * t463;
-  ets_marse_real t465 = t460 + t464;
-  ets_marse_real t466 = ETS_MARSE_R(0.25) * t463;
-  ets_marse_real t467 = ETS_MARSE_R(0.25) * (t120 * t445 + t83 * t462 - (t105 * t63 + t85 * t453));
-  ets_marse_real t468 = ETS_MARSE_R(0.25) * t459 - (t77 * t466 - t78 * t467);
-  ets_marse_real t469 = ETS_MARSE_R(0.0005) * t49 + (t63 * t456 + t64 * t465) - ETS_MARSE_R(0.27) * t468;
-  ets_marse_real t470 = t74 * t64 - t82 * t444 - (t72 * t458 - t111 * t63) - ETS_MARSE_R(0.0004) * t71;
-  ets_marse_real t471 = ETS_MARSE_R(0.03) * t63;
-  ets_marse_real t472 = t137 * t64 - t82 * t471 - ETS_MARSE_R(0.03) * t71;
-  ets_marse_real t473 = t470 + ETS_MARSE_R(0.0075) * t472 - (t78 * t448 + t77 * t455);
-  ets_marse_real t474 = ETS_MARSE_R(0.25) * (t137 * t63 + t72 * t471) - (t77 * t467 + t78 * t466);
-  ets_marse_real t475 = ETS_MARSE_R(0.25) * t472 + ETS_MARSE_R(0.25) * t454;
-  ets_marse_real t476 = t63 * t474 + t64 * t475;
-  ets_marse_real t477 = t130 - ETS_MARSE_R(0.0005) * t71 - ETS_MARSE_R(0.002) * t71 + t473 + ETS_MARSE_R(0.27) * t476;
-  ets_marse_real t478 = t40 * t469 - t41 * t477;
-  ets_marse_real t479 = t64 * t456 - t63 * t465;
-  ets_marse_real t480 = t20 * t478 + t21 * t479 - ETS_MARSE_R(0.28) * (t41 * t476 + t40 * t468);
-  ets_marse_real t481 = t41 * t469 + t40 * t477;
-  ets_marse_real t482 = ETS_MARSE_R(0.28) * (t20 * (t40 * t476 - t41 * t468) + t21 * (t64 * t474 - t63 * t475));
-  ets_marse_real t483 = t481 + t482;
-  ets_marse_real t484 = t21 * t478 - t20 * t479;
+  const ets_marse_real t443 = t63 * t49 - qd[5] * t63;
+  const ets_marse_real t444 = ETS_MARSE_R(0.0004) * t63;
+  const ets_marse_real t445 = t78 * t64;
+  const ets_marse_real t446 = ETS_MARSE_R(0.0004) * t445;
+  const ets_marse_real t447 = ETS_MARSE_R(0.0004) * t63;
+  const ets_marse_real t448 = ETS_MARSE_R(0.0002) * (t77 * t443 + t78 * t71 - qd[6] * t445) + (t85 *
+      t446 - t84 * t63 - (t87 * t445 - t83 * t447));
+  const ets_marse_real t449 = t77 * t64;
+  const ets_marse_real t450 = ETS_MARSE_R(0.0002) * t449;
+  const ets_marse_real t451 = t78 * t443 - t77 * t71 + qd[6] * t449;
+  const ets_marse_real t452 = t85 * t450 - t91 * t63 - (t87 * t449 - t90 * t447) -
+      ETS_MARSE_R(0.0004) * t451;
+  const ets_marse_real t453 = ETS_MARSE_R(0.03) * t63;
+  const ets_marse_real t454 = ETS_MARSE_R(0.03) * t451 + (t105 * t449 - t90 * t453);
+  const ets_marse_real t455 = t452 - ETS_MARSE_R(0.0075) * t454;
+  const ets_marse_real t456 = ETS_MARSE_R(0.0002) * t443 + (t69 * t444 - t70 * t63) + (t77 * t448 -
+      t78 * t455);
+  const ets_marse_real t457 = t64 * t49 - qd[5] * t64;
+  const ets_marse_real t458 = ETS_MARSE_R(0.0002) * t64;
+  const ets_marse_real t459 = t115 * t64 - ETS_MARSE_R(0.03) * t457;
+  const ets_marse_real t460 = ETS_MARSE_R(0.0004) * t457 + (t69 * t458 - t70 * t64) -
+      ETS_MARSE_R(0.0075) * t459;
+  const ets_marse_real t461 = ETS_MARSE_R(0.0004) * t457 + (t91 * t445 + t83 * t450 - (t84 * t449 +
+      t90 * t446));
+  const ets_marse_real t462 = ETS_MARSE_R(0.03) * t445;
+  const ets_marse_real t463 = ETS_MARSE_R(0.03) * t457 - (t120 * t449 + t90 * t462);
+  const ets_marse_real t464 = t461 + ETS_MARSE_R(0.0075) * t463;
+  const ets_marse_real t465 = t460 + t464;
+  const ets_marse_real t466 = ETS_MARSE_R(0.25) * t463;
+  const ets_marse_real t467 = ETS_MARSE_R(0.25) * (t120 * t445 + t83 * t462 - (t105 * t63 + t85 *
+      t453));
+  const ets_marse_real t468 = ETS_MARSE_R(0.25) * t459 - (t77 * t466 - t78 * t467);
+  const ets_marse_real t469 = ETS_MARSE_R(0.0005) * t49 + (t63 * t456 + t64 * t465) -
+      ETS_MARSE_R(0.27) * t468;
+  const ets_marse_real t470 = t74 * t64 - t82 * t444 - (t72 * t458 - t111 * t63) -
+      ETS_MARSE_R(0.0004) * t71;
+  const ets_marse_real t471 = ETS_MARSE_R(0.03) * t63;
+  const ets_marse_real t472 = t137 * t64 - t82 * t471 - ETS_MARSE_R(0.03) * t71;
+  const ets_marse_real t473 = t470 + ETS_MARSE_R(0.0075) * t472 - (t78 * t448 + t77 * t455);
+  const ets_marse_real t474 = ETS_MARSE_R(0.25) * (t137 * t63 + t72 * t471) - (t77 * t467 + t78 *
+      t466);
+  const ets_marse_real t475 = ETS_MARSE_R(0.25) * t472 + ETS_MARSE_R(0.25) * t454;
+  const ets_marse_real t476 = t63 * t474 + t64 * t475;
+  const ets_marse_real t477 = t130 - ETS_MARSE_R(0.0005) * t71 - ETS_MARSE_R(0.002) * t71 + t473 +
+      ETS_MARSE_R(0.27) * t476;
+  const ets_marse_real t478 = t40 * t469 - t41 * t477;
+  const ets_marse_real t479 = t64 * t456 - t63 * t465;
+  const ets_marse_real t480 = t20 * t478 + t21 * t479 - ETS_MARSE_R(0.28) * (t41 * t476 + t40 *
+      t468);
+  const ets_marse_real t481 = t41 * t469 + t40 * t477;
+  const ets_marse_real t482 = ETS_MARSE_R(0.28) * (t20 * (t40 * t476 - t41 * t468) + t21 * (t64 *
+      t474 - t63 * t475));
+  const ets_marse_real t483 = t481 + t482;
+  const ets_marse_real t484 = t21 * t478 - t20 * t479;
   out[28] = -(ETS_MARSE_R(0.5) * (t0 * (t6 * t480 - t7 * t483) + t1 * t484));
   out[29] = ETS_MARSE_R(0.5) * (t7 * t480 + t6 * t483);
   out[30] = -(ETS_MARSE_R(0.5) * t484);
@@ -524,35 +630,41 @@ void ets_marse_C0(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[E
   out[32] = ETS_MARSE_R(0.5) * t479;
   out[33] = ETS_MARSE_R(0.5) * t473;
   out[34] = ETS_MARSE_R(0.5) * t464;
-  ets_marse_real t485 = ETS_MARSE_R(0.0004) * t77;
-  ets_marse_real t486 = ETS_MARSE_R(0.0002) * (t77 * t72 - qd[6] * t77) + (t85 * t485 - t87 * t77);
-  ets_marse_real t487 = ETS_MARSE_R(0.0002) * t78;
-  ets_marse_real t488 = t78 * t72 - qd[6] * t78;
-  ets_marse_real t489 = ETS_MARSE_R(0.03) * t488 - t105 * t78;
-  ets_marse_real t490 = t87 * t78 - t85 * t487 - ETS_MARSE_R(0.0004) * t488 - ETS_MARSE_R(0.0075) * t489;
-  ets_marse_real t491 = ETS_MARSE_R(0.0002) * t72 + (t77 * t486 - t78 * t490);
-  ets_marse_real t492 = t111 - ETS_MARSE_R(0.0004) * t82 - ETS_MARSE_R(0.0004) * t82 - ETS_MARSE_R(0.00045) * t82;
-  ets_marse_real t493 = t91 * t77 - t83 * t487 - (t90 * t485 - t84 * t78) - ETS_MARSE_R(0.0004) * t82;
-  ets_marse_real t494 = ETS_MARSE_R(0.03) * t77;
-  ets_marse_real t495 = ETS_MARSE_R(0.03) * t82 + (t90 * t494 - t120 * t78);
-  ets_marse_real t496 = t493 - ETS_MARSE_R(0.0075) * t495;
-  ets_marse_real t497 = t492 + t496;
-  ets_marse_real t498 = ETS_MARSE_R(0.25) * (t120 * t77 + t83 * t494);
-  ets_marse_real t499 = ETS_MARSE_R(0.25) * t495;
-  ets_marse_real t500 = ETS_MARSE_R(0.015) * t82 + (t78 * t498 + t77 * t499);
-  ets_marse_real t501 = t63 * t491 + t64 * t497 - ETS_MARSE_R(0.27) * t500;
-  ets_marse_real t502 = t78 * t499 - t77 * t498 - ETS_MARSE_R(0.015) * t69;
-  ets_marse_real t503 = ETS_MARSE_R(0.25) * t489;
-  ets_marse_real t504 = t63 * t502 + t64 * t503;
-  ets_marse_real t505 = t78 * t486 + t77 * t490;
-  ets_marse_real t506 = ETS_MARSE_R(0.27) * t504 - t505;
-  ets_marse_real t507 = t40 * t501 - t41 * t506;
-  ets_marse_real t508 = t64 * t491 - t63 * t497;
-  ets_marse_real t509 = t20 * t507 + t21 * t508 - ETS_MARSE_R(0.28) * (t41 * t504 + t40 * t500);
-  ets_marse_real t510 = t41 * t501 + t40 * t506;
-  ets_marse_real t511 = ETS_MARSE_R(0.28) * (t20 * (t40 * t504 - t41 * t500) + t21 * (t64 * t502 - t63 * t503));
-  ets_marse_real t512 = t510 + t511;
-  ets_marse_real t513 = t21 * t507 - t20 * t508;
+  const ets_marse_real t485 = ETS_MARSE_R(0.0004) * t77;
+  const ets_marse_real t486 = ETS_MARSE_R(0.0002) * (t77 * t72 - qd[6] * t77) + (t85 * t485 - t87 *
+      t77);
+  const ets_marse_real t487 = ETS_MARSE_R(0.0002) * t78;
+  const ets_marse_real t488 = t78 * t72 - qd[6] * t78;
+  const ets_marse_real t489 = ETS_MARSE_R(0.03) * t488 - t105 * t78;
+  const ets_marse_real t490 = t87 * t78 - t85 * t487 - ETS_MARSE_R(0.0004) * t488 -
+      ETS_MARSE_R(0.0075) * t489;
+  const ets_marse_real t491 = ETS_MARSE_R(0.0002) * t72 + (t77 * t486 - t78 * t490);
+  const ets_marse_real t492 = t111 - ETS_MARSE_R(0.0004) * t82 - ETS_MARSE_R(0.0004) * t82 -
+      ETS_MARSE_R(0.00045) * t82;
+  const ets_marse_real t493 = t91 * t77 - t83 * t487 - (t90 * t485 - t84 * t78) -
+      ETS_MARSE_R(0.0004) * t82;
+  const ets_marse_real t494 = ETS_MARSE_R(0.03) * t77;
+  const ets_marse_real t495 = ETS_MARSE_R(0.03) * t82 + (t90 * t494 - t120 * t78);
+  const ets_marse_real t496 = t493 - ETS_MARSE_R(0.0075) * t495;
+  const ets_marse_real t497 = t492 + t496;
+  const ets_marse_real t498 = ETS_MARSE_R(0.25) * (t120 * t77 + t83 * t494);
+  const ets_marse_real t499 = ETS_MARSE_R(0.25) * t495;
+  const ets_marse_real t500 = ETS_MARSE_R(0.015) * t82 + (t78 * t498 + t77 * t499);
+  const ets_marse_real t501 = t63 * t491 + t64 * t497 - ETS_MARSE_R(0.27) * t500;
+  const ets_marse_real t502 = t78 * t499 - t77 * t498 - ETS_MARSE_R(0.015) * t69;
+  const ets_marse_real t503 = ETS_MARSE_R(0.25) * t489;
+  const ets_marse_real t504 = t63 * t502 + t64 * t503;
+  const ets_marse_real t505 = t78 * t486 + t77 * t490;
+  const ets_marse_real t506 = ETS_MARSE_R(0.27) * t504 - t505;
+  const ets_marse_real t507 = t40 * t501 - t41 * t506;
+  const ets_marse_real t508 = t64 * t491 - t63 * t497;
+  const ets_marse_real t509 = t20 * t507 + t21 * t508 - ETS_MARSE_R(0.28) * (t41 * t504 + t40 *
+      t500);
+  const ets_marse_real t510 = t41 * t501 + t40 * t506;
+  const ets_marse_real t511 = ETS_MARSE_R(0.28) * (t20 * (t40 * t504 - t41 * t500) + t21 * (t64 *
+      t502 - t63 * t503));
+  const ets_marse_real t512 = t510 + t511;
+  const ets_marse_real t513 = t21 * t507 - t20 * t508;
   out[35] = -(ETS_MARSE_R(0.5) * (t0 * (t6 * t509 - t7 * t512) + t1 * t513));
   out[36] = ETS_MARSE_R(0.5) * (t7 * t509 + t6 * t512);
   out[37] = -(ETS_MARSE_R(0.5) * t513);
@@ -560,24 +672,27 @@ void ets_marse_C0(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[E
   out[39] = ETS_MARSE_R(0.5) * t508;
   out[40] = -(ETS_MARSE_R(0.5) * t505);
   out[41] = ETS_MARSE_R(0.5) * t496;
-  ets_marse_real t514 = ETS_MARSE_R(0.0002) * t83;
-  ets_marse_real t515 = t91 - ETS_MARSE_R(0.0004) * t90 - ETS_MARSE_R(0.0004) * t90 - ETS_MARSE_R(0.00045) * t90;
-  ets_marse_real t516 = t77 * t514 + t78 * t515;
-  ets_marse_real t517 = t64 * t516;
-  ets_marse_real t518 = ETS_MARSE_R(0.015) * t85;
-  ets_marse_real t519 = t78 * t518;
-  ets_marse_real t520 = t63 * t516 + ETS_MARSE_R(0.27) * t519;
-  ets_marse_real t521 = ETS_MARSE_R(0.015) * t90;
-  ets_marse_real t522 = t77 * t518;
-  ets_marse_real t523 = t64 * t521 - t63 * t522;
-  ets_marse_real t524 = t77 * t515 - t78 * t514;
-  ets_marse_real t525 = ETS_MARSE_R(0.27) * t523 - t524;
-  ets_marse_real t526 = t40 * t520 + t41 * t525;
-  ets_marse_real t527 = t20 * t517 - t21 * t526;
-  ets_marse_real t528 = t20 * t526 + t21 * t517 + ETS_MARSE_R(0.28) * (t41 * t523 + t40 * t519);
-  ets_marse_real t529 = t40 * t525 - t41 * t520;
-  ets_marse_real t530 = ETS_MARSE_R(0.28) * (t20 * (t40 * t523 - t41 * t519) - t21 * (t64 * t522 + t63 * t521));
-  ets_marse_real t531 = t529 + t530;
+  const ets_marse_real t514 = ETS_MARSE_R(0.0002) * t83;
+  const ets_marse_real t515 = t91 - ETS_MARSE_R(0.0004) * t90 - ETS_MARSE_R(0.0004) * t90 -
+      ETS_MARSE_R(0.00045) * t90;
+  const ets_marse_real t516 = t77 * t514 + t78 * t515;
+  const ets_marse_real t517 = t64 * t516;
+  const ets_marse_real t518 = ETS_MARSE_R(0.015) * t85;
+  const ets_marse_real t519 = t78 * t518;
+  const ets_marse_real t520 = t63 * t516 + ETS_MARSE_R(0.27) * t519;
+  const ets_marse_real t521 = ETS_MARSE_R(0.015) * t90;
+  const ets_marse_real t522 = t77 * t518;
+  const ets_marse_real t523 = t64 * t521 - t63 * t522;
+  const ets_marse_real t524 = t77 * t515 - t78 * t514;
+  const ets_marse_real t525 = ETS_MARSE_R(0.27) * t523 - t524;
+  const ets_marse_real t526 = t40 * t520 + t41 * t525;
+  const ets_marse_real t527 = t20 * t517 - t21 * t526;
+  const ets_marse_real t528 = t20 * t526 + t21 * t517 + ETS_MARSE_R(0.28) * (t41 * t523 + t40 *
+      t519);
+  const ets_marse_real t529 = t40 * t525 - t41 * t520;
+  const ets_marse_real t530 = ETS_MARSE_R(0.28) * (t20 * (t40 * t523 - t41 * t519) - t21 * (t64 *
+      t522 + t63 * t521));
+  const ets_marse_real t531 = t529 + t530;
   out[42] = -(ETS_MARSE_R(0.5) * (t1 * t527 - t0 * (t6 * t528 + t7 * t531)));
   out[43] = ETS_MARSE_R(0.5) * (t6 * t531 - t7 * t528);
   out[44] = -(ETS_MARSE_R(0.5) * t527);

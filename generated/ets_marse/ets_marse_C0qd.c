@@ -3,136 +3,161 @@
  * 433 flops, 12 sin/cos/sqrt, 128 locals. */
 #include "ets_marse.h"
 
-void ets_marse_C0qd(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], ets_marse_real out[7]) {
-  ets_marse_real t0 = ETS_MARSE_SIN(q[1]);
-  ets_marse_real t1 = ETS_MARSE_COS(q[1]);
-  ets_marse_real t2 = t1 * qd[0];
-  ets_marse_real t3 = ETS_MARSE_R(0.01) * t2;
-  ets_marse_real t4 = ETS_MARSE_R(0.01) * qd[1];
-  ets_marse_real t5 = t2 * qd[1];
-  ets_marse_real t6 = (-ETS_MARSE_R(0.05)) * ((-ETS_MARSE_R(0.05)) * t5 + t2 * ((-ETS_MARSE_R(0.05)) * qd[1]));
-  ets_marse_real t7 = ETS_MARSE_COS(q[2]);
-  ets_marse_real t8 = ETS_MARSE_SIN(q[2]);
-  ets_marse_real t9 = t0 * qd[0];
-  ets_marse_real t10 = t8 * t9 + t7 * qd[1];
-  ets_marse_real t11 = t10 * qd[2] - t7 * t5;
-  ets_marse_real t12 = t2 + qd[2];
-  ets_marse_real t13 = ETS_MARSE_R(0.002) * t12;
-  ets_marse_real t14 = ETS_MARSE_R(0.008) * t10;
-  ets_marse_real t15 = ETS_MARSE_R(0.2) * (t12 * (ETS_MARSE_R(0.2) * t10) - ETS_MARSE_R(0.2) * t11);
-  ets_marse_real t16 = ETS_MARSE_COS(q[3]);
-  ets_marse_real t17 = ETS_MARSE_SIN(q[3]);
-  ets_marse_real t18 = t9 * qd[1];
-  ets_marse_real t19 = t8 * qd[1] - t7 * t9;
-  ets_marse_real t20 = t17 * t19 + t16 * t12;
-  ets_marse_real t21 = t16 * t11 + t17 * t18 - t20 * qd[3];
-  ets_marse_real t22 = t10 + qd[3];
-  ets_marse_real t23 = ETS_MARSE_R(0.0005) * t20;
-  ets_marse_real t24 = ETS_MARSE_R(0.002) * t22;
-  ets_marse_real t25 = ETS_MARSE_R(0.28) * t10;
-  ets_marse_real t26 = t12 * t25 - ETS_MARSE_R(0.28) * t11;
-  ets_marse_real t27 = (-ETS_MARSE_R(0.15)) * t22;
-  ets_marse_real t28 = t26 + (-ETS_MARSE_R(0.15)) * t21 - t20 * t27;
-  ets_marse_real t29 = ETS_MARSE_R(0.002) * t21 + (t22 * t23 - t20 * t24) + (-ETS_MARSE_R(0.06)) * t28;
-  ets_marse_real t30 = ETS_MARSE_COS(q[4]);
-  ets_marse_real t31 = ETS_MARSE_SIN(q[4]);
-  ets_marse_real t32 = t8 * t5 - t19 * qd[2];
-  ets_marse_real t33 = t16 * t19 - t17 * t12;
-  ets_marse_real t34 = t30 * t22 - t31 * t33;
-  ets_marse_real t35 = t30 * t21 + t31 * t32 + t34 * qd[4];
-  ets_marse_real t36 = t20 + qd[4];
-  ets_marse_real t37 = ETS_MARSE_R(0.0005) * t36;
-  ets_marse_real t38 = ETS_MARSE_R(0.002) * t34;
-  ets_marse_real t39 = ETS_MARSE_R(0.28) * t19;
-  ets_marse_real t40 = ETS_MARSE_R(0.28) * t32 + t12 * t39;
-  ets_marse_real t41 = t19 * t39 + t10 * t25;
-  ets_marse_real t42 = t16 * t40 + t17 * t41;
-  ets_marse_real t43 = t30 * t26 - t31 * t42;
-  ets_marse_real t44 = ETS_MARSE_R(0.15) * t34;
-  ets_marse_real t45 = t43 - ETS_MARSE_R(0.15) * t35 + t36 * t44;
-  ets_marse_real t46 = ETS_MARSE_R(0.002) * t35 + (t34 * t37 - t36 * t38) - ETS_MARSE_R(0.06) * t45;
-  ets_marse_real t47 = ETS_MARSE_SIN(q[5]);
-  ets_marse_real t48 = ETS_MARSE_COS(q[5]);
-  ets_marse_real t49 = t16 * t18 - t17 * t11 - t33 * qd[3];
-  ets_marse_real t50 = t30 * t33 + t31 * t22;
-  ets_marse_real t51 = t48 * t50 - t47 * t36;
-  ets_marse_real t52 = t47 * t35 - t48 * t49 + t51 * qd[5];
-  ets_marse_real t53 = t34 + qd[5];
-  ets_marse_real t54 = ETS_MARSE_R(0.0004) * t53;
-  ets_marse_real t55 = ETS_MARSE_R(0.0004) * t51;
-  ets_marse_real t56 = ETS_MARSE_COS(q[6]);
-  ets_marse_real t57 = ETS_MARSE_SIN(q[6]);
-  ets_marse_real t58 = t30 * t32 - t31 * t21 - t50 * qd[4];
-  ets_marse_real t59 = t47 * t50 + t48 * t36;
-  ets_marse_real t60 = t57 * t59 + t56 * t53;
-  ets_marse_real t61 = t51 + qd[6];
-  ets_marse_real t62 = ETS_MARSE_R(0.0004) * t60;
-  ets_marse_real t63 = ETS_MARSE_R(0.0004) * t61;
-  ets_marse_real t64 = ETS_MARSE_R(0.0002) * (t56 * t52 - t57 * t58 - t60 * qd[6]) + (t61 * t62 - t60 * t63);
-  ets_marse_real t65 = t56 * t59 - t57 * t53;
-  ets_marse_real t66 = ETS_MARSE_R(0.0002) * t65;
-  ets_marse_real t67 = t57 * t52 + t56 * t58 + t65 * qd[6];
-  ets_marse_real t68 = t30 * t42 + t31 * t26;
-  ets_marse_real t69 = ETS_MARSE_R(0.27) * t50;
-  ets_marse_real t70 = t68 + ETS_MARSE_R(0.27) * t58 + t36 * t69;
-  ets_marse_real t71 = t16 * t41 - t17 * t40;
-  ets_marse_real t72 = ETS_MARSE_R(0.27) * t34;
-  ets_marse_real t73 = t71 + (t50 * t69 + t34 * t72);
-  ets_marse_real t74 = t48 * t70 + t47 * t73;
-  ets_marse_real t75 = ETS_MARSE_R(0.03) * t61;
-  ets_marse_real t76 = t74 + ETS_MARSE_R(0.03) * t67 + t65 * t75;
-  ets_marse_real t77 = t61 * t66 - t65 * t63 - ETS_MARSE_R(0.0004) * t67 - ETS_MARSE_R(0.0075) * t76;
-  ets_marse_real t78 = ETS_MARSE_R(0.0002) * t52 + (t51 * t54 - t53 * t55) + (t56 * t64 - t57 * t77);
-  ets_marse_real t79 = t48 * t35 + t47 * t49 - t59 * qd[5];
-  ets_marse_real t80 = ETS_MARSE_R(0.0002) * t59;
-  ets_marse_real t81 = t43 - ETS_MARSE_R(0.27) * t35 + t36 * t72;
-  ets_marse_real t82 = ETS_MARSE_R(0.03) * t53;
-  ets_marse_real t83 = t81 - ETS_MARSE_R(0.03) * t79 + t59 * t82;
-  ets_marse_real t84 = ETS_MARSE_R(0.0004) * t79 + (t53 * t80 - t59 * t54) - ETS_MARSE_R(0.0075) * t83;
-  ets_marse_real t85 = t47 * t70 - t48 * t73;
-  ets_marse_real t86 = ETS_MARSE_R(0.03) * t60;
-  ets_marse_real t87 = ETS_MARSE_R(0.03) * t79 - (t57 * t85 + t56 * t81) - t65 * t86;
-  ets_marse_real t88 = ETS_MARSE_R(0.0004) * t79 + (t60 * t66 - t65 * t62) + ETS_MARSE_R(0.0075) * t87;
-  ets_marse_real t89 = t84 + t88;
-  ets_marse_real t90 = ETS_MARSE_R(0.25) * (t56 * t85 - t57 * t81 - (t60 * t86 + t61 * t75));
-  ets_marse_real t91 = ETS_MARSE_R(0.25) * t87;
-  ets_marse_real t92 = ETS_MARSE_R(0.25) * t83 - (t57 * t90 + t56 * t91);
-  ets_marse_real t93 = t46 + (t47 * t78 + t48 * t89) - ETS_MARSE_R(0.27) * t92;
-  ets_marse_real t94 = ETS_MARSE_R(0.002) * t50;
-  ets_marse_real t95 = ETS_MARSE_R(0.15) * t50;
-  ets_marse_real t96 = t68 + ETS_MARSE_R(0.15) * t58 + t36 * t95;
-  ets_marse_real t97 = ETS_MARSE_R(0.002) * t58 + (t36 * t94 - t50 * t37) + ETS_MARSE_R(0.06) * t96;
-  ets_marse_real t98 = ETS_MARSE_R(0.03) * t51;
-  ets_marse_real t99 = t74 + ETS_MARSE_R(0.03) * t58 + t59 * t98;
-  ets_marse_real t100 = ETS_MARSE_R(0.0004) * t58 + (t59 * t55 - t51 * t80) + ETS_MARSE_R(0.0075) * t99;
-  ets_marse_real t101 = t100 - (t57 * t64 + t56 * t77);
-  ets_marse_real t102 = ETS_MARSE_R(0.25) * (t85 - (t51 * t98 + t53 * t82)) + (t56 * t90 - t57 * t91);
-  ets_marse_real t103 = ETS_MARSE_R(0.25) * t99 + ETS_MARSE_R(0.25) * t76;
-  ets_marse_real t104 = t47 * t102 + t48 * t103;
-  ets_marse_real t105 = t97 + t101 + ETS_MARSE_R(0.27) * t104;
-  ets_marse_real t106 = t29 + (t30 * t93 - t31 * t105);
-  ets_marse_real t107 = ETS_MARSE_R(0.002) * t33;
-  ets_marse_real t108 = t50 * t38 - t34 * t94 - ETS_MARSE_R(0.0005) * t49 + (t48 * t78 - t47 * t89);
-  ets_marse_real t109 = ETS_MARSE_R(0.0005) * t49 + (t22 * t107 - t33 * t24) - t108;
-  ets_marse_real t110 = ETS_MARSE_R(0.008) * t11 + (t10 * t13 - t12 * t14) - t15 + (t16 * t106 - t17 * t109);
-  ets_marse_real t111 = ETS_MARSE_R(0.4) * t96 + t104;
-  ets_marse_real t112 = ETS_MARSE_R(0.4) * t45 + t92;
-  ets_marse_real t113 = t110 - ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t28 + (t31 * t111 + t30 * t112));
-  ets_marse_real t114 = ETS_MARSE_R(0.008) * t19;
-  ets_marse_real t115 = ETS_MARSE_R(0.2) * (ETS_MARSE_R(0.2) * t32 + t12 * (ETS_MARSE_R(0.2) * t19));
-  ets_marse_real t116 = (-ETS_MARSE_R(0.15)) * t33;
-  ets_marse_real t117 = t42 - (-ETS_MARSE_R(0.15)) * t32 - t20 * t116;
-  ets_marse_real t118 = ETS_MARSE_R(0.002) * t32 + (t20 * t107 - t33 * t23) - (-ETS_MARSE_R(0.06)) * t117;
-  ets_marse_real t119 = t118 + (t31 * t93 + t30 * t105);
-  ets_marse_real t120 = t48 * t102 - t47 * t103 - ETS_MARSE_R(0.4) * (t71 + (t50 * t95 + t34 * t44));
-  ets_marse_real t121 = t16 * (ETS_MARSE_R(0.4) * t117 + (t30 * t111 - t31 * t112)) - t17 * (ETS_MARSE_R(0.4) * (t71 - (t22 * t27 + t33 * t116)) - t120);
-  ets_marse_real t122 = ETS_MARSE_R(0.008) * t32 + (t12 * t114 - t19 * t13) + t115 + t119 + ETS_MARSE_R(0.28) * t121;
-  ets_marse_real t123 = qd[1] * t3 - t2 * t4 - ETS_MARSE_R(0.01) * t5 - t6 + (t7 * t113 - t8 * t122);
-  ets_marse_real t124 = ETS_MARSE_R(0.01) * t9;
-  ets_marse_real t125 = t19 * t14 - t10 * t114 - ETS_MARSE_R(0.002) * t18 - (t17 * t106 + t16 * t109);
-  ets_marse_real t126 = t0 * t123 + t1 * (ETS_MARSE_R(0.01) * t18 + (t9 * t4 - qd[1] * t124) - t125);
+void ets_marse_C0qd(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    ets_marse_real out[7]) {
+  const ets_marse_real t0 = ETS_MARSE_SIN(q[1]);
+  const ets_marse_real t1 = ETS_MARSE_COS(q[1]);
+  const ets_marse_real t2 = t1 * qd[0];
+  const ets_marse_real t3 = ETS_MARSE_R(0.01) * t2;
+  const ets_marse_real t4 = ETS_MARSE_R(0.01) * qd[1];
+  const ets_marse_real t5 = t2 * qd[1];
+  const ets_marse_real t6 = (-ETS_MARSE_R(0.05)) * ((-ETS_MARSE_R(0.05)) * t5 + t2 *
+      ((-ETS_MARSE_R(0.05)) * qd[1]));
+  const ets_marse_real t7 = ETS_MARSE_COS(q[2]);
+  const ets_marse_real t8 = ETS_MARSE_SIN(q[2]);
+  const ets_marse_real t9 = t0 * qd[0];
+  const ets_marse_real t10 = t8 * t9 + t7 * qd[1];
+  const ets_marse_real t11 = t10 * qd[2] - t7 * t5;
+  const ets_marse_real t12 = t2 + qd[2];
+  const ets_marse_real t13 = ETS_MARSE_R(0.002) * t12;
+  const ets_marse_real t14 = ETS_MARSE_R(0.008) * t10;
+  const ets_marse_real t15 = ETS_MARSE_R(0.2) * (t12 * (ETS_MARSE_R(0.2) * t10) - ETS_MARSE_R(0.2) *
+      t11);
+  const ets_marse_real t16 = ETS_MARSE_COS(q[3]);
+  const ets_marse_real t17 = ETS_MARSE_SIN(q[3]);
+  const ets_marse_real t18 = t9 * qd[1];
+  const ets_marse_real t19 = t8 * qd[1] - t7 * t9;
+  const ets_marse_real t20 = t17 * t19 + t16 * t12;
+  const ets_marse_real t21 = t16 * t11 + t17 * t18 - t20 * qd[3];
+  const ets_marse_real t22 = t10 + qd[3];
+  const ets_marse_real t23 = ETS_MARSE_R(0.0005) * t20;
+  const ets_marse_real t24 = ETS_MARSE_R(0.002) * t22;
+  const ets_marse_real t25 = ETS_MARSE_R(0.28) * t10;
+  const ets_marse_real t26 = t12 * t25 - ETS_MARSE_R(0.28) * t11;
+  const ets_marse_real t27 = (-ETS_MARSE_R(0.15)) * t22;
+  const ets_marse_real t28 = t26 + (-ETS_MARSE_R(0.15)) * t21 - t20 * t27;
+  const ets_marse_real t29 = ETS_MARSE_R(0.002) * t21 + (t22 * t23 - t20 * t24) +
+      (-ETS_MARSE_R(0.06)) * t28;
+  const ets_marse_real t30 = ETS_MARSE_COS(q[4]);
+  const ets_marse_real t31 = ETS_MARSE_SIN(q[4]);
+  const ets_marse_real t32 = t8 * t5 - t19 * qd[2];
+  const ets_marse_real t33 = t16 * t19 - t17 * t12;
+  const ets_marse_real t34 = t30 * t22 - t31 * t33;
+  const ets_marse_real t35 = t30 * t21 + t31 * t32 + t34 * qd[4];
+  const ets_marse_real t36 = t20 + qd[4];
+  const ets_marse_real t37 = ETS_MARSE_R(0.0005) * t36;
+  const ets_marse_real t38 = ETS_MARSE_R(0.002) * t34;
+  const ets_marse_real t39 = ETS_MARSE_R(0.28) * t19;
+  const ets_marse_real t40 = ETS_MARSE_R(0.28) * t32 + t12 * t39;
+  const ets_marse_real t41 = t19 * t39 + t10 * t25;
+  const ets_marse_real t42 = t16 * t40 + t17 * t41;
+  const ets_marse_real t43 = t30 * t26 - t31 * t42;
+  const ets_marse_real t44 = ETS_MARSE_R(0.15) * t34;
+  const ets_marse_real t45 = t43 - ETS_MARSE_R(0.15) * t35 + t36 * t44;
+  const ets_marse_real t46 = ETS_MARSE_R(0.002) * t35 + (t34 * t37 - t36 * t38) - ETS_MARSE_R(0.06)
+      * t45;
+  const ets_marse_real t47 = ETS_MARSE_SIN(q[5]);
+  const ets_marse_real t48 = ETS_MARSE_COS(q[5]);
+  const ets_marse_real t49 = t16 * t18 - t17 * t11 - t33 * qd[3];
+  const ets_marse_real t50 = t30 * t33 + t31 * t22;
+  const ets_marse_real t51 = t48 * t50 - t47 * t36;
+  const ets_marse_real t52 = t47 * t35 - t48 * t49 + t51 * qd[5];
+  const ets_marse_real t53 = t34 + qd[5];
+  const ets_marse_real t54 = ETS_MARSE_R(0.0004) * t53;
+  const ets_marse_real t55 = ETS_MARSE_R(0.0004) * t51;
+  const ets_marse_real t56 = ETS_MARSE_COS(q[6]);
+  const ets_marse_real t57 = ETS_MARSE_SIN(q[6]);
+  const ets_marse_real t58 = t30 * t32 - t31 * t21 - t50 * qd[4];
+  const ets_marse_real t59 = t47 * t50 + t48 * t36;
+  const ets_marse_real t60 = t57 * t59 + t56 * t53;
+  const ets_marse_real t61 = t51 + qd[6];
+  const ets_marse_real t62 = ETS_MARSE_R(0.0004) * t60;
+  const ets_marse_real t63 = ETS_MARSE_R(0.0004) * t61;
+  const ets_marse_real t64 = ETS_MARSE_R(0.0002) * (t56 * t52 - t57 * t58 - t60 * qd[6]) + (t61 *
+      t62 - t60 * t63);
+  const ets_marse_real t65 = t56 * t59 - t57 * t53;
+  const ets_marse_real t66 = ETS_MARSE_R(0.0002) * t65;
+  const ets_marse_real t67 = t57 * t52 + t56 * t58 + t65 * qd[6];
+  const ets_marse_real t68 = t30 * t42 + t31 * t26;
+  const ets_marse_real t69 = ETS_MARSE_R(0.27) * t50;
+  const ets_marse_real t70 = t68 + ETS_MARSE_R(0.27) * t58 + t36 * t69;
+  const ets_marse_real t71 = t16 * t41 - t17 * t40;
+  const ets_marse_real t72 = ETS_MARSE_R(0.27) * t34;
+  const ets_marse_real t73 = t71 + (t50 * t69 + t34 * t72);
+  const ets_marse_real t74 = t48 * t70 + t47 * t73;
+  const ets_marse_real t75 = ETS_MARSE_R(0.03) * t61;
+  const ets_marse_real t76 = t74 + ETS_MARSE_R(0.03) * t67 + t65 * t75;
+  const ets_marse_real t77 = t61 * t66 - t65 * t63 - ETS_MARSE_R(0.0004) * t67 - ETS_MARSE_R(0.0075)
+      * t76;
+  const ets_marse_real t78 = ETS_MARSE_R(0.0002) * t52 + (t51 * t54 - t53 * t55) + (t56 * t64 - t57
+      * t77);
+  const ets_marse_real t79 = t48 * t35 + t47 * t49 - t59 * qd[5];
+  const ets_marse_real t80 = ETS_MARSE_R(0.0002) * t59;
+  const ets_marse_real t81 = t43 - ETS_MARSE_R(0.27) * t35 + t36 * t72;
+  const ets_marse_real t82 = ETS_MARSE_R(0.03) * t53;
+  const ets_marse_real t83 = t81 - ETS_MARSE_R(0.03) * t79 + t59 * t82;
+  const ets_marse_real t84 = ETS_MARSE_R(0.0004) * t79 + (t53 * t80 - t59 * t54) -
+      ETS_MARSE_R(0.0075) * t83;
+  const ets_marse_real t85 = t47 * t70 - t48 * t73;
+  const ets_marse_real t86 = ETS_MARSE_R(0.03) * t60;
+  const ets_marse_real t87 = ETS_MARSE_R(0.03) * t79 - (t57 * t85 + t56 * t81) - t65 * t86;
+  const ets_marse_real t88 = ETS_MARSE_R(0.0004) * t79 + (t60 * t66 - t65 * t62) +
+      ETS_MARSE_R(0.0075) * t87;
+  const ets_marse_real t89 = t84 + t88;
+  const ets_marse_real t90 = ETS_MARSE_R(0.25) * (t56 * t85 - t57 * t81 - (t60 * t86 + t61 * t75));
+  const ets_marse_real t91 = ETS_MARSE_R(0.25) * t87;
+  const ets_marse_real t92 = ETS_MARSE_R(0.25) * t83 - (t57 * t90 + t56 * t91);
+  const ets_marse_real t93 = t46 + (t47 * t78 + t48 * t89) - ETS_MARSE_R(0.27) * t92;
+  const ets_marse_real t94 = ETS_MARSE_R(0.002) * t50;
+  const ets_marse_real t95 = ETS_MARSE_R(0.15) * t50;
+  const ets_marse_real t96 = t68 + ETS_MARSE_R(0.15) * t58 + t36 * t95;
+  const ets_marse_real t97 = ETS_MARSE_R(0.002) * t58 + (t36 * t94 - t50 * t37) + ETS_MARSE_R(0.06)
+      * t96;
+  const ets_marse_real t98 = ETS_MARSE_R(0.03) * t51;
+  const ets_marse_real t99 = t74 + ETS_MARSE_R(0.03) * t58 + t59 * t98;
+  const ets_marse_real t100 = ETS_MARSE_R(0.0004) * t58 + (t59 * t55 - t51 * t80) +
+      ETS_MARSE_R(0.0075) * t99;
+  const ets_marse_real t101 = t100 - (t57 * t64 + t56 * t77);
+  const ets_marse_real t102 = ETS_MARSE_R(0.25) * (t85 - (t51 * t98 + t53 * t82)) + (t56 * t90 - t57
+      * t91);
+  const ets_marse_real t103 = ETS_MARSE_R(0.25) * t99 + ETS_MARSE_R(0.25) * t76;
+  const ets_marse_real t104 = t47 * t102 + t48 * t103;
+  const ets_marse_real t105 = t97 + t101 + ETS_MARSE_R(0.27) * t104;
+  const ets_marse_real t106 = t29 + (t30 * t93 - t31 * t105);
+  const ets_marse_real t107 = ETS_MARSE_R(0.002) * t33;
+  const ets_marse_real t108 = t50 * t38 - t34 * t94 - ETS_MARSE_R(0.0005) * t49 + (t48 * t78 - t47 *
+      t89);
+  const ets_marse_real t109 = ETS_MARSE_R(0.0005) * t49 + (t22 * t107 - t33 * t24) - t108;
+  const ets_marse_real t110 = ETS_MARSE_R(0.008) * t11 + (t10 * t13 - t12 * t14) - t15 + (t16 * t106
+      - t17 * t109);
+  const ets_marse_real t111 = ETS_MARSE_R(0.4) * t96 + t104;
+  const ets_marse_real t112 = ETS_MARSE_R(0.4) * t45 + t92;
+  const ets_marse_real t113 = t110 - ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t28 + (t31 * t111 + t30
+      * t112));
+  const ets_marse_real t114 = ETS_MARSE_R(0.008) * t19;
+  const ets_marse_real t115 = ETS_MARSE_R(0.2) * (ETS_MARSE_R(0.2) * t32 + t12 * (ETS_MARSE_R(0.2) *
+      t19));
+  const ets_marse_real t116 = (-ETS_MARSE_R(0.15)) * t33;
+  const ets_marse_real t117 = t42 - (-ETS_MARSE_R(0.15)) * t32 - t20 * t116;
+  const ets_marse_real t118 = ETS_MARSE_R(0.002) * t32 + (t20 * t107 - t33 * t23) -
+      (-ETS_MARSE_R(0.06)) * t117;
+  const ets_marse_real t119 = t118 + (t31 * t93 + t30 * t105);
+  const ets_marse_real t120 = t48 * t102 - t47 * t103 - ETS_MARSE_R(0.4) * (t71 + (t50 * t95 + t34 *
+      t44));
+  const ets_marse_real t121 = t16 * (ETS_MARSE_R(0.4) * t117 + (t30 * t111 - t31 * t112)) - t17 *
+      (ETS_MARSE_R(0.4) * (t71 - (t22 * t27 + t33 * t116)) - t120);
+  const ets_marse_real t122 = ETS_MARSE_R(0.008) * t32 + (t12 * t114 - t19 * t13) + t115 + t119 +
+      ETS_MARSE_R(0.28) * t121;
+  const ets_marse_real t123 = qd[1] * t3 - t2 * t4 - ETS_MARSE_R(0.01) * t5 - t6 + (t7 * t113 - t8 *
+      t122);
+  const ets_marse_real t124 = ETS_MARSE_R(0.01) * t9;
+  const ets_marse_real t125 = t19 * t14 - t10 * t114 - ETS_MARSE_R(0.002) * t18 - (t17 * t106 + t16
+      * t109);
+  const ets_marse_real t126 = t0 * t123 + t1 * (ETS_MARSE_R(0.01) * t18 + (t9 * t4 - qd[1] * t124) -
+      t125);
   out[0] = -t126;
-  ets_marse_real t127 = t9 * t3 - t2 * t124 - (-ETS_MARSE_R(0.05)) * (t2 * ((-ETS_MARSE_R(0.05)) * t9));
+  const ets_marse_real t127 = t9 * t3 - t2 * t124 - (-ETS_MARSE_R(0.05)) * (t2 *
+      ((-ETS_MARSE_R(0.05)) * t9));
   out[1] = t127 + (t8 * t113 + t7 * t122);
   out[2] = t125;
   out[3] = t119;

@@ -32,7 +32,8 @@
 typedef ets_marse_real real;
 
 /* Drive limits of the model file: no gains, and no memory a caller overwrites, raise them. */
-static const real TAU_LIMIT[N] = { ETS_MARSE_R(40.0), ETS_MARSE_R(40.0), ETS_MARSE_R(15.0), ETS_MARSE_R(15.0), ETS_MARSE_R(8.0), ETS_MARSE_R(8.0), ETS_MARSE_R(8.0) };
+static const real TAU_LIMIT[N] = { ETS_MARSE_R(40.0), ETS_MARSE_R(40.0), ETS_MARSE_R(15.0),
+    ETS_MARSE_R(15.0), ETS_MARSE_R(8.0), ETS_MARSE_R(8.0), ETS_MARSE_R(8.0) };
 
 #ifdef SMC_USE_FLOAT
 #define REAL_MAX R(3.40282347e38)
@@ -138,7 +139,8 @@ static int gains_valid(const ets_marse_gains *g) {
   ok = is_finite(g->td) && g->td > R(0.0) && is_finite(g->lowpass_hz) && g->lowpass_hz > R(0.0) &&
        g->lowpass_hz * g->td < R(0.5) && is_finite(g->lowpass_zeta) && g->lowpass_zeta > R(0.0) &&
        g->max_missed >= 0 &&
-       (g->estimator == ETS_MARSE_ESTIMATOR_BACKWARD || g->estimator == ETS_MARSE_ESTIMATOR_LOWPASS) &&
+       (g->estimator == ETS_MARSE_ESTIMATOR_BACKWARD || g->estimator == ETS_MARSE_ESTIMATOR_LOWPASS)
+           &&
        (g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC);
   for (i = 0; i < N; ++i) {
     ok &= is_finite(g->phi[i]) && g->phi[i] > R(0.0);
@@ -151,10 +153,14 @@ static int gains_valid(const ets_marse_gains *g) {
 }
 
 void ets_marse_default_gains(ets_marse_gains *g) {
-  static const real phi[N] = { ETS_MARSE_R(15.7), ETS_MARSE_R(15.7), ETS_MARSE_R(15.7), ETS_MARSE_R(15.7), ETS_MARSE_R(15.7), ETS_MARSE_R(15.7), ETS_MARSE_R(15.7) };
-  static const real lambda[N] = { ETS_MARSE_R(42.2), ETS_MARSE_R(42.2), ETS_MARSE_R(42.2), ETS_MARSE_R(42.2), ETS_MARSE_R(42.2), ETS_MARSE_R(42.2), ETS_MARSE_R(42.2) };
-  static const real k[N] = { ETS_MARSE_R(15.0), ETS_MARSE_R(15.0), ETS_MARSE_R(15.0), ETS_MARSE_R(15.0), ETS_MARSE_R(15.0), ETS_MARSE_R(15.0), ETS_MARSE_R(15.0) };
-  static const real beta[N] = { ETS_MARSE_R(1.5), ETS_MARSE_R(1.5), ETS_MARSE_R(1.5), ETS_MARSE_R(1.5), ETS_MARSE_R(1.5), ETS_MARSE_R(1.5), ETS_MARSE_R(1.5) };
+  static const real phi[N] = { ETS_MARSE_R(15.7), ETS_MARSE_R(15.7), ETS_MARSE_R(15.7),
+      ETS_MARSE_R(15.7), ETS_MARSE_R(15.7), ETS_MARSE_R(15.7), ETS_MARSE_R(15.7) };
+  static const real lambda[N] = { ETS_MARSE_R(42.2), ETS_MARSE_R(42.2), ETS_MARSE_R(42.2),
+      ETS_MARSE_R(42.2), ETS_MARSE_R(42.2), ETS_MARSE_R(42.2), ETS_MARSE_R(42.2) };
+  static const real k[N] = { ETS_MARSE_R(15.0), ETS_MARSE_R(15.0), ETS_MARSE_R(15.0),
+      ETS_MARSE_R(15.0), ETS_MARSE_R(15.0), ETS_MARSE_R(15.0), ETS_MARSE_R(15.0) };
+  static const real beta[N] = { ETS_MARSE_R(1.5), ETS_MARSE_R(1.5), ETS_MARSE_R(1.5),
+      ETS_MARSE_R(1.5), ETS_MARSE_R(1.5), ETS_MARSE_R(1.5), ETS_MARSE_R(1.5) };
   int i;
   if (!g) return;
   for (i = 0; i < N; ++i) {
@@ -213,7 +219,8 @@ static int start_at_rest(ets_marse_state *s, const real q0[N]) {
   ets_marse_M0(q0, M);
   ets_marse_G0(q0, G);
   clamp_torque(s->gains.tau_max, G, tau, &saturated);
-  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) return ETS_MARSE_ERR_NUMERIC;
+  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) return
+      ETS_MARSE_ERR_NUMERIC;
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q0[i];
     s->vraw_prev[i] = R(0.0);
@@ -371,13 +378,20 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   }
 
   /* tau = M0 U, unrolled by the generator (N is known): no loop overhead on the hot path. */
-  t[0] = M[0] * u[0] + M[7] * u[1] + M[14] * u[2] + M[21] * u[3] + M[28] * u[4] + M[35] * u[5] + M[42] * u[6];
-  t[1] = M[1] * u[0] + M[8] * u[1] + M[15] * u[2] + M[22] * u[3] + M[29] * u[4] + M[36] * u[5] + M[43] * u[6];
-  t[2] = M[2] * u[0] + M[9] * u[1] + M[16] * u[2] + M[23] * u[3] + M[30] * u[4] + M[37] * u[5] + M[44] * u[6];
-  t[3] = M[3] * u[0] + M[10] * u[1] + M[17] * u[2] + M[24] * u[3] + M[31] * u[4] + M[38] * u[5] + M[45] * u[6];
-  t[4] = M[4] * u[0] + M[11] * u[1] + M[18] * u[2] + M[25] * u[3] + M[32] * u[4] + M[39] * u[5] + M[46] * u[6];
-  t[5] = M[5] * u[0] + M[12] * u[1] + M[19] * u[2] + M[26] * u[3] + M[33] * u[4] + M[40] * u[5] + M[47] * u[6];
-  t[6] = M[6] * u[0] + M[13] * u[1] + M[20] * u[2] + M[27] * u[3] + M[34] * u[4] + M[41] * u[5] + M[48] * u[6];
+  t[0] = M[0] * u[0] + M[7] * u[1] + M[14] * u[2] + M[21] * u[3] + M[28] * u[4] + M[35] * u[5] +
+      M[42] * u[6];
+  t[1] = M[1] * u[0] + M[8] * u[1] + M[15] * u[2] + M[22] * u[3] + M[29] * u[4] + M[36] * u[5] +
+      M[43] * u[6];
+  t[2] = M[2] * u[0] + M[9] * u[1] + M[16] * u[2] + M[23] * u[3] + M[30] * u[4] + M[37] * u[5] +
+      M[44] * u[6];
+  t[3] = M[3] * u[0] + M[10] * u[1] + M[17] * u[2] + M[24] * u[3] + M[31] * u[4] + M[38] * u[5] +
+      M[45] * u[6];
+  t[4] = M[4] * u[0] + M[11] * u[1] + M[18] * u[2] + M[25] * u[3] + M[32] * u[4] + M[39] * u[5] +
+      M[46] * u[6];
+  t[5] = M[5] * u[0] + M[12] * u[1] + M[19] * u[2] + M[26] * u[3] + M[33] * u[4] + M[40] * u[5] +
+      M[47] * u[6];
+  t[6] = M[6] * u[0] + M[13] * u[1] + M[20] * u[2] + M[27] * u[3] + M[34] * u[4] + M[41] * u[5] +
+      M[48] * u[6];
 
   clamp_torque(g->tau_max, t, ts, &saturated);
   if (!all_finite(ts, N) || (saturated && !solve_spd(M, ts, u)) || !all_finite(u, N) ||

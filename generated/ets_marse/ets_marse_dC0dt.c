@@ -3,602 +3,787 @@
  * 6118 flops, 12 sin/cos/sqrt, 1109 locals. */
 #include "ets_marse.h"
 
-void ets_marse_dC0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[49]) {
-  ets_marse_real t0 = ETS_MARSE_COS(q[1]);
-  ets_marse_real t1 = ETS_MARSE_R(0.01) * t0;
-  ets_marse_real t2 = ETS_MARSE_R(0.01) * qd[1];
-  ets_marse_real t3 = qd[1] * t0;
-  ets_marse_real t4 = (-ETS_MARSE_R(0.05)) * qd[1];
-  ets_marse_real t5 = qd[1] * t1 - t2 * t0 - ETS_MARSE_R(0.01) * t3 - (-ETS_MARSE_R(0.05)) * ((-ETS_MARSE_R(0.05)) * t3 + t4 * t0);
-  ets_marse_real t6 = ETS_MARSE_COS(q[2]);
-  ets_marse_real t7 = ETS_MARSE_SIN(q[2]);
-  ets_marse_real t8 = ETS_MARSE_SIN(q[1]);
-  ets_marse_real t9 = t7 * t8;
-  ets_marse_real t10 = qd[2] * t9 - t6 * t3;
-  ets_marse_real t11 = t0 * qd[0];
-  ets_marse_real t12 = t11 + qd[2];
-  ets_marse_real t13 = ETS_MARSE_R(0.002) * t12;
-  ets_marse_real t14 = t8 * qd[0];
-  ets_marse_real t15 = t7 * t14 + t6 * qd[1];
-  ets_marse_real t16 = ETS_MARSE_R(0.002) * t0;
-  ets_marse_real t17 = ETS_MARSE_R(0.008) * t15;
-  ets_marse_real t18 = ETS_MARSE_R(0.008) * t9;
-  ets_marse_real t19 = ETS_MARSE_R(0.008) * t10 + (t13 * t9 + t15 * t16 - (t17 * t0 + t12 * t18));
-  ets_marse_real t20 = ETS_MARSE_R(0.2) * t15;
-  ets_marse_real t21 = ETS_MARSE_R(0.2) * t9;
-  ets_marse_real t22 = ETS_MARSE_COS(q[3]);
-  ets_marse_real t23 = ETS_MARSE_SIN(q[3]);
-  ets_marse_real t24 = qd[1] * t8;
-  ets_marse_real t25 = t6 * t8;
-  ets_marse_real t26 = t22 * t0 - t23 * t25;
-  ets_marse_real t27 = t22 * t10 + t23 * t24 - qd[3] * t26;
-  ets_marse_real t28 = t7 * qd[1] - t6 * t14;
-  ets_marse_real t29 = t23 * t28 + t22 * t12;
-  ets_marse_real t30 = ETS_MARSE_R(0.0005) * t29;
-  ets_marse_real t31 = t15 + qd[3];
-  ets_marse_real t32 = ETS_MARSE_R(0.0005) * t26;
-  ets_marse_real t33 = ETS_MARSE_R(0.002) * t31;
-  ets_marse_real t34 = ETS_MARSE_R(0.002) * t9;
-  ets_marse_real t35 = ETS_MARSE_R(0.002) * t27 + (t30 * t9 + t31 * t32 - (t33 * t26 + t29 * t34));
-  ets_marse_real t36 = ETS_MARSE_R(0.28) * t15;
-  ets_marse_real t37 = ETS_MARSE_R(0.28) * t9;
-  ets_marse_real t38 = t36 * t0 + t12 * t37 - ETS_MARSE_R(0.28) * t10;
-  ets_marse_real t39 = (-ETS_MARSE_R(0.15)) * t31;
-  ets_marse_real t40 = (-ETS_MARSE_R(0.15)) * t9;
-  ets_marse_real t41 = t38 + (-ETS_MARSE_R(0.15)) * t27 - (t39 * t26 + t29 * t40);
-  ets_marse_real t42 = ETS_MARSE_COS(q[4]);
-  ets_marse_real t43 = ETS_MARSE_SIN(q[4]);
-  ets_marse_real t44 = t7 * t3 + qd[2] * t25;
-  ets_marse_real t45 = t22 * t25 + t23 * t0;
-  ets_marse_real t46 = t42 * t9 + t43 * t45;
-  ets_marse_real t47 = t42 * t27 + t43 * t44 + qd[4] * t46;
-  ets_marse_real t48 = t29 + qd[4];
-  ets_marse_real t49 = ETS_MARSE_R(0.0005) * t48;
-  ets_marse_real t50 = t22 * t28 - t23 * t12;
-  ets_marse_real t51 = t42 * t31 - t43 * t50;
-  ets_marse_real t52 = ETS_MARSE_R(0.0005) * t26;
-  ets_marse_real t53 = ETS_MARSE_R(0.002) * t51;
-  ets_marse_real t54 = ETS_MARSE_R(0.002) * t46;
-  ets_marse_real t55 = ETS_MARSE_R(0.002) * t47 + (t49 * t46 + t51 * t52 - (t53 * t26 + t48 * t54));
-  ets_marse_real t56 = ETS_MARSE_R(0.28) * t28;
-  ets_marse_real t57 = ETS_MARSE_R(0.28) * t25;
-  ets_marse_real t58 = ETS_MARSE_R(0.28) * t44 + (t56 * t0 - t12 * t57);
-  ets_marse_real t59 = t36 * t9 + t15 * t37 - (t56 * t25 + t28 * t57);
-  ets_marse_real t60 = t22 * t58 + t23 * t59;
-  ets_marse_real t61 = t42 * t38 - t43 * t60;
-  ets_marse_real t62 = ETS_MARSE_R(0.15) * t51;
-  ets_marse_real t63 = ETS_MARSE_R(0.15) * t46;
-  ets_marse_real t64 = t61 - ETS_MARSE_R(0.15) * t47 + (t62 * t26 + t48 * t63);
-  ets_marse_real t65 = ETS_MARSE_SIN(q[5]);
-  ets_marse_real t66 = ETS_MARSE_COS(q[5]);
-  ets_marse_real t67 = t22 * t24 - t23 * t10 + qd[3] * t45;
-  ets_marse_real t68 = t43 * t9 - t42 * t45;
-  ets_marse_real t69 = t66 * t68 - t65 * t26;
-  ets_marse_real t70 = t65 * t47 - t66 * t67 + qd[5] * t69;
-  ets_marse_real t71 = t51 + qd[5];
-  ets_marse_real t72 = ETS_MARSE_R(0.0004) * t71;
-  ets_marse_real t73 = t42 * t50 + t43 * t31;
-  ets_marse_real t74 = t66 * t73 - t65 * t48;
-  ets_marse_real t75 = ETS_MARSE_R(0.0004) * t46;
-  ets_marse_real t76 = ETS_MARSE_R(0.0004) * t74;
-  ets_marse_real t77 = ETS_MARSE_R(0.0004) * t69;
-  ets_marse_real t78 = ETS_MARSE_R(0.0002) * t70 + (t72 * t69 + t74 * t75 - (t76 * t46 + t71 * t77));
-  ets_marse_real t79 = ETS_MARSE_COS(q[6]);
-  ets_marse_real t80 = ETS_MARSE_SIN(q[6]);
-  ets_marse_real t81 = t42 * t44 - t43 * t27 - qd[4] * t68;
-  ets_marse_real t82 = t65 * t68 + t66 * t26;
-  ets_marse_real t83 = t80 * t82 + t79 * t46;
-  ets_marse_real t84 = t65 * t73 + t66 * t48;
-  ets_marse_real t85 = t80 * t84 + t79 * t71;
-  ets_marse_real t86 = ETS_MARSE_R(0.0004) * t85;
-  ets_marse_real t87 = t74 + qd[6];
-  ets_marse_real t88 = ETS_MARSE_R(0.0004) * t83;
-  ets_marse_real t89 = ETS_MARSE_R(0.0004) * t87;
-  ets_marse_real t90 = ETS_MARSE_R(0.0004) * t69;
-  ets_marse_real t91 = ETS_MARSE_R(0.0002) * (t79 * t70 - t80 * t81 - qd[6] * t83) + (t86 * t69 + t87 * t88 - (t89 * t83 + t85 * t90));
-  ets_marse_real t92 = t79 * t84 - t80 * t71;
-  ets_marse_real t93 = ETS_MARSE_R(0.0002) * t92;
-  ets_marse_real t94 = t79 * t82 - t80 * t46;
-  ets_marse_real t95 = ETS_MARSE_R(0.0002) * t94;
-  ets_marse_real t96 = t80 * t70 + t79 * t81 + qd[6] * t94;
-  ets_marse_real t97 = t93 * t69 + t87 * t95 - (t89 * t94 + t92 * t90) - ETS_MARSE_R(0.0004) * t96;
-  ets_marse_real t98 = t42 * t60 + t43 * t38;
-  ets_marse_real t99 = ETS_MARSE_R(0.27) * t73;
-  ets_marse_real t100 = ETS_MARSE_R(0.27) * t68;
-  ets_marse_real t101 = t98 + ETS_MARSE_R(0.27) * t81 + (t99 * t26 + t48 * t100);
-  ets_marse_real t102 = t22 * t59 - t23 * t58;
-  ets_marse_real t103 = ETS_MARSE_R(0.27) * t51;
-  ets_marse_real t104 = ETS_MARSE_R(0.27) * t46;
-  ets_marse_real t105 = t102 + (t99 * t68 + t73 * t100 + (t103 * t46 + t51 * t104));
-  ets_marse_real t106 = t66 * t101 + t65 * t105;
-  ets_marse_real t107 = ETS_MARSE_R(0.03) * t87;
-  ets_marse_real t108 = ETS_MARSE_R(0.03) * t69;
-  ets_marse_real t109 = t106 + ETS_MARSE_R(0.03) * t96 + (t107 * t94 + t92 * t108);
-  ets_marse_real t110 = t97 - ETS_MARSE_R(0.0075) * t109;
-  ets_marse_real t111 = t78 + (t79 * t91 - t80 * t110);
-  ets_marse_real t112 = t66 * t47 + t65 * t67 - qd[5] * t82;
-  ets_marse_real t113 = ETS_MARSE_R(0.0002) * t84;
-  ets_marse_real t114 = ETS_MARSE_R(0.0002) * t82;
-  ets_marse_real t115 = ETS_MARSE_R(0.0004) * t112 + (t113 * t46 + t71 * t114 - (t72 * t82 + t84 * t75));
-  ets_marse_real t116 = t61 - ETS_MARSE_R(0.27) * t47 + (t103 * t26 + t48 * t104);
-  ets_marse_real t117 = ETS_MARSE_R(0.03) * t71;
-  ets_marse_real t118 = ETS_MARSE_R(0.03) * t46;
-  ets_marse_real t119 = t116 - ETS_MARSE_R(0.03) * t112 + (t117 * t82 + t84 * t118);
-  ets_marse_real t120 = ETS_MARSE_R(0.0004) * t112 + (t93 * t83 + t85 * t95 - (t86 * t94 + t92 * t88));
-  ets_marse_real t121 = t65 * t101 - t66 * t105;
-  ets_marse_real t122 = ETS_MARSE_R(0.03) * t85;
-  ets_marse_real t123 = ETS_MARSE_R(0.03) * t83;
-  ets_marse_real t124 = ETS_MARSE_R(0.03) * t112 - (t80 * t121 + t79 * t116) - (t122 * t94 + t92 * t123);
-  ets_marse_real t125 = t115 - ETS_MARSE_R(0.0075) * t119 + (t120 + ETS_MARSE_R(0.0075) * t124);
-  ets_marse_real t126 = t79 * t121 - t80 * t116 - (t122 * t83 + t85 * t123 + (t107 * t69 + t87 * t108));
-  ets_marse_real t127 = ETS_MARSE_R(0.25) * t126;
-  ets_marse_real t128 = ETS_MARSE_R(0.25) * t124;
-  ets_marse_real t129 = ETS_MARSE_R(0.25) * t119 - (t80 * t127 + t79 * t128);
-  ets_marse_real t130 = t55 - ETS_MARSE_R(0.06) * t64 + (t65 * t111 + t66 * t125) - ETS_MARSE_R(0.27) * t129;
-  ets_marse_real t131 = ETS_MARSE_R(0.002) * t73;
-  ets_marse_real t132 = ETS_MARSE_R(0.002) * t68;
-  ets_marse_real t133 = ETS_MARSE_R(0.002) * t81 + (t131 * t26 + t48 * t132 - (t49 * t68 + t73 * t52));
-  ets_marse_real t134 = ETS_MARSE_R(0.15) * t73;
-  ets_marse_real t135 = ETS_MARSE_R(0.15) * t68;
-  ets_marse_real t136 = t98 + ETS_MARSE_R(0.15) * t81 + (t134 * t26 + t48 * t135);
-  ets_marse_real t137 = ETS_MARSE_R(0.0004) * t81 + (t76 * t82 + t84 * t77 - (t113 * t69 + t74 * t114));
-  ets_marse_real t138 = ETS_MARSE_R(0.03) * t74;
-  ets_marse_real t139 = ETS_MARSE_R(0.03) * t69;
-  ets_marse_real t140 = t106 + ETS_MARSE_R(0.03) * t81 + (t138 * t82 + t84 * t139);
-  ets_marse_real t141 = t133 + ETS_MARSE_R(0.06) * t136 + (t137 + ETS_MARSE_R(0.0075) * t140 - (t80 * t91 + t79 * t110));
-  ets_marse_real t142 = ETS_MARSE_R(0.25) * (t121 - (t138 * t69 + t74 * t139 + (t117 * t46 + t71 * t118)));
-  ets_marse_real t143 = t142 + (t79 * t127 - t80 * t128);
-  ets_marse_real t144 = ETS_MARSE_R(0.25) * t140 + ETS_MARSE_R(0.25) * t109;
-  ets_marse_real t145 = t65 * t143 + t66 * t144;
-  ets_marse_real t146 = t141 + ETS_MARSE_R(0.27) * t145;
-  ets_marse_real t147 = t35 + (-ETS_MARSE_R(0.06)) * t41 + (t42 * t130 - t43 * t146);
-  ets_marse_real t148 = ETS_MARSE_R(0.002) * t50;
-  ets_marse_real t149 = ETS_MARSE_R(0.002) * t45;
-  ets_marse_real t150 = ETS_MARSE_R(0.0005) * t67 + (t148 * t9 - t31 * t149 - (t50 * t34 - t33 * t45));
-  ets_marse_real t151 = t53 * t68 + t73 * t54 - (t131 * t46 + t51 * t132) - ETS_MARSE_R(0.0005) * t67;
-  ets_marse_real t152 = t150 - (t151 + (t66 * t111 - t65 * t125));
-  ets_marse_real t153 = t19 - ETS_MARSE_R(0.2) * (t20 * t0 + t12 * t21 - ETS_MARSE_R(0.2) * t10) + (t22 * t147 - t23 * t152);
-  ets_marse_real t154 = ETS_MARSE_R(0.4) * t136 + t145;
-  ets_marse_real t155 = ETS_MARSE_R(0.4) * t64 + t129;
-  ets_marse_real t156 = t153 - ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t41 + (t43 * t154 + t42 * t155));
-  ets_marse_real t157 = ETS_MARSE_R(0.008) * t28;
-  ets_marse_real t158 = ETS_MARSE_R(0.008) * t25;
-  ets_marse_real t159 = ETS_MARSE_R(0.008) * t44 + (t157 * t0 - t12 * t158 - (t28 * t16 - t13 * t25));
-  ets_marse_real t160 = ETS_MARSE_R(0.2) * t28;
-  ets_marse_real t161 = ETS_MARSE_R(0.2) * t25;
-  ets_marse_real t162 = t159 + ETS_MARSE_R(0.2) * (ETS_MARSE_R(0.2) * t44 + (t160 * t0 - t12 * t161));
-  ets_marse_real t163 = ETS_MARSE_R(0.002) * t44 + (t148 * t26 - t29 * t149 - (t50 * t32 - t30 * t45));
-  ets_marse_real t164 = (-ETS_MARSE_R(0.15)) * t50;
-  ets_marse_real t165 = (-ETS_MARSE_R(0.15)) * t45;
-  ets_marse_real t166 = t60 - (-ETS_MARSE_R(0.15)) * t44 - (t164 * t26 - t29 * t165);
-  ets_marse_real t167 = ETS_MARSE_R(0.4) * t166 + (t42 * t154 - t43 * t155);
-  ets_marse_real t168 = ETS_MARSE_R(0.4) * (t102 - (t39 * t9 + t31 * t40 - (t164 * t45 + t50 * t165)));
-  ets_marse_real t169 = ETS_MARSE_R(0.4) * (t102 + (t134 * t68 + t73 * t135 + (t62 * t46 + t51 * t63)));
-  ets_marse_real t170 = t168 - (t66 * t143 - t65 * t144 - t169);
-  ets_marse_real t171 = t162 + (t163 - (-ETS_MARSE_R(0.06)) * t166 + (t43 * t130 + t42 * t146)) + ETS_MARSE_R(0.28) * (t22 * t167 - t23 * t170);
-  ets_marse_real t172 = t0 * qd[1];
-  ets_marse_real t173 = t8 * qd[1];
-  ets_marse_real t174 = ETS_MARSE_R(0.01) * t173;
-  ets_marse_real t175 = ETS_MARSE_R(0.01) * qdd[1];
-  ets_marse_real t176 = t0 * qdd[1] - qd[1] * t173;
-  ets_marse_real t177 = t1 * qdd[1] - qd[1] * t174 - (t0 * t175 - t2 * t173) - ETS_MARSE_R(0.01) * t176;
-  ets_marse_real t178 = (-ETS_MARSE_R(0.05)) * t176 + (t0 * ((-ETS_MARSE_R(0.05)) * qdd[1]) - t4 * t173);
-  ets_marse_real t179 = t6 * qd[2];
-  ets_marse_real t180 = t8 * t179 + t7 * t172;
-  ets_marse_real t181 = t7 * qd[2];
-  ets_marse_real t182 = t9 * qdd[2] + qd[2] * t180 - (t6 * t176 - t3 * t181);
-  ets_marse_real t183 = t0 * qdd[0] - qd[0] * t173;
-  ets_marse_real t184 = t183 + qdd[2];
-  ets_marse_real t185 = ETS_MARSE_R(0.002) * t184;
-  ets_marse_real t186 = qd[0] * t172 + t8 * qdd[0];
-  ets_marse_real t187 = t14 * t179 + t7 * t186 + (t6 * qdd[1] - qd[1] * t181);
-  ets_marse_real t188 = ETS_MARSE_R(0.002) * t173;
-  ets_marse_real t189 = ETS_MARSE_R(0.008) * t187;
-  ets_marse_real t190 = ETS_MARSE_R(0.008) * t180;
-  ets_marse_real t191 = t9 * t185 + t13 * t180 + (t16 * t187 - t15 * t188) - (t0 * t189 - t17 * t173 + (t18 * t184 + t12 * t190));
-  ets_marse_real t192 = t0 * (ETS_MARSE_R(0.2) * t187) - t20 * t173 + (t21 * t184 + t12 * (ETS_MARSE_R(0.2) * t180));
-  ets_marse_real t193 = ETS_MARSE_R(0.008) * t182 + t191 - ETS_MARSE_R(0.2) * (t192 - ETS_MARSE_R(0.2) * t182);
-  ets_marse_real t194 = t23 * qd[3];
-  ets_marse_real t195 = t22 * qd[3];
-  ets_marse_real t196 = t8 * qdd[1] + qd[1] * t172;
-  ets_marse_real t197 = t6 * t172 - t8 * t181;
-  ets_marse_real t198 = t0 * t194 + t22 * t173 + (t25 * t195 + t23 * t197);
-  ets_marse_real t199 = t22 * t182 - t10 * t194 + (t24 * t195 + t23 * t196) - (t26 * qdd[3] - qd[3] * t198);
-  ets_marse_real t200 = qd[1] * t179 + t7 * qdd[1] - (t6 * t186 - t14 * t181);
-  ets_marse_real t201 = t28 * t195 + t23 * t200 + (t22 * t184 - t12 * t194);
-  ets_marse_real t202 = ETS_MARSE_R(0.0005) * t201;
-  ets_marse_real t203 = t187 + qdd[3];
-  ets_marse_real t204 = ETS_MARSE_R(0.0005) * t198;
-  ets_marse_real t205 = ETS_MARSE_R(0.002) * t203;
-  ets_marse_real t206 = ETS_MARSE_R(0.002) * t180;
-  ets_marse_real t207 = t9 * t202 + t30 * t180 + (t32 * t203 - t31 * t204) - (t26 * t205 - t33 * t198 + (t34 * t201 + t29 * t206));
-  ets_marse_real t208 = ETS_MARSE_R(0.28) * t187;
-  ets_marse_real t209 = ETS_MARSE_R(0.28) * t180;
-  ets_marse_real t210 = t0 * t208 - t36 * t173 + (t37 * t184 + t12 * t209) - ETS_MARSE_R(0.28) * t182;
-  ets_marse_real t211 = (-ETS_MARSE_R(0.15)) * t203;
-  ets_marse_real t212 = (-ETS_MARSE_R(0.15)) * t180;
-  ets_marse_real t213 = t210 + (-ETS_MARSE_R(0.15)) * t199 - (t26 * t211 - t39 * t198 + (t40 * t201 + t29 * t212));
-  ets_marse_real t214 = t43 * qd[4];
-  ets_marse_real t215 = t42 * qd[4];
-  ets_marse_real t216 = t3 * t179 + t7 * t176 + (t25 * qdd[2] + qd[2] * t197);
-  ets_marse_real t217 = t22 * t197 - t25 * t194 + (t0 * t195 - t23 * t173);
-  ets_marse_real t218 = t42 * t180 - t9 * t214 + (t45 * t215 + t43 * t217);
-  ets_marse_real t219 = t42 * t199 - t27 * t214 + (t44 * t215 + t43 * t216) + (t46 * qdd[4] + qd[4] * t218);
-  ets_marse_real t220 = t201 + qdd[4];
-  ets_marse_real t221 = ETS_MARSE_R(0.0005) * t220;
-  ets_marse_real t222 = t22 * t200 - t28 * t194 - (t12 * t195 + t23 * t184);
-  ets_marse_real t223 = t42 * t203 - t31 * t214 - (t50 * t215 + t43 * t222);
-  ets_marse_real t224 = ETS_MARSE_R(0.0005) * t198;
-  ets_marse_real t225 = ETS_MARSE_R(0.002) * t223;
-  ets_marse_real t226 = ETS_MARSE_R(0.002) * t218;
-  ets_marse_real t227 = t46 * t221 + t49 * t218 + (t52 * t223 - t51 * t224) - (t26 * t225 - t53 * t198 + (t54 * t220 + t48 * t226));
-  ets_marse_real t228 = ETS_MARSE_R(0.28) * t200;
-  ets_marse_real t229 = ETS_MARSE_R(0.28) * t197;
-  ets_marse_real t230 = ETS_MARSE_R(0.28) * t216 + (t0 * t228 - t56 * t173 - (t57 * t184 + t12 * t229));
-  ets_marse_real t231 = t9 * t208 + t36 * t180 + (t37 * t187 + t15 * t209) - (t25 * t228 + t56 * t197 + (t57 * t200 + t28 * t229));
-  ets_marse_real t232 = t22 * t230 - t58 * t194 + (t59 * t195 + t23 * t231);
-  ets_marse_real t233 = t42 * t210 - t38 * t214 - (t60 * t215 + t43 * t232);
-  ets_marse_real t234 = ETS_MARSE_R(0.15) * t223;
-  ets_marse_real t235 = ETS_MARSE_R(0.15) * t218;
-  ets_marse_real t236 = t233 - ETS_MARSE_R(0.15) * t219 + (t26 * t234 - t62 * t198 + (t63 * t220 + t48 * t235));
-  ets_marse_real t237 = t66 * qd[5];
-  ets_marse_real t238 = t22 * t196 - t24 * t194 - (t10 * t195 + t23 * t182) + (t45 * qdd[3] + qd[3] * t217);
-  ets_marse_real t239 = t65 * qd[5];
-  ets_marse_real t240 = t9 * t215 + t43 * t180 - (t42 * t217 - t45 * t214);
-  ets_marse_real t241 = t66 * t240 - t68 * t239 - (t26 * t237 - t65 * t198);
-  ets_marse_real t242 = t47 * t237 + t65 * t219 - (t66 * t238 - t67 * t239) + (t69 * qdd[5] + qd[5] * t241);
-  ets_marse_real t243 = t223 + qdd[5];
-  ets_marse_real t244 = ETS_MARSE_R(0.0004) * t243;
-  ets_marse_real t245 = t42 * t222 - t50 * t214 + (t31 * t215 + t43 * t203);
-  ets_marse_real t246 = t66 * t245 - t73 * t239 - (t48 * t237 + t65 * t220);
-  ets_marse_real t247 = ETS_MARSE_R(0.0004) * t218;
-  ets_marse_real t248 = ETS_MARSE_R(0.0004) * t246;
-  ets_marse_real t249 = ETS_MARSE_R(0.0004) * t241;
-  ets_marse_real t250 = t69 * t244 + t72 * t241 + (t75 * t246 + t74 * t247) - (t46 * t248 + t76 * t218 + (t77 * t243 + t71 * t249));
-  ets_marse_real t251 = t80 * qd[6];
-  ets_marse_real t252 = t79 * qd[6];
-  ets_marse_real t253 = t42 * t216 - t44 * t214 - (t27 * t215 + t43 * t199) - (t68 * qdd[4] + qd[4] * t240);
-  ets_marse_real t254 = t68 * t237 + t65 * t240 - (t26 * t239 + t66 * t198);
-  ets_marse_real t255 = t82 * t252 + t80 * t254 + (t79 * t218 - t46 * t251);
-  ets_marse_real t256 = t79 * t242 - t70 * t251 - (t81 * t252 + t80 * t253) - (t83 * qdd[6] + qd[6] * t255);
-  ets_marse_real t257 = t73 * t237 + t65 * t245 + (t66 * t220 - t48 * t239);
-  ets_marse_real t258 = t84 * t252 + t80 * t257 + (t79 * t243 - t71 * t251);
-  ets_marse_real t259 = ETS_MARSE_R(0.0004) * t258;
-  ets_marse_real t260 = t246 + qdd[6];
-  ets_marse_real t261 = ETS_MARSE_R(0.0004) * t255;
-  ets_marse_real t262 = ETS_MARSE_R(0.0004) * t260;
-  ets_marse_real t263 = ETS_MARSE_R(0.0004) * t241;
-  ets_marse_real t264 = t69 * t259 + t86 * t241 + (t88 * t260 + t87 * t261) - (t83 * t262 + t89 * t255 + (t90 * t258 + t85 * t263));
-  ets_marse_real t265 = ETS_MARSE_R(0.0002) * t256 + t264;
-  ets_marse_real t266 = t79 * t257 - t84 * t251 - (t71 * t252 + t80 * t243);
-  ets_marse_real t267 = ETS_MARSE_R(0.0002) * t266;
-  ets_marse_real t268 = t79 * t254 - t82 * t251 - (t46 * t252 + t80 * t218);
-  ets_marse_real t269 = ETS_MARSE_R(0.0002) * t268;
-  ets_marse_real t270 = t69 * t267 + t93 * t241 + (t95 * t260 + t87 * t269) - (t94 * t262 + t89 * t268 + (t90 * t266 + t92 * t263));
-  ets_marse_real t271 = t70 * t252 + t80 * t242 + (t79 * t253 - t81 * t251) + (t94 * qdd[6] + qd[6] * t268);
-  ets_marse_real t272 = t42 * t232 - t60 * t214 + (t38 * t215 + t43 * t210);
-  ets_marse_real t273 = ETS_MARSE_R(0.27) * t245;
-  ets_marse_real t274 = ETS_MARSE_R(0.27) * t240;
-  ets_marse_real t275 = t272 + ETS_MARSE_R(0.27) * t253 + (t26 * t273 - t99 * t198 + (t100 * t220 + t48 * t274));
-  ets_marse_real t276 = t22 * t231 - t59 * t194 - (t58 * t195 + t23 * t230);
-  ets_marse_real t277 = ETS_MARSE_R(0.27) * t223;
-  ets_marse_real t278 = ETS_MARSE_R(0.27) * t218;
-  ets_marse_real t279 = t68 * t273 + t99 * t240 + (t100 * t245 + t73 * t274) + (t46 * t277 + t103 * t218 + (t104 * t223 + t51 * t278));
-  ets_marse_real t280 = t276 + t279;
-  ets_marse_real t281 = t66 * t275 - t101 * t239 + (t105 * t237 + t65 * t280);
-  ets_marse_real t282 = ETS_MARSE_R(0.03) * t260;
-  ets_marse_real t283 = ETS_MARSE_R(0.03) * t241;
-  ets_marse_real t284 = t281 + ETS_MARSE_R(0.03) * t271 + (t94 * t282 + t107 * t268 + (t108 * t266 + t92 * t283));
-  ets_marse_real t285 = t270 - ETS_MARSE_R(0.0004) * t271 - ETS_MARSE_R(0.0075) * t284;
-  ets_marse_real t286 = ETS_MARSE_R(0.0002) * t242 + t250 + (t79 * t265 - t91 * t251 - (t110 * t252 + t80 * t285));
-  ets_marse_real t287 = t66 * t219 - t47 * t239 + (t67 * t237 + t65 * t238) - (t82 * qdd[5] + qd[5] * t254);
-  ets_marse_real t288 = ETS_MARSE_R(0.0002) * t257;
-  ets_marse_real t289 = ETS_MARSE_R(0.0002) * t254;
-  ets_marse_real t290 = t46 * t288 + t113 * t218 + (t114 * t243 + t71 * t289) - (t82 * t244 + t72 * t254 + (t75 * t257 + t84 * t247));
-  ets_marse_real t291 = t233 - ETS_MARSE_R(0.27) * t219 + (t26 * t277 - t103 * t198 + (t104 * t220 + t48 * t278));
-  ets_marse_real t292 = ETS_MARSE_R(0.03) * t243;
-  ets_marse_real t293 = ETS_MARSE_R(0.03) * t218;
-  ets_marse_real t294 = t291 - ETS_MARSE_R(0.03) * t287 + (t82 * t292 + t117 * t254 + (t118 * t257 + t84 * t293));
-  ets_marse_real t295 = t83 * t267 + t93 * t255 + (t95 * t258 + t85 * t269) - (t94 * t259 + t86 * t268 + (t88 * t266 + t92 * t261));
-  ets_marse_real t296 = t101 * t237 + t65 * t275 - (t66 * t280 - t105 * t239);
-  ets_marse_real t297 = ETS_MARSE_R(0.03) * t287 - (t121 * t252 + t80 * t296 + (t79 * t291 - t116 * t251));
-  ets_marse_real t298 = ETS_MARSE_R(0.03) * t258;
-  ets_marse_real t299 = ETS_MARSE_R(0.03) * t255;
-  ets_marse_real t300 = t297 - (t94 * t298 + t122 * t268 + (t123 * t266 + t92 * t299));
-  ets_marse_real t301 = ETS_MARSE_R(0.0004) * t287 + t295 + ETS_MARSE_R(0.0075) * t300;
-  ets_marse_real t302 = ETS_MARSE_R(0.0004) * t287 + t290 - ETS_MARSE_R(0.0075) * t294 + t301;
-  ets_marse_real t303 = ETS_MARSE_R(0.002) * t219 + t227 - ETS_MARSE_R(0.06) * t236 + (t111 * t237 + t65 * t286 + (t66 * t302 - t125 * t239));
-  ets_marse_real t304 = t83 * t298 + t122 * t255 + (t123 * t258 + t85 * t299) + (t69 * t282 + t107 * t241 + (t108 * t260 + t87 * t283));
-  ets_marse_real t305 = ETS_MARSE_R(0.25) * (t79 * t296 - t121 * t251 - (t116 * t252 + t80 * t291) - t304);
-  ets_marse_real t306 = ETS_MARSE_R(0.25) * t300;
-  ets_marse_real t307 = ETS_MARSE_R(0.25) * t294 - (t127 * t252 + t80 * t305 + (t79 * t306 - t128 * t251));
-  ets_marse_real t308 = t303 - ETS_MARSE_R(0.27) * t307;
-  ets_marse_real t309 = ETS_MARSE_R(0.002) * t245;
-  ets_marse_real t310 = ETS_MARSE_R(0.002) * t240;
-  ets_marse_real t311 = t26 * t309 - t131 * t198 + (t132 * t220 + t48 * t310) - (t68 * t221 + t49 * t240 + (t52 * t245 - t73 * t224));
-  ets_marse_real t312 = ETS_MARSE_R(0.15) * t245;
-  ets_marse_real t313 = ETS_MARSE_R(0.15) * t240;
-  ets_marse_real t314 = t272 + ETS_MARSE_R(0.15) * t253 + (t26 * t312 - t134 * t198 + (t135 * t220 + t48 * t313));
-  ets_marse_real t315 = t82 * t248 + t76 * t254 + (t77 * t257 + t84 * t249) - (t69 * t288 + t113 * t241 + (t114 * t246 + t74 * t289));
-  ets_marse_real t316 = ETS_MARSE_R(0.03) * t246;
-  ets_marse_real t317 = ETS_MARSE_R(0.03) * t241;
-  ets_marse_real t318 = t281 + ETS_MARSE_R(0.03) * t253 + (t82 * t316 + t138 * t254 + (t139 * t257 + t84 * t317));
-  ets_marse_real t319 = ETS_MARSE_R(0.0004) * t253 + t315 + ETS_MARSE_R(0.0075) * t318 - (t91 * t252 + t80 * t265 + (t79 * t285 - t110 * t251));
-  ets_marse_real t320 = t69 * t316 + t138 * t241 + (t139 * t246 + t74 * t317) + (t46 * t292 + t117 * t218 + (t118 * t243 + t71 * t293));
-  ets_marse_real t321 = ETS_MARSE_R(0.25) * (t296 - t320) + (t79 * t305 - t127 * t251 - (t128 * t252 + t80 * t306));
-  ets_marse_real t322 = ETS_MARSE_R(0.25) * t318 + ETS_MARSE_R(0.25) * t284;
-  ets_marse_real t323 = t143 * t237 + t65 * t321 + (t66 * t322 - t144 * t239);
-  ets_marse_real t324 = ETS_MARSE_R(0.002) * t253 + t311 + ETS_MARSE_R(0.06) * t314 + t319 + ETS_MARSE_R(0.27) * t323;
-  ets_marse_real t325 = ETS_MARSE_R(0.002) * t199 + t207 + (-ETS_MARSE_R(0.06)) * t213 + (t42 * t308 - t130 * t214 - (t146 * t215 + t43 * t324));
-  ets_marse_real t326 = ETS_MARSE_R(0.002) * t222;
-  ets_marse_real t327 = ETS_MARSE_R(0.002) * t217;
-  ets_marse_real t328 = t9 * t326 + t148 * t180 - (t149 * t203 + t31 * t327) - (t34 * t222 + t50 * t206 - (t45 * t205 + t33 * t217));
-  ets_marse_real t329 = t68 * t225 + t53 * t240 + (t54 * t245 + t73 * t226) - (t46 * t309 + t131 * t218 + (t132 * t223 + t51 * t310));
-  ets_marse_real t330 = t329 - ETS_MARSE_R(0.0005) * t238 + (t66 * t286 - t111 * t239 - (t125 * t237 + t65 * t302));
-  ets_marse_real t331 = ETS_MARSE_R(0.0005) * t238 + t328 - t330;
-  ets_marse_real t332 = ETS_MARSE_R(0.4) * t314 + t323;
-  ets_marse_real t333 = ETS_MARSE_R(0.4) * t236 + t307;
-  ets_marse_real t334 = ETS_MARSE_R(0.4) * t213 + (t154 * t215 + t43 * t332 + (t42 * t333 - t155 * t214));
-  ets_marse_real t335 = t193 + (t22 * t325 - t147 * t194 - (t152 * t195 + t23 * t331)) - ETS_MARSE_R(0.28) * t334;
-  ets_marse_real t336 = ETS_MARSE_R(0.008) * t200;
-  ets_marse_real t337 = ETS_MARSE_R(0.008) * t197;
-  ets_marse_real t338 = t0 * t336 - t157 * t173 - (t158 * t184 + t12 * t337) - (t16 * t200 - t28 * t188 - (t25 * t185 + t13 * t197));
-  ets_marse_real t339 = t0 * (ETS_MARSE_R(0.2) * t200) - t160 * t173 - (t161 * t184 + t12 * (ETS_MARSE_R(0.2) * t197));
-  ets_marse_real t340 = ETS_MARSE_R(0.008) * t216 + t338 + ETS_MARSE_R(0.2) * (ETS_MARSE_R(0.2) * t216 + t339);
-  ets_marse_real t341 = t26 * t326 - t148 * t198 - (t149 * t201 + t29 * t327) - (t32 * t222 - t50 * t204 - (t45 * t202 + t30 * t217));
-  ets_marse_real t342 = (-ETS_MARSE_R(0.15)) * t222;
-  ets_marse_real t343 = (-ETS_MARSE_R(0.15)) * t217;
-  ets_marse_real t344 = t232 - (-ETS_MARSE_R(0.15)) * t216 - (t26 * t342 - t164 * t198 - (t165 * t201 + t29 * t343));
-  ets_marse_real t345 = ETS_MARSE_R(0.002) * t216 + t341 - (-ETS_MARSE_R(0.06)) * t344 + (t130 * t215 + t43 * t308 + (t42 * t324 - t146 * t214));
-  ets_marse_real t346 = ETS_MARSE_R(0.4) * t344 + (t42 * t332 - t154 * t214 - (t155 * t215 + t43 * t333));
-  ets_marse_real t347 = t9 * t211 + t39 * t180 + (t40 * t203 + t31 * t212) - (t45 * t342 + t164 * t217 + (t165 * t222 + t50 * t343));
-  ets_marse_real t348 = t68 * t312 + t134 * t240 + (t135 * t245 + t73 * t313) + (t46 * t234 + t62 * t218 + (t63 * t223 + t51 * t235));
-  ets_marse_real t349 = t66 * t321 - t143 * t239 - (t144 * t237 + t65 * t322) - ETS_MARSE_R(0.4) * (t276 + t348);
-  ets_marse_real t350 = t22 * t346 - t167 * t194 - (t170 * t195 + t23 * (ETS_MARSE_R(0.4) * (t276 - t347) - t349));
-  ets_marse_real t351 = t340 + t345 + ETS_MARSE_R(0.28) * t350;
-  ets_marse_real t352 = t177 - (-ETS_MARSE_R(0.05)) * t178 + (t6 * t335 - t156 * t181 - (t171 * t179 + t7 * t351));
-  ets_marse_real t353 = ETS_MARSE_R(0.01) * t8;
-  ets_marse_real t354 = ETS_MARSE_R(0.01) * t172;
-  ets_marse_real t355 = ETS_MARSE_R(0.01) * t196 + (t8 * t175 + t2 * t172 - (t353 * qdd[1] + qd[1] * t354));
-  ets_marse_real t356 = t18 * t200 + t28 * t190 - (t25 * t189 + t17 * t197) - (t9 * t336 + t157 * t180 - (t158 * t187 + t15 * t337));
-  ets_marse_real t357 = t356 - ETS_MARSE_R(0.002) * t196 - (t147 * t195 + t23 * t325 + (t22 * t331 - t152 * t194));
-  ets_marse_real t358 = t28 * t18 - t17 * t25 - (t157 * t9 - t15 * t158) - ETS_MARSE_R(0.002) * t24;
-  ets_marse_real t359 = ETS_MARSE_R(0.01) * t24 + (t2 * t8 - qd[1] * t353) - (t358 - (t23 * t147 + t22 * t152));
-  ets_marse_real t360 = (t5 + (t6 * t156 - t7 * t171)) * t172 + t8 * t352 + (t0 * (t355 - t357) - t359 * t173);
+void ets_marse_dC0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[49]) {
+  const ets_marse_real t0 = ETS_MARSE_COS(q[1]);
+  const ets_marse_real t1 = ETS_MARSE_R(0.01) * t0;
+  const ets_marse_real t2 = ETS_MARSE_R(0.01) * qd[1];
+  const ets_marse_real t3 = qd[1] * t0;
+  const ets_marse_real t4 = (-ETS_MARSE_R(0.05)) * qd[1];
+  const ets_marse_real t5 = qd[1] * t1 - t2 * t0 - ETS_MARSE_R(0.01) * t3 - (-ETS_MARSE_R(0.05)) *
+      ((-ETS_MARSE_R(0.05)) * t3 + t4 * t0);
+  const ets_marse_real t6 = ETS_MARSE_COS(q[2]);
+  const ets_marse_real t7 = ETS_MARSE_SIN(q[2]);
+  const ets_marse_real t8 = ETS_MARSE_SIN(q[1]);
+  const ets_marse_real t9 = t7 * t8;
+  const ets_marse_real t10 = qd[2] * t9 - t6 * t3;
+  const ets_marse_real t11 = t0 * qd[0];
+  const ets_marse_real t12 = t11 + qd[2];
+  const ets_marse_real t13 = ETS_MARSE_R(0.002) * t12;
+  const ets_marse_real t14 = t8 * qd[0];
+  const ets_marse_real t15 = t7 * t14 + t6 * qd[1];
+  const ets_marse_real t16 = ETS_MARSE_R(0.002) * t0;
+  const ets_marse_real t17 = ETS_MARSE_R(0.008) * t15;
+  const ets_marse_real t18 = ETS_MARSE_R(0.008) * t9;
+  const ets_marse_real t19 = ETS_MARSE_R(0.008) * t10 + (t13 * t9 + t15 * t16 - (t17 * t0 + t12 *
+      t18));
+  const ets_marse_real t20 = ETS_MARSE_R(0.2) * t15;
+  const ets_marse_real t21 = ETS_MARSE_R(0.2) * t9;
+  const ets_marse_real t22 = ETS_MARSE_COS(q[3]);
+  const ets_marse_real t23 = ETS_MARSE_SIN(q[3]);
+  const ets_marse_real t24 = qd[1] * t8;
+  const ets_marse_real t25 = t6 * t8;
+  const ets_marse_real t26 = t22 * t0 - t23 * t25;
+  const ets_marse_real t27 = t22 * t10 + t23 * t24 - qd[3] * t26;
+  const ets_marse_real t28 = t7 * qd[1] - t6 * t14;
+  const ets_marse_real t29 = t23 * t28 + t22 * t12;
+  const ets_marse_real t30 = ETS_MARSE_R(0.0005) * t29;
+  const ets_marse_real t31 = t15 + qd[3];
+  const ets_marse_real t32 = ETS_MARSE_R(0.0005) * t26;
+  const ets_marse_real t33 = ETS_MARSE_R(0.002) * t31;
+  const ets_marse_real t34 = ETS_MARSE_R(0.002) * t9;
+  const ets_marse_real t35 = ETS_MARSE_R(0.002) * t27 + (t30 * t9 + t31 * t32 - (t33 * t26 + t29 *
+      t34));
+  const ets_marse_real t36 = ETS_MARSE_R(0.28) * t15;
+  const ets_marse_real t37 = ETS_MARSE_R(0.28) * t9;
+  const ets_marse_real t38 = t36 * t0 + t12 * t37 - ETS_MARSE_R(0.28) * t10;
+  const ets_marse_real t39 = (-ETS_MARSE_R(0.15)) * t31;
+  const ets_marse_real t40 = (-ETS_MARSE_R(0.15)) * t9;
+  const ets_marse_real t41 = t38 + (-ETS_MARSE_R(0.15)) * t27 - (t39 * t26 + t29 * t40);
+  const ets_marse_real t42 = ETS_MARSE_COS(q[4]);
+  const ets_marse_real t43 = ETS_MARSE_SIN(q[4]);
+  const ets_marse_real t44 = t7 * t3 + qd[2] * t25;
+  const ets_marse_real t45 = t22 * t25 + t23 * t0;
+  const ets_marse_real t46 = t42 * t9 + t43 * t45;
+  const ets_marse_real t47 = t42 * t27 + t43 * t44 + qd[4] * t46;
+  const ets_marse_real t48 = t29 + qd[4];
+  const ets_marse_real t49 = ETS_MARSE_R(0.0005) * t48;
+  const ets_marse_real t50 = t22 * t28 - t23 * t12;
+  const ets_marse_real t51 = t42 * t31 - t43 * t50;
+  const ets_marse_real t52 = ETS_MARSE_R(0.0005) * t26;
+  const ets_marse_real t53 = ETS_MARSE_R(0.002) * t51;
+  const ets_marse_real t54 = ETS_MARSE_R(0.002) * t46;
+  const ets_marse_real t55 = ETS_MARSE_R(0.002) * t47 + (t49 * t46 + t51 * t52 - (t53 * t26 + t48 *
+      t54));
+  const ets_marse_real t56 = ETS_MARSE_R(0.28) * t28;
+  const ets_marse_real t57 = ETS_MARSE_R(0.28) * t25;
+  const ets_marse_real t58 = ETS_MARSE_R(0.28) * t44 + (t56 * t0 - t12 * t57);
+  const ets_marse_real t59 = t36 * t9 + t15 * t37 - (t56 * t25 + t28 * t57);
+  const ets_marse_real t60 = t22 * t58 + t23 * t59;
+  const ets_marse_real t61 = t42 * t38 - t43 * t60;
+  const ets_marse_real t62 = ETS_MARSE_R(0.15) * t51;
+  const ets_marse_real t63 = ETS_MARSE_R(0.15) * t46;
+  const ets_marse_real t64 = t61 - ETS_MARSE_R(0.15) * t47 + (t62 * t26 + t48 * t63);
+  const ets_marse_real t65 = ETS_MARSE_SIN(q[5]);
+  const ets_marse_real t66 = ETS_MARSE_COS(q[5]);
+  const ets_marse_real t67 = t22 * t24 - t23 * t10 + qd[3] * t45;
+  const ets_marse_real t68 = t43 * t9 - t42 * t45;
+  const ets_marse_real t69 = t66 * t68 - t65 * t26;
+  const ets_marse_real t70 = t65 * t47 - t66 * t67 + qd[5] * t69;
+  const ets_marse_real t71 = t51 + qd[5];
+  const ets_marse_real t72 = ETS_MARSE_R(0.0004) * t71;
+  const ets_marse_real t73 = t42 * t50 + t43 * t31;
+  const ets_marse_real t74 = t66 * t73 - t65 * t48;
+  const ets_marse_real t75 = ETS_MARSE_R(0.0004) * t46;
+  const ets_marse_real t76 = ETS_MARSE_R(0.0004) * t74;
+  const ets_marse_real t77 = ETS_MARSE_R(0.0004) * t69;
+  const ets_marse_real t78 = ETS_MARSE_R(0.0002) * t70 + (t72 * t69 + t74 * t75 - (t76 * t46 + t71 *
+      t77));
+  const ets_marse_real t79 = ETS_MARSE_COS(q[6]);
+  const ets_marse_real t80 = ETS_MARSE_SIN(q[6]);
+  const ets_marse_real t81 = t42 * t44 - t43 * t27 - qd[4] * t68;
+  const ets_marse_real t82 = t65 * t68 + t66 * t26;
+  const ets_marse_real t83 = t80 * t82 + t79 * t46;
+  const ets_marse_real t84 = t65 * t73 + t66 * t48;
+  const ets_marse_real t85 = t80 * t84 + t79 * t71;
+  const ets_marse_real t86 = ETS_MARSE_R(0.0004) * t85;
+  const ets_marse_real t87 = t74 + qd[6];
+  const ets_marse_real t88 = ETS_MARSE_R(0.0004) * t83;
+  const ets_marse_real t89 = ETS_MARSE_R(0.0004) * t87;
+  const ets_marse_real t90 = ETS_MARSE_R(0.0004) * t69;
+  const ets_marse_real t91 = ETS_MARSE_R(0.0002) * (t79 * t70 - t80 * t81 - qd[6] * t83) + (t86 *
+      t69 + t87 * t88 - (t89 * t83 + t85 * t90));
+  const ets_marse_real t92 = t79 * t84 - t80 * t71;
+  const ets_marse_real t93 = ETS_MARSE_R(0.0002) * t92;
+  const ets_marse_real t94 = t79 * t82 - t80 * t46;
+  const ets_marse_real t95 = ETS_MARSE_R(0.0002) * t94;
+  const ets_marse_real t96 = t80 * t70 + t79 * t81 + qd[6] * t94;
+  const ets_marse_real t97 = t93 * t69 + t87 * t95 - (t89 * t94 + t92 * t90) - ETS_MARSE_R(0.0004) *
+      t96;
+  const ets_marse_real t98 = t42 * t60 + t43 * t38;
+  const ets_marse_real t99 = ETS_MARSE_R(0.27) * t73;
+  const ets_marse_real t100 = ETS_MARSE_R(0.27) * t68;
+  const ets_marse_real t101 = t98 + ETS_MARSE_R(0.27) * t81 + (t99 * t26 + t48 * t100);
+  const ets_marse_real t102 = t22 * t59 - t23 * t58;
+  const ets_marse_real t103 = ETS_MARSE_R(0.27) * t51;
+  const ets_marse_real t104 = ETS_MARSE_R(0.27) * t46;
+  const ets_marse_real t105 = t102 + (t99 * t68 + t73 * t100 + (t103 * t46 + t51 * t104));
+  const ets_marse_real t106 = t66 * t101 + t65 * t105;
+  const ets_marse_real t107 = ETS_MARSE_R(0.03) * t87;
+  const ets_marse_real t108 = ETS_MARSE_R(0.03) * t69;
+  const ets_marse_real t109 = t106 + ETS_MARSE_R(0.03) * t96 + (t107 * t94 + t92 * t108);
+  const ets_marse_real t110 = t97 - ETS_MARSE_R(0.0075) * t109;
+  const ets_marse_real t111 = t78 + (t79 * t91 - t80 * t110);
+  const ets_marse_real t112 = t66 * t47 + t65 * t67 - qd[5] * t82;
+  const ets_marse_real t113 = ETS_MARSE_R(0.0002) * t84;
+  const ets_marse_real t114 = ETS_MARSE_R(0.0002) * t82;
+  const ets_marse_real t115 = ETS_MARSE_R(0.0004) * t112 + (t113 * t46 + t71 * t114 - (t72 * t82 +
+      t84 * t75));
+  const ets_marse_real t116 = t61 - ETS_MARSE_R(0.27) * t47 + (t103 * t26 + t48 * t104);
+  const ets_marse_real t117 = ETS_MARSE_R(0.03) * t71;
+  const ets_marse_real t118 = ETS_MARSE_R(0.03) * t46;
+  const ets_marse_real t119 = t116 - ETS_MARSE_R(0.03) * t112 + (t117 * t82 + t84 * t118);
+  const ets_marse_real t120 = ETS_MARSE_R(0.0004) * t112 + (t93 * t83 + t85 * t95 - (t86 * t94 + t92
+      * t88));
+  const ets_marse_real t121 = t65 * t101 - t66 * t105;
+  const ets_marse_real t122 = ETS_MARSE_R(0.03) * t85;
+  const ets_marse_real t123 = ETS_MARSE_R(0.03) * t83;
+  const ets_marse_real t124 = ETS_MARSE_R(0.03) * t112 - (t80 * t121 + t79 * t116) - (t122 * t94 +
+      t92 * t123);
+  const ets_marse_real t125 = t115 - ETS_MARSE_R(0.0075) * t119 + (t120 + ETS_MARSE_R(0.0075) *
+      t124);
+  const ets_marse_real t126 = t79 * t121 - t80 * t116 - (t122 * t83 + t85 * t123 + (t107 * t69 + t87
+      * t108));
+  const ets_marse_real t127 = ETS_MARSE_R(0.25) * t126;
+  const ets_marse_real t128 = ETS_MARSE_R(0.25) * t124;
+  const ets_marse_real t129 = ETS_MARSE_R(0.25) * t119 - (t80 * t127 + t79 * t128);
+  const ets_marse_real t130 = t55 - ETS_MARSE_R(0.06) * t64 + (t65 * t111 + t66 * t125) -
+      ETS_MARSE_R(0.27) * t129;
+  const ets_marse_real t131 = ETS_MARSE_R(0.002) * t73;
+  const ets_marse_real t132 = ETS_MARSE_R(0.002) * t68;
+  const ets_marse_real t133 = ETS_MARSE_R(0.002) * t81 + (t131 * t26 + t48 * t132 - (t49 * t68 + t73
+      * t52));
+  const ets_marse_real t134 = ETS_MARSE_R(0.15) * t73;
+  const ets_marse_real t135 = ETS_MARSE_R(0.15) * t68;
+  const ets_marse_real t136 = t98 + ETS_MARSE_R(0.15) * t81 + (t134 * t26 + t48 * t135);
+  const ets_marse_real t137 = ETS_MARSE_R(0.0004) * t81 + (t76 * t82 + t84 * t77 - (t113 * t69 + t74
+      * t114));
+  const ets_marse_real t138 = ETS_MARSE_R(0.03) * t74;
+  const ets_marse_real t139 = ETS_MARSE_R(0.03) * t69;
+  const ets_marse_real t140 = t106 + ETS_MARSE_R(0.03) * t81 + (t138 * t82 + t84 * t139);
+  const ets_marse_real t141 = t133 + ETS_MARSE_R(0.06) * t136 + (t137 + ETS_MARSE_R(0.0075) * t140 -
+      (t80 * t91 + t79 * t110));
+  const ets_marse_real t142 = ETS_MARSE_R(0.25) * (t121 - (t138 * t69 + t74 * t139 + (t117 * t46 +
+      t71 * t118)));
+  const ets_marse_real t143 = t142 + (t79 * t127 - t80 * t128);
+  const ets_marse_real t144 = ETS_MARSE_R(0.25) * t140 + ETS_MARSE_R(0.25) * t109;
+  const ets_marse_real t145 = t65 * t143 + t66 * t144;
+  const ets_marse_real t146 = t141 + ETS_MARSE_R(0.27) * t145;
+  const ets_marse_real t147 = t35 + (-ETS_MARSE_R(0.06)) * t41 + (t42 * t130 - t43 * t146);
+  const ets_marse_real t148 = ETS_MARSE_R(0.002) * t50;
+  const ets_marse_real t149 = ETS_MARSE_R(0.002) * t45;
+  const ets_marse_real t150 = ETS_MARSE_R(0.0005) * t67 + (t148 * t9 - t31 * t149 - (t50 * t34 - t33
+      * t45));
+  const ets_marse_real t151 = t53 * t68 + t73 * t54 - (t131 * t46 + t51 * t132) -
+      ETS_MARSE_R(0.0005) * t67;
+  const ets_marse_real t152 = t150 - (t151 + (t66 * t111 - t65 * t125));
+  const ets_marse_real t153 = t19 - ETS_MARSE_R(0.2) * (t20 * t0 + t12 * t21 - ETS_MARSE_R(0.2) *
+      t10) + (t22 * t147 - t23 * t152);
+  const ets_marse_real t154 = ETS_MARSE_R(0.4) * t136 + t145;
+  const ets_marse_real t155 = ETS_MARSE_R(0.4) * t64 + t129;
+  const ets_marse_real t156 = t153 - ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t41 + (t43 * t154 + t42
+      * t155));
+  const ets_marse_real t157 = ETS_MARSE_R(0.008) * t28;
+  const ets_marse_real t158 = ETS_MARSE_R(0.008) * t25;
+  const ets_marse_real t159 = ETS_MARSE_R(0.008) * t44 + (t157 * t0 - t12 * t158 - (t28 * t16 - t13
+      * t25));
+  const ets_marse_real t160 = ETS_MARSE_R(0.2) * t28;
+  const ets_marse_real t161 = ETS_MARSE_R(0.2) * t25;
+  const ets_marse_real t162 = t159 + ETS_MARSE_R(0.2) * (ETS_MARSE_R(0.2) * t44 + (t160 * t0 - t12 *
+      t161));
+  const ets_marse_real t163 = ETS_MARSE_R(0.002) * t44 + (t148 * t26 - t29 * t149 - (t50 * t32 - t30
+      * t45));
+  const ets_marse_real t164 = (-ETS_MARSE_R(0.15)) * t50;
+  const ets_marse_real t165 = (-ETS_MARSE_R(0.15)) * t45;
+  const ets_marse_real t166 = t60 - (-ETS_MARSE_R(0.15)) * t44 - (t164 * t26 - t29 * t165);
+  const ets_marse_real t167 = ETS_MARSE_R(0.4) * t166 + (t42 * t154 - t43 * t155);
+  const ets_marse_real t168 = ETS_MARSE_R(0.4) * (t102 - (t39 * t9 + t31 * t40 - (t164 * t45 + t50 *
+      t165)));
+  const ets_marse_real t169 = ETS_MARSE_R(0.4) * (t102 + (t134 * t68 + t73 * t135 + (t62 * t46 + t51
+      * t63)));
+  const ets_marse_real t170 = t168 - (t66 * t143 - t65 * t144 - t169);
+  const ets_marse_real t171 = t162 + (t163 - (-ETS_MARSE_R(0.06)) * t166 + (t43 * t130 + t42 *
+      t146)) + ETS_MARSE_R(0.28) * (t22 * t167 - t23 * t170);
+  const ets_marse_real t172 = t0 * qd[1];
+  const ets_marse_real t173 = t8 * qd[1];
+  const ets_marse_real t174 = ETS_MARSE_R(0.01) * t173;
+  const ets_marse_real t175 = ETS_MARSE_R(0.01) * qdd[1];
+  const ets_marse_real t176 = t0 * qdd[1] - qd[1] * t173;
+  const ets_marse_real t177 = t1 * qdd[1] - qd[1] * t174 - (t0 * t175 - t2 * t173) -
+      ETS_MARSE_R(0.01) * t176;
+  const ets_marse_real t178 = (-ETS_MARSE_R(0.05)) * t176 + (t0 * ((-ETS_MARSE_R(0.05)) * qdd[1]) -
+      t4 * t173);
+  const ets_marse_real t179 = t6 * qd[2];
+  const ets_marse_real t180 = t8 * t179 + t7 * t172;
+  const ets_marse_real t181 = t7 * qd[2];
+  const ets_marse_real t182 = t9 * qdd[2] + qd[2] * t180 - (t6 * t176 - t3 * t181);
+  const ets_marse_real t183 = t0 * qdd[0] - qd[0] * t173;
+  const ets_marse_real t184 = t183 + qdd[2];
+  const ets_marse_real t185 = ETS_MARSE_R(0.002) * t184;
+  const ets_marse_real t186 = qd[0] * t172 + t8 * qdd[0];
+  const ets_marse_real t187 = t14 * t179 + t7 * t186 + (t6 * qdd[1] - qd[1] * t181);
+  const ets_marse_real t188 = ETS_MARSE_R(0.002) * t173;
+  const ets_marse_real t189 = ETS_MARSE_R(0.008) * t187;
+  const ets_marse_real t190 = ETS_MARSE_R(0.008) * t180;
+  const ets_marse_real t191 = t9 * t185 + t13 * t180 + (t16 * t187 - t15 * t188) - (t0 * t189 - t17
+      * t173 + (t18 * t184 + t12 * t190));
+  const ets_marse_real t192 = t0 * (ETS_MARSE_R(0.2) * t187) - t20 * t173 + (t21 * t184 + t12 *
+      (ETS_MARSE_R(0.2) * t180));
+  const ets_marse_real t193 = ETS_MARSE_R(0.008) * t182 + t191 - ETS_MARSE_R(0.2) * (t192 -
+      ETS_MARSE_R(0.2) * t182);
+  const ets_marse_real t194 = t23 * qd[3];
+  const ets_marse_real t195 = t22 * qd[3];
+  const ets_marse_real t196 = t8 * qdd[1] + qd[1] * t172;
+  const ets_marse_real t197 = t6 * t172 - t8 * t181;
+  const ets_marse_real t198 = t0 * t194 + t22 * t173 + (t25 * t195 + t23 * t197);
+  const ets_marse_real t199 = t22 * t182 - t10 * t194 + (t24 * t195 + t23 * t196) - (t26 * qdd[3] -
+      qd[3] * t198);
+  const ets_marse_real t200 = qd[1] * t179 + t7 * qdd[1] - (t6 * t186 - t14 * t181);
+  const ets_marse_real t201 = t28 * t195 + t23 * t200 + (t22 * t184 - t12 * t194);
+  const ets_marse_real t202 = ETS_MARSE_R(0.0005) * t201;
+  const ets_marse_real t203 = t187 + qdd[3];
+  const ets_marse_real t204 = ETS_MARSE_R(0.0005) * t198;
+  const ets_marse_real t205 = ETS_MARSE_R(0.002) * t203;
+  const ets_marse_real t206 = ETS_MARSE_R(0.002) * t180;
+  const ets_marse_real t207 = t9 * t202 + t30 * t180 + (t32 * t203 - t31 * t204) - (t26 * t205 - t33
+      * t198 + (t34 * t201 + t29 * t206));
+  const ets_marse_real t208 = ETS_MARSE_R(0.28) * t187;
+  const ets_marse_real t209 = ETS_MARSE_R(0.28) * t180;
+  const ets_marse_real t210 = t0 * t208 - t36 * t173 + (t37 * t184 + t12 * t209) - ETS_MARSE_R(0.28)
+      * t182;
+  const ets_marse_real t211 = (-ETS_MARSE_R(0.15)) * t203;
+  const ets_marse_real t212 = (-ETS_MARSE_R(0.15)) * t180;
+  const ets_marse_real t213 = t210 + (-ETS_MARSE_R(0.15)) * t199 - (t26 * t211 - t39 * t198 + (t40 *
+      t201 + t29 * t212));
+  const ets_marse_real t214 = t43 * qd[4];
+  const ets_marse_real t215 = t42 * qd[4];
+  const ets_marse_real t216 = t3 * t179 + t7 * t176 + (t25 * qdd[2] + qd[2] * t197);
+  const ets_marse_real t217 = t22 * t197 - t25 * t194 + (t0 * t195 - t23 * t173);
+  const ets_marse_real t218 = t42 * t180 - t9 * t214 + (t45 * t215 + t43 * t217);
+  const ets_marse_real t219 = t42 * t199 - t27 * t214 + (t44 * t215 + t43 * t216) + (t46 * qdd[4] +
+      qd[4] * t218);
+  const ets_marse_real t220 = t201 + qdd[4];
+  const ets_marse_real t221 = ETS_MARSE_R(0.0005) * t220;
+  const ets_marse_real t222 = t22 * t200 - t28 * t194 - (t12 * t195 + t23 * t184);
+  const ets_marse_real t223 = t42 * t203 - t31 * t214 - (t50 * t215 + t43 * t222);
+  const ets_marse_real t224 = ETS_MARSE_R(0.0005) * t198;
+  const ets_marse_real t225 = ETS_MARSE_R(0.002) * t223;
+  const ets_marse_real t226 = ETS_MARSE_R(0.002) * t218;
+  const ets_marse_real t227 = t46 * t221 + t49 * t218 + (t52 * t223 - t51 * t224) - (t26 * t225 -
+      t53 * t198 + (t54 * t220 + t48 * t226));
+  const ets_marse_real t228 = ETS_MARSE_R(0.28) * t200;
+  const ets_marse_real t229 = ETS_MARSE_R(0.28) * t197;
+  const ets_marse_real t230 = ETS_MARSE_R(0.28) * t216 + (t0 * t228 - t56 * t173 - (t57 * t184 + t12
+      * t229));
+  const ets_marse_real t231 = t9 * t208 + t36 * t180 + (t37 * t187 + t15 * t209) - (t25 * t228 + t56
+      * t197 + (t57 * t200 + t28 * t229));
+  const ets_marse_real t232 = t22 * t230 - t58 * t194 + (t59 * t195 + t23 * t231);
+  const ets_marse_real t233 = t42 * t210 - t38 * t214 - (t60 * t215 + t43 * t232);
+  const ets_marse_real t234 = ETS_MARSE_R(0.15) * t223;
+  const ets_marse_real t235 = ETS_MARSE_R(0.15) * t218;
+  const ets_marse_real t236 = t233 - ETS_MARSE_R(0.15) * t219 + (t26 * t234 - t62 * t198 + (t63 *
+      t220 + t48 * t235));
+  const ets_marse_real t237 = t66 * qd[5];
+  const ets_marse_real t238 = t22 * t196 - t24 * t194 - (t10 * t195 + t23 * t182) + (t45 * qdd[3] +
+      qd[3] * t217);
+  const ets_marse_real t239 = t65 * qd[5];
+  const ets_marse_real t240 = t9 * t215 + t43 * t180 - (t42 * t217 - t45 * t214);
+  const ets_marse_real t241 = t66 * t240 - t68 * t239 - (t26 * t237 - t65 * t198);
+  const ets_marse_real t242 = t47 * t237 + t65 * t219 - (t66 * t238 - t67 * t239) + (t69 * qdd[5] +
+      qd[5] * t241);
+  const ets_marse_real t243 = t223 + qdd[5];
+  const ets_marse_real t244 = ETS_MARSE_R(0.0004) * t243;
+  const ets_marse_real t245 = t42 * t222 - t50 * t214 + (t31 * t215 + t43 * t203);
+  const ets_marse_real t246 = t66 * t245 - t73 * t239 - (t48 * t237 + t65 * t220);
+  const ets_marse_real t247 = ETS_MARSE_R(0.0004) * t218;
+  const ets_marse_real t248 = ETS_MARSE_R(0.0004) * t246;
+  const ets_marse_real t249 = ETS_MARSE_R(0.0004) * t241;
+  const ets_marse_real t250 = t69 * t244 + t72 * t241 + (t75 * t246 + t74 * t247) - (t46 * t248 +
+      t76 * t218 + (t77 * t243 + t71 * t249));
+  const ets_marse_real t251 = t80 * qd[6];
+  const ets_marse_real t252 = t79 * qd[6];
+  const ets_marse_real t253 = t42 * t216 - t44 * t214 - (t27 * t215 + t43 * t199) - (t68 * qdd[4] +
+      qd[4] * t240);
+  const ets_marse_real t254 = t68 * t237 + t65 * t240 - (t26 * t239 + t66 * t198);
+  const ets_marse_real t255 = t82 * t252 + t80 * t254 + (t79 * t218 - t46 * t251);
+  const ets_marse_real t256 = t79 * t242 - t70 * t251 - (t81 * t252 + t80 * t253) - (t83 * qdd[6] +
+      qd[6] * t255);
+  const ets_marse_real t257 = t73 * t237 + t65 * t245 + (t66 * t220 - t48 * t239);
+  const ets_marse_real t258 = t84 * t252 + t80 * t257 + (t79 * t243 - t71 * t251);
+  const ets_marse_real t259 = ETS_MARSE_R(0.0004) * t258;
+  const ets_marse_real t260 = t246 + qdd[6];
+  const ets_marse_real t261 = ETS_MARSE_R(0.0004) * t255;
+  const ets_marse_real t262 = ETS_MARSE_R(0.0004) * t260;
+  const ets_marse_real t263 = ETS_MARSE_R(0.0004) * t241;
+  const ets_marse_real t264 = t69 * t259 + t86 * t241 + (t88 * t260 + t87 * t261) - (t83 * t262 +
+      t89 * t255 + (t90 * t258 + t85 * t263));
+  const ets_marse_real t265 = ETS_MARSE_R(0.0002) * t256 + t264;
+  const ets_marse_real t266 = t79 * t257 - t84 * t251 - (t71 * t252 + t80 * t243);
+  const ets_marse_real t267 = ETS_MARSE_R(0.0002) * t266;
+  const ets_marse_real t268 = t79 * t254 - t82 * t251 - (t46 * t252 + t80 * t218);
+  const ets_marse_real t269 = ETS_MARSE_R(0.0002) * t268;
+  const ets_marse_real t270 = t69 * t267 + t93 * t241 + (t95 * t260 + t87 * t269) - (t94 * t262 +
+      t89 * t268 + (t90 * t266 + t92 * t263));
+  const ets_marse_real t271 = t70 * t252 + t80 * t242 + (t79 * t253 - t81 * t251) + (t94 * qdd[6] +
+      qd[6] * t268);
+  const ets_marse_real t272 = t42 * t232 - t60 * t214 + (t38 * t215 + t43 * t210);
+  const ets_marse_real t273 = ETS_MARSE_R(0.27) * t245;
+  const ets_marse_real t274 = ETS_MARSE_R(0.27) * t240;
+  const ets_marse_real t275 = t272 + ETS_MARSE_R(0.27) * t253 + (t26 * t273 - t99 * t198 + (t100 *
+      t220 + t48 * t274));
+  const ets_marse_real t276 = t22 * t231 - t59 * t194 - (t58 * t195 + t23 * t230);
+  const ets_marse_real t277 = ETS_MARSE_R(0.27) * t223;
+  const ets_marse_real t278 = ETS_MARSE_R(0.27) * t218;
+  const ets_marse_real t279 = t68 * t273 + t99 * t240 + (t100 * t245 + t73 * t274) + (t46 * t277 +
+      t103 * t218 + (t104 * t223 + t51 * t278));
+  const ets_marse_real t280 = t276 + t279;
+  const ets_marse_real t281 = t66 * t275 - t101 * t239 + (t105 * t237 + t65 * t280);
+  const ets_marse_real t282 = ETS_MARSE_R(0.03) * t260;
+  const ets_marse_real t283 = ETS_MARSE_R(0.03) * t241;
+  const ets_marse_real t284 = t281 + ETS_MARSE_R(0.03) * t271 + (t94 * t282 + t107 * t268 + (t108 *
+      t266 + t92 * t283));
+  const ets_marse_real t285 = t270 - ETS_MARSE_R(0.0004) * t271 - ETS_MARSE_R(0.0075) * t284;
+  const ets_marse_real t286 = ETS_MARSE_R(0.0002) * t242 + t250 + (t79 * t265 - t91 * t251 - (t110 *
+      t252 + t80 * t285));
+  const ets_marse_real t287 = t66 * t219 - t47 * t239 + (t67 * t237 + t65 * t238) - (t82 * qdd[5] +
+      qd[5] * t254);
+  const ets_marse_real t288 = ETS_MARSE_R(0.0002) * t257;
+  const ets_marse_real t289 = ETS_MARSE_R(0.0002) * t254;
+  const ets_marse_real t290 = t46 * t288 + t113 * t218 + (t114 * t243 + t71 * t289) - (t82 * t244 +
+      t72 * t254 + (t75 * t257 + t84 * t247));
+  const ets_marse_real t291 = t233 - ETS_MARSE_R(0.27) * t219 + (t26 * t277 - t103 * t198 + (t104 *
+      t220 + t48 * t278));
+  const ets_marse_real t292 = ETS_MARSE_R(0.03) * t243;
+  const ets_marse_real t293 = ETS_MARSE_R(0.03) * t218;
+  const ets_marse_real t294 = t291 - ETS_MARSE_R(0.03) * t287 + (t82 * t292 + t117 * t254 + (t118 *
+      t257 + t84 * t293));
+  const ets_marse_real t295 = t83 * t267 + t93 * t255 + (t95 * t258 + t85 * t269) - (t94 * t259 +
+      t86 * t268 + (t88 * t266 + t92 * t261));
+  const ets_marse_real t296 = t101 * t237 + t65 * t275 - (t66 * t280 - t105 * t239);
+  const ets_marse_real t297 = ETS_MARSE_R(0.03) * t287 - (t121 * t252 + t80 * t296 + (t79 * t291 -
+      t116 * t251));
+  const ets_marse_real t298 = ETS_MARSE_R(0.03) * t258;
+  const ets_marse_real t299 = ETS_MARSE_R(0.03) * t255;
+  const ets_marse_real t300 = t297 - (t94 * t298 + t122 * t268 + (t123 * t266 + t92 * t299));
+  const ets_marse_real t301 = ETS_MARSE_R(0.0004) * t287 + t295 + ETS_MARSE_R(0.0075) * t300;
+  const ets_marse_real t302 = ETS_MARSE_R(0.0004) * t287 + t290 - ETS_MARSE_R(0.0075) * t294 + t301;
+  const ets_marse_real t303 = ETS_MARSE_R(0.002) * t219 + t227 - ETS_MARSE_R(0.06) * t236 + (t111 *
+      t237 + t65 * t286 + (t66 * t302 - t125 * t239));
+  const ets_marse_real t304 = t83 * t298 + t122 * t255 + (t123 * t258 + t85 * t299) + (t69 * t282 +
+      t107 * t241 + (t108 * t260 + t87 * t283));
+  const ets_marse_real t305 = ETS_MARSE_R(0.25) * (t79 * t296 - t121 * t251 - (t116 * t252 + t80 *
+      t291) - t304);
+  const ets_marse_real t306 = ETS_MARSE_R(0.25) * t300;
+  const ets_marse_real t307 = ETS_MARSE_R(0.25) * t294 - (t127 * t252 + t80 * t305 + (t79 * t306 -
+      t128 * t251));
+  const ets_marse_real t308 = t303 - ETS_MARSE_R(0.27) * t307;
+  const ets_marse_real t309 = ETS_MARSE_R(0.002) * t245;
+  const ets_marse_real t310 = ETS_MARSE_R(0.002) * t240;
+  const ets_marse_real t311 = t26 * t309 - t131 * t198 + (t132 * t220 + t48 * t310) - (t68 * t221 +
+      t49 * t240 + (t52 * t245 - t73 * t224));
+  const ets_marse_real t312 = ETS_MARSE_R(0.15) * t245;
+  const ets_marse_real t313 = ETS_MARSE_R(0.15) * t240;
+  const ets_marse_real t314 = t272 + ETS_MARSE_R(0.15) * t253 + (t26 * t312 - t134 * t198 + (t135 *
+      t220 + t48 * t313));
+  const ets_marse_real t315 = t82 * t248 + t76 * t254 + (t77 * t257 + t84 * t249) - (t69 * t288 +
+      t113 * t241 + (t114 * t246 + t74 * t289));
+  const ets_marse_real t316 = ETS_MARSE_R(0.03) * t246;
+  const ets_marse_real t317 = ETS_MARSE_R(0.03) * t241;
+  const ets_marse_real t318 = t281 + ETS_MARSE_R(0.03) * t253 + (t82 * t316 + t138 * t254 + (t139 *
+      t257 + t84 * t317));
+  const ets_marse_real t319 = ETS_MARSE_R(0.0004) * t253 + t315 + ETS_MARSE_R(0.0075) * t318 - (t91
+      * t252 + t80 * t265 + (t79 * t285 - t110 * t251));
+  const ets_marse_real t320 = t69 * t316 + t138 * t241 + (t139 * t246 + t74 * t317) + (t46 * t292 +
+      t117 * t218 + (t118 * t243 + t71 * t293));
+  const ets_marse_real t321 = ETS_MARSE_R(0.25) * (t296 - t320) + (t79 * t305 - t127 * t251 - (t128
+      * t252 + t80 * t306));
+  const ets_marse_real t322 = ETS_MARSE_R(0.25) * t318 + ETS_MARSE_R(0.25) * t284;
+  const ets_marse_real t323 = t143 * t237 + t65 * t321 + (t66 * t322 - t144 * t239);
+  const ets_marse_real t324 = ETS_MARSE_R(0.002) * t253 + t311 + ETS_MARSE_R(0.06) * t314 + t319 +
+      ETS_MARSE_R(0.27) * t323;
+  const ets_marse_real t325 = ETS_MARSE_R(0.002) * t199 + t207 + (-ETS_MARSE_R(0.06)) * t213 + (t42
+      * t308 - t130 * t214 - (t146 * t215 + t43 * t324));
+  const ets_marse_real t326 = ETS_MARSE_R(0.002) * t222;
+  const ets_marse_real t327 = ETS_MARSE_R(0.002) * t217;
+  const ets_marse_real t328 = t9 * t326 + t148 * t180 - (t149 * t203 + t31 * t327) - (t34 * t222 +
+      t50 * t206 - (t45 * t205 + t33 * t217));
+  const ets_marse_real t329 = t68 * t225 + t53 * t240 + (t54 * t245 + t73 * t226) - (t46 * t309 +
+      t131 * t218 + (t132 * t223 + t51 * t310));
+  const ets_marse_real t330 = t329 - ETS_MARSE_R(0.0005) * t238 + (t66 * t286 - t111 * t239 - (t125
+      * t237 + t65 * t302));
+  const ets_marse_real t331 = ETS_MARSE_R(0.0005) * t238 + t328 - t330;
+  const ets_marse_real t332 = ETS_MARSE_R(0.4) * t314 + t323;
+  const ets_marse_real t333 = ETS_MARSE_R(0.4) * t236 + t307;
+  const ets_marse_real t334 = ETS_MARSE_R(0.4) * t213 + (t154 * t215 + t43 * t332 + (t42 * t333 -
+      t155 * t214));
+  const ets_marse_real t335 = t193 + (t22 * t325 - t147 * t194 - (t152 * t195 + t23 * t331)) -
+      ETS_MARSE_R(0.28) * t334;
+  const ets_marse_real t336 = ETS_MARSE_R(0.008) * t200;
+  const ets_marse_real t337 = ETS_MARSE_R(0.008) * t197;
+  const ets_marse_real t338 = t0 * t336 - t157 * t173 - (t158 * t184 + t12 * t337) - (t16 * t200 -
+      t28 * t188 - (t25 * t185 + t13 * t197));
+  const ets_marse_real t339 = t0 * (ETS_MARSE_R(0.2) * t200) - t160 * t173 - (t161 * t184 + t12 *
+      (ETS_MARSE_R(0.2) * t197));
+  const ets_marse_real t340 = ETS_MARSE_R(0.008) * t216 + t338 + ETS_MARSE_R(0.2) *
+      (ETS_MARSE_R(0.2) * t216 + t339);
+  const ets_marse_real t341 = t26 * t326 - t148 * t198 - (t149 * t201 + t29 * t327) - (t32 * t222 -
+      t50 * t204 - (t45 * t202 + t30 * t217));
+  const ets_marse_real t342 = (-ETS_MARSE_R(0.15)) * t222;
+  const ets_marse_real t343 = (-ETS_MARSE_R(0.15)) * t217;
+  const ets_marse_real t344 = t232 - (-ETS_MARSE_R(0.15)) * t216 - (t26 * t342 - t164 * t198 - (t165
+      * t201 + t29 * t343));
+  const ets_marse_real t345 = ETS_MARSE_R(0.002) * t216 + t341 - (-ETS_MARSE_R(0.06)) * t344 + (t130
+      * t215 + t43 * t308 + (t42 * t324 - t146 * t214));
+  const ets_marse_real t346 = ETS_MARSE_R(0.4) * t344 + (t42 * t332 - t154 * t214 - (t155 * t215 +
+      t43 * t333));
+  const ets_marse_real t347 = t9 * t211 + t39 * t180 + (t40 * t203 + t31 * t212) - (t45 * t342 +
+      t164 * t217 + (t165 * t222 + t50 * t343));
+  const ets_marse_real t348 = t68 * t312 + t134 * t240 + (t135 * t245 + t73 * t313) + (t46 * t234 +
+      t62 * t218 + (t63 * t223 + t51 * t235));
+  const ets_marse_real t349 = t66 * t321 - t143 * t239 - (t144 * t237 + t65 * t322) -
+      ETS_MARSE_R(0.4) * (t276 + t348);
+  const ets_marse_real t350 = t22 * t346 - t167 * t194 - (t170 * t195 + t23 * (ETS_MARSE_R(0.4) *
+      (t276 - t347) - t349));
+  const ets_marse_real t351 = t340 + t345 + ETS_MARSE_R(0.28) * t350;
+  const ets_marse_real t352 = t177 - (-ETS_MARSE_R(0.05)) * t178 + (t6 * t335 - t156 * t181 - (t171
+      * t179 + t7 * t351));
+  const ets_marse_real t353 = ETS_MARSE_R(0.01) * t8;
+  const ets_marse_real t354 = ETS_MARSE_R(0.01) * t172;
+  const ets_marse_real t355 = ETS_MARSE_R(0.01) * t196 + (t8 * t175 + t2 * t172 - (t353 * qdd[1] +
+      qd[1] * t354));
+  const ets_marse_real t356 = t18 * t200 + t28 * t190 - (t25 * t189 + t17 * t197) - (t9 * t336 +
+      t157 * t180 - (t158 * t187 + t15 * t337));
+  const ets_marse_real t357 = t356 - ETS_MARSE_R(0.002) * t196 - (t147 * t195 + t23 * t325 + (t22 *
+      t331 - t152 * t194));
+  const ets_marse_real t358 = t28 * t18 - t17 * t25 - (t157 * t9 - t15 * t158) - ETS_MARSE_R(0.002)
+      * t24;
+  const ets_marse_real t359 = ETS_MARSE_R(0.01) * t24 + (t2 * t8 - qd[1] * t353) - (t358 - (t23 *
+      t147 + t22 * t152));
+  const ets_marse_real t360 = (t5 + (t6 * t156 - t7 * t171)) * t172 + t8 * t352 + (t0 * (t355 -
+      t357) - t359 * t173);
   out[0] = -(ETS_MARSE_R(0.5) * t360);
-  ets_marse_real t361 = t8 * (ETS_MARSE_R(0.01) * t183) + ETS_MARSE_R(0.01) * t11 * t172 + (t1 * t186 - t14 * t174);
-  ets_marse_real t362 = t0 * (ETS_MARSE_R(0.01) * t186) - ETS_MARSE_R(0.01) * t14 * t173 + (t353 * t183 + t11 * t354);
-  ets_marse_real t363 = t0 * ((-ETS_MARSE_R(0.05)) * t186) - (-ETS_MARSE_R(0.05)) * t14 * t173 + ((-ETS_MARSE_R(0.05)) * t8 * t183 + t11 * ((-ETS_MARSE_R(0.05)) * t172));
-  ets_marse_real t364 = t361 - t362 - (-ETS_MARSE_R(0.05)) * t363 + (t156 * t179 + t7 * t335 + (t6 * t351 - t171 * t181));
+  const ets_marse_real t361 = t8 * (ETS_MARSE_R(0.01) * t183) + ETS_MARSE_R(0.01) * t11 * t172 + (t1
+      * t186 - t14 * t174);
+  const ets_marse_real t362 = t0 * (ETS_MARSE_R(0.01) * t186) - ETS_MARSE_R(0.01) * t14 * t173 +
+      (t353 * t183 + t11 * t354);
+  const ets_marse_real t363 = t0 * ((-ETS_MARSE_R(0.05)) * t186) - (-ETS_MARSE_R(0.05)) * t14 * t173
+      + ((-ETS_MARSE_R(0.05)) * t8 * t183 + t11 * ((-ETS_MARSE_R(0.05)) * t172));
+  const ets_marse_real t364 = t361 - t362 - (-ETS_MARSE_R(0.05)) * t363 + (t156 * t179 + t7 * t335 +
+      (t6 * t351 - t171 * t181));
   out[1] = ETS_MARSE_R(0.5) * t364;
   out[2] = ETS_MARSE_R(0.5) * t357;
   out[3] = ETS_MARSE_R(0.5) * t345;
   out[4] = ETS_MARSE_R(0.5) * t330;
   out[5] = ETS_MARSE_R(0.5) * t319;
   out[6] = ETS_MARSE_R(0.5) * t301;
-  ets_marse_real t365 = qd[2] * t6 - t6 * t11;
-  ets_marse_real t366 = ETS_MARSE_R(0.008) * t6;
-  ets_marse_real t367 = ETS_MARSE_R(0.2) * t6;
-  ets_marse_real t368 = ETS_MARSE_R(0.008) * t365 + (t13 * t6 - t12 * t366) - ETS_MARSE_R(0.2) * (t12 * t367 - ETS_MARSE_R(0.2) * t365);
-  ets_marse_real t369 = t23 * t7;
-  ets_marse_real t370 = t22 * t365 + t23 * t14 - qd[3] * t369;
-  ets_marse_real t371 = ETS_MARSE_R(0.0005) * t369;
-  ets_marse_real t372 = ETS_MARSE_R(0.002) * t6;
-  ets_marse_real t373 = ETS_MARSE_R(0.002) * t370 + (t30 * t6 + t31 * t371 - (t33 * t369 + t29 * t372));
-  ets_marse_real t374 = ETS_MARSE_R(0.28) * t6;
-  ets_marse_real t375 = t12 * t374 - ETS_MARSE_R(0.28) * t365;
-  ets_marse_real t376 = (-ETS_MARSE_R(0.15)) * t6;
-  ets_marse_real t377 = t375 + (-ETS_MARSE_R(0.15)) * t370 - (t39 * t369 + t29 * t376);
-  ets_marse_real t378 = t7 * t11 - qd[2] * t7;
-  ets_marse_real t379 = t22 * t7;
-  ets_marse_real t380 = t42 * t6 - t43 * t379;
-  ets_marse_real t381 = t42 * t370 + t43 * t378 + qd[4] * t380;
-  ets_marse_real t382 = ETS_MARSE_R(0.0005) * t369;
-  ets_marse_real t383 = ETS_MARSE_R(0.002) * t380;
-  ets_marse_real t384 = ETS_MARSE_R(0.002) * t381 + (t49 * t380 + t51 * t382 - (t53 * t369 + t48 * t383));
-  ets_marse_real t385 = ETS_MARSE_R(0.28) * t7;
-  ets_marse_real t386 = ETS_MARSE_R(0.28) * t378 + t12 * t385;
-  ets_marse_real t387 = t56 * t7 + t28 * t385 + (t36 * t6 + t15 * t374);
-  ets_marse_real t388 = t22 * t386 + t23 * t387;
-  ets_marse_real t389 = t42 * t375 - t43 * t388;
-  ets_marse_real t390 = ETS_MARSE_R(0.15) * t380;
-  ets_marse_real t391 = t389 - ETS_MARSE_R(0.15) * t381 + (t62 * t369 + t48 * t390);
-  ets_marse_real t392 = t22 * t14 - t23 * t365 - qd[3] * t379;
-  ets_marse_real t393 = t42 * t379 + t43 * t6;
-  ets_marse_real t394 = t66 * t393 - t65 * t369;
-  ets_marse_real t395 = t65 * t381 - t66 * t392 + qd[5] * t394;
-  ets_marse_real t396 = ETS_MARSE_R(0.0004) * t380;
-  ets_marse_real t397 = ETS_MARSE_R(0.0004) * t394;
-  ets_marse_real t398 = ETS_MARSE_R(0.0002) * t395 + (t72 * t394 + t74 * t396 - (t76 * t380 + t71 * t397));
-  ets_marse_real t399 = t42 * t378 - t43 * t370 - qd[4] * t393;
-  ets_marse_real t400 = t65 * t393 + t66 * t369;
-  ets_marse_real t401 = t80 * t400 + t79 * t380;
-  ets_marse_real t402 = ETS_MARSE_R(0.0004) * t401;
-  ets_marse_real t403 = ETS_MARSE_R(0.0004) * t394;
-  ets_marse_real t404 = ETS_MARSE_R(0.0002) * (t79 * t395 - t80 * t399 - qd[6] * t401) + (t86 * t394 + t87 * t402 - (t89 * t401 + t85 * t403));
-  ets_marse_real t405 = t79 * t400 - t80 * t380;
-  ets_marse_real t406 = ETS_MARSE_R(0.0002) * t405;
-  ets_marse_real t407 = t80 * t395 + t79 * t399 + qd[6] * t405;
-  ets_marse_real t408 = t93 * t394 + t87 * t406 - (t89 * t405 + t92 * t403) - ETS_MARSE_R(0.0004) * t407;
-  ets_marse_real t409 = t42 * t388 + t43 * t375;
-  ets_marse_real t410 = ETS_MARSE_R(0.27) * t393;
-  ets_marse_real t411 = t409 + ETS_MARSE_R(0.27) * t399 + (t99 * t369 + t48 * t410);
-  ets_marse_real t412 = t22 * t387 - t23 * t386;
-  ets_marse_real t413 = ETS_MARSE_R(0.27) * t380;
-  ets_marse_real t414 = t412 + (t99 * t393 + t73 * t410 + (t103 * t380 + t51 * t413));
-  ets_marse_real t415 = t66 * t411 + t65 * t414;
-  ets_marse_real t416 = ETS_MARSE_R(0.03) * t394;
-  ets_marse_real t417 = t415 + ETS_MARSE_R(0.03) * t407 + (t107 * t405 + t92 * t416);
-  ets_marse_real t418 = t408 - ETS_MARSE_R(0.0075) * t417;
-  ets_marse_real t419 = t398 + (t79 * t404 - t80 * t418);
-  ets_marse_real t420 = t66 * t381 + t65 * t392 - qd[5] * t400;
-  ets_marse_real t421 = ETS_MARSE_R(0.0002) * t400;
-  ets_marse_real t422 = ETS_MARSE_R(0.0004) * t420 + (t113 * t380 + t71 * t421 - (t72 * t400 + t84 * t396));
-  ets_marse_real t423 = t389 - ETS_MARSE_R(0.27) * t381 + (t103 * t369 + t48 * t413);
-  ets_marse_real t424 = ETS_MARSE_R(0.03) * t380;
-  ets_marse_real t425 = t423 - ETS_MARSE_R(0.03) * t420 + (t117 * t400 + t84 * t424);
-  ets_marse_real t426 = ETS_MARSE_R(0.0004) * t420 + (t93 * t401 + t85 * t406 - (t86 * t405 + t92 * t402));
-  ets_marse_real t427 = t65 * t411 - t66 * t414;
-  ets_marse_real t428 = ETS_MARSE_R(0.03) * t401;
-  ets_marse_real t429 = ETS_MARSE_R(0.03) * t420 - (t80 * t427 + t79 * t423) - (t122 * t405 + t92 * t428);
-  ets_marse_real t430 = t422 - ETS_MARSE_R(0.0075) * t425 + (t426 + ETS_MARSE_R(0.0075) * t429);
-  ets_marse_real t431 = t79 * t427 - t80 * t423 - (t122 * t401 + t85 * t428 + (t107 * t394 + t87 * t416));
-  ets_marse_real t432 = ETS_MARSE_R(0.25) * t431;
-  ets_marse_real t433 = ETS_MARSE_R(0.25) * t429;
-  ets_marse_real t434 = ETS_MARSE_R(0.25) * t425 - (t80 * t432 + t79 * t433);
-  ets_marse_real t435 = t384 - ETS_MARSE_R(0.06) * t391 + (t65 * t419 + t66 * t430) - ETS_MARSE_R(0.27) * t434;
-  ets_marse_real t436 = ETS_MARSE_R(0.002) * t393;
-  ets_marse_real t437 = ETS_MARSE_R(0.002) * t399 + (t131 * t369 + t48 * t436 - (t49 * t393 + t73 * t382));
-  ets_marse_real t438 = ETS_MARSE_R(0.15) * t393;
-  ets_marse_real t439 = t409 + ETS_MARSE_R(0.15) * t399 + (t134 * t369 + t48 * t438);
-  ets_marse_real t440 = ETS_MARSE_R(0.0004) * t399 + (t76 * t400 + t84 * t397 - (t113 * t394 + t74 * t421));
-  ets_marse_real t441 = ETS_MARSE_R(0.03) * t394;
-  ets_marse_real t442 = t415 + ETS_MARSE_R(0.03) * t399 + (t138 * t400 + t84 * t441);
-  ets_marse_real t443 = t437 + ETS_MARSE_R(0.06) * t439 + (t440 + ETS_MARSE_R(0.0075) * t442 - (t80 * t404 + t79 * t418));
-  ets_marse_real t444 = ETS_MARSE_R(0.25) * (t427 - (t138 * t394 + t74 * t441 + (t117 * t380 + t71 * t424)));
-  ets_marse_real t445 = t444 + (t79 * t432 - t80 * t433);
-  ets_marse_real t446 = ETS_MARSE_R(0.25) * t442 + ETS_MARSE_R(0.25) * t417;
-  ets_marse_real t447 = t65 * t445 + t66 * t446;
-  ets_marse_real t448 = t443 + ETS_MARSE_R(0.27) * t447;
-  ets_marse_real t449 = t373 + (-ETS_MARSE_R(0.06)) * t377 + (t42 * t435 - t43 * t448);
-  ets_marse_real t450 = ETS_MARSE_R(0.002) * t379;
-  ets_marse_real t451 = ETS_MARSE_R(0.0005) * t392 + (t148 * t6 + t31 * t450 - (t33 * t379 + t50 * t372));
-  ets_marse_real t452 = t53 * t393 + t73 * t383 - (t131 * t380 + t51 * t436) - ETS_MARSE_R(0.0005) * t392;
-  ets_marse_real t453 = t451 - (t452 + (t66 * t419 - t65 * t430));
-  ets_marse_real t454 = ETS_MARSE_R(0.4) * t439 + t447;
-  ets_marse_real t455 = ETS_MARSE_R(0.4) * t391 + t434;
-  ets_marse_real t456 = ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t377 + (t43 * t454 + t42 * t455));
-  ets_marse_real t457 = t368 + (t22 * t449 - t23 * t453) - t456;
-  ets_marse_real t458 = ETS_MARSE_R(0.008) * t7;
-  ets_marse_real t459 = ETS_MARSE_R(0.2) * t7;
-  ets_marse_real t460 = ETS_MARSE_R(0.008) * t378 + (t12 * t458 - t13 * t7) + ETS_MARSE_R(0.2) * (ETS_MARSE_R(0.2) * t378 + t12 * t459);
-  ets_marse_real t461 = ETS_MARSE_R(0.002) * t378 + (t148 * t369 + t29 * t450 - (t30 * t379 + t50 * t371));
-  ets_marse_real t462 = (-ETS_MARSE_R(0.15)) * t379;
-  ets_marse_real t463 = t388 - (-ETS_MARSE_R(0.15)) * t378 - (t164 * t369 + t29 * t462);
-  ets_marse_real t464 = ETS_MARSE_R(0.4) * t463 + (t42 * t454 - t43 * t455);
-  ets_marse_real t465 = ETS_MARSE_R(0.4) * (t412 - (t39 * t6 + t31 * t376 + (t164 * t379 + t50 * t462)));
-  ets_marse_real t466 = ETS_MARSE_R(0.4) * (t412 + (t134 * t393 + t73 * t438 + (t62 * t380 + t51 * t390)));
-  ets_marse_real t467 = t465 - (t66 * t445 - t65 * t446 - t466);
-  ets_marse_real t468 = t460 + (t461 - (-ETS_MARSE_R(0.06)) * t463 + (t43 * t435 + t42 * t448)) + ETS_MARSE_R(0.28) * (t22 * t464 - t23 * t467);
-  ets_marse_real t469 = t6 * t457 - t7 * t468 - (ETS_MARSE_R(0.01) * t11 + ETS_MARSE_R(0.005000000000000001) * t11);
-  ets_marse_real t470 = t6 * qdd[2] - qd[2] * t181 - (t6 * t183 - t11 * t181);
-  ets_marse_real t471 = ETS_MARSE_R(0.008) * t181;
-  ets_marse_real t472 = ETS_MARSE_R(0.008) * t470 + (t6 * t185 - t13 * t181 - (t366 * t184 - t12 * t471));
-  ets_marse_real t473 = ETS_MARSE_R(0.2) * (t367 * t184 - t12 * (ETS_MARSE_R(0.2) * t181) - ETS_MARSE_R(0.2) * t470);
-  ets_marse_real t474 = t7 * t195 + t23 * t179;
-  ets_marse_real t475 = t22 * t470 - t365 * t194 + (t14 * t195 + t23 * t186) - (t369 * qdd[3] + qd[3] * t474);
-  ets_marse_real t476 = ETS_MARSE_R(0.0005) * t474;
-  ets_marse_real t477 = ETS_MARSE_R(0.002) * t181;
-  ets_marse_real t478 = t6 * t202 - t30 * t181 + (t371 * t203 + t31 * t476) - (t369 * t205 + t33 * t474 + (t372 * t201 - t29 * t477));
-  ets_marse_real t479 = ETS_MARSE_R(0.28) * t181;
-  ets_marse_real t480 = t374 * t184 - t12 * t479 - ETS_MARSE_R(0.28) * t470;
-  ets_marse_real t481 = (-ETS_MARSE_R(0.15)) * t181;
-  ets_marse_real t482 = t480 + (-ETS_MARSE_R(0.15)) * t475 - (t369 * t211 + t39 * t474 + (t376 * t201 - t29 * t481));
-  ets_marse_real t483 = t11 * t179 + t7 * t183 - (t7 * qdd[2] + qd[2] * t179);
-  ets_marse_real t484 = t22 * t179 - t7 * t194;
-  ets_marse_real t485 = t6 * t214 + t42 * t181 + (t379 * t215 + t43 * t484);
-  ets_marse_real t486 = t42 * t475 - t370 * t214 + (t378 * t215 + t43 * t483) + (t380 * qdd[4] - qd[4] * t485);
-  ets_marse_real t487 = ETS_MARSE_R(0.0005) * t474;
-  ets_marse_real t488 = ETS_MARSE_R(0.002) * t485;
-  ets_marse_real t489 = t380 * t221 - t49 * t485 + (t382 * t223 + t51 * t487) - (t369 * t225 + t53 * t474 + (t383 * t220 - t48 * t488));
-  ets_marse_real t490 = ETS_MARSE_R(0.28) * t179;
-  ets_marse_real t491 = ETS_MARSE_R(0.28) * t483 + (t385 * t184 + t12 * t490);
-  ets_marse_real t492 = t7 * t228 + t56 * t179 + (t385 * t200 + t28 * t490) + (t6 * t208 - t36 * t181 + (t374 * t187 - t15 * t479));
-  ets_marse_real t493 = t22 * t491 - t386 * t194 + (t387 * t195 + t23 * t492);
-  ets_marse_real t494 = t42 * t480 - t375 * t214 - (t388 * t215 + t43 * t493);
-  ets_marse_real t495 = ETS_MARSE_R(0.15) * t485;
-  ets_marse_real t496 = t494 - ETS_MARSE_R(0.15) * t486 + (t369 * t234 + t62 * t474 + (t390 * t220 - t48 * t495));
-  ets_marse_real t497 = t22 * t186 - t14 * t194 - (t365 * t195 + t23 * t470) - (t379 * qdd[3] + qd[3] * t484);
-  ets_marse_real t498 = t42 * t484 - t379 * t214 + (t6 * t215 - t43 * t181);
-  ets_marse_real t499 = t66 * t498 - t393 * t239 - (t369 * t237 + t65 * t474);
-  ets_marse_real t500 = t381 * t237 + t65 * t486 - (t66 * t497 - t392 * t239) + (t394 * qdd[5] + qd[5] * t499);
-  ets_marse_real t501 = ETS_MARSE_R(0.0004) * t485;
-  ets_marse_real t502 = ETS_MARSE_R(0.0004) * t499;
-  ets_marse_real t503 = t394 * t244 + t72 * t499 + (t396 * t246 - t74 * t501) - (t380 * t248 - t76 * t485 + (t397 * t243 + t71 * t502));
-  ets_marse_real t504 = t42 * t483 - t378 * t214 - (t370 * t215 + t43 * t475) - (t393 * qdd[4] + qd[4] * t498);
-  ets_marse_real t505 = t393 * t237 + t65 * t498 + (t66 * t474 - t369 * t239);
-  ets_marse_real t506 = t400 * t252 + t80 * t505 - (t380 * t251 + t79 * t485);
-  ets_marse_real t507 = t79 * t500 - t395 * t251 - (t399 * t252 + t80 * t504) - (t401 * qdd[6] + qd[6] * t506);
-  ets_marse_real t508 = ETS_MARSE_R(0.0004) * t506;
-  ets_marse_real t509 = ETS_MARSE_R(0.0004) * t499;
-  ets_marse_real t510 = t394 * t259 + t86 * t499 + (t402 * t260 + t87 * t508) - (t401 * t262 + t89 * t506 + (t403 * t258 + t85 * t509));
-  ets_marse_real t511 = ETS_MARSE_R(0.0002) * t507 + t510;
-  ets_marse_real t512 = t79 * t505 - t400 * t251 - (t380 * t252 - t80 * t485);
-  ets_marse_real t513 = ETS_MARSE_R(0.0002) * t512;
-  ets_marse_real t514 = t394 * t267 + t93 * t499 + (t406 * t260 + t87 * t513) - (t405 * t262 + t89 * t512 + (t403 * t266 + t92 * t509));
-  ets_marse_real t515 = t395 * t252 + t80 * t500 + (t79 * t504 - t399 * t251) + (t405 * qdd[6] + qd[6] * t512);
-  ets_marse_real t516 = t42 * t493 - t388 * t214 + (t375 * t215 + t43 * t480);
-  ets_marse_real t517 = ETS_MARSE_R(0.27) * t498;
-  ets_marse_real t518 = t516 + ETS_MARSE_R(0.27) * t504 + (t369 * t273 + t99 * t474 + (t410 * t220 + t48 * t517));
-  ets_marse_real t519 = t22 * t492 - t387 * t194 - (t386 * t195 + t23 * t491);
-  ets_marse_real t520 = ETS_MARSE_R(0.27) * t485;
-  ets_marse_real t521 = t393 * t273 + t99 * t498 + (t410 * t245 + t73 * t517) + (t380 * t277 - t103 * t485 + (t413 * t223 - t51 * t520));
-  ets_marse_real t522 = t519 + t521;
-  ets_marse_real t523 = t66 * t518 - t411 * t239 + (t414 * t237 + t65 * t522);
-  ets_marse_real t524 = ETS_MARSE_R(0.03) * t499;
-  ets_marse_real t525 = t523 + ETS_MARSE_R(0.03) * t515 + (t405 * t282 + t107 * t512 + (t416 * t266 + t92 * t524));
-  ets_marse_real t526 = t514 - ETS_MARSE_R(0.0004) * t515 - ETS_MARSE_R(0.0075) * t525;
-  ets_marse_real t527 = ETS_MARSE_R(0.0002) * t500 + t503 + (t79 * t511 - t404 * t251 - (t418 * t252 + t80 * t526));
-  ets_marse_real t528 = t66 * t486 - t381 * t239 + (t392 * t237 + t65 * t497) - (t400 * qdd[5] + qd[5] * t505);
-  ets_marse_real t529 = ETS_MARSE_R(0.0002) * t505;
-  ets_marse_real t530 = t380 * t288 - t113 * t485 + (t421 * t243 + t71 * t529) - (t400 * t244 + t72 * t505 + (t396 * t257 - t84 * t501));
-  ets_marse_real t531 = t494 - ETS_MARSE_R(0.27) * t486 + (t369 * t277 + t103 * t474 + (t413 * t220 - t48 * t520));
-  ets_marse_real t532 = ETS_MARSE_R(0.03) * t485;
-  ets_marse_real t533 = t531 - ETS_MARSE_R(0.03) * t528 + (t400 * t292 + t117 * t505 + (t424 * t257 - t84 * t532));
-  ets_marse_real t534 = t401 * t267 + t93 * t506 + (t406 * t258 + t85 * t513) - (t405 * t259 + t86 * t512 + (t402 * t266 + t92 * t508));
-  ets_marse_real t535 = t411 * t237 + t65 * t518 - (t66 * t522 - t414 * t239);
-  ets_marse_real t536 = ETS_MARSE_R(0.03) * t528 - (t427 * t252 + t80 * t535 + (t79 * t531 - t423 * t251));
-  ets_marse_real t537 = ETS_MARSE_R(0.03) * t506;
-  ets_marse_real t538 = t536 - (t405 * t298 + t122 * t512 + (t428 * t266 + t92 * t537));
-  ets_marse_real t539 = ETS_MARSE_R(0.0004) * t528 + t534 + ETS_MARSE_R(0.0075) * t538;
-  ets_marse_real t540 = ETS_MARSE_R(0.0004) * t528 + t530 - ETS_MARSE_R(0.0075) * t533 + t539;
-  ets_marse_real t541 = ETS_MARSE_R(0.002) * t486 + t489 - ETS_MARSE_R(0.06) * t496 + (t419 * t237 + t65 * t527 + (t66 * t540 - t430 * t239));
-  ets_marse_real t542 = t401 * t298 + t122 * t506 + (t428 * t258 + t85 * t537) + (t394 * t282 + t107 * t499 + (t416 * t260 + t87 * t524));
-  ets_marse_real t543 = ETS_MARSE_R(0.25) * (t79 * t535 - t427 * t251 - (t423 * t252 + t80 * t531) - t542);
-  ets_marse_real t544 = ETS_MARSE_R(0.25) * t538;
-  ets_marse_real t545 = ETS_MARSE_R(0.25) * t533 - (t432 * t252 + t80 * t543 + (t79 * t544 - t433 * t251));
-  ets_marse_real t546 = t541 - ETS_MARSE_R(0.27) * t545;
-  ets_marse_real t547 = ETS_MARSE_R(0.002) * t498;
-  ets_marse_real t548 = t369 * t309 + t131 * t474 + (t436 * t220 + t48 * t547) - (t393 * t221 + t49 * t498 + (t382 * t245 + t73 * t487));
-  ets_marse_real t549 = ETS_MARSE_R(0.15) * t498;
-  ets_marse_real t550 = t516 + ETS_MARSE_R(0.15) * t504 + (t369 * t312 + t134 * t474 + (t438 * t220 + t48 * t549));
-  ets_marse_real t551 = t400 * t248 + t76 * t505 + (t397 * t257 + t84 * t502) - (t394 * t288 + t113 * t499 + (t421 * t246 + t74 * t529));
-  ets_marse_real t552 = ETS_MARSE_R(0.03) * t499;
-  ets_marse_real t553 = t523 + ETS_MARSE_R(0.03) * t504 + (t400 * t316 + t138 * t505 + (t441 * t257 + t84 * t552));
-  ets_marse_real t554 = ETS_MARSE_R(0.0004) * t504 + t551 + ETS_MARSE_R(0.0075) * t553 - (t404 * t252 + t80 * t511 + (t79 * t526 - t418 * t251));
-  ets_marse_real t555 = t394 * t316 + t138 * t499 + (t441 * t246 + t74 * t552) + (t380 * t292 - t117 * t485 + (t424 * t243 - t71 * t532));
-  ets_marse_real t556 = ETS_MARSE_R(0.25) * (t535 - t555) + (t79 * t543 - t432 * t251 - (t433 * t252 + t80 * t544));
-  ets_marse_real t557 = ETS_MARSE_R(0.25) * t553 + ETS_MARSE_R(0.25) * t525;
-  ets_marse_real t558 = t445 * t237 + t65 * t556 + (t66 * t557 - t446 * t239);
-  ets_marse_real t559 = ETS_MARSE_R(0.002) * t504 + t548 + ETS_MARSE_R(0.06) * t550 + t554 + ETS_MARSE_R(0.27) * t558;
-  ets_marse_real t560 = ETS_MARSE_R(0.002) * t475 + t478 + (-ETS_MARSE_R(0.06)) * t482 + (t42 * t546 - t435 * t214 - (t448 * t215 + t43 * t559));
-  ets_marse_real t561 = ETS_MARSE_R(0.002) * t484;
-  ets_marse_real t562 = t6 * t326 - t148 * t181 + (t450 * t203 + t31 * t561) - (t379 * t205 + t33 * t484 + (t372 * t222 - t50 * t477));
-  ets_marse_real t563 = t393 * t225 + t53 * t498 + (t383 * t245 - t73 * t488) - (t380 * t309 - t131 * t485 + (t436 * t223 + t51 * t547));
-  ets_marse_real t564 = t563 - ETS_MARSE_R(0.0005) * t497 + (t66 * t527 - t419 * t239 - (t430 * t237 + t65 * t540));
-  ets_marse_real t565 = ETS_MARSE_R(0.0005) * t497 + t562 - t564;
-  ets_marse_real t566 = ETS_MARSE_R(0.4) * t550 + t558;
-  ets_marse_real t567 = ETS_MARSE_R(0.4) * t496 + t545;
-  ets_marse_real t568 = ETS_MARSE_R(0.4) * t482 + (t454 * t215 + t43 * t566 + (t42 * t567 - t455 * t214));
-  ets_marse_real t569 = t472 - t473 + (t22 * t560 - t449 * t194 - (t453 * t195 + t23 * t565)) - ETS_MARSE_R(0.28) * t568;
-  ets_marse_real t570 = ETS_MARSE_R(0.008) * t179;
-  ets_marse_real t571 = ETS_MARSE_R(0.008) * t483 + (t458 * t184 + t12 * t570 - (t7 * t185 + t13 * t179));
-  ets_marse_real t572 = ETS_MARSE_R(0.2) * t483 + (t459 * t184 + t12 * (ETS_MARSE_R(0.2) * t179));
-  ets_marse_real t573 = t369 * t326 + t148 * t474 + (t450 * t201 + t29 * t561) - (t379 * t202 + t30 * t484 + (t371 * t222 + t50 * t476));
-  ets_marse_real t574 = (-ETS_MARSE_R(0.15)) * t484;
-  ets_marse_real t575 = t493 - (-ETS_MARSE_R(0.15)) * t483 - (t369 * t342 + t164 * t474 + (t462 * t201 + t29 * t574));
-  ets_marse_real t576 = ETS_MARSE_R(0.002) * t483 + t573 - (-ETS_MARSE_R(0.06)) * t575 + (t435 * t215 + t43 * t546 + (t42 * t559 - t448 * t214));
-  ets_marse_real t577 = ETS_MARSE_R(0.4) * t575 + (t42 * t566 - t454 * t214 - (t455 * t215 + t43 * t567));
-  ets_marse_real t578 = t6 * t211 - t39 * t181 + (t376 * t203 - t31 * t481) + (t379 * t342 + t164 * t484 + (t462 * t222 + t50 * t574));
-  ets_marse_real t579 = t393 * t312 + t134 * t498 + (t438 * t245 + t73 * t549) + (t380 * t234 - t62 * t485 + (t390 * t223 - t51 * t495));
-  ets_marse_real t580 = t66 * t556 - t445 * t239 - (t446 * t237 + t65 * t557) - ETS_MARSE_R(0.4) * (t519 + t579);
-  ets_marse_real t581 = t22 * t577 - t464 * t194 - (t467 * t195 + t23 * (ETS_MARSE_R(0.4) * (t519 - t578) - t580));
-  ets_marse_real t582 = t571 + ETS_MARSE_R(0.2) * t572 + t576 + ETS_MARSE_R(0.28) * t581;
-  ets_marse_real t583 = t6 * t569 - t457 * t181 - (t468 * t179 + t7 * t582) - (ETS_MARSE_R(0.01) * t183 + ETS_MARSE_R(0.005000000000000001) * t183);
-  ets_marse_real t584 = t7 * t189 + t17 * t179 + (t366 * t200 - t28 * t471) - (t6 * t336 - t157 * t181 + (t458 * t187 + t15 * t570));
-  ets_marse_real t585 = t584 - ETS_MARSE_R(0.002) * t186 - (t449 * t195 + t23 * t560 + (t22 * t565 - t453 * t194));
-  ets_marse_real t586 = t17 * t7 + t28 * t366 - (t157 * t6 + t15 * t458) - ETS_MARSE_R(0.002) * t14;
-  ets_marse_real t587 = t0 * (ETS_MARSE_R(0.01) * t186 - t585) - (ETS_MARSE_R(0.01) * t14 - (t586 - (t23 * t449 + t22 * t453))) * t173;
+  const ets_marse_real t365 = qd[2] * t6 - t6 * t11;
+  const ets_marse_real t366 = ETS_MARSE_R(0.008) * t6;
+  const ets_marse_real t367 = ETS_MARSE_R(0.2) * t6;
+  const ets_marse_real t368 = ETS_MARSE_R(0.008) * t365 + (t13 * t6 - t12 * t366) - ETS_MARSE_R(0.2)
+      * (t12 * t367 - ETS_MARSE_R(0.2) * t365);
+  const ets_marse_real t369 = t23 * t7;
+  const ets_marse_real t370 = t22 * t365 + t23 * t14 - qd[3] * t369;
+  const ets_marse_real t371 = ETS_MARSE_R(0.0005) * t369;
+  const ets_marse_real t372 = ETS_MARSE_R(0.002) * t6;
+  const ets_marse_real t373 = ETS_MARSE_R(0.002) * t370 + (t30 * t6 + t31 * t371 - (t33 * t369 + t29
+      * t372));
+  const ets_marse_real t374 = ETS_MARSE_R(0.28) * t6;
+  const ets_marse_real t375 = t12 * t374 - ETS_MARSE_R(0.28) * t365;
+  const ets_marse_real t376 = (-ETS_MARSE_R(0.15)) * t6;
+  const ets_marse_real t377 = t375 + (-ETS_MARSE_R(0.15)) * t370 - (t39 * t369 + t29 * t376);
+  const ets_marse_real t378 = t7 * t11 - qd[2] * t7;
+  const ets_marse_real t379 = t22 * t7;
+  const ets_marse_real t380 = t42 * t6 - t43 * t379;
+  const ets_marse_real t381 = t42 * t370 + t43 * t378 + qd[4] * t380;
+  const ets_marse_real t382 = ETS_MARSE_R(0.0005) * t369;
+  const ets_marse_real t383 = ETS_MARSE_R(0.002) * t380;
+  const ets_marse_real t384 = ETS_MARSE_R(0.002) * t381 + (t49 * t380 + t51 * t382 - (t53 * t369 +
+      t48 * t383));
+  const ets_marse_real t385 = ETS_MARSE_R(0.28) * t7;
+  const ets_marse_real t386 = ETS_MARSE_R(0.28) * t378 + t12 * t385;
+  const ets_marse_real t387 = t56 * t7 + t28 * t385 + (t36 * t6 + t15 * t374);
+  const ets_marse_real t388 = t22 * t386 + t23 * t387;
+  const ets_marse_real t389 = t42 * t375 - t43 * t388;
+  const ets_marse_real t390 = ETS_MARSE_R(0.15) * t380;
+  const ets_marse_real t391 = t389 - ETS_MARSE_R(0.15) * t381 + (t62 * t369 + t48 * t390);
+  const ets_marse_real t392 = t22 * t14 - t23 * t365 - qd[3] * t379;
+  const ets_marse_real t393 = t42 * t379 + t43 * t6;
+  const ets_marse_real t394 = t66 * t393 - t65 * t369;
+  const ets_marse_real t395 = t65 * t381 - t66 * t392 + qd[5] * t394;
+  const ets_marse_real t396 = ETS_MARSE_R(0.0004) * t380;
+  const ets_marse_real t397 = ETS_MARSE_R(0.0004) * t394;
+  const ets_marse_real t398 = ETS_MARSE_R(0.0002) * t395 + (t72 * t394 + t74 * t396 - (t76 * t380 +
+      t71 * t397));
+  const ets_marse_real t399 = t42 * t378 - t43 * t370 - qd[4] * t393;
+  const ets_marse_real t400 = t65 * t393 + t66 * t369;
+  const ets_marse_real t401 = t80 * t400 + t79 * t380;
+  const ets_marse_real t402 = ETS_MARSE_R(0.0004) * t401;
+  const ets_marse_real t403 = ETS_MARSE_R(0.0004) * t394;
+  const ets_marse_real t404 = ETS_MARSE_R(0.0002) * (t79 * t395 - t80 * t399 - qd[6] * t401) + (t86
+      * t394 + t87 * t402 - (t89 * t401 + t85 * t403));
+  const ets_marse_real t405 = t79 * t400 - t80 * t380;
+  const ets_marse_real t406 = ETS_MARSE_R(0.0002) * t405;
+  const ets_marse_real t407 = t80 * t395 + t79 * t399 + qd[6] * t405;
+  const ets_marse_real t408 = t93 * t394 + t87 * t406 - (t89 * t405 + t92 * t403) -
+      ETS_MARSE_R(0.0004) * t407;
+  const ets_marse_real t409 = t42 * t388 + t43 * t375;
+  const ets_marse_real t410 = ETS_MARSE_R(0.27) * t393;
+  const ets_marse_real t411 = t409 + ETS_MARSE_R(0.27) * t399 + (t99 * t369 + t48 * t410);
+  const ets_marse_real t412 = t22 * t387 - t23 * t386;
+  const ets_marse_real t413 = ETS_MARSE_R(0.27) * t380;
+  const ets_marse_real t414 = t412 + (t99 * t393 + t73 * t410 + (t103 * t380 + t51 * t413));
+  const ets_marse_real t415 = t66 * t411 + t65 * t414;
+  const ets_marse_real t416 = ETS_MARSE_R(0.03) * t394;
+  const ets_marse_real t417 = t415 + ETS_MARSE_R(0.03) * t407 + (t107 * t405 + t92 * t416);
+  const ets_marse_real t418 = t408 - ETS_MARSE_R(0.0075) * t417;
+  const ets_marse_real t419 = t398 + (t79 * t404 - t80 * t418);
+  const ets_marse_real t420 = t66 * t381 + t65 * t392 - qd[5] * t400;
+  const ets_marse_real t421 = ETS_MARSE_R(0.0002) * t400;
+  const ets_marse_real t422 = ETS_MARSE_R(0.0004) * t420 + (t113 * t380 + t71 * t421 - (t72 * t400 +
+      t84 * t396));
+  const ets_marse_real t423 = t389 - ETS_MARSE_R(0.27) * t381 + (t103 * t369 + t48 * t413);
+  const ets_marse_real t424 = ETS_MARSE_R(0.03) * t380;
+  const ets_marse_real t425 = t423 - ETS_MARSE_R(0.03) * t420 + (t117 * t400 + t84 * t424);
+  const ets_marse_real t426 = ETS_MARSE_R(0.0004) * t420 + (t93 * t401 + t85 * t406 - (t86 * t405 +
+      t92 * t402));
+  const ets_marse_real t427 = t65 * t411 - t66 * t414;
+  const ets_marse_real t428 = ETS_MARSE_R(0.03) * t401;
+  const ets_marse_real t429 = ETS_MARSE_R(0.03) * t420 - (t80 * t427 + t79 * t423) - (t122 * t405 +
+      t92 * t428);
+  const ets_marse_real t430 = t422 - ETS_MARSE_R(0.0075) * t425 + (t426 + ETS_MARSE_R(0.0075) *
+      t429);
+  const ets_marse_real t431 = t79 * t427 - t80 * t423 - (t122 * t401 + t85 * t428 + (t107 * t394 +
+      t87 * t416));
+  const ets_marse_real t432 = ETS_MARSE_R(0.25) * t431;
+  const ets_marse_real t433 = ETS_MARSE_R(0.25) * t429;
+  const ets_marse_real t434 = ETS_MARSE_R(0.25) * t425 - (t80 * t432 + t79 * t433);
+  const ets_marse_real t435 = t384 - ETS_MARSE_R(0.06) * t391 + (t65 * t419 + t66 * t430) -
+      ETS_MARSE_R(0.27) * t434;
+  const ets_marse_real t436 = ETS_MARSE_R(0.002) * t393;
+  const ets_marse_real t437 = ETS_MARSE_R(0.002) * t399 + (t131 * t369 + t48 * t436 - (t49 * t393 +
+      t73 * t382));
+  const ets_marse_real t438 = ETS_MARSE_R(0.15) * t393;
+  const ets_marse_real t439 = t409 + ETS_MARSE_R(0.15) * t399 + (t134 * t369 + t48 * t438);
+  const ets_marse_real t440 = ETS_MARSE_R(0.0004) * t399 + (t76 * t400 + t84 * t397 - (t113 * t394 +
+      t74 * t421));
+  const ets_marse_real t441 = ETS_MARSE_R(0.03) * t394;
+  const ets_marse_real t442 = t415 + ETS_MARSE_R(0.03) * t399 + (t138 * t400 + t84 * t441);
+  const ets_marse_real t443 = t437 + ETS_MARSE_R(0.06) * t439 + (t440 + ETS_MARSE_R(0.0075) * t442 -
+      (t80 * t404 + t79 * t418));
+  const ets_marse_real t444 = ETS_MARSE_R(0.25) * (t427 - (t138 * t394 + t74 * t441 + (t117 * t380 +
+      t71 * t424)));
+  const ets_marse_real t445 = t444 + (t79 * t432 - t80 * t433);
+  const ets_marse_real t446 = ETS_MARSE_R(0.25) * t442 + ETS_MARSE_R(0.25) * t417;
+  const ets_marse_real t447 = t65 * t445 + t66 * t446;
+  const ets_marse_real t448 = t443 + ETS_MARSE_R(0.27) * t447;
+  const ets_marse_real t449 = t373 + (-ETS_MARSE_R(0.06)) * t377 + (t42 * t435 - t43 * t448);
+  const ets_marse_real t450 = ETS_MARSE_R(0.002) * t379;
+  const ets_marse_real t451 = ETS_MARSE_R(0.0005) * t392 + (t148 * t6 + t31 * t450 - (t33 * t379 +
+      t50 * t372));
+  const ets_marse_real t452 = t53 * t393 + t73 * t383 - (t131 * t380 + t51 * t436) -
+      ETS_MARSE_R(0.0005) * t392;
+  const ets_marse_real t453 = t451 - (t452 + (t66 * t419 - t65 * t430));
+  const ets_marse_real t454 = ETS_MARSE_R(0.4) * t439 + t447;
+  const ets_marse_real t455 = ETS_MARSE_R(0.4) * t391 + t434;
+  const ets_marse_real t456 = ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t377 + (t43 * t454 + t42 *
+      t455));
+  const ets_marse_real t457 = t368 + (t22 * t449 - t23 * t453) - t456;
+  const ets_marse_real t458 = ETS_MARSE_R(0.008) * t7;
+  const ets_marse_real t459 = ETS_MARSE_R(0.2) * t7;
+  const ets_marse_real t460 = ETS_MARSE_R(0.008) * t378 + (t12 * t458 - t13 * t7) + ETS_MARSE_R(0.2)
+      * (ETS_MARSE_R(0.2) * t378 + t12 * t459);
+  const ets_marse_real t461 = ETS_MARSE_R(0.002) * t378 + (t148 * t369 + t29 * t450 - (t30 * t379 +
+      t50 * t371));
+  const ets_marse_real t462 = (-ETS_MARSE_R(0.15)) * t379;
+  const ets_marse_real t463 = t388 - (-ETS_MARSE_R(0.15)) * t378 - (t164 * t369 + t29 * t462);
+  const ets_marse_real t464 = ETS_MARSE_R(0.4) * t463 + (t42 * t454 - t43 * t455);
+  const ets_marse_real t465 = ETS_MARSE_R(0.4) * (t412 - (t39 * t6 + t31 * t376 + (t164 * t379 + t50
+      * t462)));
+  const ets_marse_real t466 = ETS_MARSE_R(0.4) * (t412 + (t134 * t393 + t73 * t438 + (t62 * t380 +
+      t51 * t390)));
+  const ets_marse_real t467 = t465 - (t66 * t445 - t65 * t446 - t466);
+  const ets_marse_real t468 = t460 + (t461 - (-ETS_MARSE_R(0.06)) * t463 + (t43 * t435 + t42 *
+      t448)) + ETS_MARSE_R(0.28) * (t22 * t464 - t23 * t467);
+  const ets_marse_real t469 = t6 * t457 - t7 * t468 - (ETS_MARSE_R(0.01) * t11 +
+      ETS_MARSE_R(0.005000000000000001) * t11);
+  const ets_marse_real t470 = t6 * qdd[2] - qd[2] * t181 - (t6 * t183 - t11 * t181);
+  const ets_marse_real t471 = ETS_MARSE_R(0.008) * t181;
+  const ets_marse_real t472 = ETS_MARSE_R(0.008) * t470 + (t6 * t185 - t13 * t181 - (t366 * t184 -
+      t12 * t471));
+  const ets_marse_real t473 = ETS_MARSE_R(0.2) * (t367 * t184 - t12 * (ETS_MARSE_R(0.2) * t181) -
+      ETS_MARSE_R(0.2) * t470);
+  const ets_marse_real t474 = t7 * t195 + t23 * t179;
+  const ets_marse_real t475 = t22 * t470 - t365 * t194 + (t14 * t195 + t23 * t186) - (t369 * qdd[3]
+      + qd[3] * t474);
+  const ets_marse_real t476 = ETS_MARSE_R(0.0005) * t474;
+  const ets_marse_real t477 = ETS_MARSE_R(0.002) * t181;
+  const ets_marse_real t478 = t6 * t202 - t30 * t181 + (t371 * t203 + t31 * t476) - (t369 * t205 +
+      t33 * t474 + (t372 * t201 - t29 * t477));
+  const ets_marse_real t479 = ETS_MARSE_R(0.28) * t181;
+  const ets_marse_real t480 = t374 * t184 - t12 * t479 - ETS_MARSE_R(0.28) * t470;
+  const ets_marse_real t481 = (-ETS_MARSE_R(0.15)) * t181;
+  const ets_marse_real t482 = t480 + (-ETS_MARSE_R(0.15)) * t475 - (t369 * t211 + t39 * t474 + (t376
+      * t201 - t29 * t481));
+  const ets_marse_real t483 = t11 * t179 + t7 * t183 - (t7 * qdd[2] + qd[2] * t179);
+  const ets_marse_real t484 = t22 * t179 - t7 * t194;
+  const ets_marse_real t485 = t6 * t214 + t42 * t181 + (t379 * t215 + t43 * t484);
+  const ets_marse_real t486 = t42 * t475 - t370 * t214 + (t378 * t215 + t43 * t483) + (t380 * qdd[4]
+      - qd[4] * t485);
+  const ets_marse_real t487 = ETS_MARSE_R(0.0005) * t474;
+  const ets_marse_real t488 = ETS_MARSE_R(0.002) * t485;
+  const ets_marse_real t489 = t380 * t221 - t49 * t485 + (t382 * t223 + t51 * t487) - (t369 * t225 +
+      t53 * t474 + (t383 * t220 - t48 * t488));
+  const ets_marse_real t490 = ETS_MARSE_R(0.28) * t179;
+  const ets_marse_real t491 = ETS_MARSE_R(0.28) * t483 + (t385 * t184 + t12 * t490);
+  const ets_marse_real t492 = t7 * t228 + t56 * t179 + (t385 * t200 + t28 * t490) + (t6 * t208 - t36
+      * t181 + (t374 * t187 - t15 * t479));
+  const ets_marse_real t493 = t22 * t491 - t386 * t194 + (t387 * t195 + t23 * t492);
+  const ets_marse_real t494 = t42 * t480 - t375 * t214 - (t388 * t215 + t43 * t493);
+  const ets_marse_real t495 = ETS_MARSE_R(0.15) * t485;
+  const ets_marse_real t496 = t494 - ETS_MARSE_R(0.15) * t486 + (t369 * t234 + t62 * t474 + (t390 *
+      t220 - t48 * t495));
+  const ets_marse_real t497 = t22 * t186 - t14 * t194 - (t365 * t195 + t23 * t470) - (t379 * qdd[3]
+      + qd[3] * t484);
+  const ets_marse_real t498 = t42 * t484 - t379 * t214 + (t6 * t215 - t43 * t181);
+  const ets_marse_real t499 = t66 * t498 - t393 * t239 - (t369 * t237 + t65 * t474);
+  const ets_marse_real t500 = t381 * t237 + t65 * t486 - (t66 * t497 - t392 * t239) + (t394 * qdd[5]
+      + qd[5] * t499);
+  const ets_marse_real t501 = ETS_MARSE_R(0.0004) * t485;
+  const ets_marse_real t502 = ETS_MARSE_R(0.0004) * t499;
+  const ets_marse_real t503 = t394 * t244 + t72 * t499 + (t396 * t246 - t74 * t501) - (t380 * t248 -
+      t76 * t485 + (t397 * t243 + t71 * t502));
+  const ets_marse_real t504 = t42 * t483 - t378 * t214 - (t370 * t215 + t43 * t475) - (t393 * qdd[4]
+      + qd[4] * t498);
+  const ets_marse_real t505 = t393 * t237 + t65 * t498 + (t66 * t474 - t369 * t239);
+  const ets_marse_real t506 = t400 * t252 + t80 * t505 - (t380 * t251 + t79 * t485);
+  const ets_marse_real t507 = t79 * t500 - t395 * t251 - (t399 * t252 + t80 * t504) - (t401 * qdd[6]
+      + qd[6] * t506);
+  const ets_marse_real t508 = ETS_MARSE_R(0.0004) * t506;
+  const ets_marse_real t509 = ETS_MARSE_R(0.0004) * t499;
+  const ets_marse_real t510 = t394 * t259 + t86 * t499 + (t402 * t260 + t87 * t508) - (t401 * t262 +
+      t89 * t506 + (t403 * t258 + t85 * t509));
+  const ets_marse_real t511 = ETS_MARSE_R(0.0002) * t507 + t510;
+  const ets_marse_real t512 = t79 * t505 - t400 * t251 - (t380 * t252 - t80 * t485);
+  const ets_marse_real t513 = ETS_MARSE_R(0.0002) * t512;
+  const ets_marse_real t514 = t394 * t267 + t93 * t499 + (t406 * t260 + t87 * t513) - (t405 * t262 +
+      t89 * t512 + (t403 * t266 + t92 * t509));
+  const ets_marse_real t515 = t395 * t252 + t80 * t500 + (t79 * t504 - t399 * t251) + (t405 * qdd[6]
+      + qd[6] * t512);
+  const ets_marse_real t516 = t42 * t493 - t388 * t214 + (t375 * t215 + t43 * t480);
+  const ets_marse_real t517 = ETS_MARSE_R(0.27) * t498;
+  const ets_marse_real t518 = t516 + ETS_MARSE_R(0.27) * t504 + (t369 * t273 + t99 * t474 + (t410 *
+      t220 + t48 * t517));
+  const ets_marse_real t519 = t22 * t492 - t387 * t194 - (t386 * t195 + t23 * t491);
+  const ets_marse_real t520 = ETS_MARSE_R(0.27) * t485;
+  const ets_marse_real t521 = t393 * t273 + t99 * t498 + (t410 * t245 + t73 * t517) + (t380 * t277 -
+      t103 * t485 + (t413 * t223 - t51 * t520));
+  const ets_marse_real t522 = t519 + t521;
+  const ets_marse_real t523 = t66 * t518 - t411 * t239 + (t414 * t237 + t65 * t522);
+  const ets_marse_real t524 = ETS_MARSE_R(0.03) * t499;
+  const ets_marse_real t525 = t523 + ETS_MARSE_R(0.03) * t515 + (t405 * t282 + t107 * t512 + (t416 *
+      t266 + t92 * t524));
+  const ets_marse_real t526 = t514 - ETS_MARSE_R(0.0004) * t515 - ETS_MARSE_R(0.0075) * t525;
+  const ets_marse_real t527 = ETS_MARSE_R(0.0002) * t500 + t503 + (t79 * t511 - t404 * t251 - (t418
+      * t252 + t80 * t526));
+  const ets_marse_real t528 = t66 * t486 - t381 * t239 + (t392 * t237 + t65 * t497) - (t400 * qdd[5]
+      + qd[5] * t505);
+  const ets_marse_real t529 = ETS_MARSE_R(0.0002) * t505;
+  const ets_marse_real t530 = t380 * t288 - t113 * t485 + (t421 * t243 + t71 * t529) - (t400 * t244
+      + t72 * t505 + (t396 * t257 - t84 * t501));
+  const ets_marse_real t531 = t494 - ETS_MARSE_R(0.27) * t486 + (t369 * t277 + t103 * t474 + (t413 *
+      t220 - t48 * t520));
+  const ets_marse_real t532 = ETS_MARSE_R(0.03) * t485;
+  const ets_marse_real t533 = t531 - ETS_MARSE_R(0.03) * t528 + (t400 * t292 + t117 * t505 + (t424 *
+      t257 - t84 * t532));
+  const ets_marse_real t534 = t401 * t267 + t93 * t506 + (t406 * t258 + t85 * t513) - (t405 * t259 +
+      t86 * t512 + (t402 * t266 + t92 * t508));
+  const ets_marse_real t535 = t411 * t237 + t65 * t518 - (t66 * t522 - t414 * t239);
+  const ets_marse_real t536 = ETS_MARSE_R(0.03) * t528 - (t427 * t252 + t80 * t535 + (t79 * t531 -
+      t423 * t251));
+  const ets_marse_real t537 = ETS_MARSE_R(0.03) * t506;
+  const ets_marse_real t538 = t536 - (t405 * t298 + t122 * t512 + (t428 * t266 + t92 * t537));
+  const ets_marse_real t539 = ETS_MARSE_R(0.0004) * t528 + t534 + ETS_MARSE_R(0.0075) * t538;
+  const ets_marse_real t540 = ETS_MARSE_R(0.0004) * t528 + t530 - ETS_MARSE_R(0.0075) * t533 + t539;
+  const ets_marse_real t541 = ETS_MARSE_R(0.002) * t486 + t489 - ETS_MARSE_R(0.06) * t496 + (t419 *
+      t237 + t65 * t527 + (t66 * t540 - t430 * t239));
+  const ets_marse_real t542 = t401 * t298 + t122 * t506 + (t428 * t258 + t85 * t537) + (t394 * t282
+      + t107 * t499 + (t416 * t260 + t87 * t524));
+  const ets_marse_real t543 = ETS_MARSE_R(0.25) * (t79 * t535 - t427 * t251 - (t423 * t252 + t80 *
+      t531) - t542);
+  const ets_marse_real t544 = ETS_MARSE_R(0.25) * t538;
+  const ets_marse_real t545 = ETS_MARSE_R(0.25) * t533 - (t432 * t252 + t80 * t543 + (t79 * t544 -
+      t433 * t251));
+  const ets_marse_real t546 = t541 - ETS_MARSE_R(0.27) * t545;
+  const ets_marse_real t547 = ETS_MARSE_R(0.002) * t498;
+  const ets_marse_real t548 = t369 * t309 + t131 * t474 + (t436 * t220 + t48 * t547) - (t393 * t221
+      + t49 * t498 + (t382 * t245 + t73 * t487));
+  const ets_marse_real t549 = ETS_MARSE_R(0.15) * t498;
+  const ets_marse_real t550 = t516 + ETS_MARSE_R(0.15) * t504 + (t369 * t312 + t134 * t474 + (t438 *
+      t220 + t48 * t549));
+  const ets_marse_real t551 = t400 * t248 + t76 * t505 + (t397 * t257 + t84 * t502) - (t394 * t288 +
+      t113 * t499 + (t421 * t246 + t74 * t529));
+  const ets_marse_real t552 = ETS_MARSE_R(0.03) * t499;
+  const ets_marse_real t553 = t523 + ETS_MARSE_R(0.03) * t504 + (t400 * t316 + t138 * t505 + (t441 *
+      t257 + t84 * t552));
+  const ets_marse_real t554 = ETS_MARSE_R(0.0004) * t504 + t551 + ETS_MARSE_R(0.0075) * t553 - (t404
+      * t252 + t80 * t511 + (t79 * t526 - t418 * t251));
+  const ets_marse_real t555 = t394 * t316 + t138 * t499 + (t441 * t246 + t74 * t552) + (t380 * t292
+      - t117 * t485 + (t424 * t243 - t71 * t532));
+  const ets_marse_real t556 = ETS_MARSE_R(0.25) * (t535 - t555) + (t79 * t543 - t432 * t251 - (t433
+      * t252 + t80 * t544));
+  const ets_marse_real t557 = ETS_MARSE_R(0.25) * t553 + ETS_MARSE_R(0.25) * t525;
+  const ets_marse_real t558 = t445 * t237 + t65 * t556 + (t66 * t557 - t446 * t239);
+  const ets_marse_real t559 = ETS_MARSE_R(0.002) * t504 + t548 + ETS_MARSE_R(0.06) * t550 + t554 +
+      ETS_MARSE_R(0.27) * t558;
+  const ets_marse_real t560 = ETS_MARSE_R(0.002) * t475 + t478 + (-ETS_MARSE_R(0.06)) * t482 + (t42
+      * t546 - t435 * t214 - (t448 * t215 + t43 * t559));
+  const ets_marse_real t561 = ETS_MARSE_R(0.002) * t484;
+  const ets_marse_real t562 = t6 * t326 - t148 * t181 + (t450 * t203 + t31 * t561) - (t379 * t205 +
+      t33 * t484 + (t372 * t222 - t50 * t477));
+  const ets_marse_real t563 = t393 * t225 + t53 * t498 + (t383 * t245 - t73 * t488) - (t380 * t309 -
+      t131 * t485 + (t436 * t223 + t51 * t547));
+  const ets_marse_real t564 = t563 - ETS_MARSE_R(0.0005) * t497 + (t66 * t527 - t419 * t239 - (t430
+      * t237 + t65 * t540));
+  const ets_marse_real t565 = ETS_MARSE_R(0.0005) * t497 + t562 - t564;
+  const ets_marse_real t566 = ETS_MARSE_R(0.4) * t550 + t558;
+  const ets_marse_real t567 = ETS_MARSE_R(0.4) * t496 + t545;
+  const ets_marse_real t568 = ETS_MARSE_R(0.4) * t482 + (t454 * t215 + t43 * t566 + (t42 * t567 -
+      t455 * t214));
+  const ets_marse_real t569 = t472 - t473 + (t22 * t560 - t449 * t194 - (t453 * t195 + t23 * t565))
+      - ETS_MARSE_R(0.28) * t568;
+  const ets_marse_real t570 = ETS_MARSE_R(0.008) * t179;
+  const ets_marse_real t571 = ETS_MARSE_R(0.008) * t483 + (t458 * t184 + t12 * t570 - (t7 * t185 +
+      t13 * t179));
+  const ets_marse_real t572 = ETS_MARSE_R(0.2) * t483 + (t459 * t184 + t12 * (ETS_MARSE_R(0.2) *
+      t179));
+  const ets_marse_real t573 = t369 * t326 + t148 * t474 + (t450 * t201 + t29 * t561) - (t379 * t202
+      + t30 * t484 + (t371 * t222 + t50 * t476));
+  const ets_marse_real t574 = (-ETS_MARSE_R(0.15)) * t484;
+  const ets_marse_real t575 = t493 - (-ETS_MARSE_R(0.15)) * t483 - (t369 * t342 + t164 * t474 +
+      (t462 * t201 + t29 * t574));
+  const ets_marse_real t576 = ETS_MARSE_R(0.002) * t483 + t573 - (-ETS_MARSE_R(0.06)) * t575 + (t435
+      * t215 + t43 * t546 + (t42 * t559 - t448 * t214));
+  const ets_marse_real t577 = ETS_MARSE_R(0.4) * t575 + (t42 * t566 - t454 * t214 - (t455 * t215 +
+      t43 * t567));
+  const ets_marse_real t578 = t6 * t211 - t39 * t181 + (t376 * t203 - t31 * t481) + (t379 * t342 +
+      t164 * t484 + (t462 * t222 + t50 * t574));
+  const ets_marse_real t579 = t393 * t312 + t134 * t498 + (t438 * t245 + t73 * t549) + (t380 * t234
+      - t62 * t485 + (t390 * t223 - t51 * t495));
+  const ets_marse_real t580 = t66 * t556 - t445 * t239 - (t446 * t237 + t65 * t557) -
+      ETS_MARSE_R(0.4) * (t519 + t579);
+  const ets_marse_real t581 = t22 * t577 - t464 * t194 - (t467 * t195 + t23 * (ETS_MARSE_R(0.4) *
+      (t519 - t578) - t580));
+  const ets_marse_real t582 = t571 + ETS_MARSE_R(0.2) * t572 + t576 + ETS_MARSE_R(0.28) * t581;
+  const ets_marse_real t583 = t6 * t569 - t457 * t181 - (t468 * t179 + t7 * t582) -
+      (ETS_MARSE_R(0.01) * t183 + ETS_MARSE_R(0.005000000000000001) * t183);
+  const ets_marse_real t584 = t7 * t189 + t17 * t179 + (t366 * t200 - t28 * t471) - (t6 * t336 -
+      t157 * t181 + (t458 * t187 + t15 * t570));
+  const ets_marse_real t585 = t584 - ETS_MARSE_R(0.002) * t186 - (t449 * t195 + t23 * t560 + (t22 *
+      t565 - t453 * t194));
+  const ets_marse_real t586 = t17 * t7 + t28 * t366 - (t157 * t6 + t15 * t458) - ETS_MARSE_R(0.002)
+      * t14;
+  const ets_marse_real t587 = t0 * (ETS_MARSE_R(0.01) * t186 - t585) - (ETS_MARSE_R(0.01) * t14 -
+      (t586 - (t23 * t449 + t22 * t453))) * t173;
   out[7] = -(ETS_MARSE_R(0.5) * (t469 * t172 + t8 * t583 + t587));
   out[8] = ETS_MARSE_R(0.5) * (t457 * t179 + t7 * t569 + (t6 * t582 - t468 * t181));
   out[9] = ETS_MARSE_R(0.5) * t585;
@@ -606,183 +791,255 @@ void ets_marse_dC0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real q
   out[11] = ETS_MARSE_R(0.5) * t564;
   out[12] = ETS_MARSE_R(0.5) * t554;
   out[13] = ETS_MARSE_R(0.5) * t539;
-  ets_marse_real t588 = t22 * t15 - qd[3] * t22;
-  ets_marse_real t589 = ETS_MARSE_R(0.0005) * t22;
-  ets_marse_real t590 = (-ETS_MARSE_R(0.15)) * t588 - t39 * t22;
-  ets_marse_real t591 = ETS_MARSE_R(0.002) * t588 + (t31 * t589 - t33 * t22) + (-ETS_MARSE_R(0.06)) * t590;
-  ets_marse_real t592 = t43 * t23;
-  ets_marse_real t593 = t42 * t588 - t43 * t28 + qd[4] * t592;
-  ets_marse_real t594 = ETS_MARSE_R(0.0005) * t22;
-  ets_marse_real t595 = ETS_MARSE_R(0.002) * t592;
-  ets_marse_real t596 = ETS_MARSE_R(0.002) * t593 + (t49 * t592 + t51 * t594 - (t53 * t22 + t48 * t595));
-  ets_marse_real t597 = ETS_MARSE_R(0.15) * t592;
-  ets_marse_real t598 = t62 * t22 + t48 * t597 - ETS_MARSE_R(0.15) * t593;
-  ets_marse_real t599 = qd[3] * t23 - t23 * t15;
-  ets_marse_real t600 = t42 * t23;
-  ets_marse_real t601 = t66 * t600 + t65 * t22;
-  ets_marse_real t602 = t65 * t593 - t66 * t599 - qd[5] * t601;
-  ets_marse_real t603 = ETS_MARSE_R(0.0004) * t592;
-  ets_marse_real t604 = ETS_MARSE_R(0.0004) * t601;
-  ets_marse_real t605 = ETS_MARSE_R(0.0002) * t602 + (t74 * t603 - t72 * t601 - (t76 * t592 - t71 * t604));
-  ets_marse_real t606 = qd[4] * t600 - (t42 * t28 + t43 * t588);
-  ets_marse_real t607 = t66 * t22 - t65 * t600;
-  ets_marse_real t608 = t80 * t607 + t79 * t592;
-  ets_marse_real t609 = ETS_MARSE_R(0.0004) * t608;
-  ets_marse_real t610 = ETS_MARSE_R(0.0004) * t601;
-  ets_marse_real t611 = ETS_MARSE_R(0.0002) * (t79 * t602 - t80 * t606 - qd[6] * t608) + (t87 * t609 - t86 * t601 - (t89 * t608 - t85 * t610));
-  ets_marse_real t612 = t79 * t607 - t80 * t592;
-  ets_marse_real t613 = ETS_MARSE_R(0.0002) * t612;
-  ets_marse_real t614 = t80 * t602 + t79 * t606 + qd[6] * t612;
-  ets_marse_real t615 = t87 * t613 - t93 * t601 - (t89 * t612 - t92 * t610) - ETS_MARSE_R(0.0004) * t614;
-  ets_marse_real t616 = ETS_MARSE_R(0.27) * t600;
-  ets_marse_real t617 = ETS_MARSE_R(0.27) * t606 + (t99 * t22 - t48 * t616);
-  ets_marse_real t618 = ETS_MARSE_R(0.27) * t592;
-  ets_marse_real t619 = t103 * t592 + t51 * t618 - (t99 * t600 + t73 * t616);
-  ets_marse_real t620 = t66 * t617 + t65 * t619;
-  ets_marse_real t621 = ETS_MARSE_R(0.03) * t601;
-  ets_marse_real t622 = t620 + ETS_MARSE_R(0.03) * t614 + (t107 * t612 - t92 * t621);
-  ets_marse_real t623 = t615 - ETS_MARSE_R(0.0075) * t622;
-  ets_marse_real t624 = t605 + (t79 * t611 - t80 * t623);
-  ets_marse_real t625 = t66 * t593 + t65 * t599 - qd[5] * t607;
-  ets_marse_real t626 = ETS_MARSE_R(0.0002) * t607;
-  ets_marse_real t627 = ETS_MARSE_R(0.0004) * t625 + (t113 * t592 + t71 * t626 - (t72 * t607 + t84 * t603));
-  ets_marse_real t628 = t103 * t22 + t48 * t618 - ETS_MARSE_R(0.27) * t593;
-  ets_marse_real t629 = ETS_MARSE_R(0.03) * t592;
-  ets_marse_real t630 = t628 - ETS_MARSE_R(0.03) * t625 + (t117 * t607 + t84 * t629);
-  ets_marse_real t631 = ETS_MARSE_R(0.0004) * t625 + (t93 * t608 + t85 * t613 - (t86 * t612 + t92 * t609));
-  ets_marse_real t632 = t65 * t617 - t66 * t619;
-  ets_marse_real t633 = ETS_MARSE_R(0.03) * t608;
-  ets_marse_real t634 = ETS_MARSE_R(0.03) * t625 - (t80 * t632 + t79 * t628) - (t122 * t612 + t92 * t633);
-  ets_marse_real t635 = t627 - ETS_MARSE_R(0.0075) * t630 + (t631 + ETS_MARSE_R(0.0075) * t634);
-  ets_marse_real t636 = t79 * t632 - t80 * t628 - (t122 * t608 + t85 * t633 - (t107 * t601 + t87 * t621));
-  ets_marse_real t637 = ETS_MARSE_R(0.25) * t636;
-  ets_marse_real t638 = ETS_MARSE_R(0.25) * t634;
-  ets_marse_real t639 = ETS_MARSE_R(0.25) * t630 - (t80 * t637 + t79 * t638);
-  ets_marse_real t640 = t596 - ETS_MARSE_R(0.06) * t598 + (t65 * t624 + t66 * t635) - ETS_MARSE_R(0.27) * t639;
-  ets_marse_real t641 = ETS_MARSE_R(0.002) * t600;
-  ets_marse_real t642 = ETS_MARSE_R(0.002) * t606 + (t131 * t22 - t48 * t641 - (t73 * t594 - t49 * t600));
-  ets_marse_real t643 = ETS_MARSE_R(0.15) * t600;
-  ets_marse_real t644 = ETS_MARSE_R(0.15) * t606 + (t134 * t22 - t48 * t643);
-  ets_marse_real t645 = ETS_MARSE_R(0.0004) * t606 + (t76 * t607 - t84 * t604 - (t74 * t626 - t113 * t601));
-  ets_marse_real t646 = ETS_MARSE_R(0.03) * t601;
-  ets_marse_real t647 = t620 + ETS_MARSE_R(0.03) * t606 + (t138 * t607 - t84 * t646);
-  ets_marse_real t648 = t642 + ETS_MARSE_R(0.06) * t644 + (t645 + ETS_MARSE_R(0.0075) * t647 - (t80 * t611 + t79 * t623));
-  ets_marse_real t649 = ETS_MARSE_R(0.25) * (t632 - (t117 * t592 + t71 * t629 - (t138 * t601 + t74 * t646)));
-  ets_marse_real t650 = t649 + (t79 * t637 - t80 * t638);
-  ets_marse_real t651 = ETS_MARSE_R(0.25) * t647 + ETS_MARSE_R(0.25) * t622;
-  ets_marse_real t652 = t65 * t650 + t66 * t651;
-  ets_marse_real t653 = t648 + ETS_MARSE_R(0.27) * t652;
-  ets_marse_real t654 = t591 + (t42 * t640 - t43 * t653);
-  ets_marse_real t655 = ETS_MARSE_R(0.002) * t23;
-  ets_marse_real t656 = t73 * t595 - t53 * t600 - (t131 * t592 - t51 * t641) - ETS_MARSE_R(0.0005) * t599;
-  ets_marse_real t657 = ETS_MARSE_R(0.0005) * t599 + (t33 * t23 - t31 * t655) - (t656 + (t66 * t624 - t65 * t635));
-  ets_marse_real t658 = ETS_MARSE_R(0.4) * t644 + t652;
-  ets_marse_real t659 = ETS_MARSE_R(0.4) * t598 + t639;
-  ets_marse_real t660 = ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t590 + (t43 * t658 + t42 * t659));
-  ets_marse_real t661 = ETS_MARSE_R(0.002) * t15 + (t22 * t654 - t23 * t657) - t660;
-  ets_marse_real t662 = t148 * t22 - t29 * t655 - (t50 * t589 - t30 * t23) - ETS_MARSE_R(0.002) * t28;
-  ets_marse_real t663 = (-ETS_MARSE_R(0.15)) * t23;
-  ets_marse_real t664 = (-ETS_MARSE_R(0.15)) * t28 - (t164 * t22 - t29 * t663);
-  ets_marse_real t665 = t157 - ETS_MARSE_R(0.002) * t28 - ETS_MARSE_R(0.008) * t28 + (t662 - (-ETS_MARSE_R(0.06)) * t664 + (t43 * t640 + t42 * t653));
-  ets_marse_real t666 = ETS_MARSE_R(0.4) * t664 + (t42 * t658 - t43 * t659);
-  ets_marse_real t667 = ETS_MARSE_R(0.4) * (t62 * t592 + t51 * t597 - (t134 * t600 + t73 * t643));
-  ets_marse_real t668 = ETS_MARSE_R(0.4) * (t164 * t23 + t50 * t663) - (t66 * t650 - t65 * t651 - t667);
-  ets_marse_real t669 = t665 + ETS_MARSE_R(0.28) * (t22 * t666 - t23 * t668);
-  ets_marse_real t670 = t22 * t187 - t15 * t194 - (t22 * qdd[3] - qd[3] * t194);
-  ets_marse_real t671 = ETS_MARSE_R(0.0005) * t194;
-  ets_marse_real t672 = ETS_MARSE_R(0.002) * t670 + (t589 * t203 - t31 * t671 - (t22 * t205 - t33 * t194));
-  ets_marse_real t673 = (-ETS_MARSE_R(0.15)) * t670 - (t22 * t211 - t39 * t194);
-  ets_marse_real t674 = t23 * t215 + t43 * t195;
-  ets_marse_real t675 = t42 * t670 - t588 * t214 - (t28 * t215 + t43 * t200) + (t592 * qdd[4] + qd[4] * t674);
-  ets_marse_real t676 = ETS_MARSE_R(0.0005) * t194;
-  ets_marse_real t677 = ETS_MARSE_R(0.002) * t674;
-  ets_marse_real t678 = t592 * t221 + t49 * t674 + (t594 * t223 - t51 * t676) - (t22 * t225 - t53 * t194 + (t595 * t220 + t48 * t677));
-  ets_marse_real t679 = ETS_MARSE_R(0.15) * t674;
-  ets_marse_real t680 = t22 * t234 - t62 * t194 + (t597 * t220 + t48 * t679) - ETS_MARSE_R(0.15) * t675;
-  ets_marse_real t681 = t23 * qdd[3] + qd[3] * t195 - (t15 * t195 + t23 * t187);
-  ets_marse_real t682 = t42 * t195 - t23 * t214;
-  ets_marse_real t683 = t66 * t682 - t600 * t239 + (t22 * t237 - t65 * t194);
-  ets_marse_real t684 = t593 * t237 + t65 * t675 - (t66 * t681 - t599 * t239) - (t601 * qdd[5] + qd[5] * t683);
-  ets_marse_real t685 = ETS_MARSE_R(0.0004) * t674;
-  ets_marse_real t686 = ETS_MARSE_R(0.0004) * t683;
-  ets_marse_real t687 = t603 * t246 + t74 * t685 - (t601 * t244 + t72 * t683) - (t592 * t248 + t76 * t674 - (t604 * t243 + t71 * t686));
-  ets_marse_real t688 = t600 * qdd[4] + qd[4] * t682 - (t42 * t200 - t28 * t214 + (t588 * t215 + t43 * t670));
-  ets_marse_real t689 = t22 * t239 + t66 * t194 + (t600 * t237 + t65 * t682);
-  ets_marse_real t690 = t607 * t252 - t80 * t689 + (t79 * t674 - t592 * t251);
-  ets_marse_real t691 = t79 * t684 - t602 * t251 - (t606 * t252 + t80 * t688) - (t608 * qdd[6] + qd[6] * t690);
-  ets_marse_real t692 = ETS_MARSE_R(0.0004) * t690;
-  ets_marse_real t693 = ETS_MARSE_R(0.0004) * t683;
-  ets_marse_real t694 = t609 * t260 + t87 * t692 - (t601 * t259 + t86 * t683) - (t608 * t262 + t89 * t690 - (t610 * t258 + t85 * t693));
-  ets_marse_real t695 = ETS_MARSE_R(0.0002) * t691 + t694;
-  ets_marse_real t696 = t607 * t251 + t79 * t689 + (t592 * t252 + t80 * t674);
-  ets_marse_real t697 = ETS_MARSE_R(0.0002) * t696;
-  ets_marse_real t698 = t613 * t260 - t87 * t697 - (t601 * t267 + t93 * t683) - (t612 * t262 - t89 * t696 - (t610 * t266 + t92 * t693));
-  ets_marse_real t699 = t602 * t252 + t80 * t684 + (t79 * t688 - t606 * t251) + (t612 * qdd[6] - qd[6] * t696);
-  ets_marse_real t700 = ETS_MARSE_R(0.27) * t682;
-  ets_marse_real t701 = ETS_MARSE_R(0.27) * t688 + (t22 * t273 - t99 * t194 - (t616 * t220 + t48 * t700));
-  ets_marse_real t702 = ETS_MARSE_R(0.27) * t674;
-  ets_marse_real t703 = t592 * t277 + t103 * t674 + (t618 * t223 + t51 * t702) - (t600 * t273 + t99 * t682 + (t616 * t245 + t73 * t700));
-  ets_marse_real t704 = t66 * t701 - t617 * t239 + (t619 * t237 + t65 * t703);
-  ets_marse_real t705 = ETS_MARSE_R(0.03) * t683;
-  ets_marse_real t706 = t704 + ETS_MARSE_R(0.03) * t699 + (t612 * t282 - t107 * t696 - (t621 * t266 + t92 * t705));
-  ets_marse_real t707 = t698 - ETS_MARSE_R(0.0004) * t699 - ETS_MARSE_R(0.0075) * t706;
-  ets_marse_real t708 = ETS_MARSE_R(0.0002) * t684 + t687 + (t79 * t695 - t611 * t251 - (t623 * t252 + t80 * t707));
-  ets_marse_real t709 = t66 * t675 - t593 * t239 + (t599 * t237 + t65 * t681) - (t607 * qdd[5] - qd[5] * t689);
-  ets_marse_real t710 = ETS_MARSE_R(0.0002) * t689;
-  ets_marse_real t711 = t592 * t288 + t113 * t674 + (t626 * t243 - t71 * t710) - (t607 * t244 - t72 * t689 + (t603 * t257 + t84 * t685));
-  ets_marse_real t712 = t22 * t277 - t103 * t194 + (t618 * t220 + t48 * t702) - ETS_MARSE_R(0.27) * t675;
-  ets_marse_real t713 = ETS_MARSE_R(0.03) * t674;
-  ets_marse_real t714 = t712 - ETS_MARSE_R(0.03) * t709 + (t607 * t292 - t117 * t689 + (t629 * t257 + t84 * t713));
-  ets_marse_real t715 = t608 * t267 + t93 * t690 + (t613 * t258 - t85 * t697) - (t612 * t259 - t86 * t696 + (t609 * t266 + t92 * t692));
-  ets_marse_real t716 = t617 * t237 + t65 * t701 - (t66 * t703 - t619 * t239);
-  ets_marse_real t717 = ETS_MARSE_R(0.03) * t709 - (t632 * t252 + t80 * t716 + (t79 * t712 - t628 * t251));
-  ets_marse_real t718 = ETS_MARSE_R(0.03) * t690;
-  ets_marse_real t719 = t717 - (t612 * t298 - t122 * t696 + (t633 * t266 + t92 * t718));
-  ets_marse_real t720 = ETS_MARSE_R(0.0004) * t709 + t715 + ETS_MARSE_R(0.0075) * t719;
-  ets_marse_real t721 = ETS_MARSE_R(0.0004) * t709 + t711 - ETS_MARSE_R(0.0075) * t714 + t720;
-  ets_marse_real t722 = ETS_MARSE_R(0.002) * t675 + t678 - ETS_MARSE_R(0.06) * t680 + (t624 * t237 + t65 * t708 + (t66 * t721 - t635 * t239));
-  ets_marse_real t723 = t608 * t298 + t122 * t690 + (t633 * t258 + t85 * t718) - (t601 * t282 + t107 * t683 + (t621 * t260 + t87 * t705));
-  ets_marse_real t724 = ETS_MARSE_R(0.25) * (t79 * t716 - t632 * t251 - (t628 * t252 + t80 * t712) - t723);
-  ets_marse_real t725 = ETS_MARSE_R(0.25) * t719;
-  ets_marse_real t726 = ETS_MARSE_R(0.25) * t714 - (t637 * t252 + t80 * t724 + (t79 * t725 - t638 * t251));
-  ets_marse_real t727 = t722 - ETS_MARSE_R(0.27) * t726;
-  ets_marse_real t728 = ETS_MARSE_R(0.002) * t682;
-  ets_marse_real t729 = t22 * t309 - t131 * t194 - (t641 * t220 + t48 * t728) - (t594 * t245 - t73 * t676 - (t600 * t221 + t49 * t682));
-  ets_marse_real t730 = ETS_MARSE_R(0.15) * t682;
-  ets_marse_real t731 = ETS_MARSE_R(0.15) * t688 + (t22 * t312 - t134 * t194 - (t643 * t220 + t48 * t730));
-  ets_marse_real t732 = t607 * t248 - t76 * t689 - (t604 * t257 + t84 * t686) - (t626 * t246 - t74 * t710 - (t601 * t288 + t113 * t683));
-  ets_marse_real t733 = ETS_MARSE_R(0.03) * t683;
-  ets_marse_real t734 = t704 + ETS_MARSE_R(0.03) * t688 + (t607 * t316 - t138 * t689 - (t646 * t257 + t84 * t733));
-  ets_marse_real t735 = ETS_MARSE_R(0.0004) * t688 + t732 + ETS_MARSE_R(0.0075) * t734 - (t611 * t252 + t80 * t695 + (t79 * t707 - t623 * t251));
-  ets_marse_real t736 = t592 * t292 + t117 * t674 + (t629 * t243 + t71 * t713) - (t601 * t316 + t138 * t683 + (t646 * t246 + t74 * t733));
-  ets_marse_real t737 = ETS_MARSE_R(0.25) * (t716 - t736) + (t79 * t724 - t637 * t251 - (t638 * t252 + t80 * t725));
-  ets_marse_real t738 = ETS_MARSE_R(0.25) * t734 + ETS_MARSE_R(0.25) * t706;
-  ets_marse_real t739 = t650 * t237 + t65 * t737 + (t66 * t738 - t651 * t239);
-  ets_marse_real t740 = ETS_MARSE_R(0.002) * t688 + t729 + ETS_MARSE_R(0.06) * t731 + t735 + ETS_MARSE_R(0.27) * t739;
-  ets_marse_real t741 = t672 + (-ETS_MARSE_R(0.06)) * t673 + (t42 * t727 - t640 * t214 - (t653 * t215 + t43 * t740));
-  ets_marse_real t742 = ETS_MARSE_R(0.002) * t195;
-  ets_marse_real t743 = ETS_MARSE_R(0.0005) * t681 + (t23 * t205 + t33 * t195 - (t655 * t203 + t31 * t742));
-  ets_marse_real t744 = t595 * t245 + t73 * t677 - (t600 * t225 + t53 * t682) - (t592 * t309 + t131 * t674 - (t641 * t223 + t51 * t728));
-  ets_marse_real t745 = t744 - ETS_MARSE_R(0.0005) * t681 + (t66 * t708 - t624 * t239 - (t635 * t237 + t65 * t721));
-  ets_marse_real t746 = t743 - t745;
-  ets_marse_real t747 = ETS_MARSE_R(0.002) * t187 + (t22 * t741 - t654 * t194 - (t657 * t195 + t23 * t746));
-  ets_marse_real t748 = ETS_MARSE_R(0.4) * t731 + t739;
-  ets_marse_real t749 = ETS_MARSE_R(0.4) * t680 + t726;
-  ets_marse_real t750 = ETS_MARSE_R(0.4) * t673 + (t658 * t215 + t43 * t748 + (t42 * t749 - t659 * t214));
-  ets_marse_real t751 = t747 - ETS_MARSE_R(0.28) * t750;
-  ets_marse_real t752 = t22 * t326 - t148 * t194 - (t655 * t201 + t29 * t742) - (t589 * t222 - t50 * t671 - (t23 * t202 + t30 * t195));
-  ets_marse_real t753 = (-ETS_MARSE_R(0.15)) * t195;
-  ets_marse_real t754 = (-ETS_MARSE_R(0.15)) * t200 - (t22 * t342 - t164 * t194 - (t663 * t201 + t29 * t753));
-  ets_marse_real t755 = t752 - ETS_MARSE_R(0.002) * t200 - (-ETS_MARSE_R(0.06)) * t754 + (t640 * t215 + t43 * t727 + (t42 * t740 - t653 * t214));
-  ets_marse_real t756 = ETS_MARSE_R(0.4) * t754 + (t42 * t748 - t658 * t214 - (t659 * t215 + t43 * t749));
-  ets_marse_real t757 = ETS_MARSE_R(0.4) * (t23 * t342 + t164 * t195 + (t663 * t222 + t50 * t753));
-  ets_marse_real t758 = t592 * t234 + t62 * t674 + (t597 * t223 + t51 * t679) - (t600 * t312 + t134 * t682 + (t643 * t245 + t73 * t730));
-  ets_marse_real t759 = t66 * t737 - t650 * t239 - (t651 * t237 + t65 * t738) - ETS_MARSE_R(0.4) * t758;
-  ets_marse_real t760 = ETS_MARSE_R(0.28) * (t22 * t756 - t666 * t194 - (t668 * t195 + t23 * (t757 - t759)));
-  ets_marse_real t761 = t336 - ETS_MARSE_R(0.002) * t200 - ETS_MARSE_R(0.008) * t200 + t755 + t760;
-  ets_marse_real t762 = (t6 * t661 - t7 * t669) * t172 + t8 * (t6 * t751 - t661 * t181 - (t669 * t179 + t7 * t761));
-  ets_marse_real t763 = t654 * t195 + t23 * t741 + (t22 * t746 - t657 * t194);
-  ets_marse_real t764 = ETS_MARSE_R(0.5) * (t762 + (t0 * t763 - (t23 * t654 + t22 * t657) * t173));
+  const ets_marse_real t588 = t22 * t15 - qd[3] * t22;
+  const ets_marse_real t589 = ETS_MARSE_R(0.0005) * t22;
+  const ets_marse_real t590 = (-ETS_MARSE_R(0.15)) * t588 - t39 * t22;
+  const ets_marse_real t591 = ETS_MARSE_R(0.002) * t588 + (t31 * t589 - t33 * t22) +
+      (-ETS_MARSE_R(0.06)) * t590;
+  const ets_marse_real t592 = t43 * t23;
+  const ets_marse_real t593 = t42 * t588 - t43 * t28 + qd[4] * t592;
+  const ets_marse_real t594 = ETS_MARSE_R(0.0005) * t22;
+  const ets_marse_real t595 = ETS_MARSE_R(0.002) * t592;
+  const ets_marse_real t596 = ETS_MARSE_R(0.002) * t593 + (t49 * t592 + t51 * t594 - (t53 * t22 +
+      t48 * t595));
+  const ets_marse_real t597 = ETS_MARSE_R(0.15) * t592;
+  const ets_marse_real t598 = t62 * t22 + t48 * t597 - ETS_MARSE_R(0.15) * t593;
+  const ets_marse_real t599 = qd[3] * t23 - t23 * t15;
+  const ets_marse_real t600 = t42 * t23;
+  const ets_marse_real t601 = t66 * t600 + t65 * t22;
+  const ets_marse_real t602 = t65 * t593 - t66 * t599 - qd[5] * t601;
+  const ets_marse_real t603 = ETS_MARSE_R(0.0004) * t592;
+  const ets_marse_real t604 = ETS_MARSE_R(0.0004) * t601;
+  const ets_marse_real t605 = ETS_MARSE_R(0.0002) * t602 + (t74 * t603 - t72 * t601 - (t76 * t592 -
+      t71 * t604));
+  const ets_marse_real t606 = qd[4] * t600 - (t42 * t28 + t43 * t588);
+  const ets_marse_real t607 = t66 * t22 - t65 * t600;
+  const ets_marse_real t608 = t80 * t607 + t79 * t592;
+  const ets_marse_real t609 = ETS_MARSE_R(0.0004) * t608;
+  const ets_marse_real t610 = ETS_MARSE_R(0.0004) * t601;
+  const ets_marse_real t611 = ETS_MARSE_R(0.0002) * (t79 * t602 - t80 * t606 - qd[6] * t608) + (t87
+      * t609 - t86 * t601 - (t89 * t608 - t85 * t610));
+  const ets_marse_real t612 = t79 * t607 - t80 * t592;
+  const ets_marse_real t613 = ETS_MARSE_R(0.0002) * t612;
+  const ets_marse_real t614 = t80 * t602 + t79 * t606 + qd[6] * t612;
+  const ets_marse_real t615 = t87 * t613 - t93 * t601 - (t89 * t612 - t92 * t610) -
+      ETS_MARSE_R(0.0004) * t614;
+  const ets_marse_real t616 = ETS_MARSE_R(0.27) * t600;
+  const ets_marse_real t617 = ETS_MARSE_R(0.27) * t606 + (t99 * t22 - t48 * t616);
+  const ets_marse_real t618 = ETS_MARSE_R(0.27) * t592;
+  const ets_marse_real t619 = t103 * t592 + t51 * t618 - (t99 * t600 + t73 * t616);
+  const ets_marse_real t620 = t66 * t617 + t65 * t619;
+  const ets_marse_real t621 = ETS_MARSE_R(0.03) * t601;
+  const ets_marse_real t622 = t620 + ETS_MARSE_R(0.03) * t614 + (t107 * t612 - t92 * t621);
+  const ets_marse_real t623 = t615 - ETS_MARSE_R(0.0075) * t622;
+  const ets_marse_real t624 = t605 + (t79 * t611 - t80 * t623);
+  const ets_marse_real t625 = t66 * t593 + t65 * t599 - qd[5] * t607;
+  const ets_marse_real t626 = ETS_MARSE_R(0.0002) * t607;
+  const ets_marse_real t627 = ETS_MARSE_R(0.0004) * t625 + (t113 * t592 + t71 * t626 - (t72 * t607 +
+      t84 * t603));
+  const ets_marse_real t628 = t103 * t22 + t48 * t618 - ETS_MARSE_R(0.27) * t593;
+  const ets_marse_real t629 = ETS_MARSE_R(0.03) * t592;
+  const ets_marse_real t630 = t628 - ETS_MARSE_R(0.03) * t625 + (t117 * t607 + t84 * t629);
+  const ets_marse_real t631 = ETS_MARSE_R(0.0004) * t625 + (t93 * t608 + t85 * t613 - (t86 * t612 +
+      t92 * t609));
+  const ets_marse_real t632 = t65 * t617 - t66 * t619;
+  const ets_marse_real t633 = ETS_MARSE_R(0.03) * t608;
+  const ets_marse_real t634 = ETS_MARSE_R(0.03) * t625 - (t80 * t632 + t79 * t628) - (t122 * t612 +
+      t92 * t633);
+  const ets_marse_real t635 = t627 - ETS_MARSE_R(0.0075) * t630 + (t631 + ETS_MARSE_R(0.0075) *
+      t634);
+  const ets_marse_real t636 = t79 * t632 - t80 * t628 - (t122 * t608 + t85 * t633 - (t107 * t601 +
+      t87 * t621));
+  const ets_marse_real t637 = ETS_MARSE_R(0.25) * t636;
+  const ets_marse_real t638 = ETS_MARSE_R(0.25) * t634;
+  const ets_marse_real t639 = ETS_MARSE_R(0.25) * t630 - (t80 * t637 + t79 * t638);
+  const ets_marse_real t640 = t596 - ETS_MARSE_R(0.06) * t598 + (t65 * t624 + t66 * t635) -
+      ETS_MARSE_R(0.27) * t639;
+  const ets_marse_real t641 = ETS_MARSE_R(0.002) * t600;
+  const ets_marse_real t642 = ETS_MARSE_R(0.002) * t606 + (t131 * t22 - t48 * t641 - (t73 * t594 -
+      t49 * t600));
+  const ets_marse_real t643 = ETS_MARSE_R(0.15) * t600;
+  const ets_marse_real t644 = ETS_MARSE_R(0.15) * t606 + (t134 * t22 - t48 * t643);
+  const ets_marse_real t645 = ETS_MARSE_R(0.0004) * t606 + (t76 * t607 - t84 * t604 - (t74 * t626 -
+      t113 * t601));
+  const ets_marse_real t646 = ETS_MARSE_R(0.03) * t601;
+  const ets_marse_real t647 = t620 + ETS_MARSE_R(0.03) * t606 + (t138 * t607 - t84 * t646);
+  const ets_marse_real t648 = t642 + ETS_MARSE_R(0.06) * t644 + (t645 + ETS_MARSE_R(0.0075) * t647 -
+      (t80 * t611 + t79 * t623));
+  const ets_marse_real t649 = ETS_MARSE_R(0.25) * (t632 - (t117 * t592 + t71 * t629 - (t138 * t601 +
+      t74 * t646)));
+  const ets_marse_real t650 = t649 + (t79 * t637 - t80 * t638);
+  const ets_marse_real t651 = ETS_MARSE_R(0.25) * t647 + ETS_MARSE_R(0.25) * t622;
+  const ets_marse_real t652 = t65 * t650 + t66 * t651;
+  const ets_marse_real t653 = t648 + ETS_MARSE_R(0.27) * t652;
+  const ets_marse_real t654 = t591 + (t42 * t640 - t43 * t653);
+  const ets_marse_real t655 = ETS_MARSE_R(0.002) * t23;
+  const ets_marse_real t656 = t73 * t595 - t53 * t600 - (t131 * t592 - t51 * t641) -
+      ETS_MARSE_R(0.0005) * t599;
+  const ets_marse_real t657 = ETS_MARSE_R(0.0005) * t599 + (t33 * t23 - t31 * t655) - (t656 + (t66 *
+      t624 - t65 * t635));
+  const ets_marse_real t658 = ETS_MARSE_R(0.4) * t644 + t652;
+  const ets_marse_real t659 = ETS_MARSE_R(0.4) * t598 + t639;
+  const ets_marse_real t660 = ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t590 + (t43 * t658 + t42 *
+      t659));
+  const ets_marse_real t661 = ETS_MARSE_R(0.002) * t15 + (t22 * t654 - t23 * t657) - t660;
+  const ets_marse_real t662 = t148 * t22 - t29 * t655 - (t50 * t589 - t30 * t23) -
+      ETS_MARSE_R(0.002) * t28;
+  const ets_marse_real t663 = (-ETS_MARSE_R(0.15)) * t23;
+  const ets_marse_real t664 = (-ETS_MARSE_R(0.15)) * t28 - (t164 * t22 - t29 * t663);
+  const ets_marse_real t665 = t157 - ETS_MARSE_R(0.002) * t28 - ETS_MARSE_R(0.008) * t28 + (t662 -
+      (-ETS_MARSE_R(0.06)) * t664 + (t43 * t640 + t42 * t653));
+  const ets_marse_real t666 = ETS_MARSE_R(0.4) * t664 + (t42 * t658 - t43 * t659);
+  const ets_marse_real t667 = ETS_MARSE_R(0.4) * (t62 * t592 + t51 * t597 - (t134 * t600 + t73 *
+      t643));
+  const ets_marse_real t668 = ETS_MARSE_R(0.4) * (t164 * t23 + t50 * t663) - (t66 * t650 - t65 *
+      t651 - t667);
+  const ets_marse_real t669 = t665 + ETS_MARSE_R(0.28) * (t22 * t666 - t23 * t668);
+  const ets_marse_real t670 = t22 * t187 - t15 * t194 - (t22 * qdd[3] - qd[3] * t194);
+  const ets_marse_real t671 = ETS_MARSE_R(0.0005) * t194;
+  const ets_marse_real t672 = ETS_MARSE_R(0.002) * t670 + (t589 * t203 - t31 * t671 - (t22 * t205 -
+      t33 * t194));
+  const ets_marse_real t673 = (-ETS_MARSE_R(0.15)) * t670 - (t22 * t211 - t39 * t194);
+  const ets_marse_real t674 = t23 * t215 + t43 * t195;
+  const ets_marse_real t675 = t42 * t670 - t588 * t214 - (t28 * t215 + t43 * t200) + (t592 * qdd[4]
+      + qd[4] * t674);
+  const ets_marse_real t676 = ETS_MARSE_R(0.0005) * t194;
+  const ets_marse_real t677 = ETS_MARSE_R(0.002) * t674;
+  const ets_marse_real t678 = t592 * t221 + t49 * t674 + (t594 * t223 - t51 * t676) - (t22 * t225 -
+      t53 * t194 + (t595 * t220 + t48 * t677));
+  const ets_marse_real t679 = ETS_MARSE_R(0.15) * t674;
+  const ets_marse_real t680 = t22 * t234 - t62 * t194 + (t597 * t220 + t48 * t679) -
+      ETS_MARSE_R(0.15) * t675;
+  const ets_marse_real t681 = t23 * qdd[3] + qd[3] * t195 - (t15 * t195 + t23 * t187);
+  const ets_marse_real t682 = t42 * t195 - t23 * t214;
+  const ets_marse_real t683 = t66 * t682 - t600 * t239 + (t22 * t237 - t65 * t194);
+  const ets_marse_real t684 = t593 * t237 + t65 * t675 - (t66 * t681 - t599 * t239) - (t601 * qdd[5]
+      + qd[5] * t683);
+  const ets_marse_real t685 = ETS_MARSE_R(0.0004) * t674;
+  const ets_marse_real t686 = ETS_MARSE_R(0.0004) * t683;
+  const ets_marse_real t687 = t603 * t246 + t74 * t685 - (t601 * t244 + t72 * t683) - (t592 * t248 +
+      t76 * t674 - (t604 * t243 + t71 * t686));
+  const ets_marse_real t688 = t600 * qdd[4] + qd[4] * t682 - (t42 * t200 - t28 * t214 + (t588 * t215
+      + t43 * t670));
+  const ets_marse_real t689 = t22 * t239 + t66 * t194 + (t600 * t237 + t65 * t682);
+  const ets_marse_real t690 = t607 * t252 - t80 * t689 + (t79 * t674 - t592 * t251);
+  const ets_marse_real t691 = t79 * t684 - t602 * t251 - (t606 * t252 + t80 * t688) - (t608 * qdd[6]
+      + qd[6] * t690);
+  const ets_marse_real t692 = ETS_MARSE_R(0.0004) * t690;
+  const ets_marse_real t693 = ETS_MARSE_R(0.0004) * t683;
+  const ets_marse_real t694 = t609 * t260 + t87 * t692 - (t601 * t259 + t86 * t683) - (t608 * t262 +
+      t89 * t690 - (t610 * t258 + t85 * t693));
+  const ets_marse_real t695 = ETS_MARSE_R(0.0002) * t691 + t694;
+  const ets_marse_real t696 = t607 * t251 + t79 * t689 + (t592 * t252 + t80 * t674);
+  const ets_marse_real t697 = ETS_MARSE_R(0.0002) * t696;
+  const ets_marse_real t698 = t613 * t260 - t87 * t697 - (t601 * t267 + t93 * t683) - (t612 * t262 -
+      t89 * t696 - (t610 * t266 + t92 * t693));
+  const ets_marse_real t699 = t602 * t252 + t80 * t684 + (t79 * t688 - t606 * t251) + (t612 * qdd[6]
+      - qd[6] * t696);
+  const ets_marse_real t700 = ETS_MARSE_R(0.27) * t682;
+  const ets_marse_real t701 = ETS_MARSE_R(0.27) * t688 + (t22 * t273 - t99 * t194 - (t616 * t220 +
+      t48 * t700));
+  const ets_marse_real t702 = ETS_MARSE_R(0.27) * t674;
+  const ets_marse_real t703 = t592 * t277 + t103 * t674 + (t618 * t223 + t51 * t702) - (t600 * t273
+      + t99 * t682 + (t616 * t245 + t73 * t700));
+  const ets_marse_real t704 = t66 * t701 - t617 * t239 + (t619 * t237 + t65 * t703);
+  const ets_marse_real t705 = ETS_MARSE_R(0.03) * t683;
+  const ets_marse_real t706 = t704 + ETS_MARSE_R(0.03) * t699 + (t612 * t282 - t107 * t696 - (t621 *
+      t266 + t92 * t705));
+  const ets_marse_real t707 = t698 - ETS_MARSE_R(0.0004) * t699 - ETS_MARSE_R(0.0075) * t706;
+  const ets_marse_real t708 = ETS_MARSE_R(0.0002) * t684 + t687 + (t79 * t695 - t611 * t251 - (t623
+      * t252 + t80 * t707));
+  const ets_marse_real t709 = t66 * t675 - t593 * t239 + (t599 * t237 + t65 * t681) - (t607 * qdd[5]
+      - qd[5] * t689);
+  const ets_marse_real t710 = ETS_MARSE_R(0.0002) * t689;
+  const ets_marse_real t711 = t592 * t288 + t113 * t674 + (t626 * t243 - t71 * t710) - (t607 * t244
+      - t72 * t689 + (t603 * t257 + t84 * t685));
+  const ets_marse_real t712 = t22 * t277 - t103 * t194 + (t618 * t220 + t48 * t702) -
+      ETS_MARSE_R(0.27) * t675;
+  const ets_marse_real t713 = ETS_MARSE_R(0.03) * t674;
+  const ets_marse_real t714 = t712 - ETS_MARSE_R(0.03) * t709 + (t607 * t292 - t117 * t689 + (t629 *
+      t257 + t84 * t713));
+  const ets_marse_real t715 = t608 * t267 + t93 * t690 + (t613 * t258 - t85 * t697) - (t612 * t259 -
+      t86 * t696 + (t609 * t266 + t92 * t692));
+  const ets_marse_real t716 = t617 * t237 + t65 * t701 - (t66 * t703 - t619 * t239);
+  const ets_marse_real t717 = ETS_MARSE_R(0.03) * t709 - (t632 * t252 + t80 * t716 + (t79 * t712 -
+      t628 * t251));
+  const ets_marse_real t718 = ETS_MARSE_R(0.03) * t690;
+  const ets_marse_real t719 = t717 - (t612 * t298 - t122 * t696 + (t633 * t266 + t92 * t718));
+  const ets_marse_real t720 = ETS_MARSE_R(0.0004) * t709 + t715 + ETS_MARSE_R(0.0075) * t719;
+  const ets_marse_real t721 = ETS_MARSE_R(0.0004) * t709 + t711 - ETS_MARSE_R(0.0075) * t714 + t720;
+  const ets_marse_real t722 = ETS_MARSE_R(0.002) * t675 + t678 - ETS_MARSE_R(0.06) * t680 + (t624 *
+      t237 + t65 * t708 + (t66 * t721 - t635 * t239));
+  const ets_marse_real t723 = t608 * t298 + t122 * t690 + (t633 * t258 + t85 * t718) - (t601 * t282
+      + t107 * t683 + (t621 * t260 + t87 * t705));
+  const ets_marse_real t724 = ETS_MARSE_R(0.25) * (t79 * t716 - t632 * t251 - (t628 * t252 + t80 *
+      t712) - t723);
+  const ets_marse_real t725 = ETS_MARSE_R(0.25) * t719;
+  const ets_marse_real t726 = ETS_MARSE_R(0.25) * t714 - (t637 * t252 + t80 * t724 + (t79 * t725 -
+      t638 * t251));
+  const ets_marse_real t727 = t722 - ETS_MARSE_R(0.27) * t726;
+  const ets_marse_real t728 = ETS_MARSE_R(0.002) * t682;
+  const ets_marse_real t729 = t22 * t309 - t131 * t194 - (t641 * t220 + t48 * t728) - (t594 * t245 -
+      t73 * t676 - (t600 * t221 + t49 * t682));
+  const ets_marse_real t730 = ETS_MARSE_R(0.15) * t682;
+  const ets_marse_real t731 = ETS_MARSE_R(0.15) * t688 + (t22 * t312 - t134 * t194 - (t643 * t220 +
+      t48 * t730));
+  const ets_marse_real t732 = t607 * t248 - t76 * t689 - (t604 * t257 + t84 * t686) - (t626 * t246 -
+      t74 * t710 - (t601 * t288 + t113 * t683));
+  const ets_marse_real t733 = ETS_MARSE_R(0.03) * t683;
+  const ets_marse_real t734 = t704 + ETS_MARSE_R(0.03) * t688 + (t607 * t316 - t138 * t689 - (t646 *
+      t257 + t84 * t733));
+  const ets_marse_real t735 = ETS_MARSE_R(0.0004) * t688 + t732 + ETS_MARSE_R(0.0075) * t734 - (t611
+      * t252 + t80 * t695 + (t79 * t707 - t623 * t251));
+  const ets_marse_real t736 = t592 * t292 + t117 * t674 + (t629 * t243 + t71 * t713) - (t601 * t316
+      + t138 * t683 + (t646 * t246 + t74 * t733));
+  const ets_marse_real t737 = ETS_MARSE_R(0.25) * (t716 - t736) + (t79 * t724 - t637 * t251 - (t638
+      * t252 + t80 * t725));
+  const ets_marse_real t738 = ETS_MARSE_R(0.25) * t734 + ETS_MARSE_R(0.25) * t706;
+  const ets_marse_real t739 = t650 * t237 + t65 * t737 + (t66 * t738 - t651 * t239);
+  const ets_marse_real t740 = ETS_MARSE_R(0.002) * t688 + t729 + ETS_MARSE_R(0.06) * t731 + t735 +
+      ETS_MARSE_R(0.27) * t739;
+  const ets_marse_real t741 = t672 + (-ETS_MARSE_R(0.06)) * t673 + (t42 * t727 - t640 * t214 - (t653
+      * t215 + t43 * t740));
+  const ets_marse_real t742 = ETS_MARSE_R(0.002) * t195;
+  const ets_marse_real t743 = ETS_MARSE_R(0.0005) * t681 + (t23 * t205 + t33 * t195 - (t655 * t203 +
+      t31 * t742));
+  const ets_marse_real t744 = t595 * t245 + t73 * t677 - (t600 * t225 + t53 * t682) - (t592 * t309 +
+      t131 * t674 - (t641 * t223 + t51 * t728));
+  const ets_marse_real t745 = t744 - ETS_MARSE_R(0.0005) * t681 + (t66 * t708 - t624 * t239 - (t635
+      * t237 + t65 * t721));
+  const ets_marse_real t746 = t743 - t745;
+  const ets_marse_real t747 = ETS_MARSE_R(0.002) * t187 + (t22 * t741 - t654 * t194 - (t657 * t195 +
+      t23 * t746));
+  const ets_marse_real t748 = ETS_MARSE_R(0.4) * t731 + t739;
+  const ets_marse_real t749 = ETS_MARSE_R(0.4) * t680 + t726;
+  const ets_marse_real t750 = ETS_MARSE_R(0.4) * t673 + (t658 * t215 + t43 * t748 + (t42 * t749 -
+      t659 * t214));
+  const ets_marse_real t751 = t747 - ETS_MARSE_R(0.28) * t750;
+  const ets_marse_real t752 = t22 * t326 - t148 * t194 - (t655 * t201 + t29 * t742) - (t589 * t222 -
+      t50 * t671 - (t23 * t202 + t30 * t195));
+  const ets_marse_real t753 = (-ETS_MARSE_R(0.15)) * t195;
+  const ets_marse_real t754 = (-ETS_MARSE_R(0.15)) * t200 - (t22 * t342 - t164 * t194 - (t663 * t201
+      + t29 * t753));
+  const ets_marse_real t755 = t752 - ETS_MARSE_R(0.002) * t200 - (-ETS_MARSE_R(0.06)) * t754 + (t640
+      * t215 + t43 * t727 + (t42 * t740 - t653 * t214));
+  const ets_marse_real t756 = ETS_MARSE_R(0.4) * t754 + (t42 * t748 - t658 * t214 - (t659 * t215 +
+      t43 * t749));
+  const ets_marse_real t757 = ETS_MARSE_R(0.4) * (t23 * t342 + t164 * t195 + (t663 * t222 + t50 *
+      t753));
+  const ets_marse_real t758 = t592 * t234 + t62 * t674 + (t597 * t223 + t51 * t679) - (t600 * t312 +
+      t134 * t682 + (t643 * t245 + t73 * t730));
+  const ets_marse_real t759 = t66 * t737 - t650 * t239 - (t651 * t237 + t65 * t738) -
+      ETS_MARSE_R(0.4) * t758;
+  const ets_marse_real t760 = ETS_MARSE_R(0.28) * (t22 * t756 - t666 * t194 - (t668 * t195 + t23 *
+      (t757 - t759)));
+  const ets_marse_real t761 = t336 - ETS_MARSE_R(0.002) * t200 - ETS_MARSE_R(0.008) * t200 + t755 +
+      t760;
+  const ets_marse_real t762 = (t6 * t661 - t7 * t669) * t172 + t8 * (t6 * t751 - t661 * t181 - (t669
+      * t179 + t7 * t761));
+  const ets_marse_real t763 = t654 * t195 + t23 * t741 + (t22 * t746 - t657 * t194);
+  const ets_marse_real t764 = ETS_MARSE_R(0.5) * (t762 + (t0 * t763 - (t23 * t654 + t22 * t657) *
+      t173));
   out[14] = -t764;
   out[15] = ETS_MARSE_R(0.5) * (t661 * t179 + t7 * t751 + (t6 * t761 - t669 * t181));
   out[16] = -(ETS_MARSE_R(0.5) * t763);
@@ -790,156 +1047,210 @@ void ets_marse_dC0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real q
   out[18] = ETS_MARSE_R(0.5) * t745;
   out[19] = ETS_MARSE_R(0.5) * t735;
   out[20] = ETS_MARSE_R(0.5) * t720;
-  ets_marse_real t765 = t30 - ETS_MARSE_R(0.002) * t29 - ETS_MARSE_R(0.002) * t29 - ETS_MARSE_R(0.018) * t29;
-  ets_marse_real t766 = qd[4] * t42 - t42 * t29;
-  ets_marse_real t767 = ETS_MARSE_R(0.002) * t42;
-  ets_marse_real t768 = ETS_MARSE_R(0.15) * t42;
-  ets_marse_real t769 = t48 * t768 - ETS_MARSE_R(0.15) * t766;
-  ets_marse_real t770 = ETS_MARSE_R(0.002) * t766 + (t49 * t42 - t48 * t767) - ETS_MARSE_R(0.06) * t769;
-  ets_marse_real t771 = t66 * t43;
-  ets_marse_real t772 = t65 * t766 + t66 * t50 + qd[5] * t771;
-  ets_marse_real t773 = ETS_MARSE_R(0.0004) * t42;
-  ets_marse_real t774 = ETS_MARSE_R(0.0004) * t771;
-  ets_marse_real t775 = ETS_MARSE_R(0.0002) * t772 + (t72 * t771 + t74 * t773 - (t76 * t42 + t71 * t774));
-  ets_marse_real t776 = t43 * t29 - qd[4] * t43;
-  ets_marse_real t777 = t65 * t43;
-  ets_marse_real t778 = t80 * t777 + t79 * t42;
-  ets_marse_real t779 = ETS_MARSE_R(0.0004) * t778;
-  ets_marse_real t780 = ETS_MARSE_R(0.0004) * t771;
-  ets_marse_real t781 = ETS_MARSE_R(0.0002) * (t79 * t772 - t80 * t776 - qd[6] * t778) + (t86 * t771 + t87 * t779 - (t89 * t778 + t85 * t780));
-  ets_marse_real t782 = t79 * t777 - t80 * t42;
-  ets_marse_real t783 = ETS_MARSE_R(0.0002) * t782;
-  ets_marse_real t784 = t80 * t772 + t79 * t776 + qd[6] * t782;
-  ets_marse_real t785 = t93 * t771 + t87 * t783 - (t89 * t782 + t92 * t780) - ETS_MARSE_R(0.0004) * t784;
-  ets_marse_real t786 = ETS_MARSE_R(0.27) * t43;
-  ets_marse_real t787 = ETS_MARSE_R(0.27) * t776 + t48 * t786;
-  ets_marse_real t788 = ETS_MARSE_R(0.27) * t42;
-  ets_marse_real t789 = t99 * t43 + t73 * t786 + (t103 * t42 + t51 * t788);
-  ets_marse_real t790 = t66 * t787 + t65 * t789;
-  ets_marse_real t791 = ETS_MARSE_R(0.03) * t771;
-  ets_marse_real t792 = t790 + ETS_MARSE_R(0.03) * t784 + (t107 * t782 + t92 * t791);
-  ets_marse_real t793 = t785 - ETS_MARSE_R(0.0075) * t792;
-  ets_marse_real t794 = t775 + (t79 * t781 - t80 * t793);
-  ets_marse_real t795 = t66 * t766 - t65 * t50 - qd[5] * t777;
-  ets_marse_real t796 = ETS_MARSE_R(0.0002) * t777;
-  ets_marse_real t797 = ETS_MARSE_R(0.0004) * t795 + (t113 * t42 + t71 * t796 - (t72 * t777 + t84 * t773));
-  ets_marse_real t798 = t48 * t788 - ETS_MARSE_R(0.27) * t766;
-  ets_marse_real t799 = ETS_MARSE_R(0.03) * t42;
-  ets_marse_real t800 = t798 - ETS_MARSE_R(0.03) * t795 + (t117 * t777 + t84 * t799);
-  ets_marse_real t801 = ETS_MARSE_R(0.0004) * t795 + (t93 * t778 + t85 * t783 - (t86 * t782 + t92 * t779));
-  ets_marse_real t802 = t65 * t787 - t66 * t789;
-  ets_marse_real t803 = ETS_MARSE_R(0.03) * t778;
-  ets_marse_real t804 = ETS_MARSE_R(0.03) * t795 - (t80 * t802 + t79 * t798) - (t122 * t782 + t92 * t803);
-  ets_marse_real t805 = t797 - ETS_MARSE_R(0.0075) * t800 + (t801 + ETS_MARSE_R(0.0075) * t804);
-  ets_marse_real t806 = t79 * t802 - t80 * t798 - (t122 * t778 + t85 * t803 + (t107 * t771 + t87 * t791));
-  ets_marse_real t807 = ETS_MARSE_R(0.25) * t806;
-  ets_marse_real t808 = ETS_MARSE_R(0.25) * t804;
-  ets_marse_real t809 = ETS_MARSE_R(0.25) * t800 - (t80 * t807 + t79 * t808);
-  ets_marse_real t810 = t770 + (t65 * t794 + t66 * t805) - ETS_MARSE_R(0.27) * t809;
-  ets_marse_real t811 = ETS_MARSE_R(0.002) * t43;
-  ets_marse_real t812 = ETS_MARSE_R(0.15) * t43;
-  ets_marse_real t813 = ETS_MARSE_R(0.15) * t776 + t48 * t812;
-  ets_marse_real t814 = ETS_MARSE_R(0.002) * t776 + (t48 * t811 - t49 * t43) + ETS_MARSE_R(0.06) * t813;
-  ets_marse_real t815 = ETS_MARSE_R(0.0004) * t776 + (t76 * t777 + t84 * t774 - (t113 * t771 + t74 * t796));
-  ets_marse_real t816 = ETS_MARSE_R(0.03) * t771;
-  ets_marse_real t817 = t790 + ETS_MARSE_R(0.03) * t776 + (t138 * t777 + t84 * t816);
-  ets_marse_real t818 = ETS_MARSE_R(0.25) * (t802 - (t138 * t771 + t74 * t816 + (t117 * t42 + t71 * t799)));
-  ets_marse_real t819 = t818 + (t79 * t807 - t80 * t808);
-  ets_marse_real t820 = ETS_MARSE_R(0.25) * t817 + ETS_MARSE_R(0.25) * t792;
-  ets_marse_real t821 = t65 * t819 + t66 * t820;
-  ets_marse_real t822 = t814 + (t815 + ETS_MARSE_R(0.0075) * t817 - (t80 * t781 + t79 * t793)) + ETS_MARSE_R(0.27) * t821;
-  ets_marse_real t823 = t765 + (t42 * t810 - t43 * t822);
-  ets_marse_real t824 = t53 * t43 + t73 * t767 - (t131 * t42 + t51 * t811) + ETS_MARSE_R(0.0005) * t50;
-  ets_marse_real t825 = ETS_MARSE_R(0.0005) * t50 + (t824 + (t66 * t794 - t65 * t805));
-  ets_marse_real t826 = ETS_MARSE_R(0.4) * t813 + t821;
-  ets_marse_real t827 = ETS_MARSE_R(0.4) * t769 + t809;
-  ets_marse_real t828 = ETS_MARSE_R(0.28) * (t43 * t826 + t42 * t827 - (-ETS_MARSE_R(0.12)) * t29);
-  ets_marse_real t829 = t22 * t823 + t23 * t825 - t828;
-  ets_marse_real t830 = t42 * t826 - t43 * t827;
-  ets_marse_real t831 = t66 * t819 - t65 * t820 - ETS_MARSE_R(0.4) * (t134 * t43 + t73 * t812 + (t62 * t42 + t51 * t768));
-  ets_marse_real t832 = (-ETS_MARSE_R(0.12)) * t31 + t831;
-  ets_marse_real t833 = t43 * t810 + t42 * t822 + ETS_MARSE_R(0.28) * (t22 * t830 + t23 * t832);
-  ets_marse_real t834 = t202 - ETS_MARSE_R(0.002) * t201 - ETS_MARSE_R(0.002) * t201 - ETS_MARSE_R(0.018) * t201;
-  ets_marse_real t835 = t42 * qdd[4] - qd[4] * t214 - (t42 * t201 - t29 * t214);
-  ets_marse_real t836 = ETS_MARSE_R(0.002) * t214;
-  ets_marse_real t837 = ETS_MARSE_R(0.002) * t835 + (t42 * t221 - t49 * t214 - (t767 * t220 - t48 * t836));
-  ets_marse_real t838 = ETS_MARSE_R(0.15) * t214;
-  ets_marse_real t839 = t768 * t220 - t48 * t838 - ETS_MARSE_R(0.15) * t835;
-  ets_marse_real t840 = t66 * t215 - t43 * t239;
-  ets_marse_real t841 = t766 * t237 + t65 * t835 + (t66 * t222 - t50 * t239) + (t771 * qdd[5] + qd[5] * t840);
-  ets_marse_real t842 = ETS_MARSE_R(0.0004) * t214;
-  ets_marse_real t843 = ETS_MARSE_R(0.0004) * t840;
-  ets_marse_real t844 = t771 * t244 + t72 * t840 + (t773 * t246 - t74 * t842) - (t42 * t248 - t76 * t214 + (t774 * t243 + t71 * t843));
-  ets_marse_real t845 = t29 * t215 + t43 * t201 - (t43 * qdd[4] + qd[4] * t215);
-  ets_marse_real t846 = t43 * t237 + t65 * t215;
-  ets_marse_real t847 = t777 * t252 + t80 * t846 - (t42 * t251 + t79 * t214);
-  ets_marse_real t848 = t79 * t841 - t772 * t251 - (t776 * t252 + t80 * t845) - (t778 * qdd[6] + qd[6] * t847);
-  ets_marse_real t849 = ETS_MARSE_R(0.0004) * t847;
-  ets_marse_real t850 = ETS_MARSE_R(0.0004) * t840;
-  ets_marse_real t851 = t771 * t259 + t86 * t840 + (t779 * t260 + t87 * t849) - (t778 * t262 + t89 * t847 + (t780 * t258 + t85 * t850));
-  ets_marse_real t852 = ETS_MARSE_R(0.0002) * t848 + t851;
-  ets_marse_real t853 = t79 * t846 - t777 * t251 - (t42 * t252 - t80 * t214);
-  ets_marse_real t854 = ETS_MARSE_R(0.0002) * t853;
-  ets_marse_real t855 = t771 * t267 + t93 * t840 + (t783 * t260 + t87 * t854) - (t782 * t262 + t89 * t853 + (t780 * t266 + t92 * t850));
-  ets_marse_real t856 = t772 * t252 + t80 * t841 + (t79 * t845 - t776 * t251) + (t782 * qdd[6] + qd[6] * t853);
-  ets_marse_real t857 = ETS_MARSE_R(0.27) * t215;
-  ets_marse_real t858 = ETS_MARSE_R(0.27) * t845 + (t786 * t220 + t48 * t857);
-  ets_marse_real t859 = ETS_MARSE_R(0.27) * t214;
-  ets_marse_real t860 = t43 * t273 + t99 * t215 + (t786 * t245 + t73 * t857) + (t42 * t277 - t103 * t214 + (t788 * t223 - t51 * t859));
-  ets_marse_real t861 = t66 * t858 - t787 * t239 + (t789 * t237 + t65 * t860);
-  ets_marse_real t862 = ETS_MARSE_R(0.03) * t840;
-  ets_marse_real t863 = t861 + ETS_MARSE_R(0.03) * t856 + (t782 * t282 + t107 * t853 + (t791 * t266 + t92 * t862));
-  ets_marse_real t864 = t855 - ETS_MARSE_R(0.0004) * t856 - ETS_MARSE_R(0.0075) * t863;
-  ets_marse_real t865 = ETS_MARSE_R(0.0002) * t841 + t844 + (t79 * t852 - t781 * t251 - (t793 * t252 + t80 * t864));
-  ets_marse_real t866 = t66 * t835 - t766 * t239 - (t50 * t237 + t65 * t222) - (t777 * qdd[5] + qd[5] * t846);
-  ets_marse_real t867 = ETS_MARSE_R(0.0002) * t846;
-  ets_marse_real t868 = t42 * t288 - t113 * t214 + (t796 * t243 + t71 * t867) - (t777 * t244 + t72 * t846 + (t773 * t257 - t84 * t842));
-  ets_marse_real t869 = t788 * t220 - t48 * t859 - ETS_MARSE_R(0.27) * t835;
-  ets_marse_real t870 = ETS_MARSE_R(0.03) * t214;
-  ets_marse_real t871 = t869 - ETS_MARSE_R(0.03) * t866 + (t777 * t292 + t117 * t846 + (t799 * t257 - t84 * t870));
-  ets_marse_real t872 = t778 * t267 + t93 * t847 + (t783 * t258 + t85 * t854) - (t782 * t259 + t86 * t853 + (t779 * t266 + t92 * t849));
-  ets_marse_real t873 = t787 * t237 + t65 * t858 - (t66 * t860 - t789 * t239);
-  ets_marse_real t874 = ETS_MARSE_R(0.03) * t866 - (t802 * t252 + t80 * t873 + (t79 * t869 - t798 * t251));
-  ets_marse_real t875 = ETS_MARSE_R(0.03) * t847;
-  ets_marse_real t876 = t874 - (t782 * t298 + t122 * t853 + (t803 * t266 + t92 * t875));
-  ets_marse_real t877 = ETS_MARSE_R(0.0004) * t866 + t872 + ETS_MARSE_R(0.0075) * t876;
-  ets_marse_real t878 = ETS_MARSE_R(0.0004) * t866 + t868 - ETS_MARSE_R(0.0075) * t871 + t877;
-  ets_marse_real t879 = t837 - ETS_MARSE_R(0.06) * t839 + (t794 * t237 + t65 * t865 + (t66 * t878 - t805 * t239));
-  ets_marse_real t880 = t778 * t298 + t122 * t847 + (t803 * t258 + t85 * t875) + (t771 * t282 + t107 * t840 + (t791 * t260 + t87 * t862));
-  ets_marse_real t881 = ETS_MARSE_R(0.25) * (t79 * t873 - t802 * t251 - (t798 * t252 + t80 * t869) - t880);
-  ets_marse_real t882 = ETS_MARSE_R(0.25) * t876;
-  ets_marse_real t883 = ETS_MARSE_R(0.25) * t871 - (t807 * t252 + t80 * t881 + (t79 * t882 - t808 * t251));
-  ets_marse_real t884 = t879 - ETS_MARSE_R(0.27) * t883;
-  ets_marse_real t885 = ETS_MARSE_R(0.002) * t215;
-  ets_marse_real t886 = ETS_MARSE_R(0.002) * t845 + (t811 * t220 + t48 * t885 - (t43 * t221 + t49 * t215));
-  ets_marse_real t887 = ETS_MARSE_R(0.15) * t215;
-  ets_marse_real t888 = ETS_MARSE_R(0.15) * t845 + (t812 * t220 + t48 * t887);
-  ets_marse_real t889 = t777 * t248 + t76 * t846 + (t774 * t257 + t84 * t843) - (t771 * t288 + t113 * t840 + (t796 * t246 + t74 * t867));
-  ets_marse_real t890 = ETS_MARSE_R(0.03) * t840;
-  ets_marse_real t891 = t861 + ETS_MARSE_R(0.03) * t845 + (t777 * t316 + t138 * t846 + (t816 * t257 + t84 * t890));
-  ets_marse_real t892 = ETS_MARSE_R(0.0004) * t845 + t889 + ETS_MARSE_R(0.0075) * t891 - (t781 * t252 + t80 * t852 + (t79 * t864 - t793 * t251));
-  ets_marse_real t893 = t771 * t316 + t138 * t840 + (t816 * t246 + t74 * t890) + (t42 * t292 - t117 * t214 + (t799 * t243 - t71 * t870));
-  ets_marse_real t894 = ETS_MARSE_R(0.25) * (t873 - t893) + (t79 * t881 - t807 * t251 - (t808 * t252 + t80 * t882));
-  ets_marse_real t895 = ETS_MARSE_R(0.25) * t891 + ETS_MARSE_R(0.25) * t863;
-  ets_marse_real t896 = t819 * t237 + t65 * t894 + (t66 * t895 - t820 * t239);
-  ets_marse_real t897 = t886 + ETS_MARSE_R(0.06) * t888 + t892 + ETS_MARSE_R(0.27) * t896;
-  ets_marse_real t898 = t834 + (t42 * t884 - t810 * t214 - (t822 * t215 + t43 * t897));
-  ets_marse_real t899 = t43 * t225 + t53 * t215 + (t767 * t245 - t73 * t836) - (t42 * t309 - t131 * t214 + (t811 * t223 + t51 * t885));
-  ets_marse_real t900 = t899 + ETS_MARSE_R(0.0005) * t222 + (t66 * t865 - t794 * t239 - (t805 * t237 + t65 * t878));
-  ets_marse_real t901 = ETS_MARSE_R(0.0005) * t222 + t900;
-  ets_marse_real t902 = ETS_MARSE_R(0.4) * t888 + t896;
-  ets_marse_real t903 = ETS_MARSE_R(0.4) * t839 + t883;
-  ets_marse_real t904 = t826 * t215 + t43 * t902 + (t42 * t903 - t827 * t214) - (-ETS_MARSE_R(0.12)) * t201;
-  ets_marse_real t905 = t22 * t898 - t823 * t194 + (t825 * t195 + t23 * t901) - ETS_MARSE_R(0.28) * t904;
-  ets_marse_real t906 = t810 * t215 + t43 * t884 + (t42 * t897 - t822 * t214);
-  ets_marse_real t907 = t22 * (t42 * t902 - t826 * t214 - (t827 * t215 + t43 * t903)) - t830 * t194;
-  ets_marse_real t908 = t43 * t312 + t134 * t215 + (t812 * t245 + t73 * t887) + (t42 * t234 - t62 * t214 + (t768 * t223 - t51 * t838));
-  ets_marse_real t909 = t66 * t894 - t819 * t239 - (t820 * t237 + t65 * t895) - ETS_MARSE_R(0.4) * t908;
-  ets_marse_real t910 = ETS_MARSE_R(0.28) * (t907 + (t832 * t195 + t23 * ((-ETS_MARSE_R(0.12)) * t203 + t909)));
-  ets_marse_real t911 = t906 + t910;
-  ets_marse_real t912 = (t6 * t829 - t7 * t833) * t172 + t8 * (t6 * t905 - t829 * t181 - (t833 * t179 + t7 * t911));
-  ets_marse_real t913 = t823 * t195 + t23 * t898 - (t22 * t901 - t825 * t194);
-  ets_marse_real t914 = ETS_MARSE_R(0.5) * (t912 + (t0 * t913 - (t23 * t823 - t22 * t825) * t173));
+  const ets_marse_real t765 = t30 - ETS_MARSE_R(0.002) * t29 - ETS_MARSE_R(0.002) * t29 -
+      ETS_MARSE_R(0.018) * t29;
+  const ets_marse_real t766 = qd[4] * t42 - t42 * t29;
+  const ets_marse_real t767 = ETS_MARSE_R(0.002) * t42;
+  const ets_marse_real t768 = ETS_MARSE_R(0.15) * t42;
+  const ets_marse_real t769 = t48 * t768 - ETS_MARSE_R(0.15) * t766;
+  const ets_marse_real t770 = ETS_MARSE_R(0.002) * t766 + (t49 * t42 - t48 * t767) -
+      ETS_MARSE_R(0.06) * t769;
+  const ets_marse_real t771 = t66 * t43;
+  const ets_marse_real t772 = t65 * t766 + t66 * t50 + qd[5] * t771;
+  const ets_marse_real t773 = ETS_MARSE_R(0.0004) * t42;
+  const ets_marse_real t774 = ETS_MARSE_R(0.0004) * t771;
+  const ets_marse_real t775 = ETS_MARSE_R(0.0002) * t772 + (t72 * t771 + t74 * t773 - (t76 * t42 +
+      t71 * t774));
+  const ets_marse_real t776 = t43 * t29 - qd[4] * t43;
+  const ets_marse_real t777 = t65 * t43;
+  const ets_marse_real t778 = t80 * t777 + t79 * t42;
+  const ets_marse_real t779 = ETS_MARSE_R(0.0004) * t778;
+  const ets_marse_real t780 = ETS_MARSE_R(0.0004) * t771;
+  const ets_marse_real t781 = ETS_MARSE_R(0.0002) * (t79 * t772 - t80 * t776 - qd[6] * t778) + (t86
+      * t771 + t87 * t779 - (t89 * t778 + t85 * t780));
+  const ets_marse_real t782 = t79 * t777 - t80 * t42;
+  const ets_marse_real t783 = ETS_MARSE_R(0.0002) * t782;
+  const ets_marse_real t784 = t80 * t772 + t79 * t776 + qd[6] * t782;
+  const ets_marse_real t785 = t93 * t771 + t87 * t783 - (t89 * t782 + t92 * t780) -
+      ETS_MARSE_R(0.0004) * t784;
+  const ets_marse_real t786 = ETS_MARSE_R(0.27) * t43;
+  const ets_marse_real t787 = ETS_MARSE_R(0.27) * t776 + t48 * t786;
+  const ets_marse_real t788 = ETS_MARSE_R(0.27) * t42;
+  const ets_marse_real t789 = t99 * t43 + t73 * t786 + (t103 * t42 + t51 * t788);
+  const ets_marse_real t790 = t66 * t787 + t65 * t789;
+  const ets_marse_real t791 = ETS_MARSE_R(0.03) * t771;
+  const ets_marse_real t792 = t790 + ETS_MARSE_R(0.03) * t784 + (t107 * t782 + t92 * t791);
+  const ets_marse_real t793 = t785 - ETS_MARSE_R(0.0075) * t792;
+  const ets_marse_real t794 = t775 + (t79 * t781 - t80 * t793);
+  const ets_marse_real t795 = t66 * t766 - t65 * t50 - qd[5] * t777;
+  const ets_marse_real t796 = ETS_MARSE_R(0.0002) * t777;
+  const ets_marse_real t797 = ETS_MARSE_R(0.0004) * t795 + (t113 * t42 + t71 * t796 - (t72 * t777 +
+      t84 * t773));
+  const ets_marse_real t798 = t48 * t788 - ETS_MARSE_R(0.27) * t766;
+  const ets_marse_real t799 = ETS_MARSE_R(0.03) * t42;
+  const ets_marse_real t800 = t798 - ETS_MARSE_R(0.03) * t795 + (t117 * t777 + t84 * t799);
+  const ets_marse_real t801 = ETS_MARSE_R(0.0004) * t795 + (t93 * t778 + t85 * t783 - (t86 * t782 +
+      t92 * t779));
+  const ets_marse_real t802 = t65 * t787 - t66 * t789;
+  const ets_marse_real t803 = ETS_MARSE_R(0.03) * t778;
+  const ets_marse_real t804 = ETS_MARSE_R(0.03) * t795 - (t80 * t802 + t79 * t798) - (t122 * t782 +
+      t92 * t803);
+  const ets_marse_real t805 = t797 - ETS_MARSE_R(0.0075) * t800 + (t801 + ETS_MARSE_R(0.0075) *
+      t804);
+  const ets_marse_real t806 = t79 * t802 - t80 * t798 - (t122 * t778 + t85 * t803 + (t107 * t771 +
+      t87 * t791));
+  const ets_marse_real t807 = ETS_MARSE_R(0.25) * t806;
+  const ets_marse_real t808 = ETS_MARSE_R(0.25) * t804;
+  const ets_marse_real t809 = ETS_MARSE_R(0.25) * t800 - (t80 * t807 + t79 * t808);
+  const ets_marse_real t810 = t770 + (t65 * t794 + t66 * t805) - ETS_MARSE_R(0.27) * t809;
+  const ets_marse_real t811 = ETS_MARSE_R(0.002) * t43;
+  const ets_marse_real t812 = ETS_MARSE_R(0.15) * t43;
+  const ets_marse_real t813 = ETS_MARSE_R(0.15) * t776 + t48 * t812;
+  const ets_marse_real t814 = ETS_MARSE_R(0.002) * t776 + (t48 * t811 - t49 * t43) +
+      ETS_MARSE_R(0.06) * t813;
+  const ets_marse_real t815 = ETS_MARSE_R(0.0004) * t776 + (t76 * t777 + t84 * t774 - (t113 * t771 +
+      t74 * t796));
+  const ets_marse_real t816 = ETS_MARSE_R(0.03) * t771;
+  const ets_marse_real t817 = t790 + ETS_MARSE_R(0.03) * t776 + (t138 * t777 + t84 * t816);
+  const ets_marse_real t818 = ETS_MARSE_R(0.25) * (t802 - (t138 * t771 + t74 * t816 + (t117 * t42 +
+      t71 * t799)));
+  const ets_marse_real t819 = t818 + (t79 * t807 - t80 * t808);
+  const ets_marse_real t820 = ETS_MARSE_R(0.25) * t817 + ETS_MARSE_R(0.25) * t792;
+  const ets_marse_real t821 = t65 * t819 + t66 * t820;
+  const ets_marse_real t822 = t814 + (t815 + ETS_MARSE_R(0.0075) * t817 - (t80 * t781 + t79 * t793))
+      + ETS_MARSE_R(0.27) * t821;
+  const ets_marse_real t823 = t765 + (t42 * t810 - t43 * t822);
+  const ets_marse_real t824 = t53 * t43 + t73 * t767 - (t131 * t42 + t51 * t811) +
+      ETS_MARSE_R(0.0005) * t50;
+  const ets_marse_real t825 = ETS_MARSE_R(0.0005) * t50 + (t824 + (t66 * t794 - t65 * t805));
+  const ets_marse_real t826 = ETS_MARSE_R(0.4) * t813 + t821;
+  const ets_marse_real t827 = ETS_MARSE_R(0.4) * t769 + t809;
+  const ets_marse_real t828 = ETS_MARSE_R(0.28) * (t43 * t826 + t42 * t827 - (-ETS_MARSE_R(0.12)) *
+      t29);
+  const ets_marse_real t829 = t22 * t823 + t23 * t825 - t828;
+  const ets_marse_real t830 = t42 * t826 - t43 * t827;
+  const ets_marse_real t831 = t66 * t819 - t65 * t820 - ETS_MARSE_R(0.4) * (t134 * t43 + t73 * t812
+      + (t62 * t42 + t51 * t768));
+  const ets_marse_real t832 = (-ETS_MARSE_R(0.12)) * t31 + t831;
+  const ets_marse_real t833 = t43 * t810 + t42 * t822 + ETS_MARSE_R(0.28) * (t22 * t830 + t23 *
+      t832);
+  const ets_marse_real t834 = t202 - ETS_MARSE_R(0.002) * t201 - ETS_MARSE_R(0.002) * t201 -
+      ETS_MARSE_R(0.018) * t201;
+  const ets_marse_real t835 = t42 * qdd[4] - qd[4] * t214 - (t42 * t201 - t29 * t214);
+  const ets_marse_real t836 = ETS_MARSE_R(0.002) * t214;
+  const ets_marse_real t837 = ETS_MARSE_R(0.002) * t835 + (t42 * t221 - t49 * t214 - (t767 * t220 -
+      t48 * t836));
+  const ets_marse_real t838 = ETS_MARSE_R(0.15) * t214;
+  const ets_marse_real t839 = t768 * t220 - t48 * t838 - ETS_MARSE_R(0.15) * t835;
+  const ets_marse_real t840 = t66 * t215 - t43 * t239;
+  const ets_marse_real t841 = t766 * t237 + t65 * t835 + (t66 * t222 - t50 * t239) + (t771 * qdd[5]
+      + qd[5] * t840);
+  const ets_marse_real t842 = ETS_MARSE_R(0.0004) * t214;
+  const ets_marse_real t843 = ETS_MARSE_R(0.0004) * t840;
+  const ets_marse_real t844 = t771 * t244 + t72 * t840 + (t773 * t246 - t74 * t842) - (t42 * t248 -
+      t76 * t214 + (t774 * t243 + t71 * t843));
+  const ets_marse_real t845 = t29 * t215 + t43 * t201 - (t43 * qdd[4] + qd[4] * t215);
+  const ets_marse_real t846 = t43 * t237 + t65 * t215;
+  const ets_marse_real t847 = t777 * t252 + t80 * t846 - (t42 * t251 + t79 * t214);
+  const ets_marse_real t848 = t79 * t841 - t772 * t251 - (t776 * t252 + t80 * t845) - (t778 * qdd[6]
+      + qd[6] * t847);
+  const ets_marse_real t849 = ETS_MARSE_R(0.0004) * t847;
+  const ets_marse_real t850 = ETS_MARSE_R(0.0004) * t840;
+  const ets_marse_real t851 = t771 * t259 + t86 * t840 + (t779 * t260 + t87 * t849) - (t778 * t262 +
+      t89 * t847 + (t780 * t258 + t85 * t850));
+  const ets_marse_real t852 = ETS_MARSE_R(0.0002) * t848 + t851;
+  const ets_marse_real t853 = t79 * t846 - t777 * t251 - (t42 * t252 - t80 * t214);
+  const ets_marse_real t854 = ETS_MARSE_R(0.0002) * t853;
+  const ets_marse_real t855 = t771 * t267 + t93 * t840 + (t783 * t260 + t87 * t854) - (t782 * t262 +
+      t89 * t853 + (t780 * t266 + t92 * t850));
+  const ets_marse_real t856 = t772 * t252 + t80 * t841 + (t79 * t845 - t776 * t251) + (t782 * qdd[6]
+      + qd[6] * t853);
+  const ets_marse_real t857 = ETS_MARSE_R(0.27) * t215;
+  const ets_marse_real t858 = ETS_MARSE_R(0.27) * t845 + (t786 * t220 + t48 * t857);
+  const ets_marse_real t859 = ETS_MARSE_R(0.27) * t214;
+  const ets_marse_real t860 = t43 * t273 + t99 * t215 + (t786 * t245 + t73 * t857) + (t42 * t277 -
+      t103 * t214 + (t788 * t223 - t51 * t859));
+  const ets_marse_real t861 = t66 * t858 - t787 * t239 + (t789 * t237 + t65 * t860);
+  const ets_marse_real t862 = ETS_MARSE_R(0.03) * t840;
+  const ets_marse_real t863 = t861 + ETS_MARSE_R(0.03) * t856 + (t782 * t282 + t107 * t853 + (t791 *
+      t266 + t92 * t862));
+  const ets_marse_real t864 = t855 - ETS_MARSE_R(0.0004) * t856 - ETS_MARSE_R(0.0075) * t863;
+  const ets_marse_real t865 = ETS_MARSE_R(0.0002) * t841 + t844 + (t79 * t852 - t781 * t251 - (t793
+      * t252 + t80 * t864));
+  const ets_marse_real t866 = t66 * t835 - t766 * t239 - (t50 * t237 + t65 * t222) - (t777 * qdd[5]
+      + qd[5] * t846);
+  const ets_marse_real t867 = ETS_MARSE_R(0.0002) * t846;
+  const ets_marse_real t868 = t42 * t288 - t113 * t214 + (t796 * t243 + t71 * t867) - (t777 * t244 +
+      t72 * t846 + (t773 * t257 - t84 * t842));
+  const ets_marse_real t869 = t788 * t220 - t48 * t859 - ETS_MARSE_R(0.27) * t835;
+  const ets_marse_real t870 = ETS_MARSE_R(0.03) * t214;
+  const ets_marse_real t871 = t869 - ETS_MARSE_R(0.03) * t866 + (t777 * t292 + t117 * t846 + (t799 *
+      t257 - t84 * t870));
+  const ets_marse_real t872 = t778 * t267 + t93 * t847 + (t783 * t258 + t85 * t854) - (t782 * t259 +
+      t86 * t853 + (t779 * t266 + t92 * t849));
+  const ets_marse_real t873 = t787 * t237 + t65 * t858 - (t66 * t860 - t789 * t239);
+  const ets_marse_real t874 = ETS_MARSE_R(0.03) * t866 - (t802 * t252 + t80 * t873 + (t79 * t869 -
+      t798 * t251));
+  const ets_marse_real t875 = ETS_MARSE_R(0.03) * t847;
+  const ets_marse_real t876 = t874 - (t782 * t298 + t122 * t853 + (t803 * t266 + t92 * t875));
+  const ets_marse_real t877 = ETS_MARSE_R(0.0004) * t866 + t872 + ETS_MARSE_R(0.0075) * t876;
+  const ets_marse_real t878 = ETS_MARSE_R(0.0004) * t866 + t868 - ETS_MARSE_R(0.0075) * t871 + t877;
+  const ets_marse_real t879 = t837 - ETS_MARSE_R(0.06) * t839 + (t794 * t237 + t65 * t865 + (t66 *
+      t878 - t805 * t239));
+  const ets_marse_real t880 = t778 * t298 + t122 * t847 + (t803 * t258 + t85 * t875) + (t771 * t282
+      + t107 * t840 + (t791 * t260 + t87 * t862));
+  const ets_marse_real t881 = ETS_MARSE_R(0.25) * (t79 * t873 - t802 * t251 - (t798 * t252 + t80 *
+      t869) - t880);
+  const ets_marse_real t882 = ETS_MARSE_R(0.25) * t876;
+  const ets_marse_real t883 = ETS_MARSE_R(0.25) * t871 - (t807 * t252 + t80 * t881 + (t79 * t882 -
+      t808 * t251));
+  const ets_marse_real t884 = t879 - ETS_MARSE_R(0.27) * t883;
+  const ets_marse_real t885 = ETS_MARSE_R(0.002) * t215;
+  const ets_marse_real t886 = ETS_MARSE_R(0.002) * t845 + (t811 * t220 + t48 * t885 - (t43 * t221 +
+      t49 * t215));
+  const ets_marse_real t887 = ETS_MARSE_R(0.15) * t215;
+  const ets_marse_real t888 = ETS_MARSE_R(0.15) * t845 + (t812 * t220 + t48 * t887);
+  const ets_marse_real t889 = t777 * t248 + t76 * t846 + (t774 * t257 + t84 * t843) - (t771 * t288 +
+      t113 * t840 + (t796 * t246 + t74 * t867));
+  const ets_marse_real t890 = ETS_MARSE_R(0.03) * t840;
+  const ets_marse_real t891 = t861 + ETS_MARSE_R(0.03) * t845 + (t777 * t316 + t138 * t846 + (t816 *
+      t257 + t84 * t890));
+  const ets_marse_real t892 = ETS_MARSE_R(0.0004) * t845 + t889 + ETS_MARSE_R(0.0075) * t891 - (t781
+      * t252 + t80 * t852 + (t79 * t864 - t793 * t251));
+  const ets_marse_real t893 = t771 * t316 + t138 * t840 + (t816 * t246 + t74 * t890) + (t42 * t292 -
+      t117 * t214 + (t799 * t243 - t71 * t870));
+  const ets_marse_real t894 = ETS_MARSE_R(0.25) * (t873 - t893) + (t79 * t881 - t807 * t251 - (t808
+      * t252 + t80 * t882));
+  const ets_marse_real t895 = ETS_MARSE_R(0.25) * t891 + ETS_MARSE_R(0.25) * t863;
+  const ets_marse_real t896 = t819 * t237 + t65 * t894 + (t66 * t895 - t820 * t239);
+  const ets_marse_real t897 = t886 + ETS_MARSE_R(0.06) * t888 + t892 + ETS_MARSE_R(0.27) * t896;
+  const ets_marse_real t898 = t834 + (t42 * t884 - t810 * t214 - (t822 * t215 + t43 * t897));
+  const ets_marse_real t899 = t43 * t225 + t53 * t215 + (t767 * t245 - t73 * t836) - (t42 * t309 -
+      t131 * t214 + (t811 * t223 + t51 * t885));
+  const ets_marse_real t900 = t899 + ETS_MARSE_R(0.0005) * t222 + (t66 * t865 - t794 * t239 - (t805
+      * t237 + t65 * t878));
+  const ets_marse_real t901 = ETS_MARSE_R(0.0005) * t222 + t900;
+  const ets_marse_real t902 = ETS_MARSE_R(0.4) * t888 + t896;
+  const ets_marse_real t903 = ETS_MARSE_R(0.4) * t839 + t883;
+  const ets_marse_real t904 = t826 * t215 + t43 * t902 + (t42 * t903 - t827 * t214) -
+      (-ETS_MARSE_R(0.12)) * t201;
+  const ets_marse_real t905 = t22 * t898 - t823 * t194 + (t825 * t195 + t23 * t901) -
+      ETS_MARSE_R(0.28) * t904;
+  const ets_marse_real t906 = t810 * t215 + t43 * t884 + (t42 * t897 - t822 * t214);
+  const ets_marse_real t907 = t22 * (t42 * t902 - t826 * t214 - (t827 * t215 + t43 * t903)) - t830 *
+      t194;
+  const ets_marse_real t908 = t43 * t312 + t134 * t215 + (t812 * t245 + t73 * t887) + (t42 * t234 -
+      t62 * t214 + (t768 * t223 - t51 * t838));
+  const ets_marse_real t909 = t66 * t894 - t819 * t239 - (t820 * t237 + t65 * t895) -
+      ETS_MARSE_R(0.4) * t908;
+  const ets_marse_real t910 = ETS_MARSE_R(0.28) * (t907 + (t832 * t195 + t23 * ((-ETS_MARSE_R(0.12))
+      * t203 + t909)));
+  const ets_marse_real t911 = t906 + t910;
+  const ets_marse_real t912 = (t6 * t829 - t7 * t833) * t172 + t8 * (t6 * t905 - t829 * t181 - (t833
+      * t179 + t7 * t911));
+  const ets_marse_real t913 = t823 * t195 + t23 * t898 - (t22 * t901 - t825 * t194);
+  const ets_marse_real t914 = ETS_MARSE_R(0.5) * (t912 + (t0 * t913 - (t23 * t823 - t22 * t825) *
+      t173));
   out[21] = -t914;
   out[22] = ETS_MARSE_R(0.5) * (t829 * t179 + t7 * t905 + (t6 * t911 - t833 * t181));
   out[23] = -(ETS_MARSE_R(0.5) * t913);
@@ -947,215 +1258,282 @@ void ets_marse_dC0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real q
   out[25] = ETS_MARSE_R(0.5) * t900;
   out[26] = ETS_MARSE_R(0.5) * t892;
   out[27] = ETS_MARSE_R(0.5) * t877;
-  ets_marse_real t915 = t65 * t51 - qd[5] * t65;
-  ets_marse_real t916 = ETS_MARSE_R(0.0004) * t65;
-  ets_marse_real t917 = t80 * t66;
-  ets_marse_real t918 = ETS_MARSE_R(0.0004) * t917;
-  ets_marse_real t919 = ETS_MARSE_R(0.0004) * t65;
-  ets_marse_real t920 = ETS_MARSE_R(0.0002) * (t79 * t915 + t80 * t73 - qd[6] * t917) + (t87 * t918 - t86 * t65 - (t89 * t917 - t85 * t919));
-  ets_marse_real t921 = t79 * t66;
-  ets_marse_real t922 = ETS_MARSE_R(0.0002) * t921;
-  ets_marse_real t923 = t80 * t915 - t79 * t73 + qd[6] * t921;
-  ets_marse_real t924 = t87 * t922 - t93 * t65 - (t89 * t921 - t92 * t919) - ETS_MARSE_R(0.0004) * t923;
-  ets_marse_real t925 = ETS_MARSE_R(0.03) * t65;
-  ets_marse_real t926 = ETS_MARSE_R(0.03) * t923 + (t107 * t921 - t92 * t925);
-  ets_marse_real t927 = t924 - ETS_MARSE_R(0.0075) * t926;
-  ets_marse_real t928 = ETS_MARSE_R(0.0002) * t915 + (t71 * t916 - t72 * t65) + (t79 * t920 - t80 * t927);
-  ets_marse_real t929 = t66 * t51 - qd[5] * t66;
-  ets_marse_real t930 = ETS_MARSE_R(0.0002) * t66;
-  ets_marse_real t931 = t117 * t66 - ETS_MARSE_R(0.03) * t929;
-  ets_marse_real t932 = ETS_MARSE_R(0.0004) * t929 + (t71 * t930 - t72 * t66) - ETS_MARSE_R(0.0075) * t931;
-  ets_marse_real t933 = ETS_MARSE_R(0.0004) * t929 + (t93 * t917 + t85 * t922 - (t86 * t921 + t92 * t918));
-  ets_marse_real t934 = ETS_MARSE_R(0.03) * t917;
-  ets_marse_real t935 = ETS_MARSE_R(0.03) * t929 - (t122 * t921 + t92 * t934);
-  ets_marse_real t936 = t932 + (t933 + ETS_MARSE_R(0.0075) * t935);
-  ets_marse_real t937 = ETS_MARSE_R(0.25) * t935;
-  ets_marse_real t938 = ETS_MARSE_R(0.25) * (t122 * t917 + t85 * t934 - (t107 * t65 + t87 * t925));
-  ets_marse_real t939 = ETS_MARSE_R(0.25) * t931 - (t79 * t937 - t80 * t938);
-  ets_marse_real t940 = ETS_MARSE_R(0.0005) * t51 + (t65 * t928 + t66 * t936) - ETS_MARSE_R(0.27) * t939;
-  ets_marse_real t941 = t76 * t66 - t84 * t916 - (t74 * t930 - t113 * t65) - ETS_MARSE_R(0.0004) * t73;
-  ets_marse_real t942 = ETS_MARSE_R(0.03) * t65;
-  ets_marse_real t943 = t138 * t66 - t84 * t942 - ETS_MARSE_R(0.03) * t73;
-  ets_marse_real t944 = t131 - ETS_MARSE_R(0.0005) * t73 - ETS_MARSE_R(0.002) * t73 + (t941 + ETS_MARSE_R(0.0075) * t943 - (t80 * t920 + t79 * t927));
-  ets_marse_real t945 = ETS_MARSE_R(0.25) * (t138 * t65 + t74 * t942) - (t79 * t938 + t80 * t937);
-  ets_marse_real t946 = ETS_MARSE_R(0.25) * t943 + ETS_MARSE_R(0.25) * t926;
-  ets_marse_real t947 = t65 * t945 + t66 * t946;
-  ets_marse_real t948 = t944 + ETS_MARSE_R(0.27) * t947;
-  ets_marse_real t949 = t42 * t940 - t43 * t948;
-  ets_marse_real t950 = t66 * t928 - t65 * t936;
-  ets_marse_real t951 = t22 * t949 + t23 * t950 - ETS_MARSE_R(0.28) * (t43 * t947 + t42 * t939);
-  ets_marse_real t952 = t42 * t947 - t43 * t939;
-  ets_marse_real t953 = t66 * t945 - t65 * t946;
-  ets_marse_real t954 = t43 * t940 + t42 * t948 + ETS_MARSE_R(0.28) * (t22 * t952 + t23 * t953);
-  ets_marse_real t955 = t51 * t237 + t65 * t223 - (t65 * qdd[5] + qd[5] * t237);
-  ets_marse_real t956 = ETS_MARSE_R(0.0004) * t237;
-  ets_marse_real t957 = ETS_MARSE_R(0.0002) * t955 + (t916 * t243 + t71 * t956 - (t65 * t244 + t72 * t237));
-  ets_marse_real t958 = t66 * t252 - t80 * t239;
-  ets_marse_real t959 = t79 * t955 - t915 * t251 + (t73 * t252 + t80 * t245) - (t917 * qdd[6] + qd[6] * t958);
-  ets_marse_real t960 = ETS_MARSE_R(0.0004) * t958;
-  ets_marse_real t961 = ETS_MARSE_R(0.0004) * t237;
-  ets_marse_real t962 = t918 * t260 + t87 * t960 - (t65 * t259 + t86 * t237) - (t917 * t262 + t89 * t958 - (t919 * t258 + t85 * t961));
-  ets_marse_real t963 = ETS_MARSE_R(0.0002) * t959 + t962;
-  ets_marse_real t964 = t66 * t251 + t79 * t239;
-  ets_marse_real t965 = ETS_MARSE_R(0.0002) * t964;
-  ets_marse_real t966 = t922 * t260 - t87 * t965 - (t65 * t267 + t93 * t237) - (t921 * t262 - t89 * t964 - (t919 * t266 + t92 * t961));
-  ets_marse_real t967 = t915 * t252 + t80 * t955 - (t79 * t245 - t73 * t251) + (t921 * qdd[6] - qd[6] * t964);
-  ets_marse_real t968 = ETS_MARSE_R(0.03) * t237;
-  ets_marse_real t969 = ETS_MARSE_R(0.03) * t967 + (t921 * t282 - t107 * t964 - (t925 * t266 + t92 * t968));
-  ets_marse_real t970 = t966 - ETS_MARSE_R(0.0004) * t967 - ETS_MARSE_R(0.0075) * t969;
-  ets_marse_real t971 = t957 + (t79 * t963 - t920 * t251 - (t927 * t252 + t80 * t970));
-  ets_marse_real t972 = t66 * t223 - t51 * t239 - (t66 * qdd[5] - qd[5] * t239);
-  ets_marse_real t973 = ETS_MARSE_R(0.0002) * t239;
-  ets_marse_real t974 = ETS_MARSE_R(0.0004) * t972 + (t930 * t243 - t71 * t973 - (t66 * t244 - t72 * t239));
-  ets_marse_real t975 = t66 * t292 - t117 * t239 - ETS_MARSE_R(0.03) * t972;
-  ets_marse_real t976 = t917 * t267 + t93 * t958 + (t922 * t258 - t85 * t965) - (t921 * t259 - t86 * t964 + (t918 * t266 + t92 * t960));
-  ets_marse_real t977 = ETS_MARSE_R(0.03) * t958;
-  ets_marse_real t978 = ETS_MARSE_R(0.03) * t972 - (t921 * t298 - t122 * t964 + (t934 * t266 + t92 * t977));
-  ets_marse_real t979 = ETS_MARSE_R(0.0004) * t972 + t976 + ETS_MARSE_R(0.0075) * t978;
-  ets_marse_real t980 = t974 - ETS_MARSE_R(0.0075) * t975 + t979;
-  ets_marse_real t981 = ETS_MARSE_R(0.0005) * t223 + (t928 * t237 + t65 * t971 + (t66 * t980 - t936 * t239));
-  ets_marse_real t982 = ETS_MARSE_R(0.25) * t978;
-  ets_marse_real t983 = t917 * t298 + t122 * t958 + (t934 * t258 + t85 * t977) - (t65 * t282 + t107 * t237 + (t925 * t260 + t87 * t968));
-  ets_marse_real t984 = ETS_MARSE_R(0.25) * t983;
-  ets_marse_real t985 = ETS_MARSE_R(0.25) * t975 - (t79 * t982 - t937 * t251 - (t938 * t252 + t80 * t984));
-  ets_marse_real t986 = t981 - ETS_MARSE_R(0.27) * t985;
-  ets_marse_real t987 = t66 * t248 - t76 * t239 - (t916 * t257 + t84 * t956) - (t930 * t246 - t74 * t973 - (t65 * t288 + t113 * t237));
-  ets_marse_real t988 = ETS_MARSE_R(0.03) * t237;
-  ets_marse_real t989 = t66 * t316 - t138 * t239 - (t942 * t257 + t84 * t988) - ETS_MARSE_R(0.03) * t245;
-  ets_marse_real t990 = t987 - ETS_MARSE_R(0.0004) * t245 + ETS_MARSE_R(0.0075) * t989 - (t920 * t252 + t80 * t963 + (t79 * t970 - t927 * t251));
-  ets_marse_real t991 = ETS_MARSE_R(0.25) * (t65 * t316 + t138 * t237 + (t942 * t246 + t74 * t988));
-  ets_marse_real t992 = t991 - (t79 * t984 - t938 * t251 + (t937 * t252 + t80 * t982));
-  ets_marse_real t993 = ETS_MARSE_R(0.25) * t989 + ETS_MARSE_R(0.25) * t969;
-  ets_marse_real t994 = t945 * t237 + t65 * t992 + (t66 * t993 - t946 * t239);
-  ets_marse_real t995 = t309 - ETS_MARSE_R(0.0005) * t245 - ETS_MARSE_R(0.002) * t245 + t990 + ETS_MARSE_R(0.27) * t994;
-  ets_marse_real t996 = t42 * t986 - t940 * t214 - (t948 * t215 + t43 * t995);
-  ets_marse_real t997 = t66 * t971 - t928 * t239 - (t936 * t237 + t65 * t980);
-  ets_marse_real t998 = ETS_MARSE_R(0.28) * (t947 * t215 + t43 * t994 + (t42 * t985 - t939 * t214));
-  ets_marse_real t999 = t22 * t996 - t949 * t194 + (t950 * t195 + t23 * t997) - t998;
-  ets_marse_real t1000 = t940 * t215 + t43 * t986 + (t42 * t995 - t948 * t214);
-  ets_marse_real t1001 = t22 * (t42 * t994 - t947 * t214 - (t939 * t215 + t43 * t985)) - t952 * t194;
-  ets_marse_real t1002 = t953 * t195 + t23 * (t66 * t992 - t945 * t239 - (t946 * t237 + t65 * t993));
-  ets_marse_real t1003 = t1000 + ETS_MARSE_R(0.28) * (t1001 + t1002);
-  ets_marse_real t1004 = (t6 * t951 - t7 * t954) * t172 + t8 * (t6 * t999 - t951 * t181 - (t954 * t179 + t7 * t1003));
-  ets_marse_real t1005 = t949 * t195 + t23 * t996 - (t22 * t997 - t950 * t194);
-  ets_marse_real t1006 = ETS_MARSE_R(0.5) * (t1004 + (t0 * t1005 - (t23 * t949 - t22 * t950) * t173));
+  const ets_marse_real t915 = t65 * t51 - qd[5] * t65;
+  const ets_marse_real t916 = ETS_MARSE_R(0.0004) * t65;
+  const ets_marse_real t917 = t80 * t66;
+  const ets_marse_real t918 = ETS_MARSE_R(0.0004) * t917;
+  const ets_marse_real t919 = ETS_MARSE_R(0.0004) * t65;
+  const ets_marse_real t920 = ETS_MARSE_R(0.0002) * (t79 * t915 + t80 * t73 - qd[6] * t917) + (t87 *
+      t918 - t86 * t65 - (t89 * t917 - t85 * t919));
+  const ets_marse_real t921 = t79 * t66;
+  const ets_marse_real t922 = ETS_MARSE_R(0.0002) * t921;
+  const ets_marse_real t923 = t80 * t915 - t79 * t73 + qd[6] * t921;
+  const ets_marse_real t924 = t87 * t922 - t93 * t65 - (t89 * t921 - t92 * t919) -
+      ETS_MARSE_R(0.0004) * t923;
+  const ets_marse_real t925 = ETS_MARSE_R(0.03) * t65;
+  const ets_marse_real t926 = ETS_MARSE_R(0.03) * t923 + (t107 * t921 - t92 * t925);
+  const ets_marse_real t927 = t924 - ETS_MARSE_R(0.0075) * t926;
+  const ets_marse_real t928 = ETS_MARSE_R(0.0002) * t915 + (t71 * t916 - t72 * t65) + (t79 * t920 -
+      t80 * t927);
+  const ets_marse_real t929 = t66 * t51 - qd[5] * t66;
+  const ets_marse_real t930 = ETS_MARSE_R(0.0002) * t66;
+  const ets_marse_real t931 = t117 * t66 - ETS_MARSE_R(0.03) * t929;
+  const ets_marse_real t932 = ETS_MARSE_R(0.0004) * t929 + (t71 * t930 - t72 * t66) -
+      ETS_MARSE_R(0.0075) * t931;
+  const ets_marse_real t933 = ETS_MARSE_R(0.0004) * t929 + (t93 * t917 + t85 * t922 - (t86 * t921 +
+      t92 * t918));
+  const ets_marse_real t934 = ETS_MARSE_R(0.03) * t917;
+  const ets_marse_real t935 = ETS_MARSE_R(0.03) * t929 - (t122 * t921 + t92 * t934);
+  const ets_marse_real t936 = t932 + (t933 + ETS_MARSE_R(0.0075) * t935);
+  const ets_marse_real t937 = ETS_MARSE_R(0.25) * t935;
+  const ets_marse_real t938 = ETS_MARSE_R(0.25) * (t122 * t917 + t85 * t934 - (t107 * t65 + t87 *
+      t925));
+  const ets_marse_real t939 = ETS_MARSE_R(0.25) * t931 - (t79 * t937 - t80 * t938);
+  const ets_marse_real t940 = ETS_MARSE_R(0.0005) * t51 + (t65 * t928 + t66 * t936) -
+      ETS_MARSE_R(0.27) * t939;
+  const ets_marse_real t941 = t76 * t66 - t84 * t916 - (t74 * t930 - t113 * t65) -
+      ETS_MARSE_R(0.0004) * t73;
+  const ets_marse_real t942 = ETS_MARSE_R(0.03) * t65;
+  const ets_marse_real t943 = t138 * t66 - t84 * t942 - ETS_MARSE_R(0.03) * t73;
+  const ets_marse_real t944 = t131 - ETS_MARSE_R(0.0005) * t73 - ETS_MARSE_R(0.002) * t73 + (t941 +
+      ETS_MARSE_R(0.0075) * t943 - (t80 * t920 + t79 * t927));
+  const ets_marse_real t945 = ETS_MARSE_R(0.25) * (t138 * t65 + t74 * t942) - (t79 * t938 + t80 *
+      t937);
+  const ets_marse_real t946 = ETS_MARSE_R(0.25) * t943 + ETS_MARSE_R(0.25) * t926;
+  const ets_marse_real t947 = t65 * t945 + t66 * t946;
+  const ets_marse_real t948 = t944 + ETS_MARSE_R(0.27) * t947;
+  const ets_marse_real t949 = t42 * t940 - t43 * t948;
+  const ets_marse_real t950 = t66 * t928 - t65 * t936;
+  const ets_marse_real t951 = t22 * t949 + t23 * t950 - ETS_MARSE_R(0.28) * (t43 * t947 + t42 *
+      t939);
+  const ets_marse_real t952 = t42 * t947 - t43 * t939;
+  const ets_marse_real t953 = t66 * t945 - t65 * t946;
+  const ets_marse_real t954 = t43 * t940 + t42 * t948 + ETS_MARSE_R(0.28) * (t22 * t952 + t23 *
+      t953);
+  const ets_marse_real t955 = t51 * t237 + t65 * t223 - (t65 * qdd[5] + qd[5] * t237);
+  const ets_marse_real t956 = ETS_MARSE_R(0.0004) * t237;
+  const ets_marse_real t957 = ETS_MARSE_R(0.0002) * t955 + (t916 * t243 + t71 * t956 - (t65 * t244 +
+      t72 * t237));
+  const ets_marse_real t958 = t66 * t252 - t80 * t239;
+  const ets_marse_real t959 = t79 * t955 - t915 * t251 + (t73 * t252 + t80 * t245) - (t917 * qdd[6]
+      + qd[6] * t958);
+  const ets_marse_real t960 = ETS_MARSE_R(0.0004) * t958;
+  const ets_marse_real t961 = ETS_MARSE_R(0.0004) * t237;
+  const ets_marse_real t962 = t918 * t260 + t87 * t960 - (t65 * t259 + t86 * t237) - (t917 * t262 +
+      t89 * t958 - (t919 * t258 + t85 * t961));
+  const ets_marse_real t963 = ETS_MARSE_R(0.0002) * t959 + t962;
+  const ets_marse_real t964 = t66 * t251 + t79 * t239;
+  const ets_marse_real t965 = ETS_MARSE_R(0.0002) * t964;
+  const ets_marse_real t966 = t922 * t260 - t87 * t965 - (t65 * t267 + t93 * t237) - (t921 * t262 -
+      t89 * t964 - (t919 * t266 + t92 * t961));
+  const ets_marse_real t967 = t915 * t252 + t80 * t955 - (t79 * t245 - t73 * t251) + (t921 * qdd[6]
+      - qd[6] * t964);
+  const ets_marse_real t968 = ETS_MARSE_R(0.03) * t237;
+  const ets_marse_real t969 = ETS_MARSE_R(0.03) * t967 + (t921 * t282 - t107 * t964 - (t925 * t266 +
+      t92 * t968));
+  const ets_marse_real t970 = t966 - ETS_MARSE_R(0.0004) * t967 - ETS_MARSE_R(0.0075) * t969;
+  const ets_marse_real t971 = t957 + (t79 * t963 - t920 * t251 - (t927 * t252 + t80 * t970));
+  const ets_marse_real t972 = t66 * t223 - t51 * t239 - (t66 * qdd[5] - qd[5] * t239);
+  const ets_marse_real t973 = ETS_MARSE_R(0.0002) * t239;
+  const ets_marse_real t974 = ETS_MARSE_R(0.0004) * t972 + (t930 * t243 - t71 * t973 - (t66 * t244 -
+      t72 * t239));
+  const ets_marse_real t975 = t66 * t292 - t117 * t239 - ETS_MARSE_R(0.03) * t972;
+  const ets_marse_real t976 = t917 * t267 + t93 * t958 + (t922 * t258 - t85 * t965) - (t921 * t259 -
+      t86 * t964 + (t918 * t266 + t92 * t960));
+  const ets_marse_real t977 = ETS_MARSE_R(0.03) * t958;
+  const ets_marse_real t978 = ETS_MARSE_R(0.03) * t972 - (t921 * t298 - t122 * t964 + (t934 * t266 +
+      t92 * t977));
+  const ets_marse_real t979 = ETS_MARSE_R(0.0004) * t972 + t976 + ETS_MARSE_R(0.0075) * t978;
+  const ets_marse_real t980 = t974 - ETS_MARSE_R(0.0075) * t975 + t979;
+  const ets_marse_real t981 = ETS_MARSE_R(0.0005) * t223 + (t928 * t237 + t65 * t971 + (t66 * t980 -
+      t936 * t239));
+  const ets_marse_real t982 = ETS_MARSE_R(0.25) * t978;
+  const ets_marse_real t983 = t917 * t298 + t122 * t958 + (t934 * t258 + t85 * t977) - (t65 * t282 +
+      t107 * t237 + (t925 * t260 + t87 * t968));
+  const ets_marse_real t984 = ETS_MARSE_R(0.25) * t983;
+  const ets_marse_real t985 = ETS_MARSE_R(0.25) * t975 - (t79 * t982 - t937 * t251 - (t938 * t252 +
+      t80 * t984));
+  const ets_marse_real t986 = t981 - ETS_MARSE_R(0.27) * t985;
+  const ets_marse_real t987 = t66 * t248 - t76 * t239 - (t916 * t257 + t84 * t956) - (t930 * t246 -
+      t74 * t973 - (t65 * t288 + t113 * t237));
+  const ets_marse_real t988 = ETS_MARSE_R(0.03) * t237;
+  const ets_marse_real t989 = t66 * t316 - t138 * t239 - (t942 * t257 + t84 * t988) -
+      ETS_MARSE_R(0.03) * t245;
+  const ets_marse_real t990 = t987 - ETS_MARSE_R(0.0004) * t245 + ETS_MARSE_R(0.0075) * t989 - (t920
+      * t252 + t80 * t963 + (t79 * t970 - t927 * t251));
+  const ets_marse_real t991 = ETS_MARSE_R(0.25) * (t65 * t316 + t138 * t237 + (t942 * t246 + t74 *
+      t988));
+  const ets_marse_real t992 = t991 - (t79 * t984 - t938 * t251 + (t937 * t252 + t80 * t982));
+  const ets_marse_real t993 = ETS_MARSE_R(0.25) * t989 + ETS_MARSE_R(0.25) * t969;
+  const ets_marse_real t994 = t945 * t237 + t65 * t992 + (t66 * t993 - t946 * t239);
+  const ets_marse_real t995 = t309 - ETS_MARSE_R(0.0005) * t245 - ETS_MARSE_R(0.002) * t245 + t990 +
+      ETS_MARSE_R(0.27) * t994;
+  const ets_marse_real t996 = t42 * t986 - t940 * t214 - (t948 * t215 + t43 * t995);
+  const ets_marse_real t997 = t66 * t971 - t928 * t239 - (t936 * t237 + t65 * t980);
+  const ets_marse_real t998 = ETS_MARSE_R(0.28) * (t947 * t215 + t43 * t994 + (t42 * t985 - t939 *
+      t214));
+  const ets_marse_real t999 = t22 * t996 - t949 * t194 + (t950 * t195 + t23 * t997) - t998;
+  const ets_marse_real t1000 = t940 * t215 + t43 * t986 + (t42 * t995 - t948 * t214);
+  const ets_marse_real t1001 = t22 * (t42 * t994 - t947 * t214 - (t939 * t215 + t43 * t985)) - t952
+      * t194;
+  const ets_marse_real t1002 = t953 * t195 + t23 * (t66 * t992 - t945 * t239 - (t946 * t237 + t65 *
+      t993));
+  const ets_marse_real t1003 = t1000 + ETS_MARSE_R(0.28) * (t1001 + t1002);
+  const ets_marse_real t1004 = (t6 * t951 - t7 * t954) * t172 + t8 * (t6 * t999 - t951 * t181 -
+      (t954 * t179 + t7 * t1003));
+  const ets_marse_real t1005 = t949 * t195 + t23 * t996 - (t22 * t997 - t950 * t194);
+  const ets_marse_real t1006 = ETS_MARSE_R(0.5) * (t1004 + (t0 * t1005 - (t23 * t949 - t22 * t950) *
+      t173));
   out[28] = -t1006;
-  ets_marse_real t1007 = ETS_MARSE_R(0.5) * (t951 * t179 + t7 * t999 + (t6 * t1003 - t954 * t181));
+  const ets_marse_real t1007 = ETS_MARSE_R(0.5) * (t951 * t179 + t7 * t999 + (t6 * t1003 - t954 *
+      t181));
   out[29] = t1007;
   out[30] = -(ETS_MARSE_R(0.5) * t1005);
   out[31] = ETS_MARSE_R(0.5) * t1000;
   out[32] = ETS_MARSE_R(0.5) * t997;
   out[33] = ETS_MARSE_R(0.5) * t990;
   out[34] = ETS_MARSE_R(0.5) * t979;
-  ets_marse_real t1008 = ETS_MARSE_R(0.0004) * t79;
-  ets_marse_real t1009 = ETS_MARSE_R(0.0002) * (t79 * t74 - qd[6] * t79) + (t87 * t1008 - t89 * t79);
-  ets_marse_real t1010 = ETS_MARSE_R(0.0002) * t80;
-  ets_marse_real t1011 = t80 * t74 - qd[6] * t80;
-  ets_marse_real t1012 = ETS_MARSE_R(0.03) * t1011 - t107 * t80;
-  ets_marse_real t1013 = t89 * t80 - t87 * t1010 - ETS_MARSE_R(0.0004) * t1011 - ETS_MARSE_R(0.0075) * t1012;
-  ets_marse_real t1014 = ETS_MARSE_R(0.0002) * t74 + (t79 * t1009 - t80 * t1013);
-  ets_marse_real t1015 = t113 - ETS_MARSE_R(0.0004) * t84 - ETS_MARSE_R(0.0004) * t84 - ETS_MARSE_R(0.00045) * t84;
-  ets_marse_real t1016 = t93 * t79 - t85 * t1010 - (t92 * t1008 - t86 * t80) - ETS_MARSE_R(0.0004) * t84;
-  ets_marse_real t1017 = ETS_MARSE_R(0.03) * t79;
-  ets_marse_real t1018 = ETS_MARSE_R(0.03) * t84 + (t92 * t1017 - t122 * t80);
-  ets_marse_real t1019 = t1015 + (t1016 - ETS_MARSE_R(0.0075) * t1018);
-  ets_marse_real t1020 = ETS_MARSE_R(0.25) * (t122 * t79 + t85 * t1017);
-  ets_marse_real t1021 = ETS_MARSE_R(0.25) * t1018;
-  ets_marse_real t1022 = ETS_MARSE_R(0.015) * t84 + (t80 * t1020 + t79 * t1021);
-  ets_marse_real t1023 = t65 * t1014 + t66 * t1019 - ETS_MARSE_R(0.27) * t1022;
-  ets_marse_real t1024 = t80 * t1021 - t79 * t1020 - ETS_MARSE_R(0.015) * t71;
-  ets_marse_real t1025 = ETS_MARSE_R(0.25) * t1012;
-  ets_marse_real t1026 = t65 * t1024 + t66 * t1025;
-  ets_marse_real t1027 = ETS_MARSE_R(0.27) * t1026 - (t80 * t1009 + t79 * t1013);
-  ets_marse_real t1028 = t42 * t1023 - t43 * t1027;
-  ets_marse_real t1029 = t66 * t1014 - t65 * t1019;
-  ets_marse_real t1030 = t22 * t1028 + t23 * t1029 - ETS_MARSE_R(0.28) * (t43 * t1026 + t42 * t1022);
-  ets_marse_real t1031 = t42 * t1026 - t43 * t1022;
-  ets_marse_real t1032 = t66 * t1024 - t65 * t1025;
-  ets_marse_real t1033 = t43 * t1023 + t42 * t1027 + ETS_MARSE_R(0.28) * (t22 * t1031 + t23 * t1032);
-  ets_marse_real t1034 = ETS_MARSE_R(0.0002) * (t79 * t246 - t74 * t251 - (t79 * qdd[6] - qd[6] * t251));
-  ets_marse_real t1035 = ETS_MARSE_R(0.0004) * t251;
-  ets_marse_real t1036 = t1034 + (t1008 * t260 - t87 * t1035 - (t79 * t262 - t89 * t251));
-  ets_marse_real t1037 = ETS_MARSE_R(0.0002) * t252;
-  ets_marse_real t1038 = t74 * t252 + t80 * t246 - (t80 * qdd[6] + qd[6] * t252);
-  ets_marse_real t1039 = t80 * t262 + t89 * t252 - (t1010 * t260 + t87 * t1037) - ETS_MARSE_R(0.0004) * t1038;
-  ets_marse_real t1040 = ETS_MARSE_R(0.03) * t1038 - (t80 * t282 + t107 * t252);
-  ets_marse_real t1041 = t1039 - ETS_MARSE_R(0.0075) * t1040;
-  ets_marse_real t1042 = ETS_MARSE_R(0.0002) * t246 + (t79 * t1036 - t1009 * t251 - (t1013 * t252 + t80 * t1041));
-  ets_marse_real t1043 = t288 - ETS_MARSE_R(0.0004) * t257 - ETS_MARSE_R(0.0004) * t257 - ETS_MARSE_R(0.00045) * t257;
-  ets_marse_real t1044 = t79 * t267 - t93 * t251 - (t1010 * t258 + t85 * t1037) - (t1008 * t266 - t92 * t1035 - (t80 * t259 + t86 * t252));
-  ets_marse_real t1045 = ETS_MARSE_R(0.03) * t251;
-  ets_marse_real t1046 = ETS_MARSE_R(0.03) * t257 + (t1017 * t266 - t92 * t1045 - (t80 * t298 + t122 * t252));
-  ets_marse_real t1047 = t1044 - ETS_MARSE_R(0.0004) * t257 - ETS_MARSE_R(0.0075) * t1046;
-  ets_marse_real t1048 = t1043 + t1047;
-  ets_marse_real t1049 = ETS_MARSE_R(0.25) * (t79 * t298 - t122 * t251 + (t1017 * t258 - t85 * t1045));
-  ets_marse_real t1050 = ETS_MARSE_R(0.25) * t1046;
-  ets_marse_real t1051 = ETS_MARSE_R(0.015) * t257 + (t1020 * t252 + t80 * t1049 + (t79 * t1050 - t1021 * t251));
-  ets_marse_real t1052 = t1014 * t237 + t65 * t1042 + (t66 * t1048 - t1019 * t239) - ETS_MARSE_R(0.27) * t1051;
-  ets_marse_real t1053 = t1021 * t252 + t80 * t1050 - (t79 * t1049 - t1020 * t251) - ETS_MARSE_R(0.015) * t243;
-  ets_marse_real t1054 = ETS_MARSE_R(0.25) * t1040;
-  ets_marse_real t1055 = t1024 * t237 + t65 * t1053 + (t66 * t1054 - t1025 * t239);
-  ets_marse_real t1056 = t1009 * t252 + t80 * t1036 + (t79 * t1041 - t1013 * t251);
-  ets_marse_real t1057 = ETS_MARSE_R(0.27) * t1055 - t1056;
-  ets_marse_real t1058 = t42 * t1052 - t1023 * t214 - (t1027 * t215 + t43 * t1057);
-  ets_marse_real t1059 = t66 * t1042 - t1014 * t239 - (t1019 * t237 + t65 * t1048);
-  ets_marse_real t1060 = ETS_MARSE_R(0.28) * (t1026 * t215 + t43 * t1055 + (t42 * t1051 - t1022 * t214));
-  ets_marse_real t1061 = t22 * t1058 - t1028 * t194 + (t1029 * t195 + t23 * t1059) - t1060;
-  ets_marse_real t1062 = t1023 * t215 + t43 * t1052 + (t42 * t1057 - t1027 * t214);
-  ets_marse_real t1063 = t22 * (t42 * t1055 - t1026 * t214 - (t1022 * t215 + t43 * t1051)) - t1031 * t194;
-  ets_marse_real t1064 = t1032 * t195 + t23 * (t66 * t1053 - t1024 * t239 - (t1025 * t237 + t65 * t1054));
-  ets_marse_real t1065 = t1062 + ETS_MARSE_R(0.28) * (t1063 + t1064);
-  ets_marse_real t1066 = (t6 * t1030 - t7 * t1033) * t172 + t8 * (t6 * t1061 - t1030 * t181 - (t1033 * t179 + t7 * t1065));
-  ets_marse_real t1067 = t1028 * t195 + t23 * t1058 - (t22 * t1059 - t1029 * t194);
-  ets_marse_real t1068 = ETS_MARSE_R(0.5) * (t1066 + (t0 * t1067 - (t23 * t1028 - t22 * t1029) * t173));
+  const ets_marse_real t1008 = ETS_MARSE_R(0.0004) * t79;
+  const ets_marse_real t1009 = ETS_MARSE_R(0.0002) * (t79 * t74 - qd[6] * t79) + (t87 * t1008 - t89
+      * t79);
+  const ets_marse_real t1010 = ETS_MARSE_R(0.0002) * t80;
+  const ets_marse_real t1011 = t80 * t74 - qd[6] * t80;
+  const ets_marse_real t1012 = ETS_MARSE_R(0.03) * t1011 - t107 * t80;
+  const ets_marse_real t1013 = t89 * t80 - t87 * t1010 - ETS_MARSE_R(0.0004) * t1011 -
+      ETS_MARSE_R(0.0075) * t1012;
+  const ets_marse_real t1014 = ETS_MARSE_R(0.0002) * t74 + (t79 * t1009 - t80 * t1013);
+  const ets_marse_real t1015 = t113 - ETS_MARSE_R(0.0004) * t84 - ETS_MARSE_R(0.0004) * t84 -
+      ETS_MARSE_R(0.00045) * t84;
+  const ets_marse_real t1016 = t93 * t79 - t85 * t1010 - (t92 * t1008 - t86 * t80) -
+      ETS_MARSE_R(0.0004) * t84;
+  const ets_marse_real t1017 = ETS_MARSE_R(0.03) * t79;
+  const ets_marse_real t1018 = ETS_MARSE_R(0.03) * t84 + (t92 * t1017 - t122 * t80);
+  const ets_marse_real t1019 = t1015 + (t1016 - ETS_MARSE_R(0.0075) * t1018);
+  const ets_marse_real t1020 = ETS_MARSE_R(0.25) * (t122 * t79 + t85 * t1017);
+  const ets_marse_real t1021 = ETS_MARSE_R(0.25) * t1018;
+  const ets_marse_real t1022 = ETS_MARSE_R(0.015) * t84 + (t80 * t1020 + t79 * t1021);
+  const ets_marse_real t1023 = t65 * t1014 + t66 * t1019 - ETS_MARSE_R(0.27) * t1022;
+  const ets_marse_real t1024 = t80 * t1021 - t79 * t1020 - ETS_MARSE_R(0.015) * t71;
+  const ets_marse_real t1025 = ETS_MARSE_R(0.25) * t1012;
+  const ets_marse_real t1026 = t65 * t1024 + t66 * t1025;
+  const ets_marse_real t1027 = ETS_MARSE_R(0.27) * t1026 - (t80 * t1009 + t79 * t1013);
+  const ets_marse_real t1028 = t42 * t1023 - t43 * t1027;
+  const ets_marse_real t1029 = t66 * t1014 - t65 * t1019;
+  const ets_marse_real t1030 = t22 * t1028 + t23 * t1029 - ETS_MARSE_R(0.28) * (t43 * t1026 + t42 *
+      t1022);
+  const ets_marse_real t1031 = t42 * t1026 - t43 * t1022;
+  const ets_marse_real t1032 = t66 * t1024 - t65 * t1025;
+  const ets_marse_real t1033 = t43 * t1023 + t42 * t1027 + ETS_MARSE_R(0.28) * (t22 * t1031 + t23 *
+      t1032);
+  const ets_marse_real t1034 = ETS_MARSE_R(0.0002) * (t79 * t246 - t74 * t251 - (t79 * qdd[6] -
+      qd[6] * t251));
+  const ets_marse_real t1035 = ETS_MARSE_R(0.0004) * t251;
+  const ets_marse_real t1036 = t1034 + (t1008 * t260 - t87 * t1035 - (t79 * t262 - t89 * t251));
+  const ets_marse_real t1037 = ETS_MARSE_R(0.0002) * t252;
+  const ets_marse_real t1038 = t74 * t252 + t80 * t246 - (t80 * qdd[6] + qd[6] * t252);
+  const ets_marse_real t1039 = t80 * t262 + t89 * t252 - (t1010 * t260 + t87 * t1037) -
+      ETS_MARSE_R(0.0004) * t1038;
+  const ets_marse_real t1040 = ETS_MARSE_R(0.03) * t1038 - (t80 * t282 + t107 * t252);
+  const ets_marse_real t1041 = t1039 - ETS_MARSE_R(0.0075) * t1040;
+  const ets_marse_real t1042 = ETS_MARSE_R(0.0002) * t246 + (t79 * t1036 - t1009 * t251 - (t1013 *
+      t252 + t80 * t1041));
+  const ets_marse_real t1043 = t288 - ETS_MARSE_R(0.0004) * t257 - ETS_MARSE_R(0.0004) * t257 -
+      ETS_MARSE_R(0.00045) * t257;
+  const ets_marse_real t1044 = t79 * t267 - t93 * t251 - (t1010 * t258 + t85 * t1037) - (t1008 *
+      t266 - t92 * t1035 - (t80 * t259 + t86 * t252));
+  const ets_marse_real t1045 = ETS_MARSE_R(0.03) * t251;
+  const ets_marse_real t1046 = ETS_MARSE_R(0.03) * t257 + (t1017 * t266 - t92 * t1045 - (t80 * t298
+      + t122 * t252));
+  const ets_marse_real t1047 = t1044 - ETS_MARSE_R(0.0004) * t257 - ETS_MARSE_R(0.0075) * t1046;
+  const ets_marse_real t1048 = t1043 + t1047;
+  const ets_marse_real t1049 = ETS_MARSE_R(0.25) * (t79 * t298 - t122 * t251 + (t1017 * t258 - t85 *
+      t1045));
+  const ets_marse_real t1050 = ETS_MARSE_R(0.25) * t1046;
+  const ets_marse_real t1051 = ETS_MARSE_R(0.015) * t257 + (t1020 * t252 + t80 * t1049 + (t79 *
+      t1050 - t1021 * t251));
+  const ets_marse_real t1052 = t1014 * t237 + t65 * t1042 + (t66 * t1048 - t1019 * t239) -
+      ETS_MARSE_R(0.27) * t1051;
+  const ets_marse_real t1053 = t1021 * t252 + t80 * t1050 - (t79 * t1049 - t1020 * t251) -
+      ETS_MARSE_R(0.015) * t243;
+  const ets_marse_real t1054 = ETS_MARSE_R(0.25) * t1040;
+  const ets_marse_real t1055 = t1024 * t237 + t65 * t1053 + (t66 * t1054 - t1025 * t239);
+  const ets_marse_real t1056 = t1009 * t252 + t80 * t1036 + (t79 * t1041 - t1013 * t251);
+  const ets_marse_real t1057 = ETS_MARSE_R(0.27) * t1055 - t1056;
+  const ets_marse_real t1058 = t42 * t1052 - t1023 * t214 - (t1027 * t215 + t43 * t1057);
+  const ets_marse_real t1059 = t66 * t1042 - t1014 * t239 - (t1019 * t237 + t65 * t1048);
+  const ets_marse_real t1060 = ETS_MARSE_R(0.28) * (t1026 * t215 + t43 * t1055 + (t42 * t1051 -
+      t1022 * t214));
+  const ets_marse_real t1061 = t22 * t1058 - t1028 * t194 + (t1029 * t195 + t23 * t1059) - t1060;
+  const ets_marse_real t1062 = t1023 * t215 + t43 * t1052 + (t42 * t1057 - t1027 * t214);
+  const ets_marse_real t1063 = t22 * (t42 * t1055 - t1026 * t214 - (t1022 * t215 + t43 * t1051)) -
+      t1031 * t194;
+  const ets_marse_real t1064 = t1032 * t195 + t23 * (t66 * t1053 - t1024 * t239 - (t1025 * t237 +
+      t65 * t1054));
+  const ets_marse_real t1065 = t1062 + ETS_MARSE_R(0.28) * (t1063 + t1064);
+  const ets_marse_real t1066 = (t6 * t1030 - t7 * t1033) * t172 + t8 * (t6 * t1061 - t1030 * t181 -
+      (t1033 * t179 + t7 * t1065));
+  const ets_marse_real t1067 = t1028 * t195 + t23 * t1058 - (t22 * t1059 - t1029 * t194);
+  const ets_marse_real t1068 = ETS_MARSE_R(0.5) * (t1066 + (t0 * t1067 - (t23 * t1028 - t22 * t1029)
+      * t173));
   out[35] = -t1068;
-  ets_marse_real t1069 = ETS_MARSE_R(0.5) * (t1030 * t179 + t7 * t1061 + (t6 * t1065 - t1033 * t181));
+  const ets_marse_real t1069 = ETS_MARSE_R(0.5) * (t1030 * t179 + t7 * t1061 + (t6 * t1065 - t1033 *
+      t181));
   out[36] = t1069;
   out[37] = -(ETS_MARSE_R(0.5) * t1067);
   out[38] = ETS_MARSE_R(0.5) * t1062;
   out[39] = ETS_MARSE_R(0.5) * t1059;
   out[40] = -(ETS_MARSE_R(0.5) * t1056);
   out[41] = ETS_MARSE_R(0.5) * t1047;
-  ets_marse_real t1070 = ETS_MARSE_R(0.0002) * t258;
-  ets_marse_real t1071 = ETS_MARSE_R(0.0002) * t85;
-  ets_marse_real t1072 = t93 - ETS_MARSE_R(0.0004) * t92 - ETS_MARSE_R(0.0004) * t92 - ETS_MARSE_R(0.00045) * t92;
-  ets_marse_real t1073 = t267 - ETS_MARSE_R(0.0004) * t266 - ETS_MARSE_R(0.0004) * t266 - ETS_MARSE_R(0.00045) * t266;
-  ets_marse_real t1074 = t79 * t1070 - t1071 * t251 + (t1072 * t252 + t80 * t1073);
-  ets_marse_real t1075 = t79 * t1071 + t80 * t1072;
-  ets_marse_real t1076 = t66 * t1074 - t1075 * t239;
-  ets_marse_real t1077 = t66 * t1075;
-  ets_marse_real t1078 = ETS_MARSE_R(0.015) * t87;
-  ets_marse_real t1079 = t80 * t1078;
-  ets_marse_real t1080 = t65 * t1075 + ETS_MARSE_R(0.27) * t1079;
-  ets_marse_real t1081 = ETS_MARSE_R(0.015) * t92;
-  ets_marse_real t1082 = t79 * t1078;
-  ets_marse_real t1083 = t66 * t1081 - t65 * t1082;
-  ets_marse_real t1084 = ETS_MARSE_R(0.27) * t1083 - (t79 * t1072 - t80 * t1071);
-  ets_marse_real t1085 = t42 * t1080 + t43 * t1084;
-  ets_marse_real t1086 = ETS_MARSE_R(0.015) * t260;
-  ets_marse_real t1087 = t1078 * t252 + t80 * t1086;
-  ets_marse_real t1088 = t1075 * t237 + t65 * t1074 + ETS_MARSE_R(0.27) * t1087;
-  ets_marse_real t1089 = ETS_MARSE_R(0.015) * t266;
-  ets_marse_real t1090 = t79 * t1086 - t1078 * t251;
-  ets_marse_real t1091 = t66 * t1089 - t1081 * t239 - (t1082 * t237 + t65 * t1090);
-  ets_marse_real t1092 = t79 * t1073 - t1072 * t251 - (t1071 * t252 + t80 * t1070);
-  ets_marse_real t1093 = ETS_MARSE_R(0.27) * t1091 - t1092;
-  ets_marse_real t1094 = t42 * t1088 - t1080 * t214 + (t1084 * t215 + t43 * t1093);
-  ets_marse_real t1095 = t22 * t1076 - t1077 * t194 - (t1085 * t195 + t23 * t1094);
-  ets_marse_real t1096 = t22 * t1085 + t23 * t1077 + ETS_MARSE_R(0.28) * (t43 * t1083 + t42 * t1079);
-  ets_marse_real t1097 = t42 * t1083 - t43 * t1079;
-  ets_marse_real t1098 = t66 * t1082 + t65 * t1081;
-  ets_marse_real t1099 = t42 * t1084 - t43 * t1080 + ETS_MARSE_R(0.28) * (t22 * t1097 - t23 * t1098);
-  ets_marse_real t1100 = ETS_MARSE_R(0.28) * (t1083 * t215 + t43 * t1091 + (t42 * t1087 - t1079 * t214));
-  ets_marse_real t1101 = t22 * t1094 - t1085 * t194 + (t1077 * t195 + t23 * t1076) + t1100;
-  ets_marse_real t1102 = t42 * t1093 - t1084 * t214 - (t1080 * t215 + t43 * t1088);
-  ets_marse_real t1103 = t22 * (t42 * t1091 - t1083 * t214 - (t1079 * t215 + t43 * t1087)) - t1097 * t194;
-  ets_marse_real t1104 = t1098 * t195 + t23 * (t66 * t1090 - t1082 * t239 + (t1081 * t237 + t65 * t1089));
-  ets_marse_real t1105 = t1102 + ETS_MARSE_R(0.28) * (t1103 - t1104);
-  ets_marse_real t1106 = (t6 * t1096 + t7 * t1099) * t172 + t8 * (t6 * t1101 - t1096 * t181 + (t1099 * t179 + t7 * t1105));
-  ets_marse_real t1107 = ETS_MARSE_R(0.5) * (t0 * t1095 - (t22 * t1077 - t23 * t1085) * t173 - t1106);
+  const ets_marse_real t1070 = ETS_MARSE_R(0.0002) * t258;
+  const ets_marse_real t1071 = ETS_MARSE_R(0.0002) * t85;
+  const ets_marse_real t1072 = t93 - ETS_MARSE_R(0.0004) * t92 - ETS_MARSE_R(0.0004) * t92 -
+      ETS_MARSE_R(0.00045) * t92;
+  const ets_marse_real t1073 = t267 - ETS_MARSE_R(0.0004) * t266 - ETS_MARSE_R(0.0004) * t266 -
+      ETS_MARSE_R(0.00045) * t266;
+  const ets_marse_real t1074 = t79 * t1070 - t1071 * t251 + (t1072 * t252 + t80 * t1073);
+  const ets_marse_real t1075 = t79 * t1071 + t80 * t1072;
+  const ets_marse_real t1076 = t66 * t1074 - t1075 * t239;
+  const ets_marse_real t1077 = t66 * t1075;
+  const ets_marse_real t1078 = ETS_MARSE_R(0.015) * t87;
+  const ets_marse_real t1079 = t80 * t1078;
+  const ets_marse_real t1080 = t65 * t1075 + ETS_MARSE_R(0.27) * t1079;
+  const ets_marse_real t1081 = ETS_MARSE_R(0.015) * t92;
+  const ets_marse_real t1082 = t79 * t1078;
+  const ets_marse_real t1083 = t66 * t1081 - t65 * t1082;
+  const ets_marse_real t1084 = ETS_MARSE_R(0.27) * t1083 - (t79 * t1072 - t80 * t1071);
+  const ets_marse_real t1085 = t42 * t1080 + t43 * t1084;
+  const ets_marse_real t1086 = ETS_MARSE_R(0.015) * t260;
+  const ets_marse_real t1087 = t1078 * t252 + t80 * t1086;
+  const ets_marse_real t1088 = t1075 * t237 + t65 * t1074 + ETS_MARSE_R(0.27) * t1087;
+  const ets_marse_real t1089 = ETS_MARSE_R(0.015) * t266;
+  const ets_marse_real t1090 = t79 * t1086 - t1078 * t251;
+  const ets_marse_real t1091 = t66 * t1089 - t1081 * t239 - (t1082 * t237 + t65 * t1090);
+  const ets_marse_real t1092 = t79 * t1073 - t1072 * t251 - (t1071 * t252 + t80 * t1070);
+  const ets_marse_real t1093 = ETS_MARSE_R(0.27) * t1091 - t1092;
+  const ets_marse_real t1094 = t42 * t1088 - t1080 * t214 + (t1084 * t215 + t43 * t1093);
+  const ets_marse_real t1095 = t22 * t1076 - t1077 * t194 - (t1085 * t195 + t23 * t1094);
+  const ets_marse_real t1096 = t22 * t1085 + t23 * t1077 + ETS_MARSE_R(0.28) * (t43 * t1083 + t42 *
+      t1079);
+  const ets_marse_real t1097 = t42 * t1083 - t43 * t1079;
+  const ets_marse_real t1098 = t66 * t1082 + t65 * t1081;
+  const ets_marse_real t1099 = t42 * t1084 - t43 * t1080 + ETS_MARSE_R(0.28) * (t22 * t1097 - t23 *
+      t1098);
+  const ets_marse_real t1100 = ETS_MARSE_R(0.28) * (t1083 * t215 + t43 * t1091 + (t42 * t1087 -
+      t1079 * t214));
+  const ets_marse_real t1101 = t22 * t1094 - t1085 * t194 + (t1077 * t195 + t23 * t1076) + t1100;
+  const ets_marse_real t1102 = t42 * t1093 - t1084 * t214 - (t1080 * t215 + t43 * t1088);
+  const ets_marse_real t1103 = t22 * (t42 * t1091 - t1083 * t214 - (t1079 * t215 + t43 * t1087)) -
+      t1097 * t194;
+  const ets_marse_real t1104 = t1098 * t195 + t23 * (t66 * t1090 - t1082 * t239 + (t1081 * t237 +
+      t65 * t1089));
+  const ets_marse_real t1105 = t1102 + ETS_MARSE_R(0.28) * (t1103 - t1104);
+  const ets_marse_real t1106 = (t6 * t1096 + t7 * t1099) * t172 + t8 * (t6 * t1101 - t1096 * t181 +
+      (t1099 * t179 + t7 * t1105));
+  const ets_marse_real t1107 = ETS_MARSE_R(0.5) * (t0 * t1095 - (t22 * t1077 - t23 * t1085) * t173 -
+      t1106);
   out[42] = -t1107;
-  ets_marse_real t1108 = ETS_MARSE_R(0.5) * (t6 * t1105 - t1099 * t181 - (t1096 * t179 + t7 * t1101));
+  const ets_marse_real t1108 = ETS_MARSE_R(0.5) * (t6 * t1105 - t1099 * t181 - (t1096 * t179 + t7 *
+      t1101));
   out[43] = t1108;
   out[44] = -(ETS_MARSE_R(0.5) * t1095);
   out[45] = ETS_MARSE_R(0.5) * t1102;

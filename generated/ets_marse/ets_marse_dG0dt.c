@@ -3,100 +3,118 @@
  * 359 flops, 12 sin/cos/sqrt, 92 locals. */
 #include "ets_marse.h"
 
-void ets_marse_dG0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], ets_marse_real out[7]) {
-  ets_marse_real t0 = ETS_MARSE_COS(q[1]);
-  ets_marse_real t1 = ETS_MARSE_COS(q[3]);
-  ets_marse_real t2 = ETS_MARSE_COS(q[5]);
-  ets_marse_real t3 = ETS_MARSE_SIN(q[4]);
-  ets_marse_real t4 = ETS_MARSE_SIN(q[2]);
-  ets_marse_real t5 = ETS_MARSE_SIN(q[1]);
-  ets_marse_real t6 = (-ETS_MARSE_R(9.81)) * t5;
-  ets_marse_real t7 = t4 * t6;
-  ets_marse_real t8 = ETS_MARSE_COS(q[4]);
-  ets_marse_real t9 = ETS_MARSE_COS(q[2]);
-  ets_marse_real t10 = t9 * t6;
-  ets_marse_real t11 = ETS_MARSE_SIN(q[3]);
-  ets_marse_real t12 = (-ETS_MARSE_R(9.81)) * t0;
-  ets_marse_real t13 = t1 * t10 + t11 * t12;
-  ets_marse_real t14 = t3 * t7 - t8 * t13;
-  ets_marse_real t15 = ETS_MARSE_SIN(q[5]);
-  ets_marse_real t16 = t11 * t10 - t1 * t12;
-  ets_marse_real t17 = t2 * t14 + t15 * t16;
-  ets_marse_real t18 = ETS_MARSE_R(0.0075) * t17;
-  ets_marse_real t19 = ETS_MARSE_COS(q[6]);
-  ets_marse_real t20 = t19 * qd[6];
-  ets_marse_real t21 = ETS_MARSE_SIN(q[6]);
-  ets_marse_real t22 = t8 * qd[4];
-  ets_marse_real t23 = t9 * qd[2];
-  ets_marse_real t24 = t0 * qd[1];
-  ets_marse_real t25 = (-ETS_MARSE_R(9.81)) * t24;
-  ets_marse_real t26 = t6 * t23 + t4 * t25;
-  ets_marse_real t27 = t4 * qd[2];
-  ets_marse_real t28 = t9 * t25 - t6 * t27;
-  ets_marse_real t29 = t11 * qd[3];
-  ets_marse_real t30 = t1 * qd[3];
-  ets_marse_real t31 = t5 * qd[1];
-  ets_marse_real t32 = (-ETS_MARSE_R(9.81)) * t31;
-  ets_marse_real t33 = t1 * t28 - t10 * t29 + (t12 * t30 - t11 * t32);
-  ets_marse_real t34 = t3 * qd[4];
-  ets_marse_real t35 = t7 * t22 + t3 * t26 - (t8 * t33 - t13 * t34);
-  ets_marse_real t36 = t15 * qd[5];
-  ets_marse_real t37 = t2 * qd[5];
-  ets_marse_real t38 = t10 * t30 + t11 * t28 + (t12 * t29 + t1 * t32);
-  ets_marse_real t39 = t2 * t35 - t14 * t36 + (t16 * t37 + t15 * t38);
-  ets_marse_real t40 = ETS_MARSE_R(0.0075) * t39;
-  ets_marse_real t41 = t18 * t20 + t21 * t40;
-  ets_marse_real t42 = t21 * t18;
-  ets_marse_real t43 = t3 * t13 + t8 * t7;
-  ets_marse_real t44 = t15 * t14 - t2 * t16;
-  ets_marse_real t45 = t21 * t44 + t19 * t43;
-  ets_marse_real t46 = ETS_MARSE_R(0.0075) * t43 + ETS_MARSE_R(0.0075) * t45;
-  ets_marse_real t47 = t13 * t22 + t3 * t33 + (t8 * t26 - t7 * t34);
-  ets_marse_real t48 = t14 * t37 + t15 * t35 - (t2 * t38 - t16 * t36);
-  ets_marse_real t49 = t21 * qd[6];
-  ets_marse_real t50 = t44 * t20 + t21 * t48 + (t19 * t47 - t43 * t49);
-  ets_marse_real t51 = ETS_MARSE_R(0.0075) * t50;
-  ets_marse_real t52 = ETS_MARSE_R(0.0075) * t47 + t51;
-  ets_marse_real t53 = t2 * t41 - t42 * t36 + (t46 * t37 + t15 * t52);
-  ets_marse_real t54 = t2 * t42 + t15 * t46;
-  ets_marse_real t55 = ETS_MARSE_R(0.25) * t45;
-  ets_marse_real t56 = ETS_MARSE_R(0.25) * (t19 * t44 - t21 * t43);
-  ets_marse_real t57 = ETS_MARSE_R(0.25) * t43 + (t19 * t55 - t21 * t56);
-  ets_marse_real t58 = t15 * t42 - t2 * t46 - ETS_MARSE_R(0.06) * t43 - ETS_MARSE_R(0.27) * t57;
-  ets_marse_real t59 = ETS_MARSE_R(0.25) * t44 + (t19 * t56 + t21 * t55);
-  ets_marse_real t60 = ETS_MARSE_R(0.5) * t17;
-  ets_marse_real t61 = t15 * t59 + t2 * t60;
-  ets_marse_real t62 = ETS_MARSE_R(0.06) * t14 + (ETS_MARSE_R(0.0075) * t17 + t19 * t18) + ETS_MARSE_R(0.27) * t61;
-  ets_marse_real t63 = (-ETS_MARSE_R(0.06)) * t7 + (t8 * t58 - t3 * t62);
-  ets_marse_real t64 = ETS_MARSE_R(0.25) * t50;
-  ets_marse_real t65 = ETS_MARSE_R(0.25) * (t19 * t48 - t44 * t49 - (t43 * t20 + t21 * t47));
-  ets_marse_real t66 = ETS_MARSE_R(0.25) * t47 + (t19 * t64 - t55 * t49 - (t56 * t20 + t21 * t65));
-  ets_marse_real t67 = t42 * t37 + t15 * t41 - (t2 * t52 - t46 * t36) - ETS_MARSE_R(0.06) * t47 - ETS_MARSE_R(0.27) * t66;
-  ets_marse_real t68 = ETS_MARSE_R(0.0075) * t39 + (t19 * t40 - t18 * t49);
-  ets_marse_real t69 = ETS_MARSE_R(0.25) * t48 + (t19 * t65 - t56 * t49 + (t55 * t20 + t21 * t64));
-  ets_marse_real t70 = ETS_MARSE_R(0.5) * t39;
-  ets_marse_real t71 = t59 * t37 + t15 * t69 + (t2 * t70 - t60 * t36);
-  ets_marse_real t72 = ETS_MARSE_R(0.06) * t35 + t68 + ETS_MARSE_R(0.27) * t71;
-  ets_marse_real t73 = (-ETS_MARSE_R(0.06)) * t26 + (t8 * t67 - t58 * t34 - (t62 * t22 + t3 * t72));
-  ets_marse_real t74 = t1 * t53 - t54 * t29 - (t63 * t30 + t11 * t73);
-  ets_marse_real t75 = ETS_MARSE_R(0.4) * t14 + t61;
-  ets_marse_real t76 = ETS_MARSE_R(0.4) * t43 + t57;
-  ets_marse_real t77 = t1 * t63 + t11 * t54 - ETS_MARSE_R(0.2) * t7 - ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t7 + (t3 * t75 + t8 * t76));
-  ets_marse_real t78 = (-ETS_MARSE_R(0.06)) * t13 + (t3 * t58 + t8 * t62) - ETS_MARSE_R(0.2) * t10;
-  ets_marse_real t79 = t8 * t75 - t3 * t76 - ETS_MARSE_R(0.4) * t13;
-  ets_marse_real t80 = ETS_MARSE_R(0.4) * t16 - (t2 * t59 - t15 * t60 - ETS_MARSE_R(0.4) * t16);
-  ets_marse_real t81 = t78 + ETS_MARSE_R(0.28) * (t1 * t79 - t11 * t80);
-  ets_marse_real t82 = ETS_MARSE_R(0.4) * t35 + t71;
-  ets_marse_real t83 = ETS_MARSE_R(0.4) * t47 + t66;
-  ets_marse_real t84 = ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t26 + (t75 * t22 + t3 * t82 + (t8 * t83 - t76 * t34)));
-  ets_marse_real t85 = t1 * t73 - t63 * t29 + (t54 * t30 + t11 * t53) - ETS_MARSE_R(0.2) * t26 - t84;
-  ets_marse_real t86 = (-ETS_MARSE_R(0.06)) * t33 + (t58 * t22 + t3 * t67 + (t8 * t72 - t62 * t34));
-  ets_marse_real t87 = t1 * (t8 * t82 - t75 * t34 - (t76 * t22 + t3 * t83) - ETS_MARSE_R(0.4) * t33);
-  ets_marse_real t88 = ETS_MARSE_R(0.4) * t38 - (t2 * t69 - t59 * t36 - (t60 * t37 + t15 * t70) - ETS_MARSE_R(0.4) * t38);
-  ets_marse_real t89 = t86 - ETS_MARSE_R(0.2) * t28 + ETS_MARSE_R(0.28) * (t87 - t79 * t29 - (t80 * t30 + t11 * t88));
-  ets_marse_real t90 = (t9 * t77 - t4 * t81) * t24 + t5 * (t9 * t85 - t77 * t27 - (t81 * t23 + t4 * t89));
+void ets_marse_dG0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+    ets_marse_real out[7]) {
+  const ets_marse_real t0 = ETS_MARSE_COS(q[1]);
+  const ets_marse_real t1 = ETS_MARSE_COS(q[3]);
+  const ets_marse_real t2 = ETS_MARSE_COS(q[5]);
+  const ets_marse_real t3 = ETS_MARSE_SIN(q[4]);
+  const ets_marse_real t4 = ETS_MARSE_SIN(q[2]);
+  const ets_marse_real t5 = ETS_MARSE_SIN(q[1]);
+  const ets_marse_real t6 = (-ETS_MARSE_R(9.81)) * t5;
+  const ets_marse_real t7 = t4 * t6;
+  const ets_marse_real t8 = ETS_MARSE_COS(q[4]);
+  const ets_marse_real t9 = ETS_MARSE_COS(q[2]);
+  const ets_marse_real t10 = t9 * t6;
+  const ets_marse_real t11 = ETS_MARSE_SIN(q[3]);
+  const ets_marse_real t12 = (-ETS_MARSE_R(9.81)) * t0;
+  const ets_marse_real t13 = t1 * t10 + t11 * t12;
+  const ets_marse_real t14 = t3 * t7 - t8 * t13;
+  const ets_marse_real t15 = ETS_MARSE_SIN(q[5]);
+  const ets_marse_real t16 = t11 * t10 - t1 * t12;
+  const ets_marse_real t17 = t2 * t14 + t15 * t16;
+  const ets_marse_real t18 = ETS_MARSE_R(0.0075) * t17;
+  const ets_marse_real t19 = ETS_MARSE_COS(q[6]);
+  const ets_marse_real t20 = t19 * qd[6];
+  const ets_marse_real t21 = ETS_MARSE_SIN(q[6]);
+  const ets_marse_real t22 = t8 * qd[4];
+  const ets_marse_real t23 = t9 * qd[2];
+  const ets_marse_real t24 = t0 * qd[1];
+  const ets_marse_real t25 = (-ETS_MARSE_R(9.81)) * t24;
+  const ets_marse_real t26 = t6 * t23 + t4 * t25;
+  const ets_marse_real t27 = t4 * qd[2];
+  const ets_marse_real t28 = t9 * t25 - t6 * t27;
+  const ets_marse_real t29 = t11 * qd[3];
+  const ets_marse_real t30 = t1 * qd[3];
+  const ets_marse_real t31 = t5 * qd[1];
+  const ets_marse_real t32 = (-ETS_MARSE_R(9.81)) * t31;
+  const ets_marse_real t33 = t1 * t28 - t10 * t29 + (t12 * t30 - t11 * t32);
+  const ets_marse_real t34 = t3 * qd[4];
+  const ets_marse_real t35 = t7 * t22 + t3 * t26 - (t8 * t33 - t13 * t34);
+  const ets_marse_real t36 = t15 * qd[5];
+  const ets_marse_real t37 = t2 * qd[5];
+  const ets_marse_real t38 = t10 * t30 + t11 * t28 + (t12 * t29 + t1 * t32);
+  const ets_marse_real t39 = t2 * t35 - t14 * t36 + (t16 * t37 + t15 * t38);
+  const ets_marse_real t40 = ETS_MARSE_R(0.0075) * t39;
+  const ets_marse_real t41 = t18 * t20 + t21 * t40;
+  const ets_marse_real t42 = t21 * t18;
+  const ets_marse_real t43 = t3 * t13 + t8 * t7;
+  const ets_marse_real t44 = t15 * t14 - t2 * t16;
+  const ets_marse_real t45 = t21 * t44 + t19 * t43;
+  const ets_marse_real t46 = ETS_MARSE_R(0.0075) * t43 + ETS_MARSE_R(0.0075) * t45;
+  const ets_marse_real t47 = t13 * t22 + t3 * t33 + (t8 * t26 - t7 * t34);
+  const ets_marse_real t48 = t14 * t37 + t15 * t35 - (t2 * t38 - t16 * t36);
+  const ets_marse_real t49 = t21 * qd[6];
+  const ets_marse_real t50 = t44 * t20 + t21 * t48 + (t19 * t47 - t43 * t49);
+  const ets_marse_real t51 = ETS_MARSE_R(0.0075) * t50;
+  const ets_marse_real t52 = ETS_MARSE_R(0.0075) * t47 + t51;
+  const ets_marse_real t53 = t2 * t41 - t42 * t36 + (t46 * t37 + t15 * t52);
+  const ets_marse_real t54 = t2 * t42 + t15 * t46;
+  const ets_marse_real t55 = ETS_MARSE_R(0.25) * t45;
+  const ets_marse_real t56 = ETS_MARSE_R(0.25) * (t19 * t44 - t21 * t43);
+  const ets_marse_real t57 = ETS_MARSE_R(0.25) * t43 + (t19 * t55 - t21 * t56);
+  const ets_marse_real t58 = t15 * t42 - t2 * t46 - ETS_MARSE_R(0.06) * t43 - ETS_MARSE_R(0.27) *
+      t57;
+  const ets_marse_real t59 = ETS_MARSE_R(0.25) * t44 + (t19 * t56 + t21 * t55);
+  const ets_marse_real t60 = ETS_MARSE_R(0.5) * t17;
+  const ets_marse_real t61 = t15 * t59 + t2 * t60;
+  const ets_marse_real t62 = ETS_MARSE_R(0.06) * t14 + (ETS_MARSE_R(0.0075) * t17 + t19 * t18) +
+      ETS_MARSE_R(0.27) * t61;
+  const ets_marse_real t63 = (-ETS_MARSE_R(0.06)) * t7 + (t8 * t58 - t3 * t62);
+  const ets_marse_real t64 = ETS_MARSE_R(0.25) * t50;
+  const ets_marse_real t65 = ETS_MARSE_R(0.25) * (t19 * t48 - t44 * t49 - (t43 * t20 + t21 * t47));
+  const ets_marse_real t66 = ETS_MARSE_R(0.25) * t47 + (t19 * t64 - t55 * t49 - (t56 * t20 + t21 *
+      t65));
+  const ets_marse_real t67 = t42 * t37 + t15 * t41 - (t2 * t52 - t46 * t36) - ETS_MARSE_R(0.06) *
+      t47 - ETS_MARSE_R(0.27) * t66;
+  const ets_marse_real t68 = ETS_MARSE_R(0.0075) * t39 + (t19 * t40 - t18 * t49);
+  const ets_marse_real t69 = ETS_MARSE_R(0.25) * t48 + (t19 * t65 - t56 * t49 + (t55 * t20 + t21 *
+      t64));
+  const ets_marse_real t70 = ETS_MARSE_R(0.5) * t39;
+  const ets_marse_real t71 = t59 * t37 + t15 * t69 + (t2 * t70 - t60 * t36);
+  const ets_marse_real t72 = ETS_MARSE_R(0.06) * t35 + t68 + ETS_MARSE_R(0.27) * t71;
+  const ets_marse_real t73 = (-ETS_MARSE_R(0.06)) * t26 + (t8 * t67 - t58 * t34 - (t62 * t22 + t3 *
+      t72));
+  const ets_marse_real t74 = t1 * t53 - t54 * t29 - (t63 * t30 + t11 * t73);
+  const ets_marse_real t75 = ETS_MARSE_R(0.4) * t14 + t61;
+  const ets_marse_real t76 = ETS_MARSE_R(0.4) * t43 + t57;
+  const ets_marse_real t77 = t1 * t63 + t11 * t54 - ETS_MARSE_R(0.2) * t7 - ETS_MARSE_R(0.28) *
+      (ETS_MARSE_R(0.4) * t7 + (t3 * t75 + t8 * t76));
+  const ets_marse_real t78 = (-ETS_MARSE_R(0.06)) * t13 + (t3 * t58 + t8 * t62) - ETS_MARSE_R(0.2) *
+      t10;
+  const ets_marse_real t79 = t8 * t75 - t3 * t76 - ETS_MARSE_R(0.4) * t13;
+  const ets_marse_real t80 = ETS_MARSE_R(0.4) * t16 - (t2 * t59 - t15 * t60 - ETS_MARSE_R(0.4) *
+      t16);
+  const ets_marse_real t81 = t78 + ETS_MARSE_R(0.28) * (t1 * t79 - t11 * t80);
+  const ets_marse_real t82 = ETS_MARSE_R(0.4) * t35 + t71;
+  const ets_marse_real t83 = ETS_MARSE_R(0.4) * t47 + t66;
+  const ets_marse_real t84 = ETS_MARSE_R(0.28) * (ETS_MARSE_R(0.4) * t26 + (t75 * t22 + t3 * t82 +
+      (t8 * t83 - t76 * t34)));
+  const ets_marse_real t85 = t1 * t73 - t63 * t29 + (t54 * t30 + t11 * t53) - ETS_MARSE_R(0.2) * t26
+      - t84;
+  const ets_marse_real t86 = (-ETS_MARSE_R(0.06)) * t33 + (t58 * t22 + t3 * t67 + (t8 * t72 - t62 *
+      t34));
+  const ets_marse_real t87 = t1 * (t8 * t82 - t75 * t34 - (t76 * t22 + t3 * t83) - ETS_MARSE_R(0.4)
+      * t33);
+  const ets_marse_real t88 = ETS_MARSE_R(0.4) * t38 - (t2 * t69 - t59 * t36 - (t60 * t37 + t15 *
+      t70) - ETS_MARSE_R(0.4) * t38);
+  const ets_marse_real t89 = t86 - ETS_MARSE_R(0.2) * t28 + ETS_MARSE_R(0.28) * (t87 - t79 * t29 -
+      (t80 * t30 + t11 * t88));
+  const ets_marse_real t90 = (t9 * t77 - t4 * t81) * t24 + t5 * (t9 * t85 - t77 * t27 - (t81 * t23 +
+      t4 * t89));
   out[0] = t0 * t74 - (t1 * t54 - t11 * t63) * t31 - t90;
-  ets_marse_real t91 = ETS_MARSE_R(0.49050000000000005) * t24 + (t77 * t23 + t4 * t85 + (t9 * t89 - t81 * t27));
+  const ets_marse_real t91 = ETS_MARSE_R(0.49050000000000005) * t24 + (t77 * t23 + t4 * t85 + (t9 *
+      t89 - t81 * t27));
   out[1] = t91;
   out[2] = t74;
   out[3] = t86;

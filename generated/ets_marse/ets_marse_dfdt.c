@@ -3,7 +3,8 @@
  * 2426 flops, 12 sin/cos/sqrt, 0 locals. */
 #include "ets_marse.h"
 
-void ets_marse_dfdt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[7]) {
+void ets_marse_dfdt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], const
+    ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[7]) {
   ets_marse_real all[56];
   int i;
   ets_marse_ctrl_dyn(q, qd, qdd, all);

@@ -2,7 +2,8 @@
 #ifndef PUMA560_H
 #define PUMA560_H
 
-/* Unimation PUMA 560 (Armstrong, Khatib, Burdick 1986): closed-form dynamics kernels and the N-SSOTSMC + TDE controller (Brahmi et al.),
+/* Unimation PUMA 560 (Armstrong, Khatib, Burdick 1986): closed-form dynamics kernels and the
+    N-SSOTSMC + TDE controller (Brahmi et al.),
  * with the conventional SOSMC baseline. C99, only <math.h>, no heap, no writable globals.
  *
  * Conventions: SI units (rad, rad/s, N m, kg m^2); arrays of length PUMA560_N are joint-ordered;
@@ -35,6 +36,30 @@ typedef double puma560_real;
 #define PUMA560_MODEL_SHA256 "f170dd9875ff74c41d21ab31fd18ff6ab63ac8e2cd3666ac92c450261a2ae102"
 #define PUMA560_GENERATOR_VERSION "0.1.0"
 
+/* ABI guard: in the float build every function has a symbol name of its own (suffix _f), so
+ * objects built for float never link with callers compiled for double, or the other way. */
+#ifdef SMC_USE_FLOAT
+#define PUMA560_SYMBOL(name) puma560_##name##_f
+#else
+#define PUMA560_SYMBOL(name) puma560_##name
+#endif
+#define puma560_M0 PUMA560_SYMBOL(M0)
+#define puma560_C0 PUMA560_SYMBOL(C0)
+#define puma560_G0 PUMA560_SYMBOL(G0)
+#define puma560_C0qd PUMA560_SYMBOL(C0qd)
+#define puma560_dM0dt PUMA560_SYMBOL(dM0dt)
+#define puma560_dC0dt PUMA560_SYMBOL(dC0dt)
+#define puma560_dG0dt PUMA560_SYMBOL(dG0dt)
+#define puma560_f PUMA560_SYMBOL(f)
+#define puma560_dfdt PUMA560_SYMBOL(dfdt)
+#define puma560_fk PUMA560_SYMBOL(fk)
+#define puma560_ctrl_dyn PUMA560_SYMBOL(ctrl_dyn)
+#define puma560_default_gains PUMA560_SYMBOL(default_gains)
+#define puma560_init PUMA560_SYMBOL(init)
+#define puma560_reset PUMA560_SYMBOL(reset)
+#define puma560_set_gains PUMA560_SYMBOL(set_gains)
+#define puma560_step PUMA560_SYMBOL(step)
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -45,34 +70,42 @@ extern "C" {
 void puma560_M0(const puma560_real q[PUMA560_N], puma560_real out[36]);
 
 /* Coriolis/centrifugal matrix C0(q, qd), Christoffel-consistent. out: 36 values. */
-void puma560_C0(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real out[36]);
+void puma560_C0(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
+    out[36]);
 
 /* gravity torque G0(q). out: 6 values. */
 void puma560_G0(const puma560_real q[PUMA560_N], puma560_real out[6]);
 
 /* Coriolis/centrifugal torque C0(q, qd) qd. out: 6 values. */
-void puma560_C0qd(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real out[6]);
+void puma560_C0qd(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
+    out[6]);
 
 /* dM0/dt = C0 + C0^T. out: 36 values. */
-void puma560_dM0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real out[36]);
+void puma560_dM0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
+    out[36]);
 
 /* dC0/dt along (qd, qdd). out: 36 values. */
-void puma560_dC0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const puma560_real qdd[PUMA560_N], puma560_real out[36]);
+void puma560_dC0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
+    puma560_real qdd[PUMA560_N], puma560_real out[36]);
 
 /* dG0/dt along qd. out: 6 values. */
-void puma560_dG0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real out[6]);
+void puma560_dG0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
+    out[6]);
 
 /* free acceleration f = M0^-1 (-C0 qd - G0). out: 6 values. */
-void puma560_f(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real out[6]);
+void puma560_f(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
+    out[6]);
 
 /* df/dt along (qd, qdd). out: 6 values. */
-void puma560_dfdt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const puma560_real qdd[PUMA560_N], puma560_real out[6]);
+void puma560_dfdt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
+    puma560_real qdd[PUMA560_N], puma560_real out[6]);
 
 /* base-frame poses of the n DH link frames: n column-major 4x4 blocks. out: 96 values. */
 void puma560_fk(const puma560_real q[PUMA560_N], puma560_real out[96]);
 
 /* M0 (n x n) then df/dt (n) in one pass, for the controller. out: 42 values. */
-void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const puma560_real qdd[PUMA560_N], puma560_real out[42]);
+void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
+    puma560_real qdd[PUMA560_N], puma560_real out[42]);
 
 
 /* ---- Controller ---- */
@@ -133,7 +166,8 @@ typedef struct {
  * that was never initialised or was overwritten. */
 typedef struct {
   puma560_gains gains;                /* as validated by init/set_gains, re-checked every step */
-  unsigned long magic;                /* PUMA560_MAGIC once init succeeded: tells a state from garbage */
+  unsigned long magic;                /* PUMA560_MAGIC once init succeeded: tells a state from
+      garbage */
   puma560_real q_prev[PUMA560_N];     /* position at k-1 */
   puma560_real vraw_prev[PUMA560_N];  /* raw velocity at k-1 (measured or differenced) */
   puma560_real filt[6 * PUMA560_N];   /* per joint: low-pass states of v, a and the TDE's E[.] */
@@ -145,7 +179,8 @@ typedef struct {
   puma560_real dh_hat[PUMA560_N];     /* last TDE estimate dH/dt, for logging */
   puma560_real rho[PUMA560_N];        /* last sliding variable (9), for logging */
   unsigned long steps;                /* samples that produced a torque */
-  unsigned long missed;               /* samples refused in a row (any reason) since the last valid */
+  unsigned long missed;               /* samples refused in a row (any reason) since the last valid
+      */
   int faulted;                        /* 1 after ERR_TIMEOUT, until init or reset */
 } puma560_state;
 

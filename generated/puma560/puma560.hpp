@@ -71,11 +71,14 @@ inline int step(puma560_state& s, const Vector& q, const puma560_reference& ref,
   return puma560_step(&s, q.data(), nullptr, &ref, tau.data());
 }
 
-inline Eigen::Map<const Vector> torque(const puma560_state& s) { return Eigen::Map<const Vector>(s.tau); }
+inline Eigen::Map<const Vector> torque(const puma560_state& s) { return Eigen::Map<const
+    Vector>(s.tau); }
 inline Eigen::Map<const Vector> u(const puma560_state& s) { return Eigen::Map<const Vector>(s.u); }
 inline Eigen::Map<Vector> desired_position(puma560_reference& r) { return Eigen::Map<Vector>(r.q); }
-inline Eigen::Map<Vector> desired_velocity(puma560_reference& r) { return Eigen::Map<Vector>(r.qd); }
-inline Eigen::Map<Vector> desired_acceleration(puma560_reference& r) { return Eigen::Map<Vector>(r.qdd); }
+inline Eigen::Map<Vector> desired_velocity(puma560_reference& r) { return Eigen::Map<Vector>(r.qd);
+    }
+inline Eigen::Map<Vector> desired_acceleration(puma560_reference& r) { return
+    Eigen::Map<Vector>(r.qdd); }
 inline Eigen::Map<Vector> desired_jerk(puma560_reference& r) { return Eigen::Map<Vector>(r.qddd); }
 
 }  // namespace puma560

@@ -4,51 +4,57 @@
 #include "puma560.h"
 
 void puma560_G0(const puma560_real q[PUMA560_N], puma560_real out[6]) {
-  puma560_real t0 = PUMA560_SIN(q[1]);
-  puma560_real t1 = PUMA560_COS(q[2]);
-  puma560_real t2 = PUMA560_COS(q[3]);
-  puma560_real t3 = PUMA560_SIN(q[3]);
-  puma560_real t4 = PUMA560_R(9.81) * t0;
-  puma560_real t5 = PUMA560_SIN(q[2]);
-  puma560_real t6 = PUMA560_COS(q[1]);
-  puma560_real t7 = PUMA560_R(9.81) * t6;
-  puma560_real t8 = t1 * t4 + t5 * t7;
-  puma560_real t9 = t3 * t8;
-  puma560_real t10 = PUMA560_COS(q[4]);
-  puma560_real t11 = PUMA560_COS(q[5]);
-  puma560_real t12 = PUMA560_SIN(q[5]);
-  puma560_real t13 = t2 * t8;
-  puma560_real t14 = PUMA560_SIN(q[4]);
-  puma560_real t15 = t1 * t7 - t5 * t4;
-  puma560_real t16 = t10 * t13 + t14 * t15;
-  puma560_real t17 = t12 * t16 + t11 * t9;
-  puma560_real t18 = PUMA560_R(0.0028799999999999997) * t17;
-  puma560_real t19 = t11 * t16 - t12 * t9;
-  puma560_real t20 = PUMA560_R(0.0028799999999999997) * t19;
-  puma560_real t21 = t11 * t18 - t12 * t20;
-  puma560_real t22 = PUMA560_R(0.09) * t17;
-  puma560_real t23 = PUMA560_R(0.09) * t19;
-  puma560_real t24 = PUMA560_R(0.34) * t9 + (t11 * t22 - t12 * t23);
-  puma560_real t25 = PUMA560_R(0.369656) * t9 + t10 * t21 + PUMA560_R(0.4318) * t24;
-  puma560_real t26 = t12 * t18 + t11 * t20;
-  puma560_real t27 = PUMA560_R(0.34) * t16 + (t11 * t23 + t12 * t22);
-  puma560_real t28 = t10 * t15 - t14 * t13;
-  puma560_real t29 = PUMA560_R(0.34) * t28 + PUMA560_R(0.09) * t28;
-  puma560_real t30 = t10 * t27 - t14 * t29;
-  puma560_real t31 = PUMA560_R(0.369656) * t13 + t26 + PUMA560_R(0.4318) * t30;
-  puma560_real t32 = PUMA560_R(0.82) * t15 + (t14 * t27 + t10 * t29);
-  puma560_real t33 = t2 * t25 - t3 * t31 - PUMA560_R(0.78792) * t15 - PUMA560_R(0.15005) * t32;
-  puma560_real t34 = t14 * t21;
-  puma560_real t35 = PUMA560_R(0.82) * t13 + t30;
-  puma560_real t36 = PUMA560_R(0.82) * t9 + t24;
-  puma560_real t37 = t2 * t35 + t3 * t36;
-  puma560_real t38 = t2 * t36 - t3 * t35;
-  puma560_real t39 = PUMA560_R(0.78792) * t8 + t34 + (PUMA560_R(0.15005) * t37 - PUMA560_R(0.0203) * t38);
-  puma560_real t40 = PUMA560_R(38.832885) * t0 + (t5 * t33 + t1 * t39) - PUMA560_R(0.4318) * t38;
+  const puma560_real t0 = PUMA560_SIN(q[1]);
+  const puma560_real t1 = PUMA560_COS(q[2]);
+  const puma560_real t2 = PUMA560_COS(q[3]);
+  const puma560_real t3 = PUMA560_SIN(q[3]);
+  const puma560_real t4 = PUMA560_R(9.81) * t0;
+  const puma560_real t5 = PUMA560_SIN(q[2]);
+  const puma560_real t6 = PUMA560_COS(q[1]);
+  const puma560_real t7 = PUMA560_R(9.81) * t6;
+  const puma560_real t8 = t1 * t4 + t5 * t7;
+  const puma560_real t9 = t3 * t8;
+  const puma560_real t10 = PUMA560_COS(q[4]);
+  const puma560_real t11 = PUMA560_COS(q[5]);
+  const puma560_real t12 = PUMA560_SIN(q[5]);
+  const puma560_real t13 = t2 * t8;
+  const puma560_real t14 = PUMA560_SIN(q[4]);
+  const puma560_real t15 = t1 * t7 - t5 * t4;
+  const puma560_real t16 = t10 * t13 + t14 * t15;
+  const puma560_real t17 = t12 * t16 + t11 * t9;
+  const puma560_real t18 = PUMA560_R(0.0028799999999999997) * t17;
+  const puma560_real t19 = t11 * t16 - t12 * t9;
+  const puma560_real t20 = PUMA560_R(0.0028799999999999997) * t19;
+  const puma560_real t21 = t11 * t18 - t12 * t20;
+  const puma560_real t22 = PUMA560_R(0.09) * t17;
+  const puma560_real t23 = PUMA560_R(0.09) * t19;
+  const puma560_real t24 = PUMA560_R(0.34) * t9 + (t11 * t22 - t12 * t23);
+  const puma560_real t25 = PUMA560_R(0.369656) * t9 + t10 * t21 + PUMA560_R(0.4318) * t24;
+  const puma560_real t26 = t12 * t18 + t11 * t20;
+  const puma560_real t27 = PUMA560_R(0.34) * t16 + (t11 * t23 + t12 * t22);
+  const puma560_real t28 = t10 * t15 - t14 * t13;
+  const puma560_real t29 = PUMA560_R(0.34) * t28 + PUMA560_R(0.09) * t28;
+  const puma560_real t30 = t10 * t27 - t14 * t29;
+  const puma560_real t31 = PUMA560_R(0.369656) * t13 + t26 + PUMA560_R(0.4318) * t30;
+  const puma560_real t32 = PUMA560_R(0.82) * t15 + (t14 * t27 + t10 * t29);
+  const puma560_real t33 = t2 * t25 - t3 * t31 - PUMA560_R(0.78792) * t15 - PUMA560_R(0.15005) *
+      t32;
+  const puma560_real t34 = t14 * t21;
+  const puma560_real t35 = PUMA560_R(0.82) * t13 + t30;
+  const puma560_real t36 = PUMA560_R(0.82) * t9 + t24;
+  const puma560_real t37 = t2 * t35 + t3 * t36;
+  const puma560_real t38 = t2 * t36 - t3 * t35;
+  const puma560_real t39 = PUMA560_R(0.78792) * t8 + t34 + (PUMA560_R(0.15005) * t37 -
+      PUMA560_R(0.0203) * t38);
+  const puma560_real t40 = PUMA560_R(38.832885) * t0 + (t5 * t33 + t1 * t39) - PUMA560_R(0.4318) *
+      t38;
   out[0] = t0 * (t1 * t33 - t5 * t39 - PUMA560_R(38.832885) * t6) + t6 * t40;
-  puma560_real t41 = PUMA560_R(0.0203) * t32 - (PUMA560_R(0.336) * t8 + (t3 * t25 + t2 * t31));
-  puma560_real t42 = PUMA560_R(0.4318) * (t5 * (PUMA560_R(4.8) * t8 + t37) + t1 * (PUMA560_R(4.8) * t15 + t32));
-  puma560_real t43 = PUMA560_R(11.607192) * t6 - PUMA560_R(1.0241639999999999) * t0 + t41 + t42;
+  const puma560_real t41 = PUMA560_R(0.0203) * t32 - (PUMA560_R(0.336) * t8 + (t3 * t25 + t2 *
+      t31));
+  const puma560_real t42 = PUMA560_R(0.4318) * (t5 * (PUMA560_R(4.8) * t8 + t37) + t1 *
+      (PUMA560_R(4.8) * t15 + t32));
+  const puma560_real t43 = PUMA560_R(11.607192) * t6 - PUMA560_R(1.0241639999999999) * t0 + t41 +
+      t42;
   out[1] = t43;
   out[2] = t41;
   out[3] = t34;

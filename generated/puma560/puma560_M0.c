@@ -4,108 +4,126 @@
 #include "puma560.h"
 
 void puma560_M0(const puma560_real q[PUMA560_N], puma560_real out[36]) {
-  puma560_real t0 = PUMA560_SIN(q[1]);
-  puma560_real t1 = PUMA560_COS(q[2]);
-  puma560_real t2 = PUMA560_COS(q[3]);
-  puma560_real t3 = PUMA560_COS(q[4]);
-  puma560_real t4 = PUMA560_COS(q[5]);
-  puma560_real t5 = PUMA560_R(0.00024216) * t4;
-  puma560_real t6 = PUMA560_SIN(q[5]);
-  puma560_real t7 = PUMA560_R(0.00024216) * t6;
-  puma560_real t8 = PUMA560_R(0.0003) + (t5 * t4 + t7 * t6);
-  puma560_real t9 = t3 * t8;
-  puma560_real t10 = PUMA560_SIN(q[4]);
-  puma560_real t11 = PUMA560_R(0.00033999999999999997) * t10;
-  puma560_real t12 = PUMA560_R(0.1684409248) + (t9 * t3 + t11 * t10) - (-PUMA560_R(0.08017403320000002));
-  puma560_real t13 = t12 - (-PUMA560_R(0.001243584)) * t3 + PUMA560_R(0.001243584) * t3;
-  puma560_real t14 = PUMA560_SIN(q[3]);
-  puma560_real t15 = PUMA560_R(0.00024216) * t4;
-  puma560_real t16 = PUMA560_R(0.00024216) * t6;
-  puma560_real t17 = t15 * t6 - t16 * t4;
-  puma560_real t18 = t17 * t3;
-  puma560_real t19 = t2 * t13 + t14 * t18;
-  puma560_real t20 = t7 * t4 - t5 * t6;
-  puma560_real t21 = t3 * t20;
-  puma560_real t22 = PUMA560_R(0.0004) + (t16 * t6 + t15 * t4);
-  puma560_real t23 = PUMA560_R(0.1684409248) + t22 - (-PUMA560_R(0.08017403320000002)) + PUMA560_R(0.001243584) * t3;
-  puma560_real t24 = t23 - (-PUMA560_R(0.001243584)) * t3;
-  puma560_real t25 = t2 * t21 + t14 * t24;
-  puma560_real t26 = PUMA560_R(0.218857068) + (t19 * t2 + t25 * t14) - (-PUMA560_R(0.028143753124999994));
-  puma560_real t27 = PUMA560_R(0.00288) * t10;
-  puma560_real t28 = t14 * t27;
-  puma560_real t29 = t26 - (-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.15005) * t28;
-  puma560_real t30 = PUMA560_SIN(q[2]);
-  puma560_real t31 = t10 * t8;
-  puma560_real t32 = PUMA560_R(0.00033999999999999997) * t3;
-  puma560_real t33 = t31 * t3 - t32 * t10 + PUMA560_R(0.001243584) * t10;
-  puma560_real t34 = t10 * t20;
-  puma560_real t35 = PUMA560_R(0.55533) + PUMA560_R(0.00288) * t3;
-  puma560_real t36 = t33 * t2 + t34 * t14 + (-PUMA560_R(0.0203)) * t35;
-  puma560_real t37 = t1 * t29 - t30 * t36;
-  puma560_real t38 = t9 * t10 - t11 * t3 - (-PUMA560_R(0.001243584)) * t10;
-  puma560_real t39 = t17 * t10;
-  puma560_real t40 = t2 * t38 + t14 * t39 - PUMA560_R(0.0203) * t35;
-  puma560_real t41 = PUMA560_R(0.0013) + (t31 * t10 + t32 * t3);
-  puma560_real t42 = t2 * t27;
-  puma560_real t43 = PUMA560_R(0.141837068) + t41 - (-PUMA560_R(0.028658865624999995)) + (PUMA560_R(0.15005) * t28 + (-PUMA560_R(0.0203)) * t42);
-  puma560_real t44 = t43 - ((-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.0203) * t42);
-  puma560_real t45 = t1 * t40 - t30 * t44;
-  puma560_real t46 = PUMA560_COS(q[1]);
-  puma560_real t47 = t30 * t29 + t1 * t36;
-  puma560_real t48 = t30 * t40 + t1 * t44;
-  puma560_real t49 = PUMA560_R(0.025374999999999998) - t42;
-  puma560_real t50 = PUMA560_R(0.336) + t35;
-  puma560_real t51 = t30 * t49 + t1 * t50;
-  puma560_real t52 = (-PUMA560_R(0.0070992)) + (t47 * t1 - t48 * t30) + (-PUMA560_R(0.4318)) * t51;
-  puma560_real t53 = (-PUMA560_R(0.0070992)) + (t37 * t30 + t45 * t1) - PUMA560_R(0.4318) * t51;
-  puma560_real t54 = PUMA560_R(1.50501635) + (t47 * t30 + t48 * t1) - (-PUMA560_R(1.128030002));
-  puma560_real t55 = t1 * t49 - t30 * t50;
-  puma560_real t56 = t0 * t53 + t46 * (t54 - (-PUMA560_R(0.4318)) * t55 + PUMA560_R(0.4318) * t55);
-  puma560_real t57 = (t0 * (PUMA560_R(1.03118515) + (t37 * t1 - t45 * t30)) + t46 * t52) * t0 + t56 * t46;
+  const puma560_real t0 = PUMA560_SIN(q[1]);
+  const puma560_real t1 = PUMA560_COS(q[2]);
+  const puma560_real t2 = PUMA560_COS(q[3]);
+  const puma560_real t3 = PUMA560_COS(q[4]);
+  const puma560_real t4 = PUMA560_COS(q[5]);
+  const puma560_real t5 = PUMA560_R(0.00024216) * t4;
+  const puma560_real t6 = PUMA560_SIN(q[5]);
+  const puma560_real t7 = PUMA560_R(0.00024216) * t6;
+  const puma560_real t8 = PUMA560_R(0.0003) + (t5 * t4 + t7 * t6);
+  const puma560_real t9 = t3 * t8;
+  const puma560_real t10 = PUMA560_SIN(q[4]);
+  const puma560_real t11 = PUMA560_R(0.00033999999999999997) * t10;
+  const puma560_real t12 = PUMA560_R(0.1684409248) + (t9 * t3 + t11 * t10) -
+      (-PUMA560_R(0.08017403320000002));
+  const puma560_real t13 = t12 - (-PUMA560_R(0.001243584)) * t3 + PUMA560_R(0.001243584) * t3;
+  const puma560_real t14 = PUMA560_SIN(q[3]);
+  const puma560_real t15 = PUMA560_R(0.00024216) * t4;
+  const puma560_real t16 = PUMA560_R(0.00024216) * t6;
+  const puma560_real t17 = t15 * t6 - t16 * t4;
+  const puma560_real t18 = t17 * t3;
+  const puma560_real t19 = t2 * t13 + t14 * t18;
+  const puma560_real t20 = t7 * t4 - t5 * t6;
+  const puma560_real t21 = t3 * t20;
+  const puma560_real t22 = PUMA560_R(0.0004) + (t16 * t6 + t15 * t4);
+  const puma560_real t23 = PUMA560_R(0.1684409248) + t22 - (-PUMA560_R(0.08017403320000002)) +
+      PUMA560_R(0.001243584) * t3;
+  const puma560_real t24 = t23 - (-PUMA560_R(0.001243584)) * t3;
+  const puma560_real t25 = t2 * t21 + t14 * t24;
+  const puma560_real t26 = PUMA560_R(0.218857068) + (t19 * t2 + t25 * t14) -
+      (-PUMA560_R(0.028143753124999994));
+  const puma560_real t27 = PUMA560_R(0.00288) * t10;
+  const puma560_real t28 = t14 * t27;
+  const puma560_real t29 = t26 - (-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.15005) * t28;
+  const puma560_real t30 = PUMA560_SIN(q[2]);
+  const puma560_real t31 = t10 * t8;
+  const puma560_real t32 = PUMA560_R(0.00033999999999999997) * t3;
+  const puma560_real t33 = t31 * t3 - t32 * t10 + PUMA560_R(0.001243584) * t10;
+  const puma560_real t34 = t10 * t20;
+  const puma560_real t35 = PUMA560_R(0.55533) + PUMA560_R(0.00288) * t3;
+  const puma560_real t36 = t33 * t2 + t34 * t14 + (-PUMA560_R(0.0203)) * t35;
+  const puma560_real t37 = t1 * t29 - t30 * t36;
+  const puma560_real t38 = t9 * t10 - t11 * t3 - (-PUMA560_R(0.001243584)) * t10;
+  const puma560_real t39 = t17 * t10;
+  const puma560_real t40 = t2 * t38 + t14 * t39 - PUMA560_R(0.0203) * t35;
+  const puma560_real t41 = PUMA560_R(0.0013) + (t31 * t10 + t32 * t3);
+  const puma560_real t42 = t2 * t27;
+  const puma560_real t43 = PUMA560_R(0.141837068) + t41 - (-PUMA560_R(0.028658865624999995)) +
+      (PUMA560_R(0.15005) * t28 + (-PUMA560_R(0.0203)) * t42);
+  const puma560_real t44 = t43 - ((-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.0203) * t42);
+  const puma560_real t45 = t1 * t40 - t30 * t44;
+  const puma560_real t46 = PUMA560_COS(q[1]);
+  const puma560_real t47 = t30 * t29 + t1 * t36;
+  const puma560_real t48 = t30 * t40 + t1 * t44;
+  const puma560_real t49 = PUMA560_R(0.025374999999999998) - t42;
+  const puma560_real t50 = PUMA560_R(0.336) + t35;
+  const puma560_real t51 = t30 * t49 + t1 * t50;
+  const puma560_real t52 = (-PUMA560_R(0.0070992)) + (t47 * t1 - t48 * t30) + (-PUMA560_R(0.4318)) *
+      t51;
+  const puma560_real t53 = (-PUMA560_R(0.0070992)) + (t37 * t30 + t45 * t1) - PUMA560_R(0.4318) *
+      t51;
+  const puma560_real t54 = PUMA560_R(1.50501635) + (t47 * t30 + t48 * t1) -
+      (-PUMA560_R(1.128030002));
+  const puma560_real t55 = t1 * t49 - t30 * t50;
+  const puma560_real t56 = t0 * t53 + t46 * (t54 - (-PUMA560_R(0.4318)) * t55 + PUMA560_R(0.4318) *
+      t55);
+  const puma560_real t57 = (t0 * (PUMA560_R(1.03118515) + (t37 * t1 - t45 * t30)) + t46 * t52) * t0
+      + t56 * t46;
   out[0] = PUMA560_R(0.35) + t57 + PUMA560_R(0.784029968642);
-  puma560_real t58 = t25 * t2 - t19 * t14 - PUMA560_R(0.0038075187499999994) - (-PUMA560_R(0.15005)) * t42;
-  puma560_real t59 = t58 + (-PUMA560_R(0.0203)) * t28;
-  puma560_real t60 = (-PUMA560_R(0.0551544)) + (t34 * t2 - t33 * t14) - PUMA560_R(0.15005) * t35;
-  puma560_real t61 = (-PUMA560_R(0.269178)) + (t1 * t59 - t30 * t60) + (-PUMA560_R(0.4318)) * (PUMA560_R(0.9754824999999999) + t28);
-  puma560_real t62 = t0 * t61 + t46 * ((-PUMA560_R(0.023751)) + (t30 * t59 + t1 * t60));
+  const puma560_real t58 = t25 * t2 - t19 * t14 - PUMA560_R(0.0038075187499999994) -
+      (-PUMA560_R(0.15005)) * t42;
+  const puma560_real t59 = t58 + (-PUMA560_R(0.0203)) * t28;
+  const puma560_real t60 = (-PUMA560_R(0.0551544)) + (t34 * t2 - t33 * t14) - PUMA560_R(0.15005) *
+      t35;
+  const puma560_real t61 = (-PUMA560_R(0.269178)) + (t1 * t59 - t30 * t60) + (-PUMA560_R(0.4318)) *
+      (PUMA560_R(0.9754824999999999) + t28);
+  const puma560_real t62 = t0 * t61 + t46 * ((-PUMA560_R(0.023751)) + (t30 * t59 + t1 * t60));
   out[1] = t62;
-  puma560_real t63 = t0 * (t1 * t59 - t30 * t60) + t46 * (t30 * t59 + t1 * t60);
+  const puma560_real t63 = t0 * (t1 * t59 - t30 * t60) + t46 * (t30 * t59 + t1 * t60);
   out[2] = t63;
-  puma560_real t64 = t2 * t38 + t14 * t39;
-  puma560_real t65 = t14 * t27;
-  puma560_real t66 = t2 * t27;
-  puma560_real t67 = t41 + (PUMA560_R(0.15005) * t65 - PUMA560_R(0.0203) * t66);
-  puma560_real t68 = t0 * (t1 * t64 - t30 * t67) + t46 * (t30 * t64 + t1 * t67 - PUMA560_R(0.4318) * t66);
+  const puma560_real t64 = t2 * t38 + t14 * t39;
+  const puma560_real t65 = t14 * t27;
+  const puma560_real t66 = t2 * t27;
+  const puma560_real t67 = t41 + (PUMA560_R(0.15005) * t65 - PUMA560_R(0.0203) * t66);
+  const puma560_real t68 = t0 * (t1 * t64 - t30 * t67) + t46 * (t30 * t64 + t1 * t67 -
+      PUMA560_R(0.4318) * t66);
   out[3] = t68;
-  puma560_real t69 = t3 * t20;
-  puma560_real t70 = (-PUMA560_R(0.001243584)) * t3 - t22;
-  puma560_real t71 = t2 * t69 - t14 * t70 - (-PUMA560_R(0.000432144)) * t10;
-  puma560_real t72 = t10 * t20;
-  puma560_real t73 = (-PUMA560_R(0.00288)) * t3;
-  puma560_real t74 = t2 * t73;
-  puma560_real t75 = t14 * t73;
-  puma560_real t76 = t72 + (PUMA560_R(0.15005) * t74 + PUMA560_R(0.0203) * t75);
-  puma560_real t77 = t0 * (t1 * t71 - t30 * t76) + t46 * (t30 * t71 + t1 * t76 + PUMA560_R(0.4318) * t75);
+  const puma560_real t69 = t3 * t20;
+  const puma560_real t70 = (-PUMA560_R(0.001243584)) * t3 - t22;
+  const puma560_real t71 = t2 * t69 - t14 * t70 - (-PUMA560_R(0.000432144)) * t10;
+  const puma560_real t72 = t10 * t20;
+  const puma560_real t73 = (-PUMA560_R(0.00288)) * t3;
+  const puma560_real t74 = t2 * t73;
+  const puma560_real t75 = t14 * t73;
+  const puma560_real t76 = t72 + (PUMA560_R(0.15005) * t74 + PUMA560_R(0.0203) * t75);
+  const puma560_real t77 = t0 * (t1 * t71 - t30 * t76) + t46 * (t30 * t71 + t1 * t76 +
+      PUMA560_R(0.4318) * t75);
   out[4] = t77;
-  puma560_real t78 = PUMA560_R(4e-05) * t3;
-  puma560_real t79 = PUMA560_R(4e-05) * t10;
-  puma560_real t80 = t2 * t79;
-  puma560_real t81 = t46 * (t1 * t78 - t30 * t80) - t0 * (t1 * t80 + t30 * t78);
+  const puma560_real t78 = PUMA560_R(4e-05) * t3;
+  const puma560_real t79 = PUMA560_R(4e-05) * t10;
+  const puma560_real t80 = t2 * t79;
+  const puma560_real t81 = t46 * (t1 * t78 - t30 * t80) - t0 * (t1 * t80 + t30 * t78);
   out[5] = t81;
   out[6] = t62;
-  puma560_real t82 = PUMA560_R(0.10952) - ((t2 * t18 - t14 * t13) * t14 + (t14 * t21 - t2 * t24) * t2);
-  puma560_real t83 = t82 - (-PUMA560_R(0.0005151124999999999)) - PUMA560_R(0.0203) * t42 + (-PUMA560_R(0.0203)) * t42;
-  puma560_real t84 = PUMA560_R(0.620084) + t83 - (-PUMA560_R(1.128030002)) + PUMA560_R(0.4318) * t55;
+  const puma560_real t82 = PUMA560_R(0.10952) - ((t2 * t18 - t14 * t13) * t14 + (t14 * t21 - t2 *
+      t24) * t2);
+  const puma560_real t83 = t82 - (-PUMA560_R(0.0005151124999999999)) - PUMA560_R(0.0203) * t42 +
+      (-PUMA560_R(0.0203)) * t42;
+  const puma560_real t84 = PUMA560_R(0.620084) + t83 - (-PUMA560_R(1.128030002)) + PUMA560_R(0.4318)
+      * t55;
   out[7] = t84 - (-PUMA560_R(0.4318)) * t55 + PUMA560_R(2.324814845);
-  puma560_real t85 = t83 + PUMA560_R(0.4318) * (t1 * t49 - t30 * t50);
+  const puma560_real t85 = t83 + PUMA560_R(0.4318) * (t1 * t49 - t30 * t50);
   out[8] = t85;
-  puma560_real t86 = t2 * t39 - t14 * t38;
-  puma560_real t87 = t86 + PUMA560_R(0.4318) * (t30 * t65);
+  const puma560_real t86 = t2 * t39 - t14 * t38;
+  const puma560_real t87 = t86 + PUMA560_R(0.4318) * (t30 * t65);
   out[9] = t87;
-  puma560_real t88 = (-PUMA560_R(5.8464e-05)) * t10 - (t14 * t69 + t2 * t70);
-  puma560_real t89 = t88 + PUMA560_R(0.4318) * (t30 * t74 + t1 * ((-PUMA560_R(0.00288)) * t10));
+  const puma560_real t88 = (-PUMA560_R(5.8464e-05)) * t10 - (t14 * t69 + t2 * t70);
+  const puma560_real t89 = t88 + PUMA560_R(0.4318) * (t30 * t74 + t1 * ((-PUMA560_R(0.00288)) *
+      t10));
   out[10] = t89;
-  puma560_real t90 = t14 * t79;
+  const puma560_real t90 = t14 * t79;
   out[11] = t90;
   out[12] = t63;
   out[13] = t85;

@@ -32,7 +32,8 @@
 typedef puma560_real real;
 
 /* Drive limits of the model file: no gains, and no memory a caller overwrites, raise them. */
-static const real TAU_LIMIT[N] = { PUMA560_R(97.6), PUMA560_R(186.4), PUMA560_R(89.4), PUMA560_R(24.2), PUMA560_R(20.1), PUMA560_R(21.3) };
+static const real TAU_LIMIT[N] = { PUMA560_R(97.6), PUMA560_R(186.4), PUMA560_R(89.4),
+    PUMA560_R(24.2), PUMA560_R(20.1), PUMA560_R(21.3) };
 
 #ifdef SMC_USE_FLOAT
 #define REAL_MAX R(3.40282347e38)
@@ -151,10 +152,14 @@ static int gains_valid(const puma560_gains *g) {
 }
 
 void puma560_default_gains(puma560_gains *g) {
-  static const real phi[N] = { PUMA560_R(15.7), PUMA560_R(15.7), PUMA560_R(15.7), PUMA560_R(15.7), PUMA560_R(15.7), PUMA560_R(15.7) };
-  static const real lambda[N] = { PUMA560_R(42.2), PUMA560_R(42.2), PUMA560_R(42.2), PUMA560_R(42.2), PUMA560_R(42.2), PUMA560_R(42.2) };
-  static const real k[N] = { PUMA560_R(15.0), PUMA560_R(15.0), PUMA560_R(15.0), PUMA560_R(15.0), PUMA560_R(15.0), PUMA560_R(15.0) };
-  static const real beta[N] = { PUMA560_R(1.5), PUMA560_R(1.5), PUMA560_R(1.5), PUMA560_R(1.5), PUMA560_R(1.5), PUMA560_R(1.5) };
+  static const real phi[N] = { PUMA560_R(15.7), PUMA560_R(15.7), PUMA560_R(15.7), PUMA560_R(15.7),
+      PUMA560_R(15.7), PUMA560_R(15.7) };
+  static const real lambda[N] = { PUMA560_R(42.2), PUMA560_R(42.2), PUMA560_R(42.2),
+      PUMA560_R(42.2), PUMA560_R(42.2), PUMA560_R(42.2) };
+  static const real k[N] = { PUMA560_R(15.0), PUMA560_R(15.0), PUMA560_R(15.0), PUMA560_R(15.0),
+      PUMA560_R(15.0), PUMA560_R(15.0) };
+  static const real beta[N] = { PUMA560_R(1.5), PUMA560_R(1.5), PUMA560_R(1.5), PUMA560_R(1.5),
+      PUMA560_R(1.5), PUMA560_R(1.5) };
   int i;
   if (!g) return;
   for (i = 0; i < N; ++i) {

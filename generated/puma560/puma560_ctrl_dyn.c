@@ -3,115 +3,134 @@
  * 2164 flops, 10 sin/cos/sqrt, 514 locals. */
 #include "puma560.h"
 
-void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const puma560_real qdd[PUMA560_N], puma560_real out[42]) {
-  puma560_real t0 = PUMA560_SIN(q[1]);
-  puma560_real t1 = PUMA560_COS(q[2]);
-  puma560_real t2 = PUMA560_COS(q[3]);
-  puma560_real t3 = PUMA560_COS(q[4]);
-  puma560_real t4 = PUMA560_COS(q[5]);
-  puma560_real t5 = PUMA560_R(0.00024216) * t4;
-  puma560_real t6 = PUMA560_SIN(q[5]);
-  puma560_real t7 = PUMA560_R(0.00024216) * t6;
-  puma560_real t8 = PUMA560_R(0.0003) + (t5 * t4 + t7 * t6);
-  puma560_real t9 = t3 * t8;
-  puma560_real t10 = PUMA560_SIN(q[4]);
-  puma560_real t11 = PUMA560_R(0.00033999999999999997) * t10;
-  puma560_real t12 = PUMA560_R(0.1684409248) + (t9 * t3 + t11 * t10) - (-PUMA560_R(0.08017403320000002));
-  puma560_real t13 = t12 - (-PUMA560_R(0.001243584)) * t3 + PUMA560_R(0.001243584) * t3;
-  puma560_real t14 = PUMA560_SIN(q[3]);
-  puma560_real t15 = PUMA560_R(0.00024216) * t4;
-  puma560_real t16 = PUMA560_R(0.00024216) * t6;
-  puma560_real t17 = t15 * t6 - t16 * t4;
-  puma560_real t18 = t17 * t3;
-  puma560_real t19 = t2 * t13 + t14 * t18;
-  puma560_real t20 = t7 * t4 - t5 * t6;
-  puma560_real t21 = t3 * t20;
-  puma560_real t22 = PUMA560_R(0.0004) + (t16 * t6 + t15 * t4);
-  puma560_real t23 = PUMA560_R(0.1684409248) + t22 - (-PUMA560_R(0.08017403320000002)) + PUMA560_R(0.001243584) * t3;
-  puma560_real t24 = t23 - (-PUMA560_R(0.001243584)) * t3;
-  puma560_real t25 = t2 * t21 + t14 * t24;
-  puma560_real t26 = PUMA560_R(0.218857068) + (t19 * t2 + t25 * t14) - (-PUMA560_R(0.028143753124999994));
-  puma560_real t27 = PUMA560_R(0.00288) * t10;
-  puma560_real t28 = t14 * t27;
-  puma560_real t29 = t26 - (-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.15005) * t28;
-  puma560_real t30 = PUMA560_SIN(q[2]);
-  puma560_real t31 = t10 * t8;
-  puma560_real t32 = PUMA560_R(0.00033999999999999997) * t3;
-  puma560_real t33 = t31 * t3 - t32 * t10 + PUMA560_R(0.001243584) * t10;
-  puma560_real t34 = t10 * t20;
-  puma560_real t35 = PUMA560_R(0.55533) + PUMA560_R(0.00288) * t3;
-  puma560_real t36 = t33 * t2 + t34 * t14 + (-PUMA560_R(0.0203)) * t35;
-  puma560_real t37 = t1 * t29 - t30 * t36;
-  puma560_real t38 = t9 * t10 - t11 * t3 - (-PUMA560_R(0.001243584)) * t10;
-  puma560_real t39 = t17 * t10;
-  puma560_real t40 = t2 * t38 + t14 * t39 - PUMA560_R(0.0203) * t35;
-  puma560_real t41 = PUMA560_R(0.0013) + (t31 * t10 + t32 * t3);
-  puma560_real t42 = t2 * t27;
-  puma560_real t43 = PUMA560_R(0.141837068) + t41 - (-PUMA560_R(0.028658865624999995)) + (PUMA560_R(0.15005) * t28 + (-PUMA560_R(0.0203)) * t42);
-  puma560_real t44 = t43 - ((-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.0203) * t42);
-  puma560_real t45 = t1 * t40 - t30 * t44;
-  puma560_real t46 = PUMA560_COS(q[1]);
-  puma560_real t47 = t30 * t29 + t1 * t36;
-  puma560_real t48 = t30 * t40 + t1 * t44;
-  puma560_real t49 = PUMA560_R(0.025374999999999998) - t42;
-  puma560_real t50 = PUMA560_R(0.336) + t35;
-  puma560_real t51 = t30 * t49 + t1 * t50;
-  puma560_real t52 = (-PUMA560_R(0.0070992)) + (t47 * t1 - t48 * t30) + (-PUMA560_R(0.4318)) * t51;
-  puma560_real t53 = (-PUMA560_R(0.0070992)) + (t37 * t30 + t45 * t1) - PUMA560_R(0.4318) * t51;
-  puma560_real t54 = PUMA560_R(1.50501635) + (t47 * t30 + t48 * t1) - (-PUMA560_R(1.128030002));
-  puma560_real t55 = t1 * t49 - t30 * t50;
-  puma560_real t56 = t0 * t53 + t46 * (t54 - (-PUMA560_R(0.4318)) * t55 + PUMA560_R(0.4318) * t55);
-  puma560_real t57 = (t0 * (PUMA560_R(1.03118515) + (t37 * t1 - t45 * t30)) + t46 * t52) * t0 + t56 * t46;
-  puma560_real t58 = PUMA560_R(0.35) + t57 + PUMA560_R(0.784029968642);
+void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
+    puma560_real qdd[PUMA560_N], puma560_real out[42]) {
+  const puma560_real t0 = PUMA560_SIN(q[1]);
+  const puma560_real t1 = PUMA560_COS(q[2]);
+  const puma560_real t2 = PUMA560_COS(q[3]);
+  const puma560_real t3 = PUMA560_COS(q[4]);
+  const puma560_real t4 = PUMA560_COS(q[5]);
+  const puma560_real t5 = PUMA560_R(0.00024216) * t4;
+  const puma560_real t6 = PUMA560_SIN(q[5]);
+  const puma560_real t7 = PUMA560_R(0.00024216) * t6;
+  const puma560_real t8 = PUMA560_R(0.0003) + (t5 * t4 + t7 * t6);
+  const puma560_real t9 = t3 * t8;
+  const puma560_real t10 = PUMA560_SIN(q[4]);
+  const puma560_real t11 = PUMA560_R(0.00033999999999999997) * t10;
+  const puma560_real t12 = PUMA560_R(0.1684409248) + (t9 * t3 + t11 * t10) -
+      (-PUMA560_R(0.08017403320000002));
+  const puma560_real t13 = t12 - (-PUMA560_R(0.001243584)) * t3 + PUMA560_R(0.001243584) * t3;
+  const puma560_real t14 = PUMA560_SIN(q[3]);
+  const puma560_real t15 = PUMA560_R(0.00024216) * t4;
+  const puma560_real t16 = PUMA560_R(0.00024216) * t6;
+  const puma560_real t17 = t15 * t6 - t16 * t4;
+  const puma560_real t18 = t17 * t3;
+  const puma560_real t19 = t2 * t13 + t14 * t18;
+  const puma560_real t20 = t7 * t4 - t5 * t6;
+  const puma560_real t21 = t3 * t20;
+  const puma560_real t22 = PUMA560_R(0.0004) + (t16 * t6 + t15 * t4);
+  const puma560_real t23 = PUMA560_R(0.1684409248) + t22 - (-PUMA560_R(0.08017403320000002)) +
+      PUMA560_R(0.001243584) * t3;
+  const puma560_real t24 = t23 - (-PUMA560_R(0.001243584)) * t3;
+  const puma560_real t25 = t2 * t21 + t14 * t24;
+  const puma560_real t26 = PUMA560_R(0.218857068) + (t19 * t2 + t25 * t14) -
+      (-PUMA560_R(0.028143753124999994));
+  const puma560_real t27 = PUMA560_R(0.00288) * t10;
+  const puma560_real t28 = t14 * t27;
+  const puma560_real t29 = t26 - (-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.15005) * t28;
+  const puma560_real t30 = PUMA560_SIN(q[2]);
+  const puma560_real t31 = t10 * t8;
+  const puma560_real t32 = PUMA560_R(0.00033999999999999997) * t3;
+  const puma560_real t33 = t31 * t3 - t32 * t10 + PUMA560_R(0.001243584) * t10;
+  const puma560_real t34 = t10 * t20;
+  const puma560_real t35 = PUMA560_R(0.55533) + PUMA560_R(0.00288) * t3;
+  const puma560_real t36 = t33 * t2 + t34 * t14 + (-PUMA560_R(0.0203)) * t35;
+  const puma560_real t37 = t1 * t29 - t30 * t36;
+  const puma560_real t38 = t9 * t10 - t11 * t3 - (-PUMA560_R(0.001243584)) * t10;
+  const puma560_real t39 = t17 * t10;
+  const puma560_real t40 = t2 * t38 + t14 * t39 - PUMA560_R(0.0203) * t35;
+  const puma560_real t41 = PUMA560_R(0.0013) + (t31 * t10 + t32 * t3);
+  const puma560_real t42 = t2 * t27;
+  const puma560_real t43 = PUMA560_R(0.141837068) + t41 - (-PUMA560_R(0.028658865624999995)) +
+      (PUMA560_R(0.15005) * t28 + (-PUMA560_R(0.0203)) * t42);
+  const puma560_real t44 = t43 - ((-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.0203) * t42);
+  const puma560_real t45 = t1 * t40 - t30 * t44;
+  const puma560_real t46 = PUMA560_COS(q[1]);
+  const puma560_real t47 = t30 * t29 + t1 * t36;
+  const puma560_real t48 = t30 * t40 + t1 * t44;
+  const puma560_real t49 = PUMA560_R(0.025374999999999998) - t42;
+  const puma560_real t50 = PUMA560_R(0.336) + t35;
+  const puma560_real t51 = t30 * t49 + t1 * t50;
+  const puma560_real t52 = (-PUMA560_R(0.0070992)) + (t47 * t1 - t48 * t30) + (-PUMA560_R(0.4318)) *
+      t51;
+  const puma560_real t53 = (-PUMA560_R(0.0070992)) + (t37 * t30 + t45 * t1) - PUMA560_R(0.4318) *
+      t51;
+  const puma560_real t54 = PUMA560_R(1.50501635) + (t47 * t30 + t48 * t1) -
+      (-PUMA560_R(1.128030002));
+  const puma560_real t55 = t1 * t49 - t30 * t50;
+  const puma560_real t56 = t0 * t53 + t46 * (t54 - (-PUMA560_R(0.4318)) * t55 + PUMA560_R(0.4318) *
+      t55);
+  const puma560_real t57 = (t0 * (PUMA560_R(1.03118515) + (t37 * t1 - t45 * t30)) + t46 * t52) * t0
+      + t56 * t46;
+  const puma560_real t58 = PUMA560_R(0.35) + t57 + PUMA560_R(0.784029968642);
   out[0] = t58;
-  puma560_real t59 = t25 * t2 - t19 * t14 - PUMA560_R(0.0038075187499999994) - (-PUMA560_R(0.15005)) * t42;
-  puma560_real t60 = t59 + (-PUMA560_R(0.0203)) * t28;
-  puma560_real t61 = (-PUMA560_R(0.0551544)) + (t34 * t2 - t33 * t14) - PUMA560_R(0.15005) * t35;
-  puma560_real t62 = (-PUMA560_R(0.269178)) + (t1 * t60 - t30 * t61) + (-PUMA560_R(0.4318)) * (PUMA560_R(0.9754824999999999) + t28);
-  puma560_real t63 = t0 * t62 + t46 * ((-PUMA560_R(0.023751)) + (t30 * t60 + t1 * t61));
+  const puma560_real t59 = t25 * t2 - t19 * t14 - PUMA560_R(0.0038075187499999994) -
+      (-PUMA560_R(0.15005)) * t42;
+  const puma560_real t60 = t59 + (-PUMA560_R(0.0203)) * t28;
+  const puma560_real t61 = (-PUMA560_R(0.0551544)) + (t34 * t2 - t33 * t14) - PUMA560_R(0.15005) *
+      t35;
+  const puma560_real t62 = (-PUMA560_R(0.269178)) + (t1 * t60 - t30 * t61) + (-PUMA560_R(0.4318)) *
+      (PUMA560_R(0.9754824999999999) + t28);
+  const puma560_real t63 = t0 * t62 + t46 * ((-PUMA560_R(0.023751)) + (t30 * t60 + t1 * t61));
   out[1] = t63;
-  puma560_real t64 = t0 * (t1 * t60 - t30 * t61) + t46 * (t30 * t60 + t1 * t61);
+  const puma560_real t64 = t0 * (t1 * t60 - t30 * t61) + t46 * (t30 * t60 + t1 * t61);
   out[2] = t64;
-  puma560_real t65 = t2 * t38 + t14 * t39;
-  puma560_real t66 = t14 * t27;
-  puma560_real t67 = t2 * t27;
-  puma560_real t68 = t41 + (PUMA560_R(0.15005) * t66 - PUMA560_R(0.0203) * t67);
-  puma560_real t69 = t0 * (t1 * t65 - t30 * t68) + t46 * (t30 * t65 + t1 * t68 - PUMA560_R(0.4318) * t67);
+  const puma560_real t65 = t2 * t38 + t14 * t39;
+  const puma560_real t66 = t14 * t27;
+  const puma560_real t67 = t2 * t27;
+  const puma560_real t68 = t41 + (PUMA560_R(0.15005) * t66 - PUMA560_R(0.0203) * t67);
+  const puma560_real t69 = t0 * (t1 * t65 - t30 * t68) + t46 * (t30 * t65 + t1 * t68 -
+      PUMA560_R(0.4318) * t67);
   out[3] = t69;
-  puma560_real t70 = t3 * t20;
-  puma560_real t71 = (-PUMA560_R(0.001243584)) * t3 - t22;
-  puma560_real t72 = t2 * t70 - t14 * t71 - (-PUMA560_R(0.000432144)) * t10;
-  puma560_real t73 = t10 * t20;
-  puma560_real t74 = (-PUMA560_R(0.00288)) * t3;
-  puma560_real t75 = t2 * t74;
-  puma560_real t76 = t14 * t74;
-  puma560_real t77 = t73 + (PUMA560_R(0.15005) * t75 + PUMA560_R(0.0203) * t76);
-  puma560_real t78 = t0 * (t1 * t72 - t30 * t77) + t46 * (t30 * t72 + t1 * t77 + PUMA560_R(0.4318) * t76);
+  const puma560_real t70 = t3 * t20;
+  const puma560_real t71 = (-PUMA560_R(0.001243584)) * t3 - t22;
+  const puma560_real t72 = t2 * t70 - t14 * t71 - (-PUMA560_R(0.000432144)) * t10;
+  const puma560_real t73 = t10 * t20;
+  const puma560_real t74 = (-PUMA560_R(0.00288)) * t3;
+  const puma560_real t75 = t2 * t74;
+  const puma560_real t76 = t14 * t74;
+  const puma560_real t77 = t73 + (PUMA560_R(0.15005) * t75 + PUMA560_R(0.0203) * t76);
+  const puma560_real t78 = t0 * (t1 * t72 - t30 * t77) + t46 * (t30 * t72 + t1 * t77 +
+      PUMA560_R(0.4318) * t76);
   out[4] = t78;
-  puma560_real t79 = PUMA560_R(4e-05) * t3;
-  puma560_real t80 = PUMA560_R(4e-05) * t10;
-  puma560_real t81 = t2 * t80;
-  puma560_real t82 = t46 * (t1 * t79 - t30 * t81) - t0 * (t1 * t81 + t30 * t79);
+  const puma560_real t79 = PUMA560_R(4e-05) * t3;
+  const puma560_real t80 = PUMA560_R(4e-05) * t10;
+  const puma560_real t81 = t2 * t80;
+  const puma560_real t82 = t46 * (t1 * t79 - t30 * t81) - t0 * (t1 * t81 + t30 * t79);
   out[5] = t82;
   out[6] = t63;
-  puma560_real t83 = PUMA560_R(0.10952) - ((t2 * t18 - t14 * t13) * t14 + (t14 * t21 - t2 * t24) * t2);
-  puma560_real t84 = t83 - (-PUMA560_R(0.0005151124999999999)) - PUMA560_R(0.0203) * t42 + (-PUMA560_R(0.0203)) * t42;
-  puma560_real t85 = PUMA560_R(0.620084) + t84 - (-PUMA560_R(1.128030002)) + PUMA560_R(0.4318) * t55;
-  puma560_real t86 = t85 - (-PUMA560_R(0.4318)) * t55 + PUMA560_R(2.324814845);
+  const puma560_real t83 = PUMA560_R(0.10952) - ((t2 * t18 - t14 * t13) * t14 + (t14 * t21 - t2 *
+      t24) * t2);
+  const puma560_real t84 = t83 - (-PUMA560_R(0.0005151124999999999)) - PUMA560_R(0.0203) * t42 +
+      (-PUMA560_R(0.0203)) * t42;
+  const puma560_real t85 = PUMA560_R(0.620084) + t84 - (-PUMA560_R(1.128030002)) + PUMA560_R(0.4318)
+      * t55;
+  const puma560_real t86 = t85 - (-PUMA560_R(0.4318)) * t55 + PUMA560_R(2.324814845);
   out[7] = t86;
-  puma560_real t87 = t84 + PUMA560_R(0.4318) * (t1 * t49 - t30 * t50);
+  const puma560_real t87 = t84 + PUMA560_R(0.4318) * (t1 * t49 - t30 * t50);
   out[8] = t87;
-  puma560_real t88 = t2 * t39 - t14 * t38;
-  puma560_real t89 = t88 + PUMA560_R(0.4318) * (t30 * t66);
+  const puma560_real t88 = t2 * t39 - t14 * t38;
+  const puma560_real t89 = t88 + PUMA560_R(0.4318) * (t30 * t66);
   out[9] = t89;
-  puma560_real t90 = (-PUMA560_R(5.8464e-05)) * t10 - (t14 * t70 + t2 * t71);
-  puma560_real t91 = t90 + PUMA560_R(0.4318) * (t30 * t75 + t1 * ((-PUMA560_R(0.00288)) * t10));
+  const puma560_real t90 = (-PUMA560_R(5.8464e-05)) * t10 - (t14 * t70 + t2 * t71);
+  const puma560_real t91 = t90 + PUMA560_R(0.4318) * (t30 * t75 + t1 * ((-PUMA560_R(0.00288)) *
+      t10));
   out[10] = t91;
-  puma560_real t92 = t14 * t80;
+  const puma560_real t92 = t14 * t80;
   out[11] = t92;
   out[12] = t64;
   out[13] = t87;
-  puma560_real t93 = t84 + PUMA560_R(0.576873331938);
+  const puma560_real t93 = t84 + PUMA560_R(0.576873331938);
   out[14] = t93;
   out[15] = t88;
   out[16] = t90;
@@ -119,7 +138,7 @@ void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUM
   out[18] = t69;
   out[19] = t89;
   out[20] = t88;
-  puma560_real t94 = t41 + PUMA560_R(0.19079062612368);
+  const puma560_real t94 = t41 + PUMA560_R(0.19079062612368);
   out[21] = t94;
   out[22] = t73;
   out[23] = t79;
@@ -127,7 +146,7 @@ void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUM
   out[25] = t91;
   out[26] = t90;
   out[27] = t73;
-  puma560_real t95 = t22 + PUMA560_R(0.170706291657);
+  const puma560_real t95 = t22 + PUMA560_R(0.170706291657);
   out[28] = t95;
   out[29] = PUMA560_R(0.0);
   out[30] = t82;
@@ -136,424 +155,517 @@ void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUM
   out[33] = t79;
   out[34] = PUMA560_R(0.0);
   out[35] = PUMA560_R(0.194104505668);
-  puma560_real t96 = t46 * qd[0];
-  puma560_real t97 = t46 * qd[0];
-  puma560_real t98 = t97 * qd[1];
-  puma560_real t99 = PUMA560_R(0.539) * qd[1];
-  puma560_real t100 = PUMA560_R(0.524) * t97;
-  puma560_real t101 = t0 * qd[0];
-  puma560_real t102 = t101 * qd[1];
-  puma560_real t103 = PUMA560_R(0.068) * qd[1] - PUMA560_R(0.2275) * t101;
-  puma560_real t104 = PUMA560_R(0.2275) * t97 - PUMA560_R(0.006) * qd[1];
-  puma560_real t105 = PUMA560_R(0.006) * t98 + PUMA560_R(0.068) * t102 + (t101 * t103 - t97 * t104);
-  puma560_real t106 = PUMA560_R(9.81) * t46;
-  puma560_real t107 = PUMA560_R(0.006) * t101 - PUMA560_R(0.068) * t97;
-  puma560_real t108 = t106 - PUMA560_R(0.2275) * t98 + (qd[1] * t104 - t101 * t107);
-  puma560_real t109 = PUMA560_R(0.13) * t98 + (t97 * t99 - qd[1] * t100) + (PUMA560_R(0.10439999999999999) * t105 - PUMA560_R(3.9585) * t108);
-  puma560_real t110 = t1 * t97 - t30 * t101;
-  puma560_real t111 = t1 * t98 - t30 * t102 + t110 * qd[2];
-  puma560_real t112 = qd[1] + qd[2];
-  puma560_real t113 = PUMA560_R(0.086) * t112;
-  puma560_real t114 = PUMA560_R(0.0125) * t110;
-  puma560_real t115 = PUMA560_R(0.4318) * qd[1];
-  puma560_real t116 = PUMA560_R(0.4318) * t102 + t101 * t115;
-  puma560_real t117 = t1 * t101 + t30 * t97;
-  puma560_real t118 = PUMA560_R(0.16415) * t117;
-  puma560_real t119 = PUMA560_R(0.16415) * t110 - PUMA560_R(0.07) * t112;
-  puma560_real t120 = t116 + PUMA560_R(0.07) * t111 - (t117 * t118 + t110 * t119);
-  puma560_real t121 = PUMA560_R(0.4318) * t97;
-  puma560_real t122 = t106 + t101 * t121;
-  puma560_real t123 = PUMA560_R(9.81) * t0;
-  puma560_real t124 = t123 - (t97 * t121 + qd[1] * t115);
-  puma560_real t125 = t1 * t122 - t30 * t124;
-  puma560_real t126 = PUMA560_R(0.07) * t117;
-  puma560_real t127 = t125 - PUMA560_R(0.16415) * t111 + (t112 * t119 - t117 * t126);
-  puma560_real t128 = PUMA560_R(0.066) * t111 + (t110 * t113 - t112 * t114) + (PUMA560_R(0.336) * t120 - PUMA560_R(0.78792) * t127);
-  puma560_real t129 = t14 * t117 + t2 * t112;
-  puma560_real t130 = t2 * t111 - t129 * qd[3];
-  puma560_real t131 = t110 + qd[3];
-  puma560_real t132 = PUMA560_R(0.0018) * t129;
-  puma560_real t133 = PUMA560_R(0.0013) * t131;
-  puma560_real t134 = t1 * t124 + t30 * t122;
-  puma560_real t135 = t30 * t98 + t1 * t102 + t117 * qd[2];
-  puma560_real t136 = PUMA560_R(0.0203) * t110;
-  puma560_real t137 = PUMA560_R(0.0203) * t112 - PUMA560_R(0.15005) * t117;
-  puma560_real t138 = t134 - PUMA560_R(0.15005) * t135 - (t110 * t136 + t112 * t137);
-  puma560_real t139 = PUMA560_R(0.15005) * t110;
-  puma560_real t140 = t116 + PUMA560_R(0.0203) * t135 + (t117 * t137 - t110 * t139);
-  puma560_real t141 = t14 * t138 + t2 * t140;
-  puma560_real t142 = PUMA560_R(0.4508) * t129;
-  puma560_real t143 = t141 + PUMA560_R(0.4508) * t130 + t131 * t142;
-  puma560_real t144 = PUMA560_R(0.0018) * t130 + (t131 * t132 - t129 * t133) + PUMA560_R(0.369656) * t143;
-  puma560_real t145 = t2 * t117 - t14 * t112;
-  puma560_real t146 = t3 * t131 - t10 * t145;
-  puma560_real t147 = t3 * t130 - t10 * t135 + t146 * qd[4];
-  puma560_real t148 = t129 + qd[4];
-  puma560_real t149 = PUMA560_R(0.0004) * t148;
-  puma560_real t150 = PUMA560_R(0.0003) * t146;
-  puma560_real t151 = t14 * t111 + t145 * qd[3];
-  puma560_real t152 = t3 * t145 + t10 * t131;
-  puma560_real t153 = t6 * t152 + t4 * t148;
-  puma560_real t154 = t4 * t147 - t6 * t151 - t153 * qd[5];
-  puma560_real t155 = t146 + qd[5];
-  puma560_real t156 = PUMA560_R(0.00015) * t153;
-  puma560_real t157 = PUMA560_R(4e-05) * t155;
-  puma560_real t158 = t2 * t138 - t14 * t140;
-  puma560_real t159 = PUMA560_R(0.4318) * t145;
-  puma560_real t160 = t158 - PUMA560_R(0.4318) * t151 + t131 * t159;
-  puma560_real t161 = t125 - PUMA560_R(0.15005) * t111 + (t112 * t139 + t117 * t136);
-  puma560_real t162 = PUMA560_R(0.4318) * t129;
-  puma560_real t163 = t161 - (t145 * t159 + t129 * t162);
-  puma560_real t164 = t3 * t160 + t10 * t163;
-  puma560_real t165 = t141 + PUMA560_R(0.4318) * t130 + t131 * t162;
-  puma560_real t166 = PUMA560_R(0.032) * t153;
-  puma560_real t167 = t6 * t164 + t4 * t165 + PUMA560_R(0.032) * t154 + t155 * t166;
-  puma560_real t168 = PUMA560_R(0.00015) * t154 + (t155 * t156 - t153 * t157) + PUMA560_R(0.0028799999999999997) * t167;
-  puma560_real t169 = t4 * t152 - t6 * t148;
-  puma560_real t170 = PUMA560_R(0.00015) * t169;
-  puma560_real t171 = t6 * t147 + t4 * t151 + t169 * qd[5];
-  puma560_real t172 = PUMA560_R(0.032) * t169;
-  puma560_real t173 = t4 * t164 - t6 * t165 - PUMA560_R(0.032) * t171 + t155 * t172;
-  puma560_real t174 = t155 * t170 - t169 * t157 - PUMA560_R(0.00015) * t171 + PUMA560_R(0.0028799999999999997) * t173;
-  puma560_real t175 = PUMA560_R(0.0003) * t147 + (t146 * t149 - t148 * t150) + (t4 * t168 - t6 * t174);
-  puma560_real t176 = PUMA560_R(0.0003) * t152;
-  puma560_real t177 = t10 * t130 + t3 * t135 + t152 * qd[4];
-  puma560_real t178 = t153 * t170 - t169 * t156 - PUMA560_R(4e-05) * t177;
-  puma560_real t179 = t148 * t176 - t152 * t149 - PUMA560_R(0.0003) * t177 + t178;
-  puma560_real t180 = PUMA560_R(0.09) * t167;
-  puma560_real t181 = PUMA560_R(0.09) * t173;
-  puma560_real t182 = PUMA560_R(0.34) * t165 + (t4 * t180 - t6 * t181);
-  puma560_real t183 = t144 + (t3 * t175 - t10 * t179) + PUMA560_R(0.4318) * t182;
-  puma560_real t184 = PUMA560_R(0.0018) * t145;
-  puma560_real t185 = PUMA560_R(0.4508) * t145;
-  puma560_real t186 = t158 - PUMA560_R(0.4508) * t151 + t131 * t185;
-  puma560_real t187 = t131 * t184 - t145 * t133 - PUMA560_R(0.0018) * t151 + PUMA560_R(0.369656) * t186;
-  puma560_real t188 = PUMA560_R(0.0004) * t151 + (t152 * t150 - t146 * t176) - (t6 * t168 + t4 * t174);
-  puma560_real t189 = PUMA560_R(0.34) * t164 + (t4 * t181 + t6 * t180);
-  puma560_real t190 = t3 * t163 - t10 * t160;
-  puma560_real t191 = PUMA560_R(0.34) * t190 + PUMA560_R(0.09) * (t190 - (t169 * t172 + t153 * t166));
-  puma560_real t192 = t3 * t189 - t10 * t191;
-  puma560_real t193 = t187 - t188 + PUMA560_R(0.4318) * t192;
-  puma560_real t194 = PUMA560_R(0.82) * (t161 - (t145 * t185 + t129 * t142)) + (t10 * t189 + t3 * t191);
-  puma560_real t195 = t128 + (t2 * t183 - t14 * t193) - PUMA560_R(0.15005) * t194;
-  puma560_real t196 = PUMA560_R(0.066) * t117;
-  puma560_real t197 = t134 - PUMA560_R(0.16415) * t135 + (t110 * t126 + t112 * t118);
-  puma560_real t198 = t112 * t196 - t117 * t113 - PUMA560_R(0.0125) * t135 + PUMA560_R(0.78792) * t197;
-  puma560_real t199 = t129 * t184 - t145 * t132 - PUMA560_R(0.0013) * t135 + (t10 * t175 + t3 * t179);
-  puma560_real t200 = PUMA560_R(0.82) * t186 + t192;
-  puma560_real t201 = PUMA560_R(0.82) * t143 + t182;
-  puma560_real t202 = t2 * t200 + t14 * t201;
-  puma560_real t203 = t2 * t201 - t14 * t200;
-  puma560_real t204 = t198 + t199 + (PUMA560_R(0.15005) * t202 - PUMA560_R(0.0203) * t203);
-  puma560_real t205 = PUMA560_R(0.13) * t101;
-  puma560_real t206 = t123 - PUMA560_R(0.2275) * t102 + (t97 * t107 - qd[1] * t103);
-  puma560_real t207 = qd[1] * t205 - t101 * t99 - PUMA560_R(0.524) * t102 + (PUMA560_R(3.9585) * t206 - PUMA560_R(1.1832) * t105);
-  puma560_real t208 = t207 + (t30 * t195 + t1 * t204) - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t120 + t203);
-  puma560_real t209 = t0 * (t109 + (t1 * t195 - t30 * t204)) + t46 * t208;
-  puma560_real t210 = t63 / t58;
-  puma560_real t211 = t101 * t100 - t97 * t205 + (PUMA560_R(1.1832) * t108 - PUMA560_R(0.10439999999999999) * t206);
-  puma560_real t212 = t117 * t114 - t110 * t196 - PUMA560_R(0.336) * t197 - (t14 * t183 + t2 * t193);
-  puma560_real t213 = t212 + PUMA560_R(0.0203) * t194;
-  puma560_real t214 = t30 * (PUMA560_R(4.8) * t197 + t202) + t1 * (PUMA560_R(4.8) * t127 + t194);
-  puma560_real t215 = t210 * t209 - (t211 + t213 + PUMA560_R(0.4318) * t214);
-  puma560_real t216 = t86 - t210 * t210 * t58;
-  puma560_real t217 = t64 / t58;
-  puma560_real t218 = (t87 - t217 * t210 * t58) / t216;
-  puma560_real t219 = t217 * t209 - t213 - t218 * t215;
-  puma560_real t220 = t93 - t217 * t217 * t58 - t218 * t218 * t216;
-  puma560_real t221 = t69 / t58;
-  puma560_real t222 = (t89 - t221 * t210 * t58) / t216;
-  puma560_real t223 = (t88 - t221 * t217 * t58 - t222 * t218 * t216) / t220;
-  puma560_real t224 = t221 * t209 - t199 - t222 * t215 - t223 * t219;
-  puma560_real t225 = t94 - t221 * t221 * t58 - t222 * t222 * t216 - t223 * t223 * t220;
-  puma560_real t226 = t78 / t58;
-  puma560_real t227 = (t91 - t226 * t210 * t58) / t216;
-  puma560_real t228 = (t90 - t226 * t217 * t58 - t227 * t218 * t216) / t220;
-  puma560_real t229 = (t73 - t226 * t221 * t58 - t227 * t222 * t216 - t228 * t223 * t220) / t225;
-  puma560_real t230 = t226 * t209 - t188 - t227 * t215 - t228 * t219 - t229 * t224;
-  puma560_real t231 = t95 - t226 * t226 * t58 - t227 * t227 * t216 - t228 * t228 * t220 - t229 * t229 * t225;
-  puma560_real t232 = t82 / t58;
-  puma560_real t233 = (t92 - t232 * t210 * t58) / t216;
-  puma560_real t234 = (t92 - t232 * t217 * t58 - t233 * t218 * t216) / t220;
-  puma560_real t235 = (t79 - t232 * t221 * t58 - t233 * t222 * t216 - t234 * t223 * t220) / t225;
-  puma560_real t236 = t232 * t226 * t58 + t233 * t227 * t216 + t234 * t228 * t220 + t235 * t229 * t225;
-  puma560_real t237 = t236 / t231;
-  puma560_real t238 = t232 * t209 - t178 - t233 * t215 - t234 * t219 - t235 * t224 + t237 * t230;
-  puma560_real t239 = PUMA560_R(0.194104505668) - t232 * t232 * t58 - t233 * t233 * t216 - t234 * t234 * t220;
-  puma560_real t240 = t239 - t235 * t235 * t225 - t237 * t237 * t231;
-  puma560_real t241 = t238 / t240;
-  puma560_real t242 = t230 / t231 + t237 * t241;
-  puma560_real t243 = t224 / t225 - t229 * t242 - t235 * t241;
-  puma560_real t244 = t219 / t220 - t223 * t243 - t228 * t242 - t234 * t241;
-  puma560_real t245 = t215 / t216 - t218 * t244 - t222 * t243 - t227 * t242 - t233 * t241;
-  puma560_real t246 = t209 / t58 + t210 * t245 + t217 * t244 + t221 * t243 + t226 * t242 + t232 * t241;
-  puma560_real t247 = t96 * qd[1] - t0 * t246;
-  puma560_real t248 = PUMA560_R(0.539) * qd[1];
-  puma560_real t249 = PUMA560_R(0.524) * t96;
-  puma560_real t250 = t0 * qd[0];
-  puma560_real t251 = t46 * t246 + t250 * qd[1];
-  puma560_real t252 = PUMA560_R(0.068) * qd[1] - PUMA560_R(0.2275) * t250;
-  puma560_real t253 = PUMA560_R(0.2275) * t96 - PUMA560_R(0.006) * qd[1];
-  puma560_real t254 = PUMA560_R(0.006) * t247 + PUMA560_R(0.068) * t251 + (t250 * t252 - t96 * t253);
-  puma560_real t255 = PUMA560_R(9.81) * t46;
-  puma560_real t256 = PUMA560_R(0.006) * t250 - PUMA560_R(0.068) * t96;
-  puma560_real t257 = t255 + (PUMA560_R(0.068) * t245 - PUMA560_R(0.2275) * t247) + (qd[1] * t253 - t250 * t256);
-  puma560_real t258 = PUMA560_R(0.13) * t247 + (t96 * t248 - qd[1] * t249) + (PUMA560_R(0.10439999999999999) * t254 - PUMA560_R(3.9585) * t257);
-  puma560_real t259 = t1 * t96 - t30 * t250;
-  puma560_real t260 = t1 * t247 - t30 * t251 + t259 * qd[2];
-  puma560_real t261 = qd[1] + qd[2];
-  puma560_real t262 = PUMA560_R(0.086) * t261;
-  puma560_real t263 = PUMA560_R(0.0125) * t259;
-  puma560_real t264 = PUMA560_R(0.4318) * qd[1];
-  puma560_real t265 = t250 * t264 + PUMA560_R(0.4318) * t251;
-  puma560_real t266 = t1 * t250 + t30 * t96;
-  puma560_real t267 = PUMA560_R(0.16415) * t266;
-  puma560_real t268 = PUMA560_R(0.16415) * t259 - PUMA560_R(0.07) * t261;
-  puma560_real t269 = t265 + PUMA560_R(0.07) * t260 - (t266 * t267 + t259 * t268);
-  puma560_real t270 = PUMA560_R(0.4318) * t96;
-  puma560_real t271 = t255 + PUMA560_R(0.4318) * t245 + t250 * t270;
-  puma560_real t272 = PUMA560_R(9.81) * t0;
-  puma560_real t273 = t272 - (t96 * t270 + qd[1] * t264);
-  puma560_real t274 = t1 * t271 - t30 * t273;
-  puma560_real t275 = PUMA560_R(0.07) * t266;
-  puma560_real t276 = t274 - PUMA560_R(0.16415) * t260 + (t261 * t268 - t266 * t275);
-  puma560_real t277 = PUMA560_R(0.066) * t260 + (t259 * t262 - t261 * t263) + (PUMA560_R(0.336) * t269 - PUMA560_R(0.78792) * t276);
-  puma560_real t278 = t245 + t244;
-  puma560_real t279 = t14 * t266 + t2 * t261;
-  puma560_real t280 = t2 * t260 - t14 * t278 - t279 * qd[3];
-  puma560_real t281 = t259 + qd[3];
-  puma560_real t282 = PUMA560_R(0.0018) * t279;
-  puma560_real t283 = PUMA560_R(0.0013) * t281;
-  puma560_real t284 = t1 * t273 + t30 * t271;
-  puma560_real t285 = t1 * t251 + t30 * t247 + t266 * qd[2];
-  puma560_real t286 = PUMA560_R(0.0203) * t259;
-  puma560_real t287 = PUMA560_R(0.0203) * t261 - PUMA560_R(0.15005) * t266;
-  puma560_real t288 = t284 - PUMA560_R(0.15005) * t285 - (t259 * t286 + t261 * t287);
-  puma560_real t289 = PUMA560_R(0.15005) * t259;
-  puma560_real t290 = t265 + PUMA560_R(0.0203) * t285 + (t266 * t287 - t259 * t289);
-  puma560_real t291 = t14 * t288 + t2 * t290;
-  puma560_real t292 = PUMA560_R(0.4508) * t279;
-  puma560_real t293 = t291 + PUMA560_R(0.4508) * t280 + t281 * t292;
-  puma560_real t294 = PUMA560_R(0.0018) * t280 + (t281 * t282 - t279 * t283) + PUMA560_R(0.369656) * t293;
-  puma560_real t295 = t243 - t285;
-  puma560_real t296 = t2 * t266 - t14 * t261;
-  puma560_real t297 = t3 * t281 - t10 * t296;
-  puma560_real t298 = t3 * t280 + t10 * t295 + t297 * qd[4];
-  puma560_real t299 = t279 + qd[4];
-  puma560_real t300 = PUMA560_R(0.0004) * t299;
-  puma560_real t301 = PUMA560_R(0.0003) * t297;
-  puma560_real t302 = t14 * t260 + t2 * t278 + t296 * qd[3];
-  puma560_real t303 = t302 + t242;
-  puma560_real t304 = t3 * t296 + t10 * t281;
-  puma560_real t305 = t6 * t304 + t4 * t299;
-  puma560_real t306 = t4 * t298 - t6 * t303 - t305 * qd[5];
-  puma560_real t307 = t297 + qd[5];
-  puma560_real t308 = PUMA560_R(0.00015) * t305;
-  puma560_real t309 = PUMA560_R(4e-05) * t307;
-  puma560_real t310 = t2 * t288 - t14 * t290;
-  puma560_real t311 = PUMA560_R(0.4318) * t296;
-  puma560_real t312 = t310 - PUMA560_R(0.4318) * t302 + t281 * t311;
-  puma560_real t313 = t274 + (PUMA560_R(0.0203) * t278 - PUMA560_R(0.15005) * t260) + (t261 * t289 + t266 * t286);
-  puma560_real t314 = PUMA560_R(0.4318) * t279;
-  puma560_real t315 = t313 - (t296 * t311 + t279 * t314);
-  puma560_real t316 = t3 * t312 + t10 * t315;
-  puma560_real t317 = t291 + PUMA560_R(0.4318) * t280 + t281 * t314;
-  puma560_real t318 = PUMA560_R(0.032) * t305;
-  puma560_real t319 = t6 * t316 + t4 * t317 + PUMA560_R(0.032) * t306 + t307 * t318;
-  puma560_real t320 = PUMA560_R(0.00015) * t306 + (t307 * t308 - t305 * t309) + PUMA560_R(0.0028799999999999997) * t319;
-  puma560_real t321 = t4 * t304 - t6 * t299;
-  puma560_real t322 = PUMA560_R(0.00015) * t321;
-  puma560_real t323 = t6 * t298 + t4 * t303 + t321 * qd[5];
-  puma560_real t324 = PUMA560_R(0.032) * t321;
-  puma560_real t325 = t4 * t316 - t6 * t317 - PUMA560_R(0.032) * t323 + t307 * t324;
-  puma560_real t326 = t307 * t322 - t321 * t309 - PUMA560_R(0.00015) * t323 + PUMA560_R(0.0028799999999999997) * t325;
-  puma560_real t327 = PUMA560_R(0.0003) * t298 + (t297 * t300 - t299 * t301) + (t4 * t320 - t6 * t326);
-  puma560_real t328 = t3 * t295 - t10 * t280 - t304 * qd[4];
-  puma560_real t329 = PUMA560_R(0.0003) * t304;
-  puma560_real t330 = PUMA560_R(0.0003) * t328 + (t299 * t329 - t304 * t300) + (PUMA560_R(4e-05) * (t328 + t241) + (t305 * t322 - t321 * t308));
-  puma560_real t331 = PUMA560_R(0.09) * t319;
-  puma560_real t332 = PUMA560_R(0.09) * t325;
-  puma560_real t333 = PUMA560_R(0.34) * t317 + (t4 * t331 - t6 * t332);
-  puma560_real t334 = t294 + (t3 * t327 - t10 * t330) + PUMA560_R(0.4318) * t333;
-  puma560_real t335 = PUMA560_R(0.0018) * t296;
-  puma560_real t336 = PUMA560_R(0.4508) * t296;
-  puma560_real t337 = t310 - PUMA560_R(0.4508) * t302 + t281 * t336;
-  puma560_real t338 = t281 * t335 - t296 * t283 - PUMA560_R(0.0018) * t302 + PUMA560_R(0.369656) * t337;
-  puma560_real t339 = PUMA560_R(0.0004) * t303 + (t304 * t301 - t297 * t329) - (t6 * t320 + t4 * t326);
-  puma560_real t340 = PUMA560_R(0.34) * t316 + (t4 * t332 + t6 * t331);
-  puma560_real t341 = t3 * t315 - t10 * t312;
-  puma560_real t342 = PUMA560_R(0.34) * t341 + PUMA560_R(0.09) * (t341 - (t321 * t324 + t305 * t318));
-  puma560_real t343 = t3 * t340 - t10 * t342;
-  puma560_real t344 = t338 - t339 + PUMA560_R(0.4318) * t343;
-  puma560_real t345 = PUMA560_R(0.82) * (t313 - (t296 * t336 + t279 * t292)) + (t10 * t340 + t3 * t342);
-  puma560_real t346 = t277 + (t2 * t334 - t14 * t344) - PUMA560_R(0.15005) * t345;
-  puma560_real t347 = PUMA560_R(0.066) * t266;
-  puma560_real t348 = t284 - (PUMA560_R(0.16415) * t285 + PUMA560_R(0.07) * t278) + (t259 * t275 + t261 * t267);
-  puma560_real t349 = t261 * t347 - t266 * t262 - PUMA560_R(0.0125) * t285 + PUMA560_R(0.78792) * t348;
-  puma560_real t350 = PUMA560_R(0.0013) * t295 + (t279 * t335 - t296 * t282) + (t10 * t327 + t3 * t330);
-  puma560_real t351 = PUMA560_R(0.82) * t337 + t343;
-  puma560_real t352 = PUMA560_R(0.82) * t293 + t333;
-  puma560_real t353 = t2 * t351 + t14 * t352;
-  puma560_real t354 = t2 * t352 - t14 * t351;
-  puma560_real t355 = t349 + t350 + (PUMA560_R(0.15005) * t353 - PUMA560_R(0.0203) * t354);
-  puma560_real t356 = t46 * qd[1];
-  puma560_real t357 = t0 * qd[1];
-  puma560_real t358 = t46 * qdd[0] - qd[0] * t357;
-  puma560_real t359 = qd[1] * t358 + t96 * qdd[1] - t246 * t356;
-  puma560_real t360 = PUMA560_R(0.539) * qdd[1];
-  puma560_real t361 = PUMA560_R(0.524) * t358;
-  puma560_real t362 = PUMA560_R(0.13) * t359 + (t248 * t358 + t96 * t360 - (t249 * qdd[1] + qd[1] * t361));
-  puma560_real t363 = qd[0] * t356 + t0 * qdd[0];
-  puma560_real t364 = qd[1] * t363 + t250 * qdd[1] - t246 * t357;
-  puma560_real t365 = PUMA560_R(0.068) * qdd[1] - PUMA560_R(0.2275) * t363;
-  puma560_real t366 = PUMA560_R(0.2275) * t358 - PUMA560_R(0.006) * qdd[1];
-  puma560_real t367 = PUMA560_R(0.006) * t359 + PUMA560_R(0.068) * t364 + (t252 * t363 + t250 * t365 - (t253 * t358 + t96 * t366));
-  puma560_real t368 = PUMA560_R(0.006) * t363 - PUMA560_R(0.068) * t358;
-  puma560_real t369 = PUMA560_R(9.81) * t357;
-  puma560_real t370 = t253 * qdd[1] + qd[1] * t366 - (t256 * t363 + t250 * t368) - (t369 + PUMA560_R(0.2275) * t359);
-  puma560_real t371 = t362 + (PUMA560_R(0.10439999999999999) * t367 - PUMA560_R(3.9585) * t370);
-  puma560_real t372 = t30 * qd[2];
-  puma560_real t373 = t1 * qd[2];
-  puma560_real t374 = t1 * t358 - t96 * t372 - (t250 * t373 + t30 * t363);
-  puma560_real t375 = t1 * t359 - t247 * t372 - (t251 * t373 + t30 * t364) + (qd[2] * t374 + t259 * qdd[2]);
-  puma560_real t376 = qdd[1] + qdd[2];
-  puma560_real t377 = PUMA560_R(0.086) * t376;
-  puma560_real t378 = PUMA560_R(0.0125) * t374;
-  puma560_real t379 = PUMA560_R(0.066) * t375 + (t262 * t374 + t259 * t377 - (t263 * t376 + t261 * t378));
-  puma560_real t380 = PUMA560_R(0.4318) * qdd[1];
-  puma560_real t381 = t264 * t363 + t250 * t380 + PUMA560_R(0.4318) * t364;
-  puma560_real t382 = t1 * t363 - t250 * t372 + (t96 * t373 + t30 * t358);
-  puma560_real t383 = PUMA560_R(0.16415) * t382;
-  puma560_real t384 = PUMA560_R(0.16415) * t374 - PUMA560_R(0.07) * t376;
-  puma560_real t385 = t381 + PUMA560_R(0.07) * t375 - (t267 * t382 + t266 * t383 + (t268 * t374 + t259 * t384));
-  puma560_real t386 = PUMA560_R(0.4318) * t358;
-  puma560_real t387 = t270 * t363 + t250 * t386 - t369;
-  puma560_real t388 = PUMA560_R(9.81) * t356;
-  puma560_real t389 = t388 - (t270 * t358 + t96 * t386 + (t264 * qdd[1] + qd[1] * t380));
-  puma560_real t390 = t1 * t387 - t271 * t372 - (t273 * t373 + t30 * t389);
-  puma560_real t391 = PUMA560_R(0.07) * t382;
-  puma560_real t392 = t390 - PUMA560_R(0.16415) * t375 + (t268 * t376 + t261 * t384 - (t275 * t382 + t266 * t391));
-  puma560_real t393 = t14 * qd[3];
-  puma560_real t394 = t2 * qd[3];
-  puma560_real t395 = t266 * t394 + t14 * t382 + (t2 * t376 - t261 * t393);
-  puma560_real t396 = t2 * t375 - t260 * t393 - t278 * t394 - (qd[3] * t395 + t279 * qdd[3]);
-  puma560_real t397 = t374 + qdd[3];
-  puma560_real t398 = PUMA560_R(0.0018) * t395;
-  puma560_real t399 = PUMA560_R(0.0013) * t397;
-  puma560_real t400 = PUMA560_R(0.0018) * t396 + (t282 * t397 + t281 * t398 - (t283 * t395 + t279 * t399));
-  puma560_real t401 = t1 * t389 - t273 * t372 + (t271 * t373 + t30 * t387);
-  puma560_real t402 = t1 * t364 - t251 * t372 + (t247 * t373 + t30 * t359) + (qd[2] * t382 + t266 * qdd[2]);
-  puma560_real t403 = PUMA560_R(0.0203) * t374;
-  puma560_real t404 = PUMA560_R(0.0203) * t376 - PUMA560_R(0.15005) * t382;
-  puma560_real t405 = t401 - PUMA560_R(0.15005) * t402 - (t286 * t374 + t259 * t403 + (t287 * t376 + t261 * t404));
-  puma560_real t406 = PUMA560_R(0.15005) * t374;
-  puma560_real t407 = t381 + PUMA560_R(0.0203) * t402 + (t287 * t382 + t266 * t404 - (t289 * t374 + t259 * t406));
-  puma560_real t408 = t288 * t394 + t14 * t405 + (t2 * t407 - t290 * t393);
-  puma560_real t409 = PUMA560_R(0.4508) * t395;
-  puma560_real t410 = t408 + PUMA560_R(0.4508) * t396 + (t292 * t397 + t281 * t409);
-  puma560_real t411 = t10 * qd[4];
-  puma560_real t412 = t3 * qd[4];
-  puma560_real t413 = t2 * t382 - t266 * t393 - (t261 * t394 + t14 * t376);
-  puma560_real t414 = t3 * t397 - t281 * t411 - (t296 * t412 + t10 * t413);
-  puma560_real t415 = t3 * t396 - t280 * t411 + (t295 * t412 - t10 * t402) + (qd[4] * t414 + t297 * qdd[4]);
-  puma560_real t416 = t395 + qdd[4];
-  puma560_real t417 = PUMA560_R(0.0004) * t416;
-  puma560_real t418 = PUMA560_R(0.0003) * t414;
-  puma560_real t419 = PUMA560_R(0.0003) * t415 + (t300 * t414 + t297 * t417 - (t301 * t416 + t299 * t418));
-  puma560_real t420 = t6 * qd[5];
-  puma560_real t421 = t4 * qd[5];
-  puma560_real t422 = t260 * t394 + t14 * t375 - t278 * t393 + (qd[3] * t413 + t296 * qdd[3]);
-  puma560_real t423 = t3 * t413 - t296 * t411 + (t281 * t412 + t10 * t397);
-  puma560_real t424 = t304 * t421 + t6 * t423 + (t4 * t416 - t299 * t420);
-  puma560_real t425 = t4 * t415 - t298 * t420 - (t303 * t421 + t6 * t422) - (qd[5] * t424 + t305 * qdd[5]);
-  puma560_real t426 = t414 + qdd[5];
-  puma560_real t427 = PUMA560_R(0.00015) * t424;
-  puma560_real t428 = PUMA560_R(4e-05) * t426;
-  puma560_real t429 = PUMA560_R(0.00015) * t425 + (t308 * t426 + t307 * t427 - (t309 * t424 + t305 * t428));
-  puma560_real t430 = t2 * t405 - t288 * t393 - (t290 * t394 + t14 * t407);
-  puma560_real t431 = PUMA560_R(0.4318) * t413;
-  puma560_real t432 = t430 - PUMA560_R(0.4318) * t422 + (t311 * t397 + t281 * t431);
-  puma560_real t433 = t390 - PUMA560_R(0.15005) * t375 + (t289 * t376 + t261 * t406 + (t286 * t382 + t266 * t403));
-  puma560_real t434 = PUMA560_R(0.4318) * t395;
-  puma560_real t435 = t433 - (t311 * t413 + t296 * t431 + (t314 * t395 + t279 * t434));
-  puma560_real t436 = t3 * t432 - t312 * t411 + (t315 * t412 + t10 * t435);
-  puma560_real t437 = t408 + PUMA560_R(0.4318) * t396 + (t314 * t397 + t281 * t434);
-  puma560_real t438 = t316 * t421 + t6 * t436 + (t4 * t437 - t317 * t420) + PUMA560_R(0.032) * t425;
-  puma560_real t439 = PUMA560_R(0.032) * t424;
-  puma560_real t440 = t438 + (t318 * t426 + t307 * t439);
-  puma560_real t441 = t429 + PUMA560_R(0.0028799999999999997) * t440;
-  puma560_real t442 = t4 * t423 - t304 * t420 - (t299 * t421 + t6 * t416);
-  puma560_real t443 = PUMA560_R(0.00015) * t442;
-  puma560_real t444 = t298 * t421 + t6 * t415 + (t4 * t422 - t303 * t420) + (qd[5] * t442 + t321 * qdd[5]);
-  puma560_real t445 = t322 * t426 + t307 * t443 - (t309 * t442 + t321 * t428) - PUMA560_R(0.00015) * t444;
-  puma560_real t446 = t4 * t436 - t316 * t420 - (t317 * t421 + t6 * t437) - PUMA560_R(0.032) * t444;
-  puma560_real t447 = PUMA560_R(0.032) * t442;
-  puma560_real t448 = t446 + (t324 * t426 + t307 * t447);
-  puma560_real t449 = t445 + PUMA560_R(0.0028799999999999997) * t448;
-  puma560_real t450 = t419 + (t4 * t441 - t320 * t420 - (t326 * t421 + t6 * t449));
-  puma560_real t451 = PUMA560_R(0.0003) * t423;
-  puma560_real t452 = t295 * t411 + t3 * t402 + (t280 * t412 + t10 * t396) + (qd[4] * t423 + t304 * qdd[4]);
-  puma560_real t453 = t329 * t416 + t299 * t451 - (t300 * t423 + t304 * t417) - PUMA560_R(0.0003) * t452;
-  puma560_real t454 = t322 * t424 + t305 * t443 - (t308 * t442 + t321 * t427) - PUMA560_R(4e-05) * t452;
-  puma560_real t455 = t453 + t454;
-  puma560_real t456 = t400 + PUMA560_R(0.369656) * t410 + (t3 * t450 - t327 * t411 - (t330 * t412 + t10 * t455));
-  puma560_real t457 = PUMA560_R(0.09) * t440;
-  puma560_real t458 = PUMA560_R(0.09) * t448;
-  puma560_real t459 = PUMA560_R(0.34) * t437 + (t4 * t457 - t331 * t420 - (t332 * t421 + t6 * t458));
-  puma560_real t460 = t456 + PUMA560_R(0.4318) * t459;
-  puma560_real t461 = PUMA560_R(0.0018) * t413;
-  puma560_real t462 = t335 * t397 + t281 * t461 - (t283 * t413 + t296 * t399) - PUMA560_R(0.0018) * t422;
-  puma560_real t463 = PUMA560_R(0.4508) * t413;
-  puma560_real t464 = t430 - PUMA560_R(0.4508) * t422 + (t336 * t397 + t281 * t463);
-  puma560_real t465 = PUMA560_R(0.0004) * t422 + (t301 * t423 + t304 * t418 - (t329 * t414 + t297 * t451));
-  puma560_real t466 = t465 - (t320 * t421 + t6 * t441 + (t4 * t449 - t326 * t420));
-  puma560_real t467 = PUMA560_R(0.34) * t436 + (t4 * t458 - t332 * t420 + (t331 * t421 + t6 * t457));
-  puma560_real t468 = t3 * t435 - t315 * t411 - (t312 * t412 + t10 * t432);
-  puma560_real t469 = PUMA560_R(0.09) * (t468 - (t324 * t442 + t321 * t447 + (t318 * t424 + t305 * t439)));
-  puma560_real t470 = PUMA560_R(0.34) * t468 + t469;
-  puma560_real t471 = t3 * t467 - t340 * t411 - (t342 * t412 + t10 * t470);
-  puma560_real t472 = t462 + PUMA560_R(0.369656) * t464 - t466 + PUMA560_R(0.4318) * t471;
-  puma560_real t473 = t379 + (PUMA560_R(0.336) * t385 - PUMA560_R(0.78792) * t392) + (t2 * t460 - t334 * t393 - (t344 * t394 + t14 * t472));
-  puma560_real t474 = PUMA560_R(0.82) * (t433 - (t336 * t413 + t296 * t463 + (t292 * t395 + t279 * t409)));
-  puma560_real t475 = t474 + (t340 * t412 + t10 * t467 + (t3 * t470 - t342 * t411));
-  puma560_real t476 = t473 - PUMA560_R(0.15005) * t475;
-  puma560_real t477 = PUMA560_R(0.066) * t382;
-  puma560_real t478 = t347 * t376 + t261 * t477 - (t262 * t382 + t266 * t377) - PUMA560_R(0.0125) * t402;
-  puma560_real t479 = t401 - PUMA560_R(0.16415) * t402 + (t275 * t374 + t259 * t391 + (t267 * t376 + t261 * t383));
-  puma560_real t480 = t335 * t395 + t279 * t461 - (t282 * t413 + t296 * t398) - PUMA560_R(0.0013) * t402;
-  puma560_real t481 = t480 + (t327 * t412 + t10 * t450 + (t3 * t455 - t330 * t411));
-  puma560_real t482 = PUMA560_R(0.82) * t464 + t471;
-  puma560_real t483 = PUMA560_R(0.82) * t410 + t459;
-  puma560_real t484 = t2 * t482 - t351 * t393 + (t352 * t394 + t14 * t483);
-  puma560_real t485 = t2 * t483 - t352 * t393 - (t351 * t394 + t14 * t482);
-  puma560_real t486 = t478 + PUMA560_R(0.78792) * t479 + t481 + (PUMA560_R(0.15005) * t484 - PUMA560_R(0.0203) * t485);
-  puma560_real t487 = (t258 + (t1 * t346 - t30 * t355)) * t356 + t0 * (t371 + (t1 * t476 - t346 * t372 - (t355 * t373 + t30 * t486)));
-  puma560_real t488 = PUMA560_R(0.13) * t250;
-  puma560_real t489 = PUMA560_R(0.13) * t363;
-  puma560_real t490 = t488 * qdd[1] + qd[1] * t489 - (t248 * t363 + t250 * t360) - PUMA560_R(0.524) * t364;
-  puma560_real t491 = t388 - PUMA560_R(0.2275) * t364 + (t256 * t358 + t96 * t368 - (t252 * qdd[1] + qd[1] * t365));
-  puma560_real t492 = t490 + (PUMA560_R(3.9585) * t491 - PUMA560_R(1.1832) * t367) + (t346 * t373 + t30 * t476 + (t1 * t486 - t355 * t372));
-  puma560_real t493 = t272 - (PUMA560_R(0.2275) * t251 + PUMA560_R(0.006) * t245) + (t96 * t256 - qd[1] * t252);
-  puma560_real t494 = qd[1] * t488 - t250 * t248 - PUMA560_R(0.524) * t251 + (PUMA560_R(3.9585) * t493 - PUMA560_R(1.1832) * t254);
-  puma560_real t495 = t494 + (t30 * t346 + t1 * t355) - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t269 + t354);
-  puma560_real t496 = t46 * (t492 - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t385 + t485)) - t495 * t357;
-  puma560_real t497 = t487 + t496;
-  puma560_real t498 = t249 * t363 + t250 * t361 - (t488 * t358 + t96 * t489) + (PUMA560_R(1.1832) * t370 - PUMA560_R(0.10439999999999999) * t491);
-  puma560_real t499 = t263 * t382 + t266 * t378 - (t347 * t374 + t259 * t477) - PUMA560_R(0.336) * t479;
-  puma560_real t500 = t499 - (t334 * t394 + t14 * t460 + (t2 * t472 - t344 * t393)) + PUMA560_R(0.0203) * t475;
-  puma560_real t501 = (PUMA560_R(4.8) * t348 + t353) * t373 + t30 * (PUMA560_R(4.8) * t479 + t484);
-  puma560_real t502 = t1 * (PUMA560_R(4.8) * t392 + t475) - (PUMA560_R(4.8) * t276 + t345) * t372;
-  puma560_real t503 = t210 * t497 - (t498 + t500 + PUMA560_R(0.4318) * (t501 + t502));
-  puma560_real t504 = t217 * t497 - t500 - t218 * t503;
-  puma560_real t505 = t221 * t497 - t481 - t222 * t503 - t223 * t504;
-  puma560_real t506 = t226 * t497 - t466 - t227 * t503 - t228 * t504 - t229 * t505;
-  puma560_real t507 = t232 * t497 - t454 - t233 * t503 - t234 * t504 - t235 * t505 + t237 * t506;
-  puma560_real t508 = t507 / t240;
-  puma560_real t509 = t506 / t231 + t237 * t508;
-  puma560_real t510 = t505 / t225 - t229 * t509 - t235 * t508;
-  puma560_real t511 = t504 / t220 - t223 * t510 - t228 * t509 - t234 * t508;
-  puma560_real t512 = t503 / t216 - t218 * t511 - t222 * t510 - t227 * t509 - t233 * t508;
-  puma560_real t513 = t497 / t58 + t210 * t512 + t217 * t511 + t221 * t510 + t226 * t509 + t232 * t508;
+  const puma560_real t96 = t46 * qd[0];
+  const puma560_real t97 = t46 * qd[0];
+  const puma560_real t98 = t97 * qd[1];
+  const puma560_real t99 = PUMA560_R(0.539) * qd[1];
+  const puma560_real t100 = PUMA560_R(0.524) * t97;
+  const puma560_real t101 = t0 * qd[0];
+  const puma560_real t102 = t101 * qd[1];
+  const puma560_real t103 = PUMA560_R(0.068) * qd[1] - PUMA560_R(0.2275) * t101;
+  const puma560_real t104 = PUMA560_R(0.2275) * t97 - PUMA560_R(0.006) * qd[1];
+  const puma560_real t105 = PUMA560_R(0.006) * t98 + PUMA560_R(0.068) * t102 + (t101 * t103 - t97 *
+      t104);
+  const puma560_real t106 = PUMA560_R(9.81) * t46;
+  const puma560_real t107 = PUMA560_R(0.006) * t101 - PUMA560_R(0.068) * t97;
+  const puma560_real t108 = t106 - PUMA560_R(0.2275) * t98 + (qd[1] * t104 - t101 * t107);
+  const puma560_real t109 = PUMA560_R(0.13) * t98 + (t97 * t99 - qd[1] * t100) +
+      (PUMA560_R(0.10439999999999999) * t105 - PUMA560_R(3.9585) * t108);
+  const puma560_real t110 = t1 * t97 - t30 * t101;
+  const puma560_real t111 = t1 * t98 - t30 * t102 + t110 * qd[2];
+  const puma560_real t112 = qd[1] + qd[2];
+  const puma560_real t113 = PUMA560_R(0.086) * t112;
+  const puma560_real t114 = PUMA560_R(0.0125) * t110;
+  const puma560_real t115 = PUMA560_R(0.4318) * qd[1];
+  const puma560_real t116 = PUMA560_R(0.4318) * t102 + t101 * t115;
+  const puma560_real t117 = t1 * t101 + t30 * t97;
+  const puma560_real t118 = PUMA560_R(0.16415) * t117;
+  const puma560_real t119 = PUMA560_R(0.16415) * t110 - PUMA560_R(0.07) * t112;
+  const puma560_real t120 = t116 + PUMA560_R(0.07) * t111 - (t117 * t118 + t110 * t119);
+  const puma560_real t121 = PUMA560_R(0.4318) * t97;
+  const puma560_real t122 = t106 + t101 * t121;
+  const puma560_real t123 = PUMA560_R(9.81) * t0;
+  const puma560_real t124 = t123 - (t97 * t121 + qd[1] * t115);
+  const puma560_real t125 = t1 * t122 - t30 * t124;
+  const puma560_real t126 = PUMA560_R(0.07) * t117;
+  const puma560_real t127 = t125 - PUMA560_R(0.16415) * t111 + (t112 * t119 - t117 * t126);
+  const puma560_real t128 = PUMA560_R(0.066) * t111 + (t110 * t113 - t112 * t114) +
+      (PUMA560_R(0.336) * t120 - PUMA560_R(0.78792) * t127);
+  const puma560_real t129 = t14 * t117 + t2 * t112;
+  const puma560_real t130 = t2 * t111 - t129 * qd[3];
+  const puma560_real t131 = t110 + qd[3];
+  const puma560_real t132 = PUMA560_R(0.0018) * t129;
+  const puma560_real t133 = PUMA560_R(0.0013) * t131;
+  const puma560_real t134 = t1 * t124 + t30 * t122;
+  const puma560_real t135 = t30 * t98 + t1 * t102 + t117 * qd[2];
+  const puma560_real t136 = PUMA560_R(0.0203) * t110;
+  const puma560_real t137 = PUMA560_R(0.0203) * t112 - PUMA560_R(0.15005) * t117;
+  const puma560_real t138 = t134 - PUMA560_R(0.15005) * t135 - (t110 * t136 + t112 * t137);
+  const puma560_real t139 = PUMA560_R(0.15005) * t110;
+  const puma560_real t140 = t116 + PUMA560_R(0.0203) * t135 + (t117 * t137 - t110 * t139);
+  const puma560_real t141 = t14 * t138 + t2 * t140;
+  const puma560_real t142 = PUMA560_R(0.4508) * t129;
+  const puma560_real t143 = t141 + PUMA560_R(0.4508) * t130 + t131 * t142;
+  const puma560_real t144 = PUMA560_R(0.0018) * t130 + (t131 * t132 - t129 * t133) +
+      PUMA560_R(0.369656) * t143;
+  const puma560_real t145 = t2 * t117 - t14 * t112;
+  const puma560_real t146 = t3 * t131 - t10 * t145;
+  const puma560_real t147 = t3 * t130 - t10 * t135 + t146 * qd[4];
+  const puma560_real t148 = t129 + qd[4];
+  const puma560_real t149 = PUMA560_R(0.0004) * t148;
+  const puma560_real t150 = PUMA560_R(0.0003) * t146;
+  const puma560_real t151 = t14 * t111 + t145 * qd[3];
+  const puma560_real t152 = t3 * t145 + t10 * t131;
+  const puma560_real t153 = t6 * t152 + t4 * t148;
+  const puma560_real t154 = t4 * t147 - t6 * t151 - t153 * qd[5];
+  const puma560_real t155 = t146 + qd[5];
+  const puma560_real t156 = PUMA560_R(0.00015) * t153;
+  const puma560_real t157 = PUMA560_R(4e-05) * t155;
+  const puma560_real t158 = t2 * t138 - t14 * t140;
+  const puma560_real t159 = PUMA560_R(0.4318) * t145;
+  const puma560_real t160 = t158 - PUMA560_R(0.4318) * t151 + t131 * t159;
+  const puma560_real t161 = t125 - PUMA560_R(0.15005) * t111 + (t112 * t139 + t117 * t136);
+  const puma560_real t162 = PUMA560_R(0.4318) * t129;
+  const puma560_real t163 = t161 - (t145 * t159 + t129 * t162);
+  const puma560_real t164 = t3 * t160 + t10 * t163;
+  const puma560_real t165 = t141 + PUMA560_R(0.4318) * t130 + t131 * t162;
+  const puma560_real t166 = PUMA560_R(0.032) * t153;
+  const puma560_real t167 = t6 * t164 + t4 * t165 + PUMA560_R(0.032) * t154 + t155 * t166;
+  const puma560_real t168 = PUMA560_R(0.00015) * t154 + (t155 * t156 - t153 * t157) +
+      PUMA560_R(0.0028799999999999997) * t167;
+  const puma560_real t169 = t4 * t152 - t6 * t148;
+  const puma560_real t170 = PUMA560_R(0.00015) * t169;
+  const puma560_real t171 = t6 * t147 + t4 * t151 + t169 * qd[5];
+  const puma560_real t172 = PUMA560_R(0.032) * t169;
+  const puma560_real t173 = t4 * t164 - t6 * t165 - PUMA560_R(0.032) * t171 + t155 * t172;
+  const puma560_real t174 = t155 * t170 - t169 * t157 - PUMA560_R(0.00015) * t171 +
+      PUMA560_R(0.0028799999999999997) * t173;
+  const puma560_real t175 = PUMA560_R(0.0003) * t147 + (t146 * t149 - t148 * t150) + (t4 * t168 - t6
+      * t174);
+  const puma560_real t176 = PUMA560_R(0.0003) * t152;
+  const puma560_real t177 = t10 * t130 + t3 * t135 + t152 * qd[4];
+  const puma560_real t178 = t153 * t170 - t169 * t156 - PUMA560_R(4e-05) * t177;
+  const puma560_real t179 = t148 * t176 - t152 * t149 - PUMA560_R(0.0003) * t177 + t178;
+  const puma560_real t180 = PUMA560_R(0.09) * t167;
+  const puma560_real t181 = PUMA560_R(0.09) * t173;
+  const puma560_real t182 = PUMA560_R(0.34) * t165 + (t4 * t180 - t6 * t181);
+  const puma560_real t183 = t144 + (t3 * t175 - t10 * t179) + PUMA560_R(0.4318) * t182;
+  const puma560_real t184 = PUMA560_R(0.0018) * t145;
+  const puma560_real t185 = PUMA560_R(0.4508) * t145;
+  const puma560_real t186 = t158 - PUMA560_R(0.4508) * t151 + t131 * t185;
+  const puma560_real t187 = t131 * t184 - t145 * t133 - PUMA560_R(0.0018) * t151 +
+      PUMA560_R(0.369656) * t186;
+  const puma560_real t188 = PUMA560_R(0.0004) * t151 + (t152 * t150 - t146 * t176) - (t6 * t168 + t4
+      * t174);
+  const puma560_real t189 = PUMA560_R(0.34) * t164 + (t4 * t181 + t6 * t180);
+  const puma560_real t190 = t3 * t163 - t10 * t160;
+  const puma560_real t191 = PUMA560_R(0.34) * t190 + PUMA560_R(0.09) * (t190 - (t169 * t172 + t153 *
+      t166));
+  const puma560_real t192 = t3 * t189 - t10 * t191;
+  const puma560_real t193 = t187 - t188 + PUMA560_R(0.4318) * t192;
+  const puma560_real t194 = PUMA560_R(0.82) * (t161 - (t145 * t185 + t129 * t142)) + (t10 * t189 +
+      t3 * t191);
+  const puma560_real t195 = t128 + (t2 * t183 - t14 * t193) - PUMA560_R(0.15005) * t194;
+  const puma560_real t196 = PUMA560_R(0.066) * t117;
+  const puma560_real t197 = t134 - PUMA560_R(0.16415) * t135 + (t110 * t126 + t112 * t118);
+  const puma560_real t198 = t112 * t196 - t117 * t113 - PUMA560_R(0.0125) * t135 +
+      PUMA560_R(0.78792) * t197;
+  const puma560_real t199 = t129 * t184 - t145 * t132 - PUMA560_R(0.0013) * t135 + (t10 * t175 + t3
+      * t179);
+  const puma560_real t200 = PUMA560_R(0.82) * t186 + t192;
+  const puma560_real t201 = PUMA560_R(0.82) * t143 + t182;
+  const puma560_real t202 = t2 * t200 + t14 * t201;
+  const puma560_real t203 = t2 * t201 - t14 * t200;
+  const puma560_real t204 = t198 + t199 + (PUMA560_R(0.15005) * t202 - PUMA560_R(0.0203) * t203);
+  const puma560_real t205 = PUMA560_R(0.13) * t101;
+  const puma560_real t206 = t123 - PUMA560_R(0.2275) * t102 + (t97 * t107 - qd[1] * t103);
+  const puma560_real t207 = qd[1] * t205 - t101 * t99 - PUMA560_R(0.524) * t102 + (PUMA560_R(3.9585)
+      * t206 - PUMA560_R(1.1832) * t105);
+  const puma560_real t208 = t207 + (t30 * t195 + t1 * t204) - PUMA560_R(0.4318) * (PUMA560_R(4.8) *
+      t120 + t203);
+  const puma560_real t209 = t0 * (t109 + (t1 * t195 - t30 * t204)) + t46 * t208;
+  const puma560_real t210 = t63 / t58;
+  const puma560_real t211 = t101 * t100 - t97 * t205 + (PUMA560_R(1.1832) * t108 -
+      PUMA560_R(0.10439999999999999) * t206);
+  const puma560_real t212 = t117 * t114 - t110 * t196 - PUMA560_R(0.336) * t197 - (t14 * t183 + t2 *
+      t193);
+  const puma560_real t213 = t212 + PUMA560_R(0.0203) * t194;
+  const puma560_real t214 = t30 * (PUMA560_R(4.8) * t197 + t202) + t1 * (PUMA560_R(4.8) * t127 +
+      t194);
+  const puma560_real t215 = t210 * t209 - (t211 + t213 + PUMA560_R(0.4318) * t214);
+  const puma560_real t216 = t86 - t210 * t210 * t58;
+  const puma560_real t217 = t64 / t58;
+  const puma560_real t218 = (t87 - t217 * t210 * t58) / t216;
+  const puma560_real t219 = t217 * t209 - t213 - t218 * t215;
+  const puma560_real t220 = t93 - t217 * t217 * t58 - t218 * t218 * t216;
+  const puma560_real t221 = t69 / t58;
+  const puma560_real t222 = (t89 - t221 * t210 * t58) / t216;
+  const puma560_real t223 = (t88 - t221 * t217 * t58 - t222 * t218 * t216) / t220;
+  const puma560_real t224 = t221 * t209 - t199 - t222 * t215 - t223 * t219;
+  const puma560_real t225 = t94 - t221 * t221 * t58 - t222 * t222 * t216 - t223 * t223 * t220;
+  const puma560_real t226 = t78 / t58;
+  const puma560_real t227 = (t91 - t226 * t210 * t58) / t216;
+  const puma560_real t228 = (t90 - t226 * t217 * t58 - t227 * t218 * t216) / t220;
+  const puma560_real t229 = (t73 - t226 * t221 * t58 - t227 * t222 * t216 - t228 * t223 * t220) /
+      t225;
+  const puma560_real t230 = t226 * t209 - t188 - t227 * t215 - t228 * t219 - t229 * t224;
+  const puma560_real t231 = t95 - t226 * t226 * t58 - t227 * t227 * t216 - t228 * t228 * t220 - t229
+      * t229 * t225;
+  const puma560_real t232 = t82 / t58;
+  const puma560_real t233 = (t92 - t232 * t210 * t58) / t216;
+  const puma560_real t234 = (t92 - t232 * t217 * t58 - t233 * t218 * t216) / t220;
+  const puma560_real t235 = (t79 - t232 * t221 * t58 - t233 * t222 * t216 - t234 * t223 * t220) /
+      t225;
+  const puma560_real t236 = t232 * t226 * t58 + t233 * t227 * t216 + t234 * t228 * t220 + t235 *
+      t229 * t225;
+  const puma560_real t237 = t236 / t231;
+  const puma560_real t238 = t232 * t209 - t178 - t233 * t215 - t234 * t219 - t235 * t224 + t237 *
+      t230;
+  const puma560_real t239 = PUMA560_R(0.194104505668) - t232 * t232 * t58 - t233 * t233 * t216 -
+      t234 * t234 * t220;
+  const puma560_real t240 = t239 - t235 * t235 * t225 - t237 * t237 * t231;
+  const puma560_real t241 = t238 / t240;
+  const puma560_real t242 = t230 / t231 + t237 * t241;
+  const puma560_real t243 = t224 / t225 - t229 * t242 - t235 * t241;
+  const puma560_real t244 = t219 / t220 - t223 * t243 - t228 * t242 - t234 * t241;
+  const puma560_real t245 = t215 / t216 - t218 * t244 - t222 * t243 - t227 * t242 - t233 * t241;
+  const puma560_real t246 = t209 / t58 + t210 * t245 + t217 * t244 + t221 * t243 + t226 * t242 +
+      t232 * t241;
+  const puma560_real t247 = t96 * qd[1] - t0 * t246;
+  const puma560_real t248 = PUMA560_R(0.539) * qd[1];
+  const puma560_real t249 = PUMA560_R(0.524) * t96;
+  const puma560_real t250 = t0 * qd[0];
+  const puma560_real t251 = t46 * t246 + t250 * qd[1];
+  const puma560_real t252 = PUMA560_R(0.068) * qd[1] - PUMA560_R(0.2275) * t250;
+  const puma560_real t253 = PUMA560_R(0.2275) * t96 - PUMA560_R(0.006) * qd[1];
+  const puma560_real t254 = PUMA560_R(0.006) * t247 + PUMA560_R(0.068) * t251 + (t250 * t252 - t96 *
+      t253);
+  const puma560_real t255 = PUMA560_R(9.81) * t46;
+  const puma560_real t256 = PUMA560_R(0.006) * t250 - PUMA560_R(0.068) * t96;
+  const puma560_real t257 = t255 + (PUMA560_R(0.068) * t245 - PUMA560_R(0.2275) * t247) + (qd[1] *
+      t253 - t250 * t256);
+  const puma560_real t258 = PUMA560_R(0.13) * t247 + (t96 * t248 - qd[1] * t249) +
+      (PUMA560_R(0.10439999999999999) * t254 - PUMA560_R(3.9585) * t257);
+  const puma560_real t259 = t1 * t96 - t30 * t250;
+  const puma560_real t260 = t1 * t247 - t30 * t251 + t259 * qd[2];
+  const puma560_real t261 = qd[1] + qd[2];
+  const puma560_real t262 = PUMA560_R(0.086) * t261;
+  const puma560_real t263 = PUMA560_R(0.0125) * t259;
+  const puma560_real t264 = PUMA560_R(0.4318) * qd[1];
+  const puma560_real t265 = t250 * t264 + PUMA560_R(0.4318) * t251;
+  const puma560_real t266 = t1 * t250 + t30 * t96;
+  const puma560_real t267 = PUMA560_R(0.16415) * t266;
+  const puma560_real t268 = PUMA560_R(0.16415) * t259 - PUMA560_R(0.07) * t261;
+  const puma560_real t269 = t265 + PUMA560_R(0.07) * t260 - (t266 * t267 + t259 * t268);
+  const puma560_real t270 = PUMA560_R(0.4318) * t96;
+  const puma560_real t271 = t255 + PUMA560_R(0.4318) * t245 + t250 * t270;
+  const puma560_real t272 = PUMA560_R(9.81) * t0;
+  const puma560_real t273 = t272 - (t96 * t270 + qd[1] * t264);
+  const puma560_real t274 = t1 * t271 - t30 * t273;
+  const puma560_real t275 = PUMA560_R(0.07) * t266;
+  const puma560_real t276 = t274 - PUMA560_R(0.16415) * t260 + (t261 * t268 - t266 * t275);
+  const puma560_real t277 = PUMA560_R(0.066) * t260 + (t259 * t262 - t261 * t263) +
+      (PUMA560_R(0.336) * t269 - PUMA560_R(0.78792) * t276);
+  const puma560_real t278 = t245 + t244;
+  const puma560_real t279 = t14 * t266 + t2 * t261;
+  const puma560_real t280 = t2 * t260 - t14 * t278 - t279 * qd[3];
+  const puma560_real t281 = t259 + qd[3];
+  const puma560_real t282 = PUMA560_R(0.0018) * t279;
+  const puma560_real t283 = PUMA560_R(0.0013) * t281;
+  const puma560_real t284 = t1 * t273 + t30 * t271;
+  const puma560_real t285 = t1 * t251 + t30 * t247 + t266 * qd[2];
+  const puma560_real t286 = PUMA560_R(0.0203) * t259;
+  const puma560_real t287 = PUMA560_R(0.0203) * t261 - PUMA560_R(0.15005) * t266;
+  const puma560_real t288 = t284 - PUMA560_R(0.15005) * t285 - (t259 * t286 + t261 * t287);
+  const puma560_real t289 = PUMA560_R(0.15005) * t259;
+  const puma560_real t290 = t265 + PUMA560_R(0.0203) * t285 + (t266 * t287 - t259 * t289);
+  const puma560_real t291 = t14 * t288 + t2 * t290;
+  const puma560_real t292 = PUMA560_R(0.4508) * t279;
+  const puma560_real t293 = t291 + PUMA560_R(0.4508) * t280 + t281 * t292;
+  const puma560_real t294 = PUMA560_R(0.0018) * t280 + (t281 * t282 - t279 * t283) +
+      PUMA560_R(0.369656) * t293;
+  const puma560_real t295 = t243 - t285;
+  const puma560_real t296 = t2 * t266 - t14 * t261;
+  const puma560_real t297 = t3 * t281 - t10 * t296;
+  const puma560_real t298 = t3 * t280 + t10 * t295 + t297 * qd[4];
+  const puma560_real t299 = t279 + qd[4];
+  const puma560_real t300 = PUMA560_R(0.0004) * t299;
+  const puma560_real t301 = PUMA560_R(0.0003) * t297;
+  const puma560_real t302 = t14 * t260 + t2 * t278 + t296 * qd[3];
+  const puma560_real t303 = t302 + t242;
+  const puma560_real t304 = t3 * t296 + t10 * t281;
+  const puma560_real t305 = t6 * t304 + t4 * t299;
+  const puma560_real t306 = t4 * t298 - t6 * t303 - t305 * qd[5];
+  const puma560_real t307 = t297 + qd[5];
+  const puma560_real t308 = PUMA560_R(0.00015) * t305;
+  const puma560_real t309 = PUMA560_R(4e-05) * t307;
+  const puma560_real t310 = t2 * t288 - t14 * t290;
+  const puma560_real t311 = PUMA560_R(0.4318) * t296;
+  const puma560_real t312 = t310 - PUMA560_R(0.4318) * t302 + t281 * t311;
+  const puma560_real t313 = t274 + (PUMA560_R(0.0203) * t278 - PUMA560_R(0.15005) * t260) + (t261 *
+      t289 + t266 * t286);
+  const puma560_real t314 = PUMA560_R(0.4318) * t279;
+  const puma560_real t315 = t313 - (t296 * t311 + t279 * t314);
+  const puma560_real t316 = t3 * t312 + t10 * t315;
+  const puma560_real t317 = t291 + PUMA560_R(0.4318) * t280 + t281 * t314;
+  const puma560_real t318 = PUMA560_R(0.032) * t305;
+  const puma560_real t319 = t6 * t316 + t4 * t317 + PUMA560_R(0.032) * t306 + t307 * t318;
+  const puma560_real t320 = PUMA560_R(0.00015) * t306 + (t307 * t308 - t305 * t309) +
+      PUMA560_R(0.0028799999999999997) * t319;
+  const puma560_real t321 = t4 * t304 - t6 * t299;
+  const puma560_real t322 = PUMA560_R(0.00015) * t321;
+  const puma560_real t323 = t6 * t298 + t4 * t303 + t321 * qd[5];
+  const puma560_real t324 = PUMA560_R(0.032) * t321;
+  const puma560_real t325 = t4 * t316 - t6 * t317 - PUMA560_R(0.032) * t323 + t307 * t324;
+  const puma560_real t326 = t307 * t322 - t321 * t309 - PUMA560_R(0.00015) * t323 +
+      PUMA560_R(0.0028799999999999997) * t325;
+  const puma560_real t327 = PUMA560_R(0.0003) * t298 + (t297 * t300 - t299 * t301) + (t4 * t320 - t6
+      * t326);
+  const puma560_real t328 = t3 * t295 - t10 * t280 - t304 * qd[4];
+  const puma560_real t329 = PUMA560_R(0.0003) * t304;
+  const puma560_real t330 = PUMA560_R(0.0003) * t328 + (t299 * t329 - t304 * t300) +
+      (PUMA560_R(4e-05) * (t328 + t241) + (t305 * t322 - t321 * t308));
+  const puma560_real t331 = PUMA560_R(0.09) * t319;
+  const puma560_real t332 = PUMA560_R(0.09) * t325;
+  const puma560_real t333 = PUMA560_R(0.34) * t317 + (t4 * t331 - t6 * t332);
+  const puma560_real t334 = t294 + (t3 * t327 - t10 * t330) + PUMA560_R(0.4318) * t333;
+  const puma560_real t335 = PUMA560_R(0.0018) * t296;
+  const puma560_real t336 = PUMA560_R(0.4508) * t296;
+  const puma560_real t337 = t310 - PUMA560_R(0.4508) * t302 + t281 * t336;
+  const puma560_real t338 = t281 * t335 - t296 * t283 - PUMA560_R(0.0018) * t302 +
+      PUMA560_R(0.369656) * t337;
+  const puma560_real t339 = PUMA560_R(0.0004) * t303 + (t304 * t301 - t297 * t329) - (t6 * t320 + t4
+      * t326);
+  const puma560_real t340 = PUMA560_R(0.34) * t316 + (t4 * t332 + t6 * t331);
+  const puma560_real t341 = t3 * t315 - t10 * t312;
+  const puma560_real t342 = PUMA560_R(0.34) * t341 + PUMA560_R(0.09) * (t341 - (t321 * t324 + t305 *
+      t318));
+  const puma560_real t343 = t3 * t340 - t10 * t342;
+  const puma560_real t344 = t338 - t339 + PUMA560_R(0.4318) * t343;
+  const puma560_real t345 = PUMA560_R(0.82) * (t313 - (t296 * t336 + t279 * t292)) + (t10 * t340 +
+      t3 * t342);
+  const puma560_real t346 = t277 + (t2 * t334 - t14 * t344) - PUMA560_R(0.15005) * t345;
+  const puma560_real t347 = PUMA560_R(0.066) * t266;
+  const puma560_real t348 = t284 - (PUMA560_R(0.16415) * t285 + PUMA560_R(0.07) * t278) + (t259 *
+      t275 + t261 * t267);
+  const puma560_real t349 = t261 * t347 - t266 * t262 - PUMA560_R(0.0125) * t285 +
+      PUMA560_R(0.78792) * t348;
+  const puma560_real t350 = PUMA560_R(0.0013) * t295 + (t279 * t335 - t296 * t282) + (t10 * t327 +
+      t3 * t330);
+  const puma560_real t351 = PUMA560_R(0.82) * t337 + t343;
+  const puma560_real t352 = PUMA560_R(0.82) * t293 + t333;
+  const puma560_real t353 = t2 * t351 + t14 * t352;
+  const puma560_real t354 = t2 * t352 - t14 * t351;
+  const puma560_real t355 = t349 + t350 + (PUMA560_R(0.15005) * t353 - PUMA560_R(0.0203) * t354);
+  const puma560_real t356 = t46 * qd[1];
+  const puma560_real t357 = t0 * qd[1];
+  const puma560_real t358 = t46 * qdd[0] - qd[0] * t357;
+  const puma560_real t359 = qd[1] * t358 + t96 * qdd[1] - t246 * t356;
+  const puma560_real t360 = PUMA560_R(0.539) * qdd[1];
+  const puma560_real t361 = PUMA560_R(0.524) * t358;
+  const puma560_real t362 = PUMA560_R(0.13) * t359 + (t248 * t358 + t96 * t360 - (t249 * qdd[1] +
+      qd[1] * t361));
+  const puma560_real t363 = qd[0] * t356 + t0 * qdd[0];
+  const puma560_real t364 = qd[1] * t363 + t250 * qdd[1] - t246 * t357;
+  const puma560_real t365 = PUMA560_R(0.068) * qdd[1] - PUMA560_R(0.2275) * t363;
+  const puma560_real t366 = PUMA560_R(0.2275) * t358 - PUMA560_R(0.006) * qdd[1];
+  const puma560_real t367 = PUMA560_R(0.006) * t359 + PUMA560_R(0.068) * t364 + (t252 * t363 + t250
+      * t365 - (t253 * t358 + t96 * t366));
+  const puma560_real t368 = PUMA560_R(0.006) * t363 - PUMA560_R(0.068) * t358;
+  const puma560_real t369 = PUMA560_R(9.81) * t357;
+  const puma560_real t370 = t253 * qdd[1] + qd[1] * t366 - (t256 * t363 + t250 * t368) - (t369 +
+      PUMA560_R(0.2275) * t359);
+  const puma560_real t371 = t362 + (PUMA560_R(0.10439999999999999) * t367 - PUMA560_R(3.9585) *
+      t370);
+  const puma560_real t372 = t30 * qd[2];
+  const puma560_real t373 = t1 * qd[2];
+  const puma560_real t374 = t1 * t358 - t96 * t372 - (t250 * t373 + t30 * t363);
+  const puma560_real t375 = t1 * t359 - t247 * t372 - (t251 * t373 + t30 * t364) + (qd[2] * t374 +
+      t259 * qdd[2]);
+  const puma560_real t376 = qdd[1] + qdd[2];
+  const puma560_real t377 = PUMA560_R(0.086) * t376;
+  const puma560_real t378 = PUMA560_R(0.0125) * t374;
+  const puma560_real t379 = PUMA560_R(0.066) * t375 + (t262 * t374 + t259 * t377 - (t263 * t376 +
+      t261 * t378));
+  const puma560_real t380 = PUMA560_R(0.4318) * qdd[1];
+  const puma560_real t381 = t264 * t363 + t250 * t380 + PUMA560_R(0.4318) * t364;
+  const puma560_real t382 = t1 * t363 - t250 * t372 + (t96 * t373 + t30 * t358);
+  const puma560_real t383 = PUMA560_R(0.16415) * t382;
+  const puma560_real t384 = PUMA560_R(0.16415) * t374 - PUMA560_R(0.07) * t376;
+  const puma560_real t385 = t381 + PUMA560_R(0.07) * t375 - (t267 * t382 + t266 * t383 + (t268 *
+      t374 + t259 * t384));
+  const puma560_real t386 = PUMA560_R(0.4318) * t358;
+  const puma560_real t387 = t270 * t363 + t250 * t386 - t369;
+  const puma560_real t388 = PUMA560_R(9.81) * t356;
+  const puma560_real t389 = t388 - (t270 * t358 + t96 * t386 + (t264 * qdd[1] + qd[1] * t380));
+  const puma560_real t390 = t1 * t387 - t271 * t372 - (t273 * t373 + t30 * t389);
+  const puma560_real t391 = PUMA560_R(0.07) * t382;
+  const puma560_real t392 = t390 - PUMA560_R(0.16415) * t375 + (t268 * t376 + t261 * t384 - (t275 *
+      t382 + t266 * t391));
+  const puma560_real t393 = t14 * qd[3];
+  const puma560_real t394 = t2 * qd[3];
+  const puma560_real t395 = t266 * t394 + t14 * t382 + (t2 * t376 - t261 * t393);
+  const puma560_real t396 = t2 * t375 - t260 * t393 - t278 * t394 - (qd[3] * t395 + t279 * qdd[3]);
+  const puma560_real t397 = t374 + qdd[3];
+  const puma560_real t398 = PUMA560_R(0.0018) * t395;
+  const puma560_real t399 = PUMA560_R(0.0013) * t397;
+  const puma560_real t400 = PUMA560_R(0.0018) * t396 + (t282 * t397 + t281 * t398 - (t283 * t395 +
+      t279 * t399));
+  const puma560_real t401 = t1 * t389 - t273 * t372 + (t271 * t373 + t30 * t387);
+  const puma560_real t402 = t1 * t364 - t251 * t372 + (t247 * t373 + t30 * t359) + (qd[2] * t382 +
+      t266 * qdd[2]);
+  const puma560_real t403 = PUMA560_R(0.0203) * t374;
+  const puma560_real t404 = PUMA560_R(0.0203) * t376 - PUMA560_R(0.15005) * t382;
+  const puma560_real t405 = t401 - PUMA560_R(0.15005) * t402 - (t286 * t374 + t259 * t403 + (t287 *
+      t376 + t261 * t404));
+  const puma560_real t406 = PUMA560_R(0.15005) * t374;
+  const puma560_real t407 = t381 + PUMA560_R(0.0203) * t402 + (t287 * t382 + t266 * t404 - (t289 *
+      t374 + t259 * t406));
+  const puma560_real t408 = t288 * t394 + t14 * t405 + (t2 * t407 - t290 * t393);
+  const puma560_real t409 = PUMA560_R(0.4508) * t395;
+  const puma560_real t410 = t408 + PUMA560_R(0.4508) * t396 + (t292 * t397 + t281 * t409);
+  const puma560_real t411 = t10 * qd[4];
+  const puma560_real t412 = t3 * qd[4];
+  const puma560_real t413 = t2 * t382 - t266 * t393 - (t261 * t394 + t14 * t376);
+  const puma560_real t414 = t3 * t397 - t281 * t411 - (t296 * t412 + t10 * t413);
+  const puma560_real t415 = t3 * t396 - t280 * t411 + (t295 * t412 - t10 * t402) + (qd[4] * t414 +
+      t297 * qdd[4]);
+  const puma560_real t416 = t395 + qdd[4];
+  const puma560_real t417 = PUMA560_R(0.0004) * t416;
+  const puma560_real t418 = PUMA560_R(0.0003) * t414;
+  const puma560_real t419 = PUMA560_R(0.0003) * t415 + (t300 * t414 + t297 * t417 - (t301 * t416 +
+      t299 * t418));
+  const puma560_real t420 = t6 * qd[5];
+  const puma560_real t421 = t4 * qd[5];
+  const puma560_real t422 = t260 * t394 + t14 * t375 - t278 * t393 + (qd[3] * t413 + t296 * qdd[3]);
+  const puma560_real t423 = t3 * t413 - t296 * t411 + (t281 * t412 + t10 * t397);
+  const puma560_real t424 = t304 * t421 + t6 * t423 + (t4 * t416 - t299 * t420);
+  const puma560_real t425 = t4 * t415 - t298 * t420 - (t303 * t421 + t6 * t422) - (qd[5] * t424 +
+      t305 * qdd[5]);
+  const puma560_real t426 = t414 + qdd[5];
+  const puma560_real t427 = PUMA560_R(0.00015) * t424;
+  const puma560_real t428 = PUMA560_R(4e-05) * t426;
+  const puma560_real t429 = PUMA560_R(0.00015) * t425 + (t308 * t426 + t307 * t427 - (t309 * t424 +
+      t305 * t428));
+  const puma560_real t430 = t2 * t405 - t288 * t393 - (t290 * t394 + t14 * t407);
+  const puma560_real t431 = PUMA560_R(0.4318) * t413;
+  const puma560_real t432 = t430 - PUMA560_R(0.4318) * t422 + (t311 * t397 + t281 * t431);
+  const puma560_real t433 = t390 - PUMA560_R(0.15005) * t375 + (t289 * t376 + t261 * t406 + (t286 *
+      t382 + t266 * t403));
+  const puma560_real t434 = PUMA560_R(0.4318) * t395;
+  const puma560_real t435 = t433 - (t311 * t413 + t296 * t431 + (t314 * t395 + t279 * t434));
+  const puma560_real t436 = t3 * t432 - t312 * t411 + (t315 * t412 + t10 * t435);
+  const puma560_real t437 = t408 + PUMA560_R(0.4318) * t396 + (t314 * t397 + t281 * t434);
+  const puma560_real t438 = t316 * t421 + t6 * t436 + (t4 * t437 - t317 * t420) + PUMA560_R(0.032) *
+      t425;
+  const puma560_real t439 = PUMA560_R(0.032) * t424;
+  const puma560_real t440 = t438 + (t318 * t426 + t307 * t439);
+  const puma560_real t441 = t429 + PUMA560_R(0.0028799999999999997) * t440;
+  const puma560_real t442 = t4 * t423 - t304 * t420 - (t299 * t421 + t6 * t416);
+  const puma560_real t443 = PUMA560_R(0.00015) * t442;
+  const puma560_real t444 = t298 * t421 + t6 * t415 + (t4 * t422 - t303 * t420) + (qd[5] * t442 +
+      t321 * qdd[5]);
+  const puma560_real t445 = t322 * t426 + t307 * t443 - (t309 * t442 + t321 * t428) -
+      PUMA560_R(0.00015) * t444;
+  const puma560_real t446 = t4 * t436 - t316 * t420 - (t317 * t421 + t6 * t437) - PUMA560_R(0.032) *
+      t444;
+  const puma560_real t447 = PUMA560_R(0.032) * t442;
+  const puma560_real t448 = t446 + (t324 * t426 + t307 * t447);
+  const puma560_real t449 = t445 + PUMA560_R(0.0028799999999999997) * t448;
+  const puma560_real t450 = t419 + (t4 * t441 - t320 * t420 - (t326 * t421 + t6 * t449));
+  const puma560_real t451 = PUMA560_R(0.0003) * t423;
+  const puma560_real t452 = t295 * t411 + t3 * t402 + (t280 * t412 + t10 * t396) + (qd[4] * t423 +
+      t304 * qdd[4]);
+  const puma560_real t453 = t329 * t416 + t299 * t451 - (t300 * t423 + t304 * t417) -
+      PUMA560_R(0.0003) * t452;
+  const puma560_real t454 = t322 * t424 + t305 * t443 - (t308 * t442 + t321 * t427) -
+      PUMA560_R(4e-05) * t452;
+  const puma560_real t455 = t453 + t454;
+  const puma560_real t456 = t400 + PUMA560_R(0.369656) * t410 + (t3 * t450 - t327 * t411 - (t330 *
+      t412 + t10 * t455));
+  const puma560_real t457 = PUMA560_R(0.09) * t440;
+  const puma560_real t458 = PUMA560_R(0.09) * t448;
+  const puma560_real t459 = PUMA560_R(0.34) * t437 + (t4 * t457 - t331 * t420 - (t332 * t421 + t6 *
+      t458));
+  const puma560_real t460 = t456 + PUMA560_R(0.4318) * t459;
+  const puma560_real t461 = PUMA560_R(0.0018) * t413;
+  const puma560_real t462 = t335 * t397 + t281 * t461 - (t283 * t413 + t296 * t399) -
+      PUMA560_R(0.0018) * t422;
+  const puma560_real t463 = PUMA560_R(0.4508) * t413;
+  const puma560_real t464 = t430 - PUMA560_R(0.4508) * t422 + (t336 * t397 + t281 * t463);
+  const puma560_real t465 = PUMA560_R(0.0004) * t422 + (t301 * t423 + t304 * t418 - (t329 * t414 +
+      t297 * t451));
+  const puma560_real t466 = t465 - (t320 * t421 + t6 * t441 + (t4 * t449 - t326 * t420));
+  const puma560_real t467 = PUMA560_R(0.34) * t436 + (t4 * t458 - t332 * t420 + (t331 * t421 + t6 *
+      t457));
+  const puma560_real t468 = t3 * t435 - t315 * t411 - (t312 * t412 + t10 * t432);
+  const puma560_real t469 = PUMA560_R(0.09) * (t468 - (t324 * t442 + t321 * t447 + (t318 * t424 +
+      t305 * t439)));
+  const puma560_real t470 = PUMA560_R(0.34) * t468 + t469;
+  const puma560_real t471 = t3 * t467 - t340 * t411 - (t342 * t412 + t10 * t470);
+  const puma560_real t472 = t462 + PUMA560_R(0.369656) * t464 - t466 + PUMA560_R(0.4318) * t471;
+  const puma560_real t473 = t379 + (PUMA560_R(0.336) * t385 - PUMA560_R(0.78792) * t392) + (t2 *
+      t460 - t334 * t393 - (t344 * t394 + t14 * t472));
+  const puma560_real t474 = PUMA560_R(0.82) * (t433 - (t336 * t413 + t296 * t463 + (t292 * t395 +
+      t279 * t409)));
+  const puma560_real t475 = t474 + (t340 * t412 + t10 * t467 + (t3 * t470 - t342 * t411));
+  const puma560_real t476 = t473 - PUMA560_R(0.15005) * t475;
+  const puma560_real t477 = PUMA560_R(0.066) * t382;
+  const puma560_real t478 = t347 * t376 + t261 * t477 - (t262 * t382 + t266 * t377) -
+      PUMA560_R(0.0125) * t402;
+  const puma560_real t479 = t401 - PUMA560_R(0.16415) * t402 + (t275 * t374 + t259 * t391 + (t267 *
+      t376 + t261 * t383));
+  const puma560_real t480 = t335 * t395 + t279 * t461 - (t282 * t413 + t296 * t398) -
+      PUMA560_R(0.0013) * t402;
+  const puma560_real t481 = t480 + (t327 * t412 + t10 * t450 + (t3 * t455 - t330 * t411));
+  const puma560_real t482 = PUMA560_R(0.82) * t464 + t471;
+  const puma560_real t483 = PUMA560_R(0.82) * t410 + t459;
+  const puma560_real t484 = t2 * t482 - t351 * t393 + (t352 * t394 + t14 * t483);
+  const puma560_real t485 = t2 * t483 - t352 * t393 - (t351 * t394 + t14 * t482);
+  const puma560_real t486 = t478 + PUMA560_R(0.78792) * t479 + t481 + (PUMA560_R(0.15005) * t484 -
+      PUMA560_R(0.0203) * t485);
+  const puma560_real t487 = (t258 + (t1 * t346 - t30 * t355)) * t356 + t0 * (t371 + (t1 * t476 -
+      t346 * t372 - (t355 * t373 + t30 * t486)));
+  const puma560_real t488 = PUMA560_R(0.13) * t250;
+  const puma560_real t489 = PUMA560_R(0.13) * t363;
+  const puma560_real t490 = t488 * qdd[1] + qd[1] * t489 - (t248 * t363 + t250 * t360) -
+      PUMA560_R(0.524) * t364;
+  const puma560_real t491 = t388 - PUMA560_R(0.2275) * t364 + (t256 * t358 + t96 * t368 - (t252 *
+      qdd[1] + qd[1] * t365));
+  const puma560_real t492 = t490 + (PUMA560_R(3.9585) * t491 - PUMA560_R(1.1832) * t367) + (t346 *
+      t373 + t30 * t476 + (t1 * t486 - t355 * t372));
+  const puma560_real t493 = t272 - (PUMA560_R(0.2275) * t251 + PUMA560_R(0.006) * t245) + (t96 *
+      t256 - qd[1] * t252);
+  const puma560_real t494 = qd[1] * t488 - t250 * t248 - PUMA560_R(0.524) * t251 +
+      (PUMA560_R(3.9585) * t493 - PUMA560_R(1.1832) * t254);
+  const puma560_real t495 = t494 + (t30 * t346 + t1 * t355) - PUMA560_R(0.4318) * (PUMA560_R(4.8) *
+      t269 + t354);
+  const puma560_real t496 = t46 * (t492 - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t385 + t485)) - t495
+      * t357;
+  const puma560_real t497 = t487 + t496;
+  const puma560_real t498 = t249 * t363 + t250 * t361 - (t488 * t358 + t96 * t489) +
+      (PUMA560_R(1.1832) * t370 - PUMA560_R(0.10439999999999999) * t491);
+  const puma560_real t499 = t263 * t382 + t266 * t378 - (t347 * t374 + t259 * t477) -
+      PUMA560_R(0.336) * t479;
+  const puma560_real t500 = t499 - (t334 * t394 + t14 * t460 + (t2 * t472 - t344 * t393)) +
+      PUMA560_R(0.0203) * t475;
+  const puma560_real t501 = (PUMA560_R(4.8) * t348 + t353) * t373 + t30 * (PUMA560_R(4.8) * t479 +
+      t484);
+  const puma560_real t502 = t1 * (PUMA560_R(4.8) * t392 + t475) - (PUMA560_R(4.8) * t276 + t345) *
+      t372;
+  const puma560_real t503 = t210 * t497 - (t498 + t500 + PUMA560_R(0.4318) * (t501 + t502));
+  const puma560_real t504 = t217 * t497 - t500 - t218 * t503;
+  const puma560_real t505 = t221 * t497 - t481 - t222 * t503 - t223 * t504;
+  const puma560_real t506 = t226 * t497 - t466 - t227 * t503 - t228 * t504 - t229 * t505;
+  const puma560_real t507 = t232 * t497 - t454 - t233 * t503 - t234 * t504 - t235 * t505 + t237 *
+      t506;
+  const puma560_real t508 = t507 / t240;
+  const puma560_real t509 = t506 / t231 + t237 * t508;
+  const puma560_real t510 = t505 / t225 - t229 * t509 - t235 * t508;
+  const puma560_real t511 = t504 / t220 - t223 * t510 - t228 * t509 - t234 * t508;
+  const puma560_real t512 = t503 / t216 - t218 * t511 - t222 * t510 - t227 * t509 - t233 * t508;
+  const puma560_real t513 = t497 / t58 + t210 * t512 + t217 * t511 + t221 * t510 + t226 * t509 +
+      t232 * t508;
   out[36] = -t513;
   out[37] = t512;
   out[38] = t511;

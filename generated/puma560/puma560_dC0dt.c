@@ -3,891 +3,1140 @@
  * 4310 flops, 10 sin/cos/sqrt, 853 locals. */
 #include "puma560.h"
 
-void puma560_dC0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const puma560_real qdd[PUMA560_N], puma560_real out[36]) {
-  puma560_real t0 = PUMA560_COS(q[1]);
-  puma560_real t1 = qd[1] * t0;
-  puma560_real t2 = PUMA560_R(0.539) * qd[1];
-  puma560_real t3 = PUMA560_R(0.524) * t0;
-  puma560_real t4 = PUMA560_SIN(q[1]);
-  puma560_real t5 = qd[1] * t4;
-  puma560_real t6 = t4 * qd[0];
-  puma560_real t7 = PUMA560_R(0.068) * qd[1] - PUMA560_R(0.2275) * t6;
-  puma560_real t8 = PUMA560_R(0.2275) * t4;
-  puma560_real t9 = t0 * qd[0];
-  puma560_real t10 = PUMA560_R(0.2275) * t9 - PUMA560_R(0.006) * qd[1];
-  puma560_real t11 = PUMA560_R(0.2275) * t0;
-  puma560_real t12 = PUMA560_R(0.006) * t1 + PUMA560_R(0.068) * t5 + (t7 * t4 - t6 * t8 - (t10 * t0 + t9 * t11));
-  puma560_real t13 = PUMA560_R(0.006) * t6 - PUMA560_R(0.068) * t9;
-  puma560_real t14 = PUMA560_R(0.006) * t4 - PUMA560_R(0.068) * t0;
-  puma560_real t15 = PUMA560_R(3.9585) * (qd[1] * t11 - (t13 * t4 + t6 * t14) - PUMA560_R(0.2275) * t1);
-  puma560_real t16 = PUMA560_R(0.13) * t1 + (t2 * t0 - qd[1] * t3) + (PUMA560_R(0.10439999999999999) * t12 - t15);
-  puma560_real t17 = PUMA560_COS(q[2]);
-  puma560_real t18 = PUMA560_SIN(q[2]);
-  puma560_real t19 = t17 * t0 - t18 * t4;
-  puma560_real t20 = t17 * t1 - t18 * t5 + qd[2] * t19;
-  puma560_real t21 = qd[1] + qd[2];
-  puma560_real t22 = PUMA560_R(0.086) * t21;
-  puma560_real t23 = PUMA560_R(0.0125) * t19;
-  puma560_real t24 = PUMA560_R(0.4318) * qd[1];
-  puma560_real t25 = PUMA560_R(0.4318) * t5 + t24 * t4;
-  puma560_real t26 = t17 * t6 + t18 * t9;
-  puma560_real t27 = PUMA560_R(0.16415) * t26;
-  puma560_real t28 = t17 * t4 + t18 * t0;
-  puma560_real t29 = PUMA560_R(0.16415) * t28;
-  puma560_real t30 = t17 * t9 - t18 * t6;
-  puma560_real t31 = PUMA560_R(0.16415) * t30 - PUMA560_R(0.07) * t21;
-  puma560_real t32 = PUMA560_R(0.16415) * t19;
-  puma560_real t33 = t25 + PUMA560_R(0.07) * t20 - (t27 * t28 + t26 * t29 + (t31 * t19 + t30 * t32));
-  puma560_real t34 = PUMA560_R(0.4318) * t9;
-  puma560_real t35 = PUMA560_R(0.4318) * t0;
-  puma560_real t36 = t34 * t0 + t9 * t35;
-  puma560_real t37 = t34 * t4 + t6 * t35;
-  puma560_real t38 = t18 * t36 + t17 * t37;
-  puma560_real t39 = PUMA560_R(0.07) * t26;
-  puma560_real t40 = PUMA560_R(0.07) * t28;
-  puma560_real t41 = t38 - PUMA560_R(0.16415) * t20 + (t21 * t32 - (t39 * t28 + t26 * t40));
-  puma560_real t42 = PUMA560_R(0.066) * t20 + (t22 * t19 - t21 * t23) + (PUMA560_R(0.336) * t33 - PUMA560_R(0.78792) * t41);
-  puma560_real t43 = PUMA560_COS(q[3]);
-  puma560_real t44 = PUMA560_SIN(q[3]);
-  puma560_real t45 = t44 * t28;
-  puma560_real t46 = t43 * t20 - qd[3] * t45;
-  puma560_real t47 = t44 * t26 + t43 * t21;
-  puma560_real t48 = PUMA560_R(0.0018) * t47;
-  puma560_real t49 = t30 + qd[3];
-  puma560_real t50 = PUMA560_R(0.0018) * t45;
-  puma560_real t51 = PUMA560_R(0.0013) * t49;
-  puma560_real t52 = PUMA560_R(0.0013) * t19;
-  puma560_real t53 = PUMA560_R(0.0018) * t46 + (t48 * t19 + t49 * t50 - (t51 * t45 + t47 * t52));
-  puma560_real t54 = t18 * t37 - t17 * t36;
-  puma560_real t55 = t18 * t1 + t17 * t5 + qd[2] * t28;
-  puma560_real t56 = PUMA560_R(0.0203) * t30;
-  puma560_real t57 = PUMA560_R(0.0203) * t19;
-  puma560_real t58 = PUMA560_R(0.15005) * t28;
-  puma560_real t59 = t54 - PUMA560_R(0.15005) * t55 - (t56 * t19 + t30 * t57 - t21 * t58);
-  puma560_real t60 = PUMA560_R(0.0203) * t21 - PUMA560_R(0.15005) * t26;
-  puma560_real t61 = PUMA560_R(0.15005) * t30;
-  puma560_real t62 = PUMA560_R(0.15005) * t19;
-  puma560_real t63 = t25 + PUMA560_R(0.0203) * t55 + (t60 * t28 - t26 * t58 - (t61 * t19 + t30 * t62));
-  puma560_real t64 = t44 * t59 + t43 * t63;
-  puma560_real t65 = PUMA560_R(0.4508) * t47;
-  puma560_real t66 = PUMA560_R(0.4508) * t45;
-  puma560_real t67 = t64 + PUMA560_R(0.4508) * t46 + (t65 * t19 + t49 * t66);
-  puma560_real t68 = PUMA560_COS(q[4]);
-  puma560_real t69 = PUMA560_SIN(q[4]);
-  puma560_real t70 = t43 * t28;
-  puma560_real t71 = t68 * t19 - t69 * t70;
-  puma560_real t72 = t68 * t46 - t69 * t55 + qd[4] * t71;
-  puma560_real t73 = t47 + qd[4];
-  puma560_real t74 = PUMA560_R(0.0004) * t73;
-  puma560_real t75 = t43 * t26 - t44 * t21;
-  puma560_real t76 = t68 * t49 - t69 * t75;
-  puma560_real t77 = PUMA560_R(0.0004) * t45;
-  puma560_real t78 = PUMA560_R(0.0003) * t76;
-  puma560_real t79 = PUMA560_R(0.0003) * t71;
-  puma560_real t80 = PUMA560_R(0.0003) * t72 + (t74 * t71 + t76 * t77 - (t78 * t45 + t73 * t79));
-  puma560_real t81 = PUMA560_COS(q[5]);
-  puma560_real t82 = PUMA560_SIN(q[5]);
-  puma560_real t83 = t44 * t20 + qd[3] * t70;
-  puma560_real t84 = t68 * t70 + t69 * t19;
-  puma560_real t85 = t82 * t84 + t81 * t45;
-  puma560_real t86 = t81 * t72 - t82 * t83 - qd[5] * t85;
-  puma560_real t87 = t68 * t75 + t69 * t49;
-  puma560_real t88 = t82 * t87 + t81 * t73;
-  puma560_real t89 = PUMA560_R(0.00015) * t88;
-  puma560_real t90 = t76 + qd[5];
-  puma560_real t91 = PUMA560_R(0.00015) * t85;
-  puma560_real t92 = PUMA560_R(4e-05) * t90;
-  puma560_real t93 = PUMA560_R(4e-05) * t71;
-  puma560_real t94 = PUMA560_R(0.00015) * t86 + (t89 * t71 + t90 * t91 - (t92 * t85 + t88 * t93));
-  puma560_real t95 = t43 * t59 - t44 * t63;
-  puma560_real t96 = PUMA560_R(0.4318) * t75;
-  puma560_real t97 = PUMA560_R(0.4318) * t70;
-  puma560_real t98 = t95 - PUMA560_R(0.4318) * t83 + (t96 * t19 + t49 * t97);
-  puma560_real t99 = t38 - PUMA560_R(0.15005) * t20 + (t21 * t62 + (t56 * t28 + t26 * t57));
-  puma560_real t100 = PUMA560_R(0.4318) * t47;
-  puma560_real t101 = PUMA560_R(0.4318) * t45;
-  puma560_real t102 = t99 - (t96 * t70 + t75 * t97 + (t100 * t45 + t47 * t101));
-  puma560_real t103 = t68 * t98 + t69 * t102;
-  puma560_real t104 = t64 + PUMA560_R(0.4318) * t46 + (t100 * t19 + t49 * t101);
-  puma560_real t105 = PUMA560_R(0.032) * t88;
-  puma560_real t106 = PUMA560_R(0.032) * t85;
-  puma560_real t107 = t82 * t103 + t81 * t104 + PUMA560_R(0.032) * t86 + (t105 * t71 + t90 * t106);
-  puma560_real t108 = t94 + PUMA560_R(0.0028799999999999997) * t107;
-  puma560_real t109 = t81 * t87 - t82 * t73;
-  puma560_real t110 = PUMA560_R(0.00015) * t109;
-  puma560_real t111 = t81 * t84 - t82 * t45;
-  puma560_real t112 = PUMA560_R(0.00015) * t111;
-  puma560_real t113 = t82 * t72 + t81 * t83 + qd[5] * t111;
-  puma560_real t114 = t110 * t71 + t90 * t112 - (t92 * t111 + t109 * t93) - PUMA560_R(0.00015) * t113;
-  puma560_real t115 = PUMA560_R(0.032) * t109;
-  puma560_real t116 = PUMA560_R(0.032) * t111;
-  puma560_real t117 = t81 * t103 - t82 * t104 - PUMA560_R(0.032) * t113 + (t115 * t71 + t90 * t116);
-  puma560_real t118 = t114 + PUMA560_R(0.0028799999999999997) * t117;
-  puma560_real t119 = t80 + (t81 * t108 - t82 * t118);
-  puma560_real t120 = PUMA560_R(0.0003) * t87;
-  puma560_real t121 = PUMA560_R(0.0003) * t84;
-  puma560_real t122 = t69 * t46 + t68 * t55 + qd[4] * t84;
-  puma560_real t123 = t120 * t45 + t73 * t121 - (t74 * t84 + t87 * t77) - PUMA560_R(0.0003) * t122;
-  puma560_real t124 = t110 * t85 + t88 * t112 - (t89 * t111 + t109 * t91) - PUMA560_R(4e-05) * t122;
-  puma560_real t125 = t123 + t124;
-  puma560_real t126 = PUMA560_R(0.09) * t107;
-  puma560_real t127 = PUMA560_R(0.09) * t117;
-  puma560_real t128 = PUMA560_R(0.34) * t104 + (t81 * t126 - t82 * t127);
-  puma560_real t129 = t53 + PUMA560_R(0.369656) * t67 + (t68 * t119 - t69 * t125) + PUMA560_R(0.4318) * t128;
-  puma560_real t130 = PUMA560_R(0.0018) * t75;
-  puma560_real t131 = PUMA560_R(0.0018) * t70;
-  puma560_real t132 = t130 * t19 + t49 * t131 - (t51 * t70 + t75 * t52) - PUMA560_R(0.0018) * t83;
-  puma560_real t133 = PUMA560_R(0.4508) * t75;
-  puma560_real t134 = PUMA560_R(0.4508) * t70;
-  puma560_real t135 = t95 - PUMA560_R(0.4508) * t83 + (t133 * t19 + t49 * t134);
-  puma560_real t136 = PUMA560_R(0.0004) * t83 + (t78 * t84 + t87 * t79 - (t120 * t71 + t76 * t121));
-  puma560_real t137 = PUMA560_R(0.34) * t103 + (t81 * t127 + t82 * t126);
-  puma560_real t138 = t68 * t102 - t69 * t98;
-  puma560_real t139 = PUMA560_R(0.09) * (t138 - (t115 * t111 + t109 * t116 + (t105 * t85 + t88 * t106)));
-  puma560_real t140 = PUMA560_R(0.34) * t138 + t139;
-  puma560_real t141 = t68 * t137 - t69 * t140;
-  puma560_real t142 = t132 + PUMA560_R(0.369656) * t135 - (t136 - (t82 * t108 + t81 * t118)) + PUMA560_R(0.4318) * t141;
-  puma560_real t143 = PUMA560_R(0.82) * (t99 - (t133 * t70 + t75 * t134 + (t65 * t45 + t47 * t66)));
-  puma560_real t144 = t143 + (t69 * t137 + t68 * t140);
-  puma560_real t145 = t42 + (t43 * t129 - t44 * t142) - PUMA560_R(0.15005) * t144;
-  puma560_real t146 = PUMA560_R(0.066) * t28;
-  puma560_real t147 = t54 - PUMA560_R(0.16415) * t55 + (t39 * t19 + t30 * t40 + t21 * t29);
-  puma560_real t148 = t21 * t146 - t22 * t28 - PUMA560_R(0.0125) * t55 + PUMA560_R(0.78792) * t147;
-  puma560_real t149 = t130 * t45 + t47 * t131 - (t48 * t70 + t75 * t50) - PUMA560_R(0.0013) * t55;
-  puma560_real t150 = PUMA560_R(0.82) * t135 + t141;
-  puma560_real t151 = PUMA560_R(0.82) * t67 + t128;
-  puma560_real t152 = t43 * t150 + t44 * t151;
-  puma560_real t153 = t43 * t151 - t44 * t150;
-  puma560_real t154 = t148 + (t149 + (t69 * t119 + t68 * t125)) + (PUMA560_R(0.15005) * t152 - PUMA560_R(0.0203) * t153);
-  puma560_real t155 = t0 * qd[1];
-  puma560_real t156 = t4 * qd[1];
-  puma560_real t157 = t0 * qdd[1] - qd[1] * t156;
-  puma560_real t158 = PUMA560_R(0.539) * qdd[1];
-  puma560_real t159 = PUMA560_R(0.524) * t156;
-  puma560_real t160 = PUMA560_R(0.13) * t157 + (t0 * t158 - t2 * t156 - (t3 * qdd[1] - qd[1] * t159));
-  puma560_real t161 = t4 * qdd[1] + qd[1] * t155;
-  puma560_real t162 = qd[0] * t155 + t4 * qdd[0];
-  puma560_real t163 = PUMA560_R(0.068) * qdd[1] - PUMA560_R(0.2275) * t162;
-  puma560_real t164 = PUMA560_R(0.2275) * t155;
-  puma560_real t165 = t0 * qdd[0] - qd[0] * t156;
-  puma560_real t166 = PUMA560_R(0.2275) * t165 - PUMA560_R(0.006) * qdd[1];
-  puma560_real t167 = PUMA560_R(0.2275) * t156;
-  puma560_real t168 = t4 * t163 + t7 * t155 - (t8 * t162 + t6 * t164) - (t0 * t166 - t10 * t156 + (t11 * t165 - t9 * t167));
-  puma560_real t169 = PUMA560_R(0.006) * t157 + PUMA560_R(0.068) * t161 + t168;
-  puma560_real t170 = PUMA560_R(0.006) * t162 - PUMA560_R(0.068) * t165;
-  puma560_real t171 = PUMA560_R(0.006) * t155 + PUMA560_R(0.068) * t156;
-  puma560_real t172 = t11 * qdd[1] - qd[1] * t167 - (t4 * t170 + t13 * t155 + (t14 * t162 + t6 * t171));
-  puma560_real t173 = t172 - PUMA560_R(0.2275) * t157;
-  puma560_real t174 = t160 + (PUMA560_R(0.10439999999999999) * t169 - PUMA560_R(3.9585) * t173);
-  puma560_real t175 = t18 * qd[2];
-  puma560_real t176 = t17 * qd[2];
-  puma560_real t177 = t0 * t175 + t17 * t156 + (t4 * t176 + t18 * t155);
-  puma560_real t178 = t17 * t157 - t1 * t175 - (t5 * t176 + t18 * t161) + (t19 * qdd[2] - qd[2] * t177);
-  puma560_real t179 = qdd[1] + qdd[2];
-  puma560_real t180 = PUMA560_R(0.086) * t179;
-  puma560_real t181 = PUMA560_R(0.0125) * t177;
-  puma560_real t182 = PUMA560_R(0.066) * t178 + (t19 * t180 - t22 * t177 - (t23 * t179 - t21 * t181));
-  puma560_real t183 = PUMA560_R(0.4318) * t161 + (t4 * (PUMA560_R(0.4318) * qdd[1]) + t24 * t155);
-  puma560_real t184 = t17 * t162 - t6 * t175 + (t9 * t176 + t18 * t165);
-  puma560_real t185 = PUMA560_R(0.16415) * t184;
-  puma560_real t186 = t17 * t155 - t4 * t175 + (t0 * t176 - t18 * t156);
-  puma560_real t187 = PUMA560_R(0.16415) * t186;
-  puma560_real t188 = t17 * t165 - t9 * t175 - (t6 * t176 + t18 * t162);
-  puma560_real t189 = PUMA560_R(0.16415) * t188 - PUMA560_R(0.07) * t179;
-  puma560_real t190 = PUMA560_R(0.16415) * t177;
-  puma560_real t191 = t28 * t185 + t27 * t186 + (t29 * t184 + t26 * t187) + (t19 * t189 - t31 * t177 + (t32 * t188 - t30 * t190));
-  puma560_real t192 = t183 + PUMA560_R(0.07) * t178 - t191;
-  puma560_real t193 = PUMA560_R(0.4318) * t165;
-  puma560_real t194 = PUMA560_R(0.4318) * t156;
-  puma560_real t195 = t0 * t193 - t34 * t156 + (t35 * t165 - t9 * t194);
-  puma560_real t196 = t4 * t193 + t34 * t155 + (t35 * t162 - t6 * t194);
-  puma560_real t197 = t36 * t176 + t18 * t195 + (t17 * t196 - t37 * t175);
-  puma560_real t198 = PUMA560_R(0.07) * t184;
-  puma560_real t199 = PUMA560_R(0.07) * t186;
-  puma560_real t200 = t32 * t179 - t21 * t190 - (t28 * t198 + t39 * t186 + (t40 * t184 + t26 * t199));
-  puma560_real t201 = t197 - PUMA560_R(0.16415) * t178 + t200;
-  puma560_real t202 = t44 * qd[3];
-  puma560_real t203 = t43 * qd[3];
-  puma560_real t204 = t28 * t203 + t44 * t186;
-  puma560_real t205 = t43 * t178 - t20 * t202 - (t45 * qdd[3] + qd[3] * t204);
-  puma560_real t206 = t26 * t203 + t44 * t184 + (t43 * t179 - t21 * t202);
-  puma560_real t207 = PUMA560_R(0.0018) * t206;
-  puma560_real t208 = t188 + qdd[3];
-  puma560_real t209 = PUMA560_R(0.0018) * t204;
-  puma560_real t210 = PUMA560_R(0.0013) * t208;
-  puma560_real t211 = PUMA560_R(0.0013) * t177;
-  puma560_real t212 = t19 * t207 - t48 * t177 + (t50 * t208 + t49 * t209) - (t45 * t210 + t51 * t204 + (t52 * t206 - t47 * t211));
-  puma560_real t213 = t37 * t176 + t18 * t196 - (t17 * t195 - t36 * t175);
-  puma560_real t214 = t1 * t176 + t18 * t157 + (t17 * t161 - t5 * t175) + (t28 * qdd[2] + qd[2] * t186);
-  puma560_real t215 = PUMA560_R(0.0203) * t188;
-  puma560_real t216 = PUMA560_R(0.0203) * t177;
-  puma560_real t217 = PUMA560_R(0.15005) * t186;
-  puma560_real t218 = t19 * t215 - t56 * t177 + (t57 * t188 - t30 * t216) - (t58 * t179 + t21 * t217);
-  puma560_real t219 = t213 - PUMA560_R(0.15005) * t214 - t218;
-  puma560_real t220 = PUMA560_R(0.0203) * t179 - PUMA560_R(0.15005) * t184;
-  puma560_real t221 = PUMA560_R(0.15005) * t188;
-  puma560_real t222 = PUMA560_R(0.15005) * t177;
-  puma560_real t223 = t28 * t220 + t60 * t186 - (t58 * t184 + t26 * t217) - (t19 * t221 - t61 * t177 + (t62 * t188 - t30 * t222));
-  puma560_real t224 = t183 + PUMA560_R(0.0203) * t214 + t223;
-  puma560_real t225 = t59 * t203 + t44 * t219 + (t43 * t224 - t63 * t202);
-  puma560_real t226 = PUMA560_R(0.4508) * t206;
-  puma560_real t227 = PUMA560_R(0.4508) * t204;
-  puma560_real t228 = t225 + PUMA560_R(0.4508) * t205 + (t19 * t226 - t65 * t177 + (t66 * t208 + t49 * t227));
-  puma560_real t229 = t69 * qd[4];
-  puma560_real t230 = t68 * qd[4];
-  puma560_real t231 = t43 * t186 - t28 * t202;
-  puma560_real t232 = t19 * t229 + t68 * t177 + (t70 * t230 + t69 * t231);
-  puma560_real t233 = t68 * t205 - t46 * t229 - (t55 * t230 + t69 * t214) + (t71 * qdd[4] - qd[4] * t232);
-  puma560_real t234 = t206 + qdd[4];
-  puma560_real t235 = PUMA560_R(0.0004) * t234;
-  puma560_real t236 = t43 * t184 - t26 * t202 - (t21 * t203 + t44 * t179);
-  puma560_real t237 = t68 * t208 - t49 * t229 - (t75 * t230 + t69 * t236);
-  puma560_real t238 = PUMA560_R(0.0004) * t204;
-  puma560_real t239 = PUMA560_R(0.0003) * t237;
-  puma560_real t240 = PUMA560_R(0.0003) * t232;
-  puma560_real t241 = t71 * t235 - t74 * t232 + (t77 * t237 + t76 * t238) - (t45 * t239 + t78 * t204 + (t79 * t234 - t73 * t240));
-  puma560_real t242 = t82 * qd[5];
-  puma560_real t243 = t81 * qd[5];
-  puma560_real t244 = t20 * t203 + t44 * t178 + (t70 * qdd[3] + qd[3] * t231);
-  puma560_real t245 = t68 * t231 - t70 * t229 + (t19 * t230 - t69 * t177);
-  puma560_real t246 = t84 * t243 + t82 * t245 + (t81 * t204 - t45 * t242);
-  puma560_real t247 = t81 * t233 - t72 * t242 - (t83 * t243 + t82 * t244) - (t85 * qdd[5] + qd[5] * t246);
-  puma560_real t248 = t68 * t236 - t75 * t229 + (t49 * t230 + t69 * t208);
-  puma560_real t249 = t87 * t243 + t82 * t248 + (t81 * t234 - t73 * t242);
-  puma560_real t250 = PUMA560_R(0.00015) * t249;
-  puma560_real t251 = t237 + qdd[5];
-  puma560_real t252 = PUMA560_R(0.00015) * t246;
-  puma560_real t253 = PUMA560_R(4e-05) * t251;
-  puma560_real t254 = PUMA560_R(4e-05) * t232;
-  puma560_real t255 = t71 * t250 - t89 * t232 + (t91 * t251 + t90 * t252) - (t85 * t253 + t92 * t246 + (t93 * t249 - t88 * t254));
-  puma560_real t256 = t43 * t219 - t59 * t202 - (t63 * t203 + t44 * t224);
-  puma560_real t257 = PUMA560_R(0.4318) * t236;
-  puma560_real t258 = PUMA560_R(0.4318) * t231;
-  puma560_real t259 = t256 - PUMA560_R(0.4318) * t244 + (t19 * t257 - t96 * t177 + (t97 * t208 + t49 * t258));
-  puma560_real t260 = t62 * t179 - t21 * t222 + (t28 * t215 + t56 * t186 + (t57 * t184 - t26 * t216));
-  puma560_real t261 = t197 - PUMA560_R(0.15005) * t178 + t260;
-  puma560_real t262 = PUMA560_R(0.4318) * t206;
-  puma560_real t263 = PUMA560_R(0.4318) * t204;
-  puma560_real t264 = t70 * t257 + t96 * t231 + (t97 * t236 + t75 * t258) + (t45 * t262 + t100 * t204 + (t101 * t206 + t47 * t263));
-  puma560_real t265 = t261 - t264;
-  puma560_real t266 = t68 * t259 - t98 * t229 + (t102 * t230 + t69 * t265);
-  puma560_real t267 = t225 + PUMA560_R(0.4318) * t205 + (t19 * t262 - t100 * t177 + (t101 * t208 + t49 * t263));
-  puma560_real t268 = t103 * t243 + t82 * t266 + (t81 * t267 - t104 * t242) + PUMA560_R(0.032) * t247;
-  puma560_real t269 = PUMA560_R(0.032) * t249;
-  puma560_real t270 = PUMA560_R(0.032) * t246;
-  puma560_real t271 = t268 + (t71 * t269 - t105 * t232 + (t106 * t251 + t90 * t270));
-  puma560_real t272 = PUMA560_R(0.00015) * t247 + t255 + PUMA560_R(0.0028799999999999997) * t271;
-  puma560_real t273 = t81 * t248 - t87 * t242 - (t73 * t243 + t82 * t234);
-  puma560_real t274 = PUMA560_R(0.00015) * t273;
-  puma560_real t275 = t81 * t245 - t84 * t242 - (t45 * t243 + t82 * t204);
-  puma560_real t276 = PUMA560_R(0.00015) * t275;
-  puma560_real t277 = t71 * t274 - t110 * t232 + (t112 * t251 + t90 * t276) - (t111 * t253 + t92 * t275 + (t93 * t273 - t109 * t254));
-  puma560_real t278 = t72 * t243 + t82 * t233 + (t81 * t244 - t83 * t242) + (t111 * qdd[5] + qd[5] * t275);
-  puma560_real t279 = t81 * t266 - t103 * t242 - (t104 * t243 + t82 * t267) - PUMA560_R(0.032) * t278;
-  puma560_real t280 = PUMA560_R(0.032) * t273;
-  puma560_real t281 = PUMA560_R(0.032) * t275;
-  puma560_real t282 = t279 + (t71 * t280 - t115 * t232 + (t116 * t251 + t90 * t281));
-  puma560_real t283 = t277 - PUMA560_R(0.00015) * t278 + PUMA560_R(0.0028799999999999997) * t282;
-  puma560_real t284 = PUMA560_R(0.0003) * t233 + t241 + (t81 * t272 - t108 * t242 - (t118 * t243 + t82 * t283));
-  puma560_real t285 = PUMA560_R(0.0003) * t248;
-  puma560_real t286 = PUMA560_R(0.0003) * t245;
-  puma560_real t287 = t45 * t285 + t120 * t204 + (t121 * t234 + t73 * t286) - (t84 * t235 + t74 * t245 + (t77 * t248 + t87 * t238));
-  puma560_real t288 = t46 * t230 + t69 * t205 + (t68 * t214 - t55 * t229) + (t84 * qdd[4] + qd[4] * t245);
-  puma560_real t289 = t85 * t274 + t110 * t246 + (t112 * t249 + t88 * t276) - (t111 * t250 + t89 * t275 + (t91 * t273 + t109 * t252));
-  puma560_real t290 = t289 - PUMA560_R(4e-05) * t288;
-  puma560_real t291 = t287 - PUMA560_R(0.0003) * t288 + t290;
-  puma560_real t292 = PUMA560_R(0.0018) * t205 + t212 + PUMA560_R(0.369656) * t228 + (t68 * t284 - t119 * t229 - (t125 * t230 + t69 * t291));
-  puma560_real t293 = PUMA560_R(0.09) * t271;
-  puma560_real t294 = PUMA560_R(0.09) * t282;
-  puma560_real t295 = PUMA560_R(0.34) * t267 + (t81 * t293 - t126 * t242 - (t127 * t243 + t82 * t294));
-  puma560_real t296 = t292 + PUMA560_R(0.4318) * t295;
-  puma560_real t297 = PUMA560_R(0.0018) * t236;
-  puma560_real t298 = PUMA560_R(0.0018) * t231;
-  puma560_real t299 = t19 * t297 - t130 * t177 + (t131 * t208 + t49 * t298) - (t70 * t210 + t51 * t231 + (t52 * t236 - t75 * t211));
-  puma560_real t300 = PUMA560_R(0.4508) * t236;
-  puma560_real t301 = PUMA560_R(0.4508) * t231;
-  puma560_real t302 = t256 - PUMA560_R(0.4508) * t244 + (t19 * t300 - t133 * t177 + (t134 * t208 + t49 * t301));
-  puma560_real t303 = t84 * t239 + t78 * t245 + (t79 * t248 - t87 * t240) - (t71 * t285 - t120 * t232 + (t121 * t237 + t76 * t286));
-  puma560_real t304 = PUMA560_R(0.0004) * t244 + t303 - (t108 * t243 + t82 * t272 + (t81 * t283 - t118 * t242));
-  puma560_real t305 = PUMA560_R(0.34) * t266 + (t81 * t294 - t127 * t242 + (t126 * t243 + t82 * t293));
-  puma560_real t306 = t68 * t265 - t102 * t229 - (t98 * t230 + t69 * t259);
-  puma560_real t307 = t111 * t280 + t115 * t275 + (t116 * t273 + t109 * t281) + (t85 * t269 + t105 * t246 + (t106 * t249 + t88 * t270));
-  puma560_real t308 = PUMA560_R(0.34) * t306 + PUMA560_R(0.09) * (t306 - t307);
-  puma560_real t309 = t68 * t305 - t137 * t229 - (t140 * t230 + t69 * t308);
-  puma560_real t310 = t299 - PUMA560_R(0.0018) * t244 + PUMA560_R(0.369656) * t302 - t304 + PUMA560_R(0.4318) * t309;
-  puma560_real t311 = t182 + (PUMA560_R(0.336) * t192 - PUMA560_R(0.78792) * t201) + (t43 * t296 - t129 * t202 - (t142 * t203 + t44 * t310));
-  puma560_real t312 = t70 * t300 + t133 * t231 + (t134 * t236 + t75 * t301) + (t45 * t226 + t65 * t204 + (t66 * t206 + t47 * t227));
-  puma560_real t313 = PUMA560_R(0.82) * (t261 - t312) + (t137 * t230 + t69 * t305 + (t68 * t308 - t140 * t229));
-  puma560_real t314 = t311 - PUMA560_R(0.15005) * t313;
-  puma560_real t315 = PUMA560_R(0.066) * t186;
-  puma560_real t316 = t146 * t179 + t21 * t315 - (t28 * t180 + t22 * t186) - PUMA560_R(0.0125) * t214;
-  puma560_real t317 = t19 * t198 - t39 * t177 + (t40 * t188 + t30 * t199) + (t29 * t179 + t21 * t187);
-  puma560_real t318 = t213 - PUMA560_R(0.16415) * t214 + t317;
-  puma560_real t319 = t45 * t297 + t130 * t204 + (t131 * t206 + t47 * t298) - (t70 * t207 + t48 * t231 + (t50 * t236 + t75 * t209));
-  puma560_real t320 = t319 - PUMA560_R(0.0013) * t214 + (t119 * t230 + t69 * t284 + (t68 * t291 - t125 * t229));
-  puma560_real t321 = PUMA560_R(0.82) * t302 + t309;
-  puma560_real t322 = PUMA560_R(0.82) * t228 + t295;
-  puma560_real t323 = t43 * t321 - t150 * t202 + (t151 * t203 + t44 * t322);
-  puma560_real t324 = t43 * t322 - t151 * t202 - (t150 * t203 + t44 * t321);
-  puma560_real t325 = t316 + PUMA560_R(0.78792) * t318 + t320 + (PUMA560_R(0.15005) * t323 - PUMA560_R(0.0203) * t324);
-  puma560_real t326 = (t16 + (t17 * t145 - t18 * t154)) * t155 + t4 * (t174 + (t17 * t314 - t145 * t175 - (t154 * t176 + t18 * t325)));
-  puma560_real t327 = PUMA560_R(0.13) * t4;
-  puma560_real t328 = PUMA560_R(0.13) * t155;
-  puma560_real t329 = t327 * qdd[1] + qd[1] * t328 - (t4 * t158 + t2 * t155) - PUMA560_R(0.524) * t161;
-  puma560_real t330 = t0 * t170 - t13 * t156 + (t14 * t165 + t9 * t171) + (t8 * qdd[1] + qd[1] * t164);
-  puma560_real t331 = t330 - PUMA560_R(0.2275) * t161;
-  puma560_real t332 = t329 + (PUMA560_R(3.9585) * t331 - PUMA560_R(1.1832) * t169) + (t145 * t176 + t18 * t314 + (t17 * t325 - t154 * t175));
-  puma560_real t333 = PUMA560_R(3.9585) * (t13 * t0 + t9 * t14 + qd[1] * t8 - PUMA560_R(0.2275) * t5);
-  puma560_real t334 = qd[1] * t327 - t2 * t4 - PUMA560_R(0.524) * t5 + (t333 - PUMA560_R(1.1832) * t12);
-  puma560_real t335 = t334 + (t18 * t145 + t17 * t154) - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t33 + t153);
-  puma560_real t336 = t0 * (t332 - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t192 + t324)) - t335 * t156;
+void puma560_dC0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
+    puma560_real qdd[PUMA560_N], puma560_real out[36]) {
+  const puma560_real t0 = PUMA560_COS(q[1]);
+  const puma560_real t1 = qd[1] * t0;
+  const puma560_real t2 = PUMA560_R(0.539) * qd[1];
+  const puma560_real t3 = PUMA560_R(0.524) * t0;
+  const puma560_real t4 = PUMA560_SIN(q[1]);
+  const puma560_real t5 = qd[1] * t4;
+  const puma560_real t6 = t4 * qd[0];
+  const puma560_real t7 = PUMA560_R(0.068) * qd[1] - PUMA560_R(0.2275) * t6;
+  const puma560_real t8 = PUMA560_R(0.2275) * t4;
+  const puma560_real t9 = t0 * qd[0];
+  const puma560_real t10 = PUMA560_R(0.2275) * t9 - PUMA560_R(0.006) * qd[1];
+  const puma560_real t11 = PUMA560_R(0.2275) * t0;
+  const puma560_real t12 = PUMA560_R(0.006) * t1 + PUMA560_R(0.068) * t5 + (t7 * t4 - t6 * t8 - (t10
+      * t0 + t9 * t11));
+  const puma560_real t13 = PUMA560_R(0.006) * t6 - PUMA560_R(0.068) * t9;
+  const puma560_real t14 = PUMA560_R(0.006) * t4 - PUMA560_R(0.068) * t0;
+  const puma560_real t15 = PUMA560_R(3.9585) * (qd[1] * t11 - (t13 * t4 + t6 * t14) -
+      PUMA560_R(0.2275) * t1);
+  const puma560_real t16 = PUMA560_R(0.13) * t1 + (t2 * t0 - qd[1] * t3) +
+      (PUMA560_R(0.10439999999999999) * t12 - t15);
+  const puma560_real t17 = PUMA560_COS(q[2]);
+  const puma560_real t18 = PUMA560_SIN(q[2]);
+  const puma560_real t19 = t17 * t0 - t18 * t4;
+  const puma560_real t20 = t17 * t1 - t18 * t5 + qd[2] * t19;
+  const puma560_real t21 = qd[1] + qd[2];
+  const puma560_real t22 = PUMA560_R(0.086) * t21;
+  const puma560_real t23 = PUMA560_R(0.0125) * t19;
+  const puma560_real t24 = PUMA560_R(0.4318) * qd[1];
+  const puma560_real t25 = PUMA560_R(0.4318) * t5 + t24 * t4;
+  const puma560_real t26 = t17 * t6 + t18 * t9;
+  const puma560_real t27 = PUMA560_R(0.16415) * t26;
+  const puma560_real t28 = t17 * t4 + t18 * t0;
+  const puma560_real t29 = PUMA560_R(0.16415) * t28;
+  const puma560_real t30 = t17 * t9 - t18 * t6;
+  const puma560_real t31 = PUMA560_R(0.16415) * t30 - PUMA560_R(0.07) * t21;
+  const puma560_real t32 = PUMA560_R(0.16415) * t19;
+  const puma560_real t33 = t25 + PUMA560_R(0.07) * t20 - (t27 * t28 + t26 * t29 + (t31 * t19 + t30 *
+      t32));
+  const puma560_real t34 = PUMA560_R(0.4318) * t9;
+  const puma560_real t35 = PUMA560_R(0.4318) * t0;
+  const puma560_real t36 = t34 * t0 + t9 * t35;
+  const puma560_real t37 = t34 * t4 + t6 * t35;
+  const puma560_real t38 = t18 * t36 + t17 * t37;
+  const puma560_real t39 = PUMA560_R(0.07) * t26;
+  const puma560_real t40 = PUMA560_R(0.07) * t28;
+  const puma560_real t41 = t38 - PUMA560_R(0.16415) * t20 + (t21 * t32 - (t39 * t28 + t26 * t40));
+  const puma560_real t42 = PUMA560_R(0.066) * t20 + (t22 * t19 - t21 * t23) + (PUMA560_R(0.336) *
+      t33 - PUMA560_R(0.78792) * t41);
+  const puma560_real t43 = PUMA560_COS(q[3]);
+  const puma560_real t44 = PUMA560_SIN(q[3]);
+  const puma560_real t45 = t44 * t28;
+  const puma560_real t46 = t43 * t20 - qd[3] * t45;
+  const puma560_real t47 = t44 * t26 + t43 * t21;
+  const puma560_real t48 = PUMA560_R(0.0018) * t47;
+  const puma560_real t49 = t30 + qd[3];
+  const puma560_real t50 = PUMA560_R(0.0018) * t45;
+  const puma560_real t51 = PUMA560_R(0.0013) * t49;
+  const puma560_real t52 = PUMA560_R(0.0013) * t19;
+  const puma560_real t53 = PUMA560_R(0.0018) * t46 + (t48 * t19 + t49 * t50 - (t51 * t45 + t47 *
+      t52));
+  const puma560_real t54 = t18 * t37 - t17 * t36;
+  const puma560_real t55 = t18 * t1 + t17 * t5 + qd[2] * t28;
+  const puma560_real t56 = PUMA560_R(0.0203) * t30;
+  const puma560_real t57 = PUMA560_R(0.0203) * t19;
+  const puma560_real t58 = PUMA560_R(0.15005) * t28;
+  const puma560_real t59 = t54 - PUMA560_R(0.15005) * t55 - (t56 * t19 + t30 * t57 - t21 * t58);
+  const puma560_real t60 = PUMA560_R(0.0203) * t21 - PUMA560_R(0.15005) * t26;
+  const puma560_real t61 = PUMA560_R(0.15005) * t30;
+  const puma560_real t62 = PUMA560_R(0.15005) * t19;
+  const puma560_real t63 = t25 + PUMA560_R(0.0203) * t55 + (t60 * t28 - t26 * t58 - (t61 * t19 + t30
+      * t62));
+  const puma560_real t64 = t44 * t59 + t43 * t63;
+  const puma560_real t65 = PUMA560_R(0.4508) * t47;
+  const puma560_real t66 = PUMA560_R(0.4508) * t45;
+  const puma560_real t67 = t64 + PUMA560_R(0.4508) * t46 + (t65 * t19 + t49 * t66);
+  const puma560_real t68 = PUMA560_COS(q[4]);
+  const puma560_real t69 = PUMA560_SIN(q[4]);
+  const puma560_real t70 = t43 * t28;
+  const puma560_real t71 = t68 * t19 - t69 * t70;
+  const puma560_real t72 = t68 * t46 - t69 * t55 + qd[4] * t71;
+  const puma560_real t73 = t47 + qd[4];
+  const puma560_real t74 = PUMA560_R(0.0004) * t73;
+  const puma560_real t75 = t43 * t26 - t44 * t21;
+  const puma560_real t76 = t68 * t49 - t69 * t75;
+  const puma560_real t77 = PUMA560_R(0.0004) * t45;
+  const puma560_real t78 = PUMA560_R(0.0003) * t76;
+  const puma560_real t79 = PUMA560_R(0.0003) * t71;
+  const puma560_real t80 = PUMA560_R(0.0003) * t72 + (t74 * t71 + t76 * t77 - (t78 * t45 + t73 *
+      t79));
+  const puma560_real t81 = PUMA560_COS(q[5]);
+  const puma560_real t82 = PUMA560_SIN(q[5]);
+  const puma560_real t83 = t44 * t20 + qd[3] * t70;
+  const puma560_real t84 = t68 * t70 + t69 * t19;
+  const puma560_real t85 = t82 * t84 + t81 * t45;
+  const puma560_real t86 = t81 * t72 - t82 * t83 - qd[5] * t85;
+  const puma560_real t87 = t68 * t75 + t69 * t49;
+  const puma560_real t88 = t82 * t87 + t81 * t73;
+  const puma560_real t89 = PUMA560_R(0.00015) * t88;
+  const puma560_real t90 = t76 + qd[5];
+  const puma560_real t91 = PUMA560_R(0.00015) * t85;
+  const puma560_real t92 = PUMA560_R(4e-05) * t90;
+  const puma560_real t93 = PUMA560_R(4e-05) * t71;
+  const puma560_real t94 = PUMA560_R(0.00015) * t86 + (t89 * t71 + t90 * t91 - (t92 * t85 + t88 *
+      t93));
+  const puma560_real t95 = t43 * t59 - t44 * t63;
+  const puma560_real t96 = PUMA560_R(0.4318) * t75;
+  const puma560_real t97 = PUMA560_R(0.4318) * t70;
+  const puma560_real t98 = t95 - PUMA560_R(0.4318) * t83 + (t96 * t19 + t49 * t97);
+  const puma560_real t99 = t38 - PUMA560_R(0.15005) * t20 + (t21 * t62 + (t56 * t28 + t26 * t57));
+  const puma560_real t100 = PUMA560_R(0.4318) * t47;
+  const puma560_real t101 = PUMA560_R(0.4318) * t45;
+  const puma560_real t102 = t99 - (t96 * t70 + t75 * t97 + (t100 * t45 + t47 * t101));
+  const puma560_real t103 = t68 * t98 + t69 * t102;
+  const puma560_real t104 = t64 + PUMA560_R(0.4318) * t46 + (t100 * t19 + t49 * t101);
+  const puma560_real t105 = PUMA560_R(0.032) * t88;
+  const puma560_real t106 = PUMA560_R(0.032) * t85;
+  const puma560_real t107 = t82 * t103 + t81 * t104 + PUMA560_R(0.032) * t86 + (t105 * t71 + t90 *
+      t106);
+  const puma560_real t108 = t94 + PUMA560_R(0.0028799999999999997) * t107;
+  const puma560_real t109 = t81 * t87 - t82 * t73;
+  const puma560_real t110 = PUMA560_R(0.00015) * t109;
+  const puma560_real t111 = t81 * t84 - t82 * t45;
+  const puma560_real t112 = PUMA560_R(0.00015) * t111;
+  const puma560_real t113 = t82 * t72 + t81 * t83 + qd[5] * t111;
+  const puma560_real t114 = t110 * t71 + t90 * t112 - (t92 * t111 + t109 * t93) - PUMA560_R(0.00015)
+      * t113;
+  const puma560_real t115 = PUMA560_R(0.032) * t109;
+  const puma560_real t116 = PUMA560_R(0.032) * t111;
+  const puma560_real t117 = t81 * t103 - t82 * t104 - PUMA560_R(0.032) * t113 + (t115 * t71 + t90 *
+      t116);
+  const puma560_real t118 = t114 + PUMA560_R(0.0028799999999999997) * t117;
+  const puma560_real t119 = t80 + (t81 * t108 - t82 * t118);
+  const puma560_real t120 = PUMA560_R(0.0003) * t87;
+  const puma560_real t121 = PUMA560_R(0.0003) * t84;
+  const puma560_real t122 = t69 * t46 + t68 * t55 + qd[4] * t84;
+  const puma560_real t123 = t120 * t45 + t73 * t121 - (t74 * t84 + t87 * t77) - PUMA560_R(0.0003) *
+      t122;
+  const puma560_real t124 = t110 * t85 + t88 * t112 - (t89 * t111 + t109 * t91) - PUMA560_R(4e-05) *
+      t122;
+  const puma560_real t125 = t123 + t124;
+  const puma560_real t126 = PUMA560_R(0.09) * t107;
+  const puma560_real t127 = PUMA560_R(0.09) * t117;
+  const puma560_real t128 = PUMA560_R(0.34) * t104 + (t81 * t126 - t82 * t127);
+  const puma560_real t129 = t53 + PUMA560_R(0.369656) * t67 + (t68 * t119 - t69 * t125) +
+      PUMA560_R(0.4318) * t128;
+  const puma560_real t130 = PUMA560_R(0.0018) * t75;
+  const puma560_real t131 = PUMA560_R(0.0018) * t70;
+  const puma560_real t132 = t130 * t19 + t49 * t131 - (t51 * t70 + t75 * t52) - PUMA560_R(0.0018) *
+      t83;
+  const puma560_real t133 = PUMA560_R(0.4508) * t75;
+  const puma560_real t134 = PUMA560_R(0.4508) * t70;
+  const puma560_real t135 = t95 - PUMA560_R(0.4508) * t83 + (t133 * t19 + t49 * t134);
+  const puma560_real t136 = PUMA560_R(0.0004) * t83 + (t78 * t84 + t87 * t79 - (t120 * t71 + t76 *
+      t121));
+  const puma560_real t137 = PUMA560_R(0.34) * t103 + (t81 * t127 + t82 * t126);
+  const puma560_real t138 = t68 * t102 - t69 * t98;
+  const puma560_real t139 = PUMA560_R(0.09) * (t138 - (t115 * t111 + t109 * t116 + (t105 * t85 + t88
+      * t106)));
+  const puma560_real t140 = PUMA560_R(0.34) * t138 + t139;
+  const puma560_real t141 = t68 * t137 - t69 * t140;
+  const puma560_real t142 = t132 + PUMA560_R(0.369656) * t135 - (t136 - (t82 * t108 + t81 * t118)) +
+      PUMA560_R(0.4318) * t141;
+  const puma560_real t143 = PUMA560_R(0.82) * (t99 - (t133 * t70 + t75 * t134 + (t65 * t45 + t47 *
+      t66)));
+  const puma560_real t144 = t143 + (t69 * t137 + t68 * t140);
+  const puma560_real t145 = t42 + (t43 * t129 - t44 * t142) - PUMA560_R(0.15005) * t144;
+  const puma560_real t146 = PUMA560_R(0.066) * t28;
+  const puma560_real t147 = t54 - PUMA560_R(0.16415) * t55 + (t39 * t19 + t30 * t40 + t21 * t29);
+  const puma560_real t148 = t21 * t146 - t22 * t28 - PUMA560_R(0.0125) * t55 + PUMA560_R(0.78792) *
+      t147;
+  const puma560_real t149 = t130 * t45 + t47 * t131 - (t48 * t70 + t75 * t50) - PUMA560_R(0.0013) *
+      t55;
+  const puma560_real t150 = PUMA560_R(0.82) * t135 + t141;
+  const puma560_real t151 = PUMA560_R(0.82) * t67 + t128;
+  const puma560_real t152 = t43 * t150 + t44 * t151;
+  const puma560_real t153 = t43 * t151 - t44 * t150;
+  const puma560_real t154 = t148 + (t149 + (t69 * t119 + t68 * t125)) + (PUMA560_R(0.15005) * t152 -
+      PUMA560_R(0.0203) * t153);
+  const puma560_real t155 = t0 * qd[1];
+  const puma560_real t156 = t4 * qd[1];
+  const puma560_real t157 = t0 * qdd[1] - qd[1] * t156;
+  const puma560_real t158 = PUMA560_R(0.539) * qdd[1];
+  const puma560_real t159 = PUMA560_R(0.524) * t156;
+  const puma560_real t160 = PUMA560_R(0.13) * t157 + (t0 * t158 - t2 * t156 - (t3 * qdd[1] - qd[1] *
+      t159));
+  const puma560_real t161 = t4 * qdd[1] + qd[1] * t155;
+  const puma560_real t162 = qd[0] * t155 + t4 * qdd[0];
+  const puma560_real t163 = PUMA560_R(0.068) * qdd[1] - PUMA560_R(0.2275) * t162;
+  const puma560_real t164 = PUMA560_R(0.2275) * t155;
+  const puma560_real t165 = t0 * qdd[0] - qd[0] * t156;
+  const puma560_real t166 = PUMA560_R(0.2275) * t165 - PUMA560_R(0.006) * qdd[1];
+  const puma560_real t167 = PUMA560_R(0.2275) * t156;
+  const puma560_real t168 = t4 * t163 + t7 * t155 - (t8 * t162 + t6 * t164) - (t0 * t166 - t10 *
+      t156 + (t11 * t165 - t9 * t167));
+  const puma560_real t169 = PUMA560_R(0.006) * t157 + PUMA560_R(0.068) * t161 + t168;
+  const puma560_real t170 = PUMA560_R(0.006) * t162 - PUMA560_R(0.068) * t165;
+  const puma560_real t171 = PUMA560_R(0.006) * t155 + PUMA560_R(0.068) * t156;
+  const puma560_real t172 = t11 * qdd[1] - qd[1] * t167 - (t4 * t170 + t13 * t155 + (t14 * t162 + t6
+      * t171));
+  const puma560_real t173 = t172 - PUMA560_R(0.2275) * t157;
+  const puma560_real t174 = t160 + (PUMA560_R(0.10439999999999999) * t169 - PUMA560_R(3.9585) *
+      t173);
+  const puma560_real t175 = t18 * qd[2];
+  const puma560_real t176 = t17 * qd[2];
+  const puma560_real t177 = t0 * t175 + t17 * t156 + (t4 * t176 + t18 * t155);
+  const puma560_real t178 = t17 * t157 - t1 * t175 - (t5 * t176 + t18 * t161) + (t19 * qdd[2] -
+      qd[2] * t177);
+  const puma560_real t179 = qdd[1] + qdd[2];
+  const puma560_real t180 = PUMA560_R(0.086) * t179;
+  const puma560_real t181 = PUMA560_R(0.0125) * t177;
+  const puma560_real t182 = PUMA560_R(0.066) * t178 + (t19 * t180 - t22 * t177 - (t23 * t179 - t21 *
+      t181));
+  const puma560_real t183 = PUMA560_R(0.4318) * t161 + (t4 * (PUMA560_R(0.4318) * qdd[1]) + t24 *
+      t155);
+  const puma560_real t184 = t17 * t162 - t6 * t175 + (t9 * t176 + t18 * t165);
+  const puma560_real t185 = PUMA560_R(0.16415) * t184;
+  const puma560_real t186 = t17 * t155 - t4 * t175 + (t0 * t176 - t18 * t156);
+  const puma560_real t187 = PUMA560_R(0.16415) * t186;
+  const puma560_real t188 = t17 * t165 - t9 * t175 - (t6 * t176 + t18 * t162);
+  const puma560_real t189 = PUMA560_R(0.16415) * t188 - PUMA560_R(0.07) * t179;
+  const puma560_real t190 = PUMA560_R(0.16415) * t177;
+  const puma560_real t191 = t28 * t185 + t27 * t186 + (t29 * t184 + t26 * t187) + (t19 * t189 - t31
+      * t177 + (t32 * t188 - t30 * t190));
+  const puma560_real t192 = t183 + PUMA560_R(0.07) * t178 - t191;
+  const puma560_real t193 = PUMA560_R(0.4318) * t165;
+  const puma560_real t194 = PUMA560_R(0.4318) * t156;
+  const puma560_real t195 = t0 * t193 - t34 * t156 + (t35 * t165 - t9 * t194);
+  const puma560_real t196 = t4 * t193 + t34 * t155 + (t35 * t162 - t6 * t194);
+  const puma560_real t197 = t36 * t176 + t18 * t195 + (t17 * t196 - t37 * t175);
+  const puma560_real t198 = PUMA560_R(0.07) * t184;
+  const puma560_real t199 = PUMA560_R(0.07) * t186;
+  const puma560_real t200 = t32 * t179 - t21 * t190 - (t28 * t198 + t39 * t186 + (t40 * t184 + t26 *
+      t199));
+  const puma560_real t201 = t197 - PUMA560_R(0.16415) * t178 + t200;
+  const puma560_real t202 = t44 * qd[3];
+  const puma560_real t203 = t43 * qd[3];
+  const puma560_real t204 = t28 * t203 + t44 * t186;
+  const puma560_real t205 = t43 * t178 - t20 * t202 - (t45 * qdd[3] + qd[3] * t204);
+  const puma560_real t206 = t26 * t203 + t44 * t184 + (t43 * t179 - t21 * t202);
+  const puma560_real t207 = PUMA560_R(0.0018) * t206;
+  const puma560_real t208 = t188 + qdd[3];
+  const puma560_real t209 = PUMA560_R(0.0018) * t204;
+  const puma560_real t210 = PUMA560_R(0.0013) * t208;
+  const puma560_real t211 = PUMA560_R(0.0013) * t177;
+  const puma560_real t212 = t19 * t207 - t48 * t177 + (t50 * t208 + t49 * t209) - (t45 * t210 + t51
+      * t204 + (t52 * t206 - t47 * t211));
+  const puma560_real t213 = t37 * t176 + t18 * t196 - (t17 * t195 - t36 * t175);
+  const puma560_real t214 = t1 * t176 + t18 * t157 + (t17 * t161 - t5 * t175) + (t28 * qdd[2] +
+      qd[2] * t186);
+  const puma560_real t215 = PUMA560_R(0.0203) * t188;
+  const puma560_real t216 = PUMA560_R(0.0203) * t177;
+  const puma560_real t217 = PUMA560_R(0.15005) * t186;
+  const puma560_real t218 = t19 * t215 - t56 * t177 + (t57 * t188 - t30 * t216) - (t58 * t179 + t21
+      * t217);
+  const puma560_real t219 = t213 - PUMA560_R(0.15005) * t214 - t218;
+  const puma560_real t220 = PUMA560_R(0.0203) * t179 - PUMA560_R(0.15005) * t184;
+  const puma560_real t221 = PUMA560_R(0.15005) * t188;
+  const puma560_real t222 = PUMA560_R(0.15005) * t177;
+  const puma560_real t223 = t28 * t220 + t60 * t186 - (t58 * t184 + t26 * t217) - (t19 * t221 - t61
+      * t177 + (t62 * t188 - t30 * t222));
+  const puma560_real t224 = t183 + PUMA560_R(0.0203) * t214 + t223;
+  const puma560_real t225 = t59 * t203 + t44 * t219 + (t43 * t224 - t63 * t202);
+  const puma560_real t226 = PUMA560_R(0.4508) * t206;
+  const puma560_real t227 = PUMA560_R(0.4508) * t204;
+  const puma560_real t228 = t225 + PUMA560_R(0.4508) * t205 + (t19 * t226 - t65 * t177 + (t66 * t208
+      + t49 * t227));
+  const puma560_real t229 = t69 * qd[4];
+  const puma560_real t230 = t68 * qd[4];
+  const puma560_real t231 = t43 * t186 - t28 * t202;
+  const puma560_real t232 = t19 * t229 + t68 * t177 + (t70 * t230 + t69 * t231);
+  const puma560_real t233 = t68 * t205 - t46 * t229 - (t55 * t230 + t69 * t214) + (t71 * qdd[4] -
+      qd[4] * t232);
+  const puma560_real t234 = t206 + qdd[4];
+  const puma560_real t235 = PUMA560_R(0.0004) * t234;
+  const puma560_real t236 = t43 * t184 - t26 * t202 - (t21 * t203 + t44 * t179);
+  const puma560_real t237 = t68 * t208 - t49 * t229 - (t75 * t230 + t69 * t236);
+  const puma560_real t238 = PUMA560_R(0.0004) * t204;
+  const puma560_real t239 = PUMA560_R(0.0003) * t237;
+  const puma560_real t240 = PUMA560_R(0.0003) * t232;
+  const puma560_real t241 = t71 * t235 - t74 * t232 + (t77 * t237 + t76 * t238) - (t45 * t239 + t78
+      * t204 + (t79 * t234 - t73 * t240));
+  const puma560_real t242 = t82 * qd[5];
+  const puma560_real t243 = t81 * qd[5];
+  const puma560_real t244 = t20 * t203 + t44 * t178 + (t70 * qdd[3] + qd[3] * t231);
+  const puma560_real t245 = t68 * t231 - t70 * t229 + (t19 * t230 - t69 * t177);
+  const puma560_real t246 = t84 * t243 + t82 * t245 + (t81 * t204 - t45 * t242);
+  const puma560_real t247 = t81 * t233 - t72 * t242 - (t83 * t243 + t82 * t244) - (t85 * qdd[5] +
+      qd[5] * t246);
+  const puma560_real t248 = t68 * t236 - t75 * t229 + (t49 * t230 + t69 * t208);
+  const puma560_real t249 = t87 * t243 + t82 * t248 + (t81 * t234 - t73 * t242);
+  const puma560_real t250 = PUMA560_R(0.00015) * t249;
+  const puma560_real t251 = t237 + qdd[5];
+  const puma560_real t252 = PUMA560_R(0.00015) * t246;
+  const puma560_real t253 = PUMA560_R(4e-05) * t251;
+  const puma560_real t254 = PUMA560_R(4e-05) * t232;
+  const puma560_real t255 = t71 * t250 - t89 * t232 + (t91 * t251 + t90 * t252) - (t85 * t253 + t92
+      * t246 + (t93 * t249 - t88 * t254));
+  const puma560_real t256 = t43 * t219 - t59 * t202 - (t63 * t203 + t44 * t224);
+  const puma560_real t257 = PUMA560_R(0.4318) * t236;
+  const puma560_real t258 = PUMA560_R(0.4318) * t231;
+  const puma560_real t259 = t256 - PUMA560_R(0.4318) * t244 + (t19 * t257 - t96 * t177 + (t97 * t208
+      + t49 * t258));
+  const puma560_real t260 = t62 * t179 - t21 * t222 + (t28 * t215 + t56 * t186 + (t57 * t184 - t26 *
+      t216));
+  const puma560_real t261 = t197 - PUMA560_R(0.15005) * t178 + t260;
+  const puma560_real t262 = PUMA560_R(0.4318) * t206;
+  const puma560_real t263 = PUMA560_R(0.4318) * t204;
+  const puma560_real t264 = t70 * t257 + t96 * t231 + (t97 * t236 + t75 * t258) + (t45 * t262 + t100
+      * t204 + (t101 * t206 + t47 * t263));
+  const puma560_real t265 = t261 - t264;
+  const puma560_real t266 = t68 * t259 - t98 * t229 + (t102 * t230 + t69 * t265);
+  const puma560_real t267 = t225 + PUMA560_R(0.4318) * t205 + (t19 * t262 - t100 * t177 + (t101 *
+      t208 + t49 * t263));
+  const puma560_real t268 = t103 * t243 + t82 * t266 + (t81 * t267 - t104 * t242) + PUMA560_R(0.032)
+      * t247;
+  const puma560_real t269 = PUMA560_R(0.032) * t249;
+  const puma560_real t270 = PUMA560_R(0.032) * t246;
+  const puma560_real t271 = t268 + (t71 * t269 - t105 * t232 + (t106 * t251 + t90 * t270));
+  const puma560_real t272 = PUMA560_R(0.00015) * t247 + t255 + PUMA560_R(0.0028799999999999997) *
+      t271;
+  const puma560_real t273 = t81 * t248 - t87 * t242 - (t73 * t243 + t82 * t234);
+  const puma560_real t274 = PUMA560_R(0.00015) * t273;
+  const puma560_real t275 = t81 * t245 - t84 * t242 - (t45 * t243 + t82 * t204);
+  const puma560_real t276 = PUMA560_R(0.00015) * t275;
+  const puma560_real t277 = t71 * t274 - t110 * t232 + (t112 * t251 + t90 * t276) - (t111 * t253 +
+      t92 * t275 + (t93 * t273 - t109 * t254));
+  const puma560_real t278 = t72 * t243 + t82 * t233 + (t81 * t244 - t83 * t242) + (t111 * qdd[5] +
+      qd[5] * t275);
+  const puma560_real t279 = t81 * t266 - t103 * t242 - (t104 * t243 + t82 * t267) - PUMA560_R(0.032)
+      * t278;
+  const puma560_real t280 = PUMA560_R(0.032) * t273;
+  const puma560_real t281 = PUMA560_R(0.032) * t275;
+  const puma560_real t282 = t279 + (t71 * t280 - t115 * t232 + (t116 * t251 + t90 * t281));
+  const puma560_real t283 = t277 - PUMA560_R(0.00015) * t278 + PUMA560_R(0.0028799999999999997) *
+      t282;
+  const puma560_real t284 = PUMA560_R(0.0003) * t233 + t241 + (t81 * t272 - t108 * t242 - (t118 *
+      t243 + t82 * t283));
+  const puma560_real t285 = PUMA560_R(0.0003) * t248;
+  const puma560_real t286 = PUMA560_R(0.0003) * t245;
+  const puma560_real t287 = t45 * t285 + t120 * t204 + (t121 * t234 + t73 * t286) - (t84 * t235 +
+      t74 * t245 + (t77 * t248 + t87 * t238));
+  const puma560_real t288 = t46 * t230 + t69 * t205 + (t68 * t214 - t55 * t229) + (t84 * qdd[4] +
+      qd[4] * t245);
+  const puma560_real t289 = t85 * t274 + t110 * t246 + (t112 * t249 + t88 * t276) - (t111 * t250 +
+      t89 * t275 + (t91 * t273 + t109 * t252));
+  const puma560_real t290 = t289 - PUMA560_R(4e-05) * t288;
+  const puma560_real t291 = t287 - PUMA560_R(0.0003) * t288 + t290;
+  const puma560_real t292 = PUMA560_R(0.0018) * t205 + t212 + PUMA560_R(0.369656) * t228 + (t68 *
+      t284 - t119 * t229 - (t125 * t230 + t69 * t291));
+  const puma560_real t293 = PUMA560_R(0.09) * t271;
+  const puma560_real t294 = PUMA560_R(0.09) * t282;
+  const puma560_real t295 = PUMA560_R(0.34) * t267 + (t81 * t293 - t126 * t242 - (t127 * t243 + t82
+      * t294));
+  const puma560_real t296 = t292 + PUMA560_R(0.4318) * t295;
+  const puma560_real t297 = PUMA560_R(0.0018) * t236;
+  const puma560_real t298 = PUMA560_R(0.0018) * t231;
+  const puma560_real t299 = t19 * t297 - t130 * t177 + (t131 * t208 + t49 * t298) - (t70 * t210 +
+      t51 * t231 + (t52 * t236 - t75 * t211));
+  const puma560_real t300 = PUMA560_R(0.4508) * t236;
+  const puma560_real t301 = PUMA560_R(0.4508) * t231;
+  const puma560_real t302 = t256 - PUMA560_R(0.4508) * t244 + (t19 * t300 - t133 * t177 + (t134 *
+      t208 + t49 * t301));
+  const puma560_real t303 = t84 * t239 + t78 * t245 + (t79 * t248 - t87 * t240) - (t71 * t285 - t120
+      * t232 + (t121 * t237 + t76 * t286));
+  const puma560_real t304 = PUMA560_R(0.0004) * t244 + t303 - (t108 * t243 + t82 * t272 + (t81 *
+      t283 - t118 * t242));
+  const puma560_real t305 = PUMA560_R(0.34) * t266 + (t81 * t294 - t127 * t242 + (t126 * t243 + t82
+      * t293));
+  const puma560_real t306 = t68 * t265 - t102 * t229 - (t98 * t230 + t69 * t259);
+  const puma560_real t307 = t111 * t280 + t115 * t275 + (t116 * t273 + t109 * t281) + (t85 * t269 +
+      t105 * t246 + (t106 * t249 + t88 * t270));
+  const puma560_real t308 = PUMA560_R(0.34) * t306 + PUMA560_R(0.09) * (t306 - t307);
+  const puma560_real t309 = t68 * t305 - t137 * t229 - (t140 * t230 + t69 * t308);
+  const puma560_real t310 = t299 - PUMA560_R(0.0018) * t244 + PUMA560_R(0.369656) * t302 - t304 +
+      PUMA560_R(0.4318) * t309;
+  const puma560_real t311 = t182 + (PUMA560_R(0.336) * t192 - PUMA560_R(0.78792) * t201) + (t43 *
+      t296 - t129 * t202 - (t142 * t203 + t44 * t310));
+  const puma560_real t312 = t70 * t300 + t133 * t231 + (t134 * t236 + t75 * t301) + (t45 * t226 +
+      t65 * t204 + (t66 * t206 + t47 * t227));
+  const puma560_real t313 = PUMA560_R(0.82) * (t261 - t312) + (t137 * t230 + t69 * t305 + (t68 *
+      t308 - t140 * t229));
+  const puma560_real t314 = t311 - PUMA560_R(0.15005) * t313;
+  const puma560_real t315 = PUMA560_R(0.066) * t186;
+  const puma560_real t316 = t146 * t179 + t21 * t315 - (t28 * t180 + t22 * t186) - PUMA560_R(0.0125)
+      * t214;
+  const puma560_real t317 = t19 * t198 - t39 * t177 + (t40 * t188 + t30 * t199) + (t29 * t179 + t21
+      * t187);
+  const puma560_real t318 = t213 - PUMA560_R(0.16415) * t214 + t317;
+  const puma560_real t319 = t45 * t297 + t130 * t204 + (t131 * t206 + t47 * t298) - (t70 * t207 +
+      t48 * t231 + (t50 * t236 + t75 * t209));
+  const puma560_real t320 = t319 - PUMA560_R(0.0013) * t214 + (t119 * t230 + t69 * t284 + (t68 *
+      t291 - t125 * t229));
+  const puma560_real t321 = PUMA560_R(0.82) * t302 + t309;
+  const puma560_real t322 = PUMA560_R(0.82) * t228 + t295;
+  const puma560_real t323 = t43 * t321 - t150 * t202 + (t151 * t203 + t44 * t322);
+  const puma560_real t324 = t43 * t322 - t151 * t202 - (t150 * t203 + t44 * t321);
+  const puma560_real t325 = t316 + PUMA560_R(0.78792) * t318 + t320 + (PUMA560_R(0.15005) * t323 -
+      PUMA560_R(0.0203) * t324);
+  const puma560_real t326 = (t16 + (t17 * t145 - t18 * t154)) * t155 + t4 * (t174 + (t17 * t314 -
+      t145 * t175 - (t154 * t176 + t18 * t325)));
+  const puma560_real t327 = PUMA560_R(0.13) * t4;
+  const puma560_real t328 = PUMA560_R(0.13) * t155;
+  const puma560_real t329 = t327 * qdd[1] + qd[1] * t328 - (t4 * t158 + t2 * t155) -
+      PUMA560_R(0.524) * t161;
+  const puma560_real t330 = t0 * t170 - t13 * t156 + (t14 * t165 + t9 * t171) + (t8 * qdd[1] + qd[1]
+      * t164);
+  const puma560_real t331 = t330 - PUMA560_R(0.2275) * t161;
+  const puma560_real t332 = t329 + (PUMA560_R(3.9585) * t331 - PUMA560_R(1.1832) * t169) + (t145 *
+      t176 + t18 * t314 + (t17 * t325 - t154 * t175));
+  const puma560_real t333 = PUMA560_R(3.9585) * (t13 * t0 + t9 * t14 + qd[1] * t8 -
+      PUMA560_R(0.2275) * t5);
+  const puma560_real t334 = qd[1] * t327 - t2 * t4 - PUMA560_R(0.524) * t5 + (t333 -
+      PUMA560_R(1.1832) * t12);
+  const puma560_real t335 = t334 + (t18 * t145 + t17 * t154) - PUMA560_R(0.4318) * (PUMA560_R(4.8) *
+      t33 + t153);
+  const puma560_real t336 = t0 * (t332 - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t192 + t324)) - t335
+      * t156;
   out[0] = PUMA560_R(0.5) * (t326 + t336);
-  puma560_real t337 = PUMA560_R(0.524) * t165;
-  puma560_real t338 = PUMA560_R(0.524) * t9;
-  puma560_real t339 = PUMA560_R(0.13) * t162;
-  puma560_real t340 = PUMA560_R(0.13) * t6;
-  puma560_real t341 = t4 * t337 + t338 * t155 + (t3 * t162 - t6 * t159) - (t0 * t339 - t340 * t156 + (t327 * t165 + t9 * t328));
-  puma560_real t342 = t341 + (PUMA560_R(1.1832) * t173 - PUMA560_R(0.10439999999999999) * t331);
-  puma560_real t343 = PUMA560_R(0.0125) * t188;
-  puma560_real t344 = PUMA560_R(0.0125) * t30;
-  puma560_real t345 = PUMA560_R(0.066) * t184;
-  puma560_real t346 = PUMA560_R(0.066) * t26;
-  puma560_real t347 = t28 * t343 + t344 * t186 + (t23 * t184 - t26 * t181) - (t19 * t345 - t346 * t177 + (t146 * t188 + t30 * t315));
-  puma560_real t348 = t347 - PUMA560_R(0.336) * t318 - (t129 * t203 + t44 * t296 + (t43 * t310 - t142 * t202));
-  puma560_real t349 = t348 + PUMA560_R(0.0203) * t313;
-  puma560_real t350 = (PUMA560_R(4.8) * t147 + t152) * t176 + t18 * (PUMA560_R(4.8) * t318 + t323);
-  puma560_real t351 = t17 * (PUMA560_R(4.8) * t201 + t313) - (PUMA560_R(4.8) * t41 + t144) * t175;
+  const puma560_real t337 = PUMA560_R(0.524) * t165;
+  const puma560_real t338 = PUMA560_R(0.524) * t9;
+  const puma560_real t339 = PUMA560_R(0.13) * t162;
+  const puma560_real t340 = PUMA560_R(0.13) * t6;
+  const puma560_real t341 = t4 * t337 + t338 * t155 + (t3 * t162 - t6 * t159) - (t0 * t339 - t340 *
+      t156 + (t327 * t165 + t9 * t328));
+  const puma560_real t342 = t341 + (PUMA560_R(1.1832) * t173 - PUMA560_R(0.10439999999999999) *
+      t331);
+  const puma560_real t343 = PUMA560_R(0.0125) * t188;
+  const puma560_real t344 = PUMA560_R(0.0125) * t30;
+  const puma560_real t345 = PUMA560_R(0.066) * t184;
+  const puma560_real t346 = PUMA560_R(0.066) * t26;
+  const puma560_real t347 = t28 * t343 + t344 * t186 + (t23 * t184 - t26 * t181) - (t19 * t345 -
+      t346 * t177 + (t146 * t188 + t30 * t315));
+  const puma560_real t348 = t347 - PUMA560_R(0.336) * t318 - (t129 * t203 + t44 * t296 + (t43 * t310
+      - t142 * t202));
+  const puma560_real t349 = t348 + PUMA560_R(0.0203) * t313;
+  const puma560_real t350 = (PUMA560_R(4.8) * t147 + t152) * t176 + t18 * (PUMA560_R(4.8) * t318 +
+      t323);
+  const puma560_real t351 = t17 * (PUMA560_R(4.8) * t201 + t313) - (PUMA560_R(4.8) * t41 + t144) *
+      t175;
   out[1] = PUMA560_R(0.5) * (t342 + t349 + PUMA560_R(0.4318) * (t350 + t351));
   out[2] = PUMA560_R(0.5) * t349;
   out[3] = PUMA560_R(0.5) * t320;
   out[4] = PUMA560_R(0.5) * t304;
   out[5] = PUMA560_R(0.5) * t290;
-  puma560_real t352 = PUMA560_R(0.006) * t9 + PUMA560_R(0.068) * t6 + (PUMA560_R(0.068) * t6 - (-PUMA560_R(0.006)) * t9);
-  puma560_real t353 = PUMA560_R(3.9585) * (t10 + (-PUMA560_R(0.006)) * qd[1] - PUMA560_R(0.2275) * t9);
-  puma560_real t354 = PUMA560_R(0.13) * t9 + (PUMA560_R(0.539) * t9 - t338) + (PUMA560_R(0.10439999999999999) * t352 - t353);
-  puma560_real t355 = t17 * t9 - t18 * t6;
-  puma560_real t356 = PUMA560_R(0.8636) * t6;
-  puma560_real t357 = t356 + PUMA560_R(0.07) * t355 - (-PUMA560_R(0.07)) * t30;
-  puma560_real t358 = PUMA560_R(0.8636) * qd[1];
-  puma560_real t359 = t18 * t358;
-  puma560_real t360 = t359 - PUMA560_R(0.16415) * t355 + (t31 + (-PUMA560_R(0.07)) * t21);
-  puma560_real t361 = PUMA560_R(0.066) * t355 + (PUMA560_R(0.086) * t30 - t344) + (PUMA560_R(0.336) * t357 - PUMA560_R(0.78792) * t360);
-  puma560_real t362 = t43 * t355 - qd[3] * t43;
-  puma560_real t363 = PUMA560_R(0.0018) * t43;
-  puma560_real t364 = t18 * t9 + t17 * t6;
-  puma560_real t365 = t356 + PUMA560_R(0.0203) * t364 + PUMA560_R(0.0203) * t26;
-  puma560_real t366 = t17 * t358;
-  puma560_real t367 = t366 + PUMA560_R(0.15005) * t364 + (t60 + PUMA560_R(0.0203) * t21);
-  puma560_real t368 = t43 * t365 - t44 * t367;
-  puma560_real t369 = PUMA560_R(0.4508) * t43;
-  puma560_real t370 = t368 + PUMA560_R(0.4508) * t362 + t49 * t369;
-  puma560_real t371 = PUMA560_R(0.0018) * t362 + (t49 * t363 - t51 * t43) + PUMA560_R(0.369656) * t370;
-  puma560_real t372 = t69 * t44;
-  puma560_real t373 = t68 * t362 - t69 * t364 + qd[4] * t372;
-  puma560_real t374 = PUMA560_R(0.0004) * t43;
-  puma560_real t375 = PUMA560_R(0.0003) * t372;
-  puma560_real t376 = PUMA560_R(0.0003) * t373 + (t74 * t372 + t76 * t374 - (t78 * t43 + t73 * t375));
-  puma560_real t377 = t44 * t355 - qd[3] * t44;
-  puma560_real t378 = t68 * t44;
-  puma560_real t379 = t81 * t43 - t82 * t378;
-  puma560_real t380 = t81 * t373 - t82 * t377 - qd[5] * t379;
-  puma560_real t381 = PUMA560_R(0.00015) * t379;
-  puma560_real t382 = PUMA560_R(4e-05) * t372;
-  puma560_real t383 = PUMA560_R(0.00015) * t380 + (t89 * t372 + t90 * t381 - (t92 * t379 + t88 * t382));
-  puma560_real t384 = t359 - PUMA560_R(0.15005) * t355 + t61;
-  puma560_real t385 = PUMA560_R(0.4318) * t43;
-  puma560_real t386 = PUMA560_R(0.4318) * t44;
-  puma560_real t387 = t384 - (t100 * t43 + t47 * t385 - (t96 * t44 + t75 * t386));
-  puma560_real t388 = t43 * t367 + t44 * t365;
-  puma560_real t389 = t388 + PUMA560_R(0.4318) * t377 + t49 * t386;
-  puma560_real t390 = t69 * t387 - t68 * t389;
-  puma560_real t391 = t368 + PUMA560_R(0.4318) * t362 + t49 * t385;
-  puma560_real t392 = PUMA560_R(0.032) * t379;
-  puma560_real t393 = t82 * t390 + t81 * t391 + PUMA560_R(0.032) * t380 + (t105 * t372 + t90 * t392);
-  puma560_real t394 = t383 + PUMA560_R(0.0028799999999999997) * t393;
-  puma560_real t395 = t81 * t378 + t82 * t43;
-  puma560_real t396 = PUMA560_R(0.00015) * t395;
-  puma560_real t397 = t82 * t373 + t81 * t377 - qd[5] * t395;
-  puma560_real t398 = t110 * t372 - t90 * t396 - (t109 * t382 - t92 * t395) - PUMA560_R(0.00015) * t397;
-  puma560_real t399 = PUMA560_R(0.032) * t395;
-  puma560_real t400 = t81 * t390 - t82 * t391 - PUMA560_R(0.032) * t397 + (t115 * t372 - t90 * t399);
-  puma560_real t401 = t398 + PUMA560_R(0.0028799999999999997) * t400;
-  puma560_real t402 = t376 + (t81 * t394 - t82 * t401);
-  puma560_real t403 = PUMA560_R(0.0003) * t378;
-  puma560_real t404 = t69 * t362 + t68 * t364 - qd[4] * t378;
-  puma560_real t405 = t120 * t43 - t73 * t403 - (t87 * t374 - t74 * t378) - PUMA560_R(0.0003) * t404;
-  puma560_real t406 = t110 * t379 - t88 * t396 - (t109 * t381 - t89 * t395) - PUMA560_R(4e-05) * t404;
-  puma560_real t407 = t405 + t406;
-  puma560_real t408 = PUMA560_R(0.09) * t393;
-  puma560_real t409 = PUMA560_R(0.09) * t400;
-  puma560_real t410 = PUMA560_R(0.34) * t391 + (t81 * t408 - t82 * t409);
-  puma560_real t411 = t371 + (t68 * t402 - t69 * t407) + PUMA560_R(0.4318) * t410;
-  puma560_real t412 = PUMA560_R(0.0018) * t44;
-  puma560_real t413 = PUMA560_R(0.4508) * t44;
-  puma560_real t414 = t388 + PUMA560_R(0.4508) * t377 + t49 * t413;
-  puma560_real t415 = t51 * t44 - t49 * t412 - PUMA560_R(0.0018) * t377 - PUMA560_R(0.369656) * t414;
-  puma560_real t416 = PUMA560_R(0.0004) * t377 + (t87 * t375 - t78 * t378 - (t120 * t372 - t76 * t403));
-  puma560_real t417 = PUMA560_R(0.34) * t390 + (t81 * t409 + t82 * t408);
-  puma560_real t418 = t68 * t387 + t69 * t389;
-  puma560_real t419 = PUMA560_R(0.09) * (t418 - (t105 * t379 + t88 * t392 - (t115 * t395 + t109 * t399)));
-  puma560_real t420 = PUMA560_R(0.34) * t418 + t419;
-  puma560_real t421 = t68 * t417 - t69 * t420;
-  puma560_real t422 = t415 - (t416 - (t82 * t394 + t81 * t401)) + PUMA560_R(0.4318) * t421;
-  puma560_real t423 = PUMA560_R(0.82) * (t384 - (t65 * t43 + t47 * t369 - (t133 * t44 + t75 * t413)));
-  puma560_real t424 = t423 + (t69 * t417 + t68 * t420);
-  puma560_real t425 = t361 + (t43 * t411 - t44 * t422) - PUMA560_R(0.15005) * t424;
-  puma560_real t426 = t27 - (t366 + PUMA560_R(0.16415) * t364);
-  puma560_real t427 = t346 - PUMA560_R(0.086) * t26 - PUMA560_R(0.0125) * t364 + PUMA560_R(0.78792) * t426;
-  puma560_real t428 = t130 * t43 - t47 * t412 - (t75 * t363 - t48 * t44) - PUMA560_R(0.0013) * t364;
-  puma560_real t429 = t421 - PUMA560_R(0.82) * t414;
-  puma560_real t430 = PUMA560_R(0.82) * t370 + t410;
-  puma560_real t431 = t43 * t429 + t44 * t430;
-  puma560_real t432 = t43 * t430 - t44 * t429;
-  puma560_real t433 = t427 + (t428 + (t69 * t402 + t68 * t407)) + (PUMA560_R(0.15005) * t431 - PUMA560_R(0.0203) * t432);
-  puma560_real t434 = PUMA560_R(0.006) * t165 + PUMA560_R(0.068) * t162 + (PUMA560_R(0.068) * t162 - (-PUMA560_R(0.006)) * t165);
-  puma560_real t435 = t166 + (-PUMA560_R(0.006)) * qdd[1] - PUMA560_R(0.2275) * t165;
-  puma560_real t436 = PUMA560_R(0.13) * t165 + (PUMA560_R(0.539) * t165 - t337) + (PUMA560_R(0.10439999999999999) * t434 - PUMA560_R(3.9585) * t435);
-  puma560_real t437 = t17 * t165 - t9 * t175 - (t6 * t176 + t18 * t162);
-  puma560_real t438 = PUMA560_R(0.8636) * t162;
-  puma560_real t439 = t438 + PUMA560_R(0.07) * t437 - (-PUMA560_R(0.07)) * t188;
-  puma560_real t440 = PUMA560_R(0.8636) * qdd[1];
-  puma560_real t441 = t358 * t176 + t18 * t440;
-  puma560_real t442 = t441 - PUMA560_R(0.16415) * t437 + (t189 + (-PUMA560_R(0.07)) * t179);
-  puma560_real t443 = PUMA560_R(0.066) * t437 + (PUMA560_R(0.086) * t188 - t343) + (PUMA560_R(0.336) * t439 - PUMA560_R(0.78792) * t442);
-  puma560_real t444 = t43 * t437 - t355 * t202 - (t43 * qdd[3] - qd[3] * t202);
-  puma560_real t445 = PUMA560_R(0.0018) * t202;
-  puma560_real t446 = PUMA560_R(0.0018) * t444 + (t363 * t208 - t49 * t445 - (t43 * t210 - t51 * t202));
-  puma560_real t447 = t9 * t176 + t18 * t165 + (t17 * t162 - t6 * t175);
-  puma560_real t448 = t438 + PUMA560_R(0.0203) * t447 + PUMA560_R(0.0203) * t184;
-  puma560_real t449 = t17 * t440 - t358 * t175;
-  puma560_real t450 = t449 + PUMA560_R(0.15005) * t447 + (t220 + PUMA560_R(0.0203) * t179);
-  puma560_real t451 = t43 * t448 - t365 * t202 - (t367 * t203 + t44 * t450);
-  puma560_real t452 = PUMA560_R(0.4508) * t202;
-  puma560_real t453 = t451 + PUMA560_R(0.4508) * t444 + (t369 * t208 - t49 * t452);
-  puma560_real t454 = t44 * t230 + t69 * t203;
-  puma560_real t455 = t68 * t444 - t362 * t229 - (t364 * t230 + t69 * t447) + (t372 * qdd[4] + qd[4] * t454);
-  puma560_real t456 = PUMA560_R(0.0004) * t202;
-  puma560_real t457 = PUMA560_R(0.0003) * t454;
-  puma560_real t458 = t372 * t235 + t74 * t454 + (t374 * t237 - t76 * t456) - (t43 * t239 - t78 * t202 + (t375 * t234 + t73 * t457));
-  puma560_real t459 = t355 * t203 + t44 * t437 - (t44 * qdd[3] + qd[3] * t203);
-  puma560_real t460 = t68 * t203 - t44 * t229;
-  puma560_real t461 = t43 * t242 + t81 * t202 + (t378 * t243 + t82 * t460);
-  puma560_real t462 = t81 * t455 - t373 * t242 - (t377 * t243 + t82 * t459) - (t379 * qdd[5] - qd[5] * t461);
-  puma560_real t463 = PUMA560_R(0.00015) * t461;
-  puma560_real t464 = PUMA560_R(4e-05) * t454;
-  puma560_real t465 = t372 * t250 + t89 * t454 + (t381 * t251 - t90 * t463) - (t379 * t253 - t92 * t461 + (t382 * t249 + t88 * t464));
-  puma560_real t466 = t441 - PUMA560_R(0.15005) * t437 + t221;
-  puma560_real t467 = PUMA560_R(0.4318) * t202;
-  puma560_real t468 = PUMA560_R(0.4318) * t203;
-  puma560_real t469 = t43 * t262 - t100 * t202 + (t385 * t206 - t47 * t467) - (t44 * t257 + t96 * t203 + (t386 * t236 + t75 * t468));
-  puma560_real t470 = t466 - t469;
-  puma560_real t471 = t43 * t450 - t367 * t202 + (t365 * t203 + t44 * t448);
-  puma560_real t472 = t471 + PUMA560_R(0.4318) * t459 + (t386 * t208 + t49 * t468);
-  puma560_real t473 = t387 * t230 + t69 * t470 - (t68 * t472 - t389 * t229);
-  puma560_real t474 = t451 + PUMA560_R(0.4318) * t444 + (t385 * t208 - t49 * t467);
-  puma560_real t475 = t390 * t243 + t82 * t473 + (t81 * t474 - t391 * t242) + PUMA560_R(0.032) * t462;
-  puma560_real t476 = PUMA560_R(0.032) * t461;
-  puma560_real t477 = t475 + (t372 * t269 + t105 * t454 + (t392 * t251 - t90 * t476));
-  puma560_real t478 = PUMA560_R(0.00015) * t462 + t465 + PUMA560_R(0.0028799999999999997) * t477;
-  puma560_real t479 = t81 * t460 - t378 * t242 + (t43 * t243 - t82 * t202);
-  puma560_real t480 = PUMA560_R(0.00015) * t479;
-  puma560_real t481 = t372 * t274 + t110 * t454 - (t396 * t251 + t90 * t480) - (t382 * t273 + t109 * t464 - (t395 * t253 + t92 * t479));
-  puma560_real t482 = t373 * t243 + t82 * t455 + (t81 * t459 - t377 * t242) - (t395 * qdd[5] + qd[5] * t479);
-  puma560_real t483 = t81 * t473 - t390 * t242 - (t391 * t243 + t82 * t474) - PUMA560_R(0.032) * t482;
-  puma560_real t484 = PUMA560_R(0.032) * t479;
-  puma560_real t485 = t483 + (t372 * t280 + t115 * t454 - (t399 * t251 + t90 * t484));
-  puma560_real t486 = t481 - PUMA560_R(0.00015) * t482 + PUMA560_R(0.0028799999999999997) * t485;
-  puma560_real t487 = PUMA560_R(0.0003) * t455 + t458 + (t81 * t478 - t394 * t242 - (t401 * t243 + t82 * t486));
-  puma560_real t488 = PUMA560_R(0.0003) * t460;
-  puma560_real t489 = t43 * t285 - t120 * t202 - (t403 * t234 + t73 * t488) - (t374 * t248 - t87 * t456 - (t378 * t235 + t74 * t460));
-  puma560_real t490 = t362 * t230 + t69 * t444 + (t68 * t447 - t364 * t229) - (t378 * qdd[4] + qd[4] * t460);
-  puma560_real t491 = t379 * t274 - t110 * t461 - (t396 * t249 + t88 * t480) - (t381 * t273 - t109 * t463 - (t395 * t250 + t89 * t479));
-  puma560_real t492 = t491 - PUMA560_R(4e-05) * t490;
-  puma560_real t493 = t489 - PUMA560_R(0.0003) * t490 + t492;
-  puma560_real t494 = t446 + PUMA560_R(0.369656) * t453 + (t68 * t487 - t402 * t229 - (t407 * t230 + t69 * t493));
-  puma560_real t495 = PUMA560_R(0.09) * t477;
-  puma560_real t496 = PUMA560_R(0.09) * t485;
-  puma560_real t497 = PUMA560_R(0.34) * t474 + (t81 * t495 - t408 * t242 - (t409 * t243 + t82 * t496));
-  puma560_real t498 = t494 + PUMA560_R(0.4318) * t497;
-  puma560_real t499 = PUMA560_R(0.0018) * t203;
-  puma560_real t500 = t44 * t210 + t51 * t203 - (t412 * t208 + t49 * t499) - PUMA560_R(0.0018) * t459;
-  puma560_real t501 = PUMA560_R(0.4508) * t203;
-  puma560_real t502 = t471 + PUMA560_R(0.4508) * t459 + (t413 * t208 + t49 * t501);
-  puma560_real t503 = t375 * t248 + t87 * t457 - (t378 * t239 + t78 * t460) - (t372 * t285 + t120 * t454 - (t403 * t237 + t76 * t488));
-  puma560_real t504 = PUMA560_R(0.0004) * t459 + t503 - (t394 * t243 + t82 * t478 + (t81 * t486 - t401 * t242));
-  puma560_real t505 = PUMA560_R(0.34) * t473 + (t81 * t496 - t409 * t242 + (t408 * t243 + t82 * t495));
-  puma560_real t506 = t68 * t470 - t387 * t229 + (t389 * t230 + t69 * t472);
-  puma560_real t507 = t379 * t269 - t105 * t461 + (t392 * t249 - t88 * t476) - (t395 * t280 + t115 * t479 + (t399 * t273 + t109 * t484));
-  puma560_real t508 = PUMA560_R(0.34) * t506 + PUMA560_R(0.09) * (t506 - t507);
-  puma560_real t509 = t68 * t505 - t417 * t229 - (t420 * t230 + t69 * t508);
-  puma560_real t510 = t500 - PUMA560_R(0.369656) * t502 - t504 + PUMA560_R(0.4318) * t509;
-  puma560_real t511 = t43 * t226 - t65 * t202 + (t369 * t206 - t47 * t452) - (t44 * t300 + t133 * t203 + (t413 * t236 + t75 * t501));
-  puma560_real t512 = PUMA560_R(0.82) * (t466 - t511) + (t417 * t230 + t69 * t505 + (t68 * t508 - t420 * t229));
-  puma560_real t513 = t443 + (t43 * t498 - t411 * t202 - (t422 * t203 + t44 * t510)) - PUMA560_R(0.15005) * t512;
-  puma560_real t514 = t185 - (t449 + PUMA560_R(0.16415) * t447);
-  puma560_real t515 = t345 - PUMA560_R(0.086) * t184 - PUMA560_R(0.0125) * t447 + PUMA560_R(0.78792) * t514;
-  puma560_real t516 = t43 * t297 - t130 * t202 - (t412 * t206 + t47 * t499) - (t363 * t236 - t75 * t445 - (t44 * t207 + t48 * t203));
-  puma560_real t517 = t516 - PUMA560_R(0.0013) * t447 + (t402 * t230 + t69 * t487 + (t68 * t493 - t407 * t229));
-  puma560_real t518 = t509 - PUMA560_R(0.82) * t502;
-  puma560_real t519 = PUMA560_R(0.82) * t453 + t497;
-  puma560_real t520 = t43 * t518 - t429 * t202 + (t430 * t203 + t44 * t519);
-  puma560_real t521 = t43 * t519 - t430 * t202 - (t429 * t203 + t44 * t518);
-  puma560_real t522 = t515 + t517 + (PUMA560_R(0.15005) * t520 - PUMA560_R(0.0203) * t521);
-  puma560_real t523 = (t354 + (t17 * t425 - t18 * t433)) * t155 + t4 * (t436 + (t17 * t513 - t425 * t175 - (t433 * t176 + t18 * t522)));
-  puma560_real t524 = t163 + PUMA560_R(0.068) * qdd[1] + PUMA560_R(0.2275) * t162;
-  puma560_real t525 = t339 - PUMA560_R(0.539) * t162 - PUMA560_R(0.524) * t162 - (PUMA560_R(3.9585) * t524 + PUMA560_R(1.1832) * t434);
-  puma560_real t526 = t525 + (t425 * t176 + t18 * t513 + (t17 * t522 - t433 * t175)) - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t439 + t521);
-  puma560_real t527 = PUMA560_R(3.9585) * (t7 + PUMA560_R(0.068) * qd[1] + PUMA560_R(0.2275) * t6);
-  puma560_real t528 = t340 - PUMA560_R(0.539) * t6 - PUMA560_R(0.524) * t6 - (t527 + PUMA560_R(1.1832) * t352);
-  puma560_real t529 = t528 + (t18 * t425 + t17 * t433) - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t357 + t432);
+  const puma560_real t352 = PUMA560_R(0.006) * t9 + PUMA560_R(0.068) * t6 + (PUMA560_R(0.068) * t6 -
+      (-PUMA560_R(0.006)) * t9);
+  const puma560_real t353 = PUMA560_R(3.9585) * (t10 + (-PUMA560_R(0.006)) * qd[1] -
+      PUMA560_R(0.2275) * t9);
+  const puma560_real t354 = PUMA560_R(0.13) * t9 + (PUMA560_R(0.539) * t9 - t338) +
+      (PUMA560_R(0.10439999999999999) * t352 - t353);
+  const puma560_real t355 = t17 * t9 - t18 * t6;
+  const puma560_real t356 = PUMA560_R(0.8636) * t6;
+  const puma560_real t357 = t356 + PUMA560_R(0.07) * t355 - (-PUMA560_R(0.07)) * t30;
+  const puma560_real t358 = PUMA560_R(0.8636) * qd[1];
+  const puma560_real t359 = t18 * t358;
+  const puma560_real t360 = t359 - PUMA560_R(0.16415) * t355 + (t31 + (-PUMA560_R(0.07)) * t21);
+  const puma560_real t361 = PUMA560_R(0.066) * t355 + (PUMA560_R(0.086) * t30 - t344) +
+      (PUMA560_R(0.336) * t357 - PUMA560_R(0.78792) * t360);
+  const puma560_real t362 = t43 * t355 - qd[3] * t43;
+  const puma560_real t363 = PUMA560_R(0.0018) * t43;
+  const puma560_real t364 = t18 * t9 + t17 * t6;
+  const puma560_real t365 = t356 + PUMA560_R(0.0203) * t364 + PUMA560_R(0.0203) * t26;
+  const puma560_real t366 = t17 * t358;
+  const puma560_real t367 = t366 + PUMA560_R(0.15005) * t364 + (t60 + PUMA560_R(0.0203) * t21);
+  const puma560_real t368 = t43 * t365 - t44 * t367;
+  const puma560_real t369 = PUMA560_R(0.4508) * t43;
+  const puma560_real t370 = t368 + PUMA560_R(0.4508) * t362 + t49 * t369;
+  const puma560_real t371 = PUMA560_R(0.0018) * t362 + (t49 * t363 - t51 * t43) +
+      PUMA560_R(0.369656) * t370;
+  const puma560_real t372 = t69 * t44;
+  const puma560_real t373 = t68 * t362 - t69 * t364 + qd[4] * t372;
+  const puma560_real t374 = PUMA560_R(0.0004) * t43;
+  const puma560_real t375 = PUMA560_R(0.0003) * t372;
+  const puma560_real t376 = PUMA560_R(0.0003) * t373 + (t74 * t372 + t76 * t374 - (t78 * t43 + t73 *
+      t375));
+  const puma560_real t377 = t44 * t355 - qd[3] * t44;
+  const puma560_real t378 = t68 * t44;
+  const puma560_real t379 = t81 * t43 - t82 * t378;
+  const puma560_real t380 = t81 * t373 - t82 * t377 - qd[5] * t379;
+  const puma560_real t381 = PUMA560_R(0.00015) * t379;
+  const puma560_real t382 = PUMA560_R(4e-05) * t372;
+  const puma560_real t383 = PUMA560_R(0.00015) * t380 + (t89 * t372 + t90 * t381 - (t92 * t379 + t88
+      * t382));
+  const puma560_real t384 = t359 - PUMA560_R(0.15005) * t355 + t61;
+  const puma560_real t385 = PUMA560_R(0.4318) * t43;
+  const puma560_real t386 = PUMA560_R(0.4318) * t44;
+  const puma560_real t387 = t384 - (t100 * t43 + t47 * t385 - (t96 * t44 + t75 * t386));
+  const puma560_real t388 = t43 * t367 + t44 * t365;
+  const puma560_real t389 = t388 + PUMA560_R(0.4318) * t377 + t49 * t386;
+  const puma560_real t390 = t69 * t387 - t68 * t389;
+  const puma560_real t391 = t368 + PUMA560_R(0.4318) * t362 + t49 * t385;
+  const puma560_real t392 = PUMA560_R(0.032) * t379;
+  const puma560_real t393 = t82 * t390 + t81 * t391 + PUMA560_R(0.032) * t380 + (t105 * t372 + t90 *
+      t392);
+  const puma560_real t394 = t383 + PUMA560_R(0.0028799999999999997) * t393;
+  const puma560_real t395 = t81 * t378 + t82 * t43;
+  const puma560_real t396 = PUMA560_R(0.00015) * t395;
+  const puma560_real t397 = t82 * t373 + t81 * t377 - qd[5] * t395;
+  const puma560_real t398 = t110 * t372 - t90 * t396 - (t109 * t382 - t92 * t395) -
+      PUMA560_R(0.00015) * t397;
+  const puma560_real t399 = PUMA560_R(0.032) * t395;
+  const puma560_real t400 = t81 * t390 - t82 * t391 - PUMA560_R(0.032) * t397 + (t115 * t372 - t90 *
+      t399);
+  const puma560_real t401 = t398 + PUMA560_R(0.0028799999999999997) * t400;
+  const puma560_real t402 = t376 + (t81 * t394 - t82 * t401);
+  const puma560_real t403 = PUMA560_R(0.0003) * t378;
+  const puma560_real t404 = t69 * t362 + t68 * t364 - qd[4] * t378;
+  const puma560_real t405 = t120 * t43 - t73 * t403 - (t87 * t374 - t74 * t378) - PUMA560_R(0.0003)
+      * t404;
+  const puma560_real t406 = t110 * t379 - t88 * t396 - (t109 * t381 - t89 * t395) - PUMA560_R(4e-05)
+      * t404;
+  const puma560_real t407 = t405 + t406;
+  const puma560_real t408 = PUMA560_R(0.09) * t393;
+  const puma560_real t409 = PUMA560_R(0.09) * t400;
+  const puma560_real t410 = PUMA560_R(0.34) * t391 + (t81 * t408 - t82 * t409);
+  const puma560_real t411 = t371 + (t68 * t402 - t69 * t407) + PUMA560_R(0.4318) * t410;
+  const puma560_real t412 = PUMA560_R(0.0018) * t44;
+  const puma560_real t413 = PUMA560_R(0.4508) * t44;
+  const puma560_real t414 = t388 + PUMA560_R(0.4508) * t377 + t49 * t413;
+  const puma560_real t415 = t51 * t44 - t49 * t412 - PUMA560_R(0.0018) * t377 - PUMA560_R(0.369656)
+      * t414;
+  const puma560_real t416 = PUMA560_R(0.0004) * t377 + (t87 * t375 - t78 * t378 - (t120 * t372 - t76
+      * t403));
+  const puma560_real t417 = PUMA560_R(0.34) * t390 + (t81 * t409 + t82 * t408);
+  const puma560_real t418 = t68 * t387 + t69 * t389;
+  const puma560_real t419 = PUMA560_R(0.09) * (t418 - (t105 * t379 + t88 * t392 - (t115 * t395 +
+      t109 * t399)));
+  const puma560_real t420 = PUMA560_R(0.34) * t418 + t419;
+  const puma560_real t421 = t68 * t417 - t69 * t420;
+  const puma560_real t422 = t415 - (t416 - (t82 * t394 + t81 * t401)) + PUMA560_R(0.4318) * t421;
+  const puma560_real t423 = PUMA560_R(0.82) * (t384 - (t65 * t43 + t47 * t369 - (t133 * t44 + t75 *
+      t413)));
+  const puma560_real t424 = t423 + (t69 * t417 + t68 * t420);
+  const puma560_real t425 = t361 + (t43 * t411 - t44 * t422) - PUMA560_R(0.15005) * t424;
+  const puma560_real t426 = t27 - (t366 + PUMA560_R(0.16415) * t364);
+  const puma560_real t427 = t346 - PUMA560_R(0.086) * t26 - PUMA560_R(0.0125) * t364 +
+      PUMA560_R(0.78792) * t426;
+  const puma560_real t428 = t130 * t43 - t47 * t412 - (t75 * t363 - t48 * t44) - PUMA560_R(0.0013) *
+      t364;
+  const puma560_real t429 = t421 - PUMA560_R(0.82) * t414;
+  const puma560_real t430 = PUMA560_R(0.82) * t370 + t410;
+  const puma560_real t431 = t43 * t429 + t44 * t430;
+  const puma560_real t432 = t43 * t430 - t44 * t429;
+  const puma560_real t433 = t427 + (t428 + (t69 * t402 + t68 * t407)) + (PUMA560_R(0.15005) * t431 -
+      PUMA560_R(0.0203) * t432);
+  const puma560_real t434 = PUMA560_R(0.006) * t165 + PUMA560_R(0.068) * t162 + (PUMA560_R(0.068) *
+      t162 - (-PUMA560_R(0.006)) * t165);
+  const puma560_real t435 = t166 + (-PUMA560_R(0.006)) * qdd[1] - PUMA560_R(0.2275) * t165;
+  const puma560_real t436 = PUMA560_R(0.13) * t165 + (PUMA560_R(0.539) * t165 - t337) +
+      (PUMA560_R(0.10439999999999999) * t434 - PUMA560_R(3.9585) * t435);
+  const puma560_real t437 = t17 * t165 - t9 * t175 - (t6 * t176 + t18 * t162);
+  const puma560_real t438 = PUMA560_R(0.8636) * t162;
+  const puma560_real t439 = t438 + PUMA560_R(0.07) * t437 - (-PUMA560_R(0.07)) * t188;
+  const puma560_real t440 = PUMA560_R(0.8636) * qdd[1];
+  const puma560_real t441 = t358 * t176 + t18 * t440;
+  const puma560_real t442 = t441 - PUMA560_R(0.16415) * t437 + (t189 + (-PUMA560_R(0.07)) * t179);
+  const puma560_real t443 = PUMA560_R(0.066) * t437 + (PUMA560_R(0.086) * t188 - t343) +
+      (PUMA560_R(0.336) * t439 - PUMA560_R(0.78792) * t442);
+  const puma560_real t444 = t43 * t437 - t355 * t202 - (t43 * qdd[3] - qd[3] * t202);
+  const puma560_real t445 = PUMA560_R(0.0018) * t202;
+  const puma560_real t446 = PUMA560_R(0.0018) * t444 + (t363 * t208 - t49 * t445 - (t43 * t210 - t51
+      * t202));
+  const puma560_real t447 = t9 * t176 + t18 * t165 + (t17 * t162 - t6 * t175);
+  const puma560_real t448 = t438 + PUMA560_R(0.0203) * t447 + PUMA560_R(0.0203) * t184;
+  const puma560_real t449 = t17 * t440 - t358 * t175;
+  const puma560_real t450 = t449 + PUMA560_R(0.15005) * t447 + (t220 + PUMA560_R(0.0203) * t179);
+  const puma560_real t451 = t43 * t448 - t365 * t202 - (t367 * t203 + t44 * t450);
+  const puma560_real t452 = PUMA560_R(0.4508) * t202;
+  const puma560_real t453 = t451 + PUMA560_R(0.4508) * t444 + (t369 * t208 - t49 * t452);
+  const puma560_real t454 = t44 * t230 + t69 * t203;
+  const puma560_real t455 = t68 * t444 - t362 * t229 - (t364 * t230 + t69 * t447) + (t372 * qdd[4] +
+      qd[4] * t454);
+  const puma560_real t456 = PUMA560_R(0.0004) * t202;
+  const puma560_real t457 = PUMA560_R(0.0003) * t454;
+  const puma560_real t458 = t372 * t235 + t74 * t454 + (t374 * t237 - t76 * t456) - (t43 * t239 -
+      t78 * t202 + (t375 * t234 + t73 * t457));
+  const puma560_real t459 = t355 * t203 + t44 * t437 - (t44 * qdd[3] + qd[3] * t203);
+  const puma560_real t460 = t68 * t203 - t44 * t229;
+  const puma560_real t461 = t43 * t242 + t81 * t202 + (t378 * t243 + t82 * t460);
+  const puma560_real t462 = t81 * t455 - t373 * t242 - (t377 * t243 + t82 * t459) - (t379 * qdd[5] -
+      qd[5] * t461);
+  const puma560_real t463 = PUMA560_R(0.00015) * t461;
+  const puma560_real t464 = PUMA560_R(4e-05) * t454;
+  const puma560_real t465 = t372 * t250 + t89 * t454 + (t381 * t251 - t90 * t463) - (t379 * t253 -
+      t92 * t461 + (t382 * t249 + t88 * t464));
+  const puma560_real t466 = t441 - PUMA560_R(0.15005) * t437 + t221;
+  const puma560_real t467 = PUMA560_R(0.4318) * t202;
+  const puma560_real t468 = PUMA560_R(0.4318) * t203;
+  const puma560_real t469 = t43 * t262 - t100 * t202 + (t385 * t206 - t47 * t467) - (t44 * t257 +
+      t96 * t203 + (t386 * t236 + t75 * t468));
+  const puma560_real t470 = t466 - t469;
+  const puma560_real t471 = t43 * t450 - t367 * t202 + (t365 * t203 + t44 * t448);
+  const puma560_real t472 = t471 + PUMA560_R(0.4318) * t459 + (t386 * t208 + t49 * t468);
+  const puma560_real t473 = t387 * t230 + t69 * t470 - (t68 * t472 - t389 * t229);
+  const puma560_real t474 = t451 + PUMA560_R(0.4318) * t444 + (t385 * t208 - t49 * t467);
+  const puma560_real t475 = t390 * t243 + t82 * t473 + (t81 * t474 - t391 * t242) + PUMA560_R(0.032)
+      * t462;
+  const puma560_real t476 = PUMA560_R(0.032) * t461;
+  const puma560_real t477 = t475 + (t372 * t269 + t105 * t454 + (t392 * t251 - t90 * t476));
+  const puma560_real t478 = PUMA560_R(0.00015) * t462 + t465 + PUMA560_R(0.0028799999999999997) *
+      t477;
+  const puma560_real t479 = t81 * t460 - t378 * t242 + (t43 * t243 - t82 * t202);
+  const puma560_real t480 = PUMA560_R(0.00015) * t479;
+  const puma560_real t481 = t372 * t274 + t110 * t454 - (t396 * t251 + t90 * t480) - (t382 * t273 +
+      t109 * t464 - (t395 * t253 + t92 * t479));
+  const puma560_real t482 = t373 * t243 + t82 * t455 + (t81 * t459 - t377 * t242) - (t395 * qdd[5] +
+      qd[5] * t479);
+  const puma560_real t483 = t81 * t473 - t390 * t242 - (t391 * t243 + t82 * t474) - PUMA560_R(0.032)
+      * t482;
+  const puma560_real t484 = PUMA560_R(0.032) * t479;
+  const puma560_real t485 = t483 + (t372 * t280 + t115 * t454 - (t399 * t251 + t90 * t484));
+  const puma560_real t486 = t481 - PUMA560_R(0.00015) * t482 + PUMA560_R(0.0028799999999999997) *
+      t485;
+  const puma560_real t487 = PUMA560_R(0.0003) * t455 + t458 + (t81 * t478 - t394 * t242 - (t401 *
+      t243 + t82 * t486));
+  const puma560_real t488 = PUMA560_R(0.0003) * t460;
+  const puma560_real t489 = t43 * t285 - t120 * t202 - (t403 * t234 + t73 * t488) - (t374 * t248 -
+      t87 * t456 - (t378 * t235 + t74 * t460));
+  const puma560_real t490 = t362 * t230 + t69 * t444 + (t68 * t447 - t364 * t229) - (t378 * qdd[4] +
+      qd[4] * t460);
+  const puma560_real t491 = t379 * t274 - t110 * t461 - (t396 * t249 + t88 * t480) - (t381 * t273 -
+      t109 * t463 - (t395 * t250 + t89 * t479));
+  const puma560_real t492 = t491 - PUMA560_R(4e-05) * t490;
+  const puma560_real t493 = t489 - PUMA560_R(0.0003) * t490 + t492;
+  const puma560_real t494 = t446 + PUMA560_R(0.369656) * t453 + (t68 * t487 - t402 * t229 - (t407 *
+      t230 + t69 * t493));
+  const puma560_real t495 = PUMA560_R(0.09) * t477;
+  const puma560_real t496 = PUMA560_R(0.09) * t485;
+  const puma560_real t497 = PUMA560_R(0.34) * t474 + (t81 * t495 - t408 * t242 - (t409 * t243 + t82
+      * t496));
+  const puma560_real t498 = t494 + PUMA560_R(0.4318) * t497;
+  const puma560_real t499 = PUMA560_R(0.0018) * t203;
+  const puma560_real t500 = t44 * t210 + t51 * t203 - (t412 * t208 + t49 * t499) - PUMA560_R(0.0018)
+      * t459;
+  const puma560_real t501 = PUMA560_R(0.4508) * t203;
+  const puma560_real t502 = t471 + PUMA560_R(0.4508) * t459 + (t413 * t208 + t49 * t501);
+  const puma560_real t503 = t375 * t248 + t87 * t457 - (t378 * t239 + t78 * t460) - (t372 * t285 +
+      t120 * t454 - (t403 * t237 + t76 * t488));
+  const puma560_real t504 = PUMA560_R(0.0004) * t459 + t503 - (t394 * t243 + t82 * t478 + (t81 *
+      t486 - t401 * t242));
+  const puma560_real t505 = PUMA560_R(0.34) * t473 + (t81 * t496 - t409 * t242 + (t408 * t243 + t82
+      * t495));
+  const puma560_real t506 = t68 * t470 - t387 * t229 + (t389 * t230 + t69 * t472);
+  const puma560_real t507 = t379 * t269 - t105 * t461 + (t392 * t249 - t88 * t476) - (t395 * t280 +
+      t115 * t479 + (t399 * t273 + t109 * t484));
+  const puma560_real t508 = PUMA560_R(0.34) * t506 + PUMA560_R(0.09) * (t506 - t507);
+  const puma560_real t509 = t68 * t505 - t417 * t229 - (t420 * t230 + t69 * t508);
+  const puma560_real t510 = t500 - PUMA560_R(0.369656) * t502 - t504 + PUMA560_R(0.4318) * t509;
+  const puma560_real t511 = t43 * t226 - t65 * t202 + (t369 * t206 - t47 * t452) - (t44 * t300 +
+      t133 * t203 + (t413 * t236 + t75 * t501));
+  const puma560_real t512 = PUMA560_R(0.82) * (t466 - t511) + (t417 * t230 + t69 * t505 + (t68 *
+      t508 - t420 * t229));
+  const puma560_real t513 = t443 + (t43 * t498 - t411 * t202 - (t422 * t203 + t44 * t510)) -
+      PUMA560_R(0.15005) * t512;
+  const puma560_real t514 = t185 - (t449 + PUMA560_R(0.16415) * t447);
+  const puma560_real t515 = t345 - PUMA560_R(0.086) * t184 - PUMA560_R(0.0125) * t447 +
+      PUMA560_R(0.78792) * t514;
+  const puma560_real t516 = t43 * t297 - t130 * t202 - (t412 * t206 + t47 * t499) - (t363 * t236 -
+      t75 * t445 - (t44 * t207 + t48 * t203));
+  const puma560_real t517 = t516 - PUMA560_R(0.0013) * t447 + (t402 * t230 + t69 * t487 + (t68 *
+      t493 - t407 * t229));
+  const puma560_real t518 = t509 - PUMA560_R(0.82) * t502;
+  const puma560_real t519 = PUMA560_R(0.82) * t453 + t497;
+  const puma560_real t520 = t43 * t518 - t429 * t202 + (t430 * t203 + t44 * t519);
+  const puma560_real t521 = t43 * t519 - t430 * t202 - (t429 * t203 + t44 * t518);
+  const puma560_real t522 = t515 + t517 + (PUMA560_R(0.15005) * t520 - PUMA560_R(0.0203) * t521);
+  const puma560_real t523 = (t354 + (t17 * t425 - t18 * t433)) * t155 + t4 * (t436 + (t17 * t513 -
+      t425 * t175 - (t433 * t176 + t18 * t522)));
+  const puma560_real t524 = t163 + PUMA560_R(0.068) * qdd[1] + PUMA560_R(0.2275) * t162;
+  const puma560_real t525 = t339 - PUMA560_R(0.539) * t162 - PUMA560_R(0.524) * t162 -
+      (PUMA560_R(3.9585) * t524 + PUMA560_R(1.1832) * t434);
+  const puma560_real t526 = t525 + (t425 * t176 + t18 * t513 + (t17 * t522 - t433 * t175)) -
+      PUMA560_R(0.4318) * (PUMA560_R(4.8) * t439 + t521);
+  const puma560_real t527 = PUMA560_R(3.9585) * (t7 + PUMA560_R(0.068) * qd[1] + PUMA560_R(0.2275) *
+      t6);
+  const puma560_real t528 = t340 - PUMA560_R(0.539) * t6 - PUMA560_R(0.524) * t6 - (t527 +
+      PUMA560_R(1.1832) * t352);
+  const puma560_real t529 = t528 + (t18 * t425 + t17 * t433) - PUMA560_R(0.4318) * (PUMA560_R(4.8) *
+      t357 + t432);
   out[6] = PUMA560_R(0.5) * (t523 + (t0 * t526 - t529 * t156));
-  puma560_real t530 = PUMA560_R(0.336) * t514 + (t411 * t203 + t44 * t498 + (t43 * t510 - t422 * t202));
-  puma560_real t531 = PUMA560_R(0.0203) * t512 - t530;
-  puma560_real t532 = (PUMA560_R(4.8) * t426 + t431) * t176 + t18 * (PUMA560_R(4.8) * t514 + t520);
-  puma560_real t533 = t17 * (PUMA560_R(4.8) * t442 + t512) - (PUMA560_R(4.8) * t360 + t424) * t175;
-  puma560_real t534 = PUMA560_R(1.1832) * t435 + PUMA560_R(0.10439999999999999) * t524 + t531 + PUMA560_R(0.4318) * (t532 + t533);
+  const puma560_real t530 = PUMA560_R(0.336) * t514 + (t411 * t203 + t44 * t498 + (t43 * t510 - t422
+      * t202));
+  const puma560_real t531 = PUMA560_R(0.0203) * t512 - t530;
+  const puma560_real t532 = (PUMA560_R(4.8) * t426 + t431) * t176 + t18 * (PUMA560_R(4.8) * t514 +
+      t520);
+  const puma560_real t533 = t17 * (PUMA560_R(4.8) * t442 + t512) - (PUMA560_R(4.8) * t360 + t424) *
+      t175;
+  const puma560_real t534 = PUMA560_R(1.1832) * t435 + PUMA560_R(0.10439999999999999) * t524 + t531
+      + PUMA560_R(0.4318) * (t532 + t533);
   out[7] = PUMA560_R(0.5) * t534;
   out[8] = PUMA560_R(0.5) * t531;
   out[9] = PUMA560_R(0.5) * t517;
   out[10] = PUMA560_R(0.5) * t504;
   out[11] = PUMA560_R(0.5) * t492;
-  puma560_real t535 = PUMA560_R(0.07) * t30 - (-PUMA560_R(0.07)) * t30;
-  puma560_real t536 = t31 + (-PUMA560_R(0.07)) * t21 - PUMA560_R(0.16415) * t30;
-  puma560_real t537 = PUMA560_R(0.066) * t30 + (PUMA560_R(0.086) * t30 - t344) + (PUMA560_R(0.336) * t535 - PUMA560_R(0.78792) * t536);
-  puma560_real t538 = t43 * t30 - qd[3] * t43;
-  puma560_real t539 = PUMA560_R(0.0018) * t43;
-  puma560_real t540 = PUMA560_R(0.0406) * t26;
-  puma560_real t541 = PUMA560_R(0.15005) * t26 + (t60 + PUMA560_R(0.0203) * t21);
-  puma560_real t542 = t43 * t540 - t44 * t541;
-  puma560_real t543 = PUMA560_R(0.4508) * t43;
-  puma560_real t544 = t542 + PUMA560_R(0.4508) * t538 + t49 * t543;
-  puma560_real t545 = PUMA560_R(0.0018) * t538 + (t49 * t539 - t51 * t43) + PUMA560_R(0.369656) * t544;
-  puma560_real t546 = t69 * t44;
-  puma560_real t547 = t68 * t538 - t69 * t26 + qd[4] * t546;
-  puma560_real t548 = PUMA560_R(0.0004) * t43;
-  puma560_real t549 = PUMA560_R(0.0003) * t546;
-  puma560_real t550 = PUMA560_R(0.0003) * t547 + (t74 * t546 + t76 * t548 - (t78 * t43 + t73 * t549));
-  puma560_real t551 = t44 * t30 - qd[3] * t44;
-  puma560_real t552 = t68 * t44;
-  puma560_real t553 = t81 * t43 - t82 * t552;
-  puma560_real t554 = t81 * t547 - t82 * t551 - qd[5] * t553;
-  puma560_real t555 = PUMA560_R(0.00015) * t553;
-  puma560_real t556 = PUMA560_R(4e-05) * t546;
-  puma560_real t557 = PUMA560_R(0.00015) * t554 + (t89 * t546 + t90 * t555 - (t92 * t553 + t88 * t556));
-  puma560_real t558 = PUMA560_R(0.4318) * t43;
-  puma560_real t559 = t542 + PUMA560_R(0.4318) * t538 + t49 * t558;
-  puma560_real t560 = t43 * t541 + t44 * t540;
-  puma560_real t561 = PUMA560_R(0.4318) * t44;
-  puma560_real t562 = t560 + PUMA560_R(0.4318) * t551 + t49 * t561;
-  puma560_real t563 = t100 * t43 + t47 * t558 - (t96 * t44 + t75 * t561);
-  puma560_real t564 = t68 * t562 + t69 * t563;
-  puma560_real t565 = PUMA560_R(0.032) * t553;
-  puma560_real t566 = t81 * t559 - t82 * t564 + PUMA560_R(0.032) * t554 + (t105 * t546 + t90 * t565);
-  puma560_real t567 = t557 + PUMA560_R(0.0028799999999999997) * t566;
-  puma560_real t568 = t81 * t552 + t82 * t43;
-  puma560_real t569 = PUMA560_R(0.00015) * t568;
-  puma560_real t570 = t82 * t547 + t81 * t551 - qd[5] * t568;
-  puma560_real t571 = t110 * t546 - t90 * t569 - (t109 * t556 - t92 * t568) - PUMA560_R(0.00015) * t570;
-  puma560_real t572 = PUMA560_R(0.032) * t568;
-  puma560_real t573 = t115 * t546 - t90 * t572 - (t81 * t564 + t82 * t559 + PUMA560_R(0.032) * t570);
-  puma560_real t574 = t571 + PUMA560_R(0.0028799999999999997) * t573;
-  puma560_real t575 = t550 + (t81 * t567 - t82 * t574);
-  puma560_real t576 = PUMA560_R(0.0003) * t552;
-  puma560_real t577 = t69 * t538 + t68 * t26 - qd[4] * t552;
-  puma560_real t578 = t120 * t43 - t73 * t576 - (t87 * t548 - t74 * t552) - PUMA560_R(0.0003) * t577;
-  puma560_real t579 = t110 * t553 - t88 * t569 - (t109 * t555 - t89 * t568) - PUMA560_R(4e-05) * t577;
-  puma560_real t580 = t578 + t579;
-  puma560_real t581 = PUMA560_R(0.09) * t566;
-  puma560_real t582 = PUMA560_R(0.09) * t573;
-  puma560_real t583 = PUMA560_R(0.34) * t559 + (t81 * t581 - t82 * t582);
-  puma560_real t584 = t545 + (t68 * t575 - t69 * t580) + PUMA560_R(0.4318) * t583;
-  puma560_real t585 = PUMA560_R(0.0018) * t44;
-  puma560_real t586 = PUMA560_R(0.4508) * t44;
-  puma560_real t587 = t560 + PUMA560_R(0.4508) * t551 + t49 * t586;
-  puma560_real t588 = t51 * t44 - t49 * t585 - PUMA560_R(0.0018) * t551 - PUMA560_R(0.369656) * t587;
-  puma560_real t589 = PUMA560_R(0.0004) * t551 + (t87 * t549 - t78 * t552 - (t120 * t546 - t76 * t576));
-  puma560_real t590 = t81 * t582 + t82 * t581 - PUMA560_R(0.34) * t564;
-  puma560_real t591 = t69 * t562 - t68 * t563;
-  puma560_real t592 = PUMA560_R(0.09) * (t591 - (t105 * t553 + t88 * t565 - (t115 * t568 + t109 * t572)));
-  puma560_real t593 = PUMA560_R(0.34) * t591 + t592;
-  puma560_real t594 = t68 * t590 - t69 * t593;
-  puma560_real t595 = t588 - (t589 - (t82 * t567 + t81 * t574)) + PUMA560_R(0.4318) * t594;
-  puma560_real t596 = t69 * t590 + t68 * t593 - PUMA560_R(0.82) * (t65 * t43 + t47 * t543 - (t133 * t44 + t75 * t586));
-  puma560_real t597 = t537 + (t43 * t584 - t44 * t595) - PUMA560_R(0.15005) * t596;
-  puma560_real t598 = t130 * t43 - t47 * t585 - (t75 * t539 - t48 * t44) - PUMA560_R(0.0013) * t26;
-  puma560_real t599 = t346 - PUMA560_R(0.086) * t26 - PUMA560_R(0.0125) * t26 + (t598 + (t69 * t575 + t68 * t580));
-  puma560_real t600 = t594 - PUMA560_R(0.82) * t587;
-  puma560_real t601 = PUMA560_R(0.82) * t544 + t583;
-  puma560_real t602 = t43 * t600 + t44 * t601;
-  puma560_real t603 = t43 * t601 - t44 * t600;
-  puma560_real t604 = t599 + (PUMA560_R(0.15005) * t602 - PUMA560_R(0.0203) * t603);
-  puma560_real t605 = PUMA560_R(0.07) * t188 - (-PUMA560_R(0.07)) * t188;
-  puma560_real t606 = t189 + (-PUMA560_R(0.07)) * t179 - PUMA560_R(0.16415) * t188;
-  puma560_real t607 = PUMA560_R(0.066) * t188 + (PUMA560_R(0.086) * t188 - t343) + (PUMA560_R(0.336) * t605 - PUMA560_R(0.78792) * t606);
-  puma560_real t608 = t43 * t188 - t30 * t202 - (t43 * qdd[3] - qd[3] * t202);
-  puma560_real t609 = PUMA560_R(0.0018) * t202;
-  puma560_real t610 = PUMA560_R(0.0018) * t608 + (t539 * t208 - t49 * t609 - (t43 * t210 - t51 * t202));
-  puma560_real t611 = PUMA560_R(0.0406) * t184;
-  puma560_real t612 = PUMA560_R(0.15005) * t184 + (t220 + PUMA560_R(0.0203) * t179);
-  puma560_real t613 = t43 * t611 - t540 * t202 - (t541 * t203 + t44 * t612);
-  puma560_real t614 = PUMA560_R(0.4508) * t202;
-  puma560_real t615 = t613 + PUMA560_R(0.4508) * t608 + (t543 * t208 - t49 * t614);
-  puma560_real t616 = t44 * t230 + t69 * t203;
-  puma560_real t617 = t68 * t608 - t538 * t229 - (t26 * t230 + t69 * t184) + (t546 * qdd[4] + qd[4] * t616);
-  puma560_real t618 = PUMA560_R(0.0004) * t202;
-  puma560_real t619 = PUMA560_R(0.0003) * t616;
-  puma560_real t620 = t546 * t235 + t74 * t616 + (t548 * t237 - t76 * t618) - (t43 * t239 - t78 * t202 + (t549 * t234 + t73 * t619));
-  puma560_real t621 = t30 * t203 + t44 * t188 - (t44 * qdd[3] + qd[3] * t203);
-  puma560_real t622 = t68 * t203 - t44 * t229;
-  puma560_real t623 = t43 * t242 + t81 * t202 + (t552 * t243 + t82 * t622);
-  puma560_real t624 = t81 * t617 - t547 * t242 - (t551 * t243 + t82 * t621) - (t553 * qdd[5] - qd[5] * t623);
-  puma560_real t625 = PUMA560_R(0.00015) * t623;
-  puma560_real t626 = PUMA560_R(4e-05) * t616;
-  puma560_real t627 = t546 * t250 + t89 * t616 + (t555 * t251 - t90 * t625) - (t553 * t253 - t92 * t623 + (t556 * t249 + t88 * t626));
-  puma560_real t628 = PUMA560_R(0.4318) * t202;
-  puma560_real t629 = t613 + PUMA560_R(0.4318) * t608 + (t558 * t208 - t49 * t628);
-  puma560_real t630 = t43 * t612 - t541 * t202 + (t540 * t203 + t44 * t611);
-  puma560_real t631 = PUMA560_R(0.4318) * t203;
-  puma560_real t632 = t630 + PUMA560_R(0.4318) * t621 + (t561 * t208 + t49 * t631);
-  puma560_real t633 = t43 * t262 - t100 * t202 + (t558 * t206 - t47 * t628) - (t44 * t257 + t96 * t203 + (t561 * t236 + t75 * t631));
-  puma560_real t634 = t68 * t632 - t562 * t229 + (t563 * t230 + t69 * t633);
-  puma560_real t635 = t81 * t629 - t559 * t242 - (t564 * t243 + t82 * t634) + PUMA560_R(0.032) * t624;
-  puma560_real t636 = PUMA560_R(0.032) * t623;
-  puma560_real t637 = t635 + (t546 * t269 + t105 * t616 + (t565 * t251 - t90 * t636));
-  puma560_real t638 = PUMA560_R(0.00015) * t624 + t627 + PUMA560_R(0.0028799999999999997) * t637;
-  puma560_real t639 = t81 * t622 - t552 * t242 + (t43 * t243 - t82 * t202);
-  puma560_real t640 = PUMA560_R(0.00015) * t639;
-  puma560_real t641 = t546 * t274 + t110 * t616 - (t569 * t251 + t90 * t640) - (t556 * t273 + t109 * t626 - (t568 * t253 + t92 * t639));
-  puma560_real t642 = t547 * t243 + t82 * t617 + (t81 * t621 - t551 * t242) - (t568 * qdd[5] + qd[5] * t639);
-  puma560_real t643 = PUMA560_R(0.032) * t639;
-  puma560_real t644 = t81 * t634 - t564 * t242 + (t559 * t243 + t82 * t629) + PUMA560_R(0.032) * t642;
-  puma560_real t645 = t546 * t280 + t115 * t616 - (t572 * t251 + t90 * t643) - t644;
-  puma560_real t646 = t641 - PUMA560_R(0.00015) * t642 + PUMA560_R(0.0028799999999999997) * t645;
-  puma560_real t647 = PUMA560_R(0.0003) * t617 + t620 + (t81 * t638 - t567 * t242 - (t574 * t243 + t82 * t646));
-  puma560_real t648 = PUMA560_R(0.0003) * t622;
-  puma560_real t649 = t43 * t285 - t120 * t202 - (t576 * t234 + t73 * t648) - (t548 * t248 - t87 * t618 - (t552 * t235 + t74 * t622));
-  puma560_real t650 = t538 * t230 + t69 * t608 + (t68 * t184 - t26 * t229) - (t552 * qdd[4] + qd[4] * t622);
-  puma560_real t651 = t553 * t274 - t110 * t623 - (t569 * t249 + t88 * t640) - (t555 * t273 - t109 * t625 - (t568 * t250 + t89 * t639));
-  puma560_real t652 = t651 - PUMA560_R(4e-05) * t650;
-  puma560_real t653 = t649 - PUMA560_R(0.0003) * t650 + t652;
-  puma560_real t654 = t610 + PUMA560_R(0.369656) * t615 + (t68 * t647 - t575 * t229 - (t580 * t230 + t69 * t653));
-  puma560_real t655 = PUMA560_R(0.09) * t637;
-  puma560_real t656 = PUMA560_R(0.09) * t645;
-  puma560_real t657 = PUMA560_R(0.34) * t629 + (t81 * t655 - t581 * t242 - (t582 * t243 + t82 * t656));
-  puma560_real t658 = t654 + PUMA560_R(0.4318) * t657;
-  puma560_real t659 = PUMA560_R(0.0018) * t203;
-  puma560_real t660 = t44 * t210 + t51 * t203 - (t585 * t208 + t49 * t659) - PUMA560_R(0.0018) * t621;
-  puma560_real t661 = PUMA560_R(0.4508) * t203;
-  puma560_real t662 = t630 + PUMA560_R(0.4508) * t621 + (t586 * t208 + t49 * t661);
-  puma560_real t663 = t549 * t248 + t87 * t619 - (t552 * t239 + t78 * t622) - (t546 * t285 + t120 * t616 - (t576 * t237 + t76 * t648));
-  puma560_real t664 = PUMA560_R(0.0004) * t621 + t663 - (t567 * t243 + t82 * t638 + (t81 * t646 - t574 * t242));
-  puma560_real t665 = t81 * t656 - t582 * t242 + (t581 * t243 + t82 * t655) - PUMA560_R(0.34) * t634;
-  puma560_real t666 = t562 * t230 + t69 * t632 - (t68 * t633 - t563 * t229);
-  puma560_real t667 = t553 * t269 - t105 * t623 + (t565 * t249 - t88 * t636) - (t568 * t280 + t115 * t639 + (t572 * t273 + t109 * t643));
-  puma560_real t668 = PUMA560_R(0.34) * t666 + PUMA560_R(0.09) * (t666 - t667);
-  puma560_real t669 = t68 * t665 - t590 * t229 - (t593 * t230 + t69 * t668);
-  puma560_real t670 = t660 - PUMA560_R(0.369656) * t662 - t664 + PUMA560_R(0.4318) * t669;
-  puma560_real t671 = t43 * t226 - t65 * t202 + (t543 * t206 - t47 * t614) - (t44 * t300 + t133 * t203 + (t586 * t236 + t75 * t661));
-  puma560_real t672 = t590 * t230 + t69 * t665 + (t68 * t668 - t593 * t229) - PUMA560_R(0.82) * t671;
-  puma560_real t673 = t607 + (t43 * t658 - t584 * t202 - (t595 * t203 + t44 * t670)) - PUMA560_R(0.15005) * t672;
-  puma560_real t674 = t43 * t297 - t130 * t202 - (t585 * t206 + t47 * t659) - (t539 * t236 - t75 * t609 - (t44 * t207 + t48 * t203));
-  puma560_real t675 = t674 - PUMA560_R(0.0013) * t184 + (t575 * t230 + t69 * t647 + (t68 * t653 - t580 * t229));
-  puma560_real t676 = t669 - PUMA560_R(0.82) * t662;
-  puma560_real t677 = PUMA560_R(0.82) * t615 + t657;
-  puma560_real t678 = t43 * t676 - t600 * t202 + (t601 * t203 + t44 * t677);
-  puma560_real t679 = t43 * t677 - t601 * t202 - (t600 * t203 + t44 * t676);
-  puma560_real t680 = t345 - PUMA560_R(0.086) * t184 - PUMA560_R(0.0125) * t184 + t675 + (PUMA560_R(0.15005) * t678 - PUMA560_R(0.0203) * t679);
-  puma560_real t681 = (t17 * t597 - t18 * t604) * t155 + t4 * (t17 * t673 - t597 * t175 - (t604 * t176 + t18 * t680));
-  puma560_real t682 = t597 * t176 + t18 * t673 + (t17 * t680 - t604 * t175) - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t605 + t679);
-  puma560_real t683 = t18 * t597 + t17 * t604 - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t535 + t603);
+  const puma560_real t535 = PUMA560_R(0.07) * t30 - (-PUMA560_R(0.07)) * t30;
+  const puma560_real t536 = t31 + (-PUMA560_R(0.07)) * t21 - PUMA560_R(0.16415) * t30;
+  const puma560_real t537 = PUMA560_R(0.066) * t30 + (PUMA560_R(0.086) * t30 - t344) +
+      (PUMA560_R(0.336) * t535 - PUMA560_R(0.78792) * t536);
+  const puma560_real t538 = t43 * t30 - qd[3] * t43;
+  const puma560_real t539 = PUMA560_R(0.0018) * t43;
+  const puma560_real t540 = PUMA560_R(0.0406) * t26;
+  const puma560_real t541 = PUMA560_R(0.15005) * t26 + (t60 + PUMA560_R(0.0203) * t21);
+  const puma560_real t542 = t43 * t540 - t44 * t541;
+  const puma560_real t543 = PUMA560_R(0.4508) * t43;
+  const puma560_real t544 = t542 + PUMA560_R(0.4508) * t538 + t49 * t543;
+  const puma560_real t545 = PUMA560_R(0.0018) * t538 + (t49 * t539 - t51 * t43) +
+      PUMA560_R(0.369656) * t544;
+  const puma560_real t546 = t69 * t44;
+  const puma560_real t547 = t68 * t538 - t69 * t26 + qd[4] * t546;
+  const puma560_real t548 = PUMA560_R(0.0004) * t43;
+  const puma560_real t549 = PUMA560_R(0.0003) * t546;
+  const puma560_real t550 = PUMA560_R(0.0003) * t547 + (t74 * t546 + t76 * t548 - (t78 * t43 + t73 *
+      t549));
+  const puma560_real t551 = t44 * t30 - qd[3] * t44;
+  const puma560_real t552 = t68 * t44;
+  const puma560_real t553 = t81 * t43 - t82 * t552;
+  const puma560_real t554 = t81 * t547 - t82 * t551 - qd[5] * t553;
+  const puma560_real t555 = PUMA560_R(0.00015) * t553;
+  const puma560_real t556 = PUMA560_R(4e-05) * t546;
+  const puma560_real t557 = PUMA560_R(0.00015) * t554 + (t89 * t546 + t90 * t555 - (t92 * t553 + t88
+      * t556));
+  const puma560_real t558 = PUMA560_R(0.4318) * t43;
+  const puma560_real t559 = t542 + PUMA560_R(0.4318) * t538 + t49 * t558;
+  const puma560_real t560 = t43 * t541 + t44 * t540;
+  const puma560_real t561 = PUMA560_R(0.4318) * t44;
+  const puma560_real t562 = t560 + PUMA560_R(0.4318) * t551 + t49 * t561;
+  const puma560_real t563 = t100 * t43 + t47 * t558 - (t96 * t44 + t75 * t561);
+  const puma560_real t564 = t68 * t562 + t69 * t563;
+  const puma560_real t565 = PUMA560_R(0.032) * t553;
+  const puma560_real t566 = t81 * t559 - t82 * t564 + PUMA560_R(0.032) * t554 + (t105 * t546 + t90 *
+      t565);
+  const puma560_real t567 = t557 + PUMA560_R(0.0028799999999999997) * t566;
+  const puma560_real t568 = t81 * t552 + t82 * t43;
+  const puma560_real t569 = PUMA560_R(0.00015) * t568;
+  const puma560_real t570 = t82 * t547 + t81 * t551 - qd[5] * t568;
+  const puma560_real t571 = t110 * t546 - t90 * t569 - (t109 * t556 - t92 * t568) -
+      PUMA560_R(0.00015) * t570;
+  const puma560_real t572 = PUMA560_R(0.032) * t568;
+  const puma560_real t573 = t115 * t546 - t90 * t572 - (t81 * t564 + t82 * t559 + PUMA560_R(0.032) *
+      t570);
+  const puma560_real t574 = t571 + PUMA560_R(0.0028799999999999997) * t573;
+  const puma560_real t575 = t550 + (t81 * t567 - t82 * t574);
+  const puma560_real t576 = PUMA560_R(0.0003) * t552;
+  const puma560_real t577 = t69 * t538 + t68 * t26 - qd[4] * t552;
+  const puma560_real t578 = t120 * t43 - t73 * t576 - (t87 * t548 - t74 * t552) - PUMA560_R(0.0003)
+      * t577;
+  const puma560_real t579 = t110 * t553 - t88 * t569 - (t109 * t555 - t89 * t568) - PUMA560_R(4e-05)
+      * t577;
+  const puma560_real t580 = t578 + t579;
+  const puma560_real t581 = PUMA560_R(0.09) * t566;
+  const puma560_real t582 = PUMA560_R(0.09) * t573;
+  const puma560_real t583 = PUMA560_R(0.34) * t559 + (t81 * t581 - t82 * t582);
+  const puma560_real t584 = t545 + (t68 * t575 - t69 * t580) + PUMA560_R(0.4318) * t583;
+  const puma560_real t585 = PUMA560_R(0.0018) * t44;
+  const puma560_real t586 = PUMA560_R(0.4508) * t44;
+  const puma560_real t587 = t560 + PUMA560_R(0.4508) * t551 + t49 * t586;
+  const puma560_real t588 = t51 * t44 - t49 * t585 - PUMA560_R(0.0018) * t551 - PUMA560_R(0.369656)
+      * t587;
+  const puma560_real t589 = PUMA560_R(0.0004) * t551 + (t87 * t549 - t78 * t552 - (t120 * t546 - t76
+      * t576));
+  const puma560_real t590 = t81 * t582 + t82 * t581 - PUMA560_R(0.34) * t564;
+  const puma560_real t591 = t69 * t562 - t68 * t563;
+  const puma560_real t592 = PUMA560_R(0.09) * (t591 - (t105 * t553 + t88 * t565 - (t115 * t568 +
+      t109 * t572)));
+  const puma560_real t593 = PUMA560_R(0.34) * t591 + t592;
+  const puma560_real t594 = t68 * t590 - t69 * t593;
+  const puma560_real t595 = t588 - (t589 - (t82 * t567 + t81 * t574)) + PUMA560_R(0.4318) * t594;
+  const puma560_real t596 = t69 * t590 + t68 * t593 - PUMA560_R(0.82) * (t65 * t43 + t47 * t543 -
+      (t133 * t44 + t75 * t586));
+  const puma560_real t597 = t537 + (t43 * t584 - t44 * t595) - PUMA560_R(0.15005) * t596;
+  const puma560_real t598 = t130 * t43 - t47 * t585 - (t75 * t539 - t48 * t44) - PUMA560_R(0.0013) *
+      t26;
+  const puma560_real t599 = t346 - PUMA560_R(0.086) * t26 - PUMA560_R(0.0125) * t26 + (t598 + (t69 *
+      t575 + t68 * t580));
+  const puma560_real t600 = t594 - PUMA560_R(0.82) * t587;
+  const puma560_real t601 = PUMA560_R(0.82) * t544 + t583;
+  const puma560_real t602 = t43 * t600 + t44 * t601;
+  const puma560_real t603 = t43 * t601 - t44 * t600;
+  const puma560_real t604 = t599 + (PUMA560_R(0.15005) * t602 - PUMA560_R(0.0203) * t603);
+  const puma560_real t605 = PUMA560_R(0.07) * t188 - (-PUMA560_R(0.07)) * t188;
+  const puma560_real t606 = t189 + (-PUMA560_R(0.07)) * t179 - PUMA560_R(0.16415) * t188;
+  const puma560_real t607 = PUMA560_R(0.066) * t188 + (PUMA560_R(0.086) * t188 - t343) +
+      (PUMA560_R(0.336) * t605 - PUMA560_R(0.78792) * t606);
+  const puma560_real t608 = t43 * t188 - t30 * t202 - (t43 * qdd[3] - qd[3] * t202);
+  const puma560_real t609 = PUMA560_R(0.0018) * t202;
+  const puma560_real t610 = PUMA560_R(0.0018) * t608 + (t539 * t208 - t49 * t609 - (t43 * t210 - t51
+      * t202));
+  const puma560_real t611 = PUMA560_R(0.0406) * t184;
+  const puma560_real t612 = PUMA560_R(0.15005) * t184 + (t220 + PUMA560_R(0.0203) * t179);
+  const puma560_real t613 = t43 * t611 - t540 * t202 - (t541 * t203 + t44 * t612);
+  const puma560_real t614 = PUMA560_R(0.4508) * t202;
+  const puma560_real t615 = t613 + PUMA560_R(0.4508) * t608 + (t543 * t208 - t49 * t614);
+  const puma560_real t616 = t44 * t230 + t69 * t203;
+  const puma560_real t617 = t68 * t608 - t538 * t229 - (t26 * t230 + t69 * t184) + (t546 * qdd[4] +
+      qd[4] * t616);
+  const puma560_real t618 = PUMA560_R(0.0004) * t202;
+  const puma560_real t619 = PUMA560_R(0.0003) * t616;
+  const puma560_real t620 = t546 * t235 + t74 * t616 + (t548 * t237 - t76 * t618) - (t43 * t239 -
+      t78 * t202 + (t549 * t234 + t73 * t619));
+  const puma560_real t621 = t30 * t203 + t44 * t188 - (t44 * qdd[3] + qd[3] * t203);
+  const puma560_real t622 = t68 * t203 - t44 * t229;
+  const puma560_real t623 = t43 * t242 + t81 * t202 + (t552 * t243 + t82 * t622);
+  const puma560_real t624 = t81 * t617 - t547 * t242 - (t551 * t243 + t82 * t621) - (t553 * qdd[5] -
+      qd[5] * t623);
+  const puma560_real t625 = PUMA560_R(0.00015) * t623;
+  const puma560_real t626 = PUMA560_R(4e-05) * t616;
+  const puma560_real t627 = t546 * t250 + t89 * t616 + (t555 * t251 - t90 * t625) - (t553 * t253 -
+      t92 * t623 + (t556 * t249 + t88 * t626));
+  const puma560_real t628 = PUMA560_R(0.4318) * t202;
+  const puma560_real t629 = t613 + PUMA560_R(0.4318) * t608 + (t558 * t208 - t49 * t628);
+  const puma560_real t630 = t43 * t612 - t541 * t202 + (t540 * t203 + t44 * t611);
+  const puma560_real t631 = PUMA560_R(0.4318) * t203;
+  const puma560_real t632 = t630 + PUMA560_R(0.4318) * t621 + (t561 * t208 + t49 * t631);
+  const puma560_real t633 = t43 * t262 - t100 * t202 + (t558 * t206 - t47 * t628) - (t44 * t257 +
+      t96 * t203 + (t561 * t236 + t75 * t631));
+  const puma560_real t634 = t68 * t632 - t562 * t229 + (t563 * t230 + t69 * t633);
+  const puma560_real t635 = t81 * t629 - t559 * t242 - (t564 * t243 + t82 * t634) + PUMA560_R(0.032)
+      * t624;
+  const puma560_real t636 = PUMA560_R(0.032) * t623;
+  const puma560_real t637 = t635 + (t546 * t269 + t105 * t616 + (t565 * t251 - t90 * t636));
+  const puma560_real t638 = PUMA560_R(0.00015) * t624 + t627 + PUMA560_R(0.0028799999999999997) *
+      t637;
+  const puma560_real t639 = t81 * t622 - t552 * t242 + (t43 * t243 - t82 * t202);
+  const puma560_real t640 = PUMA560_R(0.00015) * t639;
+  const puma560_real t641 = t546 * t274 + t110 * t616 - (t569 * t251 + t90 * t640) - (t556 * t273 +
+      t109 * t626 - (t568 * t253 + t92 * t639));
+  const puma560_real t642 = t547 * t243 + t82 * t617 + (t81 * t621 - t551 * t242) - (t568 * qdd[5] +
+      qd[5] * t639);
+  const puma560_real t643 = PUMA560_R(0.032) * t639;
+  const puma560_real t644 = t81 * t634 - t564 * t242 + (t559 * t243 + t82 * t629) + PUMA560_R(0.032)
+      * t642;
+  const puma560_real t645 = t546 * t280 + t115 * t616 - (t572 * t251 + t90 * t643) - t644;
+  const puma560_real t646 = t641 - PUMA560_R(0.00015) * t642 + PUMA560_R(0.0028799999999999997) *
+      t645;
+  const puma560_real t647 = PUMA560_R(0.0003) * t617 + t620 + (t81 * t638 - t567 * t242 - (t574 *
+      t243 + t82 * t646));
+  const puma560_real t648 = PUMA560_R(0.0003) * t622;
+  const puma560_real t649 = t43 * t285 - t120 * t202 - (t576 * t234 + t73 * t648) - (t548 * t248 -
+      t87 * t618 - (t552 * t235 + t74 * t622));
+  const puma560_real t650 = t538 * t230 + t69 * t608 + (t68 * t184 - t26 * t229) - (t552 * qdd[4] +
+      qd[4] * t622);
+  const puma560_real t651 = t553 * t274 - t110 * t623 - (t569 * t249 + t88 * t640) - (t555 * t273 -
+      t109 * t625 - (t568 * t250 + t89 * t639));
+  const puma560_real t652 = t651 - PUMA560_R(4e-05) * t650;
+  const puma560_real t653 = t649 - PUMA560_R(0.0003) * t650 + t652;
+  const puma560_real t654 = t610 + PUMA560_R(0.369656) * t615 + (t68 * t647 - t575 * t229 - (t580 *
+      t230 + t69 * t653));
+  const puma560_real t655 = PUMA560_R(0.09) * t637;
+  const puma560_real t656 = PUMA560_R(0.09) * t645;
+  const puma560_real t657 = PUMA560_R(0.34) * t629 + (t81 * t655 - t581 * t242 - (t582 * t243 + t82
+      * t656));
+  const puma560_real t658 = t654 + PUMA560_R(0.4318) * t657;
+  const puma560_real t659 = PUMA560_R(0.0018) * t203;
+  const puma560_real t660 = t44 * t210 + t51 * t203 - (t585 * t208 + t49 * t659) - PUMA560_R(0.0018)
+      * t621;
+  const puma560_real t661 = PUMA560_R(0.4508) * t203;
+  const puma560_real t662 = t630 + PUMA560_R(0.4508) * t621 + (t586 * t208 + t49 * t661);
+  const puma560_real t663 = t549 * t248 + t87 * t619 - (t552 * t239 + t78 * t622) - (t546 * t285 +
+      t120 * t616 - (t576 * t237 + t76 * t648));
+  const puma560_real t664 = PUMA560_R(0.0004) * t621 + t663 - (t567 * t243 + t82 * t638 + (t81 *
+      t646 - t574 * t242));
+  const puma560_real t665 = t81 * t656 - t582 * t242 + (t581 * t243 + t82 * t655) - PUMA560_R(0.34)
+      * t634;
+  const puma560_real t666 = t562 * t230 + t69 * t632 - (t68 * t633 - t563 * t229);
+  const puma560_real t667 = t553 * t269 - t105 * t623 + (t565 * t249 - t88 * t636) - (t568 * t280 +
+      t115 * t639 + (t572 * t273 + t109 * t643));
+  const puma560_real t668 = PUMA560_R(0.34) * t666 + PUMA560_R(0.09) * (t666 - t667);
+  const puma560_real t669 = t68 * t665 - t590 * t229 - (t593 * t230 + t69 * t668);
+  const puma560_real t670 = t660 - PUMA560_R(0.369656) * t662 - t664 + PUMA560_R(0.4318) * t669;
+  const puma560_real t671 = t43 * t226 - t65 * t202 + (t543 * t206 - t47 * t614) - (t44 * t300 +
+      t133 * t203 + (t586 * t236 + t75 * t661));
+  const puma560_real t672 = t590 * t230 + t69 * t665 + (t68 * t668 - t593 * t229) - PUMA560_R(0.82)
+      * t671;
+  const puma560_real t673 = t607 + (t43 * t658 - t584 * t202 - (t595 * t203 + t44 * t670)) -
+      PUMA560_R(0.15005) * t672;
+  const puma560_real t674 = t43 * t297 - t130 * t202 - (t585 * t206 + t47 * t659) - (t539 * t236 -
+      t75 * t609 - (t44 * t207 + t48 * t203));
+  const puma560_real t675 = t674 - PUMA560_R(0.0013) * t184 + (t575 * t230 + t69 * t647 + (t68 *
+      t653 - t580 * t229));
+  const puma560_real t676 = t669 - PUMA560_R(0.82) * t662;
+  const puma560_real t677 = PUMA560_R(0.82) * t615 + t657;
+  const puma560_real t678 = t43 * t676 - t600 * t202 + (t601 * t203 + t44 * t677);
+  const puma560_real t679 = t43 * t677 - t601 * t202 - (t600 * t203 + t44 * t676);
+  const puma560_real t680 = t345 - PUMA560_R(0.086) * t184 - PUMA560_R(0.0125) * t184 + t675 +
+      (PUMA560_R(0.15005) * t678 - PUMA560_R(0.0203) * t679);
+  const puma560_real t681 = (t17 * t597 - t18 * t604) * t155 + t4 * (t17 * t673 - t597 * t175 -
+      (t604 * t176 + t18 * t680));
+  const puma560_real t682 = t597 * t176 + t18 * t673 + (t17 * t680 - t604 * t175) -
+      PUMA560_R(0.4318) * (PUMA560_R(4.8) * t605 + t679);
+  const puma560_real t683 = t18 * t597 + t17 * t604 - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t535 +
+      t603);
   out[12] = PUMA560_R(0.5) * (t681 + (t0 * t682 - t683 * t156));
-  puma560_real t684 = PUMA560_R(0.0203) * t672 - (t584 * t203 + t44 * t658 + (t43 * t670 - t595 * t202));
-  puma560_real t685 = t17 * (PUMA560_R(4.8) * t606 + t672) - (PUMA560_R(4.8) * t536 + t596) * t175;
-  puma560_real t686 = PUMA560_R(0.5) * (t684 + PUMA560_R(0.4318) * (t602 * t176 + t18 * t678 + t685));
+  const puma560_real t684 = PUMA560_R(0.0203) * t672 - (t584 * t203 + t44 * t658 + (t43 * t670 -
+      t595 * t202));
+  const puma560_real t685 = t17 * (PUMA560_R(4.8) * t606 + t672) - (PUMA560_R(4.8) * t536 + t596) *
+      t175;
+  const puma560_real t686 = PUMA560_R(0.5) * (t684 + PUMA560_R(0.4318) * (t602 * t176 + t18 * t678 +
+      t685));
   out[13] = t686;
   out[14] = PUMA560_R(0.5) * t684;
   out[15] = PUMA560_R(0.5) * t675;
   out[16] = PUMA560_R(0.5) * t664;
   out[17] = PUMA560_R(0.5) * t652;
-  puma560_real t687 = qd[4] * t68 - t68 * t47;
-  puma560_real t688 = PUMA560_R(0.0003) * t68;
-  puma560_real t689 = t82 * t69;
-  puma560_real t690 = t81 * t687 - t82 * t75 - qd[5] * t689;
-  puma560_real t691 = PUMA560_R(0.00015) * t689;
-  puma560_real t692 = PUMA560_R(4e-05) * t68;
-  puma560_real t693 = PUMA560_R(0.00015) * t690 + (t89 * t68 + t90 * t691 - (t92 * t689 + t88 * t692));
-  puma560_real t694 = PUMA560_R(0.032) * t689;
-  puma560_real t695 = PUMA560_R(0.032) * t690 + (t105 * t68 + t90 * t694);
-  puma560_real t696 = t693 + PUMA560_R(0.0028799999999999997) * t695;
-  puma560_real t697 = t81 * t69;
-  puma560_real t698 = PUMA560_R(0.00015) * t697;
-  puma560_real t699 = t82 * t687 + t81 * t75 + qd[5] * t697;
-  puma560_real t700 = t110 * t68 + t90 * t698 - (t92 * t697 + t109 * t692) - PUMA560_R(0.00015) * t699;
-  puma560_real t701 = PUMA560_R(0.032) * t697;
-  puma560_real t702 = t115 * t68 + t90 * t701 - PUMA560_R(0.032) * t699;
-  puma560_real t703 = t700 + PUMA560_R(0.0028799999999999997) * t702;
-  puma560_real t704 = PUMA560_R(0.0003) * t687 + (t74 * t68 - t73 * t688) + (t81 * t696 - t82 * t703);
-  puma560_real t705 = PUMA560_R(0.0003) * t69;
-  puma560_real t706 = qd[4] * t69 - t69 * t47;
-  puma560_real t707 = t110 * t689 + t88 * t698 - (t89 * t697 + t109 * t691) - PUMA560_R(4e-05) * t706;
-  puma560_real t708 = t73 * t705 - t74 * t69 - PUMA560_R(0.0003) * t706 + t707;
-  puma560_real t709 = t48 - PUMA560_R(0.0013) * t47 - PUMA560_R(0.0018) * t47 + (t68 * t704 - t69 * t708);
-  puma560_real t710 = PUMA560_R(0.09) * t695;
-  puma560_real t711 = PUMA560_R(0.09) * t702;
-  puma560_real t712 = t81 * t710 - t82 * t711;
-  puma560_real t713 = t709 + PUMA560_R(0.4318) * t712;
-  puma560_real t714 = PUMA560_R(0.0004) * t75 + (t78 * t69 + t87 * t688 - (t120 * t68 + t76 * t705));
-  puma560_real t715 = t130 - PUMA560_R(0.0013) * t75 - PUMA560_R(0.0018) * t75 - (t714 - (t82 * t696 + t81 * t703));
-  puma560_real t716 = t81 * t711 + t82 * t710;
-  puma560_real t717 = PUMA560_R(0.09) * (t115 * t697 + t109 * t701 + (t105 * t689 + t88 * t694));
-  puma560_real t718 = t68 * t716 + t69 * t717;
-  puma560_real t719 = t715 + PUMA560_R(0.4318) * t718;
-  puma560_real t720 = t69 * t716 - t68 * t717;
-  puma560_real t721 = t43 * t713 - t44 * t719 - PUMA560_R(0.15005) * t720;
-  puma560_real t722 = t43 * t718 + t44 * t712;
-  puma560_real t723 = t43 * t712 - t44 * t718;
-  puma560_real t724 = t69 * t704 + t68 * t708 + (PUMA560_R(0.15005) * t722 - PUMA560_R(0.0203) * t723);
-  puma560_real t725 = t68 * qdd[4] - qd[4] * t229 - (t68 * t206 - t47 * t229);
-  puma560_real t726 = PUMA560_R(0.0003) * t229;
-  puma560_real t727 = PUMA560_R(0.0003) * t725 + (t68 * t235 - t74 * t229 - (t688 * t234 - t73 * t726));
-  puma560_real t728 = t69 * t243 + t82 * t230;
-  puma560_real t729 = t81 * t725 - t687 * t242 - (t75 * t243 + t82 * t236) - (t689 * qdd[5] + qd[5] * t728);
-  puma560_real t730 = PUMA560_R(0.00015) * t728;
-  puma560_real t731 = PUMA560_R(4e-05) * t229;
-  puma560_real t732 = t68 * t250 - t89 * t229 + (t691 * t251 + t90 * t730) - (t689 * t253 + t92 * t728 + (t692 * t249 - t88 * t731));
-  puma560_real t733 = PUMA560_R(0.032) * t728;
-  puma560_real t734 = PUMA560_R(0.032) * t729 + (t68 * t269 - t105 * t229 + (t694 * t251 + t90 * t733));
-  puma560_real t735 = PUMA560_R(0.00015) * t729 + t732 + PUMA560_R(0.0028799999999999997) * t734;
-  puma560_real t736 = t81 * t230 - t69 * t242;
-  puma560_real t737 = PUMA560_R(0.00015) * t736;
-  puma560_real t738 = t68 * t274 - t110 * t229 + (t698 * t251 + t90 * t737) - (t697 * t253 + t92 * t736 + (t692 * t273 - t109 * t731));
-  puma560_real t739 = t687 * t243 + t82 * t725 + (t81 * t236 - t75 * t242) + (t697 * qdd[5] + qd[5] * t736);
-  puma560_real t740 = PUMA560_R(0.032) * t736;
-  puma560_real t741 = t68 * t280 - t115 * t229 + (t701 * t251 + t90 * t740) - PUMA560_R(0.032) * t739;
-  puma560_real t742 = t738 - PUMA560_R(0.00015) * t739 + PUMA560_R(0.0028799999999999997) * t741;
-  puma560_real t743 = t727 + (t81 * t735 - t696 * t242 - (t703 * t243 + t82 * t742));
-  puma560_real t744 = PUMA560_R(0.0003) * t230;
-  puma560_real t745 = t69 * qdd[4] + qd[4] * t230 - (t47 * t230 + t69 * t206);
-  puma560_real t746 = t705 * t234 + t73 * t744 - (t69 * t235 + t74 * t230) - PUMA560_R(0.0003) * t745;
-  puma560_real t747 = t689 * t274 + t110 * t728 + (t698 * t249 + t88 * t737) - (t697 * t250 + t89 * t736 + (t691 * t273 + t109 * t730));
-  puma560_real t748 = t747 - PUMA560_R(4e-05) * t745;
-  puma560_real t749 = t746 + t748;
-  puma560_real t750 = t207 - PUMA560_R(0.0013) * t206 - PUMA560_R(0.0018) * t206 + (t68 * t743 - t704 * t229 - (t708 * t230 + t69 * t749));
-  puma560_real t751 = PUMA560_R(0.09) * t734;
-  puma560_real t752 = PUMA560_R(0.09) * t741;
-  puma560_real t753 = t81 * t751 - t710 * t242 - (t711 * t243 + t82 * t752);
-  puma560_real t754 = t750 + PUMA560_R(0.4318) * t753;
-  puma560_real t755 = t69 * t239 + t78 * t230 + (t688 * t248 - t87 * t726) - (t68 * t285 - t120 * t229 + (t705 * t237 + t76 * t744));
-  puma560_real t756 = PUMA560_R(0.0004) * t236 + t755 - (t696 * t243 + t82 * t735 + (t81 * t742 - t703 * t242));
-  puma560_real t757 = t81 * t752 - t711 * t242 + (t710 * t243 + t82 * t751);
-  puma560_real t758 = t697 * t280 + t115 * t736 + (t701 * t273 + t109 * t740) + (t689 * t269 + t105 * t728 + (t694 * t249 + t88 * t733));
-  puma560_real t759 = PUMA560_R(0.09) * t758;
-  puma560_real t760 = t68 * t757 - t716 * t229 + (t717 * t230 + t69 * t759);
-  puma560_real t761 = t297 - PUMA560_R(0.0013) * t236 - PUMA560_R(0.0018) * t236 - t756 + PUMA560_R(0.4318) * t760;
-  puma560_real t762 = t716 * t230 + t69 * t757 - (t68 * t759 - t717 * t229);
-  puma560_real t763 = t43 * t754 - t713 * t202 - (t719 * t203 + t44 * t761) - PUMA560_R(0.15005) * t762;
-  puma560_real t764 = t704 * t230 + t69 * t743 + (t68 * t749 - t708 * t229);
-  puma560_real t765 = t43 * t760 - t718 * t202 + (t712 * t203 + t44 * t753);
-  puma560_real t766 = t43 * t753 - t712 * t202 - (t718 * t203 + t44 * t760);
-  puma560_real t767 = t764 + (PUMA560_R(0.15005) * t765 - PUMA560_R(0.0203) * t766);
-  puma560_real t768 = (t17 * t721 - t18 * t724) * t155 + t4 * (t17 * t763 - t721 * t175 - (t724 * t176 + t18 * t767));
-  puma560_real t769 = t721 * t176 + t18 * t763 + (t17 * t767 - t724 * t175) - PUMA560_R(0.4318) * t766;
-  puma560_real t770 = t768 + (t0 * t769 - (t18 * t721 + t17 * t724 - PUMA560_R(0.4318) * t723) * t156);
+  const puma560_real t687 = qd[4] * t68 - t68 * t47;
+  const puma560_real t688 = PUMA560_R(0.0003) * t68;
+  const puma560_real t689 = t82 * t69;
+  const puma560_real t690 = t81 * t687 - t82 * t75 - qd[5] * t689;
+  const puma560_real t691 = PUMA560_R(0.00015) * t689;
+  const puma560_real t692 = PUMA560_R(4e-05) * t68;
+  const puma560_real t693 = PUMA560_R(0.00015) * t690 + (t89 * t68 + t90 * t691 - (t92 * t689 + t88
+      * t692));
+  const puma560_real t694 = PUMA560_R(0.032) * t689;
+  const puma560_real t695 = PUMA560_R(0.032) * t690 + (t105 * t68 + t90 * t694);
+  const puma560_real t696 = t693 + PUMA560_R(0.0028799999999999997) * t695;
+  const puma560_real t697 = t81 * t69;
+  const puma560_real t698 = PUMA560_R(0.00015) * t697;
+  const puma560_real t699 = t82 * t687 + t81 * t75 + qd[5] * t697;
+  const puma560_real t700 = t110 * t68 + t90 * t698 - (t92 * t697 + t109 * t692) -
+      PUMA560_R(0.00015) * t699;
+  const puma560_real t701 = PUMA560_R(0.032) * t697;
+  const puma560_real t702 = t115 * t68 + t90 * t701 - PUMA560_R(0.032) * t699;
+  const puma560_real t703 = t700 + PUMA560_R(0.0028799999999999997) * t702;
+  const puma560_real t704 = PUMA560_R(0.0003) * t687 + (t74 * t68 - t73 * t688) + (t81 * t696 - t82
+      * t703);
+  const puma560_real t705 = PUMA560_R(0.0003) * t69;
+  const puma560_real t706 = qd[4] * t69 - t69 * t47;
+  const puma560_real t707 = t110 * t689 + t88 * t698 - (t89 * t697 + t109 * t691) - PUMA560_R(4e-05)
+      * t706;
+  const puma560_real t708 = t73 * t705 - t74 * t69 - PUMA560_R(0.0003) * t706 + t707;
+  const puma560_real t709 = t48 - PUMA560_R(0.0013) * t47 - PUMA560_R(0.0018) * t47 + (t68 * t704 -
+      t69 * t708);
+  const puma560_real t710 = PUMA560_R(0.09) * t695;
+  const puma560_real t711 = PUMA560_R(0.09) * t702;
+  const puma560_real t712 = t81 * t710 - t82 * t711;
+  const puma560_real t713 = t709 + PUMA560_R(0.4318) * t712;
+  const puma560_real t714 = PUMA560_R(0.0004) * t75 + (t78 * t69 + t87 * t688 - (t120 * t68 + t76 *
+      t705));
+  const puma560_real t715 = t130 - PUMA560_R(0.0013) * t75 - PUMA560_R(0.0018) * t75 - (t714 - (t82
+      * t696 + t81 * t703));
+  const puma560_real t716 = t81 * t711 + t82 * t710;
+  const puma560_real t717 = PUMA560_R(0.09) * (t115 * t697 + t109 * t701 + (t105 * t689 + t88 *
+      t694));
+  const puma560_real t718 = t68 * t716 + t69 * t717;
+  const puma560_real t719 = t715 + PUMA560_R(0.4318) * t718;
+  const puma560_real t720 = t69 * t716 - t68 * t717;
+  const puma560_real t721 = t43 * t713 - t44 * t719 - PUMA560_R(0.15005) * t720;
+  const puma560_real t722 = t43 * t718 + t44 * t712;
+  const puma560_real t723 = t43 * t712 - t44 * t718;
+  const puma560_real t724 = t69 * t704 + t68 * t708 + (PUMA560_R(0.15005) * t722 - PUMA560_R(0.0203)
+      * t723);
+  const puma560_real t725 = t68 * qdd[4] - qd[4] * t229 - (t68 * t206 - t47 * t229);
+  const puma560_real t726 = PUMA560_R(0.0003) * t229;
+  const puma560_real t727 = PUMA560_R(0.0003) * t725 + (t68 * t235 - t74 * t229 - (t688 * t234 - t73
+      * t726));
+  const puma560_real t728 = t69 * t243 + t82 * t230;
+  const puma560_real t729 = t81 * t725 - t687 * t242 - (t75 * t243 + t82 * t236) - (t689 * qdd[5] +
+      qd[5] * t728);
+  const puma560_real t730 = PUMA560_R(0.00015) * t728;
+  const puma560_real t731 = PUMA560_R(4e-05) * t229;
+  const puma560_real t732 = t68 * t250 - t89 * t229 + (t691 * t251 + t90 * t730) - (t689 * t253 +
+      t92 * t728 + (t692 * t249 - t88 * t731));
+  const puma560_real t733 = PUMA560_R(0.032) * t728;
+  const puma560_real t734 = PUMA560_R(0.032) * t729 + (t68 * t269 - t105 * t229 + (t694 * t251 + t90
+      * t733));
+  const puma560_real t735 = PUMA560_R(0.00015) * t729 + t732 + PUMA560_R(0.0028799999999999997) *
+      t734;
+  const puma560_real t736 = t81 * t230 - t69 * t242;
+  const puma560_real t737 = PUMA560_R(0.00015) * t736;
+  const puma560_real t738 = t68 * t274 - t110 * t229 + (t698 * t251 + t90 * t737) - (t697 * t253 +
+      t92 * t736 + (t692 * t273 - t109 * t731));
+  const puma560_real t739 = t687 * t243 + t82 * t725 + (t81 * t236 - t75 * t242) + (t697 * qdd[5] +
+      qd[5] * t736);
+  const puma560_real t740 = PUMA560_R(0.032) * t736;
+  const puma560_real t741 = t68 * t280 - t115 * t229 + (t701 * t251 + t90 * t740) - PUMA560_R(0.032)
+      * t739;
+  const puma560_real t742 = t738 - PUMA560_R(0.00015) * t739 + PUMA560_R(0.0028799999999999997) *
+      t741;
+  const puma560_real t743 = t727 + (t81 * t735 - t696 * t242 - (t703 * t243 + t82 * t742));
+  const puma560_real t744 = PUMA560_R(0.0003) * t230;
+  const puma560_real t745 = t69 * qdd[4] + qd[4] * t230 - (t47 * t230 + t69 * t206);
+  const puma560_real t746 = t705 * t234 + t73 * t744 - (t69 * t235 + t74 * t230) - PUMA560_R(0.0003)
+      * t745;
+  const puma560_real t747 = t689 * t274 + t110 * t728 + (t698 * t249 + t88 * t737) - (t697 * t250 +
+      t89 * t736 + (t691 * t273 + t109 * t730));
+  const puma560_real t748 = t747 - PUMA560_R(4e-05) * t745;
+  const puma560_real t749 = t746 + t748;
+  const puma560_real t750 = t207 - PUMA560_R(0.0013) * t206 - PUMA560_R(0.0018) * t206 + (t68 * t743
+      - t704 * t229 - (t708 * t230 + t69 * t749));
+  const puma560_real t751 = PUMA560_R(0.09) * t734;
+  const puma560_real t752 = PUMA560_R(0.09) * t741;
+  const puma560_real t753 = t81 * t751 - t710 * t242 - (t711 * t243 + t82 * t752);
+  const puma560_real t754 = t750 + PUMA560_R(0.4318) * t753;
+  const puma560_real t755 = t69 * t239 + t78 * t230 + (t688 * t248 - t87 * t726) - (t68 * t285 -
+      t120 * t229 + (t705 * t237 + t76 * t744));
+  const puma560_real t756 = PUMA560_R(0.0004) * t236 + t755 - (t696 * t243 + t82 * t735 + (t81 *
+      t742 - t703 * t242));
+  const puma560_real t757 = t81 * t752 - t711 * t242 + (t710 * t243 + t82 * t751);
+  const puma560_real t758 = t697 * t280 + t115 * t736 + (t701 * t273 + t109 * t740) + (t689 * t269 +
+      t105 * t728 + (t694 * t249 + t88 * t733));
+  const puma560_real t759 = PUMA560_R(0.09) * t758;
+  const puma560_real t760 = t68 * t757 - t716 * t229 + (t717 * t230 + t69 * t759);
+  const puma560_real t761 = t297 - PUMA560_R(0.0013) * t236 - PUMA560_R(0.0018) * t236 - t756 +
+      PUMA560_R(0.4318) * t760;
+  const puma560_real t762 = t716 * t230 + t69 * t757 - (t68 * t759 - t717 * t229);
+  const puma560_real t763 = t43 * t754 - t713 * t202 - (t719 * t203 + t44 * t761) -
+      PUMA560_R(0.15005) * t762;
+  const puma560_real t764 = t704 * t230 + t69 * t743 + (t68 * t749 - t708 * t229);
+  const puma560_real t765 = t43 * t760 - t718 * t202 + (t712 * t203 + t44 * t753);
+  const puma560_real t766 = t43 * t753 - t712 * t202 - (t718 * t203 + t44 * t760);
+  const puma560_real t767 = t764 + (PUMA560_R(0.15005) * t765 - PUMA560_R(0.0203) * t766);
+  const puma560_real t768 = (t17 * t721 - t18 * t724) * t155 + t4 * (t17 * t763 - t721 * t175 -
+      (t724 * t176 + t18 * t767));
+  const puma560_real t769 = t721 * t176 + t18 * t763 + (t17 * t767 - t724 * t175) -
+      PUMA560_R(0.4318) * t766;
+  const puma560_real t770 = t768 + (t0 * t769 - (t18 * t721 + t17 * t724 - PUMA560_R(0.4318) * t723)
+      * t156);
   out[18] = PUMA560_R(0.5) * t770;
-  puma560_real t771 = PUMA560_R(0.0203) * t762 - (t713 * t203 + t44 * t754 + (t43 * t761 - t719 * t202));
-  puma560_real t772 = PUMA560_R(0.4318) * (t722 * t176 + t18 * t765 + (t17 * t762 - t720 * t175));
+  const puma560_real t771 = PUMA560_R(0.0203) * t762 - (t713 * t203 + t44 * t754 + (t43 * t761 -
+      t719 * t202));
+  const puma560_real t772 = PUMA560_R(0.4318) * (t722 * t176 + t18 * t765 + (t17 * t762 - t720 *
+      t175));
   out[19] = PUMA560_R(0.5) * (t771 + t772);
   out[20] = PUMA560_R(0.5) * t771;
   out[21] = PUMA560_R(0.5) * t764;
   out[22] = PUMA560_R(0.5) * t756;
   out[23] = PUMA560_R(0.5) * t748;
-  puma560_real t773 = t81 * t76 - qd[5] * t81;
-  puma560_real t774 = PUMA560_R(0.00015) * t81;
-  puma560_real t775 = PUMA560_R(0.032) * t81;
-  puma560_real t776 = PUMA560_R(0.032) * t773 + t90 * t775;
-  puma560_real t777 = PUMA560_R(0.00015) * t773 + (t90 * t774 - t92 * t81) + PUMA560_R(0.0028799999999999997) * t776;
-  puma560_real t778 = PUMA560_R(0.00015) * t82;
-  puma560_real t779 = t82 * t76 - qd[5] * t82;
-  puma560_real t780 = PUMA560_R(0.032) * t82;
-  puma560_real t781 = PUMA560_R(0.032) * t779 + t90 * t780;
-  puma560_real t782 = t92 * t82 - t90 * t778 - PUMA560_R(0.00015) * t779 - PUMA560_R(0.0028799999999999997) * t781;
-  puma560_real t783 = PUMA560_R(0.0004) * t76 + (t81 * t777 - t82 * t782);
-  puma560_real t784 = t110 * t81 - t88 * t778 - (t109 * t774 - t89 * t82) - PUMA560_R(4e-05) * t87;
-  puma560_real t785 = t120 - PUMA560_R(0.0004) * t87 - PUMA560_R(0.0003) * t87 + t784;
-  puma560_real t786 = PUMA560_R(0.09) * t776;
-  puma560_real t787 = PUMA560_R(0.09) * t781;
-  puma560_real t788 = t81 * t786 + t82 * t787;
-  puma560_real t789 = t68 * t783 - t69 * t785 + PUMA560_R(0.4318) * t788;
-  puma560_real t790 = t82 * t786 - t81 * t787;
-  puma560_real t791 = PUMA560_R(0.09) * (t105 * t81 + t88 * t775 - (t115 * t82 + t109 * t780));
-  puma560_real t792 = t68 * t790 + t69 * t791;
-  puma560_real t793 = t82 * t777 + t81 * t782 + PUMA560_R(0.4318) * t792;
-  puma560_real t794 = t69 * t790 - t68 * t791;
-  puma560_real t795 = t43 * t789 - t44 * t793 - PUMA560_R(0.15005) * t794;
-  puma560_real t796 = t43 * t792 + t44 * t788;
-  puma560_real t797 = t43 * t788 - t44 * t792;
-  puma560_real t798 = t69 * t783 + t68 * t785 + (PUMA560_R(0.15005) * t796 - PUMA560_R(0.0203) * t797);
-  puma560_real t799 = t81 * t237 - t76 * t242 - (t81 * qdd[5] - qd[5] * t242);
-  puma560_real t800 = PUMA560_R(0.00015) * t242;
-  puma560_real t801 = PUMA560_R(0.00015) * t799 + (t774 * t251 - t90 * t800 - (t81 * t253 - t92 * t242));
-  puma560_real t802 = PUMA560_R(0.032) * t242;
-  puma560_real t803 = PUMA560_R(0.032) * t799 + (t775 * t251 - t90 * t802);
-  puma560_real t804 = t801 + PUMA560_R(0.0028799999999999997) * t803;
-  puma560_real t805 = PUMA560_R(0.00015) * t243;
-  puma560_real t806 = t76 * t243 + t82 * t237 - (t82 * qdd[5] + qd[5] * t243);
-  puma560_real t807 = t82 * t253 + t92 * t243 - (t778 * t251 + t90 * t805) - PUMA560_R(0.00015) * t806;
-  puma560_real t808 = PUMA560_R(0.032) * t243;
-  puma560_real t809 = PUMA560_R(0.032) * t806 + (t780 * t251 + t90 * t808);
-  puma560_real t810 = t807 - PUMA560_R(0.0028799999999999997) * t809;
-  puma560_real t811 = PUMA560_R(0.0004) * t237 + (t81 * t804 - t777 * t242 - (t782 * t243 + t82 * t810));
-  puma560_real t812 = t81 * t274 - t110 * t242 - (t778 * t249 + t88 * t805) - (t774 * t273 - t109 * t800 - (t82 * t250 + t89 * t243));
-  puma560_real t813 = t812 - PUMA560_R(4e-05) * t248;
-  puma560_real t814 = t285 - PUMA560_R(0.0004) * t248 - PUMA560_R(0.0003) * t248 + t813;
-  puma560_real t815 = PUMA560_R(0.09) * t803;
-  puma560_real t816 = PUMA560_R(0.09) * t809;
-  puma560_real t817 = t81 * t815 - t786 * t242 + (t787 * t243 + t82 * t816);
-  puma560_real t818 = t68 * t811 - t783 * t229 - (t785 * t230 + t69 * t814) + PUMA560_R(0.4318) * t817;
-  puma560_real t819 = t777 * t243 + t82 * t804 + (t81 * t810 - t782 * t242);
-  puma560_real t820 = t786 * t243 + t82 * t815 - (t81 * t816 - t787 * t242);
-  puma560_real t821 = t81 * t269 - t105 * t242 + (t775 * t249 - t88 * t802) - (t82 * t280 + t115 * t243 + (t780 * t273 + t109 * t808));
-  puma560_real t822 = PUMA560_R(0.09) * t821;
-  puma560_real t823 = t68 * t820 - t790 * t229 + (t791 * t230 + t69 * t822);
-  puma560_real t824 = t819 + PUMA560_R(0.4318) * t823;
-  puma560_real t825 = t790 * t230 + t69 * t820 - (t68 * t822 - t791 * t229);
-  puma560_real t826 = t43 * t818 - t789 * t202 - (t793 * t203 + t44 * t824) - PUMA560_R(0.15005) * t825;
-  puma560_real t827 = t783 * t230 + t69 * t811 + (t68 * t814 - t785 * t229);
-  puma560_real t828 = t43 * t823 - t792 * t202 + (t788 * t203 + t44 * t817);
-  puma560_real t829 = t43 * t817 - t788 * t202 - (t792 * t203 + t44 * t823);
-  puma560_real t830 = t827 + (PUMA560_R(0.15005) * t828 - PUMA560_R(0.0203) * t829);
-  puma560_real t831 = (t17 * t795 - t18 * t798) * t155 + t4 * (t17 * t826 - t795 * t175 - (t798 * t176 + t18 * t830));
-  puma560_real t832 = t795 * t176 + t18 * t826 + (t17 * t830 - t798 * t175) - PUMA560_R(0.4318) * t829;
-  puma560_real t833 = t831 + (t0 * t832 - (t18 * t795 + t17 * t798 - PUMA560_R(0.4318) * t797) * t156);
+  const puma560_real t773 = t81 * t76 - qd[5] * t81;
+  const puma560_real t774 = PUMA560_R(0.00015) * t81;
+  const puma560_real t775 = PUMA560_R(0.032) * t81;
+  const puma560_real t776 = PUMA560_R(0.032) * t773 + t90 * t775;
+  const puma560_real t777 = PUMA560_R(0.00015) * t773 + (t90 * t774 - t92 * t81) +
+      PUMA560_R(0.0028799999999999997) * t776;
+  const puma560_real t778 = PUMA560_R(0.00015) * t82;
+  const puma560_real t779 = t82 * t76 - qd[5] * t82;
+  const puma560_real t780 = PUMA560_R(0.032) * t82;
+  const puma560_real t781 = PUMA560_R(0.032) * t779 + t90 * t780;
+  const puma560_real t782 = t92 * t82 - t90 * t778 - PUMA560_R(0.00015) * t779 -
+      PUMA560_R(0.0028799999999999997) * t781;
+  const puma560_real t783 = PUMA560_R(0.0004) * t76 + (t81 * t777 - t82 * t782);
+  const puma560_real t784 = t110 * t81 - t88 * t778 - (t109 * t774 - t89 * t82) - PUMA560_R(4e-05) *
+      t87;
+  const puma560_real t785 = t120 - PUMA560_R(0.0004) * t87 - PUMA560_R(0.0003) * t87 + t784;
+  const puma560_real t786 = PUMA560_R(0.09) * t776;
+  const puma560_real t787 = PUMA560_R(0.09) * t781;
+  const puma560_real t788 = t81 * t786 + t82 * t787;
+  const puma560_real t789 = t68 * t783 - t69 * t785 + PUMA560_R(0.4318) * t788;
+  const puma560_real t790 = t82 * t786 - t81 * t787;
+  const puma560_real t791 = PUMA560_R(0.09) * (t105 * t81 + t88 * t775 - (t115 * t82 + t109 *
+      t780));
+  const puma560_real t792 = t68 * t790 + t69 * t791;
+  const puma560_real t793 = t82 * t777 + t81 * t782 + PUMA560_R(0.4318) * t792;
+  const puma560_real t794 = t69 * t790 - t68 * t791;
+  const puma560_real t795 = t43 * t789 - t44 * t793 - PUMA560_R(0.15005) * t794;
+  const puma560_real t796 = t43 * t792 + t44 * t788;
+  const puma560_real t797 = t43 * t788 - t44 * t792;
+  const puma560_real t798 = t69 * t783 + t68 * t785 + (PUMA560_R(0.15005) * t796 - PUMA560_R(0.0203)
+      * t797);
+  const puma560_real t799 = t81 * t237 - t76 * t242 - (t81 * qdd[5] - qd[5] * t242);
+  const puma560_real t800 = PUMA560_R(0.00015) * t242;
+  const puma560_real t801 = PUMA560_R(0.00015) * t799 + (t774 * t251 - t90 * t800 - (t81 * t253 -
+      t92 * t242));
+  const puma560_real t802 = PUMA560_R(0.032) * t242;
+  const puma560_real t803 = PUMA560_R(0.032) * t799 + (t775 * t251 - t90 * t802);
+  const puma560_real t804 = t801 + PUMA560_R(0.0028799999999999997) * t803;
+  const puma560_real t805 = PUMA560_R(0.00015) * t243;
+  const puma560_real t806 = t76 * t243 + t82 * t237 - (t82 * qdd[5] + qd[5] * t243);
+  const puma560_real t807 = t82 * t253 + t92 * t243 - (t778 * t251 + t90 * t805) -
+      PUMA560_R(0.00015) * t806;
+  const puma560_real t808 = PUMA560_R(0.032) * t243;
+  const puma560_real t809 = PUMA560_R(0.032) * t806 + (t780 * t251 + t90 * t808);
+  const puma560_real t810 = t807 - PUMA560_R(0.0028799999999999997) * t809;
+  const puma560_real t811 = PUMA560_R(0.0004) * t237 + (t81 * t804 - t777 * t242 - (t782 * t243 +
+      t82 * t810));
+  const puma560_real t812 = t81 * t274 - t110 * t242 - (t778 * t249 + t88 * t805) - (t774 * t273 -
+      t109 * t800 - (t82 * t250 + t89 * t243));
+  const puma560_real t813 = t812 - PUMA560_R(4e-05) * t248;
+  const puma560_real t814 = t285 - PUMA560_R(0.0004) * t248 - PUMA560_R(0.0003) * t248 + t813;
+  const puma560_real t815 = PUMA560_R(0.09) * t803;
+  const puma560_real t816 = PUMA560_R(0.09) * t809;
+  const puma560_real t817 = t81 * t815 - t786 * t242 + (t787 * t243 + t82 * t816);
+  const puma560_real t818 = t68 * t811 - t783 * t229 - (t785 * t230 + t69 * t814) +
+      PUMA560_R(0.4318) * t817;
+  const puma560_real t819 = t777 * t243 + t82 * t804 + (t81 * t810 - t782 * t242);
+  const puma560_real t820 = t786 * t243 + t82 * t815 - (t81 * t816 - t787 * t242);
+  const puma560_real t821 = t81 * t269 - t105 * t242 + (t775 * t249 - t88 * t802) - (t82 * t280 +
+      t115 * t243 + (t780 * t273 + t109 * t808));
+  const puma560_real t822 = PUMA560_R(0.09) * t821;
+  const puma560_real t823 = t68 * t820 - t790 * t229 + (t791 * t230 + t69 * t822);
+  const puma560_real t824 = t819 + PUMA560_R(0.4318) * t823;
+  const puma560_real t825 = t790 * t230 + t69 * t820 - (t68 * t822 - t791 * t229);
+  const puma560_real t826 = t43 * t818 - t789 * t202 - (t793 * t203 + t44 * t824) -
+      PUMA560_R(0.15005) * t825;
+  const puma560_real t827 = t783 * t230 + t69 * t811 + (t68 * t814 - t785 * t229);
+  const puma560_real t828 = t43 * t823 - t792 * t202 + (t788 * t203 + t44 * t817);
+  const puma560_real t829 = t43 * t817 - t788 * t202 - (t792 * t203 + t44 * t823);
+  const puma560_real t830 = t827 + (PUMA560_R(0.15005) * t828 - PUMA560_R(0.0203) * t829);
+  const puma560_real t831 = (t17 * t795 - t18 * t798) * t155 + t4 * (t17 * t826 - t795 * t175 -
+      (t798 * t176 + t18 * t830));
+  const puma560_real t832 = t795 * t176 + t18 * t826 + (t17 * t830 - t798 * t175) -
+      PUMA560_R(0.4318) * t829;
+  const puma560_real t833 = t831 + (t0 * t832 - (t18 * t795 + t17 * t798 - PUMA560_R(0.4318) * t797)
+      * t156);
   out[24] = PUMA560_R(0.5) * t833;
-  puma560_real t834 = PUMA560_R(0.0203) * t825 - (t789 * t203 + t44 * t818 + (t43 * t824 - t793 * t202));
-  puma560_real t835 = PUMA560_R(0.4318) * (t796 * t176 + t18 * t828 + (t17 * t825 - t794 * t175));
+  const puma560_real t834 = PUMA560_R(0.0203) * t825 - (t789 * t203 + t44 * t818 + (t43 * t824 -
+      t793 * t202));
+  const puma560_real t835 = PUMA560_R(0.4318) * (t796 * t176 + t18 * t828 + (t17 * t825 - t794 *
+      t175));
   out[25] = PUMA560_R(0.5) * (t834 + t835);
   out[26] = PUMA560_R(0.5) * t834;
   out[27] = PUMA560_R(0.5) * t827;
   out[28] = -(PUMA560_R(0.5) * t819);
   out[29] = PUMA560_R(0.5) * t813;
-  puma560_real t836 = t89 - PUMA560_R(4e-05) * t88 - PUMA560_R(0.00015) * t88;
-  puma560_real t837 = t110 - PUMA560_R(4e-05) * t109 - PUMA560_R(0.00015) * t109;
-  puma560_real t838 = t81 * t836 - t82 * t837;
-  puma560_real t839 = t68 * t838;
-  puma560_real t840 = t82 * t836 + t81 * t837;
-  puma560_real t841 = t43 * t839 - t44 * t840;
-  puma560_real t842 = t69 * t838;
-  puma560_real t843 = t250 - PUMA560_R(4e-05) * t249 - PUMA560_R(0.00015) * t249;
-  puma560_real t844 = t274 - PUMA560_R(4e-05) * t273 - PUMA560_R(0.00015) * t273;
-  puma560_real t845 = t81 * t843 - t836 * t242 - (t837 * t243 + t82 * t844);
-  puma560_real t846 = t68 * t845 - t838 * t229;
-  puma560_real t847 = t836 * t243 + t82 * t843 + (t81 * t844 - t837 * t242);
-  puma560_real t848 = t43 * t846 - t839 * t202 - (t840 * t203 + t44 * t847);
-  puma560_real t849 = t838 * t230 + t69 * t845;
-  puma560_real t850 = (t17 * t841 - t18 * t842) * t155 + t4 * (t17 * t848 - t841 * t175 - (t842 * t176 + t18 * t849));
-  puma560_real t851 = t0 * (t841 * t176 + t18 * t848 + (t17 * t849 - t842 * t175)) - (t18 * t841 + t17 * t842) * t156;
+  const puma560_real t836 = t89 - PUMA560_R(4e-05) * t88 - PUMA560_R(0.00015) * t88;
+  const puma560_real t837 = t110 - PUMA560_R(4e-05) * t109 - PUMA560_R(0.00015) * t109;
+  const puma560_real t838 = t81 * t836 - t82 * t837;
+  const puma560_real t839 = t68 * t838;
+  const puma560_real t840 = t82 * t836 + t81 * t837;
+  const puma560_real t841 = t43 * t839 - t44 * t840;
+  const puma560_real t842 = t69 * t838;
+  const puma560_real t843 = t250 - PUMA560_R(4e-05) * t249 - PUMA560_R(0.00015) * t249;
+  const puma560_real t844 = t274 - PUMA560_R(4e-05) * t273 - PUMA560_R(0.00015) * t273;
+  const puma560_real t845 = t81 * t843 - t836 * t242 - (t837 * t243 + t82 * t844);
+  const puma560_real t846 = t68 * t845 - t838 * t229;
+  const puma560_real t847 = t836 * t243 + t82 * t843 + (t81 * t844 - t837 * t242);
+  const puma560_real t848 = t43 * t846 - t839 * t202 - (t840 * t203 + t44 * t847);
+  const puma560_real t849 = t838 * t230 + t69 * t845;
+  const puma560_real t850 = (t17 * t841 - t18 * t842) * t155 + t4 * (t17 * t848 - t841 * t175 -
+      (t842 * t176 + t18 * t849));
+  const puma560_real t851 = t0 * (t841 * t176 + t18 * t848 + (t17 * t849 - t842 * t175)) - (t18 *
+      t841 + t17 * t842) * t156;
   out[30] = PUMA560_R(0.5) * (t850 + t851);
-  puma560_real t852 = t839 * t203 + t44 * t846 + (t43 * t847 - t840 * t202);
+  const puma560_real t852 = t839 * t203 + t44 * t846 + (t43 * t847 - t840 * t202);
   out[31] = -(PUMA560_R(0.5) * t852);
   out[32] = -(PUMA560_R(0.5) * t852);
   out[33] = PUMA560_R(0.5) * t849;

@@ -3,93 +3,109 @@
  * 322 flops, 10 sin/cos/sqrt, 85 locals. */
 #include "puma560.h"
 
-void puma560_dG0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real out[6]) {
-  puma560_real t0 = PUMA560_COS(q[2]);
-  puma560_real t1 = PUMA560_COS(q[3]);
-  puma560_real t2 = PUMA560_SIN(q[3]);
-  puma560_real t3 = PUMA560_SIN(q[1]);
-  puma560_real t4 = PUMA560_R(9.81) * t3;
-  puma560_real t5 = PUMA560_SIN(q[2]);
-  puma560_real t6 = PUMA560_COS(q[1]);
-  puma560_real t7 = PUMA560_R(9.81) * t6;
-  puma560_real t8 = t0 * t4 + t5 * t7;
-  puma560_real t9 = t2 * t8;
-  puma560_real t10 = PUMA560_COS(q[4]);
-  puma560_real t11 = PUMA560_COS(q[5]);
-  puma560_real t12 = PUMA560_SIN(q[5]);
-  puma560_real t13 = t1 * t8;
-  puma560_real t14 = PUMA560_SIN(q[4]);
-  puma560_real t15 = t0 * t7 - t5 * t4;
-  puma560_real t16 = t10 * t13 + t14 * t15;
-  puma560_real t17 = t12 * t16 + t11 * t9;
-  puma560_real t18 = PUMA560_R(0.0028799999999999997) * t17;
-  puma560_real t19 = t11 * t16 - t12 * t9;
-  puma560_real t20 = PUMA560_R(0.0028799999999999997) * t19;
-  puma560_real t21 = t11 * t18 - t12 * t20;
-  puma560_real t22 = PUMA560_R(0.09) * t17;
-  puma560_real t23 = PUMA560_R(0.09) * t19;
-  puma560_real t24 = PUMA560_R(0.34) * t9 + (t11 * t22 - t12 * t23);
-  puma560_real t25 = PUMA560_R(0.369656) * t9 + t10 * t21 + PUMA560_R(0.4318) * t24;
-  puma560_real t26 = PUMA560_R(0.34) * t16 + (t11 * t23 + t12 * t22);
-  puma560_real t27 = t10 * t15 - t14 * t13;
-  puma560_real t28 = PUMA560_R(0.34) * t27 + PUMA560_R(0.09) * t27;
-  puma560_real t29 = t10 * t26 - t14 * t28;
-  puma560_real t30 = PUMA560_R(0.369656) * t13 + (t12 * t18 + t11 * t20) + PUMA560_R(0.4318) * t29;
-  puma560_real t31 = PUMA560_R(0.82) * t15 + (t14 * t26 + t10 * t28);
-  puma560_real t32 = t1 * t25 - t2 * t30 - PUMA560_R(0.78792) * t15 - PUMA560_R(0.15005) * t31;
-  puma560_real t33 = PUMA560_R(0.82) * t13 + t29;
-  puma560_real t34 = PUMA560_R(0.82) * t9 + t24;
-  puma560_real t35 = t1 * t33 + t2 * t34;
-  puma560_real t36 = t1 * t34 - t2 * t33;
-  puma560_real t37 = PUMA560_R(0.78792) * t8 + t14 * t21 + (PUMA560_R(0.15005) * t35 - PUMA560_R(0.0203) * t36);
-  puma560_real t38 = t6 * qd[1];
-  puma560_real t39 = t1 * qd[3];
-  puma560_real t40 = PUMA560_R(9.81) * t38;
-  puma560_real t41 = t5 * qd[2];
-  puma560_real t42 = t0 * qd[2];
-  puma560_real t43 = t3 * qd[1];
-  puma560_real t44 = PUMA560_R(9.81) * t43;
-  puma560_real t45 = t0 * t40 - t4 * t41 + (t7 * t42 - t5 * t44);
-  puma560_real t46 = t8 * t39 + t2 * t45;
-  puma560_real t47 = t11 * qd[5];
-  puma560_real t48 = t2 * qd[3];
-  puma560_real t49 = t1 * t45 - t8 * t48;
-  puma560_real t50 = t14 * qd[4];
-  puma560_real t51 = t10 * qd[4];
-  puma560_real t52 = t7 * t41 + t0 * t44 + (t4 * t42 + t5 * t40);
-  puma560_real t53 = t10 * t49 - t13 * t50 + (t15 * t51 - t14 * t52);
-  puma560_real t54 = t12 * qd[5];
-  puma560_real t55 = t16 * t47 + t12 * t53 + (t11 * t46 - t9 * t54);
-  puma560_real t56 = PUMA560_R(0.0028799999999999997) * t55;
-  puma560_real t57 = t11 * t53 - t16 * t54 - (t9 * t47 + t12 * t46);
-  puma560_real t58 = PUMA560_R(0.0028799999999999997) * t57;
-  puma560_real t59 = t11 * t56 - t18 * t54 - (t20 * t47 + t12 * t58);
-  puma560_real t60 = PUMA560_R(0.09) * t55;
-  puma560_real t61 = PUMA560_R(0.09) * t57;
-  puma560_real t62 = PUMA560_R(0.34) * t46 + (t11 * t60 - t22 * t54 - (t23 * t47 + t12 * t61));
-  puma560_real t63 = PUMA560_R(0.369656) * t46 + (t10 * t59 - t21 * t50) + PUMA560_R(0.4318) * t62;
-  puma560_real t64 = t18 * t47 + t12 * t56 + (t11 * t58 - t20 * t54);
-  puma560_real t65 = PUMA560_R(0.34) * t53 + (t11 * t61 - t23 * t54 + (t22 * t47 + t12 * t60));
-  puma560_real t66 = t15 * t50 + t10 * t52 + (t13 * t51 + t14 * t49);
-  puma560_real t67 = PUMA560_R(0.34) * t66 + PUMA560_R(0.09) * t66;
-  puma560_real t68 = t10 * t65 - t26 * t50 - (t28 * t51 - t14 * t67);
-  puma560_real t69 = PUMA560_R(0.369656) * t49 + t64 + PUMA560_R(0.4318) * t68;
-  puma560_real t70 = t26 * t51 + t14 * t65 - (t28 * t50 + t10 * t67) - PUMA560_R(0.82) * t52;
-  puma560_real t71 = t1 * t63 - t25 * t48 - (t30 * t39 + t2 * t69) + PUMA560_R(0.78792) * t52 - PUMA560_R(0.15005) * t70;
-  puma560_real t72 = t21 * t51 + t14 * t59;
-  puma560_real t73 = PUMA560_R(0.82) * t49 + t68;
-  puma560_real t74 = PUMA560_R(0.82) * t46 + t62;
-  puma560_real t75 = t1 * t73 - t33 * t48 + (t34 * t39 + t2 * t74);
-  puma560_real t76 = t1 * t74 - t34 * t48 - (t33 * t39 + t2 * t73);
-  puma560_real t77 = PUMA560_R(0.78792) * t45 + t72 + (PUMA560_R(0.15005) * t75 - PUMA560_R(0.0203) * t76);
-  puma560_real t78 = t0 * t71 - t32 * t41 - (t37 * t42 + t5 * t77) + PUMA560_R(38.832885) * t43;
-  puma560_real t79 = PUMA560_R(38.832885) * t38 + (t32 * t42 + t5 * t71 + (t0 * t77 - t37 * t41));
-  puma560_real t80 = PUMA560_R(38.832885) * t3 + (t5 * t32 + t0 * t37) - PUMA560_R(0.4318) * t36;
-  puma560_real t81 = (t0 * t32 - t5 * t37 - PUMA560_R(38.832885) * t6) * t38 + t3 * t78 + (t6 * (t79 - PUMA560_R(0.4318) * t76) - t80 * t43);
+void puma560_dG0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
+    out[6]) {
+  const puma560_real t0 = PUMA560_COS(q[2]);
+  const puma560_real t1 = PUMA560_COS(q[3]);
+  const puma560_real t2 = PUMA560_SIN(q[3]);
+  const puma560_real t3 = PUMA560_SIN(q[1]);
+  const puma560_real t4 = PUMA560_R(9.81) * t3;
+  const puma560_real t5 = PUMA560_SIN(q[2]);
+  const puma560_real t6 = PUMA560_COS(q[1]);
+  const puma560_real t7 = PUMA560_R(9.81) * t6;
+  const puma560_real t8 = t0 * t4 + t5 * t7;
+  const puma560_real t9 = t2 * t8;
+  const puma560_real t10 = PUMA560_COS(q[4]);
+  const puma560_real t11 = PUMA560_COS(q[5]);
+  const puma560_real t12 = PUMA560_SIN(q[5]);
+  const puma560_real t13 = t1 * t8;
+  const puma560_real t14 = PUMA560_SIN(q[4]);
+  const puma560_real t15 = t0 * t7 - t5 * t4;
+  const puma560_real t16 = t10 * t13 + t14 * t15;
+  const puma560_real t17 = t12 * t16 + t11 * t9;
+  const puma560_real t18 = PUMA560_R(0.0028799999999999997) * t17;
+  const puma560_real t19 = t11 * t16 - t12 * t9;
+  const puma560_real t20 = PUMA560_R(0.0028799999999999997) * t19;
+  const puma560_real t21 = t11 * t18 - t12 * t20;
+  const puma560_real t22 = PUMA560_R(0.09) * t17;
+  const puma560_real t23 = PUMA560_R(0.09) * t19;
+  const puma560_real t24 = PUMA560_R(0.34) * t9 + (t11 * t22 - t12 * t23);
+  const puma560_real t25 = PUMA560_R(0.369656) * t9 + t10 * t21 + PUMA560_R(0.4318) * t24;
+  const puma560_real t26 = PUMA560_R(0.34) * t16 + (t11 * t23 + t12 * t22);
+  const puma560_real t27 = t10 * t15 - t14 * t13;
+  const puma560_real t28 = PUMA560_R(0.34) * t27 + PUMA560_R(0.09) * t27;
+  const puma560_real t29 = t10 * t26 - t14 * t28;
+  const puma560_real t30 = PUMA560_R(0.369656) * t13 + (t12 * t18 + t11 * t20) + PUMA560_R(0.4318) *
+      t29;
+  const puma560_real t31 = PUMA560_R(0.82) * t15 + (t14 * t26 + t10 * t28);
+  const puma560_real t32 = t1 * t25 - t2 * t30 - PUMA560_R(0.78792) * t15 - PUMA560_R(0.15005) *
+      t31;
+  const puma560_real t33 = PUMA560_R(0.82) * t13 + t29;
+  const puma560_real t34 = PUMA560_R(0.82) * t9 + t24;
+  const puma560_real t35 = t1 * t33 + t2 * t34;
+  const puma560_real t36 = t1 * t34 - t2 * t33;
+  const puma560_real t37 = PUMA560_R(0.78792) * t8 + t14 * t21 + (PUMA560_R(0.15005) * t35 -
+      PUMA560_R(0.0203) * t36);
+  const puma560_real t38 = t6 * qd[1];
+  const puma560_real t39 = t1 * qd[3];
+  const puma560_real t40 = PUMA560_R(9.81) * t38;
+  const puma560_real t41 = t5 * qd[2];
+  const puma560_real t42 = t0 * qd[2];
+  const puma560_real t43 = t3 * qd[1];
+  const puma560_real t44 = PUMA560_R(9.81) * t43;
+  const puma560_real t45 = t0 * t40 - t4 * t41 + (t7 * t42 - t5 * t44);
+  const puma560_real t46 = t8 * t39 + t2 * t45;
+  const puma560_real t47 = t11 * qd[5];
+  const puma560_real t48 = t2 * qd[3];
+  const puma560_real t49 = t1 * t45 - t8 * t48;
+  const puma560_real t50 = t14 * qd[4];
+  const puma560_real t51 = t10 * qd[4];
+  const puma560_real t52 = t7 * t41 + t0 * t44 + (t4 * t42 + t5 * t40);
+  const puma560_real t53 = t10 * t49 - t13 * t50 + (t15 * t51 - t14 * t52);
+  const puma560_real t54 = t12 * qd[5];
+  const puma560_real t55 = t16 * t47 + t12 * t53 + (t11 * t46 - t9 * t54);
+  const puma560_real t56 = PUMA560_R(0.0028799999999999997) * t55;
+  const puma560_real t57 = t11 * t53 - t16 * t54 - (t9 * t47 + t12 * t46);
+  const puma560_real t58 = PUMA560_R(0.0028799999999999997) * t57;
+  const puma560_real t59 = t11 * t56 - t18 * t54 - (t20 * t47 + t12 * t58);
+  const puma560_real t60 = PUMA560_R(0.09) * t55;
+  const puma560_real t61 = PUMA560_R(0.09) * t57;
+  const puma560_real t62 = PUMA560_R(0.34) * t46 + (t11 * t60 - t22 * t54 - (t23 * t47 + t12 *
+      t61));
+  const puma560_real t63 = PUMA560_R(0.369656) * t46 + (t10 * t59 - t21 * t50) + PUMA560_R(0.4318) *
+      t62;
+  const puma560_real t64 = t18 * t47 + t12 * t56 + (t11 * t58 - t20 * t54);
+  const puma560_real t65 = PUMA560_R(0.34) * t53 + (t11 * t61 - t23 * t54 + (t22 * t47 + t12 *
+      t60));
+  const puma560_real t66 = t15 * t50 + t10 * t52 + (t13 * t51 + t14 * t49);
+  const puma560_real t67 = PUMA560_R(0.34) * t66 + PUMA560_R(0.09) * t66;
+  const puma560_real t68 = t10 * t65 - t26 * t50 - (t28 * t51 - t14 * t67);
+  const puma560_real t69 = PUMA560_R(0.369656) * t49 + t64 + PUMA560_R(0.4318) * t68;
+  const puma560_real t70 = t26 * t51 + t14 * t65 - (t28 * t50 + t10 * t67) - PUMA560_R(0.82) * t52;
+  const puma560_real t71 = t1 * t63 - t25 * t48 - (t30 * t39 + t2 * t69) + PUMA560_R(0.78792) * t52
+      - PUMA560_R(0.15005) * t70;
+  const puma560_real t72 = t21 * t51 + t14 * t59;
+  const puma560_real t73 = PUMA560_R(0.82) * t49 + t68;
+  const puma560_real t74 = PUMA560_R(0.82) * t46 + t62;
+  const puma560_real t75 = t1 * t73 - t33 * t48 + (t34 * t39 + t2 * t74);
+  const puma560_real t76 = t1 * t74 - t34 * t48 - (t33 * t39 + t2 * t73);
+  const puma560_real t77 = PUMA560_R(0.78792) * t45 + t72 + (PUMA560_R(0.15005) * t75 -
+      PUMA560_R(0.0203) * t76);
+  const puma560_real t78 = t0 * t71 - t32 * t41 - (t37 * t42 + t5 * t77) + PUMA560_R(38.832885) *
+      t43;
+  const puma560_real t79 = PUMA560_R(38.832885) * t38 + (t32 * t42 + t5 * t71 + (t0 * t77 - t37 *
+      t41));
+  const puma560_real t80 = PUMA560_R(38.832885) * t3 + (t5 * t32 + t0 * t37) - PUMA560_R(0.4318) *
+      t36;
+  const puma560_real t81 = (t0 * t32 - t5 * t37 - PUMA560_R(38.832885) * t6) * t38 + t3 * t78 + (t6
+      * (t79 - PUMA560_R(0.4318) * t76) - t80 * t43);
   out[0] = t81;
-  puma560_real t82 = PUMA560_R(0.0203) * t70 - (PUMA560_R(0.336) * t45 + (t25 * t39 + t2 * t63 + (t1 * t69 - t30 * t48)));
-  puma560_real t83 = (PUMA560_R(4.8) * t8 + t35) * t42 + t5 * (PUMA560_R(4.8) * t45 + t75) + (t0 * (t70 - PUMA560_R(4.8) * t52) - (PUMA560_R(4.8) * t15 + t31) * t41);
-  puma560_real t84 = t82 - (PUMA560_R(11.607192) * t43 + PUMA560_R(1.0241639999999999) * t38) + PUMA560_R(0.4318) * t83;
+  const puma560_real t82 = PUMA560_R(0.0203) * t70 - (PUMA560_R(0.336) * t45 + (t25 * t39 + t2 * t63
+      + (t1 * t69 - t30 * t48)));
+  const puma560_real t83 = (PUMA560_R(4.8) * t8 + t35) * t42 + t5 * (PUMA560_R(4.8) * t45 + t75) +
+      (t0 * (t70 - PUMA560_R(4.8) * t52) - (PUMA560_R(4.8) * t15 + t31) * t41);
+  const puma560_real t84 = t82 - (PUMA560_R(11.607192) * t43 + PUMA560_R(1.0241639999999999) * t38)
+      + PUMA560_R(0.4318) * t83;
   out[1] = t84;
   out[2] = t82;
   out[3] = t72;

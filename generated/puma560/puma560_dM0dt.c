@@ -3,192 +3,236 @@
  * 749 flops, 10 sin/cos/sqrt, 175 locals. */
 #include "puma560.h"
 
-void puma560_dM0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real out[36]) {
-  puma560_real t0 = PUMA560_SIN(q[1]);
-  puma560_real t1 = PUMA560_COS(q[2]);
-  puma560_real t2 = PUMA560_COS(q[3]);
-  puma560_real t3 = PUMA560_COS(q[4]);
-  puma560_real t4 = PUMA560_COS(q[5]);
-  puma560_real t5 = PUMA560_R(0.00024216) * t4;
-  puma560_real t6 = PUMA560_SIN(q[5]);
-  puma560_real t7 = PUMA560_R(0.00024216) * t6;
-  puma560_real t8 = PUMA560_R(0.0003) + (t5 * t4 + t7 * t6);
-  puma560_real t9 = t3 * t8;
-  puma560_real t10 = PUMA560_SIN(q[4]);
-  puma560_real t11 = PUMA560_R(0.00033999999999999997) * t10;
-  puma560_real t12 = PUMA560_R(0.1684409248) + (t9 * t3 + t11 * t10) - (-PUMA560_R(0.08017403320000002));
-  puma560_real t13 = t12 - (-PUMA560_R(0.001243584)) * t3 + PUMA560_R(0.001243584) * t3;
-  puma560_real t14 = PUMA560_SIN(q[3]);
-  puma560_real t15 = PUMA560_R(0.00024216) * t4;
-  puma560_real t16 = PUMA560_R(0.00024216) * t6;
-  puma560_real t17 = t15 * t6 - t16 * t4;
-  puma560_real t18 = t17 * t3;
-  puma560_real t19 = t2 * t13 + t14 * t18;
-  puma560_real t20 = t7 * t4 - t5 * t6;
-  puma560_real t21 = t3 * t20;
-  puma560_real t22 = PUMA560_R(0.0004) + (t16 * t6 + t15 * t4);
-  puma560_real t23 = PUMA560_R(0.1684409248) + t22 - (-PUMA560_R(0.08017403320000002)) + PUMA560_R(0.001243584) * t3;
-  puma560_real t24 = t23 - (-PUMA560_R(0.001243584)) * t3;
-  puma560_real t25 = t2 * t21 + t14 * t24;
-  puma560_real t26 = PUMA560_R(0.218857068) + (t19 * t2 + t25 * t14) - (-PUMA560_R(0.028143753124999994));
-  puma560_real t27 = PUMA560_R(0.00288) * t10;
-  puma560_real t28 = t14 * t27;
-  puma560_real t29 = t26 - (-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.15005) * t28;
-  puma560_real t30 = PUMA560_SIN(q[2]);
-  puma560_real t31 = t10 * t8;
-  puma560_real t32 = PUMA560_R(0.00033999999999999997) * t3;
-  puma560_real t33 = t31 * t3 - t32 * t10 + PUMA560_R(0.001243584) * t10;
-  puma560_real t34 = t10 * t20;
-  puma560_real t35 = PUMA560_R(0.55533) + PUMA560_R(0.00288) * t3;
-  puma560_real t36 = t33 * t2 + t34 * t14 + (-PUMA560_R(0.0203)) * t35;
-  puma560_real t37 = t1 * t29 - t30 * t36;
-  puma560_real t38 = t9 * t10 - t11 * t3 - (-PUMA560_R(0.001243584)) * t10;
-  puma560_real t39 = t17 * t10;
-  puma560_real t40 = t2 * t38 + t14 * t39 - PUMA560_R(0.0203) * t35;
-  puma560_real t41 = PUMA560_R(0.0013) + (t31 * t10 + t32 * t3);
-  puma560_real t42 = t2 * t27;
-  puma560_real t43 = PUMA560_R(0.141837068) + t41 - (-PUMA560_R(0.028658865624999995)) + (PUMA560_R(0.15005) * t28 + (-PUMA560_R(0.0203)) * t42);
-  puma560_real t44 = t43 - ((-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.0203) * t42);
-  puma560_real t45 = t1 * t40 - t30 * t44;
-  puma560_real t46 = PUMA560_R(1.03118515) + (t37 * t1 - t45 * t30);
-  puma560_real t47 = PUMA560_COS(q[1]);
-  puma560_real t48 = t47 * qd[1];
-  puma560_real t49 = t4 * qd[5];
-  puma560_real t50 = PUMA560_R(0.00024216) * t49;
-  puma560_real t51 = t6 * qd[5];
-  puma560_real t52 = PUMA560_R(0.00024216) * t51;
-  puma560_real t53 = t6 * t50 + t7 * t49 - (t4 * t52 + t5 * t51);
-  puma560_real t54 = t10 * qd[4];
-  puma560_real t55 = t3 * t53 - t8 * t54;
-  puma560_real t56 = t3 * qd[4];
-  puma560_real t57 = PUMA560_R(0.00033999999999999997) * t56;
-  puma560_real t58 = t3 * t55 - t9 * t54 + (t10 * t57 + t11 * t56) + (-PUMA560_R(0.001243584)) * t54;
-  puma560_real t59 = t58 - PUMA560_R(0.001243584) * t54;
-  puma560_real t60 = t14 * qd[3];
-  puma560_real t61 = t2 * qd[3];
-  puma560_real t62 = PUMA560_R(0.00024216) * t51;
-  puma560_real t63 = PUMA560_R(0.00024216) * t49;
-  puma560_real t64 = t15 * t49 - t6 * t62 - (t4 * t63 - t16 * t51);
-  puma560_real t65 = t3 * t64 - t17 * t54;
-  puma560_real t66 = t2 * t59 - t13 * t60 + (t18 * t61 + t14 * t65);
-  puma560_real t67 = t4 * t50 - t7 * t51 - (t5 * t49 - t6 * t52);
-  puma560_real t68 = t3 * t67 - t20 * t54;
-  puma560_real t69 = t6 * t63 + t16 * t49 - (t4 * t62 + t15 * t51);
-  puma560_real t70 = t69 - PUMA560_R(0.001243584) * t54 + (-PUMA560_R(0.001243584)) * t54;
-  puma560_real t71 = t2 * t68 - t21 * t60 + (t24 * t61 + t14 * t70);
-  puma560_real t72 = PUMA560_R(0.00288) * t56;
-  puma560_real t73 = t27 * t61 + t14 * t72;
-  puma560_real t74 = t2 * t66 - t19 * t60 + (t14 * t71 + t25 * t61) - (-PUMA560_R(0.15005)) * t73;
-  puma560_real t75 = t74 + PUMA560_R(0.15005) * t73;
-  puma560_real t76 = t30 * qd[2];
-  puma560_real t77 = t1 * qd[2];
-  puma560_real t78 = t8 * t56 + t10 * t53;
-  puma560_real t79 = PUMA560_R(0.00033999999999999997) * t54;
-  puma560_real t80 = t3 * t78 - t31 * t54 - (t32 * t56 - t10 * t79) + PUMA560_R(0.001243584) * t56;
-  puma560_real t81 = t20 * t56 + t10 * t67;
-  puma560_real t82 = t2 * t80 - t33 * t60 + (t14 * t81 + t34 * t61) - (-PUMA560_R(5.8464e-05)) * t54;
-  puma560_real t83 = t1 * t75 - t29 * t76 - (t36 * t77 + t30 * t82);
-  puma560_real t84 = t10 * t55 + t9 * t56 - (t3 * t57 - t11 * t54) - (-PUMA560_R(0.001243584)) * t56;
-  puma560_real t85 = t10 * t64 + t17 * t56;
-  puma560_real t86 = t2 * t84 - t38 * t60 + (t39 * t61 + t14 * t85) + PUMA560_R(5.8464e-05) * t54;
-  puma560_real t87 = t10 * t78 + t31 * t56 - (t3 * t79 + t32 * t54);
-  puma560_real t88 = t2 * t72 - t27 * t60;
-  puma560_real t89 = t87 + (PUMA560_R(0.15005) * t73 + (-PUMA560_R(0.0203)) * t88) - ((-PUMA560_R(0.15005)) * t73 + PUMA560_R(0.0203) * t88);
-  puma560_real t90 = t1 * t86 - t40 * t76 - (t44 * t77 + t30 * t89);
-  puma560_real t91 = t29 * t77 + t30 * t75 + (t1 * t82 - t36 * t76);
-  puma560_real t92 = t30 * t29 + t1 * t36;
-  puma560_real t93 = t40 * t77 + t30 * t86 + (t1 * t89 - t44 * t76);
-  puma560_real t94 = t30 * t40 + t1 * t44;
-  puma560_real t95 = PUMA560_R(0.025374999999999998) - t42;
-  puma560_real t96 = PUMA560_R(0.336) + t35;
-  puma560_real t97 = PUMA560_R(0.00288) * t54;
-  puma560_real t98 = t95 * t77 - t30 * t88 - (t96 * t76 + t1 * t97);
-  puma560_real t99 = t1 * t91 - t92 * t76 - (t30 * t93 + t94 * t77) + (-PUMA560_R(0.4318)) * t98;
-  puma560_real t100 = t30 * t95 + t1 * t96;
-  puma560_real t101 = (-PUMA560_R(0.0070992)) + (t92 * t1 - t94 * t30) + (-PUMA560_R(0.4318)) * t100;
-  puma560_real t102 = t0 * qd[1];
-  puma560_real t103 = t46 * t48 + t0 * (t1 * t83 - t37 * t76 - (t30 * t90 + t45 * t77)) + (t47 * t99 - t101 * t102);
-  puma560_real t104 = (-PUMA560_R(0.0070992)) + (t37 * t30 + t45 * t1) - PUMA560_R(0.4318) * t100;
-  puma560_real t105 = t0 * (t30 * t83 + t37 * t77 + (t1 * t90 - t45 * t76) - PUMA560_R(0.4318) * t98);
-  puma560_real t106 = t95 * t76 + t1 * t88 + (t96 * t77 - t30 * t97);
-  puma560_real t107 = t30 * t91 + t92 * t77 + (t1 * t93 - t94 * t76) + (-PUMA560_R(0.4318)) * t106;
-  puma560_real t108 = PUMA560_R(1.50501635) + (t92 * t30 + t94 * t1) - (-PUMA560_R(1.128030002));
-  puma560_real t109 = t1 * t95 - t30 * t96;
-  puma560_real t110 = t108 - (-PUMA560_R(0.4318)) * t109 + PUMA560_R(0.4318) * t109;
-  puma560_real t111 = t104 * t48 + t105 + (t47 * (t107 - PUMA560_R(0.4318) * t106) - t110 * t102);
-  puma560_real t112 = t0 * t103 + (t0 * t46 + t47 * t101) * t48 + (t47 * t111 - (t0 * t104 + t47 * t110) * t102);
+void puma560_dM0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
+    out[36]) {
+  const puma560_real t0 = PUMA560_SIN(q[1]);
+  const puma560_real t1 = PUMA560_COS(q[2]);
+  const puma560_real t2 = PUMA560_COS(q[3]);
+  const puma560_real t3 = PUMA560_COS(q[4]);
+  const puma560_real t4 = PUMA560_COS(q[5]);
+  const puma560_real t5 = PUMA560_R(0.00024216) * t4;
+  const puma560_real t6 = PUMA560_SIN(q[5]);
+  const puma560_real t7 = PUMA560_R(0.00024216) * t6;
+  const puma560_real t8 = PUMA560_R(0.0003) + (t5 * t4 + t7 * t6);
+  const puma560_real t9 = t3 * t8;
+  const puma560_real t10 = PUMA560_SIN(q[4]);
+  const puma560_real t11 = PUMA560_R(0.00033999999999999997) * t10;
+  const puma560_real t12 = PUMA560_R(0.1684409248) + (t9 * t3 + t11 * t10) -
+      (-PUMA560_R(0.08017403320000002));
+  const puma560_real t13 = t12 - (-PUMA560_R(0.001243584)) * t3 + PUMA560_R(0.001243584) * t3;
+  const puma560_real t14 = PUMA560_SIN(q[3]);
+  const puma560_real t15 = PUMA560_R(0.00024216) * t4;
+  const puma560_real t16 = PUMA560_R(0.00024216) * t6;
+  const puma560_real t17 = t15 * t6 - t16 * t4;
+  const puma560_real t18 = t17 * t3;
+  const puma560_real t19 = t2 * t13 + t14 * t18;
+  const puma560_real t20 = t7 * t4 - t5 * t6;
+  const puma560_real t21 = t3 * t20;
+  const puma560_real t22 = PUMA560_R(0.0004) + (t16 * t6 + t15 * t4);
+  const puma560_real t23 = PUMA560_R(0.1684409248) + t22 - (-PUMA560_R(0.08017403320000002)) +
+      PUMA560_R(0.001243584) * t3;
+  const puma560_real t24 = t23 - (-PUMA560_R(0.001243584)) * t3;
+  const puma560_real t25 = t2 * t21 + t14 * t24;
+  const puma560_real t26 = PUMA560_R(0.218857068) + (t19 * t2 + t25 * t14) -
+      (-PUMA560_R(0.028143753124999994));
+  const puma560_real t27 = PUMA560_R(0.00288) * t10;
+  const puma560_real t28 = t14 * t27;
+  const puma560_real t29 = t26 - (-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.15005) * t28;
+  const puma560_real t30 = PUMA560_SIN(q[2]);
+  const puma560_real t31 = t10 * t8;
+  const puma560_real t32 = PUMA560_R(0.00033999999999999997) * t3;
+  const puma560_real t33 = t31 * t3 - t32 * t10 + PUMA560_R(0.001243584) * t10;
+  const puma560_real t34 = t10 * t20;
+  const puma560_real t35 = PUMA560_R(0.55533) + PUMA560_R(0.00288) * t3;
+  const puma560_real t36 = t33 * t2 + t34 * t14 + (-PUMA560_R(0.0203)) * t35;
+  const puma560_real t37 = t1 * t29 - t30 * t36;
+  const puma560_real t38 = t9 * t10 - t11 * t3 - (-PUMA560_R(0.001243584)) * t10;
+  const puma560_real t39 = t17 * t10;
+  const puma560_real t40 = t2 * t38 + t14 * t39 - PUMA560_R(0.0203) * t35;
+  const puma560_real t41 = PUMA560_R(0.0013) + (t31 * t10 + t32 * t3);
+  const puma560_real t42 = t2 * t27;
+  const puma560_real t43 = PUMA560_R(0.141837068) + t41 - (-PUMA560_R(0.028658865624999995)) +
+      (PUMA560_R(0.15005) * t28 + (-PUMA560_R(0.0203)) * t42);
+  const puma560_real t44 = t43 - ((-PUMA560_R(0.15005)) * t28 + PUMA560_R(0.0203) * t42);
+  const puma560_real t45 = t1 * t40 - t30 * t44;
+  const puma560_real t46 = PUMA560_R(1.03118515) + (t37 * t1 - t45 * t30);
+  const puma560_real t47 = PUMA560_COS(q[1]);
+  const puma560_real t48 = t47 * qd[1];
+  const puma560_real t49 = t4 * qd[5];
+  const puma560_real t50 = PUMA560_R(0.00024216) * t49;
+  const puma560_real t51 = t6 * qd[5];
+  const puma560_real t52 = PUMA560_R(0.00024216) * t51;
+  const puma560_real t53 = t6 * t50 + t7 * t49 - (t4 * t52 + t5 * t51);
+  const puma560_real t54 = t10 * qd[4];
+  const puma560_real t55 = t3 * t53 - t8 * t54;
+  const puma560_real t56 = t3 * qd[4];
+  const puma560_real t57 = PUMA560_R(0.00033999999999999997) * t56;
+  const puma560_real t58 = t3 * t55 - t9 * t54 + (t10 * t57 + t11 * t56) + (-PUMA560_R(0.001243584))
+      * t54;
+  const puma560_real t59 = t58 - PUMA560_R(0.001243584) * t54;
+  const puma560_real t60 = t14 * qd[3];
+  const puma560_real t61 = t2 * qd[3];
+  const puma560_real t62 = PUMA560_R(0.00024216) * t51;
+  const puma560_real t63 = PUMA560_R(0.00024216) * t49;
+  const puma560_real t64 = t15 * t49 - t6 * t62 - (t4 * t63 - t16 * t51);
+  const puma560_real t65 = t3 * t64 - t17 * t54;
+  const puma560_real t66 = t2 * t59 - t13 * t60 + (t18 * t61 + t14 * t65);
+  const puma560_real t67 = t4 * t50 - t7 * t51 - (t5 * t49 - t6 * t52);
+  const puma560_real t68 = t3 * t67 - t20 * t54;
+  const puma560_real t69 = t6 * t63 + t16 * t49 - (t4 * t62 + t15 * t51);
+  const puma560_real t70 = t69 - PUMA560_R(0.001243584) * t54 + (-PUMA560_R(0.001243584)) * t54;
+  const puma560_real t71 = t2 * t68 - t21 * t60 + (t24 * t61 + t14 * t70);
+  const puma560_real t72 = PUMA560_R(0.00288) * t56;
+  const puma560_real t73 = t27 * t61 + t14 * t72;
+  const puma560_real t74 = t2 * t66 - t19 * t60 + (t14 * t71 + t25 * t61) - (-PUMA560_R(0.15005)) *
+      t73;
+  const puma560_real t75 = t74 + PUMA560_R(0.15005) * t73;
+  const puma560_real t76 = t30 * qd[2];
+  const puma560_real t77 = t1 * qd[2];
+  const puma560_real t78 = t8 * t56 + t10 * t53;
+  const puma560_real t79 = PUMA560_R(0.00033999999999999997) * t54;
+  const puma560_real t80 = t3 * t78 - t31 * t54 - (t32 * t56 - t10 * t79) + PUMA560_R(0.001243584) *
+      t56;
+  const puma560_real t81 = t20 * t56 + t10 * t67;
+  const puma560_real t82 = t2 * t80 - t33 * t60 + (t14 * t81 + t34 * t61) - (-PUMA560_R(5.8464e-05))
+      * t54;
+  const puma560_real t83 = t1 * t75 - t29 * t76 - (t36 * t77 + t30 * t82);
+  const puma560_real t84 = t10 * t55 + t9 * t56 - (t3 * t57 - t11 * t54) - (-PUMA560_R(0.001243584))
+      * t56;
+  const puma560_real t85 = t10 * t64 + t17 * t56;
+  const puma560_real t86 = t2 * t84 - t38 * t60 + (t39 * t61 + t14 * t85) + PUMA560_R(5.8464e-05) *
+      t54;
+  const puma560_real t87 = t10 * t78 + t31 * t56 - (t3 * t79 + t32 * t54);
+  const puma560_real t88 = t2 * t72 - t27 * t60;
+  const puma560_real t89 = t87 + (PUMA560_R(0.15005) * t73 + (-PUMA560_R(0.0203)) * t88) -
+      ((-PUMA560_R(0.15005)) * t73 + PUMA560_R(0.0203) * t88);
+  const puma560_real t90 = t1 * t86 - t40 * t76 - (t44 * t77 + t30 * t89);
+  const puma560_real t91 = t29 * t77 + t30 * t75 + (t1 * t82 - t36 * t76);
+  const puma560_real t92 = t30 * t29 + t1 * t36;
+  const puma560_real t93 = t40 * t77 + t30 * t86 + (t1 * t89 - t44 * t76);
+  const puma560_real t94 = t30 * t40 + t1 * t44;
+  const puma560_real t95 = PUMA560_R(0.025374999999999998) - t42;
+  const puma560_real t96 = PUMA560_R(0.336) + t35;
+  const puma560_real t97 = PUMA560_R(0.00288) * t54;
+  const puma560_real t98 = t95 * t77 - t30 * t88 - (t96 * t76 + t1 * t97);
+  const puma560_real t99 = t1 * t91 - t92 * t76 - (t30 * t93 + t94 * t77) + (-PUMA560_R(0.4318)) *
+      t98;
+  const puma560_real t100 = t30 * t95 + t1 * t96;
+  const puma560_real t101 = (-PUMA560_R(0.0070992)) + (t92 * t1 - t94 * t30) + (-PUMA560_R(0.4318))
+      * t100;
+  const puma560_real t102 = t0 * qd[1];
+  const puma560_real t103 = t46 * t48 + t0 * (t1 * t83 - t37 * t76 - (t30 * t90 + t45 * t77)) + (t47
+      * t99 - t101 * t102);
+  const puma560_real t104 = (-PUMA560_R(0.0070992)) + (t37 * t30 + t45 * t1) - PUMA560_R(0.4318) *
+      t100;
+  const puma560_real t105 = t0 * (t30 * t83 + t37 * t77 + (t1 * t90 - t45 * t76) - PUMA560_R(0.4318)
+      * t98);
+  const puma560_real t106 = t95 * t76 + t1 * t88 + (t96 * t77 - t30 * t97);
+  const puma560_real t107 = t30 * t91 + t92 * t77 + (t1 * t93 - t94 * t76) + (-PUMA560_R(0.4318)) *
+      t106;
+  const puma560_real t108 = PUMA560_R(1.50501635) + (t92 * t30 + t94 * t1) -
+      (-PUMA560_R(1.128030002));
+  const puma560_real t109 = t1 * t95 - t30 * t96;
+  const puma560_real t110 = t108 - (-PUMA560_R(0.4318)) * t109 + PUMA560_R(0.4318) * t109;
+  const puma560_real t111 = t104 * t48 + t105 + (t47 * (t107 - PUMA560_R(0.4318) * t106) - t110 *
+      t102);
+  const puma560_real t112 = t0 * t103 + (t0 * t46 + t47 * t101) * t48 + (t47 * t111 - (t0 * t104 +
+      t47 * t110) * t102);
   out[0] = t112;
-  puma560_real t113 = t25 * t2 - t19 * t14 - PUMA560_R(0.0038075187499999994) - (-PUMA560_R(0.15005)) * t42;
-  puma560_real t114 = t113 + (-PUMA560_R(0.0203)) * t28;
-  puma560_real t115 = (-PUMA560_R(0.0551544)) + (t34 * t2 - t33 * t14) - PUMA560_R(0.15005) * t35;
-  puma560_real t116 = (-PUMA560_R(0.269178)) + (t1 * t114 - t30 * t115) + (-PUMA560_R(0.4318)) * (PUMA560_R(0.9754824999999999) + t28);
-  puma560_real t117 = t2 * t71 - t25 * t60 - (t14 * t66 + t19 * t61) - (-PUMA560_R(0.15005)) * t88;
-  puma560_real t118 = t117 + (-PUMA560_R(0.0203)) * t73;
-  puma560_real t119 = t2 * t81 - t34 * t60 - (t14 * t80 + t33 * t61) + PUMA560_R(0.000432144) * t54;
-  puma560_real t120 = t1 * t118 - t114 * t76 - (t115 * t77 + t30 * t119) + (-PUMA560_R(0.4318)) * t73;
-  puma560_real t121 = t47 * (t114 * t77 + t30 * t118 + (t1 * t119 - t115 * t76)) - ((-PUMA560_R(0.023751)) + (t30 * t114 + t1 * t115)) * t102;
-  puma560_real t122 = t116 * t48 + t0 * t120 + t121;
+  const puma560_real t113 = t25 * t2 - t19 * t14 - PUMA560_R(0.0038075187499999994) -
+      (-PUMA560_R(0.15005)) * t42;
+  const puma560_real t114 = t113 + (-PUMA560_R(0.0203)) * t28;
+  const puma560_real t115 = (-PUMA560_R(0.0551544)) + (t34 * t2 - t33 * t14) - PUMA560_R(0.15005) *
+      t35;
+  const puma560_real t116 = (-PUMA560_R(0.269178)) + (t1 * t114 - t30 * t115) + (-PUMA560_R(0.4318))
+      * (PUMA560_R(0.9754824999999999) + t28);
+  const puma560_real t117 = t2 * t71 - t25 * t60 - (t14 * t66 + t19 * t61) - (-PUMA560_R(0.15005)) *
+      t88;
+  const puma560_real t118 = t117 + (-PUMA560_R(0.0203)) * t73;
+  const puma560_real t119 = t2 * t81 - t34 * t60 - (t14 * t80 + t33 * t61) + PUMA560_R(0.000432144)
+      * t54;
+  const puma560_real t120 = t1 * t118 - t114 * t76 - (t115 * t77 + t30 * t119) +
+      (-PUMA560_R(0.4318)) * t73;
+  const puma560_real t121 = t47 * (t114 * t77 + t30 * t118 + (t1 * t119 - t115 * t76)) -
+      ((-PUMA560_R(0.023751)) + (t30 * t114 + t1 * t115)) * t102;
+  const puma560_real t122 = t116 * t48 + t0 * t120 + t121;
   out[1] = t122;
-  puma560_real t123 = (t1 * t114 - t30 * t115) * t48 + t0 * (t1 * t118 - t114 * t76 - (t115 * t77 + t30 * t119));
-  puma560_real t124 = t47 * (t114 * t77 + t30 * t118 + (t1 * t119 - t115 * t76)) - (t30 * t114 + t1 * t115) * t102;
-  puma560_real t125 = t123 + t124;
+  const puma560_real t123 = (t1 * t114 - t30 * t115) * t48 + t0 * (t1 * t118 - t114 * t76 - (t115 *
+      t77 + t30 * t119));
+  const puma560_real t124 = t47 * (t114 * t77 + t30 * t118 + (t1 * t119 - t115 * t76)) - (t30 * t114
+      + t1 * t115) * t102;
+  const puma560_real t125 = t123 + t124;
   out[2] = t125;
-  puma560_real t126 = t2 * t38 + t14 * t39;
-  puma560_real t127 = t14 * t27;
-  puma560_real t128 = t2 * t27;
-  puma560_real t129 = t41 + (PUMA560_R(0.15005) * t127 - PUMA560_R(0.0203) * t128);
-  puma560_real t130 = t2 * t84 - t38 * t60 + (t39 * t61 + t14 * t85);
-  puma560_real t131 = t27 * t61 + t14 * t72;
-  puma560_real t132 = t2 * t72 - t27 * t60;
-  puma560_real t133 = t87 + (PUMA560_R(0.15005) * t131 - PUMA560_R(0.0203) * t132);
-  puma560_real t134 = (t1 * t126 - t30 * t129) * t48 + t0 * (t1 * t130 - t126 * t76 - (t129 * t77 + t30 * t133));
-  puma560_real t135 = t126 * t77 + t30 * t130 + (t1 * t133 - t129 * t76) - PUMA560_R(0.4318) * t132;
-  puma560_real t136 = t134 + (t47 * t135 - (t30 * t126 + t1 * t129 - PUMA560_R(0.4318) * t128) * t102);
+  const puma560_real t126 = t2 * t38 + t14 * t39;
+  const puma560_real t127 = t14 * t27;
+  const puma560_real t128 = t2 * t27;
+  const puma560_real t129 = t41 + (PUMA560_R(0.15005) * t127 - PUMA560_R(0.0203) * t128);
+  const puma560_real t130 = t2 * t84 - t38 * t60 + (t39 * t61 + t14 * t85);
+  const puma560_real t131 = t27 * t61 + t14 * t72;
+  const puma560_real t132 = t2 * t72 - t27 * t60;
+  const puma560_real t133 = t87 + (PUMA560_R(0.15005) * t131 - PUMA560_R(0.0203) * t132);
+  const puma560_real t134 = (t1 * t126 - t30 * t129) * t48 + t0 * (t1 * t130 - t126 * t76 - (t129 *
+      t77 + t30 * t133));
+  const puma560_real t135 = t126 * t77 + t30 * t130 + (t1 * t133 - t129 * t76) - PUMA560_R(0.4318) *
+      t132;
+  const puma560_real t136 = t134 + (t47 * t135 - (t30 * t126 + t1 * t129 - PUMA560_R(0.4318) * t128)
+      * t102);
   out[3] = t136;
-  puma560_real t137 = t3 * t20;
-  puma560_real t138 = (-PUMA560_R(0.001243584)) * t3 - t22;
-  puma560_real t139 = t2 * t137 - t14 * t138 - (-PUMA560_R(0.000432144)) * t10;
-  puma560_real t140 = (-PUMA560_R(0.00288)) * t3;
-  puma560_real t141 = t2 * t140;
-  puma560_real t142 = t14 * t140;
-  puma560_real t143 = t10 * t20 + (PUMA560_R(0.15005) * t141 + PUMA560_R(0.0203) * t142);
-  puma560_real t144 = t3 * t67 - t20 * t54;
-  puma560_real t145 = (-PUMA560_R(0.001243584)) * t54 + t69;
-  puma560_real t146 = t2 * t144 - t137 * t60 - (t138 * t61 - t14 * t145) - (-PUMA560_R(0.000432144)) * t56;
-  puma560_real t147 = t20 * t56 + t10 * t67;
-  puma560_real t148 = (-PUMA560_R(0.00288)) * t54;
-  puma560_real t149 = t140 * t61 - t14 * t148;
-  puma560_real t150 = t140 * t60 + t2 * t148;
-  puma560_real t151 = t147 + (PUMA560_R(0.0203) * t149 - PUMA560_R(0.15005) * t150);
-  puma560_real t152 = (t1 * t139 - t30 * t143) * t48 + t0 * (t1 * t146 - t139 * t76 - (t143 * t77 + t30 * t151));
-  puma560_real t153 = t139 * t77 + t30 * t146 + (t1 * t151 - t143 * t76) + PUMA560_R(0.4318) * t149;
-  puma560_real t154 = t152 + (t47 * t153 - (t30 * t139 + t1 * t143 + PUMA560_R(0.4318) * t142) * t102);
+  const puma560_real t137 = t3 * t20;
+  const puma560_real t138 = (-PUMA560_R(0.001243584)) * t3 - t22;
+  const puma560_real t139 = t2 * t137 - t14 * t138 - (-PUMA560_R(0.000432144)) * t10;
+  const puma560_real t140 = (-PUMA560_R(0.00288)) * t3;
+  const puma560_real t141 = t2 * t140;
+  const puma560_real t142 = t14 * t140;
+  const puma560_real t143 = t10 * t20 + (PUMA560_R(0.15005) * t141 + PUMA560_R(0.0203) * t142);
+  const puma560_real t144 = t3 * t67 - t20 * t54;
+  const puma560_real t145 = (-PUMA560_R(0.001243584)) * t54 + t69;
+  const puma560_real t146 = t2 * t144 - t137 * t60 - (t138 * t61 - t14 * t145) -
+      (-PUMA560_R(0.000432144)) * t56;
+  const puma560_real t147 = t20 * t56 + t10 * t67;
+  const puma560_real t148 = (-PUMA560_R(0.00288)) * t54;
+  const puma560_real t149 = t140 * t61 - t14 * t148;
+  const puma560_real t150 = t140 * t60 + t2 * t148;
+  const puma560_real t151 = t147 + (PUMA560_R(0.0203) * t149 - PUMA560_R(0.15005) * t150);
+  const puma560_real t152 = (t1 * t139 - t30 * t143) * t48 + t0 * (t1 * t146 - t139 * t76 - (t143 *
+      t77 + t30 * t151));
+  const puma560_real t153 = t139 * t77 + t30 * t146 + (t1 * t151 - t143 * t76) + PUMA560_R(0.4318) *
+      t149;
+  const puma560_real t154 = t152 + (t47 * t153 - (t30 * t139 + t1 * t143 + PUMA560_R(0.4318) * t142)
+      * t102);
   out[4] = t154;
-  puma560_real t155 = PUMA560_R(4e-05) * t3;
-  puma560_real t156 = PUMA560_R(4e-05) * t10;
-  puma560_real t157 = t2 * t156;
-  puma560_real t158 = PUMA560_R(4e-05) * t54;
-  puma560_real t159 = PUMA560_R(4e-05) * t56;
-  puma560_real t160 = t2 * t159 - t156 * t60;
-  puma560_real t161 = (t1 * t155 - t30 * t157) * t102 + t47 * (t155 * t76 + t1 * t158 + (t157 * t77 + t30 * t160));
-  puma560_real t162 = (t1 * t157 + t30 * t155) * t48 + t0 * (t1 * t160 - t157 * t76 + (t155 * t77 - t30 * t158));
-  puma560_real t163 = -(t161 + t162);
+  const puma560_real t155 = PUMA560_R(4e-05) * t3;
+  const puma560_real t156 = PUMA560_R(4e-05) * t10;
+  const puma560_real t157 = t2 * t156;
+  const puma560_real t158 = PUMA560_R(4e-05) * t54;
+  const puma560_real t159 = PUMA560_R(4e-05) * t56;
+  const puma560_real t160 = t2 * t159 - t156 * t60;
+  const puma560_real t161 = (t1 * t155 - t30 * t157) * t102 + t47 * (t155 * t76 + t1 * t158 + (t157
+      * t77 + t30 * t160));
+  const puma560_real t162 = (t1 * t157 + t30 * t155) * t48 + t0 * (t1 * t160 - t157 * t76 + (t155 *
+      t77 - t30 * t158));
+  const puma560_real t163 = -(t161 + t162);
   out[5] = t163;
   out[6] = t122;
-  puma560_real t164 = t14 * (t2 * t65 - t18 * t60 - (t13 * t61 + t14 * t59)) + (t2 * t18 - t14 * t13) * t61;
-  puma560_real t165 = t2 * (t21 * t61 + t14 * t68 - (t2 * t70 - t24 * t60)) - (t14 * t21 - t2 * t24) * t60;
-  puma560_real t166 = (-PUMA560_R(0.0203)) * t88 - (t164 + t165 + PUMA560_R(0.0203) * t88);
+  const puma560_real t164 = t14 * (t2 * t65 - t18 * t60 - (t13 * t61 + t14 * t59)) + (t2 * t18 - t14
+      * t13) * t61;
+  const puma560_real t165 = t2 * (t21 * t61 + t14 * t68 - (t2 * t70 - t24 * t60)) - (t14 * t21 - t2
+      * t24) * t60;
+  const puma560_real t166 = (-PUMA560_R(0.0203)) * t88 - (t164 + t165 + PUMA560_R(0.0203) * t88);
   out[7] = t166 - PUMA560_R(0.4318) * t106 + (-PUMA560_R(0.4318)) * t106;
-  puma560_real t167 = t166 - PUMA560_R(0.4318) * (t95 * t76 + t1 * t88 + (t96 * t77 - t30 * t97));
+  const puma560_real t167 = t166 - PUMA560_R(0.4318) * (t95 * t76 + t1 * t88 + (t96 * t77 - t30 *
+      t97));
   out[8] = t167;
-  puma560_real t168 = t2 * t85 - t39 * t60 - (t38 * t61 + t14 * t84);
-  puma560_real t169 = t168 + PUMA560_R(0.4318) * (t127 * t77 + t30 * t131);
+  const puma560_real t168 = t2 * t85 - t39 * t60 - (t38 * t61 + t14 * t84);
+  const puma560_real t169 = t168 + PUMA560_R(0.4318) * (t127 * t77 + t30 * t131);
   out[9] = t169;
-  puma560_real t170 = (-PUMA560_R(5.8464e-05)) * t56 - (t137 * t61 + t14 * t144 - (t138 * t60 + t2 * t145));
-  puma560_real t171 = t141 * t77 - t30 * t150 + (t1 * ((-PUMA560_R(0.00288)) * t56) - (-PUMA560_R(0.00288)) * t10 * t76);
-  puma560_real t172 = t170 + PUMA560_R(0.4318) * t171;
+  const puma560_real t170 = (-PUMA560_R(5.8464e-05)) * t56 - (t137 * t61 + t14 * t144 - (t138 * t60
+      + t2 * t145));
+  const puma560_real t171 = t141 * t77 - t30 * t150 + (t1 * ((-PUMA560_R(0.00288)) * t56) -
+      (-PUMA560_R(0.00288)) * t10 * t76);
+  const puma560_real t172 = t170 + PUMA560_R(0.4318) * t171;
   out[10] = t172;
-  puma560_real t173 = t156 * t61 + t14 * t159;
+  const puma560_real t173 = t156 * t61 + t14 * t159;
   out[11] = t173;
   out[12] = t125;
   out[13] = t167;
@@ -201,7 +245,7 @@ void puma560_dM0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA56
   out[20] = t168;
   out[21] = t87;
   out[22] = t147;
-  puma560_real t174 = -t158;
+  const puma560_real t174 = -t158;
   out[23] = t174;
   out[24] = t154;
   out[25] = t172;

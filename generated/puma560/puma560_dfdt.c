@@ -3,7 +3,8 @@
  * 2164 flops, 10 sin/cos/sqrt, 0 locals. */
 #include "puma560.h"
 
-void puma560_dfdt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const puma560_real qdd[PUMA560_N], puma560_real out[6]) {
+void puma560_dfdt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
+    puma560_real qdd[PUMA560_N], puma560_real out[6]) {
   puma560_real all[42];
   int i;
   puma560_ctrl_dyn(q, qd, qdd, all);

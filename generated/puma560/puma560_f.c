@@ -3,246 +3,296 @@
  * 913 flops, 10 sin/cos/sqrt, 239 locals. */
 #include "puma560.h"
 
-void puma560_f(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real out[6]) {
-  puma560_real t0 = PUMA560_SIN(q[1]);
-  puma560_real t1 = PUMA560_COS(q[1]);
-  puma560_real t2 = t1 * qd[0];
-  puma560_real t3 = t2 * qd[1];
-  puma560_real t4 = PUMA560_R(0.539) * qd[1];
-  puma560_real t5 = PUMA560_R(0.524) * t2;
-  puma560_real t6 = t0 * qd[0];
-  puma560_real t7 = t6 * qd[1];
-  puma560_real t8 = PUMA560_R(0.068) * qd[1] - PUMA560_R(0.2275) * t6;
-  puma560_real t9 = PUMA560_R(0.2275) * t2 - PUMA560_R(0.006) * qd[1];
-  puma560_real t10 = PUMA560_R(0.006) * t3 + PUMA560_R(0.068) * t7 + (t6 * t8 - t2 * t9);
-  puma560_real t11 = PUMA560_R(9.81) * t1;
-  puma560_real t12 = PUMA560_R(0.006) * t6 - PUMA560_R(0.068) * t2;
-  puma560_real t13 = t11 - PUMA560_R(0.2275) * t3 + (qd[1] * t9 - t6 * t12);
-  puma560_real t14 = PUMA560_R(0.13) * t3 + (t2 * t4 - qd[1] * t5) + (PUMA560_R(0.10439999999999999) * t10 - PUMA560_R(3.9585) * t13);
-  puma560_real t15 = PUMA560_COS(q[2]);
-  puma560_real t16 = PUMA560_SIN(q[2]);
-  puma560_real t17 = t15 * t2 - t16 * t6;
-  puma560_real t18 = t15 * t3 - t16 * t7 + t17 * qd[2];
-  puma560_real t19 = qd[1] + qd[2];
-  puma560_real t20 = PUMA560_R(0.086) * t19;
-  puma560_real t21 = PUMA560_R(0.0125) * t17;
-  puma560_real t22 = PUMA560_R(0.4318) * qd[1];
-  puma560_real t23 = PUMA560_R(0.4318) * t7 + t6 * t22;
-  puma560_real t24 = t15 * t6 + t16 * t2;
-  puma560_real t25 = PUMA560_R(0.16415) * t24;
-  puma560_real t26 = PUMA560_R(0.16415) * t17 - PUMA560_R(0.07) * t19;
-  puma560_real t27 = t23 + PUMA560_R(0.07) * t18 - (t24 * t25 + t17 * t26);
-  puma560_real t28 = PUMA560_R(0.4318) * t2;
-  puma560_real t29 = t11 + t6 * t28;
-  puma560_real t30 = PUMA560_R(9.81) * t0;
-  puma560_real t31 = t30 - (t2 * t28 + qd[1] * t22);
-  puma560_real t32 = t15 * t29 - t16 * t31;
-  puma560_real t33 = PUMA560_R(0.07) * t24;
-  puma560_real t34 = t32 - PUMA560_R(0.16415) * t18 + (t19 * t26 - t24 * t33);
-  puma560_real t35 = PUMA560_R(0.066) * t18 + (t17 * t20 - t19 * t21) + (PUMA560_R(0.336) * t27 - PUMA560_R(0.78792) * t34);
-  puma560_real t36 = PUMA560_COS(q[3]);
-  puma560_real t37 = PUMA560_SIN(q[3]);
-  puma560_real t38 = t37 * t24 + t36 * t19;
-  puma560_real t39 = t36 * t18 - t38 * qd[3];
-  puma560_real t40 = t17 + qd[3];
-  puma560_real t41 = PUMA560_R(0.0018) * t38;
-  puma560_real t42 = PUMA560_R(0.0013) * t40;
-  puma560_real t43 = t15 * t31 + t16 * t29;
-  puma560_real t44 = t16 * t3 + t15 * t7 + t24 * qd[2];
-  puma560_real t45 = PUMA560_R(0.0203) * t17;
-  puma560_real t46 = PUMA560_R(0.0203) * t19 - PUMA560_R(0.15005) * t24;
-  puma560_real t47 = t43 - PUMA560_R(0.15005) * t44 - (t17 * t45 + t19 * t46);
-  puma560_real t48 = PUMA560_R(0.15005) * t17;
-  puma560_real t49 = t23 + PUMA560_R(0.0203) * t44 + (t24 * t46 - t17 * t48);
-  puma560_real t50 = t37 * t47 + t36 * t49;
-  puma560_real t51 = PUMA560_R(0.4508) * t38;
-  puma560_real t52 = t50 + PUMA560_R(0.4508) * t39 + t40 * t51;
-  puma560_real t53 = PUMA560_R(0.0018) * t39 + (t40 * t41 - t38 * t42) + PUMA560_R(0.369656) * t52;
-  puma560_real t54 = PUMA560_COS(q[4]);
-  puma560_real t55 = PUMA560_SIN(q[4]);
-  puma560_real t56 = t36 * t24 - t37 * t19;
-  puma560_real t57 = t54 * t40 - t55 * t56;
-  puma560_real t58 = t54 * t39 - t55 * t44 + t57 * qd[4];
-  puma560_real t59 = t38 + qd[4];
-  puma560_real t60 = PUMA560_R(0.0004) * t59;
-  puma560_real t61 = PUMA560_R(0.0003) * t57;
-  puma560_real t62 = PUMA560_COS(q[5]);
-  puma560_real t63 = PUMA560_SIN(q[5]);
-  puma560_real t64 = t37 * t18 + t56 * qd[3];
-  puma560_real t65 = t54 * t56 + t55 * t40;
-  puma560_real t66 = t63 * t65 + t62 * t59;
-  puma560_real t67 = t62 * t58 - t63 * t64 - t66 * qd[5];
-  puma560_real t68 = t57 + qd[5];
-  puma560_real t69 = PUMA560_R(0.00015) * t66;
-  puma560_real t70 = PUMA560_R(4e-05) * t68;
-  puma560_real t71 = t36 * t47 - t37 * t49;
-  puma560_real t72 = PUMA560_R(0.4318) * t56;
-  puma560_real t73 = t71 - PUMA560_R(0.4318) * t64 + t40 * t72;
-  puma560_real t74 = t32 - PUMA560_R(0.15005) * t18 + (t19 * t48 + t24 * t45);
-  puma560_real t75 = PUMA560_R(0.4318) * t38;
-  puma560_real t76 = t74 - (t56 * t72 + t38 * t75);
-  puma560_real t77 = t54 * t73 + t55 * t76;
-  puma560_real t78 = t50 + PUMA560_R(0.4318) * t39 + t40 * t75;
-  puma560_real t79 = PUMA560_R(0.032) * t66;
-  puma560_real t80 = t63 * t77 + t62 * t78 + PUMA560_R(0.032) * t67 + t68 * t79;
-  puma560_real t81 = PUMA560_R(0.00015) * t67 + (t68 * t69 - t66 * t70) + PUMA560_R(0.0028799999999999997) * t80;
-  puma560_real t82 = t62 * t65 - t63 * t59;
-  puma560_real t83 = PUMA560_R(0.00015) * t82;
-  puma560_real t84 = t63 * t58 + t62 * t64 + t82 * qd[5];
-  puma560_real t85 = PUMA560_R(0.032) * t82;
-  puma560_real t86 = t62 * t77 - t63 * t78 - PUMA560_R(0.032) * t84 + t68 * t85;
-  puma560_real t87 = t68 * t83 - t82 * t70 - PUMA560_R(0.00015) * t84 + PUMA560_R(0.0028799999999999997) * t86;
-  puma560_real t88 = PUMA560_R(0.0003) * t58 + (t57 * t60 - t59 * t61) + (t62 * t81 - t63 * t87);
-  puma560_real t89 = PUMA560_R(0.0003) * t65;
-  puma560_real t90 = t55 * t39 + t54 * t44 + t65 * qd[4];
-  puma560_real t91 = t66 * t83 - t82 * t69 - PUMA560_R(4e-05) * t90;
-  puma560_real t92 = t59 * t89 - t65 * t60 - PUMA560_R(0.0003) * t90 + t91;
-  puma560_real t93 = PUMA560_R(0.09) * t80;
-  puma560_real t94 = PUMA560_R(0.09) * t86;
-  puma560_real t95 = PUMA560_R(0.34) * t78 + (t62 * t93 - t63 * t94);
-  puma560_real t96 = t53 + (t54 * t88 - t55 * t92) + PUMA560_R(0.4318) * t95;
-  puma560_real t97 = PUMA560_R(0.0018) * t56;
-  puma560_real t98 = PUMA560_R(0.4508) * t56;
-  puma560_real t99 = t71 - PUMA560_R(0.4508) * t64 + t40 * t98;
-  puma560_real t100 = t40 * t97 - t56 * t42 - PUMA560_R(0.0018) * t64 + PUMA560_R(0.369656) * t99;
-  puma560_real t101 = PUMA560_R(0.0004) * t64 + (t65 * t61 - t57 * t89) - (t63 * t81 + t62 * t87);
-  puma560_real t102 = PUMA560_R(0.34) * t77 + (t62 * t94 + t63 * t93);
-  puma560_real t103 = t54 * t76 - t55 * t73;
-  puma560_real t104 = PUMA560_R(0.34) * t103 + PUMA560_R(0.09) * (t103 - (t82 * t85 + t66 * t79));
-  puma560_real t105 = t54 * t102 - t55 * t104;
-  puma560_real t106 = t100 - t101 + PUMA560_R(0.4318) * t105;
-  puma560_real t107 = PUMA560_R(0.82) * (t74 - (t56 * t98 + t38 * t51)) + (t55 * t102 + t54 * t104);
-  puma560_real t108 = t35 + (t36 * t96 - t37 * t106) - PUMA560_R(0.15005) * t107;
-  puma560_real t109 = PUMA560_R(0.066) * t24;
-  puma560_real t110 = t43 - PUMA560_R(0.16415) * t44 + (t17 * t33 + t19 * t25);
-  puma560_real t111 = t19 * t109 - t24 * t20 - PUMA560_R(0.0125) * t44 + PUMA560_R(0.78792) * t110;
-  puma560_real t112 = t38 * t97 - t56 * t41 - PUMA560_R(0.0013) * t44 + (t55 * t88 + t54 * t92);
-  puma560_real t113 = PUMA560_R(0.82) * t99 + t105;
-  puma560_real t114 = PUMA560_R(0.82) * t52 + t95;
-  puma560_real t115 = t36 * t113 + t37 * t114;
-  puma560_real t116 = t36 * t114 - t37 * t113;
-  puma560_real t117 = t111 + t112 + (PUMA560_R(0.15005) * t115 - PUMA560_R(0.0203) * t116);
-  puma560_real t118 = PUMA560_R(0.13) * t6;
-  puma560_real t119 = t30 - PUMA560_R(0.2275) * t7 + (t2 * t12 - qd[1] * t8);
-  puma560_real t120 = qd[1] * t118 - t6 * t4 - PUMA560_R(0.524) * t7 + (PUMA560_R(3.9585) * t119 - PUMA560_R(1.1832) * t10);
-  puma560_real t121 = t120 + (t16 * t108 + t15 * t117) - PUMA560_R(0.4318) * (PUMA560_R(4.8) * t27 + t116);
-  puma560_real t122 = t0 * (t14 + (t15 * t108 - t16 * t117)) + t1 * t121;
-  puma560_real t123 = PUMA560_R(0.00024216) * t62;
-  puma560_real t124 = PUMA560_R(0.00024216) * t63;
-  puma560_real t125 = PUMA560_R(0.0003) + (t123 * t62 + t124 * t63);
-  puma560_real t126 = t54 * t125;
-  puma560_real t127 = PUMA560_R(0.00033999999999999997) * t55;
-  puma560_real t128 = PUMA560_R(0.1684409248) + (t126 * t54 + t127 * t55) - (-PUMA560_R(0.08017403320000002));
-  puma560_real t129 = t128 - (-PUMA560_R(0.001243584)) * t54 + PUMA560_R(0.001243584) * t54;
-  puma560_real t130 = PUMA560_R(0.00024216) * t62;
-  puma560_real t131 = PUMA560_R(0.00024216) * t63;
-  puma560_real t132 = t130 * t63 - t131 * t62;
-  puma560_real t133 = t132 * t54;
-  puma560_real t134 = t36 * t129 + t37 * t133;
-  puma560_real t135 = t124 * t62 - t123 * t63;
-  puma560_real t136 = t54 * t135;
-  puma560_real t137 = PUMA560_R(0.0004) + (t131 * t63 + t130 * t62);
-  puma560_real t138 = PUMA560_R(0.1684409248) + t137 - (-PUMA560_R(0.08017403320000002)) + PUMA560_R(0.001243584) * t54;
-  puma560_real t139 = t138 - (-PUMA560_R(0.001243584)) * t54;
-  puma560_real t140 = t36 * t136 + t37 * t139;
-  puma560_real t141 = PUMA560_R(0.218857068) + (t134 * t36 + t140 * t37) - (-PUMA560_R(0.028143753124999994));
-  puma560_real t142 = PUMA560_R(0.00288) * t55;
-  puma560_real t143 = t37 * t142;
-  puma560_real t144 = t141 - (-PUMA560_R(0.15005)) * t143 + PUMA560_R(0.15005) * t143;
-  puma560_real t145 = t55 * t125;
-  puma560_real t146 = PUMA560_R(0.00033999999999999997) * t54;
-  puma560_real t147 = t145 * t54 - t146 * t55 + PUMA560_R(0.001243584) * t55;
-  puma560_real t148 = t55 * t135;
-  puma560_real t149 = PUMA560_R(0.55533) + PUMA560_R(0.00288) * t54;
-  puma560_real t150 = t147 * t36 + t148 * t37 + (-PUMA560_R(0.0203)) * t149;
-  puma560_real t151 = t15 * t144 - t16 * t150;
-  puma560_real t152 = t126 * t55 - t127 * t54 - (-PUMA560_R(0.001243584)) * t55;
-  puma560_real t153 = t132 * t55;
-  puma560_real t154 = t36 * t152 + t37 * t153 - PUMA560_R(0.0203) * t149;
-  puma560_real t155 = PUMA560_R(0.0013) + (t145 * t55 + t146 * t54);
-  puma560_real t156 = t36 * t142;
-  puma560_real t157 = PUMA560_R(0.141837068) + t155 - (-PUMA560_R(0.028658865624999995)) + (PUMA560_R(0.15005) * t143 + (-PUMA560_R(0.0203)) * t156);
-  puma560_real t158 = t157 - ((-PUMA560_R(0.15005)) * t143 + PUMA560_R(0.0203) * t156);
-  puma560_real t159 = t15 * t154 - t16 * t158;
-  puma560_real t160 = t16 * t144 + t15 * t150;
-  puma560_real t161 = t16 * t154 + t15 * t158;
-  puma560_real t162 = PUMA560_R(0.025374999999999998) - t156;
-  puma560_real t163 = PUMA560_R(0.336) + t149;
-  puma560_real t164 = t16 * t162 + t15 * t163;
-  puma560_real t165 = (-PUMA560_R(0.0070992)) + (t160 * t15 - t161 * t16) + (-PUMA560_R(0.4318)) * t164;
-  puma560_real t166 = (t0 * (PUMA560_R(1.03118515) + (t151 * t15 - t159 * t16)) + t1 * t165) * t0;
-  puma560_real t167 = (-PUMA560_R(0.0070992)) + (t151 * t16 + t159 * t15) - PUMA560_R(0.4318) * t164;
-  puma560_real t168 = PUMA560_R(1.50501635) + (t160 * t16 + t161 * t15) - (-PUMA560_R(1.128030002));
-  puma560_real t169 = t15 * t162 - t16 * t163;
-  puma560_real t170 = t0 * t167 + t1 * (t168 - (-PUMA560_R(0.4318)) * t169 + PUMA560_R(0.4318) * t169);
-  puma560_real t171 = PUMA560_R(0.35) + (t166 + t170 * t1) + PUMA560_R(0.784029968642);
-  puma560_real t172 = t140 * t36 - t134 * t37 - PUMA560_R(0.0038075187499999994) - (-PUMA560_R(0.15005)) * t156;
-  puma560_real t173 = t172 + (-PUMA560_R(0.0203)) * t143;
-  puma560_real t174 = (-PUMA560_R(0.0551544)) + (t148 * t36 - t147 * t37) - PUMA560_R(0.15005) * t149;
-  puma560_real t175 = (-PUMA560_R(0.269178)) + (t15 * t173 - t16 * t174) + (-PUMA560_R(0.4318)) * (PUMA560_R(0.9754824999999999) + t143);
-  puma560_real t176 = (t0 * t175 + t1 * ((-PUMA560_R(0.023751)) + (t16 * t173 + t15 * t174))) / t171;
-  puma560_real t177 = t6 * t5 - t2 * t118 + (PUMA560_R(1.1832) * t13 - PUMA560_R(0.10439999999999999) * t119);
-  puma560_real t178 = t24 * t21 - t17 * t109 - PUMA560_R(0.336) * t110 - (t37 * t96 + t36 * t106);
-  puma560_real t179 = t178 + PUMA560_R(0.0203) * t107;
-  puma560_real t180 = t16 * (PUMA560_R(4.8) * t110 + t115) + t15 * (PUMA560_R(4.8) * t34 + t107);
-  puma560_real t181 = t176 * t122 - (t177 + t179 + PUMA560_R(0.4318) * t180);
-  puma560_real t182 = PUMA560_R(0.10952) - ((t36 * t133 - t37 * t129) * t37 + (t37 * t136 - t36 * t139) * t36);
-  puma560_real t183 = t182 - (-PUMA560_R(0.0005151124999999999)) - PUMA560_R(0.0203) * t156 + (-PUMA560_R(0.0203)) * t156;
-  puma560_real t184 = PUMA560_R(0.620084) + t183 - (-PUMA560_R(1.128030002)) + PUMA560_R(0.4318) * t169;
-  puma560_real t185 = t184 - (-PUMA560_R(0.4318)) * t169 + PUMA560_R(2.324814845) - t176 * t176 * t171;
-  puma560_real t186 = (t0 * (t15 * t173 - t16 * t174) + t1 * (t16 * t173 + t15 * t174)) / t171;
-  puma560_real t187 = t183 + PUMA560_R(0.4318) * (t15 * t162 - t16 * t163) - t186 * t176 * t171;
-  puma560_real t188 = t187 / t185;
-  puma560_real t189 = t186 * t122 - t179 - t188 * t181;
-  puma560_real t190 = t183 + PUMA560_R(0.576873331938) - t186 * t186 * t171 - t188 * t188 * t185;
-  puma560_real t191 = t36 * t153 - t37 * t152;
-  puma560_real t192 = t36 * t152 + t37 * t153;
-  puma560_real t193 = t37 * t142;
-  puma560_real t194 = t36 * t142;
-  puma560_real t195 = t155 + (PUMA560_R(0.15005) * t193 - PUMA560_R(0.0203) * t194);
-  puma560_real t196 = t0 * (t15 * t192 - t16 * t195) + t1 * (t16 * t192 + t15 * t195 - PUMA560_R(0.4318) * t194);
-  puma560_real t197 = t196 / t171;
-  puma560_real t198 = (t191 + PUMA560_R(0.4318) * (t16 * t193) - t197 * t176 * t171) / t185;
-  puma560_real t199 = (t191 - t197 * t186 * t171 - t198 * t188 * t185) / t190;
-  puma560_real t200 = t197 * t122 - t112 - t198 * t181 - t199 * t189;
-  puma560_real t201 = t155 + PUMA560_R(0.19079062612368) - t197 * t197 * t171 - t198 * t198 * t185;
-  puma560_real t202 = t201 - t199 * t199 * t190;
-  puma560_real t203 = t55 * t135;
-  puma560_real t204 = t54 * t135;
-  puma560_real t205 = (-PUMA560_R(0.001243584)) * t54 - t137;
-  puma560_real t206 = t36 * t204 - t37 * t205 - (-PUMA560_R(0.000432144)) * t55;
-  puma560_real t207 = (-PUMA560_R(0.00288)) * t54;
-  puma560_real t208 = t36 * t207;
-  puma560_real t209 = t37 * t207;
-  puma560_real t210 = t203 + (PUMA560_R(0.15005) * t208 + PUMA560_R(0.0203) * t209);
-  puma560_real t211 = t0 * (t15 * t206 - t16 * t210) + t1 * (t16 * t206 + t15 * t210 + PUMA560_R(0.4318) * t209);
-  puma560_real t212 = t211 / t171;
-  puma560_real t213 = (-PUMA560_R(5.8464e-05)) * t55 - (t37 * t204 + t36 * t205);
-  puma560_real t214 = t213 + PUMA560_R(0.4318) * (t16 * t208 + t15 * ((-PUMA560_R(0.00288)) * t55));
-  puma560_real t215 = (t214 - t212 * t176 * t171) / t185;
-  puma560_real t216 = (t213 - t212 * t186 * t171 - t215 * t188 * t185) / t190;
-  puma560_real t217 = (t203 - t212 * t197 * t171 - t215 * t198 * t185 - t216 * t199 * t190) / t202;
-  puma560_real t218 = t212 * t122 - t101 - t215 * t181 - t216 * t189 - t217 * t200;
-  puma560_real t219 = t137 + PUMA560_R(0.170706291657) - t212 * t212 * t171 - t215 * t215 * t185;
-  puma560_real t220 = t219 - t216 * t216 * t190 - t217 * t217 * t202;
-  puma560_real t221 = PUMA560_R(4e-05) * t54;
-  puma560_real t222 = PUMA560_R(4e-05) * t55;
-  puma560_real t223 = t36 * t222;
-  puma560_real t224 = (t1 * (t15 * t221 - t16 * t223) - t0 * (t15 * t223 + t16 * t221)) / t171;
-  puma560_real t225 = t37 * t222;
-  puma560_real t226 = (t225 - t224 * t176 * t171) / t185;
-  puma560_real t227 = (t225 - t224 * t186 * t171 - t226 * t188 * t185) / t190;
-  puma560_real t228 = (t221 - t224 * t197 * t171 - t226 * t198 * t185 - t227 * t199 * t190) / t202;
-  puma560_real t229 = t224 * t212 * t171 + t226 * t215 * t185 + t227 * t216 * t190 + t228 * t217 * t202;
-  puma560_real t230 = t229 / t220;
-  puma560_real t231 = t224 * t122 - t91 - t226 * t181 - t227 * t189 - t228 * t200 + t230 * t218;
-  puma560_real t232 = PUMA560_R(0.194104505668) - t224 * t224 * t171 - t226 * t226 * t185 - t227 * t227 * t190;
-  puma560_real t233 = t231 / (t232 - t228 * t228 * t202 - t230 * t230 * t220);
-  puma560_real t234 = t218 / t220 + t230 * t233;
-  puma560_real t235 = t200 / t202 - t217 * t234 - t228 * t233;
-  puma560_real t236 = t189 / t190 - t199 * t235 - t216 * t234 - t227 * t233;
-  puma560_real t237 = t181 / t185 - t188 * t236 - t198 * t235 - t215 * t234 - t226 * t233;
-  puma560_real t238 = t122 / t171 + t176 * t237 + t186 * t236 + t197 * t235 + t212 * t234 + t224 * t233;
+void puma560_f(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
+    out[6]) {
+  const puma560_real t0 = PUMA560_SIN(q[1]);
+  const puma560_real t1 = PUMA560_COS(q[1]);
+  const puma560_real t2 = t1 * qd[0];
+  const puma560_real t3 = t2 * qd[1];
+  const puma560_real t4 = PUMA560_R(0.539) * qd[1];
+  const puma560_real t5 = PUMA560_R(0.524) * t2;
+  const puma560_real t6 = t0 * qd[0];
+  const puma560_real t7 = t6 * qd[1];
+  const puma560_real t8 = PUMA560_R(0.068) * qd[1] - PUMA560_R(0.2275) * t6;
+  const puma560_real t9 = PUMA560_R(0.2275) * t2 - PUMA560_R(0.006) * qd[1];
+  const puma560_real t10 = PUMA560_R(0.006) * t3 + PUMA560_R(0.068) * t7 + (t6 * t8 - t2 * t9);
+  const puma560_real t11 = PUMA560_R(9.81) * t1;
+  const puma560_real t12 = PUMA560_R(0.006) * t6 - PUMA560_R(0.068) * t2;
+  const puma560_real t13 = t11 - PUMA560_R(0.2275) * t3 + (qd[1] * t9 - t6 * t12);
+  const puma560_real t14 = PUMA560_R(0.13) * t3 + (t2 * t4 - qd[1] * t5) +
+      (PUMA560_R(0.10439999999999999) * t10 - PUMA560_R(3.9585) * t13);
+  const puma560_real t15 = PUMA560_COS(q[2]);
+  const puma560_real t16 = PUMA560_SIN(q[2]);
+  const puma560_real t17 = t15 * t2 - t16 * t6;
+  const puma560_real t18 = t15 * t3 - t16 * t7 + t17 * qd[2];
+  const puma560_real t19 = qd[1] + qd[2];
+  const puma560_real t20 = PUMA560_R(0.086) * t19;
+  const puma560_real t21 = PUMA560_R(0.0125) * t17;
+  const puma560_real t22 = PUMA560_R(0.4318) * qd[1];
+  const puma560_real t23 = PUMA560_R(0.4318) * t7 + t6 * t22;
+  const puma560_real t24 = t15 * t6 + t16 * t2;
+  const puma560_real t25 = PUMA560_R(0.16415) * t24;
+  const puma560_real t26 = PUMA560_R(0.16415) * t17 - PUMA560_R(0.07) * t19;
+  const puma560_real t27 = t23 + PUMA560_R(0.07) * t18 - (t24 * t25 + t17 * t26);
+  const puma560_real t28 = PUMA560_R(0.4318) * t2;
+  const puma560_real t29 = t11 + t6 * t28;
+  const puma560_real t30 = PUMA560_R(9.81) * t0;
+  const puma560_real t31 = t30 - (t2 * t28 + qd[1] * t22);
+  const puma560_real t32 = t15 * t29 - t16 * t31;
+  const puma560_real t33 = PUMA560_R(0.07) * t24;
+  const puma560_real t34 = t32 - PUMA560_R(0.16415) * t18 + (t19 * t26 - t24 * t33);
+  const puma560_real t35 = PUMA560_R(0.066) * t18 + (t17 * t20 - t19 * t21) + (PUMA560_R(0.336) *
+      t27 - PUMA560_R(0.78792) * t34);
+  const puma560_real t36 = PUMA560_COS(q[3]);
+  const puma560_real t37 = PUMA560_SIN(q[3]);
+  const puma560_real t38 = t37 * t24 + t36 * t19;
+  const puma560_real t39 = t36 * t18 - t38 * qd[3];
+  const puma560_real t40 = t17 + qd[3];
+  const puma560_real t41 = PUMA560_R(0.0018) * t38;
+  const puma560_real t42 = PUMA560_R(0.0013) * t40;
+  const puma560_real t43 = t15 * t31 + t16 * t29;
+  const puma560_real t44 = t16 * t3 + t15 * t7 + t24 * qd[2];
+  const puma560_real t45 = PUMA560_R(0.0203) * t17;
+  const puma560_real t46 = PUMA560_R(0.0203) * t19 - PUMA560_R(0.15005) * t24;
+  const puma560_real t47 = t43 - PUMA560_R(0.15005) * t44 - (t17 * t45 + t19 * t46);
+  const puma560_real t48 = PUMA560_R(0.15005) * t17;
+  const puma560_real t49 = t23 + PUMA560_R(0.0203) * t44 + (t24 * t46 - t17 * t48);
+  const puma560_real t50 = t37 * t47 + t36 * t49;
+  const puma560_real t51 = PUMA560_R(0.4508) * t38;
+  const puma560_real t52 = t50 + PUMA560_R(0.4508) * t39 + t40 * t51;
+  const puma560_real t53 = PUMA560_R(0.0018) * t39 + (t40 * t41 - t38 * t42) + PUMA560_R(0.369656) *
+      t52;
+  const puma560_real t54 = PUMA560_COS(q[4]);
+  const puma560_real t55 = PUMA560_SIN(q[4]);
+  const puma560_real t56 = t36 * t24 - t37 * t19;
+  const puma560_real t57 = t54 * t40 - t55 * t56;
+  const puma560_real t58 = t54 * t39 - t55 * t44 + t57 * qd[4];
+  const puma560_real t59 = t38 + qd[4];
+  const puma560_real t60 = PUMA560_R(0.0004) * t59;
+  const puma560_real t61 = PUMA560_R(0.0003) * t57;
+  const puma560_real t62 = PUMA560_COS(q[5]);
+  const puma560_real t63 = PUMA560_SIN(q[5]);
+  const puma560_real t64 = t37 * t18 + t56 * qd[3];
+  const puma560_real t65 = t54 * t56 + t55 * t40;
+  const puma560_real t66 = t63 * t65 + t62 * t59;
+  const puma560_real t67 = t62 * t58 - t63 * t64 - t66 * qd[5];
+  const puma560_real t68 = t57 + qd[5];
+  const puma560_real t69 = PUMA560_R(0.00015) * t66;
+  const puma560_real t70 = PUMA560_R(4e-05) * t68;
+  const puma560_real t71 = t36 * t47 - t37 * t49;
+  const puma560_real t72 = PUMA560_R(0.4318) * t56;
+  const puma560_real t73 = t71 - PUMA560_R(0.4318) * t64 + t40 * t72;
+  const puma560_real t74 = t32 - PUMA560_R(0.15005) * t18 + (t19 * t48 + t24 * t45);
+  const puma560_real t75 = PUMA560_R(0.4318) * t38;
+  const puma560_real t76 = t74 - (t56 * t72 + t38 * t75);
+  const puma560_real t77 = t54 * t73 + t55 * t76;
+  const puma560_real t78 = t50 + PUMA560_R(0.4318) * t39 + t40 * t75;
+  const puma560_real t79 = PUMA560_R(0.032) * t66;
+  const puma560_real t80 = t63 * t77 + t62 * t78 + PUMA560_R(0.032) * t67 + t68 * t79;
+  const puma560_real t81 = PUMA560_R(0.00015) * t67 + (t68 * t69 - t66 * t70) +
+      PUMA560_R(0.0028799999999999997) * t80;
+  const puma560_real t82 = t62 * t65 - t63 * t59;
+  const puma560_real t83 = PUMA560_R(0.00015) * t82;
+  const puma560_real t84 = t63 * t58 + t62 * t64 + t82 * qd[5];
+  const puma560_real t85 = PUMA560_R(0.032) * t82;
+  const puma560_real t86 = t62 * t77 - t63 * t78 - PUMA560_R(0.032) * t84 + t68 * t85;
+  const puma560_real t87 = t68 * t83 - t82 * t70 - PUMA560_R(0.00015) * t84 +
+      PUMA560_R(0.0028799999999999997) * t86;
+  const puma560_real t88 = PUMA560_R(0.0003) * t58 + (t57 * t60 - t59 * t61) + (t62 * t81 - t63 *
+      t87);
+  const puma560_real t89 = PUMA560_R(0.0003) * t65;
+  const puma560_real t90 = t55 * t39 + t54 * t44 + t65 * qd[4];
+  const puma560_real t91 = t66 * t83 - t82 * t69 - PUMA560_R(4e-05) * t90;
+  const puma560_real t92 = t59 * t89 - t65 * t60 - PUMA560_R(0.0003) * t90 + t91;
+  const puma560_real t93 = PUMA560_R(0.09) * t80;
+  const puma560_real t94 = PUMA560_R(0.09) * t86;
+  const puma560_real t95 = PUMA560_R(0.34) * t78 + (t62 * t93 - t63 * t94);
+  const puma560_real t96 = t53 + (t54 * t88 - t55 * t92) + PUMA560_R(0.4318) * t95;
+  const puma560_real t97 = PUMA560_R(0.0018) * t56;
+  const puma560_real t98 = PUMA560_R(0.4508) * t56;
+  const puma560_real t99 = t71 - PUMA560_R(0.4508) * t64 + t40 * t98;
+  const puma560_real t100 = t40 * t97 - t56 * t42 - PUMA560_R(0.0018) * t64 + PUMA560_R(0.369656) *
+      t99;
+  const puma560_real t101 = PUMA560_R(0.0004) * t64 + (t65 * t61 - t57 * t89) - (t63 * t81 + t62 *
+      t87);
+  const puma560_real t102 = PUMA560_R(0.34) * t77 + (t62 * t94 + t63 * t93);
+  const puma560_real t103 = t54 * t76 - t55 * t73;
+  const puma560_real t104 = PUMA560_R(0.34) * t103 + PUMA560_R(0.09) * (t103 - (t82 * t85 + t66 *
+      t79));
+  const puma560_real t105 = t54 * t102 - t55 * t104;
+  const puma560_real t106 = t100 - t101 + PUMA560_R(0.4318) * t105;
+  const puma560_real t107 = PUMA560_R(0.82) * (t74 - (t56 * t98 + t38 * t51)) + (t55 * t102 + t54 *
+      t104);
+  const puma560_real t108 = t35 + (t36 * t96 - t37 * t106) - PUMA560_R(0.15005) * t107;
+  const puma560_real t109 = PUMA560_R(0.066) * t24;
+  const puma560_real t110 = t43 - PUMA560_R(0.16415) * t44 + (t17 * t33 + t19 * t25);
+  const puma560_real t111 = t19 * t109 - t24 * t20 - PUMA560_R(0.0125) * t44 + PUMA560_R(0.78792) *
+      t110;
+  const puma560_real t112 = t38 * t97 - t56 * t41 - PUMA560_R(0.0013) * t44 + (t55 * t88 + t54 *
+      t92);
+  const puma560_real t113 = PUMA560_R(0.82) * t99 + t105;
+  const puma560_real t114 = PUMA560_R(0.82) * t52 + t95;
+  const puma560_real t115 = t36 * t113 + t37 * t114;
+  const puma560_real t116 = t36 * t114 - t37 * t113;
+  const puma560_real t117 = t111 + t112 + (PUMA560_R(0.15005) * t115 - PUMA560_R(0.0203) * t116);
+  const puma560_real t118 = PUMA560_R(0.13) * t6;
+  const puma560_real t119 = t30 - PUMA560_R(0.2275) * t7 + (t2 * t12 - qd[1] * t8);
+  const puma560_real t120 = qd[1] * t118 - t6 * t4 - PUMA560_R(0.524) * t7 + (PUMA560_R(3.9585) *
+      t119 - PUMA560_R(1.1832) * t10);
+  const puma560_real t121 = t120 + (t16 * t108 + t15 * t117) - PUMA560_R(0.4318) * (PUMA560_R(4.8) *
+      t27 + t116);
+  const puma560_real t122 = t0 * (t14 + (t15 * t108 - t16 * t117)) + t1 * t121;
+  const puma560_real t123 = PUMA560_R(0.00024216) * t62;
+  const puma560_real t124 = PUMA560_R(0.00024216) * t63;
+  const puma560_real t125 = PUMA560_R(0.0003) + (t123 * t62 + t124 * t63);
+  const puma560_real t126 = t54 * t125;
+  const puma560_real t127 = PUMA560_R(0.00033999999999999997) * t55;
+  const puma560_real t128 = PUMA560_R(0.1684409248) + (t126 * t54 + t127 * t55) -
+      (-PUMA560_R(0.08017403320000002));
+  const puma560_real t129 = t128 - (-PUMA560_R(0.001243584)) * t54 + PUMA560_R(0.001243584) * t54;
+  const puma560_real t130 = PUMA560_R(0.00024216) * t62;
+  const puma560_real t131 = PUMA560_R(0.00024216) * t63;
+  const puma560_real t132 = t130 * t63 - t131 * t62;
+  const puma560_real t133 = t132 * t54;
+  const puma560_real t134 = t36 * t129 + t37 * t133;
+  const puma560_real t135 = t124 * t62 - t123 * t63;
+  const puma560_real t136 = t54 * t135;
+  const puma560_real t137 = PUMA560_R(0.0004) + (t131 * t63 + t130 * t62);
+  const puma560_real t138 = PUMA560_R(0.1684409248) + t137 - (-PUMA560_R(0.08017403320000002)) +
+      PUMA560_R(0.001243584) * t54;
+  const puma560_real t139 = t138 - (-PUMA560_R(0.001243584)) * t54;
+  const puma560_real t140 = t36 * t136 + t37 * t139;
+  const puma560_real t141 = PUMA560_R(0.218857068) + (t134 * t36 + t140 * t37) -
+      (-PUMA560_R(0.028143753124999994));
+  const puma560_real t142 = PUMA560_R(0.00288) * t55;
+  const puma560_real t143 = t37 * t142;
+  const puma560_real t144 = t141 - (-PUMA560_R(0.15005)) * t143 + PUMA560_R(0.15005) * t143;
+  const puma560_real t145 = t55 * t125;
+  const puma560_real t146 = PUMA560_R(0.00033999999999999997) * t54;
+  const puma560_real t147 = t145 * t54 - t146 * t55 + PUMA560_R(0.001243584) * t55;
+  const puma560_real t148 = t55 * t135;
+  const puma560_real t149 = PUMA560_R(0.55533) + PUMA560_R(0.00288) * t54;
+  const puma560_real t150 = t147 * t36 + t148 * t37 + (-PUMA560_R(0.0203)) * t149;
+  const puma560_real t151 = t15 * t144 - t16 * t150;
+  const puma560_real t152 = t126 * t55 - t127 * t54 - (-PUMA560_R(0.001243584)) * t55;
+  const puma560_real t153 = t132 * t55;
+  const puma560_real t154 = t36 * t152 + t37 * t153 - PUMA560_R(0.0203) * t149;
+  const puma560_real t155 = PUMA560_R(0.0013) + (t145 * t55 + t146 * t54);
+  const puma560_real t156 = t36 * t142;
+  const puma560_real t157 = PUMA560_R(0.141837068) + t155 - (-PUMA560_R(0.028658865624999995)) +
+      (PUMA560_R(0.15005) * t143 + (-PUMA560_R(0.0203)) * t156);
+  const puma560_real t158 = t157 - ((-PUMA560_R(0.15005)) * t143 + PUMA560_R(0.0203) * t156);
+  const puma560_real t159 = t15 * t154 - t16 * t158;
+  const puma560_real t160 = t16 * t144 + t15 * t150;
+  const puma560_real t161 = t16 * t154 + t15 * t158;
+  const puma560_real t162 = PUMA560_R(0.025374999999999998) - t156;
+  const puma560_real t163 = PUMA560_R(0.336) + t149;
+  const puma560_real t164 = t16 * t162 + t15 * t163;
+  const puma560_real t165 = (-PUMA560_R(0.0070992)) + (t160 * t15 - t161 * t16) +
+      (-PUMA560_R(0.4318)) * t164;
+  const puma560_real t166 = (t0 * (PUMA560_R(1.03118515) + (t151 * t15 - t159 * t16)) + t1 * t165) *
+      t0;
+  const puma560_real t167 = (-PUMA560_R(0.0070992)) + (t151 * t16 + t159 * t15) - PUMA560_R(0.4318)
+      * t164;
+  const puma560_real t168 = PUMA560_R(1.50501635) + (t160 * t16 + t161 * t15) -
+      (-PUMA560_R(1.128030002));
+  const puma560_real t169 = t15 * t162 - t16 * t163;
+  const puma560_real t170 = t0 * t167 + t1 * (t168 - (-PUMA560_R(0.4318)) * t169 + PUMA560_R(0.4318)
+      * t169);
+  const puma560_real t171 = PUMA560_R(0.35) + (t166 + t170 * t1) + PUMA560_R(0.784029968642);
+  const puma560_real t172 = t140 * t36 - t134 * t37 - PUMA560_R(0.0038075187499999994) -
+      (-PUMA560_R(0.15005)) * t156;
+  const puma560_real t173 = t172 + (-PUMA560_R(0.0203)) * t143;
+  const puma560_real t174 = (-PUMA560_R(0.0551544)) + (t148 * t36 - t147 * t37) - PUMA560_R(0.15005)
+      * t149;
+  const puma560_real t175 = (-PUMA560_R(0.269178)) + (t15 * t173 - t16 * t174) +
+      (-PUMA560_R(0.4318)) * (PUMA560_R(0.9754824999999999) + t143);
+  const puma560_real t176 = (t0 * t175 + t1 * ((-PUMA560_R(0.023751)) + (t16 * t173 + t15 * t174)))
+      / t171;
+  const puma560_real t177 = t6 * t5 - t2 * t118 + (PUMA560_R(1.1832) * t13 -
+      PUMA560_R(0.10439999999999999) * t119);
+  const puma560_real t178 = t24 * t21 - t17 * t109 - PUMA560_R(0.336) * t110 - (t37 * t96 + t36 *
+      t106);
+  const puma560_real t179 = t178 + PUMA560_R(0.0203) * t107;
+  const puma560_real t180 = t16 * (PUMA560_R(4.8) * t110 + t115) + t15 * (PUMA560_R(4.8) * t34 +
+      t107);
+  const puma560_real t181 = t176 * t122 - (t177 + t179 + PUMA560_R(0.4318) * t180);
+  const puma560_real t182 = PUMA560_R(0.10952) - ((t36 * t133 - t37 * t129) * t37 + (t37 * t136 -
+      t36 * t139) * t36);
+  const puma560_real t183 = t182 - (-PUMA560_R(0.0005151124999999999)) - PUMA560_R(0.0203) * t156 +
+      (-PUMA560_R(0.0203)) * t156;
+  const puma560_real t184 = PUMA560_R(0.620084) + t183 - (-PUMA560_R(1.128030002)) +
+      PUMA560_R(0.4318) * t169;
+  const puma560_real t185 = t184 - (-PUMA560_R(0.4318)) * t169 + PUMA560_R(2.324814845) - t176 *
+      t176 * t171;
+  const puma560_real t186 = (t0 * (t15 * t173 - t16 * t174) + t1 * (t16 * t173 + t15 * t174)) /
+      t171;
+  const puma560_real t187 = t183 + PUMA560_R(0.4318) * (t15 * t162 - t16 * t163) - t186 * t176 *
+      t171;
+  const puma560_real t188 = t187 / t185;
+  const puma560_real t189 = t186 * t122 - t179 - t188 * t181;
+  const puma560_real t190 = t183 + PUMA560_R(0.576873331938) - t186 * t186 * t171 - t188 * t188 *
+      t185;
+  const puma560_real t191 = t36 * t153 - t37 * t152;
+  const puma560_real t192 = t36 * t152 + t37 * t153;
+  const puma560_real t193 = t37 * t142;
+  const puma560_real t194 = t36 * t142;
+  const puma560_real t195 = t155 + (PUMA560_R(0.15005) * t193 - PUMA560_R(0.0203) * t194);
+  const puma560_real t196 = t0 * (t15 * t192 - t16 * t195) + t1 * (t16 * t192 + t15 * t195 -
+      PUMA560_R(0.4318) * t194);
+  const puma560_real t197 = t196 / t171;
+  const puma560_real t198 = (t191 + PUMA560_R(0.4318) * (t16 * t193) - t197 * t176 * t171) / t185;
+  const puma560_real t199 = (t191 - t197 * t186 * t171 - t198 * t188 * t185) / t190;
+  const puma560_real t200 = t197 * t122 - t112 - t198 * t181 - t199 * t189;
+  const puma560_real t201 = t155 + PUMA560_R(0.19079062612368) - t197 * t197 * t171 - t198 * t198 *
+      t185;
+  const puma560_real t202 = t201 - t199 * t199 * t190;
+  const puma560_real t203 = t55 * t135;
+  const puma560_real t204 = t54 * t135;
+  const puma560_real t205 = (-PUMA560_R(0.001243584)) * t54 - t137;
+  const puma560_real t206 = t36 * t204 - t37 * t205 - (-PUMA560_R(0.000432144)) * t55;
+  const puma560_real t207 = (-PUMA560_R(0.00288)) * t54;
+  const puma560_real t208 = t36 * t207;
+  const puma560_real t209 = t37 * t207;
+  const puma560_real t210 = t203 + (PUMA560_R(0.15005) * t208 + PUMA560_R(0.0203) * t209);
+  const puma560_real t211 = t0 * (t15 * t206 - t16 * t210) + t1 * (t16 * t206 + t15 * t210 +
+      PUMA560_R(0.4318) * t209);
+  const puma560_real t212 = t211 / t171;
+  const puma560_real t213 = (-PUMA560_R(5.8464e-05)) * t55 - (t37 * t204 + t36 * t205);
+  const puma560_real t214 = t213 + PUMA560_R(0.4318) * (t16 * t208 + t15 * ((-PUMA560_R(0.00288)) *
+      t55));
+  const puma560_real t215 = (t214 - t212 * t176 * t171) / t185;
+  const puma560_real t216 = (t213 - t212 * t186 * t171 - t215 * t188 * t185) / t190;
+  const puma560_real t217 = (t203 - t212 * t197 * t171 - t215 * t198 * t185 - t216 * t199 * t190) /
+      t202;
+  const puma560_real t218 = t212 * t122 - t101 - t215 * t181 - t216 * t189 - t217 * t200;
+  const puma560_real t219 = t137 + PUMA560_R(0.170706291657) - t212 * t212 * t171 - t215 * t215 *
+      t185;
+  const puma560_real t220 = t219 - t216 * t216 * t190 - t217 * t217 * t202;
+  const puma560_real t221 = PUMA560_R(4e-05) * t54;
+  const puma560_real t222 = PUMA560_R(4e-05) * t55;
+  const puma560_real t223 = t36 * t222;
+  const puma560_real t224 = (t1 * (t15 * t221 - t16 * t223) - t0 * (t15 * t223 + t16 * t221)) /
+      t171;
+  const puma560_real t225 = t37 * t222;
+  const puma560_real t226 = (t225 - t224 * t176 * t171) / t185;
+  const puma560_real t227 = (t225 - t224 * t186 * t171 - t226 * t188 * t185) / t190;
+  const puma560_real t228 = (t221 - t224 * t197 * t171 - t226 * t198 * t185 - t227 * t199 * t190) /
+      t202;
+  const puma560_real t229 = t224 * t212 * t171 + t226 * t215 * t185 + t227 * t216 * t190 + t228 *
+      t217 * t202;
+  const puma560_real t230 = t229 / t220;
+  const puma560_real t231 = t224 * t122 - t91 - t226 * t181 - t227 * t189 - t228 * t200 + t230 *
+      t218;
+  const puma560_real t232 = PUMA560_R(0.194104505668) - t224 * t224 * t171 - t226 * t226 * t185 -
+      t227 * t227 * t190;
+  const puma560_real t233 = t231 / (t232 - t228 * t228 * t202 - t230 * t230 * t220);
+  const puma560_real t234 = t218 / t220 + t230 * t233;
+  const puma560_real t235 = t200 / t202 - t217 * t234 - t228 * t233;
+  const puma560_real t236 = t189 / t190 - t199 * t235 - t216 * t234 - t227 * t233;
+  const puma560_real t237 = t181 / t185 - t188 * t236 - t198 * t235 - t215 * t234 - t226 * t233;
+  const puma560_real t238 = t122 / t171 + t176 * t237 + t186 * t236 + t197 * t235 + t212 * t234 +
+      t224 * t233;
   out[0] = -t238;
   out[1] = t237;
   out[2] = t236;
