@@ -62,7 +62,9 @@ class Generated:
 # df/dt needs M0 (its LDL^T factors) anyway, so it costs what the fused controller kernel costs:
 # it is printed as a view of ctrl_dyn's output (which holds M0, then df/dt) rather than as a
 # second copy of the same 40 KB of code.
-VIEWS: dict[str, tuple[str, Callable[[int], int]]] = {"dfdt": ("ctrl_dyn", lambda n: n * n)}
+# name -> (source kernel, offset of the view in its output, size of the view), for n joints.
+VIEWS: dict[str, tuple[str, Callable[[int], int], Callable[[int], int]]] = {
+    "dfdt": ("ctrl_dyn", lambda n: n * n, lambda n: n)}
 
 
 def _view(cfg: CConfig, source: Kernel, offset: int, size: int) -> PrintedFunction:
@@ -107,8 +109,8 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Gene
     kernels = []
     for name, (inputs, doc) in QUANTITIES.items():
         step(f"printing {name}")
-        if name in VIEWS:  # printed below from its source kernel: no Function needed
-            size, printed = dyn.expr(name).numel(), PrintedFunction("", 0, 0, 0)
+        if name in VIEWS:  # printed below from its source kernel: nothing derived for it
+            size, printed = VIEWS[name][2](n), PrintedFunction("", 0, 0, 0)
         else:
             fn = dyn.function(name)
             size, printed = fn.sparsity_out(0).numel(), print_function(fn, list(inputs), cfg)
@@ -127,7 +129,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Gene
     by_name = {k.name: k for k in kernels}
     for i, k in enumerate(kernels):
         if k.name in VIEWS:
-            source, offset = VIEWS[k.name]
+            source, offset, _ = VIEWS[k.name]
             view = _view(cfg, by_name[source], offset(n), k.out_size)
             kernels[i] = replace(k, body=view.body, flops=view.flops,
                                  transcendentals=view.transcendentals, locals=0, view_of=source)
