@@ -14,6 +14,21 @@ MODELS = sorted((ROOT / "models").glob("*.toml"))
 FIGURES: list[str] = []  # lines for the end-of-run summary (see conftest.py)
 
 
+def controller_toml(sample_time: str = "5e-4", estimator: str = "backward") -> str:
+    """The [controller] section of the test robots' model files: Table 2's gains."""
+    return f"""[controller]
+sample_time = {sample_time}
+phi = 15.7
+lambda = 42.2
+k = 15
+beta = 1.5
+estimator = "{estimator}"
+lowpass_cutoff_hz = 20
+lowpass_damping = 0.7
+source = "test"
+"""
+
+
 @cache
 def model(name: str) -> RobotModel:
     return load_model(ROOT / "models" / f"{name}.toml")

@@ -15,7 +15,7 @@ from smcgen.derive.urdf import to_urdf
 from smcgen.verify.checks import sample_states
 from smcgen.verify.pinocchio_model import PinocchioDynamics, from_urdf_with_armature
 
-from .support import ROOT, functions, model, pinocchio
+from .support import ROOT, controller_toml, functions, model, pinocchio
 
 TOL = 1e-12
 
@@ -154,16 +154,6 @@ gravity = [0, -9.81, 0]
 gravity_source = "test"
 {joints}
 {links}
-[controller]
-sample_time = 0.001
-phi = 15.7
-lambda = 42.2
-k = 15
-beta = 1.5
-estimator = "backward"
-lowpass_cutoff_hz = 20
-lowpass_damping = 0.7
-source = "test"
 """
 JOINT = """[[joints]]
 name = "j{i}"
@@ -195,7 +185,7 @@ def test_against_sympy_euler_lagrange(tmp_path: Path) -> None:
     joints = "".join(JOINT.format(i=i, a=p["a"][i], arm=p["arm"][i]) for i in range(2))
     links = "".join(LINK.format(i=i, m=p["m"][i], c=p["c"][i], izz=p["izz"][i]) for i in range(2))
     path = tmp_path / "two_link.toml"
-    path.write_text(TWO_LINK.format(joints=joints, links=links))
+    path.write_text(TWO_LINK.format(joints=joints, links=links) + controller_toml("0.001"))
     fns = Dynamics(load_model(path)).functions()
 
     q1, q2, v1, v2 = sp.symbols("q1 q2 v1 v2")

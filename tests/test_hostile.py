@@ -23,7 +23,7 @@ from smcgen.derive.errors import ModelError
 from smcgen.derive.model import MAX_JOINTS, load_model
 from smcgen.verify import checks
 
-from .support import FIGURES, ROOT, model, pinocchio
+from .support import FIGURES, ROOT, controller_toml, model, pinocchio
 
 ETS = ROOT / "models" / "ets_marse.toml"
 BASE = ETS.read_text()
@@ -294,17 +294,7 @@ length_unit = "m"
 gravity = [0, 0, -9.81]
 gravity_source = "test"
 {joints}{links}
-[controller]
-sample_time = 5e-4
-phi = 15.7
-lambda = 42.2
-k = 15
-beta = 1.5
-estimator = "backward"
-lowpass_cutoff_hz = 20
-lowpass_damping = 0.7
-source = "test"
-"""
+{controller_toml()}"""
 
 
 def test_chains_beyond_the_supported_size_are_refused_at_once(tmp_path: Path) -> None:

@@ -16,6 +16,8 @@ from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.model import load_model
 from smcgen.verify.pinocchio_model import from_model
 
+from .support import controller_toml
+
 HEADER = """format = 1
 [robot]
 name = "random_arm"
@@ -46,17 +48,6 @@ mass = {mass!r}
 com = [{c0!r}, {c1!r}, {c2!r}]
 inertia = [[{I00!r}, {I01!r}, {I02!r}], [{I01!r}, {I11!r}, {I12!r}], [{I02!r}, {I12!r}, {I22!r}]]
 source = {{ mass = "t", com = "t", inertia = "t" }}
-"""
-FOOTER = """[controller]
-sample_time = 0.0005
-phi = 15.7
-lambda = 42.2
-k = 15
-beta = 1.5
-estimator = "backward"
-lowpass_cutoff_hz = 20
-lowpass_damping = 0.7
-source = "t"
 """
 
 ALPHAS = ["0", '"pi/2"', '"-pi/2"', '"pi"']
@@ -96,7 +87,7 @@ def robots(draw: st.DrawFn) -> str:
         text += LINK.format(i=i, mass=draw(st.floats(0.1, 5.0)), c0=com[0], c1=com[1], c2=com[2],
                             **{f"I{r}{c}": float(inertia[r, c]) for r in range(3)
                                for c in range(r, 3)})
-    return text + FOOTER
+    return text + controller_toml()
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow,
