@@ -132,22 +132,23 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
   return 1;
 }
 
-/* Every gain within its range and finite (NaN fails every comparison written as !(x > y));
- * tau_max within the model's drive limits. */
+/* Every gain finite (tested on the bits first, so a NaN is refused even under -ffast-math,
+ * where comparisons may assume there is none) and within its range; tau_max within the
+ * model's drive limits. */
 static int gains_valid(const ets_marse_gains *g) {
   int i, ok;
-  ok = is_finite(g->td) && g->td > R(0.0) && is_finite(g->lowpass_hz) && g->lowpass_hz > R(0.0) &&
-       g->lowpass_hz * g->td < R(0.5) && is_finite(g->lowpass_zeta) && g->lowpass_zeta > R(0.0) &&
-       g->max_missed >= 0 &&
-       (g->estimator == ETS_MARSE_ESTIMATOR_BACKWARD || g->estimator == ETS_MARSE_ESTIMATOR_LOWPASS)
-           &&
-       (g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC);
+  ok = is_finite(g->td) && g->td > R(0.0);
+  ok &= is_finite(g->lowpass_hz) && g->lowpass_hz > R(0.0) && g->lowpass_hz * g->td < R(0.5);
+  ok &= is_finite(g->lowpass_zeta) && g->lowpass_zeta > R(0.0);
+  ok &= g->max_missed >= 0;
+  ok &= g->estimator == ETS_MARSE_ESTIMATOR_BACKWARD || g->estimator == ETS_MARSE_ESTIMATOR_LOWPASS;
+  ok &= g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC;
   for (i = 0; i < N; ++i) {
     ok &= is_finite(g->phi[i]) && g->phi[i] > R(0.0);
     ok &= is_finite(g->lambda[i]) && g->lambda[i] > R(0.0);
     ok &= is_finite(g->k[i]) && g->k[i] > R(0.0);
-    ok &= g->beta[i] > R(1.0) && g->beta[i] < R(2.0);
-    ok &= g->tau_max[i] > R(0.0) && g->tau_max[i] <= TAU_LIMIT[i];
+    ok &= is_finite(g->beta[i]) && g->beta[i] > R(1.0) && g->beta[i] < R(2.0);
+    ok &= is_finite(g->tau_max[i]) && g->tau_max[i] > R(0.0) && g->tau_max[i] <= TAU_LIMIT[i];
   }
   return ok;
 }
