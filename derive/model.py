@@ -94,6 +94,7 @@ class RobotModel:
     joints: tuple[Joint, ...]
     links: tuple[Link, ...]
     controller: ControllerDefaults
+    snapped: tuple[str, ...] = ()  # fields whose angle was taken as an exact multiple of pi/2
 
     def __post_init__(self) -> None:
         # The name becomes file and symbol names: checked here too, not only by the loader,
@@ -195,9 +196,16 @@ class _Reader:
             raise self.fail(key, problem)
         return value
 
-    def angle(self, key: str, names: Mapping[str, sp.Expr], unit: str) -> sp.Expr:
-        """An angle in rad from a value in the file's angle_unit."""
-        return _to_rad(self, key, self.exact(key, names), unit)
+    def angle(self, key: str, names: Mapping[str, sp.Expr], unit: str,
+              snapped: list[str]) -> sp.Expr:
+        """A rotation angle in rad from a value in the file's angle_unit, snapped to an exact
+        multiple of pi/2 within SNAP_TOLERANCE (the field is appended to `snapped`)."""
+        value = _to_rad(self, key, self.exact(key, names), unit)
+        exact = _snap_right_angle(value)
+        if exact is None:
+            return value
+        snapped.append(self.field(key))
+        return exact
 
     def vector(self, key: str, names: Mapping[str, sp.Expr], size: int,
                default: Any = ...) -> list[sp.Expr]:
@@ -258,6 +266,20 @@ def _to_rad(r: _Reader, key: str, value: sp.Expr, unit: str) -> sp.Expr:
         raise r.fail(key, "uses pi, but angle_unit is \"deg\" (pi/2 would mean 1.57 degrees): "
                      "write degrees, or set angle_unit = \"rad\"")
     return value * _ANGLE_SCALE[unit]
+
+
+SNAP_TOLERANCE = 1e-12  # rad: a twist this close to a multiple of pi/2 is that multiple
+
+
+def _snap_right_angle(value: sp.Expr) -> sp.Expr | None:
+    """k pi/2 if `value` is within SNAP_TOLERANCE of it but not exactly it, else None.
+    Twists read from URDF or CAD (1.5707963267948966) then give exact 0 and ±1 in the
+    rotations, and the kernels cost what their hand-written twin's do."""
+    k = round(float(value) / (math.pi / 2))
+    exact = sp.Integer(k) * sp.pi / 2
+    if abs(float(value) - float(exact)) <= SNAP_TOLERANCE and not (value - exact).is_zero:
+        return exact
+    return None
 
 
 def _sources(r: _Reader, keys: Sequence[str]) -> None:
@@ -377,6 +399,7 @@ def load_model(path: str | Path) -> RobotModel:
 
     joints: list[Joint] = []
     joint_tables = top.items("joints")
+    snapped: list[str] = []
     if len(joint_tables) > MAX_JOINTS:
         raise top.fail("joints", f"{len(joint_tables)} joints: at most {MAX_JOINTS} are "
                        f"supported (the expanded kernels grow ~N^1.8: about 3.7 MB of C and "
@@ -393,10 +416,10 @@ def load_model(path: str | Path) -> RobotModel:
         fr = jr.sub("friction")
         joint = Joint(
             name=jr.text("name"),
-            alpha=jr.angle("alpha", names, angle_unit),
+            alpha=jr.angle("alpha", names, angle_unit, snapped),
             a=jr.length("a", names, length),
             d=jr.length("d", names, length),
-            theta_offset=jr.angle("theta_offset", names, angle_unit),
+            theta_offset=jr.angle("theta_offset", names, angle_unit, snapped),
             q_min=q_min,
             q_max=q_max,
             qd_max=jr.real("velocity_limit", names, positive=True),
@@ -488,4 +511,5 @@ def load_model(path: str | Path) -> RobotModel:
         joints=tuple(joints),
         links=tuple(links),
         controller=controller,
+        snapped=tuple(snapped),
     )

@@ -102,6 +102,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
     flops = gen.flops("ctrl_dyn")
     print(f"wrote {len(gen.files)} files, {gen.total_bytes / 1024:.1f} KiB, to {out} "
           f"in {elapsed:.2f} s; controller dynamics (M0, df/dt): {flops} flops")
+    if model.snapped:
+        print(f"{len(model.snapped)} angle(s) within 1e-12 rad of a multiple of pi/2 taken as "
+              f"exact: {', '.join(model.snapped)}")
     return 0
 
 

@@ -130,3 +130,26 @@ def test_puma560_coulomb_friction_is_the_published_table() -> None:
     m = load_model(ROOT / "models" / "puma560.toml")
     for joint, (tp, tn), g in zip(m.joints, PUMA_TC, PUMA_G, strict=True):
         assert joint.coulomb == pytest.approx(abs(g) * (tp - tn) / 2, rel=1e-15), joint.name
+
+
+def test_twists_within_1e_12_of_a_right_angle_are_exact(tmp_path: Path) -> None:
+    """A twist as a URDF or CAD file writes it (1.5707963267948966) is pi/2: the same kernels,
+    byte for byte, as the hand-written "pi/2", and the summary says it was snapped."""
+    from smcgen.codegen.generate import generate
+
+    floats = BASE.replace('alpha = "-pi/2"', "alpha = -1.5707963267948966").replace(
+        'alpha = "pi/2"', "alpha = 1.5707963000000000")  # 2.7e-8 off: not snapped
+    path = tmp_path / "ets_marse.toml"
+    path.write_text(floats)
+    m = load_model(path)
+    assert m.snapped and all(s.endswith(".alpha") for s in m.snapped)
+    assert len(m.snapped) == BASE.count('alpha = "-pi/2"')
+    near = load_model(_write(tmp_path, BASE.replace('alpha = "-pi/2"',
+                                                    "alpha = -1.5707963267948966")))
+    exact, snapped = generate(model("ets_marse")).files, generate(near).files
+    for name in exact:
+        if name.endswith(".c") and "controller" not in name:  # the banner names the file
+            assert exact[name].split("\n", 1)[1] == snapped[name].split("\n", 1)[1], name
+    proc = subprocess.run([sys.executable, "-m", "smcgen.cli", "generate", str(path), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, check=True)
+    assert f"{len(m.snapped)} angle(s) within 1e-12 rad" in proc.stdout
