@@ -12,9 +12,7 @@ import math
 
 import sympy as sp
 from smcgen.derive.kinematics import to_float
-
-FLOAT_MIN_NORMAL = 1.1754943508222875e-38  # below this a float literal is subnormal or 0
-FLOAT_MAX = 3.4028234663852886e38
+from smcgen.derive.model import float_range_problem
 
 
 class UnprintableNumber(ValueError):
@@ -32,11 +30,9 @@ def shortest(value: float | sp.Expr) -> str:
 def c_literal(value: float | sp.Expr, macro: str) -> str:
     """A C literal through the robot's R() macro (which appends f in the float build)."""
     text = shortest(value)
-    magnitude = abs(float(text))
-    if magnitude and not FLOAT_MIN_NORMAL <= magnitude <= FLOAT_MAX:
-        raise UnprintableNumber(f"constant {text} is outside the range of float "
-                                f"({FLOAT_MIN_NORMAL:.3g} to {FLOAT_MAX:.3g}), so the float "
-                                "build would overflow or flush it to zero")
+    problem = float_range_problem(float(text))
+    if problem:
+        raise UnprintableNumber(f"a constant of the kernels: {problem}")
     if "e" not in text and "." not in text:
         text += ".0"
     body = f"{macro}({text.lstrip('-')})"
