@@ -7,6 +7,7 @@ number printed by `numbers.py` from exact or plain IEEE arithmetic (never BLAS/L
 from __future__ import annotations
 
 import json
+import textwrap
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -191,14 +192,7 @@ def _plain(values: np.ndarray) -> str:
 
 def _c_comment(text: str, width: int = 96) -> str:
     """A /* */ block wrapped to `width` columns."""
-    words, lines, line = text.split(), [], ""
-    for w in words:
-        if line and len(line) + 1 + len(w) > width - 3:
-            lines.append(line)
-            line = w
-        else:
-            line = f"{line} {w}" if line else w
-    lines.append(line)
+    lines = textwrap.wrap(text, width - 3, break_long_words=False, break_on_hyphens=False)
     return "/* " + "\n * ".join(lines) + " */"
 
 

@@ -30,22 +30,16 @@ def manifest_text(files: Mapping[str, str], robot: str) -> str:
     return _HEADER + f"# robot: {robot}\n" + "".join(rows)
 
 
-def _robot_of(out_dir: Path) -> str | None:
+def _read_manifest(out_dir: Path) -> tuple[str | None, set[str]]:
+    """The robot a folder's manifest names (None without one) and the files it lists."""
     try:
-        text = (out_dir / MANIFEST).read_text(errors="replace")
+        lines = (out_dir / MANIFEST).read_text(errors="replace").splitlines()
     except OSError:
-        return None
-    return next((line.split(":", 1)[1].strip() for line in text.splitlines()
-                 if line.startswith("# robot:")), None)
-
-
-def _listed(out_dir: Path) -> set[str]:
-    try:
-        text = (out_dir / MANIFEST).read_text(errors="replace")
-    except OSError:
-        return set()
-    return {line.split(None, 1)[1].strip() for line in text.splitlines()
-            if line and not line.startswith("#") and len(line.split(None, 1)) == 2}
+        return None, set()
+    robot = next((line.split(":", 1)[1].strip() for line in lines
+                  if line.startswith("# robot:")), None)
+    rows = [line.split(None, 1) for line in lines if line and not line.startswith("#")]
+    return robot, {row[1].strip() for row in rows if len(row) == 2}
 
 
 def _carries_banner(path: Path) -> bool:
@@ -56,23 +50,25 @@ def _carries_banner(path: Path) -> bool:
         return False
 
 
-def owned(out_dir: Path) -> set[str]:
+def _owned(out_dir: Path, listed: set[str]) -> set[str]:
     """Names of entries in out_dir that smcgen wrote (and may replace or remove)."""
     if not out_dir.is_dir():
         return set()
-    names = _listed(out_dir) | {MANIFEST}
+    names = listed | {MANIFEST}
     names |= {p.name for p in out_dir.iterdir() if p.is_file() and _carries_banner(p)}
     return {n for n in names if "/" not in n and n not in ("", ".", "..")}
 
 
-def _check_target(out_dir: Path, files: Mapping[str, str], robot: str) -> None:
+def _check_target(out_dir: Path, files: Mapping[str, str], robot: str) -> set[str]:
+    """What smcgen owns in out_dir; raises `ModelError` if writing `files` there would touch
+    anything else."""
     if out_dir.exists() and not out_dir.is_dir():
         raise ModelError(str(out_dir), "--out", "exists and is not a folder")
-    other = _robot_of(out_dir)
+    other, listed = _read_manifest(out_dir)
     if other is not None and other != robot:
         raise ModelError(str(out_dir), "--out", f"holds the generated code of robot '{other}', "
                          f"not '{robot}': choose another folder (nothing was written)")
-    mine = owned(out_dir)
+    mine = _owned(out_dir, listed)
     for name in files:
         if Path(name).name != name or name in (".", ".."):
             raise ModelError(str(out_dir), "(output)", f"refusing to write '{name}'")
@@ -80,13 +76,13 @@ def _check_target(out_dir: Path, files: Mapping[str, str], robot: str) -> None:
         if path.is_symlink() or path.is_dir() or (path.exists() and name not in mine):
             raise ModelError(str(path), "(output)", "exists and was not written by smcgen: "
                              "move it away or choose another --out (nothing was written)")
+    return mine
 
 
 def write(files: Mapping[str, str], out_dir: Path, robot: str) -> None:
     """Write the generated files of `robot` into out_dir, touching nothing smcgen does not
     own. Raises `ModelError` (nothing written) where it would have to."""
-    _check_target(out_dir, files, robot)
-    before = owned(out_dir)
+    before = _check_target(out_dir, files, robot)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

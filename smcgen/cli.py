@@ -37,10 +37,9 @@ def _progress(label: str, enabled: bool = True):
 
 def _load(path: str):
     """A model file, or the name of a shipped robot (`smcgen generate ets_marse`)."""
-    from smcgen.derive.model import load_model
+    from smcgen.api import load
 
-    shipped = paths.shipped_model(path) if not Path(path).exists() else None
-    return load_model(shipped or path)
+    return load(path)
 
 
 def _generated(args: argparse.Namespace) -> Path | None:
@@ -54,23 +53,18 @@ def _add_generated(p: argparse.ArgumentParser) -> None:
                         "written by 'smcgen generate'; pass what 'generate --out' wrote)")
 
 
-def _output_file(path: str | None, option: str) -> None:
-    """Refuse, before any work, a file option that names a folder or sits under a file."""
+def _check_output(path: str | None, option: str, folder: bool) -> None:
+    """Refuse, before any work, an output option naming a folder where a file goes (or the
+    other way round), or a path under an existing file."""
     if not path:
         return
     p = Path(path)
-    if p.is_dir():
-        raise ModelError(path, option, "is a folder; give a file name")
+    if p.exists() and p.is_dir() != folder:
+        raise ModelError(path, option, "is a file; give a folder" if folder
+                         else "is a folder; give a file name")
     parent = next((a for a in p.absolute().parents if a.exists()), None)
     if parent is not None and not parent.is_dir():
         raise ModelError(path, option, f"{parent} is a file, not a folder")
-
-
-def _output_dir(path: str | None, option: str) -> None:
-    if path and Path(path).exists() and not Path(path).is_dir():
-        raise ModelError(path, option, "is a file; give a folder")
-    if path:
-        _output_file(str(Path(path) / "x"), option)
 
 
 def _write_json(path: str | None, data: dict[str, Any]) -> None:
@@ -111,7 +105,6 @@ def cmd_generate(args: argparse.Namespace) -> int:
 def cmd_urdf(args: argparse.Namespace) -> int:
     from smcgen.derive.urdf import to_urdf
 
-    _output_file(args.output, "--output")
     text = to_urdf(_load(args.model))
     Path(args.output).write_text(text)
     print(f"wrote {args.output}")
@@ -309,10 +302,9 @@ def _positive_int(text: str) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
-        for option in ("json",):
-            _output_file(getattr(args, option, None), f"--{option}")
-        for option in ("csv", "plot", "work"):
-            _output_dir(getattr(args, option, None), f"--{option}")
+        for option, folder in (("json", False), ("output", False), ("csv", True),
+                               ("plot", True), ("work", True)):
+            _check_output(getattr(args, option, None), f"--{option}", folder)
         return args.func(args)
     except ModelError as exc:
         print(f"smcgen: error: {exc}", file=sys.stderr)
