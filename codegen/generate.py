@@ -121,7 +121,8 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Gene
             if unused:
                 printed = replace(printed, body="\n".join(
                     [f"  (void){a};" for a in unused] + ([printed.body] if printed.body else [])))
-        eigen_out = {n * n: "Matrix", n: "Vector", 16 * n: "Poses"}.get(size, "Vector")
+        eigen_out = ({"fk": "Poses", "J_tool": "Jacobian"}.get(name)
+                     or {n * n: "Matrix", n: "Vector"}.get(size, "Vector"))
         kernels.append(Kernel(name=name, symbol=cfg.symbol(name), file=f"{model.name}_{name}.c",
                               doc=doc, inputs=inputs, out_size=size, eigen_out=eigen_out,
                               body=printed.body, flops=printed.flops,
@@ -135,14 +136,56 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Gene
             kernels[i] = replace(k, body=view.body, flops=view.flops,
                                  transcendentals=view.transcendentals, locals=0, view_of=source)
     c = model.controller
-    estimator = {"backward": f"{cfg.upper}_ESTIMATOR_BACKWARD",
-                 "lowpass": f"{cfg.upper}_ESTIMATOR_LOWPASS"}[c.estimator]
+    units = sorted({"prismatic" if j.prismatic else "revolute" for j in model.joints})
     ctx = {
         "banner": banner, "U": cfg.upper, "prefix": cfg.prefix, "real": cfg.real, "n": n,
         "title": model.title, "sha256": model.sha256, "version": __version__,
         "kernels": kernels, "model_file": f"models/{model_label}",
         "joint_names": ", ".join(j.name for j in model.joints), "convention": model.convention,
-        "gravity": [prose(g) for g in model.gravity], "td": prose(c.sample_time),
+        "gravity": [prose(g) for g in model.gravity], "has_controller": c is not None,
+        "poses": list(model.frame_names), "n_links": n, "tool_frame": model.tool_frame,
+        "tool_index": model.frame_names.index(model.tool_frame),
+        "prismatic_joints": ", ".join(j.name for j in model.joints if j.prismatic),
+        "units": units,
+        "api_functions": [k.name for k in kernels]
+        + (list(layout.FUNCTIONS) if c is not None else []),
+    }
+    if c is not None:
+        ctx.update(_controller_context(model, cfg))
+    env = _env()
+    step("rendering templates")
+    files = {
+        f"{model.name}.h": env.get_template("header.h.j2").render(ctx),
+        f"{model.name}.hpp": env.get_template("eigen.hpp.j2").render(ctx),
+    }
+    readme_ctx = dict(ctx)
+    if c is not None:
+        files[f"{model.name}_controller.c"] = env.get_template("controller.c.j2").render(ctx)
+        readme_ctx.update(gains={
+            "phi": _plain(c.phi), "lam": _plain(c.lam), "k": _plain(c.k), "beta": _plain(c.beta),
+            "tau_max": _plain(model.tau_max)},
+            status_rows=[(name, v, doc) for name, (v, doc) in layout.STATUS.items()])
+        files[f"{model.name}_layout.json"] = json.dumps(
+            {"generated": banner[3:-3], **layout.manifest(n)}, indent=1) + "\n"
+    files["README.md"] = env.get_template("README.md.j2").render(readme_ctx)
+    kernel_t = env.get_template("kernel.c.j2")
+    for k in kernels:
+        files[k.file] = kernel_t.render(ctx, k=k)
+    files["CMakeLists.txt"] = env.get_template("CMakeLists.txt.j2").render(
+        ctx, c_files=sorted(f for f in files if f.endswith(".c")))
+    files = {name: wrap_source(text) if name.endswith((".c", ".h", ".hpp")) else text
+             for name, text in files.items()}
+    files[MANIFEST] = manifest_text(files, model.name)
+    return Generated(files=dict(sorted(files.items())), kernels=tuple(kernels))
+
+
+def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
+    c = model.controller
+    assert c is not None
+    estimator = {"backward": f"{cfg.upper}_ESTIMATOR_BACKWARD",
+                 "lowpass": f"{cfg.upper}_ESTIMATOR_LOWPASS"}[c.estimator]
+    return {
+        "td": prose(c.sample_time),
         "cutoff": prose(c.lowpass_cutoff_hz), "damping": prose(c.lowpass_damping),
         "max_missed": c.max_missed,
         "gains": {"phi": _c_list(c.phi, cfg), "lam": _c_list(c.lam, cfg), "k": _c_list(c.k, cfg),
@@ -158,31 +201,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Gene
         "magic": f"0x{layout.MAGIC:08X}",
         "structs": [(name, [_field_line(f, cfg) for f in fields])
                     for name, fields in layout.STRUCTS.items()],
-        "api_functions": [k.name for k in kernels] + list(layout.FUNCTIONS),
     }
-    env = _env()
-    step("rendering templates")
-    files = {
-        f"{model.name}.h": env.get_template("header.h.j2").render(ctx),
-        f"{model.name}.hpp": env.get_template("eigen.hpp.j2").render(ctx),
-        f"{model.name}_controller.c": env.get_template("controller.c.j2").render(ctx),
-    }
-    readme_ctx = dict(ctx, gains={
-        "phi": _plain(c.phi), "lam": _plain(c.lam), "k": _plain(c.k), "beta": _plain(c.beta),
-        "tau_max": _plain(model.tau_max)},
-        status_rows=[(name, v, doc) for name, (v, doc) in layout.STATUS.items()])
-    files["README.md"] = env.get_template("README.md.j2").render(readme_ctx)
-    files[f"{model.name}_layout.json"] = json.dumps(
-        {"generated": banner[3:-3], **layout.manifest(n)}, indent=1) + "\n"
-    kernel_t = env.get_template("kernel.c.j2")
-    for k in kernels:
-        files[k.file] = kernel_t.render(ctx, k=k)
-    files["CMakeLists.txt"] = env.get_template("CMakeLists.txt.j2").render(
-        ctx, c_files=sorted(f for f in files if f.endswith(".c")))
-    files = {name: wrap_source(text) if name.endswith((".c", ".h", ".hpp")) else text
-             for name, text in files.items()}
-    files[MANIFEST] = manifest_text(files, model.name)
-    return Generated(files=dict(sorted(files.items())), kernels=tuple(kernels))
 
 
 def _plain(values: np.ndarray) -> str:

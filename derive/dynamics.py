@@ -25,7 +25,15 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .kinematics import Chain, build_chain, forward_kinematics, joint_rotations
+from .kinematics import (
+    Chain,
+    JointVars,
+    build_chain,
+    forward_kinematics,
+    joint_offsets,
+    joint_rotations,
+    tool_jacobian,
+)
 from .model import RobotModel
 
 _Z = ca.DM([0.0, 0.0, 1.0])
@@ -41,10 +49,12 @@ def _skew(v: ca.SX) -> ca.SX:
                       ca.horzcat(-v[1], v[0], 0))
 
 
-def rnea(chain: Chain, c: ca.SX, s: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
-    """Joint torques tau = M0 qdd + C0 qd + G0 (armature included), Newton-Euler in joint frames."""
+def rnea(chain: Chain, v: JointVars, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
+    """Joint efforts tau = M0 qdd + C0 qd + G0 (armature included), Newton-Euler in joint frames:
+    a torque about z for a revolute joint, a force along z for a prismatic one."""
     n = qd.numel()
-    Rs = joint_rotations(chain, c, s)
+    Rs = joint_rotations(chain, v)
+    ps = joint_offsets(chain, v)
     w = ca.SX.zeros(3)
     wd = ca.SX.zeros(3)
     # The base accelerates upwards at -g: gravity acts on every body without a separate term.
@@ -52,11 +62,16 @@ def rnea(chain: Chain, c: ca.SX, s: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool 
     forces, moments = [], []
     for i in range(n):
         Et = Rs[i].T
-        p = ca.DM(chain.placements[i].p)
+        p = ps[i]
         a = ca.mtimes(Et, a + _cross(wd, p) + _cross(w, _cross(w, p)))
         w_in = ca.mtimes(Et, w)
-        w = w_in + qd[i] * _Z
-        wd = ca.mtimes(Et, wd) + qdd[i] * _Z + _cross(w_in, qd[i] * _Z)
+        if chain.prismatic[i]:  # Coriolis 2 w x (qd z) and the sliding acceleration
+            a = a + 2 * _cross(w_in, qd[i] * _Z) + qdd[i] * _Z
+            w = w_in
+            wd = ca.mtimes(Et, wd)
+        else:
+            w = w_in + qd[i] * _Z
+            wd = ca.mtimes(Et, wd) + qdd[i] * _Z + _cross(w_in, qd[i] * _Z)
         c = ca.DM(chain.com[i])
         Ic = ca.DM(chain.inertia[i])
         ac = a + _cross(wd, c) + _cross(w, _cross(w, c))
@@ -69,27 +84,28 @@ def rnea(chain: Chain, c: ca.SX, s: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool 
     for i in reversed(range(n)):
         if i + 1 < n:
             Rc = Rs[i + 1]
-            pc = ca.DM(chain.placements[i + 1].p)
+            pc = ps[i + 1]
             f_c = ca.mtimes(Rc, f)
             m = moments[i] + ca.mtimes(Rc, m) + _cross(pc, f_c)
             f = forces[i] + f_c
         else:
             f, m = forces[i], moments[i]
-        tau[i] = m[2] + chain.armature[i] * qdd[i]
+        tau[i] = (f[2] if chain.prismatic[i] else m[2]) + chain.armature[i] * qdd[i]
     return ca.vertcat(*tau)
 
 
-def crba(chain: Chain, c: ca.SX, s: ca.SX) -> ca.SX:
+def crba(chain: Chain, v: JointVars) -> ca.SX:
     """Joint-space inertia M0(q) by composite bodies (mass, first moment, inertia about origin)."""
-    n = c.numel()
-    Rs = joint_rotations(chain, c, s)
+    n = v.c.numel()
+    Rs = joint_rotations(chain, v)
+    ps = joint_offsets(chain, v)
     mass = [ca.SX(chain.mass[i]) for i in range(n)]
     h = [ca.SX(ca.DM(chain.first_moment[i])) for i in range(n)]
     # Rotational inertia about the joint-frame origin (parallel axes, exact in the chain).
     inertia = [ca.SX(ca.DM(chain.inertia_origin[i])) for i in range(n)]
     for j in reversed(range(1, n)):
         R = Rs[j]
-        p = ca.DM(chain.placements[j].p)
+        p = ps[j]
         hr = ca.mtimes(R, h[j])
         Sp, Sh = _skew(p), _skew(hr)
         inertia[j - 1] = (inertia[j - 1] + ca.mtimes([R, inertia[j], R.T])
@@ -97,17 +113,23 @@ def crba(chain: Chain, c: ca.SX, s: ca.SX) -> ca.SX:
         h[j - 1] = h[j - 1] + mass[j] * p + hr
         mass[j - 1] = mass[j - 1] + mass[j]
     M = ca.SX.zeros(n, n)
+    # Column i: the spatial force composite body i needs for a unit acceleration of joint i
+    # (a unit rotation about z, or a unit translation along z), carried down the chain.
     for i in range(n):
-        moment = ca.mtimes(inertia[i], _Z)
-        force = _cross(_Z, h[i])
-        M[i, i] = moment[2] + chain.armature[i]
+        if chain.prismatic[i]:
+            force = mass[i] * _Z
+            moment = _cross(h[i], _Z)
+        else:
+            moment = ca.mtimes(inertia[i], _Z)
+            force = _cross(_Z, h[i])
+        M[i, i] = (force if chain.prismatic[i] else moment)[2] + chain.armature[i]
         for j in reversed(range(i)):
             R = Rs[j + 1]
-            p = ca.DM(chain.placements[j + 1].p)
+            p = ps[j + 1]
             force = ca.mtimes(R, force)
             moment = ca.mtimes(R, moment) + _cross(p, force)
-            M[i, j] = moment[2]
-            M[j, i] = moment[2]
+            M[i, j] = (force if chain.prismatic[j] else moment)[2]
+            M[j, i] = M[i, j]
     return M
 
 
@@ -162,7 +184,10 @@ QUANTITIES: dict[str, tuple[tuple[str, ...], str]] = {
     "dG0dt": (("q", "qd"), "dG0/dt along qd"),
     "f": (("q", "qd"), "free acceleration f = M0^-1 (-C0 qd - G0)"),
     "dfdt": (("q", "qd", "qdd"), "df/dt along (qd, qdd)"),
-    "fk": (("q",), "base-frame poses of the n DH link frames: n column-major 4x4 blocks"),
+    "fk": (("q",), "base-frame poses of the link frames, then of the extra frames: column-major "
+                   "4x4 blocks"),
+    "J_tool": (("q",), "6 x n Jacobian of the tool frame: linear then angular velocity, base axes, "
+                       "at the frame's origin"),
     "ctrl_dyn": (("q", "qd", "qdd"), "M0 (n x n) then df/dt (n) in one pass, for the controller"),
 }
 
@@ -179,6 +204,7 @@ class Dynamics:
         self.qdd = ca.SX.sym("qdd", n)
         self.c = ca.SX.sym("c", n)  # cos(q)
         self.s = ca.SX.sym("s", n)  # sin(q)
+        self.vars = JointVars(self.c, self.s, self.q)
         self._cache: dict[str, ca.SX] = {}
 
     @property
@@ -186,12 +212,13 @@ class Dynamics:
         return {"q": self.q, "qd": self.qd, "qdd": self.qdd}
 
     def _rnea(self, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
-        return rnea(self.chain, self.c, self.s, qd, qdd, gravity)
+        return rnea(self.chain, self.vars, qd, qdd, gravity)
 
     def d_dt(self, expr: ca.SX, along_qdd: bool = False) -> ca.SX:
-        """Time derivative along q' = qd (and qd' = qdd if along_qdd), through c and s."""
-        x = [self.c, self.s] + ([self.qd] if along_qdd else [])
-        dx = [-self.s * self.qd, self.c * self.qd] + ([self.qdd] if along_qdd else [])
+        """Time derivative along q' = qd (and qd' = qdd if along_qdd), through c and s (q itself
+        appears only for prismatic joints)."""
+        x = [self.c, self.s, self.q] + ([self.qd] if along_qdd else [])
+        dx = [-self.s * self.qd, self.c * self.qd, self.qd] + ([self.qdd] if along_qdd else [])
         return ca.jtimes(expr, ca.vertcat(*x), ca.vertcat(*dx))
 
     def _free_accel(self, M: ca.SX) -> tuple[LDLT, ca.SX]:
@@ -212,7 +239,7 @@ class Dynamics:
         n = self.model.n
         zero = ca.SX.zeros(n)
         if name == "M0":
-            out = crba(self.chain, self.c, self.s)
+            out = crba(self.chain, self.vars)
         elif name == "G0":
             out = self._rnea(zero, zero)
         elif name == "C0qd":
@@ -232,7 +259,13 @@ class Dynamics:
             out = self._dfdt(factors, f)
         elif name == "fk":
             out = ca.vertcat(*[ca.reshape(T, 16, 1)
-                               for T in forward_kinematics(self.chain, self.c, self.s)])
+                               for T in forward_kinematics(self.chain, self.vars)])
+        elif name == "J_tool":
+            names = self.model.frame_names
+            index = names.index(self.model.tool_frame)
+            pose = forward_kinematics(self.chain, self.vars)[index]
+            parent = index if index < n else self.model.frames[index - n].parent
+            out = ca.reshape(tool_jacobian(self.chain, self.vars, pose, parent), 6 * n, 1)
         elif name == "ctrl_dyn":
             M = self.expr("M0")
             factors, f = self._free_accel(M)

@@ -1,14 +1,19 @@
-"""DH rows as joint frames: every joint is `A_i · RotZ(q_i + offset_i) · B_i` with constant A, B.
+"""Joints as joint frames: every joint is `A_i · Motion_i(q_i) · B_i` with constant A, B, where the
+motion is RotZ(q_i) (revolute) or TransZ(q_i) (prismatic).
 
-Modified DH (Craig):  A = RotX(alpha_{i-1}) TransX(a_{i-1}),  B = TransZ(d_i)
-Standard DH:          A = I,  B = TransZ(d_i) TransX(a_i) RotX(alpha_i)
+Modified DH (Craig):  A = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(offset),  B = TransZ(d_i)
+Standard DH:          A = RotZ(offset),  B = TransZ(d_i) TransX(a_i) RotX(alpha_i)
+Origin and axis:      A = Trans(xyz) Rz(y) Ry(p) Rx(r) R_axis,  B = R_axis^T   (URDF)
 
-The *joint frame* J_i = (previous) · A_i · RotZ(theta_i) has the joint axis as its z axis and its
-origin on the axis, for both conventions. Dynamics run in joint frames, where each parent-to-child
-step is a constant placement `B_{i-1} A_i` followed by a rotation about z; the DH link frame is
-J_i · B_i. Constant placements are built and composed in exact sympy arithmetic and rounded
-once at the end: multiples of pi/2 give exact 0 and ±1 (no 6e-17 residues), and no number that
-reaches the generated code passes through BLAS or libm, whose last digits vary by CPU.
+(for a prismatic DH joint q adds to d, which commutes with TransZ). R_axis is a fixed rotation
+taking z to the joint axis, so the *joint frame* J_i = (previous) · A_i · Motion_i has the axis as
+its z axis and its origin on the axis in every case. Dynamics run in joint frames, where each
+parent-to-child step is a constant placement `B_{i-1} A_i` followed by the motion along z; the
+link frame (DH, or URDF's child link) is J_i · B_i. Extra frames hang off link frames.
+
+Constant placements are built and composed in exact sympy arithmetic and rounded once at the
+end: multiples of pi/2 give exact 0 and ±1 (no 6e-17 residues), and no number that reaches the
+generated code passes through BLAS or libm, whose last digits vary by CPU.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .model import Joint, RobotModel
+from .model import Joint, Origin, RobotModel
 
 
 def to_float(value: sp.Expr) -> float:
@@ -64,9 +69,18 @@ class Placement:
         return Placement.make()
 
 
+def _skew(v: sp.MatrixBase) -> sp.Matrix:
+    return sp.Matrix([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
 def _rot_x(angle: sp.Expr) -> sp.Matrix:
     c, s = sp.cos(angle), sp.sin(angle)
     return sp.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _rot_y(angle: sp.Expr) -> sp.Matrix:
+    c, s = sp.cos(angle), sp.sin(angle)
+    return sp.Matrix([[c, 0, s], [0, 1, 0], [-s, 0, c]])
 
 
 def _rot_z(angle: sp.Expr) -> sp.Matrix:
@@ -74,8 +88,28 @@ def _rot_z(angle: sp.Expr) -> sp.Matrix:
     return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def dh_split(joint: Joint, convention: str) -> tuple[Placement, Placement]:
-    """(A, B) of `A · RotZ(q + offset) · B` for one DH row; the offset is folded into A."""
+def origin_placement(origin: Origin) -> Placement:
+    """URDF's <origin xyz rpy>: x_parent = Rz(yaw) Ry(pitch) Rx(roll) x + xyz."""
+    r, p, y = origin.rpy
+    return Placement.make(_rot_z(y) * _rot_y(p) * _rot_x(r), sp.Matrix(origin.xyz))
+
+
+def axis_rotation(axis: tuple[sp.Expr, sp.Expr, sp.Expr]) -> sp.Matrix:
+    """A rotation R with R z = axis (exact): the shortest one, Rodrigues about z x axis; for
+    -z a half turn about x. Axes along ±x, ±y, ±z give permutations with signs."""
+    u = sp.Matrix(axis)
+    if u[0] == 0 and u[1] == 0:
+        return sp.eye(3) if u[2] > 0 else _rot_x(sp.pi)
+    k = sp.Matrix([-u[1], u[0], 0])  # z x u, of norm sin(angle)
+    K = _skew(k)
+    return sp.simplify(sp.eye(3) + K + K * K / (1 + u[2]))  # (1 - cos)/sin^2 = 1/(1 + cos)
+
+
+def joint_split(joint: Joint, convention: str) -> tuple[Placement, Placement]:
+    """(A, B) of `A · Motion(q) · B` for one joint (module docstring)."""
+    if joint.origin is not None:
+        Ra = axis_rotation(joint.axis)
+        return origin_placement(joint.origin) @ Placement.make(Ra), Placement.make(Ra.T)
     off = Placement.make(_rot_z(joint.theta_offset))
     a, d = joint.a, joint.d
     if convention == "modified":
@@ -87,17 +121,14 @@ def dh_split(joint: Joint, convention: str) -> tuple[Placement, Placement]:
     return A @ off, B
 
 
-def _skew(v: sp.MatrixBase) -> sp.Matrix:
-    return sp.Matrix([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
-
 @dataclass(frozen=True)
 class Chain:
     """The serial chain in joint frames: what both the dynamics and the exporters consume.
     Every array is rounded once from exact values (see `to_float`)."""
 
-    placements: tuple[Placement, ...]  # J_{i-1} -> J_i before the joint rotation (J_{-1} = base)
-    to_link: tuple[Placement, ...]  # J_i -> DH link frame i (B_i)
+    placements: tuple[Placement, ...]  # J_{i-1} -> J_i before the joint motion (J_{-1} = base)
+    to_link: tuple[Placement, ...]  # J_i -> link frame i (B_i)
+    prismatic: tuple[bool, ...]  # the joint moves along z instead of about it
     mass: np.ndarray  # (n,)
     com: np.ndarray  # (n, 3) in joint frames
     inertia: np.ndarray  # (n, 3, 3) about the COM, joint-frame axes
@@ -105,6 +136,8 @@ class Chain:
     inertia_origin: np.ndarray  # (n, 3, 3) about the joint-frame origin (parallel axes)
     armature: np.ndarray  # (n,)
     gravity: np.ndarray  # (3,) base frame
+    # extra frames: (link index or -1 for the base, link frame -> frame)
+    frames: tuple[tuple[int, Placement], ...] = ()
 
 
 def build_chain(model: RobotModel) -> Chain:
@@ -112,7 +145,7 @@ def build_chain(model: RobotModel) -> Chain:
     prev_b = Placement.identity()
     coms, inertias, moments, origins = [], [], [], []
     for joint, link in zip(model.joints, model.links, strict=True):
-        A, B = dh_split(joint, model.convention)
+        A, B = joint_split(joint, model.convention)
         placements.append(prev_b @ A)
         to_link.append(B)
         com = B.R_exact * link.com_exact + B.p_exact
@@ -126,6 +159,7 @@ def build_chain(model: RobotModel) -> Chain:
     return Chain(
         placements=tuple(placements),
         to_link=tuple(to_link),
+        prismatic=tuple(j.prismatic for j in model.joints),
         mass=np.array([lk.mass for lk in model.links]),
         com=np.array(coms),
         inertia=np.array(inertias),
@@ -133,6 +167,7 @@ def build_chain(model: RobotModel) -> Chain:
         inertia_origin=np.array(origins),
         armature=model.armature,
         gravity=model.gravity,
+        frames=tuple((f.parent, origin_placement(f.origin)) for f in model.frames),
     )
 
 
@@ -140,23 +175,84 @@ def rot_z_sx(c: ca.SX, s: ca.SX) -> ca.SX:
     return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
 
 
-def joint_rotations(chain: Chain, c: ca.SX, s: ca.SX) -> list[ca.SX]:
-    """R_i: parent joint frame -> joint frame i (x_parent = R_i x_i), constants folded in.
-    c, s stand for cos(q), sin(q) (see dynamics.py: why they are symbols of their own)."""
-    return [ca.mtimes(ca.DM(pl.R), rot_z_sx(c[i], s[i])) for i, pl in enumerate(chain.placements)]
+@dataclass(frozen=True)
+class JointVars:
+    """The joint coordinates as the expressions see them: c = cos(q) and s = sin(q) stand for a
+    revolute joint (see dynamics.py: why they are symbols of their own), q itself for a
+    prismatic one."""
+
+    c: ca.SX
+    s: ca.SX
+    q: ca.SX
 
 
-def forward_kinematics(chain: Chain, c: ca.SX, s: ca.SX) -> list[ca.SX]:
-    """4x4 base-frame poses of every DH link frame."""
+def joint_rotations(chain: Chain, v: JointVars) -> list[ca.SX]:
+    """R_i: parent joint frame -> joint frame i (x_parent = R_i x_i), constants folded in."""
+    return [ca.SX(ca.DM(pl.R)) if chain.prismatic[i]
+            else ca.mtimes(ca.DM(pl.R), rot_z_sx(v.c[i], v.s[i]))
+            for i, pl in enumerate(chain.placements)]
+
+
+def joint_offsets(chain: Chain, v: JointVars) -> list[ca.SX]:
+    """p_i: origin of joint frame i in its parent joint frame; a prismatic joint adds q_i along
+    its axis (the placement's z column)."""
+    out = []
+    for i, pl in enumerate(chain.placements):
+        p = ca.SX(ca.DM(pl.p))
+        if chain.prismatic[i]:
+            p = p + ca.DM(pl.R[:, 2]) * v.q[i]
+        out.append(p)
+    return out
+
+
+def joint_poses(chain: Chain, v: JointVars) -> list[tuple[ca.SX, ca.SX]]:
+    """(R, p) of every joint frame in the base frame."""
     R = ca.SX.eye(3)
     p = ca.SX.zeros(3)
-    poses = []
-    for i, Ri in enumerate(joint_rotations(chain, c, s)):
-        p = p + ca.mtimes(R, ca.DM(chain.placements[i].p))
+    out = []
+    for Ri, pi in zip(joint_rotations(chain, v), joint_offsets(chain, v), strict=True):
+        p = p + ca.mtimes(R, pi)
         R = ca.mtimes(R, Ri)
-        B = chain.to_link[i]
-        T = ca.SX.eye(4)
-        T[:3, :3] = ca.mtimes(R, ca.DM(B.R))
-        T[:3, 3] = p + ca.mtimes(R, ca.DM(B.p))
-        poses.append(T)
-    return poses
+        out.append((R, p))
+    return out
+
+
+def _pose(R: ca.SX, p: ca.SX, pl: Placement) -> ca.SX:
+    T = ca.SX.eye(4)
+    T[:3, :3] = ca.mtimes(R, ca.DM(pl.R))
+    T[:3, 3] = p + ca.mtimes(R, ca.DM(pl.p))
+    return T
+
+
+def forward_kinematics(chain: Chain, v: JointVars) -> list[ca.SX]:
+    """4x4 base-frame poses of every link frame, then of every extra frame."""
+    joints = joint_poses(chain, v)
+    links = [_pose(R, p, chain.to_link[i]) for i, (R, p) in enumerate(joints)]
+    extra = []
+    for parent, pl in chain.frames:
+        if parent < 0:
+            extra.append(_pose(ca.SX.eye(3), ca.SX.zeros(3), pl))
+        else:
+            R, p = joints[parent]
+            extra.append(_pose(R, p, chain.to_link[parent] @ pl))
+    return links + extra
+
+
+def tool_jacobian(chain: Chain, v: JointVars, tool: ca.SX, parent: int) -> ca.SX:
+    """6 x n geometric Jacobian of a frame with base-frame pose `tool` (4x4), rows (linear;
+    angular) in base axes at the frame's origin: Pinocchio's LOCAL_WORLD_ALIGNED. Column k:
+    (z_k x (p - o_k); z_k) for a revolute joint, (z_k; 0) for a prismatic one, and zero for the
+    joints after `parent`, the link the frame is fixed to (-1: the base)."""
+    p = tool[:3, 3]
+    cols = []
+    for k, (R, o) in enumerate(joint_poses(chain, v)):
+        z = R[:, 2]
+        if k > parent:
+            cols.append(ca.SX.zeros(6))
+        elif chain.prismatic[k]:
+            cols.append(ca.vertcat(z, ca.SX.zeros(3)))
+        else:
+            d = p - o
+            cols.append(ca.vertcat(z[1] * d[2] - z[2] * d[1], z[2] * d[0] - z[0] * d[2],
+                                   z[0] * d[1] - z[1] * d[0], z))
+    return ca.horzcat(*cols)

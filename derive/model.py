@@ -32,20 +32,58 @@ ESTIMATORS = ("backward", "lowpass")
 DEFAULT_FAULT_TIMEOUT = "0.02"  # s of refused samples in a row before the controller faults out
 
 
+JOINT_TYPES = ("revolute", "continuous", "prismatic")
+DH_FIELDS = ("alpha", "a", "d", "theta_offset")
+
+
+@dataclass(frozen=True)
+class Origin:
+    """A constant placement as URDF writes it: x_parent = Rz(y) Ry(p) Rx(r) x + xyz (exact)."""
+
+    xyz: tuple[sp.Expr, sp.Expr, sp.Expr]  # m
+    rpy: tuple[sp.Expr, sp.Expr, sp.Expr]  # rad
+
+
 @dataclass(frozen=True)
 class Joint:
+    """One joint. Its placement is a DH row (alpha, a, d, theta_offset, in the model's
+    convention) or, when `origin` is set, a URDF-style origin in the parent link frame and an
+    axis in the joint's own frame (then the DH fields are zero and unused)."""
+
     name: str
     alpha: sp.Expr  # exact, rad
     a: sp.Expr  # exact, m
     d: sp.Expr  # exact, m
     theta_offset: sp.Expr  # exact, rad
-    q_min: float
+    q_min: float  # rad or m
     q_max: float
-    qd_max: float
-    tau_max: float
-    armature: float  # reflected rotor inertia, kg m^2
-    viscous: float  # N m s / rad, plant only
-    coulomb: float  # N m, plant only
+    qd_max: float  # rad/s or m/s
+    tau_max: float  # drive limit: N m, or N for a prismatic joint
+    armature: float  # reflected rotor inertia, kg m^2 (kg for a prismatic joint)
+    viscous: float  # N m s / rad (N s / m), plant only
+    coulomb: float  # N m (N), plant only
+    kind: str = "revolute"  # "revolute" or "prismatic"
+    continuous: bool = False  # a revolute joint without position limits (URDF "continuous")
+    origin: Origin | None = None
+    axis: tuple[sp.Expr, sp.Expr, sp.Expr] = (sp.Integer(0), sp.Integer(0), sp.Integer(1))
+
+    @property
+    def prismatic(self) -> bool:
+        return self.kind == "prismatic"
+
+    @property
+    def urdf_type(self) -> str:
+        return "continuous" if self.continuous else self.kind
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A named frame fixed to a link (flange, TCP, sensor) or to the base (parent -1)."""
+
+    name: str
+    parent: int  # link index, -1 for the base
+    origin: Origin
+    tool: bool  # the frame the generated Jacobian is of
 
 
 @dataclass(frozen=True)
@@ -88,13 +126,24 @@ class RobotModel:
     sha256: str
     name: str
     title: str
-    convention: str  # "modified" (Craig) or "standard"
+    convention: str  # DH rows: "modified" (Craig), "standard"; "" when every joint has an origin
     gravity: np.ndarray  # (3,), base frame, m/s^2
     constants: Mapping[str, float]
     joints: tuple[Joint, ...]
     links: tuple[Link, ...]
-    controller: ControllerDefaults
+    controller: ControllerDefaults | None  # None: a dynamics-only model (kernels, no controller)
     snapped: tuple[str, ...] = ()  # fields whose angle was taken as an exact multiple of pi/2
+    frames: tuple[Frame, ...] = ()
+
+    @property
+    def tool_frame(self) -> str:
+        """The frame of the generated Jacobian: the one marked `tool`, else the last link's."""
+        return next((f.name for f in self.frames if f.tool), self.links[-1].name)
+
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Every pose `fk` writes, in order: the link frames, then the extra frames."""
+        return tuple(lk.name for lk in self.links) + tuple(f.name for f in self.frames)
 
     def __post_init__(self) -> None:
         # The name becomes file and symbol names: checked here too, not only by the loader,
@@ -229,6 +278,33 @@ class _Reader:
         if problem:
             raise self.fail(key, problem)
         return value
+
+    def origin(self, key: str, names: Mapping[str, sp.Expr], unit: str, scale: sp.Expr,
+               snapped: list[str]) -> Origin:
+        """`{xyz = [..], rpy = [..]}` (both optional, zero by default), as URDF's <origin>."""
+        o = self.sub(key)
+        zero = [0, 0, 0]
+        xyz = [v * scale for v in o.vector("xyz", names, 3, default=zero)]
+        rpy = []
+        for i, v in enumerate(o.vector("rpy", names, 3, default=zero)):
+            value = _to_rad(o, f"rpy[{i}]", v, unit)
+            exact = _snap_right_angle(value)
+            if exact is not None:
+                snapped.append(o.field(f"rpy[{i}]"))
+                value = exact
+            rpy.append(value)
+        o.done()
+        return Origin(tuple(xyz), tuple(rpy))  # type: ignore[arg-type]
+
+    def axis(self, key: str, names: Mapping[str, sp.Expr]) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+        """A unit vector (within 1e-9); exactly normalised, so [0, 0, 1] stays exact."""
+        v = self.vector(key, names, 3, default=[0, 0, 1])
+        norm2 = sum(x * x for x in v)
+        if not abs(math.sqrt(float(norm2)) - 1.0) <= 1e-9:
+            raise self.fail(key, f"must be a unit vector, its norm is {math.sqrt(float(norm2)):g}")
+        if norm2 != 1:
+            v = [x / sp.sqrt(norm2) for x in v]
+        return tuple(v)  # type: ignore[return-value]
 
     def per_joint(self, key: str, names: Mapping[str, sp.Expr], n: int,
                   positive: bool = True) -> np.ndarray:
@@ -372,7 +448,8 @@ def load_model(path: str | Path) -> RobotModel:
     problem = title_problem(title)
     if problem:
         raise robot.fail("title", problem)
-    convention = robot.text("dh_convention", ("modified", "standard"))
+    convention = (robot.text("dh_convention", ("modified", "standard"))
+                  if robot.has("dh_convention") else "")
     angle_unit = robot.text("angle_unit", tuple(_ANGLE_SCALE))
     length = _LENGTH_SCALE[robot.text("length_unit", tuple(_LENGTH_SCALE))]
     base: dict[str, sp.Expr] = {"pi": sp.pi}
@@ -404,34 +481,9 @@ def load_model(path: str | Path) -> RobotModel:
         raise top.fail("joints", f"{len(joint_tables)} joints: at most {MAX_JOINTS} are "
                        f"supported (the expanded kernels grow ~N^1.8: about 3.7 MB of C and "
                        f"minutes of compile at 20 joints, ~{_size_estimate(len(joint_tables))})")
-    for jr in joint_tables:
-        jtype = jr.text("type", ("revolute", "prismatic"))
-        if jtype != "revolute":
-            raise jr.fail("type", "prismatic joints are not supported yet")
-        lim = jr.vector("position_limits", names, 2)
-        q_min, q_max = (float(_to_rad(jr, f"position_limits[{i}]", v, angle_unit))
-                        for i, v in enumerate(lim))
-        if not q_min < q_max:
-            raise jr.fail("position_limits", f"min {q_min:g} must be below max {q_max:g}")
-        fr = jr.sub("friction")
-        joint = Joint(
-            name=jr.text("name"),
-            alpha=jr.angle("alpha", names, angle_unit, snapped),
-            a=jr.length("a", names, length),
-            d=jr.length("d", names, length),
-            theta_offset=jr.angle("theta_offset", names, angle_unit, snapped),
-            q_min=q_min,
-            q_max=q_max,
-            qd_max=jr.real("velocity_limit", names, positive=True),
-            tau_max=jr.real("torque_limit", names, positive=True),
-            armature=jr.real("armature", names, nonneg=True),
-            viscous=fr.real("viscous", names, nonneg=True),
-            coulomb=fr.real("coulomb", names, nonneg=True),
-        )
-        fr.done()
-        _sources(jr, ("geometry", "limits", "armature", "friction"))
-        jr.done()
-        joints.append(joint)
+    for i, jr in enumerate(joint_tables):
+        joints.append(_joint(jr, names, angle_unit, length, convention, snapped,
+                             f"joints[{i}]"))
 
     links: list[Link] = []
     for lr in top.items("links"):
@@ -474,8 +526,113 @@ def load_model(path: str | Path) -> RobotModel:
                 raise ModelError(file, f"{kind}[{i}].name", f"duplicate name '{item.name}'")
             seen.add(item.name)
 
-    n = len(joints)
-    cr = top.sub("controller")
+    frames = _frames(top, names, angle_unit, length, snapped, links) if top.has("frames") else ()
+    controller = _controller(top.sub("controller"), names, len(joints)) \
+        if top.has("controller") else None
+    top.done()
+
+    return RobotModel(
+        path=file,
+        sha256=hashlib.sha256(data).hexdigest(),
+        name=name,
+        title=title,
+        convention=convention,
+        gravity=gravity,
+        constants=constants,
+        joints=tuple(joints),
+        links=tuple(links),
+        controller=controller,
+        snapped=tuple(snapped),
+        frames=frames,
+    )
+
+
+def _joint(jr: _Reader, names: Mapping[str, sp.Expr], angle_unit: str, length: sp.Expr,
+           convention: str, snapped: list[str], where: str) -> Joint:
+    jtype = jr.text("type", JOINT_TYPES)
+    prismatic = jtype == "prismatic"
+    zero = sp.Integer(0)
+    origin, axis = None, (zero, zero, sp.Integer(1))
+    if jr.has("origin") or jr.has("axis"):
+        for key in DH_FIELDS:
+            if jr.has(key):
+                raise jr.fail(key, "a DH field in a joint placed by origin and axis: "
+                              "write one or the other")
+        origin = jr.origin("origin", names, angle_unit, length, snapped)
+        axis = jr.axis("axis", names)
+        alpha = a = d = offset = zero
+    else:
+        if not convention:
+            raise ModelError(jr.file, "robot.dh_convention",
+                             f"missing: {where} is a DH row (alpha, a, d, theta_offset); "
+                             "say which convention, or place the joint by origin and axis")
+        alpha = jr.angle("alpha", names, angle_unit, snapped)
+        a = jr.length("a", names, length)
+        d = jr.length("d", names, length)
+        offset = jr.angle("theta_offset", names, angle_unit, snapped)
+    if jtype == "continuous":
+        if jr.has("position_limits"):
+            raise jr.fail("position_limits", "a continuous joint has no position limits "
+                          "(make it revolute to give some)")
+        q_min, q_max = -math.pi, math.pi  # the range checks sample from
+    else:
+        lim = jr.vector("position_limits", names, 2)
+        q_min, q_max = (float(v * length) if prismatic
+                        else float(_to_rad(jr, f"position_limits[{i}]", v, angle_unit))
+                        for i, v in enumerate(lim))
+        if not q_min < q_max:
+            raise jr.fail("position_limits", f"min {q_min:g} must be below max {q_max:g}")
+    effort, wrong = ("force_limit", "torque_limit") if prismatic else ("torque_limit",
+                                                                        "force_limit")
+    if jr.has(wrong):
+        raise jr.fail(wrong, f"a {jtype} joint's drive limit is '{effort}'")
+    fr = jr.sub("friction")
+    joint = Joint(
+        name=jr.text("name"), alpha=alpha, a=a, d=d, theta_offset=offset,
+        q_min=q_min, q_max=q_max,
+        qd_max=jr.real("velocity_limit", names, positive=True),
+        tau_max=jr.real(effort, names, positive=True),
+        armature=jr.real("armature", names, nonneg=True),
+        viscous=fr.real("viscous", names, nonneg=True),
+        coulomb=fr.real("coulomb", names, nonneg=True),
+        kind="prismatic" if prismatic else "revolute", continuous=jtype == "continuous",
+        origin=origin, axis=axis,
+    )
+    fr.done()
+    _sources(jr, ("geometry", "limits", "armature", "friction"))
+    jr.done()
+    return joint
+
+
+def _frames(top: _Reader, names: Mapping[str, sp.Expr], angle_unit: str, length: sp.Expr,
+            snapped: list[str], links: Sequence[Link]) -> tuple[Frame, ...]:
+    link_index = {lk.name: i for i, lk in enumerate(links)}
+    frames: list[Frame] = []
+    taken = set(link_index)
+    for fr in top.items("frames"):
+        name = fr.text("name")
+        if not _IDENT.match(name):
+            raise fr.fail("name", "must be a lowercase identifier")
+        if name in taken:
+            raise fr.fail("name", f"'{name}' already names a link or a frame")
+        taken.add(name)
+        parent = fr.text("parent")
+        if parent != "base" and parent not in link_index:
+            raise fr.fail("parent", f"'{parent}' is no link of the model (nor 'base')")
+        tool = fr.raw("tool", False)
+        if not isinstance(tool, bool):
+            raise fr.fail("tool", "expected true or false")
+        if tool and any(f.tool for f in frames):
+            raise fr.fail("tool", "only one frame can be the tool frame")
+        frames.append(Frame(name=name, parent=link_index.get(parent, -1),
+                            origin=fr.origin("origin", names, angle_unit, length, snapped),
+                            tool=tool))
+        _sources(fr, ("geometry",))
+        fr.done()
+    return tuple(frames)
+
+
+def _controller(cr: _Reader, names: Mapping[str, sp.Expr], n: int) -> ControllerDefaults:
     beta = cr.per_joint("beta", names, n)
     if not np.all((beta > 1) & (beta < 2)):
         raise cr.fail("beta", "must lie strictly between 1 and 2 (the paper's condition)")
@@ -498,18 +655,5 @@ def load_model(path: str | Path) -> RobotModel:
         raise cr.fail("lowpass_cutoff_hz", "must be below the Nyquist frequency 1/(2 sample_time)")
     cr.text("source")
     cr.done()
-    top.done()
+    return controller
 
-    return RobotModel(
-        path=file,
-        sha256=hashlib.sha256(data).hexdigest(),
-        name=name,
-        title=title,
-        convention=convention,
-        gravity=gravity,
-        constants=constants,
-        joints=tuple(joints),
-        links=tuple(links),
-        controller=controller,
-        snapped=tuple(snapped),
-    )

@@ -20,6 +20,7 @@ endif()
 # The generated folder's own CMakeLists (what an integrator adds too) lists its sources.
 add_subdirectory("${GENERATED_DIR}" "${CMAKE_BINARY_DIR}/generated" EXCLUDE_FROM_ALL)
 set(ROBOT_SOURCES ${${ROBOT_UPPER}_SOURCES})
+set(ROBOT_HAS_CONTROLLER ${${ROBOT_UPPER}_HAS_CONTROLLER})
 set(STRICT -std=c99 -Wall -Wextra -Wpedantic -Werror)
 set(ROBOT_DEFS SMC_ROBOT=${ROBOT} SMC_ROBOT_UPPER=${ROBOT_UPPER} SMC_HEADER="${ROBOT}.h")
 
@@ -35,7 +36,12 @@ smc_library(smc_${ROBOT} STATIC)
 smc_library(smc_${ROBOT}_shared SHARED)
 smc_library(smc_${ROBOT}_float_shared SHARED -Wdouble-promotion)
 target_compile_definitions(smc_${ROBOT}_float_shared PUBLIC SMC_USE_FLOAT)
+smc_library(smc_${ROBOT}_float STATIC -Wdouble-promotion)
+target_compile_definitions(smc_${ROBOT}_float PUBLIC SMC_USE_FLOAT)
 
+enable_testing()
+# A dynamics-only robot (no [controller]) gets its libraries and the compile checks below only.
+if(ROBOT_HAS_CONTROLLER)
 function(smc_program name source lib)
   add_executable(${name} ${source})
   target_compile_options(${name} PRIVATE ${STRICT})
@@ -46,8 +52,6 @@ smc_program(control_loop examples/control_loop.c smc_${ROBOT})
 smc_program(smc_replay src/smc_replay.c smc_${ROBOT})
 smc_program(test_api tests/test_api.c smc_${ROBOT})
 
-smc_library(smc_${ROBOT}_float STATIC -Wdouble-promotion)
-target_compile_definitions(smc_${ROBOT}_float PUBLIC SMC_USE_FLOAT)
 smc_program(test_api_float tests/test_api.c smc_${ROBOT}_float)
 target_compile_options(test_api_float PRIVATE -Wdouble-promotion)
 
@@ -67,7 +71,6 @@ smc_helpers_test(test_law_helpers smc_${ROBOT})
 smc_helpers_test(test_law_helpers_float smc_${ROBOT}_float)
 smc_helpers_test(test_law_helpers_fastmath smc_${ROBOT}_fastmath -Ofast)
 
-enable_testing()
 add_test(NAME api COMMAND test_api)
 add_test(NAME api_float COMMAND test_api_float)
 add_test(NAME api_fastmath COMMAND test_api_fastmath)
@@ -89,8 +92,9 @@ if(SMC_SANITIZE)
   target_link_libraries(test_api_san PRIVATE smc_${ROBOT}_san)
   add_test(NAME api_asan_ubsan COMMAND test_api_san)
 endif()
+endif()  # ROBOT_HAS_CONTROLLER
 
-if(SMC_EIGEN)
+if(SMC_EIGEN AND ROBOT_HAS_CONTROLLER)
   find_path(EIGEN_INCLUDE Eigen/Core PATHS /usr/include/eigen3 ${EIGEN_ROOT} PATH_SUFFIXES eigen3)
   if(NOT EIGEN_INCLUDE)
     message(FATAL_ERROR "Eigen not found (apt-get install libeigen3-dev, or -DEIGEN_ROOT=...)")

@@ -130,9 +130,10 @@ def sample_states(model: RobotModel, count: int, seed: int = 0) -> list[tuple[np
 
 def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
                   states: list[tuple[np.ndarray, ...]]) -> list[Check]:
-    names = ["M0", "C0", "G0", "C0qd", "dM0dt", "dC0dt", "dG0dt", "f", "dfdt", "fk", "ctrl_dyn"]
+    names = ["M0", "C0", "G0", "C0qd", "dM0dt", "dC0dt", "dG0dt", "f", "dfdt", "fk", "J_tool",
+             "ctrl_dyn"]
     errs = {k: _Errors() for k in names}
-    frames = [lk.name for lk in model.links]
+    frames = model.frame_names
     for q, qd, qdd in states:
         M = pd.M(q)
         C = pd.C(q, qd)
@@ -141,12 +142,13 @@ def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
             "C0qd": C @ qd, "dM0dt": (C + C.T).ravel(order="F"), "dG0dt": pd.dGdt(q, qd),
             "f": pd.f(q, qd), "dfdt": pd.dfdt(q, qd, qdd),
             "fk": np.concatenate([pd.fk(q, fr).ravel(order="F") for fr in frames]),
+            "J_tool": pd.jacobian(q, model.tool_frame).ravel(order="F"),
         }
         want["ctrl_dyn"] = np.concatenate([want["M0"], want["dfdt"]])
         h = 1e-4 / max(1.0, float(np.linalg.norm(np.concatenate([qd, qdd]))))
         want["dC0dt"] = ((pd.C(q + h * qd, qd + h * qdd) - pd.C(q - h * qd, qd - h * qdd))
                          / (2 * h)).ravel(order="F")
-        args = {"M0": (q,), "G0": (q,), "fk": (q,), "dC0dt": (q, qd, qdd),
+        args = {"M0": (q,), "G0": (q,), "fk": (q,), "J_tool": (q,), "dC0dt": (q, qd, qdd),
                 "dfdt": (q, qd, qdd), "ctrl_dyn": (q, qd, qdd)}
         for name in names:
             got = lib.kernel(name, *args.get(name, (q, qd)), out_size=want[name].size)
@@ -384,10 +386,13 @@ def run_checks(model: RobotModel, states: int = 10000, loop_seconds: float | Non
     t0 = time.perf_counter()
     report = Report(model.name)
     say("building the runtime")
-    lib = load(model.name, model.n, generated=generated)
+    lib = load(model.name, model.n, generated=generated, controller=model.controller is not None)
     pd = PinocchioDynamics(from_model(model))
     say(f"kernels at {states} states")
     report.checks += check_kernels(model, lib, pd, sample_states(model, states))
+    if model.controller is None:  # a dynamics-only model: no controller to check
+        report.seconds = time.perf_counter() - t0
+        return report
     step_count = max(200, states // 10)
     for law in LAWS:
         say(f"{law}: {step_count} single steps")

@@ -84,9 +84,18 @@ class Library:
     lib: ctypes.CDLL
     real: type
     dtype: type
-    layout: dict
+    layout: dict | None  # None for a dynamics-only model (kernels, no controller)
 
     def __post_init__(self) -> None:
+        p = ctypes.POINTER(self.real)
+        for name, argc in (("M0", 1), ("C0", 2), ("G0", 1), ("C0qd", 2), ("dM0dt", 2),
+                           ("dC0dt", 3), ("dG0dt", 2), ("f", 2), ("dfdt", 3), ("fk", 1),
+                           ("J_tool", 1), ("ctrl_dyn", 3)):
+            fn = self.fn(name)
+            fn.argtypes = [p] * (argc + 1)
+            fn.restype = None
+        if self.layout is None:
+            return
         if self.layout["n"] != self.n:
             raise ModelError(self.robot, "(generated code)",
                              f"generated for {self.layout['n']} joints, the model has {self.n}")
@@ -94,13 +103,6 @@ class Library:
         self.Gains, self.Reference, self.State = (structs[k]
                                                   for k in ("gains", "reference", "state"))
         self.status = self.layout["status"]
-        p = ctypes.POINTER(self.real)
-        for name, argc in (("M0", 1), ("C0", 2), ("G0", 1), ("C0qd", 2), ("dM0dt", 2),
-                           ("dC0dt", 3), ("dG0dt", 2), ("f", 2), ("dfdt", 3), ("fk", 1),
-                           ("ctrl_dyn", 3)):
-            fn = self.fn(name)
-            fn.argtypes = [p] * (argc + 1)
-            fn.restype = None
         self.fn("default_gains").argtypes = [ctypes.POINTER(self.Gains)]
         self.fn("init").argtypes = [ctypes.POINTER(self.State), ctypes.POINTER(self.Gains), p]
         self.fn("reset").argtypes = [ctypes.POINTER(self.State), p]
@@ -112,8 +114,11 @@ class Library:
 
     def fn(self, name: str) -> Callable[..., Any]:
         """The library's function `name`, under its symbol for this precision (ABI guard)."""
-        precision = "float" if self.real is ctypes.c_float else "double"
-        return self.lib[f"{self.robot}_{name}{self.layout['symbol_suffix'][precision]}"]
+        suffix = "_f" if self.real is ctypes.c_float else ""
+        if self.layout is not None:
+            precision = "float" if self.real is ctypes.c_float else "double"
+            suffix = self.layout["symbol_suffix"][precision]
+        return self.lib[f"{self.robot}_{name}{suffix}"]
 
     def _ptr(self, a: np.ndarray) -> ctypes._Pointer:
         return a.ctypes.data_as(ctypes.POINTER(self.real))
@@ -178,7 +183,8 @@ class Controller:
 
 
 def load(robot: str, n: int, precision: str = "double", build_dir: Path | None = None,
-         generated: Path | None = None) -> Library:
+         generated: Path | None = None, controller: bool = True) -> Library:
+    """The built library; `controller=False` for a dynamics-only model (no layout manifest)."""
     generated = generated or default_generated(robot)
     build_dir = build(robot, generated=generated, build_dir=build_dir)
     suffix = "_float" if precision == "float" else ""
@@ -186,4 +192,4 @@ def load(robot: str, n: int, precision: str = "double", build_dir: Path | None =
     real = ctypes.c_float if precision == "float" else ctypes.c_double
     dtype = np.float32 if precision == "float" else np.float64
     return Library(robot=robot, n=n, lib=ctypes.CDLL(str(path)), real=real, dtype=dtype,
-                   layout=read_layout(generated, robot))
+                   layout=read_layout(generated, robot) if controller else None)

@@ -10,6 +10,7 @@ set(ETS_MARSE_SOURCES
   "${CMAKE_CURRENT_SOURCE_DIR}/ets_marse_C0.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/ets_marse_C0qd.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/ets_marse_G0.c"
+  "${CMAKE_CURRENT_SOURCE_DIR}/ets_marse_J_tool.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/ets_marse_M0.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/ets_marse_controller.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/ets_marse_ctrl_dyn.c"
@@ -20,9 +21,12 @@ set(ETS_MARSE_SOURCES
   "${CMAKE_CURRENT_SOURCE_DIR}/ets_marse_f.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/ets_marse_fk.c"
 )
+# OFF for a dynamics-only model (no [controller] in the model file): kernels only.
+set(ETS_MARSE_HAS_CONTROLLER ON)
 get_directory_property(_ets_marse_has_parent PARENT_DIRECTORY)
 if(_ets_marse_has_parent)
   set(ETS_MARSE_SOURCES "${ETS_MARSE_SOURCES}" PARENT_SCOPE)
+  set(ETS_MARSE_HAS_CONTROLLER ${ETS_MARSE_HAS_CONTROLLER} PARENT_SCOPE)
 endif()
 
 find_library(ETS_MARSE_LIBM m)

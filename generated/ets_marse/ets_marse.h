@@ -33,6 +33,16 @@ typedef double ets_marse_real;
 #endif
 
 #define ETS_MARSE_N 7
+/* fk writes ETS_MARSE_POSES poses; out + 16 * ETS_MARSE_FRAME_<NAME> is the pose of that frame. */
+#define ETS_MARSE_POSES 7
+#define ETS_MARSE_FRAME_SHOULDER_LINK_1 0
+#define ETS_MARSE_FRAME_SHOULDER_LINK_2 1
+#define ETS_MARSE_FRAME_UPPER_ARM_LINK 2
+#define ETS_MARSE_FRAME_FOREARM_LINK_1 3
+#define ETS_MARSE_FRAME_FOREARM_LINK_2 4
+#define ETS_MARSE_FRAME_WRIST_LINK_1 5
+#define ETS_MARSE_FRAME_WRIST_LINK_2 6
+#define ETS_MARSE_TOOL_FRAME ETS_MARSE_FRAME_WRIST_LINK_2 /* the frame J_tool is of */
 #define ETS_MARSE_MODEL_SHA256 "42460024cd7b1d56ffc6b3f721f787511b8080b3e6f5048ee6639b083e616767"
 #define ETS_MARSE_GENERATOR_VERSION "0.1.0"
 
@@ -53,6 +63,7 @@ typedef double ets_marse_real;
 #define ets_marse_f ETS_MARSE_SYMBOL(f)
 #define ets_marse_dfdt ETS_MARSE_SYMBOL(dfdt)
 #define ets_marse_fk ETS_MARSE_SYMBOL(fk)
+#define ets_marse_J_tool ETS_MARSE_SYMBOL(J_tool)
 #define ets_marse_ctrl_dyn ETS_MARSE_SYMBOL(ctrl_dyn)
 #define ets_marse_default_gains ETS_MARSE_SYMBOL(default_gains)
 #define ets_marse_init ETS_MARSE_SYMBOL(init)
@@ -100,8 +111,13 @@ void ets_marse_f(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ET
 void ets_marse_dfdt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], const
     ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[7]);
 
-/* base-frame poses of the n DH link frames: n column-major 4x4 blocks. out: 112 values. */
+/* base-frame poses of the link frames, then of the extra frames: column-major 4x4 blocks. out: 112
+    values. */
 void ets_marse_fk(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[112]);
+
+/* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's origin.
+    out: 42 values. */
+void ets_marse_J_tool(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[42]);
 
 /* M0 (n x n) then df/dt (n) in one pass, for the controller. out: 56 values. */
 void ets_marse_ctrl_dyn(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],

@@ -14,7 +14,9 @@ constexpr int N = ETS_MARSE_N;
 using Real = ets_marse_real;
 using Vector = Eigen::Matrix<Real, N, 1>;
 using Matrix = Eigen::Matrix<Real, N, N>;  // column-major, as the C kernels write
-using Poses = Eigen::Matrix<Real, 16, N>;  // column i: the column-major 4x4 pose of link frame i
+// column i: the column-major 4x4 pose of frame i (ETS_MARSE_FRAME_*)
+using Poses = Eigen::Matrix<Real, 16, ETS_MARSE_POSES>;
+using Jacobian = Eigen::Matrix<Real, 6, N>;  // rows: linear, angular velocity (base axes)
 
 /* joint-space inertia M0(q), n x n, armature on the diagonal */
 inline void M0(const Vector& q, Matrix& out) {
@@ -61,9 +63,15 @@ inline void dfdt(const Vector& q, const Vector& qd, const Vector& qdd, Vector& o
   ets_marse_dfdt(q.data(), qd.data(), qdd.data(), out.data());
 }
 
-/* base-frame poses of the n DH link frames: n column-major 4x4 blocks */
+/* base-frame poses of the link frames, then of the extra frames: column-major 4x4 blocks */
 inline void fk(const Vector& q, Poses& out) {
   ets_marse_fk(q.data(), out.data());
+}
+
+/* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's origin
+    */
+inline void J_tool(const Vector& q, Jacobian& out) {
+  ets_marse_J_tool(q.data(), out.data());
 }
 
 /* One controller step with Eigen arguments (positions only; velocities estimated). */

@@ -10,6 +10,7 @@ set(PUMA560_SOURCES
   "${CMAKE_CURRENT_SOURCE_DIR}/puma560_C0.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/puma560_C0qd.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/puma560_G0.c"
+  "${CMAKE_CURRENT_SOURCE_DIR}/puma560_J_tool.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/puma560_M0.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/puma560_controller.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/puma560_ctrl_dyn.c"
@@ -20,9 +21,12 @@ set(PUMA560_SOURCES
   "${CMAKE_CURRENT_SOURCE_DIR}/puma560_f.c"
   "${CMAKE_CURRENT_SOURCE_DIR}/puma560_fk.c"
 )
+# OFF for a dynamics-only model (no [controller] in the model file): kernels only.
+set(PUMA560_HAS_CONTROLLER ON)
 get_directory_property(_puma560_has_parent PARENT_DIRECTORY)
 if(_puma560_has_parent)
   set(PUMA560_SOURCES "${PUMA560_SOURCES}" PARENT_SCOPE)
+  set(PUMA560_HAS_CONTROLLER ${PUMA560_HAS_CONTROLLER} PARENT_SCOPE)
 endif()
 
 find_library(PUMA560_LIBM m)

@@ -33,6 +33,15 @@ typedef double puma560_real;
 #endif
 
 #define PUMA560_N 6
+/* fk writes PUMA560_POSES poses; out + 16 * PUMA560_FRAME_<NAME> is the pose of that frame. */
+#define PUMA560_POSES 6
+#define PUMA560_FRAME_LINK_1 0
+#define PUMA560_FRAME_LINK_2 1
+#define PUMA560_FRAME_LINK_3 2
+#define PUMA560_FRAME_LINK_4 3
+#define PUMA560_FRAME_LINK_5 4
+#define PUMA560_FRAME_LINK_6 5
+#define PUMA560_TOOL_FRAME PUMA560_FRAME_LINK_6 /* the frame J_tool is of */
 #define PUMA560_MODEL_SHA256 "f170dd9875ff74c41d21ab31fd18ff6ab63ac8e2cd3666ac92c450261a2ae102"
 #define PUMA560_GENERATOR_VERSION "0.1.0"
 
@@ -53,6 +62,7 @@ typedef double puma560_real;
 #define puma560_f PUMA560_SYMBOL(f)
 #define puma560_dfdt PUMA560_SYMBOL(dfdt)
 #define puma560_fk PUMA560_SYMBOL(fk)
+#define puma560_J_tool PUMA560_SYMBOL(J_tool)
 #define puma560_ctrl_dyn PUMA560_SYMBOL(ctrl_dyn)
 #define puma560_default_gains PUMA560_SYMBOL(default_gains)
 #define puma560_init PUMA560_SYMBOL(init)
@@ -100,8 +110,13 @@ void puma560_f(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N]
 void puma560_dfdt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
     puma560_real qdd[PUMA560_N], puma560_real out[6]);
 
-/* base-frame poses of the n DH link frames: n column-major 4x4 blocks. out: 96 values. */
+/* base-frame poses of the link frames, then of the extra frames: column-major 4x4 blocks. out: 96
+    values. */
 void puma560_fk(const puma560_real q[PUMA560_N], puma560_real out[96]);
+
+/* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's origin.
+    out: 36 values. */
+void puma560_J_tool(const puma560_real q[PUMA560_N], puma560_real out[36]);
 
 /* M0 (n x n) then df/dt (n) in one pass, for the controller. out: 42 values. */
 void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
