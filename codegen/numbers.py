@@ -12,7 +12,9 @@ import math
 
 import sympy as sp
 from smcgen.derive.kinematics import to_float
-from smcgen.derive.model import float_range_problem
+from smcgen.derive.model import FLOAT_MAX
+
+FLOAT_TRUE_MIN = 1.401298464324817e-45  # the smallest float (subnormal)
 
 
 class UnprintableNumber(ValueError):
@@ -30,9 +32,16 @@ def shortest(value: float | sp.Expr) -> str:
 def c_literal(value: float | sp.Expr, macro: str) -> str:
     """A C literal through the robot's R() macro (which appends f in the float build)."""
     text = shortest(value)
-    problem = float_range_problem(float(text))
-    if problem:
-        raise UnprintableNumber(f"a constant of the kernels: {problem}")
+    # Model-file numbers were held to float's normal range when loaded. A constant the
+    # derivation made (a product of residues such as sin(3.14159265359) = -2e-13, as in
+    # Kinova's URDF) may be smaller: as a float subnormal it changes no output visibly, and gcc
+    # and clang take the literal without a warning. Below the subnormals, or above FLT_MAX, the
+    # float build would change it to 0 or infinity.
+    x = abs(float(text))
+    if x > FLOAT_MAX or 0 < x < FLOAT_TRUE_MIN:
+        raise UnprintableNumber(f"a constant of the kernels: {float(text):g} is outside the range "
+                                f"of float ({FLOAT_TRUE_MIN:.3g} to {FLOAT_MAX:.3g} in "
+                                "magnitude), which the float build of the C needs")
     if "e" not in text and "." not in text:
         text += ".0"
     body = f"{macro}({text.lstrip('-')})"

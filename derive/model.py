@@ -133,6 +133,7 @@ class RobotModel:
     links: tuple[Link, ...]
     controller: ControllerDefaults | None  # None: a dynamics-only model (kernels, no controller)
     snapped: tuple[str, ...] = ()  # fields whose angle was taken as an exact multiple of pi/2
+    snap_tolerance: float = 1e-14  # rad, how close "close" was ([robot] snap_tolerance)
     frames: tuple[Frame, ...] = ()
 
     @property
@@ -188,6 +189,7 @@ class _Reader:
             raise ModelError(file, path or "(top level)", "expected a table")
         self.file, self.table, self.path = file, table, path
         self.used: set[str] = set()
+        self.snap_tolerance = SNAP_TOLERANCE  # set from [robot] snap_tolerance by the loader
 
     def field(self, key: str) -> str:
         return f"{self.path}.{key}" if self.path else key
@@ -211,13 +213,18 @@ class _Reader:
         return self.table[key]
 
     def sub(self, key: str) -> _Reader:
-        return _Reader(self.file, self.raw(key), self.field(key))
+        r = _Reader(self.file, self.raw(key), self.field(key))
+        r.snap_tolerance = self.snap_tolerance
+        return r
 
     def items(self, key: str) -> list[_Reader]:
         value = self.raw(key)
         if not isinstance(value, list) or not value:
             raise self.fail(key, "expected a non-empty array of tables")
-        return [_Reader(self.file, v, f"{self.field(key)}[{i}]") for i, v in enumerate(value)]
+        out = [_Reader(self.file, v, f"{self.field(key)}[{i}]") for i, v in enumerate(value)]
+        for r in out:
+            r.snap_tolerance = self.snap_tolerance
+        return out
 
     def text(self, key: str, choices: Sequence[str] | None = None, default: Any = ...) -> str:
         value = self.raw(key, default)
@@ -250,7 +257,7 @@ class _Reader:
         """A rotation angle in rad from a value in the file's angle_unit, snapped to an exact
         multiple of pi/2 within SNAP_TOLERANCE (the field is appended to `snapped`)."""
         value = _to_rad(self, key, self.exact(key, names), unit)
-        exact = _snap_right_angle(value)
+        exact = _snap_right_angle(value, self.snap_tolerance)
         if exact is None:
             return value
         snapped.append(self.field(key))
@@ -288,7 +295,7 @@ class _Reader:
         rpy = []
         for i, v in enumerate(o.vector("rpy", names, 3, default=zero)):
             value = _to_rad(o, f"rpy[{i}]", v, unit)
-            exact = _snap_right_angle(value)
+            exact = _snap_right_angle(value, self.snap_tolerance)
             if exact is not None:
                 snapped.append(o.field(f"rpy[{i}]"))
                 value = exact
@@ -344,16 +351,22 @@ def _to_rad(r: _Reader, key: str, value: sp.Expr, unit: str) -> sp.Expr:
     return value * _ANGLE_SCALE[unit]
 
 
-SNAP_TOLERANCE = 1e-12  # rad: a twist this close to a multiple of pi/2 is that multiple
+# rad: an angle this close to a multiple of pi/2 is that multiple. The default absorbs what
+# printing a double does (1.5707963267948966 is 6e-17 off, 15 digits of 3 pi/2 are 3e-15 off)
+# and nothing a model means: Kinova's URDF writes 3.14159265359, 2e-13 off pi, and snapping that
+# moves its free acceleration 4e-12 away from Pinocchio's reading of the same file. A file
+# whose author meant pi with 12 digits says so with `[robot] snap_tolerance`.
+SNAP_TOLERANCE = 1e-14
+MAX_SNAP_TOLERANCE = 1e-6
 
 
-def _snap_right_angle(value: sp.Expr) -> sp.Expr | None:
-    """k pi/2 if `value` is within SNAP_TOLERANCE of it but not exactly it, else None.
+def _snap_right_angle(value: sp.Expr, tolerance: float) -> sp.Expr | None:
+    """k pi/2 if `value` is within `tolerance` of it but not exactly it, else None.
     Twists read from URDF or CAD (1.5707963267948966) then give exact 0 and ±1 in the
     rotations, and the kernels cost what their hand-written twin's do."""
     k = round(float(value) / (math.pi / 2))
     exact = sp.Integer(k) * sp.pi / 2
-    if abs(float(value) - float(exact)) <= SNAP_TOLERANCE and not (value - exact).is_zero:
+    if abs(float(value) - float(exact)) <= tolerance and not (value - exact).is_zero:
         return exact
     return None
 
@@ -453,6 +466,10 @@ def load_model(path: str | Path) -> RobotModel:
     angle_unit = robot.text("angle_unit", tuple(_ANGLE_SCALE))
     length = _LENGTH_SCALE[robot.text("length_unit", tuple(_LENGTH_SCALE))]
     base: dict[str, sp.Expr] = {"pi": sp.pi}
+    snap = robot.real("snap_tolerance", base, default=repr(SNAP_TOLERANCE), nonneg=True)
+    if snap > MAX_SNAP_TOLERANCE:
+        raise robot.fail("snap_tolerance", f"at most {MAX_SNAP_TOLERANCE:g} rad, got {snap:g}")
+    top.snap_tolerance = snap
     gravity = np.array([float(g) for g in robot.vector("gravity", base, 3)])
     if not np.all(np.isfinite(gravity)):
         raise robot.fail("gravity", "must be finite")
@@ -543,6 +560,7 @@ def load_model(path: str | Path) -> RobotModel:
         links=tuple(links),
         controller=controller,
         snapped=tuple(snapped),
+        snap_tolerance=snap,
         frames=frames,
     )
 

@@ -1,9 +1,12 @@
 """Export a model as URDF, so other tools (Pinocchio, ROS, simulators) load the same robot.
 
-Each revolute joint's origin is the constant placement of its joint frame (axis z); the child
-link is the joint frame, with the inertial expressed there. A fixed joint adds each DH link
-frame as `<link>_dh`. URDF has no armature element: it is written as a comment-free
+Each joint's origin is the constant placement of its joint frame (axis z, type revolute,
+continuous or prismatic); the child link is the joint frame, with the inertial expressed there.
+A fixed joint adds each link frame (DH or the model's own) under the link's name, and each extra
+frame of the model under its name. URDF has no armature element: it is written as an
 `<smcgen:armature>` extension that URDF parsers ignore, and verification sets it from the model.
+URDF has no gravity either: the header comment states the model's, and a reader must set it
+(Pinocchio: `model.gravity`; MuJoCo: `<option gravity>`; `smcgen import --gravity`).
 """
 
 from __future__ import annotations
@@ -60,23 +63,34 @@ def to_urdf(model: RobotModel) -> str:
                 f'{key}="{_num(inertia[r, c])}"' for key, (r, c) in _INERTIA_KEYS.items()) + "/>",
             "    </inertial>",
             "  </link>",
-            f'  <joint name="{joint.name}" type="revolute">',
+            f'  <joint name="{joint.name}" type="{joint.urdf_type}">',
             f'    <parent link="{parent}"/>',
             f'    <child link="{body}"/>',
             f"    {_origin(chain.placements[i])}",
             '    <axis xyz="0 0 1"/>',
-            f'    <limit lower="{_num(joint.q_min)}" upper="{_num(joint.q_max)}" '
-            f'effort="{_num(joint.tau_max)}" velocity="{_num(joint.qd_max)}"/>',
+            "    <limit " + ("" if joint.continuous else
+                             f'lower="{_num(joint.q_min)}" upper="{_num(joint.q_max)}" ')
+            + f'effort="{_num(joint.tau_max)}" velocity="{_num(joint.qd_max)}"/>',
             f'    <dynamics damping="{_num(joint.viscous)}" friction="{_num(joint.coulomb)}"/>',
             f'    <smcgen:armature value="{_num(joint.armature)}"/>',
             "  </joint>",
             f'  <link name="{link.name}"/>',
-            f'  <joint name="{link.name}_dh" type="fixed">',
+            f'  <joint name="{link.name}_link_frame" type="fixed">',
             f'    <parent link="{body}"/>',
             f'    <child link="{link.name}"/>',
             f"    {_origin(chain.to_link[i])}",
             "  </joint>",
         ]
         parent = body
+    for frame, (index, pl) in zip(model.frames, chain.frames, strict=True):
+        holder = model.links[index].name if index >= 0 else "base_link"
+        out += [
+            f'  <link name="{frame.name}"/>',
+            f'  <joint name="{frame.name}_fixed" type="fixed">',
+            f'    <parent link="{holder}"/>',
+            f'    <child link="{frame.name}"/>',
+            f"    {_origin(pl)}",
+            "  </joint>",
+        ]
     out.append("</robot>")
     return "\n".join(out) + "\n"

@@ -1,4 +1,4 @@
-"""The `smcgen` command: generate, urdf, verify, simulate, bench, and `run` (the main job).
+"""The `smcgen` command: generate, import, urdf, verify, simulate, bench, and `run` (the main job).
 
 Bad input ends in one line `smcgen: error: FILE: FIELD: REASON` and exit code 2, no traceback.
 """
@@ -40,6 +40,16 @@ def _load(path: str):
     from smcgen.api import load
 
     return load(path)
+
+
+def _load_controlled(path: str):
+    """A model with a [controller] section, for the commands that run the controller."""
+    model = _load(path)
+    if model.controller is None:
+        raise ModelError(model.path, "controller", "the model has no [controller] section: it is "
+                         "dynamics-only (generate and verify work; add one to simulate, inject "
+                         "faults, fuzz or bench the controller)")
+    return model
 
 
 def _generated(args: argparse.Namespace) -> Path | None:
@@ -97,7 +107,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
     print(f"wrote {len(gen.files)} files, {gen.total_bytes / 1024:.1f} KiB, to {out} "
           f"in {elapsed:.2f} s; controller dynamics (M0, df/dt): {flops} flops")
     if model.snapped:
-        print(f"{len(model.snapped)} angle(s) within 1e-12 rad of a multiple of pi/2 taken as "
+        print(f"{len(model.snapped)} angle(s) within {model.snap_tolerance:g} rad of a multiple of "
+              "pi/2 taken as "
               f"exact: {', '.join(model.snapped)}")
     return 0
 
@@ -108,6 +119,25 @@ def cmd_urdf(args: argparse.Namespace) -> int:
     text = to_urdf(_load(args.model))
     Path(args.output).write_text(text)
     print(f"wrote {args.output}")
+    return 0
+
+
+def cmd_import(args: argparse.Namespace) -> int:
+    from smcgen.importers.urdf import import_urdf, write_model
+
+    out = Path(args.output)
+    if out.exists() and not args.force:  # before the work, and nothing written
+        raise ModelError(str(out), "-o", "exists: pass --force to replace it")
+    imported = import_urdf(args.urdf, base=args.base, tip=args.tip, name=args.name,
+                           gravity=args.gravity)
+    write_model(imported, out, force=args.force)
+    n = len(imported.joints)
+    print(f"wrote {out}: {imported.name}, {n} joints ({', '.join(imported.joints)}), "
+          f"{len(imported.frames)} extra frames, tool frame {imported.tool}")
+    if imported.locked:
+        print(f"locked at 0: {', '.join(imported.locked)}")
+    print("dynamics only: add a [controller] section to generate the controller; URDF has no "
+          "armature (0 written)")
     return 0
 
 
@@ -126,7 +156,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from smcgen.verify.simulate import print_table, run_comparison
 
-    model = _load(args.model)
+    model = _load_controlled(args.model)
     with _progress(f"simulating {model.name}") as step:
         result = run_comparison(model, subjects=args.subject, controllers=args.controller,
                                 backend=args.backend, duration=args.duration,
@@ -140,7 +170,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_faults(args: argparse.Namespace) -> int:
     from smcgen.verify.faults import print_faults, run_faults
 
-    model = _load(args.model)
+    model = _load_controlled(args.model)
     with _progress("injecting faults"):
         outcomes = run_faults(model, law=args.controller, generated=_generated(args))
     print_faults(outcomes)
@@ -154,7 +184,7 @@ def cmd_faults(args: argparse.Namespace) -> int:
 def cmd_fuzz(args: argparse.Namespace) -> int:
     from smcgen.verify.fuzz import build_fuzzer, run_fuzzer
 
-    model = _load(args.model)
+    model = _load_controlled(args.model)
     work = Path(args.work) if args.work else paths.cache_dir() / "fuzz" / model.name
     work.mkdir(parents=True, exist_ok=True)
     exe = build_fuzzer(model, work, fast_math=args.fast_math, generated=_generated(args))
@@ -166,7 +196,7 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from smcgen.verify.bench import run_bench
 
-    model = _load(args.model)
+    model = _load_controlled(args.model)
     result = run_bench(model, quick=args.quick, generated=_generated(args))
     _write_json(args.json, result)
     return 0
@@ -205,7 +235,7 @@ def cmd_cache(args: argparse.Namespace) -> int:
     return 0
 
 
-MODEL_HELP = "a model file, or the name of a shipped robot (ets_marse, puma560)"
+MODEL_HELP = "a model file, or the name of a shipped robot (ets_marse, puma560, stanford)"
 
 
 def parser() -> argparse.ArgumentParser:
@@ -223,6 +253,19 @@ def parser() -> argparse.ArgumentParser:
     u.add_argument("model", help=MODEL_HELP)
     u.add_argument("-o", "--output", required=True)
     u.set_defaults(func=cmd_urdf)
+
+    im = sub.add_parser("import", help="write a model file from a URDF")
+    im.add_argument("urdf", help="the URDF file")
+    im.add_argument("-o", "--output", required=True, help="the model file to write (.toml)")
+    im.add_argument("--base", help="the link the model's base frame is (default: the root)")
+    im.add_argument("--tip", help="the last link of the chain; joints off the path are locked "
+                                   "at 0 and folded in (needed where the tree branches)")
+    im.add_argument("--name", help="the robot's name (default: the URDF's, made an identifier)")
+    im.add_argument("--gravity", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                    help="m/s^2 in the base link's axes (URDF has none; default 9.81 down the "
+                         "root link's -z, the ROS convention)")
+    im.add_argument("--force", action="store_true", help="replace the output file if it exists")
+    im.set_defaults(func=cmd_import)
 
     v = sub.add_parser("verify", help="generated C vs Pinocchio and the Python reference")
     v.add_argument("model", help=MODEL_HELP)

@@ -143,7 +143,7 @@ def test_puma560_coulomb_friction_is_the_published_table() -> None:
         assert joint.coulomb == pytest.approx(abs(g) * (tp - tn) / 2, rel=1e-15), joint.name
 
 
-def test_twists_within_1e_12_of_a_right_angle_are_exact(tmp_path: Path) -> None:
+def test_twists_within_rounding_of_a_right_angle_are_exact(tmp_path: Path) -> None:
     """A twist as a URDF or CAD file writes it (1.5707963267948966) is pi/2: the same kernels,
     byte for byte, as the hand-written "pi/2", and the summary says it was snapped."""
     from smcgen.codegen.generate import generate
@@ -163,4 +163,17 @@ def test_twists_within_1e_12_of_a_right_angle_are_exact(tmp_path: Path) -> None:
             assert exact[name].split("\n", 1)[1] == snapped[name].split("\n", 1)[1], name
     proc = subprocess.run([sys.executable, "-m", "smcgen.cli", "generate", str(path), "--out",
                            str(tmp_path / "out")], capture_output=True, text=True, check=True)
-    assert f"{len(m.snapped)} angle(s) within 1e-12 rad" in proc.stdout
+    assert f"{len(m.snapped)} angle(s) within 1e-14 rad" in proc.stdout
+
+
+def test_snap_tolerance_is_the_model_files_choice(tmp_path: Path) -> None:
+    """12 digits of pi/2 (UR's and Kinova's URDFs) are 5e-12 off: kept as written by default
+    (Pinocchio reads them so), taken as pi/2 when the file says it means that."""
+    twelve = BASE.replace('alpha = "-pi/2"', "alpha = -1.57079632679")
+    assert not load_model(_write(tmp_path, twelve)).snapped
+    meant = twelve.replace('gravity = ', 'snap_tolerance = 1e-11\ngravity = ', 1)
+    m = load_model(_write(tmp_path, meant))
+    assert len(m.snapped) == BASE.count('alpha = "-pi/2"')
+    too_wide = twelve.replace('gravity = ', 'snap_tolerance = 0.01\ngravity = ', 1)
+    with pytest.raises(ModelError, match="snap_tolerance"):
+        load_model(_write(tmp_path, too_wide))

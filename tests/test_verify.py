@@ -83,9 +83,10 @@ def test_verify_and_simulate_use_the_folder_generate_wrote(tmp_path: Path) -> No
 
 def test_a_perturbed_reference_fails(monkeypatch: pytest.MonkeyPatch) -> None:
     m = model("ets_marse")
-    original = PinocchioDynamics.dfdt
-    monkeypatch.setattr(PinocchioDynamics, "dfdt",
-                        lambda self, q, qd, qdd: original(self, q, qd, qdd) * (1 + 1e-9))
+    # df/dt is judged by the residual of its solve, whose right-hand side comes from here.
+    original = PinocchioDynamics.drnea_dt
+    monkeypatch.setattr(PinocchioDynamics, "drnea_dt",
+                        lambda self, q, qd, qdd, a: original(self, q, qd, qdd, a) * (1 + 1e-9))
     lib = checks.load(m.name, m.n)
     kernel = checks.check_kernels(m, lib, pinocchio("ets_marse"), checks.sample_states(m, 20))
     assert not next(c for c in kernel if c.name.startswith("kernel dfdt")).passed

@@ -105,6 +105,25 @@ class _Errors:
         self.pairs.append((np.inf, 1.0))
 
 
+class _Residuals:
+    """Backward error of a solve M x = -b: max ||M x + b|| / (||M|| ||x|| + ||b||).
+
+    f and df/dt are solutions of systems with M0, so their forward error is bounded by
+    cond(M0) times the rounding of any double computation, Pinocchio's included: Kinova's arm
+    (cond 1.6e4) reads 1.7e-12 forward against Pinocchio, which is 0.5 cond * eps, the floor of
+    both. The residual in Pinocchio's M0 and right-hand side is what a correct solve makes
+    small whatever the conditioning (~1e-16), and a wrong one cannot."""
+
+    def __init__(self) -> None:
+        self.rel = 0.0
+
+    def add(self, M: np.ndarray, x: np.ndarray, b: np.ndarray) -> None:
+        r = M @ x + b
+        scale = np.linalg.norm(M, 2) * np.linalg.norm(x) + np.linalg.norm(b)
+        value = float(np.linalg.norm(r) / scale) if scale > 0 else float(np.linalg.norm(r))
+        self.rel = max(self.rel, value if np.isfinite(value) else np.inf)
+
+
 def sample_states(model: RobotModel, count: int, seed: int = 0) -> list[tuple[np.ndarray, ...]]:
     """Random (q, qd, qdd) within the limits, plus near-singular postures and limit velocities."""
     rng = np.random.default_rng(seed)
@@ -133,6 +152,7 @@ def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
     names = ["M0", "C0", "G0", "C0qd", "dM0dt", "dC0dt", "dG0dt", "f", "dfdt", "fk", "J_tool",
              "ctrl_dyn"]
     errs = {k: _Errors() for k in names}
+    solves = {k: _Residuals() for k in ("f", "dfdt", "ctrl_dyn")}
     frames = model.frame_names
     for q, qd, qdd in states:
         M = pd.M(q)
@@ -150,13 +170,25 @@ def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
                          / (2 * h)).ravel(order="F")
         args = {"M0": (q,), "G0": (q,), "fk": (q,), "J_tool": (q,), "dC0dt": (q, qd, qdd),
                 "dfdt": (q, qd, qdd), "ctrl_dyn": (q, qd, qdd)}
+        got = {}
         for name in names:
-            got = lib.kernel(name, *args.get(name, (q, qd)), out_size=want[name].size)
-            errs[name].add(got, want[name])
-    # Sanity of the reference itself: C + C^T = dM/dt (Pinocchio's C is Christoffel-consistent).
-    return [Check(f"kernel {k} vs Pinocchio" + (" (central difference)" if k == "dC0dt" else ""),
-                  e.abs, e.rel, FD_TOL if k == "dC0dt" else KERNEL_TOL, f"{len(states)} states")
-            for k, e in errs.items()]
+            got[name] = lib.kernel(name, *args.get(name, (q, qd)), out_size=want[name].size)
+            errs[name].add(got[name], want[name])
+        nle = pd.nle(q, qd)
+        solves["f"].add(M, got["f"], nle)
+        solves["dfdt"].add(M, got["dfdt"], pd.drnea_dt(q, qd, qdd, got["f"]))
+        solves["ctrl_dyn"].add(M, got["ctrl_dyn"][M.size:], pd.drnea_dt(q, qd, qdd, got["f"]))
+    out = []
+    for k, e in errs.items():
+        label = f"kernel {k} vs Pinocchio" + (" (central difference)" if k == "dC0dt" else "")
+        detail = f"{len(states)} states"
+        rel = e.rel
+        if k in solves:  # judged by the residual of the solve (see _Residuals)
+            label += " (backward error)"
+            detail += f", forward error {e.rel:.1e}"
+            rel = solves[k].rel if k != "ctrl_dyn" else max(solves[k].rel, errs["M0"].rel)
+        out.append(Check(label, e.abs, rel, FD_TOL if k == "dC0dt" else KERNEL_TOL, detail))
+    return out
 
 
 def _random_memory(model: RobotModel, rng: np.random.Generator, q: np.ndarray,

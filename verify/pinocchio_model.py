@@ -91,9 +91,12 @@ def from_urdf(path: str | Path) -> pin.Model:
 class PinocchioDynamics:
     """The reference values of every derived quantity, straight from Pinocchio's algorithms."""
 
-    def __init__(self, pm: pin.Model) -> None:
+    def __init__(self, pm: pin.Model, frame_names: dict[str, str] | None = None) -> None:
+        """`frame_names` maps the model's frame names to Pinocchio's where they differ (an
+        imported URDF's names are made identifiers)."""
         self.model = pm
         self.data = pm.createData()
+        self._names = frame_names or {}
         self._neutral = pin.neutral(pm)
         self._plain = pm.nq == pm.nv
 
@@ -122,6 +125,12 @@ class PinocchioDynamics:
         pin.computeABADerivatives(self.model, self.data, self.config(q), qd, zero)
         return self.data.ddq_dq @ qd + self.data.ddq_dv @ qdd
 
+    def drnea_dt(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                 a: np.ndarray) -> np.ndarray:
+        """d/dt RNEA(q, qd, a) along (qd, qdd) with a held fixed: M df/dt = -this at a = f."""
+        dq, dv, _ = pin.computeRNEADerivatives(self.model, self.data, self.config(q), qd, a)
+        return dq @ qd + dv @ qdd
+
     def dGdt(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         return pin.computeGeneralizedGravityDerivatives(self.model, self.data, self.config(q)) @ qd
 
@@ -131,12 +140,20 @@ class PinocchioDynamics:
 
     def fk(self, q: np.ndarray, frame: str) -> np.ndarray:
         pin.framesForwardKinematics(self.model, self.data, self.config(q))
-        return self.data.oMf[self.model.getFrameId(frame)].homogeneous.copy()
+        return self.data.oMf[self.frame_id(frame)].homogeneous.copy()
+
+    def frame_id(self, frame: str) -> int:
+        """The frame of that name; a link's BODY frame where a joint shares its name."""
+        name = self._names.get(frame, frame)
+        for kind in (pin.FrameType.BODY, pin.FrameType.OP_FRAME):
+            if self.model.existFrame(name, kind):
+                return self.model.getFrameId(name, kind)
+        return self.model.getFrameId(name)
 
     def jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
         """6 x n, (linear; angular), base axes at the frame's origin."""
         return pin.computeFrameJacobian(self.model, self.data, self.config(q),
-                                        self.model.getFrameId(frame),
+                                        self.frame_id(frame),
                                         pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).copy()
 
 
@@ -148,3 +165,18 @@ def from_urdf_with_armature(path: str | Path, model: RobotModel) -> pin.Model:
         jid = pm.getJointId(joint.name)
         pm.armature[pm.idx_vs[jid]] = joint.armature
     return pm
+
+
+def urdf_oracle(path: str | Path, joints: tuple[str, ...], names: dict[str, str],
+                gravity: np.ndarray | None = None) -> PinocchioDynamics:
+    """Pinocchio's own reading of a URDF, as the reference for a model imported from it: the
+    joints off the imported chain locked at 0 (buildReducedModel, as `import --tip` does), the
+    model's frame names mapped to the URDF's."""
+    pm = from_urdf(path)
+    keep = {pm.getJointId(j) for j in joints}
+    lock = [j for j in range(1, pm.njoints) if j not in keep]
+    if lock:
+        pm = pin.buildReducedModel(pm, lock, pin.neutral(pm))
+    if gravity is not None:
+        pm.gravity = pin.Motion(np.array(gravity), np.zeros(3))
+    return PinocchioDynamics(pm, names)

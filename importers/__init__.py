@@ -1,0 +1,1 @@
+"""Front doors to the model file: other robot descriptions in, a model file out."""

@@ -1,0 +1,541 @@
+"""URDF in, a model file out: `smcgen import URDF [--base LINK] [--tip LINK] -o MODEL.toml`.
+
+The URDF is read by ROS's own parser (urdf_parser_py), which keeps every <origin> as the numbers
+the file wrote; the tree is checked here (one root, one parent per link, no floating or planar
+joint, no mimic joint on the chain), because Pinocchio's parser passes several defects silently
+(a NaN mass becomes no inertial, a link with two parents is accepted, an axis is normalised).
+Fixed joints are folded into the body they hang on, the way Pinocchio's parser does it (the
+child's inertial moved into the parent body, the child kept as a named frame), in exact
+arithmetic: the URDF's decimals become rationals, composed exactly and rounded once
+(kinematics.to_float), so the output is the same on every machine. A joint with no fixed joint
+before it keeps the URDF's xyz and rpy verbatim. Pinocchio's parser is the oracle the tests hold
+the result to, not a step of the import.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import sympy as sp
+from smcgen.derive.errors import ModelError
+from smcgen.derive.kinematics import Placement, origin_placement, to_float
+from smcgen.derive.model import Origin, load_model
+from smcgen.derive.names import robot_name_problem
+
+from smcgen import __version__
+
+MAX_URDF_BYTES = 64 << 20  # meshes live in other files; a URDF of this size is not one
+_MOVING = ("revolute", "continuous", "prismatic")
+AXIS_TOLERANCE = 1e-9
+
+
+@dataclass
+class _Body:
+    """Inertial of one chain body in its link frame, exact, with the links folded into it."""
+
+    links: list[str]
+    mass: sp.Expr = field(default_factory=lambda: sp.Integer(0))
+    first_moment: sp.Matrix = field(default_factory=lambda: sp.zeros(3, 1))
+    inertia_origin: sp.Matrix = field(default_factory=lambda: sp.zeros(3, 3))  # about the origin
+
+    def add(self, mass: sp.Expr, com: sp.Matrix, inertia_com: sp.Matrix) -> None:
+        sk = _skew(com)
+        self.mass += mass
+        self.first_moment += mass * com
+        self.inertia_origin += inertia_com - mass * sk * sk
+
+    def com_and_inertia(self) -> tuple[sp.Matrix, sp.Matrix]:
+        com = self.first_moment / self.mass
+        sk = _skew(com)
+        return com, self.inertia_origin + self.mass * sk * sk
+
+
+@dataclass(frozen=True)
+class ImportedModel:
+    """The model file's text and what the import did (for the summary and the tests)."""
+
+    text: str
+    name: str
+    joints: tuple[str, ...]  # URDF names of the chain's joints, in order
+    links: tuple[str, ...]  # URDF names of the chain's links
+    frames: tuple[tuple[str, str], ...]  # (model name, URDF link name) of every extra frame
+    tool: str  # model name of the tool frame
+    merged: tuple[str, ...]  # URDF links folded into a chain body or into the base
+    locked: tuple[str, ...]  # moving joints off the chain, locked at 0 (with --tip)
+
+
+def _skew(v: sp.MatrixBase) -> sp.Matrix:
+    return sp.Matrix([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+class _Urdf:
+    """The parsed URDF with the checks a chain needs; every failure names the element."""
+
+    def __init__(self, file: str) -> None:
+        self.file = file
+        text = _read(file)
+        try:
+            from urdf_parser_py import xml_reflection
+            from urdf_parser_py.urdf import URDF
+        except ImportError:  # pragma: no cover - installed by setup.sh
+            raise ModelError(file, "(urdf)",
+                             "urdf_parser_py is not installed: run ./setup.sh") from None
+        xml_reflection.core.on_error = lambda _msg: None  # unknown tags (gazebo, ...) are fine
+        try:
+            self.robot = URDF.from_xml_string(text)
+        except Exception as exc:  # the parser raises several types for malformed XML
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ModelError(file, "(urdf)", f"not a readable URDF: {first}") from None
+        self.links = {lk.name: lk for lk in self.robot.links}
+        self.children: dict[str, list] = {name: [] for name in self.links}
+        parent_of: dict[str, str] = {}
+        for j in self.robot.joints:
+            for role, link in (("parent", j.parent), ("child", j.child)):
+                if link not in self.links:
+                    raise self.fail(f"joint '{j.name}'", f"{role} link '{link}' does not exist")
+            if j.child in parent_of:
+                raise self.fail(f"link '{j.child}'", "has two parent joints, "
+                                f"'{parent_of[j.child]}' and '{j.name}': a URDF is a tree "
+                                "(loops are not allowed)")
+            parent_of[j.child] = j.name
+            self.children[j.parent].append(j)
+        roots = [name for name in self.links if name not in parent_of]
+        if len(roots) != 1:
+            raise self.fail("(tree)", "no root link: the joints form a loop" if not roots
+                            else f"several root links ({', '.join(roots)}): not one tree")
+        self.root = roots[0]
+        self.joint_of = {j.child: j for j in self.robot.joints}
+        reached = set(self._subtree(self.root))
+        if len(reached) != len(self.links):
+            loop = sorted(set(self.links) - reached)
+            raise self.fail(f"link '{loop[0]}'", "is part of a loop (unreachable from the root)")
+
+    def fail(self, where: str, reason: str) -> ModelError:
+        return ModelError(self.file, where, reason)
+
+    def _subtree(self, link: str) -> list[str]:
+        out, stack = [], [link]
+        while stack:
+            name = stack.pop()
+            out.append(name)
+            stack += [j.child for j in self.children[name]]
+        return out
+
+    def path(self, top: str, bottom: str) -> list:
+        """Joints from link `top` down to link `bottom` (top must be an ancestor)."""
+        joints = []
+        link = bottom
+        while link != top:
+            j = self.joint_of.get(link)
+            if j is None:
+                raise self.fail("--tip", f"link '{bottom}' does not hang below '{top}'")
+            joints.append(j)
+            link = j.parent
+        return joints[::-1]
+
+
+def _read(file: str) -> str:
+    try:
+        info = os.stat(file)
+        if not os.path.isfile(file):
+            raise ModelError(file, "(file)", "not a regular file")
+        if info.st_size > MAX_URDF_BYTES:
+            raise ModelError(file, "(file)", f"{info.st_size} bytes: larger than a URDF can be")
+        with open(file, "rb") as fh:
+            data = fh.read(MAX_URDF_BYTES + 1)
+    except OSError as exc:
+        raise ModelError(file, "(file)", exc.strerror or str(exc)) from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ModelError(file, "(file)", "not UTF-8 text") from None
+
+
+def _exact(value: object, where: str, file: str) -> sp.Rational:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ModelError(file, where, f"expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ModelError(file, where, f"must be finite, got {value!r}")
+    return sp.Rational(repr(float(value)))
+
+
+def _origin(pose: object, where: str, file: str) -> Origin:
+    xyz = getattr(pose, "xyz", None) or [0.0, 0.0, 0.0]
+    rpy = getattr(pose, "rpy", None) or [0.0, 0.0, 0.0]
+    return Origin(tuple(_exact(v, f"{where} <origin xyz>", file) for v in xyz),  # type: ignore[arg-type]
+                  tuple(_exact(v, f"{where} <origin rpy>", file) for v in rpy))  # type: ignore[arg-type]
+
+
+def _inertial(link: object, file: str) -> tuple[sp.Expr, sp.Matrix, sp.Matrix] | None:
+    """(mass, COM, inertia about the COM) in the link frame, or None without <inertial>."""
+    inertial = getattr(link, "inertial", None)
+    if inertial is None:
+        return None
+    where = f"link '{link.name}' <inertial>"  # type: ignore[attr-defined]
+    mass = _exact(inertial.mass, f"{where} <mass>", file)
+    if mass < 0:
+        raise ModelError(file, f"{where} <mass>", f"must not be negative, got {float(mass):g}")
+    o = _origin(inertial.origin, where, file)
+    pl = origin_placement(o)
+    i = inertial.inertia
+    if i is None:
+        raise ModelError(file, f"{where} <inertia>", "missing")
+    vals = {k: _exact(getattr(i, k), f"{where} <inertia {k}>", file)
+            for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+    local = sp.Matrix([[vals["ixx"], vals["ixy"], vals["ixz"]],
+                       [vals["ixy"], vals["iyy"], vals["iyz"]],
+                       [vals["ixz"], vals["iyz"], vals["izz"]]])
+    R = sp.Matrix(pl.R_exact)
+    return mass, sp.Matrix(pl.p_exact), R * local * R.T
+
+
+def _ident(name: str) -> str:
+    out = re.sub(r"[^a-z0-9_]", "_", name.lower())
+    return out if re.match(r"[a-z]", out) else f"x_{out}"
+
+
+def _rpy(R: sp.MatrixBase) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw of an exact rotation, in software arithmetic (same on every CPU)."""
+    import mpmath
+
+    with mpmath.workdps(40):
+        m = [[mpmath.mpf(str(sp.N(R[i, j], 45))) for j in range(3)] for i in range(3)]
+        pitch = mpmath.atan2(-m[2][0], mpmath.sqrt(m[0][0] ** 2 + m[1][0] ** 2))
+        if abs(mpmath.cos(pitch)) < mpmath.mpf("1e-30"):
+            roll, yaw = mpmath.atan2(-m[1][2], m[1][1]), mpmath.mpf(0)
+        else:
+            roll, yaw = mpmath.atan2(m[2][1], m[2][2]), mpmath.atan2(m[1][0], m[0][0])
+        return float(roll), float(pitch), float(yaw)
+
+
+def _num(x: float) -> str:
+    return repr(float(x) + 0.0)  # shortest round-trip; + 0.0 turns -0.0 into 0.0
+
+
+def _vec(values: Sequence[float]) -> str:
+    return "[" + ", ".join(_num(v) for v in values) + "]"
+
+
+def _q(text: str) -> str:
+    return json.dumps(text)  # a JSON string is a valid TOML basic string
+
+
+def _origin_toml(pl: Placement, verbatim: Origin | None) -> str:
+    if verbatim is not None:
+        xyz = [to_float(v) for v in verbatim.xyz]
+        rpy = [to_float(v) for v in verbatim.rpy]
+    else:
+        xyz = [to_float(v) for v in pl.p_exact]
+        rpy = list(_rpy(pl.R_exact))
+    return f"{{ xyz = {_vec(xyz)}, rpy = {_vec(rpy)} }}"
+
+
+def import_urdf(path: str | Path, base: str | None = None, tip: str | None = None,
+                name: str | None = None,
+                gravity: Sequence[float] | None = None) -> ImportedModel:
+    """Read a URDF and return the model file's text (validated by the model loader).
+    `gravity` (m/s^2, in the base link's axes) replaces the default: URDF has none, and ROS
+    takes 9.81 down the root link's -z."""
+    file = str(path)
+    u = _Urdf(file)
+    base = base or u.root
+    if base not in u.links:
+        raise u.fail("--base", f"no link named '{base}' in the URDF")
+    for j in u.path(u.root, base):
+        if j.type != "fixed":
+            raise u.fail("--base", f"link '{base}' moves: joint '{j.name}' ({j.type}) lies "
+                         f"between it and the root link '{u.root}'")
+    if tip is not None and tip not in u.links:
+        raise u.fail("--tip", f"no link named '{tip}' in the URDF")
+    on_chain = {j.name for j in u.path(base, tip) if j.type != "fixed"} if tip else None
+    robot_name = name or _ident(u.robot.name or "robot")
+    problem = robot_name_problem(robot_name)
+    if problem:
+        raise u.fail("robot name", f"'{robot_name}' {problem}; choose one with --name")
+
+    label = Path(file).name
+    bodies: list[_Body] = []
+    chain: list[tuple] = []  # (joint, placement, verbatim origin or None)
+    frames: list[tuple[str, int, Placement]] = []  # (URDF link, carrier body, link -> frame)
+    merged: list[str] = []
+    locked: list[str] = []
+
+    def walk(link: str, carrier: int, T: Placement, plain: bool) -> None:
+        moving = [j for j in u.children[link] if j.type in _MOVING
+                  and (on_chain is None or j.name in on_chain)]
+        if on_chain is None and len([j for j in u.children[link] if _moves_below(u, j)]) > 1:
+            names = ", ".join(j.name for j in u.children[link] if _moves_below(u, j))
+            raise u.fail(f"link '{link}'", f"branches into several moving chains ({names}): pass "
+                         "--tip LINK to import the chain to one link (the other branches are "
+                         "locked at zero and folded in)")
+        for j in u.children[link]:
+            where = f"joint '{j.name}'"
+            if j.type in ("floating", "planar"):
+                raise u.fail(where, f"is '{j.type}': smcgen takes fixed-base serial chains of "
+                             "revolute, continuous and prismatic joints")
+            if j.type not in (*_MOVING, "fixed"):
+                raise u.fail(where, f"unknown joint type '{j.type}'")
+            origin = _origin(j.origin, where, file)
+            if j in moving:
+                if getattr(j, "mimic", None) is not None:
+                    raise u.fail(where, "is a mimic joint: its motion depends on another joint, "
+                                 "which a serial chain model cannot express")
+                chain.append((j, T @ origin_placement(origin), origin if plain else None))
+                body = _Body([j.child])
+                inert = _inertial(u.links[j.child], file)
+                if inert:
+                    body.add(*inert)
+                bodies.append(body)
+                walk(j.child, len(bodies) - 1, Placement.identity(), True)
+            else:
+                if j.type != "fixed":
+                    locked.append(j.name)  # off the chain to --tip: held at q = 0
+                T2 = T @ origin_placement(origin)
+                frames.append((j.child, carrier, T2))
+                merged.append(j.child)
+                inert = _inertial(u.links[j.child], file)
+                if inert and carrier >= 0:
+                    m, c, Ic = inert
+                    R = sp.Matrix(T2.R_exact)
+                    bodies[carrier].add(m, R * c + sp.Matrix(T2.p_exact), R * Ic * R.T)
+                    bodies[carrier].links.append(j.child)
+                walk(j.child, carrier, T2, False)
+
+    walk(base, -1, Placement.identity(), True)
+    if not chain:
+        raise u.fail("(tree)", f"no revolute, continuous or prismatic joint below '{base}'")
+    if tip is not None and tip not in [j.child for j, _, _ in chain] + [f[0] for f in frames]:
+        raise u.fail("--tip", f"link '{tip}' is not below the base link '{base}'")
+
+    # Names: lowercase identifiers, unique; the URDF's own names stay in the sources.
+    taken: set[str] = set()
+
+    def unique(raw: str) -> str:
+        out, k = _ident(raw), 2
+        while out in taken:
+            out, k = f"{_ident(raw)}_{k}", k + 1
+        taken.add(out)
+        return out
+
+    link_names = [unique(j.child) for j, _, _ in chain]
+    frame_names = [unique(f[0]) for f in frames]
+    taken_joints: set[str] = set()
+    joint_names = []
+    for j, _, _ in chain:
+        out, k = _ident(j.name), 2
+        while out in taken_joints:
+            out, k = f"{_ident(j.name)}_{k}", k + 1
+        taken_joints.add(out)
+        joint_names.append(out)
+
+    tool_index = _tool(frames, frame_names, link_names, chain, tip)
+    sha = hashlib.sha256(Path(file).read_bytes()).hexdigest()
+    out = [
+        f"# Imported by smcgen {__version__} from {label} (sha256 {sha[:16]}) by `smcgen import`;",
+        f"# base link '{base}', {len(chain)} joints to '{chain[-1][0].child}'."
+        + (f" Locked at 0 (off the chain to '{tip}'): {', '.join(locked)}." if locked else ""),
+        "# Fixed joints are folded into the body they hang on (as Pinocchio's parser does) and",
+        "# their child links kept as frames. A dynamics-only model: add a [controller] section",
+        "# (see the README) to generate the controller too. URDF has no armature: set it.",
+        "format = 1",
+        "",
+        "[robot]",
+        f"name = {_q(robot_name)}",
+        f"title = {_q(_title(u.robot.name or robot_name))}",
+        'angle_unit = "rad"',
+        'length_unit = "m"',
+    ]
+    if gravity is not None:
+        g = [float(_exact(v, "--gravity", file)) for v in gravity]
+        g_source = "given to smcgen import (URDF has no gravity)"
+    else:
+        g = _gravity(u, base)
+        g_source = (f"URDF has no gravity: 9.81 m/s^2 along -z of the root link '{u.root}' "
+                    "(ROS REP 103), in the axes of the base link")
+    out += [f"gravity = {_vec(g)}", f"gravity_source = {_q(g_source)}", ""]
+    for k, (j, pl, verbatim) in enumerate(chain):
+        where = f"URDF {label}: joint '{j.name}'"
+        axis = [_exact(v, f"joint '{j.name}' <axis>", file) for v in (j.axis or [1.0, 0.0, 0.0])]
+        norm = math.sqrt(sum(float(a) ** 2 for a in axis))
+        if abs(norm - 1.0) > AXIS_TOLERANCE:
+            raise u.fail(f"joint '{j.name}' <axis>", f"must be a unit vector, its norm is {norm:g}")
+        prismatic = j.type == "prismatic"
+        limits = _limits(u, j)
+        folded = "" if verbatim is not None else " (with the fixed joints before it composed in)"
+        lines = [
+            "[[joints]]",
+            f"name = {_q(joint_names[k])}",
+            f'type = "{j.type}"',
+            f"origin = {_origin_toml(pl, verbatim)}",
+            f"axis = {_vec([float(a) for a in axis])}",
+        ]
+        if j.type != "continuous":
+            lines.append(f"position_limits = {_vec(limits[:2])}")
+        lines += [
+            f"velocity_limit = {_num(limits[3])}",
+            f"{'force_limit' if prismatic else 'torque_limit'} = {_num(limits[2])}",
+            "armature = 0",
+            f"friction = {{ viscous = {_num(_dyn(j, 'damping', file))}, "
+            f"coulomb = {_num(_dyn(j, 'friction', file))} }}",
+            f"source = {{ geometry = {_q(where + ' <origin> and <axis>' + folded)}, "
+            f"limits = {_q(where + ' <limit>')}, "
+            f"armature = {_q('not in URDF: 0 (set the reflected rotor inertia)')}, "
+            f"friction = {_q(where + ' <dynamics damping friction> (0 when absent)')} }}",
+            "",
+        ]
+        out += lines
+    for k, body in enumerate(bodies):
+        link = chain[k][0].child
+        if not body.mass > 0:
+            raise u.fail(f"link '{link}'", "has no mass (no <inertial>, and no link fixed to it "
+                         "has one): every moving body of the chain needs one")
+        com, inertia = body.com_and_inertia()
+        folded = body.links[1:]
+        src = f"URDF {label}: link '{link}' <inertial>" + (
+            f", with the links fixed to it folded in: {', '.join(folded)}" if folded else "")
+        rows = ", ".join(_vec([to_float(inertia[r, c]) for c in range(3)]) for r in range(3))
+        out += [
+            "[[links]]",
+            f"name = {_q(link_names[k])}",
+            f"mass = {_num(to_float(body.mass))}",
+            f"com = {_vec([to_float(v) for v in com])}",
+            f"inertia = [{rows}]",
+        ]
+        if _violates_triangle(inertia):
+            waiver = "as in the URDF: its principal moments violate the triangle inequality"
+            out.append(f"nonphysical_inertia = {_q(waiver)}")
+        out += [f"source = {{ mass = {_q(src)}, com = {_q(src)}, inertia = {_q(src)} }}", ""]
+    for k, (link, carrier, pl) in enumerate(frames):
+        parent = link_names[carrier] if carrier >= 0 else "base"
+        out += [
+            "[[frames]]",
+            f"name = {_q(frame_names[k])}",
+            f"parent = {_q(parent)}",
+            f"origin = {_origin_toml(pl, None)}",
+        ]
+        if k == tool_index:
+            out.append("tool = true")
+        geometry = f"URDF {label}: link '{link}', fixed below '{parent}'"
+        out += [f"source = {{ geometry = {_q(geometry)} }}", ""]
+    text = "\n".join(out).rstrip("\n") + "\n"
+    _validate(text, file)
+    tool = frame_names[tool_index] if tool_index is not None else link_names[-1]
+    return ImportedModel(text=text, name=robot_name,
+                         joints=tuple(j.name for j, _, _ in chain),
+                         links=tuple(j.child for j, _, _ in chain),
+                         frames=tuple(zip(frame_names, (f[0] for f in frames), strict=True)),
+                         tool=tool, merged=tuple(merged), locked=tuple(locked))
+
+
+def _violates_triangle(inertia: sp.Matrix) -> bool:
+    import numpy as np
+
+    eig = np.linalg.eigvalsh(np.array([[to_float(inertia[r, c]) for c in range(3)]
+                                       for r in range(3)]))
+    tol = 1e-12 * eig.sum()
+    return any(eig[i] > eig[(i + 1) % 3] + eig[(i + 2) % 3] + tol for i in range(3))
+
+
+def _moves_below(u: _Urdf, joint: object) -> bool:
+    if joint.type in _MOVING:  # type: ignore[attr-defined]
+        return True
+    return any(_moves_below(u, j) for j in u.children[joint.child])  # type: ignore[attr-defined]
+
+
+def _tool(frames: list, frame_names: list[str], link_names: list[str], chain: list,
+          tip: str | None) -> int | None:
+    """Index of the tool frame among the extra frames, None for the last link: the --tip link,
+    else the frame furthest down the last body's fixed subtree (tool0, flange, hand)."""
+    last = len(chain) - 1
+    if tip is not None:
+        for k, (link, _, _) in enumerate(frames):
+            if link == tip:
+                return k
+        return None
+    best, depth = None, 0.0
+    for k, (_, carrier, pl) in enumerate(frames):
+        if carrier == last:
+            d = float(sum(to_float(v) ** 2 for v in pl.p_exact))
+            if best is None or d >= depth:
+                best, depth = k, d
+    return best
+
+
+def _limits(u: _Urdf, j: object) -> tuple[float, float, float, float]:
+    where = f"joint '{j.name}' <limit>"  # type: ignore[attr-defined]
+    lim = getattr(j, "limit", None)
+    if lim is None:
+        raise u.fail(where, "missing: smcgen needs the drive's effort and velocity limits")
+    vals = []
+    for key in ("lower", "upper", "effort", "velocity"):
+        v = getattr(lim, key, None)
+        v = 0.0 if v is None else v
+        vals.append(float(_exact(v, f"{where} {key}", u.file)))
+    lower, upper, effort, velocity = vals
+    for key, v in (("effort", effort), ("velocity", velocity)):
+        if not v > 0:
+            raise u.fail(f"{where} {key}", f"must be positive, got {v:g}")
+    if j.type != "continuous" and not lower < upper:  # type: ignore[attr-defined]
+        raise u.fail(where, f"lower {lower:g} must be below upper {upper:g}")
+    return lower, upper, effort, velocity
+
+
+def _dyn(j: object, key: str, file: str) -> float:
+    d = getattr(j, "dynamics", None)
+    v = getattr(d, key, None) if d is not None else None
+    value = float(_exact(0.0 if v is None else v,
+                         f"joint '{j.name}' <dynamics {key}>", file))  # type: ignore[attr-defined]
+    if value < 0:
+        raise ModelError(file, f"joint '{j.name}' <dynamics {key}>",  # type: ignore[attr-defined]
+                         f"must not be negative, got {value:g}")
+    return value
+
+
+def _gravity(u: _Urdf, base: str) -> list[float]:
+    T = Placement.identity()
+    for j in u.path(u.root, base):
+        T = T @ origin_placement(_origin(j.origin, f"joint '{j.name}'", u.file))
+    g = sp.Matrix(T.R_exact).T * sp.Matrix([0, 0, sp.Rational("-9.81")])
+    return [to_float(v) for v in g]
+
+
+def _title(text: str) -> str:
+    clean = re.sub(r"[^A-Za-z0-9 ,.:;()'+&_-]", " ", text).strip() or "robot"
+    return f"{clean[:60]} (imported from URDF)"
+
+
+def _validate(text: str, file: str) -> None:
+    """The output must load: a check of the importer itself, before anything is written."""
+    with tempfile.TemporaryDirectory() as tmp:
+        probe = Path(tmp) / "imported.toml"
+        probe.write_text(text)
+        try:
+            load_model(probe)
+        except ModelError as exc:
+            raise ModelError(file, exc.field, f"{exc.reason} (in the imported model)") from None
+
+
+def write_model(imported: ImportedModel, out: Path, force: bool = False) -> None:
+    """Write beside the target and rename over it: never half a file, never a file of the
+    user's replaced unless `force`."""
+    if out.exists() and not force:
+        raise ModelError(str(out), "(output)", "exists: pass --force to replace it")
+    if out.exists() and not out.is_file():
+        raise ModelError(str(out), "(output)", "is not a regular file")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(imported.text)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
