@@ -243,6 +243,23 @@ def test_dynamics_only_model_generates_kernels_without_a_controller(tmp_path: Pa
         assert proc.returncode == 2 and "[controller]" in proc.stderr, proc.stderr
 
 
+def test_dynamics_only_folder_builds_in_the_runtime(tmp_path: Path) -> None:
+    """The runtime's CMake takes a folder without a controller: libraries, -Werror in double and
+    float, C++ and clang compile checks; no controller tests."""
+    m = _write(tmp_path, import_urdf(_erd(ARMS["ur5"][0])))
+    folder = api.generate(m, tmp_path / "gen")
+    out = tmp_path / "build"
+    subprocess.run(["cmake", "-S", str(ROOT / "runtime_c"), "-B", str(out), f"-DROBOT={m.name}",
+                    f"-DGENERATED_DIR={folder}", "-DCMAKE_BUILD_TYPE=Release"], check=True,
+                   capture_output=True)
+    proc = subprocess.run(["cmake", "--build", str(out), "-j2"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
+    proc = subprocess.run(["ctest", "--output-on-failure"], cwd=out, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-4000:]
+    assert " compiles_as_cxx " in proc.stdout and " api " not in proc.stdout
+
+
 def test_prismatic_revolute_chain_matches_lagrange(tmp_path: Path) -> None:
     """An independent derivation: a slider carrying a pendulum (cart-pole turned upright),
     Euler-Lagrange in sympy, against the CasADi M0, C0 qd and G0."""

@@ -20,7 +20,7 @@ from smcgen.verify.runtime import Library, build, read_layout
 from .support import FIGURES, ROOT, model, pinocchio
 
 
-@pytest.mark.parametrize("name", ["ets_marse", "puma560"])
+@pytest.mark.parametrize("name", ["ets_marse", "puma560", "stanford"])  # stanford: a slider
 def test_verify_passes(name: str) -> None:
     report = checks.run_checks(model(name), states=300, loop_seconds=1.0)
     for c in report.checks:

@@ -72,7 +72,10 @@ def exercise_for(model: RobotModel) -> Exercise:
                         stroke=3.0, repetitions=2, rest=0.5)
     mid = 0.5 * (model.q_min + model.q_max)
     span = model.q_max - model.q_min
-    joints = (1, 2) if model.n > 2 else (0,)
+    # Two revolute joints after the first (errors are reported in degrees): a prismatic joint
+    # is held, so the Stanford arm exercises its shoulder and its wrist roll.
+    revolute = [i for i, j in enumerate(model.joints) if not j.prismatic] or [0]
+    joints = tuple(revolute[1:3]) if len(revolute) > 2 else (revolute[0],)
     amp = np.array([min(30 * DEG, 0.4 * span[j]) for j in joints])
     start = mid.copy()
     for j, a in zip(joints, amp, strict=True):
