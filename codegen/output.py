@@ -89,12 +89,13 @@ def write(files: Mapping[str, str], out_dir: Path, robot: str) -> None:
         raise ModelError(str(out_dir), "--out", exc.strerror or str(exc)) from None
     order = [n for n in files if n != MANIFEST] + ([MANIFEST] if MANIFEST in files else [])
     for name in order:
-        _replace(out_dir / name, files[name])
+        replace_file(out_dir / name, files[name])
     for name in sorted(before - set(files)):  # generated before, not any more
         (out_dir / name).unlink(missing_ok=True)
 
 
-def _replace(path: Path, content: str) -> None:
+def replace_file(path: Path, content: str) -> None:
+    """Write beside `path` and rename over it: the file is old or new, never half."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:

@@ -69,7 +69,7 @@ class Placement:
         return Placement.make()
 
 
-def _skew(v: sp.MatrixBase) -> sp.Matrix:
+def skew(v: sp.MatrixBase) -> sp.Matrix:
     return sp.Matrix([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
 
@@ -101,7 +101,7 @@ def axis_rotation(axis: tuple[sp.Expr, sp.Expr, sp.Expr]) -> sp.Matrix:
     if u[0] == 0 and u[1] == 0:
         return sp.eye(3) if u[2] > 0 else _rot_x(sp.pi)
     k = sp.Matrix([-u[1], u[0], 0])  # z x u, of norm sin(angle)
-    K = _skew(k)
+    K = skew(k)
     return sp.simplify(sp.eye(3) + K + K * K / (1 + u[2]))  # (1 - cos)/sin^2 = 1/(1 + cos)
 
 
@@ -150,7 +150,7 @@ def build_chain(model: RobotModel) -> Chain:
         to_link.append(B)
         com = B.R_exact * link.com_exact + B.p_exact
         inertia = B.R_exact * link.inertia_exact * B.R_exact.T
-        sk = _skew(com)
+        sk = skew(com)
         coms.append(_floats(com).ravel())
         inertias.append(_floats(inertia))
         moments.append(_floats(link.mass_exact * com).ravel())

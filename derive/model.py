@@ -256,7 +256,9 @@ class _Reader:
               snapped: list[str]) -> sp.Expr:
         """A rotation angle in rad from a value in the file's angle_unit, snapped to an exact
         multiple of pi/2 within SNAP_TOLERANCE (the field is appended to `snapped`)."""
-        value = _to_rad(self, key, self.exact(key, names), unit)
+        return self._snapped(key, _to_rad(self, key, self.exact(key, names), unit), snapped)
+
+    def _snapped(self, key: str, value: sp.Expr, snapped: list[str]) -> sp.Expr:
         exact = _snap_right_angle(value, self.snap_tolerance)
         if exact is None:
             return value
@@ -292,14 +294,8 @@ class _Reader:
         o = self.sub(key)
         zero = [0, 0, 0]
         xyz = [v * scale for v in o.vector("xyz", names, 3, default=zero)]
-        rpy = []
-        for i, v in enumerate(o.vector("rpy", names, 3, default=zero)):
-            value = _to_rad(o, f"rpy[{i}]", v, unit)
-            exact = _snap_right_angle(value, self.snap_tolerance)
-            if exact is not None:
-                snapped.append(o.field(f"rpy[{i}]"))
-                value = exact
-            rpy.append(value)
+        rpy = [o._snapped(f"rpy[{i}]", _to_rad(o, f"rpy[{i}]", v, unit), snapped)
+               for i, v in enumerate(o.vector("rpy", names, 3, default=zero))]
         o.done()
         return Origin(tuple(xyz), tuple(rpy))  # type: ignore[arg-type]
 
@@ -387,14 +383,17 @@ def _check_inertia(r: _Reader, inertia: np.ndarray, waived: bool) -> None:
     eig = np.linalg.eigvalsh(inertia)
     if not eig[0] > 0:
         raise r.fail("inertia", f"not positive definite (smallest eigenvalue {eig[0]:g})")
-    if waived:
-        return
+    if not waived and violates_triangle(inertia):
+        raise r.fail("inertia", "principal moments violate the triangle inequality "
+                     f"({eig[0]:g}, {eig[1]:g}, {eig[2]:g}); a published set that does may "
+                     "say so in 'nonphysical_inertia'")
+
+
+def violates_triangle(inertia: np.ndarray) -> bool:
+    """A principal moment above the sum of the other two (beyond rounding): no rigid body."""
+    eig = np.linalg.eigvalsh(inertia)
     tol = 1e-12 * eig.sum()
-    for i in range(3):
-        if eig[i] > eig[(i + 1) % 3] + eig[(i + 2) % 3] + tol:
-            raise r.fail("inertia", "principal moments violate the triangle inequality "
-                         f"({eig[0]:g}, {eig[1]:g}, {eig[2]:g}); a published set that does may "
-                         "say so in 'nonphysical_inertia'")
+    return any(eig[i] > eig[(i + 1) % 3] + eig[(i + 2) % 3] + tol for i in range(3))
 
 
 def _finite(r: _Reader, key: str, value: float) -> float:

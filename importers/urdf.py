@@ -24,10 +24,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import sympy as sp
+from smcgen.codegen.output import replace_file
 from smcgen.derive.errors import ModelError
-from smcgen.derive.kinematics import Placement, origin_placement, to_float
-from smcgen.derive.model import Origin, load_model
+from smcgen.derive.kinematics import Placement, origin_placement, skew, to_float
+from smcgen.derive.model import Origin, load_model, violates_triangle
 from smcgen.derive.names import robot_name_problem
 
 from smcgen import __version__
@@ -47,14 +49,14 @@ class _Body:
     inertia_origin: sp.Matrix = field(default_factory=lambda: sp.zeros(3, 3))  # about the origin
 
     def add(self, mass: sp.Expr, com: sp.Matrix, inertia_com: sp.Matrix) -> None:
-        sk = _skew(com)
+        sk = skew(com)
         self.mass += mass
         self.first_moment += mass * com
         self.inertia_origin += inertia_com - mass * sk * sk
 
     def com_and_inertia(self) -> tuple[sp.Matrix, sp.Matrix]:
         com = self.first_moment / self.mass
-        sk = _skew(com)
+        sk = skew(com)
         return com, self.inertia_origin + self.mass * sk * sk
 
 
@@ -70,10 +72,6 @@ class ImportedModel:
     tool: str  # model name of the tool frame
     merged: tuple[str, ...]  # URDF links folded into a chain body or into the base
     locked: tuple[str, ...]  # moving joints off the chain, locked at 0 (with --tip)
-
-
-def _skew(v: sp.MatrixBase) -> sp.Matrix:
-    return sp.Matrix([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
 
 class _Urdf:
@@ -202,6 +200,14 @@ def _ident(name: str) -> str:
     return out if re.match(r"[a-z]", out) else f"x_{out}"
 
 
+def _unique(raw: str, taken: set[str]) -> str:
+    out, k = _ident(raw), 2
+    while out in taken:
+        out, k = f"{_ident(raw)}_{k}", k + 1
+    taken.add(out)
+    return out
+
+
 def _rpy(R: sp.MatrixBase) -> tuple[float, float, float]:
     """URDF roll-pitch-yaw of an exact rotation, in software arithmetic (same on every CPU)."""
     import mpmath
@@ -316,25 +322,11 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         raise u.fail("--tip", f"link '{tip}' is not below the base link '{base}'")
 
     # Names: lowercase identifiers, unique; the URDF's own names stay in the sources.
-    taken: set[str] = set()
-
-    def unique(raw: str) -> str:
-        out, k = _ident(raw), 2
-        while out in taken:
-            out, k = f"{_ident(raw)}_{k}", k + 1
-        taken.add(out)
-        return out
-
-    link_names = [unique(j.child) for j, _, _ in chain]
-    frame_names = [unique(f[0]) for f in frames]
-    taken_joints: set[str] = set()
-    joint_names = []
-    for j, _, _ in chain:
-        out, k = _ident(j.name), 2
-        while out in taken_joints:
-            out, k = f"{_ident(j.name)}_{k}", k + 1
-        taken_joints.add(out)
-        joint_names.append(out)
+    bodies_taken: set[str] = set()  # links and frames share one namespace, joints another
+    link_names = [_unique(j.child, bodies_taken) for j, _, _ in chain]
+    frame_names = [_unique(f[0], bodies_taken) for f in frames]
+    joints_taken: set[str] = set()
+    joint_names = [_unique(j.name, joints_taken) for j, _, _ in chain]
 
     tool_index = _tool(frames, frame_names, link_names, chain, tip)
     sha = hashlib.sha256(Path(file).read_bytes()).hexdigest()
@@ -401,7 +393,8 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         folded = body.links[1:]
         src = f"URDF {label}: link '{link}' <inertial>" + (
             f", with the links fixed to it folded in: {', '.join(folded)}" if folded else "")
-        rows = ", ".join(_vec([to_float(inertia[r, c]) for c in range(3)]) for r in range(3))
+        numeric = [[to_float(inertia[r, c]) for c in range(3)] for r in range(3)]
+        rows = ", ".join(_vec(row) for row in numeric)
         out += [
             "[[links]]",
             f"name = {_q(link_names[k])}",
@@ -409,7 +402,7 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             f"com = {_vec([to_float(v) for v in com])}",
             f"inertia = [{rows}]",
         ]
-        if _violates_triangle(inertia):
+        if violates_triangle(np.array(numeric)):
             waiver = "as in the URDF: its principal moments violate the triangle inequality"
             out.append(f"nonphysical_inertia = {_q(waiver)}")
         out += [f"source = {{ mass = {_q(src)}, com = {_q(src)}, inertia = {_q(src)} }}", ""]
@@ -433,15 +426,6 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
                          links=tuple(j.child for j, _, _ in chain),
                          frames=tuple(zip(frame_names, (f[0] for f in frames), strict=True)),
                          tool=tool, merged=tuple(merged), locked=tuple(locked))
-
-
-def _violates_triangle(inertia: sp.Matrix) -> bool:
-    import numpy as np
-
-    eig = np.linalg.eigvalsh(np.array([[to_float(inertia[r, c]) for c in range(3)]
-                                       for r in range(3)]))
-    tol = 1e-12 * eig.sum()
-    return any(eig[i] > eig[(i + 1) % 3] + eig[(i + 2) % 3] + tol for i in range(3))
 
 
 def _moves_below(u: _Urdf, joint: object) -> bool:
@@ -531,11 +515,4 @@ def write_model(imported: ImportedModel, out: Path, force: bool = False) -> None
     if out.exists() and not out.is_file():
         raise ModelError(str(out), "(output)", "is not a regular file")
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(imported.text)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    replace_file(out, imported.text)
