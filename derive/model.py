@@ -181,7 +181,7 @@ class RobotModel:
         return np.array([j.armature for j in self.joints])
 
 
-class _Reader:
+class TableReader:
     """Typed access to a TOML table that records the field path for error messages."""
 
     def __init__(self, file: str, table: Mapping[str, Any], path: str) -> None:
@@ -212,16 +212,16 @@ class _Reader:
             return default
         return self.table[key]
 
-    def sub(self, key: str) -> _Reader:
-        r = _Reader(self.file, self.raw(key), self.field(key))
+    def sub(self, key: str) -> TableReader:
+        r = TableReader(self.file, self.raw(key), self.field(key))
         r.snap_tolerance = self.snap_tolerance
         return r
 
-    def items(self, key: str) -> list[_Reader]:
+    def items(self, key: str) -> list[TableReader]:
         value = self.raw(key)
         if not isinstance(value, list) or not value:
             raise self.fail(key, "expected a non-empty array of tables")
-        out = [_Reader(self.file, v, f"{self.field(key)}[{i}]") for i, v in enumerate(value)]
+        out = [TableReader(self.file, v, f"{self.field(key)}[{i}]") for i, v in enumerate(value)]
         for r in out:
             r.snap_tolerance = self.snap_tolerance
         return out
@@ -340,7 +340,7 @@ def float_range_problem(value: float) -> str | None:
     return None
 
 
-def _to_rad(r: _Reader, key: str, value: sp.Expr, unit: str) -> sp.Expr:
+def _to_rad(r: TableReader, key: str, value: sp.Expr, unit: str) -> sp.Expr:
     if unit == "deg" and value.has(sp.pi):
         raise r.fail(key, "uses pi, but angle_unit is \"deg\" (pi/2 would mean 1.57 degrees): "
                      "write degrees, or set angle_unit = \"rad\"")
@@ -367,7 +367,7 @@ def _snap_right_angle(value: sp.Expr, tolerance: float) -> sp.Expr | None:
     return None
 
 
-def _sources(r: _Reader, keys: Sequence[str]) -> None:
+def _sources(r: TableReader, keys: Sequence[str]) -> None:
     """Every number's provenance must be stated: the file says where each value comes from."""
     src = r.sub("source")
     for key in keys:
@@ -377,7 +377,7 @@ def _sources(r: _Reader, keys: Sequence[str]) -> None:
     src.done()
 
 
-def _check_inertia(r: _Reader, inertia: np.ndarray, waived: bool) -> None:
+def _check_inertia(r: TableReader, inertia: np.ndarray, waived: bool) -> None:
     if not np.allclose(inertia, inertia.T, rtol=0, atol=1e-12 * max(1.0, np.abs(inertia).max())):
         raise r.fail("inertia", "not symmetric")
     eig = np.linalg.eigvalsh(inertia)
@@ -396,7 +396,7 @@ def violates_triangle(inertia: np.ndarray) -> bool:
     return any(eig[i] > eig[(i + 1) % 3] + eig[(i + 2) % 3] + tol for i in range(3))
 
 
-def _finite(r: _Reader, key: str, value: float) -> float:
+def _finite(r: TableReader, key: str, value: float) -> float:
     if not math.isfinite(value):
         raise r.fail(key, "must be finite")
     return value
@@ -431,12 +431,12 @@ def _read_regular_file(file: str) -> bytes:
     return data
 
 
-def load_model(path: str | Path) -> RobotModel:
-    """Parse and validate a model file. Raises `ModelError` on any defect."""
-    file = str(path)
-    data = _read_regular_file(file)
+def read_toml(file: str, data: bytes | None = None) -> dict[str, Any]:
+    """A data file's TOML document (from `data` if given, the file's bytes); any defect is a
+    `ModelError` naming the file."""
+    data = _read_regular_file(file) if data is None else data
     try:
-        doc = tomllib.loads(data.decode("utf-8"))
+        return tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError:
         raise ModelError(file, "(file)", "not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
@@ -445,7 +445,17 @@ def load_model(path: str | Path) -> RobotModel:
         raise ModelError(file, "(syntax)", "arrays or tables nested too deeply") from None
     except ValueError as exc:  # e.g. an integer of thousands of digits
         raise ModelError(file, "(syntax)", f"unreadable value: {exc}") from None
-    top = _Reader(file, doc, "")
+
+
+def load_model(path: str | Path) -> RobotModel:
+    """Parse and validate a model file. Raises `ModelError` on any defect."""
+    file = str(path)
+    data = _read_regular_file(file)
+    doc = read_toml(file, data)
+    if isinstance(doc.get("robot"), str) and "exercise" in doc:
+        raise ModelError(file, "(file)", "a scenario file, not a model file: pass the model "
+                         f"file of robot '{doc['robot']}' (its scenario is found beside it)")
+    top = TableReader(file, doc, "")
 
     fmt = top.raw("format")
     if fmt != FORMAT_VERSION:
@@ -564,7 +574,7 @@ def load_model(path: str | Path) -> RobotModel:
     )
 
 
-def _joint(jr: _Reader, names: Mapping[str, sp.Expr], angle_unit: str, length: sp.Expr,
+def _joint(jr: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, length: sp.Expr,
            convention: str, snapped: list[str], where: str) -> Joint:
     jtype = jr.text("type", JOINT_TYPES)
     prismatic = jtype == "prismatic"
@@ -621,7 +631,7 @@ def _joint(jr: _Reader, names: Mapping[str, sp.Expr], angle_unit: str, length: s
     return joint
 
 
-def _frames(top: _Reader, names: Mapping[str, sp.Expr], angle_unit: str, length: sp.Expr,
+def _frames(top: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, length: sp.Expr,
             snapped: list[str], links: Sequence[Link]) -> tuple[Frame, ...]:
     link_index = {lk.name: i for i, lk in enumerate(links)}
     frames: list[Frame] = []
@@ -649,7 +659,7 @@ def _frames(top: _Reader, names: Mapping[str, sp.Expr], angle_unit: str, length:
     return tuple(frames)
 
 
-def _controller(cr: _Reader, names: Mapping[str, sp.Expr], n: int) -> ControllerDefaults:
+def _controller(cr: TableReader, names: Mapping[str, sp.Expr], n: int) -> ControllerDefaults:
     beta = cr.per_joint("beta", names, n)
     if not np.all((beta > 1) & (beta < 2)):
         raise cr.fail("beta", "must lie strictly between 1 and 2 (the paper's condition)")

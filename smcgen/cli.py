@@ -154,25 +154,38 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from smcgen.verify.simulate import print_table, run_comparison
+    from smcgen.simulate.comparison import print_table, run_comparison
+    from smcgen.simulate.scenario import load_scenario
 
     model = _load_controlled(args.model)
+    scenario = load_scenario(model, getattr(args, "scenario", None))
     with _progress(f"simulating {model.name}") as step:
         result = run_comparison(model, subjects=args.subject, controllers=args.controller,
                                 backend=args.backend, duration=args.duration,
                                 plot_dir=args.plot, csv_dir=args.csv, progress=step,
-                                generated=_generated(args))
+                                generated=_generated(args), plant=_plant(args),
+                                scenario=scenario)
     print_table(result)
     _write_json(args.json, result.to_json())
     return 0
 
 
+def _plant(args: argparse.Namespace) -> str:
+    """--plant, by default the native C loop for the C controller and Pinocchio's for the
+    Python reference."""
+    plant = getattr(args, "plant", None)
+    return plant or ("c" if args.backend == "c" else "pinocchio")
+
+
 def cmd_faults(args: argparse.Namespace) -> int:
-    from smcgen.verify.faults import print_faults, run_faults
+    from smcgen.simulate.faults import print_faults, run_faults
+    from smcgen.simulate.scenario import load_scenario
 
     model = _load_controlled(args.model)
+    scenario = load_scenario(model, args.scenario)
     with _progress("injecting faults"):
-        outcomes = run_faults(model, law=args.controller, generated=_generated(args))
+        outcomes = run_faults(model, law=args.controller, generated=_generated(args),
+                              scenario=scenario)
     print_faults(outcomes)
     _write_json(args.json, {"scenarios": [{"name": o.scenario.name,
                                            "description": o.scenario.description,
@@ -193,6 +206,32 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
     return 0 if code == 0 else 1
 
 
+def cmd_campaign(args: argparse.Namespace) -> int:
+    import time
+
+    from smcgen.simulate.campaign import Options, print_summary, run_campaign, summarise
+    from smcgen.simulate.scenario import load_scenario
+
+    model = _load_controlled(args.model)
+    out = Path(args.out) if args.out else Path.cwd() / "campaign" / model.name
+    options = Options(seed=args.seed, duration=args.duration, gain_spread=args.gain_spread,
+                      substeps=args.substeps)
+    t0 = time.perf_counter()
+    try:
+        rows = run_campaign(model, args.runs, out, options, scheduler=args.scheduler,
+                            workers=args.workers, generated=_generated(args),
+                            scenario_file=args.scenario, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"smcgen campaign: interrupted; the finished runs are kept in {out}: the same "
+              "command resumes", file=sys.stderr)
+        return 130
+    summary = summarise(rows, load_scenario(model, args.scenario))
+    print_summary(summary, time.perf_counter() - t0)
+    print(f"rows, summary and plots in {out}")
+    _write_json(args.json, summary)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from smcgen.verify.bench import run_bench
 
@@ -209,7 +248,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         ("generate", lambda: cmd_generate(ns(model=args.model, out=None, check=False))),
         ("verify", lambda: cmd_verify(ns(model=args.model, states=args.states, json=None,
                                          loop_seconds=None))),
-        ("simulate", lambda: cmd_simulate(ns(model=args.model, subject="all",
+        ("simulate", lambda: cmd_simulate(ns(model=args.model, subject="all", plant="c",
                                              controller="both", backend="c", duration=None,
                                              plot=args.plot, csv=args.plot, json=args.json))),
     ]
@@ -278,10 +317,17 @@ def parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="closed-loop comparison of Table 3 and Fig. 3")
     s.add_argument("model", help=MODEL_HELP)
-    s.add_argument("--subject", choices=["1", "2", "all"], default="all")
+    s.add_argument("--subject", default="all",
+                   help="a case number of the scenario (the paper's subjects 1, 2), or all")
     s.add_argument("--controller", choices=["nsotsmc", "sosmc", "both"], default="both")
     s.add_argument("--backend", choices=["c", "python"], default="c",
                    help="the generated C (default) or the Python reference controller")
+    s.add_argument("--plant", choices=["c", "pinocchio", "mujoco"],
+                   help="the true plant: generated C in a native loop (default with --backend "
+                        "c), Pinocchio's aba in the Python loop (default with --backend python) "
+                        "or MuJoCo")
+    s.add_argument("--scenario", help="scenario file (default: <model>.scenario.toml beside "
+                                      "the model, else a generic one)")
     s.add_argument("--duration", type=_duration, help="seconds (default: the whole exercise)")
     s.add_argument("--json")
     s.add_argument("--plot", help="folder for the Fig. 3 PNGs")
@@ -289,8 +335,10 @@ def parser() -> argparse.ArgumentParser:
     _add_generated(s)
     s.set_defaults(func=cmd_simulate)
 
-    fa = sub.add_parser("faults", help="fault injection in the closed loop (ETS-MARSE)")
+    fa = sub.add_parser("faults", help="fault injection in the closed loop (the scenario's "
+                                       "[faults])")
     fa.add_argument("model", help=MODEL_HELP)
+    fa.add_argument("--scenario", help="scenario file (default: <model>.scenario.toml)")
     fa.add_argument("--controller", choices=["nsotsmc", "sosmc"], default="nsotsmc")
     fa.add_argument("--json")
     _add_generated(fa)
@@ -303,6 +351,28 @@ def parser() -> argparse.ArgumentParser:
     fz.add_argument("--fast-math", action="store_true", help="build everything with -Ofast")
     _add_generated(fz)
     fz.set_defaults(func=cmd_fuzz)
+
+    ca = sub.add_parser("campaign", help="Monte Carlo campaign of drawn worlds on Dask "
+                                         "(resumable)")
+    ca.add_argument("model", help=MODEL_HELP)
+    ca.add_argument("--runs", type=_positive_int, default=100, help="draws (default 100)")
+    ca.add_argument("--scheduler", metavar="ADDRESS",
+                    help="a running Dask scheduler (tcp://host:8786); default: a LocalCluster")
+    ca.add_argument("--workers", type=_positive_int, default=2,
+                    help="LocalCluster worker processes (default 2)")
+    ca.add_argument("--out", metavar="DIR", help="default ./campaign/<robot>")
+    ca.add_argument("--seed", type=int, default=1)
+    ca.add_argument("--duration", type=_duration, help="seconds per run (default: the whole "
+                                                       "exercise)")
+    ca.add_argument("--gain-spread", type=_spread, default=0.0,
+                    help="also draw phi, lambda, k within +- this fraction (default 0)")
+    ca.add_argument("--substeps", type=_positive_int,
+                    help="RK4 steps per sample (default: the scenario's)")
+    ca.add_argument("--scenario", help="scenario file (default: <model>.scenario.toml)")
+    ca.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ca.add_argument("--json", help="write the summary here too")
+    _add_generated(ca)
+    ca.set_defaults(func=cmd_campaign)
 
     b = sub.add_parser("bench", help="speed and size, side by side with Pinocchio and Python")
     b.add_argument("model", help=MODEL_HELP)
@@ -332,6 +402,13 @@ def _duration(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be a positive, finite duration, got {text}")
+    return value
+
+
+def _spread(text: str) -> float:
+    value = _duration(text) if text not in ("0", "0.0") else 0.0
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"must be below 1, got {text}")
     return value
 
 

@@ -7,10 +7,10 @@ from pathlib import Path
 
 from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.model import RobotModel, load_model
-from smcgen.verify.pinocchio_model import PinocchioDynamics, from_model
+from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 
 ROOT = Path(__file__).resolve().parent.parent
-MODELS = sorted((ROOT / "models").glob("*.toml"))
+MODELS = sorted(p for p in (ROOT / "models").glob("*.toml") if not p.name.endswith(".scenario.toml"))
 FIGURES: list[str] = []  # lines for the end-of-run summary (see conftest.py)
 
 

@@ -7,12 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from smcgen.bindings.runtime import Controller, load
+from smcgen.simulate.loop import make_controller, simulate
+from smcgen.simulate.world import scenario_world
 from smcgen.verify import cortexm
 from smcgen.verify.checks import FLOAT_TOL, STEP_TOL
-from smcgen.verify.runtime import Controller, load
-from smcgen.verify.simulate import make_controller, simulate
-from smcgen.verify.trajectory import exercise_for
-from smcgen.verify.world import build_world
 
 from .support import FIGURES, model
 
@@ -23,9 +22,9 @@ STEPS = 400
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray, dict]:
     m = model("ets_marse")
-    world = build_world(m, 1)
+    world, exercise = scenario_world(m, 1)
     rows: list[np.ndarray] = []
-    simulate(m, world, exercise_for(m), make_controller(m, world, "nsotsmc", "c"), "nsotsmc",
+    simulate(m, world, exercise, make_controller(m, "nsotsmc", "c"), "nsotsmc",
              duration=STEPS * m.controller.sample_time,
              observer=lambda k, q, ref, status, tau: rows.append(np.concatenate([q, *ref])))
     data = np.array(rows)

@@ -12,8 +12,8 @@ import sympy as sp
 from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.model import load_model
 from smcgen.derive.urdf import to_urdf
+from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_urdf_with_armature
 from smcgen.verify.checks import sample_states
-from smcgen.verify.pinocchio_model import PinocchioDynamics, from_urdf_with_armature
 
 from .support import ROOT, controller_toml, functions, model, pinocchio
 

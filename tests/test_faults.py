@@ -1,10 +1,10 @@
 """Fault injection: the controller never outputs a non-finite torque or one beyond the limits,
-reports what it can see, and recovers tracking (criteria in verify/faults.py)."""
+reports what it can see, and recovers tracking (criteria in simulate/faults.py)."""
 
 from __future__ import annotations
 
 import pytest
-from smcgen.verify.faults import Outcome, run_faults
+from smcgen.simulate.faults import Outcome, run_faults
 
 from .support import model
 

@@ -10,13 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from smcgen.bindings.runtime import load
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel, load_model
 from smcgen.derive.urdf import to_urdf
 from smcgen.importers.urdf import ImportedModel, import_urdf
+from smcgen.oracle.pinocchio_model import from_model, urdf_oracle
 from smcgen.verify.checks import KERNEL_TOL, check_kernels, sample_states
-from smcgen.verify.pinocchio_model import from_model, urdf_oracle
-from smcgen.verify.runtime import load
 
 from smcgen import api
 
@@ -136,7 +136,7 @@ def test_prismatic_model_matches_pinocchio() -> None:
     """The Stanford arm's third joint slides: its kernels against Pinocchio's PZ joint."""
     m = model("stanford")
     assert [j.kind for j in m.joints].count("prismatic") == 1
-    from smcgen.verify.pinocchio_model import PinocchioDynamics
+    from smcgen.oracle.pinocchio_model import PinocchioDynamics
 
     pd = PinocchioDynamics(from_model(m))
     from smcgen.derive.dynamics import Dynamics

@@ -12,8 +12,8 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from smcgen.bindings.runtime import read_layout, structs_from_layout
 from smcgen.codegen.c import layout
-from smcgen.verify.runtime import read_layout, structs_from_layout
 
 from .support import ROOT
 

@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.model import load_model
-from smcgen.verify.pinocchio_model import from_model
+from smcgen.oracle.pinocchio_model import from_model
 
 from .support import controller_toml
 

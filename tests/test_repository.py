@@ -32,3 +32,69 @@ def test_docs_the_readme_points_to_exist() -> None:
     readme = (ROOT / "README.md").read_text()
     for target in re.findall(r"\]\((docs/[^)#]+)", readme):
         assert (ROOT / target).is_file(), target
+
+
+# Which packages each package may import (data flows one way: model -> derive -> codegen ->
+# generated -> runtime_c -> bindings -> simulate / verify). Function-level imports count too.
+ALLOWED = {
+    "derive": set(),
+    "importers": {"derive", "codegen"},
+    "codegen": {"derive"},
+    "bindings": {"derive"},
+    "oracle": {"derive"},
+    "simulate": {"derive", "codegen", "bindings", "oracle"},
+    "verify": {"derive", "codegen", "bindings", "oracle", "simulate"},
+}
+
+
+def _imports(path) -> set[str]:
+    import ast
+
+    tree = ast.parse(path.read_text())
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:  # relative: within the package
+                out.add(f".{node.module or ''}")
+            elif node.module:
+                out.add(node.module)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+    return out
+
+
+def test_packages_import_only_upstream() -> None:
+    bad = []
+    for package, allowed in ALLOWED.items():
+        for path in sorted((ROOT / package).glob("*.py")):
+            for name in _imports(path):
+                parts = name.split(".")
+                upstream = parts[0] == "smcgen" and len(parts) > 1 and parts[1] in ALLOWED
+                if upstream and parts[1] != package and parts[1] not in allowed:
+                    bad.append(f"{package}/{path.name} imports {name}")
+    assert not bad, "\n".join(bad)
+
+
+def test_no_import_cycle_within_a_package() -> None:
+    for package in ALLOWED:
+        graph = {p.stem: {n[1:].split(".")[0] for n in _imports(p) if n.startswith(".")}
+                 for p in (ROOT / package).glob("*.py")}
+        prefix = f"smcgen.{package}."
+        for p in (ROOT / package).glob("*.py"):
+            graph[p.stem] |= {n[len(prefix):].split(".")[0] for n in _imports(p)
+                              if n.startswith(prefix)}
+        seen: dict[str, int] = {}
+
+        def visit(node: str, trail: tuple[str, ...], graph=graph, seen=seen,
+                  package=package) -> None:
+            if seen.get(node) == 1:
+                raise AssertionError(f"{package}: import cycle {' -> '.join((*trail, node))}")
+            if seen.get(node) == 2 or node not in graph:
+                return
+            seen[node] = 1
+            for nxt in sorted(graph[node]):
+                visit(nxt, (*trail, node))
+            seen[node] = 2
+
+        for node in sorted(graph):
+            visit(node, ())

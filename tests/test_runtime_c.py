@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from smcgen.verify.runtime import Controller, build, load
+from smcgen.bindings.runtime import Controller, build, load
 
 from .support import ROOT, model
 
@@ -83,8 +83,8 @@ def test_build_refuses_a_robot_without_generated_code() -> None:
 def test_c_lowpass_is_python_controls_tustin(built: tuple[str, Path], hz: float, zeta: float,
                                              td: float) -> None:
     """The closed-form Tustin in the C against python-control's c2d (and the reference's scipy)."""
-    from smcgen.verify.filter_design import design_lowpass
-    from smcgen.verify.reference import LowPass
+    from smcgen.oracle.filter_design import design_lowpass
+    from smcgen.oracle.reference import LowPass
 
     _, build_dir = built
     out = subprocess.run([str(build_dir / "test_law_helpers"), "coeffs", repr(hz), repr(zeta),

@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from smcgen.bindings.runtime import Library, build, read_layout
 from smcgen.codegen.generate import generate
 from smcgen.codegen.output import write
 from smcgen.derive.model import load_model
+from smcgen.oracle.pinocchio_model import PinocchioDynamics
+from smcgen.oracle.reference import ReferenceController
 from smcgen.verify import checks
-from smcgen.verify.pinocchio_model import PinocchioDynamics
-from smcgen.verify.reference import ReferenceController
-from smcgen.verify.runtime import Library, build, read_layout
 
 from .support import FIGURES, ROOT, model, pinocchio
 

@@ -1,1 +1,1 @@
-"""Independent checks: Pinocchio models, the numpy reference controller, the closed loop."""
+"""Equivalence checks: generated C against Pinocchio and the reference, fuzzing, benchmarks."""

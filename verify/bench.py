@@ -7,6 +7,7 @@ ratios; nothing here is asserted. The Python reference is timed in this process 
 from __future__ import annotations
 
 import json
+import math
 import platform
 import shutil
 import subprocess
@@ -17,14 +18,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from smcgen.bindings.toolchain import (
+    CORTEX_M,
+    cmeel_prefix,
+    compile_objects,
+    robot_defines,
+    size_of,
+)
 from smcgen.codegen.generate import generate
 from smcgen.derive.model import RobotModel
+from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
+from smcgen.oracle.reference import Gains, ReferenceController
 
 from smcgen.paths import default_generated, models_dir, runtime_dir
-
-from .pinocchio_model import PinocchioDynamics, from_model
-from .reference import Gains, ReferenceController
-from .toolchain import CORTEX_M, cmeel_prefix, compile_objects, robot_defines, size_of
 
 
 def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
@@ -115,16 +121,44 @@ def _compile_seconds(model: RobotModel, work: Path,
     return seconds, stack
 
 
-def _sim_speed(model: RobotModel, generated: Path) -> float:
-    from .simulate import make_controller, simulate
-    from .trajectory import exercise_for
-    from .world import build_world
+def _sim_speeds(model: RobotModel, generated: Path, quick: bool) -> dict[str, Any]:
+    """Simulated seconds per wall second of one closed-loop run on one core: the Python loop
+    (Pinocchio plant) over 2 s, and the native loop (the generated plant in C) over the whole
+    exercise at the scenario's RK4 substeps and, unless quick, at fewer, with the integration
+    error per sample each leaves against td/80 (from the same states and torques)."""
+    import dataclasses
 
-    world = build_world(model, 1)
+    from smcgen.simulate.c_plant import CLoop
+    from smcgen.simulate.loop import make_controller, simulate
+    from smcgen.simulate.world import scenario_world
+
+    world, exercise = scenario_world(model)
     t0 = time.perf_counter()
-    ctrl = make_controller(model, world, "nsotsmc", "c", generated)
-    simulate(model, world, exercise_for(model), ctrl, "nsotsmc", duration=2.0)
-    return 2.0 / (time.perf_counter() - t0)
+    ctrl = make_controller(model, "nsotsmc", "c", generated)
+    simulate(model, world, exercise, ctrl, "nsotsmc", duration=2.0)
+    python = 2.0 / (time.perf_counter() - t0)
+    loop = CLoop(model, generated)
+    td = model.controller.sample_time
+    out: dict[str, Any] = {"python_loop": python, "exercise_s": exercise.duration,
+                           "scenario_substeps": world.substeps, "native_loop": {}}
+    reference = loop.run(world, exercise, "nsotsmc")
+    for sub in sorted({world.substeps} | (set() if quick else {2, 5}), reverse=True):
+        w = dataclasses.replace(world, substeps=sub)
+        best = math.inf
+        for _ in range(1 if quick else 3):
+            t0 = time.perf_counter()
+            loop.run(w, exercise, "nsotsmc")
+            best = min(best, time.perf_counter() - t0)
+        fine = dataclasses.replace(world, substeps=80)
+        err = 0.0
+        for k in range(0, reference.t.size - 1, max(1, reference.t.size // 25)):
+            state = (reference.q[k], reference.v[k], reference.tau[k], k * td)
+            q_f, _ = loop.advance(fine, *state[:3], state[3], td / 80)
+            q_s, _ = loop.advance(w, *state[:3], state[3], td / sub)
+            err = max(err, float(np.abs(q_s - q_f).max()))
+        out["native_loop"][sub] = {"x_real_time": exercise.duration / best,
+                                   "per_sample_error_rad": err}
+    return out
 
 
 def cortex_m_sizes(model: RobotModel, work: Path,
@@ -177,7 +211,7 @@ def run_bench(model: RobotModel, quick: bool = False,
         "max_stack_bytes": step_stack,
         "stack_bytes": dict(sorted(stack.items())),
         "cortex_m": sizes,
-        "sim_seconds_per_wall_second": _sim_speed(model, generated),
+        "simulation": _sim_speeds(model, generated, quick),
     }
     print(markdown(result))
     return result
@@ -213,8 +247,17 @@ def markdown(r: dict[str, Any]) -> str:
         (f"compile of generated/{r['model']} at -O2 (serial)", f"{r['compile_s']:.2f} s"),
         ("generated C", f"{r['generated_c_bytes'] / 1024:.1f} KiB"),
         ("stack of step (+ deepest callee)", f"{r['max_stack_bytes']} B"),
-        ("closed-loop simulation speed", f"{r['sim_seconds_per_wall_second']:.2f} simulated s/s"),
     ]
+    sim = r["simulation"]
+    rows.append(("closed loop, Python loop + Pinocchio plant (simulated s per s)",
+                 f"{sim['python_loop']:.2f}x real time"))
+    for sub, fig in sim["native_loop"].items():
+        mark = " (the scenario's)" if sub == sim["scenario_substeps"] else ""
+        rows.append((f"closed loop, native C loop, RK4 at td/{sub}{mark}, "
+                     f"{sim['exercise_s']:.2f} s exercise",
+                     f"{fig['x_real_time']:.1f}x real time "
+                     f"({fig['x_real_time'] / sim['python_loop']:.0f}x the Python loop; "
+                     f"per-sample error vs td/80 {fig['per_sample_error_rad']:.1e} rad)"))
     rows += [(f"{t} .text/.data/.bss", f"{z['text']}/{z['data']}/{z['bss']} B")
              for t, z in r["cortex_m"].items()]
     head = f"Benchmark of {r['model']} on {r['machine']}" + (" (quick)" if r["quick"] else "")

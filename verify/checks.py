@@ -19,11 +19,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from smcgen.bindings.runtime import LAWS, Controller, Library, load
 from smcgen.derive.model import RobotModel
-
-from .pinocchio_model import PinocchioDynamics, from_model
-from .reference import Gains, Memory, ReferenceController
-from .runtime import LAWS, Controller, Library, load
+from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
+from smcgen.oracle.reference import Gains, Memory, ReferenceController
 
 KERNEL_TOL = 1e-12  # normwise relative, exact quantities in double
 FD_TOL = 1e-6  # dC0/dt against a central difference with step h: error O(h^2) + O(eps/h)
@@ -361,9 +360,8 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
                       beta: np.ndarray | None = None) -> list[Check]:
     """The C controller in the loop, the reference (and the float build) on the same samples.
     `td` and `beta` run both with other gains than the model's (set at run time in the C)."""
-    from .simulate import simulate
-    from .trajectory import exercise_for
-    from .world import build_world
+    from smcgen.simulate.loop import simulate
+    from smcgen.simulate.world import scenario_world
 
     def c_controller(precision: str) -> Controller:
         ctrl = Controller(load(model.name, model.n, precision, generated=generated), law=law,
@@ -377,12 +375,12 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
     gains = Gains.from_model(model, law, estimator)
     if beta is not None:
         gains = replace(gains, beta=np.asarray(beta, dtype=float))
-    world = build_world(model, 1)
+    world, exercise = scenario_world(model)
     lock = _Lockstep(c_controller("double"),
                      ReferenceController(model, pd, replace(gains, td=td or gains.td)),
                      c_controller("float") if with_float else None, count=world.resolution,
                      count_ctrl=c_controller("double") if with_float else None)
-    run = simulate(model, world, exercise_for(model), lock, law, duration, td=td)
+    run = simulate(model, world, exercise, lock, law, duration, td=td)
     steps = run.t.size
     if lock.mismatched:
         lock.tau_err.fail()

@@ -8,10 +8,9 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+from smcgen.bindings.toolchain import CORTEX_M, compile_objects, robot_defines, size_of
 
 from smcgen.paths import default_generated, runtime_dir
-
-from .toolchain import CORTEX_M, compile_objects, robot_defines, size_of
 
 BOARDS = {"cortex-m7": "mps2-an500", "cortex-m4f": "mps2-an386"}
 

@@ -6,11 +6,10 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from smcgen.bindings.toolchain import robot_defines
 from smcgen.derive.model import RobotModel
 
 from smcgen.paths import default_generated, runtime_dir
-
-from .toolchain import robot_defines
 
 
 def available() -> bool:

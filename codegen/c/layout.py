@@ -1,7 +1,7 @@
 """The controller's public memory and codes, described once.
 
 The header template prints these structs and codes; the generator also writes them as
-`<robot>_layout.json` beside the C, and the ctypes binding (verify/runtime.py) builds its
+`<robot>_layout.json` beside the C, and the ctypes binding (bindings/runtime.py) builds its
 structures from that file, so the binding always matches the code it loads. A test compares
 every offset and size with what the C compiler lays out.
 """

@@ -11,18 +11,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from smcgen.derive.model import RobotModel
 
 DEG = np.pi / 180
 
 
 def septic(x: np.ndarray) -> tuple[np.ndarray, ...]:
-    """s, s', s'', s''' on x in [0, 1] (clipped outside)."""
+    """s, s', s'', s''' on x in [0, 1] (clipped outside). Powers are written as products: numpy
+    may take another path for `x**3` on an array than on a scalar, and the loop and the C plant
+    read the same table."""
     x = np.clip(x, 0.0, 1.0)
-    s = x**4 * (35 - 84 * x + 70 * x**2 - 20 * x**3)
-    ds = x**3 * (140 - 420 * x + 420 * x**2 - 140 * x**3)
-    dds = x**2 * (420 - 1680 * x + 2100 * x**2 - 840 * x**3)
-    ddds = x * (840 - 5040 * x + 8400 * x**2 - 4200 * x**3)
+    x2 = x * x
+    x3 = x2 * x
+    s = x2 * x2 * (35 - 84 * x + 70 * x2 - 20 * x3)
+    ds = x3 * (140 - 420 * x + 420 * x2 - 140 * x3)
+    dds = x2 * (420 - 1680 * x + 2100 * x2 - 840 * x3)
+    ddds = x * (840 - 5040 * x + 8400 * x2 - 4200 * x3)
     return s, ds, dds, ddds
 
 
@@ -61,24 +64,21 @@ class Exercise:
                 qddd[j] = a * sign * ddds / self.stroke**3
         return q, qd, qdd, qddd
 
-
-def exercise_for(model: RobotModel) -> Exercise:
-    if model.name == "ets_marse":
-        # Shoulder internal/external rotation (joint 3) -30..+30 deg and elbow flexion (joint 4)
-        # 30..90 deg, arm raised 40 deg (joint 2) and abducted 20 deg (joint 1).
-        start = np.array([20, 40, -30, 30, 0, 0, 0]) * DEG
-        return Exercise(start=start, joints=(3, 2), labels=("elbow flexion/extension",
-                        "shoulder internal/external rotation"), amplitude=np.array([60, 60]) * DEG,
-                        stroke=3.0, repetitions=2, rest=0.5)
-    mid = 0.5 * (model.q_min + model.q_max)
-    span = model.q_max - model.q_min
-    # Two revolute joints after the first (errors are reported in degrees): a prismatic joint
-    # is held, so the Stanford arm exercises its shoulder and its wrist roll.
-    revolute = [i for i, j in enumerate(model.joints) if not j.prismatic] or [0]
-    joints = tuple(revolute[1:3]) if len(revolute) > 2 else (revolute[0],)
-    amp = np.array([min(30 * DEG, 0.4 * span[j]) for j in joints])
-    start = mid.copy()
-    for j, a in zip(joints, amp, strict=True):
-        start[j] = mid[j] - a / 2
-    return Exercise(start=start, joints=joints, labels=tuple(f"joint {j + 1}" for j in joints),
-                    amplitude=amp, stroke=3.0, repetitions=2, rest=0.5)
+    def table(self, td: float, steps: int) -> np.ndarray:
+        """(steps, 4, n): q_d, qd_d, qdd_d, qddd_d at t = k td, the same numbers `reference` gives
+        (the same operations, element-wise; a test holds them equal)."""
+        n = self.start.size
+        out = np.zeros((steps, 4, n))
+        out[:, 0] = self.start
+        tau = np.arange(steps) * td - self.rest
+        moving = (tau >= 0) & (tau < 2 * self.stroke * self.repetitions)
+        phase, within = np.divmod(tau[moving], self.stroke)
+        s, ds, dds, ddds = septic(within / self.stroke)
+        sign = np.where(phase.astype(int) % 2 == 0, 1.0, -1.0)
+        base = np.where(sign > 0, 0.0, 1.0)
+        for a, j in zip(self.amplitude, self.joints, strict=True):
+            out[moving, 0, j] += a * (base + sign * s)
+            out[moving, 1, j] = a * sign * ds / self.stroke
+            out[moving, 2, j] = a * sign * dds / self.stroke**2
+            out[moving, 3, j] = a * sign * ddds / self.stroke**3
+        return out

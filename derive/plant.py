@@ -1,0 +1,109 @@
+"""The simulator's true plant: forward dynamics with the inertial parameters as inputs.
+
+The closed loop runs against a robot the controller does not know (other masses, the wearer's
+arm attached), and a campaign draws a new one per run, so the plant cannot have its inertias
+folded in as constants the way the controller's kernels do. The equations of motion are linear
+in the standard parameters of each body in its joint frame,
+
+    theta_i = (m, m c_x, m c_y, m c_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz, armature)
+
+(I about the joint-frame origin), so with theta an input the same recursions stay small:
+M(q, theta) by the composite-body recursion (CRBA) and the bias b(q, qd, theta) = C qd + G by
+Newton-Euler in the first-moment form (F = m a + wd x h + w x (w x h), N = I wd + w x I w +
+h x a), then qdd = M^-1 (u - b) by the unrolled LDL^T of dynamics.py. The kinematics (the
+placements, exact) are the model's: only inertia is uncertain in the world.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from .dynamics import _Z, LDLT, _cross, _skew
+from .kinematics import Chain, JointVars, build_chain, joint_offsets, joint_rotations
+from .model import RobotModel
+
+PARAMS_PER_BODY = 11
+PARAMETER_NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz", "armature")
+
+
+def _body(theta: ca.SX, i: int) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    t = theta[PARAMS_PER_BODY * i:PARAMS_PER_BODY * (i + 1)]
+    inertia = ca.vertcat(ca.horzcat(t[4], t[5], t[6]), ca.horzcat(t[5], t[7], t[8]),
+                         ca.horzcat(t[6], t[8], t[9]))
+    return t[0], t[1:4], inertia, t[10]
+
+
+def bias(chain: Chain, v: JointVars, qd: ca.SX, theta: ca.SX) -> ca.SX:
+    """C(q, qd) qd + G(q): Newton-Euler at zero joint acceleration, first-moment form."""
+    n = qd.numel()
+    Rs, ps = joint_rotations(chain, v), joint_offsets(chain, v)
+    w, wd = ca.SX.zeros(3), ca.SX.zeros(3)
+    a = -ca.DM(chain.gravity)  # the base accelerates upwards at -g
+    forces, moments = [], []
+    for i in range(n):
+        Et, p = Rs[i].T, ps[i]
+        a = ca.mtimes(Et, a + _cross(wd, p) + _cross(w, _cross(w, p)))
+        w_in = ca.mtimes(Et, w)
+        if chain.prismatic[i]:
+            a = a + 2 * _cross(w_in, qd[i] * _Z)
+            w, wd = w_in, ca.mtimes(Et, wd)
+        else:
+            w = w_in + qd[i] * _Z
+            wd = ca.mtimes(Et, wd) + _cross(w_in, qd[i] * _Z)
+        m, h, inertia, _ = _body(theta, i)
+        forces.append(m * a + _cross(wd, h) + _cross(w, _cross(w, h)))
+        moments.append(ca.mtimes(inertia, wd) + _cross(w, ca.mtimes(inertia, w)) + _cross(h, a))
+    tau: list[ca.SX] = [ca.SX(0)] * n
+    f, mo = forces[-1], moments[-1]
+    for i in reversed(range(n)):
+        if i + 1 < n:
+            f_c = ca.mtimes(Rs[i + 1], f)
+            mo = moments[i] + ca.mtimes(Rs[i + 1], mo) + _cross(ps[i + 1], f_c)
+            f = forces[i] + f_c
+        tau[i] = f[2] if chain.prismatic[i] else mo[2]
+    return ca.vertcat(*tau)
+
+
+def inertia_matrix(chain: Chain, v: JointVars, theta: ca.SX) -> ca.SX:
+    """M(q, theta) by composite bodies, armature on the diagonal."""
+    n = v.c.numel()
+    Rs, ps = joint_rotations(chain, v), joint_offsets(chain, v)
+    bodies = [_body(theta, i) for i in range(n)]
+    mass = [b[0] for b in bodies]
+    h = [b[1] for b in bodies]
+    inertia = [b[2] for b in bodies]
+    for j in reversed(range(1, n)):
+        R, p = Rs[j], ps[j]
+        hr = ca.mtimes(R, h[j])
+        Sp, Sh = _skew(p), _skew(hr)
+        inertia[j - 1] = (inertia[j - 1] + ca.mtimes([R, inertia[j], R.T])
+                          - mass[j] * ca.mtimes(Sp, Sp) - ca.mtimes(Sp, Sh) - ca.mtimes(Sh, Sp))
+        h[j - 1] = h[j - 1] + mass[j] * p + hr
+        mass[j - 1] = mass[j - 1] + mass[j]
+    M = ca.SX.zeros(n, n)
+    for i in range(n):
+        if chain.prismatic[i]:
+            force, moment = mass[i] * _Z, _cross(h[i], _Z)
+        else:
+            force, moment = _cross(_Z, h[i]), ca.mtimes(inertia[i], _Z)
+        M[i, i] = (force if chain.prismatic[i] else moment)[2] + bodies[i][3]
+        for j in reversed(range(i)):
+            R, p = Rs[j + 1], ps[j + 1]
+            force = ca.mtimes(R, force)
+            moment = ca.mtimes(R, moment) + _cross(p, force)
+            M[i, j] = M[j, i] = (force if chain.prismatic[j] else moment)[2]
+    return M
+
+
+def plant_function(model: RobotModel) -> ca.Function:
+    """plant(q, qd, u, theta) -> qdd = M(q, theta)^-1 (u - C qd - G), u the net joint effort."""
+    chain = build_chain(model)
+    n = model.n
+    q, qd, u = (ca.SX.sym(s, n) for s in ("q", "qd", "u"))
+    theta = ca.SX.sym("theta", PARAMS_PER_BODY * n)
+    c, s = ca.SX.sym("c", n), ca.SX.sym("s", n)
+    v = JointVars(c, s, q)
+    qdd = LDLT.factor(inertia_matrix(chain, v, theta)).solve(u - bias(chain, v, qd, theta))
+    qdd = ca.substitute(qdd, ca.vertcat(c, s), ca.vertcat(ca.cos(q), ca.sin(q)))
+    return ca.Function("plant", [q, qd, u, theta], [ca.densify(qdd)],
+                       ["q", "qd", "u", "theta"], ["qdd"])

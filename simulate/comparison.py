@@ -1,0 +1,151 @@
+"""Table 3 and Fig. 3: both controllers on every case of a robot's scenario, side by side.
+
+Plants: `pinocchio` (the Python loop, simulate/loop.py, Pinocchio's aba), `c` (the native loop,
+simulate/c_plant.py, the generated plant) and `mujoco` (simulate/mujoco_plant.py). With the
+Python reference controller (`backend="python"`) only the Pinocchio plant applies.
+"""
+
+from __future__ import annotations
+
+import csv
+import multiprocessing
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from smcgen.derive.errors import ModelError
+from smcgen.derive.model import RobotModel
+
+from .loop import Run, make_controller, simulate
+from .scenario import Scenario, load_scenario
+from .world import build_world
+
+PLANTS = ("pinocchio", "c", "mujoco")
+
+
+@dataclass
+class Comparison:
+    model: RobotModel
+    runs: list[Run]
+    plant: str = "pinocchio"
+    scenario: Scenario | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"model": self.model.name, "plant": self.plant,
+                               "runs": [r.metrics() for r in self.runs]}
+        if self.scenario and self.scenario.reference:  # the scenario's published figures
+            out["reference"] = {"source": self.scenario.reference_source, "figures": [
+                {"case": s, "controller": c, "rms_error_deg": e, "rms_torque_nm": t}
+                for (s, c), (e, t) in sorted(self.scenario.reference.items())]}
+        return out
+
+
+_Job = tuple[RobotModel, Scenario, int, str, str, str, "float | None", "Path | None"]
+
+
+def run_one(job: _Job) -> Run:
+    model, scenario, case, law, backend, plant, duration, generated = job
+    world = build_world(model, scenario.world, scenario.case(case))
+    if plant == "c":
+        from .c_plant import CLoop
+
+        return CLoop(model, generated).run(world, scenario.exercise, law, duration=duration)
+    if plant == "mujoco":
+        from .mujoco_plant import MujocoPlant
+
+        return MujocoPlant(model, world).run(
+            scenario.exercise, make_controller(model, law, backend, generated), law,
+            duration=duration)
+    return simulate(model, world, scenario.exercise,
+                    make_controller(model, law, backend, generated), law, duration)
+
+
+def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = "both",
+                   backend: str = "c", duration: float | None = None,
+                   plot_dir: str | None = None, csv_dir: str | None = None,
+                   progress: Callable[[str], None] | None = None,
+                   generated: Path | None = None, plant: str = "pinocchio",
+                   scenario: Scenario | None = None) -> Comparison:
+    scenario = scenario or load_scenario(model)
+    if subjects != "all" and not subjects.isdigit():
+        raise ModelError(scenario.path or "(generic scenario)", "--subject",
+                         f"'{subjects}' is not a case number or 'all'")
+    cases = ([c.number for c in scenario.cases] if subjects == "all"
+             else [scenario.case(int(subjects)).number])
+    laws = ["nsotsmc", "sosmc"] if controllers == "both" else [controllers]
+    if backend == "python" and plant != "pinocchio":
+        raise ModelError(model.path, "--plant", "the Python reference controller runs on the "
+                         "Pinocchio plant only")
+    jobs = [(model, scenario, s, law, backend, plant, duration, generated)
+            for s in cases for law in laws]
+    if plant == "c":  # build once, before the workers load the library
+        from .c_plant import build as build_loop
+
+        build_loop(model, generated)
+    elif backend == "c":
+        from smcgen.bindings.runtime import build
+
+        build(model.name, generated=generated)
+    report = progress or (lambda _m: None)
+    runs: list[Run] = []
+    ctx = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=min(2, len(jobs)), mp_context=ctx) as pool:
+        for run in pool.map(run_one, jobs):
+            report(f"case {run.subject}, {run.controller} done")
+            runs.append(run)
+    result = Comparison(model, runs, plant, scenario)
+    if csv_dir:
+        write_csv(result, Path(csv_dir))
+    if plot_dir:
+        from .plots import plot_fig3
+
+        plot_fig3(runs, model, Path(plot_dir))
+    return result
+    return result
+
+
+def write_csv(result: Comparison, folder: Path) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    n = result.model.n
+    for run in result.runs:
+        path = folder / f"{result.model.name}_subject{run.subject}_{run.controller}.csv"
+        with path.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            cols = ["t", "status"] + [f"{p}_{i}" for p in ("q", "q_meas", "q_d", "v", "qd_d",
+                                                          "tau") for i in range(n)]
+            w.writerow(cols)
+            for k in range(run.t.size):
+                w.writerow([f"{run.t[k]:.6f}", run.status[k]] + [
+                    f"{x:.10g}" for arr in (run.q, run.q_meas, run.q_d, run.v, run.qd_d, run.tau)
+                    for x in arr[k]])
+
+
+def print_table(result: Comparison) -> None:
+    """Table 3 analogue with the scenario's published figures beside (the paper's, for
+    ETS-MARSE) and the proposed/SOSMC ratios."""
+    paper = result.scenario.reference if result.scenario else {}
+    by = {(r.subject, r.controller): r.metrics() for r in result.runs}
+    print(f"Table 3 analogue ({result.plant} plant): RMS over the exercised joints and all "
+          "samples (definitions in simulate/loop.py)")
+    print(f"{'case':>7} {'controller':>10} {'rms err (deg)':>14} {'paper':>8} "
+          f"{'rms tau (N m)':>14} {'paper':>8} {'|dtau| (N m)':>12} {'>50 Hz':>8} {'sat':>6}")
+    for (s, c), m in sorted(by.items()):
+        pe, pt = (f"{x:>8.4f}" for x in paper[(s, c)]) if (s, c) in paper else ("-",) * 2
+        ch = m["chattering"]
+        print(f"{s:>7} {c:>10} {m['rms_error_deg']:>14.4f} {pe:>8} {m['rms_torque_nm']:>14.4f}"
+              f" {pt:>8} {ch['mean_abs_dtau_nm']:>12.2e} {ch['power_above_50hz']:>8.2%}"
+              f" {m['saturated_share']:>6.1%}")
+    for s in sorted({s for s, _ in by}):
+        if (s, "nsotsmc") in by and (s, "sosmc") in by:
+            a, b = by[(s, "nsotsmc")], by[(s, "sosmc")]
+            line = (f"case {s}: proposed/SOSMC error {a['rms_error_deg'] / b['rms_error_deg']:.3f}"
+                    f", torque {a['rms_torque_nm'] / b['rms_torque_nm']:.3f}")
+            if (s, "nsotsmc") in paper and (s, "sosmc") in paper:
+                pe = paper[(s, "nsotsmc")][0] / paper[(s, "sosmc")][0]
+                pt = paper[(s, "nsotsmc")][1] / paper[(s, "sosmc")][1]
+                line += f" (paper {pe:.3f}, {pt:.3f})"
+            print(line)
+    if paper and result.scenario:
+        print(f"paper: {result.scenario.reference_source}")

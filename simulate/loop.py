@@ -1,0 +1,160 @@
+"""The closed loop of section 4: a controller drives the true plant along the exercise.
+
+Sampled data: the controller runs every td with a zero-order hold on its torque; the plant
+(simulate/world.py) is integrated by classical RK4 at td / substeps (the scenario's, 10 by
+default) with Pinocchio's aba; positions reach the controller through the quantised, noisy
+encoder model. The C plant (simulate/c_plant.py) runs the same loop in native code. Metrics
+(Table 3 analogue):
+
+  rms_error_deg  = sqrt(mean over samples k and exercised joints j of (q_j(k) - q_d,j(k))^2)
+  rms_torque_nm  = sqrt(mean over samples k and exercised joints j of tau_j(k)^2)
+
+with q the true joint position. Chattering: mean |tau_j(k) - tau_j(k-1)| over the exercised
+joints, and the share of the (mean-removed) torque power above 50 Hz.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from smcgen.derive.model import RobotModel
+from smcgen.oracle.reference import Gains, ReferenceController
+
+from .exercise import Exercise
+from .world import World
+
+
+class ControllerLike(Protocol):
+    def init(self, q0: np.ndarray) -> int: ...
+
+    def step(self, q: np.ndarray, ref: tuple[np.ndarray, ...],
+             qd: np.ndarray | None = None) -> tuple[int, np.ndarray]: ...
+
+
+@dataclass
+class Run:
+    subject: int
+    controller: str
+    t: np.ndarray
+    q: np.ndarray  # true positions (k, n)
+    v: np.ndarray  # true velocities
+    q_meas: np.ndarray
+    q_d: np.ndarray
+    qd_d: np.ndarray
+    tau: np.ndarray
+    status: np.ndarray
+    joints: tuple[int, ...]
+    labels: tuple[str, ...]
+
+    def metrics(self) -> dict[str, Any]:
+        j = list(self.joints)
+        err = np.degrees(self.q[:, j] - self.q_d[:, j])
+        tau = self.tau[:, j]
+        dtau = np.abs(np.diff(tau, axis=0)).mean()
+        td = float(self.t[1] - self.t[0])
+        spec = np.abs(np.fft.rfft(tau - tau.mean(axis=0), axis=0)) ** 2
+        freq = np.fft.rfftfreq(tau.shape[0], td)
+        hf = float(spec[freq > 50.0].sum() / max(spec.sum(), 1e-300))
+        return {
+            "subject": self.subject,
+            "controller": self.controller,
+            "rms_error_deg": float(np.sqrt(np.mean(err**2))),
+            "rms_torque_nm": float(np.sqrt(np.mean(tau**2))),
+            "max_error_deg": {lab: float(np.abs(err[:, i]).max())
+                              for i, lab in enumerate(self.labels)},
+            "chattering": {"mean_abs_dtau_nm": float(dtau), "power_above_50hz": hf},
+            "saturated_share": float(np.mean(self.status == 1)),
+            "errors": int(np.sum(self.status < 0)),
+            "finite": bool(np.all(np.isfinite(self.tau))),
+        }
+
+
+def make_controller(model: RobotModel, law: str, backend: str,
+                    generated: Path | None = None) -> ControllerLike:
+    if backend == "python":
+        from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
+
+        return ReferenceController(model, PinocchioDynamics(from_model(model)),
+                                   Gains.from_model(model, law))
+    from smcgen.bindings.runtime import Controller, load
+
+    return Controller(load(model.name, model.n, generated=generated), law=law)
+
+
+# (world, q, v, tau, t, h, substeps, extra) -> (q, v) one sample later: `advance` or another plant.
+Plant = Callable[..., tuple[np.ndarray, np.ndarray]]
+
+
+def encoder_noise(seed: int, steps: int, n: int) -> np.ndarray:
+    """(steps + 1, n) standard-normal draws: row 0 for the initial sample, row k + 1 for sample
+    k. Both plants read the same rows."""
+    return np.random.default_rng(seed).standard_normal((steps + 1, n))
+
+
+def advance(world: World, q: np.ndarray, v: np.ndarray, tau: np.ndarray, t: float, h: float,
+            substeps: int, extra: Callable[[float, np.ndarray, np.ndarray], Any] | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """`substeps` classical RK4 steps of length h from time t with the torque held (zero-order
+    hold): the human disturbance and `extra(t, q, v)` load the plant."""
+    acc = world.acceleration
+    extra = extra or (lambda _t, _q, _v: 0.0)
+    for s in range(substeps):
+        ts = t + s * h
+        d0, dm, d1 = (world.disturbance(x) for x in (ts, ts + 0.5 * h, ts + h))
+        a1 = acc(q, v, tau - d0 - extra(ts, q, v))
+        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+        a2 = acc(q2, v2, tau - dm - extra(ts + 0.5 * h, q2, v2))
+        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+        a3 = acc(q3, v3, tau - dm - extra(ts + 0.5 * h, q3, v3))
+        q4, v4 = q + h * v3, v + h * a3
+        a4 = acc(q4, v4, tau - d1 - extra(ts + h, q4, v4))
+        q = q + (h / 6) * (v + 2 * v2 + 2 * v3 + v4)
+        v = v + (h / 6) * (a1 + 2 * a2 + 2 * a3 + a4)
+    return q, v
+
+
+def simulate(model: RobotModel, world: World, exercise: Exercise, controller: ControllerLike,
+             label: str, duration: float | None = None, seed: int = 1,
+             observer: Callable[[int, np.ndarray, tuple, int, np.ndarray], None] | None = None,
+             fault: Callable[[int, np.ndarray], np.ndarray] | None = None,
+             extra_torque: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None,
+             period: Callable[[int], float] | None = None, td: float | None = None,
+             plant: Plant | None = None) -> Run:
+    """Run the sampled-data loop. `observer(k, q_meas, ref, status, tau)` sees every sample.
+    Fault injection: `fault(k, q_meas)` may corrupt the sample the controller receives,
+    `extra_torque(t, q, v)` adds to the human disturbance, `period(k)` is the true length of
+    sampling period k (jitter; the controller still assumes td). `td` is the controller's
+    period (default the model's; the controller must be set to the same)."""
+    td = td or model.controller.sample_time
+    steps = round((duration or exercise.duration) / td)
+    n = model.n
+    refs = exercise.table(td, steps)  # the controller's own clock: sample k at k td
+    noise = encoder_noise(seed, steps, n)
+    q, v = exercise.start.copy(), np.zeros(n)
+    logs = {name: np.zeros((steps, n)) for name in ("q", "v", "q_meas", "q_d", "qd_d", "tau")}
+    status_log = np.zeros(steps, dtype=int)
+    controller.init(world.encoder(q, noise[0]))
+    extra = extra_torque or (lambda _t, _q, _v: 0.0)
+    substeps = world.substeps
+    t = 0.0
+    for k in range(steps):
+        h = (period(k) if period else td) / substeps
+        q_meas = world.encoder(q, noise[k + 1])
+        sample = fault(k, q_meas) if fault else q_meas
+        ref = tuple(refs[k])
+        status, tau = controller.step(sample, ref)
+        if observer:
+            observer(k, sample, ref, status, tau)
+        logs["q"][k], logs["v"][k], logs["q_meas"][k] = q, v, q_meas
+        logs["q_d"][k], logs["qd_d"][k], logs["tau"][k] = ref[0], ref[1], tau
+        status_log[k] = status
+        q, v = (plant or advance)(world, q, v, tau, t, h, substeps, extra)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise FloatingPointError(f"{label}: the plant diverged at t = {t:.4f} s")
+        t += substeps * h
+    return Run(subject=world.subject, controller=label, t=np.arange(steps) * td,
+               status=status_log, joints=exercise.joints, labels=exercise.labels, **logs)

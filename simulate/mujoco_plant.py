@@ -1,0 +1,108 @@
+"""MuJoCo as an independent plant: the world written as MJCF and stepped by MuJoCo's own RK4.
+
+The chain becomes nested bodies, one per joint frame (body i sits at the joint's pre-motion
+placement in body i-1, a hinge or slide along its z axis), each with the world's true inertial
+(mass, COM, full inertia about the COM: from the same `theta` the C plant reads), no geoms and
+contacts off. Mapped joint by joint: `armature` (MuJoCo adds it to the diagonal of M, as the
+world does), `damping` = the viscous coefficient and `frictionloss` = the Coulomb level.
+
+Where MuJoCo is *not* the world, by design: its friction loss is dry friction solved as a soft
+constraint, not the world's tanh(v / 0.01) smoothing, and its damping is applied inside its own
+step. Applied forces are held over each MuJoCo step, so the disturbance is taken at the step's
+midpoint (the world's RK4 reads it at both ends and the middle). With friction and disturbance
+off, the two engines integrate the same ODE and agree to round-off (tests/test_plants.py).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import mujoco
+import numpy as np
+from smcgen.derive.kinematics import build_chain
+from smcgen.derive.model import RobotModel
+
+from .exercise import Exercise
+from .loop import ControllerLike, Run, simulate
+from .world import World
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def _vec(values: Any) -> str:
+    return " ".join(_num(v) for v in np.ravel(values))
+
+
+def world_mjcf(model: RobotModel, world: World, timestep: float, friction: bool = True) -> str:
+    """The MJCF of `world`; `friction=False` writes no damping or friction loss."""
+    chain = build_chain(model)
+    lines = [f'<mujoco model="{model.name}">',
+             '  <compiler angle="radian"/>',
+             f'  <option timestep="{_num(timestep)}" integrator="RK4" '
+             f'gravity="{_vec(model.gravity)}">',
+             '    <flag contact="disable"/>',
+             '  </option>',
+             '  <worldbody>']
+    indent = "    "
+    for i, joint in enumerate(model.joints):
+        pl = chain.placements[i]
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(pl.R).ravel())
+        th = world.theta[i]
+        m, h = th[0], th[1:4]
+        c = h / m
+        I_o = np.array([[th[4], th[5], th[6]], [th[5], th[7], th[8]], [th[6], th[8], th[9]]])
+        I_c = I_o - m * (c @ c * np.eye(3) - np.outer(c, c))
+        full = [I_c[0, 0], I_c[1, 1], I_c[2, 2], I_c[0, 1], I_c[0, 2], I_c[1, 2]]
+        kind = "slide" if joint.prismatic else "hinge"
+        damping = world.viscous[i] if friction else 0.0
+        loss = world.coulomb[i] if friction else 0.0
+        lines += [f'{indent}<body name="{joint.name}_body" pos="{_vec(pl.p)}" '
+                  f'quat="{_vec(quat)}">',
+                  f'{indent}  <joint name="{joint.name}" type="{kind}" axis="0 0 1" '
+                  f'armature="{_num(th[10])}" damping="{_num(damping)}" '
+                  f'frictionloss="{_num(loss)}"/>',
+                  f'{indent}  <inertial pos="{_vec(c)}" mass="{_num(m)}" '
+                  f'fullinertia="{_vec(full)}"/>']
+        indent += "  "
+    for _ in model.joints:
+        indent = indent[:-2]
+        lines.append(f"{indent}</body>")
+    lines += ["  </worldbody>", "</mujoco>", ""]
+    return "\n".join(lines)
+
+
+class MujocoPlant:
+    """The world in MuJoCo, stepped `substeps` times per sample with the torque held."""
+
+    def __init__(self, model: RobotModel, world: World, friction: bool = True,
+                 disturbance: bool = True) -> None:
+        self.model, self.world = model, world
+        td = model.controller.sample_time if model.controller else 1e-3
+        self.mj = mujoco.MjModel.from_xml_string(
+            world_mjcf(model, world, td / world.substeps, friction))
+        self.data = mujoco.MjData(self.mj)
+        self.disturbance = disturbance
+
+    def advance(self, world: World, q: np.ndarray, v: np.ndarray, tau: np.ndarray, t: float,
+                h: float, substeps: int,
+                extra: Callable[[float, np.ndarray, np.ndarray], Any] | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        m, d = self.mj, self.data
+        m.opt.timestep = h
+        d.qpos[:], d.qvel[:] = q, v
+        for s in range(substeps):
+            mid = t + s * h + 0.5 * h
+            load = world.disturbance(mid) if self.disturbance else 0.0
+            push = extra(mid, d.qpos, d.qvel) if extra else 0.0
+            d.qfrc_applied[:] = tau - load - push
+            mujoco.mj_step(m, d)
+        return d.qpos.copy(), d.qvel.copy()
+
+    def run(self, exercise: Exercise, controller: ControllerLike, label: str,
+            duration: float | None = None, seed: int = 1) -> Run:
+        return simulate(self.model, self.world, exercise, controller, label, duration, seed,
+                        plant=self.advance)

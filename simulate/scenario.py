@@ -1,0 +1,408 @@
+"""A robot's simulation scenario, read from data: `models/<robot>.scenario.toml` beside the model.
+
+A scenario holds what the closed loop needs besides the model: the true world (model errors,
+friction scale, encoder, disturbance, the bodies fixed to the links: a wearer's segments or a
+payload), the exercise, the cases the comparison runs (the paper's two subjects for
+ETS-MARSE) and the fault list. A robot without a scenario file gets `generic_scenario`: a
+two-joint exercise about mid-range and a 1 kg payload, so any model can be simulated, and the
+file (see models/ets_marse.scenario.toml) is where a user makes it their own. Strings are parsed
+by the model file's whitelisted arithmetic, never evaluated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sympy as sp
+from smcgen.codegen.c.layout import STATUS
+from smcgen.derive.errors import ModelError
+from smcgen.derive.model import RobotModel, TableReader, read_toml
+
+from .exercise import DEG, Exercise
+
+FORMAT_VERSION = 1
+SEGMENTS = ("upper_arm", "forearm", "hand")
+AXES = ("x", "y", "z")
+FAULT_KINDS = ("nan", "stuck", "jitter", "hold", "push")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A wearer's segment fixed to a link: long axis `axis` (0, 1, 2) from `proximal`."""
+
+    segment: str
+    link: int
+    axis: int
+    proximal: np.ndarray
+
+
+@dataclass(frozen=True)
+class Payload:
+    link: int
+    mass: float  # kg, times the case's payload_scale
+    com: np.ndarray  # link frame
+    inertia: np.ndarray  # principal moments about the COM, link axes
+
+
+@dataclass(frozen=True)
+class Case:
+    number: int
+    note: str
+    wearer_mass: float | None = None  # kg
+    wearer_height: float | None = None  # m
+    payload_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    mass_error: np.ndarray  # per link, fraction
+    com_error: np.ndarray
+    armature_error: np.ndarray
+    coulomb_smoothing: float  # rad/s
+    substeps: int
+    encoder_counts: float  # per motor revolution
+    encoder_noise_counts: float
+    gear_ratio: np.ndarray
+    dis_amplitude: np.ndarray  # N m (N) at reference_mass
+    dis_reference_mass: float
+    dis_frequency: np.ndarray  # (K,) Hz
+    dis_weight: np.ndarray  # (K,)
+    dis_phase: np.ndarray  # (K, n) rad
+    wearer: tuple[Segment, ...] = ()
+    payloads: tuple[Payload, ...] = ()
+    friction_scale: float = 1.0  # a campaign's draw; 1 in a scenario file
+
+
+@dataclass(frozen=True)
+class FaultCase:
+    name: str
+    description: str
+    kind: str
+    joints: tuple[int, ...] = ()
+    samples: int = 0
+    seconds: float = 0.0
+    jitter: float = 0.0
+    stiffness: float = 0.0
+    damping: float = 0.0
+    torque: float = 0.0
+    expect_status: int | None = None
+
+
+@dataclass(frozen=True)
+class FaultPlan:
+    case: int
+    start: float
+    duration: float
+    cases: tuple[FaultCase, ...]
+
+
+@dataclass(frozen=True)
+class Population:
+    """What a campaign draws from (simulate/population.py says how)."""
+
+    height: tuple[float, float, float, float] = (1.75, 0.07, 1.55, 1.95)  # mean, sd, lo, hi
+    bmi: tuple[float, float, float, float] = (25.0, 3.5, 18.5, 35.0)
+    mass_error: float = 0.30  # half-width
+    com_error: float = 0.30
+    armature_error: float = 0.15
+    friction: tuple[float, float] = (0.5, 1.5)
+    disturbance: tuple[float, float] = (0.5, 1.5)
+    encoder_noise: tuple[float, float] = (0.0, 0.5)  # counts
+    payload_scale: tuple[float, float] = (0.5, 2.5)
+
+
+def _population(r: TableReader) -> Population:
+    """The scenario's `[campaign]` table over the defaults (fields as in `Population`)."""
+    values: dict[str, Any] = {}
+    names: dict = {}
+    for f in dataclasses.fields(Population):
+        if not r.has(f.name):
+            continue
+        default = getattr(Population(), f.name)
+        if isinstance(default, tuple):
+            v = tuple(float(x) for x in r.vector(f.name, names, len(default)))
+            lo, hi = v[-2], v[-1]
+            if not lo <= hi or (len(v) == 4 and (v[1] < 0 or not lo <= v[0] <= hi)):
+                raise r.fail(f.name, "expected lo <= hi (and sd >= 0, lo <= mean <= hi)")
+        else:
+            v = r.real(f.name, names, nonneg=True)
+            if v >= 1:
+                raise r.fail(f.name, "a relative error's half-width must be below 1")
+        values[f.name] = v
+    r.done()
+    return Population(**values)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    path: str  # "" for the generic scenario
+    world: WorldSpec
+    exercise: Exercise
+    cases: tuple[Case, ...]
+    faults: FaultPlan | None
+    # published figures to print beside: (case, controller) -> (rms error deg, rms torque N m)
+    reference: dict[tuple[int, str], tuple[float, float]] = field(default_factory=dict)
+    reference_source: str = ""
+    population: Population = field(default_factory=lambda: Population())
+
+    def case(self, number: int) -> Case:
+        for c in self.cases:
+            if c.number == number:
+                return c
+        known = ", ".join(str(c.number) for c in self.cases)
+        raise ModelError(self.path or "(generic scenario)", "cases",
+                         f"no case {number} (cases: {known})")
+
+
+def scenario_path(model: RobotModel) -> Path:
+    """`<model file without .toml>.scenario.toml`, beside the model."""
+    p = Path(model.path)
+    return p.with_name(f"{p.stem}.scenario.toml")
+
+
+def load_scenario(model: RobotModel, path: str | Path | None = None) -> Scenario:
+    """The scenario of `model`: `path`, else the file beside the model, else the generic one."""
+    if path is None:
+        candidate = scenario_path(model)
+        if not candidate.is_file():
+            return generic_scenario(model)
+        path = candidate
+    return _read(model, str(path))
+
+
+def _names(model: RobotModel) -> dict[str, sp.Expr]:
+    # The model's constants as the doubles the model holds (rationals of them: exact).
+    return {"pi": sp.pi, **{k: sp.Rational(repr(v)) for k, v in model.constants.items()}}
+
+
+def _joint_index(r: TableReader, key: str, model: RobotModel, value: object) -> int:
+    names = [j.name for j in model.joints]
+    if value not in names:
+        raise r.fail(key, f"'{value}' is not a joint of {model.name} ({', '.join(names)})")
+    return names.index(value)  # type: ignore[arg-type]
+
+
+def _link_index(r: TableReader, key: str, model: RobotModel) -> int:
+    value = r.text(key)
+    names = [lk.name for lk in model.links]
+    if value not in names:
+        raise r.fail(key, f"'{value}' is not a link of {model.name} ({', '.join(names)})")
+    return names.index(value)
+
+
+def _floats(r: TableReader, key: str, names: dict, size: int, default: object = ...) -> np.ndarray:
+    return np.array([float(v) for v in r.vector(key, names, size, default=default)])
+
+
+def _int(r: TableReader, key: str, low: int, high: int, default: object = ...) -> int:
+    value = r.raw(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise r.fail(key, f"expected an integer in [{low}, {high}], got {value!r}")
+    return value
+
+
+def _read(model: RobotModel, file: str) -> Scenario:
+    top = TableReader(file, read_toml(file), "")
+    fmt = top.raw("format")
+    if fmt != FORMAT_VERSION:
+        raise top.fail("format", f"unsupported format {fmt!r} (this smcgen reads "
+                       f"{FORMAT_VERSION})")
+    robot = top.text("robot")
+    if robot != model.name:
+        raise top.fail("robot", f"the scenario is for '{robot}', the model is '{model.name}'")
+    names = _names(model)
+    exercise = _exercise(top.sub("exercise"), model, names)
+    world = _world(top.sub("world"), model, names)
+    cases = tuple(_case(c, names) for c in top.items("cases"))
+    numbers = [c.number for c in cases]
+    if len(set(numbers)) != len(numbers):
+        raise top.fail("cases", "two cases have the same number")
+    if world.wearer and any(c.wearer_mass is None for c in cases):
+        raise top.fail("cases", "the world has a wearer: every case needs wearer = {mass, height}")
+    faults = _faults(top.sub("faults"), model, names, numbers) if top.has("faults") else None
+    reference: dict[tuple[int, str], tuple[float, float]] = {}
+    source = ""
+    if top.has("reference"):
+        ref = top.sub("reference")
+        source = ref.text("source")
+        for row in ref.items("figures"):
+            case = _int(row, "case", 0, 10**6)
+            if case not in numbers:
+                raise row.fail("case", f"no case {case}")
+            law = row.text("controller", ("nsotsmc", "sosmc"))
+            reference[(case, law)] = (row.real("rms_error_deg", names, nonneg=True),
+                                      row.real("rms_torque_nm", names, nonneg=True))
+            row.done()
+        ref.done()
+    population = _population(top.sub("campaign")) if top.has("campaign") else Population()
+    top.done()
+    return Scenario(path=file, world=world, exercise=exercise, cases=cases, faults=faults,
+                    reference=reference, reference_source=source, population=population)
+
+
+def _exercise(r: TableReader, model: RobotModel, names: dict) -> Exercise:
+    n = model.n
+    unit = r.text("angle_unit", ("deg", "rad"))
+    scale = DEG if unit == "deg" else 1.0
+    start = _floats(r, "start", names, n) * scale
+    moves = r.items("moves")
+    joints, amps, labels = [], [], []
+    for m in moves:
+        j = _joint_index(m, "joint", model, m.raw("joint"))
+        if j in joints:
+            raise m.fail("joint", "moved twice")
+        joints.append(j)
+        amps.append(m.real("amplitude", names) * scale)
+        labels.append(m.text("label", default=model.joints[j].name))
+        m.done()
+    stroke = r.real("stroke", names, positive=True)
+    reps = _int(r, "repetitions", 1, 1000)
+    rest = r.real("rest", names, nonneg=True)
+    r.done()
+    for j, a in zip(joints, amps, strict=True):
+        lo, hi = sorted((start[j], start[j] + a))
+        if lo < model.q_min[j] - 1e-12 or hi > model.q_max[j] + 1e-12:
+            raise ModelError(r.file, "exercise.moves", f"joint '{model.joints[j].name}' would "
+                             "leave its position limits")
+    return Exercise(start=start, joints=tuple(joints), labels=tuple(labels),
+                    amplitude=np.array(amps), stroke=stroke, repetitions=reps, rest=rest)
+
+
+def _world(r: TableReader, model: RobotModel, names: dict) -> WorldSpec:
+    n = model.n
+    d = r.sub("disturbance")
+    freq = np.array([float(v) for v in d.vector("frequency", names, len(d.raw("frequency")))])
+    k = freq.size
+    weight = _floats(d, "weight", names, k)
+    phase_rows = d.raw("phase")
+    if not isinstance(phase_rows, list) or len(phase_rows) != k:
+        raise d.fail("phase", f"expected {k} rows of {n} phases (one per frequency)")
+    phase = np.array([[float(v) for v in TableReader(d.file, {"row": row}, d.field("phase"))
+                       .vector("row", names, n)] for row in phase_rows])
+    spec = WorldSpec(
+        mass_error=_floats(r, "mass_error", names, n),
+        com_error=_floats(r, "com_error", names, n),
+        armature_error=_floats(r, "armature_error", names, n),
+        coulomb_smoothing=r.real("coulomb_smoothing", names, positive=True),
+        substeps=_int(r, "substeps", 1, 1000, default=10),
+        encoder_counts=r.real("encoder_counts", names, positive=True),
+        encoder_noise_counts=r.real("encoder_noise_counts", names, nonneg=True),
+        gear_ratio=_floats(r, "gear_ratio", names, n),
+        dis_amplitude=_floats(d, "amplitude", names, n),
+        dis_reference_mass=d.real("reference_mass", names, positive=True, default=1),
+        dis_frequency=freq, dis_weight=weight, dis_phase=phase,
+        wearer=tuple(_segment(s, model, names) for s in r.items("wearer"))
+        if r.has("wearer") else (),
+        payloads=tuple(_payload(p, model, names) for p in r.items("payloads"))
+        if r.has("payloads") else (),
+    )
+    d.done()
+    r.done()
+    for key in ("mass_error", "com_error", "armature_error"):
+        if np.any(getattr(spec, key) <= -1):
+            raise r.fail(key, "an error of -100 % or less leaves no body")
+    if np.any(spec.gear_ratio <= 0):
+        raise r.fail("gear_ratio", "every ratio must be positive")
+    return spec
+
+
+def _segment(r: TableReader, model: RobotModel, names: dict) -> Segment:
+    out = Segment(segment=r.text("segment", SEGMENTS), link=_link_index(r, "link", model),
+                  axis=AXES.index(r.text("axis", AXES)),
+                  proximal=_floats(r, "proximal", names, 3))
+    r.done()
+    return out
+
+
+def _payload(r: TableReader, model: RobotModel, names: dict) -> Payload:
+    out = Payload(link=_link_index(r, "link", model), mass=r.real("mass", names, positive=True),
+                  com=_floats(r, "com", names, 3, default=[0, 0, 0]),
+                  inertia=_floats(r, "inertia", names, 3))
+    r.done()
+    if np.any(out.inertia <= 0):
+        raise r.fail("inertia", "principal moments must be positive")
+    return out
+
+
+def _case(r: TableReader, names: dict) -> Case:
+    number = _int(r, "number", 0, 10**6)
+    note = r.text("note")
+    mass = height = None
+    if r.has("wearer"):
+        w = r.sub("wearer")
+        mass, height = w.real("mass", names, positive=True), w.real("height", names, positive=True)
+        w.done()
+    scale = r.real("payload_scale", names, default=1, nonneg=True)
+    r.done()
+    return Case(number=number, note=note, wearer_mass=mass, wearer_height=height,
+                payload_scale=scale)
+
+
+def _faults(r: TableReader, model: RobotModel, names: dict, numbers: list[int]) -> FaultPlan:
+    case = _int(r, "case", 0, 10**6)
+    if case not in numbers:
+        raise r.fail("case", f"no case {case}")
+    start = r.real("start", names, positive=True)
+    duration = r.real("duration", names, positive=True)
+    out = []
+    for f in r.items("cases"):
+        kind = f.text("kind", FAULT_KINDS)
+        joints = f.raw("joints", [])
+        if not isinstance(joints, list):
+            raise f.fail("joints", "expected an array of joint names")
+        status = f.text("expect_status", tuple(STATUS)) if f.has("expect_status") else None
+        out.append(FaultCase(
+            name=f.text("name"), description=f.text("description"), kind=kind,
+            joints=tuple(_joint_index(f, "joints", model, j) for j in joints),
+            samples=_int(f, "samples", 1, 10**6, default=1) if kind in ("nan", "stuck") else 0,
+            seconds=f.real("seconds", names, positive=True) if kind in ("hold", "push") else 0.0,
+            jitter=f.real("jitter", names, positive=True) if kind == "jitter" else 0.0,
+            stiffness=f.real("stiffness", names, nonneg=True) if kind == "hold" else 0.0,
+            damping=f.real("damping", names, nonneg=True) if kind == "hold" else 0.0,
+            torque=f.real("torque", names) if kind == "push" else 0.0,
+            expect_status=STATUS[status][0] if status else None))
+        if kind in ("nan", "hold", "push") and not out[-1].joints:
+            raise f.fail("joints", f"a '{kind}' fault needs at least one joint")
+        f.done()
+    r.done()
+    if start >= duration:
+        raise r.fail("start", "the fault must start before the run ends")
+    return FaultPlan(case=case, start=start, duration=duration, cases=tuple(out))
+
+
+# Today's generic choices for a robot without a scenario file (estimates, as the file's are).
+_PATTERN = {"mass_error": (0.25, -0.20, 0.30, -0.25, 0.20, -0.30, 0.25, -0.20),
+            "com_error": (-0.20, 0.25, -0.30, 0.20, -0.25, 0.30, -0.20, 0.25),
+            "armature_error": (0.10, -0.10, 0.15, -0.15, 0.10, -0.10, 0.15, -0.15)}
+
+
+def generic_scenario(model: RobotModel) -> Scenario:
+    """Two revolute joints after the first about mid-range (errors are in degrees: a prismatic
+    joint is held), 30 deg or 40 % of their span; a 1 kg payload (cases 1 and 2: 1 and 1.17 kg)
+    on the last link; 100:1 drives; disturbance 0.4 N m per joint."""
+    n = model.n
+    mid, span = 0.5 * (model.q_min + model.q_max), model.q_max - model.q_min
+    revolute = [i for i, j in enumerate(model.joints) if not j.prismatic] or [0]
+    joints = tuple(revolute[1:3]) if len(revolute) > 2 else (revolute[0],)
+    amp = np.array([min(30 * DEG, 0.4 * span[j]) for j in joints])
+    start = mid.copy()
+    for j, a in zip(joints, amp, strict=True):
+        start[j] = mid[j] - a / 2
+    exercise = Exercise(start=start, joints=joints,
+                        labels=tuple(f"joint {j + 1}" for j in joints), amplitude=amp,
+                        stroke=3.0, repetitions=2, rest=0.5)
+    phase = np.linspace(0.3, 2.9, n)
+    world = WorldSpec(
+        **{k: np.array([v[i % len(v)] for i in range(n)]) for k, v in _PATTERN.items()},
+        coulomb_smoothing=0.01, substeps=10, encoder_counts=2000, encoder_noise_counts=0.25,
+        gear_ratio=np.full(n, 100.0), dis_amplitude=np.full(n, 0.4), dis_reference_mass=1.0,
+        dis_frequency=np.array([0.35, 1.3]), dis_weight=np.array([0.6, 0.4]),
+        dis_phase=np.array([phase, phase[::-1] * 1.7]),
+        payloads=(Payload(link=n - 1, mass=1.0, com=np.zeros(3), inertia=np.full(3, 1e-3)),))
+    cases = (Case(1, "generic: 1 kg payload on the last link"),
+             Case(2, "generic: 1.17 kg payload on the last link", payload_scale=88.0 / 75.0))
+    return Scenario(path="", world=world, exercise=exercise, cases=cases, faults=None)

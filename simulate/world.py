@@ -1,0 +1,145 @@
+"""The true plant of the closed loop, built from a scenario's world and one of its cases.
+
+The robot the controller does not know: the model's links with the scenario's mass, centre of
+mass and armature errors, the bodies fixed to links (a wearer's de Leva segments scaled to the
+case, or a payload), joint friction (the model file's, times the world's friction scale), a
+bounded continuous disturbance and the encoder that samples it. The same bodies give both plants:
+a Pinocchio model (`pin_model`, the Python plant) and the standard parameters per joint frame
+(`theta`, the C plant's input, derive/plant.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from smcgen.derive.kinematics import build_chain
+from smcgen.derive.model import RobotModel
+from smcgen.derive.plant import PARAMS_PER_BODY
+from smcgen.oracle.pinocchio_model import from_model
+
+from .exercise import Exercise
+from .scenario import Case, WorldSpec, load_scenario
+
+# de Leva 1996 Table 4 (male): segment length as a fraction of the 177 cm reference body (the
+# reference's lengths), mass fraction, COM from the proximal joint as a fraction of the length,
+# radii of gyration (two transverse, one longitudinal) as fractions of the length.
+DE_LEVA = {
+    "upper_arm": (0.2817 / 1.77, 0.0271, 0.5772, (0.285, 0.269, 0.158)),
+    "forearm": (0.2689 / 1.77, 0.0162, 0.4574, (0.276, 0.265, 0.121)),
+    "hand": (0.0862 / 1.77, 0.0061, 0.7900, (0.628, 0.513, 0.401)),
+}
+
+
+def segment(name: str, mass: float, height: float) -> tuple[float, float, float, np.ndarray]:
+    """(length, mass, COM distance from the proximal joint, (It1, It2, Il)) of a segment."""
+    len_frac, m_frac, com_frac, radii = DE_LEVA[name]
+    length = len_frac * height
+    m = m_frac * mass
+    return length, m, com_frac * length, m * (np.array(radii) * length) ** 2
+
+
+@dataclass
+class World:
+    """The true plant: bodies, friction, disturbance and the encoder."""
+
+    model: RobotModel
+    pin_model: pin.Model
+    theta: np.ndarray  # (n, 11) standard parameters per joint frame (derive/plant.py)
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    coulomb_smoothing: float
+    dis_amp: np.ndarray
+    dis_frequency: np.ndarray
+    dis_weight: np.ndarray
+    dis_phase: np.ndarray
+    resolution: np.ndarray  # rad (m) per encoder count at the joint
+    noise_counts: float
+    substeps: int
+    case: Case
+
+    def __post_init__(self) -> None:
+        self.data = self.pin_model.createData()
+
+    @property
+    def subject(self) -> int:
+        return self.case.number
+
+    def disturbance(self, t: float) -> np.ndarray:
+        total = 0.0
+        for w, f, p in zip(self.dis_weight, self.dis_frequency, self.dis_phase, strict=True):
+            total = total + w * np.sin(2 * np.pi * f * t + p)
+        return self.dis_amp * total
+
+    def friction(self, v: np.ndarray) -> np.ndarray:
+        return self.viscous * v + self.coulomb * np.tanh(v / self.coulomb_smoothing)
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return pin.aba(self.pin_model, self.data, q, v, tau - self.friction(v))
+
+    def encoder(self, q: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """What the encoders read at q, given standard-normal draws `noise` (one per joint)."""
+        noisy = q + self.noise_counts * self.resolution * noise
+        return np.round(noisy / self.resolution) * self.resolution
+
+
+def _bodies(model: RobotModel, spec: WorldSpec, case: Case) -> list[pin.Inertia]:
+    """Each link's true body in its link frame: the perturbed link plus what is fixed to it."""
+    out = []
+    for i, link in enumerate(model.links):
+        scale = 1.0 + spec.mass_error[i]
+        out.append(pin.Inertia(link.mass * scale, link.com * (1.0 + spec.com_error[i]),
+                               link.inertia * scale))
+    for s in spec.wearer:
+        assert case.wearer_mass is not None and case.wearer_height is not None
+        _, m, c, (It1, It2, Il) = segment(s.segment, case.wearer_mass, case.wearer_height)
+        axis = np.zeros(3)
+        axis[s.axis] = 1.0
+        moments = np.empty(3)  # the long axis gets Il, the other two It1, It2 in cyclic order
+        moments[s.axis], moments[(s.axis + 1) % 3], moments[(s.axis + 2) % 3] = Il, It1, It2
+        out[s.link] = out[s.link] + pin.Inertia(m, s.proximal + c * axis, np.diag(moments))
+    for p in spec.payloads:
+        m = p.mass * case.payload_scale
+        out[p.link] = out[p.link] + pin.Inertia(m, p.com, np.diag(p.inertia * case.payload_scale))
+    return out
+
+
+def standard_parameters(body: pin.Inertia, armature: float) -> np.ndarray:
+    """(m, m c, I about the frame origin: xx xy xz yy yz zz, armature) of a body."""
+    c = body.lever
+    inertia = body.inertia + body.mass * (c @ c * np.eye(3) - np.outer(c, c))
+    return np.array([body.mass, *(body.mass * c), inertia[0, 0], inertia[0, 1], inertia[0, 2],
+                     inertia[1, 1], inertia[1, 2], inertia[2, 2], armature])
+
+
+def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:
+    pm = from_model(model)
+    chain = build_chain(model)
+    bodies = _bodies(model, spec, case)
+    armature = np.array([j.armature for j in model.joints]) * (1.0 + spec.armature_error)
+    theta = np.zeros((model.n, PARAMS_PER_BODY))
+    for i, (link, body) in enumerate(zip(model.links, bodies, strict=True)):
+        frame = pm.frames[pm.getFrameId(link.name)]
+        pm.inertias[frame.parentJoint] = frame.placement.act(body)
+        pm.armature[i] = armature[i]
+        to_link = pin.SE3(chain.to_link[i].R, chain.to_link[i].p)  # joint frame <- link frame
+        theta[i] = standard_parameters(to_link.act(body), armature[i])
+    scale = case.wearer_mass / spec.dis_reference_mass if case.wearer_mass else 1.0
+    return World(
+        model=model, pin_model=pm, theta=theta,
+        viscous=np.array([j.viscous for j in model.joints]) * spec.friction_scale,
+        coulomb=np.array([j.coulomb for j in model.joints]) * spec.friction_scale,
+        coulomb_smoothing=spec.coulomb_smoothing,
+        dis_amp=spec.dis_amplitude * scale, dis_frequency=spec.dis_frequency,
+        dis_weight=spec.dis_weight, dis_phase=spec.dis_phase,
+        resolution=2 * np.pi / (spec.encoder_counts * spec.gear_ratio),
+        noise_counts=spec.encoder_noise_counts, substeps=spec.substeps, case=case)
+
+
+def scenario_world(model: RobotModel, case: int | None = None) -> tuple[World, Exercise]:
+    """The world of case `case` (the scenario's first by default) and the exercise, from the
+    model's scenario file (or the generic scenario)."""
+    scenario = load_scenario(model)
+    c = scenario.case(case) if case is not None else scenario.cases[0]
+    return build_world(model, scenario.world, c), scenario.exercise

@@ -1,0 +1,137 @@
+"""The three plants of the closed loop agree: Pinocchio's aba under RK4 (the Python loop), the
+generated C plant in the native loop, and MuJoCo. Mirrors derive/plant.py, simulate/c_plant.py
+and simulate/mujoco_plant.py."""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from smcgen.derive.plant import plant_function
+from smcgen.simulate.c_plant import CLoop
+from smcgen.simulate.loop import Run, advance, make_controller, simulate
+from smcgen.simulate.mujoco_plant import MujocoPlant
+from smcgen.simulate.world import scenario_world
+
+from .support import FIGURES, model
+
+PLANT_TOL = 1e-12  # relative to the largest |qdd| of the sample: the plant is exact algebra
+LOCKSTEP_TOL = 1e-12  # rad and rad/s, one sample of RK4 from the same state and torque
+# Whole runs: the two plants round differently (1e-16 per step) and the loop amplifies it
+# where the law switches, so over 2 s the bound is looser, far below an encoder count (3e-5 rad).
+RUN_Q_TOL, RUN_TAU_TOL = 1e-9, 1e-6  # rad, N m
+
+
+@pytest.fixture(scope="module")
+def ets_loop() -> CLoop:
+    return CLoop(model("ets_marse"))
+
+
+@pytest.mark.parametrize("name", ["ets_marse", "puma560", "stanford"])
+def test_plant_function_is_the_worlds_forward_dynamics(name: str) -> None:
+    """qdd of the parametric plant with the world's theta = Pinocchio's aba of the world."""
+    m = model(name)
+    world, _ = scenario_world(m, 1)
+    fn = plant_function(m)
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(40):
+        q = rng.uniform(m.q_min, m.q_max)
+        v, u = rng.uniform(-2, 2, m.n), rng.uniform(-10, 10, m.n)
+        ref = pin.aba(world.pin_model, world.data, q, v, u)
+        got = np.array(fn(q, v, u, world.theta.ravel())).ravel()
+        worst = max(worst, np.abs(got - ref).max() / max(1.0, np.abs(ref).max()))
+    assert worst <= PLANT_TOL
+    FIGURES.append(f"plant {name}: parametric forward dynamics vs aba {worst:.1e} (rel)")
+
+
+def test_c_plant_is_the_printed_function(ets_loop: CLoop) -> None:
+    m = model("ets_marse")
+    world, _ = scenario_world(m, 2)
+    fn = plant_function(m)
+    rng = np.random.default_rng(4)
+    c_fn = ets_loop.lib.lib.ets_marse_plant
+    for _ in range(20):
+        args = [rng.uniform(m.q_min, m.q_max), rng.uniform(-2, 2, m.n),
+                rng.uniform(-10, 10, m.n), np.ascontiguousarray(world.theta.ravel())]
+        out = np.zeros(m.n)
+        c_fn(*(a.ctypes.data_as(ctypes.c_void_p) for a in [*args, out]))
+        ref = np.array(fn(*args)).ravel()
+        assert np.abs(out - ref).max() <= PLANT_TOL * max(1.0, np.abs(ref).max())
+
+
+@pytest.fixture(scope="module")
+def python_run() -> Run:
+    m = model("ets_marse")
+    world, exercise = scenario_world(m, 1)
+    return simulate(m, world, exercise, make_controller(m, "nsotsmc", "c"), "nsotsmc", 2.0)
+
+
+def test_c_advance_in_lockstep_with_the_python_plant(ets_loop: CLoop, python_run: Run) -> None:
+    """From the Python run's state and torque at every sample, one sample of the C plant lands
+    where the Python plant did."""
+    m = model("ets_marse")
+    world, _ = scenario_world(m, 1)
+    td = m.controller.sample_time
+    h = td / world.substeps
+    worst_q = worst_v = 0.0
+    for k in range(python_run.t.size - 1):
+        q, v = ets_loop.advance(world, python_run.q[k], python_run.v[k], python_run.tau[k],
+                                k * td, h)
+        worst_q = max(worst_q, np.abs(q - python_run.q[k + 1]).max())
+        worst_v = max(worst_v, np.abs(v - python_run.v[k + 1]).max())
+    assert worst_q <= LOCKSTEP_TOL and worst_v <= LOCKSTEP_TOL
+    FIGURES.append(f"C plant lockstep vs Pinocchio plant, {python_run.t.size} samples: "
+                   f"q {worst_q:.1e} rad, v {worst_v:.1e} rad/s")
+
+
+def test_native_loop_reproduces_the_python_loop(ets_loop: CLoop, python_run: Run) -> None:
+    m = model("ets_marse")
+    world, exercise = scenario_world(m, 1)
+    run = ets_loop.run(world, exercise, "nsotsmc", duration=2.0)
+    dq = np.abs(run.q - python_run.q).max()
+    dtau = np.abs(run.tau - python_run.tau).max()
+    assert np.array_equal(run.q_meas[:100], python_run.q_meas[:100])  # same encoder draws
+    assert np.array_equal(run.status, python_run.status)
+    assert dq <= RUN_Q_TOL and dtau <= RUN_TAU_TOL
+    FIGURES.append(f"native loop vs Python loop, 2 s: q {dq:.1e} rad, tau {dtau:.1e} N m")
+
+
+def test_mujoco_free_response_is_the_same_ode() -> None:
+    """No friction, no disturbance, zero torque: the arm falls the same way in both engines."""
+    m = model("ets_marse")
+    world, exercise = scenario_world(m, 1)
+    world = dataclasses.replace(world, viscous=0 * world.viscous, coulomb=0 * world.coulomb,
+                                dis_amp=0 * world.dis_amp)
+    mj = MujocoPlant(m, world, friction=False, disturbance=False)
+    td = m.controller.sample_time
+    h = td / world.substeps
+    q, v = exercise.start.copy(), np.zeros(m.n)
+    qm, vm = q.copy(), v.copy()
+    tau = np.zeros(m.n)
+    for k in range(1000):
+        q, v = advance(world, q, v, tau, k * td, h, world.substeps)
+        qm, vm = mj.advance(world, qm, vm, tau, k * td, h, world.substeps)
+    moved = np.abs(q - exercise.start).max()
+    assert moved > 0.1  # it did fall
+    assert np.abs(q - qm).max() <= 1e-12 and np.abs(v - vm).max() <= 1e-11
+    FIGURES.append(f"MuJoCo free response 0.5 s ({moved:.2f} rad of motion): "
+                   f"q {np.abs(q - qm).max():.1e} rad")
+
+
+def test_mujoco_closed_loop_close_to_the_world(python_run: Run) -> None:
+    """With MuJoCo's own dry friction (a soft constraint, not the world's tanh) the loops differ
+    by the friction model only: RMS error within 25 %, RMS torque within 5 %."""
+    m = model("ets_marse")
+    world, exercise = scenario_world(m, 1)
+    run = MujocoPlant(m, world).run(exercise, make_controller(m, "nsotsmc", "c"), "nsotsmc",
+                                    duration=2.0)
+    a, b = run.metrics(), python_run.metrics()
+    e = a["rms_error_deg"] / b["rms_error_deg"]
+    t = a["rms_torque_nm"] / b["rms_torque_nm"]
+    assert a["finite"] and 0.75 <= e <= 1.25 and 0.95 <= t <= 1.05
+    FIGURES.append(f"MuJoCo vs Pinocchio plant, closed loop 2 s: RMS error x{e:.3f}, "
+                   f"RMS torque x{t:.3f}")
