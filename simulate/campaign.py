@@ -1,0 +1,322 @@
+"""A Monte Carlo campaign on Dask: both controllers on many drawn worlds, resumable.
+
+Every run draws a world from the population (simulate/population.py, seeded per run), runs
+N-SSOTSMC and SOSMC on it in the native closed loop (simulate/c_plant.py), and returns one row:
+its draw and, per controller, RMS and largest error per exercised joint, RMS torque, chattering
+(mean |dtau| and the torque power above 50 Hz), saturated share, refused samples and whether the
+run stayed finite. Runs go to a Dask `distributed` cluster: a `LocalCluster` of single-threaded
+worker processes here by default, or any running scheduler (`--scheduler tcp://host:8786`; the
+workers need the same smcgen and the same paths, e.g. a shared file system).
+
+Rows are written as runs finish, a Parquet file per batch, each replaced atomically, so a killed
+campaign keeps what it finished and the same command resumes: `campaign.json` records what the
+rows depend on (model, scenario, seed, options) and a folder holding another campaign's rows is
+refused rather than mixed. At the end: `runs.parquet` and `runs.csv` (every row), `summary.json`
+and the plots (ECDFs of the RMS error, error against the drawn parameters).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from smcgen.derive.errors import ModelError
+from smcgen.derive.model import RobotModel, load_model
+
+from smcgen import __version__
+
+from .population import draw
+from .scenario import Scenario, load_scenario
+from .world import build_world
+
+LAWS = ("nsotsmc", "sosmc")
+IDENTITY = "campaign.json"
+PARTS = "parts"
+OWNED = (IDENTITY, PARTS, "runs.parquet", "runs.csv", "summary.json", "ecdf_rms_error.png",
+         "error_vs_draw.png")
+BATCH_SECONDS = 5.0  # rows are flushed to a part at least this often
+
+
+@dataclass(frozen=True)
+class Options:
+    seed: int = 1
+    duration: float | None = None  # s; None: the whole exercise
+    gain_spread: float = 0.0
+    substeps: int | None = None  # None: the scenario's
+
+
+# --- one run (on a worker) --------------------------------------------------------------------
+
+@cache
+def _context(model_path: str, scenario_path: str | None, generated: str | None) -> tuple:
+    """Per worker process: the model, scenario, population and native loop, loaded once."""
+    from .c_plant import CLoop
+
+    model = load_model(model_path)
+    scenario = load_scenario(model, scenario_path)
+    loop = CLoop(model, Path(generated) if generated else None)
+    return model, scenario, loop
+
+
+def _law_metrics(run: Any, law: str, labels: tuple[str, ...]) -> dict[str, Any]:
+    j = list(run.joints)
+    err = np.degrees(run.q[:, j] - run.q_d[:, j])
+    tau = run.tau[:, j]
+    m = run.metrics()
+    out: dict[str, Any] = {
+        f"{law}_rms_error_deg": m["rms_error_deg"],
+        f"{law}_max_error_deg": float(np.abs(err).max()),
+        f"{law}_rms_torque_nm": m["rms_torque_nm"],
+        f"{law}_mean_abs_dtau_nm": m["chattering"]["mean_abs_dtau_nm"],
+        f"{law}_power_above_50hz": m["chattering"]["power_above_50hz"],
+        f"{law}_saturated_share": m["saturated_share"],
+        f"{law}_refused": m["errors"],
+        f"{law}_finite": m["finite"],
+    }
+    for i, label in enumerate(labels):
+        out[f"{law}_rms_error_deg_{label}"] = float(np.sqrt(np.mean(err[:, i] ** 2)))
+        out[f"{law}_max_error_deg_{label}"] = float(np.abs(err[:, i]).max())
+        out[f"{law}_rms_torque_nm_{label}"] = float(np.sqrt(np.mean(tau[:, i] ** 2)))
+    return out
+
+
+def run_draw(run: int, model_path: str, scenario_path: str | None, generated: str | None,
+             options: Options) -> dict[str, Any]:
+    """One campaign run: the draw and both controllers' metrics, as one row."""
+    model, scenario, loop = _context(model_path, scenario_path, generated)
+    d = draw(model, scenario, scenario.population, options.seed, run, options.gain_spread)
+    spec = d.world
+    if options.substeps:
+        from dataclasses import replace
+
+        spec = replace(spec, substeps=options.substeps)
+    world = build_world(model, spec, d.case)
+    labels = tuple(model.joints[j].name for j in scenario.exercise.joints)
+    row: dict[str, Any] = d.columns()
+    t0 = time.perf_counter()
+    for law in LAWS:
+        try:
+            r = loop.run(world, scenario.exercise, law, duration=options.duration, seed=d.seed,
+                         gain_scale=d.gain_scale)
+            row.update(_law_metrics(r, law, labels))
+            row[f"{law}_diverged"] = False
+        except FloatingPointError:
+            row.update({k: math.nan for k in _law_metrics_keys(law, labels)})
+            row.update({f"{law}_finite": False, f"{law}_refused": -1, f"{law}_diverged": True})
+    row["seconds"] = time.perf_counter() - t0
+    return row
+
+
+def _law_metrics_keys(law: str, labels: tuple[str, ...]) -> list[str]:
+    keys = [f"{law}_{k}" for k in ("rms_error_deg", "max_error_deg", "rms_torque_nm",
+                                   "mean_abs_dtau_nm", "power_above_50hz", "saturated_share")]
+    for label in labels:
+        keys += [f"{law}_rms_error_deg_{label}", f"{law}_max_error_deg_{label}",
+                 f"{law}_rms_torque_nm_{label}"]
+    return keys
+
+
+# --- the campaign (on the client) -------------------------------------------------------------
+
+def _identity(model: RobotModel, scenario: Scenario, options: Options) -> dict[str, Any]:
+    scen = (hashlib.sha256(Path(scenario.path).read_bytes()).hexdigest() if scenario.path
+            else "generic")
+    return {"model": model.name, "model_sha256": model.sha256, "scenario_sha256": scen,
+            "seed": options.seed, "duration": options.duration,
+            "gain_spread": options.gain_spread, "substeps": options.substeps,
+            "smcgen": __version__}
+
+
+def _prepare(out: Path, identity: dict[str, Any]) -> None:
+    """Claim `out` for this campaign, or check that it already is this campaign's."""
+    if out.exists() and not out.is_dir():
+        raise ModelError(str(out), "--out", "exists and is not a folder")
+    ident = out / IDENTITY
+    if ident.is_file():
+        try:
+            old = json.loads(ident.read_text())
+        except ValueError:
+            raise ModelError(str(ident), "(file)", "unreadable: not a campaign's "
+                             "identity file (nothing was written)") from None
+        for key, value in identity.items():
+            if key != "smcgen" and old.get(key) != value:
+                raise ModelError(str(ident), key, f"this folder holds a campaign with {key} = "
+                                 f"{old.get(key)!r}, not {value!r}: choose another --out "
+                                 "(nothing was written)")
+        return
+    clash = [name for name in OWNED if (out / name).exists()]
+    if clash:
+        raise ModelError(str(out / clash[0]), "--out", "exists and was not written by a "
+                         "campaign: choose another --out (nothing was written)")
+    out.mkdir(parents=True, exist_ok=True)
+    from smcgen.codegen.output import replace_file
+
+    replace_file(ident, json.dumps(identity, indent=1) + "\n")
+
+
+def _read_parts(out: Path) -> list[dict[str, Any]]:
+    import pyarrow.parquet as pq
+
+    rows: list[dict[str, Any]] = []
+    folder = out / PARTS
+    if not folder.is_dir():
+        return rows
+    for tmp in folder.glob(".*.tmp"):  # a write killed before its rename
+        tmp.unlink(missing_ok=True)
+    for part in sorted(folder.glob("part-*.parquet")):
+        rows.extend(pq.read_table(part).to_pylist())
+    return rows
+
+
+def _write_table(rows: list[dict[str, Any]], path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    pq.write_table(pa.Table.from_pylist(rows), tmp)
+    os.replace(tmp, path)
+
+
+def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Options(),
+                 scheduler: str | None = None, workers: int = 2,
+                 generated: Path | None = None, scenario_file: str | None = None,
+                 progress: bool = True,
+                 on_row: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+    """Run (or resume) a campaign of `runs` draws into `out`; returns every row, by run."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    from .c_plant import build
+
+    if model.controller is None:
+        raise ModelError(model.path, "controller", "a campaign needs a [controller] section")
+    scenario = load_scenario(model, scenario_file)  # a bad file fails before any worker starts
+    build(model, generated)  # once, before the workers load it (and before out is touched)
+    _prepare(out, _identity(model, scenario, options))
+    rows = {r["run"]: r for r in _read_parts(out) if r["run"] < runs}
+    todo = [i for i in range(runs) if i not in rows]
+    parts = len(list((out / PARTS).glob("part-*.parquet"))) if (out / PARTS).is_dir() else 0
+    (out / PARTS).mkdir(exist_ok=True)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=runs, initial=len(rows), unit="run", desc=f"campaign {model.name}",
+                   dynamic_ncols=True)
+    cluster = None
+    if todo:
+        if scheduler:
+            client = Client(scheduler)
+        else:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        try:
+            futures = client.map(run_draw, todo, model_path=str(Path(model.path).resolve()),
+                                 scenario_path=(str(Path(scenario.path).resolve())
+                                                if scenario.path else None),
+                                 generated=str(generated.resolve()) if generated else None,
+                                 options=options, pure=False)
+            batch: list[dict[str, Any]] = []
+            last = time.monotonic()
+            try:
+                for fut in as_completed(futures):
+                    row = fut.result()
+                    rows[row["run"]] = row
+                    batch.append(row)
+                    if on_row:
+                        on_row(row)
+                    if bar:
+                        bar.update(1)
+                    if time.monotonic() - last >= BATCH_SECONDS:
+                        _write_table(batch, out / PARTS / f"part-{parts:05d}.parquet")
+                        parts, batch, last = parts + 1, [], time.monotonic()
+            finally:  # interrupted or not, what finished is kept
+                if batch:
+                    _write_table(batch, out / PARTS / f"part-{parts:05d}.parquet")
+                for f in futures:
+                    f.cancel()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    if bar:
+        bar.close()
+    ordered = [rows[i] for i in range(runs)]
+    _write_table(ordered, out / "runs.parquet")
+    _write_csv(ordered, out / "runs.csv")
+    summary = summarise(ordered, scenario)
+    from smcgen.codegen.output import replace_file
+
+    replace_file(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    from .plots import plot_campaign
+
+    plot_campaign(ordered, model, out)
+    return ordered
+
+
+def _write_csv(rows: list[dict[str, Any]], path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    pcsv.write_csv(pa.Table.from_pylist(rows), tmp)
+    os.replace(tmp, path)
+
+
+SUMMARY_METRICS = ("rms_error_deg", "max_error_deg", "rms_torque_nm", "mean_abs_dtau_nm",
+                   "saturated_share")
+
+
+def summarise(rows: list[dict[str, Any]], scenario: Scenario | None = None) -> dict[str, Any]:
+    """Median, 95th percentile and worst case per controller and metric, and the share of draws
+    where N-SSOTSMC beats SOSMC on error and on torque (over runs where both stayed finite)."""
+    out: dict[str, Any] = {"runs": len(rows), "controllers": {}}
+    for law in LAWS:
+        finite = [r for r in rows if r[f"{law}_finite"]]
+        entry: dict[str, Any] = {"finite": len(finite),
+                                 "diverged": sum(bool(r[f"{law}_diverged"]) for r in rows),
+                                 "refused_samples": int(sum(max(r[f"{law}_refused"], 0)
+                                                            for r in rows))}
+        for metric in SUMMARY_METRICS:
+            v = np.array([r[f"{law}_{metric}"] for r in finite], dtype=float)
+            entry[metric] = ({"median": float(np.median(v)),
+                              "p95": float(np.percentile(v, 95)), "worst": float(v.max())}
+                             if v.size else None)
+        out["controllers"][law] = entry
+    both = [r for r in rows if r["nsotsmc_finite"] and r["sosmc_finite"]]
+    out["nsotsmc_better_error_share"] = (
+        float(np.mean([r["nsotsmc_rms_error_deg"] < r["sosmc_rms_error_deg"] for r in both]))
+        if both else None)
+    out["nsotsmc_better_torque_share"] = (
+        float(np.mean([r["nsotsmc_rms_torque_nm"] < r["sosmc_rms_torque_nm"] for r in both]))
+        if both else None)
+    return out
+
+
+def print_summary(summary: dict[str, Any], seconds: float | None = None) -> None:
+    runs = summary["runs"]
+    timing = f" in {seconds:.0f} s" if seconds is not None else ""
+    print(f"campaign: {runs} runs{timing}; per controller over its finite runs")
+    print(f"{'controller':>10} {'metric':>18} {'median':>10} {'p95':>10} {'worst':>10}")
+    for law, entry in summary["controllers"].items():
+        for metric in SUMMARY_METRICS:
+            s = entry[metric]
+            if s is None:
+                continue
+            print(f"{law:>10} {metric:>18} {s['median']:>10.4f} {s['p95']:>10.4f} "
+                  f"{s['worst']:>10.4f}")
+        print(f"{law:>10} {'finite runs':>18} {entry['finite']:>10d} of {runs}; diverged "
+              f"{entry['diverged']}, refused samples {entry['refused_samples']}")
+    e, t = summary["nsotsmc_better_error_share"], summary["nsotsmc_better_torque_share"]
+    if e is not None:
+        print(f"N-SSOTSMC beats SOSMC on RMS error in {e:.1%} of the draws, on RMS torque in "
+              f"{t:.1%}")

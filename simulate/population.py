@@ -1,0 +1,98 @@
+"""What a campaign draws per run: a wearer (or a payload), model errors, friction, disturbance,
+encoder noise and, optionally, gain errors, from stated distributions.
+
+The distributions (`scenario.Population`; estimates, also in docs/campaign.md; a scenario's
+`[campaign]` table may replace any of them):
+
+- body height ~ Normal(1.75 m, 0.07 m) cut to [1.55, 1.95] m and body-mass index ~ Normal(25,
+  3.5) cut to [18.5, 35] kg/m^2, mass = BMI height^2: adult men, roughly the spread of national
+  health surveys; de Leva's segment tables are the male ones, so the population is male.
+- mass and centre-of-mass error per link ~ Uniform(-0.3, 0.3), armature error ~ Uniform(-0.15,
+  0.15): the bounds of the scenario's fixed pattern.
+- friction scale (viscous and Coulomb together) ~ Uniform(0.5, 1.5); disturbance amplitude
+  scale ~ Uniform(0.5, 1.5) and every phase ~ Uniform(0, 2 pi); encoder noise ~ Uniform(0, 0.5)
+  counts; payload scale (robots without a wearer) ~ Uniform(0.5, 2.5).
+- gains: with a spread s, phi, lambda and k of every joint ~ times Uniform(1 - s, 1 + s).
+
+Each run's generator is seeded by (campaign seed, run index), so run i is the same draw in any
+campaign of that seed, whatever the number of runs, the order they finish in, or the machine.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from smcgen.derive.model import RobotModel
+
+from .scenario import Case, Population, Scenario, WorldSpec
+
+
+@dataclass(frozen=True)
+class Draw:
+    run: int
+    seed: int  # the encoder noise of the run
+    case: Case
+    world: WorldSpec
+    disturbance_scale: float
+    gain_scale: np.ndarray | None  # (3, n): phi, lambda, k factors
+
+    def columns(self) -> dict[str, float]:
+        """The draw as flat columns of the campaign's table."""
+        n = self.world.mass_error.size
+        out: dict[str, float] = {"run": self.run, "seed": self.seed}
+        if self.case.wearer_mass is not None:
+            out["wearer_mass_kg"] = self.case.wearer_mass
+            out["wearer_height_m"] = self.case.wearer_height or 0.0
+        else:
+            out["payload_scale"] = self.case.payload_scale
+        for key in ("mass_error", "com_error", "armature_error"):
+            for i in range(n):
+                out[f"{key}_{i + 1}"] = float(getattr(self.world, key)[i])
+        out["friction_scale"] = self.world.friction_scale
+        out["disturbance_scale"] = self.disturbance_scale
+        out["encoder_noise_counts"] = self.world.encoder_noise_counts
+        if self.gain_scale is not None:
+            for g, name in enumerate(("phi", "lambda", "k")):
+                for i in range(n):
+                    out[f"gain_{name}_{i + 1}"] = float(self.gain_scale[g, i])
+        return out
+
+
+def _truncated_normal(rng: np.random.Generator, mean: float, sd: float, lo: float,
+                      hi: float) -> float:
+    for _ in range(1000):  # rejection: the cut tails are a few per cent
+        x = rng.normal(mean, sd)
+        if lo <= x <= hi:
+            return float(x)
+    return float(np.clip(mean, lo, hi))
+
+
+def draw(model: RobotModel, scenario: Scenario, population: Population, seed: int, run: int,
+         gain_spread: float = 0.0) -> Draw:
+    rng = np.random.default_rng([seed, run])
+    n = model.n
+    spec = scenario.world
+    if spec.wearer:
+        height = _truncated_normal(rng, *population.height)
+        bmi = _truncated_normal(rng, *population.bmi)
+        case = Case(number=run, note="drawn", wearer_mass=bmi * height * height,
+                    wearer_height=height)
+    else:
+        case = Case(number=run, note="drawn",
+                    payload_scale=float(rng.uniform(*population.payload_scale)))
+    scale = float(rng.uniform(*population.disturbance))
+    world = dataclasses.replace(
+        spec,
+        mass_error=rng.uniform(-population.mass_error, population.mass_error, n),
+        com_error=rng.uniform(-population.com_error, population.com_error, n),
+        armature_error=rng.uniform(-population.armature_error, population.armature_error, n),
+        friction_scale=float(rng.uniform(*population.friction)),
+        dis_amplitude=spec.dis_amplitude * scale,
+        dis_phase=rng.uniform(0.0, 2 * np.pi, spec.dis_phase.shape),
+        encoder_noise_counts=float(rng.uniform(*population.encoder_noise)))
+    gains = (rng.uniform(1 - gain_spread, 1 + gain_spread, (3, n)) if gain_spread > 0
+             else None)
+    return Draw(run=run, seed=int(rng.integers(2**31)), case=case, world=world,
+                disturbance_scale=scale, gain_scale=gains)
