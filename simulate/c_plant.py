@@ -38,7 +38,8 @@ FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")  # no FMA: the loop's o
 def plant_source(model: RobotModel) -> str:
     """The C source of `<robot>_plant` (qdd from q, qd, net effort u and theta)."""
     cfg = CConfig(model.name)
-    printed = print_function(plant_function(model), ["q", "qd", "u", "theta"], cfg, "qdd")
+    printed = print_function(plant_function(model), ["q", "qd", "u", "theta"], cfg, "qdd",
+                             reciprocals=True)
     r = cfg.real
     n = model.n
     return "\n".join([

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
 import time
@@ -217,7 +218,7 @@ def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Opt
             client = Client(scheduler)
         else:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+                                   dashboard_address=None, silence_logs=logging.ERROR)
             client = Client(cluster)
         try:
             futures = client.map(run_draw, todo, model_path=str(Path(model.path).resolve()),

@@ -28,6 +28,7 @@ FORMAT_VERSION = 1
 SEGMENTS = ("upper_arm", "forearm", "hand")
 AXES = ("x", "y", "z")
 FAULT_KINDS = ("nan", "stuck", "jitter", "hold", "push")
+MAX_DISTURBANCE_TERMS = 8  # SMC_SIM_MAX_TERMS of the native loop
 
 
 @dataclass(frozen=True)
@@ -277,6 +278,9 @@ def _world(r: TableReader, model: RobotModel, names: dict) -> WorldSpec:
     d = r.sub("disturbance")
     freq = np.array([float(v) for v in d.vector("frequency", names, len(d.raw("frequency")))])
     k = freq.size
+    if not 1 <= k <= MAX_DISTURBANCE_TERMS:
+        raise d.fail("frequency", f"between 1 and {MAX_DISTURBANCE_TERMS} sinusoids "
+                     "(runtime_c/sim/smc_sim.h)")
     weight = _floats(d, "weight", names, k)
     phase_rows = d.raw("phase")
     if not isinstance(phase_rows, list) or len(phase_rows) != k:

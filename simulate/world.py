@@ -10,6 +10,7 @@ a Pinocchio model (`pin_model`, the Python plant) and the standard parameters pe
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +62,10 @@ class World:
 
     def __post_init__(self) -> None:
         self.data = self.pin_model.createData()
+        # sin(w t + p) = sin(w t) cos p + cos(w t) sin p: two libm calls per frequency and time
+        # instead of one per joint (the native loop does the same, in the same order).
+        self._cos_phase = np.vectorize(math.cos)(self.dis_phase)
+        self._sin_phase = np.vectorize(math.sin)(self.dis_phase)
 
     @property
     def subject(self) -> int:
@@ -68,8 +73,10 @@ class World:
 
     def disturbance(self, t: float) -> np.ndarray:
         total = 0.0
-        for w, f, p in zip(self.dis_weight, self.dis_frequency, self.dis_phase, strict=True):
-            total = total + w * np.sin(2 * np.pi * f * t + p)
+        for k, (w, f) in enumerate(zip(self.dis_weight, self.dis_frequency, strict=True)):
+            x = 2 * math.pi * float(f) * t
+            s, c = math.sin(x), math.cos(x)
+            total = total + w * (s * self._cos_phase[k] + c * self._sin_phase[k])
         return self.dis_amp * total
 
     def friction(self, v: np.ndarray) -> np.ndarray:

@@ -44,8 +44,11 @@ def _paren(expr: tuple[str, int], needed: int) -> str:
 
 
 def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
-                   output_name: str = "out") -> PrintedFunction:
-    """Straight-line C for a single-output SX Function with dense output."""
+                   output_name: str = "out", reciprocals: bool = False) -> PrintedFunction:
+    """Straight-line C for a single-output SX Function with dense output. With `reciprocals`,
+    a value that divides more than once is inverted once and multiplied by (CasADi folds
+    x * (1/d) back into x / d; a division costs several multiplications). That rounds
+    differently from CasADi's own evaluation, so the controller's kernels do not use it."""
     if fn.n_out() != 1 or not fn.sparsity_out(0).is_dense():
         raise ValueError(f"{fn.name()}: expected one dense output")
     count = fn.n_instructions()
@@ -59,6 +62,8 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
         if ops[k] != ca.OP_OUTPUT:
             slot_value[fn.instruction_output(k)[0]] = k
     uses = Counter(v for vs in operands for v in vs)
+    divides = Counter(operands[k][1] for k in range(count) if ops[k] == ca.OP_DIV)
+    inverse: dict[int, str] = {}  # divisor value -> the name of its reciprocal
     for k in range(count):  # SQ and TWICE print their operand twice: it needs a name
         if ops[k] in (ca.OP_SQ, ca.OP_TWICE):
             uses[operands[k][0]] += 1
@@ -80,7 +85,15 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
         if op == ca.OP_OUTPUT:
             lines.append(f"{output_name}[{fn.instruction_output(k)[1]}] = {a[0][0]};")
             continue
-        if op in _BINARY:
+        if op == ca.OP_DIV and reciprocals and divides[operands[k][1]] > 1:
+            d = operands[k][1]
+            if d not in inverse:
+                inverse[d] = f"r{len(inverse)}"
+                lines.append(f"const {cfg.real} {inverse[d]} = {literal(1.0, cfg)} / "
+                             f"{_paren(expr[d], 3)};")
+                flops += 1
+            value = (f"{_paren(a[0], 2)} * {inverse[d]}", 2)
+        elif op in _BINARY:
             sym, prec = _BINARY[op]
             # Left operand of equal precedence needs no parentheses ((a + b) + c); the right
             # one always does, so a - (b - c) and a + (b + c) keep CasADi's order.

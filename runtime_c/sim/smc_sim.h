@@ -8,6 +8,8 @@
 
 #include "smc_robot.h"
 
+#define SMC_SIM_MAX_TERMS 8  /* sinusoids in the disturbance */
+
 typedef struct {
   const double *theta;       /* SMC_N x 11 standard parameters per joint frame */
   const double *viscous;     /* SMC_N, N m s/rad (N s/m) */
@@ -36,7 +38,7 @@ void smc_sim_advance(const smc_sim_world *w, double *q, double *v, const double 
  * refs is steps x 4 x SMC_N (q_d, qd_d, qdd_d, qddd_d), noise (steps + 1) x SMC_N standard-normal
  * draws (row 0 for the initial sample). Logs are steps x SMC_N (status: steps). Returns 0; k + 1
  * if the plant left the finite numbers after sample k (the logs end there); or the controller's
- * (negative) status if init refused. */
+ * (negative) status if init refused (ERR_NULL for a world out of range). */
 int smc_sim_run(const smc_sim_world *w, smc_state *state, const smc_gains *gains, long steps,
                 const double *refs, const double *noise, double *q, double *log_q, double *log_v,
                 double *log_q_meas, double *log_tau, int *log_status);
