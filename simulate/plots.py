@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 from smcgen.derive.model import RobotModel
 
 from .loop import Run
@@ -69,6 +70,9 @@ def plot_campaign(rows: list[dict], model: RobotModel, folder: Path) -> list[Pat
             a.step(x, y, where="post", color=color, label=name)
             a.set_xlabel(unit)
     ax[0].set_xscale("log")
+    ax[0].xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax[0].xaxis.set_major_formatter(ScalarFormatter())
+    ax[0].xaxis.set_minor_formatter(NullFormatter())
     ax[0].set_ylabel("share of draws")
     for a in ax:
         a.grid(alpha=0.3)
