@@ -170,6 +170,15 @@ def cortex_m_sizes(model: RobotModel, work: Path,
             for target, flags in CORTEX_M.items()}
 
 
+# M0 + df/dt with Pinocchio, the candidates for its strongest route (runtime_c/bench): crba and
+# computeABADerivatives (today's route); crba, the tree Cholesky, nonLinearEffects and
+# computeRNEADerivatives at a = f, through the wheel's compiled code or instantiated here.
+STRONG_ROUTES = {"pinocchio_crba_abaderiv": "crba + computeABADerivatives",
+                 "pinocchio_strong_dyn": "crba + cholesky + nonLinearEffects + "
+                                         "computeRNEADerivatives (wheel's compiled code)",
+                 "pinocchio_strong_dyn_fixed": "the same, fixed-size, instantiated at -O2"}
+
+
 def run_bench(model: RobotModel, quick: bool = False,
               generated: Path | None = None) -> dict[str, Any]:
     generated = generated or default_generated(model.name)
@@ -195,13 +204,22 @@ def run_bench(model: RobotModel, quick: bool = False,
         "quick": quick,
         "step_ns": {"smcgen_c": o2["smcgen_step"], "smcgen_c_x86_64_v3":
                     timings["O2_x86-64-v3"]["smcgen_step"], "pinocchio_cpp": o2["pinocchio_step"],
+                    "pinocchio_strong": o2["pinocchio_strong_step"],
                     "python_reference": py_ns},
         "dynamics_ns": {"smcgen_ctrl_dyn": o2["smcgen_ctrl_dyn"],
-                        "pinocchio_crba_abaderiv": o2["pinocchio_crba_abaderiv"]},
+                        "pinocchio_crba_abaderiv": o2["pinocchio_crba_abaderiv"],
+                        "pinocchio_strong": min(o2[k] for k in STRONG_ROUTES),
+                        **{k: o2[k] for k in STRONG_ROUTES}},
+        "strongest_route": min(STRONG_ROUTES, key=lambda k: o2[k]),
+        "strong_route_agreement": {"dfdt": o2["strong_route_dfdt_diff"],
+                                   "M0": o2["strong_route_M_diff"]},
         "kernel_ns": {k.removeprefix("smcgen_"): v for k, v in o2.items()
                       if k.startswith("smcgen_") and k not in ("smcgen_step",)},
         "step_saturated_share": o2["saturated_share"],
         "ratio_pinocchio_over_smcgen": o2["pinocchio_step"] / o2["smcgen_step"],
+        "ratio_pinocchio_strong_over_smcgen": {
+            "step": o2["pinocchio_strong_step"] / o2["smcgen_step"],
+            "dynamics": min(o2[k] for k in STRONG_ROUTES) / o2["smcgen_ctrl_dyn"]},
         "ratio_python_over_smcgen": py_ns / o2["smcgen_step"],
         "generate_s": gen_s,
         "compile_s": compile_s,
@@ -235,12 +253,23 @@ def markdown(r: dict[str, Any]) -> str:
         ("controller step, generated C, -O2 -march=x86-64-v3", f"{s['smcgen_c_x86_64_v3']:.0f} ns"),
         ("same law by hand with Pinocchio C++ (crba + computeABADerivatives)",
          f"{s['pinocchio_cpp']:.0f} ns"),
+        ("same law, strongest Pinocchio route found (crba + cholesky + nonLinearEffects + "
+         "computeRNEADerivatives, the wheel's compiled code, sqrt as the generated step)",
+         f"{s['pinocchio_strong']:.0f} ns"),
         ("same law, Python reference (numpy + Pinocchio bindings)",
          f"{s['python_reference'] / 1000:.1f} us"),
         ("ratio Pinocchio C++ / smcgen", f"{r['ratio_pinocchio_over_smcgen']:.1f}x"),
+        ("ratio strongest Pinocchio route / smcgen: step, M0 + df/dt",
+         f"{r['ratio_pinocchio_strong_over_smcgen']['step']:.1f}x, "
+         f"{r['ratio_pinocchio_strong_over_smcgen']['dynamics']:.1f}x"),
         ("ratio Python / smcgen", f"{r['ratio_python_over_smcgen']:.0f}x"),
-        ("M0 + df/dt: smcgen ctrl_dyn / Pinocchio crba + ABA derivatives",
-         f"{d['smcgen_ctrl_dyn']:.0f} ns / {d['pinocchio_crba_abaderiv']:.0f} ns"),
+        ("M0 + df/dt: smcgen ctrl_dyn", f"{d['smcgen_ctrl_dyn']:.0f} ns"),
+        *((f"M0 + df/dt: Pinocchio, {label}", f"{d[key]:.0f} ns")
+          for key, label in STRONG_ROUTES.items()),
+        ("M0 + df/dt: the fastest Pinocchio route in this run",
+         STRONG_ROUTES[r["strongest_route"]]),
+        ("strongest route vs ctrl_dyn, largest difference (df/dt, M0)",
+         f"{r['strong_route_agreement']['dfdt']:.1e}, {r['strong_route_agreement']['M0']:.1e}"),
         ("kernels alone (ns)", kernels),
         ("flops of M0 + df/dt (counted from the algorithm)", str(r["step_flops"])),
         ("generation (fresh process, derive + emit)", f"{r['generate_s']:.2f} s"),

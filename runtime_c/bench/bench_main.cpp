@@ -5,7 +5,10 @@
 // of the per-call time. Usage: bench_main MODEL_FILE ROUNDS BATCH. MODEL_FILE (written by
 // `smcgen bench`) holds the Pinocchio joint placements and inertias of the same robot.
 #include <pinocchio/algorithm/aba-derivatives.hpp>
+#include <pinocchio/algorithm/cholesky.hpp>
 #include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
 #include <sched.h>
 
@@ -51,6 +54,79 @@ static pinocchio::Model load_model(const char* path) {
 }
 
 static double sig_pow(double x, double a) { return std::copysign(std::pow(std::fabs(x), a), x); }
+
+// The generated step's choice: one sqrt where beta = 1.5 makes the exponents 1.5 and 0.5.
+static double sig_pow_fast(double x, double a) {
+  const double m = std::fabs(x);
+  if (a == 1.5) return std::copysign(m * std::sqrt(m), x);
+  if (a == 0.5) return std::copysign(std::sqrt(m), x);
+  return std::copysign(std::pow(m, a), x);
+}
+
+// M0 and df/dt the strongest way found with Pinocchio's public API: crba, the tree-structured
+// Cholesky (cholesky::decompose), nonLinearEffects and a solve for f; then df/dt =
+// -M0^-1 (dtau/dq qd + dtau/dv qdd) from computeRNEADerivatives at a = f, with the same factors.
+// With V = Eigen::VectorXd the calls run the wheel's compiled instantiations (built with the
+// wheel's flags); with V = Vec (fixed size) they are instantiated here, at the bench's flags.
+template <class V>
+struct PinocchioDynamics {
+  pinocchio::Model model;
+  pinocchio::Data data;
+  V q, v, a, f, dfdt;
+  explicit PinocchioDynamics(const pinocchio::Model& m)
+      : model(m), data(m), q(N), v(N), a(N), f(N), dfdt(N) {}
+  void run(const double* q_in, const double* v_in, const double* a_in) {
+    q = Eigen::Map<const Vec>(q_in);
+    v = Eigen::Map<const Vec>(v_in);
+    a = Eigen::Map<const Vec>(a_in);
+    pinocchio::crba(model, data, q);
+    pinocchio::cholesky::decompose(model, data);
+    pinocchio::nonLinearEffects(model, data, q, v);
+    f = -data.nle;
+    pinocchio::cholesky::solve(model, data, f);
+    pinocchio::computeRNEADerivatives(model, data, q, v, f);
+    dfdt.noalias() = -(data.dtau_dq * v);
+    dfdt.noalias() -= data.dtau_dv * a;
+    pinocchio::cholesky::solve(model, data, dfdt);
+  }
+};
+
+// The law on the strongest Pinocchio route: the same arithmetic as the generated step.
+struct PinocchioStrongController {
+  PinocchioDynamics<Eigen::VectorXd> dyn;
+  smc_gains g;
+  Vec q_prev, v_prev, a_prev, dp1, dp2, u;
+  explicit PinocchioStrongController(const pinocchio::Model& m) : dyn(m) {
+    SMC(default_gains)(&g);
+    q_prev.setZero(); v_prev.setZero(); a_prev.setZero(); dp1.setZero(); dp2.setZero();
+    u.setZero();
+  }
+  void step(const Vec& q, const smc_reference& ref, Vec& tau) {
+    const double inv_td = 1.0 / g.td;
+    const Vec v = (q - q_prev) * inv_td;
+    const Vec a = (v - v_prev) * inv_td;
+    dyn.run(q.data(), v.data(), a.data());
+    const Vec dfdt = dyn.dfdt;
+    Vec du;
+    for (int i = 0; i < N; ++i) {
+      const double e = q[i] - ref.q[i], de = v[i] - ref.qd[i], dde = a[i] - ref.qdd[i];
+      const double mu1 = de + g.lambda[i] * e, mu2 = dde + g.lambda[i] * de;
+      const double rho = mu1 + g.phi[i] * sig_pow_fast(mu2, g.beta[i]);
+      const double dh = (a[i] - a_prev[i]) * inv_td - 0.5 * (dp1[i] + dp2[i]);
+      du[i] = -dfdt[i] - dh + ref.qddd[i] - g.lambda[i] * dde -
+              sig_pow_fast(mu2, 2 - g.beta[i]) / (g.beta[i] * g.phi[i]) -
+              g.k[i] * ((rho > 0) - (rho < 0));
+    }
+    const Vec un = u + g.td * du;
+    dyn.data.M.triangularView<Eigen::StrictlyLower>() =
+        dyn.data.M.transpose().triangularView<Eigen::StrictlyLower>();
+    tau = (dyn.data.M * un).cwiseMax(-Eigen::Map<const Vec>(g.tau_max))
+              .cwiseMin(Eigen::Map<const Vec>(g.tau_max));
+    dp2 = dp1;
+    dp1 = dfdt + du;
+    q_prev = q; v_prev = v; a_prev = a; u = un;
+  }
+};
 
 // The same law as the generated step (backward differences, positions only), written the way a
 // user of Pinocchio would: crba for M, computeABADerivatives for df/dt, Eigen for the rest.
@@ -126,7 +202,21 @@ int main(int argc, char** argv) {
   smc_state st;
   SMC(init)(&st, &g, qs[0].data());
   PinocchioController pc(model);
-  double out[N * N + N];
+  PinocchioStrongController ps(model);
+  PinocchioDynamics<Vec> pf(model);
+  // Big enough for every kernel's output (fk writes 16 doubles per frame: more than N * N + N).
+  double out[4096];
+  // The strong route computes what ctrl_dyn computes: the largest difference over the states.
+  double dfdt_diff = 0, m_diff = 0;
+  for (int s = 0; s < S; ++s) {
+    SMC(ctrl_dyn)(qs[s].data(), vs[s].data(), as[s].data(), out);
+    ps.dyn.run(qs[s].data(), vs[s].data(), as[s].data());
+    for (int i = 0; i < N; ++i) {
+      dfdt_diff = std::max(dfdt_diff, std::fabs(out[N * N + i] - ps.dyn.dfdt[i]));
+      for (int j = i; j < N; ++j)
+        m_diff = std::max(m_diff, std::fabs(out[i * N + j] - ps.dyn.data.M(i, j)));
+    }
+  }
   Vec tau;
   volatile double sink = 0;
 
@@ -134,10 +224,16 @@ int main(int argc, char** argv) {
   // plant closing the loop, the switching term would otherwise wind U up into saturation.
   const smc_state st0 = st;
   const PinocchioController pc0 = pc;
+  const PinocchioStrongController ps0 = ps;
   struct Candidate { const char* name; std::function<void(int)> call; std::vector<double> ns; };
   std::vector<Candidate> cands = {
       {"smcgen_step", [&](int s) { SMC(step)(&st, qs[s].data(), nullptr, &refs[s], out); sink = sink + out[0]; }, {}},
       {"pinocchio_step", [&](int s) { pc.step(qs[s], refs[s], tau); sink = sink + tau[0]; }, {}},
+      {"pinocchio_strong_step", [&](int s) { ps.step(qs[s], refs[s], tau); sink = sink + tau[0]; }, {}},
+      {"pinocchio_strong_dyn", [&](int s) {
+         ps.dyn.run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + ps.dyn.dfdt[0]; }, {}},
+      {"pinocchio_strong_dyn_fixed", [&](int s) {
+         pf.run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + pf.dfdt[0]; }, {}},
       {"smcgen_ctrl_dyn", [&](int s) { SMC(ctrl_dyn)(qs[s].data(), vs[s].data(), as[s].data(), out); sink = sink + out[0]; }, {}},
       {"pinocchio_crba_abaderiv", [&](int s) {
          pinocchio::crba(pc.model, pc.data, qs[s]);
@@ -159,6 +255,8 @@ int main(int argc, char** argv) {
       st = st0;
       pc.q_prev = pc0.q_prev; pc.v_prev = pc0.v_prev; pc.a_prev = pc0.a_prev;
       pc.dp1 = pc0.dp1; pc.dp2 = pc0.dp2; pc.u = pc0.u;
+      ps.q_prev = ps0.q_prev; ps.v_prev = ps0.v_prev; ps.a_prev = ps0.a_prev;
+      ps.dp1 = ps0.dp1; ps.dp2 = ps0.dp2; ps.u = ps0.u;
       const auto t0 = Clock::now();
       for (int b = 0; b < batch; ++b) c.call(b % S);
       const auto t1 = Clock::now();
@@ -169,6 +267,7 @@ int main(int argc, char** argv) {
   st = st0;
   for (int b = 0; b < batch; ++b) saturated += SMC(step)(&st, qs[b % S].data(), nullptr, &refs[b % S], out) == SMC_C(SATURATED);
   std::printf("saturated_share %.3f\n", saturated / double(batch));
+  std::printf("strong_route_dfdt_diff %.3e\nstrong_route_M_diff %.3e\n", dfdt_diff, m_diff);
   for (auto& c : cands) {
     std::nth_element(c.ns.begin(), c.ns.begin() + c.ns.size() / 2, c.ns.end());
     std::printf("%s %.1f\n", c.name, c.ns[c.ns.size() / 2]);
