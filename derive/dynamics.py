@@ -97,12 +97,22 @@ def rnea(chain: Chain, v: JointVars, qd: ca.SX, qdd: ca.SX, gravity: bool = True
 def crba(chain: Chain, v: JointVars) -> ca.SX:
     """Joint-space inertia M0(q) by composite bodies (mass, first moment, inertia about origin)."""
     n = v.c.numel()
+    # Rotational inertia about the joint-frame origin (parallel axes, exact in the chain).
+    return composite_inertia(chain, v, [ca.SX(chain.mass[i]) for i in range(n)],
+                             [ca.SX(ca.DM(chain.first_moment[i])) for i in range(n)],
+                             [ca.SX(ca.DM(chain.inertia_origin[i])) for i in range(n)],
+                             list(chain.armature))
+
+
+def composite_inertia(chain: Chain, v: JointVars, mass: list, h: list, inertia: list,
+                      armature: list) -> ca.SX:
+    """The composite-body recursion for M(q) from each body's mass, first moment m c and
+    inertia about its joint-frame origin, in joint-frame axes (constants for the model's
+    kernels, symbols for the simulator's plant, derive/plant.py); armature on the diagonal."""
+    n = v.c.numel()
     Rs = joint_rotations(chain, v)
     ps = joint_offsets(chain, v)
-    mass = [ca.SX(chain.mass[i]) for i in range(n)]
-    h = [ca.SX(ca.DM(chain.first_moment[i])) for i in range(n)]
-    # Rotational inertia about the joint-frame origin (parallel axes, exact in the chain).
-    inertia = [ca.SX(ca.DM(chain.inertia_origin[i])) for i in range(n)]
+    mass, h, inertia = list(mass), list(h), list(inertia)
     for j in reversed(range(1, n)):
         R = Rs[j]
         p = ps[j]
@@ -122,7 +132,7 @@ def crba(chain: Chain, v: JointVars) -> ca.SX:
         else:
             moment = ca.mtimes(inertia[i], _Z)
             force = _cross(_Z, h[i])
-        M[i, i] = (force if chain.prismatic[i] else moment)[2] + chain.armature[i]
+        M[i, i] = (force if chain.prismatic[i] else moment)[2] + armature[i]
         for j in reversed(range(i)):
             R = Rs[j + 1]
             p = ps[j + 1]

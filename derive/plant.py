@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .dynamics import _Z, LDLT, _cross, _skew
+from .dynamics import _Z, LDLT, _cross, composite_inertia
 from .kinematics import Chain, JointVars, build_chain, joint_offsets, joint_rotations
 from .model import RobotModel
 
@@ -65,34 +65,9 @@ def bias(chain: Chain, v: JointVars, qd: ca.SX, theta: ca.SX) -> ca.SX:
 
 
 def inertia_matrix(chain: Chain, v: JointVars, theta: ca.SX) -> ca.SX:
-    """M(q, theta) by composite bodies, armature on the diagonal."""
-    n = v.c.numel()
-    Rs, ps = joint_rotations(chain, v), joint_offsets(chain, v)
-    bodies = [_body(theta, i) for i in range(n)]
-    mass = [b[0] for b in bodies]
-    h = [b[1] for b in bodies]
-    inertia = [b[2] for b in bodies]
-    for j in reversed(range(1, n)):
-        R, p = Rs[j], ps[j]
-        hr = ca.mtimes(R, h[j])
-        Sp, Sh = _skew(p), _skew(hr)
-        inertia[j - 1] = (inertia[j - 1] + ca.mtimes([R, inertia[j], R.T])
-                          - mass[j] * ca.mtimes(Sp, Sp) - ca.mtimes(Sp, Sh) - ca.mtimes(Sh, Sp))
-        h[j - 1] = h[j - 1] + mass[j] * p + hr
-        mass[j - 1] = mass[j - 1] + mass[j]
-    M = ca.SX.zeros(n, n)
-    for i in range(n):
-        if chain.prismatic[i]:
-            force, moment = mass[i] * _Z, _cross(h[i], _Z)
-        else:
-            force, moment = _cross(_Z, h[i]), ca.mtimes(inertia[i], _Z)
-        M[i, i] = (force if chain.prismatic[i] else moment)[2] + bodies[i][3]
-        for j in reversed(range(i)):
-            R, p = Rs[j + 1], ps[j + 1]
-            force = ca.mtimes(R, force)
-            moment = ca.mtimes(R, moment) + _cross(p, force)
-            M[i, j] = M[j, i] = (force if chain.prismatic[j] else moment)[2]
-    return M
+    """M(q, theta) by the composite-body recursion of the kernels, armature on the diagonal."""
+    bodies = [_body(theta, i) for i in range(v.c.numel())]
+    return composite_inertia(chain, v, *([b[k] for b in bodies] for k in range(4)))
 
 
 def plant_function(model: RobotModel) -> ca.Function:
