@@ -20,12 +20,13 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from smcgen.derive.errors import ModelError
 from smcgen.derive.kinematics import build_chain
 from smcgen.derive.model import RobotModel
 
 from .exercise import Exercise
 from .loop import ControllerLike, Run, simulate
-from .world import World
+from .world import World, nominal_theta
 
 
 def _num(x: float) -> str:
@@ -38,6 +39,19 @@ def _vec(values: Any) -> str:
 
 def world_mjcf(model: RobotModel, world: World, timestep: float, friction: bool = True) -> str:
     """The MJCF of `world`; `friction=False` writes no damping or friction loss."""
+    return mjcf(model, world.theta, world.viscous if friction else 0 * world.viscous,
+                world.coulomb if friction else 0 * world.coulomb, timestep)
+
+
+def model_mjcf(model: RobotModel, timestep: float) -> str:
+    """The MJCF of the model itself (its own inertias, armature and friction): `smcgen mjcf`."""
+    return mjcf(model, nominal_theta(model), np.array([j.viscous for j in model.joints]),
+                np.array([j.coulomb for j in model.joints]), timestep)
+
+
+def mjcf(model: RobotModel, theta: np.ndarray, viscous: np.ndarray, coulomb: np.ndarray,
+         timestep: float) -> str:
+    """Nested bodies at the joint frames with the standard parameters `theta` (n x 11)."""
     chain = build_chain(model)
     lines = [f'<mujoco model="{model.name}">',
              '  <compiler angle="radian"/>',
@@ -51,28 +65,50 @@ def world_mjcf(model: RobotModel, world: World, timestep: float, friction: bool 
         pl = chain.placements[i]
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, np.ascontiguousarray(pl.R).ravel())
-        th = world.theta[i]
+        th = theta[i]
         m, h = th[0], th[1:4]
         c = h / m
         I_o = np.array([[th[4], th[5], th[6]], [th[5], th[7], th[8]], [th[6], th[8], th[9]]])
         I_c = I_o - m * (c @ c * np.eye(3) - np.outer(c, c))
-        full = [I_c[0, 0], I_c[1, 1], I_c[2, 2], I_c[0, 1], I_c[0, 2], I_c[1, 2]]
+        inertial = _inertial(model, i, c, m, I_c)
         kind = "slide" if joint.prismatic else "hinge"
-        damping = world.viscous[i] if friction else 0.0
-        loss = world.coulomb[i] if friction else 0.0
+        damping, loss = viscous[i], coulomb[i]
         lines += [f'{indent}<body name="{joint.name}_body" pos="{_vec(pl.p)}" '
                   f'quat="{_vec(quat)}">',
                   f'{indent}  <joint name="{joint.name}" type="{kind}" axis="0 0 1" '
                   f'armature="{_num(th[10])}" damping="{_num(damping)}" '
                   f'frictionloss="{_num(loss)}"/>',
-                  f'{indent}  <inertial pos="{_vec(c)}" mass="{_num(m)}" '
-                  f'fullinertia="{_vec(full)}"/>']
+                  f'{indent}  {inertial}']
         indent += "  "
     for _ in model.joints:
         indent = indent[:-2]
         lines.append(f"{indent}</body>")
     lines += ["  </worldbody>", "</mujoco>", ""]
     return "\n".join(lines)
+
+
+def _inertial(model: RobotModel, i: int, com: np.ndarray, mass: float, I_c: np.ndarray) -> str:
+    """The body's <inertial>. MuJoCo refuses principal moments with A + B < C; a body exactly on
+    that bound (a lamina, a rod: Stanford's links 4 and 5) lands a rounding below it, so it is
+    written in its principal axes with C = A + B (a change of ~1e-17 of it); a body clearly
+    beyond the bound (PUMA 560's published link 3, which its model file waives) is refused:
+    MuJoCo could only change it (balanceinertia)."""
+    moments, axes = np.linalg.eigh(I_c)
+    if moments[0] + moments[1] < moments[2] * (1 - 1e-12):
+        raise ModelError(model.path, f"links[{i}].inertia", "the body's principal moments "
+                         f"{', '.join(f'{x:.4g}' for x in moments)} break the triangle "
+                         "inequality: MuJoCo refuses such a body (or changes it with "
+                         "balanceinertia), so there is no faithful MJCF of it")
+    if moments[0] + moments[1] >= moments[2]:
+        full = [I_c[0, 0], I_c[1, 1], I_c[2, 2], I_c[0, 1], I_c[0, 2], I_c[1, 2]]
+        return f'<inertial pos="{_vec(com)}" mass="{_num(mass)}" fullinertia="{_vec(full)}"/>'
+    if np.linalg.det(axes) < 0:
+        axes[:, 0] = -axes[:, 0]
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(axes).ravel())
+    diag = [moments[0], moments[1], moments[0] + moments[1]]
+    return (f'<inertial pos="{_vec(com)}" mass="{_num(mass)}" quat="{_vec(quat)}" '
+            f'diaginertia="{_vec(diag)}"/>')
 
 
 class MujocoPlant:

@@ -120,6 +120,17 @@ def standard_parameters(body: pin.Inertia, armature: float) -> np.ndarray:
                      inertia[1, 1], inertia[1, 2], inertia[2, 2], armature])
 
 
+def nominal_theta(model: RobotModel) -> np.ndarray:
+    """The model's own standard parameters per joint frame (what the controller believes)."""
+    chain = build_chain(model)
+    out = np.zeros((model.n, PARAMS_PER_BODY))
+    for i, (link, joint) in enumerate(zip(model.links, model.joints, strict=True)):
+        to_link = pin.SE3(chain.to_link[i].R, chain.to_link[i].p)
+        body = pin.Inertia(link.mass, link.com, link.inertia)
+        out[i] = standard_parameters(to_link.act(body), joint.armature)
+    return out
+
+
 def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:
     pm = from_model(model)
     chain = build_chain(model)

@@ -122,6 +122,25 @@ def cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_mjcf(args: argparse.Namespace) -> int:
+    from smcgen.simulate.mujoco_plant import model_mjcf, world_mjcf
+
+    model = _load(args.model)
+    td = model.controller.sample_time if model.controller else 1e-3
+    if args.case is None:
+        text = model_mjcf(model, td / 10)
+    else:
+        from smcgen.simulate.scenario import load_scenario
+        from smcgen.simulate.world import build_world
+
+        scenario = load_scenario(model, args.scenario)
+        world = build_world(model, scenario.world, scenario.case(args.case))
+        text = world_mjcf(model, world, td / world.substeps)
+    Path(args.output).write_text(text)
+    print(f"wrote {args.output}")
+    return 0
+
+
 def cmd_import(args: argparse.Namespace) -> int:
     from smcgen.importers.urdf import import_urdf, write_model
 
@@ -292,6 +311,15 @@ def parser() -> argparse.ArgumentParser:
     u.add_argument("model", help=MODEL_HELP)
     u.add_argument("-o", "--output", required=True)
     u.set_defaults(func=cmd_urdf)
+
+    mj = sub.add_parser("mjcf", help="export the model (or a scenario case's true world) as "
+                                     "MuJoCo MJCF")
+    mj.add_argument("model", help=MODEL_HELP)
+    mj.add_argument("-o", "--output", required=True)
+    mj.add_argument("--case", type=int, help="the true world of this scenario case instead of "
+                                             "the model")
+    mj.add_argument("--scenario", help="scenario file (default: <model>.scenario.toml)")
+    mj.set_defaults(func=cmd_mjcf)
 
     im = sub.add_parser("import", help="write a model file from a URDF")
     im.add_argument("urdf", help="the URDF file")

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -135,3 +136,60 @@ def test_mujoco_closed_loop_close_to_the_world(python_run: Run) -> None:
     assert a["finite"] and 0.75 <= e <= 1.25 and 0.95 <= t <= 1.05
     FIGURES.append(f"MuJoCo vs Pinocchio plant, closed loop 2 s: RMS error x{e:.3f}, "
                    f"RMS torque x{t:.3f}")
+
+
+@pytest.mark.parametrize("name", ["ets_marse", "stanford"])
+def test_exported_mjcf_is_the_model(name: str) -> None:
+    """`smcgen mjcf`'s file, read by MuJoCo, has the model's inertia matrix and bias forces."""
+    import mujoco
+    from smcgen.oracle.pinocchio_model import from_model
+    from smcgen.simulate.mujoco_plant import model_mjcf
+
+    m = model(name)
+    mj = mujoco.MjModel.from_xml_string(model_mjcf(m, 5e-5))
+    data = mujoco.MjData(mj)
+    pm = from_model(m)
+    pd = pm.createData()
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for _ in range(20):
+        q, v = rng.uniform(m.q_min, m.q_max), rng.uniform(-2, 2, m.n)
+        data.qpos[:], data.qvel[:] = q, v
+        mujoco.mj_forward(mj, data)
+        full = np.zeros((m.n, m.n))
+        mujoco.mj_fullM(mj, data, full)
+        M = pin.crba(pm, pd, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        bias = pin.nonLinearEffects(pm, pd, q, v)
+        worst = max(worst, np.abs(full - M).max() / np.abs(M).max(),
+                    np.abs(data.qfrc_bias - bias).max() / max(1.0, np.abs(bias).max()))
+    assert worst <= 1e-12
+    FIGURES.append(f"MJCF export {name}: MuJoCo's M and bias vs Pinocchio {worst:.1e} (rel)")
+
+
+def test_mjcf_refuses_what_mujoco_would_change() -> None:
+    """PUMA 560's published link-3 inertia breaks the triangle inequality (the model file waives
+    the check); MuJoCo would refuse it or, with balanceinertia, change it: refused, named."""
+    from smcgen.derive.errors import ModelError
+    from smcgen.simulate.mujoco_plant import model_mjcf
+
+    with pytest.raises(ModelError) as exc:
+        model_mjcf(model("puma560"), 5e-5)
+    assert exc.value.field.startswith("links[") and "triangle" in exc.value.reason
+
+
+def test_cli_mjcf(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    import mujoco
+
+    for extra, name in (([], "model.xml"), (["--case", "2"], "world.xml")):
+        out = tmp_path / name
+        p = subprocess.run([sys.executable, "-m", "smcgen", "mjcf", "ets_marse", "-o", str(out),
+                            *extra], capture_output=True, text=True)
+        assert p.returncode == 0, p.stderr
+        assert mujoco.MjModel.from_xml_path(str(out)).nv == 7
+    bad = subprocess.run([sys.executable, "-m", "smcgen", "mjcf", "ets_marse", "-o",
+                          str(tmp_path / "x.xml"), "--case", "9"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "no case 9" in bad.stderr and "Traceback" not in bad.stderr
