@@ -14,7 +14,8 @@ import difflib
 import hashlib
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 
 from smcgen.derive.errors import ModelError
@@ -94,16 +95,25 @@ def write(files: Mapping[str, str], out_dir: Path, robot: str) -> None:
         (out_dir / name).unlink(missing_ok=True)
 
 
-def replace_file(path: Path, content: str) -> None:
-    """Write beside `path` and rename over it: the file is old or new, never half."""
+@contextmanager
+def replacing(path: Path) -> Iterator[Path]:
+    """A temporary name beside `path` to write (by any writer: a compiler, pyarrow), renamed
+    over `path` when the block ends and removed if it fails: the file is old or new, never
+    half, and two processes replacing it at once both leave a whole file."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(content)
+        yield Path(tmp)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def replace_file(path: Path, content: str) -> None:
+    """Write `content` to `path` through `replacing`."""
+    with replacing(path) as tmp:
+        tmp.write_text(content, encoding="utf-8", newline="")
 
 
 def stale_diff(files: Mapping[str, str], out_dir: Path) -> str:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -21,6 +20,7 @@ from smcgen.bindings.runtime import Controller, Library, read_layout
 from smcgen.bindings.toolchain import STRICT_C, robot_defines
 from smcgen.codegen.c.config import CConfig
 from smcgen.codegen.c.printer import print_function
+from smcgen.codegen.output import replace_file, replacing
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
 from smcgen.derive.plant import plant_function
@@ -78,13 +78,12 @@ def build(model: RobotModel, generated: Path | None = None) -> Path:
         raise ModelError("gcc", "(toolchain)", "gcc is not installed: run ./setup.sh")
     out_dir.mkdir(parents=True, exist_ok=True)
     plant_c = out_dir / f"{model.name}_plant.c"
-    plant_c.write_text(plant)
-    tmp = out_dir / f".{lib.name}.{os.getpid()}.tmp"
-    subprocess.run(["gcc", *STRICT_C, *FLAGS, *robot_defines(model.name), f"-I{generated}",
-                    f"-I{paths.runtime_dir() / 'include'}", f"-I{sim_dir}",
-                    str(sim_dir / "closed_loop.c"), str(plant_c), *map(str, sources),
-                    "-o", str(tmp), "-lm"], check=True, capture_output=True)
-    os.replace(tmp, lib)  # atomic: two workers building at once both end with a whole file
+    replace_file(plant_c, plant)  # two workers building at once both end with whole files
+    with replacing(lib) as tmp:
+        subprocess.run(["gcc", *STRICT_C, *FLAGS, *robot_defines(model.name), f"-I{generated}",
+                        f"-I{paths.runtime_dir() / 'include'}", f"-I{sim_dir}",
+                        str(sim_dir / "closed_loop.c"), str(plant_c), *map(str, sources),
+                        "-o", str(tmp), "-lm"], check=True, capture_output=True)
     return lib
 
 

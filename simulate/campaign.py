@@ -21,20 +21,21 @@ import hashlib
 import json
 import logging
 import math
-import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from smcgen.codegen.output import replace_file, replacing
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel, load_model
 
 from smcgen import __version__
 
+from .loop import Run
 from .population import draw
 from .scenario import Scenario, load_scenario
 from .world import build_world
@@ -68,26 +69,24 @@ def _context(model_path: str, scenario_path: str | None, generated: str | None) 
     return model, scenario, loop
 
 
-def _law_metrics(run: Any, law: str, labels: tuple[str, ...]) -> dict[str, Any]:
-    j = list(run.joints)
-    err = np.degrees(run.q[:, j] - run.q_d[:, j])
-    tau = run.tau[:, j]
+def _law_columns(law: str, joints: tuple[str, ...], run: Run | None) -> dict[str, Any]:
+    """One controller's columns of a row; `run` None for a run whose plant diverged (NaN)."""
+    keys = [f"{law}_{k}" for k in ("rms_error_deg", "max_error_deg", "rms_torque_nm",
+                                   "mean_abs_dtau_nm", "power_above_50hz", "saturated_share")]
+    keys += [f"{law}_{k}_{j}" for j in joints
+             for k in ("rms_error_deg", "max_error_deg", "rms_torque_nm")]
+    if run is None:
+        return {**dict.fromkeys(keys, math.nan), f"{law}_refused": -1, f"{law}_finite": False,
+                f"{law}_diverged": True}
     m = run.metrics()
-    out: dict[str, Any] = {
-        f"{law}_rms_error_deg": m["rms_error_deg"],
-        f"{law}_max_error_deg": float(np.abs(err).max()),
-        f"{law}_rms_torque_nm": m["rms_torque_nm"],
-        f"{law}_mean_abs_dtau_nm": m["chattering"]["mean_abs_dtau_nm"],
-        f"{law}_power_above_50hz": m["chattering"]["power_above_50hz"],
-        f"{law}_saturated_share": m["saturated_share"],
-        f"{law}_refused": m["errors"],
-        f"{law}_finite": m["finite"],
-    }
-    for i, label in enumerate(labels):
-        out[f"{law}_rms_error_deg_{label}"] = float(np.sqrt(np.mean(err[:, i] ** 2)))
-        out[f"{law}_max_error_deg_{label}"] = float(np.abs(err[:, i]).max())
-        out[f"{law}_rms_torque_nm_{label}"] = float(np.sqrt(np.mean(tau[:, i] ** 2)))
-    return out
+    by_joint = (m["rms_error_deg_by_joint"], m["max_error_deg"], m["rms_torque_nm_by_joint"])
+    values = [m["rms_error_deg"], max(m["max_error_deg"].values()), m["rms_torque_nm"],
+              m["chattering"]["mean_abs_dtau_nm"], m["chattering"]["power_above_50hz"],
+              m["saturated_share"]]
+    values += [v for per_joint in zip(*(d.values() for d in by_joint), strict=True)
+               for v in per_joint]
+    return {**dict(zip(keys, values, strict=True)), f"{law}_refused": m["errors"],
+            f"{law}_finite": m["finite"], f"{law}_diverged": False}
 
 
 def run_draw(run: int, model_path: str, scenario_path: str | None, generated: str | None,
@@ -95,35 +94,20 @@ def run_draw(run: int, model_path: str, scenario_path: str | None, generated: st
     """One campaign run: the draw and both controllers' metrics, as one row."""
     model, scenario, loop = _context(model_path, scenario_path, generated)
     d = draw(model, scenario, scenario.population, options.seed, run, options.gain_spread)
-    spec = d.world
-    if options.substeps:
-        from dataclasses import replace
-
-        spec = replace(spec, substeps=options.substeps)
+    spec = replace(d.world, substeps=options.substeps) if options.substeps else d.world
     world = build_world(model, spec, d.case)
-    labels = tuple(model.joints[j].name for j in scenario.exercise.joints)
+    joints = tuple(model.joints[j].name for j in scenario.exercise.joints)
     row: dict[str, Any] = d.columns()
     t0 = time.perf_counter()
     for law in LAWS:
         try:
-            r = loop.run(world, scenario.exercise, law, duration=options.duration, seed=d.seed,
-                         gain_scale=d.gain_scale)
-            row.update(_law_metrics(r, law, labels))
-            row[f"{law}_diverged"] = False
+            run_ = loop.run(world, scenario.exercise, law, duration=options.duration,
+                            seed=d.seed, gain_scale=d.gain_scale)
         except FloatingPointError:
-            row.update({k: math.nan for k in _law_metrics_keys(law, labels)})
-            row.update({f"{law}_finite": False, f"{law}_refused": -1, f"{law}_diverged": True})
+            run_ = None
+        row.update(_law_columns(law, joints, run_))
     row["seconds"] = time.perf_counter() - t0
     return row
-
-
-def _law_metrics_keys(law: str, labels: tuple[str, ...]) -> list[str]:
-    keys = [f"{law}_{k}" for k in ("rms_error_deg", "max_error_deg", "rms_torque_nm",
-                                   "mean_abs_dtau_nm", "power_above_50hz", "saturated_share")]
-    for label in labels:
-        keys += [f"{law}_rms_error_deg_{label}", f"{law}_max_error_deg_{label}",
-                 f"{law}_rms_torque_nm_{label}"]
-    return keys
 
 
 # --- the campaign (on the client) -------------------------------------------------------------
@@ -159,8 +143,6 @@ def _prepare(out: Path, identity: dict[str, Any]) -> None:
         raise ModelError(str(out / clash[0]), "--out", "exists and was not written by a "
                          "campaign: choose another --out (nothing was written)")
     out.mkdir(parents=True, exist_ok=True)
-    from smcgen.codegen.output import replace_file
-
     replace_file(ident, json.dumps(identity, indent=1) + "\n")
 
 
@@ -182,9 +164,8 @@ def _write_table(rows: list[dict[str, Any]], path: Path) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    pq.write_table(pa.Table.from_pylist(rows), tmp)
-    os.replace(tmp, path)
+    with replacing(path) as tmp:
+        pq.write_table(pa.Table.from_pylist(rows), tmp)
 
 
 def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Options(),
@@ -255,8 +236,6 @@ def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Opt
     _write_table(ordered, out / "runs.parquet")
     _write_csv(ordered, out / "runs.csv")
     summary = summarise(ordered, scenario)
-    from smcgen.codegen.output import replace_file
-
     replace_file(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     from .plots import plot_campaign
 
@@ -268,9 +247,8 @@ def _write_csv(rows: list[dict[str, Any]], path: Path) -> None:
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    pcsv.write_csv(pa.Table.from_pylist(rows), tmp)
-    os.replace(tmp, path)
+    with replacing(path) as tmp:
+        pcsv.write_csv(pa.Table.from_pylist(rows), tmp)
 
 
 SUMMARY_METRICS = ("rms_error_deg", "max_error_deg", "rms_torque_nm", "mean_abs_dtau_nm",

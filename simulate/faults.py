@@ -135,7 +135,7 @@ def run_faults(model: RobotModel, law: str = "nsotsmc", generated: Path | None =
     if plan is None:
         where = scenario.path or f"{scenario_path(model)} (there is none: the generic scenario)"
         raise ModelError(where, "faults", f"no fault list for '{model.name}': add a [faults] "
-                         "table to its scenario file (models/ets_marse.scenario.toml has one)")
+                         "table to its scenario file (models/scenarios/ets_marse.toml has one)")
     td = model.controller.sample_time
     case = scenario.case(plan.case)
 

@@ -66,6 +66,10 @@ class Run:
             "rms_torque_nm": float(np.sqrt(np.mean(tau**2))),
             "max_error_deg": {lab: float(np.abs(err[:, i]).max())
                               for i, lab in enumerate(self.labels)},
+            "rms_error_deg_by_joint": {lab: float(np.sqrt(np.mean(err[:, i] ** 2)))
+                                       for i, lab in enumerate(self.labels)},
+            "rms_torque_nm_by_joint": {lab: float(np.sqrt(np.mean(tau[:, i] ** 2)))
+                                       for i, lab in enumerate(self.labels)},
             "chattering": {"mean_abs_dtau_nm": float(dtau), "power_above_50hz": hf},
             "saturated_share": float(np.mean(self.status == 1)),
             "errors": int(np.sum(self.status < 0)),
@@ -138,7 +142,6 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
     logs = {name: np.zeros((steps, n)) for name in ("q", "v", "q_meas", "q_d", "qd_d", "tau")}
     status_log = np.zeros(steps, dtype=int)
     controller.init(world.encoder(q, noise[0]))
-    extra = extra_torque or (lambda _t, _q, _v: 0.0)
     substeps = world.substeps
     t = 0.0
     for k in range(steps):
@@ -152,7 +155,7 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
         logs["q"][k], logs["v"][k], logs["q_meas"][k] = q, v, q_meas
         logs["q_d"][k], logs["qd_d"][k], logs["tau"][k] = ref[0], ref[1], tau
         status_log[k] = status
-        q, v = (plant or advance)(world, q, v, tau, t, h, substeps, extra)
+        q, v = (plant or advance)(world, q, v, tau, t, h, substeps, extra_torque)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise FloatingPointError(f"{label}: the plant diverged at t = {t:.4f} s")
         t += substeps * h

@@ -1,11 +1,11 @@
-"""A robot's simulation scenario, read from data: `models/<robot>.scenario.toml` beside the model.
+"""A robot's simulation scenario, read from data: `scenarios/<robot>.toml` beside the model file.
 
 A scenario holds what the closed loop needs besides the model: the true world (model errors,
 friction scale, encoder, disturbance, the bodies fixed to the links: a wearer's segments or a
 payload), the exercise, the cases the comparison runs (the paper's two subjects for
 ETS-MARSE) and the fault list. A robot without a scenario file gets `generic_scenario`: a
 two-joint exercise about mid-range and a 1 kg payload, so any model can be simulated, and the
-file (see models/ets_marse.scenario.toml) is where a user makes it their own. Strings are parsed
+file (see models/scenarios/ets_marse.toml) is where a user makes it their own. Strings are parsed
 by the model file's whitelisted arithmetic, never evaluated.
 """
 
@@ -160,9 +160,10 @@ class Scenario:
 
 
 def scenario_path(model: RobotModel) -> Path:
-    """`<model file without .toml>.scenario.toml`, beside the model."""
+    """`scenarios/<model file's name>` in the model file's folder: a folder of its own, so that
+    every `*.toml` beside the models is a model."""
     p = Path(model.path)
-    return p.with_name(f"{p.stem}.scenario.toml")
+    return p.parent / "scenarios" / p.name
 
 
 def load_scenario(model: RobotModel, path: str | Path | None = None) -> Scenario:

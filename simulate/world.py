@@ -120,29 +120,33 @@ def standard_parameters(body: pin.Inertia, armature: float) -> np.ndarray:
                      inertia[1, 1], inertia[1, 2], inertia[2, 2], armature])
 
 
-def nominal_theta(model: RobotModel) -> np.ndarray:
-    """The model's own standard parameters per joint frame (what the controller believes)."""
+def joint_frame_parameters(model: RobotModel, bodies: list[pin.Inertia],
+                           armature: np.ndarray) -> np.ndarray:
+    """(n, 11) standard parameters of link-frame bodies, in the joint frames the plant uses."""
     chain = build_chain(model)
     out = np.zeros((model.n, PARAMS_PER_BODY))
-    for i, (link, joint) in enumerate(zip(model.links, model.joints, strict=True)):
-        to_link = pin.SE3(chain.to_link[i].R, chain.to_link[i].p)
-        body = pin.Inertia(link.mass, link.com, link.inertia)
-        out[i] = standard_parameters(to_link.act(body), joint.armature)
+    for i, body in enumerate(bodies):
+        to_link = pin.SE3(chain.to_link[i].R, chain.to_link[i].p)  # joint frame <- link frame
+        out[i] = standard_parameters(to_link.act(body), armature[i])
     return out
+
+
+def nominal_theta(model: RobotModel) -> np.ndarray:
+    """The model's own standard parameters per joint frame (what the controller believes)."""
+    return joint_frame_parameters(
+        model, [pin.Inertia(lk.mass, lk.com, lk.inertia) for lk in model.links],
+        np.array([j.armature for j in model.joints]))
 
 
 def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:
     pm = from_model(model)
-    chain = build_chain(model)
     bodies = _bodies(model, spec, case)
     armature = np.array([j.armature for j in model.joints]) * (1.0 + spec.armature_error)
-    theta = np.zeros((model.n, PARAMS_PER_BODY))
     for i, (link, body) in enumerate(zip(model.links, bodies, strict=True)):
         frame = pm.frames[pm.getFrameId(link.name)]
         pm.inertias[frame.parentJoint] = frame.placement.act(body)
         pm.armature[i] = armature[i]
-        to_link = pin.SE3(chain.to_link[i].R, chain.to_link[i].p)  # joint frame <- link frame
-        theta[i] = standard_parameters(to_link.act(body), armature[i])
+    theta = joint_frame_parameters(model, bodies, armature)
     scale = case.wearer_mass / spec.dis_reference_mass if case.wearer_mass else 1.0
     return World(
         model=model, pin_model=pm, theta=theta,

@@ -57,6 +57,12 @@ def _generated(args: argparse.Namespace) -> Path | None:
     return Path(args.generated) if getattr(args, "generated", None) else None
 
 
+def _add_scenario(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", metavar="FILE",
+                   help="scenario file (default: scenarios/<model file's name> beside the model, "
+                        "else a generic scenario)")
+
+
 def _add_generated(p: argparse.ArgumentParser) -> None:
     p.add_argument("--generated", metavar="DIR",
                    help="folder of generated code to use (default generated/<robot>, as "
@@ -318,7 +324,7 @@ def parser() -> argparse.ArgumentParser:
     mj.add_argument("-o", "--output", required=True)
     mj.add_argument("--case", type=int, help="the true world of this scenario case instead of "
                                              "the model")
-    mj.add_argument("--scenario", help="scenario file (default: <model>.scenario.toml)")
+    _add_scenario(mj)
     mj.set_defaults(func=cmd_mjcf)
 
     im = sub.add_parser("import", help="write a model file from a URDF")
@@ -354,8 +360,7 @@ def parser() -> argparse.ArgumentParser:
                    help="the true plant: generated C in a native loop (default with --backend "
                         "c), Pinocchio's aba in the Python loop (default with --backend python) "
                         "or MuJoCo")
-    s.add_argument("--scenario", help="scenario file (default: <model>.scenario.toml beside "
-                                      "the model, else a generic one)")
+    _add_scenario(s)
     s.add_argument("--duration", type=_duration, help="seconds (default: the whole exercise)")
     s.add_argument("--json")
     s.add_argument("--plot", help="folder for the Fig. 3 PNGs")
@@ -366,7 +371,7 @@ def parser() -> argparse.ArgumentParser:
     fa = sub.add_parser("faults", help="fault injection in the closed loop (the scenario's "
                                        "[faults])")
     fa.add_argument("model", help=MODEL_HELP)
-    fa.add_argument("--scenario", help="scenario file (default: <model>.scenario.toml)")
+    _add_scenario(fa)
     fa.add_argument("--controller", choices=["nsotsmc", "sosmc"], default="nsotsmc")
     fa.add_argument("--json")
     _add_generated(fa)
@@ -396,7 +401,7 @@ def parser() -> argparse.ArgumentParser:
                     help="also draw phi, lambda, k within +- this fraction (default 0)")
     ca.add_argument("--substeps", type=_positive_int,
                     help="RK4 steps per sample (default: the scenario's)")
-    ca.add_argument("--scenario", help="scenario file (default: <model>.scenario.toml)")
+    _add_scenario(ca)
     ca.add_argument("--no-progress", action="store_true", help="no progress bar")
     ca.add_argument("--json", help="write the summary here too")
     _add_generated(ca)

@@ -10,7 +10,7 @@ from smcgen.derive.model import RobotModel, load_model
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 
 ROOT = Path(__file__).resolve().parent.parent
-MODELS = sorted(p for p in (ROOT / "models").glob("*.toml") if not p.name.endswith(".scenario.toml"))
+MODELS = sorted((ROOT / "models").glob("*.toml"))
 FIGURES: list[str] = []  # lines for the end-of-run summary (see conftest.py)
 
 

@@ -17,13 +17,13 @@ from smcgen.simulate.world import build_world
 
 from .support import ROOT, model
 
-ETS_SCENARIO = ROOT / "models" / "ets_marse.scenario.toml"
+ETS_SCENARIO = ROOT / "models" / "scenarios" / "ets_marse.toml"
 
 
 def test_ets_marse_world_is_the_papers_setup() -> None:
     """The numbers the world had in code before it moved to data, read back from the file."""
     sc = load_scenario(model("ets_marse"))
-    assert sc.path.endswith("ets_marse.scenario.toml")
+    assert sc.path.endswith("scenarios/ets_marse.toml")
     np.testing.assert_array_equal(sc.world.gear_ratio, [120, 120, 100, 100, 100, 100, 100])
     np.testing.assert_array_equal(sc.world.dis_phase[0], np.linspace(0.3, 2.9, 7))
     np.testing.assert_array_equal(sc.world.dis_phase[1], np.linspace(0.3, 2.9, 7)[::-1] * 1.7)
@@ -102,7 +102,7 @@ def test_bad_scenario_names_file_and_field(tmp_path: Path, old: str, new: str, w
                                            why: str) -> None:
     text = ETS_SCENARIO.read_text()
     assert old in text
-    bad = tmp_path / "bad.scenario.toml"
+    bad = tmp_path / "bad.toml"
     bad.write_text(text.replace(old, new, 1))
     with pytest.raises(ModelError) as exc:
         load_scenario(model("ets_marse"), bad)
