@@ -42,12 +42,16 @@ class Comparison:
         return out
 
 
-_Job = tuple[RobotModel, Scenario, int, str, str, str, "float | None", "Path | None"]
+_Job = tuple[RobotModel, Scenario, int, str, str, str, "float | None", "Path | None",
+             RobotModel]
 
 
 def run_one(job: _Job) -> Run:
-    model, scenario, case, law, backend, plant, duration, generated = job
+    """One run: the world of `model`'s scenario case, driven by the controller of `ctrl` (the
+    same model, or another with the same kinematics, e.g. an identified one)."""
+    model, scenario, case, law, backend, plant, duration, generated, ctrl = job
     world = build_world(model, scenario.world, scenario.case(case))
+    model = ctrl
     if plant == "c":
         from .c_plant import CLoop
 
@@ -67,8 +71,15 @@ def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = 
                    plot_dir: str | None = None, csv_dir: str | None = None,
                    progress: Callable[[str], None] | None = None,
                    generated: Path | None = None, plant: str = "pinocchio",
-                   scenario: Scenario | None = None) -> Comparison:
+                   scenario: Scenario | None = None,
+                   controller_model: RobotModel | None = None) -> Comparison:
+    """Both controllers on the cases of `model`'s scenario. With `controller_model`, the
+    worlds are still `model`'s but the controllers are generated from the other model (its
+    code in `generated`): a model identified from data, against the truth it was taken from."""
     scenario = scenario or load_scenario(model)
+    ctrl = controller_model or model
+    if controller_model is not None:
+        same_kinematics(model, controller_model)
     if subjects != "all" and not subjects.isdigit():
         raise ModelError(scenario.path or "(generic scenario)", "--subject",
                          f"'{subjects}' is not a case number or 'all'")
@@ -78,16 +89,16 @@ def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = 
     if backend == "python" and plant != "pinocchio":
         raise ModelError(model.path, "--plant", "the Python reference controller runs on the "
                          "Pinocchio plant only")
-    jobs = [(model, scenario, s, law, backend, plant, duration, generated)
+    jobs = [(model, scenario, s, law, backend, plant, duration, generated, ctrl)
             for s in cases for law in laws]
     if plant == "c":  # build once, before the workers load the library
         from .c_plant import build as build_loop
 
-        build_loop(model, generated)
+        build_loop(ctrl, generated)
     elif backend == "c":
         from smcgen.bindings.runtime import build
 
-        build(model.name, generated=generated)
+        build(ctrl.name, generated=generated)
     report = progress or (lambda _m: None)
     runs: list[Run] = []
     ctx = multiprocessing.get_context("fork")
@@ -103,7 +114,20 @@ def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = 
 
         plot_fig3(runs, model, Path(plot_dir))
     return result
-    return result
+
+
+def same_kinematics(model: RobotModel, other: RobotModel) -> None:
+    """Refuse a controller model whose joints are not the world's (another robot)."""
+    import numpy as np
+    from smcgen.derive.kinematics import build_chain
+
+    a, b = build_chain(model), build_chain(other)
+    same = (model.n == other.n and a.prismatic == b.prismatic and all(
+        np.allclose(x.R, y.R, atol=1e-12) and np.allclose(x.p, y.p, atol=1e-12)
+        for x, y in zip(a.placements + a.to_link, b.placements + b.to_link, strict=True)))
+    if not same:
+        raise ModelError(other.path, "joints", f"not the kinematics of {model.name}: a "
+                         "controller model must describe the same joints as the world")
 
 
 def write_csv(result: Comparison, folder: Path) -> None:

@@ -35,7 +35,8 @@ def test_docs_the_readme_points_to_exist() -> None:
 
 
 # Which packages each package may import (data flows one way: model -> derive -> codegen ->
-# generated -> runtime_c -> bindings -> simulate / verify). Function-level imports count too.
+# generated -> runtime_c -> bindings -> simulate / verify / identify). Function-level imports
+# count too.
 ALLOWED = {
     "derive": set(),
     "importers": {"derive", "codegen"},
@@ -44,6 +45,7 @@ ALLOWED = {
     "oracle": {"derive"},
     "simulate": {"derive", "codegen", "bindings", "oracle"},
     "verify": {"derive", "codegen", "bindings", "oracle", "simulate"},
+    "identify": {"derive", "codegen", "bindings", "oracle", "simulate"},
 }
 
 

@@ -1,0 +1,1 @@
+"""Identification: base parameters, excitation, estimation from data, the identified model file."""

@@ -1,0 +1,389 @@
+"""Excitation trajectories: finite Fourier series optimised for the regressor's condition number.
+
+Joint i follows (Swevers et al.'s parametrisation, wf = 2 pi / period)
+
+    qd_i(t) = sum_l a_il cos(l wf t) + b_il sin(l wf t),        l = 1 .. H
+    q_i(t)  = q0_i + sum_l (a_il sin(l wf t) - b_il cos(l wf t)) / (l wf) + sum_l b_il / (l wf)
+
+so q(0) = q0 and, with the linear conditions sum_l a_il = 0 and sum_l l b_il = 0, the
+trajectory starts and ends every period at rest (qd = qdd = 0): a robot can enter it from a hold.
+Bounds hold for every t, not only at samples: |q_i - c_i| <= sum_l |(a, b)_il| / (l wf) about
+the series' centre c_i = q0_i + sum_l b_il / (l wf), and |qd_i| <= sum_l |(a, b)_il|. Efforts
+(the prior model's, with friction) are checked on the evaluation grid with a margin for what the
+prior does not know.
+
+The objective is cond(D_r W_b D_c) on the grid: W_b the base regressor, rows scaled by the
+drive limits and columns by the prior's parameter sizes, so a well-conditioned trajectory
+excites every base parameter relative to its expected size. Its gradient is exact: with
+sigma_1, sigma_b the extreme singular values and (u, v) their vectors, d sigma = u^T dW v, and
+u^T W(z_k) v is differentiated in z_k = (q, qd, qdd) of each sample by CasADi's reverse mode.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+from smcgen.derive.errors import ModelError
+from smcgen.derive.kinematics import JointVars, build_chain
+from smcgen.derive.model import RobotModel
+from smcgen.derive.plant import PARAMS_PER_BODY, bias, inertia_matrix
+from smcgen.derive.regressor import PARAMS_PER_JOINT, Regressor
+
+from .base import BaseParameters
+from .estimate import scales, typical_length
+
+POSITION_MARGIN = 0.05  # of each joint's range, kept free at both ends
+VELOCITY_SHARE = 0.8  # of the velocity limit
+TORQUE_SHARE = 0.6  # of the drive limit, by the prior model (the true robot is heavier)
+
+
+@dataclass(frozen=True)
+class FourierTrajectory:
+    """The series of the module docstring; `table` gives what the closed loop reads."""
+
+    q0: np.ndarray  # (n,)
+    a: np.ndarray  # (n, H)
+    b: np.ndarray  # (n, H)
+    period: float
+    periods: int = 1
+    names: tuple[str, ...] = field(default=())
+
+    @property
+    def joints(self) -> tuple[int, ...]:  # every joint is exercised
+        return tuple(range(self.q0.size))
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return self.names
+
+    @property
+    def harmonics(self) -> np.ndarray:
+        return np.arange(1, self.a.shape[1] + 1)
+
+    @property
+    def duration(self) -> float:
+        return self.period * self.periods
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.q0.copy()
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        """q, qd, qdd, qddd at times t, each (N, n)."""
+        w = 2 * np.pi / self.period * self.harmonics  # (H,)
+        x = np.outer(np.asarray(t, dtype=float), w)  # (N, H)
+        s, c = np.sin(x), np.cos(x)
+        a, b = self.a, self.b
+        q = self.q0 + (s @ (a / w).T) - (c @ (b / w).T) + (b / w).sum(axis=1)
+        qd = c @ a.T + s @ b.T
+        qdd = -s @ (a * w).T + c @ (b * w).T
+        qddd = -c @ (a * w**2).T - s @ (b * w**2).T
+        return q, qd, qdd, qddd
+
+    def table(self, td: float, steps: int) -> np.ndarray:
+        """(steps, 4, n) at t = k td; held at the start posture after the last period."""
+        t = np.arange(steps) * td
+        out = np.stack(self.evaluate(np.minimum(t, self.duration)), axis=1)
+        after = t > self.duration
+        out[after, 1:] = 0.0
+        return out
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(centre, position half-range, velocity bound) valid for every t."""
+        w = 2 * np.pi / self.period * self.harmonics
+        amp = np.hypot(self.a, self.b)
+        return self.q0 + (self.b / w).sum(axis=1), (amp / w).sum(axis=1), amp.sum(axis=1)
+
+
+class _Problem:
+    """The optimisation's pieces for one model: the grid, scalings and CasADi gradients."""
+
+    def __init__(self, model: RobotModel, base: BaseParameters, regressor: Regressor,
+                 prior: np.ndarray, harmonics: int, period: float, grid: int) -> None:
+        self.model, self.base, self.reg = model, base, regressor
+        self.n, self.H, self.period = model.n, harmonics, period
+        self.t = np.arange(grid) * period / grid
+        self.prior = prior
+        self.tau_max = np.array([j.tau_max for j in model.joints])
+        self.row_scale = 1.0 / self.tau_max
+        self.col_scale = scales(prior, model.n, typical_length(model))[list(base.base)]
+        self._grad = self._gradient_function()
+        self._tau = self._torque_function()
+
+    def _gradient_function(self) -> ca.Function:
+        """g(z, u, v) = d/dz u^T Y_rigid(z) v at one sample z = (q, qd, qdd): since the
+        rigid-body efforts are linear in theta, Y_rigid(z) v is the inverse dynamics at
+        theta = v, and reverse mode gives the gradient for the cost of a few passes."""
+        n = self.n
+        chain = build_chain(self.model)
+        q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
+        u, vv = ca.SX.sym("u", n), ca.SX.sym("v", PARAMS_PER_BODY * n)
+        jv = JointVars(ca.cos(q), ca.sin(q), q)
+        tau = ca.mtimes(inertia_matrix(chain, jv, vv), qdd) + bias(chain, jv, qd, vv)
+        z = ca.vertcat(q, qd, qdd)
+        return ca.Function("g", [z, u, vv], [ca.gradient(ca.dot(u, tau), z)])
+
+    def _torque_function(self) -> ca.Function:
+        n = self.n
+        chain = build_chain(self.model)
+        q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
+        v = JointVars(ca.cos(q), ca.sin(q), q)
+        th = self.prior.reshape(n, PARAMS_PER_JOINT)
+        tau = ca.mtimes(inertia_matrix(chain, v, ca.DM(th[:, :PARAMS_PER_BODY].ravel())), qdd) \
+            + bias(chain, v, qd, ca.DM(th[:, :PARAMS_PER_BODY].ravel()))
+        z = ca.vertcat(q, qd, qdd)
+        return ca.Function("tau", [z], [tau, ca.jacobian(tau, z)])
+
+    # x = [a (n H), b (n H), q0 (n)]
+    def split(self, x: np.ndarray) -> FourierTrajectory:
+        n, H = self.n, self.H
+        return FourierTrajectory(q0=x[2 * n * H:], a=x[:n * H].reshape(n, H),
+                                 b=x[n * H:2 * n * H].reshape(n, H), period=self.period)
+
+    def sensitivities(self) -> np.ndarray:
+        """(grid, 3n, len(x)): d(q, qd, qdd)(t_k) / dx, constant (the series is linear in x)."""
+        n, H = self.n, self.H
+        w = 2 * np.pi / self.period * np.arange(1, H + 1)
+        x = np.outer(self.t, w)
+        s, c = np.sin(x), np.cos(x)
+        out = np.zeros((self.t.size, 3 * n, 2 * n * H + n))
+        for i in range(n):
+            ia, ib = slice(i * H, (i + 1) * H), slice(n * H + i * H, n * H + (i + 1) * H)
+            out[:, i, ia] = s / w
+            out[:, i, ib] = -c / w + 1 / w
+            out[:, i, 2 * n * H + i] = 1.0
+            out[:, n + i, ia], out[:, n + i, ib] = c, s
+            out[:, 2 * n + i, ia], out[:, 2 * n + i, ib] = -s * w, c * w
+        return out
+
+    def scaled_regressor(self, traj: FourierTrajectory) -> tuple[np.ndarray, ...]:
+        q, qd, qdd, _ = traj.evaluate(self.t)
+        Y = self.reg(q, qd, qdd)
+        Wb = self.base.columns(Y) * self.row_scale[None, :, None] * self.col_scale
+        return Wb, q, qd, qdd
+
+    def condition(self, x: np.ndarray, S: np.ndarray) -> tuple[float, np.ndarray]:
+        """cond of the scaled base regressor on the grid, and its gradient in x."""
+        Wb, q, qd, qdd = self.scaled_regressor(self.split(x))
+        N, n, b = Wb.shape
+        U, sv, Vt = np.linalg.svd(Wb.reshape(N * n, b), full_matrices=False)
+        z = np.concatenate([q, qd, qdd], axis=1).T  # (3n, N)
+        grads = []
+        for r in (0, b - 1):  # d sigma_r = u_r^T D_r dY_b D_c v_r
+            full = np.zeros(len(self.base.names))
+            full[list(self.base.base)] = Vt[r] * self.col_scale
+            th = full.reshape(n, PARAMS_PER_JOINT)
+            u = U[:, r].reshape(N, n) * self.row_scale
+            g = np.asarray(self._grad.map(N)(z, u.T, np.tile(
+                th[:, :PARAMS_PER_BODY].reshape(-1, 1), (1, N)))).T  # (N, 3n)
+            g[:, n:2 * n] += u * th[:, PARAMS_PER_BODY]  # viscous: d/dqd (fv qd)
+            grads.append(np.einsum("kz,kzx->x", g, S))  # Coulomb's sign: no derivative
+        cond = sv[0] / sv[-1]
+        return float(cond), (grads[0] * sv[-1] - sv[0] * grads[1]) / sv[-1] ** 2
+
+    def torque_margin(self, x: np.ndarray, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """TORQUE_SHARE tau_max - |tau(t_k)| >= 0 for the prior model, and its Jacobian."""
+        traj = self.split(x)
+        q, qd, qdd, _ = traj.evaluate(self.t)
+        N = q.shape[0]
+        z = np.concatenate([q, qd, qdd], axis=1)
+        tau, J = self._tau.map(N)(z.T)
+        tau = np.asarray(tau).T  # (N, n)
+        J = np.asarray(J).reshape(self.n, N, 3 * self.n).transpose(1, 0, 2)  # (N, n, 3n)
+        th = self.prior.reshape(self.n, PARAMS_PER_JOINT)
+        tau = tau + th[:, 11] * qd + th[:, 12] * np.sign(qd)
+        J[:, :, self.n:2 * self.n] += np.eye(self.n)[None] * th[:, 11][None, :, None]
+        dtau = np.einsum("knz,kzx->knx", J, S)
+        sign = np.sign(tau)
+        margin = TORQUE_SHARE * self.tau_max[None, :] - np.abs(tau)
+        return margin.ravel(), (-sign[:, :, None] * dtau).reshape(-1, x.size)
+
+
+def limits(model: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    lo = np.array([j.q_min if np.isfinite(j.q_min) else -np.pi for j in model.joints])
+    hi = np.array([j.q_max if np.isfinite(j.q_max) else np.pi for j in model.joints])
+    vmax = np.array([j.qd_max for j in model.joints])
+    return lo, hi, vmax
+
+
+def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prior: np.ndarray,
+             harmonics: int = 5, period: float = 10.0, periods: int = 2, grid: int | None = None,
+             iterations: int = 60, seed: int = 0) -> tuple[FourierTrajectory, float, float]:
+    """(trajectory, condition number at the start, at the end): SLSQP from a random feasible
+    start, bounds by the module docstring."""
+    from scipy.optimize import minimize
+
+    n, H = model.n, harmonics
+    grid = grid or 12 * H + 8
+    prob = _Problem(model, base, regressor, prior, H, period, grid)
+    S = prob.sensitivities()
+    lo, hi, vmax = limits(model)
+    span = hi - lo
+    lo_m, hi_m = lo + POSITION_MARGIN * span, hi - POSITION_MARGIN * span
+    w = 2 * np.pi / period * np.arange(1, H + 1)
+    if np.any(np.isfinite(lo) & (lo_m >= hi_m)):
+        raise ModelError(model.path, "position_limits", "a joint's range leaves no room to move")
+    rng = np.random.default_rng(seed)
+
+    def pack(a: np.ndarray, b: np.ndarray, q0: np.ndarray) -> np.ndarray:
+        return np.concatenate([a.ravel(), b.ravel(), q0])
+
+    # a feasible start: random coefficients meeting the rest conditions, scaled into the box
+    a = rng.standard_normal((n, H))
+    a -= a.mean(axis=1, keepdims=True)
+    b = rng.standard_normal((n, H))
+    b -= np.outer((b @ np.arange(1, H + 1)) / np.sum(np.arange(1, H + 1) ** 2), np.arange(1, H + 1))
+    half = 0.5 * (hi_m - lo_m)
+    pos = (np.hypot(a, b) / w).sum(axis=1)
+    vel = np.hypot(a, b).sum(axis=1)
+    k = np.minimum(0.5 * half / pos, 0.5 * VELOCITY_SHARE * vmax / vel)
+    a, b = a * k[:, None], b * k[:, None]
+    centre = 0.5 * (lo_m + hi_m)
+    q0 = centre - (b / w).sum(axis=1)
+    x0 = pack(a, b, q0)
+    for _ in range(20):  # shrink until the prior's efforts fit too
+        if prob.torque_margin(x0, S)[0].min() >= 0:
+            break
+        a, b = 0.7 * a, 0.7 * b
+        x0 = pack(a, b, centre - (b / w).sum(axis=1))
+    else:
+        raise ModelError(model.path, "torque_limit", "no excitation found within the drive "
+                         f"limits at {TORQUE_SHARE:.0%} (gravity alone exceeds them?)")
+    nH = n * H
+
+    def box(x: np.ndarray) -> np.ndarray:
+        t = prob.split(x)
+        c, r, v = t.bounds()
+        return np.concatenate([c - r - lo_m, hi_m - c - r, VELOCITY_SHARE * vmax - v])
+
+    def box_jac(x: np.ndarray) -> np.ndarray:
+        t = prob.split(x)
+        amp = np.hypot(t.a, t.b)
+        amp = np.where(amp > 1e-12, amp, 1e-12)
+        J = np.zeros((3 * n, x.size))
+        for i in range(n):
+            ia, ib = slice(i * H, (i + 1) * H), slice(nH + i * H, nH + (i + 1) * H)
+            dr_a, dr_b = t.a[i] / amp[i] / w, t.b[i] / amp[i] / w
+            dc_b = 1 / w
+            J[i, ia], J[i, ib], J[i, 2 * nH + i] = -dr_a, dc_b - dr_b, 1.0
+            J[n + i, ia], J[n + i, ib], J[n + i, 2 * nH + i] = -dr_a, -dc_b - dr_b, -1.0
+            J[2 * n + i, ia], J[2 * n + i, ib] = -t.a[i] / amp[i], -t.b[i] / amp[i]
+        return J
+
+    rest = np.zeros((2 * n, x0.size))
+    for i in range(n):
+        rest[i, i * H:(i + 1) * H] = 1.0  # sum_l a_il = 0
+        rest[n + i, nH + i * H:nH + (i + 1) * H] = np.arange(1, H + 1)  # sum_l l b_il = 0
+    cons = [
+        {"type": "eq", "fun": lambda x: rest @ x, "jac": lambda x: rest},
+        {"type": "ineq", "fun": box, "jac": box_jac},
+        {"type": "ineq", "fun": lambda x: prob.torque_margin(x, S)[0],
+         "jac": lambda x: prob.torque_margin(x, S)[1]},
+    ]
+    start_cond = prob.condition(x0, S)[0]
+
+    def repair(x: np.ndarray) -> np.ndarray | None:
+        """SLSQP may stop (iteration limit) slightly outside the box: shrink each joint's
+        amplitudes into it, recentre, and shrink all while the efforts exceed their share."""
+        t = prob.split(x)
+        c, r, v = t.bounds()
+        k = np.minimum(1.0, np.minimum(half / np.maximum(r, 1e-300),
+                                       VELOCITY_SHARE * vmax / np.maximum(v, 1e-300)))
+        a, b = t.a * k[:, None], t.b * k[:, None]
+        r = r * k
+        c = np.clip(c, lo_m + r, hi_m - r)
+        for _ in range(40):
+            y = pack(a, b, c - (b / w).sum(axis=1))
+            if box(y).min() >= -1e-12 and prob.torque_margin(y, S)[0].min() >= 0:
+                return y
+            a, b = 0.95 * a, 0.95 * b
+        return None
+
+    def objective(x: np.ndarray) -> tuple[float, np.ndarray]:
+        c, g = prob.condition(x, S)
+        return np.log(c), g / c  # log: the same optimum, better scaled steps
+
+    res = minimize(objective, x0, jac=True, method="SLSQP", constraints=cons,
+                   options={"maxiter": iterations, "ftol": 1e-6})
+    x = repair(res.x)
+    if x is None:  # the optimiser ended where no shrinking helps: keep the feasible start
+        x = x0
+    traj = prob.split(x)
+    traj = FourierTrajectory(q0=traj.q0, a=traj.a, b=traj.b, period=period, periods=periods,
+                             names=tuple(j.name for j in model.joints))
+    return traj, float(start_cond), float(prob.condition(x, S)[0])
+
+
+def write_trajectory(traj: FourierTrajectory, td: float, path: Path) -> None:
+    """t, q_*, qd_*, qdd_*, qddd_* at the controller's sample time over the whole duration."""
+    from smcgen.codegen.output import replacing
+
+    steps = round(traj.duration / td) + 1
+    table = traj.table(td, steps)
+    header = ["t"] + [f"{p}_{nm}" for p in ("q", "qd", "qdd", "qddd") for nm in traj.names]
+    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for k in range(steps):
+            w.writerow([f"{k * td:.9g}"] + [f"{v:.12g}" for v in table[k].ravel()])
+
+
+@dataclass(frozen=True)
+class TableTrajectory:
+    """A trajectory read back from a CSV (what `smcgen excite` writes), for the closed loop."""
+
+    t: np.ndarray
+    values: np.ndarray  # (N, 4, n)
+    names: tuple[str, ...]
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.values[0, 0].copy()
+
+    @property
+    def joints(self) -> tuple[int, ...]:
+        return tuple(range(len(self.names)))
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return self.names
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    def table(self, td: float, steps: int) -> np.ndarray:
+        t = np.arange(steps) * td
+        out = np.empty((steps, 4, self.values.shape[2]))
+        for p in range(4):
+            for i in range(self.values.shape[2]):
+                out[:, p, i] = np.interp(t, self.t, self.values[:, p, i])
+        out[t > self.t[-1], 1:] = 0.0
+        return out
+
+
+def read_trajectory(path: str | Path, model: RobotModel) -> TableTrajectory:
+    file = str(path)
+    try:
+        with open(path, newline="") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as exc:
+        raise ModelError(file, "(file)", exc.strerror or str(exc)) from None
+    names = tuple(j.name for j in model.joints)
+    header = ["t"] + [f"{p}_{nm}" for p in ("q", "qd", "qdd", "qddd") for nm in names]
+    if not rows or [h.strip() for h in rows[0]] != header:
+        raise ModelError(file, "header", f"expected the {len(header)} columns smcgen excite "
+                         f"writes for {model.name} (t, q_*, qd_*, qdd_*, qddd_*)")
+    try:
+        data = np.array([[float(v) for v in r] for r in rows[1:] if r], dtype=float)
+    except ValueError:
+        raise ModelError(file, "(rows)", "a value is not a number") from None
+    if data.ndim != 2 or data.shape[0] < 2 or data.shape[1] != len(header) or \
+            not np.all(np.isfinite(data)):
+        raise ModelError(file, "(rows)", "rows of the wrong length, non-finite values, or fewer "
+                         "than two rows")
+    return TableTrajectory(t=data[:, 0], values=data[:, 1:].reshape(-1, 4, model.n), names=names)

@@ -1,0 +1,45 @@
+"""Recording in simulation: a trajectory tracked on a scenario's true world, written as data.
+
+What a test bench would log: the encoder's positions and the efforts the controller applied,
+at the controller's sample time. The world (simulate/world.py) is the robot the model does not
+know, with friction, the wearer's disturbance and the quantising encoder, so identification
+from this file faces the same kinds of error as from a real one.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+from smcgen.codegen.output import replacing
+from smcgen.derive.model import RobotModel
+from smcgen.simulate.c_plant import CLoop
+from smcgen.simulate.loop import Run
+from smcgen.simulate.scenario import load_scenario
+from smcgen.simulate.world import World, build_world
+
+
+def record(model: RobotModel, trajectory, case: int | None = None, law: str = "nsotsmc",
+           seed: int = 1, generated: Path | None = None, scenario: str | None = None,
+           duration: float | None = None) -> tuple[Run, World]:
+    """Track `trajectory` (anything with start, duration, table) with the generated
+    controller on the native loop, in the world of `case` (the scenario's first by default)."""
+    sc = load_scenario(model, scenario)
+    world = build_world(model, sc.world, sc.case(case) if case is not None else sc.cases[0])
+    run = CLoop(model, generated).run(world, trajectory, law, seed=seed,
+                                      duration=duration or trajectory.duration + 0.5)
+    return run, world
+
+
+def write_recording(run: Run, model: RobotModel, path: Path) -> None:
+    """t, q_<joint> (as the encoders read them) and tau_<joint> (as applied)."""
+    names = [j.name for j in model.joints]
+    with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t", *(f"q_{nm} [{'m' if j.prismatic else 'rad'}]"
+                           for nm, j in zip(names, model.joints, strict=True)),
+                    *(f"tau_{nm} [{'N' if j.prismatic else 'N m'}]"
+                      for nm, j in zip(names, model.joints, strict=True))])
+        for k in range(run.t.size):
+            w.writerow([f"{run.t[k]:.9g}", *(repr(float(v)) for v in run.q_meas[k]),
+                        *(repr(float(v)) for v in run.tau[k])])
