@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import textwrap
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -89,16 +89,46 @@ def _c_list(values: np.ndarray, cfg: CConfig) -> str:
     return ", ".join(literal(float(v), cfg) for v in np.ravel(values))
 
 
-def generate(model: RobotModel, progress: Callable[[str], None] | None = None) -> Generated:
-    """All files of generated/<robot>/, in memory. A constant the float build cannot hold is
-    a `ModelError` of the model file."""
+# Kernel profiles (`smcgen generate --kernels`). The controller calls M0 and G0 (at init) and the
+# fused ctrl_dyn (every step); everything else is for analysis, verification and other tools.
+CONTROLLER_KERNELS = ("M0", "G0", "ctrl_dyn")
+PROFILES = {"controller": CONTROLLER_KERNELS, "all": tuple(QUANTITIES)}
+
+
+def select_kernels(model: RobotModel, kernels: str | Sequence[str] = "all") -> tuple[str, ...]:
+    """The kernels a profile name or a list of kernel names stands for, in QUANTITIES order,
+    with what the controller needs (when the model has one) and what a view reads."""
+    if isinstance(kernels, str):
+        names = PROFILES.get(kernels) or tuple(k.strip() for k in kernels.split(",") if k.strip())
+    else:
+        names = tuple(kernels)
+    unknown = [k for k in names if k not in QUANTITIES]
+    if unknown or not names:
+        raise ModelError("--kernels", "(option)", f"unknown kernel {', '.join(unknown) or '(none)'}"
+                         f": give controller, all, or a comma-separated list of "
+                         f"{', '.join(QUANTITIES)}")
+    if kernels == "controller" and model.controller is None:
+        raise ModelError(model.path, "controller", "--kernels controller: the model has no "
+                         "[controller] section (a dynamics-only model)")
+    wanted = set(names) | {VIEWS[k][0] for k in names if k in VIEWS}
+    if model.controller is not None:
+        wanted |= set(CONTROLLER_KERNELS)
+    return tuple(k for k in QUANTITIES if k in wanted)
+
+
+def generate(model: RobotModel, progress: Callable[[str], None] | None = None,
+             kernels: str | Sequence[str] = "all") -> Generated:
+    """The files of generated/<robot>/ for a kernel profile (`select_kernels`), in memory. A
+    constant the float build cannot hold is a `ModelError` of the model file."""
+    selected = select_kernels(model, kernels)
     try:
-        return _generate(model, progress)
+        return _generate(model, progress, selected)
     except UnprintableNumber as exc:
         raise ModelError(model.path, "(generated code)", str(exc)) from None
 
 
-def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Generated:
+def _generate(model: RobotModel, progress: Callable[[str], None] | None,
+              selected: tuple[str, ...]) -> Generated:
     step = progress or (lambda _msg: None)
     cfg = CConfig(model.name)
     n = model.n
@@ -109,6 +139,8 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Gene
     dyn = Dynamics(model)
     kernels = []
     for name, (inputs, doc) in QUANTITIES.items():
+        if name not in selected:
+            continue
         step(f"printing {name}")
         if name in VIEWS:  # printed below from its source kernel: nothing derived for it
             size, printed = VIEWS[name][2](n), PrintedFunction("", 0, 0, 0)
@@ -136,6 +168,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Gene
             kernels[i] = replace(k, body=view.body, flops=view.flops,
                                  transcendentals=view.transcendentals, locals=0, view_of=source)
     c = model.controller
+    profile = next((p for p, ks in PROFILES.items() if ks == selected), ",".join(selected))
     units = sorted({"prismatic" if j.prismatic else "revolute" for j in model.joints})
     ctx = {
         "banner": banner, "U": cfg.upper, "prefix": cfg.prefix, "real": cfg.real, "n": n,
@@ -147,6 +180,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None) -> Gene
         "tool_index": model.frame_names.index(model.tool_frame),
         "prismatic_joints": ", ".join(j.name for j in model.joints if j.prismatic),
         "units": units,
+        "kernel_flags": "" if profile == "all" else f" --kernels {profile}",
         "api_functions": [k.name for k in kernels]
         + (list(layout.FUNCTIONS) if c is not None else []),
     }

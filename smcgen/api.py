@@ -29,25 +29,26 @@ def load(model: ModelLike) -> RobotModel:
     return load_model(shipped or model)
 
 
-def generate(model: ModelLike, out: str | Path | None = None) -> Path:
-    """Generate into `out` (default ./generated/<robot>); returns the folder."""
+def generate(model: ModelLike, out: str | Path | None = None, kernels: str = "all") -> Path:
+    """Generate into `out` (default ./generated/<robot>); returns the folder. `kernels`:
+    "all", "controller" (what firmware needs) or a comma-separated list."""
     from smcgen.codegen.generate import generate as generate_files
     from smcgen.codegen.output import write
 
     m = load(model)
     folder = Path(out) if out is not None else paths.default_generated(m.name)
-    write(generate_files(m).files, folder, m.name)
+    write(generate_files(m, kernels=kernels).files, folder, m.name)
     return folder
 
 
-def check(model: ModelLike, folder: str | Path | None = None) -> str:
+def check(model: ModelLike, folder: str | Path | None = None, kernels: str = "all") -> str:
     """'' if `folder` holds exactly what the model generates, else a diff (and strays)."""
     from smcgen.codegen.generate import generate as generate_files
     from smcgen.codegen.output import stale_diff
 
     m = load(model)
     target = Path(folder) if folder is not None else paths.default_generated(m.name)
-    return stale_diff(generate_files(m).files, target)
+    return stale_diff(generate_files(m, kernels=kernels).files, target)
 
 
 def verify(model: ModelLike, folder: str | Path | None = None, states: int = 1000,

@@ -97,7 +97,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else paths.default_generated(model.name)
     t0 = time.perf_counter()
     with _progress(f"generating {model.name}") as step:
-        gen = generate(model, progress=step)
+        gen = generate(model, progress=step, kernels=args.kernels)
     elapsed = time.perf_counter() - t0
     if args.check:
         diff = stale_diff(gen.files, out)
@@ -109,7 +109,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         print(f"{out}: up to date with {args.model}")
         return 0
     write(gen.files, out, model.name)
-    flops = gen.flops("ctrl_dyn")
+    flops = gen.flops("ctrl_dyn") if any(k.name == "ctrl_dyn" for k in gen.kernels) else 0
     print(f"wrote {len(gen.files)} files, {gen.total_bytes / 1024:.1f} KiB, to {out} "
           f"in {elapsed:.2f} s; controller dynamics (M0, df/dt): {flops} flops")
     if model.snapped:
@@ -368,7 +368,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     """The main job: regenerate, build, verify, simulate, print the summary."""
     ns = argparse.Namespace
     steps: list[tuple[str, Callable[[], int]]] = [
-        ("generate", lambda: cmd_generate(ns(model=args.model, out=None, check=False))),
+        ("generate", lambda: cmd_generate(ns(model=args.model, out=None, check=False,
+                                             kernels="all"))),
         ("verify", lambda: cmd_verify(ns(model=args.model, states=args.states, json=None,
                                          loop_seconds=None))),
         ("simulate", lambda: cmd_simulate(ns(model=args.model, subject="all", plant="c",
@@ -409,6 +410,11 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("model", help=MODEL_HELP)
     g.add_argument("--out", help="output folder (default generated/<robot>)")
     g.add_argument("--check", action="store_true", help="compare only; diff and exit 1 if stale")
+    g.add_argument("--kernels", default="all", metavar="PROFILE",
+                   help="all (default: every kernel, what verify and the analysis tools use), "
+                        "controller (only what the controller calls: M0, G0, ctrl_dyn; for "
+                        "firmware), or a comma-separated list of kernels (the controller's are "
+                        "always added)")
     g.set_defaults(func=cmd_generate)
 
     u = sub.add_parser("urdf", help="export the model as URDF")

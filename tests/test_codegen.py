@@ -164,3 +164,57 @@ def test_float_objects_do_not_link_with_a_double_caller(tmp_path: Path) -> None:
             assert (proc.returncode == 0) == (caller == lib), (caller, lib, proc.stderr[-500:])
             if caller != lib:
                 assert "undefined reference" in proc.stderr
+
+
+def test_the_controller_profile_is_what_firmware_links(tmp_path: Path) -> None:
+    """`generate --kernels controller`: only the kernels the controller calls, within the
+    size target, and still a complete CMake subdirectory an integrator links and runs."""
+    import time
+
+    from smcgen.bindings.toolchain import compile_objects
+
+    from .support import FIGURES
+
+    robot = "ets_marse"
+    gen = generate(model(robot), kernels="controller")
+    kernels = sorted(f for f in gen.files if f.startswith(f"{robot}_") and f.endswith(".c"))
+    assert kernels == [f"{robot}_{k}.c" for k in ("G0", "M0", "controller", "ctrl_dyn")]
+    c_bytes = sum(len(t.encode()) for f, t in gen.files.items() if f.endswith((".c", ".h")))
+    assert c_bytes < 0.5 * generate(model(robot)).total_bytes  # the size target: smcgen bench
+    assert "--kernels controller" in gen.files["README.md"]
+    folder = tmp_path / robot
+    write(gen.files, folder, robot)
+    t0 = time.perf_counter()
+    compile_objects(robot, tmp_path / "objects", generated=folder)
+    FIGURES.append(f"controller profile {robot}: C {c_bytes / 1024:.1f} KiB (folder "
+                   f"{gen.total_bytes / 1024:.1f} KiB), serial -O2 compile "
+                   f"{time.perf_counter() - t0:.2f} s")
+    (tmp_path / "main.c").write_text(_CALLER.format(robot=robot, upper=robot.upper()))
+    (tmp_path / "CMakeLists.txt").write_text(
+        "cmake_minimum_required(VERSION 3.16)\nproject(firmware C)\n"
+        f'add_subdirectory("{folder}" generated)\n'
+        f"add_executable(firmware main.c)\ntarget_link_libraries(firmware PRIVATE {robot})\n")
+    build = tmp_path / "build"
+    subprocess.run(["cmake", "-S", str(tmp_path), "-B", str(build)], check=True,
+                   capture_output=True)
+    subprocess.run(["cmake", "--build", str(build), "-j2"], check=True, capture_output=True)
+    assert subprocess.run([str(build / "firmware")]).returncode == 0
+    # and --check compares against the same profile
+    assert stale_diff(generate(model(robot), kernels="controller").files, folder) == ""
+    assert stale_diff(gen.files, ROOT / "generated" / robot) != ""
+
+
+def test_a_kernel_list_adds_what_the_controller_needs_and_refuses_unknown_names() -> None:
+    from smcgen.codegen.generate import select_kernels
+    from smcgen.derive.errors import ModelError
+
+    m = model("puma560")
+    assert select_kernels(m, "fk") == ("M0", "G0", "fk", "ctrl_dyn")
+    assert select_kernels(m, "dfdt") == ("M0", "G0", "dfdt", "ctrl_dyn")
+    assert len(select_kernels(m, "all")) == 12
+    for bad in ("fk,nope", "", " , "):
+        with pytest.raises(ModelError, match="--kernels"):
+            select_kernels(m, bad)
+    p = subprocess.run([sys.executable, "-m", "smcgen", "generate", "puma560", "--kernels",
+                        "mass_matrix", "--check"], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 2 and "unknown kernel mass_matrix" in p.stderr

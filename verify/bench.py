@@ -121,6 +121,27 @@ def _compile_seconds(model: RobotModel, work: Path,
     return seconds, stack
 
 
+def _profile_sizes(model: RobotModel, work: Path, all_compile_s: float, all_bytes: int,
+                   all_c_bytes: int) -> dict[str, dict[str, float]]:
+    """Bytes and serial -O2 compile time of each kernel profile (`generate --kernels`)."""
+    from smcgen.codegen.output import write
+
+    out = {"all": {"bytes": all_bytes, "c_bytes": all_c_bytes, "compile_s": all_compile_s}}
+    gen = generate(model, kernels="controller")
+    folder = work / "profile_controller"
+    write(gen.files, folder, model.name)
+    t0 = time.perf_counter()
+    compile_objects(model.name, work / "profile_objects", flags=("-O2",), generated=folder)
+    out["controller"] = {"bytes": gen.total_bytes, "c_bytes": c_source_bytes(gen),
+                         "compile_s": time.perf_counter() - t0}
+    return out
+
+
+def c_source_bytes(gen) -> int:
+    """What a C build reads of a generated folder: its .c and .h files."""
+    return sum(len(t.encode()) for f, t in gen.files.items() if f.endswith((".c", ".h")))
+
+
 def _sim_speeds(model: RobotModel, generated: Path, quick: bool) -> dict[str, Any]:
     """Simulated seconds per wall second of one closed-loop run on one core: the Python loop
     (Pinocchio plant) over 2 s, and the native loop (the generated plant in C) over the whole
@@ -194,6 +215,7 @@ def run_bench(model: RobotModel, quick: bool = False,
         gen_s = _generate_seconds(model, work)
         compile_s, stack = _compile_seconds(model, work, generated)
         sizes = cortex_m_sizes(model, work, generated)
+        profiles = _profile_sizes(model, work, compile_s, gen.total_bytes, c_source_bytes(gen))
     step_flops = gen.flops("ctrl_dyn")
     o2 = timings["O2"]
     step_stack = stack.get(f"{model.name}_step", 0) + max(
@@ -224,6 +246,7 @@ def run_bench(model: RobotModel, quick: bool = False,
         "generate_s": gen_s,
         "compile_s": compile_s,
         "generated_c_bytes": gen.total_bytes,
+        "profiles": profiles,
         "step_flops": step_flops,
         "kernel_flops": {k.name: k.flops for k in gen.kernels},
         "max_stack_bytes": step_stack,
@@ -276,6 +299,9 @@ def markdown(r: dict[str, Any]) -> str:
         (f"compile of generated/{r['model']} at -O2 (serial)", f"{r['compile_s']:.2f} s"),
         ("generated C", f"{r['generated_c_bytes'] / 1024:.1f} KiB"),
         ("stack of step (+ deepest callee)", f"{r['max_stack_bytes']} B"),
+        *((f"generate --kernels {name}: C sources + headers (whole folder), serial -O2 compile",
+           f"{p['c_bytes'] / 1024:.1f} KiB ({p['bytes'] / 1024:.1f} KiB), {p['compile_s']:.2f} s")
+          for name, p in r["profiles"].items()),
     ]
     sim = r["simulation"]
     rows.append(("closed loop, Python loop + Pinocchio plant (simulated s per s)",
