@@ -65,3 +65,21 @@ def test_target_matches_host(recorded: tuple, tmp_path: Path, target: str, preci
                    f"{sizes['bss']} B, max relative torque error vs host {err:.2e}")
     assert err <= tol
     assert sizes["data"] == 0 and sizes["bss"] == 0  # no writable globals on the target either
+
+
+@pytest.mark.parametrize("target, precision", [("cortex-m7", "double"), ("cortex-m4f", "float")])
+def test_instructions_per_step_are_counted_consistently(recorded: tuple, tmp_path: Path,
+                                                        target: str, precision: str) -> None:
+    """QEMU's instruction count per step, from two pairs of step counts: start-up and exit
+    cancel, so both give the same cost per step (the law takes the same branches)."""
+    header, _, _ = recorded
+    m = model("ets_marse")
+    a = cortexm.step_instructions(m, target, precision, tmp_path / "a", steps=(2, 12),
+                                  run_header=header)
+    b = cortexm.step_instructions(m, target, precision, tmp_path / "b", steps=(4, 24),
+                                  run_header=header)
+    share = a / (cortexm.CLOCKS_MHZ[target] * 500.0)
+    FIGURES.append(f"{target} ({precision}): {a:.0f} instructions per step ({share:.1%} of 500 us "
+                   f"at {cortexm.CLOCKS_MHZ[target]:g} MHz, one per cycle)")
+    assert 1000 < a < 100000
+    assert abs(a - b) < 0.05 * a

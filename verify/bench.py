@@ -32,6 +32,9 @@ from smcgen.oracle.reference import Gains, ReferenceController
 
 from smcgen.paths import default_generated, models_dir, runtime_dir
 
+from .cortexm import CLOCKS_MHZ, step_instructions
+from .cortexm import available as cortexm_available
+
 
 def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
     pm = from_model(model)
@@ -182,6 +185,15 @@ def _sim_speeds(model: RobotModel, generated: Path, quick: bool) -> dict[str, An
     return out
 
 
+def cortex_m_instructions(model: RobotModel, work: Path,
+                          generated: Path | None = None) -> dict[str, float]:
+    """Executed instructions per step: the M7 double build and the M4F float build."""
+    if not cortexm_available():
+        return {}
+    return {f"{t} {p}": step_instructions(model, t, p, work / "count", generated)
+            for t, p in (("cortex-m7", "double"), ("cortex-m4f", "float"))}
+
+
 def cortex_m_sizes(model: RobotModel, work: Path,
                    generated: Path | None = None) -> dict[str, dict[str, int]]:
     if shutil.which("arm-none-eabi-gcc") is None:
@@ -215,6 +227,7 @@ def run_bench(model: RobotModel, quick: bool = False,
         gen_s = _generate_seconds(model, work)
         compile_s, stack = _compile_seconds(model, work, generated)
         sizes = cortex_m_sizes(model, work, generated)
+        instructions = cortex_m_instructions(model, work, generated)
         profiles = _profile_sizes(model, work, compile_s, gen.total_bytes, c_source_bytes(gen))
     step_flops = gen.flops("ctrl_dyn")
     o2 = timings["O2"]
@@ -252,6 +265,7 @@ def run_bench(model: RobotModel, quick: bool = False,
         "max_stack_bytes": step_stack,
         "stack_bytes": dict(sorted(stack.items())),
         "cortex_m": sizes,
+        "cortex_m_instructions_per_step": instructions,
         "simulation": _sim_speeds(model, generated, quick),
     }
     print(markdown(result))
@@ -315,6 +329,12 @@ def markdown(r: dict[str, Any]) -> str:
                      f"per-sample error vs td/80 {fig['per_sample_error_rad']:.1e} rad)"))
     rows += [(f"{t} .text/.data/.bss", f"{z['text']}/{z['data']}/{z['bss']} B")
              for t, z in r["cortex_m"].items()]
+    for label, count in r["cortex_m_instructions_per_step"].items():
+        target = label.split()[0]
+        mhz = CLOCKS_MHZ[target]
+        rows.append((f"{label}: instructions per step under QEMU (share of 500 us at {mhz:g} MHz, "
+                     "one instruction per cycle)",
+                     f"{count:.0f} ({count / mhz:.1f} us, {count / (mhz * 500):.1%})"))
     head = f"Benchmark of {r['model']} on {r['machine']}" + (" (quick)" if r["quick"] else "")
     return "\n".join([head, "", "| what | figure |", "|---|---|",
                       *(f"| {a} | {b} |" for a, b in rows)])

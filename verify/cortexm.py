@@ -1,5 +1,11 @@
 """The generated controller on Cortex-M: cross-compiled with Debian's gcc-arm-none-eabi and run
-under QEMU's MPS2 boards (semihosting prints the torques), compared with the host's."""
+under QEMU's MPS2 boards (semihosting prints the torques), compared with the host's; and what
+one step costs there, in executed instructions.
+
+QEMU models no cycles, but it counts instructions exactly: run one instruction per translation
+block (`-singlestep`) with every block execution logged (`-d exec,nochain`) and each logged line
+is one executed instruction. The same program built for two step counts gives the cost of the
+extra steps, start-up and exit cancelling out (runtime_c/cortexm/count_test.c)."""
 
 from __future__ import annotations
 
@@ -32,7 +38,6 @@ def build_replay(robot: str, target: str, run_header: Path, work: Path,
                  precision: str = "double",
                  generated: Path | None = None) -> tuple[Path, dict[str, int]]:
     generated = generated or default_generated(robot)
-    cortexm = runtime_dir() / "cortexm"
     flags = list(CORTEX_M[target])
     if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
         flags.append("-DSMC_USE_FLOAT")
@@ -41,14 +46,70 @@ def build_replay(robot: str, target: str, run_header: Path, work: Path,
     objs = compile_objects(robot, work / f"{target}_{precision}", cc="arm-none-eabi-gcc",
                            flags=("-O2", *flags), generated=generated)
     sizes = size_of(objs)
-    elf = work / f"replay_{target}_{precision}.elf"
-    subprocess.run(["arm-none-eabi-gcc", "-O2", *flags, *robot_defines(robot),
+    elf = _link(robot, target, flags, objs, generated, run_header, "replay_test.c",
+                work / f"replay_{target}_{precision}.elf")
+    return elf, sizes
+
+
+def _link(robot: str, target: str, flags: list[str], objs: list[Path], generated: Path,
+          run_header: Path, main: str, elf: Path, defines: tuple[str, ...] = ()) -> Path:
+    cortexm = runtime_dir() / "cortexm"
+    subprocess.run(["arm-none-eabi-gcc", "-O2", *flags, *robot_defines(robot), *defines,
                     f"-I{generated}", f"-I{runtime_dir() / 'include'}",
                     f"-I{run_header.parent}", "--specs=rdimon.specs", "-T",
                     str(cortexm / "mps2.ld"), str(cortexm / "startup.c"),
-                    str(cortexm / "replay_test.c"), *map(str, objs), "-lm", "-o", str(elf)],
+                    str(cortexm / main), *map(str, objs), "-lm", "-o", str(elf)],
                    check=True, capture_output=True)
-    return elf, sizes
+    return elf
+
+
+def reference_run(model, steps: int = 40) -> np.ndarray:
+    """Rows for `write_run` without a simulation: the scenario's exercise as the reference and
+    the measured position a millidegree-scale offset from it (every branch of the law runs)."""
+    from smcgen.simulate.world import scenario_world
+
+    _, exercise = scenario_world(model)
+    ref = exercise.table(model.controller.sample_time, steps)
+    return np.concatenate([ref[:, 0] + 1e-3, ref[:, 0], ref[:, 1], ref[:, 2], ref[:, 3]], axis=1)
+
+
+def executed_instructions(elf: Path, target: str, work: Path, timeout: float = 300) -> int:
+    """Instructions QEMU executes from reset to exit (module docstring)."""
+    log = work / f"{elf.stem}.trace"
+    subprocess.run(["qemu-system-arm", "-machine", BOARDS[target], "-nographic", "-semihosting",
+                    "-singlestep", "-d", "exec,nochain", "-D", str(log), "-kernel", str(elf)],
+                   capture_output=True, timeout=timeout, check=True)
+    with log.open("rb") as fh:
+        count = sum(1 for line in fh if line.startswith(b"Trace"))
+    log.unlink()
+    return count
+
+
+def step_instructions(model, target: str, precision: str, work: Path,
+                      generated: Path | None = None, steps: tuple[int, int] = (2, 12),
+                      run_header: Path | None = None) -> float:
+    """Instructions per controller step on `target` (mean over steps[1] - steps[0] steps)."""
+    generated = generated or default_generated(model.name)
+    flags = list(CORTEX_M[target])
+    if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
+        flags.append("-DSMC_USE_FLOAT")
+    work.mkdir(parents=True, exist_ok=True)
+    if run_header is None:
+        run_header = work / "recorded_run.h"
+        write_run(run_header, reference_run(model, max(steps)), law=0)
+    objs = compile_objects(model.name, work / f"count_{target}_{precision}",
+                           cc="arm-none-eabi-gcc", flags=("-O2", *flags), generated=generated)
+    counts = []
+    for k in steps:
+        elf = _link(model.name, target, flags, objs, generated, run_header, "count_test.c",
+                    work / f"count_{target}_{precision}_{k}.elf", (f"-DCOUNT_STEPS={k}",))
+        counts.append(executed_instructions(elf, target, work))
+    return (counts[1] - counts[0]) / (steps[1] - steps[0])
+
+
+# Clocks the share of the 500 us budget is stated at (typical parts: STM32F7/H7 at 216 MHz and
+# up, STM32F4 at 168 MHz), at one instruction per cycle: a scale, not a cycle count.
+CLOCKS_MHZ = {"cortex-m7": 216.0, "cortex-m4f": 168.0}
 
 
 def run_qemu(elf: Path, target: str, timeout: float = 300) -> np.ndarray:
