@@ -47,24 +47,33 @@ def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
     path.write_text("\n".join(rows) + "\n")
 
 
-def _build_bench(model: RobotModel, work: Path, generated: Path) -> dict[str, Path]:
+def _build_bench(model: RobotModel, work: Path, generated: Path,
+                 levels: tuple[str, ...] = ("-O2", "-O3")) -> dict[str, Path]:
     prefix = cmeel_prefix()
     inc = [f"-I{runtime_dir() / 'include'}", f"-I{generated}",
            f"-I{prefix / 'include'}", "-I/usr/include/eigen3"]
-    main_obj = work / "bench_main.o"
     # The definitions Pinocchio's CMake config exports (its joint variant needs the larger MPL
     # limits; template instantiation links against libpinocchio_default).
     pin_defs = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
                 "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
                 "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
     source = runtime_dir() / "bench" / "bench_main.cpp"
-    subprocess.run(["g++", "-O2", "-std=c++17", "-DNDEBUG", *pin_defs, *robot_defines(model.name),
-                    *inc, "-c", str(source), "-o", str(main_obj)], check=True, capture_output=True)
-    variants = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3")}
+    # The harness (the Pinocchio routes instantiated here, the law by hand) at the same level
+    # as the generated C: -O2, and -O3 for both sides.
+    mains = {}
+    for level in levels:
+        mains[level] = work / f"bench_main{level}.o"
+        subprocess.run(["g++", level, "-std=c++17", "-DNDEBUG", *pin_defs,
+                        *robot_defines(model.name), *inc, "-c", str(source), "-o",
+                        str(mains[level])], check=True, capture_output=True)
+    variants = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3"), "O3": ("-O3",)}
     exes = {}
     for name, flags in variants.items():
+        if flags[0] not in mains:
+            continue
         objs = compile_objects(model.name, work / name, flags=flags, generated=generated)
         exe = work / f"bench_{name}"
+        main_obj = mains[flags[0]]
         subprocess.run(["g++", str(main_obj), *map(str, objs), f"-L{prefix / 'lib'}",
                         "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}", "-lm", "-o",
                         str(exe)], check=True, capture_output=True)
@@ -221,7 +230,8 @@ def run_bench(model: RobotModel, quick: bool = False,
         work = Path(tmp)
         model_file = work / "model.txt"
         _write_pinocchio_model(model, model_file)
-        exes = _build_bench(model, work, generated)
+        # the -O3 harness takes minutes to compile (Pinocchio's templates): not in --quick
+        exes = _build_bench(model, work, generated, ("-O2",) if quick else ("-O2", "-O3"))
         timings = _run_bench(exes, model_file, rounds, batch, repeats)
         py_ns = _python_step_ns(model, 300 if quick else 3000)
         gen_s = _generate_seconds(model, work)
@@ -256,6 +266,12 @@ def run_bench(model: RobotModel, quick: bool = False,
             "step": o2["pinocchio_strong_step"] / o2["smcgen_step"],
             "dynamics": min(o2[k] for k in STRONG_ROUTES) / o2["smcgen_ctrl_dyn"]},
         "ratio_python_over_smcgen": py_ns / o2["smcgen_step"],
+        "O3": {"smcgen_step": timings["O3"]["smcgen_step"],
+               "smcgen_ctrl_dyn": timings["O3"]["smcgen_ctrl_dyn"],
+               "pinocchio_step": timings["O3"]["pinocchio_step"],
+               "pinocchio_strong_step": timings["O3"]["pinocchio_strong_step"],
+               "pinocchio_strong_dyn": min(timings["O3"][k] for k in STRONG_ROUTES)}
+        if "O3" in timings else None,
         "generate_s": gen_s,
         "compile_s": compile_s,
         "generated_c_bytes": gen.total_bytes,
@@ -283,7 +299,7 @@ def _cpu_name() -> str:
 
 
 def markdown(r: dict[str, Any]) -> str:
-    s, d = r["step_ns"], r["dynamics_ns"]
+    s, d, o3 = r["step_ns"], r["dynamics_ns"], r["O3"]
     kernels = ", ".join(f"{k} {v:.0f}" for k, v in r["kernel_ns"].items())
     rows = [
         ("controller step, generated C, -O2", f"{s['smcgen_c']:.0f} ns"),
@@ -300,6 +316,12 @@ def markdown(r: dict[str, Any]) -> str:
          f"{r['ratio_pinocchio_strong_over_smcgen']['step']:.1f}x, "
          f"{r['ratio_pinocchio_strong_over_smcgen']['dynamics']:.1f}x"),
         ("ratio Python / smcgen", f"{r['ratio_python_over_smcgen']:.0f}x"),
+        ("-O3 on both sides: step smcgen / strongest Pinocchio route (ratio); M0 + df/dt",
+         f"{o3['smcgen_step']:.0f} / {o3['pinocchio_strong_step']:.0f} ns "
+         f"({o3['pinocchio_strong_step'] / o3['smcgen_step']:.1f}x); "
+         f"{o3['smcgen_ctrl_dyn']:.0f} / {o3['pinocchio_strong_dyn']:.0f} ns "
+         f"({o3['pinocchio_strong_dyn'] / o3['smcgen_ctrl_dyn']:.1f}x)" if o3
+         else "not measured with --quick"),
         ("M0 + df/dt: smcgen ctrl_dyn", f"{d['smcgen_ctrl_dyn']:.0f} ns"),
         *((f"M0 + df/dt: Pinocchio, {label}", f"{d[key]:.0f} ns")
           for key, label in STRONG_ROUTES.items()),
