@@ -364,6 +364,21 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_scaling(args: argparse.Namespace) -> int:
+    from smcgen.verify.scaling import run_scaling
+
+    try:
+        dofs = tuple(int(v) for v in args.dofs.split(","))
+    except ValueError:
+        raise ModelError("--dofs", "(option)", f"'{args.dofs}' is not a list of integers") from None
+    if not dofs or any(not 2 <= d <= 20 for d in dofs):
+        raise ModelError("--dofs", "(option)", "each chain needs 2 to 20 joints (the most a "
+                         "model may have)")
+    rows = run_scaling(dofs, quick=args.quick, timing=not args.no_timing)
+    _write_json(args.json, {"rows": rows})
+    return 0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """The main job: regenerate, build, verify, simulate, print the summary."""
     ns = argparse.Namespace
@@ -575,6 +590,16 @@ def parser() -> argparse.ArgumentParser:
                     help="seconds of the held-out exercise and Table 3 (default: all)")
     il.add_argument("--json")
     il.set_defaults(func=cmd_identify_loop)
+
+    sc = sub.add_parser("scaling", help="size, compile time and speed of generic chains by "
+                                        "joint count, beside Pinocchio")
+    sc.add_argument("--dofs", default="3,5,7,9,12", help="joint counts (default 3,5,7,9,12)")
+    sc.add_argument("--quick", action="store_true", help="few repetitions")
+    sc.add_argument("--no-timing", action="store_true",
+                    help="sizes and compile times only: no bench harness (it compiles "
+                         "Pinocchio's templates per chain, minutes each)")
+    sc.add_argument("--json")
+    sc.set_defaults(func=cmd_scaling)
 
     r = sub.add_parser("run", help="the main job: generate, verify, simulate, summarise")
     r.add_argument("model", nargs="?", default="ets_marse",
