@@ -6,6 +6,7 @@
     assert api.check(model, folder) == ""           # '' when the folder is current
     report = api.verify(model, folder, states=500)  # the content of `smcgen verify --json`
     assert report["passed"]
+    ident = api.identify(model, "bench/data.csv", "models/my_arm_identified.toml")
 
 Errors in the user's input raise `smcgen.derive.errors.ModelError` (file, field, reason).
 """
@@ -59,3 +60,16 @@ def verify(model: ModelLike, folder: str | Path | None = None, states: int = 100
     m = load(model)
     target = Path(folder) if folder is not None else None
     return run_checks(m, states=states, loop_seconds=loop_seconds, generated=target).to_json()
+
+
+def identify(model: ModelLike, data: str | Path, out: str | Path, cutoff_hz: float = 10.0,
+             coulomb_smoothing: float = 0.0, name: str | None = None) -> RobotModel:
+    """Identify the inertial and friction parameters from a data CSV (`smcgen identify`) and
+    write the identified model file to `out`; returns it, loaded."""
+    from smcgen.identify.model_file import write_identified
+    from smcgen.identify.workflow import identify_file
+
+    m = load(model)
+    ident = identify_file(m, data, cutoff_hz=cutoff_hz, smoothing=coulomb_smoothing)
+    return write_identified(m, ident.estimate, str(data), Path(out),
+                            name or f"{m.name}_identified")

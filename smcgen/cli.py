@@ -1,4 +1,5 @@
-"""The `smcgen` command: generate, import, urdf, verify, simulate, bench, and `run` (the main job).
+"""The `smcgen` command: generate, import, urdf, mjcf, verify, simulate, faults, fuzz, campaign,
+excite, record, identify, identify-loop, bench, scaling, and `run` (the main job).
 
 Bad input ends in one line `smcgen: error: FILE: FIELD: REASON` and exit code 2, no traceback.
 """
@@ -417,7 +418,8 @@ MODEL_HELP = "a model file, or the name of a shipped robot (ets_marse, puma560, 
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="smcgen", description=__doc__.splitlines()[0])
+    summary = " ".join(__doc__.split("\n\n")[0].split())  # the docstring's first paragraph
+    p = argparse.ArgumentParser(prog="smcgen", description=summary)
     p.add_argument("--version", action="version", version=f"smcgen {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 

@@ -181,6 +181,19 @@ def test_excite_record_identify_regenerate_end_to_end(recorded: dict[str, Path])
     assert p.returncode == 2 and "--force" in p.stderr
 
 
+def test_the_api_identifies_like_the_command_line(recorded: dict[str, Path]) -> None:
+    from smcgen import api
+
+    out = recorded["dir"] / "api.toml"
+    m = api.identify("ets_marse", recorded["data"], out, coulomb_smoothing=0.01, name="arm_id")
+    assert m.name == "arm_id" and out.is_file()
+    p = smcgen("identify", "ets_marse", str(recorded["data"]), "-o",
+               str(recorded["dir"] / "cli.toml"), "--coulomb-smoothing", "0.01")
+    assert p.returncode == 0, p.stderr
+    cli = load_model(recorded["dir"] / "cli.toml")
+    assert [lk.mass for lk in m.links] == [lk.mass for lk in cli.links]
+
+
 def test_a_controller_model_of_another_robot_is_refused(recorded: dict[str, Path]) -> None:
     p = smcgen("simulate", "ets_marse", "--controller-model", "puma560", "--duration", "0.1")
     assert p.returncode == 2 and "kinematics" in p.stderr and "Traceback" not in p.stderr
