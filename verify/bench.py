@@ -218,7 +218,11 @@ def cortex_m_sizes(model: RobotModel, work: Path,
 STRONG_ROUTES = {"pinocchio_crba_abaderiv": "crba + computeABADerivatives",
                  "pinocchio_strong_dyn": "crba + cholesky + nonLinearEffects + "
                                          "computeRNEADerivatives (wheel's compiled code)",
-                 "pinocchio_strong_dyn_fixed": "the same, fixed-size, instantiated at -O2"}
+                 "pinocchio_strong_dyn_fixed": "the same, fixed-size, instantiated at -O2",
+                 "pinocchio_dual_dyn": "crba + cholesky + nonLinearEffects, then df/dt from one "
+                                       "RNEA pass on dual numbers along (qd, qdd)"}
+# The law around the routes above that have a step of their own: the faster counts.
+STRONG_STEPS = ("pinocchio_strong_step", "pinocchio_dual_step")
 
 
 def run_bench(model: RobotModel, quick: bool = False,
@@ -249,7 +253,7 @@ def run_bench(model: RobotModel, quick: bool = False,
         "quick": quick,
         "step_ns": {"smcgen_c": o2["smcgen_step"], "smcgen_c_x86_64_v3":
                     timings["O2_x86-64-v3"]["smcgen_step"], "pinocchio_cpp": o2["pinocchio_step"],
-                    "pinocchio_strong": o2["pinocchio_strong_step"],
+                    "pinocchio_strong": min(o2[k] for k in STRONG_STEPS),
                     "python_reference": py_ns},
         "dynamics_ns": {"smcgen_ctrl_dyn": o2["smcgen_ctrl_dyn"],
                         "pinocchio_crba_abaderiv": o2["pinocchio_crba_abaderiv"],
@@ -263,13 +267,13 @@ def run_bench(model: RobotModel, quick: bool = False,
         "step_saturated_share": o2["saturated_share"],
         "ratio_pinocchio_over_smcgen": o2["pinocchio_step"] / o2["smcgen_step"],
         "ratio_pinocchio_strong_over_smcgen": {
-            "step": o2["pinocchio_strong_step"] / o2["smcgen_step"],
+            "step": min(o2[k] for k in STRONG_STEPS) / o2["smcgen_step"],
             "dynamics": min(o2[k] for k in STRONG_ROUTES) / o2["smcgen_ctrl_dyn"]},
         "ratio_python_over_smcgen": py_ns / o2["smcgen_step"],
         "O3": {"smcgen_step": timings["O3"]["smcgen_step"],
                "smcgen_ctrl_dyn": timings["O3"]["smcgen_ctrl_dyn"],
                "pinocchio_step": timings["O3"]["pinocchio_step"],
-               "pinocchio_strong_step": timings["O3"]["pinocchio_strong_step"],
+               "pinocchio_strong_step": min(timings["O3"][k] for k in STRONG_STEPS),
                "pinocchio_strong_dyn": min(timings["O3"][k] for k in STRONG_ROUTES)}
         if "O3" in timings else None,
         "generate_s": gen_s,
@@ -306,8 +310,9 @@ def markdown(r: dict[str, Any]) -> str:
         ("controller step, generated C, -O2 -march=x86-64-v3", f"{s['smcgen_c_x86_64_v3']:.0f} ns"),
         ("same law by hand with Pinocchio C++ (crba + computeABADerivatives)",
          f"{s['pinocchio_cpp']:.0f} ns"),
-        ("same law, strongest Pinocchio route found (crba + cholesky + nonLinearEffects + "
-         "computeRNEADerivatives, the wheel's compiled code, sqrt as the generated step)",
+        ("same law, strongest Pinocchio route found (crba + cholesky + nonLinearEffects, df/dt "
+         "by computeRNEADerivatives or a dual-number RNEA, the faster; sqrt as the generated "
+         "step)",
          f"{s['pinocchio_strong']:.0f} ns"),
         ("same law, Python reference (numpy + Pinocchio bindings)",
          f"{s['python_reference'] / 1000:.1f} us"),

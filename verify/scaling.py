@@ -26,6 +26,7 @@ from smcgen.derive.model import load_model
 
 from .bench import (
     STRONG_ROUTES,
+    STRONG_STEPS,
     _build_bench,
     _cpu_name,
     _run_bench,
@@ -107,8 +108,9 @@ def measure(n: int, work: Path, rounds: int = 200, batch: int = 100,
         "ctrl_dyn_ns": timings["smcgen_ctrl_dyn"],
         "pinocchio_crba_abaderiv_ns": timings["pinocchio_crba_abaderiv"],
         "pinocchio_strong_ns": strong,
-        "step_ns": timings["smcgen_step"], "pinocchio_strong_step_ns":
-            timings["pinocchio_strong_step"],
+        "step_ns": timings["smcgen_step"],
+        "pinocchio_strong_step_ns": min(timings[k] for k in STRONG_STEPS),
+        "fastest_route": STRONG_ROUTES[min(STRONG_ROUTES, key=lambda k: timings[k])],
         "agreement_dfdt": timings["strong_route_dfdt_diff"],
     }
 

@@ -4,6 +4,8 @@
 // batch of calls over a rotating set of random states; the figure is the median over rounds
 // of the per-call time. Usage: bench_main MODEL_FILE ROUNDS BATCH. MODEL_FILE (written by
 // `smcgen bench`) holds the Pinocchio joint placements and inertias of the same robot.
+#include "dual.hpp"  // before Pinocchio: Eigen must know the scalar where it is used
+
 #include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <pinocchio/algorithm/cholesky.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -91,9 +93,40 @@ struct PinocchioDynamics {
   }
 };
 
-// The law on the strongest Pinocchio route: the same arithmetic as the generated step.
+// The same M0 and f, then df/dt from one RNEA pass on dual numbers along (qd, qdd) at a = f:
+// the directional derivative of the inverse dynamics, without forming dtau/dq and dtau/dv
+// (the RNEA on the dual scalar is instantiated here, at the bench's flags).
+struct PinocchioDualDynamics {
+  pinocchio::Model model;
+  pinocchio::Data data;
+  pinocchio::ModelTpl<Dual> dmodel;
+  pinocchio::DataTpl<Dual> ddata;
+  Eigen::VectorXd f, dfdt;
+  Eigen::Matrix<Dual, N, 1> qe, ve, ae;
+  explicit PinocchioDualDynamics(const pinocchio::Model& m)
+      : model(m), data(m), dmodel(m.cast<Dual>()), ddata(dmodel), f(N), dfdt(N) {}
+  void run(const double* q_in, const double* v_in, const double* a_in) {
+    const Eigen::Map<const Vec> q(q_in), v(v_in), a(a_in);
+    pinocchio::crba(model, data, q);
+    pinocchio::cholesky::decompose(model, data);
+    pinocchio::nonLinearEffects(model, data, q, v);
+    f = -data.nle;
+    pinocchio::cholesky::solve(model, data, f);
+    for (int i = 0; i < N; ++i) {
+      qe[i] = Dual(q[i], v[i]);
+      ve[i] = Dual(v[i], a[i]);
+      ae[i] = Dual(f[i]);
+    }
+    pinocchio::rnea(dmodel, ddata, qe, ve, ae);
+    for (int i = 0; i < N; ++i) dfdt[i] = -ddata.tau[i].d;
+    pinocchio::cholesky::solve(model, data, dfdt);
+  }
+};
+
+// The law on the strongest Pinocchio routes: the same arithmetic as the generated step.
+template <class Dynamics>
 struct PinocchioStrongController {
-  PinocchioDynamics<Eigen::VectorXd> dyn;
+  Dynamics dyn;
   smc_gains g;
   Vec q_prev, v_prev, a_prev, dp1, dp2, u;
   explicit PinocchioStrongController(const pinocchio::Model& m) : dyn(m) {
@@ -118,8 +151,8 @@ struct PinocchioStrongController {
               g.k[i] * ((rho > 0) - (rho < 0));
     }
     const Vec un = u + g.td * du;
-    dyn.data.M.triangularView<Eigen::StrictlyLower>() =
-        dyn.data.M.transpose().triangularView<Eigen::StrictlyLower>();
+    dyn.data.M.template triangularView<Eigen::StrictlyLower>() =
+        dyn.data.M.transpose().template triangularView<Eigen::StrictlyLower>();
     tau = (dyn.data.M * un).cwiseMax(-Eigen::Map<const Vec>(g.tau_max))
               .cwiseMin(Eigen::Map<const Vec>(g.tau_max));
     dp2 = dp1;
@@ -202,7 +235,8 @@ int main(int argc, char** argv) {
   smc_state st;
   SMC(init)(&st, &g, qs[0].data());
   PinocchioController pc(model);
-  PinocchioStrongController ps(model);
+  PinocchioStrongController<PinocchioDynamics<Eigen::VectorXd>> ps(model);
+  PinocchioStrongController<PinocchioDualDynamics> pd(model);
   PinocchioDynamics<Vec> pf(model);
   // Big enough for every kernel's output (fk writes 16 doubles per frame: more than N * N + N).
   double out[4096];
@@ -211,8 +245,10 @@ int main(int argc, char** argv) {
   for (int s = 0; s < S; ++s) {
     SMC(ctrl_dyn)(qs[s].data(), vs[s].data(), as[s].data(), out);
     ps.dyn.run(qs[s].data(), vs[s].data(), as[s].data());
+    pd.dyn.run(qs[s].data(), vs[s].data(), as[s].data());
     for (int i = 0; i < N; ++i) {
       dfdt_diff = std::max(dfdt_diff, std::fabs(out[N * N + i] - ps.dyn.dfdt[i]));
+      dfdt_diff = std::max(dfdt_diff, std::fabs(out[N * N + i] - pd.dyn.dfdt[i]));
       for (int j = i; j < N; ++j)
         m_diff = std::max(m_diff, std::fabs(out[i * N + j] - ps.dyn.data.M(i, j)));
     }
@@ -224,12 +260,16 @@ int main(int argc, char** argv) {
   // plant closing the loop, the switching term would otherwise wind U up into saturation.
   const smc_state st0 = st;
   const PinocchioController pc0 = pc;
-  const PinocchioStrongController ps0 = ps;
+  const auto ps0 = ps;
+  const auto pd0 = pd;
   struct Candidate { const char* name; std::function<void(int)> call; std::vector<double> ns; };
   std::vector<Candidate> cands = {
       {"smcgen_step", [&](int s) { SMC(step)(&st, qs[s].data(), nullptr, &refs[s], out); sink = sink + out[0]; }, {}},
       {"pinocchio_step", [&](int s) { pc.step(qs[s], refs[s], tau); sink = sink + tau[0]; }, {}},
       {"pinocchio_strong_step", [&](int s) { ps.step(qs[s], refs[s], tau); sink = sink + tau[0]; }, {}},
+      {"pinocchio_dual_step", [&](int s) { pd.step(qs[s], refs[s], tau); sink = sink + tau[0]; }, {}},
+      {"pinocchio_dual_dyn", [&](int s) {
+         pd.dyn.run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + pd.dyn.dfdt[0]; }, {}},
       {"pinocchio_strong_dyn", [&](int s) {
          ps.dyn.run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + ps.dyn.dfdt[0]; }, {}},
       {"pinocchio_strong_dyn_fixed", [&](int s) {
@@ -257,6 +297,8 @@ int main(int argc, char** argv) {
       pc.dp1 = pc0.dp1; pc.dp2 = pc0.dp2; pc.u = pc0.u;
       ps.q_prev = ps0.q_prev; ps.v_prev = ps0.v_prev; ps.a_prev = ps0.a_prev;
       ps.dp1 = ps0.dp1; ps.dp2 = ps0.dp2; ps.u = ps0.u;
+      pd.q_prev = pd0.q_prev; pd.v_prev = pd0.v_prev; pd.a_prev = pd0.a_prev;
+      pd.dp1 = pd0.dp1; pd.dp2 = pd0.dp2; pd.u = pd0.u;
       const auto t0 = Clock::now();
       for (int b = 0; b < batch; ++b) c.call(b % S);
       const auto t1 = Clock::now();
