@@ -132,16 +132,22 @@ def test_the_generated_folder_is_a_cmake_subdirectory(tmp_path: Path, precision:
     """An integrator's project: add_subdirectory(<generated folder>), link the robot's target."""
     robot = "puma560"
     target = robot if precision == "double" else f"{robot}_float"
+    assert _firmware(tmp_path, ROOT / "generated" / robot, robot, target) == 0
+
+
+def _firmware(tmp_path: Path, folder: Path, robot: str, target: str) -> int:
+    """Build and run a firmware project that add_subdirectory()s `folder`; its exit code."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
     (tmp_path / "main.c").write_text(_CALLER.format(robot=robot, upper=robot.upper()))
     (tmp_path / "CMakeLists.txt").write_text(
         "cmake_minimum_required(VERSION 3.16)\nproject(firmware C)\n"
-        f'add_subdirectory("{ROOT / "generated" / robot}" generated)\n'
+        f'add_subdirectory("{folder}" generated)\n'
         f"add_executable(firmware main.c)\ntarget_link_libraries(firmware PRIVATE {target})\n")
     build = tmp_path / "build"
     subprocess.run(["cmake", "-S", str(tmp_path), "-B", str(build)], check=True,
                    capture_output=True)
     subprocess.run(["cmake", "--build", str(build), "-j2"], check=True, capture_output=True)
-    assert subprocess.run([str(build / "firmware")]).returncode == 0
+    return subprocess.run([str(build / "firmware")]).returncode
 
 
 def test_float_objects_do_not_link_with_a_double_caller(tmp_path: Path) -> None:
@@ -189,16 +195,7 @@ def test_the_controller_profile_is_what_firmware_links(tmp_path: Path) -> None:
     FIGURES.append(f"controller profile {robot}: C {c_bytes / 1024:.1f} KiB (folder "
                    f"{gen.total_bytes / 1024:.1f} KiB), serial -O2 compile "
                    f"{time.perf_counter() - t0:.2f} s")
-    (tmp_path / "main.c").write_text(_CALLER.format(robot=robot, upper=robot.upper()))
-    (tmp_path / "CMakeLists.txt").write_text(
-        "cmake_minimum_required(VERSION 3.16)\nproject(firmware C)\n"
-        f'add_subdirectory("{folder}" generated)\n'
-        f"add_executable(firmware main.c)\ntarget_link_libraries(firmware PRIVATE {robot})\n")
-    build = tmp_path / "build"
-    subprocess.run(["cmake", "-S", str(tmp_path), "-B", str(build)], check=True,
-                   capture_output=True)
-    subprocess.run(["cmake", "--build", str(build), "-j2"], check=True, capture_output=True)
-    assert subprocess.run([str(build / "firmware")]).returncode == 0
+    assert _firmware(tmp_path / "project", folder, robot, robot) == 0
     # and --check compares against the same profile
     assert stale_diff(generate(model(robot), kernels="controller").files, folder) == ""
     assert stale_diff(gen.files, ROOT / "generated" / robot) != ""

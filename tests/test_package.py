@@ -95,3 +95,16 @@ def test_the_pytest_helper_reports_a_stale_folder(tmp_path: Path) -> None:
     (folder / "puma560_G0.c").write_text("/* edited */\n")
     with pytest.raises(AssertionError, match="stale"):
         assert_current("puma560", folder)
+
+
+def test_the_wheel_ships_every_runtime_and_model_file(installed: dict[str, Path]) -> None:
+    """Any file type added under runtime_c/ or models/ must reach the wheel (a header of a new
+    kind, a scenario folder): compared with what git tracks."""
+    import zipfile
+
+    wheel = next((installed["tmp"] / "dist").glob("smcgen-*.whl"))
+    names = set(zipfile.ZipFile(wheel).namelist())
+    tracked = subprocess.run(["git", "ls-files", "runtime_c", "models"], cwd=ROOT, check=True,
+                             capture_output=True, text=True).stdout.split()
+    missing = [f for f in tracked if f"smcgen/{f}" not in names]
+    assert not missing, missing

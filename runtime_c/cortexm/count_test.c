@@ -3,6 +3,7 @@
  * extra steps is what one step costs on the target (smcgen.verify.cortexm.step_instructions). */
 #include "recorded_run.h"
 #include "smc_robot.h"
+#include "run_row.h"
 
 #ifndef COUNT_STEPS
 #define COUNT_STEPS 1
@@ -15,18 +16,11 @@ int main(void) {
   smc_state s;
   smc_reference ref;
   smc_real q[SMC_N], tau[SMC_N];
-  int k, i;
+  int k;
   SMC(default_gains)(&g);
   g.law = RUN_LAW;
   for (k = 0; k < COUNT_STEPS; ++k) {
-    const double *row = run_data[k % RUN_STEPS];
-    for (i = 0; i < SMC_N; ++i) {
-      q[i] = (smc_real)row[i];
-      ref.q[i] = (smc_real)row[SMC_N + i];
-      ref.qd[i] = (smc_real)row[2 * SMC_N + i];
-      ref.qdd[i] = (smc_real)row[3 * SMC_N + i];
-      ref.qddd[i] = (smc_real)row[4 * SMC_N + i];
-    }
+    run_row(k, q, &ref);
     if (k == 0 && SMC(init)(&s, &g, q) < 0) return 1;
     (void)SMC(step)(&s, q, 0, &ref, tau);
     sink = tau[0];

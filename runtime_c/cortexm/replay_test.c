@@ -5,6 +5,7 @@
 
 #include "recorded_run.h"
 #include "smc_robot.h"
+#include "run_row.h"
 
 int main(void) {
   smc_gains g;
@@ -15,14 +16,7 @@ int main(void) {
   SMC(default_gains)(&g);
   g.law = RUN_LAW;
   for (k = 0; k < RUN_STEPS; ++k) {
-    const double *row = run_data[k];
-    for (i = 0; i < SMC_N; ++i) {
-      q[i] = (smc_real)row[i];
-      ref.q[i] = (smc_real)row[SMC_N + i];
-      ref.qd[i] = (smc_real)row[2 * SMC_N + i];
-      ref.qdd[i] = (smc_real)row[3 * SMC_N + i];
-      ref.qddd[i] = (smc_real)row[4 * SMC_N + i];
-    }
+    run_row(k, q, &ref);
     if (k == 0 && SMC(init)(&s, &g, q) < 0) return 1;
     status = SMC(step)(&s, q, 0, &ref, tau);
     printf("%d", status);
