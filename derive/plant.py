@@ -70,15 +70,34 @@ def inertia_matrix(chain: Chain, v: JointVars, theta: ca.SX) -> ca.SX:
     return composite_inertia(chain, v, *([b[k] for b in bodies] for k in range(4)))
 
 
-def plant_function(model: RobotModel) -> ca.Function:
-    """plant(q, qd, u, theta) -> qdd = M(q, theta)^-1 (u - C qd - G), u the net joint effort."""
+def _parametric(model: RobotModel, name: str, third: str, output: str, build) -> ca.Function:
+    """A Function of (q, qd, <third>, theta) whose output `build(chain, v, qd, x, theta)` is
+    built over c = cos(q), s = sin(q) as symbols (dynamics.py says why) and substituted once."""
     chain = build_chain(model)
     n = model.n
-    q, qd, u = (ca.SX.sym(s, n) for s in ("q", "qd", "u"))
+    q, qd, x = (ca.SX.sym(sym, n) for sym in ("q", "qd", third))
     theta = ca.SX.sym("theta", PARAMS_PER_BODY * n)
     c, s = ca.SX.sym("c", n), ca.SX.sym("s", n)
-    v = JointVars(c, s, q)
-    qdd = LDLT.factor(inertia_matrix(chain, v, theta)).solve(u - bias(chain, v, qd, theta))
-    qdd = ca.substitute(qdd, ca.vertcat(c, s), ca.vertcat(ca.cos(q), ca.sin(q)))
-    return ca.Function("plant", [q, qd, u, theta], [ca.densify(qdd)],
-                       ["q", "qd", "u", "theta"], ["qdd"])
+    out = build(chain, JointVars(c, s, q), qd, x, theta)
+    out = ca.substitute(out, ca.vertcat(c, s), ca.vertcat(ca.cos(q), ca.sin(q)))
+    return ca.Function(name, [q, qd, x, theta], [ca.densify(out)],
+                       ["q", "qd", third, "theta"], [output])
+
+
+def plant_function(model: RobotModel) -> ca.Function:
+    """plant(q, qd, u, theta) -> qdd = M(q, theta)^-1 (u - C qd - G), u the net joint effort."""
+
+    def qdd(chain: Chain, v: JointVars, qd: ca.SX, u: ca.SX, theta: ca.SX) -> ca.SX:
+        return LDLT.factor(inertia_matrix(chain, v, theta)).solve(u - bias(chain, v, qd, theta))
+
+    return _parametric(model, "plant", "u", "qdd", qdd)
+
+
+def inverse_dynamics_function(model: RobotModel) -> ca.Function:
+    """id(q, qd, qdd, theta) -> M(q, theta) qdd + C qd + G: the plant the other way round,
+    linear in theta (identification's regressor is its Jacobian, derive/regressor.py)."""
+
+    def tau(chain: Chain, v: JointVars, qd: ca.SX, qdd: ca.SX, theta: ca.SX) -> ca.SX:
+        return ca.mtimes(inertia_matrix(chain, v, theta), qdd) + bias(chain, v, qd, theta)
+
+    return _parametric(model, "inverse_dynamics", "qdd", "tau", tau)

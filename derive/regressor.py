@@ -19,10 +19,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .kinematics import JointVars, build_chain
 from .model import RobotModel
 from .plant import PARAMETER_NAMES as BODY_PARAMETERS
-from .plant import PARAMS_PER_BODY, bias, inertia_matrix
+from .plant import PARAMS_PER_BODY, inverse_dynamics_function
 
 PARAMETER_NAMES = (*BODY_PARAMETERS, "fv", "fc")
 PARAMS_PER_JOINT = len(PARAMETER_NAMES)
@@ -30,17 +29,12 @@ PARAMS_PER_JOINT = len(PARAMETER_NAMES)
 
 def rigid_body_regressor(model: RobotModel) -> ca.Function:
     """Y(q, qd, qdd): (n, 11 n), tau_rigid = Y theta with theta as in derive/plant.py."""
-    chain = build_chain(model)
     n = model.n
     q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
     theta = ca.SX.sym("theta", PARAMS_PER_BODY * n)
-    c, s = ca.SX.sym("c", n), ca.SX.sym("s", n)
-    v = JointVars(c, s, q)
-    tau = ca.mtimes(inertia_matrix(chain, v, theta), qdd) + bias(chain, v, qd, theta)
-    Y = ca.jacobian(tau, theta)
+    Y = ca.jacobian(inverse_dynamics_function(model)(q, qd, qdd, theta), theta)
     if ca.depends_on(Y, theta):  # would mean the dynamics were not linear in theta
         raise AssertionError("the regressor depends on the parameters")
-    Y = ca.substitute(Y, ca.vertcat(c, s), ca.vertcat(ca.cos(q), ca.sin(q)))
     return ca.Function("regressor", [q, qd, qdd], [ca.densify(Y)], ["q", "qd", "qdd"], ["Y"])
 
 
@@ -75,15 +69,9 @@ class Regressor:
         q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd))
         N, n = q.shape
         rigid = np.asarray(self._f.map(N)(q.T, qd.T, qdd.T))  # (n, 11 n N)
-        rigid = rigid.reshape(n, N, PARAMS_PER_BODY * n).transpose(1, 0, 2)
-        fric = friction_columns(qd, smoothing)
-        out = np.empty((N, n, PARAMS_PER_JOINT * n))
-        for i in range(n):
-            out[:, :, PARAMS_PER_JOINT * i:PARAMS_PER_JOINT * i + PARAMS_PER_BODY] = \
-                rigid[:, :, PARAMS_PER_BODY * i:PARAMS_PER_BODY * (i + 1)]
-            out[:, :, PARAMS_PER_JOINT * i + PARAMS_PER_BODY:PARAMS_PER_JOINT * (i + 1)] = \
-                fric[:, :, 2 * i:2 * i + 2]
-        return out
+        rigid = rigid.reshape(n, N, n, PARAMS_PER_BODY).transpose(1, 0, 2, 3)
+        fric = friction_columns(qd, smoothing).reshape(N, n, n, 2)
+        return np.concatenate([rigid, fric], axis=3).reshape(N, n, PARAMS_PER_JOINT * n)
 
 
 def full_parameters(theta: np.ndarray, viscous: np.ndarray, coulomb: np.ndarray) -> np.ndarray:

@@ -89,13 +89,18 @@ def exact_number(x: float) -> str:
     return f"{x:.12g}"
 
 
-def random_states(model: RobotModel, samples: int, seed: int = 0) -> tuple[np.ndarray, ...]:
-    """Positions uniform within the joint limits (±pi where unlimited), velocities and
-    accelerations uniform in ±2 (never zero: sign(qd) must be defined)."""
-    rng = np.random.default_rng(seed)
+def joint_ranges(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """Position limits, +-pi where a joint has none (a continuous joint)."""
     lo = np.array([j.q_min if np.isfinite(j.q_min) else -np.pi for j in model.joints])
     hi = np.array([j.q_max if np.isfinite(j.q_max) else np.pi for j in model.joints])
-    q = rng.uniform(lo, hi, (samples, model.n))
+    return lo, hi
+
+
+def random_states(model: RobotModel, samples: int, seed: int = 0) -> tuple[np.ndarray, ...]:
+    """Positions uniform within the joint ranges, velocities and accelerations uniform in ±2
+    (never zero: sign(qd) must be defined)."""
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(*joint_ranges(model), (samples, model.n))
     qd = rng.uniform(0.1, 2.0, (samples, model.n)) * rng.choice([-1.0, 1.0], (samples, model.n))
     qdd = rng.uniform(-2.0, 2.0, (samples, model.n))
     return q, qd, qdd

@@ -28,12 +28,11 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 from smcgen.derive.errors import ModelError
-from smcgen.derive.kinematics import JointVars, build_chain
 from smcgen.derive.model import RobotModel
-from smcgen.derive.plant import PARAMS_PER_BODY, bias, inertia_matrix
+from smcgen.derive.plant import PARAMS_PER_BODY, inverse_dynamics_function
 from smcgen.derive.regressor import PARAMS_PER_JOINT, Regressor
 
-from .base import BaseParameters
+from .base import BaseParameters, joint_ranges
 from .estimate import scales, typical_length
 
 POSITION_MARGIN = 0.05  # of each joint's range, kept free at both ends
@@ -111,6 +110,7 @@ class _Problem:
         self.tau_max = np.array([j.tau_max for j in model.joints])
         self.row_scale = 1.0 / self.tau_max
         self.col_scale = scales(prior, model.n, typical_length(model))[list(base.base)]
+        self._id = inverse_dynamics_function(model)
         self._grad = self._gradient_function()
         self._tau = self._torque_function()
 
@@ -119,22 +119,18 @@ class _Problem:
         rigid-body efforts are linear in theta, Y_rigid(z) v is the inverse dynamics at
         theta = v, and reverse mode gives the gradient for the cost of a few passes."""
         n = self.n
-        chain = build_chain(self.model)
         q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
         u, vv = ca.SX.sym("u", n), ca.SX.sym("v", PARAMS_PER_BODY * n)
-        jv = JointVars(ca.cos(q), ca.sin(q), q)
-        tau = ca.mtimes(inertia_matrix(chain, jv, vv), qdd) + bias(chain, jv, qd, vv)
+        tau = self._id(q, qd, qdd, vv)
         z = ca.vertcat(q, qd, qdd)
         return ca.Function("g", [z, u, vv], [ca.gradient(ca.dot(u, tau), z)])
 
     def _torque_function(self) -> ca.Function:
+        """The prior's rigid-body efforts at z = (q, qd, qdd) and their Jacobian in z."""
         n = self.n
-        chain = build_chain(self.model)
         q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
-        v = JointVars(ca.cos(q), ca.sin(q), q)
-        th = self.prior.reshape(n, PARAMS_PER_JOINT)
-        tau = ca.mtimes(inertia_matrix(chain, v, ca.DM(th[:, :PARAMS_PER_BODY].ravel())), qdd) \
-            + bias(chain, v, qd, ca.DM(th[:, :PARAMS_PER_BODY].ravel()))
+        th = self.prior.reshape(n, PARAMS_PER_JOINT)[:, :PARAMS_PER_BODY].ravel()
+        tau = self._id(q, qd, qdd, ca.DM(th))
         z = ca.vertcat(q, qd, qdd)
         return ca.Function("tau", [z], [tau, ca.jacobian(tau, z)])
 
@@ -203,13 +199,6 @@ class _Problem:
         return margin.ravel(), (-sign[:, :, None] * dtau).reshape(-1, x.size)
 
 
-def limits(model: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    lo = np.array([j.q_min if np.isfinite(j.q_min) else -np.pi for j in model.joints])
-    hi = np.array([j.q_max if np.isfinite(j.q_max) else np.pi for j in model.joints])
-    vmax = np.array([j.qd_max for j in model.joints])
-    return lo, hi, vmax
-
-
 def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prior: np.ndarray,
              harmonics: int = 5, period: float = 10.0, periods: int = 2, grid: int | None = None,
              iterations: int = 60, seed: int = 0) -> tuple[FourierTrajectory, float, float]:
@@ -221,7 +210,8 @@ def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prio
     grid = grid or 12 * H + 8
     prob = _Problem(model, base, regressor, prior, H, period, grid)
     S = prob.sensitivities()
-    lo, hi, vmax = limits(model)
+    lo, hi = joint_ranges(model)
+    vmax = np.array([j.qd_max for j in model.joints])
     span = hi - lo
     lo_m, hi_m = lo + POSITION_MARGIN * span, hi - POSITION_MARGIN * span
     w = 2 * np.pi / period * np.arange(1, H + 1)

@@ -7,15 +7,14 @@ import numpy as np
 from .workflow import Identification, base_table
 
 
-def print_identification(ident: Identification, prior: np.ndarray, smoothing: float = 0.0,
-                         true: np.ndarray | None = None) -> None:
+def print_identification(ident: Identification, true: np.ndarray | None = None) -> None:
     est, model = ident.estimate, ident.model
     print(f"{ident.recording.t.size} samples of {ident.recording.path}, {est.rows} rows per joint "
           f"after filtering; {est.base.size} base parameters of {len(est.base.names)} "
           f"({len(est.base.zero)} have no effect, {len(est.base.dependent)} are regrouped); "
           f"condition number {est.condition:.3g}")
-    before = ident.residual_rms(prior, smoothing)
-    after = ident.residual_rms(est.theta, smoothing)
+    before = ident.residual_rms(est.prior)
+    after = ident.residual_rms(est.theta)
     print(f"{'joint':>22} {'RMS tau':>9} {'residual, prior':>16} {'identified':>11} "
           f"{'sigma (weights)':>16}")
     rms = np.sqrt(np.mean(ident.samples.tau**2, axis=0))

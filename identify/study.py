@@ -58,7 +58,7 @@ class Study:
 
 def run_study(model: RobotModel, folder: Path, harmonics: int = 5, period: float = 10.0,
               periods: int = 2, iterations: int = 40, duration: float | None = None,
-              progress: Callable[[str], None] | None = None) -> Study:
+              progress: Callable[[str], None] | None = None, seed: int = 0) -> Study:
     say = progress or (lambda _m: None)
     folder.mkdir(parents=True, exist_ok=True)
     scenario = load_scenario(model)
@@ -67,15 +67,14 @@ def run_study(model: RobotModel, folder: Path, harmonics: int = 5, period: float
     write(generate(model).files, prior_code, model.name)
     say("optimising the excitation")
     ex = excite(model, harmonics=harmonics, period=period, periods=periods,
-                iterations=iterations)
+                iterations=iterations, seed=seed)
     traj_file, data_file = folder / "excitation.csv", folder / "data.csv"
     write_trajectory(ex.trajectory, model.controller.sample_time, traj_file)
     say("recording it on the simulated robot")
     run, world = record(model, ex.trajectory, case=first, generated=prior_code)
     write_recording(run, model, data_file)
     say("identifying")
-    smoothing = world.coulomb_smoothing
-    ident = identify_file(model, data_file, smoothing=smoothing)
+    ident = identify_file(model, data_file, smoothing=world.coulomb_smoothing)
     name = f"{model.name}_identified"
     identified = write_identified(model, ident.estimate, str(data_file),
                                   folder / f"{name}.toml", name)
@@ -92,7 +91,7 @@ def run_study(model: RobotModel, folder: Path, harmonics: int = 5, period: float
         held_file = folder / f"held_out_case{case.number}.csv"
         write_recording(held, model, held_file)
         s = filtered_samples(read_recording(held_file, model), 10.0)
-        Y = ident.regressor(s.q, s.qd, s.qdd, smoothing)
+        Y = ident.regressor(s.q, s.qd, s.qdd, ident.smoothing)  # once for the three models
         truth = full_parameters(held_world.theta, held_world.viscous, held_world.coulomb)
         rms = float(np.sqrt(np.mean(s.tau**2)))
         row = {"case": case.number, "rms_tau_nm": rms}

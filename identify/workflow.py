@@ -48,11 +48,12 @@ class Identification:
     samples: Samples
     estimate: Estimate
     regressor: Regressor
+    smoothing: float  # the Coulomb column's form (derive/regressor.py), as identified with
 
-    def residual_rms(self, theta: np.ndarray, smoothing: float = 0.0) -> np.ndarray:
+    def residual_rms(self, theta: np.ndarray) -> np.ndarray:
         """Per joint RMS of measured minus predicted efforts on the identification rows."""
         s = self.samples
-        Y = self.regressor(s.q, s.qd, s.qdd, smoothing)
+        Y = self.regressor(s.q, s.qd, s.qdd, self.smoothing)
         return np.sqrt(np.mean((s.tau - Y @ theta) ** 2, axis=0))
 
 
@@ -87,7 +88,7 @@ def identify_file(model: RobotModel, data: str | Path, cutoff_hz: float = 10.0,
                          f"condition number is {est.condition:.3g} (limit {max_condition:g}); "
                          "some base parameters are barely seen in this motion (record an "
                          "excitation trajectory: smcgen excite)")
-    return Identification(model, rec, samples, est, reg)
+    return Identification(model, rec, samples, est, reg, smoothing)
 
 
 def parse_torque_constant(text: str | None, model: RobotModel) -> np.ndarray | None:

@@ -49,21 +49,20 @@ _Job = tuple[RobotModel, Scenario, int, str, str, str, "float | None", "Path | N
 def run_one(job: _Job) -> Run:
     """One run: the world of `model`'s scenario case, driven by the controller of `ctrl` (the
     same model, or another with the same kinematics, e.g. an identified one)."""
-    model, scenario, case, law, backend, plant, duration, generated, ctrl = job
-    world = build_world(model, scenario.world, scenario.case(case))
-    model = ctrl
+    world_model, scenario, case, law, backend, plant, duration, generated, ctrl = job
+    world = build_world(world_model, scenario.world, scenario.case(case))
     if plant == "c":
         from .c_plant import CLoop
 
-        return CLoop(model, generated).run(world, scenario.exercise, law, duration=duration)
+        return CLoop(ctrl, generated).run(world, scenario.exercise, law, duration=duration)
     if plant == "mujoco":
         from .mujoco_plant import MujocoPlant
 
-        return MujocoPlant(model, world).run(
-            scenario.exercise, make_controller(model, law, backend, generated), law,
+        return MujocoPlant(ctrl, world).run(
+            scenario.exercise, make_controller(ctrl, law, backend, generated), law,
             duration=duration)
-    return simulate(model, world, scenario.exercise,
-                    make_controller(model, law, backend, generated), law, duration)
+    return simulate(ctrl, world, scenario.exercise,
+                    make_controller(ctrl, law, backend, generated), law, duration)
 
 
 def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = "both",

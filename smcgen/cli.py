@@ -312,7 +312,7 @@ def cmd_record(args: argparse.Namespace) -> int:
 def cmd_identify(args: argparse.Namespace) -> int:
     from smcgen.identify.model_file import write_identified
     from smcgen.identify.report import print_identification
-    from smcgen.identify.workflow import identify_file, parse_torque_constant, prior_parameters
+    from smcgen.identify.workflow import identify_file, parse_torque_constant
 
     model = _load(args.model)
     _refuse_existing(args.output, args.force)
@@ -329,7 +329,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
                               torque_constant=parse_torque_constant(args.torque_constant, model),
                               smoothing=args.coulomb_smoothing)
     out = write_identified(model, ident.estimate, args.data, Path(args.output), name)
-    print_identification(ident, prior_parameters(model), args.coulomb_smoothing)
+    print_identification(ident)
     print(f"wrote {args.output} (robot '{out.name}'): regenerate with 'smcgen generate "
           f"{args.output}'")
     if args.json:

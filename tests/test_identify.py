@@ -270,7 +270,10 @@ def test_identification_closes_the_loop_in_simulation(tmp_path: Path) -> None:
     the study behind the README's table, short."""
     from smcgen.identify.study import run_study
 
-    s = run_study(model("ets_marse"), tmp_path / "study", harmonics=3, period=5.0, periods=2,
+    # Four periods of a short series: over two, the wearer's disturbance (0.35 and 1.3 Hz, no
+    # harmonic of 0.2 Hz) does not average out and biases the viscous/Coulomb split by up to
+    # 6 % of the largest base parameter, depending on the optimiser's path; over four, < 1 %.
+    s = run_study(model("ets_marse"), tmp_path / "study", harmonics=3, period=5.0, periods=4,
                   iterations=12, duration=3.0)
     rows = [r for r in s.to_json()["base"]]
     scale = max(abs(r["true"]) for r in rows)
