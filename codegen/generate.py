@@ -12,16 +12,17 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import casadi as ca
 import jinja2
 import numpy as np
-from smcgen.derive.dynamics import QUANTITIES, Dynamics
+from smcgen.derive.dynamics import COLUMN_FORMS, QUANTITIES, Dynamics
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
 from smcgen.derive.names import file_label
 
 from smcgen import __version__
 
-from .c import layout
+from .c import compose, layout
 from .c.config import CConfig
 from .c.printer import PrintedFunction, literal, print_function
 from .c.wrap import wrap_source
@@ -44,7 +45,8 @@ class Kernel:
     flops: int
     transcendentals: int
     locals: int
-    view_of: str = ""  # the kernel whose output this one reads (see VIEWS)
+    helper: str = ""  # a static function the kernel calls (the one-column kernel)
+    note: str = ""  # how the kernel is built when not from an expression of its own
 
 
 @dataclass(frozen=True)
@@ -60,23 +62,47 @@ class Generated:
         return next(k.flops for k in self.kernels if k.name == name)
 
 
-# df/dt needs M0 (its LDL^T factors) anyway, so it costs what the fused controller kernel costs:
-# it is printed as a view of ctrl_dyn's output (which holds M0, then df/dt) rather than as a
-# second copy of the same 40 KB of code.
-# name -> (source kernel, offset of the view in its output, size of the view), for n joints.
-VIEWS: dict[str, tuple[str, Callable[[int], int], Callable[[int], int]]] = {
-    "dfdt": ("ctrl_dyn", lambda n: n * n, lambda n: n)}
+# Kernels built from others (codegen/c/compose.py) rather than printed from an expression of
+# their own: name -> the kernels it calls. df/dt needs M0's factors anyway, so it is a view of the
+# fused controller kernel (M0, then df/dt) rather than a second copy of the same code.
+BUILT_FROM: dict[str, tuple[str, ...]] = {
+    "dfdt": ("ctrl_dyn",), "dM0dt": ("C0",), "f": ("M0", "C0qd", "G0")}
+_NOTES = {"dfdt": "a view of ctrl_dyn", "dM0dt": "C0 + C0^T",
+          "f": "M0, C0qd, G0 and an LDL^T solve"}
 
 
-def _view(cfg: CConfig, source: Kernel, offset: int, size: int) -> PrintedFunction:
-    body = "\n".join([
-        f"  {cfg.real} all[{source.out_size}];",
-        "  int i;",
-        f"  {source.symbol}({', '.join(source.inputs)}, all);",
-        f"  for (i = 0; i < {size}; ++i) out[i] = all[{offset} + i];",
-    ])
-    return PrintedFunction(body=body, locals_count=0, flops=source.flops,
-                           transcendentals=source.transcendentals)
+_SIZES: dict[str, Callable[[int], int]] = {"dfdt": lambda n: n, "dM0dt": lambda n: n * n,
+                                           "f": lambda n: n}
+
+
+def _printed(fn: ca.Function, inputs: Sequence[str], cfg: CConfig) -> PrintedFunction:
+    printed = print_function(fn, list(inputs), cfg)
+    # An input a kernel does not read (C0 of a 1-joint robot, G0 of a robot whose axes are all
+    # parallel to gravity, q of an all-revolute column kernel) is marked used, so
+    # -Wunused-parameter stays quiet.
+    unused = [a for a in inputs if f"{a}[" not in printed.body]
+    if not unused:
+        return printed
+    return replace(printed, body="\n".join(
+        [f"  (void){a};" for a in unused] + ([printed.body] if printed.body else [])))
+
+
+def _helper_source(cfg: CConfig, symbol: str, inputs: Sequence[str], n: int, body: str) -> str:
+    args = "".join(f"const {cfg.real} {a}[{cfg.macro('N')}], " for a in inputs)
+    return f"static void {symbol}({args}{cfg.real} out[{n}]) {{\n{body}\n}}\n"
+
+
+def _source(k: Kernel) -> compose.Source:
+    return compose.Source(k.symbol, k.inputs, k.out_size, k.flops, k.transcendentals)
+
+
+def _composed(name: str, cfg: CConfig, n: int, by_name: dict[str, Kernel]) -> PrintedFunction:
+    src = [_source(by_name[k]) for k in BUILT_FROM[name]]
+    if name == "dfdt":
+        return compose.view(cfg, src[0], n * n, n, QUANTITIES[name][0])
+    if name == "dM0dt":
+        return compose.symmetric_sum(cfg, src[0], n)
+    return compose.free_acceleration(cfg, *src, n)
 
 
 def _env() -> jinja2.Environment:
@@ -89,9 +115,10 @@ def _c_list(values: np.ndarray, cfg: CConfig) -> str:
     return ", ".join(literal(float(v), cfg) for v in np.ravel(values))
 
 
-# Kernel profiles (`smcgen generate --kernels`). The controller calls M0 and G0 (at init) and the
-# fused ctrl_dyn (every step); everything else is for analysis, verification and other tools.
-CONTROLLER_KERNELS = ("M0", "G0", "ctrl_dyn")
+# Kernel profiles (`smcgen generate --kernels`). The controller calls G0 (at init) and the fused
+# ctrl_dyn (at init for M0, and every step); everything else is for analysis, verification and
+# other tools.
+CONTROLLER_KERNELS = ("G0", "ctrl_dyn")
 PROFILES = {"controller": CONTROLLER_KERNELS, "all": tuple(QUANTITIES)}
 
 
@@ -110,7 +137,13 @@ def select_kernels(model: RobotModel, kernels: str | Sequence[str] = "all") -> t
     if kernels == "controller" and model.controller is None:
         raise ModelError(model.path, "controller", "--kernels controller: the model has no "
                          "[controller] section (a dynamics-only model)")
-    wanted = set(names) | {VIEWS[k][0] for k in names if k in VIEWS}
+    wanted: set[str] = set()
+    todo = list(names)
+    while todo:  # what a kernel calls, and what that calls
+        k = todo.pop()
+        if k not in wanted:
+            wanted.add(k)
+            todo.extend(BUILT_FROM.get(k, ()))
     if model.controller is not None:
         wanted |= set(CONTROLLER_KERNELS)
     return tuple(k for k in QUANTITIES if k in wanted)
@@ -131,6 +164,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
               selected: tuple[str, ...]) -> Generated:
     step = progress or (lambda _msg: None)
     cfg = CConfig(model.name)
+    kcfg = replace(cfg, local=True)  # inside kernel sources (kernel.c.j2's short names)
     n = model.n
     model_label = file_label(Path(model.path).name)
     banner = (f"/* Generated by smcgen {__version__} from {model_label} "
@@ -142,31 +176,33 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
         if name not in selected:
             continue
         step(f"printing {name}")
-        if name in VIEWS:  # printed below from its source kernel: nothing derived for it
-            size, printed = VIEWS[name][2](n), PrintedFunction("", 0, 0, 0)
+        helper, note = "", _NOTES.get(name, "")
+        if name in BUILT_FROM:  # printed below from the kernels it calls: nothing derived for it
+            size, printed = _SIZES[name](n), PrintedFunction("", 0, 0, 0)
+        elif name in COLUMN_FORMS:
+            fn = dyn.column_function(name)
+            symbol = cfg.symbol(f"{name}_column")
+            column_inputs = tuple(fn.name_in())
+            column = _printed(fn, column_inputs, kcfg)
+            helper = _helper_source(kcfg, symbol, column_inputs, n, column.body)
+            size, printed = n * n, compose.columns(kcfg, symbol, column_inputs, column, n)
+            note = f"{n} calls of a one-column kernel of {column.flops} flops"
         else:
             fn = dyn.function(name)
-            size, printed = fn.sparsity_out(0).numel(), print_function(fn, list(inputs), cfg)
-            # An input a kernel does not read (C0 of a 1-joint robot, G0 of a robot whose axes
-            # are all parallel to gravity) is marked used, so -Wunused-parameter stays quiet.
-            unused = [a for a in inputs if f"{a}[" not in printed.body]
-            if unused:
-                printed = replace(printed, body="\n".join(
-                    [f"  (void){a};" for a in unused] + ([printed.body] if printed.body else [])))
+            size, printed = fn.sparsity_out(0).numel(), _printed(fn, inputs, kcfg)
         eigen_out = ({"fk": "Poses", "J_tool": "Jacobian"}.get(name)
                      or {n * n: "Matrix", n: "Vector"}.get(size, "Vector"))
         kernels.append(Kernel(name=name, symbol=cfg.symbol(name), file=f"{model.name}_{name}.c",
                               doc=doc, inputs=inputs, out_size=size, eigen_out=eigen_out,
                               body=printed.body, flops=printed.flops,
                               transcendentals=printed.transcendentals,
-                              locals=printed.locals_count))
+                              locals=printed.locals_count, helper=helper, note=note))
     by_name = {k.name: k for k in kernels}
-    for i, k in enumerate(kernels):
-        if k.name in VIEWS:
-            source, offset, _ = VIEWS[k.name]
-            view = _view(cfg, by_name[source], offset(n), k.out_size)
-            kernels[i] = replace(k, body=view.body, flops=view.flops,
-                                 transcendentals=view.transcendentals, locals=0, view_of=source)
+    for i, k in enumerate(kernels):  # in QUANTITIES order, so f's callees are complete
+        if k.name in BUILT_FROM:
+            built = _composed(k.name, kcfg, n, by_name)
+            kernels[i] = by_name[k.name] = replace(
+                k, body=built.body, flops=built.flops, transcendentals=built.transcendentals)
     c = model.controller
     profile = next((p for p, ks in PROFILES.items() if ks == selected), ",".join(selected))
     units = sorted({"prismatic" if j.prismatic else "revolute" for j in model.joints})

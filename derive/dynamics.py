@@ -202,6 +202,10 @@ QUANTITIES: dict[str, tuple[tuple[str, ...], str]] = {
 }
 
 
+# The matrices the C back end prints as a loop over one column's kernel (`column_function`).
+COLUMN_FORMS = ("C0", "dC0dt")
+
+
 class Dynamics:
     """Symbolic dynamics of one model; `functions()` gives a casadi.Function per quantity."""
 
@@ -295,3 +299,20 @@ class Dynamics:
 
     def functions(self) -> dict[str, ca.Function]:
         return {name: self.function(name) for name in QUANTITIES}
+
+    def column_function(self, name: str) -> ca.Function:
+        """Column e of a matrix in COLUMN_FORMS as a Function of (c, s, <inputs>, e): with e the
+        j-th unit vector it is column j. C0 e = 1/2 d(C0 qd)/d(qd) e is one forward-mode pass of
+        the RNEA (O(n) operations, against O(n^2) for the whole matrix), so a kernel that loops
+        over the columns grows with n like the recursion rather than like the expanded matrix.
+        cos(q) and sin(q) stay inputs, computed once by the caller for every column."""
+        e = ca.SX.sym("e", self.model.n)
+        column = 0.5 * ca.jtimes(self.expr("C0qd"), self.qd, e)
+        if name == "dC0dt":
+            column = self.d_dt(column, along_qdd=True)
+        elif name != "C0":
+            raise KeyError(name)
+        inputs = ("c", "s") + QUANTITIES[name][0] + ("e",)
+        syms = {**self.symbols, "c": self.c, "s": self.s, "e": e}
+        return ca.Function(f"{name}_column", [syms[a] for a in inputs], [ca.densify(column)],
+                           list(inputs), ["out"])

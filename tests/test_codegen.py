@@ -184,9 +184,9 @@ def test_the_controller_profile_is_what_firmware_links(tmp_path: Path) -> None:
     robot = "ets_marse"
     gen = generate(model(robot), kernels="controller")
     kernels = sorted(f for f in gen.files if f.startswith(f"{robot}_") and f.endswith(".c"))
-    assert kernels == [f"{robot}_{k}.c" for k in ("G0", "M0", "controller", "ctrl_dyn")]
+    assert kernels == [f"{robot}_{k}.c" for k in ("G0", "controller", "ctrl_dyn")]
     c_bytes = sum(len(t.encode()) for f, t in gen.files.items() if f.endswith((".c", ".h")))
-    assert c_bytes < 0.5 * generate(model(robot)).total_bytes  # the size target: smcgen bench
+    assert c_bytes <= 80 * 1024  # issue 15's target for the controller profile
     assert "--kernels controller" in gen.files["README.md"]
     folder = tmp_path / robot
     write(gen.files, folder, robot)
@@ -206,8 +206,11 @@ def test_a_kernel_list_adds_what_the_controller_needs_and_refuses_unknown_names(
     from smcgen.derive.errors import ModelError
 
     m = model("puma560")
-    assert select_kernels(m, "fk") == ("M0", "G0", "fk", "ctrl_dyn")
-    assert select_kernels(m, "dfdt") == ("M0", "G0", "dfdt", "ctrl_dyn")
+    assert select_kernels(m, "fk") == ("G0", "fk", "ctrl_dyn")
+    assert select_kernels(m, "dfdt") == ("G0", "dfdt", "ctrl_dyn")
+    # a composed kernel brings what it calls
+    assert select_kernels(m, "f") == ("M0", "G0", "C0qd", "f", "ctrl_dyn")
+    assert select_kernels(m, "dM0dt") == ("C0", "G0", "dM0dt", "ctrl_dyn")
     assert len(select_kernels(m, "all")) == 12
     for bad in ("fk,nope", "", " , "):
         with pytest.raises(ModelError, match="--kernels"):

@@ -69,6 +69,10 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
             uses[operands[k][0]] += 1
 
     expr: dict[int, tuple[str, int]] = {}
+    # value -> how its negation prints, where that is exact and shorter: a negative constant, and
+    # a product or quotient with such a factor ((-c) y = -(c y) in IEEE arithmetic). x + (-v)
+    # then prints as x - v, and x - (-v) as x + v: the same operations, bit for bit.
+    negated: dict[int, tuple[str, int]] = {}
     lines: list[str] = []
     names: list[str] = []
     flops = transcendentals = 0
@@ -79,9 +83,13 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
             expr[k] = (f"{input_names[i]}[{nz}]", _ATOM)
             continue
         if op == ca.OP_CONST:
-            expr[k] = (literal(fn.instruction_constant(k), cfg), _ATOM)  # "(-R(x))" if negative
+            value_k = fn.instruction_constant(k)
+            expr[k] = (literal(value_k, cfg), _ATOM)  # "(-R(x))" if negative
+            if value_k < 0:
+                negated[k] = (literal(-value_k, cfg), _ATOM)
             continue
         a = [expr[v] for v in operands[k]]
+        neg_value: tuple[str, int] | None = None
         if op == ca.OP_OUTPUT:
             lines.append(f"{output_name}[{fn.instruction_output(k)[1]}] = {a[0][0]};")
             continue
@@ -95,9 +103,18 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
             value = (f"{_paren(a[0], 2)} * {inverse[d]}", 2)
         elif op in _BINARY:
             sym, prec = _BINARY[op]
+            left, right = operands[k]
+            if op in (ca.OP_ADD, ca.OP_SUB) and right in negated:
+                sym, a[1] = ("-" if op == ca.OP_ADD else "+"), negated[right]
             # Left operand of equal precedence needs no parentheses ((a + b) + c); the right
             # one always does, so a - (b - c) and a + (b + c) keep CasADi's order.
             value = (f"{_paren(a[0], prec)} {sym} {_paren(a[1], prec + 1)}", prec)
+            if op in (ca.OP_MUL, ca.OP_DIV) and left in negated:
+                neg_value = (f"{_paren(negated[left], prec)} {sym} {_paren(a[1], prec + 1)}",
+                             prec)
+            elif op == ca.OP_MUL and right in negated:
+                neg_value = (f"{_paren(a[0], prec)} {sym} {_paren(negated[right], prec + 1)}",
+                             prec)
         elif op == ca.OP_NEG:
             value = (f"-{_paren(a[0], _ATOM)}", _UNARY)
         elif op == ca.OP_SQ:
@@ -114,6 +131,8 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
         flops += op in _FLOPS
         if uses[k] == 1 and len(value[0]) <= MAX_INLINE_CHARS:
             expr[k] = value
+            if neg_value is not None:
+                negated[k] = neg_value
         else:
             name = f"t{len(names)}"
             names.append(name)

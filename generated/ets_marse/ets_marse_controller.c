@@ -211,13 +211,16 @@ static int state_status(const ets_marse_state *s) {
 }
 
 static int start_at_rest(ets_marse_state *s, const real q0[N]) {
-  real M[N * N];
+  /* M0(q0) from the kernel the step calls anyway (M0, then df/dt): no second copy of M0. */
+  const real rest[N] = {R(0.0)};
+  real dyn[N * N + N];
+  real *const M = dyn;
   real G[N];
   real u[N];
   real tau[N];
   int i, j, saturated = 0;
   if (!all_finite(q0, N)) return ETS_MARSE_ERR_NONFINITE;
-  ets_marse_M0(q0, M);
+  ets_marse_ctrl_dyn(q0, rest, rest, dyn);
   ets_marse_G0(q0, G);
   clamp_torque(s->gains.tau_max, G, tau, &saturated);
   if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) return

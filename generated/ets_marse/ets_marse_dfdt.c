@@ -3,9 +3,16 @@
  * 2426 flops, 12 sin/cos/sqrt, 0 locals. */
 #include "ets_marse.h"
 
-void ets_marse_dfdt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], const
-    ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[7]) {
-  ets_marse_real all[56];
+#define N ETS_MARSE_N
+#define R ETS_MARSE_R
+#define SIN ETS_MARSE_SIN
+#define COS ETS_MARSE_COS
+#define SQRT ETS_MARSE_SQRT
+#define FABS ETS_MARSE_FABS
+typedef ets_marse_real real;
+
+void ets_marse_dfdt(const real q[N], const real qd[N], const real qdd[N], real out[7]) {
+  real all[56];
   int i;
   ets_marse_ctrl_dyn(q, qd, qdd, all);
   for (i = 0; i < 7; ++i) out[i] = all[49 + i];

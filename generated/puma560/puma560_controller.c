@@ -211,13 +211,16 @@ static int state_status(const puma560_state *s) {
 }
 
 static int start_at_rest(puma560_state *s, const real q0[N]) {
-  real M[N * N];
+  /* M0(q0) from the kernel the step calls anyway (M0, then df/dt): no second copy of M0. */
+  const real rest[N] = {R(0.0)};
+  real dyn[N * N + N];
+  real *const M = dyn;
   real G[N];
   real u[N];
   real tau[N];
   int i, j, saturated = 0;
   if (!all_finite(q0, N)) return PUMA560_ERR_NONFINITE;
-  puma560_M0(q0, M);
+  puma560_ctrl_dyn(q0, rest, rest, dyn);
   puma560_G0(q0, G);
   clamp_torque(s->gains.tau_max, G, tau, &saturated);
   if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) return PUMA560_ERR_NUMERIC;

@@ -3,9 +3,16 @@
  * 2164 flops, 10 sin/cos/sqrt, 0 locals. */
 #include "puma560.h"
 
-void puma560_dfdt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
-    puma560_real qdd[PUMA560_N], puma560_real out[6]) {
-  puma560_real all[42];
+#define N PUMA560_N
+#define R PUMA560_R
+#define SIN PUMA560_SIN
+#define COS PUMA560_COS
+#define SQRT PUMA560_SQRT
+#define FABS PUMA560_FABS
+typedef puma560_real real;
+
+void puma560_dfdt(const real q[N], const real qd[N], const real qdd[N], real out[6]) {
+  real all[42];
   int i;
   puma560_ctrl_dyn(q, qd, qdd, all);
   for (i = 0; i < 6; ++i) out[i] = all[36 + i];

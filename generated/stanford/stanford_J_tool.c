@@ -3,77 +3,83 @@
  * 118 flops, 8 sin/cos/sqrt, 36 locals. */
 #include "stanford.h"
 
-void stanford_J_tool(const stanford_real q[STANFORD_N], stanford_real out[36]) {
-  const stanford_real t0 = STANFORD_SIN(q[0]);
-  const stanford_real t1 = STANFORD_SIN(q[1]);
-  const stanford_real t2 = t0 * t1;
-  const stanford_real t3 = STANFORD_COS(q[0]);
-  const stanford_real t4 = STANFORD_COS(q[1]);
-  const stanford_real t5 = STANFORD_SIN(q[3]);
-  const stanford_real t6 = STANFORD_COS(q[3]);
-  const stanford_real t7 = STANFORD_SIN(q[4]);
-  const stanford_real t8 = STANFORD_COS(q[4]);
-  const stanford_real t9 = t2 * q[2] + STANFORD_R(0.154) * t3 + STANFORD_R(0.263) * ((t0 * t4 * t5 -
-      t3 * t6) * t7 + t2 * t8);
+#define N STANFORD_N
+#define R STANFORD_R
+#define SIN STANFORD_SIN
+#define COS STANFORD_COS
+#define SQRT STANFORD_SQRT
+#define FABS STANFORD_FABS
+typedef stanford_real real;
+
+void stanford_J_tool(const real q[N], real out[36]) {
+  const real t0 = SIN(q[0]);
+  const real t1 = SIN(q[1]);
+  const real t2 = t0 * t1;
+  const real t3 = COS(q[0]);
+  const real t4 = COS(q[1]);
+  const real t5 = SIN(q[3]);
+  const real t6 = COS(q[3]);
+  const real t7 = SIN(q[4]);
+  const real t8 = COS(q[4]);
+  const real t9 = t2 * q[2] + R(0.154) * t3 + R(0.263) * ((t0 * t4 * t5 - t3 * t6) * t7 + t2 * t8);
   out[0] = -t9;
-  const stanford_real t10 = t3 * t1;
-  const stanford_real t11 = t10 * q[2] - STANFORD_R(0.154) * t0 + STANFORD_R(0.263) * ((t0 * t6 + t3
-      * t4 * t5) * t7 + t10 * t8);
-  out[1] = t11;
-  out[2] = STANFORD_R(0.0);
-  out[3] = STANFORD_R(0.0);
-  out[4] = STANFORD_R(0.0);
-  out[5] = STANFORD_R(1.0);
-  const stanford_real t12 = STANFORD_R(0.412) + t4 * q[2] - STANFORD_R(0.263) * (t1 * t5 * t7 - t4 *
+  const real t10 = t3 * t1;
+  const real t11 = t10 * q[2] - R(0.154) * t0 + R(0.263) * ((t0 * t6 + t3 * t4 * t5) * t7 + t10 *
       t8);
-  const stanford_real t13 = t12 - STANFORD_R(0.412);
+  out[1] = t11;
+  out[2] = R(0.0);
+  out[3] = R(0.0);
+  out[4] = R(0.0);
+  out[5] = R(1.0);
+  const real t12 = R(0.412) + t4 * q[2] - R(0.263) * (t1 * t5 * t7 - t4 * t8);
+  const real t13 = t12 - R(0.412);
   out[6] = t3 * t13;
   out[7] = t0 * t13;
   out[8] = -(t0 * t9 + t3 * t11);
   out[9] = -t0;
   out[10] = t3;
-  out[11] = STANFORD_R(0.0);
-  const stanford_real t14 = t3 * t1;
+  out[11] = R(0.0);
+  const real t14 = t3 * t1;
   out[12] = t14;
-  const stanford_real t15 = t0 * t1;
+  const real t15 = t0 * t1;
   out[13] = t15;
   out[14] = t4;
-  out[15] = STANFORD_R(0.0);
-  out[16] = STANFORD_R(0.0);
-  out[17] = STANFORD_R(0.0);
-  const stanford_real t16 = STANFORD_R(0.412) + t4 * q[2];
-  const stanford_real t17 = t12 - t16;
-  const stanford_real t18 = t15 * q[2] + STANFORD_R(0.154) * t3;
-  const stanford_real t19 = t9 - t18;
+  out[15] = R(0.0);
+  out[16] = R(0.0);
+  out[17] = R(0.0);
+  const real t16 = R(0.412) + t4 * q[2];
+  const real t17 = t12 - t16;
+  const real t18 = t15 * q[2] + R(0.154) * t3;
+  const real t19 = t9 - t18;
   out[18] = t15 * t17 - t4 * t19;
-  const stanford_real t20 = t14 * q[2] - STANFORD_R(0.154) * t0;
-  const stanford_real t21 = t11 - t20;
+  const real t20 = t14 * q[2] - R(0.154) * t0;
+  const real t21 = t11 - t20;
   out[19] = t4 * t21 - t14 * t17;
   out[20] = t14 * t19 - t15 * t21;
   out[21] = t14;
   out[22] = t15;
   out[23] = t4;
-  const stanford_real t22 = t0 * t4;
-  const stanford_real t23 = t3 * t5 + t22 * t6;
-  const stanford_real t24 = t12 - t16;
-  const stanford_real t25 = t1 * t6;
-  const stanford_real t26 = t9 - t18;
+  const real t22 = t0 * t4;
+  const real t23 = t3 * t5 + t22 * t6;
+  const real t24 = t12 - t16;
+  const real t25 = t1 * t6;
+  const real t26 = t9 - t18;
   out[24] = t23 * t24 + t25 * t26;
-  const stanford_real t27 = t11 - t20;
-  const stanford_real t28 = t3 * t4;
-  const stanford_real t29 = t28 * t6 - t0 * t5;
+  const real t27 = t11 - t20;
+  const real t28 = t3 * t4;
+  const real t29 = t28 * t6 - t0 * t5;
   out[25] = -(t25 * t27 + t29 * t24);
   out[26] = t29 * t26 - t23 * t27;
   out[27] = t29;
   out[28] = t23;
   out[29] = -t25;
-  const stanford_real t30 = (t22 * t5 - t3 * t6) * t7 + t15 * t8;
-  const stanford_real t31 = t12 - t16;
-  const stanford_real t32 = t1 * t5 * t7 - t4 * t8;
-  const stanford_real t33 = t9 - t18;
+  const real t30 = (t22 * t5 - t3 * t6) * t7 + t15 * t8;
+  const real t31 = t12 - t16;
+  const real t32 = t1 * t5 * t7 - t4 * t8;
+  const real t33 = t9 - t18;
   out[30] = t30 * t31 + t32 * t33;
-  const stanford_real t34 = t11 - t20;
-  const stanford_real t35 = (t0 * t6 + t28 * t5) * t7 + t14 * t8;
+  const real t34 = t11 - t20;
+  const real t35 = (t0 * t6 + t28 * t5) * t7 + t14 * t8;
   out[31] = -(t32 * t34 + t35 * t31);
   out[32] = t35 * t33 - t30 * t34;
   out[33] = t35;

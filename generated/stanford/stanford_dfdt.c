@@ -3,9 +3,16 @@
  * 1891 flops, 8 sin/cos/sqrt, 0 locals. */
 #include "stanford.h"
 
-void stanford_dfdt(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N], const
-    stanford_real qdd[STANFORD_N], stanford_real out[6]) {
-  stanford_real all[42];
+#define N STANFORD_N
+#define R STANFORD_R
+#define SIN STANFORD_SIN
+#define COS STANFORD_COS
+#define SQRT STANFORD_SQRT
+#define FABS STANFORD_FABS
+typedef stanford_real real;
+
+void stanford_dfdt(const real q[N], const real qd[N], const real qdd[N], real out[6]) {
+  real all[42];
   int i;
   stanford_ctrl_dyn(q, qd, qdd, all);
   for (i = 0; i < 6; ++i) out[i] = all[36 + i];
