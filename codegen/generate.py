@@ -76,7 +76,8 @@ _SIZES: dict[str, Callable[[int], int]] = {"dfdt": lambda n: n, "dM0dt": lambda 
 
 
 def _printed(fn: ca.Function, inputs: Sequence[str], cfg: CConfig) -> PrintedFunction:
-    printed = print_function(fn, list(inputs), cfg)
+    # One reciprocal per repeated divisor (an LDL^T pivot): 35 divisions of ctrl_dyn become 7.
+    printed = print_function(fn, list(inputs), cfg, reciprocals=True)
     # An input a kernel does not read (C0 of a 1-joint robot, G0 of a robot whose axes are all
     # parallel to gravity, q of an all-revolute column kernel) is marked used, so
     # -Wunused-parameter stays quiet.
