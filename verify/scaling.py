@@ -134,18 +134,15 @@ def markdown(rows: list[dict]) -> str:
              "flops M0 + df/dt | ctrl_dyn | Pinocchio crba + ABA deriv. | Pinocchio strongest | "
              "ratio (strongest) | step / strongest step |", "|" + "---|" * 10]
     for r in rows:
-        if "ctrl_dyn_ns" not in r:
-            r = {**r, "ctrl_dyn_ns": math.nan, "pinocchio_crba_abaderiv_ns": math.nan,
-                 "pinocchio_strong_ns": math.nan, "step_ns": math.nan,
-                 "pinocchio_strong_step_ns": math.nan}
-        lines.append(
-            f"| {r['dof']} | {r['generate_s']:.2f} s | {r['compile_all_s']:.1f} / "
-            f"{r['compile_controller_s']:.1f} s | {r['all_c_bytes'] / 1024:.0f} / "
-            f"{r['controller_c_bytes'] / 1024:.0f} KiB | {r['flops_ctrl_dyn']} | "
-            f"{r['ctrl_dyn_ns']:.0f} ns | {r['pinocchio_crba_abaderiv_ns']:.0f} ns | "
+        timed = ("| not timed " * 5 + "|") if "ctrl_dyn_ns" not in r else (
+            f"| {r['ctrl_dyn_ns']:.0f} ns | {r['pinocchio_crba_abaderiv_ns']:.0f} ns | "
             f"{r['pinocchio_strong_ns']:.0f} ns | "
             f"{r['pinocchio_strong_ns'] / r['ctrl_dyn_ns']:.1f}x | "
             f"{r['step_ns']:.0f} / {r['pinocchio_strong_step_ns']:.0f} ns |")
+        lines.append(
+            f"| {r['dof']} | {r['generate_s']:.2f} s | {r['compile_all_s']:.1f} / "
+            f"{r['compile_controller_s']:.1f} s | {r['all_c_bytes'] / 1024:.0f} / "
+            f"{r['controller_c_bytes'] / 1024:.0f} KiB | {r['flops_ctrl_dyn']} " + timed)
     if len(rows) > 1:  # growth exponents between the first and last row
         a, b = rows[0], rows[-1]
         k = math.log(b["dof"] / a["dof"])
