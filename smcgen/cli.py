@@ -429,7 +429,7 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--check", action="store_true", help="compare only; diff and exit 1 if stale")
     g.add_argument("--kernels", default="all", metavar="PROFILE",
                    help="all (default: every kernel, what verify and the analysis tools use), "
-                        "controller (only what the controller calls: M0, G0, ctrl_dyn; for "
+                        "controller (only what the controller calls: G0, ctrl_dyn; for "
                         "firmware), or a comma-separated list of kernels (the controller's are "
                         "always added)")
     g.set_defaults(func=cmd_generate)
