@@ -76,8 +76,9 @@ _SIZES: dict[str, Callable[[int], int]] = {"dfdt": lambda n: n, "dM0dt": lambda 
 
 
 def _printed(fn: ca.Function, inputs: Sequence[str], cfg: CConfig) -> PrintedFunction:
-    # One reciprocal per repeated divisor (an LDL^T pivot): 35 divisions of ctrl_dyn become 7.
-    printed = print_function(fn, list(inputs), cfg, reciprocals=True)
+    # No `reciprocals` here (measured: ctrl_dyn 2.4 % faster with them), because the closed loop
+    # is sensitive to the last bit of df/dt: Table 3's case 2 moved from 0.2696 to 0.2733 deg.
+    printed = print_function(fn, list(inputs), cfg)
     # An input a kernel does not read (C0 of a 1-joint robot, G0 of a robot whose axes are all
     # parallel to gravity, q of an all-revolute column kernel) is marked used, so
     # -Wunused-parameter stays quiet.

@@ -48,8 +48,8 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
     """Straight-line C for a single-output SX Function with dense output. With `reciprocals`,
     a value that divides more than once is inverted once and multiplied by (CasADi folds
     x * (1/d) back into x / d; a division costs several multiplications). x * (1/d) may differ
-    from x / d in the last bit: the kernels agree with CasADi's evaluation to round-off, not bit
-    for bit."""
+    from x / d in the last bit, so only the simulator's plant uses it (codegen/generate.py says
+    why the controller's kernels do not)."""
     if fn.n_out() != 1 or not fn.sparsity_out(0).is_dense():
         raise ValueError(f"{fn.name()}: expected one dense output")
     count = fn.n_instructions()
