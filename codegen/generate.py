@@ -62,17 +62,26 @@ class Generated:
         return next(k.flops for k in self.kernels if k.name == name)
 
 
-# Kernels built from others (codegen/c/compose.py) rather than printed from an expression of
-# their own: name -> the kernels it calls. df/dt needs M0's factors anyway, so it is a view of the
-# fused controller kernel (M0, then df/dt) rather than a second copy of the same code.
-BUILT_FROM: dict[str, tuple[str, ...]] = {
-    "dfdt": ("ctrl_dyn",), "dM0dt": ("C0",), "f": ("M0", "C0qd", "G0")}
-_NOTES = {"dfdt": "a view of ctrl_dyn", "dM0dt": "C0 + C0^T",
-          "f": "M0, C0qd, G0 and an LDL^T solve"}
+@dataclass(frozen=True)
+class _Built:
+    """A kernel built from others (codegen/c/compose.py), not printed from an expression."""
+
+    calls: tuple[str, ...]  # the kernels it calls, in the order `body` takes them
+    note: str
+    size: Callable[[int], int]  # its output size for n joints
+    body: Callable[[CConfig, list[compose.Source], int], PrintedFunction]
 
 
-_SIZES: dict[str, Callable[[int], int]] = {"dfdt": lambda n: n, "dM0dt": lambda n: n * n,
-                                           "f": lambda n: n}
+# df/dt needs M0's factors anyway, so it is a view of the fused controller kernel (M0, then
+# df/dt) rather than a second copy of the same code.
+BUILT: dict[str, _Built] = {
+    "dfdt": _Built(("ctrl_dyn",), "a view of ctrl_dyn", lambda n: n,
+                   lambda cfg, src, n: compose.view(cfg, src[0], n * n, n)),
+    "dM0dt": _Built(("C0",), "C0 + C0^T", lambda n: n * n,
+                    lambda cfg, src, n: compose.symmetric_sum(cfg, src[0], n)),
+    "f": _Built(("M0", "C0qd", "G0"), "M0, C0qd, G0 and an LDL^T solve", lambda n: n,
+                lambda cfg, src, n: compose.free_acceleration(cfg, *src, n)),
+}
 
 
 def _printed(fn: ca.Function, inputs: Sequence[str], cfg: CConfig) -> PrintedFunction:
@@ -96,15 +105,6 @@ def _helper_source(cfg: CConfig, symbol: str, inputs: Sequence[str], n: int, bod
 
 def _source(k: Kernel) -> compose.Source:
     return compose.Source(k.symbol, k.inputs, k.out_size, k.flops, k.transcendentals)
-
-
-def _composed(name: str, cfg: CConfig, n: int, by_name: dict[str, Kernel]) -> PrintedFunction:
-    src = [_source(by_name[k]) for k in BUILT_FROM[name]]
-    if name == "dfdt":
-        return compose.view(cfg, src[0], n * n, n, QUANTITIES[name][0])
-    if name == "dM0dt":
-        return compose.symmetric_sum(cfg, src[0], n)
-    return compose.free_acceleration(cfg, *src, n)
 
 
 def _env() -> jinja2.Environment:
@@ -145,7 +145,7 @@ def select_kernels(model: RobotModel, kernels: str | Sequence[str] = "all") -> t
         k = todo.pop()
         if k not in wanted:
             wanted.add(k)
-            todo.extend(BUILT_FROM.get(k, ()))
+            todo.extend(BUILT[k].calls if k in BUILT else ())
     if model.controller is not None:
         wanted |= set(CONTROLLER_KERNELS)
     return tuple(k for k in QUANTITIES if k in wanted)
@@ -178,9 +178,9 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
         if name not in selected:
             continue
         step(f"printing {name}")
-        helper, note = "", _NOTES.get(name, "")
-        if name in BUILT_FROM:  # printed below from the kernels it calls: nothing derived for it
-            size, printed = _SIZES[name](n), PrintedFunction("", 0, 0, 0)
+        helper, note = "", BUILT[name].note if name in BUILT else ""
+        if name in BUILT:  # printed below from the kernels it calls: nothing derived for it
+            size, printed = BUILT[name].size(n), PrintedFunction("", 0, 0, 0)
         elif name in COLUMN_FORMS:
             fn = dyn.column_function(name)
             symbol = cfg.symbol(f"{name}_column")
@@ -201,8 +201,8 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
                               locals=printed.locals_count, helper=helper, note=note))
     by_name = {k.name: k for k in kernels}
     for i, k in enumerate(kernels):  # in QUANTITIES order, so f's callees are complete
-        if k.name in BUILT_FROM:
-            built = _composed(k.name, kcfg, n, by_name)
+        if k.name in BUILT:
+            built = BUILT[k.name].body(kcfg, [_source(by_name[c]) for c in BUILT[k.name].calls], n)
             kernels[i] = by_name[k.name] = replace(
                 k, body=built.body, flops=built.flops, transcendentals=built.transcendentals)
     c = model.controller

@@ -26,17 +26,15 @@ class Source:
     transcendentals: int
 
 
-def view(cfg: CConfig, source: Source, offset: int, size: int,
-         inputs: tuple[str, ...]) -> PrintedFunction:
-    """A slice of another kernel's output; its inputs that this kernel lacks are zero."""
-    missing = [a for a in source.inputs if a not in inputs]
-    lines = [f"  {cfg.real} all[{source.out_size}];"]
-    zero = literal(0.0, cfg)
-    lines += [f"  const {cfg.real} {a}[{cfg.macro('N')}] = {{{zero}}};" for a in missing]
-    lines += ["  int i;",
-              f"  {source.symbol}({', '.join(source.inputs)}, all);",
-              f"  for (i = 0; i < {size}; ++i) out[i] = all[{offset} + i];"]
-    return PrintedFunction("\n".join(lines), 0, source.flops, source.transcendentals)
+def view(cfg: CConfig, source: Source, offset: int, size: int) -> PrintedFunction:
+    """A slice of another kernel's output (same inputs)."""
+    body = "\n".join([
+        f"  {cfg.real} all[{source.out_size}];",
+        "  int i;",
+        f"  {source.symbol}({', '.join(source.inputs)}, all);",
+        f"  for (i = 0; i < {size}; ++i) out[i] = all[{offset} + i];",
+    ])
+    return PrintedFunction(body, 0, source.flops, source.transcendentals)
 
 
 def symmetric_sum(cfg: CConfig, source: Source, n: int) -> PrintedFunction:
