@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import re
 
-IDENT = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
+# Matched with `fullmatch` only: `$` also matches before a trailing newline, so `match` with
+# `^...$` would let "ets_marse\n" through into file names and C.
+IDENT = re.compile(r"[a-z][a-z0-9_]{0,31}")
 # A title: one line of plain words. No '*' or '/' (comment delimiters), no '\' (line splices),
 # no '#', no '?' (trigraphs like ??/), no control characters, ASCII only.
-TITLE = re.compile(r"^[A-Za-z0-9 ,.:;()'+&_-]{1,100}$")
+TITLE = re.compile(r"[A-Za-z0-9 ,.:;()'+&_-]{1,100}")
 
 # C99/C11 and C++17 keywords.
 _KEYWORDS = frozenset((
@@ -42,9 +44,14 @@ _STANDARD = frozenset((
 ))
 
 
+def is_identifier(name: object) -> bool:
+    """A lowercase C identifier of at most 32 characters, the whole string."""
+    return isinstance(name, str) and IDENT.fullmatch(name) is not None
+
+
 def robot_name_problem(name: str) -> str | None:
     """Why `name` cannot be a robot name, or None."""
-    if not IDENT.match(name):
+    if not is_identifier(name):
         return "must be a lowercase C identifier of at most 32 characters"
     if name in _KEYWORDS:
         return f"'{name}' is a C or C++ keyword"
@@ -55,12 +62,40 @@ def robot_name_problem(name: str) -> str | None:
 
 
 def title_problem(title: str) -> str | None:
-    if not TITLE.match(title):
+    if not isinstance(title, str) or TITLE.fullmatch(title) is None:
         return ("must be one line of at most 100 ASCII letters, digits, spaces and , . : ; ( ) "
                 "' + & _ - (it is printed into C comments and Markdown)")
     return None
 
 
 def file_label(name: str) -> str:
-    """A model file's name as it may appear in a generated comment or Markdown."""
+    """An outside file's name as it may appear in a generated comment, Markdown or a TOML
+    comment: every character but ASCII letters, digits and . _ + - becomes '_' (a newline in a
+    file name must not end the comment and start a table)."""
     return re.sub(r"[^A-Za-z0-9._+-]", "_", name)
+
+
+def comment_text(text: str) -> str:
+    """Outside text (a URDF's link names) as it may stand in a one-line comment: anything but
+    printable ASCII becomes '_', so no newline ends the comment."""
+    return re.sub(r"[^\x20-\x7e]", "_", text)
+
+
+def toml_string(text: str) -> str:
+    """`text` as a TOML basic string, ASCII only: control characters and everything outside
+    ASCII escaped (a character beyond the BMP as one \\UXXXXXXXX, which TOML requires; JSON's
+    surrogate pairs are invalid TOML)."""
+    out = []
+    for ch in text:
+        code = ord(ch)
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif 0x20 <= code < 0x7F:
+            out.append(ch)
+        elif 0xD800 <= code <= 0xDFFF:  # a lone surrogate (undecodable bytes): not a character
+            out.append("\\uFFFD")
+        elif code <= 0xFFFF:
+            out.append(f"\\u{code:04X}")
+        else:
+            out.append(f"\\U{code:08X}")
+    return '"' + "".join(out) + '"'

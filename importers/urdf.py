@@ -15,9 +15,7 @@ the result to, not a step of the import.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
-import os
 import re
 import tempfile
 from collections.abc import Sequence
@@ -28,9 +26,10 @@ import numpy as np
 import sympy as sp
 from smcgen.codegen.output import replace_file
 from smcgen.derive.errors import ModelError
+from smcgen.derive.files import read_text
 from smcgen.derive.kinematics import Placement, origin_placement, skew, to_float
 from smcgen.derive.model import Origin, load_model, violates_triangle
-from smcgen.derive.names import robot_name_problem
+from smcgen.derive.names import comment_text, file_label, robot_name_problem, toml_string
 
 from smcgen import __version__
 
@@ -92,6 +91,15 @@ class _Urdf:
         except Exception as exc:  # the parser raises several types for malformed XML
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ModelError(file, "(urdf)", f"not a readable URDF: {first}") from None
+        # A name given twice is refused, as urdfdom and Pinocchio refuse it: keeping either
+        # element (the parser keeps the last link) would import a robot the file does not say.
+        for kind, items in (("link", self.robot.links), ("joint", self.robot.joints)):
+            seen: set[str] = set()
+            for item in items:
+                if item.name in seen:
+                    raise self.fail(f"{kind} '{item.name}'", f"two <{kind}> elements have this "
+                                    "name: a URDF names each once")
+                seen.add(item.name)
         self.links = {lk.name: lk for lk in self.robot.links}
         self.children: dict[str, list] = {name: [] for name in self.links}
         parent_of: dict[str, str] = {}
@@ -141,20 +149,7 @@ class _Urdf:
 
 
 def _read(file: str) -> str:
-    try:
-        info = os.stat(file)
-        if not os.path.isfile(file):
-            raise ModelError(file, "(file)", "not a regular file")
-        if info.st_size > MAX_URDF_BYTES:
-            raise ModelError(file, "(file)", f"{info.st_size} bytes: larger than a URDF can be")
-        with open(file, "rb") as fh:
-            data = fh.read(MAX_URDF_BYTES + 1)
-    except OSError as exc:
-        raise ModelError(file, "(file)", exc.strerror or str(exc)) from None
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ModelError(file, "(file)", "not UTF-8 text") from None
+    return read_text(file, MAX_URDF_BYTES, "a URDF")
 
 
 def _exact(value: object, where: str, file: str) -> sp.Rational:
@@ -231,7 +226,7 @@ def _vec(values: Sequence[float]) -> str:
 
 
 def _q(text: str) -> str:
-    return json.dumps(text)  # a JSON string is a valid TOML basic string
+    return toml_string(text)
 
 
 def _origin_toml(pl: Placement, verbatim: Origin | None) -> str:
@@ -267,7 +262,7 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     if problem:
         raise u.fail("robot name", f"'{robot_name}' {problem}; choose one with --name")
 
-    label = Path(file).name
+    label = file_label(Path(file).name)  # it goes into a TOML comment and sources
     bodies: list[_Body] = []
     chain: list[tuple] = []  # (joint, placement, verbatim origin or None)
     frames: list[tuple[str, int, Placement]] = []  # (URDF link, carrier body, link -> frame)
@@ -332,8 +327,9 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     sha = hashlib.sha256(Path(file).read_bytes()).hexdigest()
     out = [
         f"# Imported by smcgen {__version__} from {label} (sha256 {sha[:16]}) by `smcgen import`;",
-        f"# base link '{base}', {len(chain)} joints to '{chain[-1][0].child}'."
-        + (f" Locked at 0 (off the chain to '{tip}'): {', '.join(locked)}." if locked else ""),
+        comment_text(f"# base link '{base}', {len(chain)} joints to '{chain[-1][0].child}'."
+                     + (f" Locked at 0 (off the chain to '{tip}'): {', '.join(locked)}."
+                        if locked else "")),
         "# Fixed joints are folded into the body they hang on (as Pinocchio's parser does) and",
         "# their child links kept as frames. A dynamics-only model: add a [controller] section",
         "# (see the README) to generate the controller too. URDF has no armature: set it.",
