@@ -9,8 +9,6 @@ from __future__ import annotations
 import difflib
 import hashlib
 import math
-import os
-import stat
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -22,8 +20,8 @@ import sympy as sp
 
 from .errors import ModelError
 from .expr import ExprError, parse_value
-from .names import IDENT as _IDENT
-from .names import robot_name_problem, title_problem
+from .files import read_bytes
+from .names import is_identifier, robot_name_problem, title_problem
 
 FORMAT_VERSION = 1
 _ANGLE_SCALE = {"rad": sp.Integer(1), "deg": sp.pi / 180}
@@ -412,23 +410,7 @@ def _size_estimate(n: int) -> str:
 
 
 def _read_regular_file(file: str) -> bytes:
-    """The bytes of a regular file of bounded size: a FIFO, a device or /dev/zero is refused
-    before it is opened, so nothing blocks or fills memory."""
-    try:
-        info = os.stat(file)
-        if not stat.S_ISREG(info.st_mode):
-            raise ModelError(file, "(file)", "not a regular file")
-        if info.st_size > MAX_FILE_BYTES:
-            raise ModelError(file, "(file)", f"{info.st_size} bytes: larger than a model file "
-                             f"can be ({MAX_FILE_BYTES} bytes)")
-        with open(file, "rb") as fh:
-            data = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ModelError(file, "(file)", exc.strerror or str(exc)) from None
-    if len(data) > MAX_FILE_BYTES:
-        raise ModelError(file, "(file)", f"larger than a model file can be ({MAX_FILE_BYTES} "
-                         "bytes)")
-    return data
+    return read_bytes(file, MAX_FILE_BYTES, "a model file")
 
 
 def read_toml(file: str, data: bytes | None = None) -> dict[str, Any]:
@@ -436,7 +418,7 @@ def read_toml(file: str, data: bytes | None = None) -> dict[str, Any]:
     `ModelError` naming the file."""
     data = _read_regular_file(file) if data is None else data
     try:
-        return tomllib.loads(data.decode("utf-8"))
+        return tomllib.loads(data.decode("utf-8-sig"))
     except UnicodeDecodeError:
         raise ModelError(file, "(file)", "not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
@@ -447,10 +429,11 @@ def read_toml(file: str, data: bytes | None = None) -> dict[str, Any]:
         raise ModelError(file, "(syntax)", f"unreadable value: {exc}") from None
 
 
-def load_model(path: str | Path) -> RobotModel:
-    """Parse and validate a model file. Raises `ModelError` on any defect."""
+def load_model(path: str | Path, data: bytes | None = None) -> RobotModel:
+    """Parse and validate a model file (or `data`, the text a writer is about to put at
+    `path`, so what it refuses is named as that file). Raises `ModelError` on any defect."""
     file = str(path)
-    data = _read_regular_file(file)
+    data = _read_regular_file(file) if data is None else data
     doc = read_toml(file, data)
     if isinstance(doc.get("robot"), str) and "exercise" in doc:
         raise ModelError(file, "(file)", "a scenario file, not a model file: pass the model "
@@ -490,7 +473,7 @@ def load_model(path: str | Path) -> RobotModel:
     if top.has("constants"):
         consts = top.sub("constants")
         for key in consts.table:
-            if not _IDENT.match(key) or key == "pi":
+            if not is_identifier(key) or key == "pi":
                 raise consts.fail(key, "constant names are lowercase identifiers other than 'pi'")
             c = consts.sub(key)
             names[key] = c.exact("value", names)
@@ -546,7 +529,7 @@ def load_model(path: str | Path) -> RobotModel:
     for kind, items in (("joints", joints), ("links", links)):
         seen: set[str] = set()
         for i, item in enumerate(items):
-            if not _IDENT.match(item.name):
+            if not is_identifier(item.name):
                 raise ModelError(file, f"{kind}[{i}].name", "must be a lowercase identifier")
             if item.name in seen:
                 raise ModelError(file, f"{kind}[{i}].name", f"duplicate name '{item.name}'")
@@ -638,7 +621,7 @@ def _frames(top: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, len
     taken = set(link_index)
     for fr in top.items("frames"):
         name = fr.text("name")
-        if not _IDENT.match(name):
+        if not is_identifier(name):
             raise fr.fail("name", "must be a lowercase identifier")
         if name in taken:
             raise fr.fail("name", f"'{name}' already names a link or a frame")

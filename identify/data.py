@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 from smcgen.derive.errors import ModelError
+from smcgen.derive.files import MAX_CSV_BYTES, read_text
 from smcgen.derive.model import RobotModel
 
 POSITION_UNITS = {"rad": 1.0, "deg": math.pi / 180, "m": 1.0, "mm": 1e-3}
@@ -66,17 +67,11 @@ def _split_unit(header: str) -> tuple[str, str | None]:
         return base.strip(), unit.strip()
     return name, None
 
-
 def read_recording(path: str | Path, model: RobotModel,
                    torque_constant: np.ndarray | None = None) -> Recording:
     """The CSV at `path`, checked against `model` (see the module docstring)."""
     file = str(path)
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise ModelError(file, "(file)", exc.strerror or str(exc)) from None
-    except UnicodeDecodeError:
-        raise ModelError(file, "(file)", "not a text file") from None
+    text = read_text(file, MAX_CSV_BYTES, "a recording")
     rows = list(csv.reader(line for line in text.splitlines() if line.strip()))
     if not rows:
         raise ModelError(file, "(file)", "empty")
@@ -150,6 +145,9 @@ def _check_time(file: str, t: np.ndarray) -> None:
         raise ModelError(file, f"row {k + 3}, t", f"time does not increase ({t[k]} then "
                          f"{t[k + 1]})")
     mean = (t[-1] - t[0]) / (t.size - 1)
+    if not 1e-6 <= mean <= 10.0:
+        raise ModelError(file, "t", f"a sample time of {mean:.3g} s: a recording is sampled "
+                         "between 1 us and 10 s (is t in s?)")
     if np.max(np.abs(dt - mean)) > 0.01 * mean:
         k = int(np.argmax(np.abs(dt - mean)))
         raise ModelError(file, f"row {k + 3}, t", f"not uniformly sampled (step {dt[k]:g} s, "
@@ -160,6 +158,10 @@ def _check_sizes(file: str, model: RobotModel, q: np.ndarray, tau: np.ndarray,
                  kind: str) -> None:
     """Values far beyond the joint's range or drive limit mean the unit is not the stated one."""
     for i, joint in enumerate(model.joints):
+        if not np.any(tau[:, i]):
+            raise ModelError(file, f"{kind}_{joint.name}", "zero in every row: a joint whose "
+                             "drive never acted tells nothing of its parameters (record it "
+                             "moving)")
         lo, hi = joint.q_min, joint.q_max
         if np.isfinite(lo) and np.isfinite(hi):
             span = hi - lo

@@ -28,6 +28,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 from smcgen.derive.errors import ModelError
+from smcgen.derive.files import MAX_CSV_BYTES, read_text
 from smcgen.derive.model import RobotModel
 from smcgen.derive.plant import PARAMS_PER_BODY, inverse_dynamics_function
 from smcgen.derive.regressor import PARAMS_PER_JOINT, Regressor
@@ -355,14 +356,9 @@ class TableTrajectory:
         out[t > self.t[-1], 1:] = 0.0
         return out
 
-
 def read_trajectory(path: str | Path, model: RobotModel) -> TableTrajectory:
     file = str(path)
-    try:
-        with open(path, newline="") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise ModelError(file, "(file)", exc.strerror or str(exc)) from None
+    rows = list(csv.reader(read_text(file, MAX_CSV_BYTES, "a trajectory").splitlines()))
     names = tuple(j.name for j in model.joints)
     header = ["t"] + [f"{p}_{nm}" for p in ("q", "qd", "qdd", "qddd") for nm in names]
     if not rows or [h.strip() for h in rows[0]] != header:
