@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -82,12 +84,26 @@ def _check_output(path: str | None, option: str, folder: bool) -> None:
     parent = next((a for a in p.absolute().parents if a.exists()), None)
     if parent is not None and not parent.is_dir():
         raise ModelError(path, option, f"{parent} is a file, not a folder")
+    if parent is not None and not os.access(parent, os.W_OK | os.X_OK):
+        raise ModelError(path, option, f"{parent} is not a folder this user can write in")
+
+
+def _write_text(path: str | Path, text: str) -> None:
+    """An output file, its missing folders made, written whole (old or new, never half) with
+    the umask's mode: every file a command writes goes through here or `output.write`."""
+    from smcgen.codegen.output import replace_file
+
+    target = Path(path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ModelError(str(target.parent), "(output)", exc.strerror or str(exc)) from None
+    replace_file(target, text)
 
 
 def _write_json(path: str | None, data: dict[str, Any]) -> None:
     if path:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+        _write_text(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -123,8 +139,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
 def cmd_urdf(args: argparse.Namespace) -> int:
     from smcgen.derive.urdf import to_urdf
 
-    text = to_urdf(_load(args.model))
-    Path(args.output).write_text(text)
+    model = _load(args.model)
+    _refuse_existing(args.output, args.force)
+    _write_text(args.output, to_urdf(model))
     print(f"wrote {args.output}")
     return 0
 
@@ -133,6 +150,7 @@ def cmd_mjcf(args: argparse.Namespace) -> int:
     from smcgen.simulate.mujoco_plant import model_mjcf, world_mjcf
 
     model = _load(args.model)
+    _refuse_existing(args.output, args.force)
     td = model.controller.sample_time if model.controller else 1e-3
     if args.case is None:
         text = model_mjcf(model, td / 10)
@@ -143,7 +161,7 @@ def cmd_mjcf(args: argparse.Namespace) -> int:
         scenario = load_scenario(model, args.scenario)
         world = build_world(model, scenario.world, scenario.case(args.case))
         text = world_mjcf(model, world, td / world.substeps)
-    Path(args.output).write_text(text)
+    _write_text(args.output, text)
     print(f"wrote {args.output}")
     return 0
 
@@ -437,12 +455,14 @@ def parser() -> argparse.ArgumentParser:
     u = sub.add_parser("urdf", help="export the model as URDF")
     u.add_argument("model", help=MODEL_HELP)
     u.add_argument("-o", "--output", required=True)
+    u.add_argument("--force", action="store_true", help="replace the output file if it exists")
     u.set_defaults(func=cmd_urdf)
 
     mj = sub.add_parser("mjcf", help="export the model (or a scenario case's true world) as "
                                      "MuJoCo MJCF")
     mj.add_argument("model", help=MODEL_HELP)
     mj.add_argument("-o", "--output", required=True)
+    mj.add_argument("--force", action="store_true", help="replace the output file if it exists")
     mj.add_argument("--case", type=int, help="the true world of this scenario case instead of "
                                              "the model")
     _add_scenario(mj)
@@ -641,6 +661,12 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _one_line(text: str) -> str:
+    """An error message as one line: control characters a user's name or path may carry (a
+    newline) shown escaped, as Python would write them."""
+    return re.sub(r"[\x00-\x1f\x7f]", lambda m: repr(m.group())[1:-1], text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
@@ -649,11 +675,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             _check_output(getattr(args, option, None), f"--{option}", folder)
         return args.func(args)
     except ModelError as exc:
-        print(f"smcgen: error: {exc}", file=sys.stderr)
+        print(f"smcgen: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:  # a file the user named could not be read or written
         where = exc.filename or "(file)"
-        print(f"smcgen: error: {where}: (file): {exc.strerror or exc}", file=sys.stderr)
+        print(f"smcgen: error: {_one_line(f'{where}: (file): {exc.strerror or exc}')}",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
