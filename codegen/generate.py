@@ -237,8 +237,13 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
             "phi": _plain(c.phi), "lam": _plain(c.lam), "k": _plain(c.k), "beta": _plain(c.beta),
             "tau_max": _plain(model.tau_max)},
             status_rows=[(name, v, doc) for name, (v, doc) in layout.STATUS.items()])
-        files[f"{model.name}_layout.json"] = json.dumps(
-            {"generated": banner[3:-3], **layout.manifest(n)}, indent=1) + "\n"
+    # What tools read to use the folder: which model it was generated from (every command that
+    # runs the code checks it), which kernels it holds, and the controller's memory.
+    files[f"{model.name}_layout.json"] = json.dumps(
+        {"generated": banner[3:-3], "robot": model.name, "model_sha256": model.sha256,
+         "generator": __version__, "n": n,
+         "kernels": {k.name: {"inputs": list(k.inputs), "out": k.out_size} for k in kernels},
+         **(layout.manifest(n) if c is not None else {})}, indent=1) + "\n"
     files["README.md"] = env.get_template("README.md.j2").render(readme_ctx)
     kernel_t = env.get_template("kernel.c.j2")
     for k in kernels:

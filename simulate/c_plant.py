@@ -16,7 +16,7 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from smcgen.bindings.runtime import Controller, Library, read_layout
+from smcgen.bindings.runtime import Controller, Library, check_generated, read_layout
 from smcgen.bindings.toolchain import STRICT_C, robot_defines
 from smcgen.codegen.c.config import CConfig
 from smcgen.codegen.c.printer import print_function
@@ -59,9 +59,10 @@ def plant_source(model: RobotModel) -> str:
 def build(model: RobotModel, generated: Path | None = None) -> Path:
     """The shared library of the native closed loop for `model` (built once per content)."""
     generated = (generated or default_generated(model.name)).resolve()
-    if not (generated / f"{model.name}_layout.json").is_file():
+    check_generated(model, generated)
+    if "structs" not in read_layout(generated, model.name):
         raise ModelError(str(generated), "(generated code)", f"no generated controller for "
-                         f"'{model.name}': run smcgen generate first")
+                         f"'{model.name}' (a dynamics-only model)")
     sim_dir = paths.runtime_dir() / "sim"
     plant = plant_source(model)
     sources = sorted(generated.glob("*.c"))

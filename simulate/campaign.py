@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from smcgen.bindings.runtime import check_generated
 from smcgen.codegen.output import replace_file, replacing
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel, load_model
@@ -112,10 +113,12 @@ def run_draw(run: int, model_path: str, scenario_path: str | None, generated: st
 
 # --- the campaign (on the client) -------------------------------------------------------------
 
-def _identity(model: RobotModel, scenario: Scenario, options: Options) -> dict[str, Any]:
+def _identity(model: RobotModel, scenario: Scenario, options: Options,
+              code_sha256: str) -> dict[str, Any]:
     scen = (hashlib.sha256(Path(scenario.path).read_bytes()).hexdigest() if scenario.path
             else "generic")
-    return {"model": model.name, "model_sha256": model.sha256, "scenario_sha256": scen,
+    return {"model": model.name, "model_sha256": model.sha256, "code_sha256": code_sha256,
+            "scenario_sha256": scen,
             "seed": options.seed, "duration": options.duration,
             "gain_spread": options.gain_spread, "substeps": options.substeps,
             "smcgen": __version__}
@@ -182,7 +185,8 @@ def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Opt
         raise ModelError(model.path, "controller", "a campaign needs a [controller] section")
     scenario = load_scenario(model, scenario_file)  # a bad file fails before any worker starts
     build(model, generated)  # once, before the workers load it (and before out is touched)
-    _prepare(out, _identity(model, scenario, options))
+    code = check_generated(model, generated)  # the code's hash: rows of other code are refused
+    _prepare(out, _identity(model, scenario, options, code))
     rows = {r["run"]: r for r in _read_parts(out) if r["run"] < runs}
     todo = [i for i in range(runs) if i not in rows]
     parts = len(list((out / PARTS).glob("part-*.parquet"))) if (out / PARTS).is_dir() else 0

@@ -97,7 +97,7 @@ def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = 
     elif backend == "c":
         from smcgen.bindings.runtime import build
 
-        build(ctrl.name, generated=generated)
+        build(ctrl, generated=generated)
     report = progress or (lambda _m: None)
     runs: list[Run] = []
     ctx = multiprocessing.get_context("fork")

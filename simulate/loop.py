@@ -86,7 +86,7 @@ def make_controller(model: RobotModel, law: str, backend: str,
                                    Gains.from_model(model, law))
     from smcgen.bindings.runtime import Controller, load
 
-    return Controller(load(model.name, model.n, generated=generated), law=law)
+    return Controller(load(model, generated=generated), law=law)
 
 
 # (world, q, v, tau, t, h, substeps, extra) -> (q, v) one sample later: `advance` or another plant.

@@ -33,7 +33,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray
     cortexm.write_run(header, data, law=0)
     host = {}
     for precision in ("double", "float"):
-        ctrl = Controller(load(m.name, m.n, precision))
+        ctrl = Controller(load(m, precision))
         taus = []
         for k, row in enumerate(data):
             q = row[: m.n]

@@ -3,6 +3,7 @@ and checked against Pinocchio's own URDF parser; round trips; bad URDFs end in o
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import time
@@ -78,7 +79,7 @@ def test_imported_arm_matches_pinocchios_urdf_parser(tmp_path: Path, arm: str) -
     m = _write(tmp_path, imported)
     folder = api.generate(m, tmp_path / "gen")
     seconds = time.perf_counter() - t0
-    lib = load(m.name, m.n, generated=folder, build_dir=tmp_path / "build", controller=False)
+    lib = load(m, generated=folder, build_dir=tmp_path / "build")
     oracle = urdf_oracle(urdf, imported.joints, _names(imported, m))
     checks = check_kernels(m, lib, oracle, sample_states(m, 60, seed=1))
     failed = [f"{c.name}: {c.max_rel_err:.1e}" for c in checks if not c.passed]
@@ -234,7 +235,9 @@ def test_dynamics_only_model_generates_kernels_without_a_controller(tmp_path: Pa
     from smcgen.codegen.generate import generate
 
     files = generate(m).files
-    assert "ur5_controller.c" not in files and "ur5_layout.json" not in files
+    assert "ur5_controller.c" not in files
+    layout = json.loads(files["ur5_layout.json"])  # the kernels and the model's hash, no structs
+    assert "structs" not in layout and "M0" in layout["kernels"] and layout["model_sha256"] == m.sha256
     assert "ur5_step" not in files["ur5.h"] and "ur5_M0" in files["ur5.h"]
     assert "UR5_HAS_CONTROLLER OFF" in files["CMakeLists.txt"]
     for command in ("simulate", "faults"):

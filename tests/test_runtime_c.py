@@ -55,7 +55,7 @@ def test_replay_matches_the_library(built: tuple[str, Path]) -> None:
     lines = proc.stdout.strip().splitlines()
     assert lines[0].startswith("status,tau_0") and len(lines) == len(rows) + 1
     replay = np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
-    ctrl = Controller(load(robot, n), law="sosmc")
+    ctrl = Controller(load(m), law="sosmc")
     ctrl.init(rows[0][0])
     for (q, ref), got in zip(rows, replay, strict=True):
         status, tau = ctrl.step(q, ref)
@@ -71,10 +71,12 @@ def test_replay_rejects_a_malformed_line(built: tuple[str, Path]) -> None:
 
 
 def test_build_refuses_a_robot_without_generated_code() -> None:
+    import dataclasses
+
     from smcgen.derive.errors import ModelError
 
     with pytest.raises(ModelError, match="run smcgen generate first"):
-        build("no_such_robot")
+        build(dataclasses.replace(model("puma560"), name="no_such_robot"))
 
 
 @pytest.mark.parametrize("hz, zeta, td", [(20.0, 0.707, 5e-4), (20.0, 0.707, 1e-3),

@@ -87,7 +87,7 @@ def test_a_perturbed_reference_fails(monkeypatch: pytest.MonkeyPatch) -> None:
     original = PinocchioDynamics.drnea_dt
     monkeypatch.setattr(PinocchioDynamics, "drnea_dt",
                         lambda self, q, qd, qdd, a: original(self, q, qd, qdd, a) * (1 + 1e-9))
-    lib = checks.load(m.name, m.n)
+    lib = checks.load(m)
     kernel = checks.check_kernels(m, lib, pinocchio("ets_marse"), checks.sample_states(m, 20))
     assert not next(c for c in kernel if c.name.startswith("kernel dfdt")).passed
     assert next(c for c in kernel if c.name.startswith("kernel M0")).passed
@@ -95,7 +95,7 @@ def test_a_perturbed_reference_fails(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_a_perturbed_law_fails(monkeypatch: pytest.MonkeyPatch) -> None:
     m = model("ets_marse")
-    lib = checks.load(m.name, m.n)
+    lib = checks.load(m)
     original = ReferenceController.step
 
     def step(self, q, ref, qd=None):
@@ -114,7 +114,7 @@ def test_a_perturbed_kernel_fails(tmp_path: Path) -> None:
     path.write_text(text)
     gen_dir = tmp_path / "generated" / "ets_marse"
     write(generate(load_model(path)).files, gen_dir, "ets_marse")
-    bdir = build("ets_marse", generated=gen_dir, build_dir=tmp_path / "build",
+    bdir = build(load_model(path), generated=gen_dir, build_dir=tmp_path / "build",
                  targets=("smc_ets_marse_shared",))
     import ctypes
 

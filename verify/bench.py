@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from smcgen.bindings.runtime import check_generated, read_layout
 from smcgen.bindings.toolchain import (
     CORTEX_M,
     cmeel_prefix,
@@ -50,6 +51,8 @@ def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
 def _build_bench(model: RobotModel, work: Path, generated: Path,
                  levels: tuple[str, ...] = ("-O2", "-O3")) -> dict[str, Path]:
     prefix = cmeel_prefix()
+    # The kernels the folder holds (a --kernels controller folder: G0 and ctrl_dyn), timed alone.
+    has = [f"-DSMC_HAS_{k}=1" for k in read_layout(generated, model.name)["kernels"]]
     inc = [f"-I{runtime_dir() / 'include'}", f"-I{generated}",
            f"-I{prefix / 'include'}", "-I/usr/include/eigen3"]
     # The definitions Pinocchio's CMake config exports (its joint variant needs the larger MPL
@@ -64,7 +67,7 @@ def _build_bench(model: RobotModel, work: Path, generated: Path,
     for level in levels:
         mains[level] = work / f"bench_main{level}.o"
         subprocess.run(["g++", level, "-std=c++17", "-DNDEBUG", *pin_defs,
-                        *robot_defines(model.name), *inc, "-c", str(source), "-o",
+                        *robot_defines(model.name), *has, *inc, "-c", str(source), "-o",
                         str(mains[level])], check=True, capture_output=True)
     variants = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3"), "O3": ("-O3",)}
     exes = {}
@@ -227,7 +230,9 @@ STRONG_STEPS = ("pinocchio_strong_step", "pinocchio_dual_step")
 
 def run_bench(model: RobotModel, quick: bool = False,
               generated: Path | None = None) -> dict[str, Any]:
-    generated = generated or default_generated(model.name)
+    generated = (generated or default_generated(model.name)).resolve()
+    check_generated(model, generated)
+    present = read_layout(generated, model.name)["kernels"]
     rounds, batch, repeats = (30, 200, 1) if quick else (500, 200, 3)
     gen = generate(model)
     with tempfile.TemporaryDirectory(prefix="smcgen-bench-") as tmp:
@@ -287,6 +292,8 @@ def run_bench(model: RobotModel, quick: bool = False,
         "cortex_m": sizes,
         "cortex_m_instructions_per_step": instructions,
         "simulation": _sim_speeds(model, generated, quick),
+        "skipped": [f"kernel {k} alone: the folder holds no {k}" for k in
+                    (k.name for k in gen.kernels) if k not in present],
     }
     print(markdown(result))
     return result
@@ -364,7 +371,8 @@ def markdown(r: dict[str, Any]) -> str:
                      f"{count:.0f} ({count / mhz:.1f} us, {count / (mhz * 500):.1%})"))
     head = f"Benchmark of {r['model']} on {r['machine']}" + (" (quick)" if r["quick"] else "")
     return "\n".join([head, "", "| what | figure |", "|---|---|",
-                      *(f"| {a} | {b} |" for a, b in rows)])
+                      *(f"| {a} | {b} |" for a, b in rows),
+                      *(f"\nskipped: {line}" for line in r.get("skipped", ()))])
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -59,6 +59,7 @@ class Report:
     model: str
     checks: list[Check] = field(default_factory=list)
     seconds: float = 0.0
+    skipped: list[str] = field(default_factory=list)  # a line per check the folder cannot have
 
     @property
     def passed(self) -> bool:
@@ -66,6 +67,7 @@ class Report:
 
     def to_json(self) -> dict[str, Any]:
         return {"model": self.model, "passed": self.passed, "seconds": self.seconds,
+                "skipped": self.skipped,
                 "checks": [{"name": c.name, "max_abs_err": c.max_abs_err,
                             "max_rel_err": c.max_rel_err, "tol": c.tol, "passed": c.passed,
                             "detail": c.detail} for c in self.checks]}
@@ -146,12 +148,17 @@ def sample_states(model: RobotModel, count: int, seed: int = 0) -> list[tuple[np
     return states
 
 
+KERNELS = ("M0", "C0", "G0", "C0qd", "dM0dt", "dC0dt", "dG0dt", "f", "dfdt", "fk", "J_tool",
+           "ctrl_dyn")  # what check_kernels has a Pinocchio reference for
+
+
 def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
                   states: list[tuple[np.ndarray, ...]]) -> list[Check]:
-    names = ["M0", "C0", "G0", "C0qd", "dM0dt", "dC0dt", "dG0dt", "f", "dfdt", "fk", "J_tool",
-             "ctrl_dyn"]
+    """Each kernel the folder holds against Pinocchio (`skipped_kernels` names the others)."""
+    names = [k for k in KERNELS if lib.has(k)]
     errs = {k: _Errors() for k in names}
-    solves = {k: _Residuals() for k in ("f", "dfdt", "ctrl_dyn")}
+    solves = {k: _Residuals() for k in ("f", "dfdt", "ctrl_dyn") if k in names}
+    ctrl_m0 = _Errors()
     frames = model.frame_names
     for q, qd, qdd in states:
         M = pd.M(q)
@@ -173,10 +180,16 @@ def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
         for name in names:
             got[name] = lib.kernel(name, *args.get(name, (q, qd)), out_size=want[name].size)
             errs[name].add(got[name], want[name])
-        nle = pd.nle(q, qd)
-        solves["f"].add(M, got["f"], nle)
-        solves["dfdt"].add(M, got["dfdt"], pd.drnea_dt(q, qd, qdd, got["f"]))
-        solves["ctrl_dyn"].add(M, got["ctrl_dyn"][M.size:], pd.drnea_dt(q, qd, qdd, got["f"]))
+        # df/dt's right-hand side at a = f: the folder's own f where it has one (the residual
+        # then also checks the pair), else Pinocchio's.
+        f = got["f"] if "f" in got else pd.f(q, qd)
+        if "f" in solves:
+            solves["f"].add(M, got["f"], pd.nle(q, qd))
+        if "dfdt" in solves:
+            solves["dfdt"].add(M, got["dfdt"], pd.drnea_dt(q, qd, qdd, f))
+        if "ctrl_dyn" in solves:
+            solves["ctrl_dyn"].add(M, got["ctrl_dyn"][M.size:], pd.drnea_dt(q, qd, qdd, f))
+            ctrl_m0.add(got["ctrl_dyn"][:M.size], want["M0"])  # its M0 part, judged forward
     out = []
     for k, e in errs.items():
         label = f"kernel {k} vs Pinocchio" + (" (central difference)" if k == "dC0dt" else "")
@@ -185,7 +198,7 @@ def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
         if k in solves:  # judged by the residual of the solve (see _Residuals)
             label += " (backward error)"
             detail += f", forward error {e.rel:.1e}"
-            rel = solves[k].rel if k != "ctrl_dyn" else max(solves[k].rel, errs["M0"].rel)
+            rel = solves[k].rel if k != "ctrl_dyn" else max(solves[k].rel, ctrl_m0.rel)
         out.append(Check(label, e.abs, rel, FD_TOL if k == "dC0dt" else KERNEL_TOL, detail))
     return out
 
@@ -348,7 +361,8 @@ class _Lockstep:
             self.skipped += 1
             return None
         n = self.c.lib.n
-        M = self.c.lib.kernel("M0", q, out_size=n * n).reshape(n, n, order="F")
+        rest = np.zeros(n)  # M0 from ctrl_dyn, which every controller folder holds
+        M = self.c.lib.kernel("ctrl_dyn", q, rest, rest)[:n * n].reshape(n, n, order="F")
         k = np.array(self.f.gains.k, dtype=np.float64)
         return t_f + self.f.gains.td * (M @ (k * flip))
 
@@ -364,7 +378,7 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
     from smcgen.simulate.world import scenario_world
 
     def c_controller(precision: str) -> Controller:
-        ctrl = Controller(load(model.name, model.n, precision, generated=generated), law=law,
+        ctrl = Controller(load(model, precision, generated=generated), law=law,
                           estimator=estimator)
         if td:
             ctrl.gains.td = td
@@ -416,10 +430,15 @@ def run_checks(model: RobotModel, states: int = 10000, loop_seconds: float | Non
     t0 = time.perf_counter()
     report = Report(model.name)
     say("building the runtime")
-    lib = load(model.name, model.n, generated=generated, controller=model.controller is not None)
+    lib = load(model, generated=generated)
     pd = PinocchioDynamics(from_model(model))
     say(f"kernels at {states} states")
     report.checks += check_kernels(model, lib, pd, sample_states(model, states))
+    report.skipped += [f"kernel {k} vs Pinocchio: the folder holds no {k} (generated with "
+                       "--kernels without it)" for k in KERNELS if not lib.has(k)]
+    if model.controller is None:
+        report.skipped.append("controller steps, closed loop, float build: the model has no "
+                              "[controller] (a dynamics-only model)")
     if model.controller is None:  # a dynamics-only model: no controller to check
         report.seconds = time.perf_counter() - t0
         return report
@@ -440,6 +459,8 @@ def print_report(report: Report) -> None:
     for c in report.checks:
         print(f"{c.name:<{width}}  {c.max_abs_err:>11.2e}  {c.max_rel_err:>11.2e}  "
               f"{c.tol:>7.0e}  {'pass' if c.passed else 'FAIL'}   {c.detail}")
+    for line in report.skipped:
+        print(f"skipped: {line}")
     failed = sum(not c.passed for c in report.checks)
     print(f"{report.model}: {len(report.checks) - failed} passed, {failed} failed "
           f"({report.seconds:.1f} s)")

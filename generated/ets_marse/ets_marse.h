@@ -205,11 +205,13 @@ typedef struct {
 void ets_marse_default_gains(ets_marse_gains *gains);
 
 /* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
- * anything before (stack garbage): init is the one call that does not read it. */
+ * anything before (stack garbage): init is the one call that does not read it. A refused init,
+ * reset or set_gains (negative status) leaves *s exactly as it was. */
 int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains, const ets_marse_real
     q0[ETS_MARSE_N]);
 
-/* Forget all memory and start at rest at q0, keeping the gains. */
+/* Forget all memory and start at rest at q0, keeping the gains; the recovery from ERR_TIMEOUT.
+ * Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
 int ets_marse_reset(ets_marse_state *s, const ets_marse_real q0[ETS_MARSE_N]);
 
 /* Replace the gains between steps (U is kept, so the torque stays continuous). td, the

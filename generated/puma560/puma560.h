@@ -204,10 +204,12 @@ typedef struct {
 void puma560_default_gains(puma560_gains *gains);
 
 /* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
- * anything before (stack garbage): init is the one call that does not read it. */
+ * anything before (stack garbage): init is the one call that does not read it. A refused init,
+ * reset or set_gains (negative status) leaves *s exactly as it was. */
 int puma560_init(puma560_state *s, const puma560_gains *gains, const puma560_real q0[PUMA560_N]);
 
-/* Forget all memory and start at rest at q0, keeping the gains. */
+/* Forget all memory and start at rest at q0, keeping the gains; the recovery from ERR_TIMEOUT.
+ * Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
 int puma560_reset(puma560_state *s, const puma560_real q0[PUMA560_N]);
 
 /* Replace the gains between steps (U is kept, so the torque stays continuous). td, the

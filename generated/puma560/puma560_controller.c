@@ -210,7 +210,10 @@ static int state_status(const puma560_state *s) {
   return PUMA560_OK;
 }
 
-static int start_at_rest(puma560_state *s, const real q0[N]) {
+/* Everything is computed before the state is touched: a refused init or reset (a NaN from a
+ * glitching encoder) leaves the state exactly as it was, so the documented recovery (reset
+ * after ERR_TIMEOUT) can be retried on the next sample. */
+static int start_at_rest(puma560_state *s, const puma560_gains *gains, const real q0[N]) {
   /* M0(q0) from the kernel the step calls anyway (M0, then df/dt): no second copy of M0. */
   const real rest[N] = {R(0.0)};
   real dyn[N * N + N];
@@ -222,8 +225,9 @@ static int start_at_rest(puma560_state *s, const real q0[N]) {
   if (!all_finite(q0, N)) return PUMA560_ERR_NONFINITE;
   puma560_ctrl_dyn(q0, rest, rest, dyn);
   puma560_G0(q0, G);
-  clamp_torque(s->gains.tau_max, G, tau, &saturated);
+  clamp_torque(gains->tau_max, G, tau, &saturated);
   if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) return PUMA560_ERR_NUMERIC;
+  s->gains = *gains;
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q0[i];
     s->vraw_prev[i] = R(0.0);
@@ -245,19 +249,18 @@ static int start_at_rest(puma560_state *s, const real q0[N]) {
 
 int puma560_init(puma560_state *s, const puma560_gains *gains, const real q0[N]) {
   if (!s || !gains || !q0) return PUMA560_ERR_NULL;
-  s->magic = 0;
   if (!gains_valid(gains)) return PUMA560_ERR_BAD_GAINS;
-  s->gains = *gains;
-  return start_at_rest(s, q0);
+  return start_at_rest(s, gains, q0);
 }
 
 int puma560_reset(puma560_state *s, const real q0[N]) {
+  puma560_gains gains;
   int status;
   if (!s || !q0) return PUMA560_ERR_NULL;
   status = state_status(s);
   if (status != PUMA560_OK) return status;
-  s->magic = 0;
-  return start_at_rest(s, q0);
+  gains = s->gains;
+  return start_at_rest(s, &gains, q0);
 }
 
 int puma560_set_gains(puma560_state *s, const puma560_gains *gains) {

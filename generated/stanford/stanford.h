@@ -205,11 +205,13 @@ typedef struct {
 void stanford_default_gains(stanford_gains *gains);
 
 /* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
- * anything before (stack garbage): init is the one call that does not read it. */
+ * anything before (stack garbage): init is the one call that does not read it. A refused init,
+ * reset or set_gains (negative status) leaves *s exactly as it was. */
 int stanford_init(stanford_state *s, const stanford_gains *gains, const stanford_real
     q0[STANFORD_N]);
 
-/* Forget all memory and start at rest at q0, keeping the gains. */
+/* Forget all memory and start at rest at q0, keeping the gains; the recovery from ERR_TIMEOUT.
+ * Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
 int stanford_reset(stanford_state *s, const stanford_real q0[STANFORD_N]);
 
 /* Replace the gains between steps (U is kept, so the torque stays continuous). td, the

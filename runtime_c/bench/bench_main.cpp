@@ -279,16 +279,34 @@ int main(int argc, char** argv) {
          pinocchio::crba(pc.model, pc.data, qs[s]);
          pinocchio::computeABADerivatives(pc.model, pc.data, qs[s], vs[s], Vec::Zero());
          sink = sink + pc.data.ddq_dq(0, 0); }, {}},
+#ifdef SMC_HAS_M0
       {"smcgen_M0", [&](int s) { SMC(M0)(qs[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
       {"smcgen_G0", [&](int s) { SMC(G0)(qs[s].data(), out); sink = sink + out[0]; }, {}},
+#ifdef SMC_HAS_C0qd
       {"smcgen_C0qd", [&](int s) { SMC(C0qd)(qs[s].data(), vs[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
+#ifdef SMC_HAS_C0
       {"smcgen_C0", [&](int s) { SMC(C0)(qs[s].data(), vs[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
+#ifdef SMC_HAS_dM0dt
       {"smcgen_dM0dt", [&](int s) { SMC(dM0dt)(qs[s].data(), vs[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
+#ifdef SMC_HAS_dC0dt
       {"smcgen_dC0dt", [&](int s) { SMC(dC0dt)(qs[s].data(), vs[s].data(), as[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
+#ifdef SMC_HAS_dG0dt
       {"smcgen_dG0dt", [&](int s) { SMC(dG0dt)(qs[s].data(), vs[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
+#ifdef SMC_HAS_f
       {"smcgen_f", [&](int s) { SMC(f)(qs[s].data(), vs[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
+#ifdef SMC_HAS_dfdt
       {"smcgen_dfdt", [&](int s) { SMC(dfdt)(qs[s].data(), vs[s].data(), as[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
+#ifdef SMC_HAS_fk
       {"smcgen_fk", [&](int s) { SMC(fk)(qs[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
   };
   for (int r = 0; r < rounds; ++r) {
     for (auto& c : cands) {

@@ -57,7 +57,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   smc_gains g;
   smc_state s;
   smc_reference ref;
-  double q[SMC_N], qd[SMC_N], tau[SMC_N], before[SMC_N], out[16 * SMC_N + SMC_N * SMC_N];
+  double q[SMC_N], qd[SMC_N], tau[SMC_N], before[SMC_N], out[SMC_FUZZ_OUT];
   int i, k, status;
   uint8_t mode;
   if (size < 1) return 0;
@@ -106,16 +106,24 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
       q[i] = x < q_min[i] ? q_min[i] : (x > q_max[i] ? q_max[i] : x);
       qd[i] = finite_one(qd[i]) && fabs(qd[i]) < 10.0 ? qd[i] : 1.0;
     }
+    /* G0 and ctrl_dyn are in every controller folder; the others where the folder has them
+     * (SMC_HAS_<kernel>, from the layout's kernel list). */
+#ifdef SMC_HAS_M0
     SMC(M0)(q, out);
     if (!finite_all(out, SMC_N * SMC_N)) abort();
+#endif
     SMC(G0)(q, out);
     if (!finite_all(out, SMC_N)) abort();
+#ifdef SMC_HAS_f
     SMC(f)(q, qd, out);
     if (!finite_all(out, SMC_N)) abort();
+#endif
     SMC(ctrl_dyn)(q, qd, qd, out);
     if (!finite_all(out, SMC_N * SMC_N + SMC_N)) abort();
+#ifdef SMC_HAS_fk
     SMC(fk)(q, out);
-    if (!finite_all(out, 16 * SMC_N)) abort();
+    if (!finite_all(out, SMC_HAS_fk)) abort();
+#endif
   }
   return 0;
 }
