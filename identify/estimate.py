@@ -5,8 +5,8 @@
    squares) and solved again. Parameter standard deviations come from the weighted problem,
    sigma_beta = sqrt(diag((W^T G^2 W)^-1) s^2) with s^2 the weighted residual variance.
 2. The data fix beta, not the full parameters, and an unconstrained beta may belong to no real
-   body. The full vector is chosen by one convex problem (an SDP, solved by Clarabel through
-   cvxpy):
+   body. The full vector is chosen by one convex problem (an SDP, solved in extended precision
+   by identify/consistency.py, so that its digits are the same on every CPU):
 
        min ||R (P theta - beta_wls)||^2  +  mu sum_i w_i ((theta_i - prior_i) / scale_i)^2
        s.t. every body's pseudo-inertia [[tr(I)/2 1 - I, h], [h^T, m]] >= delta 1,
@@ -31,12 +31,13 @@ from smcgen.derive.model import RobotModel
 from smcgen.derive.regressor import PARAMETER_NAMES, PARAMS_PER_JOINT, Regressor
 
 from .base import BaseParameters
+from .consistency import NotConverged, Problem
 from .data import Samples
 
 CONDITION_LIMIT = 1e4  # of the column-scaled weighted base regressor
 MU = 1e-6
 HOLD = 1e4  # how much harder a non-base parameter is held to its prior
-MARGIN = 1e-6  # delta, relative to the body's prior pseudo-inertia
+MARGIN = 1e-6  # delta, relative to the trace of the body's prior pseudo-inertia
 
 
 @dataclass(frozen=True)
@@ -75,29 +76,69 @@ def stacked(samples: Samples, regressor: Regressor, base: BaseParameters,
     return base.columns(Y), samples.tau
 
 
+def _normal_factor(A: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(R, c, y^T y) with R^T R = A^T A and R^T c = A^T y, in x87 extended precision.
+
+    numpy's long-double products and sums are its own loops, never BLAS or LAPACK, so the
+    result does not depend on the BLAS thread count, OpenBLAS's kernel for this CPU or the CPU
+    (a LAPACK QR does: with 1 or 2 OpenBLAS threads the identified masses differed in the 6th
+    digit). The normal equations square the condition number (<= CONDITION_LIMIT, so <= 1e8),
+    and the 64-bit mantissa (eps 5.4e-20) keeps R and c to ~1e-11 relative."""
+    A = A.astype(np.longdouble)
+    y = y.astype(np.longdouble)
+    G = A.T @ A
+    g = A.T @ y
+    b = G.shape[0]
+    R = np.zeros_like(G)
+    for i in range(b):  # Cholesky, row by row (b <= 13 n: a few hundred)
+        d = G[i, i] - np.dot(R[:i, i], R[:i, i])
+        if not d > 0:
+            raise ArithmeticError("the base regressor is rank deficient on these data")
+        R[i, i] = np.sqrt(d)
+        R[i, i + 1:] = (G[i, i + 1:] - R[:i, i] @ R[:i, i + 1:]) / R[i, i]
+    c = np.zeros_like(g)
+    for i in range(b):  # R^T c = g
+        c[i] = (g[i] - np.dot(R[:i, i], c[:i])) / R[i, i]
+    return R, c, np.dot(y, y)
+
+
+def _back_substitute(R: np.ndarray, c: np.ndarray) -> np.ndarray:
+    x = np.zeros_like(c)
+    for i in range(c.shape[0] - 1, -1, -1):
+        x[i] = (c[i] - np.dot(R[i, i + 1:], x[i + 1:])) / R[i, i]
+    return x
+
+
 def weighted_least_squares(Wb: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, ...]:
-    """(beta, std, sigma per joint, condition number, R, c) from (N, n, b) and (N, n)."""
+    """(beta, std, sigma per joint, condition number, R, c) from (N, n, b) and (N, n); every
+    figure that reaches the written model from deterministic extended-precision arithmetic
+    (`_normal_factor`), the condition number rounded to 6 digits (it is only reported)."""
     N, n, b = Wb.shape
-    A, rhs = Wb.reshape(N * n, b), y.reshape(N * n)
-    beta0, *_ = np.linalg.lstsq(A, rhs, rcond=None)
-    resid = (y - np.einsum("knb,b->kn", Wb, beta0))
+    ld = np.longdouble
+    R0, c0, _ = _normal_factor(Wb.reshape(N * n, b), y.reshape(N * n))
+    beta0 = _back_substitute(R0, c0)
+    resid = y.astype(ld) - np.einsum("knb,b->kn", Wb.astype(ld), beta0)
     dof = max(N - b / n, 1.0)
-    sigma = np.sqrt(np.sum(resid**2, axis=0) / dof)
-    sigma = np.maximum(sigma, 1e-12 * max(float(np.abs(y).max()), 1e-300))
+    sigma = np.sqrt(np.sum(resid**2, axis=0) / ld(dof))
+    sigma = np.maximum(sigma, ld(1e-12) * max(ld(np.abs(y).max()), ld(1e-300)))
     G = 1.0 / sigma
-    Aw = (Wb * G[None, :, None]).reshape(N * n, b)
-    rw = (y * G[None, :]).reshape(N * n)
-    norms = np.linalg.norm(Aw, axis=0)
-    scaled = Aw / np.where(norms > 0, norms, 1.0)
-    s = np.linalg.svd(scaled, compute_uv=False)
-    condition = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
-    Q, R = np.linalg.qr(Aw)
-    c = Q.T @ rw
-    beta = np.linalg.solve(R, c)
-    s2 = float(np.sum((Aw @ beta - rw) ** 2) / max(N * n - b, 1))
-    Rinv = np.linalg.inv(R)
-    std = np.sqrt(np.sum(Rinv**2, axis=1) * s2)
-    return beta, std, sigma, condition, R / np.sqrt(s2), c / np.sqrt(s2)
+    Aw = (Wb.astype(ld) * G[None, :, None]).reshape(N * n, b)
+    rw = (y.astype(ld) * G[None, :]).reshape(N * n)
+    R, c, rr = _normal_factor(Aw, rw)
+    beta = _back_substitute(R, c)
+    # ||Aw beta - rw||^2 = rw^T rw - c^T c at the solution
+    s2 = max(float(rr - np.dot(c, c)), 0.0) / max(N * n - b, 1)
+    s2 = s2 if s2 > 0 else float(np.finfo(float).tiny)
+    Rinv = np.stack([_back_substitute(R, e) for e in np.eye(b, dtype=ld)], axis=1)
+    std = np.sqrt(np.sum(Rinv**2, axis=1) * ld(s2))
+    # The condition number of the column-scaled weighted regressor: the square root of that of
+    # its scaled Gram matrix (columns of R scaled to unit norm have the same singular values).
+    norms = np.sqrt(np.sum(R**2, axis=0))
+    sv = np.linalg.svd((R / np.where(norms > 0, norms, 1.0)).astype(float), compute_uv=False)
+    condition = float(f"{sv[0] / sv[-1]:.6g}") if sv[-1] > 0 else float("inf")
+    scale = np.sqrt(ld(s2))
+    return (beta.astype(float), std.astype(float), sigma.astype(float), condition,
+            (R / scale).astype(float), (c / scale).astype(float))
 
 
 def typical_length(model: RobotModel) -> float:
@@ -125,47 +166,74 @@ def scales(prior: np.ndarray, n: int, length: float) -> np.ndarray:
 
 
 def pseudo_inertia(t) -> list[list]:
-    """[[tr(I)/2 - I, h], [h^T, m]] of one body's 13 parameters (numpy or cvxpy entries)."""
+    """[[tr(I)/2 - I, h], [h^T, m]] of one body's 13 parameters (numpy, sympy or cvxpy entries)."""
     m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = (t[k] for k in range(10))
     half = (ixx + iyy + izz) / 2
     return [[half - ixx, -ixy, -ixz, hx], [-ixy, half - iyy, -iyz, hy],
             [-ixz, -iyz, half - izz, hz], [hx, hy, hz, m]]
 
 
-def consistent_parameters(base: BaseParameters, R: np.ndarray, c: np.ndarray,
-                          prior: np.ndarray, n: int, length: float) -> np.ndarray:
-    """The full parameters nearest the data's beta that a real body can have (module doc)."""
-    import cvxpy as cp
-
-    theta = cp.Variable(prior.size)
-    P = base.matrix
+def consistency_problem(base: BaseParameters, R: np.ndarray, c: np.ndarray,
+                        prior: np.ndarray, n: int, length: float) -> Problem:
+    """The problem of the module docstring, its data in extended precision (consistency.py)."""
+    ld = np.longdouble
+    L = R.astype(ld) @ base.matrix.astype(ld)
     s = scales(prior, n, length)
     weight = np.full(prior.size, HOLD)
     weight[list(base.base)] = 1.0
-    cons = []
+    D2 = (MU * weight / s**2).astype(ld)
+    H = 2 * (L.T @ L + np.diag(D2))
+    g = -2 * (L.T @ c.astype(ld) + D2 * prior.astype(ld))
+    const = c.astype(ld) @ c.astype(ld) + D2 @ prior.astype(ld) ** 2
+    unit = np.eye(10)
+    A = np.array([pseudo_inertia(unit[a]) for a in range(10)], dtype=float)  # J is linear
+    bodies, positive = [], []
     for i in range(n):
-        t = theta[PARAMS_PER_JOINT * i:PARAMS_PER_JOINT * (i + 1)]
-        J = pseudo_inertia(t)
-        Jp = np.array(pseudo_inertia(prior[PARAMS_PER_JOINT * i:]), dtype=float)
-        delta = MARGIN * max(float(np.linalg.eigvalsh(Jp).max()), 1e-12)
-        S = cp.Variable((4, 4), PSD=True)
-        cons += [S[r, k] == J[r][k] - (delta if r == k else 0.0)
-                 for r in range(4) for k in range(r, 4)]
-        cons += [t[10] >= 0, t[11] >= 0, t[12] >= 0]
-    misfit = cp.sum_squares(R @ (P @ theta) - c)
-    hold = cp.sum_squares(cp.multiply(np.sqrt(MU * weight) / s, theta - prior))
-    problem = cp.Problem(cp.Minimize(misfit + hold), cons)
-    problem.solve(solver=cp.CLARABEL)
-    if problem.status not in ("optimal", "optimal_inaccurate") or theta.value is None:
-        raise ArithmeticError(f"the consistency problem ended '{problem.status}'")
-    return np.asarray(theta.value, dtype=float)
+        k = PARAMS_PER_JOINT * i
+        Jp = np.array(pseudo_inertia(prior[k:]), dtype=float)
+        delta = MARGIN * max(float(np.trace(Jp)), 1e-12)  # trace, not an eigenvalue: no LAPACK
+        bodies.append((np.arange(k, k + 10), A, delta))
+        positive += [k + 10, k + 11, k + 12]
+    return Problem(H, g, const, bodies, positive)
+
+
+def feasible_start(problem: Problem, prior: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """The prior, with positive parameters at 0 moved to 1 % of their scale and a body whose
+    pseudo-inertia is not strictly feasible replaced by a sphere of its mass."""
+    x = prior.copy()
+    for k in problem.positive:
+        if not x[k] > 0:
+            x[k] = 0.01 * scale[k]
+    for idx, _A, _delta in problem.bodies:
+        if not problem.feasible_body(x, idx):
+            k = idx[0]
+            m = max(x[k], scale[k])
+            x[idx] = [m, 0, 0, 0, 0.1 * scale[k + 4], 0, 0, 0.1 * scale[k + 4], 0,
+                      0.1 * scale[k + 4]]
+    return x
+
+
+def consistent_parameters(base: BaseParameters, R: np.ndarray, c: np.ndarray,
+                          prior: np.ndarray, n: int, length: float) -> np.ndarray:
+    """The full parameters nearest the data's beta that a real body can have (module doc),
+    the same bits on every CPU (consistency.py)."""
+    problem = consistency_problem(base, R, c, prior, n, length)
+    start = feasible_start(problem, prior, scales(prior, n, length))
+    try:
+        return problem.solve(start)
+    except NotConverged as exc:
+        raise ArithmeticError(f"the consistency problem: {exc}") from None
 
 
 def identify(samples: Samples, regressor: Regressor, base: BaseParameters, prior: np.ndarray,
-             length: float, smoothing: float = 0.0) -> Estimate:
+             length: float, smoothing: float = 0.0,
+             max_condition: float = CONDITION_LIMIT) -> Estimate:
+    """Weighted least squares, then (if the data are exciting enough to be worth it: the
+    caller refuses the estimate otherwise) the physically consistent fit."""
     Wb, y = stacked(samples, regressor, base, smoothing)
     beta, std, sigma, condition, R, c = weighted_least_squares(Wb, y)
-    theta = consistent_parameters(base, R, c, prior, regressor.n, length)
+    theta = (consistent_parameters(base, R, c, prior, regressor.n, length)
+             if condition < max_condition else prior.copy())
     return Estimate(base=base, beta=beta, beta_std=std, sigma_joint=sigma, condition=condition,
                     theta=theta, prior=prior, scale=scales(prior, regressor.n, length),
                     rows=samples.q.shape[0])

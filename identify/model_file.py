@@ -19,6 +19,7 @@ import tomlkit
 from smcgen.codegen.output import replace_file
 from smcgen.derive.kinematics import build_chain
 from smcgen.derive.model import RobotModel, load_model
+from smcgen.derive.names import file_label
 from smcgen.derive.regressor import PARAMS_PER_JOINT
 
 from .estimate import Estimate
@@ -70,7 +71,7 @@ def identified_text(model: RobotModel, est: Estimate, data_file: str, name: str)
     prior_text = Path(model.path).read_text()
     doc = tomlkit.parse(prior_text)
     unit = _LENGTH[str(doc["robot"].get("length_unit", "m"))]
-    data_name = Path(data_file).name
+    data_name = file_label(Path(data_file).name)  # it reaches comments and sources
     digest = hashlib.sha256(Path(data_file).read_bytes()).hexdigest()[:16]
     method = (f"identified from {data_name} by smcgen identify (weighted least squares on "
               f"{est.base.size} base parameters, physically consistent fit)")
@@ -103,9 +104,9 @@ def identified_text(model: RobotModel, est: Estimate, data_file: str, name: str)
         joint["source"] = new
     doc["robot"]["name"] = name
     head = (f"# Identified by smcgen identify from {data_name} (sha256 {digest}) with the prior "
-            f"{Path(model.path).name}:\n# inertial and friction numbers below come from the data "
-            "where it determines them; each source says which.\n# The comments that follow are "
-            "the prior file's.\n")
+            f"{file_label(Path(model.path).name)}:\n# inertial and friction numbers below come "
+            "from the data where it determines them; each source says which.\n# The comments "
+            "that follow are the prior file's.\n")
     return head + tomlkit.dumps(doc)
 
 
@@ -113,12 +114,8 @@ def write_identified(model: RobotModel, est: Estimate, data_file: str, out: Path
                      name: str) -> RobotModel:
     """Write the identified file to `out` after reading the text back as a model."""
     text = identified_text(model, est, data_file, name)
-    check = out.with_name(f".{out.name}.check.toml")
-    check.write_text(text)
-    try:
-        identified = load_model(check)  # raises ModelError naming the field if anything is off
-    finally:
-        check.unlink(missing_ok=True)
+    # Read back from memory, named as the output (no scratch file beside it): a ModelError
+    # names the field of the file the user asked for.
+    identified = load_model(out, text.encode("utf-8"))
     replace_file(out, text)
-    del identified
-    return load_model(out)
+    return identified

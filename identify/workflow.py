@@ -82,7 +82,12 @@ def identify_file(model: RobotModel, data: str | Path, cutoff_hz: float = 10.0,
         raise ModelError(rec.path, "t", f"too short: {samples.q.shape[0]} usable samples x "
                          f"{model.n} joints after filtering, at least {rows_needed} equations "
                          f"wanted for {base.size} base parameters (record longer)")
-    est = identify(samples, reg, base, prior_parameters(model), typical_length(model), smoothing)
+    try:
+        est = identify(samples, reg, base, prior_parameters(model), typical_length(model),
+                       smoothing, max_condition)
+    except ArithmeticError as exc:  # rank deficient data, or a degenerate consistency problem
+        raise ModelError(rec.path, "(data)", f"cannot identify from these data: {exc} (record "
+                         "an excitation trajectory: smcgen excite)") from None
     if not est.condition < max_condition:
         raise ModelError(rec.path, "(data)", f"not exciting enough: the scaled regressor's "
                          f"condition number is {est.condition:.3g} (limit {max_condition:g}); "

@@ -181,6 +181,65 @@ def test_excite_record_identify_regenerate_end_to_end(recorded: dict[str, Path])
     assert p.returncode == 2 and "--force" in p.stderr
 
 
+def _clarabel(args: tuple, problem, tol: float = 1e-12) -> np.ndarray:
+    """The consistency problem as identify solved it before (cvxpy, Clarabel, here at tight
+    tolerances): the independent solver the extended-precision barrier method is checked
+    against. Written as the data misfit plus the hold, which Clarabel solves more accurately
+    than the expanded quadratic."""
+    import cvxpy as cp
+    from smcgen.identify import estimate
+
+    base, R, c, prior, n, length = args
+    theta = cp.Variable(prior.size)
+    weight = np.full(prior.size, estimate.HOLD)
+    weight[list(base.base)] = 1.0
+    hold = np.sqrt(estimate.MU * weight) / estimate.scales(prior, n, length)
+    cons = [theta[problem.positive] >= 0]
+    for idx, A, delta in problem.bodies:
+        X = sum(theta[i] * np.array(A[a], dtype=float) for a, i in enumerate(idx))
+        cons.append(X - float(delta) * np.eye(4) >> 0)
+    obj = cp.sum_squares(R @ base.matrix @ theta - c) + cp.sum_squares(
+        cp.multiply(hold, theta - prior))
+    cp.Problem(cp.Minimize(obj), cons).solve(
+        solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, tol_ktratio=tol,
+        max_iter=500)
+    return np.asarray(theta.value, dtype=float)
+
+
+def test_the_consistent_fit_is_the_sdp_solvers_optimum(recorded: dict[str, Path]) -> None:
+    """identify/consistency.py's barrier method against Clarabel on the same problem: the two
+    optima agree to 1e-5 of each parameter's scale (Clarabel's accuracy here: at its default
+    tolerances it is 20 % off in the weakly determined parameters, at 1e-12 ~1e-6), and the
+    barrier's objective is no worse."""
+    from smcgen.identify import estimate, workflow
+
+    captured = {}
+    real = estimate.consistent_parameters
+
+    def spy(*args):
+        captured["args"] = args
+        return real(*args)
+
+    estimate.consistent_parameters = spy
+    try:
+        ident = workflow.identify_file(model("ets_marse"), recorded["data"], smoothing=0.01)
+    finally:
+        estimate.consistent_parameters = real
+    args = captured["args"]
+    problem = estimate.consistency_problem(*args)
+    scale = estimate.scales(args[3], args[4], args[5])
+    ours = ident.estimate.theta
+    theirs = _clarabel(args, problem)
+    ld = np.longdouble
+    f_ours, f_theirs = (float(problem.objective(x.astype(ld))) for x in (ours, theirs))
+    assert problem.feasible(ours)
+    gap = float(np.max(np.abs(ours - theirs) / scale))
+    FIGURES.append(f"consistent fit: barrier vs Clarabel (1e-12) max |dtheta| / scale {gap:.1e}, "
+                   f"objective {f_ours:.12g} vs {f_theirs:.12g}")
+    assert gap < 1e-5
+    assert f_ours <= f_theirs + 1e-9 * abs(f_theirs)
+
+
 def test_the_api_identifies_like_the_command_line(recorded: dict[str, Path]) -> None:
     from smcgen import api
 
