@@ -11,3 +11,6 @@ class ModelError(Exception):
         self.field = field
         self.reason = reason
         super().__init__(f"{file}: {field}: {reason}")
+
+    def __reduce__(self):  # a worker process's error reaches the client whole
+        return (type(self), (self.file, self.field, self.reason))

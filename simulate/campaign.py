@@ -5,37 +5,41 @@ N-SSOTSMC and SOSMC on it in the native closed loop (simulate/c_plant.py), and r
 its draw and, per controller, RMS and largest error per exercised joint, RMS torque, chattering
 (mean |dtau| and the torque power above 50 Hz), saturated share, refused samples and whether the
 run stayed finite. Runs go to a Dask `distributed` cluster: a `LocalCluster` of single-threaded
-worker processes here by default, or any running scheduler (`--scheduler tcp://host:8786`; the
-workers need the same smcgen and the same paths, e.g. a shared file system).
+worker processes here by default, or any running scheduler (`--scheduler tcp://host:8786`).
+A run carries its inputs by content (simulate/bundle.py): workers need smcgen and nothing of
+the client's file system, and gcc only on a platform other than the client's.
 
 Rows are written as runs finish, a Parquet file per batch, each replaced atomically, so a killed
 campaign keeps what it finished and the same command resumes: `campaign.json` records what the
-rows depend on (model, scenario, seed, options) and a folder holding another campaign's rows is
-refused rather than mixed. At the end: `runs.parquet` and `runs.csv` (every row), `summary.json`
-and the plots (ECDFs of the RMS error, error against the drawn parameters).
+rows depend on (the model's, scenario's and generated code's SHA-256, seed, options), every row
+records the hashes it was computed with and is refused unless they are the campaign's, and a
+folder holding another campaign's rows is refused rather than mixed. At the end:
+`runs.parquet` and `runs.csv` (every row), `summary.json` and the plots (ECDFs of the RMS
+error, error against the drawn parameters).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
-import logging
 import math
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from smcgen.bindings.runtime import check_generated
 from smcgen.codegen.output import replace_file, replacing
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel, load_model
+from smcgen.derive.model import RobotModel
 
 from smcgen import __version__
+from smcgen.paths import default_generated
 
+from .bundle import Bundle, pack, unpack
+from .cluster import WORKER_WAIT, client_for, worker_address
 from .loop import Run
 from .population import draw
 from .scenario import Scenario, load_scenario
@@ -59,15 +63,17 @@ class Options:
 
 # --- one run (on a worker) --------------------------------------------------------------------
 
-@cache
-def _context(model_path: str, scenario_path: str | None, generated: str | None) -> tuple:
-    """Per worker process: the model, scenario, population and native loop, loaded once."""
+_CONTEXTS: dict[str, tuple] = {}  # per worker process, by bundle key: content, never paths
+
+
+def _context(bundle: Bundle) -> tuple:
+    """The model, scenario and native loop of `bundle`, unpacked and loaded once per process."""
     from .c_plant import CLoop
 
-    model = load_model(model_path)
-    scenario = load_scenario(model, scenario_path)
-    loop = CLoop(model, Path(generated) if generated else None)
-    return model, scenario, loop
+    if bundle.key not in _CONTEXTS:
+        u = unpack(bundle)
+        _CONTEXTS[bundle.key] = (u.model, u.scenario, CLoop(u.model, u.generated, u.library))
+    return _CONTEXTS[bundle.key]
 
 
 def _law_columns(law: str, joints: tuple[str, ...], run: Run | None) -> dict[str, Any]:
@@ -90,10 +96,21 @@ def _law_columns(law: str, joints: tuple[str, ...], run: Run | None) -> dict[str
             f"{law}_finite": m["finite"], f"{law}_diverged": False}
 
 
-def run_draw(run: int, model_path: str, scenario_path: str | None, generated: str | None,
-             options: Options) -> dict[str, Any]:
-    """One campaign run: the draw and both controllers' metrics, as one row."""
-    model, scenario, loop = _context(model_path, scenario_path, generated)
+def run_draw(run: int, bundle: Bundle, options: Options) -> dict[str, Any]:
+    """One campaign run on a worker: the draw and both controllers' metrics, as one row with
+    the hashes it was computed with. A failure names the worker."""
+    try:
+        return _row(run, bundle, options)
+    except ModelError as exc:
+        raise ModelError(f"worker {worker_address()}: {exc.file}", exc.field, exc.reason) from None
+    except (OSError, subprocess.CalledProcessError, ArithmeticError, ValueError) as exc:
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise ModelError(f"worker {worker_address()}", f"(run {run})",
+                         f"{type(exc).__name__}: {first}") from None
+
+
+def _row(run: int, bundle: Bundle, options: Options) -> dict[str, Any]:
+    model, scenario, loop = _context(bundle)
     d = draw(model, scenario, scenario.population, options.seed, run, options.gain_spread)
     spec = replace(d.world, substeps=options.substeps) if options.substeps else d.world
     world = build_world(model, spec, d.case)
@@ -108,24 +125,21 @@ def run_draw(run: int, model_path: str, scenario_path: str | None, generated: st
             run_ = None
         row.update(_law_columns(law, joints, run_))
     row["seconds"] = time.perf_counter() - t0
+    row.update(bundle.hashes)
     return row
 
 
 # --- the campaign (on the client) -------------------------------------------------------------
 
-def _identity(model: RobotModel, scenario: Scenario, options: Options,
-              code_sha256: str) -> dict[str, Any]:
-    scen = (hashlib.sha256(Path(scenario.path).read_bytes()).hexdigest() if scenario.path
-            else "generic")
-    return {"model": model.name, "model_sha256": model.sha256, "code_sha256": code_sha256,
-            "scenario_sha256": scen,
-            "seed": options.seed, "duration": options.duration,
-            "gain_spread": options.gain_spread, "substeps": options.substeps,
-            "smcgen": __version__}
+def _identity(model: RobotModel, bundle: Bundle, options: Options) -> dict[str, Any]:
+    return {"model": model.name, **bundle.hashes, "seed": options.seed,
+            "duration": options.duration, "gain_spread": options.gain_spread,
+            "substeps": options.substeps, "smcgen": __version__}
 
 
-def _prepare(out: Path, identity: dict[str, Any]) -> None:
-    """Claim `out` for this campaign, or check that it already is this campaign's."""
+def _check_folder(out: Path, identity: dict[str, Any]) -> bool:
+    """Whether `out` is already this campaign's (True), free for it (False), or neither (a
+    `ModelError`, nothing written)."""
     if out.exists() and not out.is_dir():
         raise ModelError(str(out), "--out", "exists and is not a folder")
     ident = out / IDENTITY
@@ -140,16 +154,35 @@ def _prepare(out: Path, identity: dict[str, Any]) -> None:
                 raise ModelError(str(ident), key, f"this folder holds a campaign with {key} = "
                                  f"{old.get(key)!r}, not {value!r}: choose another --out "
                                  "(nothing was written)")
-        return
+        return True
     clash = [name for name in OWNED if (out / name).exists()]
     if clash:
         raise ModelError(str(out / clash[0]), "--out", "exists and was not written by a "
                          "campaign: choose another --out (nothing was written)")
+    return False
+
+
+def _claim(out: Path, identity: dict[str, Any]) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    replace_file(ident, json.dumps(identity, indent=1) + "\n")
+    replace_file(out / IDENTITY, json.dumps(identity, indent=1) + "\n")
 
 
-def _read_parts(out: Path) -> list[dict[str, Any]]:
+def _check_row(row: dict[str, Any], hashes: dict[str, str], where: str) -> dict[str, Any]:
+    """A row computed with other inputs than the campaign's (a worker that saw another copy of
+    the model) is refused, never mixed in."""
+    wrong = {k: row.get(k) for k, v in hashes.items() if row.get(k) != v}
+    if wrong:
+        key, got = next(iter(wrong.items()))
+        raise ModelError(where, key, f"run {row.get('run')} was computed with {key} "
+                         f"{str(got)[:16]}, the campaign's is {hashes[key][:16]}: refused")
+    return row
+
+
+def _read_parts(out: Path, hashes: dict[str, str]) -> list[dict[str, Any]]:
+    """The rows of the parts written so far, each checked against the campaign's hashes. A part
+    that cannot be read (cut short by something else than smcgen, whose writes are atomic) is
+    set aside as `<part>.unreadable` and its runs are done again."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     rows: list[dict[str, Any]] = []
@@ -159,7 +192,14 @@ def _read_parts(out: Path) -> list[dict[str, Any]]:
     for tmp in folder.glob(".*.tmp"):  # a write killed before its rename
         tmp.unlink(missing_ok=True)
     for part in sorted(folder.glob("part-*.parquet")):
-        rows.extend(pq.read_table(part).to_pylist())
+        try:
+            table = pq.read_table(part).to_pylist()
+        except (pa.ArrowException, OSError):
+            part.rename(part.with_name(part.name + ".unreadable"))
+            print(f"smcgen campaign: {part} is unreadable: set aside, its runs are done again",
+                  file=sys.stderr)
+            continue
+        rows.extend(_check_row(r, hashes, str(part)) for r in table)
     return rows
 
 
@@ -175,47 +215,44 @@ def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Opt
                  scheduler: str | None = None, workers: int = 2,
                  generated: Path | None = None, scenario_file: str | None = None,
                  progress: bool = True,
-                 on_row: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
-    """Run (or resume) a campaign of `runs` draws into `out`; returns every row, by run."""
-    from dask.distributed import Client, LocalCluster, as_completed
+                 on_row: Callable[[dict[str, Any]], None] | None = None,
+                 worker_wait: float = WORKER_WAIT) -> list[dict[str, Any]]:
+    """Run (or resume) a campaign of `runs` draws into `out`; returns every row, by run. The
+    runs carry their inputs by content (simulate/bundle.py), so workers need no path of ours;
+    nothing is written to `out` before the cluster is reached."""
+    from dask.distributed import as_completed
 
     from .c_plant import build
 
     if model.controller is None:
         raise ModelError(model.path, "controller", "a campaign needs a [controller] section")
     scenario = load_scenario(model, scenario_file)  # a bad file fails before any worker starts
-    build(model, generated)  # once, before the workers load it (and before out is touched)
-    code = check_generated(model, generated)  # the code's hash: rows of other code are refused
-    _prepare(out, _identity(model, scenario, options, code))
-    rows = {r["run"]: r for r in _read_parts(out) if r["run"] < runs}
+    generated = (generated or default_generated(model.name)).resolve()
+    library = build(model, generated)  # checks the code is the model's; shipped to workers
+    bundle = pack(model, scenario, generated, library)
+    identity = _identity(model, bundle, options)
+    claimed = _check_folder(out, identity)
+    rows = {r["run"]: r for r in _read_parts(out, bundle.hashes) if r["run"] < runs}
     todo = [i for i in range(runs) if i not in rows]
-    parts = len(list((out / PARTS).glob("part-*.parquet"))) if (out / PARTS).is_dir() else 0
-    (out / PARTS).mkdir(exist_ok=True)
     bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=runs, initial=len(rows), unit="run", desc=f"campaign {model.name}",
-                   dynamic_ncols=True)
-    cluster = None
     if todo:
-        if scheduler:
-            client = Client(scheduler)
-        else:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
-            client = Client(cluster)
-        try:
-            futures = client.map(run_draw, todo, model_path=str(Path(model.path).resolve()),
-                                 scenario_path=(str(Path(scenario.path).resolve())
-                                                if scenario.path else None),
-                                 generated=str(generated.resolve()) if generated else None,
-                                 options=options, pure=False)
+        with client_for(scheduler, workers, worker_wait) as client:
+            if not claimed:  # the cluster is there: now the folder is the campaign's
+                _claim(out, identity)
+            (out / PARTS).mkdir(exist_ok=True)
+            parts = len(list((out / PARTS).glob("part-*.parquet*")))
+            if progress:
+                from tqdm import tqdm
+
+                bar = tqdm(total=runs, initial=len(rows), unit="run",
+                           desc=f"campaign {model.name}", dynamic_ncols=True)
+            shipped = client.scatter(bundle, broadcast=True)
+            futures = client.map(run_draw, todo, bundle=shipped, options=options, pure=False)
             batch: list[dict[str, Any]] = []
             last = time.monotonic()
             try:
                 for fut in as_completed(futures):
-                    row = fut.result()
+                    row = _check_row(fut.result(), bundle.hashes, "(a worker)")
                     rows[row["run"]] = row
                     batch.append(row)
                     if on_row:
@@ -230,12 +267,10 @@ def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Opt
                     _write_table(batch, out / PARTS / f"part-{parts:05d}.parquet")
                 for f in futures:
                     f.cancel()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    if bar:
-        bar.close()
+                if bar:
+                    bar.close()
+    elif not claimed:
+        _claim(out, identity)
     ordered = [rows[i] for i in range(runs)]
     _write_table(ordered, out / "runs.parquet")
     _write_csv(ordered, out / "runs.csv")

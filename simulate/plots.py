@@ -61,7 +61,8 @@ def _ecdf(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def plot_campaign(rows: list[dict], model: RobotModel, folder: Path) -> list[Path]:
     """ECDFs of the RMS error of both controllers, and the error against the drawn world."""
     folder.mkdir(parents=True, exist_ok=True)
-    col = {k: np.array([r.get(k, np.nan) for r in rows], dtype=float) for k in rows[0]}
+    col = {k: np.array([r.get(k, np.nan) for r in rows], dtype=float) for k, v in rows[0].items()
+           if not isinstance(v, str)}  # the hashes a row records are not figures
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for law, (color, name) in STYLE.items():
         for a, metric, unit in ((ax[0], "rms_error_deg", "RMS error (deg)"),

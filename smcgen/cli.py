@@ -45,14 +45,36 @@ def _load(path: str):
     return load(path)
 
 
-def _load_controlled(path: str):
-    """A model with a [controller] section, for the commands that run the controller."""
+def _load_controlled(path: str, args: argparse.Namespace | None = None):
+    """A model with a [controller] section, for the commands that run the controller; the
+    sizes `args` set are checked against it before any work."""
     model = _load(path)
     if model.controller is None:
         raise ModelError(model.path, "controller", "the model has no [controller] section: it is "
                          "dynamics-only (generate and verify work; add one to simulate, inject "
                          "faults, fuzz or bench the controller)")
+    if args is not None:
+        _check_sizes(args, model)
     return model
+
+
+def _check_sizes(args: argparse.Namespace, model) -> None:
+    """Every size an option sets, bounded before any work (derive/bounds.py)."""
+    from smcgen.derive import bounds
+
+    td = model.controller.sample_time
+    if getattr(args, "duration", None):
+        bounds.check_samples("--duration", "(option)", args.duration, td)
+    if getattr(args, "runs", None):
+        bounds.check_count("--runs", "(option)", args.runs, bounds.MAX_RUNS, "runs")
+    if getattr(args, "substeps", None):
+        bounds.check_count("--substeps", "(option)", args.substeps, bounds.MAX_SUBSTEPS,
+                           "integration steps per sample")
+    if getattr(args, "harmonics", None):
+        bounds.check_count("--harmonics", "(option)", args.harmonics, bounds.MAX_HARMONICS,
+                           "harmonics")
+    if getattr(args, "period", None) and getattr(args, "periods", None):
+        bounds.check_samples("--period", "(option)", args.period * args.periods, td)
 
 
 def _generated(args: argparse.Namespace) -> Path | None:
@@ -201,7 +223,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from smcgen.simulate.comparison import print_table, run_comparison
     from smcgen.simulate.scenario import load_scenario
 
-    model = _load_controlled(args.model)
+    model = _load_controlled(args.model, args)
     scenario = load_scenario(model, getattr(args, "scenario", None))
     ctrl = getattr(args, "controller_model", None)
     ctrl = _load_controlled(ctrl) if ctrl else None
@@ -258,7 +280,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from smcgen.simulate.campaign import Options, print_summary, run_campaign, summarise
     from smcgen.simulate.scenario import load_scenario
 
-    model = _load_controlled(args.model)
+    model = _load_controlled(args.model, args)
     out = Path(args.out) if args.out else Path.cwd() / "campaign" / model.name
     options = Options(seed=args.seed, duration=args.duration, gain_spread=args.gain_spread,
                       substeps=args.substeps)
@@ -266,6 +288,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     try:
         rows = run_campaign(model, args.runs, out, options, scheduler=args.scheduler,
                             workers=args.workers, generated=_generated(args),
+                            worker_wait=args.worker_wait,
                             scenario_file=args.scenario, progress=not args.no_progress)
     except KeyboardInterrupt:
         print(f"smcgen campaign: interrupted; the finished runs are kept in {out}: the same "
@@ -289,7 +312,7 @@ def cmd_excite(args: argparse.Namespace) -> int:
     from smcgen.identify.excitation import write_trajectory
     from smcgen.identify.workflow import excite
 
-    model = _load_controlled(args.model)
+    model = _load_controlled(args.model, args)
     _refuse_existing(args.output, args.force)
     t0 = time.perf_counter()
     with _progress(f"optimising an excitation for {model.name}"):
@@ -362,7 +385,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 def cmd_identify_loop(args: argparse.Namespace) -> int:
     from smcgen.identify.study import print_study, run_study
 
-    model = _load_controlled(args.model)
+    model = _load_controlled(args.model, args)
     out = Path(args.out) if args.out else Path.cwd() / "identification" / model.name
     with _progress(f"identification study of {model.name}") as step:
         study = run_study(model, out, harmonics=args.harmonics, period=args.period,
@@ -538,6 +561,8 @@ def parser() -> argparse.ArgumentParser:
                     help="a running Dask scheduler (tcp://host:8786); default: a LocalCluster")
     ca.add_argument("--workers", type=_positive_int, default=2,
                     help="LocalCluster worker processes (default 2)")
+    ca.add_argument("--worker-wait", type=_duration, default=60.0, metavar="S",
+                    help="with --scheduler: seconds to wait for a first worker (default 60)")
     ca.add_argument("--out", metavar="DIR", help="default ./campaign/<robot>")
     ca.add_argument("--seed", type=int, default=1)
     ca.add_argument("--duration", type=_duration, help="seconds per run (default: the whole "

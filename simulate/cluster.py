@@ -1,0 +1,112 @@
+"""Where a campaign's runs go: a LocalCluster on this machine's cores, or a running Dask
+scheduler. Getting there fails within seconds, in one line naming `--scheduler`, before the
+campaign writes anything; a scheduler without workers is reported after a stated wait; Ctrl-C
+reaches the client only (the local workers ignore it and are shut down by the client), so it
+ends with the campaign's one-line message and no worker's traceback."""
+
+from __future__ import annotations
+
+import logging
+import re
+import signal
+import socket
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from smcgen.derive.errors import ModelError
+
+CONNECT_SECONDS = 5.0  # for the TCP connection and Dask's handshake each
+WORKER_WAIT = 60.0  # s a scheduler may take to have its first worker (--worker-wait)
+
+_ADDRESS = re.compile(r"(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+)"
+                      r":(?P<port>[0-9]{1,5})")
+
+
+def parse_address(text: str) -> tuple[str, int]:
+    """(host, port) of a scheduler address (tcp://host:port, tls://host:port or host:port)."""
+    m = _ADDRESS.fullmatch(text)
+    if m is None or not 0 < int(m["port"]) < 65536:
+        raise ModelError("--scheduler", "(option)", f"'{text}' is not a scheduler address: give "
+                         "tcp://HOST:PORT (as 'dask scheduler' prints it)")
+    return m["host"].strip("[]"), int(m["port"])
+
+
+@contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """distributed logs a failed connection or a worker shut down mid-task as errors of its
+    own; the campaign reports what matters in one line."""
+    logger = logging.getLogger("distributed")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+def connect(address: str, worker_wait: float = WORKER_WAIT) -> Any:
+    """A Client of the scheduler at `address` that has at least one worker."""
+    from dask.distributed import Client
+
+    host, port = parse_address(address)
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_SECONDS).close()
+    except OSError as exc:
+        raise ModelError("--scheduler", "(option)", f"nothing answers at {address}: "
+                         f"{exc.strerror or exc}") from None
+    try:
+        client = Client(address, timeout=f"{CONNECT_SECONDS}s")
+    except Exception as exc:  # a port that answers but is no scheduler (SSH: a 2.8 EiB frame
+        # size), a refused handshake: dask raises several types
+        raise ModelError("--scheduler", "(option)", f"{address} answers but not as a Dask "
+                         f"scheduler ({type(exc).__name__}): is the port right?") from None
+    try:
+        client.wait_for_workers(1, timeout=worker_wait)
+    except TimeoutError:
+        client.close()
+        raise ModelError("--scheduler", "(option)", f"no worker joined {address} within "
+                         f"{worker_wait:g} s: start one ('dask worker {address}') or raise "
+                         "--worker-wait") from None
+    return client
+
+
+@contextmanager
+def client_for(scheduler: str | None, workers: int,
+               worker_wait: float = WORKER_WAIT) -> Iterator[Any]:
+    """A Client of `scheduler`, or of a LocalCluster of `workers` single-threaded processes."""
+    from dask.distributed import Client, LocalCluster
+
+    with _quiet_dask():
+        cluster = None
+        if scheduler:
+            client = connect(scheduler, worker_wait)
+        else:
+            # The worker processes inherit SIGINT ignored (Python keeps an inherited SIG_IGN),
+            # so Ctrl-C interrupts the client alone, which then closes them.
+            old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                # dashboard_address=None still binds the HTTP server to 8787 ("Port 8787 is
+                # already in use" when another cluster runs): a free loopback port instead.
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address="127.0.0.1:0",
+                                       silence_logs=logging.CRITICAL)
+            finally:
+                signal.signal(signal.SIGINT, old)
+            client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def worker_address() -> str:
+    """This task's worker, for the messages of a run that failed there."""
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return "(this process)"
