@@ -28,7 +28,7 @@ from smcgen.codegen.output import replace_file
 from smcgen.derive.errors import ModelError
 from smcgen.derive.files import read_text
 from smcgen.derive.kinematics import Placement, origin_placement, skew, to_float
-from smcgen.derive.model import Origin, load_model, violates_triangle
+from smcgen.derive.model import Origin, float_range_problem, load_model, violates_triangle
 from smcgen.derive.names import comment_text, file_label, robot_name_problem, toml_string
 
 from smcgen import __version__
@@ -157,6 +157,9 @@ def _exact(value: object, where: str, file: str) -> sp.Rational:
         raise ModelError(file, where, f"expected a number, got {value!r}")
     if not math.isfinite(value):
         raise ModelError(file, where, f"must be finite, got {value!r}")
+    problem = float_range_problem(float(value))  # the model reader's bound, before any use
+    if problem:
+        raise ModelError(file, where, problem)
     return sp.Rational(repr(float(value)))
 
 
@@ -425,9 +428,15 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
 
 
 def _moves_below(u: _Urdf, joint: object) -> bool:
-    if joint.type in _MOVING:  # type: ignore[attr-defined]
-        return True
-    return any(_moves_below(u, j) for j in u.children[joint.child])  # type: ignore[attr-defined]
+    """Whether the joint or one below it moves (a loop, not recursion: a chain of hundreds of
+    fixed links is legal URDF)."""
+    stack = [joint]
+    while stack:
+        j = stack.pop()
+        if j.type in _MOVING:  # type: ignore[attr-defined]
+            return True
+        stack.extend(u.children[j.child])  # type: ignore[attr-defined]
+    return False
 
 
 def _tool(frames: list, frame_names: list[str], link_names: list[str], chain: list,

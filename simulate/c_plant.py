@@ -21,6 +21,7 @@ from smcgen.bindings.toolchain import STRICT_C, robot_defines
 from smcgen.codegen.c.config import CConfig
 from smcgen.codegen.c.printer import print_function
 from smcgen.codegen.output import replace_file, replacing
+from smcgen.derive.bounds import check_samples
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
 from smcgen.derive.plant import plant_function
@@ -154,7 +155,7 @@ class CLoop:
         the model's phi, lambda and k joint by joint."""
         model = self.model
         td = model.controller.sample_time
-        steps = round((duration or exercise.duration) / td)
+        steps = check_samples("--duration", "(option)", duration or exercise.duration, td)
         n = model.n
         refs = _f64(exercise.table(td, steps))
         noise = _f64(encoder_noise(seed, steps, n))

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+from smcgen.derive.bounds import check_samples
 from smcgen.derive.model import RobotModel
 from smcgen.oracle.reference import Gains, ReferenceController
 
@@ -134,7 +135,7 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
     sampling period k (jitter; the controller still assumes td). `td` is the controller's
     period (default the model's; the controller must be set to the same)."""
     td = td or model.controller.sample_time
-    steps = round((duration or exercise.duration) / td)
+    steps = check_samples("--duration", "(option)", duration or exercise.duration, td)
     n = model.n
     refs = exercise.table(td, steps)  # the controller's own clock: sample k at k td
     noise = encoder_noise(seed, steps, n)

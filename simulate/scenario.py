@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 from smcgen.codegen.c.layout import STATUS
+from smcgen.derive.bounds import check_samples
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel, TableReader, read_toml
 
@@ -116,6 +117,14 @@ class Population:
     payload_scale: tuple[float, float] = (0.5, 2.5)
 
 
+# The physical domain of each drawn range's lower end: a negative height or friction scale is
+# no wearer or drive (and reached Pinocchio as a negative mass).
+_POPULATION_FLOOR = {"height": (0.5, "m: an adult wearer"), "bmi": (10.0, "kg/m^2"),
+                     "friction": (0.0, "a scale of the model's friction"),
+                     "disturbance": (0.0, "a scale of the scenario's disturbance"),
+                     "encoder_noise": (0.0, "counts"), "payload_scale": (0.0, "a scale")}
+
+
 def _population(r: TableReader) -> Population:
     """The scenario's `[campaign]` table over the defaults (fields as in `Population`)."""
     values: dict[str, Any] = {}
@@ -129,6 +138,9 @@ def _population(r: TableReader) -> Population:
             lo, hi = v[-2], v[-1]
             if not lo <= hi or (len(v) == 4 and (v[1] < 0 or not lo <= v[0] <= hi)):
                 raise r.fail(f.name, "expected lo <= hi (and sd >= 0, lo <= mean <= hi)")
+            floor, unit = _POPULATION_FLOOR[f.name]
+            if lo < floor:
+                raise r.fail(f.name, f"the range starts at {lo:g}, below {floor:g} ({unit})")
         else:
             v = r.real(f.name, names, nonneg=True)
             if v >= 1:
@@ -270,8 +282,11 @@ def _exercise(r: TableReader, model: RobotModel, names: dict) -> Exercise:
         if lo < model.q_min[j] - 1e-12 or hi > model.q_max[j] + 1e-12:
             raise ModelError(r.file, "exercise.moves", f"joint '{model.joints[j].name}' would "
                              "leave its position limits")
-    return Exercise(start=start, joints=tuple(joints), labels=tuple(labels),
-                    amplitude=np.array(amps), stroke=stroke, repetitions=reps, rest=rest)
+    exercise = Exercise(start=start, joints=tuple(joints), labels=tuple(labels),
+                        amplitude=np.array(amps), stroke=stroke, repetitions=reps, rest=rest)
+    if model.controller is not None:  # rest and stroke bound the run's length
+        check_samples(r.file, "exercise", exercise.duration, model.controller.sample_time)
+    return exercise
 
 
 def _world(r: TableReader, model: RobotModel, names: dict) -> WorldSpec:
@@ -353,6 +368,8 @@ def _faults(r: TableReader, model: RobotModel, names: dict, numbers: list[int]) 
         raise r.fail("case", f"no case {case}")
     start = r.real("start", names, positive=True)
     duration = r.real("duration", names, positive=True)
+    if model.controller is not None:
+        check_samples(r.file, r.field("duration"), duration, model.controller.sample_time)
     out = []
     for f in r.items("cases"):
         kind = f.text("kind", FAULT_KINDS)
