@@ -311,7 +311,7 @@ def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prio
 
 def write_trajectory(traj: FourierTrajectory, td: float, path: Path) -> None:
     """t, q_*, qd_*, qdd_*, qddd_* at the controller's sample time over the whole duration."""
-    from smcgen.codegen.output import replacing
+    from smcgen.fileio.atomic import replacing
 
     steps = round(traj.duration / td) + 1
     table = traj.table(td, steps)

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import tomlkit
-from smcgen.codegen.output import replace_file
 from smcgen.derive.kinematics import build_chain
 from smcgen.derive.model import RobotModel, load_model
 from smcgen.derive.names import file_label
 from smcgen.derive.regressor import PARAMS_PER_JOINT
+from smcgen.fileio.atomic import replace_file
 
 from .estimate import Estimate
 

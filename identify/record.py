@@ -11,8 +11,8 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from smcgen.codegen.output import replacing
 from smcgen.derive.model import RobotModel
+from smcgen.fileio.atomic import replacing
 from smcgen.simulate.c_plant import CLoop
 from smcgen.simulate.loop import Run
 from smcgen.simulate.scenario import load_scenario

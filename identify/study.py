@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 from smcgen.codegen.generate import generate
-from smcgen.codegen.output import write
 from smcgen.derive.model import RobotModel
 from smcgen.derive.regressor import full_parameters
+from smcgen.fileio.folder import write
 from smcgen.simulate.comparison import run_comparison
 from smcgen.simulate.scenario import load_scenario
 
@@ -112,7 +112,8 @@ def run_study(model: RobotModel, folder: Path, harmonics: int = 5, period: float
                        "rms_error_deg": {"prior": m["rms_error_deg"],
                                          "identified": a["rms_error_deg"]},
                        "rms_torque_nm": {"prior": m["rms_torque_nm"],
-                                         "identified": a["rms_torque_nm"]}})
+                                         "identified": a["rms_torque_nm"]},
+                       "lost": {"prior": m["lost"], "identified": a["lost"]}})
     table3.sort(key=lambda row: (row["case"], row["controller"]))
     return Study(model, identified, folder, ident, true, (ex.condition_start, ex.condition),
                  prediction, table3)
@@ -142,9 +143,13 @@ def print_study(study: Study) -> None:
     print("(c) Table 3 in the same worlds: controllers generated from the prior and the "
           "identified model")
     print(f"{'case':>5} {'controller':>10} {'err prior':>10} {'identified':>11} "
-          f"{'tau prior':>10} {'identified':>11}")
+          f"{'tau prior':>10} {'identified':>11}  flag")
     for t in study.table3:
         e, q = t["rms_error_deg"], t["rms_torque_nm"]
+        flag = " ".join(f"LOST with the {k} model" for k, v in t["lost"].items() if v)
         print(f"{t['case']:>5} {t['controller']:>10} {e['prior']:>10.4f} {e['identified']:>11.4f}"
-              f" {q['prior']:>10.4f} {q['identified']:>11.4f}")
+              f" {q['prior']:>10.4f} {q['identified']:>11.4f}  {flag}")
+    if any(any(t["lost"].values()) for t in study.table3):
+        print("LOST: an exercised joint ended further from its reference than the exercise moves "
+              "it: that controller does not track in this world (its figures are no result)")
     print(f"files in {study.folder}")

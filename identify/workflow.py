@@ -38,6 +38,12 @@ def excite(model: RobotModel, harmonics: int = 5, period: float = 10.0, periods:
     traj, c0, c1 = optimise(model, base_parameters(model, reg), reg, prior_parameters(model),
                             harmonics=harmonics, period=period, periods=periods,
                             iterations=iterations, seed=seed)
+    if not c1 < CONDITION_LIMIT:  # identify would refuse what it records: say so now
+        raise ModelError(model.path, "(excitation)", f"the best trajectory found has a "
+                         f"condition number of {c1:.3g}, above the {CONDITION_LIMIT:g} that "
+                         "identify accepts: some base parameters barely act in it (try more "
+                         "--harmonics, --iterations or a longer --period; a joint whose limits "
+                         "or drive leave it no room to move cannot be excited)")
     return Excitation(traj, c0, c1)
 
 

@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 import sympy as sp
-from smcgen.codegen.output import replace_file
 from smcgen.derive.errors import ModelError
 from smcgen.derive.files import read_text
 from smcgen.derive.kinematics import Placement, origin_placement, skew, to_float
 from smcgen.derive.model import Origin, float_range_problem, load_model, violates_triangle
 from smcgen.derive.names import comment_text, file_label, robot_name_problem, toml_string
+from smcgen.fileio.atomic import replace_file
 
 from smcgen import __version__
 
@@ -71,6 +71,8 @@ class ImportedModel:
     tool: str  # model name of the tool frame
     merged: tuple[str, ...]  # URDF links folded into a chain body or into the base
     locked: tuple[str, ...]  # moving joints off the chain, locked at 0 (with --tip)
+    supplied: tuple[str, ...] = ()  # joints whose drive limits came from --effort/--velocity
+    nonphysical: tuple[str, ...] = ()  # links whose URDF inertia breaks the triangle inequality
 
 
 class _Urdf:
@@ -243,12 +245,17 @@ def _origin_toml(pl: Placement, verbatim: Origin | None) -> str:
 
 
 def import_urdf(path: str | Path, base: str | None = None, tip: str | None = None,
-                name: str | None = None,
-                gravity: Sequence[float] | None = None) -> ImportedModel:
+                name: str | None = None, gravity: Sequence[float] | None = None,
+                effort: float | None = None, velocity: float | None = None) -> ImportedModel:
     """Read a URDF and return the model file's text (validated by the model loader).
     `gravity` (m/s^2, in the base link's axes) replaces the default: URDF has none, and ROS
-    takes 9.81 down the root link's -z."""
+    takes 9.81 down the root link's -z. `effort` and `velocity` stand in for the drive limits
+    a joint's URDF lacks (absent, or 0 as ROS-Industrial writes)."""
     file = str(path)
+    limits_given = (effort, velocity)
+    for option, value in (("--effort", effort), ("--velocity", velocity)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ModelError(option, "(option)", f"must be a positive limit, got {value:g}")
     u = _Urdf(file)
     base = base or u.root
     if base not in u.links:
@@ -271,6 +278,8 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     frames: list[tuple[str, int, Placement]] = []  # (URDF link, carrier body, link -> frame)
     merged: list[str] = []
     locked: list[str] = []
+    supplied: list[str] = []
+    nonphysical: list[str] = []
 
     def walk(link: str, carrier: int, T: Placement, plain: bool) -> None:
         moving = [j for j in u.children[link] if j.type in _MOVING
@@ -359,7 +368,11 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         if abs(norm - 1.0) > AXIS_TOLERANCE:
             raise u.fail(f"joint '{j.name}' <axis>", f"must be a unit vector, its norm is {norm:g}")
         prismatic = j.type == "prismatic"
-        limits = _limits(u, j)
+        limits = _limits(u, j, limits_given)
+        limit_source = where + " <limit>"
+        if limits[4]:
+            supplied.append(j.name)
+            limit_source += ", with the drive limits it lacks given to smcgen import"
         folded = "" if verbatim is not None else " (with the fixed joints before it composed in)"
         lines = [
             "[[joints]]",
@@ -377,7 +390,7 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             f"friction = {{ viscous = {_num(_dyn(j, 'damping', file))}, "
             f"coulomb = {_num(_dyn(j, 'friction', file))} }}",
             f"source = {{ geometry = {_q(where + ' <origin> and <axis>' + folded)}, "
-            f"limits = {_q(where + ' <limit>')}, "
+            f"limits = {_q(limit_source)}, "
             f"armature = {_q('not in URDF: 0 (set the reflected rotor inertia)')}, "
             f"friction = {_q(where + ' <dynamics damping friction> (0 when absent)')} }}",
             "",
@@ -404,6 +417,7 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         if violates_triangle(np.array(numeric)):
             waiver = "as in the URDF: its principal moments violate the triangle inequality"
             out.append(f"nonphysical_inertia = {_q(waiver)}")
+            nonphysical.append(link_names[k])
         out += [f"source = {{ mass = {_q(src)}, com = {_q(src)}, inertia = {_q(src)} }}", ""]
     for k, (link, carrier, pl) in enumerate(frames):
         parent = link_names[carrier] if carrier >= 0 else "base"
@@ -424,7 +438,8 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
                          joints=tuple(j.name for j, _, _ in chain),
                          links=tuple(j.child for j, _, _ in chain),
                          frames=tuple(zip(frame_names, (f[0] for f in frames), strict=True)),
-                         tool=tool, merged=tuple(merged), locked=tuple(locked))
+                         tool=tool, merged=tuple(merged), locked=tuple(locked),
+                         supplied=tuple(supplied), nonphysical=tuple(nonphysical))
 
 
 def _moves_below(u: _Urdf, joint: object) -> bool:
@@ -458,23 +473,33 @@ def _tool(frames: list, frame_names: list[str], link_names: list[str], chain: li
     return best
 
 
-def _limits(u: _Urdf, j: object) -> tuple[float, float, float, float]:
+def _limits(u: _Urdf, j: object,
+            given: tuple[float | None, float | None]) -> tuple[float, float, float, float, bool]:
+    """(lower, upper, effort, velocity, whether a drive limit came from `given`): a URDF may
+    leave <limit> out of a continuous joint, and ROS-Industrial writes effort="0"; then the
+    limits given to the import (--effort, --velocity) stand in, or the joint is refused."""
     where = f"joint '{j.name}' <limit>"  # type: ignore[attr-defined]
     lim = getattr(j, "limit", None)
-    if lim is None:
-        raise u.fail(where, "missing: smcgen needs the drive's effort and velocity limits")
+    if lim is None and j.type != "continuous":  # type: ignore[attr-defined]
+        raise u.fail(where, "missing: a revolute or prismatic joint needs its position limits")
     vals = []
     for key in ("lower", "upper", "effort", "velocity"):
-        v = getattr(lim, key, None)
+        v = getattr(lim, key, None) if lim is not None else None
         v = 0.0 if v is None else v
         vals.append(float(_exact(v, f"{where} {key}", u.file)))
     lower, upper, effort, velocity = vals
-    for key, v in (("effort", effort), ("velocity", velocity)):
-        if not v > 0:
-            raise u.fail(f"{where} {key}", f"must be positive, got {v:g}")
+    supplied = False
+    for i, (key, option) in enumerate((("effort", "--effort"), ("velocity", "--velocity"))):
+        if not vals[2 + i] > 0:
+            if given[i] is None:
+                have = "absent" if lim is None else f"{vals[2 + i]:g}"
+                raise u.fail(f"{where} {key}", f"{have}: smcgen needs the drive's {key} limit; "
+                             f"give it with {option}")
+            vals[2 + i], supplied = float(given[i]), True
+    lower, upper, effort, velocity = vals
     if j.type != "continuous" and not lower < upper:  # type: ignore[attr-defined]
         raise u.fail(where, f"lower {lower:g} must be below upper {upper:g}")
-    return lower, upper, effort, velocity
+    return lower, upper, effort, velocity, supplied
 
 
 def _dyn(j: object, key: str, file: str) -> float:
@@ -519,5 +544,4 @@ def write_model(imported: ImportedModel, out: Path, force: bool = False) -> None
         raise ModelError(str(out), "(output)", "exists: pass --force to replace it")
     if out.exists() and not out.is_file():
         raise ModelError(str(out), "(output)", "is not a regular file")
-    out.parent.mkdir(parents=True, exist_ok=True)
     replace_file(out, imported.text)

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from smcgen.bindings.runtime import check_generated
-from smcgen.codegen.output import MANIFEST
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel, load_model
+from smcgen.fileio.folder import MANIFEST
 
 from smcgen import __version__, paths
 

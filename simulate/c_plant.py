@@ -20,17 +20,17 @@ from smcgen.bindings.runtime import Controller, Library, check_generated, read_l
 from smcgen.bindings.toolchain import STRICT_C, robot_defines
 from smcgen.codegen.c.config import CConfig
 from smcgen.codegen.c.printer import print_function
-from smcgen.codegen.output import replace_file, replacing
 from smcgen.derive.bounds import check_samples
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
 from smcgen.derive.plant import plant_function
+from smcgen.fileio.atomic import replace_file, replacing
 
 from smcgen import __version__, paths
 from smcgen.paths import default_generated
 
 from .exercise import Exercise
-from .loop import Run, encoder_noise
+from .loop import PlantDiverged, Run, encoder_noise
 from .world import World
 
 FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")  # no FMA: the loop's own order
@@ -177,7 +177,7 @@ class CLoop:
         if rc < 0:
             raise ModelError(model.name, "(gains)", f"the controller refused to start ({rc})")
         if rc > 0:
-            raise FloatingPointError(f"{law}: the plant diverged at t = {(rc - 1) * td:.4f} s")
+            raise PlantDiverged(law, (rc - 1) * td)
         return Run(subject=world.subject, controller=law, t=np.arange(steps) * td,
                    q=logs["q"], v=logs["v"], q_meas=logs["q_meas"], q_d=refs[:, 0].copy(),
                    qd_d=refs[:, 1].copy(), tau=logs["tau"], status=status.astype(int),

@@ -31,9 +31,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from smcgen.codegen.output import replace_file, replacing
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
+from smcgen.fileio.atomic import replace_file, replacing
 
 from smcgen import __version__
 from smcgen.paths import default_generated
@@ -84,7 +84,7 @@ def _law_columns(law: str, joints: tuple[str, ...], run: Run | None) -> dict[str
              for k in ("rms_error_deg", "max_error_deg", "rms_torque_nm")]
     if run is None:
         return {**dict.fromkeys(keys, math.nan), f"{law}_refused": -1, f"{law}_finite": False,
-                f"{law}_diverged": True}
+                f"{law}_diverged": True, f"{law}_lost": True}
     m = run.metrics()
     by_joint = (m["rms_error_deg_by_joint"], m["max_error_deg"], m["rms_torque_nm_by_joint"])
     values = [m["rms_error_deg"], max(m["max_error_deg"].values()), m["rms_torque_nm"],
@@ -93,7 +93,7 @@ def _law_columns(law: str, joints: tuple[str, ...], run: Run | None) -> dict[str
     values += [v for per_joint in zip(*(d.values() for d in by_joint), strict=True)
                for v in per_joint]
     return {**dict(zip(keys, values, strict=True)), f"{law}_refused": m["errors"],
-            f"{law}_finite": m["finite"], f"{law}_diverged": False}
+            f"{law}_finite": m["finite"], f"{law}_diverged": False, f"{law}_lost": m["lost"]}
 
 
 def run_draw(run: int, bundle: Bundle, options: Options) -> dict[str, Any]:
@@ -302,6 +302,7 @@ def summarise(rows: list[dict[str, Any]], scenario: Scenario | None = None) -> d
         finite = [r for r in rows if r[f"{law}_finite"]]
         entry: dict[str, Any] = {"finite": len(finite),
                                  "diverged": sum(bool(r[f"{law}_diverged"]) for r in rows),
+                                 "lost": sum(bool(r.get(f"{law}_lost", False)) for r in rows),
                                  "refused_samples": int(sum(max(r[f"{law}_refused"], 0)
                                                             for r in rows))}
         for metric in SUMMARY_METRICS:
@@ -333,7 +334,8 @@ def print_summary(summary: dict[str, Any], seconds: float | None = None) -> None
             print(f"{law:>10} {metric:>18} {s['median']:>10.4f} {s['p95']:>10.4f} "
                   f"{s['worst']:>10.4f}")
         print(f"{law:>10} {'finite runs':>18} {entry['finite']:>10d} of {runs}; diverged "
-              f"{entry['diverged']}, refused samples {entry['refused_samples']}")
+              f"{entry['diverged']}, lost (strayed further than the motion) "
+              f"{entry.get('lost', 0)}, refused samples {entry['refused_samples']}")
     e, t = summary["nsotsmc_better_error_share"], summary["nsotsmc_better_torque_share"]
     if e is not None:
         print(f"N-SSOTSMC beats SOSMC on RMS error in {e:.1%} of the draws, on RMS torque in "

@@ -18,7 +18,7 @@ from typing import Any
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
 
-from .loop import Run, make_controller, simulate
+from .loop import LOST_FLOOR_DEG, Diverged, PlantDiverged, Run, make_controller, simulate
 from .scenario import Scenario, load_scenario
 from .world import build_world
 
@@ -28,7 +28,7 @@ PLANTS = ("pinocchio", "c", "mujoco")
 @dataclass
 class Comparison:
     model: RobotModel
-    runs: list[Run]
+    runs: list[Run | Diverged]
     plant: str = "pinocchio"
     scenario: Scenario | None = None
 
@@ -46,9 +46,17 @@ _Job = tuple[RobotModel, Scenario, int, str, str, str, "float | None", "Path | N
              RobotModel]
 
 
-def run_one(job: _Job) -> Run:
+def run_one(job: _Job) -> Run | Diverged:
     """One run: the world of `model`'s scenario case, driven by the controller of `ctrl` (the
-    same model, or another with the same kinematics, e.g. an identified one)."""
+    same model, or another with the same kinematics, e.g. an identified one); a plant that
+    diverges is a row that says so."""
+    try:
+        return _run_one(job)
+    except PlantDiverged as exc:
+        return Diverged(subject=job[2], controller=job[3], at=exc.t)
+
+
+def _run_one(job: _Job) -> Run:
     world_model, scenario, case, law, backend, plant, duration, generated, ctrl = job
     world = build_world(world_model, scenario.world, scenario.case(case))
     if plant == "c":
@@ -111,7 +119,7 @@ def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = 
     if plot_dir:
         from .plots import plot_fig3
 
-        plot_fig3(runs, model, Path(plot_dir))
+        plot_fig3([r for r in runs if isinstance(r, Run)], model, Path(plot_dir), scenario)
     return result
 
 
@@ -133,7 +141,11 @@ def write_csv(result: Comparison, folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     n = result.model.n
     for run in result.runs:
-        path = folder / f"{result.model.name}_subject{run.subject}_{run.controller}.csv"
+        if isinstance(run, Diverged):
+            continue
+        label = (result.scenario.case_label(run.subject) if result.scenario
+                 else f"case {run.subject}").replace(" ", "")
+        path = folder / f"{result.model.name}_{label}_{run.controller}.csv"
         with path.open("w", newline="") as fh:
             w = csv.writer(fh)
             cols = ["t", "status"] + [f"{p}_{i}" for p in ("q", "q_meas", "q_d", "v", "qd_d",
@@ -147,28 +159,52 @@ def write_csv(result: Comparison, folder: Path) -> None:
 
 def print_table(result: Comparison) -> None:
     """Table 3 analogue with the scenario's published figures beside (the paper's, for
-    ETS-MARSE) and the proposed/SOSMC ratios."""
-    paper = result.scenario.reference if result.scenario else {}
+    ETS-MARSE) and the proposed/SOSMC ratios. A run that diverged or strayed further than the
+    motion itself is flagged, and no ratio is formed with it."""
+    sc = result.scenario
+    paper = sc.reference if sc else {}
     by = {(r.subject, r.controller): r.metrics() for r in result.runs}
-    print(f"Table 3 analogue ({result.plant} plant): RMS over the exercised joints and all "
-          "samples (definitions in simulate/loop.py)")
-    print(f"{'case':>7} {'controller':>10} {'rms err (deg)':>14} {'paper':>8} "
-          f"{'rms tau (N m)':>14} {'paper':>8} {'|dtau| (N m)':>12} {'>50 Hz':>8} {'sat':>6}")
+    what = ("Table 3 analogue" if paper else "Closed-loop comparison") + f" ({result.plant} plant)"
+    print(f"{what}: RMS over the exercised joints and all samples (definitions in "
+          "simulate/loop.py)")
+    if sc is not None and not sc.path:
+        print(f"scenario: the generic one ({result.model.name} has no scenario file beside its "
+              f"model): {sc.exercise.describe()}; no published figures to compare with")
+    ref_head = f" {'paper':>8}" if paper else ""
+    print(f"{'case':>10} {'controller':>10} {'rms err (deg)':>14}{ref_head} "
+          f"{'rms tau (N m)':>14}{ref_head} {'|dtau| (N m)':>12} {'>50 Hz':>8} {'sat':>6}  flag")
     for (s, c), m in sorted(by.items()):
-        pe, pt = (f"{x:>8.4f}" for x in paper[(s, c)]) if (s, c) in paper else ("-",) * 2
+        label = sc.case_label(s) if sc else f"case {s}"
+        if m["diverged_at_s"] is not None:
+            print(f"{label:>10} {c:>10}  DIVERGED: the plant left the finite numbers at t = "
+                  f"{m['diverged_at_s']:.3f} s")
+            continue
+        pe, pt = ((f" {x:>8.4f}" for x in paper[(s, c)]) if (s, c) in paper
+                  else ((f" {'-':>8}",) * 2 if paper else ("", "")))
         ch = m["chattering"]
-        print(f"{s:>7} {c:>10} {m['rms_error_deg']:>14.4f} {pe:>8} {m['rms_torque_nm']:>14.4f}"
-              f" {pt:>8} {ch['mean_abs_dtau_nm']:>12.2e} {ch['power_above_50hz']:>8.2%}"
-              f" {m['saturated_share']:>6.1%}")
+        flag = "LOST" if m["lost"] else ""
+        print(f"{label:>10} {c:>10} {m['rms_error_deg']:>14.4f}{pe} {m['rms_torque_nm']:>14.4f}"
+              f"{pt} {ch['mean_abs_dtau_nm']:>12.2e} {ch['power_above_50hz']:>8.2%}"
+              f" {m['saturated_share']:>6.1%}  {flag}")
+    if any(m["lost"] and m["diverged_at_s"] is None for m in by.values()):
+        print("LOST: an exercised joint ended further from its reference than the exercise moves "
+              f"it (or {LOST_FLOOR_DEG:g} deg): these figures describe no tracking")
     for s in sorted({s for s, _ in by}):
         if (s, "nsotsmc") in by and (s, "sosmc") in by:
             a, b = by[(s, "nsotsmc")], by[(s, "sosmc")]
-            line = (f"case {s}: proposed/SOSMC error {a['rms_error_deg'] / b['rms_error_deg']:.3f}"
-                    f", torque {a['rms_torque_nm'] / b['rms_torque_nm']:.3f}")
+            if a["lost"] or b["lost"]:
+                continue
+            line = (f"{sc.case_label(s) if sc else s}: proposed/SOSMC error "
+                    f"{a['rms_error_deg'] / b['rms_error_deg']:.3f}, torque "
+                    f"{a['rms_torque_nm'] / b['rms_torque_nm']:.3f}")
             if (s, "nsotsmc") in paper and (s, "sosmc") in paper:
                 pe = paper[(s, "nsotsmc")][0] / paper[(s, "sosmc")][0]
                 pt = paper[(s, "nsotsmc")][1] / paper[(s, "sosmc")][1]
                 line += f" (paper {pe:.3f}, {pt:.3f})"
             print(line)
-    if paper and result.scenario:
-        print(f"paper: {result.scenario.reference_source}")
+    if sc is not None:
+        for case in sc.cases:
+            if any(k[0] == case.number for k in by):
+                print(f"{sc.case_label(case.number)}: {case.note}")
+    if paper and sc:
+        print(f"paper: {sc.reference_source}")

@@ -39,6 +39,11 @@ class Exercise:
     repetitions: int
     rest: float  # s at the start
 
+    def describe(self) -> str:
+        moves = ", ".join(f"{lab} {np.degrees(a):+.0f} deg" for lab, a in
+                          zip(self.labels, self.amplitude, strict=True))
+        return (f"{moves}, {self.repetitions} x there and back in {self.stroke:g} s strokes")
+
     @property
     def duration(self) -> float:
         return self.rest + 2 * self.stroke * self.repetitions + 0.5

@@ -36,6 +36,37 @@ class ControllerLike(Protocol):
              qd: np.ndarray | None = None) -> tuple[int, np.ndarray]: ...
 
 
+# A run is "lost" when an exercised joint ends further from its reference than the exercise
+# moves it (and more than this): its RMS figures then describe no tracking, and every table
+# says so instead of printing them as a result.
+LOST_FLOOR_DEG = 5.0
+
+
+class PlantDiverged(FloatingPointError):
+    """The true plant left the finite numbers (the controller or the world is unstable)."""
+
+    def __init__(self, law: str, t: float) -> None:
+        super().__init__(f"{law}: the plant diverged at t = {t:.4f} s")
+        self.law, self.t = law, t
+
+
+@dataclass
+class Diverged:
+    """What is left of a run whose plant diverged: when, and no figures."""
+
+    subject: int
+    controller: str
+    at: float  # s
+
+    def metrics(self) -> dict[str, Any]:
+        nan = float("nan")
+        return {"subject": self.subject, "controller": self.controller, "diverged_at_s": self.at,
+                "lost": True, "rms_error_deg": nan, "rms_torque_nm": nan, "max_error_deg": {},
+                "rms_error_deg_by_joint": {}, "rms_torque_nm_by_joint": {},
+                "chattering": {"mean_abs_dtau_nm": nan, "power_above_50hz": nan},
+                "saturated_share": nan, "errors": -1, "finite": False}
+
+
 @dataclass
 class Run:
     subject: int
@@ -75,7 +106,17 @@ class Run:
             "saturated_share": float(np.mean(self.status == 1)),
             "errors": int(np.sum(self.status < 0)),
             "finite": bool(np.all(np.isfinite(self.tau))),
+            "diverged_at_s": None,
+            "lost": self.lost(err),
         }
+
+    def lost(self, err_deg: np.ndarray) -> bool:
+        """Whether an exercised joint strayed further than the motion itself (LOST_FLOOR_DEG)."""
+        j = list(self.joints)
+        motion = np.degrees(np.ptp(self.q_d[:, j], axis=0))
+        worst = np.abs(err_deg).max(axis=0) if err_deg.size else np.zeros(len(j))
+        return bool(np.any(~np.isfinite(worst)) or
+                    np.any(worst > np.maximum(motion, LOST_FLOOR_DEG)))
 
 
 def make_controller(model: RobotModel, law: str, backend: str,
@@ -158,7 +199,7 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
         status_log[k] = status
         q, v = (plant or advance)(world, q, v, tau, t, h, substeps, extra_torque)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-            raise FloatingPointError(f"{label}: the plant diverged at t = {t:.4f} s")
+            raise PlantDiverged(label, t)
         t += substeps * h
     return Run(subject=world.subject, controller=label, t=np.arange(steps) * td,
                status=status_log, joints=exercise.joints, labels=exercise.labels, **logs)

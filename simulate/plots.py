@@ -14,11 +14,15 @@ from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 from smcgen.derive.model import RobotModel
 
 from .loop import Run
+from .scenario import Scenario
 
 STYLE = {"nsotsmc": ("tab:blue", "N-SSOTSMC + TDE"), "sosmc": ("tab:orange", "SOSMC")}
 
 
-def plot_fig3(all_runs: list[Run], model: RobotModel, folder: Path) -> list[Path]:
+def plot_fig3(all_runs: list[Run], model: RobotModel, folder: Path,
+              scenario: Scenario | None = None) -> list[Path]:
+    """One figure per case, named by what the case is (a subject wearing the robot, or a
+    payload case of another robot's scenario)."""
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
     for subject in sorted({r.subject for r in all_runs}):
@@ -44,9 +48,10 @@ def plot_fig3(all_runs: list[Run], model: RobotModel, folder: Path) -> list[Path
                 a.grid(alpha=0.3)
             ax[0].legend(fontsize=8)
             ax[3].set_xlabel("time (s)")
-        fig.suptitle(f"{model.title}: subject {subject} (simulation)")
+        label = scenario.case_label(subject) if scenario else f"case {subject}"
+        fig.suptitle(f"{model.title}: {label} (simulation)")
         fig.tight_layout()
-        path = folder / f"{model.name}_fig3_subject{subject}.png"
+        path = folder / f"{model.name}_fig3_{label.replace(' ', '')}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)

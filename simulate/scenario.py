@@ -162,6 +162,12 @@ class Scenario:
     reference_source: str = ""
     population: Population = field(default_factory=lambda: Population())
 
+    def case_label(self, number: int) -> str:
+        """What a case is, in file names and headings: 'subject 1' for a wearer (the paper's
+        subjects), 'case 1' otherwise (a payload)."""
+        case = next((c for c in self.cases if c.number == number), None)
+        return f"subject {number}" if case is not None and case.wearer_mass else f"case {number}"
+
     def case(self, number: int) -> Case:
         for c in self.cases:
             if c.number == number:
@@ -393,6 +399,14 @@ def _faults(r: TableReader, model: RobotModel, names: dict, numbers: list[int]) 
     r.done()
     if start >= duration:
         raise r.fail("start", "the fault must start before the run ends")
+    td = model.controller.sample_time if model.controller is not None else 0.0
+    recovery = 2.0  # s after the fault that simulate/faults.py judges the recovery on
+    for i, f in enumerate(out):
+        length = f.samples * td + f.seconds
+        if start + length + recovery > duration:
+            raise ModelError(r.file, f"faults.cases[{i}]", f"'{f.name}' lasts {length:g} s from "
+                             f"{start:g} s: with the {recovery:g} s of recovery it judges, longer "
+                             f"than the run's {duration:g} s")
     return FaultPlan(case=case, start=start, duration=duration, cases=tuple(out))
 
 
@@ -427,4 +441,23 @@ def generic_scenario(model: RobotModel) -> Scenario:
         payloads=(Payload(link=n - 1, mass=1.0, com=np.zeros(3), inertia=np.full(3, 1e-3)),))
     cases = (Case(1, "generic: 1 kg payload on the last link"),
              Case(2, "generic: 1.17 kg payload on the last link", payload_scale=88.0 / 75.0))
-    return Scenario(path="", world=world, exercise=exercise, cases=cases, faults=None)
+    return Scenario(path="", world=world, exercise=exercise, cases=cases,
+                    faults=_generic_faults(model, joints))
+
+
+def _generic_faults(model: RobotModel, joints: tuple[int, ...]) -> FaultPlan:
+    """The sensor and timing faults of ETS-MARSE's scenario on the exercised joints, and a push
+    of 10 % of the drive limit: what any robot's controller must survive."""
+    j = joints[-1]
+    push = 0.1 * float(model.tau_max[j])
+    return FaultPlan(case=1, start=2.0, duration=6.0, cases=(
+        FaultCase("sample lost (NaN)", "one sample of the exercised joint is NaN", "nan", (j,),
+                  samples=1, expect_status=STATUS["ERR_NONFINITE"][0]),
+        FaultCase("dropout burst", "the joint's encoder gives NaN for 20 samples", "nan", (j,),
+                  samples=20, expect_status=STATUS["ERR_NONFINITE"][0]),
+        FaultCase("stuck sensor", "every encoder repeats one sample for 10 samples", "stuck",
+                  samples=10),
+        FaultCase("sampling jitter", "every period lasts td (1 +- 10 %), uniform", "jitter",
+                  jitter=0.10),
+        FaultCase("push", f"a {push:.3g} N m step on the joint for 0.3 s (10 % of its drive "
+                  "limit)", "push", (j,), seconds=0.3, torque=push)))

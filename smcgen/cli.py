@@ -111,16 +111,11 @@ def _check_output(path: str | None, option: str, folder: bool) -> None:
 
 
 def _write_text(path: str | Path, text: str) -> None:
-    """An output file, its missing folders made, written whole (old or new, never half) with
-    the umask's mode: every file a command writes goes through here or `output.write`."""
-    from smcgen.codegen.output import replace_file
+    """An output file, written whole (old or new, never half) with the umask's mode: every file
+    a command writes goes through here or `output.write`."""
+    from smcgen.fileio.atomic import replace_file
 
-    target = Path(path)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ModelError(str(target.parent), "(output)", exc.strerror or str(exc)) from None
-    replace_file(target, text)
+    replace_file(Path(path), text)
 
 
 def _write_json(path: str | None, data: dict[str, Any]) -> None:
@@ -130,7 +125,7 @@ def _write_json(path: str | None, data: dict[str, Any]) -> None:
 
 def cmd_generate(args: argparse.Namespace) -> int:
     from smcgen.codegen.generate import generate
-    from smcgen.codegen.output import stale_diff, write
+    from smcgen.fileio.folder import stale_diff, write
 
     model = _load(args.model)
     out = Path(args.out) if args.out else paths.default_generated(model.name)
@@ -195,13 +190,20 @@ def cmd_import(args: argparse.Namespace) -> int:
     if out.exists() and not args.force:  # before the work, and nothing written
         raise ModelError(str(out), "-o", "exists: pass --force to replace it")
     imported = import_urdf(args.urdf, base=args.base, tip=args.tip, name=args.name,
-                           gravity=args.gravity)
+                           gravity=args.gravity, effort=args.effort, velocity=args.velocity)
     write_model(imported, out, force=args.force)
     n = len(imported.joints)
     print(f"wrote {out}: {imported.name}, {n} joints ({', '.join(imported.joints)}), "
           f"{len(imported.frames)} extra frames, tool frame {imported.tool}")
     if imported.locked:
         print(f"locked at 0: {', '.join(imported.locked)}")
+    if imported.supplied:
+        print(f"drive limits from --effort/--velocity (the URDF has none): "
+              f"{', '.join(imported.supplied)}")
+    if imported.nonphysical:
+        print(f"kept as the URDF has them, marked nonphysical_inertia (principal moments break "
+              f"the triangle inequality; MuJoCo refuses such bodies): "
+              f"{', '.join(imported.nonphysical)}")
     print("dynamics only: add a [controller] section to generate the controller; URDF has no "
           "armature (0 written)")
     return 0
@@ -501,6 +503,11 @@ def parser() -> argparse.ArgumentParser:
     im.add_argument("--gravity", nargs=3, type=float, metavar=("X", "Y", "Z"),
                     help="m/s^2 in the base link's axes (URDF has none; default 9.81 down the "
                          "root link's -z, the ROS convention)")
+    im.add_argument("--effort", type=_duration, metavar="LIMIT",
+                    help="N m (N): the drive limit of every joint whose URDF has none (no "
+                         "<limit>, or effort=\"0\" as ROS-Industrial writes)")
+    im.add_argument("--velocity", type=_duration, metavar="LIMIT",
+                    help="rad/s (m/s): the same for velocity limits")
     im.add_argument("--force", action="store_true", help="replace the output file if it exists")
     im.set_defaults(func=cmd_import)
 

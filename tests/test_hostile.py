@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from smcgen.codegen import output
 from smcgen.codegen.generate import generate
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import MAX_JOINTS, load_model
+from smcgen.fileio import atomic
+from smcgen.fileio import folder as output
 from smcgen.verify import checks
 
 from .support import FIGURES, ROOT, controller_toml, model, pinocchio
@@ -147,7 +148,7 @@ def test_a_write_killed_midway_leaves_a_folder_the_next_run_repairs(
             raise KeyboardInterrupt  # killed between two renames
         real_replace(src, dst)
 
-    monkeypatch.setattr(output.os, "replace", dying_replace)
+    monkeypatch.setattr(atomic.os, "replace", dying_replace)
     with pytest.raises(KeyboardInterrupt):
         output.write(changed, out, "ets_marse")
     monkeypatch.undo()

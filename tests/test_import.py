@@ -41,10 +41,15 @@ ARMS = {
 }
 
 
-def test_a_urdf_without_drive_limits_is_refused() -> None:
-    """example-robot-data's double pendulum writes effort="0": no drive limit to saturate at."""
-    with pytest.raises(ModelError, match=r"joint 'joint1' <limit> effort: must be positive"):
-        import_urdf(_erd("double_pendulum_description/urdf/double_pendulum.urdf"))
+def test_a_urdf_without_drive_limits_is_refused_unless_given() -> None:
+    """example-robot-data's double pendulum writes effort="0": no drive limit to saturate at
+    (--effort and --velocity give one: tests/test_offpath.py); its revolute joints also have
+    lower = upper = 0, which stays refused."""
+    urdf = _erd("double_pendulum_description/urdf/double_pendulum.urdf")
+    with pytest.raises(ModelError, match=r"joint 'joint1' <limit> effort: 0: .* --effort"):
+        import_urdf(urdf)
+    with pytest.raises(ModelError, match=r"lower 0 must be below upper 0"):
+        import_urdf(urdf, effort=5.0, velocity=3.0)
 
 
 def _erd(rel: str) -> Path:

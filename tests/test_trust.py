@@ -21,11 +21,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from smcgen.bindings.runtime import Controller, check_generated, load
-from smcgen.codegen import output
 from smcgen.codegen.generate import generate
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import load_model
 from smcgen.derive.names import is_identifier, robot_name_problem, toml_string
+from smcgen.fileio import atomic
+from smcgen.fileio import folder as output
 
 from .support import ROOT, model
 
@@ -271,7 +272,7 @@ def test_a_generate_killed_at_any_point_is_repaired_by_the_next(
             output.write(v1, out, "ets_marse")
             (out / "user.c").write_text("mine\n")
             dying = _Dying(kill_at)
-            monkeypatch.setattr(output.os, "replace", dying.wrap(real_replace))
+            monkeypatch.setattr(atomic.os, "replace", dying.wrap(real_replace))
             monkeypatch.setattr(Path, "unlink", dying.wrap(real_unlink))
             with contextlib.suppress(KeyboardInterrupt):
                 output.write(v2, out, "ets_marse")

@@ -139,7 +139,7 @@ def _compile_seconds(model: RobotModel, work: Path,
 def _profile_sizes(model: RobotModel, work: Path, all_compile_s: float, all_bytes: int,
                    all_c_bytes: int) -> dict[str, dict[str, float]]:
     """Bytes and serial -O2 compile time of each kernel profile (`generate --kernels`)."""
-    from smcgen.codegen.output import write
+    from smcgen.fileio.folder import write
 
     out = {"all": {"bytes": all_bytes, "c_bytes": all_c_bytes, "compile_s": all_compile_s}}
     gen = generate(model, kernels="controller")

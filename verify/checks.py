@@ -409,8 +409,9 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
               # joint rests would, and the comparison above could still agree with a
               # reference that refuses the same way).
               Check(f"{law} closed loop refused samples", refused, refused, 0.0,
-                    f"{steps} steps, beta "
-                    + ", ".join(f"{b:.4g}" for b in sorted(set(gains.beta))))]
+                    f"{steps} steps, " + ("beta " + ", ".join(
+                        f"{b:.4g}" for b in sorted(set(gains.beta))) if law != "sosmc"
+                        else "beta not used (SOSMC is the beta = 1 law)"))]
     if lock.f:
         count_rms = float(np.sqrt(np.mean(np.square(lock.count_abs))))
         ratio = max(lock.float_abs) / count_rms if count_rms > 0 else np.inf

@@ -21,8 +21,8 @@ from typing import Any
 
 from smcgen.bindings.toolchain import compile_objects
 from smcgen.codegen.generate import generate
-from smcgen.codegen.output import write
 from smcgen.derive.model import load_model
+from smcgen.fileio.folder import write
 
 from .bench import (
     STRONG_ROUTES,

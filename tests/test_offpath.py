@@ -1,0 +1,109 @@
+"""Off the ETS-MARSE path: a robot without a scenario file, a run that diverges or strays, a
+URDF without drive limits, an excitation that cannot excite. Each says what it assumed or what
+went wrong, names cases by what they are, and flags what is no result (issue 24)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from smcgen.simulate.comparison import Comparison, print_table
+from smcgen.simulate.loop import Diverged, Run
+from smcgen.simulate.scenario import generic_scenario
+
+from .support import ROOT, model
+
+CLI = [sys.executable, "-m", "smcgen.cli"]
+
+
+def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def bare(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """PUMA 560 without its scenario file, generated: a robot smcgen has no scenario for."""
+    d = tmp_path_factory.mktemp("bare")
+    shutil.copy(ROOT / "models" / "puma560.toml", d / "arm.toml")
+    assert _run("generate", "arm.toml", cwd=d).returncode == 0
+    return d
+
+
+def test_simulate_says_it_uses_the_generic_scenario_and_names_cases(bare: Path) -> None:
+    p = _run("simulate", "arm.toml", "--duration", "1", "--plot", "plots", cwd=bare)
+    assert p.returncode == 0, p.stderr
+    assert "scenario: the generic one" in p.stdout and "Table 3" not in p.stdout
+    assert "paper" not in p.stdout
+    assert "case 1: generic: 1 kg payload" in p.stdout
+    assert sorted(f.name for f in (bare / "plots").iterdir()) == [
+        "puma560_fig3_case1.png", "puma560_fig3_case2.png"]
+
+
+def test_faults_run_on_a_robot_without_a_scenario(bare: Path) -> None:
+    p = _run("faults", "arm.toml", cwd=bare)
+    assert p.returncode in (0, 1), p.stderr  # 1: a fault's criterion failed, reported
+    for name in ("sample lost (NaN)", "dropout burst", "stuck sensor", "sampling jitter", "push"):
+        assert name in p.stdout, name
+
+
+def _run_of(controller: str, err_deg: float) -> Run:
+    t = np.arange(200) * 5e-4
+    n = 6
+    q_d = np.zeros((200, n))
+    q_d[:, 1] = np.radians(10) * np.sin(t)
+    q = q_d.copy()
+    q[:, 1] += np.radians(err_deg)
+    z = np.zeros((200, n))
+    return Run(subject=1, controller=controller, t=t, q=q, v=z, q_meas=q, q_d=q_d, qd_d=z,
+               tau=z + 1.0, status=np.zeros(200, dtype=int), joints=(1,), labels=("j2",))
+
+
+def test_a_lost_or_diverged_run_is_flagged_and_forms_no_ratio(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    m = model("puma560")
+    runs = [_run_of("nsotsmc", 0.1), _run_of("sosmc", 400.0), Diverged(2, "nsotsmc", 1.25),
+            _run_of("sosmc", 0.2)]
+    runs[3].subject = 2
+    print_table(Comparison(m, runs, "c", generic_scenario(m)))
+    out = capsys.readouterr().out
+    assert "DIVERGED" in out and "t = 1.250 s" in out
+    lines = [line for line in out.splitlines() if " sosmc " in line and "case 1" in line]
+    assert lines and lines[0].rstrip().endswith("LOST")
+    assert "proposed/SOSMC" not in out  # neither case has two runs that track
+
+
+def test_a_continuous_joint_without_limits_needs_them_given(tmp_path: Path) -> None:
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(
+        '<robot name="c"><link name="base"/><link name="l0"><inertial><mass value="1"/>'
+        '<inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        '<joint name="j0" type="continuous"><parent link="base"/><child link="l0"/>'
+        '<axis xyz="0 0 1"/></joint></robot>')
+    p = _run("import", str(urdf), "-o", "m.toml", cwd=tmp_path)
+    assert p.returncode == 2 and "--effort" in p.stderr and not (tmp_path / "m.toml").exists()
+    p = _run("import", str(urdf), "-o", "m.toml", "--effort", "5", "--velocity", "3",
+             cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "drive limits from --effort/--velocity" in p.stdout
+    text = (tmp_path / "m.toml").read_text()
+    assert "torque_limit = 5.0" in text and "given to smcgen import" in text
+
+
+def test_excite_refuses_a_trajectory_identify_would_refuse(tmp_path: Path) -> None:
+    """A joint whose limits leave it 0.002 rad cannot be excited: excite says so and writes
+    nothing (before, it wrote a trajectory of condition number 1e10 without a word)."""
+    text = (ROOT / "models" / "ets_marse.toml").read_text()
+    start = text.index("[[joints]]")
+    block_end = text.index("[[joints]]", start + 1)
+    block = text[start:block_end]
+    line = next(ln for ln in block.splitlines() if ln.startswith("position_limits"))
+    narrow = block.replace(line, "position_limits = [-0.001, 0.001]")
+    (tmp_path / "arm.toml").write_text(text[:start] + narrow + text[block_end:])
+    p = _run("excite", "arm.toml", "-o", "t.csv", "--period", "2", "--periods", "1",
+             "--harmonics", "2", "--iterations", "2", cwd=tmp_path)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert "condition number" in p.stderr and not (tmp_path / "t.csv").exists()
