@@ -31,7 +31,7 @@ def check_generated(model: RobotModel, generated: Path | None = None) -> str:
     another version of the model file, by another smcgen, or with a file changed since it was
     written. Returns the folder's content address (the SHA-256 of its manifest), what a run
     records as the code it ran. Every command that runs generated code passes through here."""
-    from smcgen.codegen.output import folder_digest
+    from smcgen.fileio.folder import folder_digest
 
     generated = (generated or default_generated(model.name)).resolve()
     if not (generated / f"{model.name}.h").is_file():

@@ -19,6 +19,7 @@ from smcgen.derive.dynamics import COLUMN_FORMS, QUANTITIES, Dynamics
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
 from smcgen.derive.names import file_label
+from smcgen.fileio.folder import MANIFEST, manifest_text
 
 from smcgen import __version__
 
@@ -27,7 +28,6 @@ from .c.config import CConfig
 from .c.printer import PrintedFunction, literal, print_function
 from .c.wrap import wrap_source
 from .numbers import UnprintableNumber, prose
-from .output import MANIFEST, manifest_text
 
 _TEMPLATES = Path(__file__).parent / "c" / "templates"
 

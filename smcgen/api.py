@@ -34,7 +34,7 @@ def generate(model: ModelLike, out: str | Path | None = None, kernels: str = "al
     """Generate into `out` (default ./generated/<robot>); returns the folder. `kernels`:
     "all", "controller" (what firmware needs) or a comma-separated list."""
     from smcgen.codegen.generate import generate as generate_files
-    from smcgen.codegen.output import write
+    from smcgen.fileio.folder import write
 
     m = load(model)
     folder = Path(out) if out is not None else paths.default_generated(m.name)
@@ -45,7 +45,7 @@ def generate(model: ModelLike, out: str | Path | None = None, kernels: str = "al
 def check(model: ModelLike, folder: str | Path | None = None, kernels: str = "all") -> str:
     """'' if `folder` holds exactly what the model generates, else a diff (and strays)."""
     from smcgen.codegen.generate import generate as generate_files
-    from smcgen.codegen.output import stale_diff
+    from smcgen.fileio.folder import stale_diff
 
     m = load(model)
     target = Path(folder) if folder is not None else paths.default_generated(m.name)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 from smcgen.codegen.generate import generate
-from smcgen.codegen.output import stale_diff, write
+from smcgen.fileio.folder import stale_diff, write
 
 from .support import ROOT, model
 

@@ -35,17 +35,19 @@ def test_docs_the_readme_points_to_exist() -> None:
 
 
 # Which packages each package may import (data flows one way: model -> derive -> codegen ->
-# generated -> runtime_c -> bindings -> simulate / verify / identify). Function-level imports
+# generated -> runtime_c -> bindings -> simulate / verify / identify; fileio, the files smcgen
+# writes and the generated folders it owns, serves all but derive). Function-level imports
 # count too.
 ALLOWED = {
     "derive": set(),
-    "importers": {"derive", "codegen"},
-    "codegen": {"derive"},
-    "bindings": {"derive"},
+    "fileio": {"derive"},
+    "importers": {"derive", "fileio"},
+    "codegen": {"derive", "fileio"},
+    "bindings": {"derive", "fileio"},
     "oracle": {"derive"},
-    "simulate": {"derive", "codegen", "bindings", "oracle"},
-    "verify": {"derive", "codegen", "bindings", "oracle", "simulate"},
-    "identify": {"derive", "codegen", "bindings", "oracle", "simulate"},
+    "simulate": {"derive", "codegen", "bindings", "oracle", "fileio"},
+    "verify": {"derive", "codegen", "bindings", "oracle", "simulate", "fileio"},
+    "identify": {"derive", "codegen", "bindings", "oracle", "simulate", "fileio"},
 }
 
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from smcgen.bindings.runtime import Library, build, read_layout
 from smcgen.codegen.generate import generate
-from smcgen.codegen.output import write
 from smcgen.derive.model import load_model
+from smcgen.fileio.folder import write
 from smcgen.oracle.pinocchio_model import PinocchioDynamics
 from smcgen.oracle.reference import ReferenceController
 from smcgen.verify import checks
