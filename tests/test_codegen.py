@@ -218,3 +218,27 @@ def test_a_kernel_list_adds_what_the_controller_needs_and_refuses_unknown_names(
     p = subprocess.run([sys.executable, "-m", "smcgen", "generate", "puma560", "--kernels",
                         "mass_matrix", "--check"], capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 2 and "unknown kernel mass_matrix" in p.stderr
+
+
+@pytest.mark.parametrize("name", ["ets_marse", "puma560", "stanford"])
+def test_generated_lines_are_wrapped_as_c_reads_them(name: str) -> None:
+    """Every line within 100 columns; a block comment's continuation keeps its ' * ' column
+    (before: ets_marse.h's comments lost it); no line ends in a type qualifier (a declaration
+    broken after 'const'). A comment after code continues under its text, without a star."""
+    from smcgen.codegen.c.wrap import _STICKY
+
+    for path in sorted((ROOT / "generated" / name).glob("*.[ch]*")):
+        in_comment = False
+        lines = path.read_text().splitlines()
+        for i, line in enumerate(lines):
+            where = f"{path.name}:{i + 1}: {line}"
+            assert len(line) <= 100 or line.lstrip().startswith("#"), where
+            stripped = line.strip()
+            if in_comment:
+                assert stripped.startswith("*") or not stripped, where
+            code = re.sub(r"/\*.*?(\*/|$)", "", line)
+            if code.strip() and not in_comment:
+                assert code.split()[-1] not in _STICKY, where
+            opened, closed = line.rfind("/*"), line.rfind("*/")
+            block = stripped.startswith("/*") or in_comment  # not a comment after code
+            in_comment = block and (opened > closed or (in_comment and closed < 0))

@@ -3,7 +3,7 @@
 #define ETS_MARSE_H
 
 /* ETS-MARSE 7-DOF upper-limb exoskeleton: closed-form dynamics kernels and the N-SSOTSMC + TDE
-    controller (Brahmi et al.),
+ * controller (Brahmi et al.),
  * with the conventional SOSMC baseline. C99, only <math.h>, no heap, no writable globals.
  *
  * Conventions: SI units (rad, rad/s, N m, kg m^2); arrays of length ETS_MARSE_N are joint-ordered;
@@ -82,46 +82,46 @@ void ets_marse_M0(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[49]);
 
 /* Coriolis/centrifugal matrix C0(q, qd), Christoffel-consistent. out: 49 values. */
 void ets_marse_C0(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
-    ets_marse_real out[49]);
+                  ets_marse_real out[49]);
 
 /* gravity torque G0(q). out: 7 values. */
 void ets_marse_G0(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[7]);
 
 /* Coriolis/centrifugal torque C0(q, qd) qd. out: 7 values. */
 void ets_marse_C0qd(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
-    ets_marse_real out[7]);
+                    ets_marse_real out[7]);
 
 /* dM0/dt = C0 + C0^T. out: 49 values. */
 void ets_marse_dM0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
-    ets_marse_real out[49]);
+                     ets_marse_real out[49]);
 
 /* dC0/dt along (qd, qdd). out: 49 values. */
 void ets_marse_dC0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
-    const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[49]);
+                     const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[49]);
 
 /* dG0/dt along qd. out: 7 values. */
 void ets_marse_dG0dt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
-    ets_marse_real out[7]);
+                     ets_marse_real out[7]);
 
 /* free acceleration f = M0^-1 (-C0 qd - G0). out: 7 values. */
 void ets_marse_f(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
-    ets_marse_real out[7]);
+                 ets_marse_real out[7]);
 
 /* df/dt along (qd, qdd). out: 7 values. */
-void ets_marse_dfdt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N], const
-    ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[7]);
+void ets_marse_dfdt(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
+                    const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[7]);
 
 /* base-frame poses of the link frames, then of the extra frames: column-major 4x4 blocks. out: 112
-    values. */
+ * values. */
 void ets_marse_fk(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[112]);
 
 /* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's origin.
-    out: 42 values. */
+ * out: 42 values. */
 void ets_marse_J_tool(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[42]);
 
 /* M0 (n x n) then df/dt (n) in one pass, for the controller. out: 56 values. */
 void ets_marse_ctrl_dyn(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
-    const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[56]);
+                        const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[56]);
 
 
 /* ---- Controller ---- */
@@ -183,7 +183,7 @@ typedef struct {
 typedef struct {
   ets_marse_gains gains;              /* as validated by init/set_gains, re-checked every step */
   unsigned long magic;                /* ETS_MARSE_MAGIC once init succeeded: tells a state from
-      garbage */
+                                         garbage */
   ets_marse_real q_prev[ETS_MARSE_N]; /* position at k-1 */
   ets_marse_real vraw_prev[ETS_MARSE_N]; /* raw velocity at k-1 (measured or differenced) */
   ets_marse_real filt[6 * ETS_MARSE_N]; /* per joint: low-pass states of v, a and the TDE's E[.] */
@@ -195,8 +195,8 @@ typedef struct {
   ets_marse_real dh_hat[ETS_MARSE_N]; /* last TDE estimate dH/dt, for logging */
   ets_marse_real rho[ETS_MARSE_N];    /* last sliding variable (9), for logging */
   unsigned long steps;                /* samples that produced a torque */
-  unsigned long missed;               /* samples refused in a row (any reason) since the last valid
-      */
+  unsigned long missed;               /* samples refused in a row (any reason) since the last
+                                         valid */
   int faulted;                        /* 1 after ERR_TIMEOUT, until init or reset */
 } ets_marse_state;
 
@@ -207,8 +207,8 @@ void ets_marse_default_gains(ets_marse_gains *gains);
 /* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
  * anything before (stack garbage): init is the one call that does not read it. A refused init,
  * reset or set_gains (negative status) leaves *s exactly as it was. */
-int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains, const ets_marse_real
-    q0[ETS_MARSE_N]);
+int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains,
+                   const ets_marse_real q0[ETS_MARSE_N]);
 
 /* Forget all memory and start at rest at q0, keeping the gains; the recovery from ERR_TIMEOUT.
  * Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
@@ -221,9 +221,9 @@ int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains);
 /* One sampling period. q: sampled positions; qd: sampled velocities or NULL (then estimated from
  * q; choose one for the whole run, the TDE is matched to it); ref: desired trajectory at this
  * sample; tau: torque to apply (always written, finite, within gains.tau_max). */
-int ets_marse_step(ets_marse_state *s, const ets_marse_real q[ETS_MARSE_N], const ets_marse_real
-    *qd,
-                      const ets_marse_reference *ref, ets_marse_real tau[ETS_MARSE_N]);
+int ets_marse_step(ets_marse_state *s, const ets_marse_real q[ETS_MARSE_N],
+                   const ets_marse_real *qd, const ets_marse_reference *ref,
+                   ets_marse_real tau[ETS_MARSE_N]);
 
 #ifdef __cplusplus
 }

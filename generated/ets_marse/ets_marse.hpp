@@ -68,8 +68,8 @@ inline void fk(const Vector& q, Poses& out) {
   ets_marse_fk(q.data(), out.data());
 }
 
-/* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's origin
-    */
+/* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's
+ * origin */
 inline void J_tool(const Vector& q, Jacobian& out) {
   ets_marse_J_tool(q.data(), out.data());
 }
@@ -85,10 +85,10 @@ inline Eigen::Map<const Vector> u(const ets_marse_state& s) { return Eigen::Map<
     }
 inline Eigen::Map<Vector> desired_position(ets_marse_reference& r) { return Eigen::Map<Vector>(r.q);
     }
-inline Eigen::Map<Vector> desired_velocity(ets_marse_reference& r) { return
-    Eigen::Map<Vector>(r.qd); }
-inline Eigen::Map<Vector> desired_acceleration(ets_marse_reference& r) { return
-    Eigen::Map<Vector>(r.qdd); }
+inline Eigen::Map<Vector> desired_velocity(ets_marse_reference& r) {
+    return Eigen::Map<Vector>(r.qd); }
+inline Eigen::Map<Vector> desired_acceleration(ets_marse_reference& r) {
+    return Eigen::Map<Vector>(r.qdd); }
 inline Eigen::Map<Vector> desired_jerk(ets_marse_reference& r) { return Eigen::Map<Vector>(r.qddd);
     }
 

@@ -12,7 +12,7 @@
 typedef ets_marse_real real;
 
 static void ets_marse_C0_column(const real c[N], const real s[N], const real q[N], const real qd[N],
-    const real e[N], real out[7]) {
+                                const real e[N], real out[7]) {
   (void)q;
   const real t0 = c[1] * qd[0];
   const real t1 = R(0.01) * t0;

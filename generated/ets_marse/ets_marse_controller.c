@@ -226,8 +226,8 @@ static int start_at_rest(ets_marse_state *s, const ets_marse_gains *gains, const
   ets_marse_ctrl_dyn(q0, rest, rest, dyn);
   ets_marse_G0(q0, G);
   clamp_torque(gains->tau_max, G, tau, &saturated);
-  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) return
-      ETS_MARSE_ERR_NUMERIC;
+  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N))
+      return ETS_MARSE_ERR_NUMERIC;
   s->gains = *gains;
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q0[i];
@@ -316,7 +316,7 @@ static int refuse(ets_marse_state *s, int status, real tau[N]) {
 }
 
 int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
-                      const ets_marse_reference *ref, real tau[N]) {
+                   const ets_marse_reference *ref, real tau[N]) {
   const ets_marse_gains *g;
   lowpass_coeffs lp;
   real v[N], a[N], vraw[N], filt[6 * N], dyn[N * N + N], u[N], dh[N], rho[N], t[N], ts[N];

@@ -305,7 +305,7 @@ void ets_marse_ctrl_dyn(const real q[N], const real qd[N], const real qdd[N], re
   const real t230 = R(0.4) * (t185 + (t143 * t148 + t151 * t227)) + (R(0.4) * (t185 - (t166 * t209 +
       t152 * t163)) + (t11 * t214 - t4 * t215));
   const real t231 = t226 + t229 + R(0.28) * (t2 * (R(0.4) * t228 + (t3 * t222 - t16 * t223)) + t28 *
-      t230);
+                                             t230);
   const real t232 = R(0.01) * t130;
   const real t233 = t140 * t135 - t131 * t225 - R(0.002) * t139 - (t28 * t218 + t2 * t221);
   const real t234 = t0 * (t129 + (t1 * t224 - t48 * t231)) + t61 * (R(0.01) * t139 + (t130 * t127 -

@@ -11,8 +11,9 @@
 #define FABS ETS_MARSE_FABS
 typedef ets_marse_real real;
 
-static void ets_marse_dC0dt_column(const real c[N], const real s[N], const real q[N], const real
-    qd[N], const real qdd[N], const real e[N], real out[7]) {
+static void ets_marse_dC0dt_column(const real c[N], const real s[N], const real q[N],
+                                   const real qd[N], const real qdd[N], const real e[N],
+                                   real out[7]) {
   (void)q;
   const real t0 = c[1] * qd[0];
   const real t1 = R(0.01) * t0;

@@ -3,7 +3,7 @@
 #define PUMA560_H
 
 /* Unimation PUMA 560 (Armstrong, Khatib, Burdick 1986): closed-form dynamics kernels and the
-    N-SSOTSMC + TDE controller (Brahmi et al.),
+ * N-SSOTSMC + TDE controller (Brahmi et al.),
  * with the conventional SOSMC baseline. C99, only <math.h>, no heap, no writable globals.
  *
  * Conventions: SI units (rad, rad/s, N m, kg m^2); arrays of length PUMA560_N are joint-ordered;
@@ -80,47 +80,47 @@ extern "C" {
 void puma560_M0(const puma560_real q[PUMA560_N], puma560_real out[36]);
 
 /* Coriolis/centrifugal matrix C0(q, qd), Christoffel-consistent. out: 36 values. */
-void puma560_C0(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
-    out[36]);
+void puma560_C0(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N],
+                puma560_real out[36]);
 
 /* gravity torque G0(q). out: 6 values. */
 void puma560_G0(const puma560_real q[PUMA560_N], puma560_real out[6]);
 
 /* Coriolis/centrifugal torque C0(q, qd) qd. out: 6 values. */
-void puma560_C0qd(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
-    out[6]);
+void puma560_C0qd(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N],
+                  puma560_real out[6]);
 
 /* dM0/dt = C0 + C0^T. out: 36 values. */
-void puma560_dM0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
-    out[36]);
+void puma560_dM0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N],
+                   puma560_real out[36]);
 
 /* dC0/dt along (qd, qdd). out: 36 values. */
-void puma560_dC0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
-    puma560_real qdd[PUMA560_N], puma560_real out[36]);
+void puma560_dC0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N],
+                   const puma560_real qdd[PUMA560_N], puma560_real out[36]);
 
 /* dG0/dt along qd. out: 6 values. */
-void puma560_dG0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
-    out[6]);
+void puma560_dG0dt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N],
+                   puma560_real out[6]);
 
 /* free acceleration f = M0^-1 (-C0 qd - G0). out: 6 values. */
-void puma560_f(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], puma560_real
-    out[6]);
+void puma560_f(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N],
+               puma560_real out[6]);
 
 /* df/dt along (qd, qdd). out: 6 values. */
-void puma560_dfdt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
-    puma560_real qdd[PUMA560_N], puma560_real out[6]);
+void puma560_dfdt(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N],
+                  const puma560_real qdd[PUMA560_N], puma560_real out[6]);
 
 /* base-frame poses of the link frames, then of the extra frames: column-major 4x4 blocks. out: 96
-    values. */
+ * values. */
 void puma560_fk(const puma560_real q[PUMA560_N], puma560_real out[96]);
 
 /* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's origin.
-    out: 36 values. */
+ * out: 36 values. */
 void puma560_J_tool(const puma560_real q[PUMA560_N], puma560_real out[36]);
 
 /* M0 (n x n) then df/dt (n) in one pass, for the controller. out: 42 values. */
-void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N], const
-    puma560_real qdd[PUMA560_N], puma560_real out[42]);
+void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N],
+                      const puma560_real qdd[PUMA560_N], puma560_real out[42]);
 
 
 /* ---- Controller ---- */
@@ -182,7 +182,7 @@ typedef struct {
 typedef struct {
   puma560_gains gains;                /* as validated by init/set_gains, re-checked every step */
   unsigned long magic;                /* PUMA560_MAGIC once init succeeded: tells a state from
-      garbage */
+                                         garbage */
   puma560_real q_prev[PUMA560_N];     /* position at k-1 */
   puma560_real vraw_prev[PUMA560_N];  /* raw velocity at k-1 (measured or differenced) */
   puma560_real filt[6 * PUMA560_N];   /* per joint: low-pass states of v, a and the TDE's E[.] */
@@ -194,8 +194,8 @@ typedef struct {
   puma560_real dh_hat[PUMA560_N];     /* last TDE estimate dH/dt, for logging */
   puma560_real rho[PUMA560_N];        /* last sliding variable (9), for logging */
   unsigned long steps;                /* samples that produced a torque */
-  unsigned long missed;               /* samples refused in a row (any reason) since the last valid
-      */
+  unsigned long missed;               /* samples refused in a row (any reason) since the last
+                                         valid */
   int faulted;                        /* 1 after ERR_TIMEOUT, until init or reset */
 } puma560_state;
 
@@ -220,7 +220,7 @@ int puma560_set_gains(puma560_state *s, const puma560_gains *gains);
  * q; choose one for the whole run, the TDE is matched to it); ref: desired trajectory at this
  * sample; tau: torque to apply (always written, finite, within gains.tau_max). */
 int puma560_step(puma560_state *s, const puma560_real q[PUMA560_N], const puma560_real *qd,
-                      const puma560_reference *ref, puma560_real tau[PUMA560_N]);
+                 const puma560_reference *ref, puma560_real tau[PUMA560_N]);
 
 #ifdef __cplusplus
 }

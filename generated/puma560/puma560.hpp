@@ -68,8 +68,8 @@ inline void fk(const Vector& q, Poses& out) {
   puma560_fk(q.data(), out.data());
 }
 
-/* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's origin
-    */
+/* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's
+ * origin */
 inline void J_tool(const Vector& q, Jacobian& out) {
   puma560_J_tool(q.data(), out.data());
 }
@@ -85,8 +85,8 @@ inline Eigen::Map<const Vector> u(const puma560_state& s) { return Eigen::Map<co
 inline Eigen::Map<Vector> desired_position(puma560_reference& r) { return Eigen::Map<Vector>(r.q); }
 inline Eigen::Map<Vector> desired_velocity(puma560_reference& r) { return Eigen::Map<Vector>(r.qd);
     }
-inline Eigen::Map<Vector> desired_acceleration(puma560_reference& r) { return
-    Eigen::Map<Vector>(r.qdd); }
+inline Eigen::Map<Vector> desired_acceleration(puma560_reference& r) {
+    return Eigen::Map<Vector>(r.qdd); }
 inline Eigen::Map<Vector> desired_jerk(puma560_reference& r) { return Eigen::Map<Vector>(r.qddd); }
 
 }  // namespace puma560

@@ -12,7 +12,7 @@
 typedef puma560_real real;
 
 static void puma560_C0_column(const real c[N], const real s[N], const real q[N], const real qd[N],
-    const real e[N], real out[6]) {
+                              const real e[N], real out[6]) {
   (void)q;
   const real t0 = c[1] * e[0];
   const real t1 = c[1] * qd[0];

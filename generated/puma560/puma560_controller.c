@@ -314,8 +314,8 @@ static int refuse(puma560_state *s, int status, real tau[N]) {
   return status;
 }
 
-int puma560_step(puma560_state *s, const real q[N], const real *qd,
-                      const puma560_reference *ref, real tau[N]) {
+int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma560_reference *ref,
+                 real tau[N]) {
   const puma560_gains *g;
   lowpass_coeffs lp;
   real v[N], a[N], vraw[N], filt[6 * N], dyn[N * N + N], u[N], dh[N], rho[N], t[N], ts[N];

@@ -11,8 +11,9 @@
 #define FABS PUMA560_FABS
 typedef puma560_real real;
 
-static void puma560_dC0dt_column(const real c[N], const real s[N], const real q[N], const real
-    qd[N], const real qdd[N], const real e[N], real out[6]) {
+static void puma560_dC0dt_column(const real c[N], const real s[N], const real q[N],
+                                 const real qd[N], const real qdd[N], const real e[N],
+                                 real out[6]) {
   (void)q;
   const real t0 = c[1] * e[0];
   const real t1 = c[1] * qd[0];

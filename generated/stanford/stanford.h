@@ -3,7 +3,7 @@
 #define STANFORD_H
 
 /* Stanford arm (Scheinman), Paul 1981 parameters: closed-form dynamics kernels and the N-SSOTSMC +
-    TDE controller (Brahmi et al.),
+ * TDE controller (Brahmi et al.),
  * with the conventional SOSMC baseline. C99, only <math.h>, no heap, no writable globals.
  *
  * Conventions: SI units (rad, rad/s, N m, kg m^2; the prismatic joints
@@ -82,46 +82,46 @@ void stanford_M0(const stanford_real q[STANFORD_N], stanford_real out[36]);
 
 /* Coriolis/centrifugal matrix C0(q, qd), Christoffel-consistent. out: 36 values. */
 void stanford_C0(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N],
-    stanford_real out[36]);
+                 stanford_real out[36]);
 
 /* gravity torque G0(q). out: 6 values. */
 void stanford_G0(const stanford_real q[STANFORD_N], stanford_real out[6]);
 
 /* Coriolis/centrifugal torque C0(q, qd) qd. out: 6 values. */
 void stanford_C0qd(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N],
-    stanford_real out[6]);
+                   stanford_real out[6]);
 
 /* dM0/dt = C0 + C0^T. out: 36 values. */
 void stanford_dM0dt(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N],
-    stanford_real out[36]);
+                    stanford_real out[36]);
 
 /* dC0/dt along (qd, qdd). out: 36 values. */
-void stanford_dC0dt(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N], const
-    stanford_real qdd[STANFORD_N], stanford_real out[36]);
+void stanford_dC0dt(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N],
+                    const stanford_real qdd[STANFORD_N], stanford_real out[36]);
 
 /* dG0/dt along qd. out: 6 values. */
 void stanford_dG0dt(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N],
-    stanford_real out[6]);
+                    stanford_real out[6]);
 
 /* free acceleration f = M0^-1 (-C0 qd - G0). out: 6 values. */
-void stanford_f(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N], stanford_real
-    out[6]);
+void stanford_f(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N],
+                stanford_real out[6]);
 
 /* df/dt along (qd, qdd). out: 6 values. */
-void stanford_dfdt(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N], const
-    stanford_real qdd[STANFORD_N], stanford_real out[6]);
+void stanford_dfdt(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N],
+                   const stanford_real qdd[STANFORD_N], stanford_real out[6]);
 
 /* base-frame poses of the link frames, then of the extra frames: column-major 4x4 blocks. out: 96
-    values. */
+ * values. */
 void stanford_fk(const stanford_real q[STANFORD_N], stanford_real out[96]);
 
 /* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's origin.
-    out: 36 values. */
+ * out: 36 values. */
 void stanford_J_tool(const stanford_real q[STANFORD_N], stanford_real out[36]);
 
 /* M0 (n x n) then df/dt (n) in one pass, for the controller. out: 42 values. */
-void stanford_ctrl_dyn(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N], const
-    stanford_real qdd[STANFORD_N], stanford_real out[42]);
+void stanford_ctrl_dyn(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N],
+                       const stanford_real qdd[STANFORD_N], stanford_real out[42]);
 
 
 /* ---- Controller ---- */
@@ -183,7 +183,7 @@ typedef struct {
 typedef struct {
   stanford_gains gains;               /* as validated by init/set_gains, re-checked every step */
   unsigned long magic;                /* STANFORD_MAGIC once init succeeded: tells a state from
-      garbage */
+                                         garbage */
   stanford_real q_prev[STANFORD_N];   /* position at k-1 */
   stanford_real vraw_prev[STANFORD_N]; /* raw velocity at k-1 (measured or differenced) */
   stanford_real filt[6 * STANFORD_N]; /* per joint: low-pass states of v, a and the TDE's E[.] */
@@ -195,8 +195,8 @@ typedef struct {
   stanford_real dh_hat[STANFORD_N];   /* last TDE estimate dH/dt, for logging */
   stanford_real rho[STANFORD_N];      /* last sliding variable (9), for logging */
   unsigned long steps;                /* samples that produced a torque */
-  unsigned long missed;               /* samples refused in a row (any reason) since the last valid
-      */
+  unsigned long missed;               /* samples refused in a row (any reason) since the last
+                                         valid */
   int faulted;                        /* 1 after ERR_TIMEOUT, until init or reset */
 } stanford_state;
 
@@ -207,8 +207,8 @@ void stanford_default_gains(stanford_gains *gains);
 /* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
  * anything before (stack garbage): init is the one call that does not read it. A refused init,
  * reset or set_gains (negative status) leaves *s exactly as it was. */
-int stanford_init(stanford_state *s, const stanford_gains *gains, const stanford_real
-    q0[STANFORD_N]);
+int stanford_init(stanford_state *s, const stanford_gains *gains,
+                  const stanford_real q0[STANFORD_N]);
 
 /* Forget all memory and start at rest at q0, keeping the gains; the recovery from ERR_TIMEOUT.
  * Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
@@ -222,7 +222,7 @@ int stanford_set_gains(stanford_state *s, const stanford_gains *gains);
  * q; choose one for the whole run, the TDE is matched to it); ref: desired trajectory at this
  * sample; tau: torque to apply (always written, finite, within gains.tau_max). */
 int stanford_step(stanford_state *s, const stanford_real q[STANFORD_N], const stanford_real *qd,
-                      const stanford_reference *ref, stanford_real tau[STANFORD_N]);
+                  const stanford_reference *ref, stanford_real tau[STANFORD_N]);
 
 #ifdef __cplusplus
 }

@@ -68,8 +68,8 @@ inline void fk(const Vector& q, Poses& out) {
   stanford_fk(q.data(), out.data());
 }
 
-/* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's origin
-    */
+/* 6 x n Jacobian of the tool frame: linear then angular velocity, base axes, at the frame's
+ * origin */
 inline void J_tool(const Vector& q, Jacobian& out) {
   stanford_J_tool(q.data(), out.data());
 }
@@ -86,8 +86,8 @@ inline Eigen::Map<Vector> desired_position(stanford_reference& r) { return Eigen
     }
 inline Eigen::Map<Vector> desired_velocity(stanford_reference& r) { return Eigen::Map<Vector>(r.qd);
     }
-inline Eigen::Map<Vector> desired_acceleration(stanford_reference& r) { return
-    Eigen::Map<Vector>(r.qdd); }
+inline Eigen::Map<Vector> desired_acceleration(stanford_reference& r) {
+    return Eigen::Map<Vector>(r.qdd); }
 inline Eigen::Map<Vector> desired_jerk(stanford_reference& r) { return Eigen::Map<Vector>(r.qddd); }
 
 }  // namespace stanford

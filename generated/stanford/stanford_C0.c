@@ -12,7 +12,7 @@
 typedef stanford_real real;
 
 static void stanford_C0_column(const real c[N], const real s[N], const real q[N], const real qd[N],
-    const real e[N], real out[6]) {
+                               const real e[N], real out[6]) {
   const real t0 = c[1] * qd[0];
   const real t1 = R(0.1) * t0;
   const real t2 = c[1] * e[0];

@@ -226,8 +226,8 @@ static int start_at_rest(stanford_state *s, const stanford_gains *gains, const r
   stanford_ctrl_dyn(q0, rest, rest, dyn);
   stanford_G0(q0, G);
   clamp_torque(gains->tau_max, G, tau, &saturated);
-  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) return
-      STANFORD_ERR_NUMERIC;
+  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N))
+      return STANFORD_ERR_NUMERIC;
   s->gains = *gains;
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q0[i];
@@ -315,8 +315,8 @@ static int refuse(stanford_state *s, int status, real tau[N]) {
   return status;
 }
 
-int stanford_step(stanford_state *s, const real q[N], const real *qd,
-                      const stanford_reference *ref, real tau[N]) {
+int stanford_step(stanford_state *s, const real q[N], const real *qd, const stanford_reference *ref,
+                  real tau[N]) {
   const stanford_gains *g;
   lowpass_coeffs lp;
   real v[N], a[N], vraw[N], filt[6 * N], dyn[N * N + N], u[N], dh[N], rho[N], t[N], ts[N];

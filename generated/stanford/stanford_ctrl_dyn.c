@@ -218,7 +218,7 @@ void stanford_ctrl_dyn(const real q[N], const real qd[N], const real qdd[N], rea
   const real t157 = R(1.08) * t98 - (t9 * t152 + t2 * t153) - R(4.25) * (t94 + (qd[1] * t86 + t81 *
       t156));
   const real t158 = t78 + t149 + (q[2] * (R(4.25) * t87 + (t12 * t154 - t1 * t155)) + R(0.154) *
-      t157);
+                                  t157);
   const real t159 = R(0.108) * t81;
   const real t160 = R(0.1) * t99 + (t81 * t75 - qd[1] * t159) - R(4.509) * ((-R(0.9)) * t99 - t100 +
       qd[1] * (R(0.9) * t81));

@@ -11,8 +11,9 @@
 #define FABS STANFORD_FABS
 typedef stanford_real real;
 
-static void stanford_dC0dt_column(const real c[N], const real s[N], const real q[N], const real
-    qd[N], const real qdd[N], const real e[N], real out[6]) {
+static void stanford_dC0dt_column(const real c[N], const real s[N], const real q[N],
+                                  const real qd[N], const real qdd[N], const real e[N],
+                                  real out[6]) {
   const real t0 = c[1] * qd[0];
   const real t1 = R(0.1) * t0;
   const real t2 = c[1] * e[0];
@@ -217,7 +218,7 @@ static void stanford_dC0dt_column(const real c[N], const real s[N], const real q
       (t49 * t163 + t37 * t177));
   const real t179 = t175 + R(0.092) * t152 + t178;
   const real t180 = R(0.002) * t152 + t158 + ((-R(0.058320000000000004)) * t170 + R(0.09936) *
-      t179);
+                                              t179);
   const real t181 = s[4] * qd[4];
   const real t182 = c[4] * qd[4];
   const real t183 = t39 * t182 + s[4] * t165 + (t30 * t181 + c[4] * t127);
@@ -359,7 +360,7 @@ static void stanford_dC0dt_column(const real c[N], const real s[N], const real q
       (s[4] * t98 + c[4] * t104));
   const real t290 = R(4.25) * (t46 - (t119 * t2 + t0 * t120)) + (s[3] * t116 + c[3] * t117);
   const real t291 = t122 * t123 + s[1] * t268 + (c[1] * t283 - (t286 - t289 + R(0.154) * t290) *
-      t124);
+                                                 t124);
   out[0] = -(R(0.5) * t291);
   const real t292 = t13 * t126 + t1 * t137 + (t3 * t138 - t14 * t128) - (t2 * t269 - t284 * t127 +
       (t270 * t125 + t0 * t271));
