@@ -58,7 +58,7 @@ class Options:
     seed: int = 1
     duration: float | None = None  # s; None: the whole exercise
     gain_spread: float = 0.0
-    substeps: int | None = None  # None: the scenario's
+    substeps: int | None = None  # None: chosen by simulate/integration.py's criterion
 
 
 # --- one run (on a worker) --------------------------------------------------------------------
@@ -135,6 +135,30 @@ def _identity(model: RobotModel, bundle: Bundle, options: Options) -> dict[str, 
     return {"model": model.name, **bundle.hashes, "seed": options.seed,
             "duration": options.duration, "gain_spread": options.gain_spread,
             "substeps": options.substeps, "smcgen": __version__}
+
+
+STEP_WORLDS = 4  # drawn worlds the integration step is chosen on (the campaign's first runs)
+
+
+def _with_step(model: RobotModel, scenario: Scenario, generated: Path, library: Path,
+               options: Options) -> Options:
+    """`options` with the integration step: --substeps, or the fewest RK4 steps per sample
+    that keep the per-sample error below the criterion of simulate/integration.py in the
+    campaign's first drawn worlds (printed either way)."""
+    from .c_plant import CLoop
+    from .integration import choose_substeps
+
+    td = model.controller.sample_time
+    if options.substeps:
+        print(f"integration: RK4 at td/{options.substeps} (--substeps)")
+        return options
+    loop = CLoop(model, generated, library)
+    draws = [draw(model, scenario, scenario.population, options.seed, run, options.gain_spread)
+             for run in range(STEP_WORLDS)]
+    worlds = [build_world(model, d.world, d.case) for d in draws]
+    choice = choose_substeps(loop, worlds, scenario.exercise, td, options.duration)
+    print(f"integration: {choice.describe(td)}")
+    return replace(options, substeps=choice.substeps)
 
 
 def _check_folder(out: Path, identity: dict[str, Any]) -> bool:
@@ -229,6 +253,7 @@ def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Opt
     scenario = load_scenario(model, scenario_file)  # a bad file fails before any worker starts
     generated = (generated or default_generated(model.name)).resolve()
     library = build(model, generated)  # checks the code is the model's; shipped to workers
+    options = _with_step(model, scenario, generated, library, options)
     bundle = pack(model, scenario, generated, library)
     identity = _identity(model, bundle, options)
     claimed = _check_folder(out, identity)

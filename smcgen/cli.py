@@ -577,7 +577,8 @@ def parser() -> argparse.ArgumentParser:
     ca.add_argument("--gain-spread", type=_spread, default=0.0,
                     help="also draw phi, lambda, k within +- this fraction (default 0)")
     ca.add_argument("--substeps", type=_positive_int,
-                    help="RK4 steps per sample (default: the scenario's)")
+                    help="RK4 steps per sample (default: the fewest that keep the integration "
+                         "error per sample below 1e-3 encoder counts, chosen and printed)")
     _add_scenario(ca)
     ca.add_argument("--no-progress", action="store_true", help="no progress bar")
     ca.add_argument("--json", help="write the summary here too")

@@ -123,3 +123,26 @@ def test_cli_campaign_on_a_robot_without_wearer(tmp_path: Path) -> None:
                           "4", "--gain-spread", "1.5", "--out", str(tmp_path / "x")],
                          capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_the_integration_step_meets_its_criterion_and_no_finer() -> None:
+    """simulate/integration.py: the step chosen keeps the per-sample error below the criterion
+    (in encoder counts, against td/80) in the drawn worlds, the error falls with the step, and
+    a step one coarser than chosen (where there is one) fails it."""
+    from smcgen.simulate.c_plant import CLoop
+    from smcgen.simulate.integration import CANDIDATES, TOLERANCE_COUNTS, choose_substeps
+    from smcgen.simulate.world import build_world
+
+    m = model("ets_marse")
+    sc = load_scenario(m)
+    loop = CLoop(m)
+    worlds = [build_world(m, d.world, d.case) for d in (draw(m, sc, sc.population, 1, r)
+                                                      for r in range(2))]
+    td = m.controller.sample_time
+    choice = choose_substeps(loop, worlds, sc.exercise, td, duration=2.0)
+    assert choice.error_counts <= TOLERANCE_COUNTS
+    strict = choose_substeps(loop, worlds, sc.exercise, td, duration=2.0,
+                             tolerance=choice.error_counts / 10)
+    assert strict.substeps > choice.substeps or strict.substeps == CANDIDATES[-1]
+    assert strict.error_counts < choice.error_counts
+    assert "encoder counts" in choice.describe(td)

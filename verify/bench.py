@@ -178,7 +178,7 @@ def _sim_speeds(model: RobotModel, generated: Path, quick: bool) -> dict[str, An
     out: dict[str, Any] = {"python_loop": python, "exercise_s": exercise.duration,
                            "scenario_substeps": world.substeps, "native_loop": {}}
     reference = loop.run(world, exercise, "nsotsmc")
-    for sub in sorted({world.substeps} | (set() if quick else {2, 5}), reverse=True):
+    for sub in sorted({world.substeps, 1} | (set() if quick else {2, 5}), reverse=True):
         w = dataclasses.replace(world, substeps=sub)
         best = math.inf
         for _ in range(1 if quick else 3):

@@ -1,0 +1,70 @@
+"""The native loop's integration step, chosen from a stated accuracy criterion.
+
+The plant is integrated by RK4 with `substeps` steps per sampling period. What the controller
+sees of the plant is an encoder count, so the criterion is in counts: the largest error one
+sample of integration leaves in any joint, against the same sample integrated 80 times finer
+from the same state and torque, must stay below TOLERANCE_COUNTS of that joint's count. The
+error is measured along closed-loop runs of the exercise in the worlds a campaign draws (the
+stiffest friction and lightest links among them set it), and the smallest step count that meets
+the criterion is used. RK4's error falls as h^5, so a step far inside the criterion costs time
+and buys nothing a sensor could see.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .world import World
+
+TOLERANCE_COUNTS = 1e-3  # largest per-sample integration error, in encoder counts
+REFERENCE_SUBSTEPS = 80  # the finer integration the error is measured against
+CANDIDATES = (1, 2, 3, 4, 5, 6, 8, 10, 16, 20, 40)
+SAMPLES_PER_RUN = 400  # states along each run the error is measured at
+
+
+@dataclass(frozen=True)
+class StepChoice:
+    substeps: int
+    error_counts: float  # the largest per-sample error found at `substeps`, in counts
+    worlds: int
+    samples: int
+
+    def describe(self, td: float) -> str:
+        return (f"RK4 at td/{self.substeps} ({td / self.substeps * 1e6:.4g} us): largest "
+                f"per-sample error {self.error_counts:.2g} encoder counts against td/"
+                f"{REFERENCE_SUBSTEPS} over {self.worlds} drawn worlds x {self.samples} samples "
+                f"(criterion <= {TOLERANCE_COUNTS:g} counts)")
+
+
+def per_sample_error(loop, world: World, states: list[tuple], td: float, substeps: int,
+                     fine: list[np.ndarray]) -> float:
+    """The largest error of one sample at `substeps`, in counts of each joint's encoder."""
+    w = replace(world, substeps=substeps)
+    worst = 0.0
+    for (q, v, tau, t), q_fine in zip(states, fine, strict=True):
+        q_s, _ = loop.advance(w, q, v, tau, t, td / substeps)
+        worst = max(worst, float(np.max(np.abs(q_s - q_fine) / world.resolution)))
+    return worst
+
+
+def choose_substeps(loop, worlds: list[World], exercise, td: float,
+                    duration: float | None = None,
+                    tolerance: float = TOLERANCE_COUNTS) -> StepChoice:
+    """The fewest RK4 steps per sample that meet the criterion in every world of `worlds`
+    (each run closed-loop at its own substeps to find the states a campaign meets)."""
+    cases = []
+    for world in worlds:
+        run = loop.run(world, exercise, "nsotsmc", duration=duration)
+        picks = np.linspace(0, run.t.size - 2, SAMPLES_PER_RUN).astype(int)
+        states = [(run.q[k], run.v[k], run.tau[k], k * td) for k in picks]
+        fine_world = replace(world, substeps=REFERENCE_SUBSTEPS)
+        fine = [loop.advance(fine_world, q, v, tau, t, td / REFERENCE_SUBSTEPS)[0]
+                for q, v, tau, t in states]
+        cases.append((world, states, fine))
+    for sub in CANDIDATES:
+        error = max(per_sample_error(loop, w, s, td, sub, f) for w, s, f in cases)
+        if error <= tolerance:
+            return StepChoice(sub, error, len(worlds), SAMPLES_PER_RUN)
+    return StepChoice(CANDIDATES[-1], error, len(worlds), SAMPLES_PER_RUN)
