@@ -1,5 +1,5 @@
 # The two commands of the quick start. Both set up the machine first (./setup.sh, idempotent).
-.PHONY: run test lint setup
+.PHONY: run test test-quick lint setup
 
 setup:
 	./setup.sh
@@ -9,7 +9,13 @@ run: setup
 
 test: setup
 	.venv/bin/ruff check .
-	.venv/bin/pytest
+	.venv/bin/pytest --durations=25
+
+# The inner loop: everything but the modules marked slow (toolchain builds, fuzzers, QEMU,
+# clusters, the wheel, the determinism matrix). Not a substitute for `make test`.
+test-quick: setup
+	.venv/bin/ruff check .
+	.venv/bin/pytest -m "not slow"
 
 lint: setup
 	.venv/bin/ruff check .

@@ -28,6 +28,8 @@ from smcgen.simulate.campaign import Options, run_draw
 
 from .support import ROOT, model
 
+pytestmark = pytest.mark.slow  # make test-quick leaves this module out
+
 DASK = Path(sys.executable).parent / "dask"
 RUNS, DURATION = "4", "0.5"
 

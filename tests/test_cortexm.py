@@ -15,7 +15,8 @@ from smcgen.verify.checks import FLOAT_TOL, STEP_TOL
 
 from .support import FIGURES, model
 
-pytestmark = pytest.mark.skipif(not cortexm.available(), reason="run ./setup.sh (arm toolchain)")
+pytestmark = [pytest.mark.skipif(not cortexm.available(), reason="run ./setup.sh (arm toolchain)"),
+              pytest.mark.slow]
 STEPS = 400
 
 

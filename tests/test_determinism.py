@@ -22,6 +22,8 @@ import pytest
 
 from .support import FIGURES, MODELS, ROOT
 
+pytestmark = pytest.mark.slow  # make test-quick leaves this module out
+
 # OpenBLAS kernels from the oldest x86-64 one up (each falls back where the CPU lacks it), one
 # and two threads, and numpy with every runtime-dispatched SIMD level disabled.
 KNOBS = {

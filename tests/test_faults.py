@@ -8,6 +8,8 @@ from smcgen.simulate.faults import Outcome, run_faults
 
 from .support import model
 
+pytestmark = pytest.mark.slow  # make test-quick leaves this module out
+
 # Written down when the scenario first failed, not to hide it: with Table 2's phi = 15.7 the
 # sliding manifold itself is slow for a large error. On rho = 0, dS/dt = -(|S|/phi)^(1/beta),
 # so the 30 deg (S = Lambda e = 23 rad/s) left by a 1 s block decays at about 2 deg/s (SOSMC's

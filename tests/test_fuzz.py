@@ -18,6 +18,8 @@ from smcgen.verify import fuzz
 
 from .support import ROOT, model
 
+pytestmark = pytest.mark.slow  # make test-quick leaves this module out
+
 BASE = (ROOT / "models" / "ets_marse.toml").read_text()
 EXAMPLES = int(os.environ.get("SMCGEN_FUZZ_EXAMPLES", "300"))
 SECONDS = int(os.environ.get("SMCGEN_FUZZ_SECONDS", "20"))

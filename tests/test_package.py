@@ -20,6 +20,8 @@ import pytest
 
 from .support import ROOT
 
+pytestmark = pytest.mark.slow  # make test-quick leaves this module out
+
 
 def _tree(folder: Path) -> dict[str, tuple[int, int]]:
     return {str(p.relative_to(folder)): (p.stat().st_size, p.stat().st_mtime_ns)

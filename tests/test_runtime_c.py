@@ -12,6 +12,8 @@ from smcgen.bindings.runtime import Controller, build, load
 
 from .support import ROOT, model
 
+pytestmark = pytest.mark.slow  # make test-quick leaves this module out
+
 
 @pytest.fixture(scope="module", params=["ets_marse", "puma560"])
 def built(request: pytest.FixtureRequest,

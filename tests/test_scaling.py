@@ -7,12 +7,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from smcgen.codegen.generate import generate
 from smcgen.derive.model import load_model
 from smcgen.verify.bench import c_source_bytes
 from smcgen.verify.scaling import generic_chain_toml
 
 from .support import ROOT
+
+pytestmark = pytest.mark.slow  # make test-quick leaves this module out
 
 
 def test_generic_chains_are_valid_models_with_nothing_vanishing(tmp_path: Path) -> None:
