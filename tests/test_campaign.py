@@ -41,6 +41,7 @@ def test_draws_are_seeded_per_run_and_within_the_population() -> None:
     assert np.abs(errors).max() <= 0.3 and errors.std() > 0.1
 
 
+@pytest.mark.slow
 def test_twenty_runs_interrupted_then_resumed(tmp_path: Path) -> None:
     """A campaign stopped after 7 runs keeps them; the same call then runs only the other 13,
     and the rows are those of an uninterrupted campaign of the same seed."""
@@ -125,6 +126,7 @@ def test_cli_campaign_on_a_robot_without_wearer(tmp_path: Path) -> None:
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
 
 
+@pytest.mark.slow
 def test_the_integration_step_meets_its_criterion_and_no_finer() -> None:
     """simulate/integration.py: the step chosen keeps the per-sample error below the criterion
     (in encoder counts, against td/80) in the drawn worlds, the error falls with the step, and

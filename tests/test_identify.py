@@ -22,6 +22,8 @@ from smcgen.simulate.world import scenario_world
 
 from .support import FIGURES, ROOT, model
 
+pytestmark = pytest.mark.slow  # excitation, recording and identification runs: minutes
+
 ROBOTS = ("ets_marse", "puma560", "stanford")
 # Pinocchio's dynamic parameters per joint: m, mc (3), Ixx, Ixy, Iyy, Ixz, Iyz, Izz; ours put
 # Ixz before Iyy (derive/plant.py).

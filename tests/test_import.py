@@ -73,6 +73,7 @@ def _write(tmp_path: Path, imported: ImportedModel) -> RobotModel:
     return load_model(path)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("arm", list(ARMS))
 def test_imported_arm_matches_pinocchios_urdf_parser(tmp_path: Path, arm: str) -> None:
     """Generated C of the imported model against Pinocchio's parsing of the same file: M0, C0,

@@ -43,6 +43,7 @@ def test_simulate_says_it_uses_the_generic_scenario_and_names_cases(bare: Path) 
         "puma560_fig3_case1.png", "puma560_fig3_case2.png"]
 
 
+@pytest.mark.slow
 def test_faults_run_on_a_robot_without_a_scenario(bare: Path) -> None:
     p = _run("faults", "arm.toml", cwd=bare)
     assert p.returncode in (0, 1), p.stderr  # 1: a fault's criterion failed, reported

@@ -158,7 +158,8 @@ def _outputs(tmp_path: Path) -> dict[str, list[str]]:
     }
 
 
-@pytest.mark.parametrize("umask", [0o022, 0o027, 0o002])
+@pytest.mark.parametrize("umask", [0o022, pytest.param(0o027, marks=pytest.mark.slow),
+                                   pytest.param(0o002, marks=pytest.mark.slow)])
 def test_written_files_follow_the_umask(tmp_path: Path, umask: int) -> None:
     expected = 0o666 & ~umask
     gen = tmp_path / "gen"
@@ -176,6 +177,7 @@ def test_written_files_follow_the_umask(tmp_path: Path, umask: int) -> None:
     assert stat.S_IMODE(js.stat().st_mode) == expected
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", [0o644, 0o600, 0o640])
 def test_force_keeps_the_replaced_files_mode(tmp_path: Path, mode: int) -> None:
     for name, args in _outputs(tmp_path).items():
@@ -413,6 +415,7 @@ def stale(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 @pytest.mark.parametrize("command", ["simulate", "faults", "verify", "record", "campaign",
                                      "fuzz", "bench"])
+@pytest.mark.slow
 def test_every_command_that_runs_code_refuses_code_of_another_model(
         tmp_path: Path, stale: tuple[Path, Path], command: str) -> None:
     path, gen = stale

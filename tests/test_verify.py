@@ -33,6 +33,7 @@ def test_verify_passes(name: str) -> None:
         assert part in names
 
 
+@pytest.mark.slow
 def test_cli_json_and_exit_code(tmp_path: Path) -> None:
     out = tmp_path / "verify.json"
     proc = subprocess.run([sys.executable, "-m", "smcgen.cli", "verify",
