@@ -172,20 +172,34 @@ def test_a_model_edited_between_campaigns_gives_its_own_rows(client_folder: Path
 
 
 def test_a_killed_workers_runs_are_redone_once(client_folder: Path, cluster: Cluster) -> None:
+    """A worker killed (-9) while it runs draws: its runs are redone elsewhere, every row is
+    there once and equals an uninterrupted campaign's. --substeps 40 makes each draw last long
+    enough to be caught running."""
+    from dask.distributed import Client
+
     out = client_folder / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "smcgen", "campaign", "arm.toml", "--runs",
-                             "8", "--duration", "1", "--out", str(out), "--no-progress",
-                             "--scheduler", cluster.address], cwd=client_folder,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6)  # the workers are running draws
-    victim = cluster.workers[0]
-    os.killpg(victim.pid, signal.SIGKILL)
+    args = ["--runs", "12", "--duration", "2", "--substeps", "40", "--no-progress"]
+    proc = subprocess.Popen([sys.executable, "-m", "smcgen", "campaign", "arm.toml", *args,
+                             "--out", str(out), "--scheduler", cluster.address],
+                            cwd=client_folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    victim = None
+    with Client(cluster.address, timeout="20s") as c:
+        for _ in range(1200):  # until a worker is running a draw
+            names = {a: w["name"] for a, w in c.scheduler_info()["workers"].items()}
+            busy = [names[a] for a, keys in c.processing().items() if keys and a in names]
+            if busy:
+                victim = busy[0]
+                break
+            time.sleep(0.05)
+    assert victim is not None, "no worker ever ran a draw"
+    worker = cluster.workers[int(str(victim).removeprefix("w")) - 1]
+    os.killpg(worker.pid, signal.SIGKILL)
     _, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
     rows = _rows(out)
-    assert [r["run"] for r in rows] == list(range(8))
-    straight = _smcgen("campaign", "arm.toml", "--runs", "8", "--duration", "1", "--out",
-                       "straight", "--no-progress", cwd=client_folder)
+    assert [r["run"] for r in rows] == list(range(12))
+    straight = _smcgen("campaign", "arm.toml", *args, "--out", "straight", cwd=client_folder)
     assert straight.returncode == 0, straight.stderr
     assert rows == _rows(client_folder / "straight")
 
