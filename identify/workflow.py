@@ -35,16 +35,49 @@ class Excitation:
 def excite(model: RobotModel, harmonics: int = 5, period: float = 10.0, periods: int = 2,
            iterations: int = 40, seed: int = 0) -> Excitation:
     reg = Regressor(model)
-    traj, c0, c1 = optimise(model, base_parameters(model, reg), reg, prior_parameters(model),
+    base = base_parameters(model, reg)
+    traj, c0, c1 = optimise(model, base, reg, prior_parameters(model),
                             harmonics=harmonics, period=period, periods=periods,
                             iterations=iterations, seed=seed)
     if not c1 < CONDITION_LIMIT:  # identify would refuse what it records: say so now
         raise ModelError(model.path, "(excitation)", f"the best trajectory found has a "
                          f"condition number of {c1:.3g}, above the {CONDITION_LIMIT:g} that "
-                         "identify accepts: some base parameters barely act in it (try more "
-                         "--harmonics, --iterations or a longer --period; a joint whose limits "
-                         "or drive leave it no room to move cannot be excited)")
+                         f"identify accepts; it barely excites {least_excited(base, reg, traj)}"
+                         " (try more --harmonics, --iterations or a longer --period; a joint "
+                         "whose limits or drive leave it no room to move cannot be excited, and "
+                         "a parameter with almost no effect is better fixed in the model)"
+                         + _residue_hint(base))
     return Excitation(traj, c0, c1)
+
+
+def _residue_hint(base: BaseParameters) -> str:
+    """Where the base set regroups with coefficients of 1e-9..1e-4 (a URDF's rpy="1.5708" is
+    3.7e-6 rad from pi/2, which makes structurally equal columns barely different), say so:
+    that is the model's geometry, not the motion."""
+    k = np.abs(base.K[base.K != 0])
+    tiny = k[(k > 1e-9) & (k < 1e-4)]
+    if not tiny.size:
+        return ""
+    return (f"; {tiny.size} regrouping coefficients lie between 1e-9 and 1e-4 (smallest "
+            f"{tiny.min():.2g}): angles a rounding away from a multiple of pi/2, as a URDF's "
+            "1.5708, make parameters barely distinct; write those angles exactly (\"pi/2\") "
+            "in the model file")
+
+
+def least_excited(base: BaseParameters, reg: Regressor, traj: FourierTrajectory,
+                  samples: int = 400, terms: int = 3) -> str:
+    """The base parameters the trajectory's weakest direction is made of: the largest
+    components of the right singular vector of the smallest singular value of the
+    column-normalised base regressor along the trajectory."""
+    t = np.linspace(0.0, traj.duration, samples)
+    q, qd, qdd, _ = traj.evaluate(t)
+    W = base.columns(reg(q, qd, qdd)).reshape(-1, base.size)
+    norms = np.linalg.norm(W, axis=0)
+    _, _, vt = np.linalg.svd(W / np.where(norms > 0, norms, 1.0), full_matrices=False)
+    weak = vt[-1]
+    names = base.expressions()
+    top = np.argsort(-np.abs(weak))[:terms]
+    return ", ".join(names[k][:40] for k in top)
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,10 @@ from smcgen.fileio.atomic import replace_file
 
 from smcgen import __version__
 
+# An rpy this close to a multiple of pi/2 but not on it is a rounded right angle (1.5708 is
+# 3.7e-6 rad off): kept as written, and named, since it makes regrouped parameters barely
+# distinct for identification.
+NEAR_RIGHT_ANGLE = 1e-4
 MAX_URDF_BYTES = 64 << 20  # meshes live in other files; a URDF of this size is not one
 _MOVING = ("revolute", "continuous", "prismatic")
 AXIS_TOLERANCE = 1e-9
@@ -73,6 +77,7 @@ class ImportedModel:
     locked: tuple[str, ...]  # moving joints off the chain, locked at 0 (with --tip)
     supplied: tuple[str, ...] = ()  # joints whose drive limits came from --effort/--velocity
     nonphysical: tuple[str, ...] = ()  # links whose URDF inertia breaks the triangle inequality
+    near_right_angles: tuple[str, ...] = ()  # joints whose rpy is a rounding off a right angle
 
 
 class _Urdf:
@@ -280,6 +285,7 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     locked: list[str] = []
     supplied: list[str] = []
     nonphysical: list[str] = []
+    near: list[str] = []
 
     def walk(link: str, carrier: int, T: Placement, plain: bool) -> None:
         moving = [j for j in u.children[link] if j.type in _MOVING
@@ -369,6 +375,11 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             raise u.fail(f"joint '{j.name}' <axis>", f"must be a unit vector, its norm is {norm:g}")
         prismatic = j.type == "prismatic"
         limits = _limits(u, j, limits_given)
+        if verbatim is not None:  # angles a rounding away from a right angle (rpy="1.5708")
+            for v in verbatim.rpy:
+                off = abs(to_float(v) - round(to_float(v) / (math.pi / 2)) * math.pi / 2)
+                if 0 < off < NEAR_RIGHT_ANGLE:
+                    near.append(f"{j.name} ({to_float(v):g}, {off:.2g} rad off)")
         limit_source = where + " <limit>"
         if limits[4]:
             supplied.append(j.name)
@@ -439,7 +450,8 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
                          links=tuple(j.child for j, _, _ in chain),
                          frames=tuple(zip(frame_names, (f[0] for f in frames), strict=True)),
                          tool=tool, merged=tuple(merged), locked=tuple(locked),
-                         supplied=tuple(supplied), nonphysical=tuple(nonphysical))
+                         supplied=tuple(supplied), nonphysical=tuple(nonphysical),
+                         near_right_angles=tuple(near))
 
 
 def _moves_below(u: _Urdf, joint: object) -> bool:

@@ -200,6 +200,10 @@ def cmd_import(args: argparse.Namespace) -> int:
     if imported.supplied:
         print(f"drive limits from --effort/--velocity (the URDF has none): "
               f"{', '.join(imported.supplied)}")
+    if imported.near_right_angles:
+        print(f"rpy angles within 1e-4 rad of a multiple of pi/2, kept as written (write them "
+              f"exactly, e.g. \"pi/2\", if that is what they mean: identification needs it): "
+              f"{', '.join(imported.near_right_angles)}")
     if imported.nonphysical:
         print(f"kept as the URDF has them, marked nonphysical_inertia (principal moments break "
               f"the triangle inequality; MuJoCo refuses such bodies): "

@@ -108,3 +108,26 @@ def test_excite_refuses_a_trajectory_identify_would_refuse(tmp_path: Path) -> No
              "--harmonics", "2", "--iterations", "2", cwd=tmp_path)
     assert p.returncode == 2, p.stdout + p.stderr
     assert "condition number" in p.stderr and not (tmp_path / "t.csv").exists()
+
+
+@pytest.mark.slow
+def test_an_imported_arm_whose_rpy_are_rounded_is_told_why_it_cannot_be_identified(
+        tmp_path: Path) -> None:
+    """xArm7's URDF writes pi/2 as 1.5708 (3.7e-6 rad off): import names those joints, and
+    excite's refusal says that the regrouping coefficients of 1e-9..1e-4 come from them (the
+    condition number was 5e10; with the angles written exactly, 1.8e5)."""
+    from .test_import import ARMS, _erd
+
+    urdf = _erd(ARMS["xarm7"][0])
+    p = _run("import", str(urdf), "-o", "arm.toml", "--name", "xarm7", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "rpy angles within 1e-4 rad of a multiple of pi/2" in p.stdout and "joint2" in p.stdout
+    with (tmp_path / "arm.toml").open("a") as fh:
+        fh.write("\n[controller]\nsample_time = 5e-4\nphi = 15.7\nlambda = 42.2\nk = 15\n"
+                 'beta = 1.5\nestimator = "backward"\nlowpass_cutoff_hz = 20\n'
+                 'lowpass_damping = 0.7\nsource = "Table 2"\n')
+    p = _run("excite", "arm.toml", "-o", "t.csv", "--period", "5", "--periods", "1",
+             "--harmonics", "3", "--iterations", "12", cwd=tmp_path)
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+    assert "condition number" in p.stderr and '"pi/2"' in p.stderr
+    assert not (tmp_path / "t.csv").exists()
