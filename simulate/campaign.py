@@ -191,6 +191,19 @@ def _claim(out: Path, identity: dict[str, Any]) -> None:
     replace_file(out / IDENTITY, json.dumps(identity, indent=1) + "\n")
 
 
+def _result(future: Any, out: Path) -> dict[str, Any]:
+    """A run's row; a scheduler lost mid-campaign (it stopped, the network went) is one line,
+    the finished runs being kept."""
+    from concurrent.futures import CancelledError
+
+    try:
+        return future.result()
+    except (CancelledError, OSError) as exc:
+        raise ModelError("--scheduler", "(option)", f"lost the cluster mid-campaign "
+                         f"({type(exc).__name__}): the finished runs are kept in {out}; the "
+                         "same command resumes") from None
+
+
 def _check_row(row: dict[str, Any], hashes: dict[str, str], where: str) -> dict[str, Any]:
     """A row computed with other inputs than the campaign's (a worker that saw another copy of
     the model) is refused, never mixed in."""
@@ -277,7 +290,7 @@ def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Opt
             last = time.monotonic()
             try:
                 for fut in as_completed(futures):
-                    row = _check_row(fut.result(), bundle.hashes, "(a worker)")
+                    row = _check_row(_result(fut, out), bundle.hashes, "(a worker)")
                     rows[row["run"]] = row
                     batch.append(row)
                     if on_row:

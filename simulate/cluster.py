@@ -36,13 +36,17 @@ def parse_address(text: str) -> tuple[str, int]:
 def _quiet_dask() -> Iterator[None]:
     """distributed logs a failed connection or a worker shut down mid-task as errors of its
     own; the campaign reports what matters in one line."""
-    logger = logging.getLogger("distributed")
-    level = logger.level
-    logger.setLevel(logging.CRITICAL)
+    names = ["distributed", *(n for n in logging.root.manager.loggerDict
+                              if n.startswith("distributed."))]
+    loggers = [logging.getLogger(n) for n in names]  # each may carry a level of its own
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL)
     try:
         yield
     finally:
-        logger.setLevel(level)
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
 
 
 def connect(address: str, worker_wait: float = WORKER_WAIT) -> Any:

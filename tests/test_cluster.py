@@ -288,3 +288,40 @@ def test_a_workers_failure_names_the_worker(tmp_path: Path, client_folder: Path)
     finally:
         del os.environ["SMCGEN_CACHE_DIR"]
     assert exc.value.file.startswith("worker ") and "changed since smcgen wrote it" in str(exc.value)
+
+
+def test_ctrl_c_and_a_lost_scheduler_on_a_real_cluster_are_one_line(tmp_path: Path,
+                                                                    client_folder: Path) -> None:
+    """Ctrl-C mid-campaign on a separate scheduler: exit 130, one line; then, resumed, the
+    scheduler stopped under it: exit 2, one line naming --scheduler; the rows kept both times."""
+    c = Cluster(tmp_path / "c")
+    try:
+        c.add_worker("w1")
+        c.wait_for(1)
+        out = tmp_path / "camp"
+        cmd = [sys.executable, "-m", "smcgen", "campaign", "arm.toml", "--runs", "300",
+               "--duration", "2", "--substeps", "20", "--no-progress", "--out", str(out),
+               "--scheduler", c.address]
+
+        def run_until_rows(stop) -> subprocess.CompletedProcess:
+            proc = subprocess.Popen(cmd, cwd=client_folder, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True, start_new_session=True)
+            before = len(list((out / "parts").glob("part-*"))) if (out / "parts").is_dir() else 0
+            for _ in range(600):  # until a new part of rows is flushed
+                parts = list((out / "parts").glob("part-*")) if (out / "parts").is_dir() else []
+                if len(parts) > before:
+                    break
+                time.sleep(0.1)
+            stop(proc)
+            _, err = proc.communicate(timeout=120)
+            return subprocess.CompletedProcess(cmd, proc.returncode, "", err)
+
+        interrupted = run_until_rows(lambda p: os.killpg(p.pid, signal.SIGINT))
+        assert interrupted.returncode == 130, interrupted.stderr
+        assert len(interrupted.stderr.strip().splitlines()) == 1, interrupted.stderr
+        lost = run_until_rows(lambda p: os.killpg(c.procs[0].pid, signal.SIGKILL))
+        line = _one_line_exit_2(lost)
+        assert "--scheduler" in line and "lost the cluster" in line
+        assert list((out / "parts").glob("part-*.parquet"))
+    finally:
+        c.close()
