@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+from smcgen.codegen.c.layout import STATUS
 from smcgen.derive.bounds import check_samples
 from smcgen.derive.model import RobotModel
 from smcgen.oracle.reference import Gains, ReferenceController
@@ -103,7 +104,7 @@ class Run:
             "rms_torque_nm_by_joint": {lab: float(np.sqrt(np.mean(tau[:, i] ** 2)))
                                        for i, lab in enumerate(self.labels)},
             "chattering": {"mean_abs_dtau_nm": float(dtau), "power_above_50hz": hf},
-            "saturated_share": float(np.mean(self.status == 1)),
+            "saturated_share": float(np.mean(self.status == STATUS["SATURATED"][0])),
             "errors": int(np.sum(self.status < 0)),
             "finite": bool(np.all(np.isfinite(self.tau))),
             "diverged_at_s": None,

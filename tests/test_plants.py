@@ -193,3 +193,35 @@ def test_cli_mjcf(tmp_path: Path) -> None:
     bad = subprocess.run([sys.executable, "-m", "smcgen", "mjcf", "ets_marse", "-o",
                           str(tmp_path / "x.xml"), "--case", "9"], capture_output=True, text=True)
     assert bad.returncode == 2 and "no case 9" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_the_native_loops_world_struct_is_what_ctypes_mirrors(tmp_path: Path) -> None:
+    """c_plant._World mirrors smc_sim.h's smc_sim_world by hand: the C compiler says where
+    every field is and how big the struct is, and the disturbance's term limit is one number."""
+    import subprocess
+
+    from smcgen.bindings.toolchain import robot_defines
+    from smcgen.simulate.c_plant import _World
+    from smcgen.simulate.scenario import MAX_DISTURBANCE_TERMS
+
+    from .support import ROOT
+
+    fields = [name for name, _ in _World._fields_]
+    src = tmp_path / "probe.c"
+    src.write_text("#include <stdio.h>\n#include <stddef.h>\n#include \"smc_sim.h\"\n"
+                   "int main(void) {\n"
+                   + "".join(f'  printf("{f} %zu\\n", offsetof(smc_sim_world, {f}));\n'
+                             for f in fields)
+                   + '  printf("size %zu\\n", sizeof(smc_sim_world));\n'
+                   '  printf("max_terms %d\\n", SMC_SIM_MAX_TERMS);\n  return 0;\n}\n')
+    exe = tmp_path / "probe"
+    rt = ROOT / "runtime_c"
+    subprocess.run(["gcc", "-std=c99", *robot_defines("ets_marse"), f"-I{rt / 'include'}",
+                    f"-I{rt / 'sim'}", f"-I{ROOT / 'generated' / 'ets_marse'}", str(src), "-o",
+                    str(exe)], check=True)
+    out = dict(line.split() for line in subprocess.run(
+        [str(exe)], check=True, capture_output=True, text=True).stdout.splitlines())
+    for name in fields:
+        assert int(out[name]) == getattr(_World, name).offset, name
+    assert int(out["size"]) == ctypes.sizeof(_World)
+    assert int(out["max_terms"]) == MAX_DISTURBANCE_TERMS
