@@ -3,6 +3,7 @@ with the library called from Python."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 from pathlib import Path
 
@@ -100,3 +101,18 @@ def test_c_lowpass_is_python_controls_tustin(built: tuple[str, Path], hz: float,
     sp = LowPass(hz, zeta, td)
     assert np.allclose(np.concatenate([sp.A.ravel(order="F"), sp.B, sp.C, [sp.D]]), want,
                        rtol=0, atol=1e-12 * np.max(np.abs(want)))
+
+
+@pytest.mark.parametrize("robot", ["ets_marse", "puma560", "stanford"])
+def test_gcc_analyzer_finds_nothing_in_the_generated_code(robot: str) -> None:
+    """gcc -fanalyzer (path-sensitive: NULL dereference, use of uninitialised values, leaks,
+    double free, out-of-bounds where it can see them) on every generated source, double and
+    float: no warning."""
+    gen = ROOT / "generated" / robot
+    for flags in ([], ["-DSMC_USE_FLOAT"]):
+        for src in sorted(gen.glob("*.c")):
+            proc = subprocess.run(["gcc", "-std=c99", "-O1", "-fanalyzer", "-Wall", "-Wextra",
+                                   *flags, f"-I{gen}", "-c", str(src), "-o", os.devnull],
+                                  capture_output=True, text=True)
+            assert proc.returncode == 0 and "warning" not in proc.stderr, \
+                f"{src.name} {flags}:\n{proc.stderr[-3000:]}"
