@@ -148,3 +148,18 @@ def test_the_integration_step_meets_its_criterion_and_no_finer() -> None:
     assert strict.substeps > choice.substeps or strict.substeps == CANDIDATES[-1]
     assert strict.error_counts < choice.error_counts
     assert "encoder counts" in choice.describe(td)
+
+
+@pytest.mark.slow
+def test_an_unreadable_part_is_set_aside_and_its_runs_redone(tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture) -> None:
+    m = model("ets_marse")
+    out = tmp_path / "c"
+    options = Options(seed=5, duration=0.3, substeps=1)
+    first = run_campaign(m, 4, out, options, progress=False)
+    part = sorted((out / "parts").glob("part-*.parquet"))[0]
+    part.write_bytes(part.read_bytes()[:100])  # cut short by something else than smcgen
+    again = run_campaign(m, 4, out, options, progress=False)
+    assert _comparable(again) == _comparable(first)
+    assert (part.parent / (part.name + ".unreadable")).is_file()
+    assert "set aside" in capsys.readouterr().err

@@ -12,6 +12,7 @@ import contextlib
 import ctypes
 import dataclasses
 import os
+import shutil
 import stat
 import subprocess
 import sys
@@ -457,3 +458,53 @@ def test_the_firmware_folder_is_verified_with_what_it_holds(tmp_path: Path) -> N
     assert_equivalent("ets_marse", fw, states=20, loop_seconds=0.05)
     m = dataclasses.replace(model("ets_marse"))
     assert check_generated(m, fw)
+
+
+# ---- the data a reader refuses before any work -------------------------------------------
+
+def _recording_csv(path: Path, t: np.ndarray, tau: float) -> None:
+    m = model("ets_marse")
+    q0 = 0.5 * (m.q_min + m.q_max)
+    names = [j.name for j in m.joints]
+    rows = ["t," + ",".join(f"q_{n}" for n in names) + "," + ",".join(f"tau_{n}" for n in names)]
+    for k, tk in enumerate(t):
+        q = q0 + 0.1 * np.sin(0.01 * k + np.arange(m.n))
+        rows.append(",".join(repr(float(x)) for x in [tk, *q, *np.full(m.n, tau)]))
+    path.write_text("\n".join(rows) + "\n")
+
+
+@pytest.mark.parametrize("case", ["zero torques", "subnormal sample time"])
+def test_identify_refuses_data_that_would_break_the_solver(tmp_path: Path, case: str) -> None:
+    data = tmp_path / "data.csv"
+    if case == "zero torques":
+        _recording_csv(data, np.arange(4000) * 5e-4, 0.0)
+    else:
+        _recording_csv(data, np.arange(4000) * 5e-320, 1.0)
+    line = _one_line_exit_2(_run("identify", "ets_marse", str(data), "-o",
+                                 str(tmp_path / "i.toml")))
+    assert str(data) in line and not (tmp_path / "i.toml").exists()
+
+
+def test_a_population_outside_its_physical_domain_is_refused(tmp_path: Path) -> None:
+    from smcgen.simulate.scenario import load_scenario
+
+    text = (ROOT / "models" / "scenarios" / "ets_marse.toml").read_text()
+    for field, value in (("height", "[1.75, 0.07, -1.0, 1.95]"), ("friction", "[-0.5, 1.5]")):
+        path = tmp_path / f"{field}.toml"
+        path.write_text(text + f"\n[campaign]\n{field} = {value}\n")
+        with pytest.raises(ModelError, match=field):
+            load_scenario(model("ets_marse"), path)
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("unshare") is None,
+                    reason="a full disk is made with a tmpfs mount (root)")
+def test_a_full_disk_names_the_file_and_leaves_no_half(tmp_path: Path) -> None:
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    out = disk / "gen"
+    cmd = [*CLI, "generate", str(ETS), "--out", str(out)]
+    proc = subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c",
+                           f"mount -t tmpfs -o size=48k none '{disk}' && exec \"$@\"", "sh",
+                           *cmd], capture_output=True, text=True, timeout=300)
+    line = _one_line_exit_2(proc)
+    assert str(out) in line and "No space left" in line and ".tmp" not in line
