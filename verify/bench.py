@@ -95,8 +95,9 @@ def _run_bench(exes: dict[str, Path], model_file: Path, rounds: int, batch: int,
             for line in out.splitlines():
                 key, value = line.split()  # one "name figure" per line
                 samples[name].setdefault(key, []).append(float(value))
-    return {name: {k: float(np.median(v)) for k, v in per.items()}
-            for name, per in samples.items()}
+    # a tail figure is the worst over the repeats; every other the median of their medians
+    return {name: {k: float(np.max(v) if k.endswith(("_p999", "_max")) else np.median(v))
+                   for k, v in per.items()} for name, per in samples.items()}
 
 
 def _python_step_ns(model: RobotModel, count: int) -> float:
@@ -268,7 +269,10 @@ def run_bench(model: RobotModel, quick: bool = False,
         "strong_route_agreement": {"dfdt": o2["strong_route_dfdt_diff"],
                                    "M0": o2["strong_route_M_diff"]},
         "kernel_ns": {k.removeprefix("smcgen_"): v for k, v in o2.items()
-                      if k.startswith("smcgen_") and k not in ("smcgen_step",)},
+                      if k.startswith("smcgen_") and not k.startswith("smcgen_step")},
+        "step_distribution_ns": {"p50": o2["smcgen_step_p50"], "p99.9": o2["smcgen_step_p999"],
+                                 "max": o2["smcgen_step_max"],
+                                 "clock_overhead": o2["clock_overhead"]},
         "step_saturated_share": o2["saturated_share"],
         "ratio_pinocchio_over_smcgen": o2["pinocchio_step"] / o2["smcgen_step"],
         "ratio_pinocchio_strong_over_smcgen": {
@@ -323,6 +327,10 @@ def markdown(r: dict[str, Any]) -> str:
          f"{s['pinocchio_strong']:.0f} ns"),
         ("same law, Python reference (numpy + Pinocchio bindings)",
          f"{s['python_reference'] / 1000:.1f} us"),
+        ("smcgen step, each call timed alone (clock's "
+         f"{r['step_distribution_ns']['clock_overhead']:.0f} ns subtracted): p50 / p99.9 / max",
+         " / ".join(f"{r['step_distribution_ns'][k]:.0f}" for k in ("p50", "p99.9", "max"))
+         + " ns"),
         ("ratio Pinocchio C++ / smcgen", f"{r['ratio_pinocchio_over_smcgen']:.1f}x"),
         ("ratio strongest Pinocchio route / smcgen: step, M0 + df/dt",
          f"{r['ratio_pinocchio_strong_over_smcgen']['step']:.1f}x, "

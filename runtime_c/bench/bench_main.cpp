@@ -323,6 +323,36 @@ int main(int argc, char** argv) {
       c.ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / batch);
     }
   }
+  // The step's distribution, not only its median (issue: the worst case matters to a
+  // control loop): every call timed alone from the state after init, the clock's own cost
+  // (the median of empty timed regions) subtracted. Also reset every `batch` calls.
+  {
+    std::vector<double> each, empty;
+    const long calls = (long)rounds * batch;
+    each.reserve(calls);
+    for (int k = 0; k < 1000; ++k) {
+      const auto a = Clock::now();
+      const auto b = Clock::now();
+      empty.push_back(std::chrono::duration<double, std::nano>(b - a).count());
+    }
+    std::nth_element(empty.begin(), empty.begin() + empty.size() / 2, empty.end());
+    const double clock_ns = empty[empty.size() / 2];
+    st = st0;
+    for (long k = 0; k < calls; ++k) {
+      if (k % batch == 0) st = st0;
+      const int s = (int)(k % S);
+      const auto a = Clock::now();
+      SMC(step)(&st, qs[s].data(), nullptr, &refs[s], out);
+      const auto b = Clock::now();
+      sink = sink + out[0];
+      each.push_back(std::chrono::duration<double, std::nano>(b - a).count() - clock_ns);
+    }
+    std::sort(each.begin(), each.end());
+    std::printf("smcgen_step_p50 %.1f\n", each[each.size() / 2]);
+    std::printf("smcgen_step_p999 %.1f\n", each[(size_t)(0.999 * (each.size() - 1))]);
+    std::printf("smcgen_step_max %.1f\n", each.back());
+    std::printf("clock_overhead %.1f\n", clock_ns);
+  }
   int saturated = 0;
   st = st0;
   for (int b = 0; b < batch; ++b) saturated += SMC(step)(&st, qs[b % S].data(), nullptr, &refs[b % S], out) == SMC_C(SATURATED);
