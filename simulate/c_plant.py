@@ -60,8 +60,8 @@ def plant_source(model: RobotModel) -> str:
 def build(model: RobotModel, generated: Path | None = None) -> Path:
     """The shared library of the native closed loop for `model` (built once per content)."""
     generated = (generated or default_generated(model.name)).resolve()
-    check_generated(model, generated)
-    if "structs" not in read_layout(generated, model.name):
+    check_generated(model, generated)  # so the model says what the folder holds
+    if model.controller is None:
         raise ModelError(str(generated), "(generated code)", f"no generated controller for "
                          f"'{model.name}' (a dynamics-only model)")
     sim_dir = paths.runtime_dir() / "sim"

@@ -20,6 +20,7 @@ from typing import Any
 
 from smcgen import __version__, paths
 from smcgen.derive.errors import ModelError
+from smcgen.fileio.atomic import replace_file
 
 
 def _console():
@@ -110,17 +111,9 @@ def _check_output(path: str | None, option: str, folder: bool) -> None:
         raise ModelError(path, option, f"{parent} is not a folder this user can write in")
 
 
-def _write_text(path: str | Path, text: str) -> None:
-    """An output file, written whole (old or new, never half) with the umask's mode: every file
-    a command writes goes through here or `output.write`."""
-    from smcgen.fileio.atomic import replace_file
-
-    replace_file(Path(path), text)
-
-
 def _write_json(path: str | None, data: dict[str, Any]) -> None:
     if path:
-        _write_text(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+        replace_file(Path(path), json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -158,7 +151,7 @@ def cmd_urdf(args: argparse.Namespace) -> int:
 
     model = _load(args.model)
     _refuse_existing(args.output, args.force)
-    _write_text(args.output, to_urdf(model))
+    replace_file(Path(args.output), to_urdf(model))
     print(f"wrote {args.output}")
     return 0
 
@@ -178,7 +171,7 @@ def cmd_mjcf(args: argparse.Namespace) -> int:
         scenario = load_scenario(model, args.scenario)
         world = build_world(model, scenario.world, scenario.case(args.case))
         text = world_mjcf(model, world, td / world.substeps)
-    _write_text(args.output, text)
+    replace_file(Path(args.output), text)
     print(f"wrote {args.output}")
     return 0
 
