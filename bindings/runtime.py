@@ -23,8 +23,6 @@ from smcgen.derive.model import RobotModel
 from smcgen import __version__, paths
 from smcgen.paths import default_generated
 
-LAWS = ("nsotsmc", "sosmc")
-
 
 def check_generated(model: RobotModel, generated: Path | None = None) -> str:
     """Refuse a folder of generated code that is not `model`'s as it stands: generated from
@@ -139,9 +137,22 @@ class Library:
     def has_controller(self) -> bool:
         return "structs" in self.layout
 
+    @property
+    def laws(self) -> tuple[str, ...]:
+        """The laws the folder's controller holds, the default first."""
+        return tuple(self.layout.get("laws", {}))
+
     def has(self, kernel: str) -> bool:
         """Whether the folder holds `kernel` (a `--kernels controller` folder holds two)."""
         return kernel in self.kernels
+
+    def law_code(self, law: str) -> int:
+        """gains.law for `law`; a law the folder does not hold is a ModelError naming it."""
+        if law not in self.layout.get("laws", {}):
+            raise ModelError(self.robot, "(generated code)", f"the controller holds no law "
+                             f"'{law}' (it holds {', '.join(self.laws) or 'none'}: "
+                             "[controller] laws in the model file)")
+        return self.layout["laws"][law]
 
     def fn(self, name: str) -> Callable[..., Any]:
         """The library's function `name`, under its symbol for this precision (ABI guard)."""
@@ -171,11 +182,12 @@ class Library:
 class Controller:
     """A C controller instance: `init`, then `step` every sample."""
 
-    def __init__(self, lib: Library, law: str = "nsotsmc", estimator: str | None = None,
+    def __init__(self, lib: Library, law: str | None = None, estimator: str | None = None,
                  velocity_measured: bool = False) -> None:
         self.lib = lib
         self.gains = lib.default_gains()
-        self.gains.law = lib.layout["laws"][law]
+        if law is not None:
+            self.gains.law = lib.law_code(law)
         if estimator is not None:
             self.gains.estimator = lib.layout["estimators"][estimator]
         self.state = lib.State()

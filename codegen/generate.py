@@ -20,6 +20,7 @@ from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
 from smcgen.derive.names import file_label
 from smcgen.fileio.folder import MANIFEST, manifest_text
+from smcgen.laws import Gain, gains_of_set, law_set
 
 from smcgen import __version__
 
@@ -117,18 +118,33 @@ def _c_list(values: np.ndarray, cfg: CConfig) -> str:
     return ", ".join(literal(float(v), cfg) for v in np.ravel(values))
 
 
-# Kernel profiles (`smcgen generate --kernels`). The controller calls G0 (at init) and the fused
-# ctrl_dyn (at init for M0, and every step); everything else is for analysis, verification and
-# other tools.
-CONTROLLER_KERNELS = ("G0", "ctrl_dyn")
-PROFILES = {"controller": CONTROLLER_KERNELS, "all": tuple(QUANTITIES)}
+# Kernel profiles (`smcgen generate --kernels`). The controller calls G0 (at init), the fused
+# ctrl_dyn (M0 then df/dt) every step when a rate law is in the set, and what its laws call;
+# everything else is for analysis, verification and other tools.
+PROFILES = ("controller", "all")
+
+
+def controller_kernels(model: RobotModel) -> tuple[str, ...]:
+    """What the controller of `model`'s law set calls, in QUANTITIES order (none without one)."""
+    if model.controller is None:
+        return ()
+    laws = law_set(model.controller.laws)
+    wanted = {"G0"} | {k for law in laws for k in law.kernels}
+    if any(law.kind == "rate" for law in laws):
+        wanted.add("ctrl_dyn")
+    return tuple(k for k in QUANTITIES if k in wanted)
+
+
+def _profile(model: RobotModel, name: str) -> tuple[str, ...]:
+    return tuple(QUANTITIES) if name == "all" else controller_kernels(model)
 
 
 def select_kernels(model: RobotModel, kernels: str | Sequence[str] = "all") -> tuple[str, ...]:
     """The kernels a profile name or a list of kernel names stands for, in QUANTITIES order,
     with what the controller needs (when the model has one) and what a view reads."""
     if isinstance(kernels, str):
-        names = PROFILES.get(kernels) or tuple(k.strip() for k in kernels.split(",") if k.strip())
+        names = (_profile(model, kernels) if kernels in PROFILES
+                 else tuple(k.strip() for k in kernels.split(",") if k.strip()))
     else:
         names = tuple(kernels)
     unknown = [k for k in names if k not in QUANTITIES]
@@ -146,8 +162,12 @@ def select_kernels(model: RobotModel, kernels: str | Sequence[str] = "all") -> t
         if k not in wanted:
             wanted.add(k)
             todo.extend(BUILT[k].calls if k in BUILT else ())
-    if model.controller is not None:
-        wanted |= set(CONTROLLER_KERNELS)
+    todo = list(controller_kernels(model))
+    while todo:
+        k = todo.pop()
+        if k not in wanted:
+            wanted.add(k)
+            todo.extend(BUILT[k].calls if k in BUILT else ())
     return tuple(k for k in QUANTITIES if k in wanted)
 
 
@@ -206,7 +226,8 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
             kernels[i] = by_name[k.name] = replace(
                 k, body=built.body, flops=built.flops, transcendentals=built.transcendentals)
     c = model.controller
-    profile = next((p for p, ks in PROFILES.items() if ks == selected), ",".join(selected))
+    profile = next((p for p in PROFILES if (p == "all" or c is not None)
+                    and select_kernels(model, p) == selected), ",".join(selected))
     units = sorted({"prismatic" if j.prismatic else "revolute" for j in model.joints})
     ctx = {
         "banner": banner, "U": cfg.upper, "prefix": cfg.prefix, "real": cfg.real, "n": n,
@@ -233,9 +254,9 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
     readme_ctx = dict(ctx)
     if c is not None:
         files[f"{model.name}_controller.c"] = env.get_template("controller.c.j2").render(ctx)
-        readme_ctx.update(gains={
-            "phi": _plain(c.phi), "lam": _plain(c.lam), "k": _plain(c.k), "beta": _plain(c.beta),
-            "tau_max": _plain(model.tau_max)},
+        readme_ctx.update(gains={"tau_max": _plain(model.tau_max)}, gain_rows=[
+            (g.name, g.unit, _plain(np.atleast_1d(c.gains[g.name])), g.interval(), g.doc)
+            for g in gains_of_set(law_set(c.laws))],
             status_rows=[(name, v, doc) for name, (v, doc) in layout.STATUS.items()])
     # What tools read to use the folder: which model it was generated from (every command that
     # runs the code checks it), which kernels it holds, and the controller's memory.
@@ -243,7 +264,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
         {"generated": banner[3:-3], "robot": model.name, "model_sha256": model.sha256,
          "generator": __version__, "n": n,
          "kernels": {k.name: {"inputs": list(k.inputs), "out": k.out_size} for k in kernels},
-         **(layout.manifest(n) if c is not None else {})}, indent=1) + "\n"
+         **(layout.manifest(n, law_set(c.laws)) if c is not None else {})}, indent=1) + "\n"
     files["README.md"] = env.get_template("README.md.j2").render(readme_ctx)
     kernel_t = env.get_template("kernel.c.j2")
     for k in kernels:
@@ -259,26 +280,52 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
 def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
     c = model.controller
     assert c is not None
+    laws = law_set(c.laws)
+    gains = gains_of_set(laws)
     estimator = {"backward": f"{cfg.upper}_ESTIMATOR_BACKWARD",
                  "lowpass": f"{cfg.upper}_ESTIMATOR_LOWPASS"}[c.estimator]
+    env = _env()
+    names = {"prefix": cfg.prefix, "U": cfg.upper}
+    local = replace(cfg, local=True)  # the controller source #defines R
+    fragments = [env.from_string(law.fragment).render(names).rstrip("\n") + "\n" for law in laws]
     return {
+        "fragments": "".join(fragments),
         "td": prose(c.sample_time),
         "cutoff": prose(c.lowpass_cutoff_hz), "damping": prose(c.lowpass_damping),
         "max_missed": c.max_missed,
-        "gains": {"phi": _c_list(c.phi, cfg), "lam": _c_list(c.lam, cfg), "k": _c_list(c.k, cfg),
-                  "beta": _c_list(c.beta, cfg), "tau_max": _c_list(model.tau_max, cfg),
+        "gains": {"tau_max": _c_list(model.tau_max, cfg),
                   "td": literal(c.sample_time, cfg),
                   "lowpass_hz": literal(c.lowpass_cutoff_hz, cfg),
                   "lowpass_zeta": literal(c.lowpass_damping, cfg),
                   "max_missed": c.max_missed, "estimator": estimator},
+        "laws": [{"name": law.name, "upper": law.name.upper(), "code": law.code,
+                  "title": law.title, "kind": law.kind,
+                  "fragment": fragment} for law, fragment in zip(laws, fragments, strict=True)],
+        "has_rate": any(law.kind == "rate" for law in laws),
+        "has_torque": any(law.kind == "torque" for law in laws),
+        "joint_checks": [_range_check(g, f"g->{g.name}[i]", local) for g in gains if g.per_joint],
+        "scalar_checks": [_range_check(g, f"g->{g.name}", local) for g in gains
+                          if not g.per_joint],
+        "joint_defaults": [(g.name, _c_list(c.gains[g.name], cfg)) for g in gains if g.per_joint],
+        "scalar_defaults": [(g.name, literal(float(c.gains[g.name]), cfg))
+                            for g in gains if not g.per_joint],
         "status": [(name, f"({v})" if v < 0 else str(v), _c_comment(doc))
                    for name, (v, doc) in layout.STATUS.items()],
         "estimators": [(k, v, doc) for k, (v, doc) in layout.ESTIMATORS.items()],
-        "laws": [(k, v, doc) for k, (v, doc) in layout.LAWS.items()],
+        "law_codes": [(law.name, law.code, law.title) for law in laws],
         "magic": f"0x{layout.MAGIC:08X}",
         "structs": [(name, [_field_line(f, cfg) for f in fields])
-                    for name, fields in layout.STRUCTS.items()],
+                    for name, fields in layout.structs(laws).items()],
     }
+
+
+def _range_check(g: Gain, lvalue: str, cfg: CConfig) -> str:
+    """The C test of one gain: finite on the bits, then within the law's range."""
+    low = f"{lvalue} {'>=' if g.low_closed else '>'} {literal(g.low, cfg)}"
+    test = f"is_finite({lvalue}) && {low}"
+    if np.isfinite(g.high):
+        test += f" && {lvalue} {'<=' if g.high_closed else '<'} {literal(g.high, cfg)}"
+    return test
 
 
 def _plain(values: np.ndarray) -> str:

@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from smcgen import laws as laws_registry
+
 from .errors import ModelError
 from .expr import ExprError, parse_value
 from .files import read_bytes
@@ -108,14 +110,29 @@ class Link:
 @dataclass(frozen=True)
 class ControllerDefaults:
     sample_time: float
-    phi: np.ndarray
-    lam: np.ndarray
-    k: np.ndarray
-    beta: np.ndarray
     estimator: str
     lowpass_cutoff_hz: float
     lowpass_damping: float
     max_missed: int  # refused samples in a row before the controller faults out (fault_timeout)
+    laws: tuple[str, ...]  # what is generated, the first the default law (smcgen.laws)
+    gains: dict[str, Any]  # the laws' gains by name: per joint an array of n, else a float
+
+    # The sliding-mode gains under the names the paper gives them.
+    @property
+    def phi(self) -> np.ndarray:
+        return self.gains["phi"]
+
+    @property
+    def lam(self) -> np.ndarray:
+        return self.gains["lambda"]
+
+    @property
+    def k(self) -> np.ndarray:
+        return self.gains["k"]
+
+    @property
+    def beta(self) -> np.ndarray:
+        return self.gains["beta"]
 
 
 @dataclass(frozen=True)
@@ -643,27 +660,71 @@ def _frames(top: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, len
 
 
 def _controller(cr: TableReader, names: Mapping[str, sp.Expr], n: int) -> ControllerDefaults:
-    beta = cr.per_joint("beta", names, n)
-    if not np.all((beta > 1) & (beta < 2)):
-        raise cr.fail("beta", "must lie strictly between 1 and 2 (the paper's condition)")
     sample_time = cr.real("sample_time", names, positive=True)
     timeout = cr.real("fault_timeout", names, default=DEFAULT_FAULT_TIMEOUT, positive=True)
     if timeout > 10.0 or timeout < sample_time:
         raise cr.fail("fault_timeout", f"must lie between sample_time and 10 s, got {timeout:g}")
+    law_names = cr.raw("laws", default=list(laws_registry.DEFAULT_LAWS))
+    if not isinstance(law_names, list) or not all(isinstance(x, str) for x in law_names):
+        raise cr.fail("laws", "expected an array of law names")
+    try:
+        laws = laws_registry.law_set(law_names)
+    except laws_registry.LawError as exc:
+        raise cr.fail("laws", str(exc)) from None
+    tables = {law.table: cr.sub(law.table) if law.table and cr.has(law.table) else None
+              for law in laws}
+    gains: dict[str, Any] = {}
+    for gain in laws_registry.gains_of_set(laws):
+        owner = next((law for law in laws if gain in law.gains), None)
+        reader = tables.get(owner.table) if owner and owner.table else cr
+        gains[gain.name] = _gain(reader, gain, names, n) if reader else _default(gain, n)
+    for reader in tables.values():
+        if reader is not None:
+            reader.text("source", default="")
+            reader.done()
+    for key in cr.table:
+        if isinstance(cr.table[key], Mapping) and key not in tables:
+            raise cr.fail(key, f"gains of a law not in laws ({', '.join(law_names)})")
     controller = ControllerDefaults(
         sample_time=sample_time,
-        phi=cr.per_joint("phi", names, n),
-        lam=cr.per_joint("lambda", names, n),
-        k=cr.per_joint("k", names, n),
-        beta=beta,
         estimator=cr.text("estimator", ESTIMATORS),
         lowpass_cutoff_hz=cr.real("lowpass_cutoff_hz", names, positive=True),
         lowpass_damping=cr.real("lowpass_damping", names, positive=True),
         max_missed=round(timeout / sample_time),
+        laws=tuple(law_names),
+        gains=gains,
     )
     if controller.lowpass_cutoff_hz >= 0.5 / controller.sample_time:
         raise cr.fail("lowpass_cutoff_hz", "must be below the Nyquist frequency 1/(2 sample_time)")
     cr.text("source")
+    for key in sorted(set(cr.table) - cr.used):
+        owners = [law.name for law in laws_registry.registry().values()
+                  if any(g.name == key for g in law.gains) and law.table is None]
+        if owners:
+            raise cr.fail(key, f"a gain of {' and '.join(owners)}, which laws does not list "
+                          f"({', '.join(law_names)})")
     cr.done()
     return controller
 
+
+def _default(gain: laws_registry.Gain, n: int) -> Any:
+    assert gain.default is not None
+    return np.full(n, gain.default) if gain.per_joint else gain.default
+
+
+def _gain(r: TableReader, gain: laws_registry.Gain, names: Mapping[str, sp.Expr], n: int) -> Any:
+    """One law gain from its table: per joint a value or an array of n; the law's range."""
+    if not r.has(gain.name):
+        if gain.default is None:
+            raise r.fail(gain.name, "missing required field")
+        r.used.add(gain.name)
+        return _default(gain, n)
+    if gain.per_joint:
+        values = r.per_joint(gain.name, names, n, positive=False)
+    else:
+        values = np.array([r.real(gain.name, names)])
+    for v in values:
+        problem = gain.problem(float(v))
+        if problem:
+            raise r.fail(gain.name, problem)
+    return values if gain.per_joint else float(values[0])

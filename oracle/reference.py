@@ -1,4 +1,5 @@
-"""The independent Python reference of the controller: equations (5)-(16) in plain numpy.
+"""The independent Python reference of the controller: the shared step in plain numpy around
+each law's reference step (smcgen.laws; for N-SSOTSMC equations (5)-(16)).
 
 Written from the paper and docs/design.md, not from the C. Every model quantity comes from
 Pinocchio (M0 from crba, G0 from computeGeneralizedGravity, df/dt from computeABADerivatives),
@@ -9,10 +10,12 @@ python-control, so a mistake in either tool chain shows up as a disagreement.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from scipy.signal import cont2discrete
 from smcgen.derive.model import RobotModel
+from smcgen.laws import LawInput, law_set
 
 from .pinocchio_model import PinocchioDynamics
 
@@ -21,25 +24,28 @@ OK, SATURATED, ERR_NONFINITE, ERR_NUMERIC, ERR_TIMEOUT = 0, 1, -1, -5, -6
 
 @dataclass(frozen=True)
 class Gains:
-    phi: np.ndarray
-    lam: np.ndarray
-    k: np.ndarray
-    beta: np.ndarray
+    values: dict[str, Any]  # the laws' gains by name (smcgen.laws): arrays per joint, floats
     tau_max: np.ndarray
     td: float
     lowpass_hz: float
     lowpass_zeta: float
     estimator: str  # "backward" | "lowpass"
-    law: str  # "nsotsmc" | "sosmc"
+    law: str  # a law of the model's set
     max_missed: int  # refused samples in a row before the controller faults out
 
     @staticmethod
-    def from_model(model: RobotModel, law: str = "nsotsmc", estimator: str | None = None) -> Gains:
+    def from_model(model: RobotModel, law: str | None = None,
+                   estimator: str | None = None) -> Gains:
         c = model.controller
-        return Gains(phi=c.phi, lam=c.lam, k=c.k, beta=c.beta, tau_max=model.tau_max,
-                     td=c.sample_time, lowpass_hz=c.lowpass_cutoff_hz,
-                     lowpass_zeta=c.lowpass_damping, estimator=estimator or c.estimator, law=law,
+        assert c is not None, "a dynamics-only model has no controller"
+        return Gains(values=dict(c.gains), tau_max=model.tau_max, td=c.sample_time,
+                     lowpass_hz=c.lowpass_cutoff_hz, lowpass_zeta=c.lowpass_damping,
+                     estimator=estimator or c.estimator, law=law or c.laws[0],
                      max_missed=c.max_missed)
+
+    def with_values(self, **values: Any) -> Gains:
+        """The same gains with some law gains replaced."""
+        return replace(self, values={**self.values, **values})
 
 
 class LowPass:
@@ -76,22 +82,27 @@ class Memory:
     dh_hat: np.ndarray = field(default_factory=lambda: np.zeros(0))
     rho: np.ndarray = field(default_factory=lambda: np.zeros(0))
     missed: int = 0  # samples refused since the last valid one
-
-
-def sig(x: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """sig(x)^a = |x|^a sign(x): real for negative x (the paper's [x]^a)."""
-    return np.abs(x) ** a * np.sign(x)
+    blend: np.ndarray = field(default_factory=lambda: np.zeros(0))  # torque laws' offset
+    law_prev: str = ""  # the law that produced tau
 
 
 class ReferenceController:
+    """The shared step (estimator, TDE memory, limits, switching) around the laws' own
+    reference steps (smcgen.laws), for the model's law set."""
+
     def __init__(self, model: RobotModel, dyn: PinocchioDynamics, gains: Gains) -> None:
+        assert model.controller is not None, "a dynamics-only model has no controller"
         self.model, self.dyn, self.g = model, dyn, gains
+        self.laws = {law.name: law for law in law_set(model.controller.laws)}
+        # With a rate law in the set, U and the TDE memory follow every applied torque.
+        self.tracks_u = any(law.kind == "rate" for law in self.laws.values())
         self.lowpass = LowPass(gains.lowpass_hz, gains.lowpass_zeta, gains.td)
         self.mem: Memory | None = None
         self.faulted = False
 
     def set_gains(self, gains: Gains) -> None:
-        """New gains between samples, U and the memory kept (the filter follows td)."""
+        """New gains between samples (the law too), U and the memory kept (the filter
+        follows td)."""
         self.g = gains
         self.lowpass = LowPass(gains.lowpass_hz, gains.lowpass_zeta, gains.td)
 
@@ -101,18 +112,17 @@ class ReferenceController:
         self.faulted = False
         tau = np.clip(self.dyn.G(q0), -self.g.tau_max, self.g.tau_max)
         z = np.zeros(n)
+        u = np.linalg.solve(self.dyn.M(q0), tau) if self.tracks_u else z.copy()
         self.mem = Memory(q_prev=q0.copy(), vraw_prev=z.copy(), filt_v=np.zeros((n, 2)),
                           filt_a=np.zeros((n, 2)), filt_known=np.zeros((n, 2)), a_prev=z.copy(),
-                          dp_prev=z.copy(), dp_prev2=z.copy(),
-                          u=np.linalg.solve(self.dyn.M(q0), tau), tau=tau, dh_hat=z.copy(),
-                          rho=z.copy())
+                          dp_prev=z.copy(), dp_prev2=z.copy(), u=u, tau=tau, dh_hat=z.copy(),
+                          rho=z.copy(), blend=z.copy(), law_prev=self.g.law)
         return SATURATED if np.any(tau != self.dyn.G(q0)) else OK
 
     def step(self, q: np.ndarray, ref: tuple[np.ndarray, ...],
              qd: np.ndarray | None = None) -> tuple[int, np.ndarray]:
         m, g = self.mem, self.g
         assert m is not None, "init first"
-        q_d, qd_d, qdd_d, qddd_d = ref
         if self.faulted:
             return ERR_TIMEOUT, np.zeros(self.model.n)
         inputs = [q, *ref] + ([qd] if qd is not None else [])
@@ -136,33 +146,34 @@ class ReferenceController:
         # (14): dH_hat = qddd(t - td) - df/dt(t - td) - dU(t - td), td qddd(t - td) = a(k) - a(k-1).
         dh = (a - m.a_prev) / gap - known
 
-        e, de, dde = q - q_d, v - qd_d, a - qdd_d
-        mu1 = de + g.lam * e  # (5)
-        mu2 = dde + g.lam * de  # (6)
-        dfdt = self.dyn.dfdt(q, v, a)
-        if g.law == "nsotsmc":
-            rho = mu1 + g.phi * sig(mu2, g.beta)  # (9)
-            du = (-dfdt - dh + qddd_d - g.lam * dde
-                  - sig(mu2, 2 - g.beta) / (g.beta * g.phi) - g.k * np.sign(rho))  # (16)
-        else:  # conventional SOSMC: linear surface, no TDE
-            rho = mu1 + g.phi * mu2
-            dh = np.zeros_like(dh)
-            du = -dfdt + qddd_d - g.lam * dde - mu2 / g.phi - g.k * np.sign(rho)
-
-        u = m.u + g.td * du  # the integral of dU that makes tau continuous
+        law = self.laws[g.law]
+        res = law.reference(LawInput(q=q, v=v, a=a, ref=tuple(ref), dh=dh, gains=g.values,
+                                     td=g.td, dyn=self.dyn))
         M = self.dyn.M(q)
-        tau = M @ u
+        n = self.model.n
+        if law.kind == "rate":
+            u = m.u + g.td * res.out  # the integral of dU that makes tau continuous
+            blend = np.zeros(n)
+            tau = M @ u
+        else:  # from the applied torque: the offset decays with blend_time
+            keep = g.values["blend_time"] / (g.values["blend_time"] + g.td)
+            blend = (m.tau - res.out if g.law != m.law_prev else m.blend) * keep
+            tau = res.out + blend
+            u = m.u
         tau_sat = np.clip(tau, -g.tau_max, g.tau_max)
         saturated = bool(np.any(tau_sat != tau))
-        if saturated:  # anti-windup: U and the TDE memory follow the applied torque
-            u = np.linalg.solve(M, tau_sat)
-        if not (np.all(np.isfinite(tau_sat)) and np.all(np.isfinite(u))):
+        if self.tracks_u and (saturated or law.kind == "torque"):
+            u = np.linalg.solve(M, tau_sat)  # U and the TDE memory follow the applied torque
+        if not (np.all(np.isfinite(tau_sat)) and np.all(np.isfinite(u))
+                and np.all(np.isfinite(blend))):
             return self._refuse(ERR_NUMERIC)
+        dp_prev = (self.dyn.dfdt(q, v, a) + (u - m.u) / g.td) if self.tracks_u else m.dp_prev
 
         self.mem = replace(m, q_prev=q.copy(), vraw_prev=vraw.copy(), filt_v=filt[0],
                            filt_a=filt[1], filt_known=filt[2], a_prev=a.copy(),
-                           dp_prev=dfdt + (u - m.u) / g.td, dp_prev2=m.dp_prev.copy(), u=u,
-                           tau=tau_sat, dh_hat=dh, rho=rho, missed=0)
+                           dp_prev=dp_prev, dp_prev2=m.dp_prev.copy(), u=u,
+                           tau=tau_sat, dh_hat=res.dh, rho=res.rho, missed=0, blend=blend,
+                           law_prev=g.law)
         return (SATURATED if saturated else OK), tau_sat.copy()
 
     def _refuse(self, status: int) -> tuple[int, np.ndarray]:

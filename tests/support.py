@@ -47,3 +47,28 @@ def functions(name: str) -> dict:
 @cache
 def pinocchio(name: str) -> PinocchioDynamics:
     return PinocchioDynamics(from_model(model(name)))
+
+
+def with_laws(name: str, laws: tuple[str, ...], folder: Path) -> RobotModel:
+    """A copy of models/<name>.toml in `folder` whose controller holds `laws` (the gains of the
+    laws it drops removed): a firmware's choice of law set."""
+    import tomlkit
+
+    doc = tomlkit.parse((ROOT / "models" / f"{name}.toml").read_text())
+    c = doc["controller"]
+    c["laws"] = list(laws)
+    from smcgen.laws import registry
+
+    for law in registry().values():
+        if law.name in laws:
+            continue
+        if law.table and law.table in c:
+            del c[law.table]
+        kept = {g.name for other in laws for g in registry()[other].gains}
+        for g in law.gains:
+            if law.table is None and g.name in c and g.name not in kept:
+                del c[g.name]
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.toml"
+    path.write_text(tomlkit.dumps(doc))
+    return load_model(path)

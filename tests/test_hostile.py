@@ -60,7 +60,7 @@ def test_random_legal_beta_in_closed_loop_never_refuses(seed: int) -> None:
     beta = rng.uniform(1.0 + 1e-6, 2.0 - 1e-6, m.n)
     beta[seed % m.n] = (1.2, 1.9, 1.0001)[seed]  # the values that froze the robot before
     result = checks.check_closed_loop(m, pinocchio("ets_marse"), "nsotsmc", 1.5, False,
-                                      estimator="lowpass", beta=beta)
+                                      estimator="lowpass", values={"beta": beta})
     for c in result:
         FIGURES.append(f"random beta (seed {seed}): {c.name}: {c.max_rel_err:.2e} ({c.detail})")
     assert all(c.passed for c in result), result

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 from smcgen.bindings.runtime import read_layout, structs_from_layout
 from smcgen.codegen.c import layout
+from smcgen.laws import law_set
 from smcgen.derive.dynamics import QUANTITIES
 
 from smcgen import __version__
@@ -75,4 +76,4 @@ def test_manifest_is_the_layout_module(robot: str) -> None:
     assert manifest.pop("robot") == robot and manifest.pop("model_sha256") == m.sha256
     assert manifest.pop("generator") == __version__
     assert set(manifest.pop("kernels")) == set(QUANTITIES)  # the default profile: all
-    assert manifest == layout.manifest(manifest["n"])
+    assert manifest == layout.manifest(manifest["n"], law_set(m.controller.laws))

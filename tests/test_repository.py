@@ -36,18 +36,19 @@ def test_docs_the_readme_points_to_exist() -> None:
 
 # Which packages each package may import (data flows one way: model -> derive -> codegen ->
 # generated -> runtime_c -> bindings -> simulate / verify / identify; fileio, the files smcgen
-# writes and the generated folders it owns, serves all but derive). Function-level imports
-# count too.
+# writes and the generated folders it owns, serves all but derive; laws, the registry of
+# control laws, is data below them all). Function-level imports count too.
 ALLOWED = {
-    "derive": set(),
+    "laws": set(),
+    "derive": {"laws"},
     "fileio": {"derive"},
     "importers": {"derive", "fileio"},
-    "codegen": {"derive", "fileio"},
+    "codegen": {"derive", "fileio", "laws"},
     "bindings": {"derive", "fileio"},
-    "oracle": {"derive"},
-    "simulate": {"derive", "codegen", "bindings", "oracle", "fileio"},
-    "verify": {"derive", "codegen", "bindings", "oracle", "simulate", "fileio"},
-    "identify": {"derive", "codegen", "bindings", "oracle", "simulate", "fileio"},
+    "oracle": {"derive", "laws"},
+    "simulate": {"derive", "codegen", "bindings", "oracle", "fileio", "laws"},
+    "verify": {"derive", "codegen", "bindings", "oracle", "simulate", "fileio", "laws"},
+    "identify": {"derive", "codegen", "bindings", "oracle", "simulate", "fileio", "laws"},
 }
 
 
@@ -70,7 +71,7 @@ def _imports(path) -> set[str]:
 def test_packages_import_only_upstream() -> None:
     bad = []
     for package, allowed in ALLOWED.items():
-        for path in sorted((ROOT / package).glob("*.py")):
+        for path in sorted((ROOT / package).rglob("*.py")):
             for name in _imports(path):
                 parts = name.split(".")
                 upstream = parts[0] == "smcgen" and len(parts) > 1 and parts[1] in ALLOWED

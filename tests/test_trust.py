@@ -453,8 +453,8 @@ def test_the_firmware_folder_is_verified_with_what_it_holds(tmp_path: Path) -> N
     report = api.verify("ets_marse", fw, states=50, loop_seconds=0.1)
     assert report["passed"]
     names = {c["name"].split()[1] for c in report["checks"] if c["name"].startswith("kernel")}
-    assert names == {"G0", "ctrl_dyn"}
-    assert any("M0" in line for line in report["skipped"])
+    assert names == {"G0", "ctrl_dyn", "M0", "C0qd"}  # what its four laws call
+    assert any("dC0dt" in line for line in report["skipped"])
     assert_equivalent("ets_marse", fw, states=20, loop_seconds=0.05)
     m = dataclasses.replace(model("ets_marse"))
     assert check_generated(m, fw)

@@ -19,8 +19,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from smcgen.bindings.runtime import LAWS, Controller, Library, load
+from smcgen.bindings.runtime import Controller, Library, load
 from smcgen.derive.model import RobotModel
+from smcgen.laws import law_set
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 from smcgen.oracle.reference import Gains, Memory, ReferenceController
 
@@ -205,9 +206,13 @@ def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
 
 def _random_memory(model: RobotModel, rng: np.random.Generator, q: np.ndarray,
                    g: Gains) -> Memory:
+    """A state the controller could be in, the law of the last torque drawn from the set (so a
+    step may be the first after a switch)."""
     n = model.n
     v = rng.uniform(-1, 1, n) * model.qd_max
-    return Memory(q_prev=q - g.td * v, vraw_prev=v + rng.normal(0, 0.05, n),
+    laws = model.controller.laws if model.controller else (g.law,)
+    return Memory(law_prev=laws[int(rng.integers(len(laws)))], blend=rng.normal(0, 2, n),
+                  q_prev=q - g.td * v, vraw_prev=v + rng.normal(0, 0.05, n),
                   filt_v=np.column_stack([v, rng.normal(0, 5, n)]),
                   filt_a=np.column_stack([rng.normal(0, 5, n), rng.normal(0, 500, n)]),
                   filt_known=np.column_stack([rng.normal(0, 50, n), rng.normal(0, 5000, n)]),
@@ -218,10 +223,14 @@ def _random_memory(model: RobotModel, rng: np.random.Generator, q: np.ndarray,
 
 
 def _load_memory(ctrl: Controller, mem: Memory) -> None:
+    """The reference's memory into the C state (the field mapping is here only)."""
     s = ctrl.state
     n = ctrl.lib.n
     for name in ("q_prev", "vraw_prev", "a_prev", "dp_prev", "dp_prev2", "u", "tau"):
         getattr(s, name)[:] = list(getattr(mem, name))
+    if hasattr(s, "blend"):  # a set with a torque law
+        s.blend[:] = list(mem.blend)
+        s.law_prev = ctrl.lib.law_code(mem.law_prev)
     filt = np.zeros((n, 6))
     filt[:, 0:2], filt[:, 2:4], filt[:, 4:6] = mem.filt_v, mem.filt_a, mem.filt_known
     s.filt[:] = list(filt.ravel())
@@ -230,10 +239,15 @@ def _load_memory(ctrl: Controller, mem: Memory) -> None:
 def _compare_state(ctrl: Controller, mem: Memory, errs: _Errors) -> None:
     n = ctrl.lib.n
     filt = ctrl.field("filt").reshape(n, 6)
+    blend = hasattr(ctrl.state, "blend")
     errs.add(np.concatenate([ctrl.field("u"), ctrl.field("a_prev"), ctrl.field("dp_prev"),
-                             ctrl.field("dh_hat"), filt.ravel()]),
+                             ctrl.field("dh_hat"), filt.ravel()]
+                            + ([ctrl.field("blend")] if blend else [])),
              np.concatenate([mem.u, mem.a_prev, mem.dp_prev, mem.dh_hat,
-                             np.hstack([mem.filt_v, mem.filt_a, mem.filt_known]).ravel()]))
+                             np.hstack([mem.filt_v, mem.filt_a, mem.filt_known]).ravel()]
+                            + ([mem.blend] if blend else [])))
+    if blend and ctrl.state.law_prev != ctrl.lib.law_code(mem.law_prev):
+        errs.fail()
 
 
 def check_steps(model: RobotModel, lib: Library, pd: PinocchioDynamics, law: str, count: int,
@@ -241,7 +255,8 @@ def check_steps(model: RobotModel, lib: Library, pd: PinocchioDynamics, law: str
     """One step from the same random state and memory, both estimators, first steps included."""
     rng = np.random.default_rng(seed)
     tau_err, state_err = _Errors(), _Errors()
-    cases = {"saturated": 0, "rho>0": 0, "rho<0": 0, "first": 0, "status_mismatch": 0}
+    cases = {"saturated": 0, "rho>0": 0, "rho<0": 0, "first": 0, "switch": 0,
+             "status_mismatch": 0}
     for i in range(count):
         estimator = ("backward", "lowpass")[i % 2]
         g = Gains.from_model(model, law, estimator)
@@ -258,6 +273,7 @@ def check_steps(model: RobotModel, lib: Library, pd: PinocchioDynamics, law: str
             mem = _random_memory(model, rng, q, g)
             ref_ctrl.mem = mem
             _load_memory(c_ctrl, mem)
+            cases["switch"] += mem.law_prev != law
             q_now = q
         ref = (q_now + rng.normal(0, 0.05, model.n), rng.normal(0, 1, model.n),
                rng.normal(0, 5, model.n), rng.normal(0, 50, model.n))
@@ -363,6 +379,8 @@ class _Lockstep:
         n = self.c.lib.n
         rest = np.zeros(n)  # M0 from ctrl_dyn, which every controller folder holds
         M = self.c.lib.kernel("ctrl_dyn", q, rest, rest)[:n * n].reshape(n, n, order="F")
+        if not hasattr(self.f.gains, "k"):  # no switching gain: no jump to take out
+            return t_f
         k = np.array(self.f.gains.k, dtype=np.float64)
         return t_f + self.f.gains.td * (M @ (k * flip))
 
@@ -371,9 +389,10 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
                       duration: float | None, with_float: bool,
                       generated: Path | None = None, td: float | None = None,
                       estimator: str | None = None,
-                      beta: np.ndarray | None = None) -> list[Check]:
+                      values: dict[str, np.ndarray] | None = None) -> list[Check]:
     """The C controller in the loop, the reference (and the float build) on the same samples.
-    `td` and `beta` run both with other gains than the model's (set at run time in the C)."""
+    `td` and `values` (law gains by name) run both with other gains than the model's (set at
+    run time in the C)."""
     from smcgen.simulate.loop import simulate
     from smcgen.simulate.world import scenario_world
 
@@ -382,13 +401,12 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
                           estimator=estimator)
         if td:
             ctrl.gains.td = td
-        if beta is not None:
-            ctrl.gains.beta[:] = list(beta)
+        for name, value in (values or {}).items():
+            getattr(ctrl.gains, _py_name(name))[:] = list(value)
         return ctrl
 
-    gains = Gains.from_model(model, law, estimator)
-    if beta is not None:
-        gains = replace(gains, beta=np.asarray(beta, dtype=float))
+    gains = Gains.from_model(model, law, estimator).with_values(
+        **{k: np.asarray(v, dtype=float) for k, v in (values or {}).items()})
     world, exercise = scenario_world(model)
     lock = _Lockstep(c_controller("double"),
                      ReferenceController(model, pd, replace(gains, td=td or gains.td)),
@@ -409,9 +427,7 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
               # joint rests would, and the comparison above could still agree with a
               # reference that refuses the same way).
               Check(f"{law} closed loop refused samples", refused, refused, 0.0,
-                    f"{steps} steps, " + ("beta " + ", ".join(
-                        f"{b:.4g}" for b in sorted(set(gains.beta))) if law != "sosmc"
-                        else "beta not used (SOSMC is the beta = 1 law)"))]
+                    f"{steps} steps, {_gains_text(model, law, gains)}")]
     if lock.f:
         count_rms = float(np.sqrt(np.mean(np.square(lock.count_abs))))
         ratio = max(lock.float_abs) / count_rms if count_rms > 0 else np.inf
@@ -422,6 +438,122 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
                             f"{lock.float_err.rel:.1e}; sign(rho) flips {lock.sign_flips} "
                             f"(removed), {lock.skipped} saturated samples skipped"))
     return checks
+
+
+class _Switching:
+    """A lockstep whose law changes at given samples, in the C (through set_gains) and in the
+    reference alike. At each switch it measures what the bumpless transfer promises: into a
+    torque law, the torque moves td / (T + td) of the gap to the law's own torque; into a rate
+    law, U was M0^-1 tau as applied, so the switch adds nothing to the law's own update."""
+
+    def __init__(self, lock: _Lockstep, at: dict[int, str]) -> None:
+        self.lock, self.at = lock, at
+        self.k = 0
+        self.prev: np.ndarray | None = None
+        self.torque_ratio: list[float] = []  # |dtau| / (td/(T+td) |gap|) per torque-law switch
+        self.gaps: list[float] = []  # what a hard switch would have jumped, N m
+        self.moves: list[float] = []  # what the bumpless switch moved, N m
+        self.u_residual: list[float] = []  # |M0 U - tau| / |tau| before a rate-law switch
+
+    def init(self, q0: np.ndarray) -> int:
+        self.k, self.prev = 0, None
+        return self.lock.init(q0)
+
+    def step(self, q: np.ndarray, ref: tuple[np.ndarray, ...],
+             qd: np.ndarray | None = None) -> tuple[int, np.ndarray]:
+        law = self.at.get(self.k)
+        r = self.lock.ref
+        if law is not None:
+            c = self.lock.c
+            c.gains.law = c.lib.law_code(law)
+            assert c.set_gains() == 0
+            r.set_gains(replace(r.g, law=law))
+            mem = r.mem
+            assert mem is not None
+            if r.laws[law].kind == "rate":
+                applied = r.dyn.M(mem.q_prev) @ mem.u
+                self.u_residual.append(float(np.max(np.abs(applied - mem.tau))
+                                             / max(np.max(np.abs(mem.tau)), 1e-300)))
+        status, tau = self.lock.step(q, ref, qd)
+        if law is not None and self.prev is not None and r.laws[law].kind == "torque":
+            t_blend = r.g.values["blend_time"]
+            keep = t_blend / (t_blend + r.g.td)
+            gap = np.abs(r.mem.blend) / keep if keep > 0 else np.abs(tau - self.prev)
+            move = np.abs(tau - self.prev)
+            bound = (1 - keep) * gap
+            self.torque_ratio.append(float(np.max(move / np.maximum(bound, 1e-300))))
+            self.gaps.append(float(np.max(gap)))
+            self.moves.append(float(np.max(move)))
+        self.prev, self.k = tau, self.k + 1
+        return status, tau
+
+
+def check_switching(model: RobotModel, pd: PinocchioDynamics, duration: float | None,
+                    generated: Path | None = None, seed: int = 7) -> list[Check]:
+    """The closed loop with the law switched at random samples among every law of the set: C vs
+    reference (double, and the float build one step each), and the bumpless transfer's
+    promises at every switch (see `_Switching`)."""
+    from smcgen.simulate.loop import simulate
+    from smcgen.simulate.world import scenario_world
+
+    assert model.controller is not None
+    laws = model.controller.laws
+    world, exercise = scenario_world(model)
+    td = model.controller.sample_time
+    steps = round((duration or exercise.duration) / td)
+    rng = np.random.default_rng(seed)
+    at: dict[int, str] = {}
+    k, law = 0, laws[0]
+    while True:  # a switch every 50 to 400 samples, to another law of the set
+        k += int(rng.integers(50, 400))
+        if k >= steps:
+            break
+        law = [x for x in laws if x != law][int(rng.integers(len(laws) - 1))]
+        at[k] = law
+
+    def ctrl(precision: str) -> Controller:
+        return Controller(load(model, precision, generated=generated), law=laws[0])
+
+    lock = _Lockstep(ctrl("double"), ReferenceController(model, pd, Gains.from_model(model)),
+                     ctrl("float"), count=world.resolution, count_ctrl=ctrl("double"))
+    sw = _Switching(lock, at)
+    run = simulate(model, world, exercise, sw, "switching", duration)
+    if lock.mismatched:
+        lock.tau_err.fail()
+    refused = int(np.sum(run.status < 0))
+    count_rms = float(np.sqrt(np.mean(np.square(lock.count_abs))))
+    out = [
+        Check("switching closed loop torque, C vs reference", lock.tau_err.abs,
+              lock.tau_err.rel, STEP_TOL, f"{run.t.size} steps, {len(at)} switches among "
+              f"{', '.join(laws)}, status mismatches {lock.mismatched}, refused {refused}"),
+        Check("switching closed loop state (U, TDE memory, filters, blend)",
+              lock.state_err.abs, lock.state_err.rel, STEP_TOL, f"{run.t.size} steps"),
+        Check("switching float build vs double, in encoder counts (one step each)",
+              lock.float_err.abs, max(lock.float_abs) / count_rms if count_rms > 0 else np.inf,
+              FLOAT_TOL, f"max |tau_f - tau| {max(lock.float_abs):.2e} N m"),
+    ]
+    if sw.torque_ratio:
+        out.append(Check("switch into a torque law: |dtau| / (td/(T+td) |gap|)",
+                         max(sw.moves), max(sw.torque_ratio), 1.0 + 1e-9,
+                         f"{len(sw.torque_ratio)} switches: a hard switch would jump up to "
+                         f"{max(sw.gaps):.3g} N m, the bumpless one moved at most "
+                         f"{max(sw.moves):.3g} N m at the switch"))
+    if sw.u_residual:
+        out.append(Check("switch into a rate law: U = M0^-1 tau as applied", 0.0,
+                         max(sw.u_residual), 1e-12, f"{len(sw.u_residual)} switches"))
+    return out
+
+
+def _py_name(name: str) -> str:
+    return "lambda_" if name == "lambda" else name
+
+
+def _gains_text(model: RobotModel, law: str, gains: Gains) -> str:
+    """The law's own gains, each by its distinct values (what the check ran with)."""
+    own = law_set((law,))[0].gains
+    return "gains " + "; ".join(
+        f"{g.name} " + ", ".join(f"{v:.4g}" for v in sorted(set(np.atleast_1d(
+            gains.values[g.name]).tolist()))) for g in own) if own else "no gains"
 
 
 def run_checks(model: RobotModel, states: int = 10000, loop_seconds: float | None = None,
@@ -444,12 +576,15 @@ def run_checks(model: RobotModel, states: int = 10000, loop_seconds: float | Non
         report.seconds = time.perf_counter() - t0
         return report
     step_count = max(200, states // 10)
-    for law in LAWS:
+    for law in lib.laws:  # every law the folder's controller holds (smcgen.laws)
         say(f"{law}: {step_count} single steps")
         report.checks += check_steps(model, lib, pd, law, step_count)
         say(f"{law}: closed loop")
-        report.checks += check_closed_loop(model, pd, law, loop_seconds,
-                                           with_float=law == "nsotsmc", generated=generated)
+        report.checks += check_closed_loop(model, pd, law, loop_seconds, with_float=True,
+                                           generated=generated)
+    if len(lib.laws) > 1:
+        say("switching between the laws at random samples")
+        report.checks += check_switching(model, pd, loop_seconds, generated=generated)
     report.seconds = time.perf_counter() - t0
     return report
 

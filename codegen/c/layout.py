@@ -1,4 +1,4 @@
-"""The controller's public memory and codes, described once.
+"""The controller's public memory and codes, described once (the laws' part by smcgen.laws).
 
 The header template prints these structs and codes; the generator also writes them as
 `<robot>_layout.json` beside the C, and the ctypes binding (bindings/runtime.py) builds its
@@ -8,7 +8,10 @@ every offset and size with what the C compiler lays out.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+
+from smcgen.laws import Gain, Law, gains_of_set
 
 
 @dataclass(frozen=True)
@@ -27,45 +30,65 @@ class Field:
         return f"{base} {self.name}[{size}];"
 
 
-# Struct name -> fields, in memory order. Units are SI; angles of revolute joints in rad.
-STRUCTS: dict[str, tuple[Field, ...]] = {
-    "gains": (
-        Field("phi", "real", 1, "varphi of (9), > 0"),
-        Field("lambda", "real", 1, "Lambda of (5), > 0"),
-        Field("k", "real", 1, "switching gain K of (11), > 0"),
-        Field("beta", "real", 1, "exponent of (9), 1 < beta < 2 (ignored by SOSMC)"),
-        Field("tau_max", "real", 1, "torque limits, N m, (0, drive limit of the model]"),
-        Field("td", "real", 0, "sampling period = TDE delay, s"),
-        Field("lowpass_hz", "real", 0, "low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td)"),
-        Field("lowpass_zeta", "real", 0, "low-pass damping ratio, > 0"),
-        Field("estimator", "int", 0, "ROBOT_ESTIMATOR_*"),
-        Field("law", "int", 0, "ROBOT_LAW_*"),
-        Field("max_missed", "int", 0, "refused samples in a row before ERR_TIMEOUT, >= 0"),
-    ),
-    "reference": (
-        Field("q", "real", 1, "desired position, rad"),
-        Field("qd", "real", 1, "desired velocity, rad/s"),
-        Field("qdd", "real", 1, "desired acceleration, rad/s^2"),
-        Field("qddd", "real", 1, "desired jerk, rad/s^3"),
-    ),
-    "state": (
-        Field("gains", "gains", 0, "as validated by init/set_gains, re-checked every step"),
-        Field("magic", "ulong", 0, "ROBOT_MAGIC once init succeeded: tells a state from garbage"),
-        Field("q_prev", "real", 1, "position at k-1"),
-        Field("vraw_prev", "real", 1, "raw velocity at k-1 (measured or differenced)"),
-        Field("filt", "real", 6, "per joint: low-pass states of v, a and the TDE's E[.]"),
-        Field("a_prev", "real", 1, "acceleration estimate at k-1"),
-        Field("dp_prev", "real", 1, "df/dt + dU as applied at k-1, for the TDE (14)"),
-        Field("dp_prev2", "real", 1, "the same at k-2"),
-        Field("u", "real", 1, "integrated U = M0^-1 tau as applied"),
-        Field("tau", "real", 1, "last applied torque, N m"),
-        Field("dh_hat", "real", 1, "last TDE estimate dH/dt, for logging"),
-        Field("rho", "real", 1, "last sliding variable (9), for logging"),
-        Field("steps", "ulong", 0, "samples that produced a torque"),
-        Field("missed", "ulong", 0, "samples refused in a row (any reason) since the last valid"),
-        Field("faulted", "int", 0, "1 after ERR_TIMEOUT, until init or reset"),
-    ),
-}
+# The gains every law set has, after the laws' own (smcgen.laws: one gain of a name per set).
+COMMON_GAINS: tuple[Field, ...] = (
+    Field("tau_max", "real", 1, "torque limits, N m, (0, drive limit of the model]"),
+    Field("td", "real", 0, "sampling period = TDE delay, s"),
+    Field("lowpass_hz", "real", 0, "low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td)"),
+    Field("lowpass_zeta", "real", 0, "low-pass damping ratio, > 0"),
+    Field("estimator", "int", 0, "ROBOT_ESTIMATOR_*"),
+    Field("law", "int", 0, "ROBOT_LAW_*, may change at any sample"),
+    Field("max_missed", "int", 0, "refused samples in a row before ERR_TIMEOUT, >= 0"),
+)
+
+REFERENCE: tuple[Field, ...] = (
+    Field("q", "real", 1, "desired position, rad"),
+    Field("qd", "real", 1, "desired velocity, rad/s"),
+    Field("qdd", "real", 1, "desired acceleration, rad/s^2"),
+    Field("qddd", "real", 1, "desired jerk, rad/s^3"),
+)
+
+STATE_HEAD: tuple[Field, ...] = (
+    Field("gains", "gains", 0, "as validated by init/set_gains, re-checked every step"),
+    Field("magic", "ulong", 0, "ROBOT_MAGIC once init succeeded: tells a state from garbage"),
+    Field("q_prev", "real", 1, "position at k-1"),
+    Field("vraw_prev", "real", 1, "raw velocity at k-1 (measured or differenced)"),
+    Field("filt", "real", 6, "per joint: low-pass states of v, a and the TDE's E[.]"),
+    Field("a_prev", "real", 1, "acceleration estimate at k-1"),
+    Field("dp_prev", "real", 1, "df/dt + dU as applied at k-1, for the TDE (14)"),
+    Field("dp_prev2", "real", 1, "the same at k-2"),
+    Field("u", "real", 1, "integrated U = M0^-1 tau as applied"),
+    Field("tau", "real", 1, "last applied torque, N m"),
+    Field("dh_hat", "real", 1, "last TDE estimate dH/dt, for logging"),
+    Field("rho", "real", 1, "last sliding variable (9), for logging"),
+)
+# Only when the set has a torque law: what makes a switch into it bumpless.
+STATE_BLEND: tuple[Field, ...] = (
+    Field("blend", "real", 1, "offset added to a torque law's output, decaying with blend_time"),
+    Field("law_prev", "int", 0, "the law that produced tau: a change starts a blend"),
+)
+STATE_TAIL: tuple[Field, ...] = (
+    Field("steps", "ulong", 0, "samples that produced a torque"),
+    Field("missed", "ulong", 0, "samples refused in a row (any reason) since the last valid"),
+    Field("faulted", "int", 0, "1 after ERR_TIMEOUT, until init or reset"),
+)
+
+
+def gain_field(g: Gain) -> Field:
+    unit = "" if g.unit == "1" else f", {g.unit}"
+    return Field(g.name, "real", 1 if g.per_joint else 0, f"{g.doc}{unit}, {g.interval()}")
+
+
+def structs(laws: Sequence[Law]) -> dict[str, tuple[Field, ...]]:
+    """Struct name -> fields, in memory order, for a law set. Units are SI; angles of revolute
+    joints in rad."""
+    blend = STATE_BLEND if any(law.kind == "torque" for law in laws) else ()
+    return {
+        "gains": tuple(gain_field(g) for g in gains_of_set(laws)) + COMMON_GAINS,
+        "reference": REFERENCE,
+        "state": STATE_HEAD + blend + STATE_TAIL,
+    }
+
 
 # Status codes of init/reset/set_gains/step: name -> (value, meaning). Non-negative: a torque
 # was computed. Negative: the call was refused.
@@ -90,11 +113,6 @@ ESTIMATORS: dict[str, tuple[int, str]] = {
     "lowpass": (1, "second-order low-pass differentiator"),
 }
 
-LAWS: dict[str, tuple[int, str]] = {
-    "nsotsmc": (0, "N-SSOTSMC + TDE, equations (5)-(16)"),
-    "sosmc": (1, "conventional SOSMC baseline: beta = 1, no TDE"),
-}
-
 # The controller's functions (besides one per kernel); in the float build each symbol carries
 # SYMBOL_SUFFIX["float"], the ABI guard of the header.
 FUNCTIONS = ("default_gains", "init", "reset", "set_gains", "step")
@@ -103,15 +121,18 @@ SYMBOL_SUFFIX = {"double": "", "float": "_f"}
 MAGIC = 0x534D4347  # "SMCG"; fits the 32 bits an unsigned long has everywhere
 
 
-def manifest(n: int) -> dict:
-    """What `<robot>_layout.json` holds: enough to lay out every struct without the header."""
+def manifest(n: int, laws: Sequence[Law]) -> dict:
+    """What `<robot>_layout.json` holds: enough to lay out every struct without the header,
+    and what each law of the set is (its kind and its gains)."""
     return {
         "n": n,
         "structs": {name: [{"name": f.name, "type": f.ctype, "count": f.count * n}
-                           for f in fields] for name, fields in STRUCTS.items()},
+                           for f in fields] for name, fields in structs(laws).items()},
         "status": {k: v for k, (v, _) in STATUS.items()},
         "estimators": {k: v for k, (v, _) in ESTIMATORS.items()},
-        "laws": {k: v for k, (v, _) in LAWS.items()},
+        "laws": {law.name: law.code for law in laws},
+        "law_kinds": {law.name: law.kind for law in laws},
+        "law_gains": {law.name: [g.name for g in law.gains] for law in laws},
         "symbol_suffix": SYMBOL_SUFFIX,
         "magic": MAGIC,
     }

@@ -155,16 +155,16 @@ void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUM
 #define PUMA560_MAGIC 0x534D4347UL /* state.magic after a successful init */
 
 typedef struct {
-  puma560_real phi[PUMA560_N];        /* varphi of (9), > 0 */
-  puma560_real lambda[PUMA560_N];     /* Lambda of (5), > 0 */
-  puma560_real k[PUMA560_N];          /* switching gain K of (11), > 0 */
-  puma560_real beta[PUMA560_N];       /* exponent of (9), 1 < beta < 2 (ignored by SOSMC) */
+  puma560_real phi[PUMA560_N];        /* varphi of (9), s^(beta-1), > 0 */
+  puma560_real lambda[PUMA560_N];     /* Lambda of (5), 1/s, > 0 */
+  puma560_real k[PUMA560_N];          /* switching gain K of (11), rad/s^3, > 0 */
+  puma560_real beta[PUMA560_N];       /* exponent of (9), in (1, 2) */
   puma560_real tau_max[PUMA560_N];    /* torque limits, N m, (0, drive limit of the model] */
   puma560_real td;                    /* sampling period = TDE delay, s */
   puma560_real lowpass_hz;            /* low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td) */
   puma560_real lowpass_zeta;          /* low-pass damping ratio, > 0 */
   int estimator;                      /* PUMA560_ESTIMATOR_* */
-  int law;                            /* PUMA560_LAW_* */
+  int law;                            /* PUMA560_LAW_*, may change at any sample */
   int max_missed;                     /* refused samples in a row before ERR_TIMEOUT, >= 0 */
 } puma560_gains;
 

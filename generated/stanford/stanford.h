@@ -156,16 +156,16 @@ void stanford_ctrl_dyn(const stanford_real q[STANFORD_N], const stanford_real qd
 #define STANFORD_MAGIC 0x534D4347UL /* state.magic after a successful init */
 
 typedef struct {
-  stanford_real phi[STANFORD_N];      /* varphi of (9), > 0 */
-  stanford_real lambda[STANFORD_N];   /* Lambda of (5), > 0 */
-  stanford_real k[STANFORD_N];        /* switching gain K of (11), > 0 */
-  stanford_real beta[STANFORD_N];     /* exponent of (9), 1 < beta < 2 (ignored by SOSMC) */
+  stanford_real phi[STANFORD_N];      /* varphi of (9), s^(beta-1), > 0 */
+  stanford_real lambda[STANFORD_N];   /* Lambda of (5), 1/s, > 0 */
+  stanford_real k[STANFORD_N];        /* switching gain K of (11), rad/s^3, > 0 */
+  stanford_real beta[STANFORD_N];     /* exponent of (9), in (1, 2) */
   stanford_real tau_max[STANFORD_N];  /* torque limits, N m, (0, drive limit of the model] */
   stanford_real td;                   /* sampling period = TDE delay, s */
   stanford_real lowpass_hz;           /* low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td) */
   stanford_real lowpass_zeta;         /* low-pass damping ratio, > 0 */
   int estimator;                      /* STANFORD_ESTIMATOR_* */
-  int law;                            /* STANFORD_LAW_* */
+  int law;                            /* STANFORD_LAW_*, may change at any sample */
   int max_missed;                     /* refused samples in a row before ERR_TIMEOUT, >= 0 */
 } stanford_gains;
 

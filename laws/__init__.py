@@ -1,0 +1,224 @@
+"""The control laws: each declared once, in a folder of its own.
+
+A law folder (`laws/<name>/`, or any folder on SMCGEN_LAW_PATH) holds
+- `__init__.py` with `LAW = Law(...)`: its gains (units, ranges, defaults), the kernels its C
+  calls, what kind of output it computes, and `reference`, its step written in numpy from the
+  paper or the textbook, never from the C;
+- `step.c`, its C fragment: one `static void law_<name>(const law_in *x, real out[N])`.
+
+Everything that knows a law reads this registry: the model file's `[controller]` reader, the
+generated header, layout and `gains_valid`, the controller's dispatch, the Python reference,
+verify, the bindings and the simulations. See docs/extending.md ("Adding a law").
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import math
+import os
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+# What a law's step computes. "rate": dU, the derivative of U = M0^-1 tau (the sliding-mode
+# laws of the paper: tau = M0 (U + td dU), continuous by construction); "torque": tau itself.
+KINDS = ("rate", "torque")
+DEFAULT_LAWS = ("nsotsmc", "sosmc")
+LAW_PATH = "SMCGEN_LAW_PATH"
+_NAME = re.compile(r"[a-z][a-z0-9_]{0,23}")
+
+
+@dataclass(frozen=True)
+class Gain:
+    """One gain of the `gains` struct: per joint (an array of N) or a scalar."""
+
+    name: str  # C field and model-file key
+    unit: str
+    doc: str
+    default: float | None = None  # None: the model file must give it
+    low: float = 0.0  # valid range; open ends unless *_closed
+    high: float = math.inf
+    low_closed: bool = False
+    high_closed: bool = False
+    per_joint: bool = True
+
+    def problem(self, value: float) -> str | None:
+        """Why `value` is out of range, or None."""
+        lo = value >= self.low if self.low_closed else value > self.low
+        hi = value <= self.high if self.high_closed else value < self.high
+        if math.isfinite(value) and lo and hi:
+            return None
+        return f"must {self.range_text()}, got {value:g}"
+
+    def range_text(self) -> str:
+        """The range in words, as error messages and the docs say it."""
+        low = f"{'>=' if self.low_closed else '>'} {self.low:g}"
+        if math.isinf(self.high):
+            return "be positive" if low == "> 0" else f"be {low}"
+        if not (self.low_closed or self.high_closed):
+            return f"lie strictly between {self.low:g} and {self.high:g}"
+        return f"be {low} and {'<=' if self.high_closed else '<'} {self.high:g}"
+
+    def interval(self) -> str:
+        """The range as the header's comments write it: > 0, in (1, 2), in [0, 10]."""
+        if math.isinf(self.high):
+            return f"{'>=' if self.low_closed else '>'} {self.low:g}"
+        left, right = "[" if self.low_closed else "(", "]" if self.high_closed else ")"
+        return f"in {left}{self.low:g}, {self.high:g}{right}"
+
+
+@dataclass(frozen=True)
+class LawInput:
+    """What a law's reference step sees at sample k (the C fragment's `law_in`)."""
+
+    q: np.ndarray
+    v: np.ndarray  # the estimator's velocity
+    a: np.ndarray  # and acceleration
+    ref: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # q_d, qd_d, qdd_d, qddd_d
+    dh: np.ndarray  # the TDE estimate (14) from the shared memory
+    gains: dict[str, Any]  # name -> array (per joint) or float
+    td: float
+    dyn: Any  # M(q), G(q), nle(q, v) = C0 v + G0, dfdt(q, v, a): the oracle's Pinocchio
+
+
+@dataclass(frozen=True)
+class LawOutput:
+    out: np.ndarray  # dU (kind "rate") or tau (kind "torque")
+    rho: np.ndarray  # the law's sliding variable, for the log (zeros if it has none)
+    dh: np.ndarray  # the TDE estimate the law used (zeros if it uses none)
+
+
+@dataclass(frozen=True)
+class Law:
+    name: str
+    code: int  # the value of gains.law: stable per law, whatever set a firmware holds
+    title: str
+    kind: str  # one of KINDS
+    gains: tuple[Gain, ...]  # its own, in struct order; a name two laws share means one gain
+    kernels: tuple[str, ...]  # kernels its C fragment calls, besides what the shared step gives
+    reference: Callable[[LawInput], LawOutput]
+    table: str | None = None  # its gains' table: [controller.<table>]; None: [controller]
+    folder: Path | None = None  # set by the registry
+
+    @property
+    def fragment(self) -> str:
+        assert self.folder is not None
+        return (self.folder / "step.c").read_text()
+
+
+class LawError(Exception):
+    """A law folder or a law set that cannot be used (the message says which and why)."""
+
+
+# Shared by every torque law: how fast the offset that makes a switch bumpless decays.
+BLEND_TIME = Gain("blend_time", "s", "a switch into a torque law starts from the applied "
+                  "torque and reaches the law's own in this time constant; 0: at once",
+                  default=0.05, low=0.0, high=10.0, low_closed=True, high_closed=True,
+                  per_joint=False)
+
+
+def _load_folder(folder: Path) -> Law:
+    init = folder / "__init__.py"
+    if not init.is_file() or not (folder / "step.c").is_file():
+        raise LawError(f"{folder}: a law folder holds __init__.py and step.c")
+    if folder.parent == Path(__file__).parent:  # built in: one module object per law
+        module = importlib.import_module(f"{__name__}.{folder.name}")
+    else:  # a law of the user's, by path (its folder's name is the law's)
+        spec = importlib.util.spec_from_file_location(f"smcgen_user_law_{folder.name}", init)
+        if spec is None or spec.loader is None:
+            raise LawError(f"{init}: cannot be loaded as a Python module")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    law = getattr(module, "LAW", None)
+    if not isinstance(law, Law):
+        raise LawError(f"{init}: defines no LAW = Law(...)")
+    return _checked(Law(**{**law.__dict__, "folder": folder}))
+
+
+def _checked(law: Law) -> Law:
+    where = str(law.folder)
+    if not _NAME.fullmatch(law.name) or law.folder is None or law.folder.name != law.name:
+        raise LawError(f"{where}: the law's name '{law.name}' must be its folder's, a lowercase "
+                       "C identifier of at most 24 characters")
+    if law.kind not in KINDS:
+        raise LawError(f"{where}: kind '{law.kind}' is not one of {', '.join(KINDS)}")
+    if not 0 <= law.code <= 255:
+        raise LawError(f"{where}: code {law.code} outside 0..255")
+    for g in law.gains:
+        if not _NAME.fullmatch(g.name) or g.name in RESERVED:
+            raise LawError(f"{where}: gain name '{g.name}' is reserved or not a C identifier")
+        if g.default is not None and g.problem(g.default):
+            raise LawError(f"{where}: gain {g.name}'s default {g.problem(g.default)}")
+    return law
+
+
+# Fields of the gains struct every law set has (codegen/c/layout.py): no law may reuse them.
+RESERVED = frozenset({"tau_max", "td", "lowpass_hz", "lowpass_zeta", "estimator", "law",
+                      "max_missed", "blend_time"})
+
+
+def _folders() -> list[Path]:
+    here = Path(__file__).parent
+    out = sorted(p for p in here.iterdir() if (p / "step.c").is_file())
+    for entry in os.environ.get(LAW_PATH, "").split(os.pathsep):
+        if entry:
+            root = Path(entry)
+            out += sorted(p for p in root.iterdir() if (p / "step.c").is_file()) \
+                if root.is_dir() else []
+    return out
+
+
+_CACHE: dict[tuple[str, ...], dict[str, Law]] = {}
+
+
+def registry() -> dict[str, Law]:
+    """Every law found: the built-in ones, then those on SMCGEN_LAW_PATH; by name."""
+    folders = _folders()
+    key = tuple(str(f) for f in folders)
+    if key not in _CACHE:
+        laws: dict[str, Law] = {}
+        for folder in folders:
+            law = _load_folder(folder)
+            if law.name in laws:
+                raise LawError(f"{folder}: a second law named '{law.name}' "
+                               f"(the first in {laws[law.name].folder})")
+            clash = next((o for o in laws.values() if o.code == law.code), None)
+            if clash:
+                raise LawError(f"{folder}: code {law.code} is already {clash.name}'s")
+            laws[law.name] = law
+        _CACHE[key] = laws
+    return _CACHE[key]
+
+
+def law_set(names: Sequence[str]) -> tuple[Law, ...]:
+    """The laws `names` stands for, checked to fit together (gains of one name agree)."""
+    known = registry()
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise LawError(f"unknown law '{unknown[0]}': known are {', '.join(known)} "
+                       f"(a law of your own: its folder on {LAW_PATH})")
+    if len(set(names)) != len(names) or not names:
+        raise LawError("laws must be a non-empty list without repeats")
+    laws = tuple(known[n] for n in names)
+    gains_of_set(laws)
+    return laws
+
+
+def gains_of_set(laws: Sequence[Law]) -> tuple[Gain, ...]:
+    """The law gains of a set, each once, in the order the laws declare them; then blend_time
+    when a torque law is present."""
+    out: dict[str, Gain] = {}
+    for law in laws:
+        for g in law.gains:
+            if g.name in out and out[g.name] != g:
+                raise LawError(f"{law.folder}: gain '{g.name}' differs from the one of that "
+                               "name another law of the set declares")
+            out.setdefault(g.name, g)
+    if any(law.kind == "torque" for law in laws):
+        out[BLEND_TIME.name] = BLEND_TIME
+    return tuple(out.values())
