@@ -103,6 +103,7 @@ class Law:
     kernels: tuple[str, ...]  # kernels its C fragment calls, besides what the shared step gives
     reference: Callable[[LawInput], LawOutput]
     table: str | None = None  # its gains' table: [controller.<table>]; None: [controller]
+    tracks: bool = True  # follows the reference trajectory (False: the teach mode)
     folder: Path | None = None  # set by the registry
 
     @property

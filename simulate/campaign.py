@@ -45,7 +45,6 @@ from .population import draw
 from .scenario import Scenario, load_scenario
 from .world import build_world
 
-LAWS = ("nsotsmc", "sosmc")
 IDENTITY = "campaign.json"
 PARTS = "parts"
 OWNED = (IDENTITY, PARTS, "runs.parquet", "runs.csv", "summary.json", "ecdf_rms_error.png",
@@ -59,6 +58,7 @@ class Options:
     duration: float | None = None  # s; None: the whole exercise
     gain_spread: float = 0.0
     substeps: int | None = None  # None: chosen by simulate/integration.py's criterion
+    laws: tuple[str, ...] = ("nsotsmc", "sosmc")  # each draw runs each of these
 
 
 # --- one run (on a worker) --------------------------------------------------------------------
@@ -117,7 +117,7 @@ def _row(run: int, bundle: Bundle, options: Options) -> dict[str, Any]:
     joints = tuple(model.joints[j].name for j in scenario.exercise.joints)
     row: dict[str, Any] = d.columns()
     t0 = time.perf_counter()
-    for law in LAWS:
+    for law in options.laws:
         try:
             run_ = loop.run(world, scenario.exercise, law, duration=options.duration,
                             seed=d.seed, gain_scale=d.gain_scale)
@@ -134,7 +134,7 @@ def _row(run: int, bundle: Bundle, options: Options) -> dict[str, Any]:
 def _identity(model: RobotModel, bundle: Bundle, options: Options) -> dict[str, Any]:
     return {"model": model.name, **bundle.hashes, "seed": options.seed,
             "duration": options.duration, "gain_spread": options.gain_spread,
-            "substeps": options.substeps, "smcgen": __version__}
+            "substeps": options.substeps, "laws": list(options.laws), "smcgen": __version__}
 
 
 STEP_WORLDS = 4  # drawn worlds the integration step is chosen on (the campaign's first runs)
@@ -336,7 +336,7 @@ def summarise(rows: list[dict[str, Any]], scenario: Scenario | None = None) -> d
     """Median, 95th percentile and worst case per controller and metric, and the share of draws
     where N-SSOTSMC beats SOSMC on error and on torque (over runs where both stayed finite)."""
     out: dict[str, Any] = {"runs": len(rows), "controllers": {}}
-    for law in LAWS:
+    for law in row_laws(rows):
         finite = [r for r in rows if r[f"{law}_finite"]]
         entry: dict[str, Any] = {"finite": len(finite),
                                  "diverged": sum(bool(r[f"{law}_diverged"]) for r in rows),
@@ -349,7 +349,7 @@ def summarise(rows: list[dict[str, Any]], scenario: Scenario | None = None) -> d
                               "p95": float(np.percentile(v, 95)), "worst": float(v.max())}
                              if v.size else None)
         out["controllers"][law] = entry
-    both = [r for r in rows if r["nsotsmc_finite"] and r["sosmc_finite"]]
+    both = [r for r in rows if r.get("nsotsmc_finite") and r.get("sosmc_finite")]
     out["nsotsmc_better_error_share"] = (
         float(np.mean([r["nsotsmc_rms_error_deg"] < r["sosmc_rms_error_deg"] for r in both]))
         if both else None)
@@ -359,19 +359,24 @@ def summarise(rows: list[dict[str, Any]], scenario: Scenario | None = None) -> d
     return out
 
 
+def row_laws(rows: list[dict[str, Any]]) -> list[str]:
+    """The laws a campaign's rows hold, in the order of their columns."""
+    return [k[: -len("_finite")] for k in (rows[0] if rows else {}) if k.endswith("_finite")]
+
+
 def print_summary(summary: dict[str, Any], seconds: float | None = None) -> None:
     runs = summary["runs"]
     timing = f" in {seconds:.0f} s" if seconds is not None else ""
     print(f"campaign: {runs} runs{timing}; per controller over its finite runs")
-    print(f"{'controller':>10} {'metric':>18} {'median':>10} {'p95':>10} {'worst':>10}")
+    print(f"{'controller':>15} {'metric':>18} {'median':>10} {'p95':>10} {'worst':>10}")
     for law, entry in summary["controllers"].items():
         for metric in SUMMARY_METRICS:
             s = entry[metric]
             if s is None:
                 continue
-            print(f"{law:>10} {metric:>18} {s['median']:>10.4f} {s['p95']:>10.4f} "
+            print(f"{law:>15} {metric:>18} {s['median']:>10.4f} {s['p95']:>10.4f} "
                   f"{s['worst']:>10.4f}")
-        print(f"{law:>10} {'finite runs':>18} {entry['finite']:>10d} of {runs}; diverged "
+        print(f"{law:>15} {'finite runs':>18} {entry['finite']:>10d} of {runs}; diverged "
               f"{entry['diverged']}, lost (strayed further than the motion) "
               f"{entry.get('lost', 0)}, refused samples {entry['refused_samples']}")
     e, t = summary["nsotsmc_better_error_share"], summary["nsotsmc_better_torque_share"]

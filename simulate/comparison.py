@@ -1,4 +1,4 @@
-"""Table 3 and Fig. 3: both controllers on every case of a robot's scenario, side by side.
+"""Table 3 and Fig. 3: a set of laws on every case of a robot's scenario, side by side.
 
 Plants: `pinocchio` (the Python loop, simulate/loop.py, Pinocchio's aba), `c` (the native loop,
 simulate/c_plant.py, the generated plant) and `mujoco` (simulate/mujoco_plant.py). With the
@@ -17,6 +17,7 @@ from typing import Any
 
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
+from smcgen.laws import registry
 
 from .loop import LOST_FLOOR_DEG, Diverged, PlantDiverged, Run, make_controller, simulate
 from .scenario import Scenario, load_scenario
@@ -92,7 +93,7 @@ def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = 
                          f"'{subjects}' is not a case number or 'all'")
     cases = ([c.number for c in scenario.cases] if subjects == "all"
              else [scenario.case(int(subjects)).number])
-    laws = ["nsotsmc", "sosmc"] if controllers == "both" else [controllers]
+    laws = choose_laws(ctrl, controllers)
     if backend == "python" and plant != "pinocchio":
         raise ModelError(model.path, "--plant", "the Python reference controller runs on the "
                          "Pinocchio plant only")
@@ -121,6 +122,25 @@ def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = 
 
         plot_fig3([r for r in runs if isinstance(r, Run)], model, Path(plot_dir), scenario)
     return result
+
+
+def choose_laws(model: RobotModel, spec: str) -> list[str]:
+    """The laws `--controller` names: "all" (every law of the model's set that tracks a
+    trajectory), "both" (the paper's two), one law or a comma-separated list."""
+    assert model.controller is not None
+    held = model.controller.laws
+    if spec == "all":
+        names = [law for law in held if registry()[law].tracks]
+    elif spec == "both":
+        names = ["nsotsmc", "sosmc"]
+    else:
+        names = [x.strip() for x in spec.split(",") if x.strip()]
+    missing = [x for x in names if x not in held]
+    if missing or not names:
+        raise ModelError(model.path, "--controller", f"'{', '.join(missing) or spec}' is not a "
+                         f"law of the model's controller ({', '.join(held)}; or all, both): "
+                         "[controller] laws chooses them")
+    return names
 
 
 def same_kinematics(model: RobotModel, other: RobotModel) -> None:
@@ -163,7 +183,10 @@ def print_table(result: Comparison) -> None:
     motion itself is flagged, and no ratio is formed with it."""
     sc = result.scenario
     paper = sc.reference if sc else {}
+    order = {law: i for i, law in enumerate(result.model.controller.laws)} \
+        if result.model.controller else {}
     by = {(r.subject, r.controller): r.metrics() for r in result.runs}
+    by = dict(sorted(by.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], 99))))
     what = ("Table 3 analogue" if paper else "Closed-loop comparison") + f" ({result.plant} plant)"
     print(f"{what}: RMS over the exercised joints and all samples (definitions in "
           "simulate/loop.py)")
@@ -171,35 +194,39 @@ def print_table(result: Comparison) -> None:
         print(f"scenario: the generic one ({result.model.name} has no scenario file beside its "
               f"model): {sc.exercise.describe()}; no published figures to compare with")
     ref_head = f" {'paper':>8}" if paper else ""
-    print(f"{'case':>10} {'controller':>10} {'rms err (deg)':>14}{ref_head} "
+    print(f"{'case':>10} {'controller':>15} {'rms err (deg)':>14}{ref_head} "
           f"{'rms tau (N m)':>14}{ref_head} {'|dtau| (N m)':>12} {'>50 Hz':>8} {'sat':>6}  flag")
-    for (s, c), m in sorted(by.items()):
+    for (s, c), m in by.items():
         label = sc.case_label(s) if sc else f"case {s}"
         if m["diverged_at_s"] is not None:
-            print(f"{label:>10} {c:>10}  DIVERGED: the plant left the finite numbers at t = "
+            print(f"{label:>10} {c:>15}  DIVERGED: the plant left the finite numbers at t = "
                   f"{m['diverged_at_s']:.3f} s")
             continue
         pe, pt = ((f" {x:>8.4f}" for x in paper[(s, c)]) if (s, c) in paper
                   else ((f" {'-':>8}",) * 2 if paper else ("", "")))
         ch = m["chattering"]
         flag = "LOST" if m["lost"] else ""
-        print(f"{label:>10} {c:>10} {m['rms_error_deg']:>14.4f}{pe} {m['rms_torque_nm']:>14.4f}"
+        print(f"{label:>10} {c:>15} {m['rms_error_deg']:>14.4f}{pe} {m['rms_torque_nm']:>14.4f}"
               f"{pt} {ch['mean_abs_dtau_nm']:>12.2e} {ch['power_above_50hz']:>8.2%}"
               f" {m['saturated_share']:>6.1%}  {flag}")
     if any(m["lost"] and m["diverged_at_s"] is None for m in by.values()):
         print("LOST: an exercised joint ended further from its reference than the exercise moves "
               f"it (or {LOST_FLOOR_DEG:g} deg): these figures describe no tracking")
-    for s in sorted({s for s, _ in by}):
-        if (s, "nsotsmc") in by and (s, "sosmc") in by:
-            a, b = by[(s, "nsotsmc")], by[(s, "sosmc")]
-            if a["lost"] or b["lost"]:
+    for s in sorted({s for s, _ in by}):  # the proposed law against each other one
+        for other in [c for t, c in by if t == s and c != "nsotsmc"]:
+            if (s, "nsotsmc") not in by:
+                break
+            a, b = by[(s, "nsotsmc")], by[(s, other)]
+            if a["lost"] or b["lost"] or a["diverged_at_s"] is not None \
+                    or b["diverged_at_s"] is not None:
                 continue
-            line = (f"{sc.case_label(s) if sc else s}: proposed/SOSMC error "
+            name = "SOSMC" if other == "sosmc" else other
+            line = (f"{sc.case_label(s) if sc else s}: proposed/{name} error "
                     f"{a['rms_error_deg'] / b['rms_error_deg']:.3f}, torque "
                     f"{a['rms_torque_nm'] / b['rms_torque_nm']:.3f}")
-            if (s, "nsotsmc") in paper and (s, "sosmc") in paper:
-                pe = paper[(s, "nsotsmc")][0] / paper[(s, "sosmc")][0]
-                pt = paper[(s, "nsotsmc")][1] / paper[(s, "sosmc")][1]
+            if (s, "nsotsmc") in paper and (s, other) in paper:
+                pe = paper[(s, "nsotsmc")][0] / paper[(s, other)][0]
+                pt = paper[(s, "nsotsmc")][1] / paper[(s, other)][1]
                 line += f" (paper {pe:.3f}, {pt:.3f})"
             print(line)
     if sc is not None:

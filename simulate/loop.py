@@ -23,6 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 from smcgen.codegen.c.layout import STATUS
 from smcgen.derive.bounds import check_samples
+from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel
 from smcgen.oracle.reference import Gains, ReferenceController
 
@@ -122,6 +123,10 @@ class Run:
 
 def make_controller(model: RobotModel, law: str, backend: str,
                     generated: Path | None = None) -> ControllerLike:
+    assert model.controller is not None
+    if law not in model.controller.laws:
+        raise ModelError(model.path, "--controller", f"'{law}' is not a law of the model's "
+                         f"controller ({', '.join(model.controller.laws)})")
     if backend == "python":
         from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 

@@ -16,7 +16,13 @@ from smcgen.derive.model import RobotModel
 from .loop import Run
 from .scenario import Scenario
 
-STYLE = {"nsotsmc": ("tab:blue", "N-SSOTSMC + TDE"), "sosmc": ("tab:orange", "SOSMC")}
+STYLE = {"nsotsmc": ("tab:blue", "N-SSOTSMC + TDE"), "sosmc": ("tab:orange", "SOSMC"),
+         "computed_torque": ("tab:green", "computed torque"), "teach": ("tab:gray", "teach")}
+
+
+def _styles(laws: list[str]) -> dict[str, tuple[str, str]]:
+    """Colour and label per law present (a law without a style of its own gets black)."""
+    return {law: STYLE.get(law, ("k", law)) for law in laws}
 
 
 def plot_fig3(all_runs: list[Run], model: RobotModel, folder: Path,
@@ -64,12 +70,13 @@ def _ecdf(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def plot_campaign(rows: list[dict], model: RobotModel, folder: Path) -> list[Path]:
-    """ECDFs of the RMS error of both controllers, and the error against the drawn world."""
+    """ECDFs of the RMS error of each law the rows hold, and the error against the drawn world."""
     folder.mkdir(parents=True, exist_ok=True)
     col = {k: np.array([r.get(k, np.nan) for r in rows], dtype=float) for k, v in rows[0].items()
            if not isinstance(v, str)}  # the hashes a row records are not figures
+    laws = _styles([k[: -len("_finite")] for k in rows[0] if k.endswith("_finite")])
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
-    for law, (color, name) in STYLE.items():
+    for law, (color, name) in laws.items():
         for a, metric, unit in ((ax[0], "rms_error_deg", "RMS error (deg)"),
                                 (ax[1], "rms_torque_nm", "RMS torque (N m)")):
             x, y = _ecdf(col[f"{law}_{metric}"])
@@ -97,7 +104,7 @@ def plot_campaign(rows: list[dict], model: RobotModel, folder: Path) -> list[Pat
     col["mean_mass_error"] = np.mean([col[f"mass_error_{i + 1}"] for i in range(n)], axis=0)
     fig, ax = plt.subplots(1, len(drawn), figsize=(4 * len(drawn), 3.6), sharey=True)
     for a, (key, label) in zip(ax, drawn, strict=True):
-        for law, (color, name) in STYLE.items():
+        for law, (color, name) in laws.items():
             a.scatter(col[key], col[f"{law}_rms_error_deg"], s=6, color=color, alpha=0.5,
                       label=name)
         a.set_xlabel(label)

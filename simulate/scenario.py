@@ -22,6 +22,7 @@ from smcgen.codegen.c.layout import STATUS
 from smcgen.derive.bounds import check_samples
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel, TableReader, read_toml
+from smcgen.laws import registry
 
 from .exercise import DEG, Exercise
 
@@ -253,7 +254,7 @@ def _read(model: RobotModel, file: str) -> Scenario:
             case = _int(row, "case", 0, 10**6)
             if case not in numbers:
                 raise row.fail("case", f"no case {case}")
-            law = row.text("controller", ("nsotsmc", "sosmc"))
+            law = row.text("controller", tuple(registry()))
             reference[(case, law)] = (row.real("rms_error_deg", names, nonneg=True),
                                       row.real("rms_torque_nm", names, nonneg=True))
             row.done()

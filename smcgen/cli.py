@@ -251,7 +251,8 @@ def cmd_faults(args: argparse.Namespace) -> int:
     model = _load_controlled(args.model)
     scenario = load_scenario(model, args.scenario)
     with _progress("injecting faults"):
-        outcomes = run_faults(model, law=args.controller, generated=_generated(args),
+        outcomes = run_faults(model, law=args.controller or model.controller.laws[0],
+                              generated=_generated(args),
                               scenario=scenario)
     print_faults(outcomes)
     _write_json(args.json, {"scenarios": [{"name": o.scenario.name,
@@ -281,8 +282,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
     model = _load_controlled(args.model, args)
     out = Path(args.out) if args.out else Path.cwd() / "campaign" / model.name
+    from smcgen.simulate.comparison import choose_laws
+
     options = Options(seed=args.seed, duration=args.duration, gain_spread=args.gain_spread,
-                      substeps=args.substeps)
+                      substeps=args.substeps, laws=tuple(choose_laws(model, args.controller)))
     t0 = time.perf_counter()
     try:
         rows = run_campaign(model, args.runs, out, options, scheduler=args.scheduler,
@@ -339,12 +342,13 @@ def cmd_record(args: argparse.Namespace) -> int:
     model = _load_controlled(args.model)
     _refuse_existing(args.output, args.force)
     traj = read_trajectory(args.trajectory, model)
-    run, world = record(model, traj, case=args.case, law=args.controller,
+    law = args.controller or model.controller.laws[0]
+    run, world = record(model, traj, case=args.case, law=law,
                         generated=_generated(args), scenario=args.scenario)
     write_recording(run, model, Path(args.output))
     m = run.metrics()
     print(f"wrote {args.output}: {run.t.size} samples of case {world.subject}'s world tracked by "
-          f"{args.controller} (RMS error {m['rms_error_deg']:.3f} deg, peak |tau| "
+          f"{law} (RMS error {m['rms_error_deg']:.3f} deg, peak |tau| "
           f"{np.abs(run.tau).max():.2f} N m)")
     return 0
 
@@ -429,7 +433,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         ("verify", lambda: cmd_verify(ns(model=args.model, states=args.states, json=None,
                                          loop_seconds=None))),
         ("simulate", lambda: cmd_simulate(ns(model=args.model, subject="all", plant="c",
-                                             controller="both", backend="c", duration=None,
+                                             controller="all", backend="c", duration=None,
                                              plot=args.plot, csv=args.plot, json=args.json))),
     ]
     for name, fn in steps:
@@ -521,7 +525,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("model", help=MODEL_HELP)
     s.add_argument("--subject", default="all",
                    help="a case number of the scenario (the paper's subjects 1, 2), or all")
-    s.add_argument("--controller", choices=["nsotsmc", "sosmc", "both"], default="both")
+    s.add_argument("--controller", default="all", metavar="LAWS",
+                   help="all (default: every law of the model's set that tracks a trajectory), "
+                   "both (the paper's two), a law, or a comma-separated list")
     s.add_argument("--backend", choices=["c", "python"], default="c",
                    help="the generated C (default) or the Python reference controller")
     s.add_argument("--plant", choices=["c", "pinocchio", "mujoco"],
@@ -544,7 +550,8 @@ def parser() -> argparse.ArgumentParser:
                                        "[faults])")
     fa.add_argument("model", help=MODEL_HELP)
     _add_scenario(fa)
-    fa.add_argument("--controller", choices=["nsotsmc", "sosmc"], default="nsotsmc")
+    fa.add_argument("--controller", default=None, metavar="LAW",
+                    help="a law of the model's set (default its first)")
     fa.add_argument("--json")
     _add_generated(fa)
     fa.set_defaults(func=cmd_faults)
@@ -569,6 +576,9 @@ def parser() -> argparse.ArgumentParser:
                     help="with --scheduler: seconds to wait for a first worker (default 60)")
     ca.add_argument("--out", metavar="DIR", help="default ./campaign/<robot>")
     ca.add_argument("--seed", type=int, default=1)
+    ca.add_argument("--controller", default="both", metavar="LAWS",
+                    help="the laws each draw runs: both (default: the paper's two), all (every "
+                    "tracking law of the model's set), a law, or a comma-separated list")
     ca.add_argument("--duration", type=_duration, help="seconds per run (default: the whole "
                                                        "exercise)")
     ca.add_argument("--gain-spread", type=_spread, default=0.0,
@@ -608,7 +618,8 @@ def parser() -> argparse.ArgumentParser:
     rc.add_argument("trajectory", help="a CSV written by smcgen excite")
     rc.add_argument("-o", "--output", required=True, help="the data CSV to write")
     rc.add_argument("--case", type=int, help="the scenario case whose world (default: the first)")
-    rc.add_argument("--controller", choices=["nsotsmc", "sosmc"], default="nsotsmc")
+    rc.add_argument("--controller", default=None, metavar="LAW",
+                    help="a law of the model's set (default its first)")
     rc.add_argument("--force", action="store_true", help="replace the output file if it exists")
     _add_scenario(rc)
     _add_generated(rc)

@@ -37,4 +37,4 @@ def reference(x: LawInput) -> LawOutput:
 LAW = Law(name="teach", code=3, title="teach mode: gravity and friction compensated, speed "
           "limited", kind="torque", gains=(VISCOUS, COULOMB, COULOMB_SPEED, SPEED_LIMIT,
                                             LIMIT_DAMPING),
-          kernels=("G0",), reference=reference, table="teach")
+          kernels=("G0",), reference=reference, table="teach", tracks=False)
