@@ -134,7 +134,10 @@ def _load_folder(folder: Path) -> Law:
         if spec is None or spec.loader is None:
             raise LawError(f"{init}: cannot be loaded as a Python module")
         module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+        try:
+            spec.loader.exec_module(module)
+        except Exception as exc:  # a user's module: whatever it raises, name where
+            raise LawError(f"{init}: {type(exc).__name__}: {exc}") from None
     law = getattr(module, "LAW", None)
     if not isinstance(law, Law):
         raise LawError(f"{init}: defines no LAW = Law(...)")

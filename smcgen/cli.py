@@ -21,6 +21,7 @@ from typing import Any
 from smcgen import __version__, paths
 from smcgen.derive.errors import ModelError
 from smcgen.fileio.atomic import replace_file
+from smcgen.laws import LawError
 
 
 def _console():
@@ -716,6 +717,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             _check_output(getattr(args, option, None), f"--{option}", folder)
         return args.func(args)
     except ModelError as exc:
+        print(f"smcgen: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 2
+    except LawError as exc:  # a law folder of SMCGEN_LAW_PATH that cannot be used
         print(f"smcgen: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:  # a file the user named could not be read or written

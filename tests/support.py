@@ -72,3 +72,15 @@ def with_laws(name: str, laws: tuple[str, ...], folder: Path) -> RobotModel:
     path = folder / f"{name}.toml"
     path.write_text(tomlkit.dumps(doc))
     return load_model(path)
+
+
+def out_of_range(gain) -> list[float]:
+    """Values a law gain must refuse (smcgen.laws.Gain): NaN, infinities and the nearest
+    numbers outside its range at each finite end."""
+    import math
+
+    bad = [math.nan, math.inf, -math.inf]
+    bad.append(gain.low if not gain.low_closed else gain.low - max(1.0, abs(gain.low)))
+    if math.isfinite(gain.high):
+        bad.append(gain.high if not gain.high_closed else gain.high + max(1.0, abs(gain.high)))
+    return bad

@@ -179,9 +179,7 @@ def test_the_controller_profile_is_what_firmware_links(tmp_path: Path) -> None:
 
     from smcgen.bindings.toolchain import compile_objects
 
-    from .support import FIGURES
-
-    from .support import with_laws
+    from .support import FIGURES, with_laws
 
     robot = "ets_marse"
     # The kernels are what the law set calls: the sliding-mode laws G0 and ctrl_dyn, computed

@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from smcgen.bindings.runtime import read_layout, structs_from_layout
 from smcgen.codegen.c import layout
-from smcgen.laws import law_set
 from smcgen.derive.dynamics import QUANTITIES
+from smcgen.laws import law_set
 
 from smcgen import __version__
 

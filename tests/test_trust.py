@@ -28,8 +28,9 @@ from smcgen.derive.model import load_model
 from smcgen.derive.names import is_identifier, robot_name_problem, toml_string
 from smcgen.fileio import atomic
 from smcgen.fileio import folder as output
+from smcgen.laws import gains_of_set, law_set
 
-from .support import ROOT, model
+from .support import ROOT, model, out_of_range
 
 ETS = ROOT / "models" / "ets_marse.toml"
 CLI = [sys.executable, "-m", "smcgen.cli"]
@@ -356,9 +357,13 @@ def test_every_refused_call_leaves_the_state_as_it_was(precision: str) -> None:
             q[j] = value
             bad_q.append(np.ascontiguousarray(q, dtype=dt))
     bad_gains = []
-    for field, value in (("phi", 0.0), ("lambda_", -1.0), ("k", np.nan), ("beta", 2.0),
-                         ("tau_max", 1e9), ("td", 0.0), ("lowpass_zeta", 0.0),
-                         ("max_missed", -1)):
+    # every gain of every law the controller holds (the registry), out of its range, and the
+    # shared ones
+    law_gains = [("lambda_" if g.name == "lambda" else g.name, value)
+                 for g in gains_of_set(law_set(m.controller.laws)) for value in out_of_range(g)]
+    assert len({f for f, _ in law_gains}) >= 12  # four laws' gains
+    for field, value in (*law_gains, ("tau_max", 1e9), ("td", 0.0), ("lowpass_zeta", 0.0),
+                         ("max_missed", -1), ("law", 99)):
         g = lib.default_gains()
         arr = getattr(g, field)
         if isinstance(arr, int | float):

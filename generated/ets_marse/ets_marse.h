@@ -154,6 +154,15 @@ void ets_marse_ctrl_dyn(const ets_marse_real q[ETS_MARSE_N], const ets_marse_rea
 #define ETS_MARSE_LAW_SOSMC 1 /* conventional SOSMC baseline: beta = 1, no TDE */
 #define ETS_MARSE_LAW_COMPUTED_TORQUE 2 /* computed torque: M0 (qdd_d - Kd de - Kp e) + C0 v + G0 */
 #define ETS_MARSE_LAW_TEACH 3 /* teach mode: gravity and friction compensated, speed limited */
+/* The laws this controller holds (gains.law may switch between them at any sample), for code
+ * that chooses one by name or compiles a part only where a law is held (#if ..._HAS_LAW_X). */
+#define ETS_MARSE_LAWS 4
+#define ETS_MARSE_LAW_NAMES { "nsotsmc", "sosmc", "computed_torque", "teach" }
+#define ETS_MARSE_LAW_CODES { ETS_MARSE_LAW_NSOTSMC, ETS_MARSE_LAW_SOSMC, ETS_MARSE_LAW_COMPUTED_TORQUE, ETS_MARSE_LAW_TEACH }
+#define ETS_MARSE_HAS_LAW_NSOTSMC 1
+#define ETS_MARSE_HAS_LAW_SOSMC 1
+#define ETS_MARSE_HAS_LAW_COMPUTED_TORQUE 1
+#define ETS_MARSE_HAS_LAW_TEACH 1
 
 #define ETS_MARSE_MAGIC 0x534D4347UL /* state.magic after a successful init */
 

@@ -151,6 +151,13 @@ void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUM
 
 #define PUMA560_LAW_NSOTSMC 0 /* N-SSOTSMC + TDE, equations (5)-(16) */
 #define PUMA560_LAW_SOSMC 1 /* conventional SOSMC baseline: beta = 1, no TDE */
+/* The laws this controller holds (gains.law may switch between them at any sample), for code
+ * that chooses one by name or compiles a part only where a law is held (#if ..._HAS_LAW_X). */
+#define PUMA560_LAWS 2
+#define PUMA560_LAW_NAMES { "nsotsmc", "sosmc" }
+#define PUMA560_LAW_CODES { PUMA560_LAW_NSOTSMC, PUMA560_LAW_SOSMC }
+#define PUMA560_HAS_LAW_NSOTSMC 1
+#define PUMA560_HAS_LAW_SOSMC 1
 
 #define PUMA560_MAGIC 0x534D4347UL /* state.magic after a successful init */
 

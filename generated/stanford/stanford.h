@@ -152,6 +152,13 @@ void stanford_ctrl_dyn(const stanford_real q[STANFORD_N], const stanford_real qd
 
 #define STANFORD_LAW_NSOTSMC 0 /* N-SSOTSMC + TDE, equations (5)-(16) */
 #define STANFORD_LAW_SOSMC 1 /* conventional SOSMC baseline: beta = 1, no TDE */
+/* The laws this controller holds (gains.law may switch between them at any sample), for code
+ * that chooses one by name or compiles a part only where a law is held (#if ..._HAS_LAW_X). */
+#define STANFORD_LAWS 2
+#define STANFORD_LAW_NAMES { "nsotsmc", "sosmc" }
+#define STANFORD_LAW_CODES { STANFORD_LAW_NSOTSMC, STANFORD_LAW_SOSMC }
+#define STANFORD_HAS_LAW_NSOTSMC 1
+#define STANFORD_HAS_LAW_SOSMC 1
 
 #define STANFORD_MAGIC 0x534D4347UL /* state.magic after a successful init */
 

@@ -54,6 +54,7 @@ static void check_torque(const smc_gains *g, const double *tau) {
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
+  static const int codes[] = SMC_C(LAW_CODES); /* every law the controller holds */
   smc_gains g;
   smc_state s;
   smc_reference ref;
@@ -65,13 +66,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   ++data;
   --size;
   SMC(default_gains)(&g);
-  g.law = mode & 1;
+  g.law = codes[((mode & 1) | ((mode >> 5) << 1)) % SMC_C(LAWS)];
   g.estimator = (mode >> 1) & 1;
   g.max_missed = (mode >> 3) & 3;
+#if SMC_C(HAS_LAW_NSOTSMC)
   for (i = 0; i < SMC_N; ++i) { /* beta in (1, 2): 1 + (b + 1) / 257 */
     uint8_t b = size > (size_t)(SMC_N + i) ? data[SMC_N + i] : 128;
     g.beta[i] = 1.0 + (b + 1.0) / 257.0;
   }
+#endif
   /* Start at a posture inside the limits, scaled by the input's first bytes. */
   for (i = 0; i < SMC_N; ++i) {
     uint8_t b = size > (size_t)i ? data[i] : 128;
@@ -86,6 +89,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     take(&data, &size, ref.qd, SMC_N);
     take(&data, &size, ref.qdd, SMC_N);
     take(&data, &size, ref.qddd, SMC_N);
+    if (size > 0) { /* a byte with its low bit set switches the law before this sample */
+      uint8_t sw = data[0];
+      ++data;
+      --size;
+      if (sw & 1) {
+        g.law = codes[(sw >> 1) % SMC_C(LAWS)];
+        if (SMC(set_gains)(&s, &g) != SMC_C(OK)) abort(); /* valid gains, initialised state */
+      }
+    }
     memcpy(before, s.tau, sizeof before);
     status = SMC(step)(&s, q, (mode & 4) ? qd : NULL, &ref, tau);
     check_torque(&g, tau);
@@ -106,7 +118,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
       q[i] = x < q_min[i] ? q_min[i] : (x > q_max[i] ? q_max[i] : x);
       qd[i] = finite_one(qd[i]) && fabs(qd[i]) < 10.0 ? qd[i] : 1.0;
     }
-    /* G0 and ctrl_dyn are in every controller folder; the others where the folder has them
+    /* G0 is in every controller folder; the others where the folder has them
      * (SMC_HAS_<kernel>, from the layout's kernel list). */
 #ifdef SMC_HAS_M0
     SMC(M0)(q, out);
@@ -118,8 +130,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     SMC(f)(q, qd, out);
     if (!finite_all(out, SMC_N)) abort();
 #endif
+#ifdef SMC_HAS_ctrl_dyn
     SMC(ctrl_dyn)(q, qd, qd, out);
     if (!finite_all(out, SMC_N * SMC_N + SMC_N)) abort();
+#endif
 #ifdef SMC_HAS_fk
     SMC(fk)(q, out);
     if (!finite_all(out, SMC_HAS_fk)) abort();

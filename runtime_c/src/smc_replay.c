@@ -43,7 +43,18 @@ int main(int argc, char **argv) {
   SMC(default_gains)(&g);
   for (a = 1; a + 1 < argc; a += 2) {
     if (!strcmp(argv[a], "--law")) {
-      g.law = !strcmp(argv[a + 1], "sosmc") ? SMC_C(LAW_SOSMC) : SMC_C(LAW_NSOTSMC);
+      static const char *const names[] = SMC_C(LAW_NAMES);
+      static const int codes[] = SMC_C(LAW_CODES);
+      int l, found = 0;
+      for (l = 0; l < SMC_C(LAWS); ++l)
+        if (!strcmp(argv[a + 1], names[l])) {
+          g.law = codes[l];
+          found = 1;
+        }
+      if (!found) {
+        fprintf(stderr, "smc_replay: --law %s: not a law of this controller\n", argv[a + 1]);
+        return 2;
+      }
     } else if (!strcmp(argv[a], "--estimator")) {
       g.estimator = !strcmp(argv[a + 1], "backward") ? SMC_C(ESTIMATOR_BACKWARD)
                                                      : SMC_C(ESTIMATOR_LOWPASS);

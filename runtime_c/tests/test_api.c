@@ -118,8 +118,10 @@ static void test_errors(void) {
   CHECK(SMC(init)(NULL, &g, q) == SMC_C(ERR_NULL), "NULL state");
   CHECK(SMC(init)(&s, &g, NULL) == SMC_C(ERR_NULL), "NULL q0");
   CHECK(SMC(step)(&s, q, NULL, &ref, NULL) == SMC_C(ERR_NULL), "NULL torque");
+#if SMC_C(HAS_LAW_NSOTSMC)
   g.beta[0] = (smc_real)2.5;
   CHECK(SMC(init)(&s, &g, q) == SMC_C(ERR_BAD_GAINS), "beta outside (1, 2)");
+#endif
   SMC(default_gains)(&g);
   g.td = 0;
   CHECK(SMC(init)(&s, &g, q) == SMC_C(ERR_BAD_GAINS), "zero sampling period");
@@ -127,11 +129,11 @@ static void test_errors(void) {
   g.law = 7;
   CHECK(SMC(init)(&s, &g, q) == SMC_C(ERR_BAD_GAINS), "unknown law");
   SMC(default_gains)(&g);
-  g.k[1] = (smc_real)NAN;
+  g.tau_max[1] = (smc_real)NAN;
   CHECK(SMC(init)(&s, &g, q) == SMC_C(ERR_BAD_GAINS), "NaN gain");
   SMC(default_gains)(&g);
   CHECK(SMC(init)(&s, &g, q) >= 0, "valid again");
-  g.phi[0] = -1;
+  g.td = -1;
   CHECK(SMC(set_gains)(&s, &g) == SMC_C(ERR_BAD_GAINS), "set_gains validates");
 }
 
@@ -256,11 +258,13 @@ static void test_gains_written_into_the_state(void) {
       case 5: s.gains.td = -s.gains.td; break;
       case 6: s.gains.estimator = 9; break;
       case 7: s.gains.law = -1; break;
+#if SMC_C(HAS_LAW_NSOTSMC)
       case 8: s.gains.beta[0] = 2; break;
+#endif
       case 9: s.gains.lowpass_hz = (smc_real)1 / s.gains.td; break; /* above Nyquist */
       case 10: s.gains.max_missed = -1; break;
-      case 11: s.gains.k[3 % SMC_N] = (smc_real)NAN; break;
-      default: s.gains.lambda[0] = 0; break;
+      case 11: s.gains.tau_max[3 % SMC_N] = (smc_real)NAN; break;
+      default: s.gains.lowpass_zeta = 0; break;
     }
     tau[0] = 1;
     status = SMC(step)(&s, q, NULL, &ref, tau);
@@ -302,6 +306,7 @@ static void test_timeout_latches_zero_torque(void) {
   CHECK(SMC(step)(&s, q, NULL, &ref, tau) >= 0, "and the controller runs again");
 }
 
+#if SMC_C(HAS_LAW_NSOTSMC)
 /* Every legal beta, both estimators, joints at rest for 10 s: with the low-pass estimator the
  * filter states, and so |mu2|, decay through the subnormal range to 0, where a power computed
  * as |x|^2 / |x|^beta once gave 0/0 and froze the robot. Never a refused sample. */
@@ -332,6 +337,42 @@ static void test_any_legal_beta_at_rest(void) {
   CHECK(refused == 0, "no refused sample at rest for any legal beta");
   CHECK(unbounded == 0, "torques finite and bounded");
 }
+#endif
+
+/* Every law the controller holds, at rest and then switched to each other one every 50
+ * samples: never a refused sample, the torque finite and within its limits throughout, and no
+ * jump at a switch (at rest every law's own torque is near G0; `smcgen verify` measures the
+ * bumpless bound on a moving arm). */
+static void test_every_law_and_every_switch(void) {
+  static const int codes[] = SMC_C(LAW_CODES);
+  smc_gains g;
+  smc_state s;
+  smc_reference ref;
+  smc_real q[SMC_N], tau[SMC_N], prev[SMC_N];
+  int a, b, k, i, ok = 1, bounded = 1;
+  random_posture(q);
+  rest_reference(&ref, q);
+  for (a = 0; a < SMC_C(LAWS); ++a) {
+    SMC(default_gains)(&g);
+    g.law = codes[a];
+    CHECK(SMC(init)(&s, &g, q) >= 0, "every law initialises");
+    for (k = 0; k < 200; ++k) ok &= SMC(step)(&s, q, NULL, &ref, tau) >= 0;
+    for (b = 0; b < SMC_C(LAWS); ++b) {
+      memcpy(prev, tau, sizeof prev);
+      g.law = codes[b];
+      CHECK(SMC(set_gains)(&s, &g) == SMC_C(OK), "a switch to any law is accepted");
+      for (k = 0; k < 50; ++k) {
+        ok &= SMC(step)(&s, q, NULL, &ref, tau) >= 0;
+        for (i = 0; i < SMC_N; ++i)
+          ok &= tau[i] == tau[i] && fabs((double)tau[i]) <= (double)g.tau_max[i];
+        if (k == 0) /* the switch sample: a step, no jump (1 N m covers any law at rest) */
+          for (i = 0; i < SMC_N; ++i) bounded &= fabs((double)(tau[i] - prev[i])) < 1.0;
+      }
+    }
+  }
+  CHECK(ok, "every law and every switch: no refused sample, torque finite and limited");
+  CHECK(bounded, "the torque moves less than 1 N m at a switch at rest");
+}
 
 /* td, cutoff and damping changed at run time: accepted and used (the filter follows). */
 static void test_td_changes_at_run_time(void) {
@@ -359,7 +400,10 @@ int main(void) {
   test_uninitialised_state_is_refused();
   test_gains_written_into_the_state();
   test_timeout_latches_zero_torque();
+#if SMC_C(HAS_LAW_NSOTSMC)
   test_any_legal_beta_at_rest();
+#endif
+  test_every_law_and_every_switch();
   test_td_changes_at_run_time();
   test_first_torque_holds_the_arm();
   test_nonfinite_input_leaves_state();

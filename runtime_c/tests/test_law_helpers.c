@@ -20,6 +20,7 @@
 #define TINY 4.9406564584124654e-324L
 #endif
 
+#if SMC_C(HAS_LAW_NSOTSMC)
 static int failures = 0;
 
 static void check_one(real x, real beta, real got, long double want, const char *what) {
@@ -69,6 +70,7 @@ static int grid(void) {
   printf("%d (beta, x) pairs checked, %d failures\n", count, failures);
   return failures != 0;
 }
+#endif
 
 int main(int argc, char **argv) {
   if (argc == 5 && strcmp(argv[1], "coeffs") == 0) {
@@ -85,5 +87,10 @@ int main(int argc, char **argv) {
            (double)f.c[1], (double)f.d);
     return 0;
   }
+#if SMC_C(HAS_LAW_NSOTSMC)
   return grid();
+#else
+  printf("no N-SSOTSMC in this controller: no sig powers to check\n");
+  return 0;
+#endif
 }

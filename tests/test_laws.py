@@ -1,0 +1,214 @@
+"""The law registry (laws/<name>/): what a law folder declares, what the model file may say of
+it, and the proof that a law is one folder: a toy law from outside the package through
+generate, verify, simulate and the runtime's C tests."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from smcgen.codegen.generate import generate
+from smcgen.derive.errors import ModelError
+from smcgen.derive.model import load_model
+from smcgen.fileio.folder import write
+from smcgen.laws import (
+    DEFAULT_LAWS,
+    KINDS,
+    LAW_PATH,
+    LawError,
+    gains_of_set,
+    law_set,
+    registry,
+)
+
+from .support import ROOT, out_of_range, with_laws
+
+FIXTURES = ROOT / "tests" / "fixtures" / "laws"
+BUILTIN = ("nsotsmc", "sosmc", "computed_torque", "teach")
+
+
+def test_the_builtin_laws_are_declared_once_and_consistently() -> None:
+    laws = registry()
+    assert set(BUILTIN) <= set(laws) and DEFAULT_LAWS == ("nsotsmc", "sosmc")
+    codes = [law.code for law in laws.values()]
+    assert len(codes) == len(set(codes))
+    for law in laws.values():
+        assert law.kind in KINDS and (law.folder / "step.c").is_file()
+        assert f"static void law_{law.name}(const law_in *x, real out[N])" in law.fragment
+        for g in law.gains:
+            assert g.default is None or g.problem(g.default) is None, (law.name, g.name)
+            for bad in out_of_range(g):
+                assert g.problem(bad), (law.name, g.name, bad)
+    # the paper's two share their gains: one phi, lambda, k in the struct
+    names = [g.name for g in gains_of_set(law_set(("nsotsmc", "sosmc")))]
+    assert names == ["phi", "lambda", "k", "beta"]
+    # a torque law brings the blend time of the bumpless switch
+    assert gains_of_set(law_set(("teach",)))[-1].name == "blend_time"
+
+
+def _law_folder(root: Path, name: str, body: str, fragment: str = "") -> Path:
+    folder = root / name
+    folder.mkdir(parents=True)
+    (folder / "__init__.py").write_text(textwrap.dedent(body))
+    (folder / "step.c").write_text(fragment or f"static void law_{name}(const law_in *x, "
+                                               "real out[N]) { (void)x; (void)out; }\n")
+    return folder
+
+
+_LAW = """\
+from smcgen.laws import Gain, Law
+LAW = Law(name={name!r}, code={code}, title="t", kind={kind!r}, gains=({gains}),
+          kernels=(), reference=lambda x: None)
+"""
+
+
+@pytest.mark.parametrize("case, body, match", [
+    ("no LAW", "X = 1\n", "defines no LAW"),
+    ("name not the folder's", _LAW.format(name="other", code=90, kind="torque", gains=""),
+     "must be its folder's"),
+    ("unknown kind", _LAW.format(name="toy", code=90, kind="speed", gains=""), "kind 'speed'"),
+    ("code taken", _LAW.format(name="toy", code=0, kind="torque", gains=""),
+     "already nsotsmc's"),
+    ("reserved gain", _LAW.format(name="toy", code=90, kind="torque",
+                                  gains='Gain("td", "s", "d"),'), "reserved"),
+    ("default out of range", _LAW.format(name="toy", code=90, kind="torque",
+                                         gains='Gain("kq", "1", "d", default=-1.0),'),
+     "default must be positive"),
+])
+def test_a_bad_law_folder_is_refused_with_its_path(tmp_path: Path, monkeypatch,
+                                                   case: str, body: str, match: str) -> None:
+    _law_folder(tmp_path, "toy", body)
+    monkeypatch.setenv(LAW_PATH, str(tmp_path))
+    with pytest.raises(LawError, match=match) as info:
+        registry()
+    assert str(tmp_path / "toy") in str(info.value), case
+
+
+def test_a_second_law_of_a_name_is_refused(tmp_path: Path, monkeypatch) -> None:
+    _law_folder(tmp_path, "teach", _LAW.format(name="teach", code=91, kind="torque", gains=""))
+    monkeypatch.setenv(LAW_PATH, str(tmp_path))
+    with pytest.raises(LawError, match="a second law named 'teach'"):
+        registry()
+
+
+def _controller_variant(tmp_path: Path, edit) -> Path:
+    import tomlkit
+
+    doc = tomlkit.parse((ROOT / "models" / "ets_marse.toml").read_text())
+    edit(doc["controller"])
+    path = tmp_path / "ets_marse.toml"
+    path.write_text(tomlkit.dumps(doc))
+    return path
+
+
+def _refused(path: Path) -> str:
+    with pytest.raises(ModelError) as info:
+        load_model(path)
+    return str(info.value)
+
+
+def test_the_model_file_chooses_the_laws_and_their_gains(tmp_path: Path) -> None:
+    def set_laws(value):
+        return lambda c: c.__setitem__("laws", value)
+
+    msg = _refused(_controller_variant(tmp_path, set_laws(["nsotsmc", "pid"])))
+    assert "controller.laws" in msg and "unknown law 'pid'" in msg and "SMCGEN_LAW_PATH" in msg
+    assert "without repeats" in _refused(_controller_variant(tmp_path, set_laws(["sosmc"] * 2)))
+    assert "expected an array" in _refused(_controller_variant(tmp_path, set_laws("nsotsmc")))
+    msg = _refused(_controller_variant(tmp_path, set_laws(["nsotsmc", "teach"])))
+    assert "controller.computed_torque" in msg and "not in laws" in msg
+    # every gain of every built-in law, each value it must refuse, named by its field
+    held = law_set(BUILTIN)
+    for law in held:
+        for g in law.gains:
+            for bad in out_of_range(g)[:1] + out_of_range(g)[3:]:  # NaN, the range's ends
+                def edit(c, law=law, g=g, bad=bad):
+                    (c[law.table] if law.table else c)[g.name] = bad
+                msg = _refused(_controller_variant(tmp_path, edit))
+                field = f"controller.{law.table}.{g.name}" if law.table else f"controller.{g.name}"
+                assert field in msg, (field, bad, msg)
+
+
+def test_a_gain_may_be_one_value_or_one_per_joint(tmp_path: Path) -> None:
+    wn = [10.0, 11.0, 12.0, 13.0, 14.0, 15.0, 16.0]
+    m = load_model(_controller_variant(
+        tmp_path, lambda c: c["computed_torque"].__setitem__("wn", wn)))
+    assert np.array_equal(m.controller.gains["wn"], wn)
+    assert m.controller.gains["zeta"].shape == (7,) and m.controller.gains["blend_time"] == 0.05
+    m = load_model(ROOT / "models" / "puma560.toml")  # no laws key: the paper's two
+    assert m.controller.laws == DEFAULT_LAWS and "wn" not in m.controller.gains
+
+
+@pytest.mark.parametrize("laws", [("computed_torque",), ("teach",), ("teach", "computed_torque"),
+                                  ("sosmc",), ("nsotsmc", "teach"), BUILTIN])
+def test_every_law_set_compiles_warning_free(tmp_path: Path, laws: tuple[str, ...]) -> None:
+    """A firmware with any subset: only what it calls, -Werror in double, float and -Ofast."""
+    gen = generate(with_laws("ets_marse", laws, tmp_path / "model"), kernels="controller")
+    folder = tmp_path / "gen"
+    write(gen.files, folder, "ets_marse")
+    source = folder / "ets_marse_controller.c"
+    for flags in ([], ["-DSMC_USE_FLOAT", "-Wdouble-promotion"], ["-Ofast"]):
+        proc = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+                               "-O2", *flags, "-c", str(source), "-o", str(tmp_path / "c.o")],
+                              capture_output=True, text=True)
+        assert proc.returncode == 0, (laws, flags, proc.stderr[-2000:])
+    text = source.read_text()
+    has_rate = any(registry()[x].kind == "rate" for x in laws)
+    assert ("ets_marse_ctrl_dyn(" in text) == has_rate  # no sliding-mode law: no df/dt to pay
+    assert ("sig_powers" in text) == ("nsotsmc" in laws)
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, LAW_PATH: str(FIXTURES)}
+
+
+def _smcgen(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "smcgen", *args], capture_output=True,
+                          text=True, cwd=cwd, env=_env(), timeout=900)
+
+
+@pytest.mark.slow
+def test_a_law_from_a_folder_outside_the_package_runs_everywhere(tmp_path: Path) -> None:
+    """The toy PD + gravity law (tests/fixtures/laws/pd_gravity, found on SMCGEN_LAW_PATH) with
+    N-SSOTSMC: generated, verified (every check, the switching ones too), simulated, and the
+    runtime's CMake C tests pass on its folder; nothing in the package names it."""
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    import tomlkit
+
+    src = with_laws("ets_marse", ("nsotsmc",), tmp_path / "base")
+    doc = tomlkit.parse(Path(src.path).read_text())
+    doc["controller"]["laws"] = ["pd_gravity", "nsotsmc"]
+    doc["controller"]["pd_gravity"] = {"kp": 150.0, "kd": 15.0}
+    (work / "arm.toml").write_text(tomlkit.dumps(doc))
+    p = _smcgen("generate", "arm.toml", "--out", "gen", cwd=work)
+    assert p.returncode == 0, p.stderr
+    assert "#define ETS_MARSE_LAW_PD_GRAVITY 40" in (work / "gen" / "ets_marse.h").read_text()
+    p = _smcgen("verify", "arm.toml", "--generated", "gen", "--states", "200",
+                "--loop-seconds", "0.5", cwd=work)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
+    for name in ("pd_gravity step torque, C vs reference", "pd_gravity closed loop torque",
+                 "switch into a torque law", "switch into a rate law"):
+        assert name in p.stdout, name
+    p = _smcgen("simulate", "arm.toml", "--generated", "gen", "--duration", "1", cwd=work)
+    assert p.returncode == 0 and "pd_gravity" in p.stdout, p.stderr
+    build = tmp_path / "build"
+    for cmd in (["cmake", "-S", str(ROOT / "runtime_c"), "-B", str(build), "-DROBOT=ets_marse",
+                 f"-DGENERATED_DIR={work / 'gen'}", "-DSMC_SANITIZE=OFF", "-DSMC_EIGEN=OFF"],
+                ["cmake", "--build", str(build), "-j2"],
+                ["ctest", "--test-dir", str(build), "--output-on-failure"]):
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        assert proc.returncode == 0, (cmd, proc.stdout[-3000:], proc.stderr[-2000:])
+    # without the path the law is unknown, named with where laws are looked for
+    env = {k: v for k, v in os.environ.items() if k != LAW_PATH}
+    p = subprocess.run([sys.executable, "-m", "smcgen", "generate", "arm.toml", "--out", "g2"],
+                       capture_output=True, text=True, cwd=work, env=env)
+    assert p.returncode == 2 and "unknown law 'pd_gravity'" in p.stderr
+    assert "Traceback" not in p.stderr and not (work / "g2").exists()
+    assert shutil.which("cmake")
