@@ -707,6 +707,21 @@ def _controller(cr: TableReader, names: Mapping[str, sp.Expr], n: int) -> Contro
     return controller
 
 
+def with_law_set(model: RobotModel, laws: Sequence[str]) -> RobotModel:
+    """`model` with a controller of another law set drawn from its own (what a firmware with
+    fewer laws holds), the gains of the laws it drops left out; for sizes and comparisons,
+    in memory (the model file is unchanged, so is its sha256)."""
+    from dataclasses import replace
+
+    c = model.controller
+    if c is None or not set(laws) <= set(c.laws):
+        raise ModelError(model.path, "controller.laws", f"{', '.join(laws)} is not a subset of "
+                         f"{', '.join(c.laws) if c else 'no controller'}")
+    keep = {g.name for g in laws_registry.gains_of_set(laws_registry.law_set(laws))}
+    return replace(model, controller=replace(c, laws=tuple(laws), gains={
+        k: v for k, v in c.gains.items() if k in keep}))
+
+
 def _default(gain: laws_registry.Gain, n: int) -> Any:
     assert gain.default is not None
     return np.full(n, gain.default) if gain.per_joint else gain.default

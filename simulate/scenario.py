@@ -152,6 +152,17 @@ def _population(r: TableReader) -> Population:
 
 
 @dataclass(frozen=True)
+class TeachSpec:
+    """The therapist's hand holding `frame` through a spring-damper grip, moving as the exercise
+    moves that point; the stiff hold it is compared against is computed torque at `hold_wn`."""
+
+    frame: str
+    stiffness: float  # N/m
+    damping: float  # N s/m
+    hold_wn: float  # rad/s
+
+
+@dataclass(frozen=True)
 class Scenario:
     path: str  # "" for the generic scenario
     world: WorldSpec
@@ -162,6 +173,7 @@ class Scenario:
     reference: dict[tuple[int, str], tuple[float, float]] = field(default_factory=dict)
     reference_source: str = ""
     population: Population = field(default_factory=lambda: Population())
+    teach: TeachSpec | None = None  # the teach scenario ([teach]), where the file has one
 
     def case_label(self, number: int) -> str:
         """What a case is, in file names and headings: 'subject 1' for a wearer (the paper's
@@ -260,9 +272,21 @@ def _read(model: RobotModel, file: str) -> Scenario:
             row.done()
         ref.done()
     population = _population(top.sub("campaign")) if top.has("campaign") else Population()
+    teach = _teach(top.sub("teach"), model, names) if top.has("teach") else None
     top.done()
     return Scenario(path=file, world=world, exercise=exercise, cases=cases, faults=faults,
-                    reference=reference, reference_source=source, population=population)
+                    reference=reference, reference_source=source, population=population,
+                    teach=teach)
+
+
+def _teach(r: TableReader, model: RobotModel, names: dict) -> TeachSpec:
+    frame = r.text("frame", model.frame_names)
+    spec = TeachSpec(frame=frame, stiffness=r.real("stiffness", names, positive=True),
+                     damping=r.real("damping", names, nonneg=True),
+                     hold_wn=r.real("hold_wn", names, positive=True))
+    r.text("source")
+    r.done()
+    return spec
 
 
 def _exercise(r: TableReader, model: RobotModel, names: dict) -> Exercise:

@@ -245,6 +245,21 @@ def _plant(args: argparse.Namespace) -> str:
     return plant or ("c" if args.backend == "c" else "pinocchio")
 
 
+def cmd_teach(args: argparse.Namespace) -> int:
+    from smcgen.simulate.scenario import load_scenario
+    from smcgen.simulate.teach import print_teach, run_teach
+
+    model = _load_controlled(args.model, args)
+    scenario = load_scenario(model, args.scenario)
+    with _progress("the therapist moves the arm"):
+        outcomes = run_teach(model, scenario, generated=_generated(args),
+                             duration=args.duration)
+    assert scenario.teach is not None
+    print_teach(outcomes, scenario.teach)
+    _write_json(args.json, {"teach": [o.as_dict() for o in outcomes]})
+    return 0 if all(o.refused == 0 for o in outcomes) else 1
+
+
 def cmd_faults(args: argparse.Namespace) -> int:
     from smcgen.simulate.faults import print_faults, run_faults
     from smcgen.simulate.scenario import load_scenario
@@ -556,6 +571,15 @@ def parser() -> argparse.ArgumentParser:
     fa.add_argument("--json")
     _add_generated(fa)
     fa.set_defaults(func=cmd_faults)
+
+    te = sub.add_parser("teach", help="the teach scenario: the interaction force a therapist "
+                                      "feels with the teach law, a passive robot, a stiff hold")
+    te.add_argument("model", help=MODEL_HELP)
+    _add_scenario(te)
+    te.add_argument("--duration", type=_duration, help="seconds (default: the whole exercise)")
+    te.add_argument("--json")
+    _add_generated(te)
+    te.set_defaults(func=cmd_teach)
 
     fz = sub.add_parser("fuzz", help="libFuzzer on the generated step and kernels")
     fz.add_argument("model", help=MODEL_HELP)

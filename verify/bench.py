@@ -27,7 +27,7 @@ from smcgen.bindings.toolchain import (
     size_of,
 )
 from smcgen.codegen.generate import generate
-from smcgen.derive.model import RobotModel
+from smcgen.derive.model import RobotModel, with_law_set
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 from smcgen.oracle.reference import Gains, ReferenceController
 
@@ -153,6 +153,22 @@ def _profile_sizes(model: RobotModel, work: Path, all_compile_s: float, all_byte
     return out
 
 
+def _law_set_sizes(model: RobotModel) -> dict[str, int]:
+    """C bytes of `generate --kernels controller` for each law alone, the paper's two and the
+    model's whole set: what a firmware with that set links."""
+    assert model.controller is not None
+    held = model.controller.laws
+    sets = [(law,) for law in held]
+    if {"nsotsmc", "sosmc"} <= set(held):
+        sets.append(("nsotsmc", "sosmc"))
+    sets.append(held)
+    out = {}
+    for laws in dict.fromkeys(sets):
+        gen = generate(with_law_set(model, laws), kernels="controller")
+        out[", ".join(laws)] = c_source_bytes(gen)
+    return out
+
+
 def c_source_bytes(gen) -> int:
     """What a C build reads of a generated folder: its .c and .h files."""
     return sum(len(t.encode()) for f, t in gen.files.items() if f.endswith((".c", ".h")))
@@ -269,11 +285,13 @@ def run_bench(model: RobotModel, quick: bool = False,
         "strong_route_agreement": {"dfdt": o2["strong_route_dfdt_diff"],
                                    "M0": o2["strong_route_M_diff"]},
         "kernel_ns": {k.removeprefix("smcgen_"): v for k, v in o2.items()
-                      if k.startswith("smcgen_") and not k.startswith("smcgen_step")},
+                      if k.startswith("smcgen_") and not k.startswith(("smcgen_step", "smcgen_law_"))},
         "step_distribution_ns": {"p50": o2["smcgen_step_p50"], "p99.9": o2["smcgen_step_p999"],
                                  "max": o2["smcgen_step_max"],
                                  "clock_overhead": o2["clock_overhead"]},
         "step_saturated_share": o2["saturated_share"],
+        "law_step_ns": {law: o2[f"smcgen_law_{law}"] for law in model.controller.laws},
+        "law_set_bytes": _law_set_sizes(model),
         "ratio_pinocchio_over_smcgen": o2["pinocchio_step"] / o2["smcgen_step"],
         "ratio_pinocchio_strong_over_smcgen": {
             "step": min(o2[k] for k in STRONG_STEPS) / o2["smcgen_step"],
@@ -350,6 +368,10 @@ def markdown(r: dict[str, Any]) -> str:
         ("strongest route vs ctrl_dyn, largest difference (df/dt, M0)",
          f"{r['strong_route_agreement']['dfdt']:.1e}, {r['strong_route_agreement']['M0']:.1e}"),
         ("kernels alone (ns)", kernels),
+        ("step of each law, from its state after init (ns)",
+         ", ".join(f"{k} {v:.0f}" for k, v in r["law_step_ns"].items())),
+        ("generate --kernels controller, C bytes per law set",
+         "; ".join(f"[{k}] {v / 1024:.1f} KiB" for k, v in r["law_set_bytes"].items())),
         ("flops of M0 + df/dt (counted from the algorithm)", str(r["step_flops"])),
         ("generation (fresh process, derive + emit)", f"{r['generate_s']:.2f} s"),
         (f"compile of generated/{r['model']} at -O2 (serial)", f"{r['compile_s']:.2f} s"),

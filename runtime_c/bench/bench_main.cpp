@@ -308,9 +308,25 @@ int main(int argc, char** argv) {
       {"smcgen_fk", [&](int s) { SMC(fk)(qs[s].data(), out); sink = sink + out[0]; }, {}},
 #endif
   };
+  // The step of each law the controller holds, from its own state after init (the default
+  // law's is smcgen_step above): what a firmware pays per law.
+  static const char* const law_names[] = SMC_C(LAW_NAMES);
+  static const int law_codes[] = SMC_C(LAW_CODES);
+  std::vector<smc_state> law_st(SMC_C(LAWS)), law_st0(SMC_C(LAWS));
+  std::vector<std::string> law_labels(SMC_C(LAWS));
+  for (int l = 0; l < SMC_C(LAWS); ++l) {
+    smc_gains gl = g;
+    gl.law = law_codes[l];
+    SMC(init)(&law_st0[l], &gl, qs[0].data());
+    law_labels[l] = std::string("smcgen_law_") + law_names[l];
+  }
+  for (int l = 0; l < SMC_C(LAWS); ++l)
+    cands.push_back({law_labels[l].c_str(), [&, l](int s) {
+      SMC(step)(&law_st[l], qs[s].data(), nullptr, &refs[s], out); sink = sink + out[0]; }, {}});
   for (int r = 0; r < rounds; ++r) {
     for (auto& c : cands) {
       st = st0;
+      law_st = law_st0;
       pc.q_prev = pc0.q_prev; pc.v_prev = pc0.v_prev; pc.a_prev = pc0.a_prev;
       pc.dp1 = pc0.dp1; pc.dp2 = pc0.dp2; pc.u = pc0.u;
       ps.q_prev = ps0.q_prev; ps.v_prev = ps0.v_prev; ps.a_prev = ps0.a_prev;
