@@ -284,8 +284,8 @@ def run_bench(model: RobotModel, quick: bool = False,
         "strongest_route": min(STRONG_ROUTES, key=lambda k: o2[k]),
         "strong_route_agreement": {"dfdt": o2["strong_route_dfdt_diff"],
                                    "M0": o2["strong_route_M_diff"]},
-        "kernel_ns": {k.removeprefix("smcgen_"): v for k, v in o2.items()
-                      if k.startswith("smcgen_") and not k.startswith(("smcgen_step", "smcgen_law_"))},
+        "kernel_ns": {k.removeprefix("smcgen_"): v for k, v in o2.items() if k.startswith(
+            "smcgen_") and not k.startswith(("smcgen_step", "smcgen_law_"))},
         "step_distribution_ns": {"p50": o2["smcgen_step_p50"], "p99.9": o2["smcgen_step_p999"],
                                  "max": o2["smcgen_step_max"],
                                  "clock_overhead": o2["clock_overhead"]},
