@@ -1,5 +1,5 @@
 # The two commands of the quick start. Both set up the machine first (./setup.sh, idempotent).
-.PHONY: run test test-quick lint setup
+.PHONY: run test test-quick lint docs setup
 
 setup:
 	./setup.sh
@@ -9,6 +9,7 @@ run: setup
 
 test: setup
 	.venv/bin/ruff check .
+	NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict --quiet
 	.venv/bin/pytest --durations=25
 
 # The inner loop: everything but the modules marked slow (toolchain builds, fuzzers, QEMU,
@@ -19,3 +20,6 @@ test-quick: setup
 
 lint: setup
 	.venv/bin/ruff check .
+
+docs: setup  # the site in build/site; `.venv/bin/mkdocs serve` to browse it
+	NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict
