@@ -1,6 +1,7 @@
 """The control laws: each declared once, in a folder of its own.
 
 A law folder (`laws/<name>/`, or any folder on SMCGEN_LAW_PATH) holds
+
 - `__init__.py` with `LAW = Law(...)`: its gains (units, ranges, defaults), the kernels its C
   calls, what kind of output it computes, and `reference`, its step written in numpy from the
   paper or the textbook, never from the C;

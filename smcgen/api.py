@@ -43,7 +43,8 @@ def generate(model: ModelLike, out: str | Path | None = None, kernels: str = "al
 
 
 def check(model: ModelLike, folder: str | Path | None = None, kernels: str = "all") -> str:
-    """'' if `folder` holds exactly what the model generates, else a diff (and strays)."""
+    """An empty string if `folder` holds exactly what the model generates, else a diff (and
+    the files that do not belong)."""
     from smcgen.codegen.generate import generate as generate_files
     from smcgen.fileio.folder import stale_diff
 
