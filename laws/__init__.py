@@ -20,7 +20,7 @@ import math
 import os
 import re
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +74,15 @@ class Gain:
 
 
 @dataclass(frozen=True)
+class LawMemory:
+    """One array of N a law keeps between samples (the state struct's `<law>_<name>`)."""
+
+    name: str
+    unit: str
+    doc: str
+
+
+@dataclass(frozen=True)
 class LawInput:
     """What a law's reference step sees at sample k (the C fragment's `law_in`)."""
 
@@ -85,6 +94,7 @@ class LawInput:
     gains: dict[str, Any]  # name -> array (per joint) or float
     td: float
     dyn: Any  # M(q), G(q), nle(q, v) = C0 v + G0, dfdt(q, v, a): the oracle's Pinocchio
+    mem: dict[str, np.ndarray] = field(default_factory=dict)  # its memory at k-1, by name
 
 
 @dataclass(frozen=True)
@@ -92,6 +102,7 @@ class LawOutput:
     out: np.ndarray  # dU (kind "rate") or tau (kind "torque")
     rho: np.ndarray  # the law's sliding variable, for the log (zeros if it has none)
     dh: np.ndarray  # the TDE estimate the law used (zeros if it uses none)
+    mem: dict[str, np.ndarray] = field(default_factory=dict)  # its memory at k, by name
 
 
 @dataclass(frozen=True)
@@ -105,6 +116,7 @@ class Law:
     reference: Callable[[LawInput], LawOutput]
     table: str | None = None  # its gains' table: [controller.<table>]; None: [controller]
     tracks: bool = True  # follows the reference trajectory (False: the teach mode)
+    memory: tuple[LawMemory, ...] = ()  # what it keeps between samples, beyond the shared state
     folder: Path | None = None  # set by the registry
 
     @property
@@ -154,6 +166,9 @@ def _checked(law: Law) -> Law:
         raise LawError(f"{where}: kind '{law.kind}' is not one of {', '.join(KINDS)}")
     if not 0 <= law.code <= 255:
         raise LawError(f"{where}: code {law.code} outside 0..255")
+    for m in law.memory:
+        if not _NAME.fullmatch(m.name):
+            raise LawError(f"{where}: memory name '{m.name}' is not a C identifier")
     for g in law.gains:
         if not _NAME.fullmatch(g.name) or g.name in RESERVED:
             raise LawError(f"{where}: gain name '{g.name}' is reserved or not a C identifier")

@@ -84,6 +84,7 @@ class Memory:
     missed: int = 0  # samples refused since the last valid one
     blend: np.ndarray = field(default_factory=lambda: np.zeros(0))  # torque laws' offset
     law_prev: str = ""  # the law that produced tau
+    law_mem: dict[str, np.ndarray] = field(default_factory=dict)  # "<law>_<name>": a law's own
 
 
 class ReferenceController:
@@ -116,7 +117,9 @@ class ReferenceController:
         self.mem = Memory(q_prev=q0.copy(), vraw_prev=z.copy(), filt_v=np.zeros((n, 2)),
                           filt_a=np.zeros((n, 2)), filt_known=np.zeros((n, 2)), a_prev=z.copy(),
                           dp_prev=z.copy(), dp_prev2=z.copy(), u=u, tau=tau, dh_hat=z.copy(),
-                          rho=z.copy(), blend=z.copy(), law_prev=self.g.law)
+                          rho=z.copy(), blend=z.copy(), law_prev=self.g.law,
+                          law_mem={f"{law.name}_{x.name}": z.copy()
+                                   for law in self.laws.values() for x in law.memory})
         return SATURATED if np.any(tau != self.dyn.G(q0)) else OK
 
     def step(self, q: np.ndarray, ref: tuple[np.ndarray, ...],
@@ -147,8 +150,11 @@ class ReferenceController:
         dh = (a - m.a_prev) / gap - known
 
         law = self.laws[g.law]
+        own = {x.name: m.law_mem[f"{law.name}_{x.name}"] for x in law.memory}
         res = law.reference(LawInput(q=q, v=v, a=a, ref=tuple(ref), dh=dh, gains=g.values,
-                                     td=g.td, dyn=self.dyn))
+                                     td=g.td, dyn=self.dyn, mem=own))
+        law_mem = {**m.law_mem, **{f"{law.name}_{k}": np.asarray(x, dtype=float)
+                                   for k, x in res.mem.items()}}
         M = self.dyn.M(q)
         n = self.model.n
         if law.kind == "rate":
@@ -165,7 +171,8 @@ class ReferenceController:
         if self.tracks_u and (saturated or law.kind == "torque"):
             u = np.linalg.solve(M, tau_sat)  # U and the TDE memory follow the applied torque
         if not (np.all(np.isfinite(tau_sat)) and np.all(np.isfinite(u))
-                and np.all(np.isfinite(blend))):
+                and np.all(np.isfinite(blend))
+                and all(np.all(np.isfinite(x)) for x in law_mem.values())):
             return self._refuse(ERR_NUMERIC)
         dp_prev = (self.dyn.dfdt(q, v, a) + (u - m.u) / g.td) if self.tracks_u else m.dp_prev
 
@@ -173,7 +180,7 @@ class ReferenceController:
                            filt_a=filt[1], filt_known=filt[2], a_prev=a.copy(),
                            dp_prev=dp_prev, dp_prev2=m.dp_prev.copy(), u=u,
                            tau=tau_sat, dh_hat=res.dh, rho=res.rho, missed=0, blend=blend,
-                           law_prev=g.law)
+                           law_prev=g.law, law_mem=law_mem)
         return (SATURATED if saturated else OK), tau_sat.copy()
 
     def _refuse(self, status: int) -> tuple[int, np.ndarray]:

@@ -175,8 +175,9 @@ def _smcgen(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 @pytest.mark.slow
 def test_a_law_from_a_folder_outside_the_package_runs_everywhere(tmp_path: Path) -> None:
-    """The toy PD + gravity law (tests/fixtures/laws/pd_gravity, found on SMCGEN_LAW_PATH) with
-    N-SSOTSMC: generated, verified (every check, the switching ones too), simulated, and the
+    """The toy PID + gravity law (tests/fixtures/laws/pid_gravity, found on SMCGEN_LAW_PATH) with
+    N-SSOTSMC: generated (its integral a field of the state), verified (every check, the
+    switching ones too, its memory compared with the reference's), simulated, and the
     runtime's CMake C tests pass on its folder; nothing in the package names it."""
     work = tmp_path / "elsewhere"
     work.mkdir()
@@ -184,20 +185,22 @@ def test_a_law_from_a_folder_outside_the_package_runs_everywhere(tmp_path: Path)
 
     src = with_laws("ets_marse", ("nsotsmc",), tmp_path / "base")
     doc = tomlkit.parse(Path(src.path).read_text())
-    doc["controller"]["laws"] = ["pd_gravity", "nsotsmc"]
-    doc["controller"]["pd_gravity"] = {"kp": 150.0, "kd": 15.0}
+    doc["controller"]["laws"] = ["pid_gravity", "nsotsmc"]
+    doc["controller"]["pid_gravity"] = {"kp": 150.0, "kd": 15.0, "ki": 40.0}
     (work / "arm.toml").write_text(tomlkit.dumps(doc))
     p = _smcgen("generate", "arm.toml", "--out", "gen", cwd=work)
     assert p.returncode == 0, p.stderr
-    assert "#define ETS_MARSE_LAW_PD_GRAVITY 40" in (work / "gen" / "ets_marse.h").read_text()
+    header = (work / "gen" / "ets_marse.h").read_text()
+    assert "#define ETS_MARSE_LAW_PID_GRAVITY 40" in header
+    assert "ets_marse_real pid_gravity_integral[ETS_MARSE_N];" in header  # its own memory
     p = _smcgen("verify", "arm.toml", "--generated", "gen", "--states", "200",
                 "--loop-seconds", "0.5", cwd=work)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
-    for name in ("pd_gravity step torque, C vs reference", "pd_gravity closed loop torque",
+    for name in ("pid_gravity step torque, C vs reference", "pid_gravity closed loop torque",
                  "switch into a torque law", "switch into a rate law"):
         assert name in p.stdout, name
     p = _smcgen("simulate", "arm.toml", "--generated", "gen", "--duration", "1", cwd=work)
-    assert p.returncode == 0 and "pd_gravity" in p.stdout, p.stderr
+    assert p.returncode == 0 and "pid_gravity" in p.stdout, p.stderr
     build = tmp_path / "build"
     for cmd in (["cmake", "-S", str(ROOT / "runtime_c"), "-B", str(build), "-DROBOT=ets_marse",
                  f"-DGENERATED_DIR={work / 'gen'}", "-DSMC_SANITIZE=OFF", "-DSMC_EIGEN=OFF"],
@@ -209,6 +212,6 @@ def test_a_law_from_a_folder_outside_the_package_runs_everywhere(tmp_path: Path)
     env = {k: v for k, v in os.environ.items() if k != LAW_PATH}
     p = subprocess.run([sys.executable, "-m", "smcgen", "generate", "arm.toml", "--out", "g2"],
                        capture_output=True, text=True, cwd=work, env=env)
-    assert p.returncode == 2 and "unknown law 'pd_gravity'" in p.stderr
+    assert p.returncode == 2 and "unknown law 'pid_gravity'" in p.stderr
     assert "Traceback" not in p.stderr and not (work / "g2").exists()
     assert shutil.which("cmake")

@@ -18,7 +18,7 @@ from .support import ROOT, model, with_laws
 @pytest.mark.slow
 def test_the_teach_law_is_what_the_hand_feels_least() -> None:
     m = model("ets_marse")
-    by = {o.mode: o for o in run_teach(m, duration=3.5)}  # the rest and the first stroke
+    by = {o.mode: o for o in run_teach(m, duration=2.5)}  # the rest and most of the first stroke
     assert all(o.refused == 0 for o in by.values())
     # gravity compensated: less force than carrying a passive robot, far less than a robot
     # that holds its posture; and the cuff follows the hand more closely

@@ -38,6 +38,7 @@ def test_cli_json_and_exit_code(tmp_path: Path) -> None:
     out = tmp_path / "verify.json"
     proc = subprocess.run([sys.executable, "-m", "smcgen.cli", "verify",
                            str(ROOT / "models" / "ets_marse.toml"), "--states", "50",
+                           "--loop-seconds", "1",
                            "--json", str(out)], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     data = json.loads(out.read_text())

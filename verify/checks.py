@@ -211,7 +211,10 @@ def _random_memory(model: RobotModel, rng: np.random.Generator, q: np.ndarray,
     n = model.n
     v = rng.uniform(-1, 1, n) * model.qd_max
     laws = model.controller.laws if model.controller else (g.law,)
+    own = {f"{law.name}_{x.name}": rng.normal(0, 1, n) for law in law_set(laws)
+           for x in law.memory}
     return Memory(law_prev=laws[int(rng.integers(len(laws)))], blend=rng.normal(0, 2, n),
+                  law_mem=own,
                   q_prev=q - g.td * v, vraw_prev=v + rng.normal(0, 0.05, n),
                   filt_v=np.column_stack([v, rng.normal(0, 5, n)]),
                   filt_a=np.column_stack([rng.normal(0, 5, n), rng.normal(0, 500, n)]),
@@ -231,6 +234,8 @@ def _load_memory(ctrl: Controller, mem: Memory) -> None:
     if hasattr(s, "blend"):  # a set with a torque law
         s.blend[:] = list(mem.blend)
         s.law_prev = ctrl.lib.law_code(mem.law_prev)
+    for name, value in mem.law_mem.items():  # the laws' own memory: <law>_<name>
+        getattr(s, name)[:] = list(value)
     filt = np.zeros((n, 6))
     filt[:, 0:2], filt[:, 2:4], filt[:, 4:6] = mem.filt_v, mem.filt_a, mem.filt_known
     s.filt[:] = list(filt.ravel())
@@ -240,12 +245,14 @@ def _compare_state(ctrl: Controller, mem: Memory, errs: _Errors) -> None:
     n = ctrl.lib.n
     filt = ctrl.field("filt").reshape(n, 6)
     blend = hasattr(ctrl.state, "blend")
+    own = sorted(mem.law_mem)
     errs.add(np.concatenate([ctrl.field("u"), ctrl.field("a_prev"), ctrl.field("dp_prev"),
                              ctrl.field("dh_hat"), filt.ravel()]
-                            + ([ctrl.field("blend")] if blend else [])),
+                            + ([ctrl.field("blend")] if blend else [])
+                            + [ctrl.field(k) for k in own]),
              np.concatenate([mem.u, mem.a_prev, mem.dp_prev, mem.dh_hat,
                              np.hstack([mem.filt_v, mem.filt_a, mem.filt_known]).ravel()]
-                            + ([mem.blend] if blend else [])))
+                            + ([mem.blend] if blend else []) + [mem.law_mem[k] for k in own]))
     if blend and ctrl.state.law_prev != ctrl.lib.law_code(mem.law_prev):
         errs.fail()
 

@@ -83,10 +83,12 @@ def structs(laws: Sequence[Law]) -> dict[str, tuple[Field, ...]]:
     """Struct name -> fields, in memory order, for a law set. Units are SI; angles of revolute
     joints in rad."""
     blend = STATE_BLEND if any(law.kind == "torque" for law in laws) else ()
+    memory = tuple(Field(f"{law.name}_{m.name}", "real", 1, f"{law.name}: {m.doc}, {m.unit}")
+                   for law in laws for m in law.memory)
     return {
         "gains": tuple(gain_field(g) for g in gains_of_set(laws)) + COMMON_GAINS,
         "reference": REFERENCE,
-        "state": STATE_HEAD + blend + STATE_TAIL,
+        "state": STATE_HEAD + memory + blend + STATE_TAIL,
     }
 
 
@@ -133,6 +135,7 @@ def manifest(n: int, laws: Sequence[Law]) -> dict:
         "laws": {law.name: law.code for law in laws},
         "law_kinds": {law.name: law.kind for law in laws},
         "law_gains": {law.name: [g.name for g in law.gains] for law in laws},
+        "law_memory": {law.name: [m.name for m in law.memory] for law in laws},
         "symbol_suffix": SYMBOL_SUFFIX,
         "magic": MAGIC,
     }
