@@ -489,7 +489,10 @@ class _Switching:
             move = np.abs(tau - self.prev)
             bound = (1 - keep) * gap
             self.torque_ratio.append(float(np.max(move / np.maximum(bound, 1e-300))))
-            self.gaps.append(float(np.max(gap)))
+            # what a hard switch would apply: the law's own torque, within the limits
+            own = np.clip(self.prev - r.mem.blend / keep, -r.g.tau_max, r.g.tau_max) \
+                if keep > 0 else tau
+            self.gaps.append(float(np.max(np.abs(own - self.prev))))
             self.moves.append(float(np.max(move)))
         self.prev, self.k = tau, self.k + 1
         return status, tau
