@@ -103,6 +103,41 @@ def test_c_lowpass_is_python_controls_tustin(built: tuple[str, Path], hz: float,
                        rtol=0, atol=1e-12 * np.max(np.abs(want)))
 
 
+# The one clang-tidy check left out, a deviation: bugprone-easily-swappable-parameters flags
+# adjacent parameters of one type (q and qd of a kernel, M and b of the LDL^T solve, x and beta
+# of sig_powers). Each is named for its role, and a swap cannot pass verify, which calls every
+# kernel and the step with distinct random arguments against Pinocchio and the reference.
+TIDY_CHECKS = "-*,bugprone-*,cert-*,-bugprone-easily-swappable-parameters"
+
+
+@pytest.mark.parametrize("robot", ["ets_marse", "puma560", "stanford"])
+def test_clang_tidy_bugprone_and_cert_find_nothing(robot: str, tmp_path) -> None:
+    """clang-tidy's bugprone-* and cert-* checks on every generated source, double and float,
+    for the robot's law set and (ETS-MARSE) a torque-law-only firmware: no warning."""
+    from smcgen.codegen.generate import generate
+    from smcgen.fileio.folder import write
+
+    from .support import FIGURES, with_laws
+
+    folders = [ROOT / "generated" / robot]
+    if robot == "ets_marse":
+        folder = tmp_path / "torque_only"
+        write(generate(with_laws(robot, ("computed_torque", "teach"), tmp_path / "m"),
+                       kernels="controller").files, folder, robot)
+        folders.append(folder)
+    files = 0
+    for gen in folders:
+        for flags in ([], ["-DSMC_USE_FLOAT"]):
+            for src in sorted(gen.glob("*.c")):
+                proc = subprocess.run(["clang-tidy", f"-checks={TIDY_CHECKS}",
+                                       "--warnings-as-errors=*", str(src), "--", "-std=c99",
+                                       *flags, f"-I{gen}"], capture_output=True, text=True)
+                assert proc.returncode == 0 and "warning:" not in proc.stdout, \
+                    f"{src.name} {flags}:\n{proc.stdout[-3000:]}"
+                files += 1
+    FIGURES.append(f"clang-tidy {TIDY_CHECKS} on {robot}: {files} source builds, no warning")
+
+
 @pytest.mark.parametrize("robot", ["ets_marse", "puma560", "stanford"])
 def test_gcc_analyzer_finds_nothing_in_the_generated_code(robot: str) -> None:
     """gcc -fanalyzer (path-sensitive: NULL dereference, use of uninitialised values, leaks,

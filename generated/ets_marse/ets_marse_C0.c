@@ -212,15 +212,16 @@ void ets_marse_C0(const real q[N], const real qd[N], real out[49]) {
   real c[7];
   real s[7];
   real e[7];
+  real *col = out; /* column i of the matrix (no int product as an offset) */
   int i;
   for (i = 0; i < 7; ++i) {
     c[i] = COS(q[i]);
     s[i] = SIN(q[i]);
     e[i] = R(0.0);
   }
-  for (i = 0; i < 7; ++i) {
+  for (i = 0; i < 7; ++i, col += 7) {
     e[i] = R(1.0);
-    ets_marse_C0_column(c, s, q, qd, e, out + 7 * i);
+    ets_marse_C0_column(c, s, q, qd, e, col);
     e[i] = R(0.0);
   }
 }

@@ -28,6 +28,7 @@
 
 #define N PUMA560_N
 #define R PUMA560_R
+enum { NN = N * N }; /* elements of an N x N matrix: an offset that is no int product */
 
 typedef puma560_real real;
 
@@ -367,9 +368,11 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   lowpass_coeffs lp;
   law_in x;
   real v[N], a[N], vraw[N], filt[6 * N], u[N], dh[N], rho[N], out[N], t[N], ts[N];
+  const real *sf;
+  real *nf;
   real dyn[N * N + N];
   const real *M = dyn;
-  const real *dfdt = dyn + N * N;
+  const real *dfdt = dyn + NN;
   real inv_td, gap_inv, td;
   int i, j, status, saturated = 0;
   if (!tau) return PUMA560_ERR_NULL;
@@ -390,16 +393,17 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   lowpass_design(g, &lp); /* a few flops: cheaper than keeping a derived copy in sync */
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
-   * difference), optionally both low-passed. known: E[df/dt + dU] of the TDE (14). */
-  for (i = 0; i < N; ++i) {
+   * difference), optionally both low-passed. known: E[df/dt + dU] of the TDE (14). sf, nf: this
+   * joint's six filter states, now and next (pointers stepped, no int product as an offset). */
+  for (i = 0, sf = s->filt, nf = filt; i < N; ++i, sf += 6, nf += 6) {
     real araw, known;
     vraw[i] = qd ? qd[i] : (q[i] - s->q_prev[i]) * gap_inv;
     araw = (vraw[i] - s->vraw_prev[i]) * gap_inv;
     known = qd ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
     if (g->estimator == PUMA560_ESTIMATOR_LOWPASS) {
-      v[i] = lowpass(&lp, s->filt + 6 * i, vraw[i], filt + 6 * i);
-      a[i] = lowpass(&lp, s->filt + 6 * i + 2, araw, filt + 6 * i + 2);
-      known = lowpass(&lp, s->filt + 6 * i + 4, known, filt + 6 * i + 4);
+      v[i] = lowpass(&lp, sf, vraw[i], nf);
+      a[i] = lowpass(&lp, sf + 2, araw, nf + 2);
+      known = lowpass(&lp, sf + 4, known, nf + 4);
     } else {
       v[i] = vraw[i];
       a[i] = araw;

@@ -179,15 +179,16 @@ void stanford_C0(const real q[N], const real qd[N], real out[36]) {
   real c[6];
   real s[6];
   real e[6];
+  real *col = out; /* column i of the matrix (no int product as an offset) */
   int i;
   for (i = 0; i < 6; ++i) {
     c[i] = COS(q[i]);
     s[i] = SIN(q[i]);
     e[i] = R(0.0);
   }
-  for (i = 0; i < 6; ++i) {
+  for (i = 0; i < 6; ++i, col += 6) {
     e[i] = R(1.0);
-    stanford_C0_column(c, s, q, qd, e, out + 6 * i);
+    stanford_C0_column(c, s, q, qd, e, col);
     e[i] = R(0.0);
   }
 }
