@@ -1,0 +1,104 @@
+"""What proves the generated code: verify, fuzz, bench, scaling.
+
+Each command's arguments are defined beside its handler."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from smcgen import paths
+from smcgen.derive.errors import ModelError
+
+from . import common
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    return verify_model(args.model, states=args.states, json_path=args.json,
+                        loop_seconds=args.loop_seconds, generated=common.generated(args))
+
+
+def verify_model(model_arg: str, states: int = 10000, json_path: str | None = None,
+                 loop_seconds: float | None = None, generated: Path | None = None) -> int:
+    """`smcgen verify`: every check, the report printed; 1 if any failed."""
+    from smcgen.verify.checks import print_report, run_checks
+
+    model = common.load(model_arg)
+    with common.progress(f"verifying {model.name}") as step:
+        report = run_checks(model, states=states, progress=step, generated=generated,
+                            loop_seconds=loop_seconds)
+    print_report(report)
+    common.write_json(json_path, report.to_json())
+    return 0 if report.passed else 1
+
+
+def cmd_fuzz(args: argparse.Namespace) -> int:
+    from smcgen.verify.fuzz import build_fuzzer, run_fuzzer
+
+    model = common.load_controlled(args.model)
+    work = Path(args.work) if args.work else paths.cache_dir() / "fuzz" / model.name
+    work.mkdir(parents=True, exist_ok=True)
+    exe = build_fuzzer(model, work, fast_math=args.fast_math, generated=common.generated(args))
+    code, tail = run_fuzzer(exe, args.seconds, work / "corpus")
+    print(tail)
+    return 0 if code == 0 else 1
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from smcgen.verify.bench import run_bench
+
+    model = common.load_controlled(args.model)
+    result = run_bench(model, quick=args.quick, generated=common.generated(args))
+    common.write_json(args.json, result)
+    return 0
+
+
+def cmd_scaling(args: argparse.Namespace) -> int:
+    from smcgen.verify.scaling import run_scaling
+
+    try:
+        dofs = tuple(int(v) for v in args.dofs.split(","))
+    except ValueError:
+        raise ModelError("--dofs", "(option)", f"'{args.dofs}' is not a list of integers") from None
+    if not dofs or any(not 2 <= d <= 20 for d in dofs):
+        raise ModelError("--dofs", "(option)", "each chain needs 2 to 20 joints (the most a "
+                         "model may have)")
+    rows = run_scaling(dofs, quick=args.quick, timing=not args.no_timing)
+    common.write_json(args.json, {"rows": rows})
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    v = sub.add_parser("verify", help="generated C vs Pinocchio and the Python reference")
+    v.add_argument("model", help=common.MODEL_HELP)
+    v.add_argument("--states", type=common.positive_int, default=10000)
+    v.add_argument("--json")
+    v.add_argument("--loop-seconds", type=common.duration,
+                   help="closed-loop checks over this much of the exercise (default: all)")
+    common.add_generated(v)
+    v.set_defaults(func=cmd_verify)
+
+    fz = sub.add_parser("fuzz", help="libFuzzer on the generated step and kernels")
+    fz.add_argument("model", help=common.MODEL_HELP)
+    fz.add_argument("--seconds", type=common.positive_int, default=600)
+    fz.add_argument("--work", help="folder for the binary and corpus (default: the cache)")
+    fz.add_argument("--fast-math", action="store_true", help="build everything with -Ofast")
+    common.add_generated(fz)
+    fz.set_defaults(func=cmd_fuzz)
+
+    b = sub.add_parser("bench", help="speed and size, side by side with Pinocchio and Python")
+    b.add_argument("model", help=common.MODEL_HELP)
+    b.add_argument("--json")
+    b.add_argument("--quick", action="store_true", help="few repetitions (CI)")
+    common.add_generated(b)
+    b.set_defaults(func=cmd_bench)
+
+    sc = sub.add_parser("scaling", help="size, compile time and speed of generic chains by "
+                                        "joint count, beside Pinocchio")
+    sc.add_argument("--dofs", default="3,5,7,9,12", help="joint counts (default 3,5,7,9,12)")
+    sc.add_argument("--quick", action="store_true", help="few repetitions")
+    sc.add_argument("--no-timing", action="store_true",
+                    help="sizes and compile times only: no bench harness (it compiles "
+                         "Pinocchio's templates per chain, minutes each)")
+    sc.add_argument("--json")
+    sc.set_defaults(func=cmd_scaling)
