@@ -75,6 +75,11 @@ _SCALARS = {"int": ctypes.c_int, "ulong": ctypes.c_ulong}
 _PY_NAMES = {"lambda": "lambda_"}
 
 
+def py_name(field: str) -> str:
+    """The attribute of a C struct field in the ctypes structures (`lambda` is a keyword)."""
+    return _PY_NAMES.get(field, field)
+
+
 def structs_from_layout(layout: dict, real: type) -> dict[str, type]:
     """ctypes.Structure classes for every struct of a generated layout manifest."""
     out: dict[str, type] = {}
@@ -82,7 +87,7 @@ def structs_from_layout(layout: dict, real: type) -> dict[str, type]:
         members = []
         for f in fields:
             base = real if f["type"] == "real" else _SCALARS.get(f["type"]) or out[f["type"]]
-            members.append((_PY_NAMES.get(f["name"], f["name"]),
+            members.append((py_name(f["name"]),
                             base * f["count"] if f["count"] else base))
         out[name] = type(name.capitalize(), (ctypes.Structure,), {"_fields_": members})
     return out

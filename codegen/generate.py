@@ -142,6 +142,9 @@ def _profile(model: RobotModel, name: str) -> tuple[str, ...]:
 def select_kernels(model: RobotModel, kernels: str | Sequence[str] = "all") -> tuple[str, ...]:
     """The kernels a profile name or a list of kernel names stands for, in QUANTITIES order,
     with what the controller needs (when the model has one) and what a view reads."""
+    if kernels == "controller" and model.controller is None:
+        raise ModelError(model.path, "controller", "--kernels controller: the model has no "
+                         "[controller] section (a dynamics-only model)")
     if isinstance(kernels, str):
         names = (_profile(model, kernels) if kernels in PROFILES
                  else tuple(k.strip() for k in kernels.split(",") if k.strip()))
@@ -152,18 +155,9 @@ def select_kernels(model: RobotModel, kernels: str | Sequence[str] = "all") -> t
         raise ModelError("--kernels", "(option)", f"unknown kernel {', '.join(unknown) or '(none)'}"
                          f": give controller, all, or a comma-separated list of "
                          f"{', '.join(QUANTITIES)}")
-    if kernels == "controller" and model.controller is None:
-        raise ModelError(model.path, "controller", "--kernels controller: the model has no "
-                         "[controller] section (a dynamics-only model)")
     wanted: set[str] = set()
-    todo = list(names)
+    todo = [*names, *controller_kernels(model)]
     while todo:  # what a kernel calls, and what that calls
-        k = todo.pop()
-        if k not in wanted:
-            wanted.add(k)
-            todo.extend(BUILT[k].calls if k in BUILT else ())
-    todo = list(controller_kernels(model))
-    while todo:
         k = todo.pop()
         if k not in wanted:
             wanted.add(k)

@@ -74,7 +74,9 @@ def plot_campaign(rows: list[dict], model: RobotModel, folder: Path) -> list[Pat
     folder.mkdir(parents=True, exist_ok=True)
     col = {k: np.array([r.get(k, np.nan) for r in rows], dtype=float) for k, v in rows[0].items()
            if not isinstance(v, str)}  # the hashes a row records are not figures
-    laws = _styles([k[: -len("_finite")] for k in rows[0] if k.endswith("_finite")])
+    from .campaign import row_laws
+
+    laws = _styles(row_laws(rows))
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for law, (color, name) in laws.items():
         for a, metric, unit in ((ax[0], "rms_error_deg", "RMS error (deg)"),

@@ -246,6 +246,10 @@ def test_dynamics_only_model_generates_kernels_without_a_controller(tmp_path: Pa
     assert "structs" not in layout and "M0" in layout["kernels"] and layout["model_sha256"] == m.sha256
     assert "ur5_step" not in files["ur5.h"] and "ur5_M0" in files["ur5.h"]
     assert "UR5_HAS_CONTROLLER OFF" in files["CMakeLists.txt"]
+    from smcgen.derive.errors import ModelError
+
+    with pytest.raises(ModelError, match="the model has no \\[controller\\] section"):
+        generate(m, kernels="controller")  # named so, not as an empty kernel list
     for command in ("simulate", "faults"):
         proc = subprocess.run([sys.executable, "-m", "smcgen.cli", command,
                                str(tmp_path / "ur5.toml")], capture_output=True, text=True)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from smcgen.bindings.runtime import Controller, check_generated, load
+from smcgen.bindings.runtime import Controller, check_generated, load, py_name
 from smcgen.codegen.generate import generate
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import load_model
@@ -359,7 +359,7 @@ def test_every_refused_call_leaves_the_state_as_it_was(precision: str) -> None:
     bad_gains = []
     # every gain of every law the controller holds (the registry), out of its range, and the
     # shared ones
-    law_gains = [("lambda_" if g.name == "lambda" else g.name, value)
+    law_gains = [(py_name(g.name), value)
                  for g in gains_of_set(law_set(m.controller.laws)) for value in out_of_range(g)]
     assert len({f for f, _ in law_gains}) >= 12  # four laws' gains
     for field, value in (*law_gains, ("tau_max", 1e9), ("td", 0.0), ("lowpass_zeta", 0.0),

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from smcgen.bindings.runtime import Controller, Library, load
+from smcgen.bindings.runtime import Controller, Library, load, py_name
 from smcgen.derive.model import RobotModel
 from smcgen.laws import law_set
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
@@ -409,7 +409,7 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
         if td:
             ctrl.gains.td = td
         for name, value in (values or {}).items():
-            getattr(ctrl.gains, _py_name(name))[:] = list(value)
+            getattr(ctrl.gains, py_name(name))[:] = list(value)
         return ctrl
 
     gains = Gains.from_model(model, law, estimator).with_values(
@@ -552,10 +552,6 @@ def check_switching(model: RobotModel, pd: PinocchioDynamics, duration: float | 
         out.append(Check("switch into a rate law: U = M0^-1 tau as applied", 0.0,
                          max(sw.u_residual), 1e-12, f"{len(sw.u_residual)} switches"))
     return out
-
-
-def _py_name(name: str) -> str:
-    return "lambda_" if name == "lambda" else name
 
 
 def _gains_text(model: RobotModel, law: str, gains: Gains) -> str:
