@@ -155,11 +155,10 @@ class ReferenceController:
                                      td=g.td, dyn=self.dyn, mem=own))
         law_mem = {**m.law_mem, **{f"{law.name}_{k}": np.asarray(x, dtype=float)
                                    for k, x in res.mem.items()}}
-        M = self.dyn.M(q)
-        n = self.model.n
+        M = self.dyn.M(q) if law.kind == "rate" or self.tracks_u else None
         if law.kind == "rate":
             u = m.u + g.td * res.out  # the integral of dU that makes tau continuous
-            blend = np.zeros(n)
+            blend = m.blend  # a torque law's offset: left as it was
             tau = M @ u
         else:  # from the applied torque: the offset decays with blend_time
             keep = g.values["blend_time"] / (g.values["blend_time"] + g.td)

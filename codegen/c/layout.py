@@ -64,7 +64,8 @@ STATE_HEAD: tuple[Field, ...] = (
 )
 # Only when the set has a torque law: what makes a switch into it bumpless.
 STATE_BLEND: tuple[Field, ...] = (
-    Field("blend", "real", 1, "offset added to a torque law's output, decaying with blend_time"),
+    Field("blend", "real", 1, "offset added to a torque law's output, decaying with blend_time "
+                              "(left as it was while a rate law runs)"),
     Field("law_prev", "int", 0, "the law that produced tau: a change starts a blend"),
 )
 STATE_TAIL: tuple[Field, ...] = (

@@ -221,7 +221,8 @@ typedef struct {
   ets_marse_real dh_hat[ETS_MARSE_N]; /* last TDE estimate dH/dt, for logging */
   ets_marse_real rho[ETS_MARSE_N];    /* last sliding variable (9), for logging */
   ets_marse_real blend[ETS_MARSE_N];  /* offset added to a torque law's output,
-                                         decaying with blend_time */
+                                         decaying with blend_time (left as it was while a rate law
+                                         runs) */
   int law_prev;                       /* the law that produced tau: a change starts a blend */
   unsigned long steps;                /* samples that produced a torque */
   unsigned long missed;               /* samples refused in a row (any reason) since the last

@@ -522,7 +522,6 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   rate = g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC;
   if (rate) {
     for (i = 0; i < N; ++i) u[i] = s->u[i] + td * out[i];
-    for (i = 0; i < N; ++i) blend[i] = R(0.0); /* a rate law has no offset */
     /* tau = M0 U, unrolled by the generator (N is known): no loop overhead on the hot path. */
     t[0] = M[0] * u[0] + M[7] * u[1] + M[14] * u[2] + M[21] * u[3] + M[28] * u[4] + M[35] * u[5] +
         M[42] * u[6];
@@ -550,8 +549,8 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   /* U follows the applied torque: always under a torque law (so a rate law can take over),
    * when saturated under a rate law (anti-windup). */
   if (!all_finite(ts, N) || ((saturated || !rate) && !solve_spd(M, ts, u)) || !all_finite(u, N) ||
-      !all_finite(dfdt, N) || !all_finite(a, N) || !all_finite(filt, 6 * N) || !all_finite(blend,
-          N))
+      !all_finite(dfdt, N) || !all_finite(a, N) || !all_finite(filt, 6 * N) ||
+      (!rate && !all_finite(blend, N)))
     return refuse(s, ETS_MARSE_ERR_NUMERIC, tau);
 
   for (i = 0; i < N; ++i) {
@@ -565,9 +564,10 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
     s->tau[i] = ts[i];
     s->dh_hat[i] = dh[i];
     s->rho[i] = rho[i];
-    s->blend[i] = blend[i];
     tau[i] = ts[i];
   }
+  if (!rate) /* the offset is a torque law's; a rate law leaves it (never read after) */
+    for (i = 0; i < N; ++i) s->blend[i] = blend[i];
   s->law_prev = g->law;
   s->steps += 1;
   s->missed = 0;
