@@ -316,7 +316,7 @@ def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Opt
     replace_file(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     from .plots import plot_campaign
 
-    plot_campaign(ordered, model, out)
+    plot_campaign(ordered, model, out, row_laws(ordered))
     return ordered
 
 

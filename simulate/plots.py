@@ -69,16 +69,15 @@ def _ecdf(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x, np.arange(1, x.size + 1) / max(x.size, 1)
 
 
-def plot_campaign(rows: list[dict], model: RobotModel, folder: Path) -> list[Path]:
+def plot_campaign(rows: list[dict], model: RobotModel, folder: Path,
+                  laws: list[str]) -> list[Path]:
     """ECDFs of the RMS error of each law the rows hold, and the error against the drawn world."""
     folder.mkdir(parents=True, exist_ok=True)
     col = {k: np.array([r.get(k, np.nan) for r in rows], dtype=float) for k, v in rows[0].items()
            if not isinstance(v, str)}  # the hashes a row records are not figures
-    from .campaign import row_laws
-
-    laws = _styles(row_laws(rows))
+    styles = _styles(laws)  # the laws the rows hold (campaign.row_laws)
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
-    for law, (color, name) in laws.items():
+    for law, (color, name) in styles.items():
         for a, metric, unit in ((ax[0], "rms_error_deg", "RMS error (deg)"),
                                 (ax[1], "rms_torque_nm", "RMS torque (N m)")):
             x, y = _ecdf(col[f"{law}_{metric}"])
@@ -106,7 +105,7 @@ def plot_campaign(rows: list[dict], model: RobotModel, folder: Path) -> list[Pat
     col["mean_mass_error"] = np.mean([col[f"mass_error_{i + 1}"] for i in range(n)], axis=0)
     fig, ax = plt.subplots(1, len(drawn), figsize=(4 * len(drawn), 3.6), sharey=True)
     for a, (key, label) in zip(ax, drawn, strict=True):
-        for law, (color, name) in laws.items():
+        for law, (color, name) in styles.items():
             a.scatter(col[key], col[f"{law}_rms_error_deg"], s=6, color=color, alpha=0.5,
                       label=name)
         a.set_xlabel(label)
