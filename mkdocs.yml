@@ -24,6 +24,9 @@ markdown_extensions:
   - tables
   - admonition
   - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: [.]
+      check_paths: true
 plugins:
   - search
   - mkdocstrings:

@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-debs=(cmake gcc g++ clang clang-tidy libclang-rt-14-dev make libeigen3-dev gcc-arm-none-eabi libnewlib-arm-none-eabi
+debs=(cmake gcc g++ clang clang-tidy cppcheck frama-c-base libclang-rt-14-dev make libeigen3-dev gcc-arm-none-eabi libnewlib-arm-none-eabi
       qemu-system-arm python3-venv)
 missing=()
 for d in "${debs[@]}"; do

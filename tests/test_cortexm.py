@@ -84,3 +84,44 @@ def test_instructions_per_step_are_counted_consistently(recorded: tuple, tmp_pat
                    f"at {cortexm.CLOCKS_MHZ[target]:g} MHz, one per cycle)")
     assert 1000 < a < 100000
     assert abs(a - b) < 0.05 * a
+
+
+# The status each refusal of runtime_c/cortexm/worst_test.c must return (layout's codes).
+REFUSALS = {"NULL tau": -4, "NULL state": -4, "NULL q": -4, "garbage state": -2,
+            "corrupted gains": -3, "NaN first input": -1, "NaN last input": -1,
+            "law overflows": -5, "timeout latches": -6, "timeout latched": -6}
+
+
+@pytest.mark.parametrize("target, precision", [("cortex-m7", "double"), ("cortex-m4f", "float")])
+def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precision: str) -> None:
+    """Every branch is reached (each case returns the status it was built for) and the maximum
+    over the cases is the bound to quote, beside the typical step."""
+    m = model("ets_marse")
+    cases = cortexm.worst_case(m, target, precision, tmp_path)
+    laws = list(m.controller.laws)
+    for law in laws:
+        for case in ("error+", "error-", "saturate+", "saturate-"):
+            got = {k: v for k, v in cases.items() if k.startswith(f"{law}:") and
+                   k.endswith(case)}
+            assert len(got) == 4, got  # two estimators x measured/estimated velocity
+            want = {1} if case.startswith("saturate") else {0, 1}
+            assert {s for _, s in got.values()} <= want, got
+        for angle in ("1e2", "1e6", "1e18", "3e38"):
+            assert cases[f"{law}:angle {angle}"][1] >= 0
+    assert {k.split(":", 1)[1]: s for k, (_, s) in cases.items() if k.startswith("refuse:")} \
+        == REFUSALS
+    steps = {k: n for k, (n, _) in cases.items() if not k.startswith("refuse:")}
+    typical = sorted(n for k, n in steps.items()
+                     if k.startswith(f"{laws[0]}:backward,estimated,error"))
+    worst = max(steps, key=steps.get)
+    # A joint within 16 turns of zero: the angles beyond make libm's argument reduction long.
+    plausible = max((k for k in steps if not any(f"angle {a}" in k for a in ("1e6", "1e18",
+                                                                           "3e38"))),
+                    key=steps.get)
+    assert steps[worst] >= steps[plausible] >= typical[-1] > 0
+    FIGURES.append(
+        f"{target} ({precision}) worst case over {len(cases)} adversarial calls: step "
+        f"{typical[0]}-{typical[-1]} instructions typical ({laws[0]}), {steps[plausible]} at "
+        f"most for |q| <= 100 rad ({plausible}), {steps[worst]} for any finite input "
+        f"({worst}); refusals {min(n for k, (n, _) in cases.items() if k.startswith('refuse:'))}"
+        f"-{max(n for k, (n, _) in cases.items() if k.startswith('refuse:'))}")

@@ -119,3 +119,58 @@ def run_qemu(elf: Path, target: str, timeout: float = 300) -> np.ndarray:
                           timeout=timeout, check=True)
     return np.array([[float(x) for x in line.split()] for line in proc.stdout.splitlines()
                      if line.strip()])
+
+
+def _symbol(elf: Path, name: str) -> int:
+    out = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True,
+                         check=True).stdout
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == name:
+            return int(parts[0], 16) & ~1  # the Thumb bit is not part of the address
+    raise KeyError(f"{name} not in {elf}")
+
+
+def worst_case(model, target: str, precision: str, work: Path,
+               generated: Path | None = None, timeout: float = 600) -> dict[str, tuple[int, int]]:
+    """Instructions and status of each adversarial call of runtime_c/cortexm/worst_test.c:
+    QEMU logs every executed instruction's address; the count between the markers' entries,
+    less the markers' own (the calibration case), is the call's."""
+    generated = generated or default_generated(model.name)
+    flags = list(CORTEX_M[target])
+    if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
+        flags.append("-DSMC_USE_FLOAT")
+    work.mkdir(parents=True, exist_ok=True)
+    run_header = work / "recorded_run.h"
+    write_run(run_header, reference_run(model, 8), law=0)
+    objs = compile_objects(model.name, work / f"worst_{target}_{precision}",
+                           cc="arm-none-eabi-gcc", flags=("-O2", *flags), generated=generated)
+    elf = _link(model.name, target, flags, objs, generated, run_header, "worst_test.c",
+                work / f"worst_{target}_{precision}.elf")
+    begin, end = _symbol(elf, "smc_mark_begin"), _symbol(elf, "smc_mark_end")
+    log = work / f"{elf.stem}.trace"
+    proc = subprocess.run(["qemu-system-arm", "-machine", BOARDS[target], "-nographic",
+                           "-semihosting", "-singlestep", "-d", "exec,nochain", "-D", str(log),
+                           "-kernel", str(elf)], capture_output=True, text=True,
+                          timeout=timeout, check=True)
+    counts: list[int] = []
+    counting, n = False, 0
+    with log.open("rb") as fh:
+        for line in fh:
+            if not line.startswith(b"Trace"):
+                continue
+            pc = int(line.split(b"[", 1)[1].split(b"/", 2)[1], 16)
+            if pc == begin:
+                counting, n = True, 0
+            elif pc == end and counting:
+                counts.append(n)
+                counting = False
+            elif counting:
+                n += 1
+    log.unlink()
+    names = [line.rsplit(" ", 1) for line in proc.stdout.splitlines() if line.strip()]
+    if len(names) != len(counts):
+        raise RuntimeError(f"{len(names)} cases printed, {len(counts)} measured")
+    overhead = counts[0]
+    return {name: (count - overhead, int(status))
+            for (name, status), count in zip(names[1:], counts[1:], strict=True)}

@@ -256,7 +256,7 @@ static int state_status(const ets_marse_state *s) {
  * after ERR_TIMEOUT) can be retried on the next sample. */
 static int start_at_rest(ets_marse_state *s, const ets_marse_gains *gains, const real q0[N]) {
   /* M0(q0) from the kernel the step calls anyway (M0, then df/dt): no second copy of M0. */
-  const real rest[N] = {R(0.0)};
+  const real rest[N] = {R(0.0), R(0.0), R(0.0), R(0.0), R(0.0), R(0.0), R(0.0)};
   real dyn[N * N + N];
   real *const M = dyn;
   real G[N];
@@ -341,7 +341,8 @@ static void sig_powers(real x, real beta, real *p_beta, real *p_2mbeta) {
     return;
   }
   if (ax > REAL_MAX) {
-    a = b = REAL_MAX;
+    a = REAL_MAX;
+    b = REAL_MAX;
   } else if (beta == R(1.5)) {
     c = ETS_MARSE_SQRT(ax);
     a = ax * c;
@@ -440,7 +441,7 @@ static void law_teach(const law_in *x, real out[N]) {
 /* A refused sample: counted (the next differences span the gap), the last torque held; more
  * than max_missed in a row latch ERR_TIMEOUT with zero torque. */
 static int refuse(ets_marse_state *s, int status, real tau[N]) {
-  s->missed += 1;
+  s->missed += 1UL;
   if (s->missed > (unsigned long)s->gains.max_missed) {
     s->faulted = 1;
     zero_torque(tau);
@@ -463,13 +464,14 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   const real *dfdt = dyn + NN;
   real blend[N];
   real inv_td, gap_inv, td;
+  unsigned long gap; /* samples the differences span */
   int i, j, status, saturated = 0, rate;
   if (!tau) return ETS_MARSE_ERR_NULL;
   zero_torque(tau);
   if (!s) return ETS_MARSE_ERR_NULL;
   status = state_status(s);
   if (status != ETS_MARSE_OK) return status;
-  if (s->faulted) return ETS_MARSE_ERR_TIMEOUT;
+  if (s->faulted != 0) return ETS_MARSE_ERR_TIMEOUT;
   if (!q || !ref) return ETS_MARSE_ERR_NULL;
   g = &s->gains;
   if (!all_finite(q, N) || (qd && !all_finite(qd, N)) || !all_finite(ref->q, N) ||
@@ -478,7 +480,8 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   td = g->td;
   inv_td = R(1.0) / td;
   /* Differences over a gap of refused samples span (missed + 1) periods. */
-  gap_inv = s->missed ? inv_td / (real)(s->missed + 1) : inv_td;
+  gap = s->missed + 1UL;
+  gap_inv = (s->missed != 0UL) ? inv_td / (real)gap : inv_td;
   lowpass_design(g, &lp); /* a few flops: cheaper than keeping a derived copy in sync */
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
@@ -520,7 +523,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   }
 
   rate = g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC;
-  if (rate) {
+  if (rate != 0) {
     for (i = 0; i < N; ++i) u[i] = s->u[i] + td * out[i];
     /* tau = M0 U, unrolled by the generator (N is known): no loop overhead on the hot path. */
     t[0] = M[0] * u[0] + M[7] * u[1] + M[14] * u[2] + M[21] * u[3] + M[28] * u[4] + M[35] * u[5] +
@@ -537,10 +540,14 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
         M[47] * u[6];
     t[6] = M[6] * u[0] + M[13] * u[1] + M[20] * u[2] + M[27] * u[3] + M[34] * u[4] + M[41] * u[5] +
         M[48] * u[6];
+    /* Never read under a rate law; set so that every path initialises what it reads (MISRA 9.1,
+     * and Frama-C Eva, whose merged paths would otherwise see it uninitialised). */
+    for (i = 0; i < N; ++i) blend[i] = R(0.0);
   } else {
     /* A torque law starts from the applied torque: the offset decays with blend_time. */
     const real keep = g->blend_time / (g->blend_time + td);
     for (i = 0; i < N; ++i) {
+      u[i] = s->u[i]; /* replaced by the solve below; set on every path, as blend is */
       blend[i] = (g->law != s->law_prev ? s->tau[i] - out[i] : s->blend[i]) * keep;
       t[i] = out[i] + blend[i];
     }
@@ -569,7 +576,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   if (!rate) /* the offset is a torque law's; a rate law leaves it (never read after) */
     for (i = 0; i < N; ++i) s->blend[i] = blend[i];
   s->law_prev = g->law;
-  s->steps += 1;
+  s->steps += 1UL;
   s->missed = 0;
   return saturated ? ETS_MARSE_SATURATED : ETS_MARSE_OK;
 }

@@ -217,7 +217,7 @@ static int state_status(const puma560_state *s) {
  * after ERR_TIMEOUT) can be retried on the next sample. */
 static int start_at_rest(puma560_state *s, const puma560_gains *gains, const real q0[N]) {
   /* M0(q0) from the kernel the step calls anyway (M0, then df/dt): no second copy of M0. */
-  const real rest[N] = {R(0.0)};
+  const real rest[N] = {R(0.0), R(0.0), R(0.0), R(0.0), R(0.0), R(0.0)};
   real dyn[N * N + N];
   real *const M = dyn;
   real G[N];
@@ -299,7 +299,8 @@ static void sig_powers(real x, real beta, real *p_beta, real *p_2mbeta) {
     return;
   }
   if (ax > REAL_MAX) {
-    a = b = REAL_MAX;
+    a = REAL_MAX;
+    b = REAL_MAX;
   } else if (beta == R(1.5)) {
     c = PUMA560_SQRT(ax);
     a = ax * c;
@@ -352,7 +353,7 @@ static void law_sosmc(const law_in *x, real out[N]) {
 /* A refused sample: counted (the next differences span the gap), the last torque held; more
  * than max_missed in a row latch ERR_TIMEOUT with zero torque. */
 static int refuse(puma560_state *s, int status, real tau[N]) {
-  s->missed += 1;
+  s->missed += 1UL;
   if (s->missed > (unsigned long)s->gains.max_missed) {
     s->faulted = 1;
     zero_torque(tau);
@@ -374,13 +375,14 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   const real *M = dyn;
   const real *dfdt = dyn + NN;
   real inv_td, gap_inv, td;
+  unsigned long gap; /* samples the differences span */
   int i, j, status, saturated = 0;
   if (!tau) return PUMA560_ERR_NULL;
   zero_torque(tau);
   if (!s) return PUMA560_ERR_NULL;
   status = state_status(s);
   if (status != PUMA560_OK) return status;
-  if (s->faulted) return PUMA560_ERR_TIMEOUT;
+  if (s->faulted != 0) return PUMA560_ERR_TIMEOUT;
   if (!q || !ref) return PUMA560_ERR_NULL;
   g = &s->gains;
   if (!all_finite(q, N) || (qd && !all_finite(qd, N)) || !all_finite(ref->q, N) ||
@@ -389,7 +391,8 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   td = g->td;
   inv_td = R(1.0) / td;
   /* Differences over a gap of refused samples span (missed + 1) periods. */
-  gap_inv = s->missed ? inv_td / (real)(s->missed + 1) : inv_td;
+  gap = s->missed + 1UL;
+  gap_inv = (s->missed != 0UL) ? inv_td / (real)gap : inv_td;
   lowpass_design(g, &lp); /* a few flops: cheaper than keeping a derived copy in sync */
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
@@ -454,7 +457,7 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
     s->rho[i] = rho[i];
     tau[i] = ts[i];
   }
-  s->steps += 1;
+  s->steps += 1UL;
   s->missed = 0;
   return saturated ? PUMA560_SATURATED : PUMA560_OK;
 }

@@ -217,7 +217,7 @@ static int state_status(const stanford_state *s) {
  * after ERR_TIMEOUT) can be retried on the next sample. */
 static int start_at_rest(stanford_state *s, const stanford_gains *gains, const real q0[N]) {
   /* M0(q0) from the kernel the step calls anyway (M0, then df/dt): no second copy of M0. */
-  const real rest[N] = {R(0.0)};
+  const real rest[N] = {R(0.0), R(0.0), R(0.0), R(0.0), R(0.0), R(0.0)};
   real dyn[N * N + N];
   real *const M = dyn;
   real G[N];
@@ -300,7 +300,8 @@ static void sig_powers(real x, real beta, real *p_beta, real *p_2mbeta) {
     return;
   }
   if (ax > REAL_MAX) {
-    a = b = REAL_MAX;
+    a = REAL_MAX;
+    b = REAL_MAX;
   } else if (beta == R(1.5)) {
     c = STANFORD_SQRT(ax);
     a = ax * c;
@@ -353,7 +354,7 @@ static void law_sosmc(const law_in *x, real out[N]) {
 /* A refused sample: counted (the next differences span the gap), the last torque held; more
  * than max_missed in a row latch ERR_TIMEOUT with zero torque. */
 static int refuse(stanford_state *s, int status, real tau[N]) {
-  s->missed += 1;
+  s->missed += 1UL;
   if (s->missed > (unsigned long)s->gains.max_missed) {
     s->faulted = 1;
     zero_torque(tau);
@@ -375,13 +376,14 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   const real *M = dyn;
   const real *dfdt = dyn + NN;
   real inv_td, gap_inv, td;
+  unsigned long gap; /* samples the differences span */
   int i, j, status, saturated = 0;
   if (!tau) return STANFORD_ERR_NULL;
   zero_torque(tau);
   if (!s) return STANFORD_ERR_NULL;
   status = state_status(s);
   if (status != STANFORD_OK) return status;
-  if (s->faulted) return STANFORD_ERR_TIMEOUT;
+  if (s->faulted != 0) return STANFORD_ERR_TIMEOUT;
   if (!q || !ref) return STANFORD_ERR_NULL;
   g = &s->gains;
   if (!all_finite(q, N) || (qd && !all_finite(qd, N)) || !all_finite(ref->q, N) ||
@@ -390,7 +392,8 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   td = g->td;
   inv_td = R(1.0) / td;
   /* Differences over a gap of refused samples span (missed + 1) periods. */
-  gap_inv = s->missed ? inv_td / (real)(s->missed + 1) : inv_td;
+  gap = s->missed + 1UL;
+  gap_inv = (s->missed != 0UL) ? inv_td / (real)gap : inv_td;
   lowpass_design(g, &lp); /* a few flops: cheaper than keeping a derived copy in sync */
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
@@ -455,7 +458,7 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
     s->rho[i] = rho[i];
     tau[i] = ts[i];
   }
-  s->steps += 1;
+  s->steps += 1UL;
   s->missed = 0;
   return saturated ? STANFORD_SATURATED : STANFORD_OK;
 }

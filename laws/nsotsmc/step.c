@@ -13,7 +13,8 @@ static void sig_powers(real x, real beta, real *p_beta, real *p_2mbeta) {
     return;
   }
   if (ax > REAL_MAX) {
-    a = b = REAL_MAX;
+    a = REAL_MAX;
+    b = REAL_MAX;
   } else if (beta == R(1.5)) {
     c = {{ U }}_SQRT(ax);
     a = ax * c;

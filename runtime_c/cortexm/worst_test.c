@@ -1,0 +1,152 @@
+/* Adversarial steps for the worst case on the target: each case sets up a state, then one call
+ * runs between smc_mark_begin() and smc_mark_end(), whose addresses the host finds in the ELF; it
+ * counts the instructions QEMU executes between them (smcgen.verify.cortexm.worst_case) and reads
+ * each case's name and status from what this program prints. The cases reach every branch the
+ * step has: each law of the set, both estimators, measured and estimated velocity, saturation
+ * with both signs of the error, both signs of every switching term, a switch of law (the blend),
+ * positions where libm's argument reduction is longest, and every refusal (NULL, garbage state,
+ * corrupted gains, non-finite input at the first and the last element, a law that overflows, the
+ * sample that latches ERR_TIMEOUT and one after it). */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "recorded_run.h"
+#include "smc_robot.h"
+#include "run_row.h"
+
+__attribute__((noinline)) void smc_mark_begin(void) { __asm volatile("" ::: "memory"); }
+__attribute__((noinline)) void smc_mark_end(void) { __asm volatile("" ::: "memory"); }
+
+static const int law_codes[] = SMC_C(LAW_CODES);
+static const char *const law_names[] = SMC_C(LAW_NAMES);
+#define WARMUP 4
+
+static smc_gains gains;
+static smc_state state;
+static smc_reference ref;
+static smc_real q[SMC_N], qd_meas[SMC_N], tau[SMC_N];
+
+static void report(const char *name, const char *detail, int status) {
+  printf("%s%s%s %d\n", name, detail[0] ? ":" : "", detail, status);
+}
+
+/* A step with everything set up, measured. */
+static int measured_step(const smc_real *qd) {
+  int status;
+  smc_mark_begin();
+  status = SMC(step)(&state, q, qd, &ref, tau);
+  smc_mark_end();
+  return status;
+}
+
+/* init at row 0 of the run shifted by `offset` rad, then WARMUP steps along it: a running state.
+ * limit < 1 scales the torque limits down, so that every joint saturates. */
+static int running_limited(int law, int estimator, int measured, smc_real offset, smc_real error,
+                           smc_real limit) {
+  int k, i;
+  SMC(default_gains)(&gains);
+  gains.law = law;
+  gains.estimator = estimator;
+  for (i = 0; i < SMC_N; ++i) gains.tau_max[i] *= limit;
+  for (k = 0; k <= WARMUP; ++k) {
+    run_row(k, q, &ref);
+    for (i = 0; i < SMC_N; ++i) {
+      ref.q[i] += offset;
+      q[i] = ref.q[i] + error;
+      qd_meas[i] = ref.qd[i];
+    }
+    if (k == 0 && SMC(init)(&state, &gains, q) < 0) return 0;
+    if (k < WARMUP) (void)SMC(step)(&state, q, measured ? qd_meas : 0, &ref, tau);
+  }
+  return 1;
+}
+
+static int running(int law, int estimator, int measured, smc_real offset, smc_real error) {
+  return running_limited(law, estimator, measured, offset, error, 1);
+}
+
+static void law_cases(int law, const char *name) {
+  static const char *const est[] = {"backward", "lowpass"};
+  char detail[64];
+  int e, m;
+  for (e = 0; e < 2; ++e) {
+    for (m = 0; m < 2; ++m) {
+      const char *v = m ? "measured" : "estimated";
+      snprintf(detail, sizeof detail, "%s,%s,error+", est[e], v);
+      if (running(law, e, m, 0, (smc_real)1e-3)) report(name, detail, measured_step(m ? qd_meas : 0));
+      snprintf(detail, sizeof detail, "%s,%s,error-", est[e], v);
+      if (running(law, e, m, 0, (smc_real)-1e-3)) report(name, detail, measured_step(m ? qd_meas : 0));
+      snprintf(detail, sizeof detail, "%s,%s,saturate+", est[e], v);
+      if (running_limited(law, e, m, 0, (smc_real)0.5, (smc_real)1e-3))
+        report(name, detail, measured_step(m ? qd_meas : 0));
+      snprintf(detail, sizeof detail, "%s,%s,saturate-", est[e], v);
+      if (running_limited(law, e, m, 0, (smc_real)-0.5, (smc_real)1e-3))
+        report(name, detail, measured_step(m ? qd_meas : 0));
+    }
+  }
+  /* Positions where sin/cos reduce their argument longest (newlib's Payne-Hanek path). */
+  if (running(law, 0, 0, (smc_real)100, (smc_real)1e-3)) report(name, "angle 1e2", measured_step(0));
+  if (running(law, 0, 0, (smc_real)1e6, (smc_real)1e-3)) report(name, "angle 1e6", measured_step(0));
+  if (running(law, 0, 0, (smc_real)1e18, 0)) report(name, "angle 1e18", measured_step(0));
+  if (running(law, 0, 0, (smc_real)3e38, 0)) report(name, "angle 3e38", measured_step(0));
+}
+
+int main(void) {
+  int l, k, status;
+  const int laws = (int)(sizeof law_codes / sizeof law_codes[0]);
+  smc_mark_begin();
+  smc_mark_end();
+  report("calibration", "", 0);
+  for (l = 0; l < laws; ++l) law_cases(law_codes[l], law_names[l]);
+  /* A switch of law: the blend starts (torque laws) or U takes over the applied torque. */
+  for (l = 0; l < laws; ++l) {
+    char detail[64];
+    snprintf(detail, sizeof detail, "from %s", law_names[l]);
+    if (!running(law_codes[l], 0, 0, 0, (smc_real)1e-3)) continue;
+    gains.law = law_codes[(l + 1) % laws];
+    (void)SMC(set_gains)(&state, &gains);
+    report("switch", detail, measured_step(0));
+  }
+  /* Refusals. */
+  (void)running(law_codes[0], 0, 0, 0, (smc_real)1e-3);
+  smc_mark_begin();
+  status = SMC(step)(&state, q, 0, &ref, 0);
+  smc_mark_end();
+  report("refuse", "NULL tau", status);
+  smc_mark_begin();
+  status = SMC(step)(0, q, 0, &ref, tau);
+  smc_mark_end();
+  report("refuse", "NULL state", status);
+  smc_mark_begin();
+  status = SMC(step)(&state, 0, 0, &ref, tau);
+  smc_mark_end();
+  report("refuse", "NULL q", status);
+  {
+    smc_state garbage;
+    memset(&garbage, 0xA5, sizeof garbage);
+    smc_mark_begin();
+    status = SMC(step)(&garbage, q, 0, &ref, tau);
+    smc_mark_end();
+    report("refuse", "garbage state", status);
+  }
+  (void)running(law_codes[0], 0, 0, 0, (smc_real)1e-3);
+  state.gains.tau_max[SMC_N - 1] = (smc_real)-1; /* the last gain checked */
+  report("refuse", "corrupted gains", measured_step(0));
+  (void)running(law_codes[0], 0, 0, 0, (smc_real)1e-3);
+  q[0] = (smc_real)NAN;
+  report("refuse", "NaN first input", measured_step(0));
+  (void)running(law_codes[0], 0, 0, 0, (smc_real)1e-3);
+  ref.qddd[SMC_N - 1] = (smc_real)NAN;
+  report("refuse", "NaN last input", measured_step(0));
+  (void)running(law_codes[0], 0, 0, 0, (smc_real)1e-3);
+  for (k = 0; k < SMC_N; ++k) /* C0 qd overflows */
+    qd_meas[k] = sizeof(smc_real) == sizeof(float) ? (smc_real)1e30f : (smc_real)1e200;
+  report("refuse", "law overflows", measured_step(qd_meas));
+  (void)running(law_codes[0], 0, 0, 0, (smc_real)1e-3);
+  q[0] = (smc_real)NAN;
+  for (k = 0; k < state.gains.max_missed; ++k) (void)SMC(step)(&state, q, 0, &ref, tau);
+  report("refuse", "timeout latches", measured_step(0));
+  report("refuse", "timeout latched", measured_step(0));
+  return 0;
+}
