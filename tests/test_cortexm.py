@@ -13,7 +13,7 @@ from smcgen.simulate.world import scenario_world
 from smcgen.verify import cortexm
 from smcgen.verify.checks import FLOAT_TOL, STEP_TOL
 
-from .support import FIGURES, model
+from .support import FIGURES, ROOT, model
 
 pytestmark = [pytest.mark.skipif(not cortexm.available(), reason="run ./setup.sh (arm toolchain)"),
               pytest.mark.slow]
@@ -125,3 +125,30 @@ def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precisio
         f"most for |q| <= 100 rad ({plausible}), {steps[worst]} for any finite input "
         f"({worst}); refusals {min(n for k, (n, _) in cases.items() if k.startswith('refuse:'))}"
         f"-{max(n for k, (n, _) in cases.items() if k.startswith('refuse:'))}")
+
+
+def test_datasheet_command_as_deployed(tmp_path: Path) -> None:
+    """`smcgen datasheet` as a user runs it (another folder, a real process): sizes, RAM and
+    the stack of step per target, Markdown on stdout and the same figures as JSON."""
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "sheet.json"
+    run = subprocess.run([sys.executable, "-m", "smcgen", "datasheet", "ets_marse", "--generated",
+                          str(ROOT / "generated" / "ets_marse"), "--no-instructions",
+                          "--no-analysis", "--json", str(out)], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "| RAM: sizeof state / gains, bytes |" in run.stdout
+    sheet = json.loads(out.read_text())
+    m7, m4 = sheet["targets"]
+    assert (m7["target"], m4["target"]) == ("cortex-m7", "cortex-m4f")
+    assert m7["ram_state"] > m4["ram_state"] > 0  # doubles against floats
+    assert m7["step_stack_path"][0] == "ets_marse_step"
+    assert m4["step_stack_path"][0] == "ets_marse_step_f"
+    for t in (m7, m4):
+        assert t["step_stack"] > 0 and t["flash_text"] > 10_000
+    FIGURES.append(f"datasheet ets_marse: flash {m7['flash_text']:,} / {m4['flash_text']:,} B, "
+                   f"state {m7['ram_state']:,} / {m4['ram_state']:,} B, stack of step "
+                   f"{m7['step_stack']:,} / {m4['step_stack']:,} B (Cortex-M7 double / M4F float)")

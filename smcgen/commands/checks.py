@@ -68,6 +68,22 @@ def cmd_scaling(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_datasheet(args: argparse.Namespace) -> int:
+    from smcgen.verify import cortexm
+    from smcgen.verify.datasheet import build, markdown
+
+    model = common.load_controlled(args.model)
+    if not cortexm.available():
+        raise ModelError(model.path, "controller", "the datasheet needs the Cortex-M toolchain "
+                         "and QEMU (run ./setup.sh)")
+    with common.progress(f"datasheet of {model.name}"):
+        sheet = build(model, common.generated(args), instructions=not args.no_instructions,
+                      analysis=not args.no_analysis)
+    print(markdown(sheet), end="")
+    common.write_json(args.json, sheet.to_json())
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     v = sub.add_parser("verify", help="generated C vs Pinocchio and the Python reference")
     v.add_argument("model", help=common.MODEL_HELP)
@@ -92,6 +108,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--quick", action="store_true", help="few repetitions (CI)")
     common.add_generated(b)
     b.set_defaults(func=cmd_bench)
+
+    d = sub.add_parser("datasheet", help="flash, RAM, stack, instructions per step typical "
+                       "and worst on Cortex-M, Eva and MISRA results")
+    d.add_argument("model", help=common.MODEL_HELP)
+    d.add_argument("--json", help="also write the figures as JSON")
+    d.add_argument("--no-instructions", action="store_true",
+                   help="skip the QEMU runs (sizes, RAM and stack only)")
+    d.add_argument("--no-analysis", action="store_true", help="skip Frama-C Eva and cppcheck")
+    common.add_generated(d)
+    d.set_defaults(func=cmd_datasheet)
 
     sc = sub.add_parser("scaling", help="size, compile time and speed of generic chains by "
                                         "joint count, beside Pinocchio")

@@ -1,0 +1,202 @@
+"""The controller's datasheet per Cortex-M target: flash, RAM, worst-case stack of `step`,
+instructions per step typical and worst, and the static-analysis results, each measured from
+the generated folder (nothing here is a constant)."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from smcgen.bindings.toolchain import CORTEX_M, STRICT_C
+
+from smcgen.paths import default_generated
+
+from . import cortexm, eva, misra
+
+TARGETS = {"cortex-m7": "double", "cortex-m4f": "float"}
+_PLAUSIBLE = ("angle 1e6", "angle 1e18", "angle 3e38")  # beyond 16 turns: libm's long path
+
+
+@dataclass
+class TargetSheet:
+    target: str
+    precision: str
+    flash_text: int  # bytes of .text over the folder's objects
+    flash_rodata: int
+    ram_state: int  # sizeof(<robot>_state) on the target
+    ram_gains: int
+    step_stack: int  # bytes: step's frame plus its deepest call chain (libm excluded)
+    step_stack_path: list[str]
+    instructions: dict[str, int] = field(default_factory=dict)  # typical / worst figures
+
+
+@dataclass
+class Datasheet:
+    robot: str
+    laws: list[str]
+    targets: list[TargetSheet]
+    eva: dict[str, object] = field(default_factory=dict)
+    misra: dict[str, object] = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def _sections(objs: list[Path]) -> dict[str, int]:
+    out = subprocess.run(["arm-none-eabi-size", "-A", *map(str, objs)], check=True,
+                         capture_output=True, text=True).stdout
+    total: dict[str, int] = {}
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) >= 2 and parts[0].startswith(".") and parts[1].isdigit():
+            key = ".rodata" if parts[0].startswith(".rodata") else (
+                ".text" if parts[0].startswith(".text") else parts[0])
+            total[key] = total.get(key, 0) + int(parts[1])
+    return total
+
+
+def _struct_sizes(robot: str, flags: list[str], folder: Path, work: Path) -> dict[str, int]:
+    """sizeof the state and the gains as the target's compiler lays them out."""
+    src = work / "sizes.c"
+    src.write_text(f'#include "{robot}.h"\nchar smc_size_state[sizeof({robot}_state)];\n'
+                   f"char smc_size_gains[sizeof({robot}_gains)];\n")
+    obj = work / "sizes.o"
+    subprocess.run(["arm-none-eabi-gcc", *flags, f"-I{folder}", "-c", str(src), "-o", str(obj)],
+                   check=True, capture_output=True)
+    out = subprocess.run(["arm-none-eabi-nm", "-S", str(obj)], check=True, capture_output=True,
+                         text=True).stdout
+    sizes = {}
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[3].startswith("smc_size_"):
+            sizes[parts[3][len("smc_size_"):]] = int(parts[1], 16)
+    return sizes
+
+
+def _stack(entry: str, flags: list[str], folder: Path, work: Path) -> tuple[int, list[str]]:
+    """Worst stack of step over its call graph, from gcc's -fstack-usage and -fcallgraph-info."""
+    frames: dict[str, int] = {}
+    edges: dict[str, set[str]] = {}
+    for src in sorted(folder.glob("*.c")):
+        obj = work / f"{src.stem}.o"
+        subprocess.run(["arm-none-eabi-gcc", *STRICT_C, "-O2", *flags, "-fstack-usage",
+                        "-fcallgraph-info=su", f"-I{folder}", "-c", str(src), "-o", str(obj)],
+                       check=True, capture_output=True, cwd=work)
+        for line in (work / f"{src.stem}.su").read_text().splitlines():
+            where, size, _kind = line.rsplit("\t", 2)
+            frames[where.rsplit(":", 1)[-1]] = int(size)
+        ci = (work / f"{src.stem}.ci").read_text()
+        for a, b in re.findall(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^"]+)"',
+                               ci):
+            edges.setdefault(a.rsplit(":", 1)[-1], set()).add(b.rsplit(":", 1)[-1])
+
+    def deepest(fn: str, seen: tuple[str, ...]) -> tuple[int, list[str]]:
+        best: tuple[int, list[str]] = (0, [])
+        for callee in sorted(edges.get(fn, ())):
+            if callee in frames and callee not in seen:  # libm and other externals: not ours
+                best = max(best, deepest(callee, (*seen, callee)), key=lambda t: t[0])
+        return frames.get(fn, 0) + best[0], [fn, *best[1]]
+
+    return deepest(entry, (entry,))
+
+
+def build(model, folder: Path | None = None, instructions: bool = True,
+          analysis: bool = True) -> Datasheet:
+    folder = folder or default_generated(model.name)
+    robot = model.name
+    layout = json.loads((folder / f"{robot}_layout.json").read_text())
+    sheets = []
+    with tempfile.TemporaryDirectory(prefix="smcgen-datasheet-") as tmp:
+        work = Path(tmp)
+        for target, precision in TARGETS.items():
+            flags = list(CORTEX_M[target])
+            if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
+                flags.append("-DSMC_USE_FLOAT")
+            tw = work / target
+            tw.mkdir()
+            objs = []
+            for src in sorted(folder.glob("*.c")):
+                obj = tw / f"{src.stem}.o"
+                subprocess.run(["arm-none-eabi-gcc", *STRICT_C, "-O2", *flags, f"-I{folder}",
+                                "-c", str(src), "-o", str(obj)], check=True, capture_output=True)
+                objs.append(obj)
+            sections = _sections(objs)
+            sizes = _struct_sizes(robot, flags, folder, tw)
+            (tw / "su").mkdir()
+            entry = f"{robot}_step{layout['symbol_suffix'][precision]}"
+            stack, path = _stack(entry, flags, folder, tw / "su")
+            sheet = TargetSheet(target, precision, sections.get(".text", 0),
+                                sections.get(".rodata", 0), sizes["state"], sizes["gains"],
+                                stack, path)
+            if instructions:
+                cases = cortexm.worst_case(model, target, precision, tw / "worst", folder)
+                steps = {k: n for k, (n, _) in cases.items() if not k.startswith("refuse:")}
+                law = layout_first_law(layout)
+                typical = [n for k, n in steps.items()
+                           if k.startswith(f"{law}:backward,estimated,error")]
+                sheet.instructions = {
+                    "typical": max(typical),
+                    "worst_within_16_turns": max(n for k, n in steps.items()
+                                                 if not any(a in k for a in _PLAUSIBLE)),
+                    "worst_any_input": max(steps.values()),
+                    "worst_refusal": max(n for k, (n, _) in cases.items()
+                                         if k.startswith("refuse:")),
+                    "cases": len(cases)}
+            sheets.append(sheet)
+        sheet_eva: dict[str, object] = {}
+        sheet_misra: dict[str, object] = {}
+        if analysis and eva.available():
+            report = eva.analyse(folder, work / "eva")
+            sheet_eva = {"alarms": len(report.alarms), "entry_points": report.entry_points,
+                         "tau_bounds": [list(b) for b in report.tau_bounds()],
+                         "coverage": report.analysed}
+        if analysis and misra.available():
+            found = misra.findings(folder, work / "misra")
+            record = misra.record()
+            sheet_misra = {"findings": dict(sorted(
+                               misra.counts(found).items(),
+                               key=lambda kv: [int(x) for x in kv[0].split(".")])),
+                           "unrecorded": len(misra.unrecorded(found, record)),
+                           "deviations": sorted(record)}
+    return Datasheet(robot, list(layout.get("laws", {})), sheets, sheet_eva, sheet_misra)
+
+
+def layout_first_law(layout: dict) -> str:
+    laws = layout.get("laws", {})
+    return min(laws, key=laws.get) if laws else ""
+
+
+def markdown(sheet: Datasheet) -> str:
+    cols = [f"{t.target} ({t.precision})" for t in sheet.targets]
+    rows = [("flash .text / .rodata, bytes", [f"{t.flash_text:,} / {t.flash_rodata:,}"
+                                              for t in sheet.targets]),
+            ("RAM: sizeof state / gains, bytes", [f"{t.ram_state:,} / {t.ram_gains:,}"
+                                                  for t in sheet.targets]),
+            ("stack of step, bytes (libm not included)", [f"{t.step_stack:,}"
+                                                          for t in sheet.targets])]
+    labels = {"typical": "instructions per step, tracking (the first law)",
+              "worst_within_16_turns": "instructions per step, worst (abs(q) <= 100 rad)",
+              "worst_any_input": "instructions per step, worst (any finite input)",
+              "worst_refusal": "instructions of a refused sample, worst"}
+    for key, label in labels.items():
+        if all(key in t.instructions for t in sheet.targets):
+            rows.append((label, [f"{t.instructions[key]:,}" for t in sheet.targets]))
+    lines = [f"# {sheet.robot}: controller datasheet ({', '.join(sheet.laws)})", "",
+             "| | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    lines += [f"| {label} | " + " | ".join(vals) + " |" for label, vals in rows]
+    lines.append("")
+    lines.append(f"Deepest call chain of step: {' -> '.join(sheet.targets[0].step_stack_path)}.")
+    if sheet.eva:
+        bounds = ", ".join(f"{b[1]:g}" for b in sheet.eva["tau_bounds"])
+        lines.append(f"Frama-C Eva: {sheet.eva['alarms']} alarms over "
+                     f"{len(sheet.eva['entry_points'])} entry points "
+                     f"({sheet.eva['coverage']}); |tau_i| <= {bounds} after a step.")
+    if sheet.misra:
+        found = ", ".join(f"{r} x{c}" for r, c in sheet.misra["findings"].items())
+        lines.append(f"MISRA C:2012 (cppcheck): {found}; {sheet.misra['unrecorded']} not in the "
+                     "deviation record.")
+    return "\n".join(lines) + "\n"
