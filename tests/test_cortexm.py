@@ -152,3 +152,62 @@ def test_datasheet_command_as_deployed(tmp_path: Path) -> None:
     FIGURES.append(f"datasheet ets_marse: flash {m7['flash_text']:,} / {m4['flash_text']:,} B, "
                    f"state {m7['ram_state']:,} / {m4['ram_state']:,} B, stack of step "
                    f"{m7['step_stack']:,} / {m4['step_stack']:,} B (Cortex-M7 double / M4F float)")
+
+
+@pytest.mark.parametrize("target, precision, law", [
+    ("cortex-m7", "double", "nsotsmc"), ("cortex-m4f", "float", "nsotsmc"),
+    ("cortex-m7", "double", "computed_torque")])
+def test_processor_in_the_loop_matches_the_host_build(tmp_path: Path, target: str,
+                                                      precision: str, law: str) -> None:
+    """The controller as firmware under QEMU closes the loop around the host's plant; the host
+    build of the same precision, stepping on the same samples, gives the same torques (the
+    replay's metric and tolerance)."""
+    from smcgen.verify import pil
+
+    r = pil.run(model("ets_marse"), target, precision, tmp_path, law, duration=0.1)
+    assert r.steps == 200 and set(r.statuses) <= {0, 1}
+    assert r.passed, f"{r.max_rel_error:.3e} > {r.tolerance}"
+    FIGURES.append(f"PIL {target} ({precision}) {law}: {r.steps} samples in the loop, max "
+                   f"relative torque difference to the host build {r.max_rel_error:.2e} "
+                   f"(tolerance {r.tolerance:g}), RMS error {r.rms_error_deg:.4f} deg")
+
+
+def test_processor_in_the_loop_comparison_can_fail(tmp_path: Path) -> None:
+    """A target running another law than the host's is caught by the same comparison."""
+    from smcgen.bindings.runtime import Controller, load
+    from smcgen.verify import pil
+
+    m = model("ets_marse")
+    target = pil.TargetController(m, "cortex-m7", "double", tmp_path, "sosmc")
+    host = Controller(load(m, "double"), law="nsotsmc")
+    rows = cortexm.reference_run(m, 40)
+    n = m.n
+    a, b = [], []
+    try:
+        for k, row in enumerate(rows):
+            q, ref = row[:n], tuple(row[n * i: n * (i + 1)] for i in range(1, 5))
+            if k == 0:
+                assert target.init(q) == host.init(q) == 0
+            a.append(target.step(q, ref)[1])
+            b.append(host.step(q, ref)[1])
+    finally:
+        target.close()
+    assert pil.relative_error(np.array(a), np.array(b)) > 1e3 * STEP_TOL
+
+
+def test_pil_command_as_deployed(tmp_path: Path) -> None:
+    """`smcgen pil` from another folder, a real process: JSON written, instructions counted."""
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "pil.json"
+    run = subprocess.run([sys.executable, "-m", "smcgen", "pil", "ets_marse", "--target",
+                          "cortex-m4f", "--duration", "0.01", "--count", "--generated",
+                          str(ROOT / "generated" / "ets_marse"), "--json", str(out)],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr + run.stdout
+    assert "PASS" in run.stdout
+    got = json.loads(out.read_text())
+    assert got["steps"] == 20 and len(got["instructions"]) == 20
+    assert all(5000 < c < 20000 for c in got["instructions"])

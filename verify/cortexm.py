@@ -131,6 +131,33 @@ def _symbol(elf: Path, name: str) -> int:
     raise KeyError(f"{name} not in {elf}")
 
 
+# QEMU options that log every executed instruction (one per translation block, unchained).
+TRACE = ("-singlestep", "-d", "exec,nochain")
+
+
+def marked_counts(elf: Path, log: Path) -> list[int]:
+    """Instructions executed between each entry of smc_mark_begin and the next of
+    smc_mark_end, from a TRACE log (removed after); the markers' own instructions included,
+    a constant the caller calibrates away."""
+    begin, end = _symbol(elf, "smc_mark_begin"), _symbol(elf, "smc_mark_end")
+    counts: list[int] = []
+    counting, n = False, 0
+    with log.open("rb") as fh:
+        for line in fh:
+            if not line.startswith(b"Trace"):
+                continue
+            pc = int(line.split(b"[", 1)[1].split(b"/", 2)[1], 16)
+            if pc == begin:
+                counting, n = True, 0
+            elif pc == end and counting:
+                counts.append(n)
+                counting = False
+            elif counting:
+                n += 1
+    log.unlink()
+    return counts
+
+
 def worst_case(model, target: str, precision: str, work: Path,
                generated: Path | None = None, timeout: float = 600) -> dict[str, tuple[int, int]]:
     """Instructions and status of each adversarial call of runtime_c/cortexm/worst_test.c:
@@ -147,27 +174,11 @@ def worst_case(model, target: str, precision: str, work: Path,
                            cc="arm-none-eabi-gcc", flags=("-O2", *flags), generated=generated)
     elf = _link(model.name, target, flags, objs, generated, run_header, "worst_test.c",
                 work / f"worst_{target}_{precision}.elf")
-    begin, end = _symbol(elf, "smc_mark_begin"), _symbol(elf, "smc_mark_end")
     log = work / f"{elf.stem}.trace"
     proc = subprocess.run(["qemu-system-arm", "-machine", BOARDS[target], "-nographic",
-                           "-semihosting", "-singlestep", "-d", "exec,nochain", "-D", str(log),
-                           "-kernel", str(elf)], capture_output=True, text=True,
-                          timeout=timeout, check=True)
-    counts: list[int] = []
-    counting, n = False, 0
-    with log.open("rb") as fh:
-        for line in fh:
-            if not line.startswith(b"Trace"):
-                continue
-            pc = int(line.split(b"[", 1)[1].split(b"/", 2)[1], 16)
-            if pc == begin:
-                counting, n = True, 0
-            elif pc == end and counting:
-                counts.append(n)
-                counting = False
-            elif counting:
-                n += 1
-    log.unlink()
+                           "-semihosting", *TRACE, "-D", str(log), "-kernel", str(elf)],
+                          capture_output=True, text=True, timeout=timeout, check=True)
+    counts = marked_counts(elf, log)
     names = [line.rsplit(" ", 1) for line in proc.stdout.splitlines() if line.strip()]
     if len(names) != len(counts):
         raise RuntimeError(f"{len(names)} cases printed, {len(counts)} measured")

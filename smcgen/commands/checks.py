@@ -84,6 +84,39 @@ def cmd_datasheet(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_pil(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from smcgen.verify import cortexm, pil
+
+    model = common.load_controlled(args.model)
+    law = args.law or model.controller.laws[0]
+    if law not in model.controller.laws:
+        raise ModelError(model.path, "--law", f"'{law}' is not a law of the model's controller "
+                         f"({', '.join(model.controller.laws)})")
+    if not cortexm.available():
+        raise ModelError(model.path, "controller", "processor-in-the-loop needs the Cortex-M "
+                         "toolchain and QEMU (run ./setup.sh)")
+    precision = "double" if args.target == "cortex-m7" else "float"
+    with tempfile.TemporaryDirectory(prefix="smcgen-pil-") as work, \
+            common.progress(f"{model.name} on {args.target} in the loop"):
+        r = pil.run(model, args.target, precision, Path(work), law, args.duration, args.count,
+                    common.generated(args))
+    counts = (f"; instructions per period {min(r.instructions)}-{max(r.instructions)} "
+              f"(mean {sum(r.instructions) / len(r.instructions):.0f})" if r.instructions else "")
+    print(f"{model.name} {law} on {args.target} ({precision}) in the loop: {r.steps} samples, "
+          f"statuses {dict(sorted(r.statuses.items()))}, RMS error {r.rms_error_deg:.4f} deg; "
+          f"max relative torque difference to the host build {r.max_rel_error:.2e} "
+          f"(tolerance {r.tolerance:g}){counts}: {'PASS' if r.passed else 'FAIL'}")
+    common.write_json(args.json, {"target": r.target, "precision": r.precision,
+                                  "steps": r.steps, "law": law,
+                                  "max_rel_error": r.max_rel_error, "tolerance": r.tolerance,
+                                  "statuses": {str(k): v for k, v in r.statuses.items()},
+                                  "rms_error_deg": r.rms_error_deg,
+                                  "instructions": r.instructions, "passed": r.passed})
+    return 0 if r.passed else 1
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     v = sub.add_parser("verify", help="generated C vs Pinocchio and the Python reference")
     v.add_argument("model", help=common.MODEL_HELP)
@@ -118,6 +151,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--no-analysis", action="store_true", help="skip Frama-C Eva and cppcheck")
     common.add_generated(d)
     d.set_defaults(func=cmd_datasheet)
+
+    pl = sub.add_parser("pil", help="processor-in-the-loop: the controller as firmware under "
+                        "QEMU, the plant on the host, against the host build")
+    pl.add_argument("model", help=common.MODEL_HELP)
+    pl.add_argument("--target", choices=("cortex-m7", "cortex-m4f"), default="cortex-m7",
+                    help="cortex-m7 runs the double build, cortex-m4f the float one")
+    pl.add_argument("--law", help="a law of the model's controller (default its first)")
+    pl.add_argument("--duration", type=common.duration,
+                    help="seconds of the exercise (default all of it)")
+    pl.add_argument("--count", action="store_true",
+                    help="count the target's instructions per period (QEMU logs every "
+                    "instruction: slow, keep --duration short)")
+    pl.add_argument("--json", help="also write the result as JSON")
+    common.add_generated(pl)
+    pl.set_defaults(func=cmd_pil)
 
     sc = sub.add_parser("scaling", help="size, compile time and speed of generic chains by "
                                         "joint count, beside Pinocchio")

@@ -1,0 +1,158 @@
+"""Processor-in-the-loop: the generated controller runs as firmware under QEMU
+(runtime_c/cortexm/pil_target.c), the plant on the host, one sample per period over two FIFOs
+(semihosting file I/O blocks the emulator until the host answers, so they run in lockstep).
+Beside the target, the host build of the same precision steps on the same samples: the torques
+are compared with the metric and tolerances of the open-loop replay (tests/test_cortexm.py),
+and the target's instructions per period are counted from QEMU's execution log."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from smcgen.bindings.runtime import Controller, load
+from smcgen.bindings.toolchain import CORTEX_M, compile_objects
+
+from smcgen.paths import default_generated
+
+from . import cortexm
+from .checks import FLOAT_TOL, STEP_TOL
+
+
+class TargetController:
+    """A controller whose `init` and `step` run on the target (simulate's ControllerLike)."""
+
+    def __init__(self, model, target: str, precision: str, work: Path, law: str,
+                 generated: Path | None = None, count: bool = False,
+                 timeout: float = 600) -> None:
+        generated = generated or default_generated(model.name)
+        flags = list(CORTEX_M[target])
+        if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
+            flags.append("-DSMC_USE_FLOAT")
+        if precision == "double" and "-DSMC_USE_FLOAT" in flags:
+            raise ValueError(f"{target} has no double-precision FPU: use the float build")
+        work.mkdir(parents=True, exist_ok=True)
+        self.n = model.n
+        self._fifos = (work / "pil_in.fifo", work / "pil_out.fifo")
+        for f in self._fifos:
+            if f.exists():
+                f.unlink()
+            os.mkfifo(f)
+        objs = compile_objects(model.name, work / f"pil_{target}_{precision}",
+                               cc="arm-none-eabi-gcc", flags=("-O2", *flags),
+                               generated=generated)
+        layout = json.loads((generated / f"{model.name}_layout.json").read_text())
+        self.elf = cortexm._link(
+            model.name, target, flags, objs, generated, work / "none.h", "pil_target.c",
+            work / f"pil_{target}_{precision}.elf",
+            (f'-DPIL_IN="{self._fifos[0]}"', f'-DPIL_OUT="{self._fifos[1]}"',
+             f"-DPIL_LAW={layout['laws'][law]}"))
+        self._log = work / "pil.trace" if count else None
+        trace = (*cortexm.TRACE, "-D", str(self._log)) if count else ()
+        self._qemu = subprocess.Popen(
+            ["qemu-system-arm", "-machine", cortexm.BOARDS[target], "-nographic",
+             "-semihosting", *trace, "-kernel", str(self.elf)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+        self._timeout = timeout
+        self._in = open(self._fifos[0], "w", buffering=1)  # noqa: SIM115 (held for the run)
+        self._out = open(self._fifos[1])  # noqa: SIM115
+
+    def _ask(self, line: str) -> list[float]:
+        self._in.write(line + "\n")
+        answer = self._out.readline()
+        if not answer:
+            raise RuntimeError(f"the target stopped answering: {self._qemu.stderr.read()!r}")
+        return [float(x) for x in answer.split()]
+
+    @staticmethod
+    def _text(values) -> str:
+        return " ".join(repr(float(x)) for x in values)
+
+    def init(self, q0: np.ndarray) -> int:
+        return int(self._ask("i " + self._text(q0))[0])
+
+    def step(self, q: np.ndarray, ref: tuple[np.ndarray, ...],
+             qd: np.ndarray | None = None) -> tuple[int, np.ndarray]:
+        if qd is not None:
+            raise ValueError("the PIL firmware estimates the velocity (qd must be None)")
+        got = self._ask("s " + " ".join(self._text(x) for x in (q, *ref)))
+        return int(got[0]), np.array(got[1:1 + self.n])
+
+    def close(self) -> list[int]:
+        """End the firmware; the instructions of each step (empty unless counting)."""
+        self._in.write("x\n")
+        self._in.close()
+        self._out.close()
+        self._qemu.wait(timeout=self._timeout)
+        for f in self._fifos:
+            f.unlink()
+        if self._log is None:
+            return []
+        counts = cortexm.marked_counts(self.elf, self._log)
+        return [c - counts[0] for c in counts[1:]]
+
+
+@dataclass
+class PilResult:
+    target: str
+    precision: str
+    steps: int
+    max_rel_error: float  # target against the host build, the replay's metric
+    tolerance: float
+    statuses: dict[int, int]
+    instructions: list[int] = field(default_factory=list)
+    rms_error_deg: float = 0.0  # tracking error of the closed loop the target ran
+
+    @property
+    def passed(self) -> bool:
+        return self.max_rel_error <= self.tolerance
+
+
+def relative_error(a: np.ndarray, b: np.ndarray) -> float:
+    """Max over samples of |a - b| / |b|, |b| floored at 1e-3 of its largest value (the
+    open-loop replay's metric)."""
+    err = np.linalg.norm(a - b, axis=1)
+    scale = np.linalg.norm(b, axis=1)
+    return float(np.max(err / np.maximum(scale, 1e-3 * scale.max())))
+
+
+def run(model, target: str, precision: str, work: Path, law: str | None = None,
+        duration: float | None = None, count: bool = False,
+        generated: Path | None = None) -> PilResult:
+    """The scenario's closed loop with the target in it and the host build shadowing it."""
+    from smcgen.simulate.loop import simulate
+    from smcgen.simulate.world import scenario_world
+
+    law = law or model.controller.laws[0]
+    world, exercise = scenario_world(model, 1)
+    target_ctrl = TargetController(model, target, precision, work, law, generated, count)
+    host = Controller(load(model, precision, generated=generated), law=law)
+    host_tau: list[np.ndarray] = []
+    target_tau: list[np.ndarray] = []
+    statuses: dict[int, int] = {}
+
+    class Shadowed:
+        def init(self, q0: np.ndarray) -> int:
+            host.init(q0)
+            return target_ctrl.init(q0)
+
+        def step(self, q, ref, qd=None):
+            status, tau = target_ctrl.step(q, ref)
+            host_tau.append(host.step(q, ref)[1])
+            target_tau.append(tau)
+            statuses[status] = statuses.get(status, 0) + 1
+            return status, tau
+
+    try:
+        result = simulate(model, world, exercise, Shadowed(), f"pil {target}",
+                          duration=duration)
+    finally:
+        counts = target_ctrl.close()
+    tol = STEP_TOL if precision == "double" else FLOAT_TOL
+    return PilResult(target, precision, len(target_tau),
+                     relative_error(np.array(target_tau), np.array(host_tau)), tol, statuses,
+                     counts, result.metrics()["rms_error_deg"])
