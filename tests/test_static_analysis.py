@@ -5,7 +5,6 @@ on a planted defect."""
 
 from __future__ import annotations
 
-import shutil
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -66,9 +65,10 @@ def test_eva_reports_a_planted_out_of_bounds_write(tmp_path: Path) -> None:
     """The check can fail: one loop bound made <= in the controller is an alarm."""
     if not eva.available():
         pytest.skip("run ./setup.sh (frama-c-base)")
-    folder = tmp_path / "puma560"
-    shutil.copytree(ROOT / "generated" / "puma560", folder)
-    src = folder / "puma560_controller.c"
+    folder = tmp_path / "ets_marse"  # a small firmware folder: the check, not the robot
+    write(generate(with_laws("ets_marse", ("teach",), tmp_path / "m"),
+                   kernels="controller").files, folder, "ets_marse")
+    src = folder / "ets_marse_controller.c"
     text = src.read_text()
     planted = "for (i = 0; i < N; ++i) tau[i] = R(0.0);"
     assert planted in text

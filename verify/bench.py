@@ -33,8 +33,8 @@ from smcgen.oracle.reference import Gains, ReferenceController
 
 from smcgen.paths import default_generated, models_dir, runtime_dir
 
-from .cortexm import CLOCKS_MHZ, step_instructions
-from .cortexm import available as cortexm_available
+from .targets import CLOCKS_MHZ, step_instructions
+from .targets import available as cortexm_available
 
 
 def _write_pinocchio_model(model: RobotModel, path: Path) -> None:

@@ -11,13 +11,13 @@ import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from smcgen.bindings.toolchain import CORTEX_M, STRICT_C
+from smcgen.bindings.toolchain import STRICT_C
 
 from smcgen.paths import default_generated
 
-from . import cortexm, eva, misra
+from . import eva, misra, targets
 
-TARGETS = {"cortex-m7": "double", "cortex-m4f": "float"}
+TARGETS = {"cortex-m7": "double", "cortex-m4f": "float", "rv32imafc": "float", "rv64gc": "double"}
 _PLAUSIBLE = ("angle 1e6", "angle 1e18", "angle 3e38")  # beyond 16 turns: libm's long path
 
 
@@ -46,8 +46,8 @@ class Datasheet:
         return asdict(self)
 
 
-def _sections(objs: list[Path]) -> dict[str, int]:
-    out = subprocess.run(["arm-none-eabi-size", "-A", *map(str, objs)], check=True,
+def _sections(objs: list[Path], tools: str) -> dict[str, int]:
+    out = subprocess.run([f"{tools}size", "-A", *map(str, objs)], check=True,
                          capture_output=True, text=True).stdout
     total: dict[str, int] = {}
     for line in out.splitlines():
@@ -59,15 +59,16 @@ def _sections(objs: list[Path]) -> dict[str, int]:
     return total
 
 
-def _struct_sizes(robot: str, flags: list[str], folder: Path, work: Path) -> dict[str, int]:
+def _struct_sizes(robot: str, tools: str, flags: list[str], folder: Path,
+                  work: Path) -> dict[str, int]:
     """sizeof the state and the gains as the target's compiler lays them out."""
     src = work / "sizes.c"
     src.write_text(f'#include "{robot}.h"\nchar smc_size_state[sizeof({robot}_state)];\n'
                    f"char smc_size_gains[sizeof({robot}_gains)];\n")
     obj = work / "sizes.o"
-    subprocess.run(["arm-none-eabi-gcc", *flags, f"-I{folder}", "-c", str(src), "-o", str(obj)],
+    subprocess.run([f"{tools}gcc", *flags, f"-I{folder}", "-c", str(src), "-o", str(obj)],
                    check=True, capture_output=True)
-    out = subprocess.run(["arm-none-eabi-nm", "-S", str(obj)], check=True, capture_output=True,
+    out = subprocess.run([f"{tools}nm", "-S", str(obj)], check=True, capture_output=True,
                          text=True).stdout
     sizes = {}
     for line in out.splitlines():
@@ -77,13 +78,14 @@ def _struct_sizes(robot: str, flags: list[str], folder: Path, work: Path) -> dic
     return sizes
 
 
-def _stack(entry: str, flags: list[str], folder: Path, work: Path) -> tuple[int, list[str]]:
+def _stack(entry: str, tools: str, flags: list[str], folder: Path,
+           work: Path) -> tuple[int, list[str]]:
     """Worst stack of step over its call graph, from gcc's -fstack-usage and -fcallgraph-info."""
     frames: dict[str, int] = {}
     edges: dict[str, set[str]] = {}
     for src in sorted(folder.glob("*.c")):
         obj = work / f"{src.stem}.o"
-        subprocess.run(["arm-none-eabi-gcc", *STRICT_C, "-O2", *flags, "-fstack-usage",
+        subprocess.run([f"{tools}gcc", *STRICT_C, "-O2", *flags, "-fstack-usage",
                         "-fcallgraph-info=su", f"-I{folder}", "-c", str(src), "-o", str(obj)],
                        check=True, capture_output=True, cwd=work)
         for line in (work / f"{src.stem}.su").read_text().splitlines():
@@ -113,27 +115,29 @@ def build(model, folder: Path | None = None, instructions: bool = True,
     with tempfile.TemporaryDirectory(prefix="smcgen-datasheet-") as tmp:
         work = Path(tmp)
         for target, precision in TARGETS.items():
-            flags = list(CORTEX_M[target])
-            if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
-                flags.append("-DSMC_USE_FLOAT")
+            spec = targets.TARGETS[target]
+            if not spec.available():
+                continue
+            tools = spec.tools
+            flags = targets.target_flags(target, precision)
             tw = work / target
             tw.mkdir()
             objs = []
             for src in sorted(folder.glob("*.c")):
                 obj = tw / f"{src.stem}.o"
-                subprocess.run(["arm-none-eabi-gcc", *STRICT_C, "-O2", *flags, f"-I{folder}",
+                subprocess.run([spec.cc, *STRICT_C, "-O2", *flags, f"-I{folder}",
                                 "-c", str(src), "-o", str(obj)], check=True, capture_output=True)
                 objs.append(obj)
-            sections = _sections(objs)
-            sizes = _struct_sizes(robot, flags, folder, tw)
+            sections = _sections(objs, tools)
+            sizes = _struct_sizes(robot, tools, flags, folder, tw)
             (tw / "su").mkdir()
             entry = f"{robot}_step{layout['symbol_suffix'][precision]}"
-            stack, path = _stack(entry, flags, folder, tw / "su")
+            stack, path = _stack(entry, tools, flags, folder, tw / "su")
             sheet = TargetSheet(target, precision, sections.get(".text", 0),
                                 sections.get(".rodata", 0), sizes["state"], sizes["gains"],
                                 stack, path)
             if instructions:
-                cases = cortexm.worst_case(model, target, precision, tw / "worst", folder)
+                cases = targets.worst_case(model, target, precision, tw / "worst", folder)
                 steps = {k: n for k, (n, _) in cases.items() if not k.startswith("refuse:")}
                 law = layout_first_law(layout)
                 typical = [n for k, n in steps.items()

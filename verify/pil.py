@@ -1,8 +1,8 @@
 """Processor-in-the-loop: the generated controller runs as firmware under QEMU
-(runtime_c/cortexm/pil_target.c), the plant on the host, one sample per period over two FIFOs
+(runtime_c/targets/pil_target.c), the plant on the host, one sample per period over two FIFOs
 (semihosting file I/O blocks the emulator until the host answers, so they run in lockstep).
 Beside the target, the host build of the same precision steps on the same samples: the torques
-are compared with the metric and tolerances of the open-loop replay (tests/test_cortexm.py),
+are compared with the metric and tolerances of the open-loop replay (tests/test_targets.py),
 and the target's instructions per period are counted from QEMU's execution log."""
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 from smcgen.bindings.runtime import Controller, load
-from smcgen.bindings.toolchain import CORTEX_M, compile_objects
+from smcgen.bindings.toolchain import compile_objects
 
 from smcgen.paths import default_generated
 
-from . import cortexm
+from . import targets
 from .checks import FLOAT_TOL, STEP_TOL
 
 
@@ -30,11 +30,8 @@ class TargetController:
                  generated: Path | None = None, count: bool = False,
                  timeout: float = 600) -> None:
         generated = generated or default_generated(model.name)
-        flags = list(CORTEX_M[target])
-        if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
-            flags.append("-DSMC_USE_FLOAT")
-        if precision == "double" and "-DSMC_USE_FLOAT" in flags:
-            raise ValueError(f"{target} has no double-precision FPU: use the float build")
+        flags = targets.target_flags(target, precision)
+        self._spec = targets.TARGETS[target]
         work.mkdir(parents=True, exist_ok=True)
         self.n = model.n
         self._fifos = (work / "pil_in.fifo", work / "pil_out.fifo")
@@ -43,19 +40,18 @@ class TargetController:
                 f.unlink()
             os.mkfifo(f)
         objs = compile_objects(model.name, work / f"pil_{target}_{precision}",
-                               cc="arm-none-eabi-gcc", flags=("-O2", *flags),
+                               cc=self._spec.cc, flags=("-O2", *flags),
                                generated=generated)
         layout = json.loads((generated / f"{model.name}_layout.json").read_text())
-        self.elf = cortexm._link(
+        self.elf = targets._link(
             model.name, target, flags, objs, generated, work / "none.h", "pil_target.c",
             work / f"pil_{target}_{precision}.elf",
             (f'-DPIL_IN="{self._fifos[0]}"', f'-DPIL_OUT="{self._fifos[1]}"',
              f"-DPIL_LAW={layout['laws'][law]}"))
         self._log = work / "pil.trace" if count else None
-        trace = (*cortexm.TRACE, "-D", str(self._log)) if count else ()
+        trace = (*targets.TRACE, "-D", str(self._log)) if count else ()
         self._qemu = subprocess.Popen(
-            ["qemu-system-arm", "-machine", cortexm.BOARDS[target], "-nographic",
-             "-semihosting", *trace, "-kernel", str(self.elf)],
+            [*self._spec.qemu, *trace, "-kernel", str(self.elf)],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
         self._timeout = timeout
         self._in = open(self._fifos[0], "w", buffering=1)  # noqa: SIM115 (held for the run)
@@ -92,7 +88,7 @@ class TargetController:
             f.unlink()
         if self._log is None:
             return []
-        counts = cortexm.marked_counts(self.elf, self._log)
+        counts = targets.marked_counts(self.elf, self._log, f"{self._spec.tools}nm")
         return [c - counts[0] for c in counts[1:]]
 
 

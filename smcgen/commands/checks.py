@@ -69,11 +69,11 @@ def cmd_scaling(args: argparse.Namespace) -> int:
 
 
 def cmd_datasheet(args: argparse.Namespace) -> int:
-    from smcgen.verify import cortexm
+    from smcgen.verify import targets
     from smcgen.verify.datasheet import build, markdown
 
     model = common.load_controlled(args.model)
-    if not cortexm.available():
+    if not targets.available():
         raise ModelError(model.path, "controller", "the datasheet needs the Cortex-M toolchain "
                          "and QEMU (run ./setup.sh)")
     with common.progress(f"datasheet of {model.name}"):
@@ -87,17 +87,17 @@ def cmd_datasheet(args: argparse.Namespace) -> int:
 def cmd_pil(args: argparse.Namespace) -> int:
     import tempfile
 
-    from smcgen.verify import cortexm, pil
+    from smcgen.verify import pil, targets
 
     model = common.load_controlled(args.model)
     law = args.law or model.controller.laws[0]
     if law not in model.controller.laws:
         raise ModelError(model.path, "--law", f"'{law}' is not a law of the model's controller "
                          f"({', '.join(model.controller.laws)})")
-    if not cortexm.available():
-        raise ModelError(model.path, "controller", "processor-in-the-loop needs the Cortex-M "
-                         "toolchain and QEMU (run ./setup.sh)")
-    precision = "double" if args.target == "cortex-m7" else "float"
+    if not targets.available(args.target):
+        raise ModelError(model.path, "--target", f"processor-in-the-loop on {args.target} needs "
+                         "its cross compiler and QEMU (run ./setup.sh)")
+    precision = "double" if targets.TARGETS[args.target].double_fpu else "float"
     with tempfile.TemporaryDirectory(prefix="smcgen-pil-") as work, \
             common.progress(f"{model.name} on {args.target} in the loop"):
         r = pil.run(model, args.target, precision, Path(work), law, args.duration, args.count,
@@ -155,8 +155,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     pl = sub.add_parser("pil", help="processor-in-the-loop: the controller as firmware under "
                         "QEMU, the plant on the host, against the host build")
     pl.add_argument("model", help=common.MODEL_HELP)
-    pl.add_argument("--target", choices=("cortex-m7", "cortex-m4f"), default="cortex-m7",
-                    help="cortex-m7 runs the double build, cortex-m4f the float one")
+    pl.add_argument("--target", choices=("cortex-m7", "cortex-m4f", "rv32imafc", "rv64gc"),
+                    default="cortex-m7", help="cortex-m7 and rv64gc run the double build, "
+                    "cortex-m4f and rv32imafc the float one")
     pl.add_argument("--law", help="a law of the model's controller (default its first)")
     pl.add_argument("--duration", type=common.duration,
                     help="seconds of the exercise (default all of it)")

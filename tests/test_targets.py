@@ -10,14 +10,26 @@ import pytest
 from smcgen.bindings.runtime import Controller, load
 from smcgen.simulate.loop import make_controller, simulate
 from smcgen.simulate.world import scenario_world
-from smcgen.verify import cortexm
+from smcgen.verify import targets
 from smcgen.verify.checks import FLOAT_TOL, STEP_TOL
 
 from .support import FIGURES, ROOT, model
 
-pytestmark = [pytest.mark.skipif(not cortexm.available(), reason="run ./setup.sh (arm toolchain)"),
+pytestmark = [pytest.mark.skipif(not targets.available(), reason="run ./setup.sh (arm toolchain)"),
               pytest.mark.slow]
 STEPS = 400
+# Each target with the precision its FPU runs: Cortex-M and RISC-V (riscv64-unknown-elf-gcc,
+# picolibc, QEMU's virt board).
+PAIRS = [("cortex-m7", "double"), ("cortex-m4f", "float"), ("rv32imafc", "float"),
+         ("rv64gc", "double")]
+
+
+@pytest.fixture(autouse=True)
+def _target_tools(request: pytest.FixtureRequest) -> None:
+    callspec = getattr(request.node, "callspec", None)
+    target = callspec.params.get("target") if callspec else None
+    if target and not targets.available(target):
+        pytest.skip(f"run ./setup.sh ({target} toolchain and QEMU)")
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +43,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray
     data = np.array(rows)
     work = tmp_path_factory.mktemp("cortexm")
     header = work / "recorded_run.h"
-    cortexm.write_run(header, data, law=0)
+    targets.write_run(header, data, law=0)
     host = {}
     for precision in ("double", "float"):
         ctrl = Controller(load(m, precision))
@@ -53,12 +65,13 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 
 @pytest.mark.parametrize("target, precision, tol", [
     ("cortex-m7", "double", STEP_TOL), ("cortex-m7", "float", FLOAT_TOL),
-    ("cortex-m4f", "float", FLOAT_TOL)])
+    ("cortex-m4f", "float", FLOAT_TOL), ("rv32imafc", "float", FLOAT_TOL),
+    ("rv64gc", "double", STEP_TOL)])
 def test_target_matches_host(recorded: tuple, tmp_path: Path, target: str, precision: str,
                              tol: float) -> None:
     header, _, host = recorded
-    elf, sizes = cortexm.build_replay("ets_marse", target, header, tmp_path, precision)
-    out = cortexm.run_qemu(elf, target)
+    elf, sizes = targets.build_replay("ets_marse", target, header, tmp_path, precision)
+    out = targets.run_qemu(elf, target)
     assert out.shape == (STEPS, 8)
     assert np.all(out[:, 0] >= 0)
     err = _rel(out[:, 1:], host[precision])
@@ -68,36 +81,38 @@ def test_target_matches_host(recorded: tuple, tmp_path: Path, target: str, preci
     assert sizes["data"] == 0 and sizes["bss"] == 0  # no writable globals on the target either
 
 
-@pytest.mark.parametrize("target, precision", [("cortex-m7", "double"), ("cortex-m4f", "float")])
+# Cortex-M only: the counting method is the targets' common one (the worst-case test counts
+# on RISC-V too); four builds and eight QEMU runs per target are not worth repeating there.
+@pytest.mark.parametrize("target, precision", PAIRS[:2])
 def test_instructions_per_step_are_counted_consistently(recorded: tuple, tmp_path: Path,
                                                         target: str, precision: str) -> None:
     """QEMU's instruction count per step, from two pairs of step counts: start-up and exit
     cancel, so both give the same cost per step (the law takes the same branches)."""
     header, _, _ = recorded
     m = model("ets_marse")
-    a = cortexm.step_instructions(m, target, precision, tmp_path / "a", steps=(2, 12),
+    a = targets.step_instructions(m, target, precision, tmp_path / "a", steps=(2, 12),
                                   run_header=header)
-    b = cortexm.step_instructions(m, target, precision, tmp_path / "b", steps=(4, 24),
+    b = targets.step_instructions(m, target, precision, tmp_path / "b", steps=(4, 24),
                                   run_header=header)
-    share = a / (cortexm.CLOCKS_MHZ[target] * 500.0)
+    share = a / (targets.CLOCKS_MHZ[target] * 500.0)
     FIGURES.append(f"{target} ({precision}): {a:.0f} instructions per step ({share:.1%} of 500 us "
-                   f"at {cortexm.CLOCKS_MHZ[target]:g} MHz, one per cycle)")
+                   f"at {targets.CLOCKS_MHZ[target]:g} MHz, one per cycle)")
     assert 1000 < a < 100000
     assert abs(a - b) < 0.05 * a
 
 
-# The status each refusal of runtime_c/cortexm/worst_test.c must return (layout's codes).
+# The status each refusal of runtime_c/targets/worst_test.c must return (layout's codes).
 REFUSALS = {"NULL tau": -4, "NULL state": -4, "NULL q": -4, "garbage state": -2,
             "corrupted gains": -3, "NaN first input": -1, "NaN last input": -1,
             "law overflows": -5, "timeout latches": -6, "timeout latched": -6}
 
 
-@pytest.mark.parametrize("target, precision", [("cortex-m7", "double"), ("cortex-m4f", "float")])
+@pytest.mark.parametrize("target, precision", PAIRS)
 def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precision: str) -> None:
     """Every branch is reached (each case returns the status it was built for) and the maximum
     over the cases is the bound to quote, beside the typical step."""
     m = model("ets_marse")
-    cases = cortexm.worst_case(m, target, precision, tmp_path)
+    cases = targets.worst_case(m, target, precision, tmp_path)
     laws = list(m.controller.laws)
     for law in laws:
         for case in ("error+", "error-", "saturate+", "saturate-"):
@@ -142,12 +157,14 @@ def test_datasheet_command_as_deployed(tmp_path: Path) -> None:
     assert run.returncode == 0, run.stderr
     assert "| RAM: sizeof state / gains, bytes |" in run.stdout
     sheet = json.loads(out.read_text())
-    m7, m4 = sheet["targets"]
-    assert (m7["target"], m4["target"]) == ("cortex-m7", "cortex-m4f")
+    by = {t["target"]: t for t in sheet["targets"]}
+    assert set(by) == {"cortex-m7", "cortex-m4f", "rv32imafc", "rv64gc"}
+    m7, m4 = by["cortex-m7"], by["cortex-m4f"]
+    assert by["rv64gc"]["ram_state"] > by["rv32imafc"]["ram_state"]
     assert m7["ram_state"] > m4["ram_state"] > 0  # doubles against floats
     assert m7["step_stack_path"][0] == "ets_marse_step"
     assert m4["step_stack_path"][0] == "ets_marse_step_f"
-    for t in (m7, m4):
+    for t in by.values():
         assert t["step_stack"] > 0 and t["flash_text"] > 10_000
     FIGURES.append(f"datasheet ets_marse: flash {m7['flash_text']:,} / {m4['flash_text']:,} B, "
                    f"state {m7['ram_state']:,} / {m4['ram_state']:,} B, stack of step "
@@ -156,7 +173,8 @@ def test_datasheet_command_as_deployed(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("target, precision, law", [
     ("cortex-m7", "double", "nsotsmc"), ("cortex-m4f", "float", "nsotsmc"),
-    ("cortex-m7", "double", "computed_torque")])
+    ("cortex-m7", "double", "computed_torque"), ("rv32imafc", "float", "nsotsmc"),
+    ("rv64gc", "double", "nsotsmc")])
 def test_processor_in_the_loop_matches_the_host_build(tmp_path: Path, target: str,
                                                       precision: str, law: str) -> None:
     """The controller as firmware under QEMU closes the loop around the host's plant; the host
@@ -180,7 +198,7 @@ def test_processor_in_the_loop_comparison_can_fail(tmp_path: Path) -> None:
     m = model("ets_marse")
     target = pil.TargetController(m, "cortex-m7", "double", tmp_path, "sosmc")
     host = Controller(load(m, "double"), law="nsotsmc")
-    rows = cortexm.reference_run(m, 40)
+    rows = targets.reference_run(m, 40)
     n = m.n
     a, b = [], []
     try:

@@ -1,6 +1,6 @@
 /* Runs COUNT_STEPS controller steps along a recorded run and prints nothing: the host counts
  * the instructions QEMU executes for two values of COUNT_STEPS, and their difference over the
- * extra steps is what one step costs on the target (smcgen.verify.cortexm.step_instructions). */
+ * extra steps is what one step costs on the target (smcgen.verify.targets.step_instructions). */
 #include "recorded_run.h"
 #include "smc_robot.h"
 #include "run_row.h"

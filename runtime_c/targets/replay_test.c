@@ -1,6 +1,6 @@
 /* Runs the controller along a recorded run on the target and prints every torque, so the host
  * can compare the target's arithmetic and C library with its own. The run is in recorded_run.h
- * (written by smcgen.verify.cortexm): RUN_STEPS samples of q (N), then q_d, qd_d, qdd_d, qddd_d. */
+ * (written by smcgen.verify.targets): RUN_STEPS samples of q (N), then q_d, qd_d, qdd_d, qddd_d. */
 #include <stdio.h>
 
 #include "recorded_run.h"

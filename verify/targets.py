@@ -1,16 +1,19 @@
-"""The generated controller on Cortex-M: cross-compiled with Debian's gcc-arm-none-eabi and run
-under QEMU's MPS2 boards (semihosting prints the torques), compared with the host's; and what
-one step costs there, in executed instructions.
+"""The generated controller on embedded targets under QEMU: Cortex-M7 and Cortex-M4F (Debian's
+gcc-arm-none-eabi with newlib, QEMU's MPS2 boards) and RISC-V rv32imafc and rv64gc (Debian's
+gcc-riscv64-unknown-elf with picolibc, QEMU's virt board). Programs print through semihosting;
+their torques are compared with the host's, and what a step costs is counted in executed
+instructions.
 
 QEMU models no cycles, but it counts instructions exactly: run one instruction per translation
 block (`-singlestep`) with every block execution logged (`-d exec,nochain`) and each logged line
 is one executed instruction. The same program built for two step counts gives the cost of the
-extra steps, start-up and exit cancelling out (runtime_c/cortexm/count_test.c)."""
+extra steps, start-up and exit cancelling out (runtime_c/targets/count_test.c)."""
 
 from __future__ import annotations
 
 import shutil
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,11 +21,78 @@ from smcgen.bindings.toolchain import CORTEX_M, compile_objects, robot_defines, 
 
 from smcgen.paths import default_generated, runtime_dir
 
-BOARDS = {"cortex-m7": "mps2-an500", "cortex-m4f": "mps2-an386"}
+# picolibc's default linker script, placed in the virt board's RAM (it starts at 0x80000000).
+_VIRT_MEMORY = ("-Wl,--defsym=__flash=0x80000000", "-Wl,--defsym=__flash_size=0x400000",
+                "-Wl,--defsym=__ram=0x80400000", "-Wl,--defsym=__ram_size=0x400000",
+                "-Wl,--defsym=__stack_size=0x10000")
+
+# The virt board with semihosting on a stdio chardev: picolibc's console then reaches QEMU's
+# stdout (with plain -semihosting it lands on stderr), and no firmware runs before the program.
+_VIRT_CONSOLE = ("-display", "none", "-monitor", "none", "-serial", "none", "-chardev",
+                 "stdio,id=console", "-semihosting-config", "enable=on,target=native,"
+                 "chardev=console", "-bios", "none")
 
 
-def available() -> bool:
-    return all(shutil.which(t) for t in ("arm-none-eabi-gcc", "qemu-system-arm"))
+@dataclass(frozen=True)
+class Target:
+    """How to build for one target and run it under QEMU."""
+
+    name: str
+    tools: str  # binutils and gcc prefix
+    flags: tuple[str, ...]  # compile flags; -DSMC_USE_FLOAT where there is no double FPU
+    qemu: tuple[str, ...]  # the emulator and its board
+    libc: str  # "newlib" (startup.c, mps2.ld, rdimon) or "picolibc" (its crt0 and script)
+
+    @property
+    def cc(self) -> str:
+        return f"{self.tools}gcc"
+
+    @property
+    def double_fpu(self) -> bool:
+        return "-DSMC_USE_FLOAT" not in self.flags
+
+    def link_flags(self) -> list[str]:
+        here = runtime_dir() / "targets"
+        if self.libc == "newlib":
+            return ["--specs=rdimon.specs", "-T", str(here / "mps2.ld"), str(here / "startup.c")]
+        return ["--oslib=semihost", "--crt0=semihost", *_VIRT_MEMORY]  # specs: in the flags
+
+    def available(self) -> bool:
+        return all(shutil.which(t) for t in (self.cc, self.qemu[0]))
+
+
+TARGETS = {
+    "cortex-m7": Target("cortex-m7", "arm-none-eabi-", tuple(CORTEX_M["cortex-m7"]),
+                        ("qemu-system-arm", "-machine", "mps2-an500", "-nographic",
+                         "-semihosting"), "newlib"),
+    "cortex-m4f": Target("cortex-m4f", "arm-none-eabi-", tuple(CORTEX_M["cortex-m4f"]),
+                         ("qemu-system-arm", "-machine", "mps2-an386", "-nographic",
+                          "-semihosting"), "newlib"),
+    "rv32imafc": Target("rv32imafc", "riscv64-unknown-elf-",
+                        ("-march=rv32imafc", "-mabi=ilp32f", "-mcmodel=medany",
+                         "--specs=picolibc.specs", "-DSMC_USE_FLOAT"),
+                        ("qemu-system-riscv32", "-machine", "virt", *_VIRT_CONSOLE), "picolibc"),
+    "rv64gc": Target("rv64gc", "riscv64-unknown-elf-",
+                     ("-march=rv64imafdc", "-mabi=lp64d", "-mcmodel=medany",
+                      "--specs=picolibc.specs"),
+                     ("qemu-system-riscv64", "-machine", "virt", *_VIRT_CONSOLE), "picolibc"),
+}
+
+
+def available(target: str = "cortex-m7") -> bool:
+    return TARGETS[target].available()
+
+
+def target_flags(target: str, precision: str) -> list[str]:
+    """Compile flags of `target` for `precision`; a double build where there is no double FPU
+    is refused."""
+    spec = TARGETS[target]
+    flags = list(spec.flags)
+    if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
+        flags.append("-DSMC_USE_FLOAT")
+    if precision == "double" and not spec.double_fpu:
+        raise ValueError(f"{target} has no double-precision FPU: use the float build")
+    return flags
 
 
 def write_run(path: Path, rows: np.ndarray, law: int) -> None:
@@ -38,14 +108,10 @@ def build_replay(robot: str, target: str, run_header: Path, work: Path,
                  precision: str = "double",
                  generated: Path | None = None) -> tuple[Path, dict[str, int]]:
     generated = generated or default_generated(robot)
-    flags = list(CORTEX_M[target])
-    if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
-        flags.append("-DSMC_USE_FLOAT")
-    if precision == "double" and "-DSMC_USE_FLOAT" in flags:
-        raise ValueError(f"{target} has no double-precision FPU: use the float build")
-    objs = compile_objects(robot, work / f"{target}_{precision}", cc="arm-none-eabi-gcc",
+    flags = target_flags(target, precision)
+    objs = compile_objects(robot, work / f"{target}_{precision}", cc=TARGETS[target].cc,
                            flags=("-O2", *flags), generated=generated)
-    sizes = size_of(objs)
+    sizes = size_of(objs, f"{TARGETS[target].tools}size")
     elf = _link(robot, target, flags, objs, generated, run_header, "replay_test.c",
                 work / f"replay_{target}_{precision}.elf")
     return elf, sizes
@@ -53,13 +119,12 @@ def build_replay(robot: str, target: str, run_header: Path, work: Path,
 
 def _link(robot: str, target: str, flags: list[str], objs: list[Path], generated: Path,
           run_header: Path, main: str, elf: Path, defines: tuple[str, ...] = ()) -> Path:
-    cortexm = runtime_dir() / "cortexm"
-    subprocess.run(["arm-none-eabi-gcc", "-O2", *flags, *robot_defines(robot), *defines,
+    spec = TARGETS[target]
+    subprocess.run([spec.cc, "-O2", *flags, *robot_defines(robot), *defines,
                     f"-I{generated}", f"-I{runtime_dir() / 'include'}",
-                    f"-I{run_header.parent}", "--specs=rdimon.specs", "-T",
-                    str(cortexm / "mps2.ld"), str(cortexm / "startup.c"),
-                    str(cortexm / main), *map(str, objs), "-lm", "-o", str(elf)],
-                   check=True, capture_output=True)
+                    f"-I{run_header.parent}", *spec.link_flags(),
+                    str(runtime_dir() / "targets" / main), *map(str, objs), "-lm", "-o",
+                    str(elf)], check=True, capture_output=True)
     return elf
 
 
@@ -76,8 +141,7 @@ def reference_run(model, steps: int = 40) -> np.ndarray:
 def executed_instructions(elf: Path, target: str, work: Path, timeout: float = 300) -> int:
     """Instructions QEMU executes from reset to exit (module docstring)."""
     log = work / f"{elf.stem}.trace"
-    subprocess.run(["qemu-system-arm", "-machine", BOARDS[target], "-nographic", "-semihosting",
-                    "-singlestep", "-d", "exec,nochain", "-D", str(log), "-kernel", str(elf)],
+    subprocess.run([*TARGETS[target].qemu, *TRACE, "-D", str(log), "-kernel", str(elf)],
                    capture_output=True, timeout=timeout, check=True)
     with log.open("rb") as fh:
         count = sum(1 for line in fh if line.startswith(b"Trace"))
@@ -90,15 +154,13 @@ def step_instructions(model, target: str, precision: str, work: Path,
                       run_header: Path | None = None) -> float:
     """Instructions per controller step on `target` (mean over steps[1] - steps[0] steps)."""
     generated = generated or default_generated(model.name)
-    flags = list(CORTEX_M[target])
-    if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
-        flags.append("-DSMC_USE_FLOAT")
+    flags = target_flags(target, precision)
     work.mkdir(parents=True, exist_ok=True)
     if run_header is None:
         run_header = work / "recorded_run.h"
         write_run(run_header, reference_run(model, max(steps)), law=0)
     objs = compile_objects(model.name, work / f"count_{target}_{precision}",
-                           cc="arm-none-eabi-gcc", flags=("-O2", *flags), generated=generated)
+                           cc=TARGETS[target].cc, flags=("-O2", *flags), generated=generated)
     counts = []
     for k in steps:
         elf = _link(model.name, target, flags, objs, generated, run_header, "count_test.c",
@@ -108,22 +170,21 @@ def step_instructions(model, target: str, precision: str, work: Path,
 
 
 # Clocks the share of the 500 us budget is stated at (typical parts: STM32F7/H7 at 216 MHz and
-# up, STM32F4 at 168 MHz), at one instruction per cycle: a scale, not a cycle count.
-CLOCKS_MHZ = {"cortex-m7": 216.0, "cortex-m4f": 168.0}
+# up, STM32F4 at 168 MHz, WCH CH32V307 (rv32imafc) at 144 MHz, Allwinner D1 (XuanTie C906,
+# rv64gc) at 1 GHz), at one instruction per cycle: a scale, not a cycle count.
+CLOCKS_MHZ = {"cortex-m7": 216.0, "cortex-m4f": 168.0, "rv32imafc": 144.0, "rv64gc": 1000.0}
 
 
 def run_qemu(elf: Path, target: str, timeout: float = 300) -> np.ndarray:
     """Status and torques per step, as printed by the target."""
-    proc = subprocess.run(["qemu-system-arm", "-machine", BOARDS[target], "-nographic",
-                           "-semihosting", "-kernel", str(elf)], capture_output=True, text=True,
-                          timeout=timeout, check=True)
+    proc = subprocess.run([*TARGETS[target].qemu, "-kernel", str(elf)], capture_output=True,
+                          text=True, timeout=timeout, check=True)
     return np.array([[float(x) for x in line.split()] for line in proc.stdout.splitlines()
                      if line.strip()])
 
 
-def _symbol(elf: Path, name: str) -> int:
-    out = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True,
-                         check=True).stdout
+def _symbol(elf: Path, name: str, nm: str = "arm-none-eabi-nm") -> int:
+    out = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True).stdout
     for line in out.splitlines():
         parts = line.split()
         if len(parts) == 3 and parts[2] == name:
@@ -135,11 +196,11 @@ def _symbol(elf: Path, name: str) -> int:
 TRACE = ("-singlestep", "-d", "exec,nochain")
 
 
-def marked_counts(elf: Path, log: Path) -> list[int]:
+def marked_counts(elf: Path, log: Path, nm: str = "arm-none-eabi-nm") -> list[int]:
     """Instructions executed between each entry of smc_mark_begin and the next of
     smc_mark_end, from a TRACE log (removed after); the markers' own instructions included,
     a constant the caller calibrates away."""
-    begin, end = _symbol(elf, "smc_mark_begin"), _symbol(elf, "smc_mark_end")
+    begin, end = _symbol(elf, "smc_mark_begin", nm), _symbol(elf, "smc_mark_end", nm)
     counts: list[int] = []
     counting, n = False, 0
     with log.open("rb") as fh:
@@ -160,25 +221,22 @@ def marked_counts(elf: Path, log: Path) -> list[int]:
 
 def worst_case(model, target: str, precision: str, work: Path,
                generated: Path | None = None, timeout: float = 600) -> dict[str, tuple[int, int]]:
-    """Instructions and status of each adversarial call of runtime_c/cortexm/worst_test.c:
+    """Instructions and status of each adversarial call of runtime_c/targets/worst_test.c:
     QEMU logs every executed instruction's address; the count between the markers' entries,
     less the markers' own (the calibration case), is the call's."""
     generated = generated or default_generated(model.name)
-    flags = list(CORTEX_M[target])
-    if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
-        flags.append("-DSMC_USE_FLOAT")
+    flags = target_flags(target, precision)
     work.mkdir(parents=True, exist_ok=True)
     run_header = work / "recorded_run.h"
     write_run(run_header, reference_run(model, 8), law=0)
     objs = compile_objects(model.name, work / f"worst_{target}_{precision}",
-                           cc="arm-none-eabi-gcc", flags=("-O2", *flags), generated=generated)
+                           cc=TARGETS[target].cc, flags=("-O2", *flags), generated=generated)
     elf = _link(model.name, target, flags, objs, generated, run_header, "worst_test.c",
                 work / f"worst_{target}_{precision}.elf")
     log = work / f"{elf.stem}.trace"
-    proc = subprocess.run(["qemu-system-arm", "-machine", BOARDS[target], "-nographic",
-                           "-semihosting", *TRACE, "-D", str(log), "-kernel", str(elf)],
+    proc = subprocess.run([*TARGETS[target].qemu, *TRACE, "-D", str(log), "-kernel", str(elf)],
                           capture_output=True, text=True, timeout=timeout, check=True)
-    counts = marked_counts(elf, log)
+    counts = marked_counts(elf, log, f"{TARGETS[target].tools}nm")
     names = [line.rsplit(" ", 1) for line in proc.stdout.splitlines() if line.strip()]
     if len(names) != len(counts):
         raise RuntimeError(f"{len(names)} cases printed, {len(counts)} measured")

@@ -1,6 +1,6 @@
 /* Adversarial steps for the worst case on the target: each case sets up a state, then one call
  * runs between smc_mark_begin() and smc_mark_end(), whose addresses the host finds in the ELF; it
- * counts the instructions QEMU executes between them (smcgen.verify.cortexm.worst_case) and reads
+ * counts the instructions QEMU executes between them (smcgen.verify.targets.worst_case) and reads
  * each case's name and status from what this program prints. The cases reach every branch the
  * step has: each law of the set, both estimators, measured and estimated velocity, saturation
  * with both signs of the error, both signs of every switching term, a switch of law (the blend),
