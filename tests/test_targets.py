@@ -166,6 +166,8 @@ def test_datasheet_command_as_deployed(tmp_path: Path) -> None:
     assert m4["step_stack_path"][0] == "ets_marse_step_f"
     for t in by.values():
         assert t["step_stack"] > 0 and t["flash_text"] > 10_000
+    fd = sheet["float_vs_double"]
+    assert 0 < fd["max_rel"] <= FLOAT_TOL and fd["steps"] == 400
     FIGURES.append(f"datasheet ets_marse: flash {m7['flash_text']:,} / {m4['flash_text']:,} B, "
                    f"state {m7['ram_state']:,} / {m4['ram_state']:,} B, stack of step "
                    f"{m7['step_stack']:,} / {m4['step_stack']:,} B (Cortex-M7 double / M4F float)")

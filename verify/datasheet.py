@@ -41,6 +41,7 @@ class Datasheet:
     targets: list[TargetSheet]
     eva: dict[str, object] = field(default_factory=dict)
     misra: dict[str, object] = field(default_factory=dict)
+    float_vs_double: dict[str, float] = field(default_factory=dict)
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -106,6 +107,30 @@ def _stack(entry: str, tools: str, flags: list[str], folder: Path,
     return deepest(entry, (entry,))
 
 
+def float_vs_double(model, folder: Path, steps: int = 400) -> dict[str, float]:
+    """The host's float and double builds along the same run (positions a millidegree-scale
+    offset from the exercise): the largest torque difference, in N m and relative to the
+    torque (the replay's metric)."""
+    import numpy as np
+    from smcgen.bindings.runtime import Controller, load
+
+    from .pil import relative_error
+
+    rows = targets.reference_run(model, steps)
+    n = model.n
+    taus = {}
+    for precision in ("double", "float"):
+        ctrl = Controller(load(model, precision, generated=folder))
+        out = []
+        for k, row in enumerate(rows):
+            if k == 0:
+                ctrl.init(row[:n])
+            out.append(ctrl.step(row[:n], tuple(row[n * i: n * (i + 1)] for i in range(1, 5)))[1])
+        taus[precision] = np.array(out)
+    return {"max_abs_nm": float(np.max(np.abs(taus["float"] - taus["double"]))),
+            "max_rel": relative_error(taus["float"], taus["double"]), "steps": steps}
+
+
 def build(model, folder: Path | None = None, instructions: bool = True,
           analysis: bool = True) -> Datasheet:
     folder = folder or default_generated(model.name)
@@ -166,7 +191,8 @@ def build(model, folder: Path | None = None, instructions: bool = True,
                                key=lambda kv: [int(x) for x in kv[0].split(".")])),
                            "unrecorded": len(misra.unrecorded(found, record)),
                            "deviations": sorted(record)}
-    return Datasheet(robot, list(layout.get("laws", {})), sheets, sheet_eva, sheet_misra)
+    return Datasheet(robot, list(layout.get("laws", {})), sheets, sheet_eva, sheet_misra,
+                     float_vs_double(model, folder))
 
 
 def layout_first_law(layout: dict) -> str:
@@ -194,6 +220,11 @@ def markdown(sheet: Datasheet) -> str:
     lines += [f"| {label} | " + " | ".join(vals) + " |" for label, vals in rows]
     lines.append("")
     lines.append(f"Deepest call chain of step: {' -> '.join(sheet.targets[0].step_stack_path)}.")
+    if sheet.float_vs_double:
+        fd = sheet.float_vs_double
+        lines.append(f"Float against double (host builds, {fd['steps']} samples of the "
+                     f"exercise): max |tau_f - tau_d| {fd['max_abs_nm']:.2e} N m, "
+                     f"{fd['max_rel']:.2e} of the torque.")
     if sheet.eva:
         bounds = ", ".join(f"{b[1]:g}" for b in sheet.eva["tau_bounds"])
         lines.append(f"Frama-C Eva: {sheet.eva['alarms']} alarms over "
