@@ -70,9 +70,9 @@ def test_eva_reports_a_planted_out_of_bounds_write(tmp_path: Path) -> None:
                    kernels="controller").files, folder, "ets_marse")
     src = folder / "ets_marse_controller.c"
     text = src.read_text()
-    planted = "for (i = 0; i < N; ++i) tau[i] = R(0.0);"
+    planted = "for (i = 0; i < N; ++i) { tau[i] = R(0.0); }"
     assert planted in text
-    src.write_text(text.replace(planted, "for (i = 0; i <= N; ++i) tau[i] = R(0.0);"))
+    src.write_text(text.replace(planted, planted.replace("i < N", "i <= N")))
     report = eva.analyse(folder, tmp_path / "work")
     assert [a.function for a in report.alarms if "\\valid(" in a.text] == ["zero_torque"], \
         "\n".join(map(str, report.alarms))

@@ -219,9 +219,10 @@ void ets_marse_C0(const real q[N], const real qd[N], real out[49]) {
     s[i] = SIN(q[i]);
     e[i] = R(0.0);
   }
-  for (i = 0; i < 7; ++i, col += 7) {
+  for (i = 0; i < 7; ++i) {
     e[i] = R(1.0);
     ets_marse_C0_column(c, s, q, qd, e, col);
     e[i] = R(0.0);
+    col = &col[7];
   }
 }

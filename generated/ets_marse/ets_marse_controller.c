@@ -65,7 +65,7 @@ static int is_finite(real x) {
 
 static int all_finite(const real *x, int count) {
   int i, ok = 1;
-  for (i = 0; i < count; ++i) ok &= is_finite(x[i]);
+  for (i = 0; i < count; ++i) { ok &= is_finite(x[i]); }
   return ok;
 }
 
@@ -115,24 +115,24 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
   int i, j, k;
   for (j = 0; j < N; ++j) {
     real s = M[j + j * N];
-    for (k = 0; k < j; ++k) s -= L[j + k * N] * L[j + k * N] * d[k];
-    if (!(s > R(0.0))) return 0;
+    for (k = 0; k < j; ++k) { s -= L[j + k * N] * L[j + k * N] * d[k]; }
+    if (!(s > R(0.0))) { return 0; }
     d[j] = s;
     for (i = j + 1; i < N; ++i) {
       real t = M[i + j * N];
-      for (k = 0; k < j; ++k) t -= L[i + k * N] * L[j + k * N] * d[k];
+      for (k = 0; k < j; ++k) { t -= L[i + k * N] * L[j + k * N] * d[k]; }
       L[i + j * N] = t / s;
     }
   }
   for (i = 0; i < N; ++i) {
     real t = b[i];
-    for (k = 0; k < i; ++k) t -= L[i + k * N] * x[k];
+    for (k = 0; k < i; ++k) { t -= L[i + k * N] * x[k]; }
     x[i] = t;
   }
-  for (i = 0; i < N; ++i) x[i] /= d[i];
+  for (i = 0; i < N; ++i) { x[i] /= d[i]; }
   for (i = N - 1; i >= 0; --i) {
     real t = x[i];
-    for (k = i + 1; k < N; ++k) t -= L[k + i * N] * x[k];
+    for (k = i + 1; k < N; ++k) { t -= L[k + i * N] * x[k]; }
     x[i] = t;
   }
   return 1;
@@ -144,30 +144,38 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
  * limits. */
 static int gains_valid(const ets_marse_gains *g) {
   int i, ok;
-  ok = is_finite(g->td) && g->td > R(0.0);
-  ok &= is_finite(g->lowpass_hz) && g->lowpass_hz > R(0.0) && g->lowpass_hz * g->td < R(0.5);
-  ok &= is_finite(g->lowpass_zeta) && g->lowpass_zeta > R(0.0);
-  ok &= g->max_missed >= 0;
-  ok &= g->estimator == ETS_MARSE_ESTIMATOR_BACKWARD || g->estimator == ETS_MARSE_ESTIMATOR_LOWPASS;
-  ok &= g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC || g->law ==
-      ETS_MARSE_LAW_COMPUTED_TORQUE || g->law == ETS_MARSE_LAW_TEACH;
-  ok &= is_finite(g->blend_time) && g->blend_time >= R(0.0) && g->blend_time <= R(10.0);
+  /* Each test is essentially Boolean; "? 1 : 0" makes the int it is accumulated into explicit
+   * (MISRA 10.3). */
+  ok = 1;
+  ok &= (is_finite(g->td) && g->td > R(0.0)) ? 1 : 0;
+  ok &= (is_finite(g->lowpass_hz) && g->lowpass_hz > R(0.0) && g->lowpass_hz * g->td < R(0.5)) ? 1 :
+      0;
+  ok &= (is_finite(g->lowpass_zeta) && g->lowpass_zeta > R(0.0)) ? 1 : 0;
+  ok &= (g->max_missed >= 0) ? 1 : 0;
+  ok &= (g->estimator == ETS_MARSE_ESTIMATOR_BACKWARD || g->estimator ==
+         ETS_MARSE_ESTIMATOR_LOWPASS) ? 1 : 0;
+  ok &= (g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC || g->law ==
+         ETS_MARSE_LAW_COMPUTED_TORQUE || g->law == ETS_MARSE_LAW_TEACH) ? 1 : 0;
+  ok &= (is_finite(g->blend_time) && g->blend_time >= R(0.0) && g->blend_time <= R(10.0)) ? 1 : 0;
   for (i = 0; i < N; ++i) {
-    ok &= is_finite(g->phi[i]) && g->phi[i] > R(0.0);
-    ok &= is_finite(g->lambda[i]) && g->lambda[i] > R(0.0);
-    ok &= is_finite(g->k[i]) && g->k[i] > R(0.0);
-    ok &= is_finite(g->beta[i]) && g->beta[i] > R(1.0) && g->beta[i] < R(2.0);
-    ok &= is_finite(g->wn[i]) && g->wn[i] > R(0.0) && g->wn[i] < R(10000.0);
-    ok &= is_finite(g->zeta[i]) && g->zeta[i] > R(0.0) && g->zeta[i] < R(100.0);
-    ok &= is_finite(g->viscous[i]) && g->viscous[i] >= R(0.0) && g->viscous[i] < R(10000.0);
-    ok &= is_finite(g->coulomb[i]) && g->coulomb[i] >= R(0.0) && g->coulomb[i] < R(10000.0);
-    ok &= is_finite(g->coulomb_speed[i]) && g->coulomb_speed[i] > R(0.0) && g->coulomb_speed[i] <
-        R(1000.0);
-    ok &= is_finite(g->speed_limit[i]) && g->speed_limit[i] > R(0.0) && g->speed_limit[i] <
-        R(1000.0);
-    ok &= is_finite(g->limit_damping[i]) && g->limit_damping[i] >= R(0.0) && g->limit_damping[i] <
-        R(10000.0);
-    ok &= is_finite(g->tau_max[i]) && g->tau_max[i] > R(0.0) && g->tau_max[i] <= TAU_LIMIT[i];
+    ok &= (is_finite(g->phi[i]) && g->phi[i] > R(0.0)) ? 1 : 0;
+    ok &= (is_finite(g->lambda[i]) && g->lambda[i] > R(0.0)) ? 1 : 0;
+    ok &= (is_finite(g->k[i]) && g->k[i] > R(0.0)) ? 1 : 0;
+    ok &= (is_finite(g->beta[i]) && g->beta[i] > R(1.0) && g->beta[i] < R(2.0)) ? 1 : 0;
+    ok &= (is_finite(g->wn[i]) && g->wn[i] > R(0.0) && g->wn[i] < R(10000.0)) ? 1 : 0;
+    ok &= (is_finite(g->zeta[i]) && g->zeta[i] > R(0.0) && g->zeta[i] < R(100.0)) ? 1 : 0;
+    ok &= (is_finite(g->viscous[i]) && g->viscous[i] >= R(0.0) && g->viscous[i] < R(10000.0)) ? 1 :
+        0;
+    ok &= (is_finite(g->coulomb[i]) && g->coulomb[i] >= R(0.0) && g->coulomb[i] < R(10000.0)) ? 1 :
+        0;
+    ok &= (is_finite(g->coulomb_speed[i]) && g->coulomb_speed[i] > R(0.0) && g->coulomb_speed[i] <
+           R(1000.0)) ? 1 : 0;
+    ok &= (is_finite(g->speed_limit[i]) && g->speed_limit[i] > R(0.0) && g->speed_limit[i] <
+           R(1000.0)) ? 1 : 0;
+    ok &= (is_finite(g->limit_damping[i]) && g->limit_damping[i] >= R(0.0) && g->limit_damping[i] <
+           R(10000.0)) ? 1 : 0;
+    ok &= (is_finite(g->tau_max[i]) && g->tau_max[i] > R(0.0) && g->tau_max[i] <= TAU_LIMIT[i]) ? 1
+        : 0;
   }
   return ok;
 }
@@ -196,7 +204,7 @@ void ets_marse_default_gains(ets_marse_gains *g) {
   static const real limit_damping[N] = { ETS_MARSE_R(5.0), ETS_MARSE_R(5.0), ETS_MARSE_R(5.0),
       ETS_MARSE_R(5.0), ETS_MARSE_R(5.0), ETS_MARSE_R(5.0), ETS_MARSE_R(5.0) };
   int i;
-  if (!g) return;
+  if (!g) { return; }
   for (i = 0; i < N; ++i) {
     g->phi[i] = phi[i];
     g->lambda[i] = lambda[i];
@@ -233,21 +241,21 @@ static void clamp_torque(const real *limit, const real in[N], real out[N], int *
 
 static void zero_torque(real tau[N]) {
   int i;
-  for (i = 0; i < N; ++i) tau[i] = R(0.0);
+  for (i = 0; i < N; ++i) { tau[i] = R(0.0); }
 }
 
 /* The torque of a refused sample: the last one applied, made finite and bounded whatever the
  * memory holds. */
 static void hold_torque(const ets_marse_state *s, real tau[N]) {
   int i, saturated = 0;
-  for (i = 0; i < N; ++i) tau[i] = is_finite(s->tau[i]) ? s->tau[i] : R(0.0);
+  for (i = 0; i < N; ++i) { tau[i] = is_finite(s->tau[i]) ? s->tau[i] : R(0.0); }
   clamp_torque(s->gains.tau_max, tau, tau, &saturated);
 }
 
 /* A state step may use: initialised (MAGIC) and gains still valid. */
 static int state_status(const ets_marse_state *s) {
-  if (s->magic != ETS_MARSE_MAGIC) return ETS_MARSE_ERR_NOT_INITIALIZED;
-  if (!gains_valid(&s->gains)) return ETS_MARSE_ERR_BAD_GAINS;
+  if (s->magic != ETS_MARSE_MAGIC) { return ETS_MARSE_ERR_NOT_INITIALIZED; }
+  if (!gains_valid(&s->gains)) { return ETS_MARSE_ERR_BAD_GAINS; }
   return ETS_MARSE_OK;
 }
 
@@ -263,17 +271,18 @@ static int start_at_rest(ets_marse_state *s, const ets_marse_gains *gains, const
   real u[N];
   real tau[N];
   int i, j, saturated = 0;
-  if (!all_finite(q0, N)) return ETS_MARSE_ERR_NONFINITE;
+  if (!all_finite(q0, N)) { return ETS_MARSE_ERR_NONFINITE; }
   ets_marse_ctrl_dyn(q0, rest, rest, dyn);
   ets_marse_G0(q0, G);
   clamp_torque(gains->tau_max, G, tau, &saturated);
-  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N))
-      return ETS_MARSE_ERR_NUMERIC;
+  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) {
+    return ETS_MARSE_ERR_NUMERIC;
+  }
   s->gains = *gains;
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q0[i];
     s->vraw_prev[i] = R(0.0);
-    for (j = 0; j < 6; ++j) s->filt[6 * i + j] = R(0.0);
+    for (j = 0; j < 6; ++j) { s->filt[6 * i + j] = R(0.0); }
     s->a_prev[i] = R(0.0);
     s->dp_prev[i] = R(0.0);
     s->dp_prev2[i] = R(0.0);
@@ -292,25 +301,25 @@ static int start_at_rest(ets_marse_state *s, const ets_marse_gains *gains, const
 }
 
 int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains, const real q0[N]) {
-  if (!s || !gains || !q0) return ETS_MARSE_ERR_NULL;
-  if (!gains_valid(gains)) return ETS_MARSE_ERR_BAD_GAINS;
+  if (!s || !gains || !q0) { return ETS_MARSE_ERR_NULL; }
+  if (!gains_valid(gains)) { return ETS_MARSE_ERR_BAD_GAINS; }
   return start_at_rest(s, gains, q0);
 }
 
 int ets_marse_reset(ets_marse_state *s, const real q0[N]) {
   ets_marse_gains gains;
   int status;
-  if (!s || !q0) return ETS_MARSE_ERR_NULL;
+  if (!s || !q0) { return ETS_MARSE_ERR_NULL; }
   status = state_status(s);
-  if (status != ETS_MARSE_OK) return status;
+  if (status != ETS_MARSE_OK) { return status; }
   gains = s->gains;
   return start_at_rest(s, &gains, q0);
 }
 
 int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains) {
-  if (!s || !gains) return ETS_MARSE_ERR_NULL;
-  if (s->magic != ETS_MARSE_MAGIC) return ETS_MARSE_ERR_NOT_INITIALIZED;
-  if (!gains_valid(gains)) return ETS_MARSE_ERR_BAD_GAINS;
+  if (!s || !gains) { return ETS_MARSE_ERR_NULL; }
+  if (s->magic != ETS_MARSE_MAGIC) { return ETS_MARSE_ERR_NOT_INITIALIZED; }
+  if (!gains_valid(gains)) { return ETS_MARSE_ERR_BAD_GAINS; }
   s->gains = *gains;
   return ETS_MARSE_OK;
 }
@@ -352,7 +361,7 @@ static void sig_powers(real x, real beta, real *p_beta, real *p_2mbeta) {
     a = ax * c;
     b = c >= REAL_MIN ? ax / c : ETS_MARSE_POW(ax, R(2.0) - beta);
   }
-  if (a > REAL_MAX) a = REAL_MAX;
+  if (a > REAL_MAX) { a = REAL_MAX; }
   *p_beta = ETS_MARSE_COPYSIGN(a, x);
   *p_2mbeta = ETS_MARSE_COPYSIGN(b, x);
 }
@@ -412,7 +421,7 @@ static void law_computed_torque(const law_in *x, real out[N]) {
   }
   for (i = 0; i < N; ++i) {
     real t = h[i] + grav[i];
-    for (j = 0; j < N; ++j) t += M[i + j * N] * cmd[j];
+    for (j = 0; j < N; ++j) { t += M[i + j * N] * cmd[j]; }
     out[i] = t;
     x->rho[i] = R(0.0);
     x->dh[i] = R(0.0);
@@ -431,7 +440,7 @@ static void law_teach(const law_in *x, real out[N]) {
     real t = grav[i] + g->viscous[i] * v
              + g->coulomb[i] * v / ETS_MARSE_SQRT(v * v + g->coulomb_speed[i] *
                                                   g->coulomb_speed[i]);
-    if (over > R(0.0)) t -= g->limit_damping[i] * over * sign_of(v);
+    if (over > R(0.0)) { t -= g->limit_damping[i] * over * sign_of(v); }
     out[i] = t;
     x->rho[i] = R(0.0);
     x->dh[i] = R(0.0);
@@ -461,22 +470,23 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   real *nf;
   real dyn[N * N + N];
   const real *M = dyn;
-  const real *dfdt = dyn + NN;
+  const real *dfdt = &dyn[NN];
   real blend[N];
   real inv_td, gap_inv, td;
   unsigned long gap; /* samples the differences span */
   int i, j, status, saturated = 0, rate;
-  if (!tau) return ETS_MARSE_ERR_NULL;
+  if (!tau) { return ETS_MARSE_ERR_NULL; }
   zero_torque(tau);
-  if (!s) return ETS_MARSE_ERR_NULL;
+  if (!s) { return ETS_MARSE_ERR_NULL; }
   status = state_status(s);
-  if (status != ETS_MARSE_OK) return status;
-  if (s->faulted != 0) return ETS_MARSE_ERR_TIMEOUT;
-  if (!q || !ref) return ETS_MARSE_ERR_NULL;
+  if (status != ETS_MARSE_OK) { return status; }
+  if (s->faulted != 0) { return ETS_MARSE_ERR_TIMEOUT; }
+  if (!q || !ref) { return ETS_MARSE_ERR_NULL; }
   g = &s->gains;
   if (!all_finite(q, N) || (qd && !all_finite(qd, N)) || !all_finite(ref->q, N) ||
-      !all_finite(ref->qd, N) || !all_finite(ref->qdd, N) || !all_finite(ref->qddd, N))
+      !all_finite(ref->qd, N) || !all_finite(ref->qdd, N) || !all_finite(ref->qddd, N)) {
     return refuse(s, ETS_MARSE_ERR_NONFINITE, tau);
+  }
   td = g->td;
   inv_td = R(1.0) / td;
   /* Differences over a gap of refused samples span (missed + 1) periods. */
@@ -487,21 +497,25 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
    * difference), optionally both low-passed. known: E[df/dt + dU] of the TDE (14). sf, nf: this
    * joint's six filter states, now and next (pointers stepped, no int product as an offset). */
-  for (i = 0, sf = s->filt, nf = filt; i < N; ++i, sf += 6, nf += 6) {
+  sf = s->filt;
+  nf = filt;
+  for (i = 0; i < N; ++i) {
     real araw, known;
     vraw[i] = qd ? qd[i] : (q[i] - s->q_prev[i]) * gap_inv;
     araw = (vraw[i] - s->vraw_prev[i]) * gap_inv;
     known = qd ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
     if (g->estimator == ETS_MARSE_ESTIMATOR_LOWPASS) {
       v[i] = lowpass(&lp, sf, vraw[i], nf);
-      a[i] = lowpass(&lp, sf + 2, araw, nf + 2);
-      known = lowpass(&lp, sf + 4, known, nf + 4);
+      a[i] = lowpass(&lp, &sf[2], araw, &nf[2]);
+      known = lowpass(&lp, &sf[4], known, &nf[4]);
     } else {
       v[i] = vraw[i];
       a[i] = araw;
-      for (j = 0; j < 6; ++j) filt[6 * i + j] = s->filt[6 * i + j];
+      for (j = 0; j < 6; ++j) { filt[6 * i + j] = s->filt[6 * i + j]; }
     }
     dh[i] = (a[i] - s->a_prev[i]) * gap_inv - known; /* (14) */
+    sf = &sf[6];
+    nf = &nf[6];
   }
 
   ets_marse_ctrl_dyn(q, v, a, dyn);
@@ -522,9 +536,10 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   default: return refuse(s, ETS_MARSE_ERR_BAD_GAINS, tau); /* gains_valid refused it already */
   }
 
-  rate = g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC;
+  rate = 0;
+  if (g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC) { rate = 1; }
   if (rate != 0) {
-    for (i = 0; i < N; ++i) u[i] = s->u[i] + td * out[i];
+    for (i = 0; i < N; ++i) { u[i] = s->u[i] + td * out[i]; }
     /* tau = M0 U, unrolled by the generator (N is known): no loop overhead on the hot path. */
     t[0] = M[0] * u[0] + M[7] * u[1] + M[14] * u[2] + M[21] * u[3] + M[28] * u[4] + M[35] * u[5] +
         M[42] * u[6];
@@ -542,7 +557,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
         M[48] * u[6];
     /* Never read under a rate law; set so that every path initialises what it reads (MISRA 9.1,
      * and Frama-C Eva, whose merged paths would otherwise see it uninitialised). */
-    for (i = 0; i < N; ++i) blend[i] = R(0.0);
+    for (i = 0; i < N; ++i) { blend[i] = R(0.0); }
   } else {
     /* A torque law starts from the applied torque: the offset decays with blend_time. */
     const real keep = g->blend_time / (g->blend_time + td);
@@ -557,13 +572,14 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
    * when saturated under a rate law (anti-windup). */
   if (!all_finite(ts, N) || ((saturated || !rate) && !solve_spd(M, ts, u)) || !all_finite(u, N) ||
       !all_finite(dfdt, N) || !all_finite(a, N) || !all_finite(filt, 6 * N) ||
-      (!rate && !all_finite(blend, N)))
+      (!rate && !all_finite(blend, N))) {
     return refuse(s, ETS_MARSE_ERR_NUMERIC, tau);
+  }
 
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q[i];
     s->vraw_prev[i] = vraw[i];
-    for (j = 0; j < 6; ++j) s->filt[6 * i + j] = filt[6 * i + j];
+    for (j = 0; j < 6; ++j) { s->filt[6 * i + j] = filt[6 * i + j]; }
     s->a_prev[i] = a[i];
     s->dp_prev2[i] = s->dp_prev[i];
     s->dp_prev[i] = dfdt[i] + (u[i] - s->u[i]) * inv_td; /* df/dt + dU as applied */
@@ -573,8 +589,9 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
     s->rho[i] = rho[i];
     tau[i] = ts[i];
   }
-  if (!rate) /* the offset is a torque law's; a rate law leaves it (never read after) */
-    for (i = 0; i < N; ++i) s->blend[i] = blend[i];
+  if (!rate) { /* the offset is a torque law's; a rate law leaves it (never read after) */
+    for (i = 0; i < N; ++i) { s->blend[i] = blend[i]; }
+  }
   s->law_prev = g->law;
   s->steps += 1UL;
   s->missed = 0;

@@ -462,9 +462,10 @@ void ets_marse_dC0dt(const real q[N], const real qd[N], const real qdd[N], real 
     s[i] = SIN(q[i]);
     e[i] = R(0.0);
   }
-  for (i = 0; i < 7; ++i, col += 7) {
+  for (i = 0; i < 7; ++i) {
     e[i] = R(1.0);
     ets_marse_dC0dt_column(c, s, q, qd, qdd, e, col);
     e[i] = R(0.0);
+    col = &col[7];
   }
 }

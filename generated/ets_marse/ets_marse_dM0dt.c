@@ -15,6 +15,7 @@ void ets_marse_dM0dt(const real q[N], const real qd[N], real out[49]) {
   real a[49];
   int i, j;
   ets_marse_C0(q, qd, a);
-  for (j = 0; j < 7; ++j)
-    for (i = 0; i < 7; ++i) out[i + 7 * j] = a[i + 7 * j] + a[j + 7 * i];
+  for (j = 0; j < 7; ++j) {
+    for (i = 0; i < 7; ++i) { out[i + 7 * j] = a[i + 7 * j] + a[j + 7 * i]; }
+  }
 }

@@ -15,5 +15,5 @@ void ets_marse_dfdt(const real q[N], const real qd[N], const real qdd[N], real o
   real all[56];
   int i;
   ets_marse_ctrl_dyn(q, qd, qdd, all);
-  for (i = 0; i < 7; ++i) out[i] = all[49 + i];
+  for (i = 0; i < 7; ++i) { out[i] = all[49 + i]; }
 }

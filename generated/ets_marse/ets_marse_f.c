@@ -19,22 +19,28 @@ void ets_marse_f(const real q[N], const real qd[N], real out[7]) {
   ets_marse_M0(q, m);
   ets_marse_C0qd(q, qd, out);
   ets_marse_G0(q, g);
-  for (i = 0; i < 7; ++i) out[i] = -(out[i] + g[i]);
+  for (i = 0; i < 7; ++i) { out[i] = -(out[i] + g[i]); }
   /* L below the diagonal of m (row i, column j at m[i + n j]), D on it. */
   for (j = 0; j < 7; ++j) {
     real d = m[j + 7 * j];
-    for (k = 0; k < j; ++k) d = d - m[j + 7 * k] * m[j + 7 * k] * m[k + 7 * k];
+    for (k = 0; k < j; ++k) {
+      d = d - m[j + 7 * k] * m[j + 7 * k] * m[k + 7 * k];
+    }
     m[j + 7 * j] = d;
     dinv[j] = R(1.0) / d;
     for (i = j + 1; i < 7; ++i) {
       real t = m[i + 7 * j];
-      for (k = 0; k < j; ++k) t = t - m[i + 7 * k] * m[j + 7 * k] * m[k + 7 * k];
+      for (k = 0; k < j; ++k) {
+        t = t - m[i + 7 * k] * m[j + 7 * k] * m[k + 7 * k];
+      }
       m[i + 7 * j] = t * dinv[j];
     }
   }
-  for (i = 0; i < 7; ++i)
-    for (k = 0; k < i; ++k) out[i] = out[i] - m[i + 7 * k] * out[k];
-  for (i = 0; i < 7; ++i) out[i] = out[i] * dinv[i];
-  for (i = 7 - 1; i >= 0; --i)
-    for (k = i + 1; k < 7; ++k) out[i] = out[i] - m[k + 7 * i] * out[k];
+  for (i = 0; i < 7; ++i) {
+    for (k = 0; k < i; ++k) { out[i] = out[i] - m[i + 7 * k] * out[k]; }
+  }
+  for (i = 0; i < 7; ++i) { out[i] = out[i] * dinv[i]; }
+  for (i = 7 - 1; i >= 0; --i) {
+    for (k = i + 1; k < 7; ++k) { out[i] = out[i] - m[k + 7 * i] * out[k]; }
+  }
 }

@@ -208,9 +208,10 @@ void puma560_C0(const real q[N], const real qd[N], real out[36]) {
     s[i] = SIN(q[i]);
     e[i] = R(0.0);
   }
-  for (i = 0; i < 6; ++i, col += 6) {
+  for (i = 0; i < 6; ++i) {
     e[i] = R(1.0);
     puma560_C0_column(c, s, q, qd, e, col);
     e[i] = R(0.0);
+    col = &col[6];
   }
 }

@@ -441,9 +441,10 @@ void puma560_dC0dt(const real q[N], const real qd[N], const real qdd[N], real ou
     s[i] = SIN(q[i]);
     e[i] = R(0.0);
   }
-  for (i = 0; i < 6; ++i, col += 6) {
+  for (i = 0; i < 6; ++i) {
     e[i] = R(1.0);
     puma560_dC0dt_column(c, s, q, qd, qdd, e, col);
     e[i] = R(0.0);
+    col = &col[6];
   }
 }

@@ -15,6 +15,7 @@ void puma560_dM0dt(const real q[N], const real qd[N], real out[36]) {
   real a[36];
   int i, j;
   puma560_C0(q, qd, a);
-  for (j = 0; j < 6; ++j)
-    for (i = 0; i < 6; ++i) out[i + 6 * j] = a[i + 6 * j] + a[j + 6 * i];
+  for (j = 0; j < 6; ++j) {
+    for (i = 0; i < 6; ++i) { out[i + 6 * j] = a[i + 6 * j] + a[j + 6 * i]; }
+  }
 }

@@ -15,5 +15,5 @@ void puma560_dfdt(const real q[N], const real qd[N], const real qdd[N], real out
   real all[42];
   int i;
   puma560_ctrl_dyn(q, qd, qdd, all);
-  for (i = 0; i < 6; ++i) out[i] = all[36 + i];
+  for (i = 0; i < 6; ++i) { out[i] = all[36 + i]; }
 }

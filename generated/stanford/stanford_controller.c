@@ -60,7 +60,7 @@ static int is_finite(real x) {
 
 static int all_finite(const real *x, int count) {
   int i, ok = 1;
-  for (i = 0; i < count; ++i) ok &= is_finite(x[i]);
+  for (i = 0; i < count; ++i) { ok &= is_finite(x[i]); }
   return ok;
 }
 
@@ -110,24 +110,24 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
   int i, j, k;
   for (j = 0; j < N; ++j) {
     real s = M[j + j * N];
-    for (k = 0; k < j; ++k) s -= L[j + k * N] * L[j + k * N] * d[k];
-    if (!(s > R(0.0))) return 0;
+    for (k = 0; k < j; ++k) { s -= L[j + k * N] * L[j + k * N] * d[k]; }
+    if (!(s > R(0.0))) { return 0; }
     d[j] = s;
     for (i = j + 1; i < N; ++i) {
       real t = M[i + j * N];
-      for (k = 0; k < j; ++k) t -= L[i + k * N] * L[j + k * N] * d[k];
+      for (k = 0; k < j; ++k) { t -= L[i + k * N] * L[j + k * N] * d[k]; }
       L[i + j * N] = t / s;
     }
   }
   for (i = 0; i < N; ++i) {
     real t = b[i];
-    for (k = 0; k < i; ++k) t -= L[i + k * N] * x[k];
+    for (k = 0; k < i; ++k) { t -= L[i + k * N] * x[k]; }
     x[i] = t;
   }
-  for (i = 0; i < N; ++i) x[i] /= d[i];
+  for (i = 0; i < N; ++i) { x[i] /= d[i]; }
   for (i = N - 1; i >= 0; --i) {
     real t = x[i];
-    for (k = i + 1; k < N; ++k) t -= L[k + i * N] * x[k];
+    for (k = i + 1; k < N; ++k) { t -= L[k + i * N] * x[k]; }
     x[i] = t;
   }
   return 1;
@@ -139,18 +139,24 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
  * limits. */
 static int gains_valid(const stanford_gains *g) {
   int i, ok;
-  ok = is_finite(g->td) && g->td > R(0.0);
-  ok &= is_finite(g->lowpass_hz) && g->lowpass_hz > R(0.0) && g->lowpass_hz * g->td < R(0.5);
-  ok &= is_finite(g->lowpass_zeta) && g->lowpass_zeta > R(0.0);
-  ok &= g->max_missed >= 0;
-  ok &= g->estimator == STANFORD_ESTIMATOR_BACKWARD || g->estimator == STANFORD_ESTIMATOR_LOWPASS;
-  ok &= g->law == STANFORD_LAW_NSOTSMC || g->law == STANFORD_LAW_SOSMC;
+  /* Each test is essentially Boolean; "? 1 : 0" makes the int it is accumulated into explicit
+   * (MISRA 10.3). */
+  ok = 1;
+  ok &= (is_finite(g->td) && g->td > R(0.0)) ? 1 : 0;
+  ok &= (is_finite(g->lowpass_hz) && g->lowpass_hz > R(0.0) && g->lowpass_hz * g->td < R(0.5)) ? 1 :
+      0;
+  ok &= (is_finite(g->lowpass_zeta) && g->lowpass_zeta > R(0.0)) ? 1 : 0;
+  ok &= (g->max_missed >= 0) ? 1 : 0;
+  ok &= (g->estimator == STANFORD_ESTIMATOR_BACKWARD || g->estimator == STANFORD_ESTIMATOR_LOWPASS)
+      ? 1 : 0;
+  ok &= (g->law == STANFORD_LAW_NSOTSMC || g->law == STANFORD_LAW_SOSMC) ? 1 : 0;
   for (i = 0; i < N; ++i) {
-    ok &= is_finite(g->phi[i]) && g->phi[i] > R(0.0);
-    ok &= is_finite(g->lambda[i]) && g->lambda[i] > R(0.0);
-    ok &= is_finite(g->k[i]) && g->k[i] > R(0.0);
-    ok &= is_finite(g->beta[i]) && g->beta[i] > R(1.0) && g->beta[i] < R(2.0);
-    ok &= is_finite(g->tau_max[i]) && g->tau_max[i] > R(0.0) && g->tau_max[i] <= TAU_LIMIT[i];
+    ok &= (is_finite(g->phi[i]) && g->phi[i] > R(0.0)) ? 1 : 0;
+    ok &= (is_finite(g->lambda[i]) && g->lambda[i] > R(0.0)) ? 1 : 0;
+    ok &= (is_finite(g->k[i]) && g->k[i] > R(0.0)) ? 1 : 0;
+    ok &= (is_finite(g->beta[i]) && g->beta[i] > R(1.0) && g->beta[i] < R(2.0)) ? 1 : 0;
+    ok &= (is_finite(g->tau_max[i]) && g->tau_max[i] > R(0.0) && g->tau_max[i] <= TAU_LIMIT[i]) ? 1
+        : 0;
   }
   return ok;
 }
@@ -165,7 +171,7 @@ void stanford_default_gains(stanford_gains *g) {
   static const real beta[N] = { STANFORD_R(1.5), STANFORD_R(1.5), STANFORD_R(1.5), STANFORD_R(1.5),
       STANFORD_R(1.5), STANFORD_R(1.5) };
   int i;
-  if (!g) return;
+  if (!g) { return; }
   for (i = 0; i < N; ++i) {
     g->phi[i] = phi[i];
     g->lambda[i] = lambda[i];
@@ -194,21 +200,21 @@ static void clamp_torque(const real *limit, const real in[N], real out[N], int *
 
 static void zero_torque(real tau[N]) {
   int i;
-  for (i = 0; i < N; ++i) tau[i] = R(0.0);
+  for (i = 0; i < N; ++i) { tau[i] = R(0.0); }
 }
 
 /* The torque of a refused sample: the last one applied, made finite and bounded whatever the
  * memory holds. */
 static void hold_torque(const stanford_state *s, real tau[N]) {
   int i, saturated = 0;
-  for (i = 0; i < N; ++i) tau[i] = is_finite(s->tau[i]) ? s->tau[i] : R(0.0);
+  for (i = 0; i < N; ++i) { tau[i] = is_finite(s->tau[i]) ? s->tau[i] : R(0.0); }
   clamp_torque(s->gains.tau_max, tau, tau, &saturated);
 }
 
 /* A state step may use: initialised (MAGIC) and gains still valid. */
 static int state_status(const stanford_state *s) {
-  if (s->magic != STANFORD_MAGIC) return STANFORD_ERR_NOT_INITIALIZED;
-  if (!gains_valid(&s->gains)) return STANFORD_ERR_BAD_GAINS;
+  if (s->magic != STANFORD_MAGIC) { return STANFORD_ERR_NOT_INITIALIZED; }
+  if (!gains_valid(&s->gains)) { return STANFORD_ERR_BAD_GAINS; }
   return STANFORD_OK;
 }
 
@@ -224,17 +230,18 @@ static int start_at_rest(stanford_state *s, const stanford_gains *gains, const r
   real u[N];
   real tau[N];
   int i, j, saturated = 0;
-  if (!all_finite(q0, N)) return STANFORD_ERR_NONFINITE;
+  if (!all_finite(q0, N)) { return STANFORD_ERR_NONFINITE; }
   stanford_ctrl_dyn(q0, rest, rest, dyn);
   stanford_G0(q0, G);
   clamp_torque(gains->tau_max, G, tau, &saturated);
-  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N))
-      return STANFORD_ERR_NUMERIC;
+  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) {
+    return STANFORD_ERR_NUMERIC;
+  }
   s->gains = *gains;
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q0[i];
     s->vraw_prev[i] = R(0.0);
-    for (j = 0; j < 6; ++j) s->filt[6 * i + j] = R(0.0);
+    for (j = 0; j < 6; ++j) { s->filt[6 * i + j] = R(0.0); }
     s->a_prev[i] = R(0.0);
     s->dp_prev[i] = R(0.0);
     s->dp_prev2[i] = R(0.0);
@@ -251,25 +258,25 @@ static int start_at_rest(stanford_state *s, const stanford_gains *gains, const r
 }
 
 int stanford_init(stanford_state *s, const stanford_gains *gains, const real q0[N]) {
-  if (!s || !gains || !q0) return STANFORD_ERR_NULL;
-  if (!gains_valid(gains)) return STANFORD_ERR_BAD_GAINS;
+  if (!s || !gains || !q0) { return STANFORD_ERR_NULL; }
+  if (!gains_valid(gains)) { return STANFORD_ERR_BAD_GAINS; }
   return start_at_rest(s, gains, q0);
 }
 
 int stanford_reset(stanford_state *s, const real q0[N]) {
   stanford_gains gains;
   int status;
-  if (!s || !q0) return STANFORD_ERR_NULL;
+  if (!s || !q0) { return STANFORD_ERR_NULL; }
   status = state_status(s);
-  if (status != STANFORD_OK) return status;
+  if (status != STANFORD_OK) { return status; }
   gains = s->gains;
   return start_at_rest(s, &gains, q0);
 }
 
 int stanford_set_gains(stanford_state *s, const stanford_gains *gains) {
-  if (!s || !gains) return STANFORD_ERR_NULL;
-  if (s->magic != STANFORD_MAGIC) return STANFORD_ERR_NOT_INITIALIZED;
-  if (!gains_valid(gains)) return STANFORD_ERR_BAD_GAINS;
+  if (!s || !gains) { return STANFORD_ERR_NULL; }
+  if (s->magic != STANFORD_MAGIC) { return STANFORD_ERR_NOT_INITIALIZED; }
+  if (!gains_valid(gains)) { return STANFORD_ERR_BAD_GAINS; }
   s->gains = *gains;
   return STANFORD_OK;
 }
@@ -311,7 +318,7 @@ static void sig_powers(real x, real beta, real *p_beta, real *p_2mbeta) {
     a = ax * c;
     b = c >= REAL_MIN ? ax / c : STANFORD_POW(ax, R(2.0) - beta);
   }
-  if (a > REAL_MAX) a = REAL_MAX;
+  if (a > REAL_MAX) { a = REAL_MAX; }
   *p_beta = STANFORD_COPYSIGN(a, x);
   *p_2mbeta = STANFORD_COPYSIGN(b, x);
 }
@@ -374,21 +381,22 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   real *nf;
   real dyn[N * N + N];
   const real *M = dyn;
-  const real *dfdt = dyn + NN;
+  const real *dfdt = &dyn[NN];
   real inv_td, gap_inv, td;
   unsigned long gap; /* samples the differences span */
   int i, j, status, saturated = 0;
-  if (!tau) return STANFORD_ERR_NULL;
+  if (!tau) { return STANFORD_ERR_NULL; }
   zero_torque(tau);
-  if (!s) return STANFORD_ERR_NULL;
+  if (!s) { return STANFORD_ERR_NULL; }
   status = state_status(s);
-  if (status != STANFORD_OK) return status;
-  if (s->faulted != 0) return STANFORD_ERR_TIMEOUT;
-  if (!q || !ref) return STANFORD_ERR_NULL;
+  if (status != STANFORD_OK) { return status; }
+  if (s->faulted != 0) { return STANFORD_ERR_TIMEOUT; }
+  if (!q || !ref) { return STANFORD_ERR_NULL; }
   g = &s->gains;
   if (!all_finite(q, N) || (qd && !all_finite(qd, N)) || !all_finite(ref->q, N) ||
-      !all_finite(ref->qd, N) || !all_finite(ref->qdd, N) || !all_finite(ref->qddd, N))
+      !all_finite(ref->qd, N) || !all_finite(ref->qdd, N) || !all_finite(ref->qddd, N)) {
     return refuse(s, STANFORD_ERR_NONFINITE, tau);
+  }
   td = g->td;
   inv_td = R(1.0) / td;
   /* Differences over a gap of refused samples span (missed + 1) periods. */
@@ -399,21 +407,25 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
    * difference), optionally both low-passed. known: E[df/dt + dU] of the TDE (14). sf, nf: this
    * joint's six filter states, now and next (pointers stepped, no int product as an offset). */
-  for (i = 0, sf = s->filt, nf = filt; i < N; ++i, sf += 6, nf += 6) {
+  sf = s->filt;
+  nf = filt;
+  for (i = 0; i < N; ++i) {
     real araw, known;
     vraw[i] = qd ? qd[i] : (q[i] - s->q_prev[i]) * gap_inv;
     araw = (vraw[i] - s->vraw_prev[i]) * gap_inv;
     known = qd ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
     if (g->estimator == STANFORD_ESTIMATOR_LOWPASS) {
       v[i] = lowpass(&lp, sf, vraw[i], nf);
-      a[i] = lowpass(&lp, sf + 2, araw, nf + 2);
-      known = lowpass(&lp, sf + 4, known, nf + 4);
+      a[i] = lowpass(&lp, &sf[2], araw, &nf[2]);
+      known = lowpass(&lp, &sf[4], known, &nf[4]);
     } else {
       v[i] = vraw[i];
       a[i] = araw;
-      for (j = 0; j < 6; ++j) filt[6 * i + j] = s->filt[6 * i + j];
+      for (j = 0; j < 6; ++j) { filt[6 * i + j] = s->filt[6 * i + j]; }
     }
     dh[i] = (a[i] - s->a_prev[i]) * gap_inv - known; /* (14) */
+    sf = &sf[6];
+    nf = &nf[6];
   }
 
   stanford_ctrl_dyn(q, v, a, dyn);
@@ -432,7 +444,7 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   default: return refuse(s, STANFORD_ERR_BAD_GAINS, tau); /* gains_valid refused it already */
   }
 
-  for (i = 0; i < N; ++i) u[i] = s->u[i] + td * out[i];
+  for (i = 0; i < N; ++i) { u[i] = s->u[i] + td * out[i]; }
   /* tau = M0 U, unrolled by the generator (N is known): no loop overhead on the hot path. */
   t[0] = M[0] * u[0] + M[6] * u[1] + M[12] * u[2] + M[18] * u[3] + M[24] * u[4] + M[30] * u[5];
   t[1] = M[1] * u[0] + M[7] * u[1] + M[13] * u[2] + M[19] * u[3] + M[25] * u[4] + M[31] * u[5];
@@ -442,13 +454,14 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   t[5] = M[5] * u[0] + M[11] * u[1] + M[17] * u[2] + M[23] * u[3] + M[29] * u[4] + M[35] * u[5];
   clamp_torque(g->tau_max, t, ts, &saturated);
   if (!all_finite(ts, N) || (saturated && !solve_spd(M, ts, u)) || !all_finite(u, N) ||
-      !all_finite(dfdt, N) || !all_finite(a, N) || !all_finite(filt, 6 * N))
+      !all_finite(dfdt, N) || !all_finite(a, N) || !all_finite(filt, 6 * N)) {
     return refuse(s, STANFORD_ERR_NUMERIC, tau);
+  }
 
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q[i];
     s->vraw_prev[i] = vraw[i];
-    for (j = 0; j < 6; ++j) s->filt[6 * i + j] = filt[6 * i + j];
+    for (j = 0; j < 6; ++j) { s->filt[6 * i + j] = filt[6 * i + j]; }
     s->a_prev[i] = a[i];
     s->dp_prev2[i] = s->dp_prev[i];
     s->dp_prev[i] = dfdt[i] + (u[i] - s->u[i]) * inv_td; /* df/dt + dU as applied */

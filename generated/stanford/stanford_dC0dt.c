@@ -386,9 +386,10 @@ void stanford_dC0dt(const real q[N], const real qd[N], const real qdd[N], real o
     s[i] = SIN(q[i]);
     e[i] = R(0.0);
   }
-  for (i = 0; i < 6; ++i, col += 6) {
+  for (i = 0; i < 6; ++i) {
     e[i] = R(1.0);
     stanford_dC0dt_column(c, s, q, qd, qdd, e, col);
     e[i] = R(0.0);
+    col = &col[6];
   }
 }

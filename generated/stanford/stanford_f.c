@@ -19,22 +19,28 @@ void stanford_f(const real q[N], const real qd[N], real out[6]) {
   stanford_M0(q, m);
   stanford_C0qd(q, qd, out);
   stanford_G0(q, g);
-  for (i = 0; i < 6; ++i) out[i] = -(out[i] + g[i]);
+  for (i = 0; i < 6; ++i) { out[i] = -(out[i] + g[i]); }
   /* L below the diagonal of m (row i, column j at m[i + n j]), D on it. */
   for (j = 0; j < 6; ++j) {
     real d = m[j + 6 * j];
-    for (k = 0; k < j; ++k) d = d - m[j + 6 * k] * m[j + 6 * k] * m[k + 6 * k];
+    for (k = 0; k < j; ++k) {
+      d = d - m[j + 6 * k] * m[j + 6 * k] * m[k + 6 * k];
+    }
     m[j + 6 * j] = d;
     dinv[j] = R(1.0) / d;
     for (i = j + 1; i < 6; ++i) {
       real t = m[i + 6 * j];
-      for (k = 0; k < j; ++k) t = t - m[i + 6 * k] * m[j + 6 * k] * m[k + 6 * k];
+      for (k = 0; k < j; ++k) {
+        t = t - m[i + 6 * k] * m[j + 6 * k] * m[k + 6 * k];
+      }
       m[i + 6 * j] = t * dinv[j];
     }
   }
-  for (i = 0; i < 6; ++i)
-    for (k = 0; k < i; ++k) out[i] = out[i] - m[i + 6 * k] * out[k];
-  for (i = 0; i < 6; ++i) out[i] = out[i] * dinv[i];
-  for (i = 6 - 1; i >= 0; --i)
-    for (k = i + 1; k < 6; ++k) out[i] = out[i] - m[k + 6 * i] * out[k];
+  for (i = 0; i < 6; ++i) {
+    for (k = 0; k < i; ++k) { out[i] = out[i] - m[i + 6 * k] * out[k]; }
+  }
+  for (i = 0; i < 6; ++i) { out[i] = out[i] * dinv[i]; }
+  for (i = 6 - 1; i >= 0; --i) {
+    for (k = i + 1; k < 6; ++k) { out[i] = out[i] - m[k + 6 * i] * out[k]; }
+  }
 }

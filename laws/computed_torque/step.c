@@ -18,7 +18,7 @@ static void law_computed_torque(const law_in *x, real out[N]) {
   }
   for (i = 0; i < N; ++i) {
     real t = h[i] + grav[i];
-    for (j = 0; j < N; ++j) t += M[i + j * N] * cmd[j];
+    for (j = 0; j < N; ++j) { t += M[i + j * N] * cmd[j]; }
     out[i] = t;
     x->rho[i] = R(0.0);
     x->dh[i] = R(0.0);

@@ -24,7 +24,7 @@ static void sig_powers(real x, real beta, real *p_beta, real *p_2mbeta) {
     a = ax * c;
     b = c >= REAL_MIN ? ax / c : {{ U }}_POW(ax, R(2.0) - beta);
   }
-  if (a > REAL_MAX) a = REAL_MAX;
+  if (a > REAL_MAX) { a = REAL_MAX; }
   *p_beta = {{ U }}_COPYSIGN(a, x);
   *p_2mbeta = {{ U }}_COPYSIGN(b, x);
 }

@@ -9,7 +9,7 @@ static void law_teach(const law_in *x, real out[N]) {
     const real over = {{ U }}_FABS(v) - g->speed_limit[i];
     real t = grav[i] + g->viscous[i] * v
              + g->coulomb[i] * v / {{ U }}_SQRT(v * v + g->coulomb_speed[i] * g->coulomb_speed[i]);
-    if (over > R(0.0)) t -= g->limit_damping[i] * over * sign_of(v);
+    if (over > R(0.0)) { t -= g->limit_damping[i] * over * sign_of(v); }
     out[i] = t;
     x->rho[i] = R(0.0);
     x->dh[i] = R(0.0);
