@@ -33,6 +33,7 @@ from smcgen.oracle.reference import Gains, ReferenceController
 
 from smcgen.paths import default_generated, models_dir, runtime_dir
 
+from .cpu import host_cpu
 from .targets import CLOCKS_MHZ, step_instructions
 from .targets import available as cortexm_available
 
@@ -267,11 +268,19 @@ def run_bench(model: RobotModel, quick: bool = False,
         profiles = _profile_sizes(model, work, compile_s, gen.total_bytes, c_source_bytes(gen))
     step_flops = gen.flops("ctrl_dyn")
     o2 = timings["O2"]
+    cpu = host_cpu()
+    limit_ns = cpu.fp_limit_ns(step_flops)
     step_stack = stack.get(f"{model.name}_step", 0) + max(
         stack.get(f"{model.name}_ctrl_dyn", 0), stack.get("solve_spd", 0))
     result = {
         "model": model.name,
-        "machine": f"{platform.processor() or platform.machine()}, {_cpu_name()}",
+        "machine": f"{platform.processor() or platform.machine()}, {_cpu_name()}, {cpu.isa}",
+        "cpu": {"model": cpu.model, "vendor": cpu.vendor, "isa": cpu.isa,
+                "measured_ghz": cpu.ghz, "scalar_fp_per_cycle": cpu.scalar_fp_per_cycle,
+                "ports": cpu.ports},
+        "ctrl_dyn_fp_limit": None if limit_ns is None else {
+            "limit_ns": limit_ns, "ratio": o2["smcgen_ctrl_dyn"] / limit_ns,
+            "flops_per_cycle": step_flops / (o2["smcgen_ctrl_dyn"] * cpu.ghz)},
         "quick": quick,
         "step_ns": {"smcgen_c": o2["smcgen_step"], "smcgen_c_x86_64_v3":
                     timings["O2_x86-64-v3"]["smcgen_step"], "pinocchio_cpp": o2["pinocchio_step"],
@@ -319,6 +328,22 @@ def run_bench(model: RobotModel, quick: bool = False,
     }
     print(markdown(result))
     return result
+
+
+def _fp_limit_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
+    cpu, lim = r.get("cpu"), r.get("ctrl_dyn_fp_limit")
+    if not cpu:
+        return []
+    clock = f"{cpu['measured_ghz']:.2f} GHz measured" if cpu["measured_ghz"] else "not measured"
+    rows = [("CPU: ISA level, clock under load (dependent adds), scalar FP ops per cycle",
+             f"{cpu['isa']}, {clock}, {cpu['scalar_fp_per_cycle'] or 'unknown'} "
+             f"({cpu['ports']})")]
+    if lim:
+        rows.append(("ctrl_dyn against its FP-port limit (flops / ports / clock)",
+                     f"{r['dynamics_ns']['smcgen_ctrl_dyn']:.0f} ns against "
+                     f"{lim['limit_ns']:.0f} ns: {lim['ratio']:.2f}x the limit, "
+                     f"{lim['flops_per_cycle']:.2f} flops per cycle"))
+    return rows
 
 
 def _cpu_name() -> str:
@@ -373,6 +398,7 @@ def markdown(r: dict[str, Any]) -> str:
         ("generate --kernels controller, C bytes per law set",
          "; ".join(f"[{k}] {v / 1024:.1f} KiB" for k, v in r["law_set_bytes"].items())),
         ("flops of M0 + df/dt (counted from the algorithm)", str(r["step_flops"])),
+        *_fp_limit_rows(r),
         ("generation (fresh process, derive + emit)", f"{r['generate_s']:.2f} s"),
         (f"compile of generated/{r['model']} at -O2 (serial)", f"{r['compile_s']:.2f} s"),
         ("generated C", f"{r['generated_c_bytes'] / 1024:.1f} KiB"),
