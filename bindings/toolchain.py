@@ -1,12 +1,15 @@
-"""Compiler invocations shared by the benchmark and the Cortex-M builds."""
+"""Compiler invocations shared by the benchmark and the embedded builds, and the embedded
+targets (Cortex-M and RISC-V under QEMU): how to compile, link and run for each."""
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sysconfig
+from dataclasses import dataclass
 from pathlib import Path
 
-from smcgen.paths import default_generated
+from smcgen.paths import default_generated, runtime_dir
 
 STRICT_C = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 CORTEX_M = {
@@ -16,6 +19,81 @@ CORTEX_M = {
     "cortex-m4f": ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
                    "-DSMC_USE_FLOAT"],
 }
+
+
+# picolibc's default linker script, placed in the virt board's RAM (it starts at 0x80000000).
+_VIRT_MEMORY = ("-Wl,--defsym=__flash=0x80000000", "-Wl,--defsym=__flash_size=0x400000",
+                "-Wl,--defsym=__ram=0x80400000", "-Wl,--defsym=__ram_size=0x400000",
+                "-Wl,--defsym=__stack_size=0x10000")
+
+# The virt board with semihosting on a stdio chardev: picolibc's console then reaches QEMU's
+# stdout (with plain -semihosting it lands on stderr), and no firmware runs before the program.
+_VIRT_CONSOLE = ("-display", "none", "-monitor", "none", "-serial", "none", "-chardev",
+                 "stdio,id=console", "-semihosting-config", "enable=on,target=native,"
+                 "chardev=console", "-bios", "none")
+
+
+@dataclass(frozen=True)
+class Target:
+    """How to build for one target and run it under QEMU."""
+
+    name: str
+    tools: str  # binutils and gcc prefix
+    flags: tuple[str, ...]  # compile flags; -DSMC_USE_FLOAT where there is no double FPU
+    qemu: tuple[str, ...]  # the emulator and its board
+    libc: str  # "newlib" (startup.c, mps2.ld, rdimon) or "picolibc" (its crt0 and script)
+
+    @property
+    def cc(self) -> str:
+        return f"{self.tools}gcc"
+
+    @property
+    def double_fpu(self) -> bool:
+        return "-DSMC_USE_FLOAT" not in self.flags
+
+    @property
+    def precision(self) -> str:
+        """The build its FPU runs: double where it has a double FPU."""
+        return "double" if self.double_fpu else "float"
+
+    def link_flags(self) -> list[str]:
+        here = runtime_dir() / "targets"
+        if self.libc == "newlib":
+            return ["--specs=rdimon.specs", "-T", str(here / "mps2.ld"), str(here / "startup.c")]
+        return ["--oslib=semihost", "--crt0=semihost", *_VIRT_MEMORY]  # specs: in the flags
+
+    def available(self) -> bool:
+        return all(shutil.which(t) for t in (self.cc, self.qemu[0]))
+
+
+TARGETS = {
+    "cortex-m7": Target("cortex-m7", "arm-none-eabi-", tuple(CORTEX_M["cortex-m7"]),
+                        ("qemu-system-arm", "-machine", "mps2-an500", "-nographic",
+                         "-semihosting"), "newlib"),
+    "cortex-m4f": Target("cortex-m4f", "arm-none-eabi-", tuple(CORTEX_M["cortex-m4f"]),
+                         ("qemu-system-arm", "-machine", "mps2-an386", "-nographic",
+                          "-semihosting"), "newlib"),
+    "rv32imafc": Target("rv32imafc", "riscv64-unknown-elf-",
+                        ("-march=rv32imafc", "-mabi=ilp32f", "-mcmodel=medany",
+                         "--specs=picolibc.specs", "-DSMC_USE_FLOAT"),
+                        ("qemu-system-riscv32", "-machine", "virt", *_VIRT_CONSOLE), "picolibc"),
+    "rv64gc": Target("rv64gc", "riscv64-unknown-elf-",
+                     ("-march=rv64imafdc", "-mabi=lp64d", "-mcmodel=medany",
+                      "--specs=picolibc.specs"),
+                     ("qemu-system-riscv64", "-machine", "virt", *_VIRT_CONSOLE), "picolibc"),
+}
+
+
+def target_flags(target: str, precision: str) -> list[str]:
+    """Compile flags of `target` for `precision`; a double build where there is no double FPU
+    is refused."""
+    spec = TARGETS[target]
+    flags = list(spec.flags)
+    if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
+        flags.append("-DSMC_USE_FLOAT")
+    if precision == "double" and not spec.double_fpu:
+        raise ValueError(f"{target} has no double-precision FPU: use the float build")
+    return flags
 
 
 def robot_defines(robot: str) -> list[str]:

@@ -5,6 +5,7 @@ on a planted defect."""
 
 from __future__ import annotations
 
+import math
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -51,6 +52,11 @@ def test_eva_finds_no_run_time_error(reports: dict, key: tuple[str, str]) -> Non
     assert len(bounds) == model(robot).n
     for (lo, hi, _), lim in zip(bounds, model(robot).tau_max, strict=True):  # default tau_max
         assert -lim <= lo <= hi <= lim
+    # Every kernel but those that solve with M0's pivots is bounded on the box (docs/firmware.md)
+    solves = {"f", "dfdt", "ctrl_dyn"}
+    for name, (lo, hi, nan) in report.kernel_bounds().items():
+        if name not in solves:
+            assert math.isfinite(lo) and math.isfinite(hi) and not nan, (name, lo, hi)
     assert report.statuses("step") <= INITIALISED_STATUSES
     assert report.statuses("set_gains") == {0}
     assert {-2, -3} <= report.statuses("any_step")  # garbage is refused, not used

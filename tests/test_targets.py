@@ -20,8 +20,7 @@ pytestmark = [pytest.mark.skipif(not targets.available(), reason="run ./setup.sh
 STEPS = 400
 # Each target with the precision its FPU runs: Cortex-M and RISC-V (riscv64-unknown-elf-gcc,
 # picolibc, QEMU's virt board).
-PAIRS = [("cortex-m7", "double"), ("cortex-m4f", "float"), ("rv32imafc", "float"),
-         ("rv64gc", "double")]
+PAIRS = [(name, spec.precision) for name, spec in targets.TARGETS.items()]
 
 
 @pytest.fixture(autouse=True)
@@ -44,23 +43,8 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray
     work = tmp_path_factory.mktemp("cortexm")
     header = work / "recorded_run.h"
     targets.write_run(header, data, law=0)
-    host = {}
-    for precision in ("double", "float"):
-        ctrl = Controller(load(m, precision))
-        taus = []
-        for k, row in enumerate(data):
-            q = row[: m.n]
-            if k == 0:
-                ctrl.init(q)
-            taus.append(ctrl.step(q, tuple(row[m.n * i: m.n * (i + 1)] for i in range(1, 5)))[1])
-        host[precision] = np.array(taus)
+    host = {p: targets.host_torques(m, data, p) for p in ("double", "float")}
     return header, data, host
-
-
-def _rel(a: np.ndarray, b: np.ndarray) -> float:
-    err = np.linalg.norm(a - b, axis=1)
-    scale = np.linalg.norm(b, axis=1)
-    return float(np.max(err / np.maximum(scale, 1e-3 * scale.max())))
 
 
 @pytest.mark.parametrize("target, precision, tol", [
@@ -74,7 +58,7 @@ def test_target_matches_host(recorded: tuple, tmp_path: Path, target: str, preci
     out = targets.run_qemu(elf, target)
     assert out.shape == (STEPS, 8)
     assert np.all(out[:, 0] >= 0)
-    err = _rel(out[:, 1:], host[precision])
+    err = targets.relative_error(out[:, 1:], host[precision])
     FIGURES.append(f"{target} ({precision}): .text/.data/.bss {sizes['text']}/{sizes['data']}/"
                    f"{sizes['bss']} B, max relative torque error vs host {err:.2e}")
     assert err <= tol
@@ -194,7 +178,6 @@ def test_processor_in_the_loop_matches_the_host_build(tmp_path: Path, target: st
 
 def test_processor_in_the_loop_comparison_can_fail(tmp_path: Path) -> None:
     """A target running another law than the host's is caught by the same comparison."""
-    from smcgen.bindings.runtime import Controller, load
     from smcgen.verify import pil
 
     m = model("ets_marse")
@@ -212,7 +195,7 @@ def test_processor_in_the_loop_comparison_can_fail(tmp_path: Path) -> None:
             b.append(host.step(q, ref)[1])
     finally:
         target.close()
-    assert pil.relative_error(np.array(a), np.array(b)) > 1e3 * STEP_TOL
+    assert targets.relative_error(np.array(a), np.array(b)) > 1e3 * STEP_TOL
 
 
 def test_pil_command_as_deployed(tmp_path: Path) -> None:

@@ -274,7 +274,7 @@ def run_bench(model: RobotModel, quick: bool = False,
         stack.get(f"{model.name}_ctrl_dyn", 0), stack.get("solve_spd", 0))
     result = {
         "model": model.name,
-        "machine": f"{platform.processor() or platform.machine()}, {_cpu_name()}, {cpu.isa}",
+        "machine": f"{platform.processor() or platform.machine()}, {cpu.model}, {cpu.isa}",
         "cpu": {"model": cpu.model, "vendor": cpu.vendor, "isa": cpu.isa,
                 "measured_ghz": cpu.ghz, "scalar_fp_per_cycle": cpu.scalar_fp_per_cycle,
                 "ports": cpu.ports},
@@ -344,16 +344,6 @@ def _fp_limit_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
                      f"{lim['limit_ns']:.0f} ns: {lim['ratio']:.2f}x the limit, "
                      f"{lim['flops_per_cycle']:.2f} flops per cycle"))
     return rows
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
 
 
 def markdown(r: dict[str, Any]) -> str:

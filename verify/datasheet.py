@@ -1,23 +1,21 @@
-"""The controller's datasheet per Cortex-M target: flash, RAM, worst-case stack of `step`,
-instructions per step typical and worst, and the static-analysis results, each measured from
-the generated folder (nothing here is a constant)."""
+"""The controller's datasheet per embedded target, in the precision its FPU runs: flash, RAM,
+worst-case stack of `step`, instructions per step typical and worst, and the static-analysis
+results, each measured from the generated folder (nothing here is a constant)."""
 
 from __future__ import annotations
 
-import json
 import re
 import subprocess
 import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from smcgen.bindings.toolchain import STRICT_C
+from smcgen.bindings.runtime import read_layout
 
 from smcgen.paths import default_generated
 
 from . import eva, misra, targets
 
-TARGETS = {"cortex-m7": "double", "cortex-m4f": "float", "rv32imafc": "float", "rv64gc": "double"}
 _PLAUSIBLE = ("angle 1e6", "angle 1e18", "angle 3e38")  # beyond 16 turns: libm's long path
 
 
@@ -79,20 +77,16 @@ def _struct_sizes(robot: str, tools: str, flags: list[str], folder: Path,
     return sizes
 
 
-def _stack(entry: str, tools: str, flags: list[str], folder: Path,
-           work: Path) -> tuple[int, list[str]]:
-    """Worst stack of step over its call graph, from gcc's -fstack-usage and -fcallgraph-info."""
+def _stack(entry: str, objs: list[Path]) -> tuple[int, list[str]]:
+    """Worst stack of step over its call graph, from the .su and .ci files gcc wrote beside
+    the objects (-fstack-usage, -fcallgraph-info)."""
     frames: dict[str, int] = {}
     edges: dict[str, set[str]] = {}
-    for src in sorted(folder.glob("*.c")):
-        obj = work / f"{src.stem}.o"
-        subprocess.run([f"{tools}gcc", *STRICT_C, "-O2", *flags, "-fstack-usage",
-                        "-fcallgraph-info=su", f"-I{folder}", "-c", str(src), "-o", str(obj)],
-                       check=True, capture_output=True, cwd=work)
-        for line in (work / f"{src.stem}.su").read_text().splitlines():
+    for obj in objs:
+        for line in obj.with_suffix(".su").read_text().splitlines():
             where, size, _kind = line.rsplit("\t", 2)
             frames[where.rsplit(":", 1)[-1]] = int(size)
-        ci = (work / f"{src.stem}.ci").read_text()
+        ci = obj.with_suffix(".ci").read_text()
         for a, b in re.findall(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^"]+)"',
                                ci):
             edges.setdefault(a.rsplit(":", 1)[-1], set()).add(b.rsplit(":", 1)[-1])
@@ -112,52 +106,35 @@ def float_vs_double(model, folder: Path, steps: int = 400) -> dict[str, float]:
     offset from the exercise): the largest torque difference, in N m and relative to the
     torque (the replay's metric)."""
     import numpy as np
-    from smcgen.bindings.runtime import Controller, load
-
-    from .pil import relative_error
 
     rows = targets.reference_run(model, steps)
-    n = model.n
-    taus = {}
-    for precision in ("double", "float"):
-        ctrl = Controller(load(model, precision, generated=folder))
-        out = []
-        for k, row in enumerate(rows):
-            if k == 0:
-                ctrl.init(row[:n])
-            out.append(ctrl.step(row[:n], tuple(row[n * i: n * (i + 1)] for i in range(1, 5)))[1])
-        taus[precision] = np.array(out)
+    taus = {p: targets.host_torques(model, rows, p, folder) for p in ("double", "float")}
     return {"max_abs_nm": float(np.max(np.abs(taus["float"] - taus["double"]))),
-            "max_rel": relative_error(taus["float"], taus["double"]), "steps": steps}
+            "max_rel": targets.relative_error(taus["float"], taus["double"]), "steps": steps}
 
 
 def build(model, folder: Path | None = None, instructions: bool = True,
           analysis: bool = True) -> Datasheet:
     folder = folder or default_generated(model.name)
     robot = model.name
-    layout = json.loads((folder / f"{robot}_layout.json").read_text())
+    layout = read_layout(folder, robot)
     sheets = []
     with tempfile.TemporaryDirectory(prefix="smcgen-datasheet-") as tmp:
         work = Path(tmp)
-        for target, precision in TARGETS.items():
-            spec = targets.TARGETS[target]
+        for target, spec in targets.TARGETS.items():
             if not spec.available():
                 continue
+            precision = spec.precision
             tools = spec.tools
-            flags = targets.target_flags(target, precision)
             tw = work / target
-            tw.mkdir()
-            objs = []
-            for src in sorted(folder.glob("*.c")):
-                obj = tw / f"{src.stem}.o"
-                subprocess.run([spec.cc, *STRICT_C, "-O2", *flags, f"-I{folder}",
-                                "-c", str(src), "-o", str(obj)], check=True, capture_output=True)
-                objs.append(obj)
+            # One build: -fstack-usage and -fcallgraph-info write beside the objects and do
+            # not change the code, so sizes and stack come from the same objects.
+            flags, objs = targets.target_objects(robot, target, precision, tw, folder,
+                                                 ("-fstack-usage", "-fcallgraph-info=su"))
             sections = _sections(objs, tools)
             sizes = _struct_sizes(robot, tools, flags, folder, tw)
-            (tw / "su").mkdir()
             entry = f"{robot}_step{layout['symbol_suffix'][precision]}"
-            stack, path = _stack(entry, tools, flags, folder, tw / "su")
+            stack, path = _stack(entry, objs)
             sheet = TargetSheet(target, precision, sections.get(".text", 0),
                                 sections.get(".rodata", 0), sizes["state"], sizes["gains"],
                                 stack, path)

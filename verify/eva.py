@@ -197,8 +197,8 @@ def analyse(folder: Path, work: Path, precision: str = "double",
                            f"{run.stdout[-3000:]}\n{run.stderr[-3000:]}")
     (work / f"eva_{robot}_{precision}.log").write_text(run.stdout)
     shown: dict[str, list[str]] = {}
-    for line in run.stdout.splitlines():
-        m = _SHOW.search(line)
+    for message in _messages(run.stdout):
+        m = _SHOW.search(message)
         if m:
             shown.setdefault(m.group(1), []).append(m.group(2))
     analysed = next((ln.strip() for ln in run.stdout.splitlines()
@@ -206,6 +206,18 @@ def analyse(folder: Path, work: Path, precision: str = "double",
     return EvaReport(robot, precision, list(_kernels(layout)) +
                      (["init", "reset", "set_gains", "step"] if "structs" in layout else []),
                      _alarms(report), shown, analysed, seconds)
+
+
+def _messages(log: str) -> list[str]:
+    """Frama-C's messages, each on one line: it wraps a long one onto indented lines and
+    appends the call stack (-eva-print-callstacks), which is cut off here."""
+    out: list[str] = []
+    for line in log.splitlines():
+        if line.startswith("[") or not out:
+            out.append(line.strip())
+        else:
+            out[-1] += " " + line.strip()
+    return [m.split(" stack: ", 1)[0] for m in out]
 
 
 def _alarms(report: Path) -> list[Alarm]:

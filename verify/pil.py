@@ -7,15 +7,13 @@ and the target's instructions per period are counted from QEMU's execution log."
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from smcgen.bindings.runtime import Controller, load
-from smcgen.bindings.toolchain import compile_objects
+from smcgen.bindings.runtime import Controller, load, read_layout
 
 from smcgen.paths import default_generated
 
@@ -30,7 +28,6 @@ class TargetController:
                  generated: Path | None = None, count: bool = False,
                  timeout: float = 600) -> None:
         generated = generated or default_generated(model.name)
-        flags = targets.target_flags(target, precision)
         self._spec = targets.TARGETS[target]
         work.mkdir(parents=True, exist_ok=True)
         self.n = model.n
@@ -39,10 +36,9 @@ class TargetController:
             if f.exists():
                 f.unlink()
             os.mkfifo(f)
-        objs = compile_objects(model.name, work / f"pil_{target}_{precision}",
-                               cc=self._spec.cc, flags=("-O2", *flags),
-                               generated=generated)
-        layout = json.loads((generated / f"{model.name}_layout.json").read_text())
+        flags, objs = targets.target_objects(model.name, target, precision,
+                                             work / f"pil_{target}_{precision}", generated)
+        layout = read_layout(generated, model.name)
         self.elf = targets._link(
             model.name, target, flags, objs, generated, work / "none.h", "pil_target.c",
             work / f"pil_{target}_{precision}.elf",
@@ -108,14 +104,6 @@ class PilResult:
         return self.max_rel_error <= self.tolerance
 
 
-def relative_error(a: np.ndarray, b: np.ndarray) -> float:
-    """Max over samples of |a - b| / |b|, |b| floored at 1e-3 of its largest value (the
-    open-loop replay's metric)."""
-    err = np.linalg.norm(a - b, axis=1)
-    scale = np.linalg.norm(b, axis=1)
-    return float(np.max(err / np.maximum(scale, 1e-3 * scale.max())))
-
-
 def run(model, target: str, precision: str, work: Path, law: str | None = None,
         duration: float | None = None, count: bool = False,
         generated: Path | None = None) -> PilResult:
@@ -149,6 +137,6 @@ def run(model, target: str, precision: str, work: Path, law: str | None = None,
     finally:
         counts = target_ctrl.close()
     tol = STEP_TOL if precision == "double" else FLOAT_TOL
-    return PilResult(target, precision, len(target_tau),
-                     relative_error(np.array(target_tau), np.array(host_tau)), tol, statuses,
-                     counts, result.metrics()["rms_error_deg"])
+    error = targets.relative_error(np.array(target_tau), np.array(host_tau))
+    return PilResult(target, precision, len(target_tau), error, tol, statuses, counts,
+                     result.metrics()["rms_error_deg"])

@@ -28,11 +28,11 @@ from .bench import (
     STRONG_ROUTES,
     STRONG_STEPS,
     _build_bench,
-    _cpu_name,
     _run_bench,
     _write_pinocchio_model,
     c_source_bytes,
 )
+from .cpu import host_cpu
 
 DEFAULT_DOFS = (3, 5, 7, 9, 12)
 
@@ -128,8 +128,9 @@ def run_scaling(dofs: tuple[int, ...] = DEFAULT_DOFS, quick: bool = False,
 
 
 def markdown(rows: list[dict]) -> str:
-    head = (f"Scaling on {_cpu_name()}: generic chains, -O2; M0 + df/dt timed beside Pinocchio "
-            "in one process")
+    cpu = host_cpu(measure=False)
+    head = (f"Scaling on {cpu.model}, {cpu.isa}: generic chains, -O2; M0 + df/dt timed beside "
+            "Pinocchio in one process")
     lines = [head, "", "| DOF | generate | compile all / controller | C all / controller | "
              "flops M0 + df/dt | ctrl_dyn | Pinocchio crba + ABA deriv. | Pinocchio strongest | "
              "ratio (strongest) | step / strongest step |", "|" + "---|" * 10]

@@ -11,88 +11,56 @@ extra steps, start-up and exit cancelling out (runtime_c/targets/count_test.c)."
 
 from __future__ import annotations
 
-import shutil
 import subprocess
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from smcgen.bindings.toolchain import CORTEX_M, compile_objects, robot_defines, size_of
+from smcgen.bindings.toolchain import (
+    TARGETS,
+    compile_objects,
+    robot_defines,
+    size_of,
+    target_flags,
+)
 
 from smcgen.paths import default_generated, runtime_dir
-
-# picolibc's default linker script, placed in the virt board's RAM (it starts at 0x80000000).
-_VIRT_MEMORY = ("-Wl,--defsym=__flash=0x80000000", "-Wl,--defsym=__flash_size=0x400000",
-                "-Wl,--defsym=__ram=0x80400000", "-Wl,--defsym=__ram_size=0x400000",
-                "-Wl,--defsym=__stack_size=0x10000")
-
-# The virt board with semihosting on a stdio chardev: picolibc's console then reaches QEMU's
-# stdout (with plain -semihosting it lands on stderr), and no firmware runs before the program.
-_VIRT_CONSOLE = ("-display", "none", "-monitor", "none", "-serial", "none", "-chardev",
-                 "stdio,id=console", "-semihosting-config", "enable=on,target=native,"
-                 "chardev=console", "-bios", "none")
-
-
-@dataclass(frozen=True)
-class Target:
-    """How to build for one target and run it under QEMU."""
-
-    name: str
-    tools: str  # binutils and gcc prefix
-    flags: tuple[str, ...]  # compile flags; -DSMC_USE_FLOAT where there is no double FPU
-    qemu: tuple[str, ...]  # the emulator and its board
-    libc: str  # "newlib" (startup.c, mps2.ld, rdimon) or "picolibc" (its crt0 and script)
-
-    @property
-    def cc(self) -> str:
-        return f"{self.tools}gcc"
-
-    @property
-    def double_fpu(self) -> bool:
-        return "-DSMC_USE_FLOAT" not in self.flags
-
-    def link_flags(self) -> list[str]:
-        here = runtime_dir() / "targets"
-        if self.libc == "newlib":
-            return ["--specs=rdimon.specs", "-T", str(here / "mps2.ld"), str(here / "startup.c")]
-        return ["--oslib=semihost", "--crt0=semihost", *_VIRT_MEMORY]  # specs: in the flags
-
-    def available(self) -> bool:
-        return all(shutil.which(t) for t in (self.cc, self.qemu[0]))
-
-
-TARGETS = {
-    "cortex-m7": Target("cortex-m7", "arm-none-eabi-", tuple(CORTEX_M["cortex-m7"]),
-                        ("qemu-system-arm", "-machine", "mps2-an500", "-nographic",
-                         "-semihosting"), "newlib"),
-    "cortex-m4f": Target("cortex-m4f", "arm-none-eabi-", tuple(CORTEX_M["cortex-m4f"]),
-                         ("qemu-system-arm", "-machine", "mps2-an386", "-nographic",
-                          "-semihosting"), "newlib"),
-    "rv32imafc": Target("rv32imafc", "riscv64-unknown-elf-",
-                        ("-march=rv32imafc", "-mabi=ilp32f", "-mcmodel=medany",
-                         "--specs=picolibc.specs", "-DSMC_USE_FLOAT"),
-                        ("qemu-system-riscv32", "-machine", "virt", *_VIRT_CONSOLE), "picolibc"),
-    "rv64gc": Target("rv64gc", "riscv64-unknown-elf-",
-                     ("-march=rv64imafdc", "-mabi=lp64d", "-mcmodel=medany",
-                      "--specs=picolibc.specs"),
-                     ("qemu-system-riscv64", "-machine", "virt", *_VIRT_CONSOLE), "picolibc"),
-}
 
 
 def available(target: str = "cortex-m7") -> bool:
     return TARGETS[target].available()
 
 
-def target_flags(target: str, precision: str) -> list[str]:
-    """Compile flags of `target` for `precision`; a double build where there is no double FPU
-    is refused."""
-    spec = TARGETS[target]
-    flags = list(spec.flags)
-    if precision == "float" and "-DSMC_USE_FLOAT" not in flags:
-        flags.append("-DSMC_USE_FLOAT")
-    if precision == "double" and not spec.double_fpu:
-        raise ValueError(f"{target} has no double-precision FPU: use the float build")
-    return flags
+def target_objects(robot: str, target: str, precision: str, out: Path,
+                   generated: Path | None = None,
+                   extra: tuple[str, ...] = ()) -> tuple[list[str], list[Path]]:
+    """The folder's sources compiled at -O2 for `target` in `precision`: (flags, objects)."""
+    flags = target_flags(target, precision)
+    objs = compile_objects(robot, out, cc=TARGETS[target].cc, flags=("-O2", *flags, *extra),
+                           generated=generated or default_generated(robot))
+    return flags, objs
+
+
+def relative_error(a: np.ndarray, b: np.ndarray) -> float:
+    """Max over samples of |a - b| / |b|, |b| floored at 1e-3 of its largest value: how the
+    target's torques are compared with the host build's (replay, PIL, float against double)."""
+    err = np.linalg.norm(a - b, axis=1)
+    scale = np.linalg.norm(b, axis=1)
+    return float(np.max(err / np.maximum(scale, 1e-3 * scale.max())))
+
+
+def host_torques(model, rows: np.ndarray, precision: str,
+                 generated: Path | None = None) -> np.ndarray:
+    """The host build's torques along `rows` (write_run's layout), init at the first row."""
+    from smcgen.bindings.runtime import Controller, load
+
+    ctrl = Controller(load(model, precision, generated=generated))
+    n = model.n
+    out = []
+    for k, row in enumerate(rows):
+        if k == 0:
+            ctrl.init(row[:n])
+        out.append(ctrl.step(row[:n], tuple(row[n * i: n * (i + 1)] for i in range(1, 5)))[1])
+    return np.array(out)
 
 
 def write_run(path: Path, rows: np.ndarray, law: int) -> None:
@@ -108,9 +76,8 @@ def build_replay(robot: str, target: str, run_header: Path, work: Path,
                  precision: str = "double",
                  generated: Path | None = None) -> tuple[Path, dict[str, int]]:
     generated = generated or default_generated(robot)
-    flags = target_flags(target, precision)
-    objs = compile_objects(robot, work / f"{target}_{precision}", cc=TARGETS[target].cc,
-                           flags=("-O2", *flags), generated=generated)
+    flags, objs = target_objects(robot, target, precision, work / f"{target}_{precision}",
+                                 generated)
     sizes = size_of(objs, f"{TARGETS[target].tools}size")
     elf = _link(robot, target, flags, objs, generated, run_header, "replay_test.c",
                 work / f"replay_{target}_{precision}.elf")
@@ -154,13 +121,12 @@ def step_instructions(model, target: str, precision: str, work: Path,
                       run_header: Path | None = None) -> float:
     """Instructions per controller step on `target` (mean over steps[1] - steps[0] steps)."""
     generated = generated or default_generated(model.name)
-    flags = target_flags(target, precision)
     work.mkdir(parents=True, exist_ok=True)
     if run_header is None:
         run_header = work / "recorded_run.h"
         write_run(run_header, reference_run(model, max(steps)), law=0)
-    objs = compile_objects(model.name, work / f"count_{target}_{precision}",
-                           cc=TARGETS[target].cc, flags=("-O2", *flags), generated=generated)
+    flags, objs = target_objects(model.name, target, precision,
+                                 work / f"count_{target}_{precision}", generated)
     counts = []
     for k in steps:
         elf = _link(model.name, target, flags, objs, generated, run_header, "count_test.c",
@@ -225,12 +191,11 @@ def worst_case(model, target: str, precision: str, work: Path,
     QEMU logs every executed instruction's address; the count between the markers' entries,
     less the markers' own (the calibration case), is the call's."""
     generated = generated or default_generated(model.name)
-    flags = target_flags(target, precision)
     work.mkdir(parents=True, exist_ok=True)
     run_header = work / "recorded_run.h"
     write_run(run_header, reference_run(model, 8), law=0)
-    objs = compile_objects(model.name, work / f"worst_{target}_{precision}",
-                           cc=TARGETS[target].cc, flags=("-O2", *flags), generated=generated)
+    flags, objs = target_objects(model.name, target, precision,
+                                 work / f"worst_{target}_{precision}", generated)
     elf = _link(model.name, target, flags, objs, generated, run_header, "worst_test.c",
                 work / f"worst_{target}_{precision}.elf")
     log = work / f"{elf.stem}.trace"

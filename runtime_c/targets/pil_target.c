@@ -11,10 +11,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+#include "markers.h"
 #include "smc_robot.h"
 
-__attribute__((noinline)) void smc_mark_begin(void) { __asm volatile("" ::: "memory"); }
-__attribute__((noinline)) void smc_mark_end(void) { __asm volatile("" ::: "memory"); }
 
 static char line[64 * 5 * SMC_N];
 

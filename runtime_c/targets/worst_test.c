@@ -12,11 +12,10 @@
 #include <string.h>
 
 #include "recorded_run.h"
+#include "markers.h"
 #include "smc_robot.h"
 #include "run_row.h"
 
-__attribute__((noinline)) void smc_mark_begin(void) { __asm volatile("" ::: "memory"); }
-__attribute__((noinline)) void smc_mark_end(void) { __asm volatile("" ::: "memory"); }
 
 static const int law_codes[] = SMC_C(LAW_CODES);
 static const char *const law_names[] = SMC_C(LAW_NAMES);

@@ -8,6 +8,7 @@ import argparse
 from pathlib import Path
 
 from smcgen import paths
+from smcgen.bindings.toolchain import TARGETS
 from smcgen.derive.errors import ModelError
 
 from . import common
@@ -97,7 +98,7 @@ def cmd_pil(args: argparse.Namespace) -> int:
     if not targets.available(args.target):
         raise ModelError(model.path, "--target", f"processor-in-the-loop on {args.target} needs "
                          "its cross compiler and QEMU (run ./setup.sh)")
-    precision = "double" if targets.TARGETS[args.target].double_fpu else "float"
+    precision = TARGETS[args.target].precision
     with tempfile.TemporaryDirectory(prefix="smcgen-pil-") as work, \
             common.progress(f"{model.name} on {args.target} in the loop"):
         r = pil.run(model, args.target, precision, Path(work), law, args.duration, args.count,
@@ -143,7 +144,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.set_defaults(func=cmd_bench)
 
     d = sub.add_parser("datasheet", help="flash, RAM, stack, instructions per step typical "
-                       "and worst on Cortex-M, Eva and MISRA results")
+                       "and worst on each embedded target, Eva and MISRA results")
     d.add_argument("model", help=common.MODEL_HELP)
     d.add_argument("--json", help="also write the figures as JSON")
     d.add_argument("--no-instructions", action="store_true",
@@ -155,9 +156,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     pl = sub.add_parser("pil", help="processor-in-the-loop: the controller as firmware under "
                         "QEMU, the plant on the host, against the host build")
     pl.add_argument("model", help=common.MODEL_HELP)
-    pl.add_argument("--target", choices=("cortex-m7", "cortex-m4f", "rv32imafc", "rv64gc"),
-                    default="cortex-m7", help="cortex-m7 and rv64gc run the double build, "
-                    "cortex-m4f and rv32imafc the float one")
+    pl.add_argument("--target", choices=tuple(TARGETS), default="cortex-m7",
+                    help="the double build where the target has a double FPU (" + ", ".join(
+                        t.name for t in TARGETS.values() if t.double_fpu) + "), else float")
     pl.add_argument("--law", help="a law of the model's controller (default its first)")
     pl.add_argument("--duration", type=common.duration,
                     help="seconds of the exercise (default all of it)")
