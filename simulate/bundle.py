@@ -53,8 +53,11 @@ class Bundle:
 
     @property
     def key(self) -> str:
+        # The library too: the native loop's source can change under one version (a
+        # development install), and a cached loop of other code must not be loaded.
+        lib = _sha(self.library[1]) if self.library is not None else "none"
         return _sha(f"{__version__} {self.model_sha256} {self.scenario_sha256} "
-                    f"{self.code_sha256}".encode())[:24]
+                    f"{self.code_sha256} {lib}".encode())[:24]
 
     @property
     def hashes(self) -> dict[str, str]:

@@ -96,7 +96,8 @@ class _World(ctypes.Structure):
                 ("dis_freq", ctypes.c_void_p), ("dis_weight", ctypes.c_void_p),
                 ("dis_phase", ctypes.c_void_p), ("resolution", ctypes.c_void_p),
                 ("noise_counts", ctypes.c_double), ("substeps", ctypes.c_int),
-                ("td", ctypes.c_double)]
+                ("td", ctypes.c_double), ("drive", ctypes.c_void_p),
+                ("drive_flags", ctypes.c_int), ("delay", ctypes.c_int)]
 
 
 def _f64(a: np.ndarray) -> np.ndarray:
@@ -111,8 +112,14 @@ class _Packed:
                                          world.dis_amp, world.dis_frequency, world.dis_weight,
                                          world.dis_phase, world.resolution)]
         th, vi, co, amp, fr, we, ph, res = (a.ctypes.data for a in self.arrays)
+        d = world.drives
+        drive, flags, delay = None, 0, 0
+        if d is not None:
+            self.arrays.append(_f64(d.params))
+            drive, flags, delay = self.arrays[-1].ctypes.data, d.flags, d.delay
         self.struct = _World(th, vi, co, world.coulomb_smoothing, world.dis_frequency.size, amp,
-                             fr, we, ph, res, world.noise_counts, world.substeps, td)
+                             fr, we, ph, res, world.noise_counts, world.substeps, td, drive,
+                             flags, delay)
 
 
 class CLoop:
@@ -131,16 +138,32 @@ class CLoop:
         c.smc_sim_advance.argtypes = [ctypes.POINTER(_World), p, p, p, ctypes.c_double,
                                       ctypes.c_double]
         c.smc_sim_advance.restype = None
+        c.smc_sim_advance_driven.argtypes = [ctypes.POINTER(_World), p, p, ctypes.c_double,
+                                             ctypes.c_double]
+        c.smc_sim_advance_driven.restype = None
         c.smc_sim_run.argtypes = [ctypes.POINTER(_World), p, p, ctypes.c_long, p, p, p, p, p, p,
-                                  p, p]
+                                  p, p, p]
         c.smc_sim_run.restype = ctypes.c_int
 
     def controller(self, law: str) -> Controller:
         """A controller of this library (the same code the loop runs), default gains."""
         return Controller(self.lib, law=law)
 
+    def advance_driven(self, world: World, x: np.ndarray, tau: np.ndarray, t: float,
+                       h: float) -> np.ndarray:
+        """One sample of a driven plant from x = (q, v, theta, omega, tau_m) with the drive's
+        command tau held (the delay line is the run's, not this call's)."""
+        assert world.drives is not None
+        packed = _Packed(world, h * world.substeps)
+        x, tau = _f64(x).copy(), _f64(tau)
+        self.lib.lib.smc_sim_advance_driven(ctypes.byref(packed.struct), x.ctypes.data,
+                                            tau.ctypes.data, t, h)
+        return x
+
     def advance(self, world: World, q: np.ndarray, v: np.ndarray, tau: np.ndarray, t: float,
                 h: float) -> tuple[np.ndarray, np.ndarray]:
+        if world.drives is not None:
+            raise ValueError("a driven world advances its whole state: advance_driven")
         packed = _Packed(world, h * world.substeps)
         q, v, tau = _f64(q).copy(), _f64(v).copy(), _f64(tau)
         self.lib.lib.smc_sim_advance(ctypes.byref(packed.struct), q.ctypes.data, v.ctypes.data,
@@ -168,12 +191,13 @@ class CLoop:
         q = _f64(exercise.start).copy()
         logs = {k: np.zeros((steps, n)) for k in ("q", "v", "q_meas", "tau")}
         status = np.zeros(steps, dtype=np.intc)
+        drive = np.zeros((steps, 3 * n)) if world.drives is not None else None
         packed = _Packed(world, td)
         rc = self.lib.lib.smc_sim_run(
             ctypes.byref(packed.struct), ctypes.addressof(ctrl.state),
             ctypes.addressof(ctrl.gains), steps, refs.ctypes.data, noise.ctypes.data,
             q.ctypes.data, *(logs[k].ctypes.data for k in ("q", "v", "q_meas", "tau")),
-            status.ctypes.data)
+            status.ctypes.data, None if drive is None else drive.ctypes.data)
         if rc < 0:
             raise ModelError(model.name, "(gains)", f"the controller refused to start ({rc})")
         if rc > 0:
@@ -181,4 +205,4 @@ class CLoop:
         return Run(subject=world.subject, controller=law, t=np.arange(steps) * td,
                    q=logs["q"], v=logs["v"], q_meas=logs["q_meas"], q_d=refs[:, 0].copy(),
                    qd_d=refs[:, 1].copy(), tau=logs["tau"], status=status.astype(int),
-                   joints=exercise.joints, labels=exercise.labels)
+                   joints=exercise.joints, labels=exercise.labels, drive=drive)

@@ -59,6 +59,7 @@ class Options:
     gain_spread: float = 0.0
     substeps: int | None = None  # None: chosen by simulate/integration.py's criterion
     laws: tuple[str, ...] = ("nsotsmc", "sosmc")  # each draw runs each of these
+    actuators: bool = False  # worlds with the scenario's drives, springs/bandwidth/delay drawn
 
 
 # --- one run (on a worker) --------------------------------------------------------------------
@@ -111,7 +112,8 @@ def run_draw(run: int, bundle: Bundle, options: Options) -> dict[str, Any]:
 
 def _row(run: int, bundle: Bundle, options: Options) -> dict[str, Any]:
     model, scenario, loop = _context(bundle)
-    d = draw(model, scenario, scenario.population, options.seed, run, options.gain_spread)
+    d = draw(model, scenario, scenario.population, options.seed, run, options.gain_spread,
+             options.actuators)
     spec = replace(d.world, substeps=options.substeps) if options.substeps else d.world
     world = build_world(model, spec, d.case)
     joints = tuple(model.joints[j].name for j in scenario.exercise.joints)
@@ -134,7 +136,8 @@ def _row(run: int, bundle: Bundle, options: Options) -> dict[str, Any]:
 def _identity(model: RobotModel, bundle: Bundle, options: Options) -> dict[str, Any]:
     return {"model": model.name, **bundle.hashes, "seed": options.seed,
             "duration": options.duration, "gain_spread": options.gain_spread,
-            "substeps": options.substeps, "laws": list(options.laws), "smcgen": __version__}
+            "substeps": options.substeps, "laws": list(options.laws), "smcgen": __version__,
+            **({"actuators": True} if options.actuators else {})}  # a rigid folder's as before
 
 
 STEP_WORLDS = 4  # drawn worlds the integration step is chosen on (the campaign's first runs)
@@ -153,9 +156,18 @@ def _with_step(model: RobotModel, scenario: Scenario, generated: Path, library: 
         print(f"integration: RK4 at td/{options.substeps} (--substeps)")
         return options
     loop = CLoop(model, generated, library)
-    draws = [draw(model, scenario, scenario.population, options.seed, run, options.gain_spread)
-             for run in range(STEP_WORLDS)]
+    draws = [draw(model, scenario, scenario.population, options.seed, run, options.gain_spread,
+                  options.actuators) for run in range(STEP_WORLDS)]
     worlds = [build_world(model, d.world, d.case) for d in draws]
+    if options.actuators:  # the driven state's criterion, at the scenario's step
+        from .integration import driven_step_error
+
+        worst = max(driven_step_error(loop, w, scenario.exercise, td, duration=options.duration)
+                    .error_counts for w in worlds)
+        sub = worlds[0].substeps
+        print(f"integration: RK4 at td/{sub} (the scenario's, with drives): largest per-sample "
+              f"error {worst:.2g} encoder counts against td/80 over {len(worlds)} drawn worlds")
+        return replace(options, substeps=sub)
     choice = choose_substeps(loop, worlds, scenario.exercise, td, options.duration)
     print(f"integration: {choice.describe(td)}")
     return replace(options, substeps=choice.substeps)

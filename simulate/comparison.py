@@ -94,6 +94,11 @@ def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = 
     cases = ([c.number for c in scenario.cases] if subjects == "all"
              else [scenario.case(int(subjects)).number])
     laws = choose_laws(ctrl, controllers)
+    if plant == "mujoco" and scenario.world.actuators is not None:
+        raise ModelError(scenario.path or "(generic scenario)", "--plant",
+                         "the MuJoCo plant has ideal drives only: the catalogue's three-segment "
+                         "spring, the current loop and the ripple are not MuJoCo elements "
+                         "(use --plant c or pinocchio)")
     if backend == "python" and plant != "pinocchio":
         raise ModelError(model.path, "--plant", "the Python reference controller runs on the "
                          "Pinocchio plant only")

@@ -68,3 +68,27 @@ def choose_substeps(loop, worlds: list[World], exercise, td: float,
         if error <= tolerance:
             return StepChoice(sub, error, len(worlds), SAMPLES_PER_RUN)
     return StepChoice(CANDIDATES[-1], error, len(worlds), SAMPLES_PER_RUN)
+
+
+def driven_step_error(loop, world: World, exercise, td: float, law: str = "nsotsmc",
+                      duration: float | None = None, substeps: int | None = None) -> StepChoice:
+    """The criterion for a world with drives (its state is (q, v, theta, omega, tau_m)): the
+    largest per-sample error of q and of the rotor theta at the world's substeps, in counts,
+    against REFERENCE_SUBSTEPS, at SAMPLES_PER_RUN states of a closed-loop run."""
+    assert world.drives is not None
+    sub = substeps or world.substeps
+    run = loop.run(replace(world, substeps=sub), exercise, law, duration=duration)
+    n, delay = world.model.n, world.drives.delay
+    picks = np.linspace(delay, run.t.size - 2, SAMPLES_PER_RUN).astype(int)
+    fine_world = replace(world, substeps=REFERENCE_SUBSTEPS)
+    coarse_world = replace(world, substeps=sub)
+    worst = 0.0
+    for k in picks:
+        x = np.concatenate([run.q[k], run.v[k], run.drive[k]])
+        tau = run.tau[k - delay]  # the command the drive holds over sample k
+        fine = loop.advance_driven(fine_world, x, tau, k * td, td / REFERENCE_SUBSTEPS)
+        coarse = loop.advance_driven(coarse_world, x, tau, k * td, td / sub)
+        for part in (slice(0, n), slice(2 * n, 3 * n)):
+            worst = max(worst, float(np.max(np.abs(coarse[part] - fine[part])
+                                            / world.resolution)))
+    return StepChoice(sub, worst, 1, SAMPLES_PER_RUN)

@@ -83,6 +83,7 @@ class Run:
     status: np.ndarray
     joints: tuple[int, ...]
     labels: tuple[str, ...]
+    drive: np.ndarray | None = None  # (k, 3n) theta, omega, tau_m of a driven world
 
     def metrics(self) -> dict[str, Any]:
         j = list(self.joints)
@@ -189,12 +190,21 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
     q, v = exercise.start.copy(), np.zeros(n)
     logs = {name: np.zeros((steps, n)) for name in ("q", "v", "q_meas", "q_d", "qd_d", "tau")}
     status_log = np.zeros(steps, dtype=int)
-    controller.init(world.encoder(q, noise[0]))
+    driven = None
+    if world.drives is not None and plant is None:
+        from .actuators import DrivenPlant
+
+        driven = DrivenPlant(world)
+        driven.start(q)
+        plant = driven.advance
+    sensed = driven.sensed if driven else (lambda x: x)
+    drive_log = np.zeros((steps, 3 * n)) if driven else None
+    controller.init(world.encoder(sensed(q), noise[0]))
     substeps = world.substeps
     t = 0.0
     for k in range(steps):
         h = (period(k) if period else td) / substeps
-        q_meas = world.encoder(q, noise[k + 1])
+        q_meas = world.encoder(sensed(q), noise[k + 1])
         sample = fault(k, q_meas) if fault else q_meas
         ref = tuple(refs[k])
         status, tau = controller.step(sample, ref)
@@ -202,10 +212,13 @@ def simulate(model: RobotModel, world: World, exercise: Exercise, controller: Co
             observer(k, sample, ref, status, tau)
         logs["q"][k], logs["v"][k], logs["q_meas"][k] = q, v, q_meas
         logs["q_d"][k], logs["qd_d"][k], logs["tau"][k] = ref[0], ref[1], tau
+        if driven:
+            drive_log[k] = driven.state
         status_log[k] = status
         q, v = (plant or advance)(world, q, v, tau, t, h, substeps, extra_torque)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise PlantDiverged(label, t)
         t += substeps * h
     return Run(subject=world.subject, controller=label, t=np.arange(steps) * td,
-               status=status_log, joints=exercise.joints, labels=exercise.labels, **logs)
+               status=status_log, joints=exercise.joints, labels=exercise.labels,
+               drive=drive_log, **logs)

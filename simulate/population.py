@@ -13,6 +13,8 @@ The distributions (`scenario.Population`; estimates, also in docs/campaign.md; a
   scale ~ Uniform(0.5, 1.5) and every phase ~ Uniform(0, 2 pi); encoder noise ~ Uniform(0, 0.5)
   counts; payload scale (robots without a wearer) ~ Uniform(0.5, 2.5).
 - gains: with a spread s, phi, lambda and k of every joint ~ times Uniform(1 - s, 1 + s).
+- drives (a campaign with --actuators, the scenario's [actuators]): spring scale ~ Uniform(0.7,
+  1.3), current-loop bandwidth scale ~ Uniform(0.5, 2), delay ~ whole samples uniform in 0..2.
 
 Each run's generator is seeded by (campaign seed, run index), so run i is the same draw in any
 campaign of that seed, whatever the number of runs, the order they finish in, or the machine.
@@ -37,6 +39,7 @@ class Draw:
     world: WorldSpec
     disturbance_scale: float
     gain_scale: np.ndarray | None  # (3, n): phi, lambda, k factors
+    drives: tuple[float, float, int] | None = None  # stiffness, bandwidth scales, delay
 
     def columns(self) -> dict[str, float]:
         """The draw as flat columns of the campaign's table."""
@@ -53,6 +56,8 @@ class Draw:
         out["friction_scale"] = self.world.friction_scale
         out["disturbance_scale"] = self.disturbance_scale
         out["encoder_noise_counts"] = self.world.encoder_noise_counts
+        if self.drives is not None:
+            out["stiffness_scale"], out["bandwidth_scale"], out["delay_samples"] = self.drives
         if self.gain_scale is not None:
             for g, name in enumerate(("phi", "lambda", "k")):
                 for i in range(n):
@@ -70,7 +75,10 @@ def _truncated_normal(rng: np.random.Generator, mean: float, sd: float, lo: floa
 
 
 def draw(model: RobotModel, scenario: Scenario, population: Population, seed: int, run: int,
-         gain_spread: float = 0.0) -> Draw:
+         gain_spread: float = 0.0, actuators: bool = False) -> Draw:
+    """Run `run`'s draw. With `actuators`, the world has the scenario's drives with drawn
+    springs, bandwidth and delay (drawn after everything else, so the rest of the draw is the
+    rigid campaign's)."""
     rng = np.random.default_rng([seed, run])
     n = model.n
     spec = scenario.world
@@ -94,5 +102,15 @@ def draw(model: RobotModel, scenario: Scenario, population: Population, seed: in
         encoder_noise_counts=float(rng.uniform(*population.encoder_noise)))
     gains = (rng.uniform(1 - gain_spread, 1 + gain_spread, (3, n)) if gain_spread > 0
              else None)
-    return Draw(run=run, seed=int(rng.integers(2**31)), case=case, world=world,
-                disturbance_scale=scale, gain_scale=gains)
+    noise_seed = int(rng.integers(2**31))
+    drives = None
+    if actuators:
+        if scenario.actuators is None:
+            scenario.actuated()  # raises: the scenario describes no drives
+        assert scenario.actuators is not None
+        drives = (float(rng.uniform(*population.stiffness)),
+                  float(rng.uniform(*population.bandwidth)),
+                  int(rng.integers(int(population.delay[0]), int(population.delay[1]) + 1)))
+        world = dataclasses.replace(world, actuators=scenario.actuators.scaled(*drives))
+    return Draw(run=run, seed=noise_seed, case=case, world=world,
+                disturbance_scale=scale, gain_scale=gains, drives=drives)

@@ -24,6 +24,7 @@ from smcgen.derive.errors import ModelError
 from smcgen.derive.model import RobotModel, TableReader, read_toml
 from smcgen.laws import registry
 
+from .actuators import MAX_DELAY, ActuatorSpec, CurrentLoop, Elasticity, Ripple
 from .exercise import DEG, Exercise
 
 FORMAT_VERSION = 1
@@ -78,6 +79,7 @@ class WorldSpec:
     wearer: tuple[Segment, ...] = ()
     payloads: tuple[Payload, ...] = ()
     friction_scale: float = 1.0  # a campaign's draw; 1 in a scenario file
+    actuators: ActuatorSpec | None = None  # None: ideal rigid drives (simulate/actuators.py)
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,11 @@ class Population:
     disturbance: tuple[float, float] = (0.5, 1.5)
     encoder_noise: tuple[float, float] = (0.0, 0.5)  # counts
     payload_scale: tuple[float, float] = (0.5, 2.5)
+    # drawn only in a campaign with --actuators: scales of the springs and of the current
+    # loop's bandwidth, and the delay in whole samples
+    stiffness: tuple[float, float] = (0.7, 1.3)
+    bandwidth: tuple[float, float] = (0.5, 2.0)
+    delay: tuple[float, float] = (0.0, 2.0)
 
 
 # The physical domain of each drawn range's lower end: a negative height or friction scale is
@@ -123,7 +130,10 @@ class Population:
 _POPULATION_FLOOR = {"height": (0.5, "m: an adult wearer"), "bmi": (10.0, "kg/m^2"),
                      "friction": (0.0, "a scale of the model's friction"),
                      "disturbance": (0.0, "a scale of the scenario's disturbance"),
-                     "encoder_noise": (0.0, "counts"), "payload_scale": (0.0, "a scale")}
+                     "encoder_noise": (0.0, "counts"), "payload_scale": (0.0, "a scale"),
+                     "stiffness": (0.05, "a scale of the springs"),
+                     "bandwidth": (0.01, "a scale of the current loop's bandwidth"),
+                     "delay": (0.0, "whole samples")}
 
 
 def _population(r: TableReader) -> Population:
@@ -142,6 +152,8 @@ def _population(r: TableReader) -> Population:
             floor, unit = _POPULATION_FLOOR[f.name]
             if lo < floor:
                 raise r.fail(f.name, f"the range starts at {lo:g}, below {floor:g} ({unit})")
+            if f.name == "delay" and (lo != int(lo) or hi != int(hi) or hi > MAX_DELAY):
+                raise r.fail(f.name, f"whole samples from 0 to {MAX_DELAY}")
         else:
             v = r.real(f.name, names, nonneg=True)
             if v >= 1:
@@ -174,6 +186,16 @@ class Scenario:
     reference_source: str = ""
     population: Population = field(default_factory=lambda: Population())
     teach: TeachSpec | None = None  # the teach scenario ([teach]), where the file has one
+    # the drives the file describes ([actuators]); the world has them only when asked
+    actuators: ActuatorSpec | None = None
+
+    def actuated(self, elements: tuple[str, ...] | None = None) -> Scenario:
+        """This scenario in a world with its drives (all elements, or only `elements`)."""
+        if self.actuators is None:
+            raise ModelError(self.path or "(generic scenario)", "actuators",
+                             "the scenario describes no drives (an [actuators] table)")
+        spec = self.actuators if elements is None else self.actuators.only(elements)
+        return dataclasses.replace(self, world=dataclasses.replace(self.world, actuators=spec))
 
     def case_label(self, number: int) -> str:
         """What a case is, in file names and headings: 'subject 1' for a wearer (the paper's
@@ -273,10 +295,61 @@ def _read(model: RobotModel, file: str) -> Scenario:
         ref.done()
     population = _population(top.sub("campaign")) if top.has("campaign") else Population()
     teach = _teach(top.sub("teach"), model, names) if top.has("teach") else None
+    actuators = (_actuators(top.sub("actuators"), model, names) if top.has("actuators")
+                 else None)
     top.done()
     return Scenario(path=file, world=world, exercise=exercise, cases=cases, faults=faults,
                     reference=reference, reference_source=source, population=population,
-                    teach=teach)
+                    teach=teach, actuators=actuators)
+
+
+def _actuators(r: TableReader, model: RobotModel, names: dict) -> ActuatorSpec:
+    """The `[actuators]` table: each element a sub-table with its `source` (or, for the
+    encoder and the delay, the table's own `source`)."""
+    n = model.n
+    r.text("source")
+    encoder = r.text("encoder", ("link", "motor"), default="link")
+    delay = _int(r, "delay_samples", 0, MAX_DELAY, default=0)
+    elasticity = current = ripple = None
+    if r.has("elasticity"):
+        e = r.sub("elasticity")
+        e.text("source")
+        t1, t2 = e.per_joint("t1", names, n), e.per_joint("t2", names, n)
+        if np.any(t2 <= t1):
+            raise e.fail("t2", "each T2 must exceed its T1 (the catalogue's segments)")
+        elasticity = Elasticity(t1=t1, t2=t2, k1=e.per_joint("k1", names, n),
+                                k2=e.per_joint("k2", names, n), k3=e.per_joint("k3", names, n),
+                                damping=e.per_joint("damping", names, n, positive=False))
+        if np.any(elasticity.damping < 0):
+            raise e.fail("damping", "every value must be non-negative")
+        e.done()
+        if np.any(model.armature <= 0):
+            bad = model.joints[int(np.argmin(model.armature > 0))].name
+            raise e.fail("(table)", f"an elastic drive needs the rotor's inertia on the motor "
+                         f"side: joint '{bad}' has no armature in {Path(model.path).name}")
+    if r.has("current_loop"):
+        c = r.sub("current_loop")
+        c.text("source")
+        current = CurrentLoop(bandwidth_hz=c.per_joint("bandwidth_hz", names, n),
+                              limit=c.per_joint("limit", names, n))
+        c.done()
+    if r.has("ripple"):
+        p = r.sub("ripple")
+        p.text("source")
+        ripple = Ripple(amplitude=p.per_joint("amplitude", names, n, positive=False),
+                        per_revolution=p.per_joint("per_revolution", names, n, positive=False),
+                        cogging=p.per_joint("cogging", names, n, positive=False),
+                        cogging_per_revolution=p.per_joint("cogging_per_revolution", names, n,
+                                                           positive=False))
+        for key in ("amplitude", "per_revolution", "cogging", "cogging_per_revolution"):
+            if np.any(getattr(ripple, key) < 0):
+                raise p.fail(key, "every value must be non-negative")
+        if np.any(ripple.amplitude >= 1):
+            raise p.fail("amplitude", "a ripple of 100 % or more reverses the torque")
+        p.done()
+    r.done()
+    return ActuatorSpec(elasticity=elasticity, motor_encoder=encoder == "motor",
+                        current_loop=current, ripple=ripple, delay_samples=delay)
 
 
 def _teach(r: TableReader, model: RobotModel, names: dict) -> TeachSpec:

@@ -20,6 +20,7 @@ from smcgen.derive.model import RobotModel
 from smcgen.derive.plant import PARAMS_PER_BODY
 from smcgen.oracle.pinocchio_model import from_model
 
+from .actuators import Drives, drives_of
 from .exercise import Exercise
 from .scenario import Case, WorldSpec, load_scenario
 
@@ -59,6 +60,7 @@ class World:
     noise_counts: float
     substeps: int
     case: Case
+    drives: Drives | None = None  # None: ideal rigid drives (simulate/actuators.py)
 
     def __post_init__(self) -> None:
         self.data = self.pin_model.createData()
@@ -142,11 +144,15 @@ def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:
     pm = from_model(model)
     bodies = _bodies(model, spec, case)
     armature = np.array([j.armature for j in model.joints]) * (1.0 + spec.armature_error)
+    drives = (None if spec.actuators is None
+              else drives_of(spec.actuators, armature, spec.gear_ratio))
+    # An elastic drive carries the rotor on its own side of the spring, not on the link.
+    link_armature = 0 * armature if drives is not None and drives.elastic else armature
     for i, (link, body) in enumerate(zip(model.links, bodies, strict=True)):
         frame = pm.frames[pm.getFrameId(link.name)]
         pm.inertias[frame.parentJoint] = frame.placement.act(body)
-        pm.armature[i] = armature[i]
-    theta = joint_frame_parameters(model, bodies, armature)
+        pm.armature[i] = link_armature[i]
+    theta = joint_frame_parameters(model, bodies, link_armature)
     scale = case.wearer_mass / spec.dis_reference_mass if case.wearer_mass else 1.0
     return World(
         model=model, pin_model=pm, theta=theta,
@@ -156,7 +162,8 @@ def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:
         dis_amp=spec.dis_amplitude * scale, dis_frequency=spec.dis_frequency,
         dis_weight=spec.dis_weight, dis_phase=spec.dis_phase,
         resolution=2 * np.pi / (spec.encoder_counts * spec.gear_ratio),
-        noise_counts=spec.encoder_noise_counts, substeps=spec.substeps, case=case)
+        noise_counts=spec.encoder_noise_counts, substeps=spec.substeps, case=case,
+        drives=drives)
 
 
 def scenario_world(model: RobotModel, case: int | None = None) -> tuple[World, Exercise]:

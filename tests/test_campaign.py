@@ -163,3 +163,25 @@ def test_an_unreadable_part_is_set_aside_and_its_runs_redone(tmp_path: Path,
     assert _comparable(again) == _comparable(first)
     assert (part.parent / (part.name + ".unreadable")).is_file()
     assert "set aside" in capsys.readouterr().err
+
+
+def test_a_bundle_with_another_native_loop_is_another_cache_entry(tmp_path: Path) -> None:
+    """The worker's cache is keyed by everything the bundle carries, the native loop's library
+    included: a loop built from other sources (a development install, the same version) is
+    never loaded from an older entry."""
+    import dataclasses
+
+    from smcgen.simulate.bundle import pack, unpack
+    from smcgen.simulate.c_plant import build
+
+    from smcgen.paths import default_generated
+
+    m = model("ets_marse")
+    generated = default_generated(m.name)
+    bundle = pack(m, load_scenario(m), generated, build(m, generated))
+    assert bundle.library is not None
+    other = dataclasses.replace(bundle, library=(bundle.library[0], bundle.library[1] + b"\0"))
+    assert other.key != bundle.key
+    for b in (bundle, other):
+        lib = unpack(b).library
+        assert lib is not None and lib.read_bytes() == b.library[1]

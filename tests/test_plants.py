@@ -201,6 +201,13 @@ def test_the_native_loops_world_struct_is_what_ctypes_mirrors(tmp_path: Path) ->
     import subprocess
 
     from smcgen.bindings.toolchain import robot_defines
+    from smcgen.simulate.actuators import (
+        CURRENT_LOOP,
+        ELASTIC,
+        MAX_DELAY,
+        MOTOR_ENCODER,
+        PARAMS,
+    )
     from smcgen.simulate.c_plant import _World
     from smcgen.simulate.scenario import MAX_DISTURBANCE_TERMS
 
@@ -213,15 +220,26 @@ def test_the_native_loops_world_struct_is_what_ctypes_mirrors(tmp_path: Path) ->
                    + "".join(f'  printf("{f} %zu\\n", offsetof(smc_sim_world, {f}));\n'
                              for f in fields)
                    + '  printf("size %zu\\n", sizeof(smc_sim_world));\n'
-                   '  printf("max_terms %d\\n", SMC_SIM_MAX_TERMS);\n  return 0;\n}\n')
+                   '  printf("max_terms %d\\n", SMC_SIM_MAX_TERMS);\n'
+                   '  printf("max_delay %d\\n", SMC_SIM_MAX_DELAY);\n'
+                   + "".join(f'  printf("param_{p} %d\\n", SMC_SIM_{p.upper()});\n'
+                             for p in PARAMS)
+                   + '  printf("params %d\\n", SMC_SIM_DRIVE_PARAMS);\n'
+                   '  printf("flags %d %d %d\\n", SMC_SIM_ELASTIC, SMC_SIM_CURRENT_LOOP, '
+                   'SMC_SIM_MOTOR_ENCODER);\n  return 0;\n}\n')
     exe = tmp_path / "probe"
     rt = ROOT / "runtime_c"
     subprocess.run(["gcc", "-std=c99", *robot_defines("ets_marse"), f"-I{rt / 'include'}",
                     f"-I{rt / 'sim'}", f"-I{ROOT / 'generated' / 'ets_marse'}", str(src), "-o",
                     str(exe)], check=True)
-    out = dict(line.split() for line in subprocess.run(
+    out = dict(line.split(maxsplit=1) for line in subprocess.run(
         [str(exe)], check=True, capture_output=True, text=True).stdout.splitlines())
     for name in fields:
         assert int(out[name]) == getattr(_World, name).offset, name
     assert int(out["size"]) == ctypes.sizeof(_World)
     assert int(out["max_terms"]) == MAX_DISTURBANCE_TERMS
+    # the drives' per-joint layout and flags (simulate/actuators.py)
+    assert int(out["max_delay"]) == MAX_DELAY
+    assert [int(out[f"param_{p}"]) for p in PARAMS] == list(range(len(PARAMS)))
+    assert int(out["params"]) == len(PARAMS)
+    assert out["flags"] == f"{ELASTIC} {CURRENT_LOOP} {MOTOR_ENCODER}"

@@ -9,6 +9,26 @@
 #include "smc_robot.h"
 
 #define SMC_SIM_MAX_TERMS 8  /* sinusoids in the disturbance */
+#define SMC_SIM_MAX_DELAY 8  /* samples of transport delay */
+
+/* The drives (simulate/actuators.py): per joint, SMC_SIM_DRIVE_PARAMS numbers in this order,
+ * all at the output side. */
+enum smc_sim_drive_param {
+  SMC_SIM_K1, SMC_SIM_K2, SMC_SIM_K3,  /* N m/rad, the catalogue's three stiffness segments */
+  SMC_SIM_T1, SMC_SIM_T2,              /* N m, where the first two end */
+  SMC_SIM_DAMPING,                     /* N m s/rad across the spring */
+  SMC_SIM_INERTIA,                     /* kg m^2, the rotor reflected to the output */
+  SMC_SIM_BANDWIDTH,                   /* rad/s, the current loop's first-order lag */
+  SMC_SIM_LIMIT,                       /* N m, the current loop's saturation */
+  SMC_SIM_RIPPLE,                      /* fraction of the torque */
+  SMC_SIM_RIPPLE_WAVENUMBER,           /* periods per rad of the rotor at link scale */
+  SMC_SIM_COGGING,                     /* N m */
+  SMC_SIM_COGGING_WAVENUMBER,
+  SMC_SIM_DRIVE_PARAMS
+};
+#define SMC_SIM_ELASTIC 1        /* the spring between rotor and link */
+#define SMC_SIM_CURRENT_LOOP 2   /* the lag and saturation of the motor's torque */
+#define SMC_SIM_MOTOR_ENCODER 4  /* the encoder reads the rotor */
 
 typedef struct {
   const double *theta;       /* SMC_N x 11 standard parameters per joint frame */
@@ -24,6 +44,9 @@ typedef struct {
   double noise_counts;       /* std of the encoder noise before quantisation, counts */
   int substeps;              /* RK4 steps per sample */
   double td;                 /* s, the sampling period */
+  const double *drive;       /* NULL: ideal rigid drives; else SMC_N x SMC_SIM_DRIVE_PARAMS */
+  int drive_flags;           /* SMC_SIM_ELASTIC | SMC_SIM_CURRENT_LOOP | SMC_SIM_MOTOR_ENCODER */
+  int delay;                 /* samples between a command and the drive, 0..SMC_SIM_MAX_DELAY */
 } smc_sim_world;
 
 /* The generated plant: qdd = M(q, theta)^-1 (u - C(q, qd, theta) qd - G(q, theta)). */
@@ -34,13 +57,20 @@ void SMC(plant)(const smc_real *q, const smc_real *qd, const smc_real *u, const 
 void smc_sim_advance(const smc_sim_world *w, double *q, double *v, const double *tau, double t,
                      double h);
 
+/* Advance a driven plant's state x = (q, v, theta, omega, tau_m), 5 x SMC_N, by w->substeps RK4
+ * steps of length h from time t, the drive's command tau held (w->drive must be set). */
+void smc_sim_advance_driven(const smc_sim_world *w, double *x, const double *tau, double t,
+                            double h);
+
 /* One closed-loop run of `steps` samples from rest at q (overwritten with the last state):
  * refs is steps x 4 x SMC_N (q_d, qd_d, qdd_d, qddd_d), noise (steps + 1) x SMC_N standard-normal
  * draws (row 0 for the initial sample). Logs are steps x SMC_N (status: steps). Returns 0; k + 1
  * if the plant left the finite numbers after sample k (the logs end there); or the controller's
- * (negative) status if init refused (ERR_NULL for a world out of range). */
+ * (negative) status if init refused (ERR_NULL for a world out of range). With drives, log_drive
+ * (steps x 3 x SMC_N, or NULL) receives (theta, omega, tau_m) at each sample; the drives start
+ * at rest at q with the springs unwound, no current and a delay line of zeros. */
 int smc_sim_run(const smc_sim_world *w, smc_state *state, const smc_gains *gains, long steps,
                 const double *refs, const double *noise, double *q, double *log_q, double *log_v,
-                double *log_q_meas, double *log_tau, int *log_status);
+                double *log_q_meas, double *log_tau, int *log_status, double *log_drive);
 
 #endif

@@ -18,7 +18,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                           duration=args.duration, plot=args.plot, csv=args.csv,
                           json_path=args.json, scenario=args.scenario,
                           controller_model=args.controller_model,
-                          generated=common.generated(args), sizes=args)
+                          generated=common.generated(args), sizes=args,
+                          actuators=args.actuators)
 
 
 def simulate_model(model_arg: str, subject: str = "all", controller: str = "all",
@@ -26,13 +27,16 @@ def simulate_model(model_arg: str, subject: str = "all", controller: str = "all"
                    plot: str | None = None, csv: str | None = None,
                    json_path: str | None = None, scenario: str | None = None,
                    controller_model: str | None = None, generated: Path | None = None,
-                   sizes: argparse.Namespace | None = None) -> int:
+                   sizes: argparse.Namespace | None = None, actuators: bool = False) -> int:
     """`smcgen simulate`: the comparison of a set of laws, its table printed."""
     from smcgen.simulate.comparison import print_table, run_comparison
     from smcgen.simulate.scenario import load_scenario
 
     model = common.load_controlled(model_arg, sizes)
     found = load_scenario(model, scenario)
+    if actuators:
+        found = found.actuated()
+        print(f"world with the scenario's drives: {', '.join(found.world.actuators.elements)}")
     ctrl = common.load_controlled(controller_model) if controller_model else None
     with common.progress(f"simulating {model.name}") as step:
         result = run_comparison(model, subjects=subject, controllers=controller,
@@ -41,6 +45,32 @@ def simulate_model(model_arg: str, subject: str = "all", controller: str = "all"
                                 scenario=found, controller_model=ctrl)
     print_table(result)
     common.write_json(json_path, result.to_json())
+    return 0
+
+
+def cmd_actuators(args: argparse.Namespace) -> int:
+    from smcgen.simulate.actuated import QUICK, VARIANTS, print_rows, run_variants
+    from smcgen.simulate.c_plant import CLoop
+    from smcgen.simulate.scenario import load_scenario
+
+    model = common.load_controlled(args.model, args)
+    scenario = load_scenario(model, args.scenario)
+    scenario.actuated()  # a clear error if the scenario describes no drives
+    names = {"all": None, "quick": QUICK}.get(args.variants)
+    if args.variants not in ("all", "quick"):
+        names = tuple(x.strip() for x in args.variants.split(",") if x.strip())
+        known = [v.name for v in VARIANTS]
+        unknown = [x for x in names if x not in known]
+        if unknown or not names:
+            from smcgen.derive.errors import ModelError
+
+            raise ModelError(args.model, "--variants", f"'{', '.join(unknown) or args.variants}'"
+                             f" is not a variant (all, quick, or of: {'; '.join(known)})")
+    with common.progress("driving the worlds") as step:
+        rows = run_variants(model, scenario, names, duration=args.duration,
+                            loop=CLoop(model, common.generated(args)), progress=step)
+    print_rows(rows, scenario)
+    common.write_json(args.json, {"model": model.name, "rows": [r.to_json() for r in rows]})
     return 0
 
 
@@ -87,7 +117,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from smcgen.simulate.comparison import choose_laws
 
     options = Options(seed=args.seed, duration=args.duration, gain_spread=args.gain_spread,
-                      substeps=args.substeps, laws=tuple(choose_laws(model, args.controller)))
+                      substeps=args.substeps, laws=tuple(choose_laws(model, args.controller)),
+                      actuators=args.actuators)
+    if args.actuators:
+        load_scenario(model, args.scenario).actuated()  # a clear error without drives
     t0 = time.perf_counter()
     try:
         rows = run_campaign(model, args.runs, out, options, scheduler=args.scheduler,
@@ -128,8 +161,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--json")
     s.add_argument("--plot", help="folder for the Fig. 3 PNGs")
     s.add_argument("--csv", help="folder for one CSV per run")
+    s.add_argument("--actuators", action="store_true",
+                   help="in a world with the scenario's drives ([actuators]: elasticity, "
+                        "encoder side, current loop, ripple, delay) instead of ideal ones")
     common.add_generated(s)
     s.set_defaults(func=cmd_simulate)
+
+    ac = sub.add_parser("actuators", help="Table 3 under the scenario's drives, element by "
+                                          "element, and a sweep beyond them")
+    ac.add_argument("model", help=common.MODEL_HELP)
+    common.add_scenario(ac)
+    ac.add_argument("--variants", default="all",
+                    help="all (default), quick (rigid, elastic with the motor encoder, all "
+                         "drives) or a comma-separated list of the variants' names")
+    ac.add_argument("--duration", type=common.duration,
+                    help="seconds per run (default: the whole exercise)")
+    ac.add_argument("--json")
+    common.add_generated(ac)
+    ac.set_defaults(func=cmd_actuators)
 
     fa = sub.add_parser("faults", help="fault injection in the closed loop (the scenario's "
                                        "[faults])")
@@ -173,6 +222,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     ca.add_argument("--substeps", type=common.positive_int,
                     help="RK4 steps per sample (default: the fewest that keep the integration "
                          "error per sample below 1e-3 encoder counts, chosen and printed)")
+    ca.add_argument("--actuators", action="store_true",
+                    help="worlds with the scenario's drives, their springs, current-loop "
+                         "bandwidth and delay drawn too ([campaign] stiffness, bandwidth, delay)")
     common.add_scenario(ca)
     ca.add_argument("--no-progress", action="store_true", help="no progress bar")
     ca.add_argument("--json", help="write the summary here too")

@@ -1,0 +1,185 @@
+"""Table 3 under the drives: the paper's comparison in worlds with actuators, element by element.
+
+The rigid world with ideal torque sources reproduces the paper's error ranking but not its
+torque saving. This runs the same comparison (every case, the proposed law against SOSMC, the
+native loop) in worlds that add the scenario's drives (simulate/actuators.py) one element at a
+time, then all of them, then variants beyond the sourced numbers (softer springs, a slower
+current loop, longer delays, more ripple) to see whether any element moves the torque ratio
+towards the paper's and the errors towards its figures. Each row states the integration's
+accuracy in encoder counts, the drives' first resonance and the share of the commanded
+torque's power above it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from smcgen.derive.model import RobotModel
+
+from .actuators import ActuatorSpec
+from .c_plant import CLoop
+from .integration import TOLERANCE_COUNTS, driven_step_error
+from .loop import PlantDiverged, Run
+from .scenario import Scenario
+from .world import World, build_world
+
+LAWS = ("nsotsmc", "sosmc")
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    elements: tuple[str, ...]  # of the scenario's drives; () with `rigid` is the rigid world
+    rigid: bool = False
+    stiffness: float = 1.0  # scale of the springs
+    bandwidth: float = 1.0  # scale of the current loop's bandwidth
+    delay: int | None = None  # samples, instead of the scenario's
+    ripple: float = 1.0  # scale of ripple and cogging
+    sourced: bool = True  # the scenario's own numbers
+
+    def spec(self, drives: ActuatorSpec) -> ActuatorSpec:
+        spec = drives.only(self.elements).scaled(self.stiffness, self.bandwidth, self.delay)
+        if spec.ripple is not None and self.ripple != 1.0:
+            r = spec.ripple
+            spec = replace(spec, ripple=replace(r, amplitude=r.amplitude * self.ripple,
+                                                cogging=r.cogging * self.ripple))
+        return spec
+
+
+ALL = ("elasticity", "motor_encoder", "current_loop", "ripple", "delay")
+VARIANTS = (
+    Variant("rigid, ideal drives", (), rigid=True),
+    Variant("elasticity", ("elasticity",)),
+    Variant("elasticity, springs x2", ("elasticity",), stiffness=2.0, sourced=False),
+    Variant("elasticity + motor encoder", ("elasticity", "motor_encoder")),
+    Variant("current loop", ("current_loop",)),
+    Variant("ripple + cogging", ("ripple",)),
+    Variant("delay", ("delay",)),
+    Variant("all drives", ALL),
+    Variant("all, springs x0.25", ALL, stiffness=0.25, sourced=False),
+    Variant("all, current loop x0.2", ALL, bandwidth=0.2, sourced=False),
+    Variant("all, delay 3 samples", ALL, delay=3, sourced=False),
+    Variant("all, ripple x4", ALL, ripple=4.0, sourced=False),
+)
+QUICK = ("rigid, ideal drives", "elasticity + motor encoder", "all drives")
+
+
+@dataclass
+class Row:
+    variant: Variant
+    case: int
+    metrics: dict[str, dict[str, Any]]  # law -> Run.metrics() (+ "above_resonance")
+    resonance_hz: float | None
+    error_counts: float | None  # the integration's per-sample error, encoder counts
+
+    def ratio(self, key: str) -> float:
+        a, b = self.metrics["nsotsmc"], self.metrics["sosmc"]
+        if a["lost"] or b["lost"]:
+            return float("nan")
+        return a[key] / b[key]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"variant": self.variant.name, "sourced": self.variant.sourced,
+                "case": self.case, "resonance_hz": self.resonance_hz,
+                "integration_error_counts": self.error_counts,
+                "error_ratio": self.ratio("rms_error_deg"),
+                "torque_ratio": self.ratio("rms_torque_nm"),
+                "runs": {law: m for law, m in self.metrics.items()}}
+
+
+def first_resonance_hz(world: World, q: np.ndarray) -> float:
+    """The lowest two-inertia resonance of the drives at q: each joint's K1 against its rotor
+    and the link side's inertia about the joint with the others locked (M's diagonal)."""
+    assert world.drives is not None
+    m = pin.crba(world.pin_model, world.data, q)
+    return float(np.min(world.drives.resonance_hz(np.diag(m).copy())))
+
+
+def share_above(run: Run, hz: float) -> float:
+    """The share of the exercised joints' commanded-torque power (mean removed) above hz."""
+    tau = run.tau[:, list(run.joints)]
+    spec = np.abs(np.fft.rfft(tau - tau.mean(axis=0), axis=0)) ** 2
+    freq = np.fft.rfftfreq(tau.shape[0], float(run.t[1] - run.t[0]))
+    return float(spec[freq > hz].sum() / max(spec.sum(), 1e-300))
+
+
+def run_variants(model: RobotModel, scenario: Scenario, names: tuple[str, ...] | None = None,
+                 duration: float | None = None, loop: CLoop | None = None,
+                 progress=None) -> list[Row]:
+    """Every variant (or those named) on every case of the scenario, both laws."""
+    drives = scenario.actuators
+    if drives is None:
+        scenario.actuated()  # raises: the scenario describes no drives
+    assert drives is not None
+    loop = loop or CLoop(model)
+    td = model.controller.sample_time
+    chosen = [v for v in VARIANTS if names is None or v.name in names]
+    # One frequency per case for every row, rigid included: the first resonance of the
+    # scenario's own springs (or the softer ones of a variant that has them).
+    base = {}
+    if drives.elasticity is not None:
+        for case in scenario.cases:
+            w = build_world(model, replace(scenario.world, actuators=drives),
+                            scenario.case(case.number))
+            base[case.number] = first_resonance_hz(w, scenario.exercise.start)
+    rows = []
+    for v in chosen:
+        spec = None if v.rigid else v.spec(drives)
+        for case in scenario.cases:
+            world = build_world(model, replace(scenario.world, actuators=spec),
+                                scenario.case(case.number))
+            metrics: dict[str, dict[str, Any]] = {}
+            res = (first_resonance_hz(world, scenario.exercise.start)
+                   if world.drives is not None and world.drives.elastic
+                   else base.get(case.number))
+            for law in LAWS:
+                try:
+                    run = loop.run(world, scenario.exercise, law, duration=duration)
+                except PlantDiverged as exc:
+                    from .loop import Diverged
+
+                    metrics[law] = Diverged(case.number, law, exc.t).metrics()
+                    continue
+                metrics[law] = run.metrics()
+                if res is not None:
+                    metrics[law]["above_resonance"] = share_above(run, res)
+            err = None
+            if spec is not None and spec.elements:
+                err = driven_step_error(loop, world, scenario.exercise, td,
+                                        duration=min(duration or 2.0, 2.0)).error_counts
+            rows.append(Row(v, case.number, metrics, res, err))
+            if progress:
+                progress(f"{v.name}, case {case.number}")
+    return rows
+
+
+def print_rows(rows: list[Row], scenario: Scenario) -> None:
+    paper = scenario.reference
+    print("Table 3 under the drives (native loop): RMS over the exercised joints and all "
+          "samples; ratios proposed/SOSMC")
+    print(f"{'world':>28} {'case':>4} {'err N-S':>8} {'err SO':>8} {'tau N-S':>8} "
+          f"{'tau SO':>8} {'err ratio':>9} {'tau ratio':>9} {'|dtau| N-S':>10} "
+          f"{'f_res Hz':>8} {'>f_res':>7} {'RK4 cnt':>8}")
+    for r in rows:
+        a, b = r.metrics["nsotsmc"], r.metrics["sosmc"]
+        res = f"{r.resonance_hz:>8.1f}" if r.resonance_hz else f"{'-':>8}"
+        above = (f"{a['above_resonance']:>7.2%}" if "above_resonance" in a else f"{'-':>7}")
+        cnt = f"{r.error_counts:>8.1e}" if r.error_counts is not None else f"{'-':>8}"
+        mark = "" if r.variant.sourced else "*"
+        lost = " LOST" if a["lost"] or b["lost"] else ""
+        print(f"{r.variant.name + mark:>28} {r.case:>4} {a['rms_error_deg']:>8.4f} "
+              f"{b['rms_error_deg']:>8.4f} {a['rms_torque_nm']:>8.4f} {b['rms_torque_nm']:>8.4f} "
+              f"{r.ratio('rms_error_deg'):>9.3f} {r.ratio('rms_torque_nm'):>9.3f} "
+              f"{a['chattering']['mean_abs_dtau_nm']:>10.2e} {res} {above} {cnt}{lost}")
+    for case in sorted({r.case for r in rows}):
+        if (case, "nsotsmc") in paper and (case, "sosmc") in paper:
+            (ea, ta), (eb, tb) = paper[(case, "nsotsmc")], paper[(case, "sosmc")]
+            print(f"paper, case {case}: error {ea:.4f} / {eb:.4f} deg (ratio {ea / eb:.3f}), "
+                  f"torque {ta:.4f} / {tb:.4f} N m (ratio {ta / tb:.3f})")
+    print("* beyond the scenario's sourced numbers (a sweep, not a claim about the robot). "
+          f"RK4 cnt: the integration's largest per-sample error in encoder counts against "
+          f"td/80 (criterion <= {TOLERANCE_COUNTS:g}); >f_res: the proposed law's torque power "
+          "above the drives' first resonance")
