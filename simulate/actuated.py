@@ -27,6 +27,7 @@ from .scenario import Scenario
 from .world import World, build_world
 
 LAWS = ("nsotsmc", "sosmc")
+MAX_SUBSTEPS = 40  # the finest step tried: the criterion's reference, td/80, is twice finer
 
 
 @dataclass(frozen=True)
@@ -38,10 +39,14 @@ class Variant:
     bandwidth: float = 1.0  # scale of the current loop's bandwidth
     delay: int | None = None  # samples, instead of the scenario's
     ripple: float = 1.0  # scale of ripple and cogging
+    backlash: float | None = None  # rad of lost motion in every drive, instead of the scenario's
     sourced: bool = True  # the scenario's own numbers
 
     def spec(self, drives: ActuatorSpec) -> ActuatorSpec:
         spec = drives.only(self.elements).scaled(self.stiffness, self.bandwidth, self.delay)
+        if spec.elasticity is not None and self.backlash is not None:
+            e = spec.elasticity
+            spec = replace(spec, elasticity=replace(e, backlash=self.backlash + 0 * e.k1))
         if spec.ripple is not None and self.ripple != 1.0:
             r = spec.ripple
             spec = replace(spec, ripple=replace(r, amplitude=r.amplitude * self.ripple,
@@ -63,6 +68,8 @@ VARIANTS = (
     Variant("all, current loop x0.2", ALL, bandwidth=0.2, sourced=False),
     Variant("all, delay 3 samples", ALL, delay=3, sourced=False),
     Variant("all, ripple x4", ALL, ripple=4.0, sourced=False),
+    Variant("all, backlash 0.1 deg", ALL, backlash=np.radians(0.1), sourced=False),
+    Variant("all, backlash 0.5 deg", ALL, backlash=np.radians(0.5), sourced=False),
 )
 QUICK = ("rigid, ideal drives", "elasticity + motor encoder", "all drives")
 
@@ -74,6 +81,7 @@ class Row:
     metrics: dict[str, dict[str, Any]]  # law -> Run.metrics() (+ "above_resonance")
     resonance_hz: float | None
     error_counts: float | None  # the integration's per-sample error, encoder counts
+    substeps: int  # RK4 steps per sample
 
     def ratio(self, key: str) -> float:
         a, b = self.metrics["nsotsmc"], self.metrics["sosmc"]
@@ -84,7 +92,7 @@ class Row:
     def to_json(self) -> dict[str, Any]:
         return {"variant": self.variant.name, "sourced": self.variant.sourced,
                 "case": self.case, "resonance_hz": self.resonance_hz,
-                "integration_error_counts": self.error_counts,
+                "integration_error_counts": self.error_counts, "substeps": self.substeps,
                 "error_ratio": self.ratio("rms_error_deg"),
                 "torque_ratio": self.ratio("rms_torque_nm"),
                 "runs": {law: m for law, m in self.metrics.items()}}
@@ -131,6 +139,16 @@ def run_variants(model: RobotModel, scenario: Scenario, names: tuple[str, ...] |
         for case in scenario.cases:
             world = build_world(model, replace(scenario.world, actuators=spec),
                                 scenario.case(case.number))
+            err = None
+            if spec is not None and spec.elements:
+                # The scenario's step, refined until one sample's error meets the criterion
+                # (a backlash's impacts are not smooth: RK4 needs smaller steps across them).
+                while True:
+                    err = driven_step_error(loop, world, scenario.exercise, td,
+                                            duration=min(duration or 2.0, 2.0)).error_counts
+                    if err <= TOLERANCE_COUNTS or world.substeps >= MAX_SUBSTEPS:
+                        break
+                    world = replace(world, substeps=2 * world.substeps)
             metrics: dict[str, dict[str, Any]] = {}
             res = (first_resonance_hz(world, scenario.exercise.start)
                    if world.drives is not None and world.drives.elastic
@@ -146,11 +164,7 @@ def run_variants(model: RobotModel, scenario: Scenario, names: tuple[str, ...] |
                 metrics[law] = run.metrics()
                 if res is not None:
                     metrics[law]["above_resonance"] = share_above(run, res)
-            err = None
-            if spec is not None and spec.elements:
-                err = driven_step_error(loop, world, scenario.exercise, td,
-                                        duration=min(duration or 2.0, 2.0)).error_counts
-            rows.append(Row(v, case.number, metrics, res, err))
+            rows.append(Row(v, case.number, metrics, res, err, world.substeps))
             if progress:
                 progress(f"{v.name}, case {case.number}")
     return rows
@@ -162,12 +176,14 @@ def print_rows(rows: list[Row], scenario: Scenario) -> None:
           "samples; ratios proposed/SOSMC")
     print(f"{'world':>28} {'case':>4} {'err N-S':>8} {'err SO':>8} {'tau N-S':>8} "
           f"{'tau SO':>8} {'err ratio':>9} {'tau ratio':>9} {'|dtau| N-S':>10} "
-          f"{'f_res Hz':>8} {'>f_res':>7} {'RK4 cnt':>8}")
+          f"{'f_res Hz':>8} {'>f_res':>7} {'RK4':>5} {'counts':>8}")
     for r in rows:
         a, b = r.metrics["nsotsmc"], r.metrics["sosmc"]
         res = f"{r.resonance_hz:>8.1f}" if r.resonance_hz else f"{'-':>8}"
         above = (f"{a['above_resonance']:>7.2%}" if "above_resonance" in a else f"{'-':>7}")
-        cnt = f"{r.error_counts:>8.1e}" if r.error_counts is not None else f"{'-':>8}"
+        cnt = (f"{'td/' + str(r.substeps):>5} "
+               + (f"{r.error_counts:>8.1e}" if r.error_counts is not None else f"{'-':>8}")
+               + ("!" if (r.error_counts or 0.0) > TOLERANCE_COUNTS else ""))
         mark = "" if r.variant.sourced else "*"
         lost = " LOST" if a["lost"] or b["lost"] else ""
         print(f"{r.variant.name + mark:>28} {r.case:>4} {a['rms_error_deg']:>8.4f} "
@@ -180,6 +196,7 @@ def print_rows(rows: list[Row], scenario: Scenario) -> None:
             print(f"paper, case {case}: error {ea:.4f} / {eb:.4f} deg (ratio {ea / eb:.3f}), "
                   f"torque {ta:.4f} / {tb:.4f} N m (ratio {ta / tb:.3f})")
     print("* beyond the scenario's sourced numbers (a sweep, not a claim about the robot). "
-          f"RK4 cnt: the integration's largest per-sample error in encoder counts against "
-          f"td/80 (criterion <= {TOLERANCE_COUNTS:g}); >f_res: the proposed law's torque power "
-          "above the drives' first resonance")
+          f"RK4: the step (the scenario's, halved until the criterion is met) and its largest "
+          f"per-sample error in encoder counts against td/80 (criterion <= "
+          f"{TOLERANCE_COUNTS:g}; ! where td/{MAX_SUBSTEPS} does not meet it); >f_res: the "
+          "proposed law's torque power above the drives' first resonance")

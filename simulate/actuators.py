@@ -4,8 +4,8 @@ Five elements, each optional and read from a scenario's `[actuators]` table, eve
 its source in the file:
 
 - **elasticity**: the harmonic drive as a torsional spring between the rotor and the link, with
-  the catalogue's three-segment stiffness (K1 up to T1, K2 up to T2, K3 beyond) and a viscous
-  damping. The rotor's reflected inertia (the model's armature, with the world's error) moves
+  the catalogue's three-segment stiffness (K1 up to T1, K2 up to T2, K3 beyond), a viscous
+  damping and, optionally, a lost motion (backlash, the dead-zone model: no torque inside it). The rotor's reflected inertia (the model's armature, with the world's error) moves
   from the link to the motor side; friction stays at the output, where the rigid world has it,
   so the element changes the compliance and nothing else.
 - **motor encoder**: the position the controller receives is the rotor's (at link scale,
@@ -38,7 +38,7 @@ ELEMENTS = ("elasticity", "motor_encoder", "current_loop", "ripple", "delay")
 MAX_DELAY = 8  # samples: SMC_SIM_MAX_DELAY of the native loop
 # Per-joint parameters as the native loop reads them (smc_sim.h, smc_sim_drive_param).
 PARAMS = ("k1", "k2", "k3", "t1", "t2", "damping", "inertia", "bandwidth", "limit", "ripple",
-          "ripple_wavenumber", "cogging", "cogging_wavenumber")
+          "ripple_wavenumber", "cogging", "cogging_wavenumber", "backlash")
 ELASTIC, CURRENT_LOOP, MOTOR_ENCODER = 1, 2, 4  # SMC_SIM_* flags
 
 
@@ -50,6 +50,7 @@ class Elasticity:
     k2: np.ndarray
     k3: np.ndarray
     damping: np.ndarray  # N m s/rad
+    backlash: np.ndarray | None = None  # rad of lost motion in all (None: none)
 
 
 @dataclass(frozen=True)
@@ -149,6 +150,8 @@ def drives_of(spec: ActuatorSpec, armature: np.ndarray, gear_ratio: np.ndarray) 
         e = spec.elasticity
         for name in ("k1", "k2", "k3", "t1", "t2", "damping"):
             p[:, col[name]] = getattr(e, name)
+        if e.backlash is not None:
+            p[:, col["backlash"]] = e.backlash
         flags |= ELASTIC
     if spec.current_loop is not None:
         p[:, col["bandwidth"]] = 2 * np.pi * spec.current_loop.bandwidth_hz
@@ -174,6 +177,16 @@ def spring_torque(d: Drives, phi: np.ndarray) -> np.ndarray:
     t = np.where(a <= phi1, k1 * a, np.where(a <= phi2, t1 + k2 * (a - phi1),
                                              t2 + k3 * (a - phi2)))
     return np.copysign(t, phi)
+
+
+def transmitted(d: Drives, phi: np.ndarray, dphi: np.ndarray) -> np.ndarray:
+    """The torque across the drive at windup phi and windup rate dphi: the spring and its
+    damping once the lost motion (backlash b, the dead-zone model) is taken up, nothing
+    inside it."""
+    half = 0.5 * d.column("backlash")
+    contact = (half == 0) | (np.abs(phi) > half)
+    eff = phi - np.minimum(np.maximum(phi, -half), half)
+    return np.where(contact, spring_torque(d, eff) + d.column("damping") * dphi, 0.0)
 
 
 def windup(d: Drives, torque: np.ndarray) -> np.ndarray:
@@ -244,7 +257,7 @@ class DrivenPlant:
         made = (motor * (1.0 + d.column("ripple") * _sin(d.column("ripple_wavenumber") * angle))
                 + d.column("cogging") * _sin(d.column("cogging_wavenumber") * angle))
         if d.elastic:
-            ts = spring_torque(d, th - q) + d.column("damping") * (om - v)
+            ts = transmitted(d, th - q, om - v)
             a = pin.aba(w.pin_model, w.data, q, v, ts - load - w.friction(v))
             return v, a, om, (made - ts) / d.column("inertia"), dtm
         a = pin.aba(w.pin_model, w.data, q, v, made - load - w.friction(v))

@@ -319,9 +319,13 @@ def _actuators(r: TableReader, model: RobotModel, names: dict) -> ActuatorSpec:
             raise e.fail("t2", "each T2 must exceed its T1 (the catalogue's segments)")
         elasticity = Elasticity(t1=t1, t2=t2, k1=e.per_joint("k1", names, n),
                                 k2=e.per_joint("k2", names, n), k3=e.per_joint("k3", names, n),
-                                damping=e.per_joint("damping", names, n, positive=False))
-        if np.any(elasticity.damping < 0):
-            raise e.fail("damping", "every value must be non-negative")
+                                damping=e.per_joint("damping", names, n, positive=False),
+                                backlash=(e.per_joint("backlash", names, n, positive=False)
+                                          if e.has("backlash") else None))
+        for key in ("damping", "backlash"):
+            value = getattr(elasticity, key)
+            if value is not None and np.any(value < 0):
+                raise e.fail(key, "every value must be non-negative")
         e.done()
         if np.any(model.armature <= 0):
             bad = model.joints[int(np.argmin(model.armature > 0))].name

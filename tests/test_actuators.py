@@ -249,6 +249,8 @@ BAD = [
      "actuators.elasticity.t2", "exceed"),
     ("k1 = [1.3e4,", "k1 = [-1.3e4,", "actuators.elasticity.k1", "positive"),
     ("amplitude = 0.05", "amplitude = 1.5", "actuators.ripple.amplitude", "reverses"),
+    ("damping = [8.0,", "backlash = -1e-3\ndamping = [8.0,", "actuators.elasticity.backlash",
+     "non-negative"),
     ("delay_samples = 1", "delay_samples = 9", "actuators.delay_samples", "[0, 8]"),
     ("delay_samples = 1", "delay_samples = 1\nbacklash = 0.1", "actuators.backlash",
      "unknown field"),
@@ -326,3 +328,46 @@ def test_cli_actuators_as_deployed(tmp_path: Path) -> None:
                           str(ROOT / "models" / "puma560.toml")], cwd=tmp_path,
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "no drives" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_backlash_is_a_dead_zone_of_the_stated_width() -> None:
+    """No torque inside the lost motion, the catalogue's spring (and its damping) shifted by
+    half of it beyond; none given is the spring itself, bit for bit."""
+    from smcgen.simulate.actuators import transmitted
+
+    b = 2e-3
+    with_gap = drives_of(ActuatorSpec(elasticity=dataclasses.replace(
+        _spring(damping=3.0), backlash=b * ONE)), ONE, ONE)
+    plain = drives_of(ActuatorSpec(elasticity=_spring(damping=3.0)), ONE, ONE)
+    for phi in (-0.999e-3, 0.0, 0.5e-3, 0.999e-3):
+        assert transmitted(with_gap, np.array([phi]), np.array([0.7]))[0] == 0.0
+    for phi in (1.2e-3, -4e-3, 0.02):
+        shifted = np.array([phi - math.copysign(b / 2, phi)])
+        assert transmitted(with_gap, np.array([phi]), np.array([0.7]))[0] == pytest.approx(
+            spring_torque(plain, shifted)[0] + 3.0 * 0.7, rel=1e-14)
+    phis = np.linspace(-0.01, 0.01, 101)
+    assert np.array_equal(transmitted(plain, phis, 0.7 + 0 * phis),
+                          spring_torque(plain, phis) + 3.0 * 0.7)
+
+
+def test_c_backlash_in_lockstep_with_the_python_plant(ets_loop: CLoop) -> None:
+    m = model("ets_marse")
+    scenario = load_scenario(m).actuated()
+    spec = scenario.world.actuators
+    e = spec.elasticity
+    spec = dataclasses.replace(spec, elasticity=dataclasses.replace(
+        e, backlash=np.radians(0.5) + 0 * e.k1))
+    world = build_world(m, dataclasses.replace(scenario.world, actuators=spec),
+                        scenario.cases[0])
+    run = simulate(m, world, scenario.exercise, make_controller(m, "nsotsmc", "c"), "nsotsmc",
+                   0.5)
+    worst = 0.0
+    delay = spec.delay_samples
+    for k in range(delay, run.t.size - 1, 5):
+        x = np.concatenate([run.q[k], run.v[k], run.drive[k]])
+        got = ets_loop.advance_driven(world, x, run.tau[k - delay], k * TD, TD / world.substeps)
+        want = np.concatenate([run.q[k + 1], run.v[k + 1], run.drive[k + 1]])
+        worst = max(worst, float(np.max(np.abs(got - want) / np.maximum(1.0, np.abs(want)))))
+    assert worst <= 1e-12
+    windups = np.abs(run.drive[:, :7] - run.q)
+    assert np.any(windups > np.radians(0.25))  # the gap was crossed, not only sat in

@@ -117,6 +117,14 @@ static double spring(const double *p, double phi) {
   return copysign(t, phi);
 }
 
+/* The torque across the drive: spring and damping once the lost motion is taken up (the
+ * dead-zone model), nothing inside it. */
+static double transmitted(const double *p, double phi, double dphi) {
+  const double half = 0.5 * p[SMC_SIM_BACKLASH];
+  if (half > 0 && !(fabs(phi) > half)) return 0.0;
+  return spring(p, phi - fmin(fmax(phi, -half), half)) + p[SMC_SIM_DAMPING] * dphi;
+}
+
 /* d/dt of x = (q, v, theta, omega, tau_m) with the command tau and the load against the link. */
 static void driven_derivative(const smc_sim_world *w, const double *x, const double *tau,
                               const double *load, double *dx) {
@@ -140,7 +148,7 @@ static void driven_derivative(const smc_sim_world *w, const double *x, const dou
     made[i] = motor * (1.0 + p[SMC_SIM_RIPPLE] * sin(p[SMC_SIM_RIPPLE_WAVENUMBER] * angle)) +
               p[SMC_SIM_COGGING] * sin(p[SMC_SIM_COGGING_WAVENUMBER] * angle);
     if (elastic) {
-      ts[i] = spring(p, th[i] - q[i]) + p[SMC_SIM_DAMPING] * (om[i] - v[i]);
+      ts[i] = transmitted(p, th[i] - q[i], om[i] - v[i]);
       effort[i] = ts[i] - load[i];
     } else {
       effort[i] = made[i] - load[i];

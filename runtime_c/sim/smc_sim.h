@@ -24,6 +24,7 @@ enum smc_sim_drive_param {
   SMC_SIM_RIPPLE_WAVENUMBER,           /* periods per rad of the rotor at link scale */
   SMC_SIM_COGGING,                     /* N m */
   SMC_SIM_COGGING_WAVENUMBER,
+  SMC_SIM_BACKLASH,                    /* rad of lost motion in all: no torque inside it */
   SMC_SIM_DRIVE_PARAMS
 };
 #define SMC_SIM_ELASTIC 1        /* the spring between rotor and link */

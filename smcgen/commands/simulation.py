@@ -58,7 +58,7 @@ def cmd_actuators(args: argparse.Namespace) -> int:
     scenario.actuated()  # a clear error if the scenario describes no drives
     names = {"all": None, "quick": QUICK}.get(args.variants)
     if args.variants not in ("all", "quick"):
-        names = tuple(x.strip() for x in args.variants.split(",") if x.strip())
+        names = tuple(x.strip() for x in args.variants.split(";") if x.strip())
         known = [v.name for v in VARIANTS]
         unknown = [x for x in names if x not in known]
         if unknown or not names:
@@ -173,7 +173,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     common.add_scenario(ac)
     ac.add_argument("--variants", default="all",
                     help="all (default), quick (rigid, elastic with the motor encoder, all "
-                         "drives) or a comma-separated list of the variants' names")
+                         "drives) or a semicolon-separated list of the variants' names")
     ac.add_argument("--duration", type=common.duration,
                     help="seconds per run (default: the whole exercise)")
     ac.add_argument("--json")
