@@ -5,9 +5,10 @@ its source in the file:
 
 - **elasticity**: the harmonic drive as a torsional spring between the rotor and the link, with
   the catalogue's three-segment stiffness (K1 up to T1, K2 up to T2, K3 beyond), a viscous
-  damping and, optionally, a lost motion (backlash, the dead-zone model: no torque inside it). The rotor's reflected inertia (the model's armature, with the world's error) moves
-  from the link to the motor side; friction stays at the output, where the rigid world has it,
-  so the element changes the compliance and nothing else.
+  damping and, optionally, a lost motion (backlash, the dead-zone model: no torque inside
+  it). The rotor's reflected inertia (the model's armature, with the world's error) moves from
+  the link to the motor side; friction stays at the output, where the rigid world has it, so
+  the element changes the compliance and nothing else.
 - **motor encoder**: the position the controller receives is the rotor's (at link scale,
   through the gear), not the link's; only different from the link with elasticity.
 - **current loop**: the torque the motor makes follows the command through a first-order lag
