@@ -36,6 +36,8 @@ class Comparison:
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"model": self.model.name, "plant": self.plant,
                                "runs": [r.metrics() for r in self.runs]}
+        drives = self.scenario.world.actuators if self.scenario else None
+        out["actuators"] = list(drives.elements) if drives is not None else None
         if self.scenario and self.scenario.reference:  # the scenario's published figures
             out["reference"] = {"source": self.scenario.reference_source, "figures": [
                 {"case": s, "controller": c, "rms_error_deg": e, "rms_torque_nm": t}
