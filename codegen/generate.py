@@ -15,8 +15,9 @@ from pathlib import Path
 import casadi as ca
 import jinja2
 import numpy as np
-from smcgen.derive.dynamics import COLUMN_FORMS, QUANTITIES, Dynamics
+from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.errors import ModelError
+from smcgen.derive.kernels import KERNELS, of_form
 from smcgen.derive.model import RobotModel
 from smcgen.derive.names import file_label
 from smcgen.fileio.folder import MANIFEST, manifest_text
@@ -63,26 +64,16 @@ class Generated:
         return next(k.flops for k in self.kernels if k.name == name)
 
 
-@dataclass(frozen=True)
-class _Built:
-    """A kernel built from others (codegen/c/compose.py), not printed from an expression."""
-
-    calls: tuple[str, ...]  # the kernels it calls, in the order `body` takes them
-    note: str
-    size: Callable[[int], int]  # its output size for n joints
-    body: Callable[[CConfig, list[compose.Source], int], PrintedFunction]
-
-
-# df/dt needs M0's factors anyway, so it is a view of the fused controller kernel (M0, then
-# df/dt) rather than a second copy of the same code.
-BUILT: dict[str, _Built] = {
-    "dfdt": _Built(("ctrl_dyn",), "a view of ctrl_dyn", lambda n: n,
-                   lambda cfg, src, n: compose.view(cfg, src[0], n * n, n)),
-    "dM0dt": _Built(("C0",), "C0 + C0^T", lambda n: n * n,
-                    lambda cfg, src, n: compose.symmetric_sum(cfg, src[0], n)),
-    "f": _Built(("M0", "C0qd", "G0"), "M0, C0qd, G0 and an LDL^T solve", lambda n: n,
-                lambda cfg, src, n: compose.free_acceleration(cfg, *src, n)),
+# The C of the kernels composed from others (KERNELS[...].form == "composed"), taking their
+# callees' sources in the order KERNELS[...].calls names them.
+COMPOSE: dict[str, Callable[[CConfig, list[compose.Source], int], PrintedFunction]] = {
+    "dfdt": lambda cfg, src, n: compose.view(cfg, src[0], n * n, n),
+    "dM0dt": lambda cfg, src, n: compose.symmetric_sum(cfg, src[0], n),
+    "f": lambda cfg, src, n: compose.free_acceleration(cfg, *src, n),
 }
+assert set(COMPOSE) == set(of_form("composed")), "every composed kernel has its C, no other"
+EIGEN_TYPES = {"matrix": "Matrix", "vector": "Vector", "poses": "Poses", "jacobian": "Jacobian",
+               "matrix_vector": "Vector"}  # the Eigen wrapper's output type of each shape
 
 
 def _printed(fn: ca.Function, inputs: Sequence[str], cfg: CConfig) -> PrintedFunction:
@@ -125,22 +116,22 @@ PROFILES = ("controller", "all")
 
 
 def controller_kernels(model: RobotModel) -> tuple[str, ...]:
-    """What the controller of `model`'s law set calls, in QUANTITIES order (none without one)."""
+    """What the controller of `model`'s law set calls, in registry order (none without one)."""
     if model.controller is None:
         return ()
     laws = law_set(model.controller.laws)
     wanted = {"G0"} | {k for law in laws for k in law.kernels}
     if any(law.kind == "rate" for law in laws):
         wanted.add("ctrl_dyn")
-    return tuple(k for k in QUANTITIES if k in wanted)
+    return tuple(k for k in KERNELS if k in wanted)
 
 
 def _profile(model: RobotModel, name: str) -> tuple[str, ...]:
-    return tuple(QUANTITIES) if name == "all" else controller_kernels(model)
+    return tuple(KERNELS) if name == "all" else controller_kernels(model)
 
 
 def select_kernels(model: RobotModel, kernels: str | Sequence[str] = "all") -> tuple[str, ...]:
-    """The kernels a profile name or a list of kernel names stands for, in QUANTITIES order,
+    """The kernels a profile name or a list of kernel names stands for, in registry order,
     with what the controller needs (when the model has one) and what a view reads."""
     if kernels == "controller" and model.controller is None:
         raise ModelError(model.path, "controller", "--kernels controller: the model has no "
@@ -150,19 +141,19 @@ def select_kernels(model: RobotModel, kernels: str | Sequence[str] = "all") -> t
                  else tuple(k.strip() for k in kernels.split(",") if k.strip()))
     else:
         names = tuple(kernels)
-    unknown = [k for k in names if k not in QUANTITIES]
+    unknown = [k for k in names if k not in KERNELS]
     if unknown or not names:
         raise ModelError("--kernels", "(option)", f"unknown kernel {', '.join(unknown) or '(none)'}"
                          f": give controller, all, or a comma-separated list of "
-                         f"{', '.join(QUANTITIES)}")
+                         f"{', '.join(KERNELS)}")
     wanted: set[str] = set()
     todo = [*names, *controller_kernels(model)]
     while todo:  # what a kernel calls, and what that calls
         k = todo.pop()
         if k not in wanted:
             wanted.add(k)
-            todo.extend(BUILT[k].calls if k in BUILT else ())
-    return tuple(k for k in QUANTITIES if k in wanted)
+            todo.extend(KERNELS[k].calls)
+    return tuple(k for k in KERNELS if k in wanted)
 
 
 def generate(model: RobotModel, progress: Callable[[str], None] | None = None,
@@ -188,14 +179,14 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
     step("deriving dynamics")
     dyn = Dynamics(model)
     kernels = []
-    for name, (inputs, doc) in QUANTITIES.items():
+    for name, spec in KERNELS.items():
         if name not in selected:
             continue
         step(f"printing {name}")
-        helper, note = "", BUILT[name].note if name in BUILT else ""
-        if name in BUILT:  # printed below from the kernels it calls: nothing derived for it
-            size, printed = BUILT[name].size(n), PrintedFunction("", 0, 0, 0)
-        elif name in COLUMN_FORMS:
+        inputs, helper, note = spec.inputs, "", spec.note
+        if spec.form == "composed":  # printed below from the kernels it calls: nothing derived
+            size, printed = spec.size(n, len(model.frame_names)), PrintedFunction("", 0, 0, 0)
+        elif spec.form == "column":
             fn = dyn.column_function(name)
             symbol = cfg.symbol(f"{name}_column")
             column_inputs = tuple(fn.name_in())
@@ -206,17 +197,19 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
         else:
             fn = dyn.function(name)
             size, printed = fn.sparsity_out(0).numel(), _printed(fn, inputs, kcfg)
-        eigen_out = ({"fk": "Poses", "J_tool": "Jacobian"}.get(name)
-                     or {n * n: "Matrix", n: "Vector"}.get(size, "Vector"))
+        if size != spec.size(n, len(model.frame_names)):
+            raise AssertionError(f"{name}: {size} outputs, the registry says "
+                                 f"{spec.size(n, len(model.frame_names))}")
         kernels.append(Kernel(name=name, symbol=cfg.symbol(name), file=f"{model.name}_{name}.c",
-                              doc=doc, inputs=inputs, out_size=size, eigen_out=eigen_out,
+                              doc=spec.doc, inputs=inputs, out_size=size,
+                              eigen_out=EIGEN_TYPES[spec.shape],
                               body=printed.body, flops=printed.flops,
                               transcendentals=printed.transcendentals,
                               locals=printed.locals_count, helper=helper, note=note))
     by_name = {k.name: k for k in kernels}
-    for i, k in enumerate(kernels):  # in QUANTITIES order, so f's callees are complete
-        if k.name in BUILT:
-            built = BUILT[k.name].body(kcfg, [_source(by_name[c]) for c in BUILT[k.name].calls], n)
+    for i, k in enumerate(kernels):  # in registry order, so f's callees are complete
+        if k.name in COMPOSE:
+            built = COMPOSE[k.name](kcfg, [_source(by_name[c]) for c in KERNELS[k.name].calls], n)
             kernels[i] = by_name[k.name] = replace(
                 k, body=built.body, flops=built.flops, transcendentals=built.transcendentals)
     c = model.controller

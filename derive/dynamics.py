@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from .kernels import KERNELS
 from .kinematics import (
     Chain,
     JointVars,
@@ -183,27 +184,7 @@ class LDLT:
         return ca.vertcat(*x)
 
 
-# Every quantity the project derives: name -> (inputs, description). One C kernel each.
-QUANTITIES: dict[str, tuple[tuple[str, ...], str]] = {
-    "M0": (("q",), "joint-space inertia M0(q), n x n, armature on the diagonal"),
-    "C0": (("q", "qd"), "Coriolis/centrifugal matrix C0(q, qd), Christoffel-consistent"),
-    "G0": (("q",), "gravity torque G0(q)"),
-    "C0qd": (("q", "qd"), "Coriolis/centrifugal torque C0(q, qd) qd"),
-    "dM0dt": (("q", "qd"), "dM0/dt = C0 + C0^T"),
-    "dC0dt": (("q", "qd", "qdd"), "dC0/dt along (qd, qdd)"),
-    "dG0dt": (("q", "qd"), "dG0/dt along qd"),
-    "f": (("q", "qd"), "free acceleration f = M0^-1 (-C0 qd - G0)"),
-    "dfdt": (("q", "qd", "qdd"), "df/dt along (qd, qdd)"),
-    "fk": (("q",), "base-frame poses of the link frames, then of the extra frames: column-major "
-                   "4x4 blocks"),
-    "J_tool": (("q",), "6 x n Jacobian of the tool frame: linear then angular velocity, base axes, "
-                       "at the frame's origin"),
-    "ctrl_dyn": (("q", "qd", "qdd"), "M0 (n x n) then df/dt (n) in one pass, for the controller"),
-}
-
-
-# The matrices the C back end prints as a loop over one column's kernel (`column_function`).
-COLUMN_FORMS = ("C0", "dC0dt")
+# The kernels and how each is made: derive/kernels.py.
 
 
 class Dynamics:
@@ -290,7 +271,7 @@ class Dynamics:
         return out
 
     def function(self, name: str) -> ca.Function:
-        inputs, _ = QUANTITIES[name]
+        inputs = KERNELS[name].inputs
         syms = self.symbols
         expr = ca.substitute(self.expr(name), ca.vertcat(self.c, self.s),
                              ca.vertcat(ca.cos(self.q), ca.sin(self.q)))
@@ -298,13 +279,14 @@ class Dynamics:
                            list(inputs), ["out"])
 
     def functions(self) -> dict[str, ca.Function]:
-        return {name: self.function(name) for name in QUANTITIES}
+        return {name: self.function(name) for name in KERNELS}
 
     def column_function(self, name: str) -> ca.Function:
-        """Column e of a matrix in COLUMN_FORMS as a Function of (c, s, <inputs>, e): with e the
-        j-th unit vector it is column j. C0 e = 1/2 d(C0 qd)/d(qd) e is one forward-mode pass of
-        the RNEA (O(n) operations, against O(n^2) for the whole matrix), so a kernel that loops
-        over the columns grows with n like the recursion rather than like the expanded matrix.
+        """Column e of a matrix of column form (derive/kernels.py) as a Function of (c, s,
+        <inputs>, e): with e the j-th unit vector it is column j. C0 e = 1/2 d(C0 qd)/d(qd) e
+        is one forward-mode pass of the RNEA (O(n) operations, against O(n^2) for the whole
+        matrix), so a kernel that loops over the columns grows with n like the recursion rather
+        than like the expanded matrix.
         cos(q) and sin(q) stay inputs, computed once by the caller for every column."""
         e = ca.SX.sym("e", self.model.n)
         column = 0.5 * ca.jtimes(self.expr("C0qd"), self.qd, e)
@@ -312,7 +294,7 @@ class Dynamics:
             column = self.d_dt(column, along_qdd=True)
         elif name != "C0":
             raise KeyError(name)
-        inputs = ("c", "s") + QUANTITIES[name][0] + ("e",)
+        inputs = ("c", "s", *KERNELS[name].inputs, "e")
         syms = {**self.symbols, "c": self.c, "s": self.s, "e": e}
         return ca.Function(f"{name}_column", [syms[a] for a in inputs], [ca.densify(column)],
                            list(inputs), ["out"])

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from smcgen.bindings.runtime import read_layout, structs_from_layout
 from smcgen.codegen.c import layout
-from smcgen.derive.dynamics import QUANTITIES
+from smcgen.derive.kernels import KERNELS
 from smcgen.laws import law_set
 
 from smcgen import __version__
@@ -75,5 +75,5 @@ def test_manifest_is_the_layout_module(robot: str) -> None:
     m = model(robot)
     assert manifest.pop("robot") == robot and manifest.pop("model_sha256") == m.sha256
     assert manifest.pop("generator") == __version__
-    assert set(manifest.pop("kernels")) == set(QUANTITIES)  # the default profile: all
+    assert set(manifest.pop("kernels")) == set(KERNELS)  # the default profile: all
     assert manifest == layout.manifest(manifest["n"], law_set(m.controller.laws))

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 from smcgen.bindings.runtime import Controller, Library, load, py_name
+from smcgen.derive.kernels import KERNELS
 from smcgen.derive.model import RobotModel
 from smcgen.laws import law_set
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
@@ -149,8 +150,24 @@ def sample_states(model: RobotModel, count: int, seed: int = 0) -> list[tuple[np
     return states
 
 
-KERNELS = ("M0", "C0", "G0", "C0qd", "dM0dt", "dC0dt", "dG0dt", "f", "dfdt", "fk", "J_tool",
-           "ctrl_dyn")  # what check_kernels has a Pinocchio reference for
+def references(model: RobotModel, pd: PinocchioDynamics, q: np.ndarray, qd: np.ndarray,
+               qdd: np.ndarray) -> dict[str, np.ndarray]:
+    """Pinocchio's value of every kernel of the registry (derive/kernels.py) at one state, in
+    the kernel's output layout; dC0/dt by a central difference of C along (qd, qdd)."""
+    M = pd.M(q)
+    C = pd.C(q, qd)
+    want = {
+        "M0": M.ravel(order="F"), "C0": C.ravel(order="F"), "G0": pd.G(q),
+        "C0qd": C @ qd, "dM0dt": (C + C.T).ravel(order="F"), "dG0dt": pd.dGdt(q, qd),
+        "f": pd.f(q, qd), "dfdt": pd.dfdt(q, qd, qdd),
+        "fk": np.concatenate([pd.fk(q, fr).ravel(order="F") for fr in model.frame_names]),
+        "J_tool": pd.jacobian(q, model.tool_frame).ravel(order="F"),
+    }
+    want["ctrl_dyn"] = np.concatenate([want["M0"], want["dfdt"]])
+    h = 1e-4 / max(1.0, float(np.linalg.norm(np.concatenate([qd, qdd]))))
+    want["dC0dt"] = ((pd.C(q + h * qd, qd + h * qdd) - pd.C(q - h * qd, qd - h * qdd))
+                     / (2 * h)).ravel(order="F")
+    return want
 
 
 def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
@@ -160,26 +177,14 @@ def check_kernels(model: RobotModel, lib: Library, pd: PinocchioDynamics,
     errs = {k: _Errors() for k in names}
     solves = {k: _Residuals() for k in ("f", "dfdt", "ctrl_dyn") if k in names}
     ctrl_m0 = _Errors()
-    frames = model.frame_names
     for q, qd, qdd in states:
         M = pd.M(q)
-        C = pd.C(q, qd)
-        want = {
-            "M0": M.ravel(order="F"), "C0": C.ravel(order="F"), "G0": pd.G(q),
-            "C0qd": C @ qd, "dM0dt": (C + C.T).ravel(order="F"), "dG0dt": pd.dGdt(q, qd),
-            "f": pd.f(q, qd), "dfdt": pd.dfdt(q, qd, qdd),
-            "fk": np.concatenate([pd.fk(q, fr).ravel(order="F") for fr in frames]),
-            "J_tool": pd.jacobian(q, model.tool_frame).ravel(order="F"),
-        }
-        want["ctrl_dyn"] = np.concatenate([want["M0"], want["dfdt"]])
-        h = 1e-4 / max(1.0, float(np.linalg.norm(np.concatenate([qd, qdd]))))
-        want["dC0dt"] = ((pd.C(q + h * qd, qd + h * qdd) - pd.C(q - h * qd, qd - h * qdd))
-                         / (2 * h)).ravel(order="F")
-        args = {"M0": (q,), "G0": (q,), "fk": (q,), "J_tool": (q,), "dC0dt": (q, qd, qdd),
-                "dfdt": (q, qd, qdd), "ctrl_dyn": (q, qd, qdd)}
+        want = references(model, pd, q, qd, qdd)
+        values = {"q": q, "qd": qd, "qdd": qdd}
         got = {}
         for name in names:
-            got[name] = lib.kernel(name, *args.get(name, (q, qd)), out_size=want[name].size)
+            args = [values[a] for a in KERNELS[name].inputs]
+            got[name] = lib.kernel(name, *args, out_size=want[name].size)
             errs[name].add(got[name], want[name])
         # df/dt's right-hand side at a = f: the folder's own f where it has one (the residual
         # then also checks the pair), else Pinocchio's.
