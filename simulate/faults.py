@@ -10,7 +10,9 @@ larger (for jitter, which lasts to the end: over [start, end of run]).
 
 from __future__ import annotations
 
+import multiprocessing
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -136,18 +138,31 @@ def run_faults(model: RobotModel, law: str = "nsotsmc", generated: Path | None =
         where = scenario.path or f"{scenario_path(model)} (there is none: the generic scenario)"
         raise ModelError(where, "faults", f"no fault list for '{model.name}': add a [faults] "
                          "table to its scenario file (models/scenarios/ets_marse.toml has one)")
-    td = model.controller.sample_time
-    case = scenario.case(plan.case)
+    scenario.case(plan.case)  # a clear error before any run
+    from smcgen.bindings.runtime import build
 
-    def one(fc: FaultCase | None) -> Run:
-        world = build_world(model, scenario.world, case)
-        inject: dict[str, Callable[..., Any]] = (
-            _injection(fc, plan, model.n, td) if fc else {})
-        return simulate(model, world, scenario.exercise, make_controller(model, law, "c",
-                        generated), law, plan.duration, **inject)
+    build(model, generated=generated)  # once, before the workers load it
+    jobs = [(model, scenario, law, generated, i) for i in range(-1, len(plan.cases))]
+    # The runs are independent and each is one process's Python loop: two at a time on the
+    # machine's two cores (the same runs, the same order, as one after the other).
+    ctx = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=min(2, len(jobs)), mp_context=ctx) as pool:
+        nominal, *runs = pool.map(_one, jobs)
+    return [_judge(model, plan, fc, run, nominal)
+            for fc, run in zip(plan.cases, runs, strict=True)]
 
-    nominal = one(None)
-    return [_judge(model, plan, fc, one(fc), nominal) for fc in plan.cases]
+
+def _one(job: tuple[RobotModel, Scenario, str, Path | None, int]) -> Run:
+    """Run `index` of the scenario's fault plan (-1: the run without fault)."""
+    model, scenario, law, generated, index = job
+    plan = scenario.faults
+    assert plan is not None
+    fc = plan.cases[index] if index >= 0 else None
+    world = build_world(model, scenario.world, scenario.case(plan.case))
+    inject: dict[str, Callable[..., Any]] = (
+        _injection(fc, plan, model.n, model.controller.sample_time) if fc else {})
+    return simulate(model, world, scenario.exercise, make_controller(model, law, "c", generated),
+                    law, plan.duration, **inject)
 
 
 def print_faults(outcomes: list[Outcome]) -> None:
