@@ -10,13 +10,15 @@ run: setup
 test: setup
 	.venv/bin/ruff check .
 	NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict --quiet
-	.venv/bin/pytest --durations=25
+	.venv/bin/pytest -m "not slow" -n 2 --durations=10
+	.venv/bin/pytest -m slow --durations=25
 
-# The inner loop: everything but the modules marked slow (toolchain builds, fuzzers, QEMU,
-# clusters, the wheel, the determinism matrix). Not a substitute for `make test`.
+# The inner loop: everything but the tests marked slow (toolchain builds, fuzzers, QEMU,
+# clusters, the wheel, the determinism matrix), on both cores. Not a substitute for `make test`,
+# whose second phase runs the slow ones one at a time (they start processes of their own).
 test-quick: setup
 	.venv/bin/ruff check .
-	.venv/bin/pytest -m "not slow"
+	.venv/bin/pytest -m "not slow" -n 2
 
 lint: setup
 	.venv/bin/ruff check .

@@ -17,6 +17,18 @@ def robot(request: pytest.FixtureRequest) -> str:
     return request.param
 
 
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    """Under pytest-xdist, a worker hands its figures to the controller (`workeroutput`)."""
+    out = getattr(session.config, "workeroutput", None)
+    if out is not None:
+        out["smcgen_figures"] = list(FIGURES)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error) -> None:
+    FIGURES.extend(getattr(node, "workeroutput", {}).get("smcgen_figures", []))
+
+
 def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
     """Figures the tests measured (sizes, achieved errors): printed, never asserted as timings."""
     if FIGURES:
