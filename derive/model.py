@@ -418,12 +418,15 @@ def _finite(r: TableReader, key: str, value: float) -> float:
 
 
 MAX_FILE_BYTES = 1 << 20  # a model file is a few KiB; anything near this is not one
-MAX_JOINTS = 20  # the expanded kernels grow ~N^1.8 in size: 20 joints is ~3.7 MB of C
+# The most joints a model may have: the largest chain `smcgen scaling` measures (all kernels
+# 732 KiB of C and about 21 s of serial compile at 20 joints, docs/benchmarks.md).
+MAX_JOINTS = 20
 
 
 def _size_estimate(n: int) -> str:
-    """Rough size of all generated kernels for n joints, from the measured growth."""
-    return f"{3.7 * (n / 20) ** 1.8:.0f} MB for {n}"
+    """Rough size of all generated kernels for n joints, from the measured growth (C size as
+    DOF^1.2 from 3 to 20 joints)."""
+    return f"about {732 * (n / 20) ** 1.2 / 1024:.1f} MB of C for {n}"
 
 
 def _read_regular_file(file: str) -> bytes:
@@ -505,8 +508,8 @@ def load_model(path: str | Path, data: bytes | None = None) -> RobotModel:
     snapped: list[str] = []
     if len(joint_tables) > MAX_JOINTS:
         raise top.fail("joints", f"{len(joint_tables)} joints: at most {MAX_JOINTS} are "
-                       f"supported (the expanded kernels grow ~N^1.8: about 3.7 MB of C and "
-                       f"minutes of compile at 20 joints, ~{_size_estimate(len(joint_tables))})")
+                       f"supported (the largest chain measured: 732 KiB of C and about 21 s of "
+                       f"compile at 20 joints; {_size_estimate(len(joint_tables))})")
     for i, jr in enumerate(joint_tables):
         joints.append(_joint(jr, names, angle_unit, length, convention, snapped,
                              f"joints[{i}]"))

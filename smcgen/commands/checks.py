@@ -61,9 +61,11 @@ def cmd_scaling(args: argparse.Namespace) -> int:
         dofs = tuple(int(v) for v in args.dofs.split(","))
     except ValueError:
         raise ModelError("--dofs", "(option)", f"'{args.dofs}' is not a list of integers") from None
-    if not dofs or any(not 2 <= d <= 20 for d in dofs):
-        raise ModelError("--dofs", "(option)", "each chain needs 2 to 20 joints (the most a "
-                         "model may have)")
+    from smcgen.derive.model import MAX_JOINTS
+
+    if not dofs or any(not 2 <= d <= MAX_JOINTS for d in dofs):
+        raise ModelError("--dofs", "(option)", f"each chain needs 2 to {MAX_JOINTS} joints (the "
+                         "most a model may have)")
     rows = run_scaling(dofs, quick=args.quick, timing=not args.no_timing)
     common.write_json(args.json, {"rows": rows})
     return 0
