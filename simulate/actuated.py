@@ -22,7 +22,7 @@ from smcgen.derive.model import RobotModel
 from .actuators import ActuatorSpec
 from .c_plant import CLoop
 from .integration import TOLERANCE_COUNTS, driven_step_error
-from .loop import PlantDiverged, Run
+from .loop import Diverged, PlantDiverged, Run
 from .scenario import Scenario
 from .world import World, build_world
 
@@ -46,7 +46,8 @@ class Variant:
         spec = drives.only(self.elements).scaled(self.stiffness, self.bandwidth, self.delay)
         if spec.elasticity is not None and self.backlash is not None:
             e = spec.elasticity
-            spec = replace(spec, elasticity=replace(e, backlash=self.backlash + 0 * e.k1))
+            spec = replace(spec, elasticity=replace(e, backlash=np.full_like(e.k1,
+                                                                             self.backlash)))
         if spec.ripple is not None and self.ripple != 1.0:
             r = spec.ripple
             spec = replace(spec, ripple=replace(r, amplitude=r.amplitude * self.ripple,
@@ -157,8 +158,6 @@ def run_variants(model: RobotModel, scenario: Scenario, names: tuple[str, ...] |
                 try:
                     run = loop.run(world, scenario.exercise, law, duration=duration)
                 except PlantDiverged as exc:
-                    from .loop import Diverged
-
                     metrics[law] = Diverged(case.number, law, exc.t).metrics()
                     continue
                 metrics[law] = run.metrics()
