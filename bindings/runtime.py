@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 
 from smcgen import __version__, paths
 from smcgen.paths import default_generated

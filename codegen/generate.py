@@ -18,8 +18,8 @@ import numpy as np
 from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.errors import ModelError
 from smcgen.derive.kernels import KERNELS, of_form
-from smcgen.derive.model import RobotModel
 from smcgen.derive.names import file_label
+from smcgen.derive.robot import RobotModel
 from smcgen.fileio.folder import MANIFEST, manifest_text
 from smcgen.laws import Gain, gains_of_set, law_set
 

@@ -12,7 +12,7 @@ import math
 
 import sympy as sp
 from smcgen.derive.kinematics import to_float
-from smcgen.derive.model import FLOAT_MAX
+from smcgen.derive.tables import FLOAT_MAX
 
 FLOAT_TRUE_MIN = 1.401298464324817e-45  # the smallest float (subnormal)
 

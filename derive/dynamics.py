@@ -35,7 +35,7 @@ from .kinematics import (
     joint_rotations,
     tool_jacobian,
 )
-from .model import RobotModel
+from .robot import RobotModel
 
 _Z = ca.DM([0.0, 0.0, 1.0])
 

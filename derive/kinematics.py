@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .model import Joint, Origin, RobotModel
+from .robot import Joint, Origin, RobotModel
 
 
 def to_float(value: sp.Expr) -> float:

@@ -1,4 +1,7 @@
-"""The robot model file: TOML in, a validated, immutable `RobotModel` out.
+"""The robot model file's schema: TOML in, a validated, immutable `RobotModel` out.
+
+The types are in derive/robot.py, the typed TOML access in derive/tables.py; this module knows
+the file's fields, their units and sources, and what makes a model physical.
 
 Every failure is a `ModelError` naming the file, the field path (`links[2].inertia`) and the
 reason. Unknown keys are errors too: a typo must not silently fall back to a default.
@@ -6,12 +9,9 @@ reason. Unknown keys are errors too: a typo must not silently fall back to a def
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,11 +22,20 @@ from smcgen import laws as laws_registry
 
 from .errors import ModelError
 from .expr import ExprError, parse_value
-from .files import read_bytes
 from .names import is_identifier, robot_name_problem, title_problem
+from .robot import ControllerDefaults, Frame, Joint, Link, RobotModel
+from .tables import (
+    ANGLE_SCALE,
+    MAX_SNAP_TOLERANCE,
+    SNAP_TOLERANCE,
+    TableReader,
+    float_range_problem,
+    read_regular_file,
+    read_toml,
+    to_rad,
+)
 
 FORMAT_VERSION = 1
-_ANGLE_SCALE = {"rad": sp.Integer(1), "deg": sp.pi / 180}
 _LENGTH_SCALE = {"m": sp.Integer(1), "mm": sp.Rational(1, 1000)}
 ESTIMATORS = ("backward", "lowpass")
 DEFAULT_FAULT_TIMEOUT = "0.02"  # s of refused samples in a row before the controller faults out
@@ -34,352 +43,6 @@ DEFAULT_FAULT_TIMEOUT = "0.02"  # s of refused samples in a row before the contr
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic")
 DH_FIELDS = ("alpha", "a", "d", "theta_offset")
-
-
-@dataclass(frozen=True)
-class Origin:
-    """A constant placement as URDF writes it: x_parent = Rz(y) Ry(p) Rx(r) x + xyz (exact)."""
-
-    xyz: tuple[sp.Expr, sp.Expr, sp.Expr]  # m
-    rpy: tuple[sp.Expr, sp.Expr, sp.Expr]  # rad
-
-
-@dataclass(frozen=True)
-class Joint:
-    """One joint. Its placement is a DH row (alpha, a, d, theta_offset, in the model's
-    convention) or, when `origin` is set, a URDF-style origin in the parent link frame and an
-    axis in the joint's own frame (then the DH fields are zero and unused)."""
-
-    name: str
-    alpha: sp.Expr  # exact, rad
-    a: sp.Expr  # exact, m
-    d: sp.Expr  # exact, m
-    theta_offset: sp.Expr  # exact, rad
-    q_min: float  # rad or m
-    q_max: float
-    qd_max: float  # rad/s or m/s
-    tau_max: float  # drive limit: N m, or N for a prismatic joint
-    armature: float  # reflected rotor inertia, kg m^2 (kg for a prismatic joint)
-    viscous: float  # N m s / rad (N s / m), plant only
-    coulomb: float  # N m (N), plant only
-    kind: str = "revolute"  # "revolute" or "prismatic"
-    continuous: bool = False  # a revolute joint without position limits (URDF "continuous")
-    origin: Origin | None = None
-    axis: tuple[sp.Expr, sp.Expr, sp.Expr] = (sp.Integer(0), sp.Integer(0), sp.Integer(1))
-
-    @property
-    def prismatic(self) -> bool:
-        return self.kind == "prismatic"
-
-    @property
-    def urdf_type(self) -> str:
-        return "continuous" if self.continuous else self.kind
-
-
-@dataclass(frozen=True)
-class Frame:
-    """A named frame fixed to a link (flange, TCP, sensor) or to the base (parent -1)."""
-
-    name: str
-    parent: int  # link index, -1 for the base
-    origin: Origin
-    tool: bool  # the frame the generated Jacobian is of
-
-
-@dataclass(frozen=True)
-class Link:
-    name: str
-    mass_exact: sp.Expr  # kg
-    com_exact: sp.ImmutableMatrix  # (3, 1), link frame, m
-    inertia_exact: sp.ImmutableMatrix  # (3, 3) about the COM, link frame, kg m^2
-
-    # Doubles for checks and exporters; the derivation composes the exact values (kinematics.py).
-    @property
-    def mass(self) -> float:
-        return float(self.mass_exact)
-
-    @property
-    def com(self) -> np.ndarray:
-        return np.array([float(v) for v in self.com_exact])
-
-    @property
-    def inertia(self) -> np.ndarray:
-        return np.array([[float(self.inertia_exact[i, j]) for j in range(3)] for i in range(3)])
-
-
-@dataclass(frozen=True)
-class ControllerDefaults:
-    sample_time: float
-    estimator: str
-    lowpass_cutoff_hz: float
-    lowpass_damping: float
-    max_missed: int  # refused samples in a row before the controller faults out (fault_timeout)
-    laws: tuple[str, ...]  # what is generated, the first the default law (smcgen.laws)
-    gains: dict[str, Any]  # the laws' gains by name: per joint an array of n, else a float
-
-    # The sliding-mode gains under the names the paper gives them.
-    @property
-    def phi(self) -> np.ndarray:
-        return self.gains["phi"]
-
-    @property
-    def lam(self) -> np.ndarray:
-        return self.gains["lambda"]
-
-    @property
-    def k(self) -> np.ndarray:
-        return self.gains["k"]
-
-    @property
-    def beta(self) -> np.ndarray:
-        return self.gains["beta"]
-
-
-@dataclass(frozen=True)
-class RobotModel:
-    path: str
-    sha256: str
-    name: str
-    title: str
-    convention: str  # DH rows: "modified" (Craig), "standard"; "" when every joint has an origin
-    gravity: np.ndarray  # (3,), base frame, m/s^2
-    constants: Mapping[str, float]
-    joints: tuple[Joint, ...]
-    links: tuple[Link, ...]
-    controller: ControllerDefaults | None  # None: a dynamics-only model (kernels, no controller)
-    snapped: tuple[str, ...] = ()  # fields whose angle was taken as an exact multiple of pi/2
-    snap_tolerance: float = 1e-14  # rad, how close "close" was ([robot] snap_tolerance)
-    frames: tuple[Frame, ...] = ()
-
-    @property
-    def tool_frame(self) -> str:
-        """The frame of the generated Jacobian: the one marked `tool`, else the last link's."""
-        return next((f.name for f in self.frames if f.tool), self.links[-1].name)
-
-    @property
-    def frame_names(self) -> tuple[str, ...]:
-        """Every pose `fk` writes, in order: the link frames, then the extra frames."""
-        return tuple(lk.name for lk in self.links) + tuple(f.name for f in self.frames)
-
-    def __post_init__(self) -> None:
-        # The name becomes file and symbol names: checked here too, not only by the loader,
-        # so a model built or replaced in code cannot write outside its folder.
-        problem = robot_name_problem(self.name)
-        if problem:
-            raise ModelError(self.path, "robot.name", problem)
-        problem = title_problem(self.title)
-        if problem:
-            raise ModelError(self.path, "robot.title", problem)
-
-    @property
-    def n(self) -> int:
-        return len(self.joints)
-
-    @property
-    def q_min(self) -> np.ndarray:
-        return np.array([j.q_min for j in self.joints])
-
-    @property
-    def q_max(self) -> np.ndarray:
-        return np.array([j.q_max for j in self.joints])
-
-    @property
-    def qd_max(self) -> np.ndarray:
-        return np.array([j.qd_max for j in self.joints])
-
-    @property
-    def tau_max(self) -> np.ndarray:
-        return np.array([j.tau_max for j in self.joints])
-
-    @property
-    def armature(self) -> np.ndarray:
-        return np.array([j.armature for j in self.joints])
-
-
-class TableReader:
-    """Typed access to a TOML table that records the field path for error messages."""
-
-    def __init__(self, file: str, table: Mapping[str, Any], path: str) -> None:
-        if not isinstance(table, Mapping):
-            raise ModelError(file, path or "(top level)", "expected a table")
-        self.file, self.table, self.path = file, table, path
-        self.used: set[str] = set()
-        self.snap_tolerance = SNAP_TOLERANCE  # set from [robot] snap_tolerance by the loader
-
-    def field(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def fail(self, key: str, reason: str) -> ModelError:
-        return ModelError(self.file, self.field(key), reason)
-
-    def has(self, key: str) -> bool:
-        return key in self.table
-
-    def raw(self, key: str, default: Any = ...) -> Any:
-        self.used.add(key)
-        if key not in self.table:
-            typo = difflib.get_close_matches(key, [k for k in self.table if k not in self.used],
-                                             n=1, cutoff=0.75)
-            if typo:
-                raise self.fail(typo[0], f"unknown field (did you mean '{key}'?)")
-            if default is ...:
-                raise self.fail(key, "missing required field")
-            return default
-        return self.table[key]
-
-    def sub(self, key: str) -> TableReader:
-        r = TableReader(self.file, self.raw(key), self.field(key))
-        r.snap_tolerance = self.snap_tolerance
-        return r
-
-    def items(self, key: str) -> list[TableReader]:
-        value = self.raw(key)
-        if not isinstance(value, list) or not value:
-            raise self.fail(key, "expected a non-empty array of tables")
-        out = [TableReader(self.file, v, f"{self.field(key)}[{i}]") for i, v in enumerate(value)]
-        for r in out:
-            r.snap_tolerance = self.snap_tolerance
-        return out
-
-    def text(self, key: str, choices: Sequence[str] | None = None, default: Any = ...) -> str:
-        value = self.raw(key, default)
-        if not isinstance(value, str):
-            raise self.fail(key, f"expected a string, got {type(value).__name__}")
-        if choices is not None and value not in choices:
-            raise self.fail(key, f"'{value}' is not one of {', '.join(choices)}")
-        return value
-
-    def exact(self, key: str, names: Mapping[str, sp.Expr], default: Any = ...) -> sp.Expr:
-        try:
-            return parse_value(self.raw(key, default), names)
-        except ExprError as exc:
-            raise self.fail(key, str(exc)) from None
-
-    def real(self, key: str, names: Mapping[str, sp.Expr], *, default: Any = ...,
-             positive: bool = False, nonneg: bool = False) -> float:
-        value = float(self.exact(key, names, default))
-        if positive and not value > 0:
-            raise self.fail(key, f"must be positive, got {value:g}")
-        if nonneg and not value >= 0:
-            raise self.fail(key, f"must be non-negative, got {value:g}")
-        problem = float_range_problem(value)
-        if problem:
-            raise self.fail(key, problem)
-        return value
-
-    def angle(self, key: str, names: Mapping[str, sp.Expr], unit: str,
-              snapped: list[str]) -> sp.Expr:
-        """A rotation angle in rad from a value in the file's angle_unit, snapped to an exact
-        multiple of pi/2 within SNAP_TOLERANCE (the field is appended to `snapped`)."""
-        return self._snapped(key, _to_rad(self, key, self.exact(key, names), unit), snapped)
-
-    def _snapped(self, key: str, value: sp.Expr, snapped: list[str]) -> sp.Expr:
-        exact = _snap_right_angle(value, self.snap_tolerance)
-        if exact is None:
-            return value
-        snapped.append(self.field(key))
-        return exact
-
-    def vector(self, key: str, names: Mapping[str, sp.Expr], size: int,
-               default: Any = ...) -> list[sp.Expr]:
-        value = self.raw(key, default)
-        if not isinstance(value, list) or len(value) != size:
-            raise self.fail(key, f"expected an array of {size} values")
-        out = []
-        for i, v in enumerate(value):
-            try:
-                out.append(parse_value(v, names))
-            except ExprError as exc:
-                raise ModelError(self.file, f"{self.field(key)}[{i}]", str(exc)) from None
-            problem = float_range_problem(float(out[-1]))
-            if problem:
-                raise ModelError(self.file, f"{self.field(key)}[{i}]", problem)
-        return out
-
-    def length(self, key: str, names: Mapping[str, sp.Expr], scale: sp.Expr) -> sp.Expr:
-        value = self.exact(key, names) * scale
-        problem = float_range_problem(float(value))
-        if problem:
-            raise self.fail(key, problem)
-        return value
-
-    def origin(self, key: str, names: Mapping[str, sp.Expr], unit: str, scale: sp.Expr,
-               snapped: list[str]) -> Origin:
-        """`{xyz = [..], rpy = [..]}` (both optional, zero by default), as URDF's <origin>."""
-        o = self.sub(key)
-        zero = [0, 0, 0]
-        xyz = [v * scale for v in o.vector("xyz", names, 3, default=zero)]
-        rpy = [o._snapped(f"rpy[{i}]", _to_rad(o, f"rpy[{i}]", v, unit), snapped)
-               for i, v in enumerate(o.vector("rpy", names, 3, default=zero))]
-        o.done()
-        return Origin(tuple(xyz), tuple(rpy))  # type: ignore[arg-type]
-
-    def axis(self, key: str, names: Mapping[str, sp.Expr]) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
-        """A unit vector (within 1e-9); exactly normalised, so [0, 0, 1] stays exact."""
-        v = self.vector(key, names, 3, default=[0, 0, 1])
-        norm2 = sum(x * x for x in v)
-        if not abs(math.sqrt(float(norm2)) - 1.0) <= 1e-9:
-            raise self.fail(key, f"must be a unit vector, its norm is {math.sqrt(float(norm2)):g}")
-        if norm2 != 1:
-            v = [x / sp.sqrt(norm2) for x in v]
-        return tuple(v)  # type: ignore[return-value]
-
-    def per_joint(self, key: str, names: Mapping[str, sp.Expr], n: int,
-                  positive: bool = True) -> np.ndarray:
-        value = self.raw(key)
-        values = (self.vector(key, names, n) if isinstance(value, list)
-                  else [self.exact(key, names)] * n)
-        arr = np.array([float(v) for v in values])
-        if positive and not np.all(arr > 0):
-            raise self.fail(key, "every value must be positive")
-        for v in arr:
-            problem = float_range_problem(float(v))
-            if problem:
-                raise self.fail(key, problem)
-        return arr
-
-    def done(self) -> None:
-        unknown = sorted(set(self.table) - self.used)
-        if unknown:
-            raise self.fail(unknown[0], "unknown field (a typo?)")
-
-
-FLOAT_MIN_NORMAL, FLOAT_MAX = 1.1754943508222875e-38, 3.4028234663852886e38
-
-
-def float_range_problem(value: float) -> str | None:
-    """Every number that reaches the generated C must survive its float build."""
-    if value != 0 and not FLOAT_MIN_NORMAL <= abs(value) <= FLOAT_MAX:
-        return (f"{value:g} is outside the range of float ({FLOAT_MIN_NORMAL:.3g} to "
-                f"{FLOAT_MAX:.3g} in magnitude), which the float build of the C needs")
-    return None
-
-
-def _to_rad(r: TableReader, key: str, value: sp.Expr, unit: str) -> sp.Expr:
-    if unit == "deg" and value.has(sp.pi):
-        raise r.fail(key, "uses pi, but angle_unit is \"deg\" (pi/2 would mean 1.57 degrees): "
-                     "write degrees, or set angle_unit = \"rad\"")
-    return value * _ANGLE_SCALE[unit]
-
-
-# rad: an angle this close to a multiple of pi/2 is that multiple. The default absorbs what
-# printing a double does (1.5707963267948966 is 6e-17 off, 15 digits of 3 pi/2 are 3e-15 off)
-# and nothing a model means: Kinova's URDF writes 3.14159265359, 2e-13 off pi, and snapping that
-# moves its free acceleration 4e-12 away from Pinocchio's reading of the same file. A file
-# whose author meant pi with 12 digits says so with `[robot] snap_tolerance`.
-SNAP_TOLERANCE = 1e-14
-MAX_SNAP_TOLERANCE = 1e-6
-
-
-def _snap_right_angle(value: sp.Expr, tolerance: float) -> sp.Expr | None:
-    """k pi/2 if `value` is within `tolerance` of it but not exactly it, else None.
-    Twists read from URDF or CAD (1.5707963267948966) then give exact 0 and ±1 in the
-    rotations, and the kernels cost what their hand-written twin's do."""
-    k = round(float(value) / (math.pi / 2))
-    exact = sp.Integer(k) * sp.pi / 2
-    if abs(float(value) - float(exact)) <= tolerance and not (value - exact).is_zero:
-        return exact
-    return None
 
 
 def _sources(r: TableReader, keys: Sequence[str]) -> None:
@@ -417,7 +80,6 @@ def _finite(r: TableReader, key: str, value: float) -> float:
     return value
 
 
-MAX_FILE_BYTES = 1 << 20  # a model file is a few KiB; anything near this is not one
 # The most joints a model may have: the largest chain `smcgen scaling` measures (all kernels
 # 732 KiB of C and about 21 s of serial compile at 20 joints, docs/benchmarks.md).
 MAX_JOINTS = 20
@@ -429,31 +91,11 @@ def _size_estimate(n: int) -> str:
     return f"about {732 * (n / 20) ** 1.2 / 1024:.1f} MB of C for {n}"
 
 
-def _read_regular_file(file: str) -> bytes:
-    return read_bytes(file, MAX_FILE_BYTES, "a model file")
-
-
-def read_toml(file: str, data: bytes | None = None) -> dict[str, Any]:
-    """A data file's TOML document (from `data` if given, the file's bytes); any defect is a
-    `ModelError` naming the file."""
-    data = _read_regular_file(file) if data is None else data
-    try:
-        return tomllib.loads(data.decode("utf-8-sig"))
-    except UnicodeDecodeError:
-        raise ModelError(file, "(file)", "not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(file, "(syntax)", f"invalid TOML: {exc}") from None
-    except RecursionError:
-        raise ModelError(file, "(syntax)", "arrays or tables nested too deeply") from None
-    except ValueError as exc:  # e.g. an integer of thousands of digits
-        raise ModelError(file, "(syntax)", f"unreadable value: {exc}") from None
-
-
 def load_model(path: str | Path, data: bytes | None = None) -> RobotModel:
     """Parse and validate a model file (or `data`, the text a writer is about to put at
     `path`, so what it refuses is named as that file). Raises `ModelError` on any defect."""
     file = str(path)
-    data = _read_regular_file(file) if data is None else data
+    data = read_regular_file(file) if data is None else data
     doc = read_toml(file, data)
     if isinstance(doc.get("robot"), str) and "exercise" in doc:
         raise ModelError(file, "(file)", "a scenario file, not a model file: pass the model "
@@ -475,7 +117,7 @@ def load_model(path: str | Path, data: bytes | None = None) -> RobotModel:
         raise robot.fail("title", problem)
     convention = (robot.text("dh_convention", ("modified", "standard"))
                   if robot.has("dh_convention") else "")
-    angle_unit = robot.text("angle_unit", tuple(_ANGLE_SCALE))
+    angle_unit = robot.text("angle_unit", tuple(ANGLE_SCALE))
     length = _LENGTH_SCALE[robot.text("length_unit", tuple(_LENGTH_SCALE))]
     base: dict[str, sp.Expr] = {"pi": sp.pi}
     snap = robot.real("snap_tolerance", base, default=repr(SNAP_TOLERANCE), nonneg=True)
@@ -608,7 +250,7 @@ def _joint(jr: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, lengt
     else:
         lim = jr.vector("position_limits", names, 2)
         q_min, q_max = (float(v * length) if prismatic
-                        else float(_to_rad(jr, f"position_limits[{i}]", v, angle_unit))
+                        else float(to_rad(jr, f"position_limits[{i}]", v, angle_unit))
                         for i, v in enumerate(lim))
         if not q_min < q_max:
             raise jr.fail("position_limits", f"min {q_min:g} must be below max {q_max:g}")

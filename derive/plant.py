@@ -20,7 +20,7 @@ import casadi as ca
 
 from .dynamics import _Z, LDLT, _cross, composite_inertia
 from .kinematics import Chain, JointVars, build_chain, joint_offsets, joint_rotations
-from .model import RobotModel
+from .robot import RobotModel
 
 PARAMS_PER_BODY = 11
 PARAMETER_NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz", "armature")

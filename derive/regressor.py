@@ -19,9 +19,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .model import RobotModel
 from .plant import PARAMETER_NAMES as BODY_PARAMETERS
 from .plant import PARAMS_PER_BODY, inverse_dynamics_function
+from .robot import RobotModel
 
 PARAMETER_NAMES = (*BODY_PARAMETERS, "fv", "fc")
 PARAMS_PER_JOINT = len(PARAMETER_NAMES)

@@ -17,7 +17,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from .kinematics import Placement, build_chain
-from .model import RobotModel
+from .robot import RobotModel
 
 _INERTIA_KEYS = {"ixx": (0, 0), "ixy": (0, 1), "ixz": (0, 2), "iyy": (1, 1), "iyz": (1, 2),
                  "izz": (2, 2)}

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
-from smcgen.derive.model import RobotModel
 from smcgen.derive.regressor import Regressor
+from smcgen.derive.robot import RobotModel
 
 COLUMN_TOL = 1e-8  # relative: what is left of a dependent column is ~1e-15 of it
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from smcgen.derive.errors import ModelError
 from smcgen.derive.files import MAX_CSV_BYTES, read_text
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 
 POSITION_UNITS = {"rad": 1.0, "deg": math.pi / 180, "m": 1.0, "mm": 1e-3}
 EFFORT_UNITS = {"N m": 1.0, "Nm": 1.0, "N": 1.0}

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from smcgen.derive.kinematics import build_chain
-from smcgen.derive.model import RobotModel
 from smcgen.derive.regressor import PARAMETER_NAMES, PARAMS_PER_JOINT, Regressor
+from smcgen.derive.robot import RobotModel
 
 from .base import BaseParameters
 from .consistency import NotConverged, Problem

@@ -29,9 +29,9 @@ import casadi as ca
 import numpy as np
 from smcgen.derive.errors import ModelError
 from smcgen.derive.files import MAX_CSV_BYTES, read_text
-from smcgen.derive.model import RobotModel
 from smcgen.derive.plant import PARAMS_PER_BODY, inverse_dynamics_function
 from smcgen.derive.regressor import PARAMS_PER_JOINT, Regressor
+from smcgen.derive.robot import RobotModel
 
 from .base import BaseParameters, joint_ranges
 from .estimate import scales, typical_length

@@ -17,9 +17,10 @@ import numpy as np
 import pinocchio as pin
 import tomlkit
 from smcgen.derive.kinematics import build_chain
-from smcgen.derive.model import RobotModel, load_model
+from smcgen.derive.model import load_model
 from smcgen.derive.names import file_label
 from smcgen.derive.regressor import PARAMS_PER_JOINT
+from smcgen.derive.robot import RobotModel
 from smcgen.fileio.atomic import replace_file
 
 from .estimate import Estimate

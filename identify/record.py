@@ -11,7 +11,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 from smcgen.fileio.atomic import replacing
 from smcgen.simulate.c_plant import CLoop
 from smcgen.simulate.loop import Run

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 from smcgen.codegen.generate import generate
-from smcgen.derive.model import RobotModel
 from smcgen.derive.regressor import full_parameters
+from smcgen.derive.robot import RobotModel
 from smcgen.fileio.folder import write
 from smcgen.simulate.comparison import run_comparison
 from smcgen.simulate.scenario import load_scenario

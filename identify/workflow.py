@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel
 from smcgen.derive.regressor import Regressor, full_parameters
+from smcgen.derive.robot import RobotModel
 from smcgen.simulate.world import nominal_theta
 
 from .base import BaseParameters, base_parameters

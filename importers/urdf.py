@@ -27,8 +27,10 @@ import sympy as sp
 from smcgen.derive.errors import ModelError
 from smcgen.derive.files import read_text
 from smcgen.derive.kinematics import Placement, origin_placement, skew, to_float
-from smcgen.derive.model import Origin, float_range_problem, load_model, violates_triangle
+from smcgen.derive.model import load_model, violates_triangle
 from smcgen.derive.names import comment_text, file_label, robot_name_problem, toml_string
+from smcgen.derive.robot import Origin
+from smcgen.derive.tables import float_range_problem
 from smcgen.fileio.atomic import replace_file
 
 from smcgen import __version__

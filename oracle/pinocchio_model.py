@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from smcgen.derive.model import Joint, Origin, RobotModel
+from smcgen.derive.robot import Joint, Origin, RobotModel
 
 
 def _rx(angle: float) -> pin.SE3:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 from scipy.signal import cont2discrete
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 from smcgen.laws import LawInput, law_set
 
 from .pinocchio_model import PinocchioDynamics

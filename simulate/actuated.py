@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 
 from .actuators import ActuatorSpec
 from .c_plant import CLoop

@@ -22,7 +22,8 @@ from pathlib import Path
 
 from smcgen.bindings.runtime import check_generated
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel, load_model
+from smcgen.derive.model import load_model
+from smcgen.derive.robot import RobotModel
 from smcgen.fileio.folder import MANIFEST
 
 from smcgen import __version__, paths

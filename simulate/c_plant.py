@@ -22,8 +22,8 @@ from smcgen.codegen.c.config import CConfig
 from smcgen.codegen.c.printer import print_function
 from smcgen.derive.bounds import check_samples
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel
 from smcgen.derive.plant import plant_function
+from smcgen.derive.robot import RobotModel
 from smcgen.fileio.atomic import replace_file, replacing
 
 from smcgen import __version__, paths

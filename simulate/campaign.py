@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 from smcgen.fileio.atomic import replace_file, replacing
 
 from smcgen import __version__

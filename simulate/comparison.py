@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 from smcgen.laws import registry
 
 from .loop import LOST_FLOOR_DEG, Diverged, PlantDiverged, Run, make_controller, simulate

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 
 from .loop import Run, make_controller, simulate
 from .scenario import FaultCase, FaultPlan, Scenario, load_scenario, scenario_path

@@ -24,7 +24,7 @@ import numpy as np
 from smcgen.codegen.c.layout import STATUS
 from smcgen.derive.bounds import check_samples
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 from smcgen.oracle.reference import Gains, ReferenceController
 
 from .exercise import Exercise

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 from smcgen.derive.errors import ModelError
 from smcgen.derive.kinematics import build_chain
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 
 from .exercise import Exercise
 from .loop import ControllerLike, Run, simulate

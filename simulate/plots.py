@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 
 from .loop import Run
 from .scenario import Scenario

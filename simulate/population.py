@@ -26,7 +26,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 
 from .scenario import Case, Population, Scenario, WorldSpec
 

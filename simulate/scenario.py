@@ -21,7 +21,8 @@ import sympy as sp
 from smcgen.codegen.c.layout import STATUS
 from smcgen.derive.bounds import check_samples
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel, TableReader, read_toml
+from smcgen.derive.robot import RobotModel
+from smcgen.derive.tables import TableReader, read_toml
 from smcgen.laws import registry
 
 from .actuators import MAX_DELAY, ActuatorSpec, CurrentLoop, Elasticity, Ripple

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 
 from .loop import Run, simulate

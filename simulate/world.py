@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 from smcgen.derive.kinematics import build_chain
-from smcgen.derive.model import RobotModel
 from smcgen.derive.plant import PARAMS_PER_BODY
+from smcgen.derive.robot import RobotModel
 from smcgen.oracle.pinocchio_model import from_model
 
 from .actuators import Drives, drives_of

@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from smcgen import paths
-from smcgen.derive.model import RobotModel, load_model
+from smcgen.derive.model import load_model
+from smcgen.derive.robot import RobotModel
 
 ModelLike = RobotModel | str | Path
 

@@ -6,7 +6,8 @@ from functools import cache
 from pathlib import Path
 
 from smcgen.derive.dynamics import Dynamics
-from smcgen.derive.model import RobotModel, load_model
+from smcgen.derive.model import load_model
+from smcgen.derive.robot import RobotModel
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 
 ROOT = Path(__file__).resolve().parent.parent

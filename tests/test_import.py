@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from smcgen.bindings.runtime import load
 from smcgen.derive.errors import ModelError
-from smcgen.derive.model import RobotModel, load_model
+from smcgen.derive.model import load_model
+from smcgen.derive.robot import RobotModel
 from smcgen.derive.urdf import to_urdf
 from smcgen.importers.urdf import ImportedModel, import_urdf
 from smcgen.oracle.pinocchio_model import from_model, urdf_oracle

@@ -27,7 +27,8 @@ from smcgen.bindings.toolchain import (
     size_of,
 )
 from smcgen.codegen.generate import generate
-from smcgen.derive.model import RobotModel, with_law_set
+from smcgen.derive.model import with_law_set
+from smcgen.derive.robot import RobotModel
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 from smcgen.oracle.reference import Gains, ReferenceController
 

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from smcgen.bindings.runtime import Controller, Library, load, py_name
 from smcgen.derive.kernels import KERNELS
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 from smcgen.laws import law_set
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 from smcgen.oracle.reference import Gains, Memory, ReferenceController

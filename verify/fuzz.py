@@ -8,7 +8,7 @@ from pathlib import Path
 
 from smcgen.bindings.runtime import check_generated, read_layout
 from smcgen.bindings.toolchain import robot_defines
-from smcgen.derive.model import RobotModel
+from smcgen.derive.robot import RobotModel
 
 from smcgen.paths import default_generated, runtime_dir
 

@@ -69,7 +69,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.coulomb_smoothing) and args.coulomb_smoothing >= 0):
         raise ModelError("--coulomb-smoothing", "(option)", "must be a finite velocity >= 0")
     name = args.name or f"{model.name}_identified"
-    from smcgen.derive.model import robot_name_problem
+    from smcgen.derive.names import robot_name_problem
 
     problem = robot_name_problem(name)
     if problem:
