@@ -98,9 +98,10 @@ def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = 
     laws = choose_laws(ctrl, controllers)
     if plant == "mujoco" and scenario.world.actuators is not None:
         raise ModelError(scenario.path or "(generic scenario)", "--plant",
-                         "the MuJoCo plant has ideal drives only: the catalogue's three-segment "
-                         "spring, the current loop and the ripple are not MuJoCo elements "
-                         "(use --plant c or pinocchio)")
+                         "the MuJoCo plant has ideal drives only: MuJoCo has no three-segment "
+                         "spring, backlash or angle-dependent ripple, and the parts it could "
+                         "express (a linear spring, a first-order actuator filter, the delay) "
+                         "are not built (use --plant c or pinocchio)")
     if backend == "python" and plant != "pinocchio":
         raise ModelError(model.path, "--plant", "the Python reference controller runs on the "
                          "Pinocchio plant only")
