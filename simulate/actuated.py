@@ -22,7 +22,7 @@ from smcgen.derive.robot import RobotModel
 from .actuators import ActuatorSpec
 from .c_plant import CLoop
 from .integration import TOLERANCE_COUNTS, driven_step_error
-from .loop import Diverged, PlantDiverged, Run
+from .loop import Diverged, PlantDiverged
 from .scenario import Scenario
 from .world import World, build_world
 
@@ -107,14 +107,6 @@ def first_resonance_hz(world: World, q: np.ndarray) -> float:
     return float(np.min(world.drives.resonance_hz(np.diag(m).copy())))
 
 
-def share_above(run: Run, hz: float) -> float:
-    """The share of the exercised joints' commanded-torque power (mean removed) above hz."""
-    tau = run.tau[:, list(run.joints)]
-    spec = np.abs(np.fft.rfft(tau - tau.mean(axis=0), axis=0)) ** 2
-    freq = np.fft.rfftfreq(tau.shape[0], float(run.t[1] - run.t[0]))
-    return float(spec[freq > hz].sum() / max(spec.sum(), 1e-300))
-
-
 def run_variants(model: RobotModel, scenario: Scenario, names: tuple[str, ...] | None = None,
                  duration: float | None = None, loop: CLoop | None = None,
                  progress=None) -> list[Row]:
@@ -162,7 +154,7 @@ def run_variants(model: RobotModel, scenario: Scenario, names: tuple[str, ...] |
                     continue
                 metrics[law] = run.metrics()
                 if res is not None:
-                    metrics[law]["above_resonance"] = share_above(run, res)
+                    metrics[law]["above_resonance"] = run.power_above(res)
             rows.append(Row(v, case.number, metrics, res, err, world.substeps))
             if progress:
                 progress(f"{v.name}, case {case.number}")

@@ -119,7 +119,6 @@ class Drives:
     params: np.ndarray
     flags: int
     delay: int
-    gear_ratio: np.ndarray
 
     def column(self, name: str) -> np.ndarray:
         return self.params[:, PARAMS.index(name)]
@@ -166,7 +165,7 @@ def drives_of(spec: ActuatorSpec, armature: np.ndarray, gear_ratio: np.ndarray) 
         p[:, col["cogging_wavenumber"]] = r.cogging_per_revolution * gear_ratio
     if spec.motor_encoder:
         flags |= MOTOR_ENCODER
-    return Drives(params=p, flags=flags, delay=spec.delay_samples, gear_ratio=gear_ratio)
+    return Drives(params=p, flags=flags, delay=spec.delay_samples)
 
 
 def spring_torque(d: Drives, phi: np.ndarray) -> np.ndarray:

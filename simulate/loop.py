@@ -90,10 +90,7 @@ class Run:
         err = np.degrees(self.q[:, j] - self.q_d[:, j])
         tau = self.tau[:, j]
         dtau = np.abs(np.diff(tau, axis=0)).mean()
-        td = float(self.t[1] - self.t[0])
-        spec = np.abs(np.fft.rfft(tau - tau.mean(axis=0), axis=0)) ** 2
-        freq = np.fft.rfftfreq(tau.shape[0], td)
-        hf = float(spec[freq > 50.0].sum() / max(spec.sum(), 1e-300))
+        hf = self.power_above(50.0)
         return {
             "subject": self.subject,
             "controller": self.controller,
@@ -112,6 +109,13 @@ class Run:
             "diverged_at_s": None,
             "lost": self.lost(err),
         }
+
+    def power_above(self, hz: float) -> float:
+        """The share of the exercised joints' torque power (mean removed) above hz."""
+        tau = self.tau[:, list(self.joints)]
+        spec = np.abs(np.fft.rfft(tau - tau.mean(axis=0), axis=0)) ** 2
+        freq = np.fft.rfftfreq(tau.shape[0], float(self.t[1] - self.t[0]))
+        return float(spec[freq > hz].sum() / max(spec.sum(), 1e-300))
 
     def lost(self, err_deg: np.ndarray) -> bool:
         """Whether an exercised joint strayed further than the motion itself (LOST_FLOOR_DEG)."""

@@ -329,9 +329,10 @@ def _actuators(r: TableReader, model: RobotModel, names: dict) -> ActuatorSpec:
                 raise e.fail(key, "every value must be non-negative")
         e.done()
         if np.any(model.armature <= 0):
-            bad = model.joints[int(np.argmin(model.armature > 0))].name
-            raise e.fail("(table)", f"an elastic drive needs the rotor's inertia on the motor "
-                         f"side: joint '{bad}' has no armature in {Path(model.path).name}")
+            i = int(np.argmin(model.armature > 0))
+            raise ModelError(model.path, f"joints[{i}].armature", f"{e.file} asks for elastic "
+                             f"drives ([actuators.elasticity]), which carry the rotor's inertia "
+                             f"on the motor side: joint '{model.joints[i].name}' has none")
     if r.has("current_loop"):
         c = r.sub("current_loop")
         c.text("source")

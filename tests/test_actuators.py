@@ -371,3 +371,17 @@ def test_c_backlash_in_lockstep_with_the_python_plant(ets_loop: CLoop) -> None:
     assert worst <= 1e-12
     windups = np.abs(run.drive[:, :7] - run.q)
     assert np.any(windups > np.radians(0.25))  # the gap was crossed, not only sat in
+
+
+def test_elastic_drives_need_a_rotor_and_say_which_joint_has_none(tmp_path: Path) -> None:
+    from smcgen.derive.model import load_model
+
+    text = (ROOT / "models" / "ets_marse.toml").read_text()
+    (tmp_path / "scenarios").mkdir()
+    path = tmp_path / "ets_marse.toml"
+    path.write_text(text.replace("armature = 0.15", "armature = 0", 1))
+    (tmp_path / "scenarios" / "ets_marse.toml").write_bytes(
+        (ROOT / "models" / "scenarios" / "ets_marse.toml").read_bytes())
+    with pytest.raises(ModelError) as err:
+        load_scenario(load_model(path))
+    assert err.value.field == "joints[2].armature" and "elastic" in str(err.value)

@@ -7,10 +7,9 @@
 
 #define PI 3.14159265358979323846
 
-/* tau - d(t): the human disturbance loads the plant (once per time point, as the loop does),
- * with sin(w t + p) = sin(w t) cos p + cos(w t) sin p, cos p and sin p from smc_sim_phases. */
-static void loaded(const smc_sim_world *w, const double *phases, const double *tau, double t,
-                   double *out) {
+/* d(t), the human disturbance that loads the plant (once per time point, as the loop does),
+ * with sin(w t + p) = sin(w t) cos p + cos(w t) sin p, cos p and sin p from phases_of. */
+static void disturbance(const smc_sim_world *w, const double *phases, double t, double *out) {
   double total[SMC_N] = {0};
   int i, k;
   for (k = 0; k < w->terms; ++k) {
@@ -21,7 +20,16 @@ static void loaded(const smc_sim_world *w, const double *phases, const double *t
       total[i] = total[i] + w->dis_weight[k] * (s * cp[i] + c * sp[i]);
     }
   }
-  for (i = 0; i < SMC_N; ++i) out[i] = tau[i] - w->dis_amp[i] * total[i];
+  for (i = 0; i < SMC_N; ++i) out[i] = w->dis_amp[i] * total[i];
+}
+
+/* tau - d(t): the rigid plant's effort before friction. */
+static void loaded(const smc_sim_world *w, const double *phases, const double *tau, double t,
+                   double *out) {
+  double d[SMC_N];
+  int i;
+  disturbance(w, phases, t, d);
+  for (i = 0; i < SMC_N; ++i) out[i] = tau[i] - d[i];
 }
 
 /* cos and sin of every disturbance phase: terms x (cos[SMC_N], sin[SMC_N]). */
@@ -84,21 +92,6 @@ void smc_sim_advance(const smc_sim_world *w, double *q, double *v, const double 
   if (w->terms < 0 || w->terms > SMC_SIM_MAX_TERMS) return;
   phases_of(w, phases);
   advance(w, phases, q, v, tau, t, h);
-}
-
-/* The human disturbance d(t) alone (the driven plant's load): `loaded` without the torque. */
-static void disturbance(const smc_sim_world *w, const double *phases, double t, double *out) {
-  double total[SMC_N] = {0};
-  int i, k;
-  for (k = 0; k < w->terms; ++k) {
-    const double x = 2 * PI * w->dis_freq[k] * t;
-    const double s = sin(x), c = cos(x);
-    const double *cp = phases + 2 * k * SMC_N, *sp = cp + SMC_N;
-    for (i = 0; i < SMC_N; ++i) {
-      total[i] = total[i] + w->dis_weight[k] * (s * cp[i] + c * sp[i]);
-    }
-  }
-  for (i = 0; i < SMC_N; ++i) out[i] = w->dis_amp[i] * total[i];
 }
 
 /* The catalogue's three-segment spring: torque of a windup phi, odd in phi. */
@@ -209,6 +202,31 @@ static void encoder(const smc_sim_world *w, const double *q, const double *z, do
   }
 }
 
+/* The controller's step at one sample: its row of the reference table (q_d, qd_d, qdd_d,
+ * qddd_d) and the measured positions. */
+static int control(smc_state *state, const double *r, const double *meas, double *tau) {
+  smc_reference ref;
+  int i;
+  for (i = 0; i < SMC_N; ++i) {
+    ref.q[i] = r[i];
+    ref.qd[i] = r[SMC_N + i];
+    ref.qdd[i] = r[2 * SMC_N + i];
+    ref.qddd[i] = r[3 * SMC_N + i];
+  }
+  return SMC(step)(state, meas, NULL, &ref, tau);
+}
+
+/* Row k of the logs every run writes. */
+static void log_sample(long k, const double *q, const double *v, const double *meas,
+                       const double *tau, double *log_q, double *log_v, double *log_q_meas,
+                       double *log_tau) {
+  const size_t row = sizeof(double) * SMC_N;
+  memcpy(log_q + k * SMC_N, q, row);
+  memcpy(log_v + k * SMC_N, v, row);
+  memcpy(log_q_meas + k * SMC_N, meas, row);
+  memcpy(log_tau + k * SMC_N, tau, row);
+}
+
 /* The driven loop: smc_sim_run with w->drive set. */
 static int run_driven(const smc_sim_world *w, const double *phases, smc_state *state,
                       const smc_gains *gains, long steps, const double *refs,
@@ -218,7 +236,6 @@ static int run_driven(const smc_sim_world *w, const double *phases, smc_state *s
   double applied[SMC_N];
   const double *sensed = (w->drive_flags & SMC_SIM_MOTOR_ENCODER) &&
                          (w->drive_flags & SMC_SIM_ELASTIC) ? x + 2 * SMC_N : x;
-  smc_reference ref;
   const size_t row = sizeof(double) * SMC_N;
   const double h = w->td / w->substeps;
   double t = 0.0;
@@ -230,19 +247,9 @@ static int run_driven(const smc_sim_world *w, const double *phases, smc_state *s
   status = SMC(init)(state, gains, meas);
   if (status != 0) return status;
   for (k = 0; k < steps; ++k) {
-    const double *r = refs + k * 4 * SMC_N;
     encoder(w, sensed, noise + (k + 1) * SMC_N, meas);
-    for (i = 0; i < SMC_N; ++i) {
-      ref.q[i] = r[i];
-      ref.qd[i] = r[SMC_N + i];
-      ref.qdd[i] = r[2 * SMC_N + i];
-      ref.qddd[i] = r[3 * SMC_N + i];
-    }
-    log_status[k] = SMC(step)(state, meas, NULL, &ref, tau);
-    memcpy(log_q + k * SMC_N, x, row);
-    memcpy(log_v + k * SMC_N, x + SMC_N, row);
-    memcpy(log_q_meas + k * SMC_N, meas, row);
-    memcpy(log_tau + k * SMC_N, tau, row);
+    log_status[k] = control(state, refs + k * 4 * SMC_N, meas, tau);
+    log_sample(k, x, x + SMC_N, meas, tau, log_q, log_v, log_q_meas, log_tau);
     if (log_drive != NULL) memcpy(log_drive + k * 3 * SMC_N, x + 2 * SMC_N, 3 * row);
     if (w->delay > 0) {  /* the oldest command out, this one in */
       memcpy(applied, line + head * SMC_N, row);
@@ -268,8 +275,6 @@ int smc_sim_run(const smc_sim_world *w, smc_state *state, const smc_gains *gains
                 const double *refs, const double *noise, double *q, double *log_q, double *log_v,
                 double *log_q_meas, double *log_tau, int *log_status, double *log_drive) {
   double v[SMC_N] = {0}, meas[SMC_N], tau[SMC_N];
-  smc_reference ref;
-  const size_t row = sizeof(double) * SMC_N;
   const double h = w->td / w->substeps;
   double t = 0.0;
   double phases[2 * SMC_SIM_MAX_TERMS * SMC_N];
@@ -288,19 +293,9 @@ int smc_sim_run(const smc_sim_world *w, smc_state *state, const smc_gains *gains
   status = SMC(init)(state, gains, meas);
   if (status != 0) return status;
   for (k = 0; k < steps; ++k) {
-    const double *r = refs + k * 4 * SMC_N;
     encoder(w, q, noise + (k + 1) * SMC_N, meas);
-    for (i = 0; i < SMC_N; ++i) {
-      ref.q[i] = r[i];
-      ref.qd[i] = r[SMC_N + i];
-      ref.qdd[i] = r[2 * SMC_N + i];
-      ref.qddd[i] = r[3 * SMC_N + i];
-    }
-    log_status[k] = SMC(step)(state, meas, NULL, &ref, tau);
-    memcpy(log_q + k * SMC_N, q, row);
-    memcpy(log_v + k * SMC_N, v, row);
-    memcpy(log_q_meas + k * SMC_N, meas, row);
-    memcpy(log_tau + k * SMC_N, tau, row);
+    log_status[k] = control(state, refs + k * 4 * SMC_N, meas, tau);
+    log_sample(k, q, v, meas, tau, log_q, log_v, log_q_meas, log_tau);
     advance(w, phases, q, v, tau, t, h);
     for (i = 0; i < SMC_N; ++i) {
       if (!isfinite(q[i]) || !isfinite(v[i])) return (int)(k + 1);
