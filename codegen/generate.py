@@ -215,7 +215,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
     c = model.controller
     profile = next((p for p in PROFILES if (p == "all" or c is not None)
                     and select_kernels(model, p) == selected), ",".join(selected))
-    units = sorted({"prismatic" if j.prismatic else "revolute" for j in model.joints})
+    units = sorted({j.kind for j in model.joints})
     ctx = {
         "banner": banner, "U": cfg.upper, "prefix": cfg.prefix, "real": cfg.real, "n": n,
         "title": model.title, "sha256": model.sha256, "version": __version__,
@@ -224,7 +224,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
         "gravity": [prose(g) for g in model.gravity], "has_controller": c is not None,
         "poses": list(model.frame_names), "n_links": n, "tool_frame": model.tool_frame,
         "tool_index": model.frame_names.index(model.tool_frame),
-        "prismatic_joints": ", ".join(j.name for j in model.joints if j.prismatic),
+        "prismatic_joints": ", ".join(j.name for j in model.joints if j.motion.linear),
         "units": units,
         "kernel_flags": "" if profile == "all" else f" --kernels {profile}",
         "api_functions": [k.name for k in kernels]

@@ -24,6 +24,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
+from .joints import JointKind
 from .robot import Joint, Origin, RobotModel
 
 
@@ -128,7 +129,7 @@ class Chain:
 
     placements: tuple[Placement, ...]  # J_{i-1} -> J_i before the joint motion (J_{-1} = base)
     to_link: tuple[Placement, ...]  # J_i -> link frame i (B_i)
-    prismatic: tuple[bool, ...]  # the joint moves along z instead of about it
+    kinds: tuple[JointKind, ...]  # how each joint moves along or about its frame's z
     mass: np.ndarray  # (n,)
     com: np.ndarray  # (n, 3) in joint frames
     inertia: np.ndarray  # (n, 3, 3) about the COM, joint-frame axes
@@ -159,7 +160,7 @@ def build_chain(model: RobotModel) -> Chain:
     return Chain(
         placements=tuple(placements),
         to_link=tuple(to_link),
-        prismatic=tuple(j.prismatic for j in model.joints),
+        kinds=tuple(j.motion for j in model.joints),
         mass=np.array([lk.mass for lk in model.links]),
         com=np.array(coms),
         inertia=np.array(inertias),
@@ -169,10 +170,6 @@ def build_chain(model: RobotModel) -> Chain:
         gravity=model.gravity,
         frames=tuple((f.parent, origin_placement(f.origin)) for f in model.frames),
     )
-
-
-def rot_z_sx(c: ca.SX, s: ca.SX) -> ca.SX:
-    return ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
 
 
 @dataclass(frozen=True)
@@ -188,21 +185,15 @@ class JointVars:
 
 def joint_rotations(chain: Chain, v: JointVars) -> list[ca.SX]:
     """R_i: parent joint frame -> joint frame i (x_parent = R_i x_i), constants folded in."""
-    return [ca.SX(ca.DM(pl.R)) if chain.prismatic[i]
-            else ca.mtimes(ca.DM(pl.R), rot_z_sx(v.c[i], v.s[i]))
-            for i, pl in enumerate(chain.placements)]
+    return [kind.rotation(ca.DM(pl.R), v.c[i], v.s[i])
+            for i, (kind, pl) in enumerate(zip(chain.kinds, chain.placements, strict=True))]
 
 
 def joint_offsets(chain: Chain, v: JointVars) -> list[ca.SX]:
-    """p_i: origin of joint frame i in its parent joint frame; a prismatic joint adds q_i along
-    its axis (the placement's z column)."""
-    out = []
-    for i, pl in enumerate(chain.placements):
-        p = ca.SX(ca.DM(pl.p))
-        if chain.prismatic[i]:
-            p = p + ca.DM(pl.R[:, 2]) * v.q[i]
-        out.append(p)
-    return out
+    """p_i: origin of joint frame i in its parent joint frame (a prismatic joint adds q_i along
+    its axis)."""
+    return [kind.offset(ca.DM(pl.R), ca.DM(pl.p), v.q[i])
+            for i, (kind, pl) in enumerate(zip(chain.kinds, chain.placements, strict=True))]
 
 
 def joint_poses(chain: Chain, v: JointVars) -> list[tuple[ca.SX, ca.SX]]:
@@ -244,15 +235,6 @@ def tool_jacobian(chain: Chain, v: JointVars, tool: ca.SX, parent: int) -> ca.SX
     (z_k x (p - o_k); z_k) for a revolute joint, (z_k; 0) for a prismatic one, and zero for the
     joints after `parent`, the link the frame is fixed to (-1: the base)."""
     p = tool[:3, 3]
-    cols = []
-    for k, (R, o) in enumerate(joint_poses(chain, v)):
-        z = R[:, 2]
-        if k > parent:
-            cols.append(ca.SX.zeros(6))
-        elif chain.prismatic[k]:
-            cols.append(ca.vertcat(z, ca.SX.zeros(3)))
-        else:
-            d = p - o
-            cols.append(ca.vertcat(z[1] * d[2] - z[2] * d[1], z[2] * d[0] - z[0] * d[2],
-                                   z[0] * d[1] - z[1] * d[0], z))
+    cols = [chain.kinds[k].jacobian_column(R[:, 2], p - o) if k <= parent else ca.SX.zeros(6)
+            for k, (R, o) in enumerate(joint_poses(chain, v))]
     return ca.horzcat(*cols)

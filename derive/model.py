@@ -22,6 +22,7 @@ from smcgen import laws as laws_registry
 
 from .errors import ModelError
 from .expr import ExprError, parse_value
+from .joints import EFFORT_FIELDS, MOVING_URDF_TYPES, kind_of_urdf
 from .names import is_identifier, robot_name_problem, title_problem
 from .robot import ControllerDefaults, Frame, Joint, Link, RobotModel
 from .tables import (
@@ -41,7 +42,7 @@ ESTIMATORS = ("backward", "lowpass")
 DEFAULT_FAULT_TIMEOUT = "0.02"  # s of refused samples in a row before the controller faults out
 
 
-JOINT_TYPES = ("revolute", "continuous", "prismatic")
+JOINT_TYPES = MOVING_URDF_TYPES
 DH_FIELDS = ("alpha", "a", "d", "theta_offset")
 
 
@@ -222,7 +223,7 @@ def load_model(path: str | Path, data: bytes | None = None) -> RobotModel:
 def _joint(jr: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, length: sp.Expr,
            convention: str, snapped: list[str], where: str) -> Joint:
     jtype = jr.text("type", JOINT_TYPES)
-    prismatic = jtype == "prismatic"
+    kind = kind_of_urdf(jtype)
     zero = sp.Integer(0)
     origin, axis = None, (zero, zero, sp.Integer(1))
     if jr.has("origin") or jr.has("axis"):
@@ -249,15 +250,15 @@ def _joint(jr: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, lengt
         q_min, q_max = -math.pi, math.pi  # the range checks sample from
     else:
         lim = jr.vector("position_limits", names, 2)
-        q_min, q_max = (float(v * length) if prismatic
+        q_min, q_max = (float(v * length) if kind.linear
                         else float(to_rad(jr, f"position_limits[{i}]", v, angle_unit))
                         for i, v in enumerate(lim))
         if not q_min < q_max:
             raise jr.fail("position_limits", f"min {q_min:g} must be below max {q_max:g}")
-    effort, wrong = ("force_limit", "torque_limit") if prismatic else ("torque_limit",
-                                                                        "force_limit")
-    if jr.has(wrong):
-        raise jr.fail(wrong, f"a {jtype} joint's drive limit is '{effort}'")
+    effort = kind.effort_field
+    for wrong in EFFORT_FIELDS:
+        if wrong != effort and jr.has(wrong):
+            raise jr.fail(wrong, f"a {jtype} joint's drive limit is '{effort}'")
     fr = jr.sub("friction")
     joint = Joint(
         name=jr.text("name"), alpha=alpha, a=a, d=d, theta_offset=offset,
@@ -267,7 +268,7 @@ def _joint(jr: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, lengt
         armature=jr.real("armature", names, nonneg=True),
         viscous=fr.real("viscous", names, nonneg=True),
         coulomb=fr.real("coulomb", names, nonneg=True),
-        kind="prismatic" if prismatic else "revolute", continuous=jtype == "continuous",
+        kind=kind.name, continuous=jtype == "continuous",
         origin=origin, axis=axis,
     )
     fr.done()

@@ -10,16 +10,19 @@ in the standard parameters of each body in its joint frame,
 (I about the joint-frame origin), so with theta an input the same recursions stay small:
 M(q, theta) by the composite-body recursion (CRBA) and the bias b(q, qd, theta) = C qd + G by
 Newton-Euler in the first-moment form (F = m a + wd x h + w x (w x h), N = I wd + w x I w +
-h x a), then qdd = M^-1 (u - b) by the unrolled LDL^T of dynamics.py. The kinematics (the
-placements, exact) are the model's: only inertia is uncertain in the world.
+h x a), the kernels' own recursions (derive/crba.py, derive/rnea.py) visited with bodies
+whose parameters are symbols, then qdd = M^-1 (u - b) by the unrolled LDL^T (derive/ldlt.py).
+The kinematics (the placements, exact) are the model's: only inertia is uncertain in the world.
 """
 
 from __future__ import annotations
 
 import casadi as ca
 
-from .dynamics import _Z, LDLT, _cross, composite_inertia
-from .kinematics import Chain, JointVars, build_chain, joint_offsets, joint_rotations
+from .crba import composite_inertia
+from .kinematics import Chain, JointVars, build_chain
+from .ldlt import LDLT
+from .rnea import ParametricBody, newton_euler
 from .robot import RobotModel
 
 PARAMS_PER_BODY = 11
@@ -33,35 +36,14 @@ def _body(theta: ca.SX, i: int) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     return t[0], t[1:4], inertia, t[10]
 
 
+def bodies(theta: ca.SX, n: int) -> list[ParametricBody]:
+    return [ParametricBody(*_body(theta, i)[:3]) for i in range(n)]
+
+
 def bias(chain: Chain, v: JointVars, qd: ca.SX, theta: ca.SX) -> ca.SX:
     """C(q, qd) qd + G(q): Newton-Euler at zero joint acceleration, first-moment form."""
     n = qd.numel()
-    Rs, ps = joint_rotations(chain, v), joint_offsets(chain, v)
-    w, wd = ca.SX.zeros(3), ca.SX.zeros(3)
-    a = -ca.DM(chain.gravity)  # the base accelerates upwards at -g
-    forces, moments = [], []
-    for i in range(n):
-        Et, p = Rs[i].T, ps[i]
-        a = ca.mtimes(Et, a + _cross(wd, p) + _cross(w, _cross(w, p)))
-        w_in = ca.mtimes(Et, w)
-        if chain.prismatic[i]:
-            a = a + 2 * _cross(w_in, qd[i] * _Z)
-            w, wd = w_in, ca.mtimes(Et, wd)
-        else:
-            w = w_in + qd[i] * _Z
-            wd = ca.mtimes(Et, wd) + _cross(w_in, qd[i] * _Z)
-        m, h, inertia, _ = _body(theta, i)
-        forces.append(m * a + _cross(wd, h) + _cross(w, _cross(w, h)))
-        moments.append(ca.mtimes(inertia, wd) + _cross(w, ca.mtimes(inertia, w)) + _cross(h, a))
-    tau: list[ca.SX] = [ca.SX(0)] * n
-    f, mo = forces[-1], moments[-1]
-    for i in reversed(range(n)):
-        if i + 1 < n:
-            f_c = ca.mtimes(Rs[i + 1], f)
-            mo = moments[i] + ca.mtimes(Rs[i + 1], mo) + _cross(ps[i + 1], f_c)
-            f = forces[i] + f_c
-        tau[i] = f[2] if chain.prismatic[i] else mo[2]
-    return ca.vertcat(*tau)
+    return newton_euler(chain, v, qd, ca.SX.zeros(n), bodies(theta, n))
 
 
 def inertia_matrix(chain: Chain, v: JointVars, theta: ca.SX) -> ca.SX:

@@ -15,6 +15,7 @@ import numpy as np
 import sympy as sp
 
 from .errors import ModelError
+from .joints import KINDS, JointKind
 from .names import robot_name_problem, title_problem
 
 
@@ -44,14 +45,15 @@ class Joint:
     armature: float  # reflected rotor inertia, kg m^2 (kg for a prismatic joint)
     viscous: float  # N m s / rad (N s / m), plant only
     coulomb: float  # N m (N), plant only
-    kind: str = "revolute"  # "revolute" or "prismatic"
+    kind: str = "revolute"  # a key of derive/joints.py's KINDS
     continuous: bool = False  # a revolute joint without position limits (URDF "continuous")
     origin: Origin | None = None
     axis: tuple[sp.Expr, sp.Expr, sp.Expr] = (sp.Integer(0), sp.Integer(0), sp.Integer(1))
 
     @property
-    def prismatic(self) -> bool:
-        return self.kind == "prismatic"
+    def motion(self) -> JointKind:
+        """The kind's mechanics, units and names (derive/joints.py)."""
+        return KINDS[self.kind]
 
     @property
     def urdf_type(self) -> str:

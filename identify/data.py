@@ -31,9 +31,9 @@ from smcgen.derive.files import MAX_CSV_BYTES, read_text
 from smcgen.derive.robot import RobotModel
 
 POSITION_UNITS = {"rad": 1.0, "deg": math.pi / 180, "m": 1.0, "mm": 1e-3}
+_SPOKEN = {"deg": "degrees"}
 EFFORT_UNITS = {"N m": 1.0, "Nm": 1.0, "N": 1.0}
 CURRENT_UNITS = {"A": 1.0}
-UNIT_OK = {False: ("rad", "deg"), True: ("m", "mm")}  # by joint.prismatic
 
 
 @dataclass(frozen=True)
@@ -120,11 +120,11 @@ def read_recording(path: str | Path, model: RobotModel,
     tau = np.empty((t.size, model.n))
     for i, joint in enumerate(model.joints):
         qn, en = f"q_{joint.name}", f"{kind}_{joint.name}"
-        unit = units[qn] or UNIT_OK[joint.prismatic][0]
-        if unit not in UNIT_OK[joint.prismatic]:
-            kind_name = "prismatic" if joint.prismatic else "revolute"
-            raise ModelError(file, qn, f"unit '{unit}': a {kind_name} joint's position is in "
-                             + " or ".join(UNIT_OK[joint.prismatic]))
+        accepted = joint.motion.position_units
+        unit = units[qn] or accepted[0]
+        if unit not in accepted:
+            raise ModelError(file, qn, f"unit '{unit}': a {joint.kind} joint's position is in "
+                             + " or ".join(accepted))
         q[:, i] = col[qn] * POSITION_UNITS[unit]
         allowed = CURRENT_UNITS if kind == "current" else EFFORT_UNITS
         eu = units[en] or next(iter(allowed))
@@ -167,9 +167,8 @@ def _check_sizes(file: str, model: RobotModel, q: np.ndarray, tau: np.ndarray,
             span = hi - lo
             worst = max(lo - q[:, i].min(), q[:, i].max() - hi)
             if worst > 0.25 * span + 0.05:
-                unit = "m" if joint.prismatic else "rad"
-                hint = ("in mm? mark the column [mm]" if joint.prismatic
-                        else "in degrees? mark the column [deg]")
+                unit, other = joint.motion.position_units[:2]
+                hint = f"in {_SPOKEN.get(other, other)}? mark the column [{other}]"
                 raise ModelError(file, f"q_{joint.name}", f"values from {q[:, i].min():.4g} to "
                                  f"{q[:, i].max():.4g} {unit}, far outside the joint's range "
                                  f"[{lo:.4g}, {hi:.4g}]: {hint}")

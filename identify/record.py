@@ -36,9 +36,9 @@ def write_recording(run: Run, model: RobotModel, path: Path) -> None:
     names = [j.name for j in model.joints]
     with replacing(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["t", *(f"q_{nm} [{'m' if j.prismatic else 'rad'}]"
+        w.writerow(["t", *(f"q_{nm} [{j.motion.position_unit}]"
                            for nm, j in zip(names, model.joints, strict=True)),
-                    *(f"tau_{nm} [{'N' if j.prismatic else 'N m'}]"
+                    *(f"tau_{nm} [{j.motion.effort_unit}]"
                       for nm, j in zip(names, model.joints, strict=True))])
         for k in range(run.t.size):
             w.writerow([f"{run.t[k]:.9g}", *(repr(float(v)) for v in run.q_meas[k]),

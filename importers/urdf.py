@@ -26,6 +26,7 @@ import numpy as np
 import sympy as sp
 from smcgen.derive.errors import ModelError
 from smcgen.derive.files import read_text
+from smcgen.derive.joints import MOVING_URDF_TYPES, kind_of_urdf
 from smcgen.derive.kinematics import Placement, origin_placement, skew, to_float
 from smcgen.derive.model import load_model, violates_triangle
 from smcgen.derive.names import comment_text, file_label, robot_name_problem, toml_string
@@ -40,7 +41,7 @@ from smcgen import __version__
 # distinct for identification.
 NEAR_RIGHT_ANGLE = 1e-4
 MAX_URDF_BYTES = 64 << 20  # meshes live in other files; a URDF of this size is not one
-_MOVING = ("revolute", "continuous", "prismatic")
+_MOVING = MOVING_URDF_TYPES
 AXIS_TOLERANCE = 1e-9
 
 
@@ -375,7 +376,6 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         norm = math.sqrt(sum(float(a) ** 2 for a in axis))
         if abs(norm - 1.0) > AXIS_TOLERANCE:
             raise u.fail(f"joint '{j.name}' <axis>", f"must be a unit vector, its norm is {norm:g}")
-        prismatic = j.type == "prismatic"
         limits = _limits(u, j, limits_given)
         if verbatim is not None:  # angles a rounding away from a right angle (rpy="1.5708")
             for v in verbatim.rpy:
@@ -398,7 +398,7 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             lines.append(f"position_limits = {_vec(limits[:2])}")
         lines += [
             f"velocity_limit = {_num(limits[3])}",
-            f"{'force_limit' if prismatic else 'torque_limit'} = {_num(limits[2])}",
+            f"{kind_of_urdf(j.type).effort_field} = {_num(limits[2])}",
             "armature = 0",
             f"friction = {{ viscous = {_num(_dyn(j, 'damping', file))}, "
             f"coulomb = {_num(_dyn(j, 'friction', file))} }}",

@@ -40,11 +40,9 @@ def _joint_model(joint: Joint) -> pin.JointModel:
     """Pinocchio's joint type for the joint's axis, the way its URDF parser picks one."""
     axis = tuple(float(v) + 0.0 for v in joint.axis)
     letter = _AXES.get(axis)
-    if joint.prismatic:
-        return (getattr(pin, f"JointModelP{letter}")() if letter
-                else pin.JointModelPrismaticUnaligned(np.array(axis)))
-    return (getattr(pin, f"JointModelR{letter}")() if letter
-            else pin.JointModelRevoluteUnaligned(np.array(axis)))
+    kind = joint.motion
+    return (getattr(pin, f"JointModel{kind.pinocchio}{letter}")() if letter
+            else getattr(pin, kind.pinocchio_unaligned)(np.array(axis)))
 
 
 def from_model(model: RobotModel) -> pin.Model:
@@ -66,7 +64,7 @@ def from_model(model: RobotModel) -> pin.Model:
                 pre, post = _rx(alpha) * _tr(a, 0, 0) * _rz(offset), _tr(0, 0, d)
             else:
                 pre, post = _rz(offset), _tr(0, 0, d) * _tr(a, 0, 0) * _rx(alpha)
-            jm = pin.JointModelPZ() if joint.prismatic else pin.JointModelRZ()
+            jm = getattr(pin, f"JointModel{joint.motion.pinocchio}Z")()
         jid = pm.addJoint(parent, jm, link_offset * pre, joint.name,
                           np.array([joint.tau_max]), np.array([joint.qd_max]),
                           np.array([joint.q_min]), np.array([joint.q_max]))

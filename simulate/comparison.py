@@ -157,7 +157,7 @@ def same_kinematics(model: RobotModel, other: RobotModel) -> None:
     from smcgen.derive.kinematics import build_chain
 
     a, b = build_chain(model), build_chain(other)
-    same = (model.n == other.n and a.prismatic == b.prismatic and all(
+    same = (model.n == other.n and a.kinds == b.kinds and all(
         np.allclose(x.R, y.R, atol=1e-12) and np.allclose(x.p, y.p, atol=1e-12)
         for x, y in zip(a.placements + a.to_link, b.placements + b.to_link, strict=True)))
     if not same:

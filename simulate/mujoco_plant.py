@@ -71,7 +71,7 @@ def mjcf(model: RobotModel, theta: np.ndarray, viscous: np.ndarray, coulomb: np.
         I_o = np.array([[th[4], th[5], th[6]], [th[5], th[7], th[8]], [th[6], th[8], th[9]]])
         I_c = I_o - m * (c @ c * np.eye(3) - np.outer(c, c))
         inertial = _inertial(model, i, c, m, I_c)
-        kind = "slide" if joint.prismatic else "hinge"
+        kind = joint.motion.mjcf_type
         damping, loss = viscous[i], coulomb[i]
         lines += [f'{indent}<body name="{joint.name}_body" pos="{_vec(pl.p)}" '
                   f'quat="{_vec(quat)}">',

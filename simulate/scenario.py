@@ -526,7 +526,7 @@ def generic_scenario(model: RobotModel) -> Scenario:
     on the last link; 100:1 drives; disturbance 0.4 N m per joint."""
     n = model.n
     mid, span = 0.5 * (model.q_min + model.q_max), model.q_max - model.q_min
-    revolute = [i for i, j in enumerate(model.joints) if not j.prismatic] or [0]
+    revolute = [i for i, j in enumerate(model.joints) if not j.motion.linear] or [0]
     joints = tuple(revolute[1:3]) if len(revolute) > 2 else (revolute[0],)
     amp = np.array([min(30 * DEG, 0.4 * span[j]) for j in joints])
     start = mid.copy()

@@ -68,7 +68,7 @@ def test_robot_without_a_file_gets_the_generic_scenario() -> None:
     m = model("stanford")
     sc = load_scenario(m)
     assert sc.path == "" and sc.exercise.joints
-    assert all(not m.joints[j].prismatic for j in sc.exercise.joints)
+    assert all(not m.joints[j].motion.linear for j in sc.exercise.joints)
     np.testing.assert_array_equal(sc.exercise.start, generic_scenario(m).exercise.start)
     assert [c.number for c in sc.cases] == [1, 2]
 
