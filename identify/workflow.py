@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 from smcgen.derive.errors import ModelError
+from smcgen.derive.parameters import nominal_theta
 from smcgen.derive.regressor import Regressor, full_parameters
 from smcgen.derive.robot import RobotModel
-from smcgen.simulate.world import nominal_theta
 
 from .base import BaseParameters, base_parameters
 from .data import Recording, Samples, filtered_samples, read_recording

@@ -17,7 +17,6 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,8 +27,9 @@ from smcgen.derive.errors import ModelError
 from smcgen.derive.files import read_text
 from smcgen.derive.joints import MOVING_URDF_TYPES, kind_of_urdf
 from smcgen.derive.kinematics import Placement, origin_placement, skew, to_float
-from smcgen.derive.model import load_model, violates_triangle
-from smcgen.derive.names import comment_text, file_label, robot_name_problem, toml_string
+from smcgen.derive.model import violates_triangle
+from smcgen.derive.model_writer import ModelWriter
+from smcgen.derive.names import file_label, robot_name_problem
 from smcgen.derive.robot import Origin
 from smcgen.derive.tables import float_range_problem
 from smcgen.fileio.atomic import replace_file
@@ -230,26 +230,13 @@ def _rpy(R: sp.MatrixBase) -> tuple[float, float, float]:
         return float(roll), float(pitch), float(yaw)
 
 
-def _num(x: float) -> str:
-    return repr(float(x) + 0.0)  # shortest round-trip; + 0.0 turns -0.0 into 0.0
-
-
-def _vec(values: Sequence[float]) -> str:
-    return "[" + ", ".join(_num(v) for v in values) + "]"
-
-
-def _q(text: str) -> str:
-    return toml_string(text)
-
-
-def _origin_toml(pl: Placement, verbatim: Origin | None) -> str:
+def _origin_fields(pl: Placement, verbatim: Origin | None) -> dict[str, list[float]]:
+    """The joint's or frame's origin as written: the URDF's own numbers when nothing was
+    composed into it, else the composed placement's."""
     if verbatim is not None:
-        xyz = [to_float(v) for v in verbatim.xyz]
-        rpy = [to_float(v) for v in verbatim.rpy]
-    else:
-        xyz = [to_float(v) for v in pl.p_exact]
-        rpy = list(_rpy(pl.R_exact))
-    return f"{{ xyz = {_vec(xyz)}, rpy = {_vec(rpy)} }}"
+        return {"xyz": [to_float(v) for v in verbatim.xyz],
+                "rpy": [to_float(v) for v in verbatim.rpy]}
+    return {"xyz": [to_float(v) for v in pl.p_exact], "rpy": list(_rpy(pl.R_exact))}
 
 
 def import_urdf(path: str | Path, base: str | None = None, tip: str | None = None,
@@ -346,22 +333,13 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
 
     tool_index = _tool(frames, frame_names, link_names, chain, tip)
     sha = hashlib.sha256(Path(file).read_bytes()).hexdigest()
-    out = [
-        f"# Imported by smcgen {__version__} from {label} (sha256 {sha[:16]}) by `smcgen import`;",
-        comment_text(f"# base link '{base}', {len(chain)} joints to '{chain[-1][0].child}'."
-                     + (f" Locked at 0 (off the chain to '{tip}'): {', '.join(locked)}."
-                        if locked else "")),
-        "# Fixed joints are folded into the body they hang on (as Pinocchio's parser does) and",
-        "# their child links kept as frames. A dynamics-only model: add a [controller] section",
-        "# (see the README) to generate the controller too. URDF has no armature: set it.",
-        "format = 1",
-        "",
-        "[robot]",
-        f"name = {_q(robot_name)}",
-        f"title = {_q(_title(u.robot.name or robot_name))}",
-        'angle_unit = "rad"',
-        'length_unit = "m"',
-    ]
+    doc = ModelWriter.new([
+        f"Imported by smcgen {__version__} from {label} (sha256 {sha[:16]}) by `smcgen import`;",
+        f"base link '{base}', {len(chain)} joints to '{chain[-1][0].child}'."
+        + (f" Locked at 0 (off the chain to '{tip}'): {', '.join(locked)}." if locked else ""),
+        "Fixed joints are folded into the body they hang on (as Pinocchio's parser does) and",
+        "their child links kept as frames. A dynamics-only model: add a [controller] section",
+        "(see the README) to generate the controller too. URDF has no armature: set it."])
     if gravity is not None:
         g = [float(_exact(v, "--gravity", file)) for v in gravity]
         g_source = "given to smcgen import (URDF has no gravity)"
@@ -369,7 +347,9 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         g = _gravity(u, base)
         g_source = (f"URDF has no gravity: 9.81 m/s^2 along -z of the root link '{u.root}' "
                     "(ROS REP 103), in the axes of the base link")
-    out += [f"gravity = {_vec(g)}", f"gravity_source = {_q(g_source)}", ""]
+    doc.section("robot", {"name": robot_name, "title": _title(u.robot.name or robot_name),
+                          "angle_unit": "rad", "length_unit": "m", "gravity": g,
+                          "gravity_source": g_source})
     for k, (j, pl, verbatim) in enumerate(chain):
         where = f"URDF {label}: joint '{j.name}'"
         axis = [_exact(v, f"joint '{j.name}' <axis>", file) for v in (j.axis or [1.0, 0.0, 0.0])]
@@ -387,28 +367,17 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             supplied.append(j.name)
             limit_source += ", with the drive limits it lacks given to smcgen import"
         folded = "" if verbatim is not None else " (with the fixed joints before it composed in)"
-        lines = [
-            "[[joints]]",
-            f"name = {_q(joint_names[k])}",
-            f'type = "{j.type}"',
-            f"origin = {_origin_toml(pl, verbatim)}",
-            f"axis = {_vec([float(a) for a in axis])}",
-        ]
+        fields: dict = {"name": joint_names[k], "type": j.type,
+                        "origin": _origin_fields(pl, verbatim), "axis": [float(a) for a in axis]}
         if j.type != "continuous":
-            lines.append(f"position_limits = {_vec(limits[:2])}")
-        lines += [
-            f"velocity_limit = {_num(limits[3])}",
-            f"{kind_of_urdf(j.type).effort_field} = {_num(limits[2])}",
-            "armature = 0",
-            f"friction = {{ viscous = {_num(_dyn(j, 'damping', file))}, "
-            f"coulomb = {_num(_dyn(j, 'friction', file))} }}",
-            f"source = {{ geometry = {_q(where + ' <origin> and <axis>' + folded)}, "
-            f"limits = {_q(limit_source)}, "
-            f"armature = {_q('not in URDF: 0 (set the reflected rotor inertia)')}, "
-            f"friction = {_q(where + ' <dynamics damping friction> (0 when absent)')} }}",
-            "",
-        ]
-        out += lines
+            fields["position_limits"] = list(limits[:2])
+        fields["velocity_limit"] = limits[3]
+        fields[kind_of_urdf(j.type).effort_field] = limits[2]
+        doc.append("joints", fields)
+        doc.set_drive(k, 0.0, _dyn(j, "damping", file), _dyn(j, "friction", file), {
+            "geometry": where + " <origin> and <axis>" + folded, "limits": limit_source,
+            "armature": "not in URDF: 0 (set the reflected rotor inertia)",
+            "friction": where + " <dynamics damping friction> (0 when absent)"})
     for k, body in enumerate(bodies):
         link = chain[k][0].child
         if not body.mass > 0:
@@ -419,33 +388,22 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         src = f"URDF {label}: link '{link}' <inertial>" + (
             f", with the links fixed to it folded in: {', '.join(folded)}" if folded else "")
         numeric = [[to_float(inertia[r, c]) for c in range(3)] for r in range(3)]
-        rows = ", ".join(_vec(row) for row in numeric)
-        out += [
-            "[[links]]",
-            f"name = {_q(link_names[k])}",
-            f"mass = {_num(to_float(body.mass))}",
-            f"com = {_vec([to_float(v) for v in com])}",
-            f"inertia = [{rows}]",
-        ]
+        waiver = None
         if violates_triangle(np.array(numeric)):
             waiver = "as in the URDF: its principal moments violate the triangle inequality"
-            out.append(f"nonphysical_inertia = {_q(waiver)}")
             nonphysical.append(link_names[k])
-        out += [f"source = {{ mass = {_q(src)}, com = {_q(src)}, inertia = {_q(src)} }}", ""]
+        doc.append("links", {"name": link_names[k]})
+        doc.set_body(k, to_float(body.mass), [to_float(v) for v in com], numeric,
+                     {"mass": src, "com": src, "inertia": src}, nonphysical=waiver)
     for k, (link, carrier, pl) in enumerate(frames):
         parent = link_names[carrier] if carrier >= 0 else "base"
-        out += [
-            "[[frames]]",
-            f"name = {_q(frame_names[k])}",
-            f"parent = {_q(parent)}",
-            f"origin = {_origin_toml(pl, None)}",
-        ]
+        fields = {"name": frame_names[k], "parent": parent, "origin": _origin_fields(pl, None)}
         if k == tool_index:
-            out.append("tool = true")
-        geometry = f"URDF {label}: link '{link}', fixed below '{parent}'"
-        out += [f"source = {{ geometry = {_q(geometry)} }}", ""]
-    text = "\n".join(out).rstrip("\n") + "\n"
-    _validate(text, file)
+            fields["tool"] = True
+        fields["source"] = {"geometry": f"URDF {label}: link '{link}', fixed below '{parent}'"}
+        doc.append("frames", fields)
+    text = doc.text()
+    _validate(text, file, robot_name)
     tool = frame_names[tool_index] if tool_index is not None else link_names[-1]
     return ImportedModel(text=text, name=robot_name,
                          joints=tuple(j.name for j, _, _ in chain),
@@ -540,15 +498,12 @@ def _title(text: str) -> str:
     return f"{clean[:60]} (imported from URDF)"
 
 
-def _validate(text: str, file: str) -> None:
+def _validate(text: str, file: str, name: str) -> None:
     """The output must load: a check of the importer itself, before anything is written."""
-    with tempfile.TemporaryDirectory() as tmp:
-        probe = Path(tmp) / "imported.toml"
-        probe.write_text(text)
-        try:
-            load_model(probe)
-        except ModelError as exc:
-            raise ModelError(file, exc.field, f"{exc.reason} (in the imported model)") from None
+    try:
+        ModelWriter.read_back(text, f"{name}.toml")
+    except ModelError as exc:
+        raise ModelError(file, exc.field, f"{exc.reason} (in the imported model)") from None
 
 
 def write_model(imported: ImportedModel, out: Path, force: bool = False) -> None:

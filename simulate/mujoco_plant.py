@@ -22,11 +22,12 @@ import mujoco
 import numpy as np
 from smcgen.derive.errors import ModelError
 from smcgen.derive.kinematics import build_chain
+from smcgen.derive.parameters import nominal_theta
 from smcgen.derive.robot import RobotModel
 
 from .exercise import Exercise
 from .loop import ControllerLike, Run, simulate
-from .world import World, nominal_theta
+from .world import World
 
 
 def _num(x: float) -> str:

@@ -15,8 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from smcgen.derive.kinematics import build_chain
-from smcgen.derive.plant import PARAMS_PER_BODY
+from smcgen.derive.parameters import joint_frame_parameters
 from smcgen.derive.robot import RobotModel
 from smcgen.oracle.pinocchio_model import from_model
 
@@ -112,32 +111,6 @@ def _bodies(model: RobotModel, spec: WorldSpec, case: Case) -> list[pin.Inertia]
         m = p.mass * case.payload_scale
         out[p.link] = out[p.link] + pin.Inertia(m, p.com, np.diag(p.inertia * case.payload_scale))
     return out
-
-
-def standard_parameters(body: pin.Inertia, armature: float) -> np.ndarray:
-    """(m, m c, I about the frame origin: xx xy xz yy yz zz, armature) of a body."""
-    c = body.lever
-    inertia = body.inertia + body.mass * (c @ c * np.eye(3) - np.outer(c, c))
-    return np.array([body.mass, *(body.mass * c), inertia[0, 0], inertia[0, 1], inertia[0, 2],
-                     inertia[1, 1], inertia[1, 2], inertia[2, 2], armature])
-
-
-def joint_frame_parameters(model: RobotModel, bodies: list[pin.Inertia],
-                           armature: np.ndarray) -> np.ndarray:
-    """(n, 11) standard parameters of link-frame bodies, in the joint frames the plant uses."""
-    chain = build_chain(model)
-    out = np.zeros((model.n, PARAMS_PER_BODY))
-    for i, body in enumerate(bodies):
-        to_link = pin.SE3(chain.to_link[i].R, chain.to_link[i].p)  # joint frame <- link frame
-        out[i] = standard_parameters(to_link.act(body), armature[i])
-    return out
-
-
-def nominal_theta(model: RobotModel) -> np.ndarray:
-    """The model's own standard parameters per joint frame (what the controller believes)."""
-    return joint_frame_parameters(
-        model, [pin.Inertia(lk.mass, lk.com, lk.inertia) for lk in model.links],
-        np.array([j.armature for j in model.joints]))
 
 
 def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:

@@ -22,6 +22,7 @@ from typing import Any
 from smcgen.bindings.toolchain import compile_objects
 from smcgen.codegen.generate import generate
 from smcgen.derive.model import load_model
+from smcgen.derive.model_writer import ModelWriter
 from smcgen.fileio.folder import write
 
 from .bench import (
@@ -39,34 +40,33 @@ DEFAULT_DOFS = (3, 5, 7, 9, 12)
 
 def generic_chain_toml(n: int) -> str:
     """A model file of the generic n-joint chain (module docstring)."""
-    rows = [
-        "# A generic serial chain for smcgen scaling: every DH length non-zero, nothing vanishes.",
-        "format = 1", "", "[robot]", f'name = "chain{n}"', f'title = "generic {n}-joint chain"',
-        'dh_convention = "modified"', 'angle_unit = "rad"', 'length_unit = "m"',
-        "gravity = [0, 0, -9.81]", 'gravity_source = "scaling test: z up"', ""]
+    doc = ModelWriter.new(["A generic serial chain for smcgen scaling: every DH length non-zero, "
+                           "nothing vanishes."])
+    doc.section("robot", {"name": f"chain{n}", "title": f"generic {n}-joint chain",
+                          "dh_convention": "modified", "angle_unit": "rad", "length_unit": "m",
+                          "gravity": [0, 0, -9.81], "gravity_source": "scaling test: z up"})
+    generic = "generic"
     for i in range(n):
-        alpha = "0" if i == 0 else ('"-pi/2"' if i % 2 else '"pi/2"')
-        scale = 0.85**i
-        rows += ["[[joints]]", f'name = "j{i + 1}"', 'type = "revolute"', f"alpha = {alpha}",
-                 f"a = {0.0 if i == 0 else 0.05}", "d = 0.12", "theta_offset = 0",
-                 'position_limits = ["-170*pi/180", "170*pi/180"]', "velocity_limit = 2.0",
-                 f"torque_limit = {round(200 * scale, 3)}", "armature = 0.1",
-                 "friction = { viscous = 0.1, coulomb = 0.2 }",
-                 'source = { geometry = "generic", limits = "generic", armature = "generic", '
-                 'friction = "generic" }', ""]
+        doc.append("joints", {
+            "name": f"j{i + 1}", "type": "revolute",
+            "alpha": 0 if i == 0 else ("-pi/2" if i % 2 else "pi/2"),
+            "a": 0.0 if i == 0 else 0.05, "d": 0.12, "theta_offset": 0,
+            "position_limits": ["-170*pi/180", "170*pi/180"], "velocity_limit": 2.0,
+            "torque_limit": round(200 * 0.85**i, 3)})
+        doc.set_drive(i, 0.1, 0.1, 0.2, dict.fromkeys(
+            ("geometry", "limits", "armature", "friction"), generic))
     for i in range(n):
         scale = 0.85**i
-        m = round(4.0 * scale, 4)
-        rows += ["[[links]]", f'name = "link{i + 1}"', f"mass = {m}",
-                 "com = [0.02, -0.015, 0.06]",
-                 f"inertia = [[{round(0.03 * scale, 6)}, {round(0.001 * scale, 6)}, 0], "
-                 f"[{round(0.001 * scale, 6)}, {round(0.028 * scale, 6)}, 0], "
-                 f"[0, 0, {round(0.012 * scale, 6)}]]",
-                 'source = { mass = "generic", com = "generic", inertia = "generic" }', ""]
-    rows += ["[controller]", "sample_time = 5e-4", "phi = 15.7", "lambda = 42.2", "k = 15",
-             "beta = 1.5", 'estimator = "lowpass"', "lowpass_cutoff_hz = 20.0",
-             "lowpass_damping = 0.7071", 'source = "paper Table 2"', ""]
-    return "\n".join(rows)
+        doc.append("links", {"name": f"link{i + 1}"})
+        doc.set_body(i, round(4.0 * scale, 4), [0.02, -0.015, 0.06],
+                     [[round(0.03 * scale, 6), round(0.001 * scale, 6), 0],
+                      [round(0.001 * scale, 6), round(0.028 * scale, 6), 0],
+                      [0, 0, round(0.012 * scale, 6)]],
+                     dict.fromkeys(("mass", "com", "inertia"), generic))
+    doc.section("controller", {"sample_time": 5e-4, "phi": 15.7, "lambda": 42.2, "k": 15,
+                               "beta": 1.5, "estimator": "lowpass", "lowpass_cutoff_hz": 20.0,
+                               "lowpass_damping": 0.7071, "source": "paper Table 2"})
+    return doc.text()
 
 
 def measure(n: int, work: Path, rounds: int = 200, batch: int = 100,
