@@ -52,6 +52,13 @@ ALLOWED = {
 }
 
 
+# smcgen/ itself is both ends: its leaves (the version in __init__, paths) serve every package
+# and import nothing of the project; its top (api, the command line, testing) composes the
+# packages and no package imports it.
+LEAVES = {"__version__", "paths"}
+TOP = {"api", "cli", "commands", "testing", "__main__"}
+
+
 def _imports(path) -> set[str]:
     import ast
 
@@ -61,6 +68,8 @@ def _imports(path) -> set[str]:
         if isinstance(node, ast.ImportFrom):
             if node.level:  # relative: within the package
                 out.add(f".{node.module or ''}")
+            elif node.module == "smcgen":  # from smcgen import api: the name is the module
+                out.update(f"smcgen.{a.name}" for a in node.names)
             elif node.module:
                 out.add(node.module)
         elif isinstance(node, ast.Import):
@@ -80,12 +89,42 @@ def test_packages_import_only_upstream() -> None:
     assert not bad, "\n".join(bad)
 
 
-def test_no_import_cycle_within_a_package() -> None:
+def test_no_package_imports_the_top_and_the_leaves_import_nothing() -> None:
+    bad = []
     for package in ALLOWED:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            bad += [f"{package}/{path.name} imports {name}" for name in _imports(path)
+                    if name.split(".")[:2] in (["smcgen", t] for t in TOP)]
+    for leaf in ("__init__.py", "paths.py"):
+        bad += [f"smcgen/{leaf} imports {name}" for name in _imports(ROOT / "smcgen" / leaf)
+                if name.startswith(("smcgen", "."))]
+    assert not bad, "\n".join(bad)
+
+
+def test_every_module_belongs_to_a_guarded_package() -> None:
+    """A new folder of modules must say what it may import (ALLOWED), or it escapes the guard."""
+    files = subprocess.run(["git", "ls-files", "*.py"], cwd=ROOT, check=True,
+                           capture_output=True, text=True).stdout.split()
+    tops = {f.split("/")[0] for f in files if "/" in f}
+    assert tops <= set(ALLOWED) | {"smcgen", "tests"}, sorted(tops - set(ALLOWED))
+    top_level = {p.stem for p in (ROOT / "smcgen").glob("*.py")} - {"__init__"}
+    assert top_level <= LEAVES | TOP, sorted(top_level - LEAVES - TOP)
+
+
+def _package_dirs():
+    for package in ALLOWED:
+        yield package, ROOT / package
+        for sub in sorted((ROOT / package).rglob("__init__.py")):
+            if sub.parent != ROOT / package:
+                yield ".".join(sub.parent.relative_to(ROOT).parts), sub.parent
+
+
+def test_no_import_cycle_within_a_package() -> None:
+    for package, folder in _package_dirs():
         graph = {p.stem: {n[1:].split(".")[0] for n in _imports(p) if n.startswith(".")}
-                 for p in (ROOT / package).glob("*.py")}
+                 for p in folder.glob("*.py")}
         prefix = f"smcgen.{package}."
-        for p in (ROOT / package).glob("*.py"):
+        for p in folder.glob("*.py"):
             graph[p.stem] |= {n[len(prefix):].split(".")[0] for n in _imports(p)
                               if n.startswith(prefix)}
         seen: dict[str, int] = {}
