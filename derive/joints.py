@@ -91,17 +91,18 @@ class Revolute(JointKind):
     def offset(self, R: ca.DM, p: ca.DM, q: ca.SX) -> ca.SX:
         return ca.SX(p)
 
-    def propagate(self, w_in, wd_in, a, qd, qdd):
+    def propagate(self, w_in: ca.SX, wd_in: ca.SX, a: ca.SX, qd: ca.SX,
+                  qdd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         return w_in + qd * Z, wd_in + qdd * Z + cross(w_in, qd * Z), a
 
-    def effort(self, force, moment):
+    def effort(self, force: ca.SX, moment: ca.SX) -> ca.SX:
         return moment[2]
 
-    def unit_force(self, mass, h, inertia):
+    def unit_force(self, mass: ca.SX, h: ca.SX, inertia: ca.SX) -> tuple[ca.SX, ca.SX]:
         moment = ca.mtimes(inertia, Z)
         return cross(Z, h), moment
 
-    def jacobian_column(self, z, d):
+    def jacobian_column(self, z: ca.SX, d: ca.SX) -> ca.SX:
         return ca.vertcat(z[1] * d[2] - z[2] * d[1], z[2] * d[0] - z[0] * d[2],
                           z[0] * d[1] - z[1] * d[0], z)
 
@@ -113,17 +114,18 @@ class Prismatic(JointKind):
     def offset(self, R: ca.DM, p: ca.DM, q: ca.SX) -> ca.SX:
         return ca.SX(p) + R[:, 2] * q  # q along the axis, the placement's z column
 
-    def propagate(self, w_in, wd_in, a, qd, qdd):
+    def propagate(self, w_in: ca.SX, wd_in: ca.SX, a: ca.SX, qd: ca.SX,
+                  qdd: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         # the Coriolis term 2 w x (qd z) and the sliding acceleration
         return w_in, wd_in, a + 2 * cross(w_in, qd * Z) + qdd * Z
 
-    def effort(self, force, moment):
+    def effort(self, force: ca.SX, moment: ca.SX) -> ca.SX:
         return force[2]
 
-    def unit_force(self, mass, h, inertia):
+    def unit_force(self, mass: ca.SX, h: ca.SX, inertia: ca.SX) -> tuple[ca.SX, ca.SX]:
         return mass * Z, cross(h, Z)
 
-    def jacobian_column(self, z, d):
+    def jacobian_column(self, z: ca.SX, d: ca.SX) -> ca.SX:
         return ca.vertcat(z, ca.SX.zeros(3))
 
 
