@@ -6,6 +6,7 @@
     assert api.check(model, folder) == ""           # '' when the folder is current
     report = api.verify(model, folder, states=500)  # the content of `smcgen verify --json`
     assert report["passed"]
+    table = api.simulate(model, folder, duration=2.0)  # the content of `smcgen simulate --json`
     ident = api.identify(model, "bench/data.csv", "models/my_arm_identified.toml")
 
 Errors in the user's input raise `smcgen.derive.errors.ModelError` (file, field, reason).
@@ -62,6 +63,31 @@ def verify(model: ModelLike, folder: str | Path | None = None, states: int = 100
     m = load(model)
     target = Path(folder) if folder is not None else None
     return run_checks(m, states=states, loop_seconds=loop_seconds, generated=target).to_json()
+
+
+def simulate(model: ModelLike, folder: str | Path | None = None, subjects: str = "all",
+             controllers: str = "all", plant: str = "c", duration: float | None = None,
+             actuators: bool = False) -> dict[str, Any]:
+    """The model's laws in closed loop on its scenario's worlds (`smcgen simulate --json`):
+    `folder` the generated C the controllers run (default: generated for the run), `plant` one
+    of c (the native loop), pinocchio, mujoco; `actuators` adds the scenario's drives to every
+    world."""
+    from smcgen.derive.errors import ModelError
+    from smcgen.simulate.comparison import run_comparison
+    from smcgen.simulate.scenario import load_scenario
+
+    m = load(model)
+    if m.controller is None:
+        raise ModelError(m.path, "controller", "the model has no [controller] section: it is "
+                         "dynamics-only (add one to simulate it)")
+    if plant not in ("c", "pinocchio", "mujoco"):
+        raise ModelError(m.path, "plant", f"'{plant}' is not a plant (c, pinocchio, mujoco)")
+    scenario = load_scenario(m)
+    if actuators:
+        scenario = scenario.actuated()
+    target = Path(folder) if folder is not None else None
+    return run_comparison(m, subjects=subjects, controllers=controllers, duration=duration,
+                          generated=target, plant=plant, scenario=scenario).to_json()
 
 
 def identify(model: ModelLike, data: str | Path, out: str | Path, cutoff_hz: float = 10.0,

@@ -83,6 +83,29 @@ def test_verify_and_simulate_use_the_folder_generate_wrote(tmp_path: Path) -> No
     assert proc.returncode == 2 and "run smcgen generate first" in proc.stderr
 
 
+def test_the_api_simulates_like_the_command_line(tmp_path: Path) -> None:
+    """api.simulate is `smcgen simulate --json`, figure for figure, on the same folder; run from
+    another folder as deployed."""
+    import json
+
+    from smcgen.derive.errors import ModelError
+
+    from smcgen import api
+
+    out = api.generate("puma560", tmp_path / "gen")
+    table = api.simulate("puma560", out, subjects="1", duration=0.2)
+    proc = subprocess.run([sys.executable, "-m", "smcgen.cli", "simulate",
+                           str(ROOT / "models" / "puma560.toml"), "--subject", "1",
+                           "--duration", "0.2", "--generated", str(out), "--json",
+                           str(tmp_path / "cli.json")], capture_output=True, text=True,
+                          timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert table == json.loads((tmp_path / "cli.json").read_text())
+    assert {r["controller"] for r in table["runs"]} >= {"nsotsmc", "sosmc"}
+    with pytest.raises(ModelError, match="not a plant"):
+        api.simulate("puma560", out, plant="reference")
+
+
 def test_a_perturbed_reference_fails(monkeypatch: pytest.MonkeyPatch) -> None:
     m = model("ets_marse")
     # df/dt is judged by the residual of its solve, whose right-hand side comes from here.
