@@ -159,22 +159,34 @@ class RobotModel:
     def n(self) -> int:
         return len(self.joints)
 
+    def per_joint(self, field: str) -> np.ndarray:
+        """One field of every joint as an array, in joint order (`Joint` names the fields)."""
+        return np.array([getattr(j, field) for j in self.joints])
+
     @property
     def q_min(self) -> np.ndarray:
-        return np.array([j.q_min for j in self.joints])
+        return self.per_joint("q_min")
 
     @property
     def q_max(self) -> np.ndarray:
-        return np.array([j.q_max for j in self.joints])
+        return self.per_joint("q_max")
 
     @property
     def qd_max(self) -> np.ndarray:
-        return np.array([j.qd_max for j in self.joints])
+        return self.per_joint("qd_max")
 
     @property
     def tau_max(self) -> np.ndarray:
-        return np.array([j.tau_max for j in self.joints])
+        return self.per_joint("tau_max")
 
     @property
     def armature(self) -> np.ndarray:
-        return np.array([j.armature for j in self.joints])
+        return self.per_joint("armature")
+
+    @property
+    def viscous(self) -> np.ndarray:
+        return self.per_joint("viscous")
+
+    @property
+    def coulomb(self) -> np.ndarray:
+        return self.per_joint("coulomb")

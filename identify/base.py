@@ -91,9 +91,8 @@ def exact_number(x: float) -> str:
 
 def joint_ranges(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     """Position limits, +-pi where a joint has none (a continuous joint)."""
-    lo = np.array([j.q_min if np.isfinite(j.q_min) else -np.pi for j in model.joints])
-    hi = np.array([j.q_max if np.isfinite(j.q_max) else np.pi for j in model.joints])
-    return lo, hi
+    lo, hi = model.q_min, model.q_max
+    return np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
 
 
 def random_states(model: RobotModel, samples: int, seed: int = 0) -> tuple[np.ndarray, ...]:

@@ -108,7 +108,7 @@ class _Problem:
         self.n, self.H, self.period = model.n, harmonics, period
         self.t = np.arange(grid) * period / grid
         self.prior = prior
-        self.tau_max = np.array([j.tau_max for j in model.joints])
+        self.tau_max = model.tau_max
         self.row_scale = 1.0 / self.tau_max
         self.col_scale = scales(prior, model.n, typical_length(model))[list(base.base)]
         self._id = inverse_dynamics_function(model)
@@ -212,7 +212,7 @@ def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prio
     prob = _Problem(model, base, regressor, prior, H, period, grid)
     S = prob.sensitivities()
     lo, hi = joint_ranges(model)
-    vmax = np.array([j.qd_max for j in model.joints])
+    vmax = model.qd_max
     span = hi - lo
     lo_m, hi_m = lo + POSITION_MARGIN * span, hi - POSITION_MARGIN * span
     w = 2 * np.pi / period * np.arange(1, H + 1)

@@ -21,8 +21,8 @@ MIN_RANGE = 0.02  # rad (m): a joint moving less than this excites nothing
 
 def prior_parameters(model: RobotModel) -> np.ndarray:
     """The model file's own full parameters (13 per joint, derive/regressor.py)."""
-    return full_parameters(nominal_theta(model), np.array([j.viscous for j in model.joints]),
-                           np.array([j.coulomb for j in model.joints]))
+    return full_parameters(nominal_theta(model), model.viscous,
+                           model.coulomb)
 
 
 @dataclass(frozen=True)

@@ -46,8 +46,8 @@ def world_mjcf(model: RobotModel, world: World, timestep: float, friction: bool 
 
 def model_mjcf(model: RobotModel, timestep: float) -> str:
     """The MJCF of the model itself (its own inertias, armature and friction): `smcgen mjcf`."""
-    return mjcf(model, nominal_theta(model), np.array([j.viscous for j in model.joints]),
-                np.array([j.coulomb for j in model.joints]), timestep)
+    return mjcf(model, nominal_theta(model), model.viscous,
+                model.coulomb, timestep)
 
 
 def mjcf(model: RobotModel, theta: np.ndarray, viscous: np.ndarray, coulomb: np.ndarray,

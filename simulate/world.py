@@ -116,7 +116,7 @@ def _bodies(model: RobotModel, spec: WorldSpec, case: Case) -> list[pin.Inertia]
 def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:
     pm = from_model(model)
     bodies = _bodies(model, spec, case)
-    armature = np.array([j.armature for j in model.joints]) * (1.0 + spec.armature_error)
+    armature = model.armature * (1.0 + spec.armature_error)
     drives = (None if spec.actuators is None
               else drives_of(spec.actuators, armature, spec.gear_ratio))
     # An elastic drive carries the rotor on its own side of the spring, not on the link.
@@ -129,8 +129,8 @@ def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:
     scale = case.wearer_mass / spec.dis_reference_mass if case.wearer_mass else 1.0
     return World(
         model=model, pin_model=pm, theta=theta,
-        viscous=np.array([j.viscous for j in model.joints]) * spec.friction_scale,
-        coulomb=np.array([j.coulomb for j in model.joints]) * spec.friction_scale,
+        viscous=model.viscous * spec.friction_scale,
+        coulomb=model.coulomb * spec.friction_scale,
         coulomb_smoothing=spec.coulomb_smoothing,
         dis_amp=spec.dis_amplitude * scale, dis_frequency=spec.dis_frequency,
         dis_weight=spec.dis_weight, dis_phase=spec.dis_phase,

@@ -98,9 +98,9 @@ def test_excitation_starts_and_ends_at_rest_within_every_limit() -> None:
     traj = ets_excitation()
     t = np.linspace(0.0, traj.period, 20001)
     q, qd, qdd, qddd = traj.evaluate(t)
-    lo = np.array([j.q_min for j in m.joints])
-    hi = np.array([j.q_max for j in m.joints])
-    vmax = np.array([j.qd_max for j in m.joints])
+    lo = m.q_min
+    hi = m.q_max
+    vmax = m.qd_max
     assert np.all(q >= lo) and np.all(q <= hi)
     assert np.all(np.abs(qd) <= excitation.VELOCITY_SHARE * vmax + 1e-12)
     for k in (0, -1):
@@ -114,7 +114,7 @@ def test_excitation_starts_and_ends_at_rest_within_every_limit() -> None:
     # the prior's efforts stay within their share of the drive limits on a finer grid
     th = prior_parameters(m)
     tau = regressor("ets_marse")(q[::20], qd[::20], qdd[::20]) @ th
-    tau_max = np.array([j.tau_max for j in m.joints])
+    tau_max = m.tau_max
     assert np.all(np.abs(tau) <= excitation.TORQUE_SHARE * tau_max * 1.02)
 
 

@@ -127,7 +127,7 @@ def test_urdf_round_trip_keeps_the_dynamics(tmp_path: Path, name: str) -> None:
     back = _write(tmp_path, imported)
     assert [j.kind for j in back.joints] == [j.kind for j in original.joints]
     f_orig, f_back = Dynamics(original).functions(), Dynamics(back).functions()
-    arm = np.array([j.armature for j in original.joints])
+    arm = original.armature
     rng = np.random.default_rng(0)
     for _ in range(50):
         q = rng.uniform(original.q_min, original.q_max)
