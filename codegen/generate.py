@@ -294,6 +294,7 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
         "joint_checks": [_range_check(g, f"g->{g.name}[i]", local) for g in gains if g.per_joint],
         "scalar_checks": [_range_check(g, f"g->{g.name}", local) for g in gains
                           if not g.per_joint],
+        "positive": _key_bounds(0.0, False, np.inf, False, local),
         "joint_defaults": [(g.name, _c_list(c.gains[g.name], cfg)) for g in gains if g.per_joint],
         "scalar_defaults": [(g.name, literal(float(c.gains[g.name]), cfg))
                             for g in gains if not g.per_joint],
@@ -308,12 +309,31 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
 
 
 def _range_check(g: Gain, lvalue: str, cfg: CConfig) -> str:
-    """The C test of one gain: finite on the bits, then within the law's range."""
-    low = f"{lvalue} {'>=' if g.low_closed else '>'} {literal(g.low, cfg)}"
-    test = f"is_finite({lvalue}) && {low}"
-    if np.isfinite(g.high):
-        test += f" && {lvalue} {'<=' if g.high_closed else '<'} {literal(g.high, cfg)}"
-    return test
+    """The C test of one gain: its range as an interval of `order_key`s (the controller's
+    integer image of the reals' order), so one unsigned comparison refuses a NaN, an infinity
+    and an out-of-range value alike, on the bits, with no branch and no floating-point compare."""
+    low, high = _key_bounds(g.low, g.low_closed, g.high, g.high_closed, cfg)
+    return f"within({lvalue}, {low}, {high})"
+
+
+def _key_bounds(low: float, low_closed: bool, high: float, high_closed: bool,
+                cfg: CConfig) -> tuple[str, str]:
+    """The least and greatest key of the reals in the range. Consecutive keys are consecutive
+    reals, so an open end is one key inside the closed one; zero has two representations, and
+    R(0.0) is +0 with -0's key just below it (x >= 0 takes -0, x < 0 does not)."""
+    def key(v: float) -> str:
+        return f"order_key({literal(v, cfg)})"
+    if low == 0.0:
+        lo = key(0.0) + (" - 1U" if low_closed else " + 1U")
+    else:
+        lo = key(low) + ("" if low_closed else " + 1U")
+    if not np.isfinite(high):
+        hi = "order_key(REAL_MAX)"
+    elif high == 0.0:
+        hi = key(0.0) + ("" if high_closed else " - 2U")
+    else:
+        hi = key(high) + ("" if high_closed else " - 1U")
+    return lo, hi
 
 
 def _plain(values: np.ndarray) -> str:

@@ -399,6 +399,85 @@ def test_every_refused_call_leaves_the_state_as_it_was(precision: str) -> None:
     assert ctrl.step(q0, (q0, z, z, z))[0] >= 0
 
 
+def _edge_values(bounds: tuple[float, ...], dtype: type) -> list[np.ndarray]:
+    """Every value a range test can get wrong, in `dtype`: each finite bound, its neighbours
+    and its negative, both zeros, the subnormal and normal ends, the largest finite values, the
+    infinities, and quiet and signalling NaNs of both signs."""
+    f = np.dtype(dtype).type
+    info = np.finfo(dtype)
+    tiny = np.nextafter(f(0), f(1))
+    out = [f(0), -f(0), tiny, -tiny, info.tiny, -info.tiny, info.max, -info.max,
+           f(np.inf), -f(np.inf), f(1), -f(1), f(0.75), f(1e-3)]
+    for b in bounds:
+        if np.isfinite(b):
+            out += [f(b), np.nextafter(f(b), f(np.inf)), np.nextafter(f(b), -f(np.inf)), -f(b)]
+    bits = np.dtype(f"u{np.dtype(dtype).itemsize}")
+    exp = int(np.array(np.inf, dtype).view(bits))
+    sign = 1 << (8 * bits.itemsize - 1)
+    quiet = 1 << (info.nmant - 1)
+    for nan in (exp | quiet, exp | quiet | sign, exp | 1, exp | 1 | sign):
+        out.append(np.array(nan, dtype=bits).view(dtype)[()])
+    return [np.array(v, dtype=dtype) for v in out]
+
+
+def _valid(value: float, low: float, low_closed: bool, high: float, high_closed: bool) -> bool:
+    lo = value >= low if low_closed else value > low
+    hi = value <= high if high_closed else value < high
+    return bool(np.isfinite(value) and lo and hi)
+
+
+def _with(lib, base, field: str, joint: int, value: np.ndarray):
+    """A copy of the gains `base` with one element's bits replaced (a NaN's payload kept)."""
+    g = lib.Gains.from_buffer_copy(base)
+    offset = getattr(lib.Gains, field).offset + joint * value.itemsize
+    ctypes.memmove(ctypes.addressof(g) + offset, value.tobytes(), value.itemsize)
+    return g
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_gains_valid_is_each_gains_range_on_its_edges(precision: str) -> None:
+    """The C range test (keys of the representation's order) against each range as the laws
+    declare it, on its edges in the build's precision: set_gains, and step's re-check of gains
+    written into the state directly, accept exactly the values the range holds."""
+    m = model("ets_marse")
+    lib = load(m, precision)
+    ctrl = Controller(lib)
+    q0 = 0.5 * (m.q_min + m.q_max)
+    assert ctrl.init(q0) >= 0
+    dt, z = lib.dtype, np.zeros(m.n)
+    bad = lib.status["ERR_BAD_GAINS"]
+    base = lib.default_gains()
+    ranges = [(py_name(g.name), g.per_joint, (g.low, g.low_closed, g.high, g.high_closed))
+              for g in gains_of_set(law_set(m.controller.laws))]
+    ranges += [(name, False, (0.0, False, np.inf, False))
+               for name in ("td", "lowpass_hz", "lowpass_zeta")]
+    ranges += [("tau_max", True, (0.0, False, float(dt(lim)), True)) for lim in m.tau_max[:1]]
+    cases = 0
+    for field, per_joint, (low, low_closed, high, high_closed) in ranges:
+        for joint in ((0, m.n - 1) if per_joint else (0,)):
+            if field == "tau_max":  # each joint's own drive limit
+                high = float(dt(m.tau_max[joint]))
+            for value in _edge_values((low, high), dt):
+                g = _with(lib, base, field, joint, value)
+                v = float(value)
+                expect = _valid(v, low, low_closed, high, high_closed)
+                if field in ("td", "lowpass_hz"):  # and the cutoff below Nyquist
+                    hz, td = (dt(v), dt(base.td)) if field == "lowpass_hz" else \
+                        (dt(base.lowpass_hz), dt(v))
+                    with np.errstate(over="ignore"):
+                        expect = expect and bool(hz * td < dt(0.5))
+                label = (field, joint, value.tobytes().hex(), v)
+                assert lib.fn("set_gains")(ctypes.byref(ctrl.state), ctypes.byref(base)) == 0
+                status = lib.fn("set_gains")(ctypes.byref(ctrl.state), ctypes.byref(g))
+                assert status == (0 if expect else bad), label
+                ctrl.state.gains = g  # written directly, as a caller may: step re-checks
+                status, _ = ctrl.step(q0, (q0, z, z, z))
+                assert (status == bad) == (not expect), (*label, status)
+                ctrl.state.gains = base
+                cases += 1
+    assert cases > 600, cases
+
+
 # ---- the code a command runs is the model's -------------------------------------------------
 
 @pytest.fixture(scope="module")

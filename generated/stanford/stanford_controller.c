@@ -41,21 +41,43 @@ static const real TAU_LIMIT[N] = { STANFORD_R(600.0), STANFORD_R(600.0), STANFOR
 #define REAL_MIN R(1.17549435e-38) /* smallest normal */
 typedef unsigned int real_bits; /* the same 32 bits as a float (checked below) */
 #define EXP_MASK 0x7F800000U
+#define SIGN_SHIFT 31U
 #else
 #define REAL_MAX R(1.7976931348623157e308)
 #define REAL_MIN R(2.2250738585072014e-308)
 typedef unsigned long long real_bits;
 #define EXP_MASK 0x7FF0000000000000ULL
+#define SIGN_SHIFT 63U
 #endif
 /* Compile-time check that real_bits has the size of real (a negative array size otherwise). */
 typedef char real_bits_matches_real[sizeof(real_bits) == sizeof(real) ? 1 : -1];
 
+static real_bits bits_of(real x) {
+  union { real r; real_bits b; } v;
+  v.r = x;
+  return v.b;
+}
+
 /* Finite iff the exponent bits are not all ones: a test on the representation, so it holds
  * under -ffast-math / -Ofast too, where isfinite(x) and x != x may be folded to constants. */
 static int is_finite(real x) {
-  union { real r; real_bits b; } v;
-  v.r = x;
-  return (v.b & EXP_MASK) != EXP_MASK;
+  return ((bits_of(x) & EXP_MASK) != EXP_MASK) ? 1 : 0;
+}
+
+/* The reals' order on integers: order_key(x) < order_key(y) iff x < y, for every x, y but
+ * NaN, with -0 one key below +0 (a negative real's bits reversed, a positive one's sign bit
+ * set). Consecutive keys are consecutive reals; +-infinity and the NaNs lie outside
+ * [order_key(-REAL_MAX), order_key(REAL_MAX)]. */
+static real_bits order_key(real x) {
+  const real_bits b = bits_of(x);
+  return b ^ (((real_bits)0U - (b >> SIGN_SHIFT)) | ((real_bits)1U << SIGN_SHIFT));
+}
+
+/* 1 iff x lies in the reals whose keys are lo..hi (finite bounds): one unsigned comparison,
+ * no branch and no floating-point compare, so a NaN is refused under -ffast-math too and
+ * raises no invalid-operation flag. */
+static int within(real x, real_bits lo, real_bits hi) {
+  return ((order_key(x) - lo) <= (hi - lo)) ? 1 : 0;
 }
 
 static int all_finite(const real *x, int count) {
@@ -133,30 +155,29 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
   return 1;
 }
 
-/* Every gain finite (tested on the bits first, so a NaN is refused even under -ffast-math,
- * where comparisons may assume there is none) and within its range (laws/<name>/: the gains of
- * every law of the set, so a switch meets valid gains); tau_max within the model's drive
- * limits. */
+/* Every gain finite and within its range (laws/<name>/: the gains of every law of the set,
+ * so a switch meets valid gains), tested on the bits by within(); tau_max within the model's
+ * drive limits. */
 static int gains_valid(const stanford_gains *g) {
   int i, ok;
   /* Each test is essentially Boolean; "? 1 : 0" makes the int it is accumulated into explicit
    * (MISRA 10.3). */
   ok = 1;
-  ok &= (is_finite(g->td) && g->td > R(0.0)) ? 1 : 0;
-  ok &= (is_finite(g->lowpass_hz) && g->lowpass_hz > R(0.0) && g->lowpass_hz * g->td < R(0.5)) ? 1 :
-      0;
-  ok &= (is_finite(g->lowpass_zeta) && g->lowpass_zeta > R(0.0)) ? 1 : 0;
+  ok &= within(g->td, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+  ok &= within(g->lowpass_hz, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+  ok &= within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+  /* Both factors finite and positive first: the product is then a number, never NaN. */
+  ok &= (ok != 0 && g->lowpass_hz * g->td < R(0.5)) ? 1 : 0;
   ok &= (g->max_missed >= 0) ? 1 : 0;
   ok &= (g->estimator == STANFORD_ESTIMATOR_BACKWARD || g->estimator == STANFORD_ESTIMATOR_LOWPASS)
       ? 1 : 0;
   ok &= (g->law == STANFORD_LAW_NSOTSMC || g->law == STANFORD_LAW_SOSMC) ? 1 : 0;
   for (i = 0; i < N; ++i) {
-    ok &= (is_finite(g->phi[i]) && g->phi[i] > R(0.0)) ? 1 : 0;
-    ok &= (is_finite(g->lambda[i]) && g->lambda[i] > R(0.0)) ? 1 : 0;
-    ok &= (is_finite(g->k[i]) && g->k[i] > R(0.0)) ? 1 : 0;
-    ok &= (is_finite(g->beta[i]) && g->beta[i] > R(1.0) && g->beta[i] < R(2.0)) ? 1 : 0;
-    ok &= (is_finite(g->tau_max[i]) && g->tau_max[i] > R(0.0) && g->tau_max[i] <= TAU_LIMIT[i]) ? 1
-        : 0;
+    ok &= within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+    ok &= within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+    ok &= within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+    ok &= within(g->beta[i], order_key(R(1.0)) + 1U, order_key(R(2.0)) - 1U);
+    ok &= within(g->tau_max[i], order_key(R(0.0)) + 1U, order_key(TAU_LIMIT[i]));
   }
   return ok;
 }
