@@ -478,6 +478,48 @@ def test_gains_valid_is_each_gains_range_on_its_edges(precision: str) -> None:
     assert cases > 600, cases
 
 
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_the_filter_states_belong_to_the_lowpass_estimator(precision: str) -> None:
+    """The backward estimator neither reads nor writes the low-pass states: they stay as the
+    filter left them (byte for byte) and resume when it runs again; a NaN written there reaches
+    no torque under the backward estimator and is refused (ERR_NUMERIC, tau held) under the
+    low-pass one."""
+    m = model("ets_marse")
+    lib = load(m, precision)
+    est = lib.layout["estimators"]
+    ctrl = Controller(lib, estimator="lowpass")
+    q0 = 0.5 * (m.q_min + m.q_max)
+    z = np.zeros(m.n)
+    assert ctrl.init(q0) >= 0
+
+    def run(k0: int, k1: int) -> None:
+        for k in range(k0, k1):
+            q = q0 + 1e-3 * np.sin(0.05 * k + np.arange(m.n))
+            status, tau = ctrl.step(q, (q0, z, z, z))
+            assert status >= 0 and np.all(np.isfinite(tau)), (k, status)
+
+    def use(estimator: str) -> None:
+        g = lib.Gains.from_buffer_copy(ctrl.state.gains)
+        g.estimator = est[estimator]
+        assert lib.fn("set_gains")(ctypes.byref(ctrl.state), ctypes.byref(g)) == 0
+
+    run(0, 20)
+    filt = bytes(ctrl.state.filt)
+    assert any(filt) and np.all(np.isfinite(ctrl.field("filt")))
+    use("backward")
+    run(20, 40)
+    assert bytes(ctrl.state.filt) == filt
+    use("lowpass")
+    run(40, 41)
+    assert bytes(ctrl.state.filt) != filt
+    ctrl.state.filt[3] = float("nan")  # a caller's stray write
+    status, _ = ctrl.step(q0, (q0, z, z, z))
+    assert status == lib.status["ERR_NUMERIC"]
+    use("backward")
+    run(41, 45)  # the states are not the backward estimator's: its torque is unaffected
+    assert np.isnan(ctrl.field("filt")[3])
+
+
 # ---- the code a command runs is the model's -------------------------------------------------
 
 @pytest.fixture(scope="module")

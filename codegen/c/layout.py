@@ -53,7 +53,8 @@ STATE_HEAD: tuple[Field, ...] = (
     Field("magic", "ulong", 0, "ROBOT_MAGIC once init succeeded: tells a state from garbage"),
     Field("q_prev", "real", 1, "position at k-1"),
     Field("vraw_prev", "real", 1, "raw velocity at k-1 (measured or differenced)"),
-    Field("filt", "real", 6, "per joint: low-pass states of v, a and the TDE's E[.]"),
+    Field("filt", "real", 6, "per joint: low-pass states of v, a and the TDE's E[.]; the "
+          "backward estimator leaves them as they are"),
     Field("a_prev", "real", 1, "acceleration estimate at k-1"),
     Field("dp_prev", "real", 1, "df/dt + dU as applied at k-1, for the TDE (14)"),
     Field("dp_prev2", "real", 1, "the same at k-2"),

@@ -212,7 +212,9 @@ typedef struct {
                                          garbage */
   ets_marse_real q_prev[ETS_MARSE_N]; /* position at k-1 */
   ets_marse_real vraw_prev[ETS_MARSE_N]; /* raw velocity at k-1 (measured or differenced) */
-  ets_marse_real filt[6 * ETS_MARSE_N]; /* per joint: low-pass states of v, a and the TDE's E[.] */
+  ets_marse_real filt[6 * ETS_MARSE_N]; /* per joint: low-pass states of v,
+                                           a and the TDE's E[.]; the backward estimator leaves them
+                                           as they are */
   ets_marse_real a_prev[ETS_MARSE_N]; /* acceleration estimate at k-1 */
   ets_marse_real dp_prev[ETS_MARSE_N]; /* df/dt + dU as applied at k-1, for the TDE (14) */
   ets_marse_real dp_prev2[ETS_MARSE_N]; /* the same at k-2 */

@@ -192,7 +192,9 @@ typedef struct {
                                          garbage */
   puma560_real q_prev[PUMA560_N];     /* position at k-1 */
   puma560_real vraw_prev[PUMA560_N];  /* raw velocity at k-1 (measured or differenced) */
-  puma560_real filt[6 * PUMA560_N];   /* per joint: low-pass states of v, a and the TDE's E[.] */
+  puma560_real filt[6 * PUMA560_N];   /* per joint: low-pass states of v,
+                                         a and the TDE's E[.]; the backward estimator leaves them as
+                                         they are */
   puma560_real a_prev[PUMA560_N];     /* acceleration estimate at k-1 */
   puma560_real dp_prev[PUMA560_N];    /* df/dt + dU as applied at k-1, for the TDE (14) */
   puma560_real dp_prev2[PUMA560_N];   /* the same at k-2 */

@@ -405,7 +405,7 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   const real *dfdt = &dyn[NN];
   real inv_td, gap_inv, td;
   unsigned long gap; /* samples the differences span */
-  int i, j, status, saturated = 0;
+  int i, status, lowpassed, saturated = 0;
   if (!tau) { return PUMA560_ERR_NULL; }
   zero_torque(tau);
   if (!s) { return PUMA560_ERR_NULL; }
@@ -424,6 +424,11 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   gap = s->missed + 1UL;
   gap_inv = (s->missed != 0UL) ? inv_td / (real)gap : inv_td;
   lowpass_design(g, &lp); /* a few flops: cheaper than keeping a derived copy in sync */
+  /* The filter's states are stepped only while it runs: the backward estimator leaves them as
+   * they are, neither read nor copied nor checked. */
+  lowpassed = 0;
+  if (g->estimator == PUMA560_ESTIMATOR_LOWPASS) { lowpassed = 1; }
+  /*@ split lowpassed; */ /* Frama-C Eva: the two estimators' paths kept apart to the commit */
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
    * difference), optionally both low-passed. known: E[df/dt + dU] of the TDE (14). sf, nf: this
@@ -435,14 +440,13 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
     vraw[i] = qd ? qd[i] : (q[i] - s->q_prev[i]) * gap_inv;
     araw = (vraw[i] - s->vraw_prev[i]) * gap_inv;
     known = qd ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
-    if (g->estimator == PUMA560_ESTIMATOR_LOWPASS) {
+    if (lowpassed != 0) {
       v[i] = lowpass(&lp, sf, vraw[i], nf);
       a[i] = lowpass(&lp, &sf[2], araw, &nf[2]);
       known = lowpass(&lp, &sf[4], known, &nf[4]);
     } else {
       v[i] = vraw[i];
       a[i] = araw;
-      for (j = 0; j < 6; ++j) { filt[6 * i + j] = s->filt[6 * i + j]; }
     }
     dh[i] = (a[i] - s->a_prev[i]) * gap_inv - known; /* (14) */
     sf = &sf[6];
@@ -475,14 +479,13 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   t[5] = M[5] * u[0] + M[11] * u[1] + M[17] * u[2] + M[23] * u[3] + M[29] * u[4] + M[35] * u[5];
   clamp_torque(g->tau_max, t, ts, &saturated);
   if (!all_finite(ts, N) || (saturated && !solve_spd(M, ts, u)) || !all_finite(u, N) ||
-      !all_finite(dfdt, N) || !all_finite(a, N) || !all_finite(filt, 6 * N)) {
+      !all_finite(dfdt, N) || !all_finite(a, N) || (lowpassed != 0 && !all_finite(filt, 6 * N))) {
     return refuse(s, PUMA560_ERR_NUMERIC, tau);
   }
 
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q[i];
     s->vraw_prev[i] = vraw[i];
-    for (j = 0; j < 6; ++j) { s->filt[6 * i + j] = filt[6 * i + j]; }
     s->a_prev[i] = a[i];
     s->dp_prev2[i] = s->dp_prev[i];
     s->dp_prev[i] = dfdt[i] + (u[i] - s->u[i]) * inv_td; /* df/dt + dU as applied */
@@ -491,6 +494,9 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
     s->dh_hat[i] = dh[i];
     s->rho[i] = rho[i];
     tau[i] = ts[i];
+  }
+  if (lowpassed != 0) {
+    for (i = 0; i < 6 * N; ++i) { s->filt[i] = filt[i]; }
   }
   s->steps += 1UL;
   s->missed = 0;

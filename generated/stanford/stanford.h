@@ -193,7 +193,9 @@ typedef struct {
                                          garbage */
   stanford_real q_prev[STANFORD_N];   /* position at k-1 */
   stanford_real vraw_prev[STANFORD_N]; /* raw velocity at k-1 (measured or differenced) */
-  stanford_real filt[6 * STANFORD_N]; /* per joint: low-pass states of v, a and the TDE's E[.] */
+  stanford_real filt[6 * STANFORD_N]; /* per joint: low-pass states of v,
+                                         a and the TDE's E[.]; the backward estimator leaves them as
+                                         they are */
   stanford_real a_prev[STANFORD_N];   /* acceleration estimate at k-1 */
   stanford_real dp_prev[STANFORD_N];  /* df/dt + dU as applied at k-1, for the TDE (14) */
   stanford_real dp_prev2[STANFORD_N]; /* the same at k-2 */
