@@ -21,7 +21,7 @@ from smcgen.derive.kernels import KERNELS, of_form
 from smcgen.derive.names import file_label
 from smcgen.derive.robot import RobotModel
 from smcgen.fileio.folder import MANIFEST, manifest_text
-from smcgen.laws import Gain, gains_of_set, law_set
+from smcgen.laws import BLEND_TIME, Gain, Law, gains_of_set, law_set
 
 from smcgen import __version__
 
@@ -287,13 +287,15 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
                   "max_missed": c.max_missed, "estimator": estimator},
         "laws": [{"name": law.name, "upper": law.name.upper(), "code": law.code,
                   "title": law.title, "kind": law.kind, "memory": [m.name for m in law.memory],
-                  "fragment": fragment} for law, fragment in zip(laws, fragments, strict=True)],
+                  "fragment": fragment,
+                  "joint_checks": [_range_check(g, f"g->{g.name}[i]", local)
+                                   for g in _gains_read(law) if g.per_joint],
+                  "scalar_checks": [_range_check(g, f"g->{g.name}", local)
+                                    for g in _gains_read(law) if not g.per_joint]}
+                 for law, fragment in zip(laws, fragments, strict=True)],
         "mem_size": max((len(law.memory) for law in laws), default=0),
         "has_rate": any(law.kind == "rate" for law in laws),
         "has_torque": any(law.kind == "torque" for law in laws),
-        "joint_checks": [_range_check(g, f"g->{g.name}[i]", local) for g in gains if g.per_joint],
-        "scalar_checks": [_range_check(g, f"g->{g.name}", local) for g in gains
-                          if not g.per_joint],
         "positive": _key_bounds(0.0, False, np.inf, False, local),
         "joint_defaults": [(g.name, _c_list(c.gains[g.name], cfg)) for g in gains if g.per_joint],
         "scalar_defaults": [(g.name, literal(float(c.gains[g.name]), cfg))
@@ -306,6 +308,11 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
         "structs": [(name, [_field_line(f, cfg) for f in fields])
                     for name, fields in layout.structs(laws).items()],
     }
+
+
+def _gains_read(law: Law) -> tuple[Gain, ...]:
+    """The law gains a step under `law` reads: its own, and a torque law's bumpless offset."""
+    return law.gains + ((BLEND_TIME,) if law.kind == "torque" else ())
 
 
 def _range_check(g: Gain, lvalue: str, cfg: CConfig) -> str:

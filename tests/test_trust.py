@@ -437,8 +437,9 @@ def _with(lib, base, field: str, joint: int, value: np.ndarray):
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_gains_valid_is_each_gains_range_on_its_edges(precision: str) -> None:
     """The C range test (keys of the representation's order) against each range as the laws
-    declare it, on its edges in the build's precision: set_gains, and step's re-check of gains
-    written into the state directly, accept exactly the values the range holds."""
+    declare it, on its edges in the build's precision. set_gains accepts exactly the values
+    every range holds; step, re-checking gains written into the state directly, refuses exactly
+    an out-of-range gain it reads: a shared one, or one of the running law's, under each law."""
     m = model("ets_marse")
     lib = load(m, precision)
     ctrl = Controller(lib)
@@ -447,15 +448,18 @@ def test_gains_valid_is_each_gains_range_on_its_edges(precision: str) -> None:
     dt, z = lib.dtype, np.zeros(m.n)
     bad = lib.status["ERR_BAD_GAINS"]
     base = lib.default_gains()
+    held = law_set(m.controller.laws)
+    reads = {law.code: {py_name(g.name) for g in law.gains} |
+             ({"blend_time"} if law.kind == "torque" else set()) for law in held}
+    shared = ("td", "lowpass_hz", "lowpass_zeta", "tau_max")
     ranges = [(py_name(g.name), g.per_joint, (g.low, g.low_closed, g.high, g.high_closed))
-              for g in gains_of_set(law_set(m.controller.laws))]
-    ranges += [(name, False, (0.0, False, np.inf, False))
-               for name in ("td", "lowpass_hz", "lowpass_zeta")]
-    ranges += [("tau_max", True, (0.0, False, float(dt(lim)), True)) for lim in m.tau_max[:1]]
+              for g in gains_of_set(held)]
+    ranges += [(name, False, (0.0, False, np.inf, False)) for name in shared[:3]]
+    ranges += [("tau_max", True, (0.0, False, 0.0, True))]  # up to each joint's drive limit
     cases = 0
     for field, per_joint, (low, low_closed, high, high_closed) in ranges:
         for joint in ((0, m.n - 1) if per_joint else (0,)):
-            if field == "tau_max":  # each joint's own drive limit
+            if field == "tau_max":
                 high = float(dt(m.tau_max[joint]))
             for value in _edge_values((low, high), dt):
                 g = _with(lib, base, field, joint, value)
@@ -470,9 +474,17 @@ def test_gains_valid_is_each_gains_range_on_its_edges(precision: str) -> None:
                 assert lib.fn("set_gains")(ctypes.byref(ctrl.state), ctypes.byref(base)) == 0
                 status = lib.fn("set_gains")(ctypes.byref(ctrl.state), ctypes.byref(g))
                 assert status == (0 if expect else bad), label
-                ctrl.state.gains = g  # written directly, as a caller may: step re-checks
-                status, _ = ctrl.step(q0, (q0, z, z, z))
-                assert (status == bad) == (not expect), (*label, status)
+                for law in held:
+                    g.law = law.code
+                    ctrl.state.gains = g  # written directly, as a caller may: step re-checks
+                    status, _ = ctrl.step(q0, (q0, z, z, z))
+                    used = field in shared or field in reads[law.code]
+                    assert (status == bad) == (used and not expect), (*label, law.name, status)
+                    if status == lib.status["ERR_NUMERIC"]:  # an extreme valid gain (5e-324)
+                        assert expect, (*label, law.name)  # overflowing the law: start again
+                        assert ctrl.init(q0) >= 0
+                    else:
+                        assert status == bad or status >= 0, (*label, law.name, status)
                 ctrl.state.gains = base
                 cases += 1
     assert cases > 600, cases

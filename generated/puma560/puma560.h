@@ -184,8 +184,8 @@ typedef struct {
 
 
 /* All memory of the controller: fixed size, no pointers, copyable. Write it only through init,
- * reset and set_gains: step re-checks the gains and MAGIC every sample and refuses a state
- * that was never initialised or was overwritten. */
+ * reset and set_gains: step re-checks MAGIC and the gains it reads every sample and refuses a
+ * state that was never initialised or was overwritten. */
 typedef struct {
   puma560_gains gains;                /* as validated by init/set_gains, re-checked every step */
   unsigned long magic;                /* PUMA560_MAGIC once init succeeded: tells a state from

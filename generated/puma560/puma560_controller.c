@@ -155,13 +155,41 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
   return 1;
 }
 
-/* Every gain finite and within its range (laws/<name>/: the gains of every law of the set,
- * so a switch meets valid gains), tested on the bits by within(); tau_max within the model's
- * drive limits. */
-static int gains_valid(const puma560_gains *g) {
+/* Gains are tested on the bits by within(): each range (laws/<name>/) an interval of keys. */
+
+/* The gains NSOTSMC reads, each within its range. */
+static int nsotsmc_gains_valid(const puma560_gains *g) {
   int i, ok;
   /* Each test is essentially Boolean; "? 1 : 0" makes the int it is accumulated into explicit
    * (MISRA 10.3). */
+  ok = 1;
+  for (i = 0; i < N; ++i) {
+    ok &= within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+    ok &= within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+    ok &= within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+    ok &= within(g->beta[i], order_key(R(1.0)) + 1U, order_key(R(2.0)) - 1U);
+  }
+  return ok;
+}
+
+/* The gains SOSMC reads, each within its range. */
+static int sosmc_gains_valid(const puma560_gains *g) {
+  int i, ok;
+  /* Each test is essentially Boolean; "? 1 : 0" makes the int it is accumulated into explicit
+   * (MISRA 10.3). */
+  ok = 1;
+  for (i = 0; i < N; ++i) {
+    ok &= within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+    ok &= within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+    ok &= within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+  }
+  return ok;
+}
+
+/* The gains every law shares: the sampling period, the estimator and its filter, the torque
+ * limits (within the model's drive limits), the refusal budget, and a law of the set. */
+static int shared_gains_valid(const puma560_gains *g) {
+  int i, ok;
   ok = 1;
   ok &= within(g->td, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
   ok &= within(g->lowpass_hz, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
@@ -173,11 +201,29 @@ static int gains_valid(const puma560_gains *g) {
       1 : 0;
   ok &= (g->law == PUMA560_LAW_NSOTSMC || g->law == PUMA560_LAW_SOSMC) ? 1 : 0;
   for (i = 0; i < N; ++i) {
-    ok &= within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->beta[i], order_key(R(1.0)) + 1U, order_key(R(2.0)) - 1U);
     ok &= within(g->tau_max[i], order_key(R(0.0)) + 1U, order_key(TAU_LIMIT[i]));
+  }
+  return ok;
+}
+
+/* Every gain of every law of the set: what init, reset and set_gains accept, so a switch by
+ * set_gains meets valid gains. */
+static int gains_valid(const puma560_gains *g) {
+  int ok = shared_gains_valid(g);
+  ok &= nsotsmc_gains_valid(g);
+  ok &= sosmc_gains_valid(g);
+  return ok;
+}
+
+/* The gains a step reads: the shared ones and the running law's, re-checked every sample, so
+ * no gain is used unchecked, even one written into the state directly (another law's is
+ * checked when that law runs). */
+static int running_gains_valid(const puma560_gains *g) {
+  int ok = shared_gains_valid(g);
+  switch (g->law) {
+  case PUMA560_LAW_NSOTSMC: ok &= nsotsmc_gains_valid(g); break;
+  case PUMA560_LAW_SOSMC: ok &= sosmc_gains_valid(g); break;
+  default: ok = 0; break;
   }
   return ok;
 }
@@ -232,10 +278,10 @@ static void hold_torque(const puma560_state *s, real tau[N]) {
   clamp_torque(s->gains.tau_max, tau, tau, &saturated);
 }
 
-/* A state step may use: initialised (MAGIC) and gains still valid. */
+/* A state step may use: initialised (MAGIC), and the gains it reads still valid. */
 static int state_status(const puma560_state *s) {
   if (s->magic != PUMA560_MAGIC) { return PUMA560_ERR_NOT_INITIALIZED; }
-  if (!gains_valid(&s->gains)) { return PUMA560_ERR_BAD_GAINS; }
+  if (!running_gains_valid(&s->gains)) { return PUMA560_ERR_BAD_GAINS; }
   return PUMA560_OK;
 }
 
@@ -290,6 +336,7 @@ int puma560_reset(puma560_state *s, const real q0[N]) {
   if (!s || !q0) { return PUMA560_ERR_NULL; }
   status = state_status(s);
   if (status != PUMA560_OK) { return status; }
+  if (!gains_valid(&s->gains)) { return PUMA560_ERR_BAD_GAINS; }
   gains = s->gains;
   return start_at_rest(s, &gains, q0);
 }
@@ -466,7 +513,7 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   switch (g->law) {
   case PUMA560_LAW_NSOTSMC: law_nsotsmc(&x, out); break;
   case PUMA560_LAW_SOSMC: law_sosmc(&x, out); break;
-  default: return refuse(s, PUMA560_ERR_BAD_GAINS, tau); /* gains_valid refused it already */
+  default: return refuse(s, PUMA560_ERR_BAD_GAINS, tau); /* state_status refused it already */
   }
 
   for (i = 0; i < N; ++i) { u[i] = s->u[i] + td * out[i]; }
