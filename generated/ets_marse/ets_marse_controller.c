@@ -85,6 +85,12 @@ static int within(real x, real_bits lo, real_bits hi) {
   return ((order_key(x) - lo) <= (hi - lo)) ? 1 : 0;
 }
 
+/* The sign bit of the result is set iff x is not finite (the exponent's all-ones pattern plus
+ * one unit carries into it): OR-ed over many values, one test covers them all. */
+static real_bits nonfinite_bit(real x) {
+  return (bits_of(x) & EXP_MASK) + (EXP_MASK & ((real_bits)0U - EXP_MASK));
+}
+
 static int all_finite(const real *x, int count) {
   int i, ok = 1;
   for (i = 0; i < count; ++i) { ok &= is_finite(x[i]); }
@@ -564,6 +570,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   real blend[N];
   real inv_td, gap_inv, td;
   unsigned long gap; /* samples the differences span */
+  real_bits bad;
   int i, status, lowpassed, saturated = 0, rate;
   if (!tau) { return ETS_MARSE_ERR_NULL; }
   zero_torque(tau);
@@ -573,8 +580,13 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   if (s->faulted != 0) { return ETS_MARSE_ERR_TIMEOUT; }
   if (!q || !ref) { return ETS_MARSE_ERR_NULL; }
   g = &s->gains;
-  if (!all_finite(q, N) || (qd && !all_finite(qd, N)) || !all_finite(ref->q, N) ||
-      !all_finite(ref->qd, N) || !all_finite(ref->qdd, N) || !all_finite(ref->qddd, N)) {
+  /* Every input finite, in one pass and one branch. */
+  bad = 0U;
+  for (i = 0; i < N; ++i) {
+    bad |= nonfinite_bit(q[i]) | nonfinite_bit(qd ? qd[i] : q[i]) | nonfinite_bit(ref->q[i]) |
+           nonfinite_bit(ref->qd[i]) | nonfinite_bit(ref->qdd[i]) | nonfinite_bit(ref->qddd[i]);
+  }
+  if ((bad >> SIGN_SHIFT) != 0U) {
     return refuse(s, ETS_MARSE_ERR_NONFINITE, tau);
   }
   td = g->td;
