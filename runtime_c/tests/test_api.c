@@ -259,7 +259,10 @@ static void test_gains_written_into_the_state(void) {
       case 6: s.gains.estimator = 9; break;
       case 7: s.gains.law = -1; break;
 #if SMC_C(HAS_LAW_NSOTSMC)
-      case 8: s.gains.beta[0] = 2; break;
+      case 8: /* a law's gain is re-checked while that law runs (the one that reads it) */
+        s.gains.law = SMC_C(LAW_NSOTSMC);
+        s.gains.beta[0] = 2;
+        break;
 #endif
       case 9: s.gains.lowpass_hz = (smc_real)1 / s.gains.td; break; /* above Nyquist */
       case 10: s.gains.max_missed = -1; break;
