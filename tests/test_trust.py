@@ -28,7 +28,7 @@ from smcgen.derive.model import load_model
 from smcgen.derive.names import is_identifier, robot_name_problem, toml_string
 from smcgen.fileio import atomic
 from smcgen.fileio import folder as output
-from smcgen.laws import gains_of_set, law_set
+from smcgen.laws import Gain, gains_of_set, law_set
 
 from .support import ROOT, model, out_of_range
 
@@ -420,12 +420,6 @@ def _edge_values(bounds: tuple[float, ...], dtype: type) -> list[np.ndarray]:
     return [np.array(v, dtype=dtype) for v in out]
 
 
-def _valid(value: float, low: float, low_closed: bool, high: float, high_closed: bool) -> bool:
-    lo = value >= low if low_closed else value > low
-    hi = value <= high if high_closed else value < high
-    return bool(np.isfinite(value) and lo and hi)
-
-
 def _with(lib, base, field: str, joint: int, value: np.ndarray):
     """A copy of the gains `base` with one element's bits replaced (a NaN's payload kept)."""
     g = lib.Gains.from_buffer_copy(base)
@@ -452,19 +446,20 @@ def test_gains_valid_is_each_gains_range_on_its_edges(precision: str) -> None:
     reads = {law.code: {py_name(g.name) for g in law.gains} |
              ({"blend_time"} if law.kind == "torque" else set()) for law in held}
     shared = ("td", "lowpass_hz", "lowpass_zeta", "tau_max")
-    ranges = [(py_name(g.name), g.per_joint, (g.low, g.low_closed, g.high, g.high_closed))
-              for g in gains_of_set(held)]
-    ranges += [(name, False, (0.0, False, np.inf, False)) for name in shared[:3]]
-    ranges += [("tau_max", True, (0.0, False, 0.0, True))]  # up to each joint's drive limit
+    # each range as a Gain declares it (its `problem` is the model reader's test); the shared
+    # gains' ranges are the controller's, tau_max's up to each joint's drive limit
+    ranges = [(g, (0, m.n - 1) if g.per_joint else (0,)) for g in gains_of_set(held)]
+    ranges += [(Gain(name, "", "", per_joint=False), (0,)) for name in shared[:3]]
+    ranges += [(Gain("tau_max", "", "", high=float(dt(lim)), high_closed=True), (j,))
+               for j, lim in ((0, m.tau_max[0]), (m.n - 1, m.tau_max[-1]))]
     cases = 0
-    for field, per_joint, (low, low_closed, high, high_closed) in ranges:
-        for joint in ((0, m.n - 1) if per_joint else (0,)):
-            if field == "tau_max":
-                high = float(dt(m.tau_max[joint]))
-            for value in _edge_values((low, high), dt):
+    for gain, joints in ranges:
+        field = py_name(gain.name)
+        for joint in joints:
+            for value in _edge_values((gain.low, gain.high), dt):
                 g = _with(lib, base, field, joint, value)
                 v = float(value)
-                expect = _valid(v, low, low_closed, high, high_closed)
+                expect = gain.problem(v) is None
                 if field in ("td", "lowpass_hz"):  # and the cutoff below Nyquist
                     hz, td = (dt(v), dt(base.td)) if field == "lowpass_hz" else \
                         (dt(base.lowpass_hz), dt(v))

@@ -58,10 +58,23 @@ static real_bits bits_of(real x) {
   return v.b;
 }
 
-/* Finite iff the exponent bits are not all ones: a test on the representation, so it holds
- * under -ffast-math / -Ofast too, where isfinite(x) and x != x may be folded to constants. */
+/* Finiteness is tested on the representation, so it holds under -ffast-math / -Ofast too,
+ * where isfinite(x) and x != x may be folded to constants: x is not finite iff its exponent
+ * bits are all ones, iff adding one exponent unit to them carries into the sign bit of the
+ * result. OR-ed over many values, one test covers them all. */
+static real_bits nonfinite_bit(real x) {
+  return (bits_of(x) & EXP_MASK) + (EXP_MASK & ((real_bits)0U - EXP_MASK));
+}
+
 static int is_finite(real x) {
-  return ((bits_of(x) & EXP_MASK) != EXP_MASK) ? 1 : 0;
+  return ((nonfinite_bit(x) >> SIGN_SHIFT) == 0U) ? 1 : 0;
+}
+
+static int all_finite(const real *x, int count) {
+  real_bits bad = 0U;
+  int i;
+  for (i = 0; i < count; ++i) { bad |= nonfinite_bit(x[i]); }
+  return ((bad >> SIGN_SHIFT) == 0U) ? 1 : 0;
 }
 
 /* The reals' order on integers: order_key(x) < order_key(y) iff x < y, for every x, y but
@@ -80,17 +93,6 @@ static int within(real x, real_bits lo, real_bits hi) {
   return ((order_key(x) - lo) <= (hi - lo)) ? 1 : 0;
 }
 
-/* The sign bit of the result is set iff x is not finite (the exponent's all-ones pattern plus
- * one unit carries into it): OR-ed over many values, one test covers them all. */
-static real_bits nonfinite_bit(real x) {
-  return (bits_of(x) & EXP_MASK) + (EXP_MASK & ((real_bits)0U - EXP_MASK));
-}
-
-static int all_finite(const real *x, int count) {
-  int i, ok = 1;
-  for (i = 0; i < count; ++i) { ok &= is_finite(x[i]); }
-  return ok;
-}
 
 static real sign_of(real x) { return x > R(0.0) ? R(1.0) : (x < R(0.0) ? R(-1.0) : R(0.0)); }
 
@@ -161,13 +163,13 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
   return 1;
 }
 
-/* Gains are tested on the bits by within(): each range (laws/<name>/) an interval of keys. */
+/* Gains are tested on the bits by within(): each range (laws/<name>/) an interval of keys.
+ * Each test is essentially Boolean; "? 1 : 0" makes the int it is accumulated into explicit
+ * (MISRA 10.3). */
 
 /* The gains NSOTSMC reads, each within its range. */
 static int nsotsmc_gains_valid(const puma560_gains *g) {
   int i, ok;
-  /* Each test is essentially Boolean; "? 1 : 0" makes the int it is accumulated into explicit
-   * (MISRA 10.3). */
   ok = 1;
   for (i = 0; i < N; ++i) {
     ok &= within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
@@ -181,8 +183,6 @@ static int nsotsmc_gains_valid(const puma560_gains *g) {
 /* The gains SOSMC reads, each within its range. */
 static int sosmc_gains_valid(const puma560_gains *g) {
   int i, ok;
-  /* Each test is essentially Boolean; "? 1 : 0" makes the int it is accumulated into explicit
-   * (MISRA 10.3). */
   ok = 1;
   for (i = 0; i < N; ++i) {
     ok &= within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
