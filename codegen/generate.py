@@ -21,7 +21,7 @@ from smcgen.derive.kernels import KERNELS, of_form
 from smcgen.derive.names import file_label
 from smcgen.derive.robot import RobotModel
 from smcgen.fileio.folder import MANIFEST, manifest_text
-from smcgen.laws import BLEND_TIME, Gain, Law, gains_of_set, law_set
+from smcgen.laws import APPROACH, BLEND_TIME, Gain, Law, gains_of_set, law_set
 
 from smcgen import __version__
 
@@ -286,7 +286,8 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
                   "lowpass_zeta": literal(c.lowpass_damping, cfg),
                   "max_missed": c.max_missed, "estimator": estimator},
         "laws": [{"name": law.name, "upper": law.name.upper(), "code": law.code,
-                  "title": law.title, "kind": law.kind, "memory": [m.name for m in law.memory],
+                  "title": law.title, "kind": law.kind, "tracks": law.tracks,
+                  "memory": [m.name for m in law.memory],
                   "fragment": fragment,
                   "joint_checks": [_range_check(g, f"g->{g.name}[i]", local)
                                    for g in _gains_read(law) if g.per_joint],
@@ -297,6 +298,10 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
         "has_rate": any(law.kind == "rate" for law in laws),
         "has_torque": any(law.kind == "torque" for law in laws),
         "positive": _key_bounds(0.0, False, np.inf, False, local),
+        "shared_scalar_checks": [_range_check(g, f"g->{g.name}", local)
+                                 for g in APPROACH if not g.per_joint],
+        "shared_joint_checks": [_range_check(g, f"g->{g.name}[i]", local)
+                                for g in APPROACH if g.per_joint],
         "joint_defaults": [(g.name, _c_list(c.gains[g.name], cfg)) for g in gains if g.per_joint],
         "scalar_defaults": [(g.name, literal(float(c.gains[g.name]), cfg))
                             for g in gains if not g.per_joint],

@@ -135,6 +135,19 @@ BLEND_TIME = Gain("blend_time", "s", "a switch into a torque law starts from the
                   default=0.05, low=0.0, high=10.0, low_closed=True, high_closed=True,
                   per_joint=False)
 
+# Shared by every law set: the approach (docs/design.md, "Start and recovery"). The controller
+# tracks the reference plus an offset that starts at the measured error (at the first sample
+# after init or reset, after a saturated sample, while a law that tracks nothing runs) and
+# decays with a triple pole at approach_rate, slowed where needed so that the offset's own
+# position term moves no joint faster than approach_speed.
+APPROACH_RATE = Gain("approach_rate", "1/s", "triple pole of the approach from the measured "
+                     "state to the reference (time to 1 % of a position offset: 8.4 / rate)",
+                     default=20.0, low=0.0, high=1.0e4, high_closed=True, per_joint=False)
+APPROACH_SPEED = Gain("approach_speed", "rad/s (m/s prismatic)", "fastest approach a position "
+                      "offset may command (the approach's rate is lowered to keep to it)",
+                      default=1.0, low=0.0, high=1.0e3, high_closed=True)
+APPROACH = (APPROACH_RATE, APPROACH_SPEED)
+
 
 def _load_folder(folder: Path) -> Law:
     init = folder / "__init__.py"
@@ -179,7 +192,7 @@ def _checked(law: Law) -> Law:
 
 # Fields of the gains struct every law set has (codegen/c/layout.py): no law may reuse them.
 RESERVED = frozenset({"tau_max", "td", "lowpass_hz", "lowpass_zeta", "estimator", "law",
-                      "max_missed", "blend_time"})
+                      "max_missed", "blend_time", "approach_rate", "approach_speed"})
 
 
 def _folders() -> list[Path]:
@@ -231,7 +244,7 @@ def law_set(names: Sequence[str]) -> tuple[Law, ...]:
 
 def gains_of_set(laws: Sequence[Law]) -> tuple[Gain, ...]:
     """The law gains of a set, each once, in the order the laws declare them; then blend_time
-    when a torque law is present."""
+    when a torque law is present, then the approach's gains every set has."""
     out: dict[str, Gain] = {}
     for law in laws:
         for g in law.gains:
@@ -241,4 +254,6 @@ def gains_of_set(laws: Sequence[Law]) -> tuple[Gain, ...]:
             out.setdefault(g.name, g)
     if any(law.kind == "torque" for law in laws):
         out[BLEND_TIME.name] = BLEND_TIME
+    for g in APPROACH:
+        out[g.name] = g
     return tuple(out.values())

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from scipy.linalg import expm
 from scipy.signal import cont2discrete
 from smcgen.derive.robot import RobotModel
 from smcgen.laws import LawInput, law_set
@@ -65,6 +66,34 @@ class LowPass:
         return y, s @ self.A.T + np.outer(u, self.B)
 
 
+class Approach:
+    """The offset the laws' reference carries (docs/design.md, "Start and recovery"): a triple
+    pole at p on (offset, its rate, its acceleration), stepped by the matrix exponential of its
+    companion matrix (scipy), not by the C's closed form."""
+
+    PEAK = 2 * np.exp(-2.0)  # the largest speed of a decaying position offset, per p |offset|
+    TINY = 2.0**-60  # an offset below it is 0
+
+    @staticmethod
+    def companion(p: float) -> np.ndarray:
+        return np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-p**3, -3 * p**2, -3 * p]])
+
+    @classmethod
+    def anchor(cls, error: np.ndarray, rate: float, speed: np.ndarray) -> float:
+        """The rate from an anchor: approach_rate, lowered where a position offset alone would
+        move a joint faster than approach_speed."""
+        size = np.abs(error[0])
+        moving = cls.PEAK * rate * size > speed
+        return float(min(rate, *(speed[moving] / (cls.PEAK * size[moving])))) \
+            if np.any(moving) else rate
+
+    @classmethod
+    def advance(cls, offset: np.ndarray, rate: float, h: float) -> np.ndarray:
+        out = expm(cls.companion(rate) * h) @ offset
+        out[np.abs(out) < cls.TINY] = 0.0
+        return out
+
+
 @dataclass
 class Memory:
     """Everything the controller remembers between samples."""
@@ -85,6 +114,9 @@ class Memory:
     blend: np.ndarray = field(default_factory=lambda: np.zeros(0))  # torque laws' offset
     law_prev: str = ""  # the law that produced tau
     law_mem: dict[str, np.ndarray] = field(default_factory=dict)  # "<law>_<name>": a law's own
+    approach: np.ndarray = field(default_factory=lambda: np.zeros((3, 0)))  # offset, rate, acc.
+    approach_rate: float = 0.0  # its rate since the last anchor
+    anchor: bool = True  # the next sample anchors it at the measured state
 
 
 class ReferenceController:
@@ -119,7 +151,9 @@ class ReferenceController:
                           dp_prev=z.copy(), dp_prev2=z.copy(), u=u, tau=tau, dh_hat=z.copy(),
                           rho=z.copy(), blend=z.copy(), law_prev=self.g.law,
                           law_mem={f"{law.name}_{x.name}": z.copy()
-                                   for law in self.laws.values() for x in law.memory})
+                                   for law in self.laws.values() for x in law.memory},
+                          approach=np.zeros((3, n)),
+                          approach_rate=float(self.g.values["approach_rate"]), anchor=True)
         return SATURATED if np.any(tau != self.dyn.G(q0)) else OK
 
     def step(self, q: np.ndarray, ref: tuple[np.ndarray, ...],
@@ -149,9 +183,23 @@ class ReferenceController:
         # (14): dH_hat = qddd(t - td) - df/dt(t - td) - dU(t - td), td qddd(t - td) = a(k) - a(k-1).
         dh = (a - m.a_prev) / gap - known
 
+        # The approach: the laws track the reference plus an offset that starts at the measured
+        # error and decays with a triple pole.
+        q_d, qd_d, qdd_d, qddd_d = ref
+        if m.anchor:
+            offset = np.stack([q - q_d, v - qd_d, a - qdd_d])
+            rate = Approach.anchor(offset, float(g.values["approach_rate"]),
+                                   np.asarray(g.values["approach_speed"]))
+            start = (q, v, a)  # the reference plus the offset, without its rounding
+        else:
+            rate = m.approach_rate
+            offset = Approach.advance(m.approach, rate, gap)
+            start = (q_d + offset[0], qd_d + offset[1], qdd_d + offset[2])
+        tracked = (*start, qddd_d + Approach.companion(rate)[2] @ offset)
+
         law = self.laws[g.law]
         own = {x.name: m.law_mem[f"{law.name}_{x.name}"] for x in law.memory}
-        res = law.reference(LawInput(q=q, v=v, a=a, ref=tuple(ref), dh=dh, gains=g.values,
+        res = law.reference(LawInput(q=q, v=v, a=a, ref=tracked, dh=dh, gains=g.values,
                                      td=g.td, dyn=self.dyn, mem=own))
         law_mem = {**m.law_mem, **{f"{law.name}_{k}": np.asarray(x, dtype=float)
                                    for k, x in res.mem.items()}}
@@ -171,7 +219,8 @@ class ReferenceController:
             u = np.linalg.solve(M, tau_sat)  # U and the TDE memory follow the applied torque
         if not (np.all(np.isfinite(tau_sat)) and np.all(np.isfinite(u))
                 and np.all(np.isfinite(blend))
-                and all(np.all(np.isfinite(x)) for x in law_mem.values())):
+                and all(np.all(np.isfinite(x)) for x in law_mem.values())
+                and np.all(np.isfinite(offset)) and np.isfinite(rate)):
             return self._refuse(ERR_NUMERIC)
         dp_prev = (self.dyn.dfdt(q, v, a) + (u - m.u) / g.td) if self.tracks_u else m.dp_prev
 
@@ -179,7 +228,8 @@ class ReferenceController:
                            filt_a=filt[1], filt_known=filt[2], a_prev=a.copy(),
                            dp_prev=dp_prev, dp_prev2=m.dp_prev.copy(), u=u,
                            tau=tau_sat, dh_hat=res.dh, rho=res.rho, missed=0, blend=blend,
-                           law_prev=g.law, law_mem=law_mem)
+                           law_prev=g.law, law_mem=law_mem, approach=offset,
+                           approach_rate=rate, anchor=saturated or not law.tracks)
         return (SATURATED if saturated else OK), tau_sat.copy()
 
     def _refuse(self, status: int) -> tuple[int, np.ndarray]:

@@ -227,7 +227,9 @@ def _random_memory(model: RobotModel, rng: np.random.Generator, q: np.ndarray,
                   a_prev=rng.normal(0, 5, n), dp_prev=rng.normal(0, 50, n),
                   dp_prev2=rng.normal(0, 50, n), u=rng.normal(0, 3, n),
                   tau=np.clip(rng.normal(0, 5, n), -model.tau_max, model.tau_max),
-                  dh_hat=np.zeros(n), rho=np.zeros(n))
+                  dh_hat=np.zeros(n), rho=np.zeros(n),
+                  approach=rng.normal(0, [[0.05], [0.5], [5.0]], (3, n)),
+                  approach_rate=float(rng.uniform(1.0, 40.0)), anchor=bool(rng.random() < 0.3))
 
 
 def _load_memory(ctrl: Controller, mem: Memory) -> None:
@@ -239,6 +241,9 @@ def _load_memory(ctrl: Controller, mem: Memory) -> None:
     if hasattr(s, "blend"):  # a set with a torque law
         s.blend[:] = list(mem.blend)
         s.law_prev = ctrl.lib.law_code(mem.law_prev)
+    s.approach[:] = list(mem.approach.ravel())
+    s.approach_rate = mem.approach_rate
+    s.anchor = int(mem.anchor)
     for name, value in mem.law_mem.items():  # the laws' own memory: <law>_<name>
         getattr(s, name)[:] = list(value)
     filt = np.zeros((n, 6))
@@ -252,13 +257,17 @@ def _compare_state(ctrl: Controller, mem: Memory, errs: _Errors) -> None:
     blend = hasattr(ctrl.state, "blend")
     own = sorted(mem.law_mem)
     errs.add(np.concatenate([ctrl.field("u"), ctrl.field("a_prev"), ctrl.field("dp_prev"),
-                             ctrl.field("dh_hat"), filt.ravel()]
+                             ctrl.field("dh_hat"), filt.ravel(), ctrl.field("approach"),
+                             [ctrl.state.approach_rate]]
                             + ([ctrl.field("blend")] if blend else [])
                             + [ctrl.field(k) for k in own]),
              np.concatenate([mem.u, mem.a_prev, mem.dp_prev, mem.dh_hat,
-                             np.hstack([mem.filt_v, mem.filt_a, mem.filt_known]).ravel()]
+                             np.hstack([mem.filt_v, mem.filt_a, mem.filt_known]).ravel(),
+                             mem.approach.ravel(), [mem.approach_rate]]
                             + ([mem.blend] if blend else []) + [mem.law_mem[k] for k in own]))
     if blend and ctrl.state.law_prev != ctrl.lib.law_code(mem.law_prev):
+        errs.fail()
+    if bool(ctrl.state.anchor) != mem.anchor:
         errs.fail()
 
 

@@ -62,6 +62,10 @@ STATE_HEAD: tuple[Field, ...] = (
     Field("tau", "real", 1, "last applied torque, N m"),
     Field("dh_hat", "real", 1, "last TDE estimate dH/dt, for logging"),
     Field("rho", "real", 1, "last sliding variable (9), for logging"),
+    Field("approach", "real", 3, "the approach's offset added to the reference: position, "
+          "velocity, acceleration (N each)"),
+    Field("approach_rate", "real", 0, "its rate since it was last anchored, 1/s"),
+    Field("anchor", "int", 0, "1: the next sample anchors the approach at the measured state"),
 )
 # Only when the set has a torque law: what makes a switch into it bumpless.
 STATE_BLEND: tuple[Field, ...] = (

@@ -20,6 +20,7 @@ typedef float ets_marse_real;
 #define ETS_MARSE_SQRT sqrtf
 #define ETS_MARSE_FABS fabsf
 #define ETS_MARSE_POW powf
+#define ETS_MARSE_EXP expf
 #define ETS_MARSE_COPYSIGN copysignf
 #else
 typedef double ets_marse_real;
@@ -29,6 +30,7 @@ typedef double ets_marse_real;
 #define ETS_MARSE_SQRT sqrt
 #define ETS_MARSE_FABS fabs
 #define ETS_MARSE_POW pow
+#define ETS_MARSE_EXP exp
 #define ETS_MARSE_COPYSIGN copysign
 #endif
 
@@ -186,6 +188,12 @@ typedef struct {
   ets_marse_real blend_time;          /* a switch into a torque law starts from the applied torque
                                          and reaches the law's own in this time constant; 0: at
                                          once, s, in [0, 10] */
+  ets_marse_real approach_rate;       /* triple pole of the approach from the measured state to the
+                                         reference (time to 1 % of a position offset: 8.4 / rate),
+                                         1/s, in (0, 10000] */
+  ets_marse_real approach_speed[ETS_MARSE_N]; /* fastest approach a position offset may command (the
+                                                 approach's rate is lowered to keep to it),
+                                                 rad/s (m/s prismatic), in (0, 1000] */
   ets_marse_real tau_max[ETS_MARSE_N]; /* torque limits, N m, (0, drive limit of the model] */
   ets_marse_real td;                  /* sampling period = TDE delay, s */
   ets_marse_real lowpass_hz;          /* low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td) */
@@ -222,6 +230,11 @@ typedef struct {
   ets_marse_real tau[ETS_MARSE_N];    /* last applied torque, N m */
   ets_marse_real dh_hat[ETS_MARSE_N]; /* last TDE estimate dH/dt, for logging */
   ets_marse_real rho[ETS_MARSE_N];    /* last sliding variable (9), for logging */
+  ets_marse_real approach[3 * ETS_MARSE_N]; /* the approach's offset added to the reference:
+                                               position, velocity, acceleration (N each) */
+  ets_marse_real approach_rate;       /* its rate since it was last anchored, 1/s */
+  int anchor;                         /* 1: the next sample anchors the approach at the measured
+                                         state */
   ets_marse_real blend[ETS_MARSE_N];  /* offset added to a torque law's output,
                                          decaying with blend_time (left as it was while a rate law
                                          runs) */

@@ -11,6 +11,11 @@
  * itself (a "torque" law). tau is saturated at tau_max; then U follows the applied torque
  * (anti-windup), so the TDE memory holds what the robot received.
  *
+ * The laws track the reference plus the approach's offset (docs/design.md, "Start and
+ * recovery"): anchored at the measured error on the first sample after init or reset, after a
+ * saturated sample and while a law that tracks nothing runs, it decays with a triple pole, so
+ * a reference that does not start at the arm is reached without a reaching phase.
+ *
  * The TDE estimate (14): dH = (a(k) - a(k-1)) / td - E[df/dt + dU]. The backward second
  * difference a(k) of the positions is the acceleration at t(k-1): it is the newest
  * qdd(t - td), so td qddd(t - td) = a(k) - a(k-1) exactly, and only acceleration-level noise
@@ -138,6 +143,51 @@ static real lowpass(const lowpass_coeffs *f, const real s[2], real u, real next[
   return f->c[0] * s[0] + f->c[1] * s[1] + f->d * u;
 }
 
+/* The approach. At an anchor the offset o is the measured error (position, velocity,
+ * acceleration), so the laws start on their surfaces: e = de = dde = 0. It then obeys
+ * d3o/dt3 = -p^3 o - 3 p^2 do/dt - 3 p d2o/dt2 (a triple pole at p), stepped exactly over h:
+ * o <- Phi(h) o, Phi = e^(-x) (I + h Nil + h^2 Nil^2 / 2), Nil = A + p I (nilpotent), x = p h.
+ * A position offset alone decays monotonically, its speed peaking at 2 e^-2 p |o| (at t = 2/p):
+ * p is lowered at the anchor so that this is at most approach_speed on every joint. */
+#define APPROACH_PEAK R(0.2706705664732254) /* 2 e^-2 */
+#define APPROACH_TINY R(8.673617379884035e-19) /* 2^-60: below it an offset is 0, never subnormal */
+
+static real approach_anchor(const ets_marse_gains *g, const ets_marse_reference *ref,
+                            const real q[N], const real v[N], const real a[N], real off[3 * N]) {
+  real p = g->approach_rate;
+  int i;
+  for (i = 0; i < N; ++i) {
+    const real e = q[i] - ref->q[i];
+    const real ae = ETS_MARSE_FABS(e);
+    off[i] = e;
+    off[N + i] = v[i] - ref->qd[i];
+    off[(2 * N) + i] = a[i] - ref->qdd[i];
+    if ((APPROACH_PEAK * p) * ae > g->approach_speed[i]) { p = g->approach_speed[i] / (APPROACH_PEAK
+        * ae); }
+  }
+  return p;
+}
+
+static real flushed(real x) { return (ETS_MARSE_FABS(x) < APPROACH_TINY) ? R(0.0) : x; }
+
+static void approach_advance(real p, real h, const real prev[3 * N], real off[3 * N]) {
+  const real x = p * h;
+  const real x2 = R(0.5) * x * x;
+  const real ex = ETS_MARSE_EXP(-x);
+  int i;
+  for (i = 0; i < N; ++i) {
+    const real o0 = prev[i];
+    const real o1 = prev[N + i];
+    const real o2 = prev[(2 * N) + i];
+    off[i] = flushed(ex * ((((R(1.0) + x) + x2) * o0) + ((h * (R(1.0) + x)) * o1) + ((R(0.5) * h *
+        h) * o2)));
+    off[N + i] = flushed(ex * (((-p * x2) * o0) + (((R(1.0) + x) - (R(2.0) * x2)) * o1) + ((h *
+        (R(1.0) - (R(0.5) * x))) * o2)));
+    off[(2 * N) + i] = flushed(ex * ((((p * p) * (x2 - x)) * o0) + ((p * ((R(2.0) * x2) - (R(3.0) *
+        x))) * o1) + (((R(1.0) - (R(2.0) * x)) + x2) * o2)));
+  }
+}
+
 /* Solve M x = b for symmetric positive-definite M (column-major) by LDL^T; 0 if not SPD. */
 static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
   real L[N * N];
@@ -234,6 +284,7 @@ static int shared_gains_valid(const ets_marse_gains *g) {
   ok &= within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
   /* Both factors finite and positive first: the product is then a number, never NaN. */
   ok &= (ok != 0 && g->lowpass_hz * g->td < R(0.5)) ? 1 : 0;
+  ok &= within(g->approach_rate, order_key(R(0.0)) + 1U, order_key(R(10000.0)));
   ok &= (g->max_missed >= 0) ? 1 : 0;
   ok &= (g->estimator == ETS_MARSE_ESTIMATOR_BACKWARD || g->estimator ==
          ETS_MARSE_ESTIMATOR_LOWPASS) ? 1 : 0;
@@ -241,6 +292,7 @@ static int shared_gains_valid(const ets_marse_gains *g) {
          ETS_MARSE_LAW_COMPUTED_TORQUE || g->law == ETS_MARSE_LAW_TEACH) ? 1 : 0;
   for (i = 0; i < N; ++i) {
     ok &= within(g->tau_max[i], order_key(R(0.0)) + 1U, order_key(TAU_LIMIT[i]));
+    ok &= within(g->approach_speed[i], order_key(R(0.0)) + 1U, order_key(R(1000.0)));
   }
   return ok;
 }
@@ -294,6 +346,8 @@ void ets_marse_default_gains(ets_marse_gains *g) {
       ETS_MARSE_R(1.0), ETS_MARSE_R(1.0), ETS_MARSE_R(1.0), ETS_MARSE_R(1.0) };
   static const real limit_damping[N] = { ETS_MARSE_R(5.0), ETS_MARSE_R(5.0), ETS_MARSE_R(5.0),
       ETS_MARSE_R(5.0), ETS_MARSE_R(5.0), ETS_MARSE_R(5.0), ETS_MARSE_R(5.0) };
+  static const real approach_speed[N] = { ETS_MARSE_R(1.0), ETS_MARSE_R(1.0), ETS_MARSE_R(1.0),
+      ETS_MARSE_R(1.0), ETS_MARSE_R(1.0), ETS_MARSE_R(1.0), ETS_MARSE_R(1.0) };
   int i;
   if (!g) { return; }
   for (i = 0; i < N; ++i) {
@@ -308,9 +362,11 @@ void ets_marse_default_gains(ets_marse_gains *g) {
     g->coulomb_speed[i] = coulomb_speed[i];
     g->speed_limit[i] = speed_limit[i];
     g->limit_damping[i] = limit_damping[i];
+    g->approach_speed[i] = approach_speed[i];
     g->tau_max[i] = TAU_LIMIT[i];
   }
   g->blend_time = ETS_MARSE_R(0.05);
+  g->approach_rate = ETS_MARSE_R(20.0);
   g->td = ETS_MARSE_R(0.0005);
   g->lowpass_hz = ETS_MARSE_R(20.0);
   g->lowpass_zeta = ETS_MARSE_R(0.7071);
@@ -381,9 +437,14 @@ static int start_at_rest(ets_marse_state *s, const ets_marse_gains *gains, const
     s->tau[i] = tau[i];
     s->dh_hat[i] = R(0.0);
     s->rho[i] = R(0.0);
+    s->approach[i] = R(0.0);
+    s->approach[N + i] = R(0.0);
+    s->approach[(2 * N) + i] = R(0.0);
     s->blend[i] = R(0.0);
   }
   s->law_prev = gains->law;
+  s->approach_rate = gains->approach_rate;
+  s->anchor = 1; /* the first sample starts the approach at the measured state */
   s->steps = 0;
   s->missed = 0;
   s->faulted = 0;
@@ -419,7 +480,7 @@ int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains) {
 /* What a law's step sees (laws/<name>/step.c: one static function each). */
 typedef struct {
   const ets_marse_gains *g;
-  const ets_marse_reference *ref;
+  const ets_marse_reference *ref; /* the reference plus the approach's offset */
   const real *q, *v, *a; /* sampled position, the estimator's velocity and acceleration */
   const real *M;         /* M0(q) and df/dt along (v, a): the shared step's when the set has a */
   const real *dfdt;      /* rate law, NULL otherwise */
@@ -557,6 +618,8 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   const ets_marse_gains *g;
   lowpass_coeffs lp;
   law_in x;
+  ets_marse_reference r; /* what the laws track: the reference plus the approach's offset */
+  real off[3 * N], rate;
   real v[N], a[N], vraw[N], filt[6 * N], u[N], dh[N], rho[N], out[N], t[N], ts[N];
   const real *sf;
   real *nf;
@@ -567,7 +630,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   real inv_td, gap_inv, td;
   unsigned long gap; /* samples the differences span */
   real_bits bad;
-  int i, status, lowpassed, saturated = 0, rate;
+  int i, status, lowpassed, anchor, saturated = 0, rate_law;
   if (!tau) { return ETS_MARSE_ERR_NULL; }
   zero_torque(tau);
   if (!s) { return ETS_MARSE_ERR_NULL; }
@@ -620,9 +683,33 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
     nf = &nf[6];
   }
 
+  /* The approach: anchored at the measured state (where the tracked reference is the state
+   * itself, so the errors are exactly 0 and no sign is taken of rounding), or one step of its
+   * decay over the gap. */
+  if (s->anchor != 0) {
+    rate = approach_anchor(g, ref, q, v, a, off);
+    for (i = 0; i < N; ++i) {
+      r.q[i] = q[i];
+      r.qd[i] = v[i];
+      r.qdd[i] = a[i];
+    }
+  } else {
+    rate = s->approach_rate;
+    approach_advance(rate, td * (real)gap, s->approach, off);
+    for (i = 0; i < N; ++i) {
+      r.q[i] = ref->q[i] + off[i];
+      r.qd[i] = ref->qd[i] + off[N + i];
+      r.qdd[i] = ref->qdd[i] + off[(2 * N) + i];
+    }
+  }
+  for (i = 0; i < N; ++i) {
+    r.qddd[i] = ref->qddd[i] - (rate * ((rate * ((rate * off[i]) + (R(3.0) * off[N + i]))) + (R(3.0)
+        * off[(2 * N) + i])));
+  }
+
   ets_marse_ctrl_dyn(q, v, a, dyn);
   x.g = g;
-  x.ref = ref;
+  x.ref = &r;
   x.q = q;
   x.v = v;
   x.a = a;
@@ -638,9 +725,9 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   default: return refuse(s, ETS_MARSE_ERR_BAD_GAINS, tau); /* state_status refused it already */
   }
 
-  rate = 0;
-  if (g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC) { rate = 1; }
-  if (rate != 0) {
+  rate_law = 0;
+  if (g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC) { rate_law = 1; }
+  if (rate_law != 0) {
     for (i = 0; i < N; ++i) { u[i] = s->u[i] + td * out[i]; }
     /* tau = M0 U, unrolled by the generator (N is known): no loop overhead on the hot path. */
     t[0] = M[0] * u[0] + M[7] * u[1] + M[14] * u[2] + M[21] * u[3] + M[28] * u[4] + M[35] * u[5] +
@@ -672,11 +759,18 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   clamp_torque(g->tau_max, t, ts, &saturated);
   /* U follows the applied torque: always under a torque law (so a rate law can take over),
    * when saturated under a rate law (anti-windup). */
-  if (!all_finite(ts, N) || ((saturated || !rate) && !solve_spd(M, ts, u)) || !all_finite(u, N) ||
+  if (!all_finite(ts, N) || ((saturated || !rate_law) && !solve_spd(M, ts, u)) || !all_finite(u, N)
+      ||
       !all_finite(dfdt, N) || !all_finite(a, N) || (lowpassed != 0 && !all_finite(filt, 6 * N)) ||
-      (!rate && !all_finite(blend, N))) {
+      (!rate_law && !all_finite(blend, N))) {
     return refuse(s, ETS_MARSE_ERR_NUMERIC, tau);
   }
+  if (!all_finite(off, 3 * N) || !is_finite(rate)) { return refuse(s, ETS_MARSE_ERR_NUMERIC, tau); }
+  /* The next sample re-anchors after saturation (the arm could not follow: the approach starts
+   * again where it is, so nothing winds up in the surfaces) and while a law that tracks
+   * nothing runs (a tracking law taking over starts from the arm). */
+  anchor = saturated;
+  if (g->law == ETS_MARSE_LAW_TEACH) { anchor = 1; }
 
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q[i];
@@ -688,9 +782,14 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
     s->tau[i] = ts[i];
     s->dh_hat[i] = dh[i];
     s->rho[i] = rho[i];
+    s->approach[i] = off[i];
+    s->approach[N + i] = off[N + i];
+    s->approach[(2 * N) + i] = off[(2 * N) + i];
     tau[i] = ts[i];
   }
-  if (!rate) { /* the offset is a torque law's; a rate law leaves it (never read after) */
+  s->approach_rate = rate;
+  s->anchor = anchor;
+  if (!rate_law) { /* the offset is a torque law's; a rate law leaves it (never read after) */
     for (i = 0; i < N; ++i) { s->blend[i] = blend[i]; }
   }
   s->law_prev = g->law;

@@ -20,6 +20,7 @@ typedef float puma560_real;
 #define PUMA560_SQRT sqrtf
 #define PUMA560_FABS fabsf
 #define PUMA560_POW powf
+#define PUMA560_EXP expf
 #define PUMA560_COPYSIGN copysignf
 #else
 typedef double puma560_real;
@@ -29,6 +30,7 @@ typedef double puma560_real;
 #define PUMA560_SQRT sqrt
 #define PUMA560_FABS fabs
 #define PUMA560_POW pow
+#define PUMA560_EXP exp
 #define PUMA560_COPYSIGN copysign
 #endif
 
@@ -166,6 +168,12 @@ typedef struct {
   puma560_real lambda[PUMA560_N];     /* Lambda of (5), 1/s, > 0 */
   puma560_real k[PUMA560_N];          /* switching gain K of (11), rad/s^3, > 0 */
   puma560_real beta[PUMA560_N];       /* exponent of (9), in (1, 2) */
+  puma560_real approach_rate;         /* triple pole of the approach from the measured state to the
+                                         reference (time to 1 % of a position offset: 8.4 / rate),
+                                         1/s, in (0, 10000] */
+  puma560_real approach_speed[PUMA560_N]; /* fastest approach a position offset may command (the
+                                             approach's rate is lowered to keep to it),
+                                             rad/s (m/s prismatic), in (0, 1000] */
   puma560_real tau_max[PUMA560_N];    /* torque limits, N m, (0, drive limit of the model] */
   puma560_real td;                    /* sampling period = TDE delay, s */
   puma560_real lowpass_hz;            /* low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td) */
@@ -202,6 +210,11 @@ typedef struct {
   puma560_real tau[PUMA560_N];        /* last applied torque, N m */
   puma560_real dh_hat[PUMA560_N];     /* last TDE estimate dH/dt, for logging */
   puma560_real rho[PUMA560_N];        /* last sliding variable (9), for logging */
+  puma560_real approach[3 * PUMA560_N]; /* the approach's offset added to the reference: position,
+                                           velocity, acceleration (N each) */
+  puma560_real approach_rate;         /* its rate since it was last anchored, 1/s */
+  int anchor;                         /* 1: the next sample anchors the approach at the measured
+                                         state */
   unsigned long steps;                /* samples that produced a torque */
   unsigned long missed;               /* samples refused in a row (any reason) since the last
                                          valid */

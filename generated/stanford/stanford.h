@@ -21,6 +21,7 @@ typedef float stanford_real;
 #define STANFORD_SQRT sqrtf
 #define STANFORD_FABS fabsf
 #define STANFORD_POW powf
+#define STANFORD_EXP expf
 #define STANFORD_COPYSIGN copysignf
 #else
 typedef double stanford_real;
@@ -30,6 +31,7 @@ typedef double stanford_real;
 #define STANFORD_SQRT sqrt
 #define STANFORD_FABS fabs
 #define STANFORD_POW pow
+#define STANFORD_EXP exp
 #define STANFORD_COPYSIGN copysign
 #endif
 
@@ -167,6 +169,12 @@ typedef struct {
   stanford_real lambda[STANFORD_N];   /* Lambda of (5), 1/s, > 0 */
   stanford_real k[STANFORD_N];        /* switching gain K of (11), rad/s^3, > 0 */
   stanford_real beta[STANFORD_N];     /* exponent of (9), in (1, 2) */
+  stanford_real approach_rate;        /* triple pole of the approach from the measured state to the
+                                         reference (time to 1 % of a position offset: 8.4 / rate),
+                                         1/s, in (0, 10000] */
+  stanford_real approach_speed[STANFORD_N]; /* fastest approach a position offset may command (the
+                                               approach's rate is lowered to keep to it),
+                                               rad/s (m/s prismatic), in (0, 1000] */
   stanford_real tau_max[STANFORD_N];  /* torque limits, N m, (0, drive limit of the model] */
   stanford_real td;                   /* sampling period = TDE delay, s */
   stanford_real lowpass_hz;           /* low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td) */
@@ -203,6 +211,11 @@ typedef struct {
   stanford_real tau[STANFORD_N];      /* last applied torque, N m */
   stanford_real dh_hat[STANFORD_N];   /* last TDE estimate dH/dt, for logging */
   stanford_real rho[STANFORD_N];      /* last sliding variable (9), for logging */
+  stanford_real approach[3 * STANFORD_N]; /* the approach's offset added to the reference: position,
+                                             velocity, acceleration (N each) */
+  stanford_real approach_rate;        /* its rate since it was last anchored, 1/s */
+  int anchor;                         /* 1: the next sample anchors the approach at the measured
+                                         state */
   unsigned long steps;                /* samples that produced a torque */
   unsigned long missed;               /* samples refused in a row (any reason) since the last
                                          valid */

@@ -9,6 +9,11 @@
  * itself (a "torque" law). tau is saturated at tau_max; then U follows the applied torque
  * (anti-windup), so the TDE memory holds what the robot received.
  *
+ * The laws track the reference plus the approach's offset (docs/design.md, "Start and
+ * recovery"): anchored at the measured error on the first sample after init or reset, after a
+ * saturated sample and while a law that tracks nothing runs, it decays with a triple pole, so
+ * a reference that does not start at the arm is reached without a reaching phase.
+ *
  * The TDE estimate (14): dH = (a(k) - a(k-1)) / td - E[df/dt + dU]. The backward second
  * difference a(k) of the positions is the acceleration at t(k-1): it is the newest
  * qdd(t - td), so td qddd(t - td) = a(k) - a(k-1) exactly, and only acceleration-level noise
@@ -133,6 +138,51 @@ static real lowpass(const lowpass_coeffs *f, const real s[2], real u, real next[
   return f->c[0] * s[0] + f->c[1] * s[1] + f->d * u;
 }
 
+/* The approach. At an anchor the offset o is the measured error (position, velocity,
+ * acceleration), so the laws start on their surfaces: e = de = dde = 0. It then obeys
+ * d3o/dt3 = -p^3 o - 3 p^2 do/dt - 3 p d2o/dt2 (a triple pole at p), stepped exactly over h:
+ * o <- Phi(h) o, Phi = e^(-x) (I + h Nil + h^2 Nil^2 / 2), Nil = A + p I (nilpotent), x = p h.
+ * A position offset alone decays monotonically, its speed peaking at 2 e^-2 p |o| (at t = 2/p):
+ * p is lowered at the anchor so that this is at most approach_speed on every joint. */
+#define APPROACH_PEAK R(0.2706705664732254) /* 2 e^-2 */
+#define APPROACH_TINY R(8.673617379884035e-19) /* 2^-60: below it an offset is 0, never subnormal */
+
+static real approach_anchor(const stanford_gains *g, const stanford_reference *ref,
+                            const real q[N], const real v[N], const real a[N], real off[3 * N]) {
+  real p = g->approach_rate;
+  int i;
+  for (i = 0; i < N; ++i) {
+    const real e = q[i] - ref->q[i];
+    const real ae = STANFORD_FABS(e);
+    off[i] = e;
+    off[N + i] = v[i] - ref->qd[i];
+    off[(2 * N) + i] = a[i] - ref->qdd[i];
+    if ((APPROACH_PEAK * p) * ae > g->approach_speed[i]) { p = g->approach_speed[i] / (APPROACH_PEAK
+        * ae); }
+  }
+  return p;
+}
+
+static real flushed(real x) { return (STANFORD_FABS(x) < APPROACH_TINY) ? R(0.0) : x; }
+
+static void approach_advance(real p, real h, const real prev[3 * N], real off[3 * N]) {
+  const real x = p * h;
+  const real x2 = R(0.5) * x * x;
+  const real ex = STANFORD_EXP(-x);
+  int i;
+  for (i = 0; i < N; ++i) {
+    const real o0 = prev[i];
+    const real o1 = prev[N + i];
+    const real o2 = prev[(2 * N) + i];
+    off[i] = flushed(ex * ((((R(1.0) + x) + x2) * o0) + ((h * (R(1.0) + x)) * o1) + ((R(0.5) * h *
+        h) * o2)));
+    off[N + i] = flushed(ex * (((-p * x2) * o0) + (((R(1.0) + x) - (R(2.0) * x2)) * o1) + ((h *
+        (R(1.0) - (R(0.5) * x))) * o2)));
+    off[(2 * N) + i] = flushed(ex * ((((p * p) * (x2 - x)) * o0) + ((p * ((R(2.0) * x2) - (R(3.0) *
+        x))) * o1) + (((R(1.0) - (R(2.0) * x)) + x2) * o2)));
+  }
+}
+
 /* Solve M x = b for symmetric positive-definite M (column-major) by LDL^T; 0 if not SPD. */
 static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
   real L[N * N];
@@ -202,12 +252,14 @@ static int shared_gains_valid(const stanford_gains *g) {
   ok &= within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
   /* Both factors finite and positive first: the product is then a number, never NaN. */
   ok &= (ok != 0 && g->lowpass_hz * g->td < R(0.5)) ? 1 : 0;
+  ok &= within(g->approach_rate, order_key(R(0.0)) + 1U, order_key(R(10000.0)));
   ok &= (g->max_missed >= 0) ? 1 : 0;
   ok &= (g->estimator == STANFORD_ESTIMATOR_BACKWARD || g->estimator == STANFORD_ESTIMATOR_LOWPASS)
       ? 1 : 0;
   ok &= (g->law == STANFORD_LAW_NSOTSMC || g->law == STANFORD_LAW_SOSMC) ? 1 : 0;
   for (i = 0; i < N; ++i) {
     ok &= within(g->tau_max[i], order_key(R(0.0)) + 1U, order_key(TAU_LIMIT[i]));
+    ok &= within(g->approach_speed[i], order_key(R(0.0)) + 1U, order_key(R(1000.0)));
   }
   return ok;
 }
@@ -243,6 +295,8 @@ void stanford_default_gains(stanford_gains *g) {
       STANFORD_R(15.0), STANFORD_R(15.0) };
   static const real beta[N] = { STANFORD_R(1.5), STANFORD_R(1.5), STANFORD_R(1.5), STANFORD_R(1.5),
       STANFORD_R(1.5), STANFORD_R(1.5) };
+  static const real approach_speed[N] = { STANFORD_R(1.0), STANFORD_R(1.0), STANFORD_R(1.0),
+      STANFORD_R(1.0), STANFORD_R(1.0), STANFORD_R(1.0) };
   int i;
   if (!g) { return; }
   for (i = 0; i < N; ++i) {
@@ -250,8 +304,10 @@ void stanford_default_gains(stanford_gains *g) {
     g->lambda[i] = lambda[i];
     g->k[i] = k[i];
     g->beta[i] = beta[i];
+    g->approach_speed[i] = approach_speed[i];
     g->tau_max[i] = TAU_LIMIT[i];
   }
+  g->approach_rate = STANFORD_R(20.0);
   g->td = STANFORD_R(0.0005);
   g->lowpass_hz = STANFORD_R(20.0);
   g->lowpass_zeta = STANFORD_R(0.7071);
@@ -322,7 +378,12 @@ static int start_at_rest(stanford_state *s, const stanford_gains *gains, const r
     s->tau[i] = tau[i];
     s->dh_hat[i] = R(0.0);
     s->rho[i] = R(0.0);
+    s->approach[i] = R(0.0);
+    s->approach[N + i] = R(0.0);
+    s->approach[(2 * N) + i] = R(0.0);
   }
+  s->approach_rate = gains->approach_rate;
+  s->anchor = 1; /* the first sample starts the approach at the measured state */
   s->steps = 0;
   s->missed = 0;
   s->faulted = 0;
@@ -358,7 +419,7 @@ int stanford_set_gains(stanford_state *s, const stanford_gains *gains) {
 /* What a law's step sees (laws/<name>/step.c: one static function each). */
 typedef struct {
   const stanford_gains *g;
-  const stanford_reference *ref;
+  const stanford_reference *ref; /* the reference plus the approach's offset */
   const real *q, *v, *a; /* sampled position, the estimator's velocity and acceleration */
   const real *M;         /* M0(q) and df/dt along (v, a): the shared step's when the set has a */
   const real *dfdt;      /* rate law, NULL otherwise */
@@ -450,6 +511,8 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   const stanford_gains *g;
   lowpass_coeffs lp;
   law_in x;
+  stanford_reference r; /* what the laws track: the reference plus the approach's offset */
+  real off[3 * N], rate;
   real v[N], a[N], vraw[N], filt[6 * N], u[N], dh[N], rho[N], out[N], t[N], ts[N];
   const real *sf;
   real *nf;
@@ -459,7 +522,7 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   real inv_td, gap_inv, td;
   unsigned long gap; /* samples the differences span */
   real_bits bad;
-  int i, status, lowpassed, saturated = 0;
+  int i, status, lowpassed, anchor, saturated = 0;
   if (!tau) { return STANFORD_ERR_NULL; }
   zero_torque(tau);
   if (!s) { return STANFORD_ERR_NULL; }
@@ -512,9 +575,24 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
     nf = &nf[6];
   }
 
+  /* The approach: anchored at the measured state, or one step of its decay over the gap. */
+  if (s->anchor != 0) {
+    rate = approach_anchor(g, ref, q, v, a, off);
+  } else {
+    rate = s->approach_rate;
+    approach_advance(rate, td * (real)gap, s->approach, off);
+  }
+  for (i = 0; i < N; ++i) {
+    r.q[i] = ref->q[i] + off[i];
+    r.qd[i] = ref->qd[i] + off[N + i];
+    r.qdd[i] = ref->qdd[i] + off[(2 * N) + i];
+    r.qddd[i] = ref->qddd[i] - (rate * ((rate * ((rate * off[i]) + (R(3.0) * off[N + i]))) + (R(3.0)
+        * off[(2 * N) + i])));
+  }
+
   stanford_ctrl_dyn(q, v, a, dyn);
   x.g = g;
-  x.ref = ref;
+  x.ref = &r;
   x.q = q;
   x.v = v;
   x.a = a;
@@ -541,6 +619,11 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
       !all_finite(dfdt, N) || !all_finite(a, N) || (lowpassed != 0 && !all_finite(filt, 6 * N))) {
     return refuse(s, STANFORD_ERR_NUMERIC, tau);
   }
+  if (!all_finite(off, 3 * N) || !is_finite(rate)) { return refuse(s, STANFORD_ERR_NUMERIC, tau); }
+  /* The next sample re-anchors after saturation (the arm could not follow: the approach starts
+   * again where it is, so nothing winds up in the surfaces) and while a law that tracks
+   * nothing runs (a tracking law taking over starts from the arm). */
+  anchor = saturated;
 
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q[i];
@@ -552,8 +635,13 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
     s->tau[i] = ts[i];
     s->dh_hat[i] = dh[i];
     s->rho[i] = rho[i];
+    s->approach[i] = off[i];
+    s->approach[N + i] = off[N + i];
+    s->approach[(2 * N) + i] = off[(2 * N) + i];
     tau[i] = ts[i];
   }
+  s->approach_rate = rate;
+  s->anchor = anchor;
   if (lowpassed != 0) {
     for (i = 0; i < 6 * N; ++i) { s->filt[i] = filt[i]; }
   }
