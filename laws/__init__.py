@@ -142,7 +142,7 @@ BLEND_TIME = Gain("blend_time", "s", "a switch into a torque law starts from the
 # position term moves no joint faster than approach_speed.
 APPROACH_RATE = Gain("approach_rate", "1/s", "triple pole of the approach from the measured "
                      "state to the reference (time to 1 % of a position offset: 8.4 / rate)",
-                     default=20.0, low=0.0, high=1.0e4, high_closed=True, per_joint=False)
+                     default=12.0, low=0.0, high=1.0e4, high_closed=True, per_joint=False)
 APPROACH_SPEED = Gain("approach_speed", "rad/s (m/s prismatic)", "fastest approach a position "
                       "offset may command (the approach's rate is lowered to keep to it)",
                       default=1.0, low=0.0, high=1.0e3, high_closed=True)

@@ -366,7 +366,7 @@ void ets_marse_default_gains(ets_marse_gains *g) {
     g->tau_max[i] = TAU_LIMIT[i];
   }
   g->blend_time = ETS_MARSE_R(0.05);
-  g->approach_rate = ETS_MARSE_R(20.0);
+  g->approach_rate = ETS_MARSE_R(12.0);
   g->td = ETS_MARSE_R(0.0005);
   g->lowpass_hz = ETS_MARSE_R(20.0);
   g->lowpass_zeta = ETS_MARSE_R(0.7071);

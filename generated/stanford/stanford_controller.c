@@ -307,7 +307,7 @@ void stanford_default_gains(stanford_gains *g) {
     g->approach_speed[i] = approach_speed[i];
     g->tau_max[i] = TAU_LIMIT[i];
   }
-  g->approach_rate = STANFORD_R(20.0);
+  g->approach_rate = STANFORD_R(12.0);
   g->td = STANFORD_R(0.0005);
   g->lowpass_hz = STANFORD_R(20.0);
   g->lowpass_zeta = STANFORD_R(0.7071);
@@ -575,17 +575,26 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
     nf = &nf[6];
   }
 
-  /* The approach: anchored at the measured state, or one step of its decay over the gap. */
+  /* The approach: anchored at the measured state (where the tracked reference is the state
+   * itself, so the errors are exactly 0 and no sign is taken of rounding), or one step of its
+   * decay over the gap. */
   if (s->anchor != 0) {
     rate = approach_anchor(g, ref, q, v, a, off);
+    for (i = 0; i < N; ++i) {
+      r.q[i] = q[i];
+      r.qd[i] = v[i];
+      r.qdd[i] = a[i];
+    }
   } else {
     rate = s->approach_rate;
     approach_advance(rate, td * (real)gap, s->approach, off);
+    for (i = 0; i < N; ++i) {
+      r.q[i] = ref->q[i] + off[i];
+      r.qd[i] = ref->qd[i] + off[N + i];
+      r.qdd[i] = ref->qdd[i] + off[(2 * N) + i];
+    }
   }
   for (i = 0; i < N; ++i) {
-    r.q[i] = ref->q[i] + off[i];
-    r.qd[i] = ref->qd[i] + off[N + i];
-    r.qdd[i] = ref->qdd[i] + off[(2 * N) + i];
     r.qddd[i] = ref->qddd[i] - (rate * ((rate * ((rate * off[i]) + (R(3.0) * off[N + i]))) + (R(3.0)
         * off[(2 * N) + i])));
   }

@@ -1,0 +1,125 @@
+"""The start-offset case: a reference that does not begin where the arm is.
+
+The arm is at rest at `start` when the controller is initialised; the reference begins `offset`
+away from it and already moving at `velocity` (a sinusoid about start + offset: smooth up to
+jerk, as the laws need). What the person attached to the robot must feel (docs/design.md,
+"Start and recovery"): the arm never travels away from the reference, the error grows beyond
+its initial size only by what the arm's own acceleration from rest costs, and it has settled
+within a degree half a second later.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from smcgen.derive.robot import RobotModel
+
+from .loop import ControllerLike, Run, simulate
+from .world import World
+
+SETTLE = 0.5  # s: the error is judged from then on
+FAR = 0.25  # the arm moving away is counted while the error exceeds this share of the initial
+
+
+@dataclass(frozen=True)
+class StartOffset:
+    """What `simulate` reads of an exercise: the start, the joints judged and the reference."""
+
+    start: np.ndarray  # rad: the arm, at rest, when the controller is initialised
+    offset: np.ndarray  # rad: q_d(0) - start
+    velocity: np.ndarray  # rad/s: qd_d(0)
+    joints: tuple[int, ...]
+    labels: tuple[str, ...]
+    duration: float = 1.5
+    omega: float = np.pi  # rad/s of the sinusoid
+
+    def table(self, td: float, steps: int) -> np.ndarray:
+        """(steps, 4, n): q_d, qd_d, qdd_d, qddd_d at t = k td."""
+        t = np.arange(steps)[:, None] * td
+        w, a = self.omega, self.velocity / self.omega
+        s, c = np.sin(w * t), np.cos(w * t)
+        out = np.empty((steps, 4, self.start.size))
+        out[:, 0] = self.start + self.offset + a * s
+        out[:, 1] = a * w * c
+        out[:, 2] = -a * w * w * s
+        out[:, 3] = -a * w**3 * c
+        return out
+
+
+def case(model: RobotModel, start: np.ndarray, size: float = 0.2, speed: float = 0.6,
+         away: bool = True, signs: np.ndarray | None = None,
+         duration: float = 1.5) -> StartOffset:
+    """Every joint `size` rad from the reference at `start`, the reference moving at `speed` rad/s
+    away from the arm (`away`) or toward it; `signs` (+-1 per joint) says on which side."""
+    n = model.n
+    signs = np.ones(n) if signs is None else np.sign(signs)
+    offset = size * signs
+    return StartOffset(start=np.asarray(start, dtype=float), offset=offset,
+                       velocity=(1.0 if away else -1.0) * speed * signs,
+                       joints=tuple(range(n)), labels=tuple(j.name for j in model.joints),
+                       duration=duration)
+
+
+def draw(model: RobotModel, rng: np.random.Generator, size: float = 0.2,
+         speed: float = 0.6, duration: float = 1.5) -> StartOffset:
+    """A drawn case: the posture within the middle half of each joint's range, the side and the
+    direction of each joint's offset at random."""
+    mid, half = (model.q_max + model.q_min) / 2, (model.q_max - model.q_min) / 2
+    start = mid + rng.uniform(-0.5, 0.5, model.n) * np.maximum(half - size - 0.2, 0.0)
+    signs = rng.choice([-1.0, 1.0], model.n)
+    towards = rng.choice([-1.0, 1.0], model.n)
+    return StartOffset(start=start, offset=size * signs, velocity=speed * signs * towards,
+                       joints=tuple(range(model.n)),
+                       labels=tuple(j.name for j in model.joints), duration=duration)
+
+
+def excursion(run: Run, offset: StartOffset) -> dict[str, Any]:
+    """What the wearer feels, per joint and at worst: the largest error over the initial one,
+    how far the arm travelled away from the reference while it was far from it, the largest
+    error after SETTLE."""
+    j = list(offset.joints)
+    e = run.q[:, j] - run.q_d[:, j]
+    e0 = np.abs(offset.offset[j])
+    td = float(run.t[1] - run.t[0])
+    away = np.where(np.abs(e) > FAR * e0, np.maximum(np.sign(e) * run.v[:, j], 0.0), 0.0)
+    late = run.t >= SETTLE
+    ratio = np.abs(e).max(axis=0) / e0
+    return {
+        "max_error_ratio": float(ratio.max()),
+        "max_error_ratio_by_joint": ratio.round(4).tolist(),
+        "moved_away_deg": float(np.degrees(away.sum(axis=0) * td).max()),
+        "settled_error_deg": float(np.degrees(np.abs(e[late]).max())) if late.any() else None,
+        "saturated_share": float(np.mean(run.status == 1)),
+    }
+
+
+def run_start_offset(model: RobotModel, world: World, offset: StartOffset,
+                     controller: ControllerLike, label: str) -> tuple[Run, dict[str, Any]]:
+    run = simulate(model, world, offset, controller, label, duration=offset.duration)
+    return run, excursion(run, offset)
+
+
+def controller(model: RobotModel, law: str, precision: str = "double",
+               generated: Path | None = None) -> ControllerLike:
+    """The generated C controller of `law` in `precision`."""
+    from smcgen.bindings.runtime import Controller, load
+
+    return Controller(load(model, precision, generated=generated), law=law)
+
+
+def nominal_world(model: RobotModel) -> World:
+    """The model itself as the plant (no parameter error, payload or disturbance), with the
+    generic scenario's encoders and drives: the start judged on its own."""
+    from dataclasses import replace
+
+    from .scenario import generic_scenario
+    from .world import build_world
+
+    n = model.n
+    spec = generic_scenario(model).world
+    spec = replace(spec, mass_error=np.zeros(n), com_error=np.zeros(n),
+                   armature_error=np.zeros(n), dis_amplitude=np.zeros(n), payloads=())
+    return build_world(model, spec, generic_scenario(model).cases[0])
