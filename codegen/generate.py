@@ -244,7 +244,8 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
         readme_ctx.update(gains={"tau_max": _plain(model.tau_max)}, gain_rows=[
             (g.name, g.unit, _plain(np.atleast_1d(c.gains[g.name])), g.interval(), g.doc)
             for g in gains_of_set(law_set(c.laws))],
-            status_rows=[(name, v, doc) for name, (v, doc) in layout.STATUS.items()])
+            status_rows=[(name, v, doc) for name, (v, doc) in layout.STATUS.items()],
+            approach_rate=_plain(np.atleast_1d(c.gains["approach_rate"])))
     # What tools read to use the folder: which model it was generated from (every command that
     # runs the code checks it), which kernels it holds, and the controller's memory.
     files[f"{model.name}_layout.json"] = json.dumps(

@@ -123,3 +123,16 @@ def nominal_world(model: RobotModel) -> World:
     spec = replace(spec, mass_error=np.zeros(n), com_error=np.zeros(n),
                    armature_error=np.zeros(n), dis_amplitude=np.zeros(n), payloads=())
     return build_world(model, spec, generic_scenario(model).cases[0])
+
+
+def approach_error(model: RobotModel, offset: StartOffset, t: np.ndarray) -> np.ndarray:
+    """(len(t), n): the error of an arm that tracks the approach perfectly from rest: the
+    approach's own offset (oracle/reference.py's Approach, the model's default gains). What the
+    error must grow by when the reference moves away from an arm at rest."""
+    from smcgen.oracle.reference import Approach
+
+    g = model.controller.gains
+    error0 = np.stack([-offset.offset, -offset.velocity, np.zeros(model.n)])
+    rate = Approach.anchor(error0, float(g["approach_rate"]), np.asarray(g["approach_speed"]))
+    return np.array([(Approach.advance(error0, rate, float(x)) if x > 0 else error0)[0]
+                     for x in t])

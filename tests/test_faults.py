@@ -10,10 +10,11 @@ from .support import model
 
 pytestmark = pytest.mark.slow  # make test-quick leaves this module out
 
-# Written down when the scenario first failed, not to hide it: with Table 2's phi = 15.7 the
-# sliding manifold itself is slow for a large error. On rho = 0, dS/dt = -(|S|/phi)^(1/beta),
-# so the 30 deg (S = Lambda e = 23 rad/s) left by a 1 s block decays at about 2 deg/s (SOSMC's
-# linear manifold: time constant phi = 15.7 s). The invariants still hold and are asserted.
+
+# "long saturation" (the wearer holds the elbow for 1 s): on rho = 0 the sliding manifold is
+# slow for a large error (dS/dt = -(|S|/phi)^(1/beta), about 2 deg/s from 30 deg), which kept
+# this case failing until the approach re-anchored the reference at the arm after every
+# saturated sample (docs/design.md, "Start and recovery"): nothing winds up in S.
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +36,7 @@ def test_invariants_hold(outcomes: dict[str, Outcome], name: str) -> None:
 
 @pytest.mark.parametrize("name", [
     "sample lost (NaN)", "dropout burst", "stuck sensor", "sampling jitter", "spastic jerk",
-    pytest.param("long saturation", marks=pytest.mark.xfail(strict=True, reason="slow manifold"))])
+    "long saturation"])
 def test_tracking_recovers(outcomes: dict[str, Outcome], name: str) -> None:
     assert outcomes[name].passed, outcomes[name].failures
 

@@ -22,7 +22,7 @@ import numpy as np
 from smcgen.bindings.runtime import Controller, Library, load, py_name
 from smcgen.derive.kernels import KERNELS
 from smcgen.derive.robot import RobotModel
-from smcgen.laws import law_set
+from smcgen.laws import law_set, registry
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 from smcgen.oracle.reference import Gains, Memory, ReferenceController
 
@@ -461,6 +461,30 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
     return checks
 
 
+def check_start_offset(model: RobotModel, pd: PinocchioDynamics, law: str,
+                       generated: Path | None = None, seed: int = 3) -> list[Check]:
+    """The C against the reference from a start the reference is away from (posture, side and
+    direction drawn: simulate/start_offset.py), over the approach and after it, on the
+    scenario's world."""
+    from smcgen.simulate.loop import simulate
+    from smcgen.simulate.start_offset import draw
+    from smcgen.simulate.world import scenario_world
+
+    world, _ = scenario_world(model)
+    case = draw(model, np.random.default_rng(seed), duration=0.5)
+    lock = _Lockstep(Controller(load(model, generated=generated), law=law),
+                     ReferenceController(model, pd, Gains.from_model(model, law)), None)
+    run = simulate(model, world, case, lock, law, case.duration)
+    if lock.mismatched:
+        lock.tau_err.fail()
+    return [Check(f"{law} start offset, C vs reference", lock.tau_err.abs, lock.tau_err.rel,
+                  STEP_TOL, f"{run.t.size} steps from 0.2 rad and 0.6 rad/s off the arm, "
+                  f"saturated {int(np.sum(run.status == 1))}, status mismatches "
+                  f"{lock.mismatched}"),
+            Check(f"{law} start offset state (U, TDE memory, approach)", lock.state_err.abs,
+                  lock.state_err.rel, STEP_TOL, f"{run.t.size} steps")]
+
+
 class _Switching:
     """A lockstep whose law changes at given samples, in the C (through set_gains) and in the
     reference alike. At each switch it measures what the bumpless transfer promises: into a
@@ -602,6 +626,9 @@ def run_checks(model: RobotModel, states: int = 10000, loop_seconds: float | Non
         say(f"{law}: closed loop")
         report.checks += check_closed_loop(model, pd, law, loop_seconds, with_float=True,
                                            generated=generated)
+        if registry()[law].tracks:
+            say(f"{law}: a start away from the reference")
+            report.checks += check_start_offset(model, pd, law, generated=generated)
     if len(lib.laws) > 1:
         say("switching between the laws at random samples")
         report.checks += check_switching(model, pd, loop_seconds, generated=generated)

@@ -1,0 +1,108 @@
+"""A start the reference is away from (issue: the safe start): on ETS-MARSE, the PUMA 560 and an
+imported UR5, N-SSOTSMC and SOSMC, double and float, with the reference 0.2 rad and 0.6 rad/s
+off an arm at rest. The arm never travels away from the reference; the error never grows
+when the reference moves toward the arm, and when it moves away only by what the approach
+itself takes to bring the arm from rest to the reference's speed (computed, not measured);
+N-SSOTSMC has settled within a degree after 0.5 s where the drives allow it.
+
+Before the approach (main bf3e4c0) the same cases moved the arm away: ETS-MARSE's error grew
+to 4.4 times its initial size, the UR5's to tens of degrees."""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+from smcgen.derive.model import load_model
+from smcgen.derive.robot import RobotModel
+from smcgen.simulate import start_offset as so
+from smcgen.simulate.world import World, scenario_world
+
+from smcgen import api
+
+from .support import FIGURES, controller_toml, model
+
+pytestmark = pytest.mark.slow  # 14 closed loops of 1.5 s
+
+DEG = np.pi / 180
+
+
+@cache
+def _ur5(folder: str) -> tuple[RobotModel, Path]:
+    """The UR5 of example-robot-data, imported, with Table 2's gains and the low-pass estimator
+    (backward differences of its encoders put ~100 rad/s^2 of noise into U: unusable)."""
+    import cmeel
+    from smcgen.importers.urdf import import_urdf
+
+    urdf = (Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix" / "share"
+            / "example-robot-data" / "robots" / "ur_description" / "urdf" / "ur5_robot.urdf")
+    root = Path(folder)
+    path = root / "ur5.toml"
+    path.write_text(import_urdf(urdf).text + "\n" + controller_toml(estimator="lowpass"))
+    m = load_model(path)
+    return m, api.generate(m, root / "gen")
+
+
+def _arm(name: str, tmp: Path) -> tuple[RobotModel, World, np.ndarray, Path | None]:
+    """The model, the world it runs in, the arm's posture at init, its generated folder."""
+    if name == "ur5":  # no scenario file: its own model as the plant, q = 0.3 rad everywhere
+        m, gen = _ur5(str(tmp))
+        return m, so.nominal_world(m), np.full(m.n, 0.3), gen
+    m = model(name)
+    world, exercise = scenario_world(m)
+    return m, world, exercise.start, None
+
+
+@pytest.fixture(scope="module")
+def tmp_ur5(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("ur5")
+
+
+CASES = [(arm, law, away, "double") for arm in ("ets_marse", "puma560", "ur5")
+         for law in ("nsotsmc", "sosmc") for away in (False, True)]
+CASES += [("ets_marse", "nsotsmc", away, "float") for away in (False, True)]
+
+
+@pytest.mark.parametrize(("arm", "law", "away", "precision"), CASES,
+                         ids=[f"{a}-{law}-{'away' if w else 'toward'}-{p}"
+                              for a, law, w, p in CASES])
+def test_a_start_off_the_reference_has_no_excursion(arm: str, law: str, away: bool,
+                                                    precision: str, tmp_ur5: Path) -> None:
+    m, world, start, gen = _arm(arm, tmp_ur5)
+    case = so.case(m, start, size=0.2, speed=0.6, away=away)
+    run, f = so.run_start_offset(m, world, case, so.controller(m, law, precision, gen), law)
+    ideal = np.abs(so.approach_error(m, case, run.t)).max(axis=0) / 0.2
+    FIGURES.append(f"start offset {arm} {law} {precision} {'away' if away else 'toward'}: "
+                   f"max |e|/|e0| {f['max_error_ratio']:.3f} (approach alone "
+                   f"{ideal.max():.3f}), moved away {f['moved_away_deg']:.3f} deg, after 0.5 s "
+                   f"{f['settled_error_deg']:.2f} deg, saturated {f['saturated_share']:.1%}")
+    assert np.all(np.isfinite(run.tau)) and np.all(run.status >= 0)
+    assert f["moved_away_deg"] < 0.25, f  # never travels away from the reference
+    if not away:
+        assert f["max_error_ratio"] <= 1.0 + 1e-3, f
+    else:  # the approach's own growth; ETS-MARSE's shoulder drives saturate on top of it
+        bound = ideal + (0.12 if arm == "ets_marse" else 0.02)
+        assert np.all(np.asarray(f["max_error_ratio_by_joint"]) <= bound), (f, ideal)
+    if law == "nsotsmc" and not away:
+        assert f["settled_error_deg"] < 1.0, f
+    assert f["settled_error_deg"] < 3.0, f
+
+
+def test_the_approach_alone_is_what_the_docs_say() -> None:
+    """A position offset alone decays monotonically and moves no joint faster than
+    approach_speed; 1 % of it is left after 8.4 / approach_rate."""
+    m = model("ets_marse")
+    rate = m.controller.gains["approach_rate"]
+    for size in (0.01, 0.2, 1.0):
+        case = so.StartOffset(start=np.zeros(m.n), offset=np.full(m.n, size),
+                              velocity=np.zeros(m.n), joints=tuple(range(m.n)),
+                              labels=tuple(range(m.n)))
+        t = np.arange(0, 3.0, 1e-3)
+        e = np.abs(so.approach_error(m, case, t))[:, 0]
+        assert np.all(np.diff(e) <= 1e-15)
+        speed = np.abs(np.diff(e)).max() / 1e-3
+        assert speed <= m.controller.gains["approach_speed"][0] * (1 + 1e-3)
+        if 0.2706705664732254 * rate * size <= 1.0:  # not slowed by approach_speed
+            assert e[np.searchsorted(t, 8.4 / rate)] == pytest.approx(0.01 * size, rel=0.02)
