@@ -47,9 +47,10 @@ def test_the_builtin_laws_are_declared_once_and_consistently() -> None:
                 assert g.problem(bad), (law.name, g.name, bad)
     # the paper's two share their gains: one phi, lambda, k in the struct
     names = [g.name for g in gains_of_set(law_set(("nsotsmc", "sosmc")))]
-    assert names == ["phi", "lambda", "k", "beta"]
-    # a torque law brings the blend time of the bumpless switch
-    assert gains_of_set(law_set(("teach",)))[-1].name == "blend_time"
+    assert names == ["phi", "lambda", "k", "beta", "approach_rate", "approach_speed"]
+    # a torque law brings the blend time of the bumpless switch; every set the approach's gains
+    assert [g.name for g in gains_of_set(law_set(("teach",)))][-3:] == [
+        "blend_time", "approach_rate", "approach_speed"]
 
 
 def _law_folder(root: Path, name: str, body: str, fragment: str = "") -> Path:

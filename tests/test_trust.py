@@ -28,7 +28,7 @@ from smcgen.derive.model import load_model
 from smcgen.derive.names import is_identifier, robot_name_problem, toml_string
 from smcgen.fileio import atomic
 from smcgen.fileio import folder as output
-from smcgen.laws import Gain, gains_of_set, law_set
+from smcgen.laws import APPROACH, Gain, gains_of_set, law_set
 
 from .support import ROOT, model, out_of_range
 
@@ -445,7 +445,7 @@ def test_gains_valid_is_each_gains_range_on_its_edges(precision: str) -> None:
     held = law_set(m.controller.laws)
     reads = {law.code: {py_name(g.name) for g in law.gains} |
              ({"blend_time"} if law.kind == "torque" else set()) for law in held}
-    shared = ("td", "lowpass_hz", "lowpass_zeta", "tau_max")
+    shared = ("td", "lowpass_hz", "lowpass_zeta", "tau_max", *(g.name for g in APPROACH))
     # each range as a Gain declares it (its `problem` is the model reader's test); the shared
     # gains' ranges are the controller's, tau_max's up to each joint's drive limit
     ranges = [(g, (0, m.n - 1) if g.per_joint else (0,)) for g in gains_of_set(held)]
