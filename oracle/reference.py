@@ -229,7 +229,8 @@ class ReferenceController:
                            dp_prev=dp_prev, dp_prev2=m.dp_prev.copy(), u=u,
                            tau=tau_sat, dh_hat=res.dh, rho=res.rho, missed=0, blend=blend,
                            law_prev=g.law, law_mem=law_mem, approach=offset,
-                           approach_rate=rate, anchor=saturated or not law.tracks)
+                           approach_rate=rate,
+                           anchor=(saturated and law.kind == "rate") or not law.tracks)
         return (SATURATED if saturated else OK), tau_sat.copy()
 
     def _refuse(self, status: int) -> tuple[int, np.ndarray]:

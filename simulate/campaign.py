@@ -38,6 +38,7 @@ from smcgen.fileio.atomic import replace_file, replacing
 from smcgen import __version__
 from smcgen.paths import default_generated
 
+from . import start_offset
 from .bundle import Bundle, pack, unpack
 from .cluster import WORKER_WAIT, client_for, worker_address
 from .loop import Run
@@ -60,6 +61,7 @@ class Options:
     substeps: int | None = None  # None: chosen by simulate/integration.py's criterion
     laws: tuple[str, ...] = ("nsotsmc", "sosmc")  # each draw runs each of these
     actuators: bool = False  # worlds with the scenario's drives, springs/bandwidth/delay drawn
+    start_offset: bool = False  # each draw also starts away from a reference (posture drawn)
 
 
 # --- one run (on a worker) --------------------------------------------------------------------
@@ -126,9 +128,28 @@ def _row(run: int, bundle: Bundle, options: Options) -> dict[str, Any]:
         except FloatingPointError:
             run_ = None
         row.update(_law_columns(law, joints, run_))
+    if options.start_offset:
+        row.update(_start_columns(model, world, loop, options, run, d.seed, d.gain_scale))
     row["seconds"] = time.perf_counter() - t0
     row.update(bundle.hashes)
     return row
+
+
+def _start_columns(model: RobotModel, world: Any, loop: Any, options: Options, run: int,
+                   seed: int, gain_scale: np.ndarray | None) -> dict[str, Any]:
+    """The draw's world from a start the reference is away from (simulate/start_offset.py):
+    posture, side and direction drawn from the run's own stream."""
+    case = start_offset.draw(model, np.random.default_rng([options.seed, run, 38]))
+    out: dict[str, Any] = {}
+    for law in options.laws:
+        try:
+            f = start_offset.excursion(loop.run(world, case, law, duration=case.duration,
+                                                seed=seed, gain_scale=gain_scale), case)
+        except FloatingPointError:
+            f = dict.fromkeys(("max_error_ratio", "moved_away_deg", "settled_error_deg"),
+                              math.nan)
+        out.update({f"{law}_{metric}": f[key] for metric, key in START_METRICS.items()})
+    return out
 
 
 # --- the campaign (on the client) -------------------------------------------------------------
@@ -137,7 +158,8 @@ def _identity(model: RobotModel, bundle: Bundle, options: Options) -> dict[str, 
     return {"model": model.name, **bundle.hashes, "seed": options.seed,
             "duration": options.duration, "gain_spread": options.gain_spread,
             "substeps": options.substeps, "laws": list(options.laws), "smcgen": __version__,
-            **({"actuators": True} if options.actuators else {})}  # a rigid folder's as before
+            **({"actuators": True} if options.actuators else {}),  # a rigid folder's as before
+            **({"start_offset": True} if options.start_offset else {})}
 
 
 STEP_WORLDS = 4  # drawn worlds the integration step is chosen on (the campaign's first runs)
@@ -342,6 +364,9 @@ def _write_csv(rows: list[dict[str, Any]], path: Path) -> None:
 
 SUMMARY_METRICS = ("rms_error_deg", "max_error_deg", "rms_torque_nm", "mean_abs_dtau_nm",
                    "saturated_share")
+# With --start-offset: row column -> simulate/start_offset.py's figure.
+START_METRICS = {"start_error_ratio": "max_error_ratio", "start_moved_away_deg": "moved_away_deg",
+                 "start_settled_deg": "settled_error_deg"}
 
 
 def summarise(rows: list[dict[str, Any]], scenario: Scenario | None = None) -> dict[str, Any]:
@@ -355,7 +380,7 @@ def summarise(rows: list[dict[str, Any]], scenario: Scenario | None = None) -> d
                                  "lost": sum(bool(r.get(f"{law}_lost", False)) for r in rows),
                                  "refused_samples": int(sum(max(r[f"{law}_refused"], 0)
                                                             for r in rows))}
-        for metric in SUMMARY_METRICS:
+        for metric in _metrics(rows):
             v = np.array([r[f"{law}_{metric}"] for r in finite], dtype=float)
             entry[metric] = ({"median": float(np.median(v)),
                               "p95": float(np.percentile(v, 95)), "worst": float(v.max())}
@@ -371,6 +396,13 @@ def summarise(rows: list[dict[str, Any]], scenario: Scenario | None = None) -> d
     return out
 
 
+def _metrics(rows: list[dict[str, Any]]) -> tuple[str, ...]:
+    """The summary's metrics; the start offset's where the rows have them."""
+    laws = row_laws(rows)
+    start = tuple(m for m in START_METRICS if laws and f"{laws[0]}_{m}" in rows[0])
+    return SUMMARY_METRICS + start
+
+
 def row_laws(rows: list[dict[str, Any]]) -> list[str]:
     """The laws a campaign's rows hold, in the order of their columns."""
     return [k[: -len("_finite")] for k in (rows[0] if rows else {}) if k.endswith("_finite")]
@@ -382,8 +414,8 @@ def print_summary(summary: dict[str, Any], seconds: float | None = None) -> None
     print(f"campaign: {runs} runs{timing}; per controller over its finite runs")
     print(f"{'controller':>15} {'metric':>18} {'median':>10} {'p95':>10} {'worst':>10}")
     for law, entry in summary["controllers"].items():
-        for metric in SUMMARY_METRICS:
-            s = entry[metric]
+        for metric in SUMMARY_METRICS + tuple(START_METRICS):
+            s = entry.get(metric)
             if s is None:
                 continue
             print(f"{law:>15} {metric:>18} {s['median']:>10.4f} {s['p95']:>10.4f} "

@@ -136,3 +136,41 @@ def approach_error(model: RobotModel, offset: StartOffset, t: np.ndarray) -> np.
     rate = Approach.anchor(error0, float(g["approach_rate"]), np.asarray(g["approach_speed"]))
     return np.array([(Approach.advance(error0, rate, float(x)) if x > 0 else error0)[0]
                      for x in t])
+
+
+MOVED_AWAY_LIMIT_DEG = 0.25  # what `smcgen simulate --start-offset` fails on
+
+
+def run_cases(model: RobotModel, laws: tuple[str, ...], count: int, seed: int = 1,
+              generated: Path | None = None, scenario: Any = None) -> list[dict[str, Any]]:
+    """`count` drawn start offsets on the scenario's first world, each law on each, in the
+    native loop: one row per run."""
+    from .c_plant import CLoop
+    from .scenario import load_scenario
+    from .world import build_world
+
+    scenario = scenario or load_scenario(model)
+    world = build_world(model, scenario.world, scenario.cases[0])
+    loop = CLoop(model, generated)
+    rows = []
+    for i in range(count):
+        c = draw(model, np.random.default_rng([seed, i]))
+        for law in laws:
+            f = excursion(loop.run(world, c, law, duration=c.duration), c)
+            rows.append({"case": i + 1, "law": law, **f, "start": c.start.tolist(),
+                         "offset": c.offset.tolist(), "velocity": c.velocity.tolist()})
+    return rows
+
+
+def print_cases(rows: list[dict[str, Any]]) -> None:
+    print("start offset: every joint 0.2 rad off the reference, which moves at 0.6 rad/s toward "
+          "or away from the arm (drawn per joint); the arm at rest at a drawn posture")
+    print(f"{'case':>4} {'controller':>16} {'max|e|/|e0|':>12} {'moved away':>11} "
+          f"{'after 0.5 s':>12} {'saturated':>10}  verdict")
+    for r in rows:
+        ok = r["moved_away_deg"] < MOVED_AWAY_LIMIT_DEG
+        print(f"{r['case']:>4} {r['law']:>16} {r['max_error_ratio']:>12.3f} "
+              f"{r['moved_away_deg']:>9.3f} ° {r['settled_error_deg']:>10.3f} ° "
+              f"{r['saturated_share']:>10.1%}  {'pass' if ok else 'FAIL: moved away'}")
+    print("moved away: how far the arm travelled away from the reference while more than a "
+          f"quarter of the initial error from it (fails at {MOVED_AWAY_LIMIT_DEG} deg)")

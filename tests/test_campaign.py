@@ -185,3 +185,15 @@ def test_a_bundle_with_another_native_loop_is_another_cache_entry(tmp_path: Path
     for b in (bundle, other):
         lib = unpack(b).library
         assert lib is not None and lib.read_bytes() == b.library[1]
+
+
+def test_a_campaign_with_start_offsets_adds_their_columns(tmp_path: Path) -> None:
+    """--start-offset: each draw also starts away from the reference; the rows carry the
+    excursion figures and the summary their statistics."""
+    m = model("ets_marse")
+    options = Options(seed=5, duration=0.3, laws=("nsotsmc",), start_offset=True)
+    rows = run_campaign(m, 2, tmp_path / "c", options, progress=False)
+    assert all(np.isfinite(r["nsotsmc_start_error_ratio"]) for r in rows)
+    assert all(r["nsotsmc_start_moved_away_deg"] < 0.25 for r in rows)
+    s = summarise(rows)["controllers"]["nsotsmc"]
+    assert s["start_error_ratio"]["worst"] == max(r["nsotsmc_start_error_ratio"] for r in rows)

@@ -106,3 +106,41 @@ def test_the_approach_alone_is_what_the_docs_say() -> None:
         assert speed <= m.controller.gains["approach_speed"][0] * (1 + 1e-3)
         if 0.2706705664732254 * rate * size <= 1.0:  # not slowed by approach_speed
             assert e[np.searchsorted(t, 8.4 / rate)] == pytest.approx(0.01 * size, rel=0.02)
+
+
+def test_drawn_starts_under_every_tracking_law_stay_bounded() -> None:
+    """Drawn postures and directions on ETS-MARSE's scenario world, every law that tracks: no
+    run strays (computed torque re-anchored at its own acceleration on every saturated sample
+    fed a fall forward, 296 deg, before the re-anchor was kept to rate laws); N-SSOTSMC never
+    travels away from the reference. SOSMC and computed torque, without the TDE, may sag a few
+    degrees under the world's model error (figures printed)."""
+    m = model("ets_marse")
+    laws = tuple(x for x in m.controller.laws if x != "teach")
+    rows = so.run_cases(m, laws, 2, seed=1)
+    for r in rows:
+        FIGURES.append(f"start offset drawn case {r['case']} {r['law']}: max |e|/|e0| "
+                       f"{r['max_error_ratio']:.3f}, moved away {r['moved_away_deg']:.3f} deg, "
+                       f"after 0.5 s {r['settled_error_deg']:.2f} deg")
+        assert r["max_error_ratio"] < 1.3 and r["settled_error_deg"] < 6.0, r
+        if r["law"] == "nsotsmc":
+            assert r["moved_away_deg"] < so.MOVED_AWAY_LIMIT_DEG, r
+
+
+def test_simulate_start_offset_as_deployed(tmp_path: Path) -> None:
+    """`smcgen simulate --start-offset` from another folder, a real process: the table, the JSON
+    and the exit status of the verdict."""
+    import json
+    import subprocess
+    import sys
+
+    from .support import ROOT
+
+    out = tmp_path / "so.json"
+    p = subprocess.run([sys.executable, "-m", "smcgen", "simulate", "ets_marse",
+                        "--start-offset", "1", "--controller", "nsotsmc", "--json", str(out),
+                        "--generated", str(ROOT / "generated" / "ets_marse")],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "moved away" in p.stdout and "pass" in p.stdout
+    rows = json.loads(out.read_text())["start_offset"]
+    assert [r["law"] for r in rows] == ["nsotsmc"] and len(rows[0]["offset"]) == 7

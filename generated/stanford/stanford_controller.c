@@ -629,10 +629,14 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
     return refuse(s, STANFORD_ERR_NUMERIC, tau);
   }
   if (!all_finite(off, 3 * N) || !is_finite(rate)) { return refuse(s, STANFORD_ERR_NUMERIC, tau); }
-  /* The next sample re-anchors after saturation (the arm could not follow: the approach starts
-   * again where it is, so nothing winds up in the surfaces) and while a law that tracks
-   * nothing runs (a tracking law taking over starts from the arm). */
-  anchor = saturated;
+  /* The next sample re-anchors after a saturated sample of a rate law (the arm could not
+   * follow: the approach starts again where it is, so nothing winds up in the surfaces; a
+   * torque law winds nothing up, and anchored at the arm's own acceleration it would feed that
+   * acceleration forward while the drives saturate) and while a law that tracks nothing runs
+   * (a tracking law taking over starts from the arm). */
+  anchor = 0;
+  if (g->law == STANFORD_LAW_NSOTSMC) { anchor = saturated; }
+  if (g->law == STANFORD_LAW_SOSMC) { anchor = saturated; }
 
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q[i];

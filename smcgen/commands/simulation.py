@@ -13,6 +13,8 @@ from . import common
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    if args.start_offset:
+        return simulate_start_offset(args)
     return simulate_model(args.model, subject=args.subject, controller=args.controller,
                           backend=args.backend, plant=common.plant(args),
                           duration=args.duration, plot=args.plot, csv=args.csv,
@@ -46,6 +48,24 @@ def simulate_model(model_arg: str, subject: str = "all", controller: str = "all"
     print_table(result)
     common.write_json(json_path, result.to_json())
     return 0
+
+
+def simulate_start_offset(args: argparse.Namespace) -> int:
+    """`smcgen simulate --start-offset N`: drawn starts away from the reference; exit 1 if an
+    arm travelled away from it."""
+    from smcgen.simulate import start_offset
+    from smcgen.simulate.comparison import choose_laws
+    from smcgen.simulate.scenario import load_scenario
+
+    model = common.load_controlled(args.model, args)
+    laws = tuple(choose_laws(model, args.controller))
+    with common.progress("starting away from the reference"):
+        rows = start_offset.run_cases(model, laws, args.start_offset,
+                                      generated=common.generated(args),
+                                      scenario=load_scenario(model, args.scenario))
+    start_offset.print_cases(rows)
+    common.write_json(args.json, {"model": model.name, "start_offset": rows})
+    return 0 if all(r["moved_away_deg"] < start_offset.MOVED_AWAY_LIMIT_DEG for r in rows) else 1
 
 
 def cmd_actuators(args: argparse.Namespace) -> int:
@@ -118,7 +138,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
     options = Options(seed=args.seed, duration=args.duration, gain_spread=args.gain_spread,
                       substeps=args.substeps, laws=tuple(choose_laws(model, args.controller)),
-                      actuators=args.actuators)
+                      actuators=args.actuators, start_offset=args.start_offset)
     if args.actuators:
         load_scenario(model, args.scenario).actuated()  # a clear error without drives
     t0 = time.perf_counter()
@@ -159,6 +179,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "generated/<its robot>) in MODEL's worlds")
     s.add_argument("--duration", type=common.duration, help="seconds (default: the whole exercise)")
     s.add_argument("--json")
+    s.add_argument("--start-offset", type=common.positive_int, metavar="N",
+                   help="instead of the exercise: N drawn starts away from the reference "
+                        "(docs/simulation.md)")
     s.add_argument("--plot", help="folder for the Fig. 3 PNGs")
     s.add_argument("--csv", help="folder for one CSV per run")
     s.add_argument("--actuators", action="store_true",
@@ -226,6 +249,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="worlds with the scenario's drives, their springs, current-loop "
                          "bandwidth and delay drawn too ([campaign] stiffness, bandwidth, delay)")
     common.add_scenario(ca)
+    ca.add_argument("--start-offset", action="store_true",
+                    help="each draw also runs from a start away from the reference")
     ca.add_argument("--no-progress", action="store_true", help="no progress bar")
     ca.add_argument("--json", help="write the summary here too")
     common.add_generated(ca)
