@@ -31,6 +31,7 @@ import numpy as np
 KINDS = ("rate", "torque")
 DEFAULT_LAWS = ("nsotsmc", "sosmc")
 LAW_PATH = "SMCGEN_LAW_PATH"
+PRECISIONS = ("double", "float")  # what the generated code builds in
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,23}")
 
 
@@ -48,13 +49,20 @@ class Gain:
     high_closed: bool = False
     per_joint: bool = True
 
-    def problem(self, value: float) -> str | None:
-        """Why `value` is out of range, or None."""
-        lo = value >= self.low if self.low_closed else value > self.low
-        hi = value <= self.high if self.high_closed else value < self.high
-        if math.isfinite(value) and lo and hi:
-            return None
-        return f"must {self.range_text()}, got {value:g}"
+    def problem(self, value: float, precisions: Sequence[str] = PRECISIONS) -> str | None:
+        """Why `value` is out of range in one of `precisions`, or None. A model file's value must
+        lie in the range in every precision the code builds in: 1.99999999 rounds to 2 in
+        single precision, which the float build's open bound refuses."""
+        for precision in precisions:
+            with np.errstate(over="ignore"):  # beyond float's range: inf, refused below
+                x = float(np.float32(value)) if precision == "float" else float(value)
+            lo = x >= self.low if self.low_closed else x > self.low
+            hi = x <= self.high if self.high_closed else x < self.high
+            if not (math.isfinite(x) and lo and hi):
+                rounded = (f" (in single precision it is {x:.9g})"
+                           if x != value and not math.isnan(value) else "")
+                return f"must {self.range_text()}, got {float(value)!r}{rounded}"
+        return None
 
     def range_text(self) -> str:
         """The range in words, as error messages and the docs say it."""
@@ -162,8 +170,12 @@ def _load_folder(folder: Path) -> Law:
         module = importlib.util.module_from_spec(spec)
         try:
             spec.loader.exec_module(module)
-        except Exception as exc:  # a user's module: whatever it raises, name where
-            raise LawError(f"{init}: {type(exc).__name__}: {exc}") from None
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # a user's module: whatever it raises, sys.exit included
+            # (which would end every command with its status: a CI gate passing unverified)
+            raise LawError(f"{init}: {type(exc).__name__}: {exc} (while loading the law; a "
+                           "law module may not end the process)") from None
     law = getattr(module, "LAW", None)
     if not isinstance(law, Law):
         raise LawError(f"{init}: defines no LAW = Law(...)")

@@ -98,7 +98,7 @@ class Unpacked:
 def unpack(bundle: Bundle) -> Unpacked:
     """The worker's side: the bundle in this machine's cache (written once, atomically, under
     its key), every hash checked against what the client computed."""
-    home = paths.cache_dir() / "campaign" / bundle.key
+    home = paths.cache_part("campaign") / bundle.key
     if not home.is_dir():
         home.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{bundle.key}.", dir=home.parent))

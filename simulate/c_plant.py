@@ -49,7 +49,7 @@ def build(model: RobotModel, generated: Path | None = None) -> Path:
               paths.runtime_dir() / "include" / "smc_robot.h", *sorted(generated.glob("*.[ch]"))]:
         digest.update(f.name.encode() + f.read_bytes())
     digest.update(" ".join(FLAGS).encode())
-    out_dir = paths.cache_dir() / "sim" / f"{model.name}-{digest.hexdigest()[:16]}"
+    out_dir = paths.cache_part("sim") / f"{model.name}-{digest.hexdigest()[:16]}"
     lib = out_dir / f"libsmc_{model.name}_sim.so"
     if lib.is_file():
         return lib

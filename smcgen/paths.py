@@ -57,7 +57,19 @@ def cache_dir() -> Path:
     return Path(user_cache_dir("smcgen", appauthor=False))
 
 
+# What smcgen keeps in the cache, each in a folder of its own: CMake builds, fuzzing corpora,
+# the native closed loop's libraries, campaign bundles. `smcgen cache --clear` removes these and
+# nothing else, so a cache folder pointed at a folder of the user's never costs a file.
+CACHE_PARTS = ("build", "fuzz", "sim", "campaign")
+
+
+def cache_part(name: str) -> Path:
+    """One of CACHE_PARTS under the cache folder."""
+    assert name in CACHE_PARTS, name
+    return cache_dir() / name
+
+
 def build_dir(robot: str, generated: Path) -> Path:
     """One build folder per folder of generated code, so two never share a CMake cache."""
     tag = hashlib.sha256(str(generated.resolve()).encode()).hexdigest()[:12]
-    return cache_dir() / "build" / f"{robot}-{tag}"
+    return cache_part("build") / f"{robot}-{tag}"

@@ -81,6 +81,8 @@ LAW = Law(name={name!r}, code={code}, title="t", kind={kind!r}, gains=({gains}),
     ("default out of range", _LAW.format(name="toy", code=90, kind="torque",
                                          gains='Gain("kq", "1", "d", default=-1.0),'),
      "default must be positive"),
+    ("sys.exit(0) at import", "import sys\nsys.exit(0)\n", "SystemExit.*may not end the process"),
+    ("raises at import", "raise RuntimeError('boom')\n", "RuntimeError: boom"),
 ])
 def test_a_bad_law_folder_is_refused_with_its_path(tmp_path: Path, monkeypatch,
                                                    case: str, body: str, match: str) -> None:
@@ -216,3 +218,17 @@ def test_a_law_from_a_folder_outside_the_package_runs_everywhere(tmp_path: Path)
     assert p.returncode == 2 and "unknown law 'pid_gravity'" in p.stderr
     assert "Traceback" not in p.stderr and not (work / "g2").exists()
     assert shutil.which("cmake")
+
+
+def test_a_law_that_exits_at_import_fails_the_command(tmp_path: Path) -> None:
+    """A CI job gating on a command must not pass because a law module called sys.exit(0):
+    the command ends with exit 2 and the law's path, whatever it was asked to do."""
+    import subprocess
+    import sys
+
+    _law_folder(tmp_path, "quitter", "import sys\nsys.exit(0)\n")
+    env = {**os.environ, "SMCGEN_LAW_PATH": str(tmp_path)}
+    p = subprocess.run([sys.executable, "-m", "smcgen", "generate", "ets_marse", "--check"],
+                       env=env, capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 2 and "quitter" in p.stderr and "Traceback" not in p.stderr, \
+        (p.returncode, p.stdout[-500:], p.stderr[-500:])

@@ -94,6 +94,10 @@ CASES = {
                       "joints[0].axis", "unit vector"),
     "cutoff above Nyquist": (_replace("lowpass_cutoff_hz = 20.0", "lowpass_cutoff_hz = 5000"),
                              "controller.lowpass_cutoff_hz", "Nyquist"),
+    # accepted in double, but 2 in single precision: the float firmware would refuse its own
+    # defaults at init, so the reader refuses what any build would
+    "a gain on an open bound in float": (_replace("beta = 1.5", "beta = 1.99999999"),
+                                         "controller.beta", "single precision it is 2"),
 }
 
 

@@ -459,7 +459,7 @@ def test_gains_valid_is_each_gains_range_on_its_edges(precision: str) -> None:
             for value in _edge_values((gain.low, gain.high), dt):
                 g = _with(lib, base, field, joint, value)
                 v = float(value)
-                expect = gain.problem(v) is None
+                expect = gain.problem(v, (precision,)) is None
                 if field in ("td", "lowpass_hz"):  # and the cutoff below Nyquist
                     hz, td = (dt(v), dt(base.td)) if field == "lowpass_hz" else \
                         (dt(base.lowpass_hz), dt(v))

@@ -37,7 +37,7 @@ def cmd_fuzz(args: argparse.Namespace) -> int:
     from smcgen.verify.fuzz import build_fuzzer, run_fuzzer
 
     model = common.load_controlled(args.model)
-    work = Path(args.work) if args.work else paths.cache_dir() / "fuzz" / model.name
+    work = Path(args.work) if args.work else paths.cache_part("fuzz") / model.name
     work.mkdir(parents=True, exist_ok=True)
     exe = build_fuzzer(model, work, fast_math=args.fast_math, generated=common.generated(args))
     code, tail = run_fuzzer(exe, args.seconds, work / "corpus")

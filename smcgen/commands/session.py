@@ -37,11 +37,23 @@ def cmd_cache(args: argparse.Namespace) -> int:
     import shutil
 
     where = paths.cache_dir()
-    if args.clear and where.is_dir():
-        shutil.rmtree(where)
-        print(f"removed {where}")
-    else:
+    if not args.clear:
         print(where)
+        return 0
+    removed = []
+    for name in paths.CACHE_PARTS:  # smcgen's own folders only: never what else is there
+        part = where / name
+        if part.is_symlink():
+            part.unlink()
+        elif part.is_dir():
+            shutil.rmtree(part)
+        else:
+            continue
+        removed.append(name)
+    others = sorted(p.name for p in where.iterdir()) if where.is_dir() else []
+    print(f"removed {', '.join(removed) or 'nothing'} from {where}"
+          + (f"; kept what smcgen did not put there ({', '.join(others[:5])}"
+             f"{', ...' if len(others) > 5 else ''})" if others else ""))
     return 0
 
 
