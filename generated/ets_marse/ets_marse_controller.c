@@ -695,7 +695,8 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
     }
   } else {
     rate = s->approach_rate;
-    approach_advance(rate, td * (real)gap, s->approach, off);
+    approach_advance(rate, (real)gap * td, s->approach, off); /* h: the gap,
+                                                                 as the differences span */
     for (i = 0; i < N; ++i) {
       r.q[i] = ref->q[i] + off[i];
       r.qd[i] = ref->qd[i] + off[N + i];

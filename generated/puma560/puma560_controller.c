@@ -587,7 +587,8 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
     }
   } else {
     rate = s->approach_rate;
-    approach_advance(rate, td * (real)gap, s->approach, off);
+    approach_advance(rate, (real)gap * td, s->approach, off); /* h: the gap,
+                                                                 as the differences span */
     for (i = 0; i < N; ++i) {
       r.q[i] = ref->q[i] + off[i];
       r.qd[i] = ref->qd[i] + off[N + i];
