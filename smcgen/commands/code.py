@@ -36,8 +36,9 @@ def generate_model(model_arg: str, out: str | None = None, check: bool = False,
         diff = stale_diff(gen.files, folder)
         if diff:
             sys.stdout.write(diff)
-            print(f"smcgen: {folder} is stale for {model_arg}: run 'smcgen generate {model_arg}'",
-                  file=sys.stderr)
+            again = " ".join([f"smcgen generate {model_arg}", *([f"--out {out}"] if out else []),
+                              *([f"--kernels {kernels}"] if kernels != "all" else [])])
+            print(f"smcgen: {folder} is stale for {model_arg}: run '{again}'", file=sys.stderr)
             return 1
         print(f"{folder}: up to date with {model_arg}")
         return 0
