@@ -89,3 +89,25 @@ def test_libfuzzer_on_step_and_kernels(tmp_path: Path, fast_math: bool) -> None:
     code, tail = fuzz.run_fuzzer(exe, SECONDS // 2, tmp_path / "corpus")
     assert code == 0, tail
     assert "Done" in tail
+
+
+@pytest.mark.skipif(not fuzz.available(), reason="clang with libFuzzer: run ./setup.sh")
+def test_a_crash_input_lands_in_the_work_folder(tmp_path: Path, monkeypatch) -> None:
+    """A fuzz target that crashes on its first input: the crash file goes to artifacts/ in the
+    work folder, never to the folder the command was started from."""
+    import subprocess
+
+    src = tmp_path / "crash.c"
+    src.write_text("#include <stdint.h>\n#include <stdlib.h>\n#include <stddef.h>\n"
+                   "int LLVMFuzzerTestOneInput(const uint8_t *d, size_t n) "
+                   "{ (void)d; (void)n; abort(); }\n")
+    exe = tmp_path / "work" / "crash"
+    exe.parent.mkdir()
+    subprocess.run(["clang", "-fsanitize=fuzzer", str(src), "-o", str(exe)], check=True)
+    here = tmp_path / "here"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    code, _ = fuzz.run_fuzzer(exe, 5, tmp_path / "work" / "corpus")
+    assert code != 0
+    assert not list(here.iterdir())
+    assert any(p.name.startswith("crash-") for p in (tmp_path / "work" / "artifacts").iterdir())

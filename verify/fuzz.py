@@ -41,10 +41,15 @@ def build_fuzzer(model: RobotModel, work: Path, fast_math: bool = False,
 
 
 def run_fuzzer(exe: Path, seconds: int, corpus: Path) -> tuple[int, str]:
-    """Exit code and libFuzzer's last lines; 0 means no crash, no UB, no property violated."""
+    """Exit code and libFuzzer's last lines; 0 means no crash, no UB, no property violated.
+    Crash, leak and timeout inputs go to `artifacts/` beside the corpus (libFuzzer's default is
+    the current folder), and the fuzzer runs there, so nothing lands where the user stands."""
     corpus.mkdir(parents=True, exist_ok=True)
-    proc = subprocess.run([str(exe), str(corpus), f"-max_total_time={seconds}", "-max_len=2048",
-                           "-print_final_stats=1"], capture_output=True, text=True,
-                          timeout=seconds + 120)
+    artifacts = corpus.parent / "artifacts"
+    artifacts.mkdir(exist_ok=True)
+    proc = subprocess.run([str(exe), str(corpus.resolve()), f"-max_total_time={seconds}",
+                           "-max_len=2048", "-print_final_stats=1",
+                           f"-artifact_prefix={artifacts.resolve()}/"], capture_output=True,
+                          text=True, timeout=seconds + 120, cwd=corpus.parent)
     tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-25:])
     return proc.returncode, tail
