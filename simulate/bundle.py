@@ -49,7 +49,7 @@ class Bundle:
     generated: tuple[tuple[str, bytes], ...]  # every file of the generated folder, sorted
     library: tuple[str, bytes] | None  # (platform_tag(), the native loop's shared library)
     model_sha256: str
-    scenario_sha256: str  # "generic" for the generic scenario
+    scenario_sha256: str  # of the file; "generic:<digest of its content>" for the generic one
     code_sha256: str  # the folder's content address (its manifest's SHA-256)
 
     @property
@@ -83,7 +83,8 @@ def pack(model: RobotModel, scenario: Scenario, generated: Path, library: Path |
     lib = (platform_tag(), library.read_bytes()) if library is not None else None
     return Bundle(model_file=Path(model.path).name, model=model_bytes, scenario=scen,
                   generated=files, library=lib, model_sha256=model.sha256,
-                  scenario_sha256=_sha(scen) if scen is not None else "generic",
+                  scenario_sha256=_sha(scen) if scen is not None
+                  else f"generic:{scenario.digest()}",
                   code_sha256=code)
 
 
@@ -122,6 +123,9 @@ def unpack(bundle: Bundle) -> Unpacked:
                          "the cache (smcgen cache --clear) on this worker")
     if bundle.scenario is None:
         scenario = generic_scenario(model)
+        if f"generic:{scenario.digest()}" != bundle.scenario_sha256:
+            raise ModelError(str(home), "(bundle)", "this worker's generic scenario is not the "
+                             "client's: install the same smcgen on both")
     else:
         scen_path = home / "scenario.toml"
         if _sha(scen_path.read_bytes()) != bundle.scenario_sha256:

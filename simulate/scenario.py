@@ -190,6 +190,25 @@ class Scenario:
     # the drives the file describes ([actuators]); the world has them only when asked
     actuators: ActuatorSpec | None = None
 
+    def digest(self) -> str:
+        """SHA-256 of what the scenario holds (every field, numbers in shortest round-trip
+        form): what identifies the generic scenario, which has no file to hash."""
+        import dataclasses
+        import hashlib
+        import json
+
+        def plain(x: Any) -> Any:
+            if isinstance(x, np.ndarray):
+                return x.tolist()
+            if isinstance(x, np.generic):
+                return x.item()
+            raise TypeError(type(x).__name__)
+
+        fields = dataclasses.asdict(self)
+        fields["reference"] = sorted(map(list, self.reference.items()))
+        text = json.dumps(fields, default=plain, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
     def actuated(self, elements: tuple[str, ...] | None = None) -> Scenario:
         """This scenario in a world with its drives (all elements, or only `elements`)."""
         if self.actuators is None:

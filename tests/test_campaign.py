@@ -197,3 +197,20 @@ def test_a_campaign_with_start_offsets_adds_their_columns(tmp_path: Path) -> Non
     assert all(r["nsotsmc_start_moved_away_deg"] < 0.25 for r in rows)
     s = summarise(rows)["controllers"]["nsotsmc"]
     assert s["start_error_ratio"]["worst"] == max(r["nsotsmc_start_error_ratio"] for r in rows)
+
+
+def test_a_generic_scenario_is_identified_by_its_content() -> None:
+    """A robot without a scenario file: the rows' scenario_sha256 is the digest of the generic
+    scenario's content, so a change to it shows in the rows (it used to read "generic")."""
+    from dataclasses import replace
+
+    from smcgen.simulate.bundle import pack
+    from smcgen.simulate.scenario import generic_scenario
+
+    m = model("stanford")
+    g = generic_scenario(m)
+    bundle = pack(m, g, ROOT / "generated" / "stanford", None)
+    assert bundle.scenario_sha256 == f"generic:{g.digest()}" and len(g.digest()) == 64
+    changed = replace(g, world=replace(g.world, substeps=g.world.substeps + 1))
+    assert changed.digest() != g.digest()
+    assert generic_scenario(model("puma560")).digest() != g.digest()
