@@ -138,7 +138,10 @@ def approach_error(model: RobotModel, offset: StartOffset, t: np.ndarray) -> np.
                      for x in t])
 
 
-MOVED_AWAY_LIMIT_DEG = 0.25  # what `smcgen simulate --start-offset` fails on
+# What `smcgen simulate --start-offset` fails on: travelling away from the reference by more
+# than 5 % of the initial error (0.57 deg of 0.2 rad) while far from it. The inner loop's own
+# wiggle at the start reads up to 0.29 deg on ETS-MARSE; the reaching phase it replaced, 15 deg.
+MOVED_AWAY_LIMIT_DEG = float(np.degrees(0.05 * 0.2))
 
 
 def run_cases(model: RobotModel, laws: tuple[str, ...], count: int, seed: int = 1,

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from smcgen.derive.errors import ModelError
+from smcgen.simulate import start_offset
 from smcgen.simulate.campaign import Options, run_campaign, summarise
 from smcgen.simulate.population import draw
 from smcgen.simulate.scenario import load_scenario
@@ -194,7 +195,7 @@ def test_a_campaign_with_start_offsets_adds_their_columns(tmp_path: Path) -> Non
     options = Options(seed=5, duration=0.3, laws=("nsotsmc",), start_offset=True)
     rows = run_campaign(m, 2, tmp_path / "c", options, progress=False)
     assert all(np.isfinite(r["nsotsmc_start_error_ratio"]) for r in rows)
-    assert all(r["nsotsmc_start_moved_away_deg"] < 0.25 for r in rows)
+    assert all(r["nsotsmc_start_moved_away_deg"] < start_offset.MOVED_AWAY_LIMIT_DEG for r in rows)
     s = summarise(rows)["controllers"]["nsotsmc"]
     assert s["start_error_ratio"]["worst"] == max(r["nsotsmc_start_error_ratio"] for r in rows)
 
