@@ -44,8 +44,7 @@ def excite(model: RobotModel, harmonics: int = 5, period: float = 10.0, periods:
                          f"condition number of {c1:.3g}, above the {CONDITION_LIMIT:g} that "
                          f"identify accepts; it barely excites {least_excited(base, reg, traj)}"
                          " (try more --harmonics, --iterations or a longer --period; a joint "
-                         "whose limits or drive leave it no room to move cannot be excited, and "
-                         "a parameter with almost no effect is better fixed in the model)"
+                         "whose limits or drive leave it no room to move cannot be excited)"
                          + _residue_hint(base))
     return Excitation(traj, c0, c1)
 
@@ -77,7 +76,7 @@ def least_excited(base: BaseParameters, reg: Regressor, traj: FourierTrajectory,
     weak = vt[-1]
     names = base.expressions()
     top = np.argsort(-np.abs(weak))[:terms]
-    return ", ".join(names[k][:40] for k in top)
+    return "; ".join(names[k] for k in top)  # whole: a cut expression names nothing
 
 
 @dataclass(frozen=True)

@@ -108,6 +108,15 @@ def test_excite_refuses_a_trajectory_identify_would_refuse(tmp_path: Path) -> No
              "--harmonics", "2", "--iterations", "2", cwd=tmp_path)
     assert p.returncode == 2, p.stdout + p.stderr
     assert "condition number" in p.stderr and not (tmp_path / "t.csv").exists()
+    # each weakly excited base parameter named by its whole expression, never cut mid-term
+    from smcgen.derive.model import load_model
+    from smcgen.derive.regressor import Regressor
+    from smcgen.identify.base import base_parameters
+
+    m = load_model(tmp_path / "arm.toml")
+    whole = set(base_parameters(m, Regressor(m)).expressions())
+    named = p.stderr.split("barely excites ", 1)[1].split(" (try", 1)[0].split("; ")
+    assert named and all(x in whole for x in named), named
 
 
 @pytest.mark.slow
