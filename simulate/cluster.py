@@ -7,6 +7,7 @@ ends with the campaign's one-line message and no worker's traceback."""
 from __future__ import annotations
 
 import logging
+import os
 import re
 import signal
 import socket
@@ -81,7 +82,8 @@ def client_for(scheduler: str | None, workers: int,
     """A Client of `scheduler`, or of a LocalCluster of `workers` single-threaded processes."""
     from dask.distributed import Client, LocalCluster
 
-    with _quiet_dask():
+    environ = dict(os.environ)  # distributed's nanny sets OPENBLAS_NUM_THREADS=1 and the like
+    with _quiet_dask():  # in this process's environment: every later subprocess inherited it
         cluster = None
         if scheduler:
             client = connect(scheduler, worker_wait)
@@ -98,12 +100,22 @@ def client_for(scheduler: str | None, workers: int,
             finally:
                 signal.signal(signal.SIGINT, old)
             client = Client(cluster)
+        _restore(environ)
         try:
             yield client
         finally:
             client.close()
             if cluster is not None:
                 cluster.close()
+            _restore(environ)
+
+
+def _restore(environ: dict[str, str]) -> None:
+    """The process environment as it was (a single-threaded BLAS left behind by dask made a
+    later `smcgen excite` in the same session optimise differently)."""
+    for key in set(os.environ) - set(environ):
+        del os.environ[key]
+    os.environ.update(environ)
 
 
 def worker_address() -> str:

@@ -215,3 +215,16 @@ def test_a_generic_scenario_is_identified_by_its_content() -> None:
     changed = replace(g, world=replace(g.world, substeps=g.world.substeps + 1))
     assert changed.digest() != g.digest()
     assert generic_scenario(model("puma560")).digest() != g.digest()
+
+
+def test_a_local_cluster_leaves_the_environment_as_it_was(tmp_path: Path) -> None:
+    """distributed's nanny sets OPENBLAS_NUM_THREADS=1 (and OMP, MKL, MALLOC_TRIM) in the
+    client's own environment: every later subprocess of the session (an `smcgen excite`) then
+    ran single-threaded BLAS, and optimised to another trajectory. The campaign restores it."""
+    import os
+
+    before = dict(os.environ)
+    run_campaign(model("ets_marse"), 1, tmp_path / "c", Options(seed=5, duration=0.1,
+                                                                laws=("nsotsmc",)),
+                 progress=False)
+    assert dict(os.environ) == before
