@@ -119,10 +119,10 @@ def nominal_world(model: RobotModel) -> World:
     from .world import build_world
 
     n = model.n
-    spec = generic_scenario(model).world
-    spec = replace(spec, mass_error=np.zeros(n), com_error=np.zeros(n),
+    generic = generic_scenario(model)
+    spec = replace(generic.world, mass_error=np.zeros(n), com_error=np.zeros(n),
                    armature_error=np.zeros(n), dis_amplitude=np.zeros(n), payloads=())
-    return build_world(model, spec, generic_scenario(model).cases[0])
+    return build_world(model, spec, generic.cases[0])
 
 
 def approach_error(model: RobotModel, offset: StartOffset, t: np.ndarray) -> np.ndarray:
