@@ -40,9 +40,14 @@ def rigid_body_regressor(model: RobotModel) -> ca.Function:
 
 def friction_columns(qd: np.ndarray, smoothing: float = 0.0) -> np.ndarray:
     """(N, n, 2n): the viscous and Coulomb columns of N samples. Coulomb is sign(qd), or
-    tanh(qd / smoothing) when a smoothing velocity is given (the simulator's friction)."""
+    tanh(qd / smoothing) when a smoothing velocity is given (the simulator's friction).
+
+    The tanh is libm's scalar long-double one rounded to double: numpy's float64 tanh has one
+    SIMD routine per CPU feature level, and they differ in the last bit, which identification
+    would carry into the model it writes."""
     N, n = qd.shape
-    coulomb = np.tanh(qd / smoothing) if smoothing > 0 else np.sign(qd)
+    coulomb = (np.tanh((qd / smoothing).astype(np.longdouble)).astype(float) if smoothing > 0
+               else np.sign(qd))
     out = np.zeros((N, n, 2 * n))
     idx = np.arange(n)
     out[:, idx, 2 * idx] = qd

@@ -8,8 +8,8 @@ an unpivoted Householder QR in the fixed column order (joint 1 first, within a j
 of derive/regressor.py): column j is kept when the norm of what is left of it after projection
 on the kept columns, |R_jj|, exceeds 1e-8 of its own norm. That greedy choice is then checked
 against the numerical rank of the column-scaled W by SVD (the rank-revealing decomposition); a
-mismatch is an error, not a guess. The dependent columns are W_d = W_b K (least squares,
-residual checked), so
+mismatch is an error, not a guess. The dependent columns are W_d = W_b K (least squares in
+extended precision, identify/extended.py, residual checked), so
 
     tau = W theta = W_b (theta_b + K theta_d) = W_b beta.
 
@@ -26,6 +26,8 @@ from fractions import Fraction
 import numpy as np
 from smcgen.derive.regressor import Regressor
 from smcgen.derive.robot import RobotModel
+
+from .extended import least_squares
 
 COLUMN_TOL = 1e-8  # relative: what is left of a dependent column is ~1e-15 of it
 
@@ -123,7 +125,7 @@ def base_parameters(model: RobotModel, regressor: Regressor | None = None,
     base, dep = live[keep], live[~keep]
     K = np.zeros((base.size, dep.size))
     if dep.size:
-        K, *_ = np.linalg.lstsq(W[:, base], W[:, dep], rcond=None)
+        K = least_squares(W[:, base], W[:, dep])  # no LAPACK: K reaches the written model
         residual = np.linalg.norm(W[:, base] @ K - W[:, dep]) / np.linalg.norm(W[:, dep])
         if residual > 1e-9:
             raise ArithmeticError(f"{model.name}: dependent columns not reproduced ({residual:g})")

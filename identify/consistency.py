@@ -12,8 +12,8 @@ An SDP solver such as Clarabel solves it, but through LAPACK: on one machine the
 armatures differed in the fourth digit between OpenBLAS's Haswell and SkylakeX kernels at
 default tolerances, and in the seventh at 1e-12. So smcgen solves it with a log-barrier Newton
 method (Boyd & Vandenberghe, ch. 11) whose every operation is numpy's long-double arithmetic
-(its own loops, never BLAS) and hand-written 4x4 and n x n factorisations: the same bits on
-every x86-64 CPU. The barrier's duality gap at the end is `GAP` in the objective's units (the
+(identify/extended.py: its own loops, never BLAS): the same bits on every x86-64 CPU. The
+barrier's duality gap at the end is `GAP` in the objective's units (the
 misfit in standard deviations squared), and Clarabel's solution is used only as a cross-check
 (tests/test_identify.py).
 """
@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-LD = np.longdouble
+from .extended import LD, cholesky, cholesky_solve
+
 GAP = 1e-10  # final m / t: the objective within this of its optimum (units: std^2)
 GROWTH = 16.0  # t multiplied per outer iteration
 MAX_NEWTON = 200  # per outer iteration; a well-posed problem takes 5-20
@@ -30,31 +31,6 @@ MAX_NEWTON = 200  # per outer iteration; a well-posed problem takes 5-20
 
 class NotConverged(ArithmeticError):
     """The barrier method could not reach `GAP` (the data or prior are degenerate)."""
-
-
-def cholesky(A: np.ndarray) -> np.ndarray | None:
-    """Lower-triangular L with L L^T = A in A's precision, or None if A is not positive
-    definite (numerically)."""
-    n = A.shape[0]
-    L = np.zeros_like(A)
-    for j in range(n):
-        d = A[j, j] - np.dot(L[j, :j], L[j, :j])
-        if not d > 0:
-            return None
-        L[j, j] = np.sqrt(d)
-        L[j + 1:, j] = (A[j + 1:, j] - L[j + 1:, :j] @ L[j, :j]) / L[j, j]
-    return L
-
-
-def cholesky_solve(L: np.ndarray, b: np.ndarray) -> np.ndarray:
-    n = b.shape[0]
-    y = np.zeros_like(b)
-    for i in range(n):
-        y[i] = (b[i] - np.dot(L[i, :i], y[:i])) / L[i, i]
-    x = np.zeros_like(b)
-    for i in range(n - 1, -1, -1):
-        x[i] = (y[i] - np.dot(L[i + 1:, i], x[i + 1:])) / L[i, i]
-    return x
 
 
 class Problem:

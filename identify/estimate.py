@@ -33,6 +33,7 @@ from smcgen.derive.robot import RobotModel
 from .base import BaseParameters
 from .consistency import NotConverged, Problem
 from .data import Samples
+from .extended import back_substitute, normal_factor
 
 CONDITION_LIMIT = 1e4  # of the column-scaled weighted base regressor
 MU = 1e-6
@@ -76,47 +77,14 @@ def stacked(samples: Samples, regressor: Regressor, base: BaseParameters,
     return base.columns(Y), samples.tau
 
 
-def _normal_factor(A: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """(R, c, y^T y) with R^T R = A^T A and R^T c = A^T y, in x87 extended precision.
-
-    numpy's long-double products and sums are its own loops, never BLAS or LAPACK, so the
-    result does not depend on the BLAS thread count, OpenBLAS's kernel for this CPU or the CPU
-    (a LAPACK QR does: with 1 or 2 OpenBLAS threads the identified masses differed in the 6th
-    digit). The normal equations square the condition number (<= CONDITION_LIMIT, so <= 1e8),
-    and the 64-bit mantissa (eps 5.4e-20) keeps R and c to ~1e-11 relative."""
-    A = A.astype(np.longdouble)
-    y = y.astype(np.longdouble)
-    G = A.T @ A
-    g = A.T @ y
-    b = G.shape[0]
-    R = np.zeros_like(G)
-    for i in range(b):  # Cholesky, row by row (b <= 13 n: a few hundred)
-        d = G[i, i] - np.dot(R[:i, i], R[:i, i])
-        if not d > 0:
-            raise ArithmeticError("the base regressor is rank deficient on these data")
-        R[i, i] = np.sqrt(d)
-        R[i, i + 1:] = (G[i, i + 1:] - R[:i, i] @ R[:i, i + 1:]) / R[i, i]
-    c = np.zeros_like(g)
-    for i in range(b):  # R^T c = g
-        c[i] = (g[i] - np.dot(R[:i, i], c[:i])) / R[i, i]
-    return R, c, np.dot(y, y)
-
-
-def _back_substitute(R: np.ndarray, c: np.ndarray) -> np.ndarray:
-    x = np.zeros_like(c)
-    for i in range(c.shape[0] - 1, -1, -1):
-        x[i] = (c[i] - np.dot(R[i, i + 1:], x[i + 1:])) / R[i, i]
-    return x
-
-
 def weighted_least_squares(Wb: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, ...]:
     """(beta, std, sigma per joint, condition number, R, c) from (N, n, b) and (N, n); every
     figure that reaches the written model from deterministic extended-precision arithmetic
-    (`_normal_factor`), the condition number rounded to 6 digits (it is only reported)."""
+    (identify/extended.py), the condition number rounded to 6 digits (it is only reported)."""
     N, n, b = Wb.shape
     ld = np.longdouble
-    R0, c0, _ = _normal_factor(Wb.reshape(N * n, b), y.reshape(N * n))
-    beta0 = _back_substitute(R0, c0)
+    R0, c0, _ = normal_factor(Wb.reshape(N * n, b), y.reshape(N * n))
+    beta0 = back_substitute(R0, c0)
     resid = y.astype(ld) - np.einsum("knb,b->kn", Wb.astype(ld), beta0)
     dof = max(N - b / n, 1.0)
     sigma = np.sqrt(np.sum(resid**2, axis=0) / ld(dof))
@@ -124,12 +92,12 @@ def weighted_least_squares(Wb: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, .
     G = 1.0 / sigma
     Aw = (Wb.astype(ld) * G[None, :, None]).reshape(N * n, b)
     rw = (y.astype(ld) * G[None, :]).reshape(N * n)
-    R, c, rr = _normal_factor(Aw, rw)
-    beta = _back_substitute(R, c)
+    R, c, rr = normal_factor(Aw, rw)
+    beta = back_substitute(R, c)
     # ||Aw beta - rw||^2 = rw^T rw - c^T c at the solution
     s2 = max(float(rr - np.dot(c, c)), 0.0) / max(N * n - b, 1)
     s2 = s2 if s2 > 0 else float(np.finfo(float).tiny)
-    Rinv = np.stack([_back_substitute(R, e) for e in np.eye(b, dtype=ld)], axis=1)
+    Rinv = np.stack([back_substitute(R, e) for e in np.eye(b, dtype=ld)], axis=1)
     std = np.sqrt(np.sum(Rinv**2, axis=1) * ld(s2))
     # The condition number of the column-scaled weighted regressor: the square root of that of
     # its scaled Gram matrix (columns of R scaled to unit norm have the same singular values).

@@ -36,11 +36,14 @@ def generate(model: ModelLike, out: str | Path | None = None, kernels: str = "al
     """Generate into `out` (default ./generated/<robot>); returns the folder. `kernels`:
     "all", "controller" (what firmware needs) or a comma-separated list."""
     from smcgen.codegen.generate import generate as generate_files
+    from smcgen.commands.code import check_laws
     from smcgen.fileio.folder import write
 
     m = load(model)
     folder = Path(out) if out is not None else paths.default_generated(m.name)
-    write(generate_files(m, kernels=kernels).files, folder, m.name)
+    gen = generate_files(m, kernels=kernels)
+    check_laws(m, gen)
+    write(gen.files, folder, m.name)
     return folder
 
 
@@ -93,11 +96,18 @@ def simulate(model: ModelLike, folder: str | Path | None = None, subjects: str =
 def identify(model: ModelLike, data: str | Path, out: str | Path, cutoff_hz: float = 10.0,
              coulomb_smoothing: float = 0.0, name: str | None = None) -> RobotModel:
     """Identify the inertial and friction parameters from a data CSV (`smcgen identify`) and
-    write the identified model file to `out`; returns it, loaded."""
+    write the identified model file to `out`; returns it, loaded. It runs with the command's
+    pinned numerics (smcgen/pinned.py), so the file is the command's, byte for byte."""
+    from smcgen import pinned
+
+    return pinned.call(_identify, load(model), str(data), Path(out), cutoff_hz,
+                       coulomb_smoothing, name)
+
+
+def _identify(m: RobotModel, data: str, out: Path, cutoff_hz: float, coulomb_smoothing: float,
+              name: str | None) -> RobotModel:
     from smcgen.identify.model_file import write_identified
     from smcgen.identify.workflow import identify_file
 
-    m = load(model)
     ident = identify_file(m, data, cutoff_hz=cutoff_hz, smoothing=coulomb_smoothing)
-    return write_identified(m, ident.estimate, str(data), Path(out),
-                            name or f"{m.name}_identified")
+    return write_identified(m, ident.estimate, data, out, name or f"{m.name}_identified")

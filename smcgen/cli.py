@@ -7,10 +7,11 @@ Bad input ends in one line `smcgen: error: FILE: FIELD: REASON` and exit code 2,
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
-from smcgen import __version__
+from smcgen import __version__, pinned
 from smcgen.derive.errors import ModelError
 from smcgen.laws import LawError
 
@@ -31,7 +32,10 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser().parse_args(argv)
+    if getattr(args, "pinned", False) and not pinned.is_pinned(os.environ):
+        return pinned.run_pinned(argv)  # an optimiser's or a fit's output: smcgen/pinned.py
     try:
         for option, folder in (("json", False), ("output", False), ("csv", True),
                                ("plot", True), ("work", True)):

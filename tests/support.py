@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from functools import cache
 from pathlib import Path
 
@@ -13,6 +15,12 @@ from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = sorted((ROOT / "models").glob("*.toml"))
 FIGURES: list[str] = []  # lines for the end-of-run summary (see conftest.py)
+
+
+def smcgen(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    """The command as a user runs it: a process of its own, output captured."""
+    return subprocess.run([sys.executable, "-m", "smcgen", *args], capture_output=True, text=True,
+                          cwd=cwd)
 
 
 def controller_toml(sample_time: str = "5e-4", estimator: str = "backward") -> str:

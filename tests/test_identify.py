@@ -4,8 +4,6 @@ the loop closed in simulation, and bad data (identify/, derive/regressor.py)."""
 from __future__ import annotations
 
 import csv
-import subprocess
-import sys
 from functools import cache
 from pathlib import Path
 
@@ -20,7 +18,7 @@ from smcgen.identify.estimate import pseudo_inertia
 from smcgen.identify.workflow import excite, prior_parameters
 from smcgen.simulate.world import scenario_world
 
-from .support import FIGURES, ROOT, model
+from .support import FIGURES, model, smcgen
 
 pytestmark = pytest.mark.slow  # excitation, recording and identification runs: minutes
 
@@ -136,11 +134,6 @@ def test_condition_number_gradient_is_exact() -> None:
     assert np.abs(J - fdJ).max() < 1e-6 * np.abs(fdJ).max()
 
 
-def smcgen(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "smcgen", *args], capture_output=True, text=True,
-                          cwd=cwd)
-
-
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """excite -> record on ETS-MARSE's simulated world, through the command line (short)."""
@@ -253,6 +246,9 @@ def test_the_api_identifies_like_the_command_line(recorded: dict[str, Path]) -> 
     assert p.returncode == 0, p.stderr
     cli = load_model(recorded["dir"] / "cli.toml")
     assert [lk.mass for lk in m.links] == [lk.mass for lk in cli.links]
+    # the same numerics (smcgen/pinned.py): the files differ only in the robot's name
+    assert out.read_text().replace("arm_id", "ets_marse_identified") == \
+        (recorded["dir"] / "cli.toml").read_text()
 
 
 def test_a_controller_model_of_another_robot_is_refused(recorded: dict[str, Path]) -> None:

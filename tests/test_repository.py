@@ -55,7 +55,7 @@ ALLOWED = {
 # smcgen/ itself is both ends: its leaves (the version in __init__, paths) serve every package
 # and import nothing of the project; its top (api, the command line, testing) composes the
 # packages and no package imports it.
-LEAVES = {"__version__", "paths"}
+LEAVES = {"__version__", "paths", "pinned"}
 TOP = {"api", "cli", "commands", "testing", "__main__"}
 
 
@@ -95,7 +95,7 @@ def test_no_package_imports_the_top_and_the_leaves_import_nothing() -> None:
         for path in sorted((ROOT / package).rglob("*.py")):
             bad += [f"{package}/{path.name} imports {name}" for name in _imports(path)
                     if name.split(".")[:2] in (["smcgen", t] for t in TOP)]
-    for leaf in ("__init__.py", "paths.py"):
+    for leaf in ("__init__.py", "paths.py", "pinned.py"):
         bad += [f"smcgen/{leaf} imports {name}" for name in _imports(ROOT / "smcgen" / leaf)
                 if name.startswith(("smcgen", "."))]
     assert not bad, "\n".join(bad)

@@ -118,7 +118,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="optimiser iterations (default 40)")
     ex.add_argument("--seed", type=int, default=0, help="of the random start")
     ex.add_argument("--force", action="store_true", help="replace the output file if it exists")
-    ex.set_defaults(func=cmd_excite)
+    ex.set_defaults(func=cmd_excite, pinned=True)  # smcgen/pinned.py
 
     rc = sub.add_parser("record", help="track a trajectory on a scenario's simulated world and "
                                        "write what a test bench would log")
@@ -131,7 +131,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     rc.add_argument("--force", action="store_true", help="replace the output file if it exists")
     common.add_scenario(rc)
     common.add_generated(rc)
-    rc.set_defaults(func=cmd_record)
+    rc.set_defaults(func=cmd_record, pinned=True)  # smcgen/pinned.py
 
     idn = sub.add_parser("identify", help="identify the inertial and friction parameters from "
                                           "recorded data and write a model file")
@@ -147,7 +147,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     idn.add_argument("--name", help="the identified robot's name (default <robot>_identified)")
     idn.add_argument("--force", action="store_true", help="replace the output file if it exists")
     idn.add_argument("--json", help="write the base-parameter table here too")
-    idn.set_defaults(func=cmd_identify)
+    idn.set_defaults(func=cmd_identify, pinned=True)  # smcgen/pinned.py
 
     il = sub.add_parser("identify-loop", help="identification closed in simulation: excite, "
                                               "record, identify, regenerate, compare")
@@ -160,4 +160,4 @@ def register(sub: argparse._SubParsersAction) -> None:
     il.add_argument("--duration", type=common.duration,
                     help="seconds of the held-out exercise and Table 3 (default: all)")
     il.add_argument("--json")
-    il.set_defaults(func=cmd_identify_loop)
+    il.set_defaults(func=cmd_identify_loop, pinned=True)  # smcgen/pinned.py
