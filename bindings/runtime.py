@@ -10,7 +10,6 @@ from __future__ import annotations
 import ctypes
 import json
 import shutil
-import subprocess
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,8 @@ from smcgen.derive.robot import RobotModel
 
 from smcgen import __version__, paths
 from smcgen.paths import default_generated
+
+from .toolchain import run_build
 
 
 def check_generated(model: RobotModel, generated: Path | None = None) -> str:
@@ -57,16 +58,18 @@ def build(model: RobotModel, generated: Path | None = None, build_dir: Path | No
     build_dir = build_dir or paths.build_dir(robot, generated)
     if shutil.which("cmake") is None:
         raise ModelError("cmake", "(toolchain)", "cmake is not installed: run ./setup.sh")
-    out = subprocess.DEVNULL if quiet else None
     if not (build_dir / "CMakeCache.txt").is_file():
-        subprocess.run(["cmake", "-S", str(paths.runtime_dir()), "-B", str(build_dir),
-                        f"-DROBOT={robot}",
-                        f"-DGENERATED_DIR={generated}", "-DCMAKE_BUILD_TYPE=Release"],
-                       check=True, stdout=out)
+        shown = run_build(["cmake", "-S", str(paths.runtime_dir()), "-B", str(build_dir),
+                           f"-DROBOT={robot}", f"-DGENERATED_DIR={generated}",
+                           "-DCMAKE_BUILD_TYPE=Release"], f"the runtime of {robot} (configure)")
+        if not quiet:
+            print(shown, end="")
     cmd = ["cmake", "--build", str(build_dir), "-j2"]
     for t in targets or (f"smc_{robot}_shared", f"smc_{robot}_float_shared"):
         cmd += ["--target", t]
-    subprocess.run(cmd, check=True, stdout=out)
+    shown = run_build(cmd, f"the runtime of {robot}")
+    if not quiet:
+        print(shown, end="")
     return build_dir
 
 

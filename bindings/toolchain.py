@@ -3,11 +3,16 @@ targets (Cortex-M and RISC-V under QEMU): how to compile, link and run for each.
 
 from __future__ import annotations
 
+import os
+import re
 import shutil
 import subprocess
 import sysconfig
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+
+from smcgen.derive.errors import ModelError
 
 from smcgen.paths import default_generated, runtime_dir
 
@@ -101,6 +106,82 @@ def robot_defines(robot: str) -> list[str]:
             f'-DSMC_HEADER="{robot}.h"']
 
 
+# gcc's and ld's diagnostics: FILE:LINE:COL: error: ..., FILE: fatal error: ..., and the
+# linker's "FILE:(.text+0x..): undefined reference to ..."
+_DIAGNOSTIC = re.compile(r"^(?P<where>[^\s:][^:]*(?::\d+){0,2}|[^\s:][^:]*:\([^)]*\)):"
+                         r"\s*(?:fatal )?(?P<kind>error|undefined reference)[: ]\s*(?P<what>.*)$")
+MAX_REPORTED = 5  # compiler errors named in the one-line message
+
+
+def build_errors(output: str) -> list[tuple[str, str]]:
+    """(where, what) of each compiler or linker error in `output`, in order, once each."""
+    seen: list[tuple[str, str]] = []
+    for line in output.splitlines():
+        m = _DIAGNOSTIC.match(line.strip())
+        if m:
+            what = m["what"] if m["kind"] == "error" else f"undefined reference {m['what']}"
+            if (m["where"], what) not in seen:
+                seen.append((m["where"], what))
+    return seen
+
+
+def run_build(cmd: list[str], what: str, cwd: Path | None = None,
+              remap: Callable[[str], str] | None = None) -> str:
+    """Run one compiler, linker or CMake command; its output. A failure is a ModelError that
+    names the first error's file and line and quotes up to MAX_REPORTED errors (a law's C that
+    does not build, a full disk, a missing toolchain) instead of a traceback with the whole
+    command line."""
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd,
+                              env={**os.environ, "LC_ALL": "C"})  # plain ASCII quotes
+    except OSError as exc:  # the compiler itself cannot be started
+        raise ModelError(cmd[0], "(toolchain)", f"cannot run it for {what}: "
+                         f"{exc.strerror or exc} (run ./setup.sh)") from None
+    if proc.returncode == 0:
+        return proc.stdout
+    output = proc.stdout + "\n" + proc.stderr
+    errors = build_errors(output)
+    if remap is not None:
+        errors = [(remap(w), t) for w, t in errors]
+    if errors:
+        where = errors[0][0]
+        said = "; ".join(f"{w}: {t}" if k else t for k, (w, t) in enumerate(errors[:MAX_REPORTED]))
+        more = f" (and {len(errors) - MAX_REPORTED} more)" if len(errors) > MAX_REPORTED else ""
+        raise ModelError(where, "(build)", f"{what} does not build: {said}{more}")
+    tail = [ln.strip() for ln in output.splitlines() if ln.strip()][-3:]
+    raise ModelError(cmd[0], "(build)", f"{what} failed with exit code {proc.returncode}"
+                     + (f": {' / '.join(tail)}" if tail else ""))
+
+
+def check_law_build(files: dict[str, str], law_lines: dict[str, dict[int, tuple[str, int]]],
+                    robot: str) -> None:
+    """Compile the generated controller as firmware would (the project's warnings, double and
+    float) before anything is written, so a law's C that does not build is refused by
+    `generate` with its step.c's file and line (law_lines: codegen/generate.py), not found by
+    verify. Only the controller source is compiled: the kernels are smcgen's own."""
+    import tempfile
+
+    name = f"{robot}_controller.c"
+    lines = law_lines.get(name, {})
+
+    def remap(where: str) -> str:
+        file, _, rest = where.partition(":")
+        number, _, col = rest.partition(":")
+        if Path(file).name == name and number.isdigit() and int(number) in lines:
+            source, line = lines[int(number)]
+            return f"{source}:{line}" + (f":{col}" if col else "")
+        return Path(file).name if Path(file).name in files else where
+
+    with tempfile.TemporaryDirectory(prefix="smcgen-law-") as tmp:
+        for f, text in files.items():
+            if f.endswith((".c", ".h")):
+                (Path(tmp) / f).write_text(text)
+        for flags, label in (([], "double"), (["-DSMC_USE_FLOAT", "-Wdouble-promotion"], "float")):
+            run_build([shutil.which("gcc") or "gcc", *STRICT_C, "-O2", *flags, "-c",
+                       str(Path(tmp) / name), "-o", os.devnull, f"-I{tmp}"],
+                      f"the controller with its laws ({label})", remap=remap)
+
+
 def compile_objects(robot: str, out: Path, cc: str = "gcc", flags: tuple[str, ...] = ("-O2",),
                     generated: Path | None = None) -> list[Path]:
     """Compile every generated source of `robot` into out/; returns the object files."""
@@ -109,8 +190,8 @@ def compile_objects(robot: str, out: Path, cc: str = "gcc", flags: tuple[str, ..
     objs = []
     for src in sorted(src_dir.glob("*.c")):
         obj = out / f"{src.stem}.o"
-        subprocess.run([cc, *STRICT_C, *flags, "-c", str(src), "-o", str(obj), f"-I{src_dir}"],
-                       check=True, capture_output=True)
+        run_build([cc, *STRICT_C, *flags, "-c", str(src), "-o", str(obj), f"-I{src_dir}"],
+                  f"{src.name} ({cc} {' '.join(flags)})")
         objs.append(obj)
     return objs
 

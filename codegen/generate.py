@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import textwrap
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import casadi as ca
@@ -28,7 +28,7 @@ from smcgen import __version__
 from .c import compose, layout
 from .c.config import CConfig
 from .c.printer import PrintedFunction, literal, print_function
-from .c.wrap import wrap_source
+from .c.wrap import wrap_source, wrapped_lines
 from .numbers import UnprintableNumber, prose
 
 _TEMPLATES = Path(__file__).parent / "c" / "templates"
@@ -55,6 +55,8 @@ class Kernel:
 class Generated:
     files: dict[str, str]  # file name -> content
     kernels: tuple[Kernel, ...]
+    # file name -> {line number (from 1) -> (law's step.c, its line)}: where a law's C landed
+    law_lines: dict[str, dict[int, tuple[str, int]]] = field(default_factory=dict)
 
     @property
     def total_bytes(self) -> int:
@@ -79,15 +81,7 @@ EIGEN_TYPES = {"matrix": "Matrix", "vector": "Vector", "poses": "Poses", "jacobi
 def _printed(fn: ca.Function, inputs: Sequence[str], cfg: CConfig) -> PrintedFunction:
     # No `reciprocals` here (measured: ctrl_dyn 2.4 % faster with them), because the closed loop
     # is sensitive to the last bit of df/dt: Table 3's case 2 moved from 0.2696 to 0.2733 deg.
-    printed = print_function(fn, list(inputs), cfg)
-    # An input a kernel does not read (C0 of a 1-joint robot, G0 of a robot whose axes are all
-    # parallel to gravity, q of an all-revolute column kernel) is marked used, so
-    # -Wunused-parameter stays quiet.
-    unused = [a for a in inputs if f"{a}[" not in printed.body]
-    if not unused:
-        return printed
-    return replace(printed, body="\n".join(
-        [f"  (void){a};" for a in unused] + ([printed.body] if printed.body else [])))
+    return print_function(fn, list(inputs), cfg)  # unread inputs marked used there
 
 
 def _helper_source(cfg: CConfig, symbol: str, inputs: Sequence[str], n: int, body: str) -> str:
@@ -259,10 +253,37 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
         files[k.file] = kernel_t.render(ctx, k=k)
     files["CMakeLists.txt"] = env.get_template("CMakeLists.txt.j2").render(
         ctx, c_files=sorted(f for f in files if f.endswith(".c")))
-    files = {name: wrap_source(text) if name.endswith((".c", ".h", ".hpp")) else text
-             for name, text in files.items()}
+    law_lines = {}
+    if c is not None:
+        name = f"{model.name}_controller.c"
+        rendered = files[name]
+        files[name], origin = wrapped_lines(rendered)
+        law_lines[name] = _law_lines(rendered, origin, ctx["laws"])
+    files = {name: wrap_source(text) if name.endswith((".c", ".h", ".hpp"))
+             and name not in law_lines else text for name, text in files.items()}
     files[MANIFEST] = manifest_text(files, model.name)
-    return Generated(files=dict(sorted(files.items())), kernels=tuple(kernels))
+    return Generated(files=dict(sorted(files.items())), kernels=tuple(kernels),
+                     law_lines=law_lines)
+
+
+def _law_lines(rendered: str, origin: list[int],
+               laws: list[dict]) -> dict[int, tuple[str, int]]:
+    """Each line of the wrapped controller source that came from a law's step.c: (that file,
+    its line). A fragment is found verbatim in the rendered text; its lines are the step.c's
+    one for one where the fragment uses Jinja only within lines, as laws do."""
+    spans = []
+    for law in laws:
+        at = rendered.find(law["fragment"])
+        if at >= 0:
+            spans.append((law["source"], rendered.count("\n", 0, at),
+                          law["fragment"].count("\n")))
+    out = {}
+    for number, k in enumerate(origin, start=1):
+        for source, first, count in spans:
+            if first <= k < first + count:
+                out[number] = (source, k - first + 1)
+    return out
+
 
 
 def _model_file(model: RobotModel, label: str) -> str:
@@ -299,7 +320,7 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
         "laws": [{"name": law.name, "upper": law.name.upper(), "code": law.code,
                   "title": law.title, "kind": law.kind, "tracks": law.tracks,
                   "memory": [m.name for m in law.memory],
-                  "fragment": fragment,
+                  "fragment": fragment, "source": str(law.folder / "step.c"),
                   "joint_checks": [_range_check(g, f"g->{g.name}[i]", local)
                                    for g in _gains_read(law) if g.per_joint],
                   "scalar_checks": [_range_check(g, f"g->{g.name}", local)

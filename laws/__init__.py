@@ -132,6 +132,11 @@ class Law:
         assert self.folder is not None
         return (self.folder / "step.c").read_text()
 
+    @property
+    def builtin(self) -> bool:
+        """Shipped in this package (built and tested with it), not found on SMCGEN_LAW_PATH."""
+        return self.folder is not None and self.folder.parent == Path(__file__).parent
+
 
 class LawError(Exception):
     """A law folder or a law set that cannot be used (the message says which and why)."""
@@ -211,10 +216,16 @@ def _folders() -> list[Path]:
     here = Path(__file__).parent
     out = sorted(p for p in here.iterdir() if (p / "step.c").is_file())
     for entry in os.environ.get(LAW_PATH, "").split(os.pathsep):
-        if entry:
-            root = Path(entry)
-            out += sorted(p for p in root.iterdir() if (p / "step.c").is_file()) \
-                if root.is_dir() else []
+        if not entry:
+            continue
+        root = Path(entry)
+        if not root.is_dir():
+            raise LawError(f"{entry}: on {LAW_PATH} but not a folder (it lists folders that "
+                           "hold law folders)")
+        if (root / "step.c").is_file():
+            raise LawError(f"{entry}: on {LAW_PATH} is a law folder itself; the path lists "
+                           f"the folders that hold law folders: {root.resolve().parent}")
+        out += sorted(p for p in root.iterdir() if (p / "step.c").is_file())
     return out
 
 

@@ -12,12 +12,11 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 from smcgen.bindings.runtime import Controller, Library, check_generated, read_layout
-from smcgen.bindings.toolchain import STRICT_C, robot_defines
+from smcgen.bindings.toolchain import STRICT_C, robot_defines, run_build
 from smcgen.codegen.c.plant import plant_source
 from smcgen.derive.bounds import check_samples
 from smcgen.derive.errors import ModelError
@@ -59,10 +58,10 @@ def build(model: RobotModel, generated: Path | None = None) -> Path:
     plant_c = out_dir / f"{model.name}_plant.c"
     replace_file(plant_c, plant)  # two workers building at once both end with whole files
     with replacing(lib) as tmp:
-        subprocess.run(["gcc", *STRICT_C, *FLAGS, *robot_defines(model.name), f"-I{generated}",
-                        f"-I{paths.runtime_dir() / 'include'}", f"-I{sim_dir}",
-                        str(sim_dir / "closed_loop.c"), str(plant_c), *map(str, sources),
-                        "-o", str(tmp), "-lm"], check=True, capture_output=True)
+        run_build(["gcc", *STRICT_C, *FLAGS, *robot_defines(model.name), f"-I{generated}",
+                   f"-I{paths.runtime_dir() / 'include'}", f"-I{sim_dir}",
+                   str(sim_dir / "closed_loop.c"), str(plant_c), *map(str, sources),
+                   "-o", str(tmp), "-lm"], f"the native closed loop of {model.name}")
     return lib
 
 

@@ -336,18 +336,63 @@ def test_a_torque_limit_float_cannot_hold_is_refused(tmp_path: Path) -> None:
     assert "torque_limit" in line and "float" in line
 
 
-@pytest.mark.parametrize("n, alpha", [(1, '"pi/2"'), (3, "0")],
-                         ids=["one joint", "axes parallel to gravity (G0 = 0)"])
-def test_degenerate_robots_build_clean(tmp_path: Path, n: int, alpha: str) -> None:
-    """Kernels that do not read an input (C0 of one joint, G0 of a SCARA-like arm) still
-    compile under -Werror."""
+def _kinds_chain(n: int, alpha: str, prismatic: set[int]) -> str:
+    """`_chain`, with the joints in `prismatic` sliding (limits in m, a force limit)."""
+    text = _chain(n, alpha=alpha)
+    parts = text.split("[[joints]]")
+    for i in prismatic:
+        parts[i + 1] = (parts[i + 1].replace('type = "revolute"', 'type = "prismatic"')
+                        .replace("position_limits = [-3, 3]", "position_limits = [-0.5, 0.5]")
+                        .replace("torque_limit =", "force_limit ="))
+    return "[[joints]]".join(parts)
+
+
+def _build_everything(tmp_path: Path, text: str, opt: str = "-O2") -> Path:
+    """Generate, compile every source under -Werror in double and float, and build the
+    simulator's plant and native loop (as `smcgen simulate` does)."""
+    from smcgen.simulate.c_plant import build
+
+    model = load_model(_model_file(tmp_path, text))
     out = tmp_path / "chain"
-    output.write(generate(load_model(_model_file(tmp_path, _chain(n, alpha=alpha)))).files, out,
-                 "chain")
-    if alpha == "0":
+    output.write(generate(model).files, out, "chain")
+    from concurrent.futures import ThreadPoolExecutor
+
+    def compile_one(job: tuple[Path, list[str]]) -> tuple[str, list[str], int, str]:
+        src, flags = job
+        p = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", opt,
+                            *flags, "-c", str(src), "-o", os.devnull, f"-I{out}"],
+                           capture_output=True, text=True)
+        return src.name, flags, p.returncode, p.stderr[-2000:]
+
+    jobs = [(src, flags) for flags in ([], ["-DSMC_USE_FLOAT", "-Wdouble-promotion"])
+            for src in sorted(out.glob("*.c"))]
+    with ThreadPoolExecutor(2) as pool:
+        failed = [r for r in pool.map(compile_one, jobs) if r[2] != 0]
+    assert not failed, failed
+    build(model, out)  # raises a one-line ModelError naming the file and line if not
+    return out
+
+
+@pytest.mark.parametrize("n, alpha, prismatic", [
+    (1, '"pi/2"', set()), (1, "0", set()), (1, "0", {0}), (3, "0", set()), (2, '"pi/2"', {1})],
+    ids=["one joint", "one vertical joint (G0 = 0, the plant reads neither q nor qd)",
+         "one vertical slider", "axes parallel to gravity (G0 = 0)", "revolute-prismatic"])
+def test_degenerate_robots_build_clean(tmp_path: Path, n: int, alpha: str,
+                                       prismatic: set[int]) -> None:
+    """Kernels and the simulator's plant that do not read an input (C0 of one joint, G0 of a
+    SCARA-like arm, the plant of one vertical joint) still compile under -Werror; before, the
+    plant of a one-joint pendulum did not, and `smcgen simulate` ended in a traceback."""
+    out = _build_everything(tmp_path, _kinds_chain(n, alpha, prismatic))
+    if alpha == "0" and not prismatic:
         assert "(void)q;" in (out / "chain_G0.c").read_text()
-    for flags in ([], ["-DSMC_USE_FLOAT", "-Wdouble-promotion"]):
-        for src in sorted(out.glob("*.c")):
-            subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2",
-                            *flags, "-c", str(src), "-o", str(tmp_path / "x.o"), f"-I{out}"],
-                           check=True, capture_output=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n", [2, 4, 8, 13, 20])
+def test_every_size_builds_clean(tmp_path: Path, n: int) -> None:
+    """1 to 20 joints, revolute and prismatic mixed (every third joint slides), every source
+    and the native loop under the project's warnings."""
+    _build_everything(tmp_path, _kinds_chain(n, '"pi/2"', set(range(2, n, 3))),
+                      "-O2")
+
+

@@ -232,3 +232,38 @@ def test_a_law_that_exits_at_import_fails_the_command(tmp_path: Path) -> None:
                        env=env, capture_output=True, text=True, cwd=tmp_path)
     assert p.returncode == 2 and "quitter" in p.stderr and "Traceback" not in p.stderr, \
         (p.returncode, p.stdout[-500:], p.stderr[-500:])
+
+
+def test_a_law_whose_c_does_not_build_is_refused_at_generate(tmp_path: Path) -> None:
+    """The error names the law's step.c and its line (not the generated file's), exit 2, and
+    no folder is written; the same law under verify is never reached."""
+    laws = tmp_path / "laws"
+    shutil.copytree(FIXTURES / "pid_gravity", laws / "pid_gravity")
+    step = laws / "pid_gravity" / "step.c"
+    lines = step.read_text().splitlines()
+    bad = next(k for k, line in enumerate(lines) if "real grav[N];" in line)
+    lines[bad] += " undeclared_thing = 3;"
+    step.write_text("\n".join(lines) + "\n")
+    import tomlkit
+
+    src = with_laws("ets_marse", ("nsotsmc",), tmp_path / "base")
+    doc = tomlkit.parse(Path(src.path).read_text())
+    doc["controller"]["laws"] = ["pid_gravity", "nsotsmc"]
+    doc["controller"]["pid_gravity"] = {"kp": 150.0, "kd": 15.0, "ki": 40.0}
+    (tmp_path / "arm.toml").write_text(tomlkit.dumps(doc))
+    p = subprocess.run([sys.executable, "-m", "smcgen", "generate", "arm.toml", "--out", "gen"],
+                       capture_output=True, text=True, cwd=tmp_path,
+                       env={**os.environ, LAW_PATH: str(laws)})
+    assert p.returncode == 2 and p.stderr.count("\n") == 1, p.stderr
+    assert f"{step}:{bad + 1}:" in p.stderr and "undeclared_thing" in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr and not (tmp_path / "gen").exists()
+
+
+@pytest.mark.parametrize("entry, match", [("missing", "not a folder"),
+                                          ("laws/pid_gravity", "is a law folder itself")])
+def test_a_law_path_entry_that_holds_no_laws_is_refused(tmp_path: Path, monkeypatch,
+                                                        entry: str, match: str) -> None:
+    shutil.copytree(FIXTURES / "pid_gravity", tmp_path / "laws" / "pid_gravity")
+    monkeypatch.setenv(LAW_PATH, str(tmp_path / entry))
+    with pytest.raises(LawError, match=match):
+        registry()

@@ -49,7 +49,10 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
     a value that divides more than once is inverted once and multiplied by (CasADi folds
     x * (1/d) back into x / d; a division costs several multiplications). x * (1/d) may differ
     from x / d in the last bit, so only the simulator's plant uses it (codegen/generate.py says
-    why the controller's kernels do not)."""
+    why the controller's kernels do not). An input the function does not read (C0 of a
+    1-joint robot, G0 of a robot whose axes are all parallel to gravity, the plant's q and qd
+    of one vertical joint) is marked used by a `(void)` statement, so every printed function
+    builds under -Wunused-parameter."""
     if fn.n_out() != 1 or not fn.sparsity_out(0).is_dense():
         raise ValueError(f"{fn.name()}: expected one dense output")
     count = fn.n_instructions()
@@ -77,10 +80,12 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
     lines: list[str] = []
     names: list[str] = []
     flops = transcendentals = 0
+    read: set[int] = set()
     for k in range(count):
         op = ops[k]
         if op == ca.OP_INPUT:
             i, nz = fn.instruction_input(k)
+            read.add(i)
             expr[k] = (f"{input_names[i]}[{nz}]", _ATOM)
             continue
         if op == ca.OP_CONST:
@@ -139,6 +144,7 @@ def print_function(fn: ca.Function, input_names: list[str], cfg: CConfig,
             names.append(name)
             lines.append(f"const {cfg.real} {name} = {value[0]};")
             expr[k] = (name, _ATOM)
+    lines[:0] = [f"(void){name};" for i, name in enumerate(input_names) if i not in read]
     body = "\n".join("  " + line for line in lines)
     return PrintedFunction(body=body, locals_count=len(names), flops=flops,
                            transcendentals=transcendentals)

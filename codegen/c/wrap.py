@@ -90,14 +90,23 @@ def wrap_line(line: str, width: int = WIDTH, in_comment: bool = False) -> list[s
 
 
 def wrap_source(text: str, width: int = WIDTH) -> str:
+    return wrapped_lines(text, width)[0]
+
+
+def wrapped_lines(text: str, width: int = WIDTH) -> tuple[str, list[int]]:
+    """The wrapped text, and for each of its lines the index of the input line it came from
+    (so a compiler's line number in the output can be traced to where the input came from)."""
     lines: list[str] = []
+    origin: list[int] = []
     in_comment = False
-    for line in text.split("\n"):
-        lines.extend(wrap_line(line, width, in_comment))
+    for k, line in enumerate(text.split("\n")):
+        pieces = wrap_line(line, width, in_comment)
+        lines.extend(pieces)
+        origin.extend([k] * len(pieces))
         # whether the next line starts inside a block comment
         opened, closed = line.rfind("/*"), line.rfind("*/")
         if opened > closed:
             in_comment = True
         elif closed >= 0:
             in_comment = False
-    return "\n".join(lines)
+    return "\n".join(lines), origin

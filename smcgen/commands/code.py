@@ -42,6 +42,7 @@ def generate_model(model_arg: str, out: str | None = None, check: bool = False,
             return 1
         print(f"{folder}: up to date with {model_arg}")
         return 0
+    check_laws(model, gen)
     write(gen.files, folder, model.name)
     flops = gen.flops("ctrl_dyn") if any(k.name == "ctrl_dyn" for k in gen.kernels) else 0
     print(f"wrote {len(gen.files)} files, {gen.total_bytes / 1024:.1f} KiB, to {folder} "
@@ -51,6 +52,20 @@ def generate_model(model_arg: str, out: str | None = None, check: bool = False,
               "pi/2 taken as "
               f"exact: {', '.join(model.snapped)}")
     return 0
+
+
+def check_laws(model, gen) -> None:
+    """A law from SMCGEN_LAW_PATH is compiled before its folder is written (the built-in ones
+    are built by the test suite): bindings/toolchain.py's check_law_build."""
+    import shutil
+
+    from smcgen.bindings.toolchain import check_law_build
+    from smcgen.laws import law_set
+
+    if model.controller is None or shutil.which("gcc") is None:
+        return
+    if not all(law.builtin for law in law_set(model.controller.laws)):
+        check_law_build(gen.files, gen.law_lines, model.name)
 
 
 def cmd_urdf(args: argparse.Namespace) -> int:
