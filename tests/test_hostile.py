@@ -396,3 +396,13 @@ def test_every_size_builds_clean(tmp_path: Path, n: int) -> None:
                       "-O2")
 
 
+
+
+@pytest.mark.parametrize("command", ["simulate", "teach", "pil", "actuators", "campaign",
+                                     "identify-loop"])
+@pytest.mark.parametrize("duration", ["1e-9", "0.0005"])
+def test_a_run_too_short_to_measure_is_refused(command: str, duration: str) -> None:
+    """Fewer than bounds.MIN_SAMPLES samples: one line, exit 2 (teach divided by a zero force,
+    and teach and pil reduced empty arrays, in tracebacks)."""
+    line = _one_line_exit_2(_run(command, "ets_marse", "--duration", duration))
+    assert "--duration" in line and "at least 20" in line

@@ -92,7 +92,7 @@ def cmd_pil(args: argparse.Namespace) -> int:
 
     from smcgen.verify import pil, targets
 
-    model = common.load_controlled(args.model)
+    model = common.load_controlled(args.model, args)
     law = args.law or model.controller.laws[0]
     if law not in model.controller.laws:
         raise ModelError(model.path, "--law", f"'{law}' is not a law of the model's controller "
