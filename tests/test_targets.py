@@ -214,3 +214,62 @@ def test_pil_command_as_deployed(tmp_path: Path) -> None:
     got = json.loads(out.read_text())
     assert got["steps"] == 20 and len(got["instructions"]) == 20
     assert all(5000 < c < 20000 for c in got["instructions"])
+
+
+_SILENT = """import sys, time
+{opens}
+time.sleep(600)
+"""
+
+
+@pytest.mark.parametrize("behaviour, opens, said", [
+    ("never opens its input", "", "did not open its input within 2 s"),
+    ("opens both, never answers",
+     "a = open({fin!r}); b = open({fout!r}, 'w')", "did not answer within 2 s"),
+    ("exits at once", "sys.exit(3)", "QEMU exited with code 3")])
+def test_a_target_that_hangs_or_dies_is_one_error_not_a_wait(tmp_path: Path, monkeypatch,
+                                                             behaviour: str, opens: str,
+                                                             said: str) -> None:
+    """pil waited forever on a QEMU that stopped answering (240 s and more), and said
+    "(file): Broken pipe" when it was killed: each is now a ModelError naming the target."""
+    import dataclasses
+    import sys
+    import time
+
+    from smcgen.derive.errors import ModelError
+    from smcgen.verify import pil
+
+    fake = tmp_path / "fake_qemu.py"
+    fake.write_text(_SILENT.format(opens=opens.format(fin=str(tmp_path / "pil_in.fifo"),
+                                                      fout=str(tmp_path / "pil_out.fifo"))))
+    spec = targets.TARGETS["cortex-m7"]
+    monkeypatch.setitem(targets.TARGETS, "cortex-m7",
+                        dataclasses.replace(spec, qemu=(sys.executable, str(fake))))
+    t0 = time.monotonic()
+    with pytest.raises(ModelError) as info:
+        target = pil.TargetController(model("ets_marse"), "cortex-m7", "double", tmp_path,
+                                      "nsotsmc", timeout=2.0)
+        try:
+            target.init(np.zeros(7))
+        finally:
+            target.close()
+    assert said in str(info.value) and info.value.file == "cortex-m7", (behaviour, info.value)
+    assert time.monotonic() - t0 < 60  # the build, then 2 s of waiting at most
+
+
+def test_a_killed_target_mid_run_is_named(tmp_path: Path) -> None:
+    from smcgen.derive.errors import ModelError
+    from smcgen.verify import pil
+
+    m = model("ets_marse")
+    target = pil.TargetController(m, "cortex-m7", "double", tmp_path, "nsotsmc", timeout=10.0)
+    row = targets.reference_run(m, 2)[0]
+    try:
+        assert target.init(row[:m.n]) == 0
+        target._qemu.kill()
+        target._qemu.wait()
+        with pytest.raises(ModelError, match="the target stopped"):
+            for _ in range(3):  # the first write may still fit the pipe
+                target.step(row[:m.n], tuple(row[m.n * i: m.n * (i + 1)] for i in range(1, 5)))
+    finally:
+        target.close()

@@ -7,18 +7,25 @@ and the target's instructions per period are counted from QEMU's execution log."
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
+import select
 import subprocess
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from smcgen.bindings.runtime import Controller, load, read_layout
+from smcgen.derive.errors import ModelError
 
 from smcgen.paths import default_generated
 
 from . import targets
 from .checks import FLOAT_TOL, STEP_TOL
+
+ANSWER_TIMEOUT = 60.0  # s per answer, QEMU's start included (a traced step takes ~0.1 s)
 
 
 class TargetController:
@@ -26,7 +33,7 @@ class TargetController:
 
     def __init__(self, model, target: str, precision: str, work: Path, law: str,
                  generated: Path | None = None, count: bool = False,
-                 timeout: float = 600) -> None:
+                 timeout: float = ANSWER_TIMEOUT) -> None:
         generated = generated or default_generated(model.name)
         self._spec = targets.TARGETS[target]
         work.mkdir(parents=True, exist_ok=True)
@@ -49,16 +56,67 @@ class TargetController:
         self._qemu = subprocess.Popen(
             [*self._spec.qemu, *trace, "-kernel", str(self.elf)],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+        self._target = target
         self._timeout = timeout
-        self._in = open(self._fifos[0], "w", buffering=1)  # noqa: SIM115 (held for the run)
-        self._out = open(self._fifos[1])  # noqa: SIM115
+        self._buffer = b""
+        # Neither FIFO may block on a target that never opens it: the answers' end is opened
+        # without waiting for its writer, the questions' end polls for its reader.
+        self._out = os.open(self._fifos[1], os.O_RDONLY | os.O_NONBLOCK)
+        self._in = self._open_questions(time.monotonic() + timeout)
+
+    def _failed(self, what: str) -> ModelError:
+        """What to say when the target is gone or silent (QEMU killed, hung, or the firmware
+        stopped): QEMU's exit code and the end of its messages, never a bare broken pipe."""
+        code = self._qemu.poll()
+        if code is None:
+            self._qemu.kill()
+            self._qemu.wait()
+        err = (self._qemu.stderr.read() or b"").decode(errors="replace").strip()
+        state = (f"QEMU exited with code {code}" if code is not None
+                 else "QEMU was stopped")
+        tail = f": {err.splitlines()[-1]}" if err else ""
+        return ModelError(self._target, "(pil)", f"{what} ({state}{tail})")
+
+    def _open_questions(self, deadline: float) -> int:
+        while True:
+            try:
+                fd = os.open(self._fifos[0], os.O_WRONLY | os.O_NONBLOCK)
+            except OSError as exc:  # ENXIO: the target has not opened it yet
+                if exc.errno != errno.ENXIO:
+                    raise
+            else:
+                os.set_blocking(fd, True)
+                return fd
+            if self._qemu.poll() is not None:
+                raise self._failed("the target ended before it opened its input")
+            if time.monotonic() > deadline:
+                raise self._failed(f"the target did not open its input within "
+                                   f"{self._timeout:g} s")
+            time.sleep(0.01)
+
+    def _readline(self) -> str:
+        deadline = time.monotonic() + self._timeout
+        while b"\n" not in self._buffer:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise self._failed(f"the target did not answer within {self._timeout:g} s")
+            ready, _, _ = select.select([self._out], [], [], min(left, 0.5))
+            chunk = os.read(self._out, 65536) if ready else b""
+            if chunk:
+                self._buffer += chunk
+            elif self._qemu.poll() is not None:  # end of file, and no writer will come
+                raise self._failed("the target stopped answering")
+            elif ready:
+                time.sleep(0.005)  # end of file before the target opened its output
+        line, _, self._buffer = self._buffer.partition(b"\n")
+        return line.decode()
 
     def _ask(self, line: str) -> list[float]:
-        self._in.write(line + "\n")
-        answer = self._out.readline()
-        if not answer:
-            raise RuntimeError(f"the target stopped answering: {self._qemu.stderr.read()!r}")
-        return [float(x) for x in answer.split()]
+        try:
+            os.write(self._in, (line + "\n").encode())
+        except BrokenPipeError:
+            raise self._failed("the target stopped reading") from None
+        return [float(x) for x in self._readline().split()]
 
     @staticmethod
     def _text(values) -> str:
@@ -76,10 +134,15 @@ class TargetController:
 
     def close(self) -> list[int]:
         """End the firmware; the instructions of each step (empty unless counting)."""
-        self._in.write("x\n")
-        self._in.close()
-        self._out.close()
-        self._qemu.wait(timeout=self._timeout)
+        with contextlib.suppress(BrokenPipeError):  # gone already: reported where it failed
+            os.write(self._in, b"x\n")
+        os.close(self._in)
+        os.close(self._out)
+        try:
+            self._qemu.wait(timeout=self._timeout)
+        except subprocess.TimeoutExpired:
+            self._qemu.kill()
+            self._qemu.wait()
         for f in self._fifos:
             f.unlink()
         if self._log is None:
