@@ -40,7 +40,7 @@ from smcgen.paths import default_generated
 
 from . import start_offset
 from .bundle import Bundle, pack, unpack
-from .cluster import WORKER_WAIT, client_for, worker_address
+from .cluster import WORKER_WAIT, client_for, connect, worker_address
 from .loop import Run
 from .population import draw
 from .scenario import Scenario, load_scenario
@@ -298,6 +298,8 @@ def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Opt
     if model.controller is None:
         raise ModelError(model.path, "controller", "a campaign needs a [controller] section")
     scenario = load_scenario(model, scenario_file)  # a bad file fails before any worker starts
+    if scheduler:  # a scheduler that is not there is said at once, before local work
+        connect(scheduler, worker_wait).close()
     generated = (generated or default_generated(model.name)).resolve()
     library = build(model, generated)  # checks the code is the model's; shipped to workers
     options = _with_step(model, scenario, generated, library, options)

@@ -61,9 +61,10 @@ def connect(address: str, worker_wait: float = WORKER_WAIT) -> Any:
         raise ModelError("--scheduler", "(option)", f"nothing answers at {address}: "
                          f"{exc.strerror or exc}") from None
     try:
-        client = Client(address, timeout=f"{CONNECT_SECONDS}s")
+        client = _within(lambda: Client(address, timeout=f"{CONNECT_SECONDS}s"),
+                         2 * CONNECT_SECONDS)
     except Exception as exc:  # a port that answers but is no scheduler (SSH: a 2.8 EiB frame
-        # size), a refused handshake: dask raises several types
+        # size), a refused handshake, a server that never speaks: dask raises several types
         raise ModelError("--scheduler", "(option)", f"{address} answers but not as a Dask "
                          f"scheduler ({type(exc).__name__}): is the port right?") from None
     try:
@@ -74,6 +75,31 @@ def connect(address: str, worker_wait: float = WORKER_WAIT) -> Any:
                          f"{worker_wait:g} s: start one ('dask worker {address}') or raise "
                          "--worker-wait") from None
     return client
+
+
+def _within(make: Any, seconds: float) -> Any:
+    """make() in a daemon thread, or TimeoutError after `seconds`: Dask's own timeout does not
+    cover every way a server can stall a handshake (an HTTP server, a TCP server that never
+    speaks kept a campaign waiting for minutes). A stalled thread is left behind, which is
+    why it is a daemon: the command then ends with its error."""
+    import threading
+
+    box: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            box["value"] = make()
+        except BaseException as exc:  # handed to the caller
+            box["error"] = exc
+
+    thread = threading.Thread(target=run, daemon=True, name="smcgen-connect")
+    thread.start()
+    thread.join(seconds)
+    if thread.is_alive():
+        raise TimeoutError(f"no answer in {seconds:g} s")
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
 
 
 @contextmanager

@@ -204,8 +204,11 @@ def test_a_killed_workers_runs_are_redone_once(client_folder: Path, cluster: Clu
     assert rows == _rows(client_folder / "straight")
 
 
-def _fake_ssh_server() -> tuple[int, threading.Event]:
-    """A port that answers like sshd: its banner read as a Dask frame asks for 2.8 EiB."""
+def _fake_ssh_server(banner: bytes | None = b"SSH-2.0-OpenSSH_9.2p1 Debian-2\r\n",
+                     ) -> tuple[int, threading.Event]:
+    """A port that answers like sshd: its banner read as a Dask frame asks for 2.8 EiB. With
+    no banner, a server that accepts and never speaks (it held a campaign for minutes)."""
+    held = []
     srv = socket.socket()
     srv.bind(("127.0.0.1", 0))
     srv.listen()
@@ -218,7 +221,10 @@ def _fake_ssh_server() -> tuple[int, threading.Event]:
                 conn, _ = srv.accept()
             except OSError:
                 continue
-            conn.sendall(b"SSH-2.0-OpenSSH_9.2p1 Debian-2\r\n")
+            if banner is None:
+                held.append(conn)
+            else:
+                conn.sendall(banner)
         srv.close()
 
     threading.Thread(target=serve, daemon=True).start()
@@ -227,7 +233,12 @@ def _fake_ssh_server() -> tuple[int, threading.Event]:
 
 def test_every_way_of_not_reaching_a_cluster_is_one_line(tmp_path: Path,
                                                          client_folder: Path) -> None:
+    import http.server
+
     port, stop = _fake_ssh_server()
+    silent, stop_silent = _fake_ssh_server(None)
+    web = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.SimpleHTTPRequestHandler)
+    threading.Thread(target=web.serve_forever, daemon=True).start()
     lonely = Cluster(tmp_path / "lonely")  # a scheduler without workers
     closed = socket.socket()
     closed.bind(("127.0.0.1", 0))
@@ -238,6 +249,8 @@ def test_every_way_of_not_reaching_a_cluster_is_one_line(tmp_path: Path,
                  "http://127.0.0.1:8786": "not a scheduler address",
                  f"tcp://127.0.0.1:{free}": "nothing answers",
                  f"tcp://127.0.0.1:{port}": "not as a Dask scheduler",
+                 f"tcp://127.0.0.1:{silent}": "not as a Dask scheduler",
+                 f"tcp://127.0.0.1:{web.server_address[1]}": "not as a Dask scheduler",
                  lonely.address: "no worker joined"}
         for address, expected in cases.items():
             t0 = time.monotonic()
@@ -249,6 +262,8 @@ def test_every_way_of_not_reaching_a_cluster_is_one_line(tmp_path: Path,
             assert not (tmp_path / "out").exists(), address
     finally:
         stop.set()
+        stop_silent.set()
+        web.shutdown()
         lonely.close()
 
 
