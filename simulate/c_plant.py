@@ -33,6 +33,28 @@ from .world import World
 FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")  # no FMA: the loop's own order
 
 
+_PLANTS: dict[tuple[str, str], str] = {}  # (model sha256, name) -> plant source: 0.3 s each
+
+
+def _plant(model: RobotModel) -> str:
+    key = (model.sha256, model.name)
+    if key not in _PLANTS:
+        _PLANTS[key] = plant_source(model)
+    return _PLANTS[key]
+
+
+def build_id(model: RobotModel, generated: Path) -> str:
+    """The content digest of the native loop of `model` and `generated`: its plant, the loop's
+    runtime, every generated source and the flags."""
+    sim_dir = paths.runtime_dir() / "sim"
+    digest = hashlib.sha256(_plant(model).encode())
+    for f in [sim_dir / "closed_loop.c", sim_dir / "smc_sim.h",
+              paths.runtime_dir() / "include" / "smc_robot.h", *sorted(generated.glob("*.[ch]"))]:
+        digest.update(f.name.encode() + f.read_bytes())
+    digest.update(" ".join(FLAGS).encode())
+    return digest.hexdigest()
+
+
 def build(model: RobotModel, generated: Path | None = None) -> Path:
     """The shared library of the native closed loop for `model` (built once per content)."""
     generated = (generated or default_generated(model.name)).resolve()
@@ -41,24 +63,21 @@ def build(model: RobotModel, generated: Path | None = None) -> Path:
         raise ModelError(str(generated), "(generated code)", f"no generated controller for "
                          f"'{model.name}' (a dynamics-only model)")
     sim_dir = paths.runtime_dir() / "sim"
-    plant = plant_source(model)
+    plant = _plant(model)
     sources = sorted(generated.glob("*.c"))
-    digest = hashlib.sha256(plant.encode())
-    for f in [sim_dir / "closed_loop.c", sim_dir / "smc_sim.h",
-              paths.runtime_dir() / "include" / "smc_robot.h", *sorted(generated.glob("*.[ch]"))]:
-        digest.update(f.name.encode() + f.read_bytes())
-    digest.update(" ".join(FLAGS).encode())
-    out_dir = paths.cache_part("sim") / f"{model.name}-{digest.hexdigest()[:16]}"
+    ident = build_id(model, generated)
+    out_dir = paths.cache_part("sim") / f"{model.name}-{ident[:16]}"
     lib = out_dir / f"libsmc_{model.name}_sim.so"
-    if lib.is_file():
-        return lib
+    if lib.is_file() and _built_from(lib) == ident:
+        return lib  # (one of other code under this name is rebuilt in its place)
     if shutil.which("gcc") is None:
         raise ModelError("gcc", "(toolchain)", "gcc is not installed: run ./setup.sh")
     out_dir.mkdir(parents=True, exist_ok=True)
     plant_c = out_dir / f"{model.name}_plant.c"
     replace_file(plant_c, plant)  # two workers building at once both end with whole files
     with replacing(lib) as tmp:
-        run_build(["gcc", *STRICT_C, *FLAGS, *robot_defines(model.name), f"-I{generated}",
+        run_build(["gcc", *STRICT_C, *FLAGS, *robot_defines(model.name),
+                   f'-DSMC_SIM_BUILD="{ident}"', f"-I{generated}",
                    f"-I{paths.runtime_dir() / 'include'}", f"-I{sim_dir}",
                    str(sim_dir / "closed_loop.c"), str(plant_c), *map(str, sources),
                    "-o", str(tmp), "-lm"], f"the native closed loop of {model.name}")
@@ -98,6 +117,31 @@ class _Packed:
                              flags, delay)
 
 
+_MARK = b"smc-sim-build:"  # runtime_c/sim/closed_loop.c's smc_sim_build
+
+
+def _built_from(lib: Path) -> str | None:
+    """The digest a native-loop library file says it was built from, read from its bytes (not
+    loaded: the loader would keep it under its path); None if it is not one of ours."""
+    try:
+        data = lib.read_bytes()
+    except OSError:
+        return None
+    at = data.find(_MARK)
+    return data[at + len(_MARK):at + len(_MARK) + 64].decode(errors="replace") if at >= 0 \
+        else None
+
+
+def _loaded_from(handle: ctypes.CDLL) -> str | None:
+    """The same digest, of the library as loaded in this process."""
+    try:
+        first = ctypes.c_char.in_dll(handle, "smc_sim_build")  # a char array
+    except ValueError:
+        return None
+    text = ctypes.string_at(ctypes.addressof(first)).decode(errors="replace")
+    return text[len(_MARK):] if text.startswith(_MARK.decode()) else None
+
+
 class CLoop:
     """The native closed loop of one robot: `run` a whole exercise, or `advance` the plant."""
 
@@ -105,8 +149,14 @@ class CLoop:
                  library: Path | None = None) -> None:
         generated = generated or default_generated(model.name)
         path = library or build(model, generated)
+        handle = ctypes.CDLL(str(path))
+        found, wanted = _loaded_from(handle), build_id(model, generated.resolve())
+        if found != wanted:  # a cached or shipped library of other code would run silently
+            raise ModelError(str(path), "(native loop)", f"built from other code (build "
+                             f"{(found or 'unknown')[:16]}, {model.name}'s is {wanted[:16]}): "
+                             "clear the cache (smcgen cache --clear) and start again")
         self.model = model
-        self.lib = Library(robot=model.name, n=model.n, lib=ctypes.CDLL(str(path)),
+        self.lib = Library(robot=model.name, n=model.n, lib=handle,
                            real=ctypes.c_double, dtype=np.float64,
                            layout=read_layout(generated, model.name))
         c = self.lib.lib

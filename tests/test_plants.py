@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import os
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,7 @@ from smcgen.simulate.loop import Run, advance, make_controller, simulate
 from smcgen.simulate.mujoco_plant import MujocoPlant
 from smcgen.simulate.world import scenario_world
 
-from .support import FIGURES, model
+from .support import FIGURES, ROOT, model
 
 PLANT_TOL = 1e-12  # relative to the largest |qdd| of the sample: the plant is exact algebra
 LOCKSTEP_TOL = 1e-12  # rad and rad/s, one sample of RK4 from the same state and torque
@@ -243,3 +244,39 @@ def test_the_native_loops_world_struct_is_what_ctypes_mirrors(tmp_path: Path) ->
     assert [int(out[f"param_{p}"]) for p in PARAMS] == list(range(len(PARAMS)))
     assert int(out["params"]) == len(PARAMS)
     assert out["flags"] == f"{ELASTIC} {CURRENT_LOOP} {MOTOR_ENCODER}"
+
+
+def test_a_native_loop_of_other_code_never_runs(tmp_path: Path, monkeypatch) -> None:
+    """A cached library is loaded only if it says it was built from this model's code: one of
+    another robot copied over the cached file is rebuilt, and one passed explicitly is refused
+    (before, it ran silently with wrong results and wrong campaign rows)."""
+    import shutil
+
+    from smcgen.derive.errors import ModelError
+    from smcgen.simulate import c_plant
+
+    monkeypatch.setenv("SMCGEN_CACHE_DIR", str(tmp_path / "cache"))
+    ets, puma = model("ets_marse"), model("puma560")
+    lib_ets, lib_puma = c_plant.build(ets), c_plant.build(puma)
+    with pytest.raises(ModelError, match="built from other code"):
+        CLoop(ets, library=lib_puma)
+    shutil.copyfile(lib_puma, tmp_path / "other.so")
+    os.replace(tmp_path / "other.so", lib_ets)  # the cache's file replaced (a new inode: the
+    # loaded one stays mapped as it was)
+    from smcgen.paths import default_generated
+
+    ids = {m.name: c_plant.build_id(m, default_generated(m.name).resolve()) for m in (ets, puma)}
+    assert c_plant._built_from(lib_ets) == ids["puma560"]
+    # A fresh process (this one has the replaced file loaded under its path, and the loader
+    # reuses a path it knows): the library is rebuilt in its place and runs.
+    import subprocess
+    import sys
+
+    code = ("from smcgen.derive.model import load_model\n"
+            "from smcgen.simulate import c_plant\n"
+            "m = load_model('models/ets_marse.toml')\n"
+            "c_plant.CLoop(m)\n"
+            "print(c_plant._built_from(c_plant.build(m)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, env={**os.environ, "SMCGEN_CACHE_DIR": str(tmp_path / "cache")})
+    assert out.returncode == 0 and out.stdout.strip() == ids["ets_marse"], out.stderr[-2000:]

@@ -7,6 +7,14 @@
 
 #define PI 3.14159265358979323846
 
+/* What this library was built from (simulate/c_plant.py's content digest, after a marker the
+ * file can be searched for without loading it): checked before and after loading, so a cached
+ * library of other code cannot run in its place. */
+#ifndef SMC_SIM_BUILD
+#error "SMC_SIM_BUILD (the build's content digest) must be defined"
+#endif
+const char smc_sim_build[] = "smc-sim-build:" SMC_SIM_BUILD;
+
 /* d(t), the human disturbance that loads the plant (once per time point, as the loop does),
  * with sin(w t + p) = sin(w t) cos p + cos(w t) sin p, cos p and sin p from phases_of. */
 static void disturbance(const smc_sim_world *w, const double *phases, double t, double *out) {

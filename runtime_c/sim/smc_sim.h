@@ -55,6 +55,8 @@ void SMC(plant)(const smc_real *q, const smc_real *qd, const smc_real *u, const 
                 smc_real *qdd);
 
 /* Advance (q, v) by w->substeps RK4 steps of length h from time t, torque tau held. */
+extern const char smc_sim_build[]; /* the content digest it was built from */
+
 void smc_sim_advance(const smc_sim_world *w, double *q, double *v, const double *tau, double t,
                      double h);
 
