@@ -21,6 +21,7 @@ to four samples per cutoff period (neighbouring rows carry no new information).
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -67,15 +68,26 @@ def _split_unit(header: str) -> tuple[str, str | None]:
         return base.strip(), unit.strip()
     return name, None
 
+# Rows of one recording: 1000 s at 2 kHz. Parsed row by row into one array (a list of rows of
+# strings took 3.7 GB for 10 million rows and ended in MemoryError).
+MAX_RECORDING_ROWS = 2_000_000
+
+
 def read_recording(path: str | Path, model: RobotModel,
                    torque_constant: np.ndarray | None = None) -> Recording:
     """The CSV at `path`, checked against `model` (see the module docstring)."""
     file = str(path)
     text = read_text(file, MAX_CSV_BYTES, "a recording")
-    rows = list(csv.reader(line for line in text.splitlines() if line.strip()))
-    if not rows:
+    lines = text.count("\n") + 1
+    if lines - 1 > MAX_RECORDING_ROWS:
+        raise ModelError(file, "(rows)", f"{lines - 1:,} rows: at most {MAX_RECORDING_ROWS:,} "
+                         "(1000 s at 2 kHz) are identified at once; cut or decimate the "
+                         "recording")
+    rows = csv.reader(line for line in io.StringIO(text) if line.strip())
+    first = next(rows, None)
+    if first is None:
         raise ModelError(file, "(file)", "empty")
-    header = [_split_unit(h) for h in rows[0]]
+    header = [_split_unit(h) for h in first]
     names = [h for h, _ in header]
     joints = [j.name for j in model.joints]
     kind = "current" if any(h.startswith("current_") for h in names) else "tau"
@@ -96,16 +108,19 @@ def read_recording(path: str | Path, model: RobotModel,
     if kind == "current" and torque_constant is None:
         raise ModelError(file, "header", "the file has currents: pass --torque-constant "
                          "(N m per A at the joint, one value or one per joint)")
-    data = np.empty((len(rows) - 1, len(names)))
-    for r, row in enumerate(rows[1:], start=2):
+    data = np.empty((lines, len(names)))  # at most one row per line: trimmed below
+    count = 0
+    for r, row in enumerate(rows, start=2):
         if len(row) != len(names):
             raise ModelError(file, f"row {r}", f"{len(row)} fields, the header has {len(names)}")
         for c, cell in enumerate(row):
             try:
-                data[r - 2, c] = float(cell)
+                data[count, c] = float(cell)
             except ValueError:
                 raise ModelError(file, f"row {r}, {names[c]}",
                                  f"'{cell.strip()[:20]}' is not a number") from None
+        count += 1
+    data = data[:count]
     bad = np.argwhere(~np.isfinite(data))
     if bad.size:
         r, c = bad[0]

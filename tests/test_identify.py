@@ -295,6 +295,13 @@ def _bad_files(recorded: dict[str, Path], d: Path) -> dict[str, tuple[Path, str,
     out["a joint at rest"] = (_write(d / "still.csv", still), "not exciting", [])
     out["constant-current option"] = (recorded["data"], "--torque-constant",
                                       ["--torque-constant", "0,1"])
+    from smcgen.identify.data import MAX_RECORDING_ROWS
+
+    many = d / "many.csv"  # short rows, well inside the byte cap: refused before parsing
+    with many.open("w") as fh:
+        fh.write(",".join(header) + "\n")
+        fh.write(("0," * (len(header) - 1) + "0\n") * (MAX_RECORDING_ROWS + 1))
+    out["more rows than identified at once"] = (many, f"at most {MAX_RECORDING_ROWS:,}", [])
     return out
 
 
