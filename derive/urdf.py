@@ -5,8 +5,11 @@ continuous or prismatic); the child link is the joint frame, with the inertial e
 A fixed joint adds each link frame (DH or the model's own) under the link's name, and each extra
 frame of the model under its name. URDF has no armature element: it is written as an
 `<smcgen:armature>` extension that URDF parsers ignore, and verification sets it from the model.
-URDF has no gravity either: the header comment states the model's, and a reader must set it
-(Pinocchio: `model.gravity`; MuJoCo: `<option gravity>`; `smcgen import --gravity`).
+URDF has no gravity either. ROS's convention is gravity down the root link's -z, and `smcgen
+import` assumes it: where the model's gravity points elsewhere in its base frame (ETS-MARSE's
++z), the export puts a `world` root link above `base_link`, rotated so that gravity is its -z,
+and a reader that follows the convention gets the model's gravity back (the header comment
+states its size and direction in `base_link`).
 """
 
 from __future__ import annotations
@@ -36,20 +39,50 @@ def _num(x: float) -> str:
 
 
 def _origin(pl: Placement) -> str:
-    xyz = " ".join(_num(v) for v in pl.p)
-    r = " ".join(_num(v) for v in rpy(pl.R))
+    return _origin_of(pl.R, pl.p)
+
+
+def _origin_of(R: np.ndarray, p: np.ndarray) -> str:
+    xyz = " ".join(_num(v) for v in p)
+    r = " ".join(_num(v) for v in rpy(R))
     return f'<origin xyz="{xyz}" rpy="{r}"/>'
+
+
+def gravity_up(gravity: np.ndarray) -> np.ndarray | None:
+    """R (world from base) with R g = -|g| z, or None where g already points down -z (or is
+    zero): the rotation taking ĝ onto -z about their common normal (Rodrigues)."""
+    norm = float(np.linalg.norm(gravity))
+    if norm == 0.0:
+        return None
+    a, b = np.asarray(gravity, dtype=float) / norm, np.array([0.0, 0.0, -1.0])
+    c = float(a @ b)
+    if c > 1 - 1e-15:
+        return None
+    if c < -1 + 1e-15:  # straight up: half a turn about x
+        return np.diag([1.0, -1.0, -1.0])
+    v = np.cross(a, b)
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + K + K @ K / (1 + c)
 
 
 def to_urdf(model: RobotModel) -> str:
     chain = build_chain(model)
+    up = gravity_up(np.asarray(model.gravity, dtype=float))
     out = ['<?xml version="1.0"?>',
            f"<!-- Exported by smcgen from {model.path.split('/')[-1]} "
-           f"(sha256 {model.sha256[:16]}). Gravity in the base frame: "
-           f"{' '.join(_num(g) for g in model.gravity)} m/s^2. -->",
+           f"(sha256 {model.sha256[:16]}). Gravity in base_link: "
+           f"{' '.join(_num(g) for g in model.gravity)} m/s^2"
+           + (", down the world link's -z." if up is not None else ".") + " -->",
            f'<robot name={quoteattr(model.name)} '
-           'xmlns:smcgen="https://smcgen.invalid/urdf">',
-           '  <link name="base_link"/>']
+           'xmlns:smcgen="https://smcgen.invalid/urdf">']
+    if up is not None:
+        out += ['  <link name="world"/>',
+                '  <joint name="world_to_base_link" type="fixed">',
+                '    <parent link="world"/>',
+                '    <child link="base_link"/>',
+                f"    {_origin_of(up, np.zeros(3))}",
+                "  </joint>"]
+    out.append('  <link name="base_link"/>')
     parent = "base_link"
     for i, (joint, link) in enumerate(zip(model.joints, model.links, strict=True)):
         inertia = chain.inertia[i]

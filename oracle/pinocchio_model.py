@@ -158,7 +158,9 @@ class PinocchioDynamics:
 def from_urdf_with_armature(path: str | Path, model: RobotModel) -> pin.Model:
     """URDF carries no standard armature element: set it from the model file."""
     pm = from_urdf(path)
-    pm.gravity = pin.Motion(np.array(model.gravity), np.zeros(3))
+    # the model's gravity is in base_link, which the export may have put under a world link
+    base = pm.frames[pm.getFrameId("base_link")].placement.rotation
+    pm.gravity = pin.Motion(base @ np.array(model.gravity), np.zeros(3))
     for joint in model.joints:
         jid = pm.getJointId(joint.name)
         pm.armature[pm.idx_vs[jid]] = joint.armature

@@ -122,8 +122,9 @@ def test_urdf_round_trip_keeps_the_dynamics(tmp_path: Path, name: str) -> None:
     original = model(name)
     path = tmp_path / f"{name}.urdf"
     path.write_text(to_urdf(original))
-    # URDF has no gravity (the export says it in a comment): give it back, as a reader must.
-    imported = import_urdf(path, name=f"{name}_rt", gravity=list(original.gravity))
+    # URDF has no gravity: the export follows ROS's convention (down the root link's -z, a world
+    # link above base_link where the model's points elsewhere), which the import assumes.
+    imported = import_urdf(path, name=f"{name}_rt")
     back = _write(tmp_path, imported)
     assert [j.kind for j in back.joints] == [j.kind for j in original.joints]
     f_orig, f_back = Dynamics(original).functions(), Dynamics(back).functions()
