@@ -204,6 +204,24 @@ def folder_digest(out_dir: Path, robot: str) -> str:
     return hashlib.sha256((out_dir / MANIFEST).read_bytes()).hexdigest()
 
 
+def edited_files(out_dir: Path, files: Mapping[str, str]) -> list[Path]:
+    """The files of out_dir's manifest that were changed since smcgen wrote them (and do not
+    already hold what this run writes): the ones `write` would refuse to replace."""
+    manifest = _read_manifest(out_dir) if out_dir.is_dir() else None
+    if manifest is None:
+        return []
+    out = []
+    for name, digests in sorted(manifest[1].items()):
+        path = out_dir / name
+        if not _plain_name(name) or not path.exists():
+            continue
+        now = _digest(path) if path.is_file() and not path.is_symlink() else None
+        new = files.get(name)
+        if now not in digests and (new is None or now != _sha(new)):
+            out.append(path)
+    return out
+
+
 def stale_diff(files: Mapping[str, str], out_dir: Path) -> str:
     """What differs between out_dir and the generated files: a unified diff per file, and one
     line per stray entry (a file or folder the generation does not produce). '' if current."""

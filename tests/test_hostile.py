@@ -183,6 +183,12 @@ def test_check_advises_the_folder_and_kernels_it_checked(tmp_path: Path) -> None
     proc = _run("generate", str(ETS), "--out", str(out), "--kernels", "controller", "--check")
     assert proc.returncode == 1
     assert f"run 'smcgen generate {ETS} --out {out} --kernels controller'" in proc.stderr
+    # the edited file would be refused by the command advised: check says which and why
+    assert f"{out / 'README.md'} was edited by hand" in proc.stderr
+    (out / "README.md").unlink()  # stale, nothing edited: the plain advice
+    proc = _run("generate", str(ETS), "--out", str(out), "--kernels", "controller", "--check")
+    assert proc.returncode == 1 and "edited by hand" not in proc.stderr
+    assert _run("generate", str(ETS), "--out", str(out), "--kernels", "controller").returncode == 0
 
 
 def test_the_readme_names_the_model_file_it_came_from(tmp_path: Path) -> None:

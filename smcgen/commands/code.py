@@ -24,7 +24,7 @@ def generate_model(model_arg: str, out: str | None = None, check: bool = False,
                    kernels: str = "all") -> int:
     """`smcgen generate`: write (or with `check`, compare) the model's folder."""
     from smcgen.codegen.generate import generate
-    from smcgen.fileio.folder import stale_diff, write
+    from smcgen.fileio.folder import edited_files, stale_diff, write
 
     model = common.load(model_arg)
     folder = Path(out) if out else paths.default_generated(model.name)
@@ -38,7 +38,15 @@ def generate_model(model_arg: str, out: str | None = None, check: bool = False,
             sys.stdout.write(diff)
             again = " ".join([f"smcgen generate {model_arg}", *([f"--out {out}"] if out else []),
                               *([f"--kernels {kernels}"] if kernels != "all" else [])])
-            print(f"smcgen: {folder} is stale for {model_arg}: run '{again}'", file=sys.stderr)
+            edited = edited_files(folder, gen.files)
+            if edited:  # generate would refuse to replace them: say so, not only "run it"
+                more = f" (and {len(edited) - 1} more)" if len(edited) > 1 else ""
+                print(f"smcgen: {folder} is stale for {model_arg}, and {edited[0]}{more} was "
+                      "edited by hand since smcgen wrote it: move it away or restore it, then "
+                      f"run '{again}'", file=sys.stderr)
+            else:
+                print(f"smcgen: {folder} is stale for {model_arg}: run '{again}'",
+                      file=sys.stderr)
             return 1
         print(f"{folder}: up to date with {model_arg}")
         return 0
