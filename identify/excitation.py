@@ -242,8 +242,15 @@ def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prio
         a, b = 0.7 * a, 0.7 * b
         x0 = pack(a, b, centre - (b / w).sum(axis=1))
     else:
-        raise ModelError(model.path, "torque_limit", "no excitation found within the drive "
-                         f"limits at {TORQUE_SHARE:.0%} (gravity alone exceeds them?)")
+        held = pack(np.zeros_like(a), np.zeros_like(b), centre)
+        if prob.torque_margin(held, S)[0].min() < 0:
+            raise ModelError(model.path, "torque_limit", "no excitation found within the drive "
+                             f"limits at {TORQUE_SHARE:.0%}: holding the middle of the joint "
+                             "ranges against gravity alone exceeds them")
+        raise ModelError(model.path, "--period", f"no excitation found within the drive limits "
+                         f"at {TORQUE_SHARE:.0%}: at a {period:g} s period even small motions "
+                         "need more effort than the drives give (try a longer --period or "
+                         "fewer --harmonics)")
     nH = n * H
 
     def box(x: np.ndarray) -> np.ndarray:
