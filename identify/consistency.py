@@ -27,6 +27,7 @@ from .extended import LD, cholesky, cholesky_solve
 GAP = 1e-10  # final m / t: the objective within this of its optimum (units: std^2)
 GROWTH = 16.0  # t multiplied per outer iteration
 MAX_NEWTON = 200  # per outer iteration; a well-posed problem takes 5-20
+SHIFTS = (1e-18, 1e-16, 1e-14, 1e-12, 1e-10, 1e-8)  # of the unit diagonal, tried in turn
 
 
 class NotConverged(ArithmeticError):
@@ -85,9 +86,18 @@ class Problem:
             Y = np.einsum("ij,ajk->aik", Xinv, A)  # X^-1 A_a
             grad[idx] -= np.einsum("aii->a", Y)
             hess[np.ix_(idx, idx)] += np.einsum("aij,bji->ab", Y, Y)
-        # Scaled to a unit diagonal first: the parameters span five orders of magnitude.
+        # Scaled to a unit diagonal first: the parameters span five orders of magnitude. Where
+        # the data leave directions almost free (a recording filtered at hundreds of Hz, or
+        # repeated), t H's condition can pass 1/eps of long double and rounding makes the
+        # scaled matrix indefinite: a shift of its diagonal, the smallest that factors, keeps
+        # the step a descent direction (damped Newton; convergence is still judged by m / t).
         s = 1 / np.sqrt(np.diag(hess))
-        L = cholesky(hess * s[:, None] * s[None, :])
+        scaled = hess * s[:, None] * s[None, :]
+        L = cholesky(scaled)
+        for shift in SHIFTS:
+            if L is not None:
+                break
+            L = cholesky(scaled + LD(shift) * np.eye(scaled.shape[0], dtype=LD))
         if L is None:
             raise NotConverged("the Newton system is not positive definite")
         step = -s * cholesky_solve(L, grad * s)
