@@ -273,3 +273,51 @@ def test_a_killed_target_mid_run_is_named(tmp_path: Path) -> None:
                 target.step(row[:m.n], tuple(row[m.n * i: m.n * (i + 1)] for i in range(1, 5)))
     finally:
         target.close()
+
+
+def _doc_blocks() -> dict[str, str]:
+    """docs/firmware.md's code blocks that start with a file name comment, by that name."""
+    import re
+
+    text = (ROOT / "docs" / "firmware.md").read_text()
+    out = {}
+    for body in re.findall(r"```(?:cmake|c)\n(.*?)```", text, re.S):
+        first = body.split("\n", 1)[0].split()
+        if len(first) > 1 and first[0] in ("#", "/*"):
+            out[first[1].rstrip(":")] = body  # whole, as a reader copies it
+    return out
+
+
+@pytest.mark.parametrize("target", list(targets.TARGETS))
+def test_the_docs_firmware_project_builds_and_runs_on_every_target(tmp_path: Path,
+                                                                   target: str) -> None:
+    """docs/firmware.md's toolchain file, project and loop, copied as written into a folder
+    outside the repository with the generated folder: configured, built and run under QEMU.
+    (The generated CMake found libm with find_library: none under a plain toolchain file, the
+    default multilib with a find root, so a hard-float M4F did not link.)"""
+    import shutil
+    import subprocess
+
+    spec = targets.TARGETS[target]
+    if not spec.available():
+        pytest.skip(f"no {spec.cc} or {spec.qemu[0]}")
+    docs = _doc_blocks()
+    project = tmp_path / "firmware"
+    shutil.copytree(ROOT / "generated" / "ets_marse", project / "generated" / "ets_marse")
+    (project / "CMakeLists.txt").write_text(docs["CMakeLists.txt"])
+    (project / "main.c").write_text(docs["main.c"])
+    toolchain = project / f"{target}.cmake"
+    toolchain.write_text(docs[f"{target}.cmake"])
+    board = " ".join(spec.link_flags())  # the board's startup code and linker script
+    build = tmp_path / "build"
+    for cmd in (["cmake", "-S", str(project), "-B", str(build),
+                 f"-DCMAKE_TOOLCHAIN_FILE={toolchain}", f"-DCMAKE_EXE_LINKER_FLAGS={board}",
+                 f"-DUSE_FLOAT={'OFF' if spec.double_fpu else 'ON'}"],
+                ["cmake", "--build", str(build)]):
+        p = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
+        assert p.returncode == 0, (cmd[1], p.stdout[-3000:], p.stderr[-3000:])
+    run = subprocess.run([*spec.qemu, "-kernel", str(build / "firmware")], capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0 and "200 steps, 0 refused" in run.stdout, (run.stdout,
+                                                                         run.stderr[-2000:])
+    FIGURES.append(f"docs firmware project on {target}: {run.stdout.strip()}")

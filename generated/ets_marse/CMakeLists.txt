@@ -29,13 +29,15 @@ if(_ets_marse_has_parent)
   set(ETS_MARSE_HAS_CONTROLLER ${ETS_MARSE_HAS_CONTROLLER} PARENT_SCOPE)
 endif()
 
-find_library(ETS_MARSE_LIBM m)
 foreach(_variant ets_marse ets_marse_float)
   add_library(${_variant} STATIC ${ETS_MARSE_SOURCES})
   target_include_directories(${_variant} PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
   set_target_properties(${_variant} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
-  if(ETS_MARSE_LIBM)
-    target_link_libraries(${_variant} PUBLIC ${ETS_MARSE_LIBM})
+  # libm by name: the compiler driver then takes the multilib of the target's flags (hard or
+  # soft float). find_library(m) found none under a plain toolchain file, and the toolchain's
+  # default multilib under CMAKE_FIND_ROOT_PATH, which a hard-float Cortex-M4F cannot link.
+  if(NOT MSVC)
+    target_link_libraries(${_variant} PUBLIC m)
   endif()
 endforeach()
 target_compile_definitions(ets_marse_float PUBLIC SMC_USE_FLOAT)

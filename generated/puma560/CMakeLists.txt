@@ -29,13 +29,15 @@ if(_puma560_has_parent)
   set(PUMA560_HAS_CONTROLLER ${PUMA560_HAS_CONTROLLER} PARENT_SCOPE)
 endif()
 
-find_library(PUMA560_LIBM m)
 foreach(_variant puma560 puma560_float)
   add_library(${_variant} STATIC ${PUMA560_SOURCES})
   target_include_directories(${_variant} PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
   set_target_properties(${_variant} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
-  if(PUMA560_LIBM)
-    target_link_libraries(${_variant} PUBLIC ${PUMA560_LIBM})
+  # libm by name: the compiler driver then takes the multilib of the target's flags (hard or
+  # soft float). find_library(m) found none under a plain toolchain file, and the toolchain's
+  # default multilib under CMAKE_FIND_ROOT_PATH, which a hard-float Cortex-M4F cannot link.
+  if(NOT MSVC)
+    target_link_libraries(${_variant} PUBLIC m)
   endif()
 endforeach()
 target_compile_definitions(puma560_float PUBLIC SMC_USE_FLOAT)

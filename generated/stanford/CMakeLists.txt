@@ -29,13 +29,15 @@ if(_stanford_has_parent)
   set(STANFORD_HAS_CONTROLLER ${STANFORD_HAS_CONTROLLER} PARENT_SCOPE)
 endif()
 
-find_library(STANFORD_LIBM m)
 foreach(_variant stanford stanford_float)
   add_library(${_variant} STATIC ${STANFORD_SOURCES})
   target_include_directories(${_variant} PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
   set_target_properties(${_variant} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
-  if(STANFORD_LIBM)
-    target_link_libraries(${_variant} PUBLIC ${STANFORD_LIBM})
+  # libm by name: the compiler driver then takes the multilib of the target's flags (hard or
+  # soft float). find_library(m) found none under a plain toolchain file, and the toolchain's
+  # default multilib under CMAKE_FIND_ROOT_PATH, which a hard-float Cortex-M4F cannot link.
+  if(NOT MSVC)
+    target_link_libraries(${_variant} PUBLIC m)
   endif()
 endforeach()
 target_compile_definitions(stanford_float PUBLIC SMC_USE_FLOAT)
