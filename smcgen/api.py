@@ -33,7 +33,7 @@ def load(model: ModelLike) -> RobotModel:
 
 
 def generate(model: ModelLike, out: str | Path | None = None, kernels: str = "all") -> Path:
-    """Generate into `out` (default ./generated/<robot>); returns the folder. `kernels`:
+    """Generate into `out` (default `./generated/<robot>`); returns the folder. `kernels`:
     "all", "controller" (what firmware needs) or a comma-separated list."""
     from smcgen.codegen.generate import generate as generate_files
     from smcgen.commands.code import check_laws

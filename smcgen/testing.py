@@ -18,6 +18,8 @@ from smcgen import api
 
 
 def assert_current(model: api.ModelLike, folder: str | Path) -> None:
+    """Fail, with the diff and the command that regenerates it, unless `folder` holds exactly
+    what `smcgen generate` writes for `model` now (byte for byte, stray files included)."""
     diff = api.check(model, folder)
     if diff:
         raise AssertionError(f"{folder} is stale for {model}: regenerate it "
@@ -26,6 +28,10 @@ def assert_current(model: api.ModelLike, folder: str | Path) -> None:
 
 def assert_equivalent(model: api.ModelLike, folder: str | Path, states: int = 200,
                       loop_seconds: float | None = 1.0) -> None:
+    """Fail, naming each failed check with its figure and tolerance, unless `smcgen verify`
+    passes on `folder` for `model`: every kernel against Pinocchio, every law's step and
+    closed loop against the reference, at `states` random states and `loop_seconds` of loop
+    (None: the scenario's whole exercise)."""
     report = api.verify(model, folder, states=states, loop_seconds=loop_seconds)
     failed = [c for c in report["checks"] if not c["passed"]]
     if failed:
