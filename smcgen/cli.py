@@ -1,5 +1,5 @@
-"""The `smcgen` command: generate, import, urdf, mjcf, verify, simulate, faults, teach, fuzz,
-campaign, excite, record, identify, identify-loop, bench, scaling, and `run` (the main job).
+"""The `smcgen` command: generated, verified embedded C for a robot's sliding-mode controller,
+from its model file. `smcgen run` is the main job.
 
 Bad input ends in one line `smcgen: error: FILE: FIELD: REASON` and exit code 2, no traceback.
 """
@@ -28,6 +28,7 @@ def parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     for flow in FLOWS:
         flow.register(sub)
+    p.description = f"{summary} Commands: {', '.join(sub.choices)}."  # every one registered
     return p
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import re
 import subprocess
 
@@ -142,3 +143,16 @@ def test_no_import_cycle_within_a_package() -> None:
 
         for node in sorted(graph):
             visit(node, ())
+
+
+def test_every_command_is_in_the_help_and_the_readme() -> None:
+    """`smcgen --help` and the README's command table name every registered command (both
+    once left out datasheet, pil, actuators and cache)."""
+    from smcgen.cli import parser
+
+    p = parser()
+    commands = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction)).choices
+    readme = (ROOT / "README.md").read_text()
+    missing = [c for c in commands if f"| `smcgen {c}" not in readme]
+    assert not missing, f"README's command table lacks {missing}"
+    assert all(c in p.format_help().split("Commands:", 1)[1] for c in commands)
