@@ -41,3 +41,12 @@ def test_a_failed_build_is_one_model_error_naming_the_first_error(tmp_path: Path
 def test_a_compiler_that_is_not_there_is_named() -> None:
     with pytest.raises(ModelError, match="cannot run it"):
         run_build(["no-such-cc-smcgen", "-c", "x.c"], "x.c")
+
+
+def test_a_datasheet_says_what_this_machine_could_not_measure() -> None:
+    """A target without its toolchain was dropped from the sheet without a word."""
+    from smcgen.verify.datasheet import Datasheet, markdown
+
+    text = markdown(Datasheet("arm", ["nsotsmc"], [], not_measured=[
+        "rv32imafc (no riscv64-unknown-elf-gcc or qemu-system-riscv32: run ./setup.sh)"]))
+    assert "Not measured on this machine: rv32imafc (no riscv64-unknown-elf-gcc" in text

@@ -40,6 +40,7 @@ class Datasheet:
     eva: dict[str, object] = field(default_factory=dict)
     misra: dict[str, object] = field(default_factory=dict)
     float_vs_double: dict[str, float] = field(default_factory=dict)
+    not_measured: list[str] = field(default_factory=list)  # what this machine lacked, and why
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -119,10 +120,12 @@ def build(model, folder: Path | None = None, instructions: bool = True,
     robot = model.name
     layout = read_layout(folder, robot)
     sheets = []
+    missing: list[str] = []
     with tempfile.TemporaryDirectory(prefix="smcgen-datasheet-") as tmp:
         work = Path(tmp)
         for target, spec in targets.TARGETS.items():
-            if not spec.available():
+            if not spec.available():  # said in the sheet, not dropped silently
+                missing.append(f"{target} (no {spec.cc} or {spec.qemu[0]}: run ./setup.sh)")
                 continue
             precision = spec.precision
             tools = spec.tools
@@ -155,6 +158,10 @@ def build(model, folder: Path | None = None, instructions: bool = True,
             sheets.append(sheet)
         sheet_eva: dict[str, object] = {}
         sheet_misra: dict[str, object] = {}
+        if analysis and not eva.available():
+            missing.append("Frama-C Eva (no frama-c: run ./setup.sh)")
+        if analysis and not misra.available():
+            missing.append("MISRA (no cppcheck: run ./setup.sh)")
         if analysis and eva.available():
             report = eva.analyse(folder, work / "eva")
             sheet_eva = {"alarms": len(report.alarms), "entry_points": report.entry_points,
@@ -169,7 +176,7 @@ def build(model, folder: Path | None = None, instructions: bool = True,
                            "unrecorded": len(misra.unrecorded(found, record)),
                            "deviations": sorted(record)}
     return Datasheet(robot, list(layout.get("laws", {})), sheets, sheet_eva, sheet_misra,
-                     float_vs_double(model, folder))
+                     float_vs_double(model, folder), missing)
 
 
 def layout_first_law(layout: dict) -> str:
@@ -196,7 +203,9 @@ def markdown(sheet: Datasheet) -> str:
              "| | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
     lines += [f"| {label} | " + " | ".join(vals) + " |" for label, vals in rows]
     lines.append("")
-    lines.append(f"Deepest call chain of step: {' -> '.join(sheet.targets[0].step_stack_path)}.")
+    if sheet.targets:
+        lines.append(f"Deepest call chain of step: "
+                     f"{' -> '.join(sheet.targets[0].step_stack_path)}.")
     if sheet.float_vs_double:
         fd = sheet.float_vs_double
         lines.append(f"Float against double (host builds, {fd['steps']} samples of the "
@@ -211,4 +220,6 @@ def markdown(sheet: Datasheet) -> str:
         found = ", ".join(f"{r} x{c}" for r, c in sheet.misra["findings"].items())
         lines.append(f"MISRA C:2012 (cppcheck): {found}; {sheet.misra['unrecorded']} not in the "
                      "deviation record.")
+    if sheet.not_measured:
+        lines.append(f"Not measured on this machine: {'; '.join(sheet.not_measured)}.")
     return "\n".join(lines) + "\n"
