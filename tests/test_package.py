@@ -32,9 +32,11 @@ def _tree(folder: Path) -> dict[str, tuple[int, int]]:
 def installed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     tmp = tmp_path_factory.mktemp("pkg")
     dist = tmp / "dist"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
-                    "--no-build-isolation", "-w", str(dist), str(ROOT)], check=True,
-                   capture_output=True)
+    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
+                            "--no-build-isolation", "-w", str(dist), str(ROOT)], check=True,
+                           capture_output=True, text=True)
+    # every data folder is declared (setuptools warned ten times that one was not)
+    assert "absent from the packages configuration" not in built.stdout + built.stderr
     wheel = next(dist.glob("smcgen-*.whl"))
     venv = tmp / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, capture_output=True)
