@@ -149,3 +149,19 @@ def test_a_perturbed_kernel_fails(tmp_path: Path) -> None:
     kernel = checks.check_kernels(m, lib, pinocchio("ets_marse"), checks.sample_states(m, 20))
     failed = {c.name.split()[1] for c in kernel if not c.passed}
     assert {"M0", "G0", "f", "dfdt"} <= failed
+
+
+def test_each_judged_figure_is_printed_in_its_unit_beside_its_tolerance(capsys) -> None:
+    """A float row's figure is in encoder counts: it printed in a column that read as N m
+    beside a tolerance in counts."""
+    from smcgen.verify.checks import Check, Report, print_report
+
+    report = Report("arm")
+    report.checks = [Check("nsotsmc float build vs double", 3.2e-3, 0.21, 0.5, "", unit="counts"),
+                     Check("kernel M0 vs Pinocchio", 1e-17, 5e-16, 1e-12)]
+    report.seconds = 0.1
+    print_report(report)
+    out = capsys.readouterr().out.splitlines()
+    assert "judged" in out[0] and "2.10e-01 counts    5e-01  pass" in out[1]
+    assert "5.00e-16 rel    1e-12  pass" in out[2]
+    assert [c["unit"] for c in report.to_json()["checks"]] == ["counts", "rel"]

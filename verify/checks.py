@@ -47,9 +47,10 @@ FLOAT_TOL = 0.05  # max float error over the run / RMS effect of one encoder cou
 class Check:
     name: str
     max_abs_err: float
-    max_rel_err: float
+    max_rel_err: float  # the figure judged against tol, in `unit`
     tol: float
     detail: str = ""
+    unit: str = "rel"  # what max_rel_err measures: relative error, or the unit it is in
 
     @property
     def passed(self) -> bool:
@@ -71,7 +72,8 @@ class Report:
         return {"model": self.model, "passed": self.passed, "seconds": self.seconds,
                 "skipped": self.skipped,
                 "checks": [{"name": c.name, "max_abs_err": c.max_abs_err,
-                            "max_rel_err": c.max_rel_err, "tol": c.tol, "passed": c.passed,
+                            "max_rel_err": c.max_rel_err, "unit": c.unit, "tol": c.tol,
+                            "passed": c.passed,
                             "detail": c.detail} for c in self.checks]}
 
 
@@ -448,7 +450,7 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
               # joint rests would, and the comparison above could still agree with a
               # reference that refuses the same way).
               Check(f"{law} closed loop refused samples", refused, refused, 0.0,
-                    f"{steps} steps, {_gains_text(model, law, gains)}")]
+                    f"{steps} steps, {_gains_text(model, law, gains)}", unit="samples")]
     if lock.f:
         count_rms = float(np.sqrt(np.mean(np.square(lock.count_abs))))
         ratio = max(lock.float_abs) / count_rms if count_rms > 0 else np.inf
@@ -457,7 +459,8 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
                             f"max |tau_f - tau| {max(lock.float_abs):.2e} N m, one count moves "
                             f"tau by {count_rms:.2e} N m RMS; relative to tau "
                             f"{lock.float_err.rel:.1e}; sign(rho) flips {lock.sign_flips} "
-                            f"(removed), {lock.skipped} saturated samples skipped"))
+                            f"(removed), {lock.skipped} saturated samples skipped",
+                            unit="counts"))
     return checks
 
 
@@ -578,14 +581,14 @@ def check_switching(model: RobotModel, pd: PinocchioDynamics, duration: float | 
               lock.state_err.abs, lock.state_err.rel, STEP_TOL, f"{run.t.size} steps"),
         Check("switching float build vs double, in encoder counts (one step each)",
               lock.float_err.abs, max(lock.float_abs) / count_rms if count_rms > 0 else np.inf,
-              FLOAT_TOL, f"max |tau_f - tau| {max(lock.float_abs):.2e} N m"),
+              FLOAT_TOL, f"max |tau_f - tau| {max(lock.float_abs):.2e} N m", unit="counts"),
     ]
     if sw.torque_ratio:
         out.append(Check("switch into a torque law: |dtau| / (td/(T+td) |gap|)",
                          max(sw.moves), max(sw.torque_ratio), 1.0 + 1e-9,
                          f"{len(sw.torque_ratio)} switches: a hard switch would jump up to "
                          f"{max(sw.gaps):.3g} N m, the bumpless one moved at most "
-                         f"{max(sw.moves):.3g} N m at the switch"))
+                         f"{max(sw.moves):.3g} N m at the switch", unit="of bound"))
     if sw.u_residual:
         out.append(Check("switch into a rate law: U = M0^-1 tau as applied", 0.0,
                          max(sw.u_residual), 1e-12, f"{len(sw.u_residual)} switches"))
@@ -638,9 +641,12 @@ def run_checks(model: RobotModel, states: int = 10000, loop_seconds: float | Non
 
 def print_report(report: Report) -> None:
     width = max(len(c.name) for c in report.checks)
-    print(f"{'check':<{width}}  {'max abs err':>11}  {'max rel err':>11}  {'tol':>7}  result")
+    # The judged figure and its tolerance side by side, in the figure's unit (a float row's is
+    # encoder counts, not the N m of its absolute error).
+    print(f"{'check':<{width}}  {'max abs err':>11}  {'judged':>18}  {'tol':>7}  result")
     for c in report.checks:
-        print(f"{c.name:<{width}}  {c.max_abs_err:>11.2e}  {c.max_rel_err:>11.2e}  "
+        judged = f"{c.max_rel_err:.2e} {c.unit}"
+        print(f"{c.name:<{width}}  {c.max_abs_err:>11.2e}  {judged:>18}  "
               f"{c.tol:>7.0e}  {'pass' if c.passed else 'FAIL'}   {c.detail}")
     for line in report.skipped:
         print(f"skipped: {line}")
