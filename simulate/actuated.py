@@ -21,7 +21,7 @@ from smcgen.derive.robot import RobotModel
 
 from .actuators import ActuatorSpec
 from .c_plant import CLoop
-from .integration import TOLERANCE_COUNTS, driven_step_error
+from .integration import TOLERANCE_COUNTS, driven_substeps
 from .loop import Diverged, PlantDiverged
 from .scenario import Scenario
 from .world import World, build_world
@@ -135,13 +135,11 @@ def run_variants(model: RobotModel, scenario: Scenario, names: tuple[str, ...] |
             err = None
             if spec is not None and spec.elements:
                 # The scenario's step, refined until one sample's error meets the criterion
-                # (a backlash's impacts are not smooth: RK4 needs smaller steps across them).
-                while True:
-                    err = driven_step_error(loop, world, scenario.exercise, td,
-                                            duration=min(duration or 2.0, 2.0)).error_counts
-                    if err <= TOLERANCE_COUNTS or world.substeps >= MAX_SUBSTEPS:
-                        break
-                    world = replace(world, substeps=2 * world.substeps)
+                # (a backlash's impacts are not smooth: RK4 needs smaller steps across them;
+                # a fast current loop or a stiff gear needs them to be stable at all).
+                choice = driven_substeps(loop, [world], scenario.exercise, td, MAX_SUBSTEPS,
+                                         duration=min(duration or 2.0, 2.0))
+                world, err = replace(world, substeps=choice.substeps), choice.error_counts
             metrics: dict[str, dict[str, Any]] = {}
             res = (first_resonance_hz(world, scenario.exercise.start)
                    if world.drives is not None and world.drives.elastic

@@ -181,15 +181,17 @@ def _with_step(model: RobotModel, scenario: Scenario, generated: Path, library: 
     draws = [draw(model, scenario, scenario.population, options.seed, run, options.gain_spread,
                   options.actuators) for run in range(STEP_WORLDS)]
     worlds = [build_world(model, d.world, d.case) for d in draws]
-    if options.actuators:  # the driven state's criterion, at the scenario's step
-        from .integration import driven_step_error
+    if options.actuators:  # the driven state's criterion, from the scenario's step
+        from .actuated import MAX_SUBSTEPS
+        from .integration import driven_substeps
 
-        worst = max(driven_step_error(loop, w, scenario.exercise, td, duration=options.duration)
-                    .error_counts for w in worlds)
-        sub = worlds[0].substeps
-        print(f"integration: RK4 at td/{sub} (the scenario's, with drives): largest per-sample "
-              f"error {worst:.2g} encoder counts against td/80 over {len(worlds)} drawn worlds")
-        return replace(options, substeps=sub)
+        choice = driven_substeps(loop, worlds, scenario.exercise, td, MAX_SUBSTEPS,
+                                 duration=options.duration)
+        print(f"integration: RK4 at td/{choice.substeps} (with drives; the scenario's "
+              f"td/{worlds[0].substeps} refined until it holds): largest per-sample error "
+              f"{choice.error_counts:.2g} encoder counts against td/80 over {len(worlds)} "
+              "drawn worlds")
+        return replace(options, substeps=choice.substeps)
     choice = choose_substeps(loop, worlds, scenario.exercise, td, options.duration)
     print(f"integration: {choice.describe(td)}")
     return replace(options, substeps=choice.substeps)

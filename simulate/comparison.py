@@ -105,16 +105,29 @@ def run_comparison(model: RobotModel, subjects: str = "all", controllers: str = 
     if backend == "python" and plant != "pinocchio":
         raise ModelError(model.path, "--plant", "the Python reference controller runs on the "
                          "Pinocchio plant only")
-    jobs = [(model, scenario, s, law, backend, plant, duration, generated, ctrl)
-            for s in cases for law in laws]
     if plant == "c":  # build once, before the workers load the library
         from .c_plant import build as build_loop
 
         build_loop(ctrl, generated)
+        if scenario.world.actuators is not None:  # a step the drives are stable and exact at
+            from dataclasses import replace
+
+            from .actuated import MAX_SUBSTEPS
+            from .c_plant import CLoop
+            from .integration import driven_substeps
+
+            worlds = [build_world(model, scenario.world, scenario.case(s)) for s in cases]
+            choice = driven_substeps(CLoop(ctrl, generated), worlds, scenario.exercise,
+                                     model.controller.sample_time, MAX_SUBSTEPS,
+                                     duration=min(duration or 2.0, 2.0))
+            scenario = replace(scenario, world=replace(scenario.world,
+                                                       substeps=choice.substeps))
     elif backend == "c":
         from smcgen.bindings.runtime import build
 
         build(ctrl, generated=generated)
+    jobs = [(model, scenario, s, law, backend, plant, duration, generated, ctrl)
+            for s in cases for law in laws]
     report = progress or (lambda _m: None)
     runs: list[Run] = []
     ctx = multiprocessing.get_context("fork")

@@ -70,14 +70,34 @@ def choose_substeps(loop, worlds: list[World], exercise, td: float,
     return StepChoice(CANDIDATES[-1], error, len(worlds), SAMPLES_PER_RUN)
 
 
+def driven_substeps(loop, worlds: list[World], exercise, td: float, limit: int,
+                    duration: float | None = None) -> StepChoice:
+    """The scenario's step with drives, doubled until the criterion holds in every world of
+    `worlds` or `limit` RK4 steps per sample are reached. A step at which the closed loop
+    diverges counts as an infinite error (a current loop of 10 kHz, a stiff gear: it is the
+    integrator that is unstable, not the plant), so it is refined like any other."""
+    sub = worlds[0].substeps
+    while True:
+        worst = max(driven_step_error(loop, replace(w, substeps=sub), exercise, td,
+                                      duration=duration).error_counts for w in worlds)
+        if worst <= TOLERANCE_COUNTS or sub >= limit:
+            return StepChoice(sub, worst, len(worlds), SAMPLES_PER_RUN)
+        sub = min(2 * sub, limit)
+
+
 def driven_step_error(loop, world: World, exercise, td: float, law: str = "nsotsmc",
                       duration: float | None = None, substeps: int | None = None) -> StepChoice:
     """The criterion for a world with drives (its state is (q, v, theta, omega, tau_m)): the
     largest per-sample error of q and of the rotor theta at the world's substeps, in counts,
     against REFERENCE_SUBSTEPS, at SAMPLES_PER_RUN states of a closed-loop run."""
+    from .loop import PlantDiverged
+
     assert world.drives is not None
     sub = substeps or world.substeps
-    run = loop.run(replace(world, substeps=sub), exercise, law, duration=duration)
+    try:
+        run = loop.run(replace(world, substeps=sub), exercise, law, duration=duration)
+    except PlantDiverged:  # the fixed step is unstable for this drive: no criterion can hold
+        return StepChoice(sub, float("inf"), 1, SAMPLES_PER_RUN)
     n, delay = world.model.n, world.drives.delay
     picks = np.linspace(delay, run.t.size - 2, SAMPLES_PER_RUN).astype(int)
     fine_world = replace(world, substeps=REFERENCE_SUBSTEPS)

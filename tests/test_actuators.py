@@ -385,3 +385,26 @@ def test_elastic_drives_need_a_rotor_and_say_which_joint_has_none(tmp_path: Path
     with pytest.raises(ModelError) as err:
         load_scenario(load_model(path))
     assert err.value.field == "joints[2].armature" and "elastic" in str(err.value)
+
+
+@pytest.mark.slow
+def test_a_drive_closer_to_ideal_is_integrated_not_diverged(tmp_path: Path) -> None:
+    """A 20 kHz current loop (any of 10 kHz or faster did it) was reported DIVERGED by simulate
+    and crashed `actuators` and `campaign --actuators`: the fixed RK4 step of the scenario was
+    unstable for it, not the plant. The step is now refined until the closed loop is stable
+    and the criterion holds."""
+    text = (ROOT / "models" / "scenarios" / "ets_marse.toml").read_text()
+    assert "bandwidth_hz = 1000.0" in text
+    fast = tmp_path / "fast_loop.toml"
+    fast.write_text(text.replace("bandwidth_hz = 1000.0", "bandwidth_hz = 20000.0"))
+    cli = [sys.executable, "-m", "smcgen"]
+    p = subprocess.run([*cli, "actuators", "ets_marse", "--scenario", str(fast), "--variants",
+                        "all drives", "--duration", "0.3"], capture_output=True, text=True,
+                       cwd=ROOT)
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr[-2000:]
+    assert "DIVERGED" not in p.stdout and "diverged" not in p.stdout, p.stdout[-2000:]
+    row = next(line for line in p.stdout.splitlines() if line.strip().startswith("all drives"))
+    assert "td/10 " not in row, row  # refined beyond the scenario's step
+    p = subprocess.run([*cli, "simulate", "ets_marse", "--scenario", str(fast), "--actuators",
+                        "--duration", "0.3"], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0 and "DIVERGED" not in p.stdout, p.stdout[-2000:]
