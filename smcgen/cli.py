@@ -50,6 +50,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"smcgen: error: {common.one_line(f'{where}: (file): {exc.strerror or exc}')}",
               file=sys.stderr)
         return 2
+    except FloatingPointError as exc:  # PlantDiverged (simulate/loop.py): a run, not the input
+        why = ("the controller or the world is unstable" if hasattr(exc, "law")
+               else "a numeric failure")
+        print(f"smcgen: error: {common.one_line(str(exc))} ({why}; nothing was written)",
+              file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         return 130
 

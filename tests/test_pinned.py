@@ -64,3 +64,23 @@ def test_a_pinned_command_keeps_the_one_line_error_and_exit_code(tmp_path) -> No
                str(tmp_path / "out.toml"))
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "missing.csv" in p.stderr
     assert "Traceback" not in p.stderr and not (tmp_path / "out.toml").exists()
+
+
+def test_a_plant_that_diverges_ends_any_command_in_one_line(monkeypatch, capsys, tmp_path) -> None:
+    """record, teach and faults ended in a traceback where a plant diverged; every command
+    now says so in one line, exit 1, with nothing written."""
+    from smcgen.simulate.loop import PlantDiverged
+
+    from smcgen import cli
+    from smcgen.commands import identification
+
+    def diverging(args):
+        raise PlantDiverged("nsotsmc", 0.25)
+
+    monkeypatch.setattr(identification, "cmd_record", diverging)
+    monkeypatch.setenv(pinned.MARKER, "1")  # run here, not in a pinned child
+    out = tmp_path / "data.csv"
+    code = cli.main(["record", "ets_marse", str(tmp_path / "traj.csv"), "-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1 and "diverged at t = 0.2500 s" in err[0]
+    assert not out.exists()
