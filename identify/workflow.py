@@ -17,6 +17,7 @@ from .estimate import CONDITION_LIMIT, Estimate, identify, typical_length
 from .excitation import FourierTrajectory, optimise
 
 MIN_RANGE = 0.02  # rad (m): a joint moving less than this excites nothing
+MIN_EXPLAINED = 0.5  # of a joint's effort variance: below, the data do not support the model
 
 
 def prior_parameters(model: RobotModel) -> np.ndarray:
@@ -87,6 +88,17 @@ class Identification:
     estimate: Estimate
     regressor: Regressor
     smoothing: float  # the Coulomb column's form (derive/regressor.py), as identified with
+
+    def explained(self) -> np.ndarray:
+        """Per joint, the share of the measured effort's variance the identified model
+        explains, 1 - var(residual) / var(effort) on the identification rows. Good data read
+        0.97 or more on ETS-MARSE; negated, swapped, time-reversed or constant torques leave a
+        joint at 0.46 or below (the model is still physically consistent, and meaningless)."""
+        s = self.samples
+        Y = self.regressor(s.q, s.qd, s.qdd, self.smoothing)
+        spread = s.tau.var(axis=0)
+        left = (s.tau - Y @ self.estimate.theta).var(axis=0)
+        return np.where(spread > 0, 1.0 - left / np.where(spread > 0, spread, 1.0), -np.inf)
 
     def residual_rms(self, theta: np.ndarray) -> np.ndarray:
         """Per joint RMS of measured minus predicted efforts on the identification rows."""

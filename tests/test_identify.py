@@ -355,3 +355,22 @@ def test_identification_closes_the_loop_in_simulation(tmp_path: Path) -> None:
     assert held["identified"] < 2 * held["true"]
     assert sosmc["identified"] < 0.5 * sosmc["prior"]
     load_model(s.identified.path)
+
+
+def test_data_the_model_cannot_explain_are_named(recorded: dict[str, Path],
+                                                 tmp_path: Path) -> None:
+    """Negated efforts give a physically consistent model that explains nothing: identify says
+    so per joint (it wrote such models without a word); the recording itself gives no
+    warning."""
+    rows = _rows(recorded["data"])
+    header, body = rows[0], rows[1:]
+    n = (len(header) - 1) // 2
+    negated = _write(tmp_path / "negated.csv",
+                     [header, *([*r[:1 + n], *(repr(-float(x)) for x in r[1 + n:])]
+                                for r in body)])
+    p = smcgen("identify", "ets_marse", str(negated), "-o", str(tmp_path / "neg.toml"))
+    warned = [ln for ln in p.stderr.splitlines() if "the data do not support the model" in ln]
+    assert p.returncode == 0 and warned and all("joint " in ln for ln in warned), p.stderr
+    p = smcgen("identify", "ets_marse", str(recorded["data"]), "-o", str(tmp_path / "ok.toml"),
+               "--coulomb-smoothing", "0.01")
+    assert p.returncode == 0 and "warning" not in p.stderr, p.stderr

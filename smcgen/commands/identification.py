@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -80,6 +81,15 @@ def cmd_identify(args: argparse.Namespace) -> int:
                               smoothing=args.coulomb_smoothing)
     out = write_identified(model, ident.estimate, args.data, Path(args.output), name)
     print_identification(ident)
+    from smcgen.identify.workflow import MIN_EXPLAINED
+
+    for joint, share in zip(model.joints, ident.explained(), strict=True):
+        if not share >= MIN_EXPLAINED:  # consistent, and meaningless: say so
+            print(f"smcgen: warning: {args.data}: joint {joint.name}: the identified "
+                  f"model explains {max(share, -9.99) * 100:.0f} % of this joint's effort "
+                  f"variance (at least {MIN_EXPLAINED * 100:.0f} % expected): the data do not "
+                  "support the model; are columns swapped, negated or mis-scaled, or the "
+                  "efforts constant?", file=sys.stderr)
     print(f"wrote {args.output} (robot '{out.name}'): regenerate with 'smcgen generate "
           f"{args.output}'")
     if args.json:
