@@ -71,6 +71,7 @@ def _split_unit(header: str) -> tuple[str, str | None]:
 # Rows of one recording: 1000 s at 2 kHz. Parsed row by row into one array (a list of rows of
 # strings took 3.7 GB for 10 million rows and ended in MemoryError).
 MAX_RECORDING_ROWS = 2_000_000
+TINY_EFFORT = 1e-9  # of the drive limit: a column this small is in another unit or scale
 
 
 def read_recording(path: str | Path, model: RobotModel,
@@ -188,12 +189,16 @@ def _check_sizes(file: str, model: RobotModel, q: np.ndarray, tau: np.ndarray,
                                  f"{q[:, i].max():.4g} {unit}, far outside the joint's range "
                                  f"[{lo:.4g}, {hi:.4g}]: {hint}")
         peak = float(np.abs(tau[:, i]).max())
+        what = "currents without the right --torque-constant" if kind == "current" else (
+            "in another unit (mN m?)")
         if peak > 5 * joint.tau_max:
-            what = "currents without the right --torque-constant" if kind == "current" else (
-                "in another unit (mN m?)")
             raise ModelError(file, f"{kind}_{joint.name}", f"peak {peak:.4g}, "
-                             f"{peak / joint.tau_max:.0f}x the drive limit {joint.tau_max:g}: "
+                             f"{peak / joint.tau_max:.3g}x the drive limit {joint.tau_max:g}: "
                              f"{what}")
+        if peak < TINY_EFFORT * joint.tau_max:  # no drive acts at a billionth of its limit
+            raise ModelError(file, f"{kind}_{joint.name}", f"peak {peak:.4g}, "
+                             f"{peak / joint.tau_max:.3g} of the drive limit "
+                             f"{joint.tau_max:g}: {what.replace('mN m', 'kN m')}")
 
 
 def filtered_samples(rec: Recording, cutoff_hz: float, order: int = 4) -> Samples:

@@ -295,6 +295,14 @@ def _bad_files(recorded: dict[str, Path], d: Path) -> dict[str, tuple[Path, str,
     out["a joint at rest"] = (_write(d / "still.csv", still), "not exciting", [])
     out["constant-current option"] = (recorded["data"], "--torque-constant",
                                       ["--torque-constant", "0,1"])
+    n = (len(header) - 1) // 2
+    tiny = [[*r[:1 + n], *(repr(float(x) * 1e-308) for x in r[1 + n:])] for r in body]
+    out["efforts of 1e-308"] = (_write(d / "tiny.csv", [header, *tiny]), "of the drive limit",
+                                [])
+    huge = [r[:] for r in body]
+    huge[5][1 + n] = "1e308"
+    out["one effort of 1e308"] = (_write(d / "huge.csv", [header, *huge]),
+                                  "1e+308, 2.5e+306x the drive limit", [])
     from smcgen.identify.data import MAX_RECORDING_ROWS
 
     many = d / "many.csv"  # short rows, well inside the byte cap: refused before parsing
@@ -313,6 +321,7 @@ def test_bad_data_ends_in_one_line_and_exit_2(recorded: dict[str, Path], tmp_pat
         assert p.returncode == 2, (label, p.stderr)
         assert len(lines) == 1 and lines[0].startswith("smcgen: error: "), (label, p.stderr)
         assert needle in lines[0], (label, lines[0])
+        assert "Warning" not in p.stderr and len(lines[0]) < 400, (label, p.stderr)
         assert not out.exists(), label
 
 
