@@ -72,6 +72,22 @@ def _plain_name(name: str) -> bool:
     return Path(name).name == name and name not in ("", ".", "..")
 
 
+def _listed(out_dir: Path, listed: Mapping[str, set[str]],
+            files: Mapping[str, str]) -> list[tuple[str, bool]]:
+    """Each file of the manifest still in out_dir, and whether it was edited since smcgen wrote
+    it: its digest is none the manifest records, nor that of what this run writes (a killed
+    run's half)."""
+    out = []
+    for name, digests in sorted(listed.items()):
+        path = out_dir / name
+        if not _plain_name(name) or not path.exists():
+            continue
+        now = _digest(path) if path.is_file() and not path.is_symlink() else None
+        new = files.get(name)
+        out.append((name, now not in digests and (new is None or now != _sha(new))))
+    return out
+
+
 def _owned(out_dir: Path, files: Mapping[str, str], robot: str) -> set[str]:
     """Names of the files in out_dir that smcgen wrote and may replace or remove; raises
     `ModelError` (nothing written) where the folder holds what smcgen did not write as it is.
@@ -90,16 +106,11 @@ def _owned(out_dir: Path, files: Mapping[str, str], robot: str) -> set[str]:
                              f"'{other}', not '{robot}': choose another folder (nothing was "
                              "written)")
         mine = {MANIFEST}
-        for name, digests in sorted(listed.items()):
-            path = out_dir / name
-            if not _plain_name(name) or not path.exists():
-                continue
-            now = _digest(path) if path.is_file() and not path.is_symlink() else None
-            new = files.get(name)
-            if now not in digests and (new is None or now != _sha(new)):
-                raise ModelError(str(path), "(output)", "changed since smcgen wrote it (its "
-                                 "SHA-256 is not the manifest's): move it away or restore it "
-                                 "(nothing was written)")
+        for name, edited in _listed(out_dir, listed, files):
+            if edited:
+                raise ModelError(str(out_dir / name), "(output)", "changed since smcgen wrote "
+                                 "it (its SHA-256 is not the manifest's): move it away or "
+                                 "restore it (nothing was written)")
             mine.add(name)
         return mine
     legacy = {p.name for p in out_dir.iterdir() if p.is_file() and not p.is_symlink()
@@ -210,16 +221,7 @@ def edited_files(out_dir: Path, files: Mapping[str, str]) -> list[Path]:
     manifest = _read_manifest(out_dir) if out_dir.is_dir() else None
     if manifest is None:
         return []
-    out = []
-    for name, digests in sorted(manifest[1].items()):
-        path = out_dir / name
-        if not _plain_name(name) or not path.exists():
-            continue
-        now = _digest(path) if path.is_file() and not path.is_symlink() else None
-        new = files.get(name)
-        if now not in digests and (new is None or now != _sha(new)):
-            out.append(path)
-    return out
+    return [out_dir / name for name, edited in _listed(out_dir, manifest[1], files) if edited]
 
 
 def stale_diff(files: Mapping[str, str], out_dir: Path) -> str:

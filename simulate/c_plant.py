@@ -57,6 +57,11 @@ def build_id(model: RobotModel, generated: Path) -> str:
 
 def build(model: RobotModel, generated: Path | None = None) -> Path:
     """The shared library of the native closed loop for `model` (built once per content)."""
+    return _build(model, generated)[0]
+
+
+def _build(model: RobotModel, generated: Path | None = None) -> tuple[Path, str]:
+    """`build`'s library and the content digest it was built from (`build_id`)."""
     generated = (generated or default_generated(model.name)).resolve()
     check_generated(model, generated)  # so the model says what the folder holds
     if model.controller is None:
@@ -69,7 +74,7 @@ def build(model: RobotModel, generated: Path | None = None) -> Path:
     out_dir = paths.cache_part("sim") / f"{model.name}-{ident[:16]}"
     lib = out_dir / f"libsmc_{model.name}_sim.so"
     if lib.is_file() and _built_from(lib) == ident:
-        return lib  # (one of other code under this name is rebuilt in its place)
+        return lib, ident  # (one of other code under this name is rebuilt in its place)
     if shutil.which("gcc") is None:
         raise ModelError("gcc", "(toolchain)", "gcc is not installed: run ./setup.sh")
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -81,7 +86,7 @@ def build(model: RobotModel, generated: Path | None = None) -> Path:
                    f"-I{paths.runtime_dir() / 'include'}", f"-I{sim_dir}",
                    str(sim_dir / "closed_loop.c"), str(plant_c), *map(str, sources),
                    "-o", str(tmp), "-lm"], f"the native closed loop of {model.name}")
-    return lib
+    return lib, ident
 
 
 class _World(ctypes.Structure):
@@ -148,9 +153,12 @@ class CLoop:
     def __init__(self, model: RobotModel, generated: Path | None = None,
                  library: Path | None = None) -> None:
         generated = generated or default_generated(model.name)
-        path = library or build(model, generated)
+        if library is None:
+            path, wanted = _build(model, generated)
+        else:
+            path, wanted = library, build_id(model, generated.resolve())
         handle = ctypes.CDLL(str(path))
-        found, wanted = _loaded_from(handle), build_id(model, generated.resolve())
+        found = _loaded_from(handle)
         if found != wanted:  # a cached or shipped library of other code would run silently
             raise ModelError(str(path), "(native loop)", f"built from other code (build "
                              f"{(found or 'unknown')[:16]}, {model.name}'s is {wanted[:16]}): "
