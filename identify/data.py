@@ -184,7 +184,12 @@ def _check_sizes(file: str, model: RobotModel, q: np.ndarray, tau: np.ndarray,
             worst = max(lo - q[:, i].min(), q[:, i].max() - hi)
             if worst > 0.25 * span + 0.05:
                 unit, other = joint.motion.position_units[:2]
-                hint = f"in {_SPOKEN.get(other, other)}? mark the column [{other}]"
+                qo = q[:, i] * POSITION_UNITS[other]  # the values, were they in `other`
+                if max(lo - qo.min(), qo.max() - hi) <= 0.25 * span + 0.05:
+                    hint = f"in {_SPOKEN.get(other, other)}? mark the column [{other}]"
+                else:  # not a unit: the arm itself went there
+                    hint = (f"{worst:.3g} {unit} beyond it: did the controller lose track "
+                            "while recording, or is this another joint's column?")
                 raise ModelError(file, f"q_{joint.name}", f"values from {q[:, i].min():.4g} to "
                                  f"{q[:, i].max():.4g} {unit}, far outside the joint's range "
                                  f"[{lo:.4g}, {hi:.4g}]: {hint}")

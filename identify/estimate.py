@@ -19,6 +19,17 @@
    reader's checks. The second term is a tie-breaker (mu = 1e-6): parameters that head a base
    column may move freely; the others (regrouped, or with no effect at all) are held to the
    prior 10^4 times harder, so they keep their prior values unless consistency needs them.
+3. A direction of the base parameters the motion barely excites is held at the prior rather
+   than refused (a real arm's best excitation often leaves a few: a UR5's reaches a condition
+   number of 8e4). The prior is a stated Gaussian one: each base parameter is trusted to
+   PRIOR_SPREAD of its typical size (the `prior_sizes` of the full parameters it regroups, summed
+   with its coefficients), so the misfit above gains
+       sum_k ((beta_k - beta_prior_k) / (PRIOR_SPREAD size_k))^2,
+   (rows under R's in the consistency problem). Where the data see a direction well (on
+   ETS-MARSE, every one) the term changes nothing measurable; where they do not, it holds the
+   direction near the prior instead of letting noise decide. `held_directions` names every
+   direction the data determine less than HELD_SHARE of, how much of it the data decided and
+   how far, in prior standard deviations, they moved it.
 """
 
 from __future__ import annotations
@@ -35,10 +46,30 @@ from .consistency import NotConverged, Problem
 from .data import Samples
 from .extended import back_substitute, normal_factor
 
-CONDITION_LIMIT = 1e4  # of the column-scaled weighted base regressor
+WELL_CONDITIONED = 1e4  # of the column-scaled weighted base regressor: above, say what is held
+PRIOR_SPREAD = 0.5  # a base parameter's prior standard deviation, of its typical size
+DRIVE_SHARE = 0.05  # friction's size where the prior has none, of the drive limit
+HELD_SHARE = 0.9  # a direction the data decide less than this share of is reported as held
 MU = 1e-6
 HOLD = 1e4  # how much harder a non-base parameter is held to its prior
 MARGIN = 1e-6  # delta, relative to the trace of the body's prior pseudo-inertia
+
+
+@dataclass(frozen=True)
+class HeldDirection:
+    """A direction of the base parameters the data barely see (module docstring, 3.)."""
+
+    share: float  # of the direction the data decide, e / (1 + e) (e: data over prior information)
+    moved: float  # identified minus prior along it, in prior standard deviations
+    least_squares: float  # the same for the data alone (weighted least squares)
+    terms: tuple[tuple[int, float], ...]  # (base index, component), largest first
+
+    def describe(self, expressions: list[str]) -> str:
+        combo = " ".join(f"{'-' if c < 0 else '+'} {abs(c):.2f} [{expressions[k]}]"
+                         for k, c in self.terms).lstrip("+ ")
+        return (f"{combo}: the data decide {self.share:.0%} of it and moved it "
+                f"{self.moved:+.2g} prior standard deviations (least squares alone: "
+                f"{self.least_squares:+.2g})")
 
 
 @dataclass(frozen=True)
@@ -52,6 +83,7 @@ class Estimate:
     prior: np.ndarray
     scale: np.ndarray  # a typical size per full parameter (`scales`)
     rows: int  # samples used per joint
+    held: tuple[HeldDirection, ...] = ()  # weakest first
 
     @property
     def beta_consistent(self) -> np.ndarray:
@@ -97,16 +129,43 @@ def weighted_least_squares(Wb: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, .
     # ||Aw beta - rw||^2 = rw^T rw - c^T c at the solution
     s2 = max(float(rr - np.dot(c, c)), 0.0) / max(N * n - b, 1)
     s2 = s2 if s2 > 0 else float(np.finfo(float).tiny)
-    Rinv = np.stack([back_substitute(R, e) for e in np.eye(b, dtype=ld)], axis=1)
-    std = np.sqrt(np.sum(Rinv**2, axis=1) * ld(s2))
     # The condition number of the column-scaled weighted regressor: the square root of that of
     # its scaled Gram matrix (columns of R scaled to unit norm have the same singular values).
     norms = np.sqrt(np.sum(R**2, axis=0))
     sv = np.linalg.svd((R / np.where(norms > 0, norms, 1.0)).astype(float), compute_uv=False)
     condition = float(f"{sv[0] / sv[-1]:.6g}") if sv[-1] > 0 else float("inf")
-    scale = np.sqrt(ld(s2))
+    # What the data know: the rows of joint j carry 1 / f_j of a sample's information each,
+    # f_j the residual's correlation time in samples (`correlation_factor`), so the standard
+    # deviations, the prior's weight and the consistent fit's misfit are those of the
+    # independent samples the recording holds, not of its rows.
+    weighted = (resid * G[None, :]).astype(float)
+    f = np.array([correlation_factor(weighted[:, j]) for j in range(n)], dtype=ld)
+    Ri, _, _ = normal_factor((Wb.astype(ld) * (G / np.sqrt(f))[None, :, None]).reshape(N * n, b),
+                             rw)
+    Ri = Ri / np.sqrt(ld(s2))
+    Rinv = np.stack([back_substitute(Ri, e) for e in np.eye(b, dtype=ld)], axis=1)
+    std = np.sqrt(np.sum(Rinv**2, axis=1))
     return (beta.astype(float), std.astype(float), sigma.astype(float), condition,
-            (R / scale).astype(float), (c / scale).astype(float))
+            Ri.astype(float), (Ri @ beta).astype(float))
+
+
+def correlation_factor(r: np.ndarray) -> float:
+    """How many rows one independent sample of the residual r spans: 1 + 2 sum_k rho_k, the
+    autocorrelations summed by Geyer's initial positive sequence (pairs rho_2m + rho_2m+1 while
+    they are positive), at least 1. White noise gives 1; the wearer's 0.35 Hz disturbance in
+    rows at 40 Hz, tens. In extended precision with numpy's own loops (no FFT, no BLAS)."""
+    x = r.astype(np.longdouble) - np.mean(r.astype(np.longdouble))
+    N = x.size
+    var = np.dot(x, x)
+    if not var > 0 or N < 4:
+        return 1.0
+    total = np.longdouble(-1.0)
+    for m in range(N // 2 - 1):
+        pair = (np.dot(x[:N - 2 * m], x[2 * m:]) + np.dot(x[:N - 2 * m - 1], x[2 * m + 1:])) / var
+        if not pair > 0:
+            break
+        total += 2 * pair
+    return float(max(total, 1.0))
 
 
 def typical_length(model: RobotModel) -> float:
@@ -142,17 +201,23 @@ def pseudo_inertia(t) -> list[list]:
 
 
 def consistency_problem(base: BaseParameters, R: np.ndarray, c: np.ndarray,
-                        prior: np.ndarray, n: int, length: float) -> Problem:
-    """The problem of the module docstring, its data in extended precision (consistency.py)."""
+                        prior: np.ndarray, n: int, length: float,
+                        spread: np.ndarray) -> Problem:
+    """The problem of the module docstring, its data in extended precision (consistency.py):
+    the data's misfit ||R P theta - c||^2, the prior's ||(P theta - P prior) / spread||^2
+    (3.) and the tie-breaker."""
     ld = np.longdouble
-    L = R.astype(ld) @ base.matrix.astype(ld)
+    P = base.matrix.astype(ld)
+    L = R.astype(ld) @ P
+    Q = P / spread.astype(ld)[:, None]  # the prior's rows
+    q = Q @ prior.astype(ld)
     s = scales(prior, n, length)
     weight = np.full(prior.size, HOLD)
     weight[list(base.base)] = 1.0
     D2 = (MU * weight / s**2).astype(ld)
-    H = 2 * (L.T @ L + np.diag(D2))
-    g = -2 * (L.T @ c.astype(ld) + D2 * prior.astype(ld))
-    const = c.astype(ld) @ c.astype(ld) + D2 @ prior.astype(ld) ** 2
+    H = 2 * (L.T @ L + Q.T @ Q + np.diag(D2))
+    g = -2 * (L.T @ c.astype(ld) + Q.T @ q + D2 * prior.astype(ld))
+    const = c.astype(ld) @ c.astype(ld) + q @ q + D2 @ prior.astype(ld) ** 2
     unit = np.eye(10)
     A = np.array([pseudo_inertia(unit[a]) for a in range(10)], dtype=float)  # J is linear
     bodies, positive = [], []
@@ -182,10 +247,11 @@ def feasible_start(problem: Problem, prior: np.ndarray, scale: np.ndarray) -> np
 
 
 def consistent_parameters(base: BaseParameters, R: np.ndarray, c: np.ndarray,
-                          prior: np.ndarray, n: int, length: float) -> np.ndarray:
+                          prior: np.ndarray, n: int, length: float,
+                          spread: np.ndarray) -> np.ndarray:
     """The full parameters nearest the data's beta that a real body can have (module doc),
     the same bits on every CPU (consistency.py)."""
-    problem = consistency_problem(base, R, c, prior, n, length)
+    problem = consistency_problem(base, R, c, prior, n, length, spread)
     start = feasible_start(problem, prior, scales(prior, n, length))
     try:
         return problem.solve(start)
@@ -193,18 +259,95 @@ def consistent_parameters(base: BaseParameters, R: np.ndarray, c: np.ndarray,
         raise ArithmeticError(f"the consistency problem: {exc}") from None
 
 
+def own_inertia(regressor: Regressor, prior: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Per joint, the median over the postures q (N, n) of the prior's M0[i, i]: the inertia
+    the joint's own drive moves."""
+    n = regressor.n
+    eye = np.eye(n)
+    rows = []
+    for qk in q:
+        Y = regressor(np.tile(qk, (n + 1, 1)), np.zeros((n + 1, n)), np.vstack([eye, 0 * eye[0]]))
+        tau = Y @ prior  # (n + 1, n): unit accelerations, then gravity alone
+        rows.append(np.diag(tau[:n] - tau[n]))
+    return np.median(np.array(rows), axis=0)
+
+
+def prior_sizes(model: RobotModel, prior: np.ndarray, length: float,
+                inertia: np.ndarray) -> np.ndarray:
+    """The typical size of each full parameter the prior's spread is a share of: masses as
+    `scales`; inertias and first moments by the body's own (below); an armature the prior
+    leaves at 0 (a URDF has none) by the inertia its joint already moves (`own_inertia`):
+    holding an unknown one near 0 errs on the side the time-delay estimate survives (it turns
+    unstable where the controller's inertia exceeds twice the robot's; an underestimate only
+    slows it), and a real drive's armature, large, is plainly seen in the data; friction the
+    prior leaves at 0 by DRIVE_SHARE of the drive limit (Coulomb) and of the limit over the
+    velocity limit (viscous), where `scales`' 1e-3 floors would hold it at 0."""
+    out = scales(prior, model.n, length).reshape(model.n, PARAMS_PER_JOINT).copy()
+    th = prior.reshape(model.n, PARAMS_PER_JOINT)
+    # a body's own inertia (half the trace of its joint-frame tensor, m r^2 with r its radius
+    # of gyration) and m r for its first moments, not the chain's m l^2: a wrist's is 1e-3 of
+    # it, and a prior that loose let the data's noise make it ten times heavier
+    own = np.maximum(0.5 * (th[:, 4] + th[:, 7] + th[:, 9]), 1e-3 * out[:, 4])
+    out[:, 4:10] = own[:, None]
+    out[:, 1:4] = np.sqrt(out[:, 0] * own)[:, None]
+    tau = np.where(np.isfinite(model.tau_max), model.tau_max, 0.0)
+    qd = np.where(np.isfinite(model.qd_max) & (model.qd_max > 0), model.qd_max, 1.0)
+    out[:, 10] = np.maximum(th[:, 10], np.maximum(inertia, 1e-12 * out[:, 4]))
+    out[:, 11] = np.maximum(np.maximum(th[:, 11], DRIVE_SHARE * tau / qd), out[:, 11])
+    out[:, 12] = np.maximum(np.maximum(th[:, 12], DRIVE_SHARE * tau), out[:, 12])
+    return out.ravel()
+
+
+def prior_spread(base: BaseParameters, sizes: np.ndarray) -> np.ndarray:
+    """Each base parameter's prior standard deviation (module docstring, 3.)."""
+    return PRIOR_SPREAD * (np.abs(base.matrix) @ sizes)
+
+
+def data_prior_spread(regressor: Regressor, base: BaseParameters, prior: np.ndarray,
+                      length: float, postures: np.ndarray) -> np.ndarray:
+    """Each base parameter's prior standard deviation for data at these postures (N, n)."""
+    inertia = own_inertia(regressor, prior, postures)
+    return prior_spread(base, prior_sizes(regressor.model, prior, length, inertia))
+
+
+def held_directions(R: np.ndarray, spread: np.ndarray, beta_prior: np.ndarray,
+                    beta_wls: np.ndarray, beta_final: np.ndarray,
+                    terms: int = 3) -> tuple[HeldDirection, ...]:
+    """The directions the data decide less than HELD_SHARE of: the eigenvectors of the data's
+    information in prior standard deviations, S R^T R S (S = diag(spread)), whose eigenvalue e
+    gives the share e / (1 + e). Only reported (rounded): nothing written depends on it."""
+    F = (R * spread[None, :]).T @ (R * spread[None, :])
+    e, V = np.linalg.eigh(F)
+    out = []
+    for k in np.argsort(e):
+        share = float(e[k] / (1 + e[k])) if e[k] > 0 else 0.0
+        if not share < HELD_SHARE:
+            break
+        v = V[:, k] * np.sign(V[np.argmax(np.abs(V[:, k])), k])
+        top = np.argsort(-np.abs(v))[:terms]
+        prior_at, wls_at, final_at = (float(v @ (b / spread))
+                                      for b in (beta_prior, beta_wls, beta_final))
+        out.append(HeldDirection(
+            share=float(f"{share:.3g}"), moved=float(f"{final_at - prior_at:.3g}"),
+            least_squares=float(f"{wls_at - prior_at:.3g}"),
+            terms=tuple((int(i), float(f"{v[i]:.3g}")) for i in top if abs(v[i]) >= 0.05)))
+    return tuple(out)
+
+
 def identify(samples: Samples, regressor: Regressor, base: BaseParameters, prior: np.ndarray,
-             length: float, smoothing: float = 0.0,
-             max_condition: float = CONDITION_LIMIT) -> Estimate:
-    """Weighted least squares, then (if the data are exciting enough to be worth it: the
-    caller refuses the estimate otherwise) the physically consistent fit."""
+             length: float, smoothing: float = 0.0) -> Estimate:
+    """Weighted least squares, the prior's rows (module docstring, 3.), then the physically
+    consistent fit."""
     Wb, y = stacked(samples, regressor, base, smoothing)
     beta, std, sigma, condition, R, c = weighted_least_squares(Wb, y)
-    theta = (consistent_parameters(base, R, c, prior, regressor.n, length)
-             if condition < max_condition else prior.copy())
+    scale = scales(prior, regressor.n, length)
+    postures = samples.q[np.linspace(0, samples.q.shape[0] - 1, 9).astype(int)]
+    spread = data_prior_spread(regressor, base, prior, length, postures)
+    beta_prior = base.project(prior)
+    theta = consistent_parameters(base, R, c, prior, regressor.n, length, spread)
+    held = held_directions(R, spread, beta_prior, beta, base.project(theta))
     return Estimate(base=base, beta=beta, beta_std=std, sigma_joint=sigma, condition=condition,
-                    theta=theta, prior=prior, scale=scales(prior, regressor.n, length),
-                    rows=samples.q.shape[0])
+                    theta=theta, prior=prior, scale=scale, rows=samples.q.shape[0], held=held)
 
 
 def parameter_label(name: str) -> str:

@@ -200,6 +200,39 @@ class _Problem:
         return margin.ravel(), (-sign[:, :, None] * dtau).reshape(-1, x.size)
 
 
+CENTRES = 400  # random postures tried when the middle of the ranges is too heavy to hold
+
+
+def gravity_centre(prob: _Problem, lo: np.ndarray, hi: np.ndarray,
+                   rng: np.random.Generator) -> np.ndarray:
+    """The excitation's centre: the middle of the joint ranges, unless holding the arm there
+    takes more than TORQUE_SHARE of a drive (Talos's arm, whose middle holds it out sideways);
+    then the posture within the ranges with the least gravity load relative to the drive
+    limits (the lightest of CENTRES drawn, polished by L-BFGS-B)."""
+    middle = 0.5 * (lo + hi)
+    candidates = np.vstack([middle, rng.uniform(lo, hi, (CENTRES, lo.size))])
+    n = lo.size
+    z = np.concatenate([candidates, np.zeros((candidates.shape[0], 2 * n))], axis=1)
+    tau = np.asarray(prob._tau.map(z.shape[0])(z.T)[0]).T  # (candidates, n)
+    load = np.max(np.abs(tau) / prob.tau_max[None, :], axis=1)
+    if load[0] <= 0.5 * TORQUE_SHARE:
+        return middle
+    from scipy.optimize import minimize
+
+    def cost(q: np.ndarray) -> tuple[float, np.ndarray]:  # sum of squared loads, gradient
+        t, J = prob._tau(np.concatenate([q, np.zeros(2 * n)]))
+        r = np.asarray(t).ravel() / prob.tau_max
+        return float(r @ r), 2 * (r / prob.tau_max) @ np.asarray(J)[:, :n]
+
+    best = middle
+    for k in np.argsort(load)[:4]:  # polish the lightest few within the ranges
+        q = minimize(cost, candidates[k], jac=True, method="L-BFGS-B",
+                     bounds=list(zip(lo, hi, strict=True)), options={"maxiter": 100}).x
+        if cost(q)[0] < cost(best)[0]:
+            best = q
+    return best
+
+
 def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prior: np.ndarray,
              harmonics: int = 5, period: float = 10.0, periods: int = 2, grid: int | None = None,
              iterations: int = 60, seed: int = 0) -> tuple[FourierTrajectory, float, float]:
@@ -233,7 +266,14 @@ def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prio
     vel = np.hypot(a, b).sum(axis=1)
     k = np.minimum(0.5 * half / pos, 0.5 * VELOCITY_SHARE * vmax / vel)
     a, b = a * k[:, None], b * k[:, None]
-    centre = 0.5 * (lo_m + hi_m)
+    for joint, fc in zip(model.joints, prior.reshape(n, PARAMS_PER_JOINT)[:, 12], strict=True):
+        if fc >= TORQUE_SHARE * joint.tau_max:  # Talos's URDF: friction 1 N m, effort 1 N m
+            raise ModelError(model.path, f"joints.{joint.name}.friction", f"Coulomb friction "
+                             f"{fc:g} {joint.motion.effort_unit} takes {fc / joint.tau_max:.0%} "
+                             f"of the drive limit {joint.tau_max:g}: by the model's own numbers "
+                             f"the joint cannot move within {TORQUE_SHARE:.0%} of it (check the "
+                             "friction and the torque_limit)")
+    centre = gravity_centre(prob, lo_m, hi_m, np.random.default_rng([seed, 1]))
     q0 = centre - (b / w).sum(axis=1)
     x0 = pack(a, b, q0)
     for _ in range(20):  # shrink until the prior's efforts fit too
@@ -245,8 +285,9 @@ def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prio
         held = pack(np.zeros_like(a), np.zeros_like(b), centre)
         if prob.torque_margin(held, S)[0].min() < 0:
             raise ModelError(model.path, "torque_limit", "no excitation found within the drive "
-                             f"limits at {TORQUE_SHARE:.0%}: holding the middle of the joint "
-                             "ranges against gravity alone exceeds them")
+                             f"limits at {TORQUE_SHARE:.0%}: holding the arm against gravity "
+                             f"alone exceeds them in every posture tried ({CENTRES} within the "
+                             "joint ranges)")
         raise ModelError(model.path, "--period", f"no excitation found within the drive limits "
                          f"at {TORQUE_SHARE:.0%}: at a {period:g} s period even small motions "
                          "need more effort than the drives give (try a longer --period or "

@@ -21,16 +21,24 @@ def print_identification(ident: Identification, true: np.ndarray | None = None) 
     for j, r, b, a, s in zip(model.joints, rms, before, after, est.sigma_joint, strict=True):
         print(f"{j.name:>22} {r:>9.4f} {b:>16.4f} {a:>11.4f} {s:>16.4f}")
     rows = base_table(ident, true)
-    head = f"{'base parameter':<52} {'prior':>10} {'identified':>11} {'std':>9}"
+    head = f"{'prior':>10} {'identified':>11} {'std':>9}"
     if true is not None:
         head += f" {'true':>10}"
-    print(head)
-    for row in rows:
-        line = (f"{row['beta'][:52]:<52} {row['prior']:>10.4g} {row['identified']:>11.4g} "
-                f"{row['std']:>9.2g}")
+    print(f"{head}  base parameter")
+    for row in rows:  # the expression last and whole: a cut one names nothing
+        line = f"{row['prior']:>10.4g} {row['identified']:>11.4g} {row['std']:>9.2g}"
         if true is not None:
             line += f" {row['true']:>10.4g}"
-        print(line)
+        print(f"{line}  {row['beta']}")
+    if est.held:
+        from .estimate import PRIOR_SPREAD
+
+        names = est.base.expressions()
+        print(f"{len(est.held)} direction{'s' if len(est.held) > 1 else ''} the data barely "
+              f"see, held near the prior (each base parameter trusted to {PRIOR_SPREAD:.0%} of "
+              "its typical size), weakest first:")
+        for h in est.held:
+            print(f"  {h.describe(names)}")
     status = est.status()
     moved = [n for n, s in zip(est.base.names, status, strict=True) if s == "moved"]
     print(f"full parameters: {status.count('identified')} head a base parameter, "

@@ -98,6 +98,11 @@ def run_study(model: RobotModel, folder: Path, harmonics: int = 5, period: float
         for label, th in (("prior", prior), ("identified", ident.estimate.theta),
                           ("true", truth)):
             row[label] = float(np.sqrt(np.mean((s.tau - Y @ th) ** 2)))
+        # against the hidden truth itself, not the measured efforts: free of the encoder's
+        # noise and the disturbance, which no model predicts
+        row["model_error"] = {label: float(np.sqrt(np.mean((Y @ (th - truth)) ** 2)))
+                              for label, th in (("prior", prior),
+                                                ("identified", ident.estimate.theta))}
         prediction.append(row)
     say("Table 3 with both models")
     table3 = []
@@ -127,19 +132,21 @@ def print_study(study: Study) -> None:
     rows = base_table(study.ident, study.true)
     scale = max(abs(r["true"]) for r in rows)
     print("(a) base parameters, largest first (all in study.json)")
-    print(f"{'base parameter':<44} {'true':>9} {'prior':>9} {'identified':>10} {'std':>8}")
-    for r in sorted(rows, key=lambda r: -abs(r["true"]))[:12]:
-        print(f"{r['beta'][:44]:<44} {r['true']:>9.4g} {r['prior']:>9.4g} "
-              f"{r['identified']:>10.4g} {r['std']:>8.2g}")
+    print(f"{'true':>9} {'prior':>9} {'identified':>10} {'std':>8}  base parameter")
+    for r in sorted(rows, key=lambda r: -abs(r["true"]))[:12]:  # the expression whole
+        print(f"{r['true']:>9.4g} {r['prior']:>9.4g} {r['identified']:>10.4g} "
+              f"{r['std']:>8.2g}  {r['beta']}")
     err_p = max(abs(r["prior"] - r["true"]) for r in rows) / scale
     err_i = max(abs(r["identified"] - r["true"]) for r in rows) / scale
     print(f"largest error relative to the largest base parameter: prior {err_p:.2%}, identified "
           f"{err_i:.2%}")
     print("(b) torque prediction on held-out motion (the exercise), RMS over joints and samples")
-    print(f"{'case':>5} {'RMS tau':>9} {'prior':>9} {'identified':>11} {'true model':>11}")
+    print(f"{'case':>5} {'RMS tau':>9} {'prior':>9} {'identified':>11} {'true model':>11}  "
+          f"{'vs the truth: prior':>19} {'identified':>11}")
     for p in study.prediction:
+        e = p["model_error"]
         print(f"{p['case']:>5} {p['rms_tau_nm']:>9.4f} {p['prior']:>9.4f} {p['identified']:>11.4f}"
-              f" {p['true']:>11.4f}")
+              f" {p['true']:>11.4f}  {e['prior']:>19.4f} {e['identified']:>11.4f}")
     print("(c) Table 3 in the same worlds: controllers generated from the prior and the "
           "identified model")
     print(f"{'case':>5} {'controller':>10} {'err prior':>10} {'identified':>11} "

@@ -13,7 +13,7 @@ from smcgen.derive.robot import RobotModel
 
 from .base import BaseParameters, base_parameters
 from .data import Recording, Samples, filtered_samples, read_recording
-from .estimate import CONDITION_LIMIT, Estimate, identify, typical_length
+from .estimate import WELL_CONDITIONED, Estimate, identify, typical_length
 from .excitation import FourierTrajectory, optimise
 
 MIN_RANGE = 0.02  # rad (m): a joint moving less than this excites nothing
@@ -31,6 +31,7 @@ class Excitation:
     trajectory: FourierTrajectory
     condition_start: float
     condition: float
+    weak: str = ""  # above WELL_CONDITIONED: the base parameters its weakest direction holds
 
 
 def excite(model: RobotModel, harmonics: int = 5, period: float = 10.0, periods: int = 2,
@@ -40,14 +41,9 @@ def excite(model: RobotModel, harmonics: int = 5, period: float = 10.0, periods:
     traj, c0, c1 = optimise(model, base, reg, prior_parameters(model),
                             harmonics=harmonics, period=period, periods=periods,
                             iterations=iterations, seed=seed)
-    if not c1 < CONDITION_LIMIT:  # identify would refuse what it records: say so now
-        raise ModelError(model.path, "(excitation)", f"the best trajectory found has a "
-                         f"condition number of {c1:.3g}, above the {CONDITION_LIMIT:g} that "
-                         f"identify accepts; it barely excites {least_excited(base, reg, traj)}"
-                         " (try more --harmonics, --iterations or a longer --period; a joint "
-                         "whose limits or drive leave it no room to move cannot be excited)"
-                         + _residue_hint(base))
-    return Excitation(traj, c0, c1)
+    weak = (least_excited(base, reg, traj) + _residue_hint(base)
+            if not c1 < WELL_CONDITIONED else "")
+    return Excitation(traj, c0, c1, weak)
 
 
 def _residue_hint(base: BaseParameters) -> str:
@@ -89,16 +85,46 @@ class Identification:
     regressor: Regressor
     smoothing: float  # the Coulomb column's form (derive/regressor.py), as identified with
 
-    def explained(self) -> np.ndarray:
+    def explained(self, least_squares: bool = False) -> np.ndarray:
         """Per joint, the share of the measured effort's variance the identified model
-        explains, 1 - var(residual) / var(effort) on the identification rows. Good data read
+        explains, 1 - var(residual) / var(effort) on the identification rows (or, with
+        `least_squares`, the unconstrained fit of the base parameters explains). Good data read
         0.97 or more on ETS-MARSE; negated, swapped, time-reversed or constant torques leave a
         joint at 0.46 or below (the model is still physically consistent, and meaningless)."""
-        s = self.samples
+        s, est = self.samples, self.estimate
         Y = self.regressor(s.q, s.qd, s.qdd, self.smoothing)
+        fit = est.base.columns(Y) @ est.beta if least_squares else Y @ est.theta
         spread = s.tau.var(axis=0)
-        left = (s.tau - Y @ self.estimate.theta).var(axis=0)
+        left = (s.tau - fit).var(axis=0)
         return np.where(spread > 0, 1.0 - left / np.where(spread > 0, spread, 1.0), -np.inf)
+
+    def doubts(self) -> list[tuple[str, str]]:
+        """("warning" or "note", text) per joint whose efforts the identified model explains
+        less than MIN_EXPLAINED of. Where the unconstrained fit explains them (it can fit
+        negated or swapped columns; no real body can), the data contradict the physics: a
+        warning. Where no rigid-body fit explains them either, noise or a disturbance the
+        model has no term for dominates that joint's (small) efforts, and its parameters
+        lean on the prior: a note."""
+        out = []
+        rms = np.sqrt(np.mean(self.samples.tau**2, axis=0))
+        for j, share, ls, r in zip(self.model.joints, self.explained(),
+                                   self.explained(least_squares=True), rms, strict=True):
+            if share >= MIN_EXPLAINED:
+                continue
+            said = f"{max(share, -9.99) * 100:.0f} %"
+            if np.isfinite(share) and not ls >= MIN_EXPLAINED:
+                out.append(("note", f"joint {j.name}: no rigid-body fit explains more than "
+                            f"{max(ls, 0.0) * 100:.0f} % of this joint's effort variance (RMS "
+                            f"{r:.3g} {j.motion.effort_unit}, {r / j.tau_max:.1%} of its drive "
+                            "limit): noise or a disturbance the model has no term for "
+                            "dominates it, so its parameters lean on the prior"))
+            else:
+                out.append(("warning", f"joint {j.name}: the identified model explains {said} "
+                            f"of this joint's effort variance (at least "
+                            f"{MIN_EXPLAINED * 100:.0f} % expected): the data do not support "
+                            "the model; are columns swapped, negated or mis-scaled, or the "
+                            "efforts constant?"))
+        return out
 
     def residual_rms(self, theta: np.ndarray) -> np.ndarray:
         """Per joint RMS of measured minus predicted efforts on the identification rows."""
@@ -119,7 +145,6 @@ def check_excitation(rec: Recording, samples: Samples, model: RobotModel) -> Non
 
 def identify_file(model: RobotModel, data: str | Path, cutoff_hz: float = 10.0,
                   torque_constant: np.ndarray | None = None, smoothing: float = 0.0,
-                  max_condition: float = CONDITION_LIMIT,
                   base: BaseParameters | None = None) -> Identification:
     """Read, check, filter and identify (identify/data.py, identify/estimate.py)."""
     reg = Regressor(model)
@@ -134,15 +159,10 @@ def identify_file(model: RobotModel, data: str | Path, cutoff_hz: float = 10.0,
                          f"wanted for {base.size} base parameters (record longer)")
     try:
         est = identify(samples, reg, base, prior_parameters(model), typical_length(model),
-                       smoothing, max_condition)
+                       smoothing)
     except ArithmeticError as exc:  # rank deficient data, or a degenerate consistency problem
         raise ModelError(rec.path, "(data)", f"cannot identify from these data: {exc} (record "
                          "an excitation trajectory: smcgen excite)") from None
-    if not est.condition < max_condition:
-        raise ModelError(rec.path, "(data)", f"not exciting enough: the scaled regressor's "
-                         f"condition number is {est.condition:.3g} (limit {max_condition:g}); "
-                         "some base parameters are barely seen in this motion (record an "
-                         "excitation trajectory: smcgen excite)")
     return Identification(model, rec, samples, est, reg, smoothing)
 
 

@@ -80,6 +80,11 @@ class WorldSpec:
     wearer: tuple[Segment, ...] = ()
     payloads: tuple[Payload, ...] = ()
     friction_scale: float = 1.0  # a campaign's draw; 1 in a scenario file
+    # what the true robot has beyond the model's (an imported URDF has no armature or friction):
+    # per joint, kg m^2 (kg) and N m s/rad, N m (N s/m, N); None: nothing
+    armature_added: np.ndarray | None = None
+    viscous_added: np.ndarray | None = None
+    coulomb_added: np.ndarray | None = None
     actuators: ActuatorSpec | None = None  # None: ideal rigid drives (simulate/actuators.py)
 
 
@@ -448,15 +453,26 @@ def _world(r: TableReader, model: RobotModel, names: dict) -> WorldSpec:
         if r.has("wearer") else (),
         payloads=tuple(_payload(p, model, names) for p in r.items("payloads"))
         if r.has("payloads") else (),
+        **{key: _floats(r, key, names, n) for key in _ADDED if r.has(key)},
     )
     d.done()
     r.done()
+    base = {"armature_added": model.armature, "viscous_added": model.viscous,
+            "coulomb_added": model.coulomb}
+    for key in _ADDED:
+        added = getattr(spec, key)
+        if added is not None and not np.all(base[key] + added >= 0):
+            raise r.fail(key, f"the model's {key.split('_')[0]} plus this must be >= 0 at "
+                         "every joint")
     for key in ("mass_error", "com_error", "armature_error"):
         if np.any(getattr(spec, key) <= -1):
             raise r.fail(key, "an error of -100 % or less leaves no body")
     if np.any(spec.gear_ratio <= 0):
         raise r.fail("gear_ratio", "every ratio must be positive")
     return spec
+
+
+_ADDED = ("armature_added", "viscous_added", "coulomb_added")
 
 
 def _segment(r: TableReader, model: RobotModel, names: dict) -> Segment:

@@ -113,10 +113,14 @@ def _bodies(model: RobotModel, spec: WorldSpec, case: Case) -> list[pin.Inertia]
     return out
 
 
+def _added(values: np.ndarray | None) -> np.ndarray | float:
+    return 0.0 if values is None else values
+
+
 def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:
     pm = from_model(model)
     bodies = _bodies(model, spec, case)
-    armature = model.armature * (1.0 + spec.armature_error)
+    armature = model.armature * (1.0 + spec.armature_error) + _added(spec.armature_added)
     drives = (None if spec.actuators is None
               else drives_of(spec.actuators, armature, spec.gear_ratio))
     # An elastic drive carries the rotor on its own side of the spring, not on the link.
@@ -129,8 +133,8 @@ def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:
     scale = case.wearer_mass / spec.dis_reference_mass if case.wearer_mass else 1.0
     return World(
         model=model, pin_model=pm, theta=theta,
-        viscous=model.viscous * spec.friction_scale,
-        coulomb=model.coulomb * spec.friction_scale,
+        viscous=(model.viscous + _added(spec.viscous_added)) * spec.friction_scale,
+        coulomb=(model.coulomb + _added(spec.coulomb_added)) * spec.friction_scale,
         coulomb_smoothing=spec.coulomb_smoothing,
         dis_amp=spec.dis_amplitude * scale, dis_frequency=spec.dis_frequency,
         dis_weight=spec.dis_weight, dis_phase=spec.dis_phase,

@@ -179,12 +179,12 @@ def test_excite_record_identify_regenerate_end_to_end(recorded: dict[str, Path])
 def _clarabel(args: tuple, problem, tol: float = 1e-12) -> np.ndarray:
     """The consistency problem as identify solved it before (cvxpy, Clarabel, here at tight
     tolerances): the independent solver the extended-precision barrier method is checked
-    against. Written as the data misfit plus the hold, which Clarabel solves more accurately
-    than the expanded quadratic."""
+    against. Written as the data misfit plus the prior's and the hold, which Clarabel solves
+    more accurately than the expanded quadratic."""
     import cvxpy as cp
     from smcgen.identify import estimate
 
-    base, R, c, prior, n, length = args
+    base, R, c, prior, n, length, spread = args
     theta = cp.Variable(prior.size)
     weight = np.full(prior.size, estimate.HOLD)
     weight[list(base.base)] = 1.0
@@ -193,8 +193,9 @@ def _clarabel(args: tuple, problem, tol: float = 1e-12) -> np.ndarray:
     for idx, A, delta in problem.bodies:
         X = sum(theta[i] * np.array(A[a], dtype=float) for a, i in enumerate(idx))
         cons.append(X - float(delta) * np.eye(4) >> 0)
-    obj = cp.sum_squares(R @ base.matrix @ theta - c) + cp.sum_squares(
-        cp.multiply(hold, theta - prior))
+    obj = (cp.sum_squares(R @ base.matrix @ theta - c)
+           + cp.sum_squares(cp.multiply(1 / spread, base.matrix @ (theta - prior)))
+           + cp.sum_squares(cp.multiply(hold, theta - prior)))
     cp.Problem(cp.Minimize(obj), cons).solve(
         solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, tol_ktratio=tol,
         max_iter=500)
@@ -281,6 +282,9 @@ def _bad_files(recorded: dict[str, Path], d: Path) -> dict[str, tuple[Path, str,
                       for r in body]
     deg[0] = ["t"] + [h.split(" [")[0] for h in header[1:8]] + header[8:]
     out["degrees as radians"] = (_write(d / "deg.csv", deg), "in degrees?", [])
+    # far outside in either unit: the arm itself went there, which no unit explains
+    off = [header] + [[r[0], repr(float(r[1]) + 300.0), *r[2:]] for r in body]
+    out["left the range"] = (_write(d / "off.csv", off), "did the controller lose track", [])
     unit = [[header[0], header[1].replace("[rad]", "[furlong]"), *header[2:]], *body]
     out["unknown unit"] = (_write(d / "unit.csv", unit), "unit 'furlong'", [])
     cur = [[h.replace("tau_", "current_").replace("[N m]", "[A]") for h in header], *body]
@@ -383,3 +387,67 @@ def test_data_the_model_cannot_explain_are_named(recorded: dict[str, Path],
     p = smcgen("identify", "ets_marse", str(recorded["data"]), "-o", str(tmp_path / "ok.toml"),
                "--coulomb-smoothing", "0.01")
     assert p.returncode == 0 and "warning" not in p.stderr, p.stderr
+
+
+def test_the_residuals_correlation_time_counts_independent_samples() -> None:
+    """White noise spans one row per sample; a slow sinusoid in noise, tens (what the
+    wearer's 0.35 Hz disturbance is to rows at 40 Hz); a constant residual, 1."""
+    from smcgen.identify.estimate import correlation_factor
+
+    rng = np.random.default_rng(3)
+    white = correlation_factor(rng.standard_normal(4000))
+    t = np.arange(4000) / 40.0
+    slow = correlation_factor(np.sin(2 * np.pi * 0.35 * t) + 0.1 * rng.standard_normal(t.size))
+    assert 0.8 < white < 1.3, white
+    assert slow > 20, slow
+    assert correlation_factor(np.ones(100)) == 1.0
+
+
+def test_a_direction_the_data_barely_see_is_held_and_named() -> None:
+    """held_directions on a problem with one direction seen 1e-3 as well as the others: it is
+    the one listed, the data decide ~0 of it, and least squares alone would have moved it 50
+    prior standard deviations where the fit moved it 0.005."""
+    from smcgen.identify.estimate import held_directions
+
+    R = np.diag([10.0, 10.0, 0.01])
+    spread = np.ones(3)
+    held = held_directions(R, spread, np.zeros(3), np.array([1.0, 1.0, 50.0]),
+                           np.array([1.0, 1.0, 0.005]))
+    assert len(held) == 1
+    h = held[0]
+    assert h.terms[0][0] == 2 and h.share < 1e-3
+    assert h.moved == pytest.approx(0.005) and h.least_squares == pytest.approx(50.0)
+    text = h.describe(["a", "b", "Izz_3 + 0.1538600625 m_4"])
+    assert "[Izz_3 + 0.1538600625 m_4]" in text and "decide 0%" in text
+
+
+def test_a_recording_that_leaves_a_joints_range_is_refused() -> None:
+    from types import SimpleNamespace
+
+    from smcgen.derive.errors import ModelError
+    from smcgen.identify.record import check_within_range
+
+    m = model("ets_marse")
+    t = np.arange(10) * 1e-3
+    mid = 0.5 * (m.q_min + m.q_max)
+    q = np.tile(mid, (10, 1))
+    check_within_range(SimpleNamespace(t=t, q=q, q_d=q), m, "nsotsmc")
+    q2 = q.copy()
+    q2[7, 2] = m.q_max[2] + 0.1 * (m.q_max[2] - m.q_min[2])
+    with pytest.raises(ModelError, match="leave its range") as info:
+        check_within_range(SimpleNamespace(t=t, q=q2, q_d=q), m, "nsotsmc")
+    assert info.value.field == f"joints.{m.joints[2].name}"
+
+
+def test_a_joint_its_friction_holds_still_cannot_be_excited(tmp_path: Path) -> None:
+    """Coulomb friction of 60 % of the drive limit leaves no effort to move with (Talos's URDF
+    writes friction 1 N m on a 1 N m gripper): one line naming the field, exit 2."""
+    text = (Path(model("ets_marse").path).read_text()
+            .replace("friction = { viscous = 0.3, coulomb = 0.5 }",
+                     "friction = { viscous = 0.3, coulomb = 5000 }", 1))
+    path = tmp_path / "stuck.toml"
+    path.write_text(text)
+    p = smcgen("excite", str(path), "-o", str(tmp_path / "x.csv"))
+    assert p.returncode == 2, p.stderr
+    assert ".friction: Coulomb friction 5000 N m" in p.stderr and len(p.stderr.splitlines()) == 1
+    assert not (tmp_path / "x.csv").exists()

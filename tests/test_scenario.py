@@ -94,7 +94,28 @@ BAD = [  # (edit of the ETS-MARSE scenario text, field named, words in the reaso
     ("coulomb_smoothing = 0.01", 'coulomb_smoothing = "__import__(1)"',
      "world.coulomb_smoothing", ""),
     ("format = 1", "format = 2", "format", "unsupported format"),
+    ("substeps = 10", "substeps = 10\narmature_added = [-5, 0, 0, 0, 0, 0, 0]",
+     "world.armature_added", "plus this must be >= 0"),
+    ("substeps = 10", "substeps = 10\ncoulomb_added = [0, 0]", "world.coulomb_added",
+     "array of 7"),
 ]
+
+
+def test_what_the_true_robot_has_beyond_the_model_is_added(tmp_path: Path) -> None:
+    """armature_added, viscous_added, coulomb_added: the world an imported URDF's zero armature
+    and friction cannot describe by relative errors."""
+    m = model("ets_marse")
+    text = ETS_SCENARIO.read_text().replace(
+        "substeps = 10", "substeps = 10\narmature_added = [1, 0, 0, 0, 0, 0, 0.5]\n"
+        "viscous_added = [0.1, 0, 0, 0, 0, 0, 0]\ncoulomb_added = [0, 0, 0, 0, 0, 0, 2]", 1)
+    path = tmp_path / "added.toml"
+    path.write_text(text)
+    plain, added = load_scenario(m), load_scenario(m, path)
+    case = plain.cases[0]
+    w0, w1 = build_world(m, plain.world, case), build_world(m, added.world, case)
+    np.testing.assert_allclose(w1.theta[:, 10] - w0.theta[:, 10], [1, 0, 0, 0, 0, 0, 0.5])
+    np.testing.assert_allclose(w1.viscous - w0.viscous, [0.1, 0, 0, 0, 0, 0, 0])
+    np.testing.assert_allclose(w1.coulomb - w0.coulomb, [0, 0, 0, 0, 0, 0, 2])
 
 
 @pytest.mark.parametrize(("old", "new", "where", "why"), BAD, ids=[b[2] for b in BAD])

@@ -34,6 +34,13 @@ def cmd_excite(args: argparse.Namespace) -> int:
           f"rest at {np.array2string(ex.trajectory.q0, precision=3)} rad")
     print(f"condition number of the scaled base regressor: {ex.condition_start:.4g} (random "
           f"start) -> {ex.condition:.4g} in {time.perf_counter() - t0:.1f} s")
+    if ex.weak:  # identify holds what this motion barely sees at the prior: say which
+        from smcgen.identify.estimate import WELL_CONDITIONED
+
+        print(f"above {WELL_CONDITIONED:g}: identify will hold the directions this motion "
+              f"barely excites near the prior; the weakest is made of {ex.weak} (more "
+              "--harmonics, --iterations or a longer --period may excite it; a joint whose "
+              "limits or drive leave it no room to move cannot be)")
     for j, c, h, v in zip(model.joints, centre, half, vel, strict=True):
         print(f"  {j.name:>22}: {c - h:+.3f} .. {c + h:+.3f} (limits {j.q_min:+.3f} .. "
               f"{j.q_max:+.3f}), |qd| <= {v:.3f} of {j.qd_max:g}")
@@ -81,15 +88,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
                               smoothing=args.coulomb_smoothing)
     out = write_identified(model, ident.estimate, args.data, Path(args.output), name)
     print_identification(ident)
-    from smcgen.identify.workflow import MIN_EXPLAINED
-
-    for joint, share in zip(model.joints, ident.explained(), strict=True):
-        if not share >= MIN_EXPLAINED:  # consistent, and meaningless: say so
-            print(f"smcgen: warning: {args.data}: joint {joint.name}: the identified "
-                  f"model explains {max(share, -9.99) * 100:.0f} % of this joint's effort "
-                  f"variance (at least {MIN_EXPLAINED * 100:.0f} % expected): the data do not "
-                  "support the model; are columns swapped, negated or mis-scaled, or the "
-                  "efforts constant?", file=sys.stderr)
+    for kind, text in ident.doubts():  # consistent, and perhaps meaningless: say so
+        print(f"smcgen: {kind}: {args.data}: {text}", file=sys.stderr)
     print(f"wrote {args.output} (robot '{out.name}'): regenerate with 'smcgen generate "
           f"{args.output}'")
     if args.json:

@@ -1,0 +1,99 @@
+"""Identification of every example-robot-data arm against a hidden truth (tests/hidden_world.py):
+excite, record on the true robot, identify, regenerate, and judge the result by what the truth
+says, not by the data it was fitted to.
+
+Per arm, with the loop's short settings (3 harmonics, 4 periods of 5 s, 3 s of the exercise):
+- the torque the identified model predicts on held-out motion (the exercise, on the recorded
+  world) is within 10 % of the truth's of what the prior's error is (noise-free: both against the
+  true model's torque);
+- the identified file loads (the model reader checks every body's physical consistency);
+- the controller regenerated from it tracks that world at least as well as the prior's with the
+  model-based law (SOSMC), and N-SSOTSMC, whose time-delay estimate leaves it nearly blind to
+  the model, stays within its own noise (below).
+Arms whose own numbers forbid an excitation are refused with one line naming the field; the arms
+that fall short are listed in SHORT with what was measured."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from smcgen.derive.errors import ModelError
+from smcgen.derive.model import load_model
+from smcgen.identify.study import run_study
+from smcgen.importers.urdf import import_urdf
+
+from .hidden_world import write_hidden_world
+from .support import FIGURES, controller_toml
+from .test_import import ARMS, _erd
+
+pytestmark = pytest.mark.slow  # about 30 s an arm
+
+# Refused by the arm's own numbers, not by identification: the field the one line names.
+REFUSED = {
+    # <dynamics friction="1"> on a gripper whose <limit effort="1">: it cannot move
+    "talos_left_arm": "joints.gripper_left_joint.friction",
+}
+# Where the goals are not met yet, as measured (on main at this test's commit); strict, so an
+# arm that starts meeting them fails here until it is moved out of this list.
+SHORT = {
+    "ur3": "held-out torque error 19 % of the prior's (1.43 -> 0.27 N m): its wrists' efforts "
+           "are within the 1 % disturbance, which is coloured and biases them",
+    "kinova": "held-out torque error 11 % of the prior's (1.06 -> 0.12 N m)",
+    "so100": "held-out torque error 60 % of the prior's, N-SSOTSMC 0.59 -> 0.79 deg",
+    "so101": "record refuses: the prior's N-SSOTSMC (Table 2's gains) lets wrist_roll leave "
+             "its range while tracking the excitation in this world",
+    "z1": "record refuses: the prior's N-SSOTSMC lets the gripper joint leave its range",
+    "finger_edu": "record refuses: the prior's N-SSOTSMC lets the lower joint leave its range",
+}
+# N-SSOTSMC's RMS error with the identified controller, as a multiple of the prior's at most:
+# its TDE multiplies the acceleration estimate's noise by the model's inertia, so the heavier
+# (true) inertia of an identified arm raises its 0.1 deg noise floor a little (UR5: 0.101 ->
+# 0.112 deg) while SOSMC, which uses the model, gains several times.
+TDE_NOISE = 1.15
+
+
+def _arm(name: str, root: Path):
+    rel, tip = ARMS[name]
+    path = root / f"{name}.toml"
+    imported = import_urdf(_erd(rel), tip=tip) if tip else import_urdf(_erd(rel))
+    path.write_text(imported.text + "\n" + controller_toml(estimator="lowpass"))
+    m = load_model(path)
+    write_hidden_world(m, root)
+    return m
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param(a, marks=pytest.mark.xfail(reason=SHORT[a], strict=True,
+                                            raises=(AssertionError, ModelError)))
+    if a in SHORT else a for a in sorted(ARMS)])
+def test_identification_of_every_arm_meets_its_hidden_truth(name: str, tmp_path: Path) -> None:
+    m = _arm(name, tmp_path)
+    if name in REFUSED:
+        with pytest.raises(ModelError) as info:
+            run_study(m, tmp_path / "study", harmonics=3, period=5.0, periods=4,
+                      iterations=12, duration=3.0)
+        assert info.value.field == REFUSED[name], str(info.value)
+        FIGURES.append(f"identify {name}: refused, {info.value}")
+        return
+    s = run_study(m, tmp_path / "study", harmonics=3, period=5.0, periods=4, iterations=12,
+                  duration=3.0)
+    recorded = s.prediction[0]["model_error"]
+    other = s.prediction[1]["model_error"]
+    t3 = {(t["case"], t["controller"]): t for t in s.table3}
+    err = {k: t["rms_error_deg"] for k, t in t3.items()}
+    FIGURES.append(
+        f"identify {name}: excitation condition {s.conditions[1]:.3g}, {len(s.ident.estimate.held)}"
+        f" directions held; held-out torque vs the truth {recorded['prior']:.4g} -> "
+        f"{recorded['identified']:.4g} N m ({recorded['identified'] / recorded['prior']:.1%}; "
+        f"unseen payload {other['prior']:.4g} -> {other['identified']:.4g}); SOSMC "
+        f"{err[(1, 'sosmc')]['prior']:.3f} -> {err[(1, 'sosmc')]['identified']:.3f} deg, "
+        f"N-SSOTSMC {err[(1, 'nsotsmc')]['prior']:.3f} -> {err[(1, 'nsotsmc')]['identified']:.3f}")
+    load_model(s.identified.path)
+    assert recorded["identified"] <= 0.1 * recorded["prior"], recorded
+    assert not any(t["lost"]["identified"] for t in s.table3), s.table3
+    for case in (1, 2):
+        assert err[(case, "sosmc")]["identified"] <= err[(case, "sosmc")]["prior"], err
+        assert err[(case, "nsotsmc")]["identified"] <= TDE_NOISE * err[(case, "nsotsmc")]["prior"]
+    assert np.isfinite(s.ident.estimate.condition)
