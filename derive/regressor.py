@@ -38,16 +38,21 @@ def rigid_body_regressor(model: RobotModel) -> ca.Function:
     return ca.Function("regressor", [q, qd, qdd], [ca.densify(Y)], ["q", "qd", "qdd"], ["Y"])
 
 
-def friction_columns(qd: np.ndarray, smoothing: float = 0.0) -> np.ndarray:
-    """(N, n, 2n): the viscous and Coulomb columns of N samples. Coulomb is sign(qd), or
-    tanh(qd / smoothing) when a smoothing velocity is given (the simulator's friction).
+def coulomb_column(qd: np.ndarray, smoothing: float = 0.0) -> np.ndarray:
+    """sign(qd), or tanh(qd / smoothing) when a smoothing velocity is given (the simulator's
+    friction). The tanh is libm's scalar long-double one rounded to double: numpy's float64
+    tanh has one SIMD routine per CPU feature level, and they differ in the last bit, which
+    identification would carry into the model it writes."""
+    return (np.tanh((qd / smoothing).astype(np.longdouble)).astype(float) if smoothing > 0
+            else np.sign(qd))
 
-    The tanh is libm's scalar long-double one rounded to double: numpy's float64 tanh has one
-    SIMD routine per CPU feature level, and they differ in the last bit, which identification
-    would carry into the model it writes."""
+
+def friction_columns(qd: np.ndarray, smoothing: float = 0.0,
+                     coulomb: np.ndarray | None = None) -> np.ndarray:
+    """(N, n, 2n): the viscous and Coulomb columns of N samples; the Coulomb one
+    `coulomb_column`'s unless given (identify/data.py filters it like the efforts)."""
     N, n = qd.shape
-    coulomb = (np.tanh((qd / smoothing).astype(np.longdouble)).astype(float) if smoothing > 0
-               else np.sign(qd))
+    coulomb = coulomb_column(qd, smoothing) if coulomb is None else coulomb
     out = np.zeros((N, n, 2 * n))
     idx = np.arange(n)
     out[:, idx, 2 * idx] = qd
@@ -69,13 +74,14 @@ class Regressor:
         return [f"{p}_{i + 1}" for i in range(self.n) for p in PARAMETER_NAMES]
 
     def __call__(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-                 smoothing: float = 0.0) -> np.ndarray:
-        """(N, n, 13 n) for (N, n) samples; columns ordered joint by joint as `names`."""
+                 smoothing: float = 0.0, coulomb: np.ndarray | None = None) -> np.ndarray:
+        """(N, n, 13 n) for (N, n) samples; columns ordered joint by joint as `names`
+        (`coulomb`: the Coulomb columns' values, if not sign or tanh of qd)."""
         q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qd, qdd))
         N, n = q.shape
         rigid = np.asarray(self._f.map(N)(q.T, qd.T, qdd.T))  # (n, 11 n N)
         rigid = rigid.reshape(n, N, n, PARAMS_PER_BODY).transpose(1, 0, 2, 3)
-        fric = friction_columns(qd, smoothing).reshape(N, n, n, 2)
+        fric = friction_columns(qd, smoothing, coulomb).reshape(N, n, n, 2)
         return np.concatenate([rigid, fric], axis=3).reshape(N, n, PARAMS_PER_JOINT * n)
 
 

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from smcgen.derive.errors import ModelError
 from smcgen.derive.files import MAX_CSV_BYTES, read_text
+from smcgen.derive.regressor import Regressor, coulomb_column
 from smcgen.derive.robot import RobotModel
 
 POSITION_UNITS = {"rad": 1.0, "deg": math.pi / 180, "m": 1.0, "mm": 1e-3}
@@ -59,6 +60,11 @@ class Samples:
     qd: np.ndarray
     qdd: np.ndarray
     tau: np.ndarray
+    coulomb: np.ndarray  # the Coulomb columns, filtered as the efforts were (filtered_samples)
+
+    def regressor(self, reg: Regressor, smoothing: float = 0.0) -> np.ndarray:
+        """The full regressor (N, n, 13 n) of these rows."""
+        return reg(self.q, self.qd, self.qdd, smoothing, coulomb=self.coulomb)
 
 
 def _split_unit(header: str) -> tuple[str, str | None]:
@@ -206,9 +212,14 @@ def _check_sizes(file: str, model: RobotModel, q: np.ndarray, tau: np.ndarray,
                              f"{joint.tau_max:g}: {what.replace('mN m', 'kN m')}")
 
 
-def filtered_samples(rec: Recording, cutoff_hz: float, order: int = 4) -> Samples:
+def filtered_samples(rec: Recording, cutoff_hz: float, order: int = 4,
+                     smoothing: float = 0.0) -> Samples:
     """Zero-phase filtered positions, their central differences and the filtered efforts,
-    without the filter's edges, decimated to four samples per cutoff period."""
+    without the filter's edges, decimated to four samples per cutoff period. The Coulomb
+    column is filtered as the efforts are (Gautier's parallel filtering): sign (or tanh) of the
+    velocity at the full rate, then the same low-pass. Taken from the filtered velocity after
+    decimation instead, it is a sharp step where the efforts' Coulomb part is a smoothed one,
+    and the fit reads 15 % less friction than the truth (a UR3 shoulder's 6.6 N m as 5.6)."""
     from scipy.signal import butter, sosfiltfilt
 
     dt = rec.sample_time
@@ -225,6 +236,8 @@ def filtered_samples(rec: Recording, cutoff_hz: float, order: int = 4) -> Sample
     tau = sosfiltfilt(sos, rec.tau, axis=0)
     qd = np.gradient(q, dt, axis=0)
     qdd = np.gradient(qd, dt, axis=0)
+    coulomb = sosfiltfilt(sos, coulomb_column(qd, smoothing), axis=0)
     step = max(1, int(1.0 / (4 * cutoff_hz * dt)))
     keep = slice(edge, rec.t.size - edge, step)
-    return Samples(q=q[keep], qd=qd[keep], qdd=qdd[keep], tau=tau[keep])
+    return Samples(q=q[keep], qd=qd[keep], qdd=qdd[keep], tau=tau[keep],
+                   coulomb=coulomb[keep])

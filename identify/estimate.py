@@ -105,8 +105,7 @@ class Estimate:
 def stacked(samples: Samples, regressor: Regressor, base: BaseParameters,
             smoothing: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(W_b, y): the base regressor (N, n, b) and the efforts (N, n) of the samples."""
-    Y = regressor(samples.q, samples.qd, samples.qdd, smoothing)
-    return base.columns(Y), samples.tau
+    return base.columns(samples.regressor(regressor, smoothing)), samples.tau
 
 
 def weighted_least_squares(Wb: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, ...]:

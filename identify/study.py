@@ -90,8 +90,8 @@ def run_study(model: RobotModel, folder: Path, harmonics: int = 5, period: float
                                   duration=duration, generated=prior_code)
         held_file = folder / f"held_out_case{case.number}.csv"
         write_recording(held, model, held_file)
-        s = filtered_samples(read_recording(held_file, model), 10.0)
-        Y = ident.regressor(s.q, s.qd, s.qdd, ident.smoothing)  # once for the three models
+        s = filtered_samples(read_recording(held_file, model), 10.0, smoothing=ident.smoothing)
+        Y = s.regressor(ident.regressor, ident.smoothing)  # once for the three models
         truth = full_parameters(held_world.theta, held_world.viscous, held_world.coulomb)
         rms = float(np.sqrt(np.mean(s.tau**2)))
         row = {"case": case.number, "rms_tau_nm": rms}

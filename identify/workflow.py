@@ -92,7 +92,7 @@ class Identification:
         0.97 or more on ETS-MARSE; negated, swapped, time-reversed or constant torques leave a
         joint at 0.46 or below (the model is still physically consistent, and meaningless)."""
         s, est = self.samples, self.estimate
-        Y = self.regressor(s.q, s.qd, s.qdd, self.smoothing)
+        Y = s.regressor(self.regressor, self.smoothing)
         fit = est.base.columns(Y) @ est.beta if least_squares else Y @ est.theta
         spread = s.tau.var(axis=0)
         left = (s.tau - fit).var(axis=0)
@@ -129,7 +129,7 @@ class Identification:
     def residual_rms(self, theta: np.ndarray) -> np.ndarray:
         """Per joint RMS of measured minus predicted efforts on the identification rows."""
         s = self.samples
-        Y = self.regressor(s.q, s.qd, s.qdd, self.smoothing)
+        Y = s.regressor(self.regressor, self.smoothing)
         return np.sqrt(np.mean((s.tau - Y @ theta) ** 2, axis=0))
 
 
@@ -150,7 +150,7 @@ def identify_file(model: RobotModel, data: str | Path, cutoff_hz: float = 10.0,
     reg = Regressor(model)
     base = base or base_parameters(model, reg)
     rec = read_recording(data, model, torque_constant)
-    samples = filtered_samples(rec, cutoff_hz)
+    samples = filtered_samples(rec, cutoff_hz, smoothing=smoothing)
     check_excitation(rec, samples, model)
     rows_needed = 5 * base.size
     if samples.q.shape[0] * model.n < rows_needed:

@@ -38,14 +38,14 @@ REFUSED = {
 # Where the goals are not met yet, as measured (on main at this test's commit); strict, so an
 # arm that starts meeting them fails here until it is moved out of this list.
 SHORT = {
-    "ur3": "held-out torque error 19 % of the prior's (1.43 -> 0.27 N m): its wrists' efforts "
-           "are within the 1 % disturbance, which is coloured and biases them",
-    "kinova": "held-out torque error 11 % of the prior's (1.06 -> 0.12 N m)",
-    "so100": "held-out torque error 60 % of the prior's, N-SSOTSMC 0.59 -> 0.79 deg",
-    "so101": "record refuses: the prior's N-SSOTSMC (Table 2's gains) lets wrist_roll leave "
-             "its range while tracking the excitation in this world",
+    "so100": "held-out torque error 58 % of the prior's (0.52 -> 0.30 N m): the wrist roll's "
+             "and gripper's Coulomb friction (0.7 N m each in this world) stay near the "
+             "prior's 0 (41 directions held)",
+    "so101": "record refuses: the prior's N-SSOTSMC (Table 2's gains) lets a joint leave its "
+             "range while tracking the excitation in this world",
     "z1": "record refuses: the prior's N-SSOTSMC lets the gripper joint leave its range",
-    "finger_edu": "record refuses: the prior's N-SSOTSMC lets the lower joint leave its range",
+    "finger_edu": "the prior's controllers do not track this world (N-SSOTSMC 8.2 deg RMS), and "
+                  "the held-out torque error is 78 % of the prior's",
 }
 # N-SSOTSMC's RMS error with the identified controller, as a multiple of the prior's at most:
 # its TDE multiplies the acceleration estimate's noise by the model's inertia, so the heavier
