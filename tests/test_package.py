@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from .support import ROOT
+from .support import FIGURES, ROOT
 
 pytestmark = pytest.mark.slow  # make test-quick leaves this module out
 
@@ -52,7 +52,8 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     hooks = [p.read_text().strip() for p in sorted(deps.glob("*.pth"))
              if not p.name.startswith("__editable__")]
     (site / "zz_smcgen_test_deps.pth").write_text("\n".join([str(deps), *hooks]) + "\n")
-    return {"venv": venv, "site": site, "tmp": tmp}
+    return {"venv": venv, "site": site, "tmp": tmp, "wheel": wheel, "deps_pth": site /
+            "zz_smcgen_test_deps.pth"}
 
 
 def test_the_wheel_works_in_an_empty_folder(installed: dict[str, Path]) -> None:
@@ -112,3 +113,53 @@ def test_the_wheel_ships_every_runtime_and_model_file(installed: dict[str, Path]
                              capture_output=True, text=True).stdout.split()
     missing = [f for f in tracked if f"smcgen/{f}" not in names]
     assert not missing, missing
+
+
+RECIPE = "## From `pip install` to firmware, step by step"
+
+
+def recipe_blocks(text: str) -> list[str]:
+    """The ```sh blocks of getting-started's recipe, in order, dedented."""
+    import re
+    import textwrap
+
+    section = text.split(RECIPE, 1)[1].split("\n## ", 1)[0]
+    return [textwrap.dedent(b) for b in re.findall(r"^ *```sh\n(.*?)^ *```$", section,
+                                                    flags=re.S | re.M)]
+
+
+def test_the_getting_started_recipe_runs_as_written(installed: dict[str, Path]) -> None:
+    """docs/getting-started.md's recipe, every block as written, in an empty folder: the test
+    supplies the URDF, the wheel and (offline) the wheel's dependencies, nothing else."""
+    import cmeel
+
+    blocks = recipe_blocks((ROOT / "docs" / "getting-started.md").read_text())
+    assert len(blocks) == 8 and blocks[0].startswith("python3 -m venv .venv"), blocks[:1]
+    work = installed["tmp"] / "recipe"
+    work.mkdir()
+    urdf = (Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix" / "share"
+            / "example-robot-data" / "robots" / "ur_description" / "urdf" / "ur5_robot.urdf")
+    shutil.copy(urdf, work / "ur5.urdf")
+    shutil.copy(installed["wheel"], work / installed["wheel"].name)
+    assert installed["wheel"].name in blocks[0], "the recipe names the wheel that is built"
+    env = {**{k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")},
+           "SMCGEN_CACHE_DIR": str(installed["tmp"] / "recipe-cache"),
+           "PYTHONDONTWRITEBYTECODE": "1", "PIP_NO_INDEX": "1", "PIP_NO_DEPS": "1",
+           # python3 is this interpreter (the dependencies below are built for it), and the
+           # recipe's own venv comes first once it exists, as its activation puts it
+           "PATH": f"{work / '.venv' / 'bin'}:{Path(sys.executable).parent}:{os.environ['PATH']}"}
+    outputs = []
+    for k, block in enumerate(blocks):
+        proc = subprocess.run(["bash", "-e", "-c", block], cwd=work, env=env,
+                              capture_output=True, text=True, timeout=900)
+        assert proc.returncode == 0, f"step {k + 1}:\n{block}\n{proc.stdout}\n{proc.stderr}"
+        outputs.append(proc.stdout)
+        if k == 0:  # the dependencies pip would have downloaded: this venv's, offline
+            site = next((work / ".venv" / "lib").glob("python3*/site-packages"))
+            shutil.copy(installed["deps_pth"], site / installed["deps_pth"].name)
+    assert "smcgen 0.1.0" in outputs[1]
+    assert "0 failed" in outputs[3]
+    assert (work / "ur5_v2.toml").is_file() and (work / "firmware" / "build").is_dir()
+    assert "200 steps, 0 refused" in outputs[7], outputs[7]
+    FIGURES.append(f"getting-started recipe: {len(blocks)} steps ran as written; "
+                   f"{outputs[7].strip().splitlines()[-1]}")
