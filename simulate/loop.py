@@ -62,7 +62,7 @@ class Diverged:
 
     def metrics(self) -> dict[str, Any]:
         nan = float("nan")
-        return {"subject": self.subject, "controller": self.controller, "diverged_at_s": self.at,
+        return {"case": self.subject, "controller": self.controller, "diverged_at_s": self.at,
                 "lost": True, "rms_error_deg": nan, "rms_torque_nm": nan, "max_error_deg": {},
                 "rms_error_deg_by_joint": {}, "rms_torque_nm_by_joint": {},
                 "chattering": {"mean_abs_dtau_nm": nan, "power_above_50hz": nan},
@@ -92,7 +92,7 @@ class Run:
         dtau = np.abs(np.diff(tau, axis=0)).mean()
         hf = self.power_above(50.0)
         return {
-            "subject": self.subject,
+            "case": self.subject,
             "controller": self.controller,
             "rms_error_deg": float(np.sqrt(np.mean(err**2))),
             "rms_torque_nm": float(np.sqrt(np.mean(tau**2))),

@@ -52,11 +52,14 @@ def plot_fig3(all_runs: list[Run], model: RobotModel, folder: Path,
                                     "torque (N m)"), strict=True):
                 a.set_ylabel(unit)
                 a.grid(alpha=0.3)
-            ax[0].legend(fontsize=8)
             ax[3].set_xlabel("time (s)")
+        # one legend for the figure, below the plots, where it covers no curve
+        handles, names = axes[0, 0].get_legend_handles_labels()
+        fig.legend(handles, names, loc="lower center", ncol=len(names), fontsize=9,
+                   frameon=False)
         label = scenario.case_label(subject) if scenario else f"case {subject}"
         fig.suptitle(f"{model.title}: {label} (simulation)")
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0.04, 1, 1))
         path = folder / f"{model.name}_fig3_{label.replace(' ', '')}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
@@ -109,10 +112,15 @@ def plot_campaign(rows: list[dict], model: RobotModel, folder: Path,
             a.scatter(col[key], col[f"{law}_rms_error_deg"], s=6, color=color, alpha=0.5,
                       label=name)
         a.set_xlabel(label)
-        a.set_yscale("log")
+        a.set_yscale("log")  # ticks at 1, 2, 5 of each decade, written as plain numbers
+        a.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        a.yaxis.set_major_formatter(ScalarFormatter())
+        a.yaxis.set_minor_formatter(NullFormatter())
         a.grid(alpha=0.3)
     ax[0].set_ylabel("RMS error (deg)")
     ax[0].legend(fontsize=8)
+    fig.suptitle(f"{model.title}: RMS error against each drawn quantity, {len(rows)} worlds "
+                 "(simulation)")
     fig.tight_layout()
     scatter = folder / "error_vs_draw.png"
     fig.savefig(scatter, dpi=110)

@@ -267,3 +267,39 @@ def test_a_law_path_entry_that_holds_no_laws_is_refused(tmp_path: Path, monkeypa
     monkeypatch.setenv(LAW_PATH, str(tmp_path / entry))
     with pytest.raises(LawError, match=match):
         registry()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("where, planted, bad, report", [
+    ("a local", "grav[i] - g->kp[i]", "grav[i < N - 1 ? i : i + 1] - g->kp[i]",
+     "out of bounds"),
+    ("a struct member", "x->s->pid_gravity_integral[i] + g->td",
+     "x->s->pid_gravity_integral[i < N - 1 ? i : i + 1] + g->td", "out of bounds"),
+])
+def test_a_law_reading_one_past_an_array_fails_verify(tmp_path: Path, where: str, planted: str,
+                                                      bad: str, report: str) -> None:
+    """The toy PID law with one read past an array at the last joint: compilers are silent and
+    the value read there is often plausible, so the comparison with the reference may pass;
+    the sanitized run of every law (verify/sanitized.py) fails with the sanitizer's report."""
+    import tomlkit
+
+    laws = tmp_path / "laws"
+    shutil.copytree(FIXTURES / "pid_gravity", laws / "pid_gravity")
+    step = laws / "pid_gravity" / "step.c"
+    text = step.read_text()
+    assert planted in text
+    step.write_text(text.replace(planted, bad, 1))
+    src = with_laws("ets_marse", ("nsotsmc",), tmp_path / "base")
+    doc = tomlkit.parse(Path(src.path).read_text())
+    doc["controller"]["laws"] = ["pid_gravity", "nsotsmc"]
+    (tmp_path / "arm.toml").write_text(tomlkit.dumps(doc))
+    env = {**os.environ, LAW_PATH: str(laws), "SMCGEN_CACHE_DIR": str(tmp_path / "cache")}
+    run = [sys.executable, "-m", "smcgen"]
+    p = subprocess.run([*run, "generate", "arm.toml", "--out", "gen"], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr  # it builds, warning-free: nothing but the run shows it
+    p = subprocess.run([*run, "verify", "arm.toml", "--generated", "gen", "--states", "20",
+                        "--loop-seconds", "0.2"], cwd=tmp_path, env=env, capture_output=True,
+                       text=True, timeout=900)
+    row = next(ln for ln in p.stdout.splitlines() if ln.startswith("every law's step under"))
+    assert p.returncode == 1 and "FAIL" in row and report in row, (where, row)

@@ -635,8 +635,28 @@ def run_checks(model: RobotModel, states: int = 10000, loop_seconds: float | Non
     if len(lib.laws) > 1:
         say("switching between the laws at random samples")
         report.checks += check_switching(model, pd, loop_seconds, generated=generated)
+    say("every law under ASan + UBSan")
+    check_sanitized(model, generated, report)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def check_sanitized(model: RobotModel, generated: Path | None, report: Report) -> None:
+    """One row: every law's step under the sanitizers (verify/sanitized.py), or a skipped line
+    where this machine has no sanitizer runtime."""
+    from smcgen.paths import default_generated
+
+    from .sanitized import RUNS, STEPS, run_sanitized
+
+    folder = (generated or default_generated(model.name)).resolve()
+    outcome = run_sanitized(model, folder)
+    if outcome.passed is None:
+        report.skipped.append(f"every law under ASan + UBSan: {outcome.text}")
+        return
+    report.checks.append(Check("every law's step under ASan + UBSan", 0.0,
+                               0.0 if outcome.passed else float("inf"), 0.0,
+                               outcome.text if not outcome.passed
+                               else f"{RUNS} runs x {STEPS} steps, law switches", unit="reports"))
 
 
 def print_report(report: Report) -> None:
