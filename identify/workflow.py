@@ -36,6 +36,18 @@ class Excitation:
 
 def excite(model: RobotModel, harmonics: int = 5, period: float = 10.0, periods: int = 2,
            iterations: int = 40, seed: int = 0) -> Excitation:
+    from .base import joint_ranges
+    from .excitation import POSITION_MARGIN
+
+    lo, hi = joint_ranges(model)
+    room = (1 - 2 * POSITION_MARGIN) * (hi - lo)
+    for joint, r in zip(model.joints, room, strict=True):
+        if r < MIN_RANGE:  # identify would refuse what it records: say so now
+            raise ModelError(model.path, f"joints.{joint.name}.position_limits", f"the range "
+                             f"leaves the joint {r:.3g} {joint.motion.position_unit} to move "
+                             f"inside its {POSITION_MARGIN:.0%} margins, less than the "
+                             f"{MIN_RANGE:g} identify needs to see its parameters: it cannot be "
+                             "excited")
     reg = Regressor(model)
     base = base_parameters(model, reg)
     traj, c0, c1 = optimise(model, base, reg, prior_parameters(model),

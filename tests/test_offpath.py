@@ -95,27 +95,33 @@ def test_a_continuous_joint_without_limits_needs_them_given(tmp_path: Path) -> N
 
 
 def test_excite_refuses_a_trajectory_identify_would_refuse(tmp_path: Path) -> None:
-    """A joint whose limits leave it 0.002 rad cannot be excited: excite says so and writes
-    nothing (before, it wrote a trajectory of condition number 1e10 without a word)."""
+    """A joint whose limits leave it 0.002 rad cannot be excited: excite says so, naming the
+    joint's limits, and writes nothing (before, it wrote a trajectory of condition number 1e10
+    without a word). One with room to move but barely excited gets a trajectory and a note
+    naming the weakest direction's base parameters, each whole, never cut mid-term."""
     text = (ROOT / "models" / "ets_marse.toml").read_text()
     start = text.index("[[joints]]")
     block_end = text.index("[[joints]]", start + 1)
     block = text[start:block_end]
     line = next(ln for ln in block.splitlines() if ln.startswith("position_limits"))
-    narrow = block.replace(line, "position_limits = [-0.001, 0.001]")
-    (tmp_path / "arm.toml").write_text(text[:start] + narrow + text[block_end:])
-    p = _run("excite", "arm.toml", "-o", "t.csv", "--period", "2", "--periods", "1",
+    for name, limits in (("narrow", "[-0.001, 0.001]"), ("tight", "[-0.03, 0.03]")):
+        narrow = block.replace(line, f"position_limits = {limits}")
+        (tmp_path / f"{name}.toml").write_text(text[:start] + narrow + text[block_end:])
+    p = _run("excite", "narrow.toml", "-o", "t.csv", "--period", "2", "--periods", "1",
              "--harmonics", "2", "--iterations", "2", cwd=tmp_path)
     assert p.returncode == 2, p.stdout + p.stderr
-    assert "condition number" in p.stderr and not (tmp_path / "t.csv").exists()
-    # each weakly excited base parameter named by its whole expression, never cut mid-term
+    assert "position_limits: the range leaves the joint 0.0018 rad to move" in p.stderr
+    assert not (tmp_path / "t.csv").exists()
+    p = _run("excite", "tight.toml", "-o", "t.csv", "--period", "2", "--periods", "1",
+             "--harmonics", "2", "--iterations", "2", cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
     from smcgen.derive.model import load_model
     from smcgen.derive.regressor import Regressor
     from smcgen.identify.base import base_parameters
 
-    m = load_model(tmp_path / "arm.toml")
+    m = load_model(tmp_path / "tight.toml")
     whole = set(base_parameters(m, Regressor(m)).expressions())
-    named = p.stderr.split("barely excites ", 1)[1].split(" (try", 1)[0].split("; ")
+    named = p.stdout.split("the weakest is made of ", 1)[1].split(" (more", 1)[0].split("; ")
     assert named and all(x in whole for x in named), named
 
 
