@@ -1,14 +1,14 @@
 """A hidden-truth world for an arm smcgen ships no scenario for: the robot a user's bench would
 be, written as a scenario file beside the model (the issue's goals for identification).
 
-Masses x0.7..1.4 and centres of mass moved 20-30 % (per link, in a fixed pattern); a payload of
-15 % of the arm's mass at the last link (case 2: 1.5 times it, which the data never see); an
-armature per joint of the inertia its joint moves at the exercise's start (a geared drive's
-rotor, which a URDF omits); viscous and Coulomb friction of 2 % of the drive limit (over the
-velocity limit); encoder quantisation of 2000 counts on 100:1 drives with noise; a process
-disturbance of 0.2 % of each drive limit at two frequencies the excitation does not contain
-(at 1 %, a UR3 shoulder's 3.3 N m, half its Coulomb friction, it biases the viscous/Coulomb
-split: the held-out error is then 19 % of the prior's, not 10)."""
+Masses x0.7..1.4 and centres of mass moved 20-30 % (per link, in a fixed pattern); a payload
+of 15 % of the arm's mass at the hand (`payload_link`; case 2: 1.5 times it, which the data
+never see); an armature per joint of the inertia its joint moves at the exercise's start (a
+geared drive's rotor, which a URDF omits); viscous and Coulomb friction of 2 % of the drive
+limit (over the velocity limit); encoder quantisation of 2000 counts on 100:1 drives with
+noise; a process disturbance of 0.2 % of each drive limit at two frequencies the excitation
+does not contain (at 1 %, a UR3 shoulder's 3.3 N m, half its Coulomb friction, it biases the
+viscous/Coulomb split: the held-out error is then 19 % of the prior's, not 10)."""
 
 from __future__ import annotations
 
@@ -28,6 +28,15 @@ COM = (-0.2, 0.25, -0.3, 0.2, -0.25, 0.3, -0.2, 0.25)
 
 def _list(values) -> str:
     return "[" + ", ".join(repr(float(v)) for v in values) + "]"
+
+
+def payload_link(model: RobotModel) -> str:
+    """Where the payload is held: the last link, unless the last joint is a gripper's (Z1's
+    jointGripper, SO-100's jaw), whose finger would then carry it; then the hand it hangs on."""
+    last = model.joints[-1].name.lower()
+    if model.n > 1 and ("grip" in last or "jaw" in last):
+        return model.links[-2].name
+    return model.links[-1].name
 
 
 def hidden_world(model: RobotModel) -> str:
@@ -75,7 +84,7 @@ weight = [0.6, 0.4]
 phase = [{_list(phase)}, {_list(phase[::-1] * 1.7)}]
 
 [[world.payloads]]
-link = "{model.links[-1].name}"
+link = "{payload_link(model)}"
 mass = {float(0.15 * mass)!r}
 com = [0, 0, 0.02]
 inertia = {_list(np.full(3, 0.15 * mass * 0.03**2))}

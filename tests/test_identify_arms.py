@@ -38,12 +38,14 @@ REFUSED = {
 # Where the goals are not met yet, as measured (on main at this test's commit); strict, so an
 # arm that starts meeting them fails here until it is moved out of this list.
 SHORT = {
-    "so100": "held-out torque error 58 % of the prior's (0.52 -> 0.30 N m): the wrist roll's "
+    "so100": "held-out torque error 60 % of the prior's (0.54 -> 0.33 N m): the wrist roll's "
              "and gripper's Coulomb friction (0.7 N m each in this world) stay near the "
-             "prior's 0 (41 directions held)",
+             "prior's 0 (40 directions held)",
     "so101": "record refuses: the prior's N-SSOTSMC (Table 2's gains) lets a joint leave its "
              "range while tracking the excitation in this world",
-    "z1": "record refuses: the prior's N-SSOTSMC lets the gripper joint leave its range",
+    "z1": "record refuses: the prior's N-SSOTSMC lets the gripper joint leave its range "
+          "(1.4-1.9 rad of tracking error; at a 10 s period too, and without the world's "
+          "Coulomb friction on that joint)",
     "finger_edu": "the prior's controllers do not track this world (N-SSOTSMC 8.2 deg RMS), and "
                   "the held-out torque error is 78 % of the prior's",
 }
