@@ -35,8 +35,9 @@ REFUSED = {
     # <dynamics friction="1"> on a gripper whose <limit effort="1">: it cannot move
     "talos_left_arm": "joints.gripper_left_joint.friction",
 }
-# Where the goals are not met yet, as measured (on main at this test's commit); strict, so an
-# arm that starts meeting them fails here until it is moved out of this list.
+# Where the goals are not met yet, as measured (on main at this test's commit); run with
+# --all-arms (2 minutes more), strictly, so an arm that starts meeting them fails here until it
+# is moved out of this list.
 SHORT = {
     "so100": "held-out torque error 60 % of the prior's (0.54 -> 0.33 N m): the wrist roll's "
              "and gripper's Coulomb friction (0.7 N m each in this world) stay near the "
@@ -70,7 +71,11 @@ def _arm(name: str, root: Path):
     pytest.param(a, marks=pytest.mark.xfail(reason=SHORT[a], strict=True,
                                             raises=(AssertionError, ModelError)))
     if a in SHORT else a for a in sorted(ARMS)])
-def test_identification_of_every_arm_meets_its_hidden_truth(name: str, tmp_path: Path) -> None:
+def test_identification_of_every_arm_meets_its_hidden_truth(name: str, tmp_path: Path,
+                                                             request: pytest.FixtureRequest
+                                                             ) -> None:
+    if name in SHORT and not request.config.getoption("--all-arms"):
+        pytest.skip(f"known to fall short ({SHORT[name]}); run with --all-arms")
     m = _arm(name, tmp_path)
     if name in REFUSED:
         with pytest.raises(ModelError) as info:
