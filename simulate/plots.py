@@ -119,6 +119,12 @@ def plot_campaign(rows: list[dict], model: RobotModel, folder: Path,
         a.grid(alpha=0.3)
     ax[0].set_ylabel("RMS error (deg)")
     ax[0].legend(fontsize=8)
+    errors = np.concatenate([col[f"{law}_rms_error_deg"] for law in styles])
+    errors = errors[np.isfinite(errors) & (errors > 0)]
+    if errors.size:  # down to the 1-2-5 tick below the lowest, so every cloud has a label
+        e = float(errors.min())
+        decade = 10.0 ** np.floor(np.log10(e))
+        ax[0].set_ylim(bottom=max(m * decade for m in (1.0, 2.0, 5.0) if m * decade <= e))
     fig.suptitle(f"{model.title}: RMS error against each drawn quantity, {len(rows)} worlds "
                  "(simulation)")
     fig.tight_layout()
