@@ -177,9 +177,53 @@ def check_law_build(files: dict[str, str], law_lines: dict[str, dict[int, tuple[
             if f.endswith((".c", ".h")):
                 (Path(tmp) / f).write_text(text)
         for flags, label in (([], "double"), (["-DSMC_USE_FLOAT", "-Wdouble-promotion"], "float")):
+            obj = Path(tmp) / f"controller_{label}.o"
             run_build([shutil.which("gcc") or "gcc", *STRICT_C, "-O2", *flags, "-c",
-                       str(Path(tmp) / name), "-o", os.devnull, f"-I{tmp}"],
+                       str(Path(tmp) / name), "-o", str(obj), f"-I{tmp}"],
                       f"the controller with its laws ({label})", remap=remap)
+            check_promise(obj, robot, label)
+
+
+# What the generated controller may call: its own kernels, <math.h>, and the block copies a
+# compiler emits for struct assignments. Anything else (malloc, printf) breaks the header's
+# promise of "only <math.h>, no heap".
+_MATH = ("acos", "asin", "atan", "atan2", "cos", "sin", "tan", "acosh", "asinh", "atanh", "cosh",
+         "sinh", "tanh", "exp", "exp2", "expm1", "log", "log10", "log1p", "log2", "cbrt", "fabs",
+         "hypot", "pow", "sqrt", "ceil", "floor", "fmod", "round", "trunc", "lround", "fmin",
+         "fmax", "fma", "copysign", "nextafter")
+MATH_H = frozenset(f + s for f in _MATH for s in ("", "f"))
+COMPILER_CALLS = frozenset({"memcpy", "memset", "memmove"})
+WRITABLE = frozenset("BbDdCGgSsVv")  # nm -P symbol types of writable storage
+
+
+def check_promise(obj: Path, robot: str, label: str) -> None:
+    """The header promises no writable globals and no heap, only <math.h>: checked on the
+    object a law's C becomes (its symbols), not on the template, since a law's step.c can add
+    a `static` counter or `#include <stdlib.h>` and call malloc."""
+    listing = subprocess.run(["nm", "-P", str(obj)], capture_output=True, text=True,
+                             env={**os.environ, "LC_ALL": "C"})
+    if listing.returncode != 0:
+        raise ModelError("nm", "(toolchain)", f"cannot list the controller's symbols: "
+                         f"{listing.stderr.strip()} (run ./setup.sh)")
+    writable, calls = [], []
+    for line in listing.stdout.splitlines():
+        parts = line.split()
+        if len(parts) < 2:
+            continue
+        symbol, kind = parts[0], parts[1]
+        if kind in WRITABLE:
+            writable.append(symbol)
+        elif kind == "U" and not (symbol.startswith(f"{robot}_") or symbol in MATH_H
+                                  or symbol in COMPILER_CALLS):
+            calls.append(symbol)
+    where = f"{robot}_controller.c ({label})"
+    if writable:
+        raise ModelError(where, "(laws)", f"holds writable data ({', '.join(sorted(writable))}):"
+                         " the generated controller promises no writable globals or statics "
+                         "(keep a law's memory in the state: LawMemory)")
+    if calls:
+        raise ModelError(where, "(laws)", f"calls {', '.join(sorted(calls))}: the generated "
+                         "controller promises only <math.h>, no heap and no I/O")
 
 
 def compile_objects(robot: str, out: Path, cc: str = "gcc", flags: tuple[str, ...] = ("-O2",),

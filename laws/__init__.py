@@ -187,29 +187,89 @@ def _load_folder(folder: Path) -> Law:
     return _checked(Law(**{**law.__dict__, "folder": folder}))
 
 
+def _identifier(x: object) -> bool:
+    return isinstance(x, str) and bool(_NAME.fullmatch(x)) and x not in C_KEYWORDS
+
+
+def _number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and not math.isnan(x)
+
+
 def _checked(law: Law) -> Law:
+    """Every declaration a law's C and its model-file keys are made from, checked when the law
+    is loaded, each refusal naming the law's folder and the field: what the generator would
+    otherwise turn into C that does not compile, or into a range that refuses every value."""
     where = str(law.folder)
-    if not _NAME.fullmatch(law.name) or law.folder is None or law.folder.name != law.name:
-        raise LawError(f"{where}: the law's name '{law.name}' must be its folder's, a lowercase "
-                       "C identifier of at most 24 characters")
+    if (not _identifier(law.name) or law.name in RESERVED_LAWS or law.folder is None
+            or law.folder.name != law.name):
+        raise LawError(f"{where}: the law's name {law.name!r} must be its folder's, a lowercase "
+                       "C identifier of at most 24 characters, not a C or C++ keyword nor one "
+                       f"of {', '.join(sorted(RESERVED_LAWS))} (the generated code's own)")
+    if not isinstance(law.title, str):
+        raise LawError(f"{where}: title {law.title!r} is not a string")
     if law.kind not in KINDS:
         raise LawError(f"{where}: kind '{law.kind}' is not one of {', '.join(KINDS)}")
-    if not 0 <= law.code <= 255:
-        raise LawError(f"{where}: code {law.code} outside 0..255")
+    if isinstance(law.code, bool) or not isinstance(law.code, int) or not 0 <= law.code <= 255:
+        raise LawError(f"{where}: code {law.code!r} is not an integer in 0..255")
+    from smcgen.derive.kernels import KERNELS
+
+    unknown = [k for k in law.kernels if k not in KERNELS]
+    if unknown:
+        raise LawError(f"{where}: kernels: {unknown[0]!r} is not a kernel ("
+                       f"{', '.join(KERNELS)})")
+    names = [m.name for m in law.memory]
     for m in law.memory:
-        if not _NAME.fullmatch(m.name):
-            raise LawError(f"{where}: memory name '{m.name}' is not a C identifier")
+        if not _identifier(m.name):
+            raise LawError(f"{where}: memory name {m.name!r} is not a C identifier (or is a "
+                           "C or C++ keyword)")
+        if names.count(m.name) > 1:
+            raise LawError(f"{where}: memory '{m.name}' is declared twice")
+    gains = [g.name for g in law.gains]
     for g in law.gains:
-        if not _NAME.fullmatch(g.name) or g.name in RESERVED:
-            raise LawError(f"{where}: gain name '{g.name}' is reserved or not a C identifier")
-        if g.default is not None and g.problem(g.default):
-            raise LawError(f"{where}: gain {g.name}'s default {g.problem(g.default)}")
+        if not _identifier(g.name) or g.name in RESERVED:
+            raise LawError(f"{where}: gain name {g.name!r} is reserved (a field every gains "
+                           "struct has, or the code's own name), a C or C++ keyword, or not a "
+                           "C identifier")
+        if gains.count(g.name) > 1:
+            raise LawError(f"{where}: gain '{g.name}' is declared twice")
+        if not (_number(g.low) and _number(g.high)) or not g.low < g.high:
+            raise LawError(f"{where}: gain {g.name}'s range low={g.low!r}, high={g.high!r}: "
+                           "both must be numbers, low below high")
+        if g.default is not None and (not _number(g.default) or g.problem(g.default)):
+            raise LawError(f"{where}: gain {g.name}'s default "
+                           f"{g.problem(g.default) if _number(g.default) else repr(g.default)}")
+    fragment = law.fragment
+    if not re.search(rf"\bstatic\s+void\s+law_{law.name}\s*\(", fragment):
+        raise LawError(f"{law.folder / 'step.c'}: defines no static void law_{law.name}(const "
+                       "law_in *x, real out[N]) (the function the controller calls)")
     return law
 
 
-# Fields of the gains struct every law set has (codegen/c/layout.py): no law may reuse them.
+# Fields of the gains struct every law set has (codegen/c/layout.py), and the names the
+# controller's C gives its own types and macros (real, N, R): no gain may reuse them.
 RESERVED = frozenset({"tau_max", "td", "lowpass_hz", "lowpass_zeta", "estimator", "law",
-                      "max_missed", "blend_time", "approach_rate", "approach_speed"})
+                      "max_missed", "blend_time", "approach_rate", "approach_speed",
+                      "real", "N", "R"})
+# Law names whose generated identifiers are the code's own: law_in (the input struct),
+# <ROBOT>_LAW_CODES and <ROBOT>_LAW_NAMES (header.h.j2).
+RESERVED_LAWS = frozenset({"in", "codes", "names"})
+# C11 and C++20 keywords: a gain, memory or law of such a name is C one of the two cannot build
+# (the generated header is included from C++ too: codegen/c/templates/eigen.hpp.j2).
+C_KEYWORDS = frozenset((
+    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else",
+    "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register",
+    "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef",
+    "union", "unsigned", "void", "volatile", "while", "_Alignas", "_Alignof", "_Atomic", "_Bool",
+    "_Complex", "_Generic", "_Imaginary", "_Noreturn", "_Static_assert", "_Thread_local",
+    "alignas", "alignof", "and", "and_eq", "asm", "bitand", "bitor", "bool", "catch", "char8_t",
+    "char16_t", "char32_t", "class", "co_await", "co_return", "co_yield", "compl", "concept",
+    "consteval", "constexpr", "constinit", "const_cast", "decltype", "delete", "dynamic_cast",
+    "explicit", "export", "false", "friend", "mutable", "namespace", "new", "noexcept", "not",
+    "not_eq", "nullptr", "operator", "or", "or_eq", "private", "protected", "public",
+    "reinterpret_cast", "requires", "static_assert", "static_cast", "template", "this",
+    "thread_local", "throw", "true", "try", "typeid", "typename", "using", "virtual", "wchar_t",
+    "xor", "xor_eq"
+))
 
 
 def _folders() -> list[Path]:

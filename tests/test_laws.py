@@ -81,6 +81,25 @@ LAW = Law(name={name!r}, code={code}, title="t", kind={kind!r}, gains=({gains}),
     ("default out of range", _LAW.format(name="toy", code=90, kind="torque",
                                          gains='Gain("kq", "1", "d", default=-1.0),'),
      "default must be positive"),
+    ("code not an integer", _LAW.format(name="toy", code=20.5, kind="torque", gains=""),
+     "code 20.5 is not an integer"),
+    ("gain named a keyword", _LAW.format(name="toy", code=90, kind="torque",
+                                         gains='Gain("int", "1", "d", default=1.0),'),
+     "C or C\\+\\+ keyword"),
+    ("gain named the code's type", _LAW.format(name="toy", code=90, kind="torque",
+                                               gains='Gain("real", "1", "d", default=1.0),'),
+     "reserved"),
+    ("gain range nan", _LAW.format(name="toy", code=90, kind="torque",
+                                   gains='Gain("kq", "1", "d", low=float("nan")),'),
+     "low=nan"),
+    ("gain range low above high", _LAW.format(name="toy", code=90, kind="torque",
+                                              gains='Gain("kq", "1", "d", low=5.0, high=1.0),'),
+     "low below high"),
+    ("gain declared twice", _LAW.format(name="toy", code=90, kind="torque",
+                                        gains='Gain("kq", "1", "d"), Gain("kq", "1", "d"),'),
+     "declared twice"),
+    ("unknown kernel", _LAW.format(name="toy", code=90, kind="torque", gains="").replace(
+        "kernels=()", 'kernels=("M9",)'), "'M9' is not a kernel"),
     ("sys.exit(0) at import", "import sys\nsys.exit(0)\n", "SystemExit.*may not end the process"),
     ("raises at import", "raise RuntimeError('boom')\n", "RuntimeError: boom"),
 ])
@@ -91,6 +110,39 @@ def test_a_bad_law_folder_is_refused_with_its_path(tmp_path: Path, monkeypatch,
     with pytest.raises(LawError, match=match) as info:
         registry()
     assert str(tmp_path / "toy") in str(info.value), case
+
+
+@pytest.mark.parametrize("folder, fragment, match", [
+    ("in", "", "not a C or C\\+\\+ keyword nor one of codes, in, names"),
+    ("toy", "/* nothing */\n", "defines no static void law_toy"),
+    ("toy", "static void law_other(const law_in *x, real out[N]) { (void)x; (void)out; }\n",
+     "defines no static void law_toy"),
+])
+def test_a_law_whose_c_names_cannot_work_is_refused(tmp_path: Path, monkeypatch, folder: str,
+                                                    fragment: str, match: str) -> None:
+    """A law named like the code's own identifiers (law_in, <ROBOT>_LAW_CODES), an empty
+    step.c, one defining another function: refused when the law is loaded, not as C that does
+    not compile."""
+    _law_folder(tmp_path, folder, _LAW.format(name=folder, code=90, kind="torque", gains=""),
+                fragment)
+    monkeypatch.setenv(LAW_PATH, str(tmp_path))
+    with pytest.raises(LawError, match=match):
+        registry()
+
+
+def test_a_memory_that_collides_with_the_state_is_refused(tmp_path: Path,
+                                                          monkeypatch) -> None:
+    """Law 'q' with memory 'prev' would make the state field q_prev, which the state has."""
+    from smcgen.codegen.c.layout import structs
+
+    body = _LAW.format(name="q", code=90, kind="torque", gains="").replace(
+        "reference=lambda x: None)",
+        'reference=lambda x: None, memory=(LawMemory("prev", "rad", "d"),))').replace(
+        "import Gain, Law", "import Gain, Law, LawMemory")
+    _law_folder(tmp_path, "q", body)
+    monkeypatch.setenv(LAW_PATH, str(tmp_path))
+    with pytest.raises(LawError, match="state field q_prev, which is already the state's"):
+        structs(law_set(["q", "nsotsmc"]))
 
 
 def test_a_second_law_of_a_name_is_refused(tmp_path: Path, monkeypatch) -> None:
@@ -256,6 +308,40 @@ def test_a_law_whose_c_does_not_build_is_refused_at_generate(tmp_path: Path) -> 
                        env={**os.environ, LAW_PATH: str(laws)})
     assert p.returncode == 2 and p.stderr.count("\n") == 1, p.stderr
     assert f"{step}:{bad + 1}:" in p.stderr and "undeclared_thing" in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr and not (tmp_path / "gen").exists()
+
+
+@pytest.mark.parametrize("prologue, body, match", [
+    ("", "  static real calls;\n  calls += R(1.0);\n",
+     "holds writable data (calls."),
+    ("#include <stdlib.h>\n", "  real *copy = (real *)malloc(sizeof(real) * N);\n"
+     "  if (copy != NULL) {\n    for (i = 0; i < N; ++i) copy[i] = x->q[i];\n"
+     "    {{ prefix }}_G0(copy, grav);\n    free(copy);\n  }\n",
+     "calls free, malloc: the generated"),
+])
+def test_a_law_that_breaks_the_headers_promise_is_refused_at_generate(
+        tmp_path: Path, prologue: str, body: str, match: str) -> None:
+    """A law's step.c with a static counter (writable data) or malloc (the heap): it builds,
+    warning-free, but the header promises neither; generate refuses it from the object's
+    symbols, exit 2, nothing written."""
+    import tomlkit
+
+    laws = tmp_path / "laws"
+    shutil.copytree(FIXTURES / "pid_gravity", laws / "pid_gravity")
+    step = laws / "pid_gravity" / "step.c"
+    text = step.read_text()
+    anchor = "  int i;\n"
+    assert anchor in text
+    step.write_text(prologue + text.replace(anchor, anchor + body, 1))
+    src = with_laws("ets_marse", ("nsotsmc",), tmp_path / "base")
+    doc = tomlkit.parse(Path(src.path).read_text())
+    doc["controller"]["laws"] = ["pid_gravity", "nsotsmc"]
+    (tmp_path / "arm.toml").write_text(tomlkit.dumps(doc))
+    p = subprocess.run([sys.executable, "-m", "smcgen", "generate", "arm.toml", "--out", "gen"],
+                       capture_output=True, text=True, cwd=tmp_path,
+                       env={**os.environ, LAW_PATH: str(laws)})
+    assert p.returncode == 2 and p.stderr.count("\n") == 1, p.stderr
+    assert match in p.stderr, p.stderr
     assert "Traceback" not in p.stderr and not (tmp_path / "gen").exists()
 
 

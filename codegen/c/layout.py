@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from smcgen.laws import Gain, Law, gains_of_set
+from smcgen.laws import Gain, Law, LawError, gains_of_set
 
 
 @dataclass(frozen=True)
@@ -91,10 +91,20 @@ def structs(laws: Sequence[Law]) -> dict[str, tuple[Field, ...]]:
     blend = STATE_BLEND if any(law.kind == "torque" for law in laws) else ()
     memory = tuple(Field(f"{law.name}_{m.name}", "real", 1, f"{law.name}: {m.doc}, {m.unit}")
                    for law in laws for m in law.memory)
+    state = STATE_HEAD + memory + blend + STATE_TAIL
+    taken = [f.name for f in STATE_HEAD + blend + STATE_TAIL]
+    for law in laws:  # a law's memory is the state's field <law>_<memory>: it must be new
+        for m in law.memory:
+            name = f"{law.name}_{m.name}"
+            if name in taken:
+                raise LawError(f"{law.folder}: memory '{m.name}' of law '{law.name}' makes the "
+                               f"state field {name}, which is already the state's (or another "
+                               "law's memory)")
+            taken.append(name)
     return {
         "gains": tuple(gain_field(g) for g in gains_of_set(laws)) + COMMON_GAINS,
         "reference": REFERENCE,
-        "state": STATE_HEAD + memory + blend + STATE_TAIL,
+        "state": state,
     }
 
 
