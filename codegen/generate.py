@@ -21,7 +21,7 @@ from smcgen.derive.kernels import KERNELS, of_form
 from smcgen.derive.names import file_label
 from smcgen.derive.robot import RobotModel
 from smcgen.fileio.folder import MANIFEST, manifest_text
-from smcgen.laws import APPROACH, BLEND_TIME, Gain, Law, gains_of_set, law_set
+from smcgen.laws import APPROACH, BLEND_TIME, Gain, Law, LawError, gains_of_set, law_set
 
 from smcgen import __version__
 
@@ -114,10 +114,21 @@ def controller_kernels(model: RobotModel) -> tuple[str, ...]:
     if model.controller is None:
         return ()
     laws = law_set(model.controller.laws)
+    check_law_kernels(laws)
     wanted = {"G0"} | {k for law in laws for k in law.kernels}
     if any(law.kind == "rate" for law in laws):
         wanted.add("ctrl_dyn")
     return tuple(k for k in KERNELS if k in wanted)
+
+
+def check_law_kernels(laws: Sequence[Law]) -> None:
+    """Each kernel a law declares it calls is one smcgen generates (derive/kernels.py): an
+    unknown name would otherwise be dropped and the law's C fail to link."""
+    for law in laws:
+        unknown = [k for k in law.kernels if k not in KERNELS]
+        if unknown:
+            raise LawError(f"{law.folder}: kernels: {unknown[0]!r} is not a kernel ("
+                           f"{', '.join(KERNELS)})")
 
 
 def _profile(model: RobotModel, name: str) -> tuple[str, ...]:

@@ -211,12 +211,9 @@ def _checked(law: Law) -> Law:
         raise LawError(f"{where}: kind '{law.kind}' is not one of {', '.join(KINDS)}")
     if isinstance(law.code, bool) or not isinstance(law.code, int) or not 0 <= law.code <= 255:
         raise LawError(f"{where}: code {law.code!r} is not an integer in 0..255")
-    from smcgen.derive.kernels import KERNELS
-
-    unknown = [k for k in law.kernels if k not in KERNELS]
-    if unknown:
-        raise LawError(f"{where}: kernels: {unknown[0]!r} is not a kernel ("
-                       f"{', '.join(KERNELS)})")
+    if not all(isinstance(k, str) for k in law.kernels):
+        raise LawError(f"{where}: kernels must be kernel names (codegen/generate.py checks "
+                       "that each is one)")
     names = [m.name for m in law.memory]
     for m in law.memory:
         if not _identifier(m.name):

@@ -98,8 +98,6 @@ LAW = Law(name={name!r}, code={code}, title="t", kind={kind!r}, gains=({gains}),
     ("gain declared twice", _LAW.format(name="toy", code=90, kind="torque",
                                         gains='Gain("kq", "1", "d"), Gain("kq", "1", "d"),'),
      "declared twice"),
-    ("unknown kernel", _LAW.format(name="toy", code=90, kind="torque", gains="").replace(
-        "kernels=()", 'kernels=("M9",)'), "'M9' is not a kernel"),
     ("sys.exit(0) at import", "import sys\nsys.exit(0)\n", "SystemExit.*may not end the process"),
     ("raises at import", "raise RuntimeError('boom')\n", "RuntimeError: boom"),
 ])
@@ -128,6 +126,16 @@ def test_a_law_whose_c_names_cannot_work_is_refused(tmp_path: Path, monkeypatch,
     monkeypatch.setenv(LAW_PATH, str(tmp_path))
     with pytest.raises(LawError, match=match):
         registry()
+
+
+def test_a_law_calling_an_unknown_kernel_is_refused(tmp_path: Path, monkeypatch) -> None:
+    from smcgen.codegen.generate import check_law_kernels
+
+    _law_folder(tmp_path, "toy", _LAW.format(name="toy", code=90, kind="torque", gains="")
+                .replace("kernels=()", 'kernels=("M9",)'))
+    monkeypatch.setenv(LAW_PATH, str(tmp_path))
+    with pytest.raises(LawError, match="'M9' is not a kernel"):
+        check_law_kernels(law_set(["toy", "nsotsmc"]))
 
 
 def test_a_memory_that_collides_with_the_state_is_refused(tmp_path: Path,
