@@ -10,6 +10,9 @@ from .support import FIGURES, MODELS
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--update-golden", action="store_true",
                      help="regenerate generated/<robot>/ instead of failing on a stale file")
+    parser.addoption("--all-arms", action="store_true",
+                     help="also run the identification of the arms known to fall short "
+                          "(tests/test_identify_arms.py's SHORT, strict expected failures)")
 
 
 @pytest.fixture(params=[p.stem for p in MODELS])

@@ -67,15 +67,15 @@ def _arm(name: str, root: Path):
     return m
 
 
-@pytest.mark.parametrize("name", [
-    pytest.param(a, marks=pytest.mark.xfail(reason=SHORT[a], strict=True,
-                                            raises=(AssertionError, ModelError)))
-    if a in SHORT else a for a in sorted(ARMS)])
+@pytest.mark.parametrize("name", sorted(ARMS))
 def test_identification_of_every_arm_meets_its_hidden_truth(name: str, tmp_path: Path,
                                                              request: pytest.FixtureRequest
                                                              ) -> None:
-    if name in SHORT and not request.config.getoption("--all-arms"):
-        pytest.skip(f"known to fall short ({SHORT[name]}); run with --all-arms")
+    if name in SHORT:
+        if not request.config.getoption("--all-arms"):
+            pytest.skip(f"known to fall short ({SHORT[name]}); run with --all-arms")
+        request.node.add_marker(pytest.mark.xfail(reason=SHORT[name], strict=True,
+                                                  raises=(AssertionError, ModelError)))
     m = _arm(name, tmp_path)
     if name in REFUSED:
         with pytest.raises(ModelError) as info:

@@ -129,7 +129,7 @@ def test_excite_refuses_a_trajectory_identify_would_refuse(tmp_path: Path) -> No
 def test_an_imported_arm_whose_rpy_are_rounded_is_told_why_it_cannot_be_identified(
         tmp_path: Path) -> None:
     """xArm7's URDF writes pi/2 as 1.5708 (3.7e-6 rad off): import names those joints, and
-    excite's refusal says that the regrouping coefficients of 1e-9..1e-4 come from them (the
+    excite's note says that the regrouping coefficients of 1e-9..1e-4 come from them (the
     condition number was 5e10; with the angles written exactly, 1.8e5)."""
     from .test_import import ARMS, _erd
 
@@ -143,6 +143,8 @@ def test_an_imported_arm_whose_rpy_are_rounded_is_told_why_it_cannot_be_identifi
                  'lowpass_damping = 0.7\nsource = "Table 2"\n')
     p = _run("excite", "arm.toml", "-o", "t.csv", "--period", "5", "--periods", "1",
              "--harmonics", "3", "--iterations", "12", cwd=tmp_path)
-    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
-    assert "condition number" in p.stderr and '"pi/2"' in p.stderr
-    assert not (tmp_path / "t.csv").exists()
+    # identify holds what the motion barely sees near the prior, so excite writes the
+    # trajectory and says why it is ill-conditioned
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
+    assert "the weakest is made of" in p.stdout and '"pi/2"' in p.stdout, p.stdout
+    assert (tmp_path / "t.csv").exists()
