@@ -21,7 +21,8 @@ from smcgen.derive.robot import RobotModel
 from smcgen.paths import cache_part, runtime_dir
 
 RUNS, STEPS = 24, 400  # every law about equally often (runs cycle through them), 2 estimators
-FLAGS = ["-g", "-O1", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
+# -O0: the build is what costs (4 s against 10 at -O1 for ETS-MARSE), the run is 0.3 s
+FLAGS = ["-g", "-O0", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
          "-fno-sanitize-recover=all"]
 
 
@@ -42,12 +43,22 @@ def _limits(model: RobotModel) -> list[str]:
     return [f"-DSMC_Q_MIN={c_array(model.q_min)}", f"-DSMC_Q_MAX={c_array(model.q_max)}"]
 
 
-def _digest(cc: str, model: RobotModel, generated: Path, flags: list[str]) -> str:
+def _sources(model: RobotModel, generated: Path) -> list[Path]:
+    """The controller and the kernels it calls (codegen's controller profile), not the
+    analysis kernels: a third of the folder's C for ETS-MARSE."""
+    from smcgen.codegen.generate import controller_kernels
+
+    names = [f"{model.name}_controller.c", *(f"{model.name}_{k}.c"
+                                              for k in controller_kernels(model))]
+    return [generated / n for n in names if (generated / n).is_file()]
+
+
+def _digest(cc: str, sources: list[Path], generated: Path, flags: list[str]) -> str:
     """What the executable is built from: compiler, flags and every source's bytes."""
     h = hashlib.sha256("\0".join([cc, *flags]).encode())
     harness = runtime_dir() / "sanitize" / "sanitized_steps.c"
-    for path in [harness, runtime_dir() / "include" / "smc_robot.h",
-                 *sorted(generated.glob("*.[ch]"))]:
+    for path in [harness, runtime_dir() / "include" / "smc_robot.h", *sources,
+                 *sorted(generated.glob("*.h"))]:
         h.update(path.name.encode() + b"\0" + path.read_bytes())
     return h.hexdigest()[:16]
 
@@ -61,14 +72,15 @@ def run_sanitized(model: RobotModel, generated: Path) -> Outcome:
     flags = [*FLAGS, "-std=c99", *robot_defines(model.name), *_limits(model)]
     folder = cache_part("build") / "sanitize"
     folder.mkdir(parents=True, exist_ok=True)
-    exe = folder / f"{model.name}-{_digest(cc, model, generated, flags)}"
+    sources = _sources(model, generated)
+    exe = folder / f"{model.name}-{_digest(cc, sources, generated, flags)}"
     if not exe.is_file():
         with tempfile.TemporaryDirectory(dir=folder, prefix="build-") as tmp:
             built = Path(tmp) / "sanitized_steps"
             build = subprocess.run(
                 [cc, *flags, f"-I{generated}", f"-I{runtime_dir() / 'include'}",
                  str(runtime_dir() / "sanitize" / "sanitized_steps.c"),
-                 *map(str, sorted(generated.glob("*.c"))), "-lm", "-o", str(built)],
+                 *map(str, sources), "-lm", "-o", str(built)],
                 capture_output=True, text=True, env={**os.environ, "LC_ALL": "C"})
             if build.returncode != 0:
                 err = build.stderr.lower()
