@@ -261,14 +261,12 @@ def consistent_parameters(base: BaseParameters, R: np.ndarray, c: np.ndarray,
 def own_inertia(regressor: Regressor, prior: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Per joint, the median over the postures q (N, n) of the prior's M0[i, i]: the inertia
     the joint's own drive moves."""
-    n = regressor.n
-    eye = np.eye(n)
-    rows = []
-    for qk in q:
-        Y = regressor(np.tile(qk, (n + 1, 1)), np.zeros((n + 1, n)), np.vstack([eye, 0 * eye[0]]))
-        tau = Y @ prior  # (n + 1, n): unit accelerations, then gravity alone
-        rows.append(np.diag(tau[:n] - tau[n]))
-    return np.median(np.array(rows), axis=0)
+    n, P = regressor.n, q.shape[0]
+    qdd = np.tile(np.vstack([np.eye(n), np.zeros((1, n))]), (P, 1))  # unit accelerations, then 0
+    Y = regressor(np.repeat(q, n + 1, axis=0), np.zeros((P * (n + 1), n)), qdd)  # one call
+    tau = (Y @ prior).reshape(P, n + 1, n)
+    inertia = np.diagonal(tau[:, :n] - tau[:, n:], axis1=1, axis2=2)  # gravity removed
+    return np.median(inertia, axis=0)
 
 
 def prior_sizes(model: RobotModel, prior: np.ndarray, length: float,
