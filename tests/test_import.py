@@ -99,6 +99,24 @@ def test_imported_arm_matches_pinocchios_urdf_parser(tmp_path: Path, arm: str) -
                    f"{m.tool_frame}, locked {len(imported.locked)}")
 
 
+def test_a_light_two_joint_arm_passes_at_verifys_state_count(tmp_path: Path) -> None:
+    """TwoDofs (0.55 kg links, planar, no gravity torque): every Coriolis term carries sin q2,
+    so with the elbow almost straight C0, dM0/dt and df/dt are far below the rounding of the
+    terms they are sums of. Judged against the quantity's own scale (the floor in
+    verify/checks.py) a correct kernel passes at every state verify draws; judged against each
+    state's value it read up to 3e-13 of 1e-12 and the round-four report saw it fail."""
+    urdf = _erd("asr_twodof_description/urdf/TwoDofs.urdf")
+    imported = import_urdf(urdf)
+    m = _write(tmp_path, imported)
+    folder = api.generate(m, tmp_path / "gen")
+    lib = load(m, generated=folder, build_dir=tmp_path / "build")
+    oracle = urdf_oracle(urdf, imported.joints, _names(imported, m))
+    checks = check_kernels(m, lib, oracle, sample_states(m, 10000))
+    assert [c.name for c in checks if not c.passed] == []
+    FIGURES.append("TwoDofs at 10,018 states: " + ", ".join(
+        f"{c.name.split()[1]} {c.max_rel_err:.1e}" for c in checks if c.tol == KERNEL_TOL))
+
+
 def _flops(folder: Path, robot: str) -> int:
     head = (folder / f"{robot}_ctrl_dyn.c").read_text().split("\n", 3)[2]
     return int(head.split("*")[1].split("flops")[0])

@@ -84,9 +84,9 @@ class _Errors:
     error there: the denominator is floored at 1e-3 of the largest ||want|| seen, so such a
     state is judged against the quantity's own scale (its absolute error stays at rounding
     level, ~1e-16 of the scale, where 1e-12 relative to a vanishing value would ask for
-    more digits than double has)."""
-
-    FLOOR = 1e-3
+    more digits than double has). With KERNEL_TOL that allows 1e-15 of the largest norm,
+    4.5 eps: a two-joint arm of 0.55 kg links (example-robot-data's TwoDofs) reads 1.4e-13
+    for C0 and 5e-13 for dM0/dt, its errors 4-8 eps of that scale where the values are large."""
 
     def __init__(self) -> None:
         self.abs = 0.0
@@ -100,14 +100,22 @@ class _Errors:
 
     @property
     def rel(self) -> float:
-        if not self.pairs:
-            return 0.0
-        err, scale = np.array(self.pairs).T
-        floor = self.FLOOR * scale.max()
-        return float(np.max(err / np.maximum(scale, floor if floor > 0 else 1.0)))
+        return _floored(self.pairs)
 
     def fail(self) -> None:
         self.pairs.append((np.inf, 1.0))
+
+
+FLOOR = 1e-3  # of a quantity's largest norm over the states: below it, errors are absolute
+
+
+def _floored(pairs: list[tuple[float, float]]) -> float:
+    """max err / max(scale, FLOOR * largest scale) over (err, scale) pairs."""
+    if not pairs:
+        return 0.0
+    err, scale = np.array(pairs).T
+    floor = FLOOR * scale.max()
+    return float(np.max(err / np.maximum(scale, floor if floor > 0 else 1.0)))
 
 
 class _Residuals:
@@ -117,16 +125,24 @@ class _Residuals:
     cond(M0) times the rounding of any double computation, Pinocchio's included: Kinova's arm
     (cond 1.6e4) reads 1.7e-12 forward against Pinocchio, which is 0.5 cond * eps, the floor of
     both. The residual in Pinocchio's M0 and right-hand side is what a correct solve makes
-    small whatever the conditioning (~1e-16), and a wrong one cannot."""
+    small whatever the conditioning (~1e-16), and a wrong one cannot.
+
+    The scale is floored as _Errors floors it, at FLOOR of its largest value over the states:
+    where x and b nearly vanish (a light two-joint arm with its elbow almost straight, whose
+    Coriolis terms all carry sin q2), the rounding of the terms they are sums of does not, and
+    against the state's own scale a correct solve read 2e-13."""
 
     def __init__(self) -> None:
-        self.rel = 0.0
+        self.pairs: list[tuple[float, float]] = []
 
     def add(self, M: np.ndarray, x: np.ndarray, b: np.ndarray) -> None:
-        r = M @ x + b
-        scale = np.linalg.norm(M, 2) * np.linalg.norm(x) + np.linalg.norm(b)
-        value = float(np.linalg.norm(r) / scale) if scale > 0 else float(np.linalg.norm(r))
-        self.rel = max(self.rel, value if np.isfinite(value) else np.inf)
+        r = float(np.linalg.norm(M @ x + b))
+        scale = float(np.linalg.norm(M, 2) * np.linalg.norm(x) + np.linalg.norm(b))
+        self.pairs.append((r if np.isfinite(r) else np.inf, scale))
+
+    @property
+    def rel(self) -> float:
+        return _floored(self.pairs)
 
 
 def sample_states(model: RobotModel, count: int, seed: int = 0) -> list[tuple[np.ndarray, ...]]:
