@@ -21,7 +21,16 @@ from smcgen.derive.kernels import KERNELS, of_form
 from smcgen.derive.names import file_label
 from smcgen.derive.robot import RobotModel
 from smcgen.fileio.folder import MANIFEST, manifest_text
-from smcgen.laws import APPROACH, BLEND_TIME, Gain, Law, LawError, gains_of_set, law_set
+from smcgen.laws import (
+    APPROACH,
+    BLEND_TIME,
+    ESTIMATOR_GAINS,
+    Gain,
+    Law,
+    LawError,
+    gains_of_set,
+    law_set,
+)
 
 from smcgen import __version__
 
@@ -341,6 +350,7 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
         "has_rate": any(law.kind == "rate" for law in laws),
         "has_torque": any(law.kind == "torque" for law in laws),
         "positive": _key_bounds(0.0, False, np.inf, False, local),
+        "estimator_checks": [_range_check(g, f"g->{g.name}", local) for g in ESTIMATOR_GAINS],
         "shared_scalar_checks": [_range_check(g, f"g->{g.name}", local)
                                  for g in APPROACH if not g.per_joint],
         "shared_joint_checks": [_range_check(g, f"g->{g.name}[i]", local)

@@ -306,7 +306,7 @@ def _frames(top: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, len
 
 
 def _controller(cr: TableReader, names: Mapping[str, sp.Expr], n: int) -> ControllerDefaults:
-    sample_time = cr.real("sample_time", names, positive=True)
+    sample_time = _estimator_gain(cr, "sample_time", laws_registry.SAMPLE_TIME, names)
     timeout = cr.real("fault_timeout", names, default=DEFAULT_FAULT_TIMEOUT, positive=True)
     if timeout > 10.0 or timeout < sample_time:
         raise cr.fail("fault_timeout", f"must lie between sample_time and 10 s, got {timeout:g}")
@@ -334,8 +334,10 @@ def _controller(cr: TableReader, names: Mapping[str, sp.Expr], n: int) -> Contro
     controller = ControllerDefaults(
         sample_time=sample_time,
         estimator=cr.text("estimator", ESTIMATORS),
-        lowpass_cutoff_hz=cr.real("lowpass_cutoff_hz", names, positive=True),
-        lowpass_damping=cr.real("lowpass_damping", names, positive=True),
+        lowpass_cutoff_hz=_estimator_gain(cr, "lowpass_cutoff_hz", laws_registry.LOWPASS_HZ,
+                                          names),
+        lowpass_damping=_estimator_gain(cr, "lowpass_damping", laws_registry.LOWPASS_ZETA,
+                                        names),
         max_missed=round(timeout / sample_time),
         laws=tuple(law_names),
         gains=gains,
@@ -371,6 +373,16 @@ def with_law_set(model: RobotModel, laws: Sequence[str]) -> RobotModel:
 def _default(gain: laws_registry.Gain, n: int) -> Any:
     assert gain.default is not None
     return np.full(n, gain.default) if gain.per_joint else gain.default
+
+
+def _estimator_gain(r: TableReader, key: str, gain: laws_registry.Gain,
+                    names: Mapping[str, sp.Expr]) -> float:
+    """One of the estimator's gains under its model-file key, within the controller's range."""
+    value = r.real(key, names)
+    problem = gain.problem(value)
+    if problem:
+        raise r.fail(key, problem)
+    return value
 
 
 def _gain(r: TableReader, gain: laws_registry.Gain, names: Mapping[str, sp.Expr], n: int) -> Any:

@@ -54,10 +54,12 @@ class Gain:
         lie in the range in every precision the code builds in: 1.99999999 rounds to 2 in
         single precision, which the float build's open bound refuses."""
         for precision in precisions:
+            # the value and the bounds as the build holds them (its R(1e-06) is 9.99999997e-07)
             with np.errstate(over="ignore"):  # beyond float's range: inf, refused below
-                x = float(np.float32(value)) if precision == "float" else float(value)
-            lo = x >= self.low if self.low_closed else x > self.low
-            hi = x <= self.high if self.high_closed else x < self.high
+                x, low, high = (float(np.float32(v)) if precision == "float" else float(v)
+                                for v in (value, self.low, self.high))
+            lo = x >= low if self.low_closed else x > low
+            hi = x <= high if self.high_closed else x < high
             if not (math.isfinite(x) and lo and hi):
                 rounded = (f" (in single precision it is {x:.9g})"
                            if x != value and not math.isnan(value) else "")
@@ -160,6 +162,19 @@ APPROACH_SPEED = Gain("approach_speed", "rad/s (m/s prismatic)", "fastest approa
                       "offset may command (the approach's rate is lowered to keep to it)",
                       default=1.0, low=0.0, high=1.0e3, high_closed=True)
 APPROACH = (APPROACH_RATE, APPROACH_SPEED)
+
+# The estimator's gains every law shares (the model file's sample_time, lowpass_cutoff_hz and
+# lowpass_damping), each range one where the step's arithmetic stays finite in both
+# precisions: the second difference divides by td^2, which overflows float below 5.4e-20 s
+# (every step ERR_NUMERIC, then ERR_TIMEOUT), and the filter's 1 + 2 zeta wc td / 2 overflows
+# at a huge damping. 1 us is below any drive's sample period; 10 s is fault_timeout's bound.
+# The cutoff is further held below the Nyquist frequency 1/(2 td) (a product of two).
+SAMPLE_TIME = Gain("td", "s", "sampling period = TDE delay", low=1e-6, low_closed=True,
+                   high=10.0, high_closed=True, per_joint=False)
+LOWPASS_HZ = Gain("lowpass_hz", "Hz", "low-pass cutoff, below 1/(2 td)", per_joint=False)
+LOWPASS_ZETA = Gain("lowpass_zeta", "", "low-pass damping ratio", high=100.0,
+                    high_closed=True, per_joint=False)
+ESTIMATOR_GAINS = (SAMPLE_TIME, LOWPASS_HZ, LOWPASS_ZETA)
 
 
 def _load_folder(folder: Path) -> Law:

@@ -94,6 +94,13 @@ CASES = {
                       "joints[0].axis", "unit vector"),
     "cutoff above Nyquist": (_replace("lowpass_cutoff_hz = 20.0", "lowpass_cutoff_hz = 5000"),
                              "controller.lowpass_cutoff_hz", "Nyquist"),
+    # the controller's range (float's 1/td^2 overflows below 5.4e-20 s; run time td = 1e-40
+    # was accepted by set_gains and then refused every step)
+    "a sample time below the controller's range": (_replace("sample_time = 500e-6",
+                                                            "sample_time = 1e-7"),
+                                                  "controller.sample_time", "be >= 1e-06"),
+    "a huge filter damping": (_replace("lowpass_damping = 0.7071", "lowpass_damping = 200"),
+                              "controller.lowpass_damping", "<= 100"),
     # accepted in double, but 2 in single precision: the float firmware would refuse its own
     # defaults at init, so the reader refuses what any build would
     "a gain on an open bound in float": (_replace("beta = 1.5", "beta = 1.99999999"),

@@ -28,7 +28,7 @@ from smcgen.derive.model import load_model
 from smcgen.derive.names import is_identifier, robot_name_problem, toml_string
 from smcgen.fileio import atomic
 from smcgen.fileio import folder as output
-from smcgen.laws import APPROACH, Gain, gains_of_set, law_set
+from smcgen.laws import APPROACH, ESTIMATOR_GAINS, Gain, gains_of_set, law_set
 
 from .support import ROOT, model, out_of_range
 
@@ -449,7 +449,7 @@ def test_gains_valid_is_each_gains_range_on_its_edges(precision: str) -> None:
     # each range as a Gain declares it (its `problem` is the model reader's test); the shared
     # gains' ranges are the controller's, tau_max's up to each joint's drive limit
     ranges = [(g, (0, m.n - 1) if g.per_joint else (0,)) for g in gains_of_set(held)]
-    ranges += [(Gain(name, "", "", per_joint=False), (0,)) for name in shared[:3]]
+    ranges += [(g, (0,)) for g in ESTIMATOR_GAINS]
     ranges += [(Gain("tau_max", "", "", high=float(dt(lim)), high_closed=True), (j,))
                for j, lim in ((0, m.tau_max[0]), (m.n - 1, m.tau_max[-1]))]
     cases = 0
@@ -475,11 +475,9 @@ def test_gains_valid_is_each_gains_range_on_its_edges(precision: str) -> None:
                     status, _ = ctrl.step(q0, (q0, z, z, z))
                     used = field in shared or field in reads[law.code]
                     assert (status == bad) == (used and not expect), (*label, law.name, status)
-                    if status == lib.status["ERR_NUMERIC"]:  # an extreme valid gain (5e-324)
-                        assert expect, (*label, law.name)  # overflowing the law: start again
-                        assert ctrl.init(q0) >= 0
-                    else:
-                        assert status == bad or status >= 0, (*label, law.name, status)
+                    # a gain the range holds keeps the step's arithmetic finite: td = 1e-40
+                    # in float once passed init and then refused every step (ERR_NUMERIC)
+                    assert status == bad or status >= 0, (*label, law.name, status)
                 ctrl.state.gains = base
                 cases += 1
     assert cases > 600, cases

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from smcgen.laws import Gain, Law, LawError, gains_of_set
+from smcgen.laws import LOWPASS_ZETA, SAMPLE_TIME, Gain, Law, LawError, gains_of_set
 
 
 @dataclass(frozen=True)
@@ -33,9 +33,9 @@ class Field:
 # The gains every law set has, after the laws' own (smcgen.laws: one gain of a name per set).
 COMMON_GAINS: tuple[Field, ...] = (
     Field("tau_max", "real", 1, "torque limits, N m, (0, drive limit of the model]"),
-    Field("td", "real", 0, "sampling period = TDE delay, s"),
+    Field("td", "real", 0, f"sampling period = TDE delay, s, {SAMPLE_TIME.interval()}"),
     Field("lowpass_hz", "real", 0, "low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td)"),
-    Field("lowpass_zeta", "real", 0, "low-pass damping ratio, > 0"),
+    Field("lowpass_zeta", "real", 0, f"low-pass damping ratio, {LOWPASS_ZETA.interval()}"),
     Field("estimator", "int", 0, "ROBOT_ESTIMATOR_*"),
     Field("law", "int", 0, "ROBOT_LAW_*, may change at any sample"),
     Field("max_missed", "int", 0, "refused samples in a row before ERR_TIMEOUT, >= 0"),

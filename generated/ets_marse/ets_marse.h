@@ -180,7 +180,8 @@ typedef struct {
                                           in [0, 10000) */
   ets_marse_real coulomb[ETS_MARSE_N]; /* Coulomb friction compensated (N prismatic), N m, in [0,
                                           10000) */
-  ets_marse_real coulomb_speed[ETS_MARSE_N]; /* width vc of the smooth sign, rad/s, in (0, 1000) */
+  ets_marse_real coulomb_speed[ETS_MARSE_N]; /* width vc of the smooth sign, rad/s, in [1e-06,
+                                                1000) */
   ets_marse_real speed_limit[ETS_MARSE_N]; /* speed above which damping is added, rad/s, in (0,
                                               1000) */
   ets_marse_real limit_damping[ETS_MARSE_N]; /* damping added above speed_limit, N m s/rad, in [0,
@@ -195,9 +196,9 @@ typedef struct {
                                                  approach's rate is lowered to keep to it),
                                                  rad/s (m/s prismatic), in (0, 1000] */
   ets_marse_real tau_max[ETS_MARSE_N]; /* torque limits, N m, (0, drive limit of the model] */
-  ets_marse_real td;                  /* sampling period = TDE delay, s */
+  ets_marse_real td;                  /* sampling period = TDE delay, s, in [1e-06, 10] */
   ets_marse_real lowpass_hz;          /* low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td) */
-  ets_marse_real lowpass_zeta;        /* low-pass damping ratio, > 0 */
+  ets_marse_real lowpass_zeta;        /* low-pass damping ratio, in (0, 100] */
   int estimator;                      /* ETS_MARSE_ESTIMATOR_* */
   int law;                            /* ETS_MARSE_LAW_*, may change at any sample */
   int max_missed;                     /* refused samples in a row before ERR_TIMEOUT, >= 0 */

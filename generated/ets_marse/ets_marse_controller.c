@@ -267,7 +267,7 @@ static int teach_gains_valid(const ets_marse_gains *g) {
   for (i = 0; i < N; ++i) {
     ok &= within(g->viscous[i], order_key(R(0.0)) - 1U, order_key(R(10000.0)) - 1U);
     ok &= within(g->coulomb[i], order_key(R(0.0)) - 1U, order_key(R(10000.0)) - 1U);
-    ok &= within(g->coulomb_speed[i], order_key(R(0.0)) + 1U, order_key(R(1000.0)) - 1U);
+    ok &= within(g->coulomb_speed[i], order_key(R(1e-06)), order_key(R(1000.0)) - 1U);
     ok &= within(g->speed_limit[i], order_key(R(0.0)) + 1U, order_key(R(1000.0)) - 1U);
     ok &= within(g->limit_damping[i], order_key(R(0.0)) - 1U, order_key(R(10000.0)) - 1U);
   }
@@ -279,9 +279,9 @@ static int teach_gains_valid(const ets_marse_gains *g) {
 static int shared_gains_valid(const ets_marse_gains *g) {
   int i, ok;
   ok = 1;
-  ok &= within(g->td, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+  ok &= within(g->td, order_key(R(1e-06)), order_key(R(10.0)));
   ok &= within(g->lowpass_hz, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-  ok &= within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+  ok &= within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(R(100.0)));
   /* Both factors finite and positive first: the product is then a number, never NaN. */
   ok &= (ok != 0 && g->lowpass_hz * g->td < R(0.5)) ? 1 : 0;
   ok &= within(g->approach_rate, order_key(R(0.0)) + 1U, order_key(R(10000.0)));

@@ -175,9 +175,9 @@ typedef struct {
                                              approach's rate is lowered to keep to it),
                                              rad/s (m/s prismatic), in (0, 1000] */
   puma560_real tau_max[PUMA560_N];    /* torque limits, N m, (0, drive limit of the model] */
-  puma560_real td;                    /* sampling period = TDE delay, s */
+  puma560_real td;                    /* sampling period = TDE delay, s, in [1e-06, 10] */
   puma560_real lowpass_hz;            /* low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td) */
-  puma560_real lowpass_zeta;          /* low-pass damping ratio, > 0 */
+  puma560_real lowpass_zeta;          /* low-pass damping ratio, in (0, 100] */
   int estimator;                      /* PUMA560_ESTIMATOR_* */
   int law;                            /* PUMA560_LAW_*, may change at any sample */
   int max_missed;                     /* refused samples in a row before ERR_TIMEOUT, >= 0 */

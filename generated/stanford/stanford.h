@@ -176,9 +176,9 @@ typedef struct {
                                                approach's rate is lowered to keep to it),
                                                rad/s (m/s prismatic), in (0, 1000] */
   stanford_real tau_max[STANFORD_N];  /* torque limits, N m, (0, drive limit of the model] */
-  stanford_real td;                   /* sampling period = TDE delay, s */
+  stanford_real td;                   /* sampling period = TDE delay, s, in [1e-06, 10] */
   stanford_real lowpass_hz;           /* low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td) */
-  stanford_real lowpass_zeta;         /* low-pass damping ratio, > 0 */
+  stanford_real lowpass_zeta;         /* low-pass damping ratio, in (0, 100] */
   int estimator;                      /* STANFORD_ESTIMATOR_* */
   int law;                            /* STANFORD_LAW_*, may change at any sample */
   int max_missed;                     /* refused samples in a row before ERR_TIMEOUT, >= 0 */

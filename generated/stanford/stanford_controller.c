@@ -247,9 +247,9 @@ static int sosmc_gains_valid(const stanford_gains *g) {
 static int shared_gains_valid(const stanford_gains *g) {
   int i, ok;
   ok = 1;
-  ok &= within(g->td, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+  ok &= within(g->td, order_key(R(1e-06)), order_key(R(10.0)));
   ok &= within(g->lowpass_hz, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-  ok &= within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+  ok &= within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(R(100.0)));
   /* Both factors finite and positive first: the product is then a number, never NaN. */
   ok &= (ok != 0 && g->lowpass_hz * g->td < R(0.5)) ? 1 : 0;
   ok &= within(g->approach_rate, order_key(R(0.0)) + 1U, order_key(R(10000.0)));

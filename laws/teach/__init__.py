@@ -17,8 +17,9 @@ VISCOUS = Gain("viscous", "N m s/rad", "viscous friction compensated (N s/m pris
                default=0.0, low_closed=True, high=1e4)
 COULOMB = Gain("coulomb", "N m", "Coulomb friction compensated (N prismatic)", default=0.0,
                low_closed=True, high=1e4)
+# At least 1e-6: v / sqrt(v^2 + vc^2) is 0/0 at rest once vc^2 underflows (float: vc < 1e-19).
 COULOMB_SPEED = Gain("coulomb_speed", "rad/s", "width vc of the smooth sign", default=0.05,
-                     high=1e3)
+                     low=1e-6, low_closed=True, high=1e3)
 SPEED_LIMIT = Gain("speed_limit", "rad/s", "speed above which damping is added", default=1.0,
                    high=1e3)
 LIMIT_DAMPING = Gain("limit_damping", "N m s/rad", "damping added above speed_limit",
