@@ -36,6 +36,7 @@ from smcgen import __version__
 
 from .c import compose, layout
 from .c.config import CConfig
+from .c.directives import directive_lines
 from .c.printer import PrintedFunction, literal, print_function
 from .c.wrap import wrap_source, wrapped_lines
 from .numbers import UnprintableNumber, prose
@@ -138,6 +139,18 @@ def check_law_kernels(laws: Sequence[Law]) -> None:
         if unknown:
             raise LawError(f"{law.folder}: kernels: {unknown[0]!r} is not a kernel ("
                            f"{', '.join(KERNELS)})")
+
+
+def _check_no_directives(law: Law, fragment: str) -> None:
+    """A law's C is functions only: a macro, #undef, #pragma or #include in its step.c would
+    reach the shared step and every other law (codegen/c/directives.py)."""
+    lines = directive_lines(fragment)
+    if lines:
+        text = fragment.splitlines()[lines[0] - 1].strip()
+        raise LawError(f"{law.folder / 'step.c'}:{lines[0]}: a preprocessor directive "
+                       f"({text[:40]!r}): a law's step.c holds C functions only, since its "
+                       "macros, pragmas and includes would reach the shared step and every "
+                       "other law; write a static function or a const instead")
 
 
 def _profile(model: RobotModel, name: str) -> tuple[str, ...]:
@@ -327,6 +340,8 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
     names = {"prefix": cfg.prefix, "U": cfg.upper}
     local = replace(cfg, local=True)  # the controller source #defines R
     fragments = [env.from_string(law.fragment).render(names).rstrip("\n") + "\n" for law in laws]
+    for law, fragment in zip(laws, fragments, strict=True):
+        _check_no_directives(law, fragment)
     return {
         "fragments": "".join(fragments),
         "td": prose(c.sample_time),

@@ -5,6 +5,7 @@ generate, verify, simulate and the runtime's C tests."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -26,6 +27,8 @@ from smcgen.laws import (
     law_set,
     registry,
 )
+
+from smcgen import api
 
 from .support import ROOT, out_of_range, with_laws
 
@@ -322,8 +325,9 @@ def test_a_law_whose_c_does_not_build_is_refused_at_generate(tmp_path: Path) -> 
 @pytest.mark.parametrize("prologue, body, match", [
     ("", "  static real calls;\n  calls += R(1.0);\n",
      "holds writable data (calls."),
-    ("#include <stdlib.h>\n", "  real *copy = (real *)malloc(sizeof(real) * N);\n"
-     "  if (copy != NULL) {\n    for (i = 0; i < N; ++i) copy[i] = x->q[i];\n"
+    ("extern void *malloc(__SIZE_TYPE__ size);\nextern void free(void *p);\n",
+     "  real *copy = (real *)malloc(sizeof(real) * N);\n"
+     "  if (copy != (real *)0) {\n    for (i = 0; i < N; ++i) copy[i] = x->q[i];\n"
      "    {{ prefix }}_G0(copy, grav);\n    free(copy);\n  }\n",
      "calls free, malloc: the generated"),
 ])
@@ -351,6 +355,36 @@ def test_a_law_that_breaks_the_headers_promise_is_refused_at_generate(
     assert p.returncode == 2 and p.stderr.count("\n") == 1, p.stderr
     assert match in p.stderr, p.stderr
     assert "Traceback" not in p.stderr and not (tmp_path / "gen").exists()
+
+
+@pytest.mark.parametrize("prologue", [
+    "#define fmin(a, b) (a)\n", "  #  undef R\n", "#include <stdlib.h>\n",
+    '/* fast */ #pragma GCC optimize ("fast-math")\n', "%:define sqrt(x) (x)\n",
+    "??=define sqrt(x) (x)\n", "#\\\ndefine sqrt(x) (x)\n", '{{ "#" }}define sqrt(x) (x)\n',
+])
+def test_a_law_with_a_preprocessor_directive_is_refused_at_generate(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, prologue: str) -> None:
+    """A macro in a law's step.c is pasted ahead of the shared step, so it can switch off the
+    saturation of every law (fmin as its first argument) while the object's symbols show
+    nothing: any directive is refused, spelt with a trigraph, a digraph, after a comment,
+    spliced by a backslash or produced by the Jinja template, with the step.c and its line."""
+    laws = tmp_path / "laws"
+    shutil.copytree(FIXTURES / "pid_gravity", laws / "pid_gravity")
+    step = laws / "pid_gravity" / "step.c"
+    step.write_text("/* a law */\n" + prologue + step.read_text())
+    monkeypatch.setenv(LAW_PATH, str(laws))
+    m = with_laws("ets_marse", ("pid_gravity", "nsotsmc"), tmp_path / "base")
+    with pytest.raises(LawError, match=rf"{re.escape(str(step))}:2: a preprocessor directive"):
+        api.generate(m, tmp_path / "gen")
+    assert not (tmp_path / "gen").exists()
+
+
+def test_a_hash_in_a_comment_or_a_string_is_no_directive() -> None:
+    from smcgen.codegen.c.directives import directive_lines
+
+    text = ('/* #define A\n # B */\n// #define C\nint a = 1; \\\n#define D\n'
+            'const char *s = "# E \\" # F";\nint b; /*\n*/ #define G\n  # define H\n')
+    assert directive_lines(text) == [9]
 
 
 @pytest.mark.parametrize("entry, match", [("missing", "not a folder"),
