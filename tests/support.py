@@ -93,3 +93,48 @@ def out_of_range(gain) -> list[float]:
     if math.isfinite(gain.high):
         bad.append(gain.high if not gain.high_closed else gain.high + max(1.0, abs(gain.high)))
     return bad
+
+
+# The datasheet's figures as README and docs/firmware.md quote them: (file, the text its table
+# follows, each figure's row label there). Columns are the targets in verify/targets' order.
+DATASHEET_TABLES = (
+    ("README.md", "## ETS-MARSE's datasheet", {
+        "sizes": "flash .text / .rodata, bytes", "ram": "RAM: sizeof state / gains, bytes",
+        "stack": "stack of step, bytes (libm not included)",
+        "typical": "instructions per step, tracking (the first law)",
+        "worst_within_16_turns": "instructions per step, worst (abs(q) <= 100 rad)",
+        "worst_any_input": "instructions per step, worst (any finite input)",
+        "worst_refusal": "instructions of a refused sample, worst"}),
+    ("docs/firmware.md", "### Worst case on the target", {
+        "typical": "N-SSOTSMC step, tracking",
+        "worst_within_16_turns": r"worst step, \|q\| ≤ 100 rad (computed torque)",
+        "worst_any_input": "worst step, any finite input (computed torque at 3·10³⁸ rad)",
+        "worst_refusal": "refusals, worst"}),
+)
+
+
+def quoted_datasheet(column: int) -> dict[str, list[tuple[str, str]]]:
+    """Each figure the docs quote for the target of that column: [(file, cell)], from the
+    first table after each DATASHEET_TABLES heading."""
+    out: dict[str, list[tuple[str, str]]] = {}
+    for name, heading, labels in DATASHEET_TABLES:
+        text = (ROOT / name).read_text()
+        rows = {}
+        for line in text[text.index(heading):].split("\n\n|", 1)[1].split("\n\n")[0].split("\n"):
+            cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
+            rows[cells[0]] = cells[1:]
+        for key, label in labels.items():
+            out.setdefault(key, []).append((name, rows[label][column]))
+    return out
+
+
+def cross_gcc_is_the_docs(cc: str) -> bool:
+    """Whether `cc` is the gcc major version README's datasheet names: its byte and
+    instruction counts are that compiler's (and its newlib's or picolibc's)."""
+    import re
+    import subprocess
+
+    text = (ROOT / "README.md").read_text()
+    named = re.search(r"on its targets \(gcc (\d+)", text)
+    got = subprocess.run([cc, "-dumpversion"], capture_output=True, text=True).stdout.strip()
+    return named is not None and got.split(".")[0] == named.group(1)

@@ -13,7 +13,7 @@ from smcgen.simulate.world import scenario_world
 from smcgen.verify import targets
 from smcgen.verify.checks import FLOAT_TOL, STEP_TOL
 
-from .support import FIGURES, ROOT, model
+from .support import FIGURES, ROOT, cross_gcc_is_the_docs, model, quoted_datasheet
 
 pytestmark = [pytest.mark.skipif(not targets.available(), reason="run ./setup.sh (arm toolchain)"),
               pytest.mark.slow]
@@ -118,6 +118,9 @@ def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precisio
                                                                            "3e38"))),
                     key=steps.get)
     assert steps[worst] >= steps[plausible] >= typical[-1] > 0
+    from smcgen.verify.datasheet import instruction_figures
+
+    _docs_quote(target, {k: f"{v:,}" for k, v in instruction_figures(cases, laws[0]).items()})
     FIGURES.append(
         f"{target} ({precision}) worst case over {len(cases)} adversarial calls: step "
         f"{typical[0]}-{typical[-1]} instructions typical ({laws[0]}), {steps[plausible]} at "
@@ -152,9 +155,25 @@ def test_datasheet_command_as_deployed(tmp_path: Path) -> None:
         assert t["step_stack"] > 0 and t["flash_text"] > 10_000
     fd = sheet["float_vs_double"]
     assert 0 < fd["max_rel"] <= FLOAT_TOL and fd["steps"] == 400
+    for target, t in by.items():
+        _docs_quote(target, {"sizes": f"{t['flash_text']:,} / {t['flash_rodata']:,}",
+                             "ram": f"{t['ram_state']:,} / {t['ram_gains']:,}",
+                             "stack": f"{t['step_stack']:,}"})
     FIGURES.append(f"datasheet ets_marse: flash {m7['flash_text']:,} / {m4['flash_text']:,} B, "
                    f"state {m7['ram_state']:,} / {m4['ram_state']:,} B, stack of step "
                    f"{m7['step_stack']:,} / {m4['step_stack']:,} B (Cortex-M7 double / M4F float)")
+
+
+def _docs_quote(target: str, measured: dict[str, str]) -> None:
+    """README's datasheet and docs/firmware.md's worst-case table say what was measured here,
+    where the cross compiler is the gcc they name (another gcc makes other code)."""
+    if not cross_gcc_is_the_docs(targets.TARGETS[target].cc):
+        FIGURES.append(f"{target}: not the gcc README's datasheet names; its figures not compared")
+        return
+    quoted = quoted_datasheet(list(targets.TARGETS).index(target))
+    stale = [f"{name} {key} {cell} (measured {measured[key]})" for key in measured
+             if key in quoted for name, cell in quoted[key] if cell != measured[key]]
+    assert not stale, f"{target}: regenerate the tables with smcgen datasheet: {stale}"
 
 
 @pytest.mark.parametrize("target, precision, law", [

@@ -143,18 +143,7 @@ def build(model, folder: Path | None = None, instructions: bool = True,
                                 stack, path)
             if instructions:
                 cases = targets.worst_case(model, target, precision, tw / "worst", folder)
-                steps = {k: n for k, (n, _) in cases.items() if not k.startswith("refuse:")}
-                law = layout_first_law(layout)
-                typical = [n for k, n in steps.items()
-                           if k.startswith(f"{law}:backward,estimated,error")]
-                sheet.instructions = {
-                    "typical": max(typical),
-                    "worst_within_16_turns": max(n for k, n in steps.items()
-                                                 if not any(a in k for a in _PLAUSIBLE)),
-                    "worst_any_input": max(steps.values()),
-                    "worst_refusal": max(n for k, (n, _) in cases.items()
-                                         if k.startswith("refuse:")),
-                    "cases": len(cases)}
+                sheet.instructions = instruction_figures(cases, layout_first_law(layout))
             sheets.append(sheet)
         sheet_eva: dict[str, object] = {}
         sheet_misra: dict[str, object] = {}
@@ -177,6 +166,18 @@ def build(model, folder: Path | None = None, instructions: bool = True,
                            "deviations": sorted(record)}
     return Datasheet(robot, list(layout.get("laws", {})), sheets, sheet_eva, sheet_misra,
                      float_vs_double(model, folder), missing)
+
+
+def instruction_figures(cases: dict[str, tuple[int, int]], first_law: str) -> dict[str, int]:
+    """The sheet's instruction rows from targets.worst_case's (instructions, status) per case."""
+    steps = {k: n for k, (n, _) in cases.items() if not k.startswith("refuse:")}
+    typical = [n for k, n in steps.items() if k.startswith(f"{first_law}:backward,estimated,error")]
+    return {"typical": max(typical),
+            "worst_within_16_turns": max(n for k, n in steps.items()
+                                         if not any(a in k for a in _PLAUSIBLE)),
+            "worst_any_input": max(steps.values()),
+            "worst_refusal": max(n for k, (n, _) in cases.items() if k.startswith("refuse:")),
+            "cases": len(cases)}
 
 
 def layout_first_law(layout: dict) -> str:
