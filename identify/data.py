@@ -52,6 +52,11 @@ class Recording:
         return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
 
 
+# The low-pass before differentiation: well above an excitation's harmonics (a few Hz), well
+# below where twice-differentiated encoder quantisation dominates the acceleration.
+DEFAULT_CUTOFF_HZ = 10.0
+
+
 @dataclass(frozen=True)
 class Samples:
     """Filtered, differentiated and decimated samples: the rows of the regression."""
@@ -61,6 +66,7 @@ class Samples:
     qdd: np.ndarray
     tau: np.ndarray
     coulomb: np.ndarray  # the Coulomb columns, filtered as the efforts were (filtered_samples)
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ  # the low-pass they were filtered with
 
     def regressor(self, reg: Regressor, smoothing: float = 0.0) -> np.ndarray:
         """The full regressor (N, n, 13 n) of these rows."""
@@ -240,4 +246,4 @@ def filtered_samples(rec: Recording, cutoff_hz: float, order: int = 4,
     step = max(1, int(1.0 / (4 * cutoff_hz * dt)))
     keep = slice(edge, rec.t.size - edge, step)
     return Samples(q=q[keep], qd=qd[keep], qdd=qdd[keep], tau=tau[keep],
-                   coulomb=coulomb[keep])
+                   coulomb=coulomb[keep], cutoff_hz=cutoff_hz)

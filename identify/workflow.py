@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,10 +13,17 @@ from smcgen.derive.regressor import Regressor, full_parameters
 from smcgen.derive.robot import RobotModel
 
 from .base import BaseParameters, base_parameters
-from .data import Recording, Samples, filtered_samples, read_recording
+from .data import DEFAULT_CUTOFF_HZ, Recording, Samples, filtered_samples, read_recording
 from .estimate import WELL_CONDITIONED, Estimate, identify, typical_length
 from .excitation import FourierTrajectory, optimise
 
+# Efforts more than this factor above or below what the prior model predicts along the same
+# motion are in another unit or through a wrong torque constant: a payload or a prior's
+# masses off by 40 % moves the ratio by a factor of about 2.
+PRIOR_SCALE = 10.0
+# Efforts no rigid body explains are noise only when they are small: ETS-MARSE's wrists, at
+# 4-5 % of their drive limits, are; an RMS of 40 % is a column of another joint's.
+NOISE_SHARE = 0.1
 MIN_RANGE = 0.02  # rad (m): a joint moving less than this excites nothing
 MIN_EXPLAINED = 0.5  # of a joint's effort variance: below, the data do not support the model
 
@@ -112,30 +120,47 @@ class Identification:
 
     def doubts(self) -> list[tuple[str, str]]:
         """("warning" or "note", text) per joint whose efforts the identified model explains
-        less than MIN_EXPLAINED of. Where the unconstrained fit explains them (it can fit
-        negated or swapped columns; no real body can), the data contradict the physics: a
-        warning. Where no rigid-body fit explains them either, noise or a disturbance the
-        model has no term for dominates that joint's (small) efforts, and its parameters
-        lean on the prior: a note."""
+        less than MIN_EXPLAINED of, or whose efforts are of another size than the prior model
+        predicts along the same motion (PRIOR_SCALE: a unit or a torque constant, which a
+        consistent body of scaled masses fits as well). Where the unconstrained fit explains
+        them (it can fit negated or swapped columns; no real body can), the data contradict
+        the physics: a warning. Where no rigid-body fit explains them either, noise or a
+        disturbance the model has no term for dominates that joint's (small) efforts, and
+        its parameters lean on the prior: a note."""
         out = []
-        rms = np.sqrt(np.mean(self.samples.tau**2, axis=0))
-        for j, share, ls, r in zip(self.model.joints, self.explained(),
-                                   self.explained(least_squares=True), rms, strict=True):
-            if share >= MIN_EXPLAINED:
+        s = self.samples
+        rms = np.sqrt(np.mean(s.tau**2, axis=0))
+        prior = s.regressor(self.regressor, self.smoothing) @ self.estimate.prior
+        for k, (j, share, ls, r) in enumerate(zip(self.model.joints, self.explained(),
+                                                  self.explained(least_squares=True), rms,
+                                                  strict=True)):
+            ratio, corr = _against_prior(s.tau[:, k], prior[:, k])
+            # above the default cutoff the prior's prediction carries the acceleration's noise,
+            # so efforts far below it say more about the cutoff than about a unit
+            noisy = s.cutoff_hz > DEFAULT_CUTOFF_HZ and ratio < 1 / PRIOR_SCALE
+            sized = noisy or 1 / PRIOR_SCALE <= ratio <= PRIOR_SCALE
+            if share >= MIN_EXPLAINED and sized:
                 continue
-            said = f"{max(share, -9.99) * 100:.0f} %"
-            if np.isfinite(share) and not ls >= MIN_EXPLAINED:
+            said = f"{max(round(share * 100), -999) if np.isfinite(share) else -999:d} %"
+            if not sized:
+                out.append(("warning", f"joint {j.name}: the efforts are {ratio:.2g} times what "
+                            "the prior model predicts along this motion (the model written "
+                            f"explains {said} of them, with a body scaled to match): are they "
+                            "in another unit, or is the torque constant wrong?"))
+            elif np.isfinite(share) and not ls >= MIN_EXPLAINED and r < NOISE_SHARE * j.tau_max:
                 out.append(("note", f"joint {j.name}: no rigid-body fit explains more than "
                             f"{max(ls, 0.0) * 100:.0f} % of this joint's effort variance (RMS "
                             f"{r:.3g} {j.motion.effort_unit}, {r / j.tau_max:.1%} of its drive "
                             "limit): noise or a disturbance the model has no term for "
                             "dominates it, so its parameters lean on the prior"))
             else:
+                cause = (f"the efforts run against what the prior model predicts along this "
+                         f"motion (correlation {corr:.2f}): is the column negated?"
+                         if corr < -0.5 else _other_cause(s.cutoff_hz))
                 out.append(("warning", f"joint {j.name}: the identified model explains {said} "
                             f"of this joint's effort variance (at least "
                             f"{MIN_EXPLAINED * 100:.0f} % expected): the data do not support "
-                            "the model; are columns swapped, negated or mis-scaled, or the "
-                            "efforts constant?"))
+                            f"the model; {cause}"))
         return out
 
     def residual_rms(self, theta: np.ndarray) -> np.ndarray:
@@ -143,6 +168,25 @@ class Identification:
         s = self.samples
         Y = s.regressor(self.regressor, self.smoothing)
         return np.sqrt(np.mean((s.tau - Y @ theta) ** 2, axis=0))
+
+
+def _against_prior(tau: np.ndarray, prior: np.ndarray) -> tuple[float, float]:
+    """A joint's measured efforts against the prior model's along the same motion: the ratio
+    of their RMS and their correlation (NaN where the prior predicts nothing)."""
+    size = float(np.sqrt(np.mean(prior**2)))
+    ratio = float(np.sqrt(np.mean(tau**2))) / size if size > 0 else math.nan
+    spread = float(np.std(tau) * np.std(prior))
+    corr = float(np.mean((tau - tau.mean()) * (prior - prior.mean())) / spread) \
+        if spread > 0 else math.nan
+    return (ratio if math.isfinite(ratio) else 1.0), corr
+
+
+def _other_cause(cutoff_hz: float) -> str:
+    if cutoff_hz > DEFAULT_CUTOFF_HZ:
+        return (f"at --cutoff {cutoff_hz:g} Hz the acceleration, differentiated twice from the "
+                "positions, carries their quantisation amplified by the square of the cutoff "
+                f"(the default {DEFAULT_CUTOFF_HZ:g} Hz keeps the motion, not the noise)")
+    return "are columns swapped, negated or mis-scaled, or the efforts constant?"
 
 
 def check_excitation(rec: Recording, samples: Samples, model: RobotModel) -> None:
@@ -155,7 +199,8 @@ def check_excitation(rec: Recording, samples: Samples, model: RobotModel) -> Non
                          "an excitation trajectory: smcgen excite)")
 
 
-def identify_file(model: RobotModel, data: str | Path, cutoff_hz: float = 10.0,
+def identify_file(model: RobotModel, data: str | Path,
+                  cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                   torque_constant: np.ndarray | None = None, smoothing: float = 0.0,
                   base: BaseParameters | None = None) -> Identification:
     """Read, check, filter and identify (identify/data.py, identify/estimate.py)."""

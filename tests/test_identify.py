@@ -384,9 +384,34 @@ def test_data_the_model_cannot_explain_are_named(recorded: dict[str, Path],
     p = smcgen("identify", "ets_marse", str(negated), "-o", str(tmp_path / "neg.toml"))
     warned = [ln for ln in p.stderr.splitlines() if "the data do not support the model" in ln]
     assert p.returncode == 0 and warned and all("joint " in ln for ln in warned), p.stderr
+    assert all("is the column negated?" in ln for ln in warned), warned
+    # efforts in another unit: a consistent body of scaled masses fits them, so only their
+    # size against what the prior predicts along the motion tells; every joint is named
+    small = _write(tmp_path / "small.csv",
+                   [header, *([*r[:1 + n], *(repr(float(x) * 1e-6) for x in r[1 + n:])]
+                              for r in body)])
+    p = smcgen("identify", "ets_marse", str(small), "-o", str(tmp_path / "small.toml"))
+    warned = [ln for ln in p.stderr.splitlines() if "times what the prior model predicts" in ln]
+    assert p.returncode == 0 and len(warned) == n, p.stderr
     p = smcgen("identify", "ets_marse", str(recorded["data"]), "-o", str(tmp_path / "ok.toml"),
                "--coulomb-smoothing", "0.01")
     assert p.returncode == 0 and "warning" not in p.stderr, p.stderr
+
+
+def test_a_cutoff_that_lets_the_noise_in_is_named(recorded: dict[str, Path],
+                                                  tmp_path: Path) -> None:
+    """At --cutoff 400 Hz the twice-differentiated positions are mostly quantisation noise and
+    the wrists' efforts go unexplained; the warning names the cutoff as the likely cause, not
+    only swapped or negated columns (the round-four report's valid recording at 400, 600 and
+    999 Hz, which the barrier solver once gave up on: now each identifies)."""
+    for hz in ("400", "999"):
+        p = smcgen("identify", "ets_marse", str(recorded["data"]), "-o",
+                   str(tmp_path / f"c{hz}.toml"), "--cutoff", hz)
+        assert p.returncode == 0, p.stderr
+        doubts = [ln for ln in p.stderr.splitlines() if ": joint " in ln]
+        assert doubts, p.stderr
+        warned = [ln for ln in doubts if "warning" in ln]
+        assert all(f"at --cutoff {hz} Hz" in ln for ln in warned), warned
 
 
 def test_the_residuals_correlation_time_counts_independent_samples() -> None:
