@@ -26,7 +26,9 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 if [ ! -f .venv/.installed ] || [ pyproject.toml -nt .venv/.installed ]; then
-  if ! { .venv/bin/pip install -q --upgrade pip && .venv/bin/pip install -q -e '.[dev]'; } \
+  # FMPy without its dependencies (pyproject.toml says why); the ones it needs are in [dev]
+  if ! { .venv/bin/pip install -q --upgrade pip && .venv/bin/pip install -q -e '.[dev]' &&
+         .venv/bin/pip install -q --no-deps fmpy==0.3.32; } \
       > .venv/pip.log 2>&1; then
     cat .venv/pip.log >&2
     exit 1

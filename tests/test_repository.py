@@ -50,6 +50,7 @@ ALLOWED = {
     "simulate": {"derive", "codegen", "bindings", "oracle", "fileio", "laws"},
     "verify": {"derive", "codegen", "bindings", "oracle", "simulate", "fileio", "laws"},
     "identify": {"derive", "codegen", "bindings", "oracle", "simulate", "fileio", "laws"},
+    "fmu": {"derive", "codegen", "bindings", "simulate", "fileio", "laws"},
 }
 
 

@@ -136,6 +136,28 @@ def cmd_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_fmu(args: argparse.Namespace) -> int:
+    from smcgen.fmu.package import build_controller, build_plant
+
+    model = common.load_controlled(args.model)
+    suffix = "_float" if args.precision == "float" and args.unit == "controller" else ""
+    out = Path(args.output or f"{model.name}_{args.unit}{suffix}.fmu")
+    common.check_output(str(out), "-o", folder=False)
+    common.refuse_existing(str(out), args.force)
+    if args.unit == "plant" and (args.precision != "double" or args.measured_velocity):
+        raise ModelError(str(out), "--unit", "--precision and --measured-velocity are the "
+                         "controller's: the plant FMU simulates in double")
+    with common.progress(f"FMI {args.fmi} {args.unit} FMU of {model.name}"):
+        if args.unit == "controller":
+            fmu = build_controller(model, out, args.fmi, args.precision, args.measured_velocity,
+                                   common.generated(args))
+        else:
+            fmu = build_plant(model, out, args.fmi, args.case, common.generated(args))
+    print(f"wrote {out}: FMI {args.fmi}.0 co-simulation, {fmu.identifier}, "
+          f"{len(fmu.variables)} variables, communication step {fmu.step:g} s")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     g = sub.add_parser("generate", help="write generated/<robot>/ from a model file")
     g.add_argument("model", help=common.MODEL_HELP)
@@ -163,6 +185,25 @@ def register(sub: argparse._SubParsersAction) -> None:
                                              "the model")
     common.add_scenario(mj)
     mj.set_defaults(func=cmd_mjcf)
+
+    fm = sub.add_parser("fmu", help="the generated controller, or the simulated plant, as a "
+                                    "co-simulation FMU (FMI 3.0 or 2.0)")
+    fm.add_argument("model", help=common.MODEL_HELP)
+    fm.add_argument("--unit", choices=("controller", "plant"), default="controller",
+                    help="controller (default): the generated C behind FMI; plant: the "
+                         "scenario's world as smcgen simulates it (rigid drives)")
+    fm.add_argument("--fmi", type=int, choices=(3, 2), default=3, help="the standard's "
+                                                                      "version (default 3)")
+    fm.add_argument("--precision", choices=("double", "float"), default="double",
+                    help="the controller's build (the FMU's variables are doubles either way)")
+    fm.add_argument("--measured-velocity", action="store_true",
+                    help="the controller reads the qd inputs (default: it estimates velocity)")
+    fm.add_argument("--case", type=int, help="the plant of this scenario case (default the "
+                                             "first)")
+    fm.add_argument("-o", "--output", help="the .fmu to write (default <robot>_<unit>.fmu)")
+    fm.add_argument("--force", action="store_true", help="replace the output file if it exists")
+    common.add_generated(fm)
+    fm.set_defaults(func=cmd_fmu)
 
     im = sub.add_parser("import", help="write a model file from a URDF")
     im.add_argument("urdf", help="the URDF file")

@@ -1,0 +1,171 @@
+"""The controller and the plant as FMUs (fmu/), checked by a real importer: FMPy validates
+each FMU and runs it, and the runs are held to smcgen's own native C bit for bit."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from smcgen.bindings.runtime import Controller, load
+from smcgen.fmu import cosim
+from smcgen.fmu.package import build_controller, build_plant
+from smcgen.simulate.c_plant import CLoop
+from smcgen.simulate.loop import encoder_noise
+from smcgen.simulate.world import scenario_world
+
+from .support import FIGURES, ROOT, model
+
+fmpy = pytest.importorskip("fmpy", reason="run ./setup.sh (FMPy)")
+from fmpy.validation import validate_fmu  # noqa: E402
+
+LOOP_SECONDS = 1.0  # of the exercise, per law and FMI version (the whole of it: slow test)
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int], Path]:
+    """The controller and plant FMUs of ETS-MARSE's committed folder, FMI 3 and 2, and the
+    float controller."""
+    d = tmp_path_factory.mktemp("fmu")
+    m = model("ets_marse")
+    out = {}
+    for version in (3, 2):
+        out["controller", version] = build_controller(m, d / f"c{version}.fmu", version).path
+        out["plant", version] = build_plant(m, d / f"p{version}.fmu", version).path
+    out["float", 3] = build_controller(m, d / "f3.fmu", 3, "float").path
+    return out
+
+
+def test_every_fmu_passes_fmpys_validation(fmus: dict) -> None:
+    problems = {key: validate_fmu(str(path)) for key, path in fmus.items()}
+    assert all(not p for p in problems.values()), problems
+    for path in fmus.values():
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+        assert "modelDescription.xml" in names
+        assert any(n.startswith("binaries/") and n.endswith(".so") for n in names)
+        assert any(n.startswith("sources/fmi") for n in names)
+
+
+def _recorded(law: str, seconds: float):
+    """A native closed-loop run of the exercise: the controller's inputs, sample by sample."""
+    m = model("ets_marse")
+    world, exercise = scenario_world(m)
+    run = CLoop(m).run(world, exercise, law=law, duration=seconds)
+    td = m.controller.sample_time
+    return m, run, exercise.table(td, run.t.size)
+
+
+@pytest.mark.parametrize("key", [("controller", 3), ("controller", 2), ("float", 3)])
+def test_the_controller_fmu_steps_as_the_native_c(fmus: dict, key: tuple) -> None:
+    """Fed a recorded run's measured positions and reference, sample by sample, in a fresh
+    FMPy instance: the same torques and statuses as the controller's own C (built by the
+    runtime, the same precision), bit for bit."""
+    m, run, refs = _recorded("nsotsmc", 0.5)
+    precision = "float" if key[0] == "float" else "double"
+    unit = cosim._Unit(fmus[key], "controller")
+    ctrl = Controller(load(m, precision))
+    names = [j.name for j in m.joints]
+    try:
+        q_vr = unit.refs([f"q.{j}" for j in names])
+        ref_vr = [unit.refs([f"{r}.{j}" for j in names]) for r in ("q_d", "qd_d", "qdd_d",
+                                                                    "qddd_d")]
+        tau_vr, status_vr = unit.refs([f"tau.{j}" for j in names]), unit.refs(["status"])
+        unit.set_real(q_vr, run.q_meas[0])
+        unit.fmu.exitInitializationMode()
+        assert ctrl.init(run.q_meas[0]) >= 0
+        td = m.controller.sample_time
+        for k in range(run.t.size):
+            unit.set_real(q_vr, run.q_meas[k])
+            for vr, row in zip(ref_vr, refs[k], strict=True):
+                unit.set_real(vr, row)
+            unit.step(k * td, td)
+            status, tau = ctrl.step(run.q_meas[k], tuple(refs[k]))
+            got = unit.get_real(tau_vr)
+            assert unit.get_int(status_vr)[0] == status, k
+            assert np.array_equal(got, np.asarray(tau, dtype=float)), (k, got - tau)
+    finally:
+        unit.close()
+
+
+@pytest.mark.parametrize("version", [3, 2])
+def test_controller_and_plant_fmus_close_the_native_loop(fmus: dict, version: int) -> None:
+    """The two FMUs coupled at the controller's period (fmu/cosim.py, over FMPy) against
+    smcgen's native loop on the same world, reference table and encoder draws: encoder
+    readings and torques equal bit for bit, for both of the paper's laws."""
+    m = model("ets_marse")
+    world, exercise = scenario_world(m)
+    td = m.controller.sample_time
+    loop = CLoop(m)
+    for law in ("nsotsmc", "sosmc"):
+        native = loop.run(world, exercise, law=law, duration=LOOP_SECONDS)
+        steps = native.t.size
+        logs = cosim.run(fmus["controller", version], fmus["plant", version],
+                         [j.name for j in m.joints], exercise.table(td, steps),
+                         encoder_noise(1, steps, m.n), law_code=m.controller.laws.index(law))
+        assert np.array_equal(logs.q_meas, native.q_meas), law
+        assert np.array_equal(logs.tau, native.tau), law
+        assert np.array_equal(logs.status, native.status), law
+        assert np.array_equal(logs.counts * world.resolution, native.q_meas), law
+    FIGURES.append(f"FMI {version}: controller + plant FMUs over FMPy, {steps} samples per law, "
+                   "torques and encoder readings equal to the native loop's bit for bit")
+
+
+def test_a_bad_parameter_is_an_fmi_error_and_the_next_call_works(fmus: dict) -> None:
+    """NaN gain, an out-of-range law code, a negative td, writing an output, a fixed parameter
+    after initialisation, a step of the wrong size: each fmi3Error with the reason logged,
+    the state unchanged, and the next good call works."""
+    from fmpy.fmi1 import FMICallException
+
+    m = model("ets_marse")
+    unit = cosim._Unit(fmus["controller", 3], "controller")
+    try:
+        names = [j.name for j in m.joints]
+        q0 = 0.5 * (m.q_min + m.q_max)
+        unit.set_real(unit.refs([f"q.{j}" for j in names]), q0)
+        with pytest.raises(FMICallException):  # td < 0 is out of its range: init refuses it
+            unit.set_real(unit.refs(["td"]), [-5e-4])
+            unit.fmu.exitInitializationMode()
+        unit.set_real(unit.refs(["td"]), [m.controller.sample_time])
+        unit.fmu.exitInitializationMode()
+        td = m.controller.sample_time
+        phi = unit.refs([f"phi.{names[0]}"])
+        before = unit.get_real(phi)
+        bad = [lambda: unit.set_real(phi, [float("nan")]),
+               lambda: unit.set_int(unit.refs(["law"]), [99]),
+               lambda: unit.set_real(unit.refs([f"tau.{names[0]}"]), [1.0]),
+               lambda: unit.set_real(unit.refs(["td"]), [1e-3]),
+               lambda: unit.step(0.0, 2 * td)]
+        for call in bad:
+            with pytest.raises(FMICallException, match="status 3"):
+                call()
+        assert np.array_equal(unit.get_real(phi), before)
+        unit.set_real(unit.refs(["q_d." + j for j in names]), q0)
+        unit.step(0.0, td)
+        assert unit.get_int(unit.refs(["status"]))[0] >= 0
+        unit.set_real(phi, [2 * before[0]])  # a good value after the refusals is taken
+        assert unit.get_real(phi)[0] == 2 * before[0]
+    finally:
+        unit.close()
+
+
+def test_fmu_command_as_deployed(tmp_path: Path) -> None:
+    """`smcgen fmu` in another folder, a real process: the file, its default name, the
+    refusal to overwrite, and the same bytes from a second build."""
+    cmd = [sys.executable, "-m", "smcgen", "fmu", str(ROOT / "models" / "ets_marse.toml"),
+           "--generated", str(ROOT / "generated" / "ets_marse")]
+    first = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr
+    path = tmp_path / "ets_marse_controller.fmu"
+    data = path.read_bytes()
+    again = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 2 and "pass --force" in again.stderr
+    assert "Traceback" not in again.stderr and path.read_bytes() == data
+    forced = subprocess.run([*cmd, "--force"], cwd=tmp_path, capture_output=True, text=True,
+                            timeout=600)
+    assert forced.returncode == 0, forced.stderr
+    assert path.read_bytes() == data  # byte for byte the same FMU
+    FIGURES.append(f"controller FMU (FMI 3, ETS-MARSE, four laws): {len(data) / 1024:.0f} KiB")
