@@ -14,6 +14,7 @@ nav:
   - Firmware: firmware.md
   - Verification: verification.md
   - Simulation: simulation.md
+  - FMI tools: fmi.md
   - Identification: identification.md
   - Benchmarks: benchmarks.md
   - Design and mathematics: design.md

@@ -26,6 +26,13 @@ class Logs:
     status: np.ndarray  # (steps,)
 
 
+def value_references(path: Path | str) -> dict[str, int]:
+    """Each variable's value reference, by name, from the FMU's model description."""
+    from fmpy import read_model_description
+
+    return {v.name: v.valueReference for v in read_model_description(str(path)).modelVariables}
+
+
 class _Unit:
     """One FMU through FMPy, with FMI 2 and 3 behind one set of calls."""
 
@@ -79,8 +86,14 @@ class _Unit:
 
 
 def run(controller: Path, plant: Path, joints: list[str], refs: np.ndarray,
-        noise: np.ndarray, law_code: int | None = None) -> Logs:
-    """`refs` (steps, 4, n): q_d, qd_d, qdd_d, qddd_d per sample; `noise` (steps + 1, n)."""
+        noise: np.ndarray, law_code: int | None = None, scheme: str = "gauss-seidel") -> Logs:
+    """`refs` (steps, 4, n): q_d, qd_d, qdd_d, qddd_d per sample; `noise` (steps + 1, n).
+
+    `scheme` "jacobi" steps both units on the values exchanged at the end of the previous
+    step, as a parallel master (libcosim's fixed-step algorithm) does: the controller reads
+    the encoder's reading left by the plant's last step, the plant applies the torque of the
+    controller's last step, so the command reaches the plant one sample late (the first
+    sample's torque is the output's start value, 0)."""
     steps, n = refs.shape[0], len(joints)
     c, p = _Unit(controller, "controller"), _Unit(plant, "plant")
     try:
@@ -99,19 +112,27 @@ def run(controller: Path, plant: Path, joints: list[str], refs: np.ndarray,
         c.fmu.exitInitializationMode()
         logs = Logs(np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, n), int),
                     np.zeros(steps, int))
-        t = 0.0
+        t, jacobi = 0.0, scheme == "jacobi"
+        tau_in = p.refs([f"tau.{j}" for j in joints])
+        meas, counts, tau = p.get_real(meas_vr), p.get_int(counts_vr), np.zeros(n)
         for k in range(steps):
-            p.set_real(z, noise[k + 1])
-            meas = p.get_real(meas_vr)
+            if not jacobi:  # the reading at this sample, then the torque computed from it
+                p.set_real(z, noise[k + 1])
+                meas, counts = p.get_real(meas_vr), p.get_int(counts_vr)
             c.set_real(q_vr, meas)
             for vr, row in zip(ref_vr, refs[k], strict=True):
                 c.set_real(vr, row)
             c.step(t, td)
-            tau = c.get_real(tau_vr)
-            logs.tau[k], logs.q_meas[k] = tau, meas
-            logs.counts[k], logs.status[k] = p.get_int(counts_vr), c.get_int(status_vr)[0]
-            p.set_real(p.refs([f"tau.{j}" for j in joints]), tau)
+            logs.q_meas[k], logs.counts[k] = meas, counts
+            if not jacobi:
+                tau = c.get_real(tau_vr)
+            p.set_real(tau_in, tau)
             p.step(t, td)
+            logs.tau[k], logs.status[k] = c.get_real(tau_vr), c.get_int(status_vr)[0]
+            if jacobi:  # exchanged after both steps
+                tau = logs.tau[k]
+                p.set_real(z, noise[k + 1])
+                meas, counts = p.get_real(meas_vr), p.get_int(counts_vr)
             t += td
         return logs
     finally:

@@ -114,6 +114,72 @@ def test_controller_and_plant_fmus_close_the_native_loop(fmus: dict, version: in
                    "torques and encoder readings equal to the native loop's bit for bit")
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("version", [3, 2])
+def test_the_whole_exercise_through_the_fmus(fmus: dict, version: int) -> None:
+    """Table 3's exercise whole (the fast test runs its first second), both laws."""
+    m = model("ets_marse")
+    world, exercise = scenario_world(m)
+    td = m.controller.sample_time
+    loop = CLoop(m)
+    for law in ("nsotsmc", "sosmc"):
+        native = loop.run(world, exercise, law=law)
+        steps = native.t.size
+        logs = cosim.run(fmus["controller", version], fmus["plant", version],
+                         [j.name for j in m.joints], exercise.table(td, steps),
+                         encoder_noise(1, steps, m.n), law_code=m.controller.laws.index(law))
+        assert np.array_equal(logs.tau, native.tau) and np.array_equal(logs.q_meas,
+                                                                       native.q_meas), law
+    FIGURES.append(f"FMI {version}: the whole exercise ({steps} samples) through the FMUs, "
+                   "both laws, bit for bit the native loop's")
+
+
+def test_a_second_importer_runs_the_same_loop(fmus: dict) -> None:
+    """libcosim (the Open Simulation Platform's co-simulation library, over the FMI Library:
+    no code of ours or FMPy's) couples the FMI 2 FMUs with its fixed-step algorithm, which
+    steps both units on the values exchanged after the previous step. The arm holds its start
+    against the wearer's disturbance; torques and encoder readings equal, bit for bit, those
+    of the FMPy master run with the same (Jacobi) exchange, whose only difference from the
+    native loop is the one sample the torque takes to reach the plant."""
+    lc = pytest.importorskip("libcosimpy.CosimExecution", reason="run ./setup.sh (libcosimpy)")
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    m = model("ets_marse")
+    names, n, td = [j.name for j in m.joints], m.n, m.controller.sample_time
+    start = scenario_world(m)[1].start
+    steps = round(LOOP_SECONDS / td)
+    ex = lc.CosimExecution.from_step_size(step_size=round(td * 1e9))  # ns
+    paths = {u: str(fmus[u, 2]) for u in ("controller", "plant")}
+    c = ex.add_local_slave(CosimLocalSlave(fmu_path=paths["controller"], instance_name="c"))
+    p = ex.add_local_slave(CosimLocalSlave(fmu_path=paths["plant"], instance_name="p"))
+    vc, vp = (cosim.value_references(paths[u]) for u in ("controller", "plant"))
+    for j in names:
+        ex.connect_real_variables(p, vp[f"q_meas.{j}"], c, vc[f"q.{j}"])
+        ex.connect_real_variables(c, vc[f"tau.{j}"], p, vp[f"tau.{j}"])
+    for j, s in zip(names, start, strict=True):
+        ex.real_initial_value(c, vc[f"q_d.{j}"], float(s))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    tau, meas = np.zeros((steps, n)), np.zeros((steps, n))
+    for k in range(steps):
+        assert ex.step(1)
+        tau[k] = obs.last_real_values(c, [vc[f"tau.{j}"] for j in names])
+        meas[k] = obs.last_real_values(p, [vp[f"q_meas.{j}"] for j in names])
+    refs = np.zeros((steps, 4, n))
+    refs[:, 0] = start
+    ours = cosim.run(fmus["controller", 2], fmus["plant", 2], names, refs,
+                     np.zeros((steps + 1, n)), scheme="jacobi")
+    assert np.array_equal(tau, ours.tau)
+    assert np.array_equal(meas[:-1], ours.q_meas[1:])  # the reading after step k, used at k+1
+    held = float(np.degrees(np.abs(meas - start).max()))
+    assert held < 1.0, held
+    FIGURES.append(f"libcosim: {steps} samples of the FMI 2 loop equal to FMPy's Jacobi run bit "
+                   f"for bit; the arm held within {held:.3f} deg of its start")
+
+
 def test_a_bad_parameter_is_an_fmi_error_and_the_next_call_works(fmus: dict) -> None:
     """NaN gain, an out-of-range law code, a negative td, writing an output, a fixed parameter
     after initialisation, a step of the wrong size: each fmi3Error with the reason logged,

@@ -103,13 +103,14 @@ def test_the_pytest_helper_reports_a_stale_folder(tmp_path: Path) -> None:
 
 
 def test_the_wheel_ships_every_runtime_and_model_file(installed: dict[str, Path]) -> None:
-    """Any file type added under runtime_c/ or models/ must reach the wheel (a header of a new
-    kind, a scenario folder): compared with what git tracks."""
+    """Any file type added under runtime_c/, models/ or fmu/ must reach the wheel (a header of
+    a new kind, a scenario folder, the FMU wrappers' templates): compared with what git
+    tracks."""
     import zipfile
 
     wheel = next((installed["tmp"] / "dist").glob("smcgen-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
-    tracked = subprocess.run(["git", "ls-files", "runtime_c", "models"], cwd=ROOT, check=True,
+    tracked = subprocess.run(["git", "ls-files", "runtime_c", "models", "fmu"], cwd=ROOT, check=True,
                              capture_output=True, text=True).stdout.split()
     missing = [f for f in tracked if f"smcgen/{f}" not in names]
     assert not missing, missing
