@@ -234,4 +234,14 @@ def test_fmu_command_as_deployed(tmp_path: Path) -> None:
                             timeout=600)
     assert forced.returncode == 0, forced.stderr
     assert path.read_bytes() == data  # byte for byte the same FMU
+    # FMPy's own driver, in a fresh process in that folder: a reference step of 0.1 rad
+    script = ("import fmpy, numpy as np\n"
+              "r = fmpy.simulate_fmu('ets_marse_controller.fmu', stop_time=0.05, "
+              "output_interval=5e-4, start_values={'q_d.elbow_flexion': 0.1})\n"
+              "assert len(r) == 101 and (r['status'] >= 0).all(), r['status']\n"
+              "assert np.isfinite(r['tau.elbow_flexion']).all()\n"
+              "print(r['tau.elbow_flexion'][-1])\n")
+    ran = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=300)
+    assert ran.returncode == 0, ran.stderr
     FIGURES.append(f"controller FMU (FMI 3, ETS-MARSE, four laws): {len(data) / 1024:.0f} KiB")

@@ -200,7 +200,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="the controller reads the qd inputs (default: it estimates velocity)")
     fm.add_argument("--case", type=int, help="the plant of this scenario case (default the "
                                              "first)")
-    fm.add_argument("-o", "--output", help="the .fmu to write (default <robot>_<unit>.fmu)")
+    fm.add_argument("-o", "--output", "--out", help="the .fmu to write (default "
+                                                    "<robot>_<unit>.fmu)")
     fm.add_argument("--force", action="store_true", help="replace the output file if it exists")
     common.add_generated(fm)
     fm.set_defaults(func=cmd_fmu)
