@@ -112,7 +112,7 @@ def controller_variables(model: RobotModel, defaults: dict[str, list[float] | fl
         "computed (1: saturated), < 0 refused (the model description's Status type)",
         "&d->status")])
     group("Integer", "&d->law_running", "output", [Variable(
-        "law_running", first + 1, "Integer", "output", "discrete", "the law that produced tau",
+        "law_running", first + 1, "Integer", "output", "discrete", "the law the last step ran",
         "&d->law_running")])
     group("Boolean", "&d->measured_velocity", "fixed", [Variable(
         "measured_velocity", first + 2, "Boolean", "parameter", "fixed", "true: the step reads "

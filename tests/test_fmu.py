@@ -180,6 +180,23 @@ def test_a_second_importer_runs_the_same_loop(fmus: dict) -> None:
                    f"for bit; the arm held within {held:.3f} deg of its start")
 
 
+@pytest.mark.parametrize("robot", ["puma560", "stanford"])
+def test_other_robots_fmus_close_the_native_loop(tmp_path: Path, robot: str) -> None:
+    """PUMA 560 (the paper's two laws only: no torque law's state fields) and the Stanford arm
+    (a prismatic joint: forces, metres): valid FMUs whose loop is the native one, bit for bit."""
+    m = model(robot)
+    c = build_controller(m, tmp_path / "c.fmu").path
+    p = build_plant(m, tmp_path / "p.fmu").path
+    assert validate_fmu(str(c)) == [] and validate_fmu(str(p)) == []
+    world, exercise = scenario_world(m)
+    td = m.controller.sample_time
+    native = CLoop(m).run(world, exercise, law=m.controller.laws[0], duration=0.5)
+    steps = native.t.size
+    logs = cosim.run(c, p, [j.name for j in m.joints], exercise.table(td, steps),
+                     encoder_noise(1, steps, m.n), law_code=0)
+    assert np.array_equal(logs.tau, native.tau) and np.array_equal(logs.q_meas, native.q_meas)
+
+
 def test_a_bad_parameter_is_an_fmi_error_and_the_next_call_works(fmus: dict) -> None:
     """NaN gain, an out-of-range law code, a negative td, writing an output, a fixed parameter
     after initialisation, a step of the wrong size: each fmi3Error with the reason logged,
