@@ -122,18 +122,32 @@ def build_controller(model: RobotModel, out: Path, version: int = 3,
 
 
 def build_plant(model: RobotModel, out: Path, version: int = 3, case: int | None = None,
-                generated: Path | None = None) -> Fmu:
+                generated: Path | None = None, actuators: bool = False) -> Fmu:
     """The plant FMU: the scenario's world (case `case`, the first by default), as smcgen's
-    native loop simulates it, with rigid drives."""
+    native loop simulates it: rigid drives, or with `actuators` the scenario's drives, at the
+    step `simulate --actuators` chooses for them (simulate/integration.py)."""
+    from dataclasses import replace
+
     from smcgen.codegen.c.plant import plant_source
-    from smcgen.simulate.world import scenario_world
+    from smcgen.simulate.actuators import PARAMS as DRIVE_PARAMS
+    from smcgen.simulate.scenario import load_scenario
+    from smcgen.simulate.world import build_world
 
     generated, digest = _checked_folder(model, generated)
-    world, exercise = scenario_world(model, case)
-    if world.drives is not None:
-        raise ModelError(model.path, "[actuators]", "the plant FMU has rigid drives only: the "
-                         "scenario's drives are not packed yet")
+    scenario = load_scenario(model)
+    if actuators:
+        scenario = scenario.actuated()
+    chosen = scenario.case(case) if case is not None else scenario.cases[0]
+    world, exercise = build_world(model, scenario.world, chosen), scenario.exercise
     td = float(model.controller.sample_time)
+    if world.drives is not None:  # a step the drives are stable and exact at
+        from smcgen.simulate.actuated import MAX_SUBSTEPS
+        from smcgen.simulate.c_plant import CLoop
+        from smcgen.simulate.integration import driven_substeps
+
+        choice = driven_substeps(CLoop(model, generated), [world], exercise, td, MAX_SUBSTEPS,
+                                 duration=2.0)
+        world = replace(world, substeps=choice.substeps)
     identifier = f"{model.name}_plant"
     variables, groups = plant_variables(model, world, list(exercise.start), td)
     from smcgen.derive.plant import PARAMETER_NAMES
@@ -144,6 +158,11 @@ def build_plant(model: RobotModel, out: Path, version: int = 3, case: int | None
                "dis_amp": _c_list(world.dis_amp), "resolution": _c_list(world.resolution),
                "dis_freq": _c_list(world.dis_frequency), "dis_weight": _c_list(world.dis_weight),
                "dis_phase": _c_list(world.dis_phase), "q_start": _c_list(exercise.start),
+               "drives": world.drives is not None,
+               "drive": _c_list(world.drives.params if world.drives is not None
+                                else np.zeros((model.n, len(DRIVE_PARAMS)))),
+               "drive_flags": world.drives.flags if world.drives is not None else 0,
+               "delay": world.drives.delay if world.drives is not None else 0,
                "smoothing": repr(float(world.coulomb_smoothing)),
                "noise_counts": repr(float(world.noise_counts)),
                "substeps": int(world.substeps), "td": repr(td),
@@ -157,9 +176,11 @@ def build_plant(model: RobotModel, out: Path, version: int = 3, case: int | None
         sources[f.name] = f.read_bytes()
     sources[f"{model.name}_plant.c"] = plant_source(model).encode()
     defines = [d[2:] for d in robot_defines(model.name)] + [f'SMC_SIM_BUILD="{digest}"']
-    text = (f"{model.title}: the plant of case {world.case.number} of its scenario (rigid "
-            f"drives), sampled every {td:g} s; model sha256 {model.sha256}")
-    return _package(model, out, version, identifier, digest, False, variables, groups,
+    drives = ("rigid drives" if world.drives is None else
+              f"the scenario's drives, {world.substeps} RK4 steps per sample")
+    text = (f"{model.title}: the plant of case {world.case.number} of its scenario ({drives}), "
+            f"sampled every {td:g} s; model sha256 {model.sha256}")
+    return _package(model, out, version, identifier, digest, actuators, variables, groups,
                     context, sources, defines, text)
 
 

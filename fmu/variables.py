@@ -163,7 +163,7 @@ def plant_variables(model: RobotModel, world, start: list[float], td: float
                     ) -> tuple[list[Variable], list[Group]]:
     """The plant FMU's variables: torques and encoder noise in; true positions and velocities,
     the encoder's reading and counts out; the world (bodies, friction, disturbance, encoder,
-    integration) as fixed parameters, their starts the scenario's."""
+    drives where it has them, integration) as fixed parameters, their starts the scenario's."""
     from smcgen.derive.plant import PARAMETER_NAMES
 
     n, names = model.n, [j.name for j in model.joints]
@@ -191,9 +191,9 @@ def plant_variables(model: RobotModel, world, start: list[float], td: float
     add("Real", "d->z", "input", "input", "continuous",
         per_joint("z", "this sample's standard-normal encoder noise draw (0: none)",
                   ["1"] * n, [0.0] * n))
-    add("Real", "d->q", "output", "output", "discrete",
+    add("Real", "d->x", "output", "output", "discrete",
         per_joint("q", "true position", lin))
-    add("Real", "d->v", "output", "output", "discrete",
+    add("Real", "(d->x + N)", "output", "output", "discrete",
         per_joint("qd", "true velocity", [u + "/s" for u in lin]))
     add("Real", "d->q_meas", "output", "output", "discrete",
         per_joint("q_meas", "the encoder's reading: position in whole counts", lin))
@@ -237,6 +237,14 @@ def plant_variables(model: RobotModel, world, start: list[float], td: float
           "counts", "1", float(world.noise_counts))])
     add("Integer", "&d->substeps", "fixed", "parameter", "fixed",
         [("substeps", "RK4 steps per sample", None, int(world.substeps))], lo=1.0)
+    if world.drives is not None:
+        from smcgen.simulate.actuators import PARAMS
+
+        params = world.drives.params
+        add("Real", "d->drive", "fixed", "parameter", "fixed",
+            [(f"drive.{names[j]}.{k}", f"drive parameter {k} of joint {names[j]} "
+              "(simulate/actuators.py, at the output side)", None, float(params[j, i]))
+             for j in range(n) for i, k in enumerate(PARAMS)])
     add("Real", "&d->td", "fixed", "parameter", "fixed",
         [("td", "the sample period: the communication step", "s", float(td))])
     return out, groups

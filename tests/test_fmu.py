@@ -134,6 +134,33 @@ def test_the_whole_exercise_through_the_fmus(fmus: dict, version: int) -> None:
                    "both laws, bit for bit the native loop's")
 
 
+def test_the_plant_with_drives_closes_the_native_driven_loop(fmus: dict, tmp_path: Path) -> None:
+    """--actuators: the scenario's drives (springs, current loop, a command delay, the encoder
+    on the rotor) at the step simulate --actuators chooses; the FMU loop is the native driven
+    loop's, bit for bit."""
+    from dataclasses import replace
+
+    from fmpy import read_model_description
+    from smcgen.simulate.scenario import load_scenario
+    from smcgen.simulate.world import build_world
+
+    m = model("ets_marse")
+    plant = build_plant(m, tmp_path / "driven.fmu", actuators=True).path
+    assert validate_fmu(str(plant)) == []
+    text = read_model_description(str(plant)).description
+    substeps = int(text.split("drives, ")[1].split(" RK4")[0])
+    scenario = load_scenario(m).actuated()
+    world = replace(build_world(m, scenario.world, scenario.cases[0]), substeps=substeps)
+    assert world.drives is not None and world.drives.delay > 0
+    td = m.controller.sample_time
+    native = CLoop(m).run(world, scenario.exercise, law="nsotsmc", duration=0.5)
+    steps = native.t.size
+    logs = cosim.run(fmus["controller", 3], plant, [j.name for j in m.joints],
+                     scenario.exercise.table(td, steps), encoder_noise(1, steps, m.n),
+                     law_code=0)
+    assert np.array_equal(logs.tau, native.tau) and np.array_equal(logs.q_meas, native.q_meas)
+
+
 def test_a_second_importer_runs_the_same_loop(fmus: dict) -> None:
     """libcosim (the Open Simulation Platform's co-simulation library, over the FMI Library:
     no code of ours or FMPy's) couples the FMI 2 FMUs with its fixed-step algorithm, which

@@ -147,12 +147,15 @@ def cmd_fmu(args: argparse.Namespace) -> int:
     if args.unit == "plant" and (args.precision != "double" or args.measured_velocity):
         raise ModelError(str(out), "--unit", "--precision and --measured-velocity are the "
                          "controller's: the plant FMU simulates in double")
+    if args.unit == "controller" and (args.actuators or args.case is not None):
+        raise ModelError(str(out), "--unit", "--actuators and --case are the plant's")
     with common.progress(f"FMI {args.fmi} {args.unit} FMU of {model.name}"):
         if args.unit == "controller":
             fmu = build_controller(model, out, args.fmi, args.precision, args.measured_velocity,
                                    common.generated(args))
         else:
-            fmu = build_plant(model, out, args.fmi, args.case, common.generated(args))
+            fmu = build_plant(model, out, args.fmi, args.case, common.generated(args),
+                              args.actuators)
     print(f"wrote {out}: FMI {args.fmi}.0 co-simulation, {fmu.identifier}, "
           f"{len(fmu.variables)} variables, communication step {fmu.step:g} s")
     return 0
@@ -200,6 +203,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="the controller reads the qd inputs (default: it estimates velocity)")
     fm.add_argument("--case", type=int, help="the plant of this scenario case (default the "
                                              "first)")
+    fm.add_argument("--actuators", action="store_true",
+                    help="the plant with the scenario's drives ([actuators]: springs, current "
+                         "loop, ripple, delay, encoder side), at the step simulate --actuators "
+                         "chooses")
     fm.add_argument("-o", "--output", "--out", help="the .fmu to write (default "
                                                     "<robot>_<unit>.fmu)")
     fm.add_argument("--force", action="store_true", help="replace the output file if it exists")
