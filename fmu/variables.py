@@ -11,9 +11,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from smcgen.derive.robot import RobotModel
 from smcgen.laws import APPROACH, BLEND_TIME, ESTIMATOR_GAINS, Gain, gains_of_set, law_set
+
+if TYPE_CHECKING:
+    from smcgen.simulate.world import World
 
 # The reference struct's fields and what they are, as the FMU names them.
 REFERENCE = (("q_d", "q", "desired position", "rad"), ("qd_d", "qd", "desired velocity", "rad/s"),
@@ -159,7 +163,7 @@ def controller_variables(model: RobotModel, defaults: dict[str, list[float] | fl
 _THETA_UNITS = {"m": "kg", "hx": "kg.m", "hy": "kg.m", "hz": "kg.m", "armature": "kg.m2"}
 
 
-def plant_variables(model: RobotModel, world, start: list[float], td: float
+def plant_variables(model: RobotModel, world: World, start: list[float], td: float
                     ) -> tuple[list[Variable], list[Group]]:
     """The plant FMU's variables: torques and encoder noise in; true positions and velocities,
     the encoder's reading and counts out; the world (bodies, friction, disturbance, encoder,
