@@ -60,6 +60,32 @@ def _text(root: ET.Element) -> str:
         + "\n"
 
 
+def _common(root: ET.Element, variables: list[Variable], step: float) -> ET.Element:
+    """What both versions write after the co-simulation element: units, log categories, the
+    default experiment; the (empty) ModelVariables element is returned."""
+    _units(root, variables)
+    logs = ET.SubElement(root, "LogCategories")
+    for name, doc in CATEGORIES:
+        ET.SubElement(logs, "Category", name=name, description=doc)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stepSize=repr(step))
+    return ET.SubElement(root, "ModelVariables")
+
+
+def _attributes(v: Variable) -> tuple[dict[str, str], dict[str, str]]:
+    """A variable's attributes: those of the variable itself, and those FMI 2 writes on its
+    type element (FMI 3 writes both on one element)."""
+    own = {"name": v.name, "valueReference": str(v.vr), "description": v.description,
+           "causality": v.causality, "variability": v.variability}
+    if v.causality == "output":
+        own["initial"] = "exact"  # zero until the first step
+    typed: dict[str, str] = {}
+    if v.unit and v.kind == "Real":
+        typed["unit"] = v.unit
+    start = v.start if v.start is not None else (False if v.kind == "Boolean" else 0)
+    typed["start"] = _number(start if v.kind != "Real" else float(start))
+    return own, typed | _limits(v)
+
+
 def fmi2(identifier: str, guid: str, description: str, tool: str, step: float,
          variables: list[Variable], sources: list[str]) -> str:
     root = _head("2.0", identifier, guid, description, tool)
@@ -70,31 +96,14 @@ def fmi2(identifier: str, guid: str, description: str, tool: str, step: float,
     files = ET.SubElement(cs, "SourceFiles")
     for name in sources:
         ET.SubElement(files, "File", name=name)
-    _units(root, variables)
-    logs = ET.SubElement(root, "LogCategories")
-    for name, doc in CATEGORIES:
-        ET.SubElement(logs, "Category", name=name, description=doc)
-    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stepSize=repr(step))
-    mv = ET.SubElement(root, "ModelVariables")
-    outputs = []
-    for k, v in enumerate(variables, start=1):
-        attrs = {"name": v.name, "valueReference": str(v.vr), "description": v.description,
-                 "causality": v.causality, "variability": v.variability}
+    mv = _common(root, variables, step)
+    for v in variables:
+        own, typed = _attributes(v)
+        ET.SubElement(ET.SubElement(mv, "ScalarVariable", own), v.kind, typed)
+    out = ET.SubElement(ET.SubElement(root, "ModelStructure"), "Outputs")
+    for k, v in enumerate(variables, start=1):  # FMI 2 indexes ModelVariables from 1
         if v.causality == "output":
-            attrs["initial"] = "exact"  # zero until the first step
-            outputs.append(k)
-        sv = ET.SubElement(mv, "ScalarVariable", attrs)
-        typed: dict[str, str] = {}
-        if v.unit and v.kind == "Real":
-            typed["unit"] = v.unit
-        start = v.start if v.start is not None else (False if v.kind == "Boolean" else 0)
-        typed["start"] = _number(start if v.kind != "Real" else float(start))
-        typed |= _limits(v)
-        ET.SubElement(sv, v.kind, typed)
-    ms = ET.SubElement(root, "ModelStructure")
-    out = ET.SubElement(ms, "Outputs")
-    for k in outputs:
-        ET.SubElement(out, "Unknown", index=str(k))
+            ET.SubElement(out, "Unknown", index=str(k))
     return _text(root)
 
 
@@ -109,26 +118,13 @@ def fmi3(identifier: str, token: str, description: str, tool: str, step: float,
                   fixedInternalStepSize=repr(step), canGetAndSetFMUState="true",
                   canSerializeFMUState="true", providesDirectionalDerivatives="false",
                   hasEventMode="false")
-    _units(root, variables)
-    logs = ET.SubElement(root, "LogCategories")
-    for name, doc in CATEGORIES:
-        ET.SubElement(logs, "Category", name=name, description=doc)
-    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stepSize=repr(step))
-    mv = ET.SubElement(root, "ModelVariables")
+    mv = _common(root, variables, step)
     ET.SubElement(mv, "Float64", name="time", valueReference=str(len(variables)),
                   causality="independent", variability="continuous", unit="s",
                   description="simulation time")
     for v in variables:
-        attrs = {"name": v.name, "valueReference": str(v.vr), "description": v.description,
-                 "causality": v.causality, "variability": v.variability}
-        if v.causality == "output":
-            attrs["initial"] = "exact"
-        if v.unit and v.kind == "Real":
-            attrs["unit"] = v.unit
-        start = v.start if v.start is not None else (False if v.kind == "Boolean" else 0)
-        attrs["start"] = _number(start if v.kind != "Real" else float(start))
-        attrs |= _limits(v)
-        ET.SubElement(mv, _FMI3_TYPE[v.kind], attrs)
+        own, typed = _attributes(v)
+        ET.SubElement(mv, _FMI3_TYPE[v.kind], own | typed)
     ms = ET.SubElement(root, "ModelStructure")
     for v in variables:
         if v.causality == "output":

@@ -29,7 +29,7 @@ from smcgen.fileio.folder import write
 from smcgen.simulate.comparison import run_comparison
 from smcgen.simulate.scenario import load_scenario
 
-from .data import filtered_samples, read_recording
+from .data import DEFAULT_CUTOFF_HZ, filtered_samples, read_recording
 from .excitation import write_trajectory
 from .model_file import write_identified
 from .record import record, write_recording
@@ -90,7 +90,8 @@ def run_study(model: RobotModel, folder: Path, harmonics: int = 5, period: float
                                   duration=duration, generated=prior_code)
         held_file = folder / f"held_out_case{case.number}.csv"
         write_recording(held, model, held_file)
-        s = filtered_samples(read_recording(held_file, model), 10.0, smoothing=ident.smoothing)
+        s = filtered_samples(read_recording(held_file, model), DEFAULT_CUTOFF_HZ,
+                             smoothing=ident.smoothing)
         Y = s.regressor(ident.regressor, ident.smoothing)  # once for the three models
         truth = full_parameters(held_world.theta, held_world.viscous, held_world.coulomb)
         rms = float(np.sqrt(np.mean(s.tau**2)))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -105,14 +106,19 @@ class Identification:
     regressor: Regressor
     smoothing: float  # the Coulomb column's form (derive/regressor.py), as identified with
 
+    @cached_property
+    def rows(self) -> np.ndarray:
+        """The full regressor of the identification rows, with the Coulomb form identified
+        with (built once: explained, doubts and residual_rms all read it)."""
+        return self.samples.regressor(self.regressor, self.smoothing)
+
     def explained(self, least_squares: bool = False) -> np.ndarray:
         """Per joint, the share of the measured effort's variance the identified model
         explains, 1 - var(residual) / var(effort) on the identification rows (or, with
         `least_squares`, the unconstrained fit of the base parameters explains). Good data read
         0.97 or more on ETS-MARSE; negated, swapped, time-reversed or constant torques leave a
         joint at 0.46 or below (the model is still physically consistent, and meaningless)."""
-        s, est = self.samples, self.estimate
-        Y = s.regressor(self.regressor, self.smoothing)
+        s, est, Y = self.samples, self.estimate, self.rows
         fit = est.base.columns(Y) @ est.beta if least_squares else Y @ est.theta
         spread = s.tau.var(axis=0)
         left = (s.tau - fit).var(axis=0)
@@ -130,7 +136,7 @@ class Identification:
         out = []
         s = self.samples
         rms = np.sqrt(np.mean(s.tau**2, axis=0))
-        prior = s.regressor(self.regressor, self.smoothing) @ self.estimate.prior
+        prior = self.rows @ self.estimate.prior
         for k, (j, share, ls, r) in enumerate(zip(self.model.joints, self.explained(),
                                                   self.explained(least_squares=True), rms,
                                                   strict=True)):
@@ -165,14 +171,13 @@ class Identification:
 
     def residual_rms(self, theta: np.ndarray) -> np.ndarray:
         """Per joint RMS of measured minus predicted efforts on the identification rows."""
-        s = self.samples
-        Y = s.regressor(self.regressor, self.smoothing)
-        return np.sqrt(np.mean((s.tau - Y @ theta) ** 2, axis=0))
+        return np.sqrt(np.mean((self.samples.tau - self.rows @ theta) ** 2, axis=0))
 
 
 def _against_prior(tau: np.ndarray, prior: np.ndarray) -> tuple[float, float]:
     """A joint's measured efforts against the prior model's along the same motion: the ratio
-    of their RMS and their correlation (NaN where the prior predicts nothing)."""
+    of their RMS (1 where the prior predicts nothing, so no unit is blamed) and their
+    correlation (NaN where either is constant)."""
     size = float(np.sqrt(np.mean(prior**2)))
     ratio = float(np.sqrt(np.mean(tau**2))) / size if size > 0 else math.nan
     spread = float(np.std(tau) * np.std(prior))
