@@ -7,6 +7,7 @@ number printed by `numbers.py` from exact or plain IEEE arithmetic (never BLAS/L
 from __future__ import annotations
 
 import json
+import re
 import textwrap
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -42,6 +43,8 @@ from .c.wrap import wrap_source, wrapped_lines
 from .numbers import UnprintableNumber, prose
 
 _TEMPLATES = Path(__file__).parent / "c" / "templates"
+_MATH = ("SIN", "COS", "SQRT", "FABS")  # printer.py's calls, in kernel.c.j2's order
+_MATH_CALL = re.compile(r"\b(" + "|".join(_MATH) + r")\(")
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,13 @@ class Kernel:
     locals: int
     helper: str = ""  # a static function the kernel calls (the one-column kernel)
     note: str = ""  # how the kernel is built when not from an expression of its own
+
+    @property
+    def math(self) -> tuple[str, ...]:
+        """The math shorthands its source calls (SIN, COS, ...): the only ones it defines, so no
+        macro is left unused (MISRA 2.5)."""
+        used = set(_MATH_CALL.findall(self.body + self.helper))
+        return tuple(m for m in _MATH if m in used)
 
 
 @dataclass(frozen=True)

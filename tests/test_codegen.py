@@ -66,12 +66,32 @@ def test_banner_names_version_and_model_hash(generated) -> None:
             assert f"sha256 {sha}" in text.splitlines()[0] and "Do not edit" in text, fname
 
 
-def test_only_math_h_is_included(generated) -> None:
+# The compiler's own freestanding headers (C99 4p6: every compiler provides them, with or without
+# a C library; they hold macros and types, no code): the controller's bool and NULL.
+FREESTANDING = ("<stdbool.h>", "<stddef.h>")
+
+
+def test_only_math_h_is_included_from_the_c_library(generated) -> None:
     name, gen = generated
     for fname, text in gen.files.items():
         if fname.endswith((".c", ".h")):
             includes = re.findall(r"#include\s+(\S+)", text)
-            assert all(i in ("<math.h>", f'"{name}.h"') for i in includes), (fname, includes)
+            allowed = ("<math.h>", f'"{name}.h"', *(FREESTANDING if fname.endswith(".c") else ()))
+            assert all(i in allowed for i in includes), (fname, includes)
+
+
+@pytest.mark.parametrize("flags", [(), ("-DSMC_USE_FLOAT",)])
+def test_every_source_builds_as_one_translation_unit(generated, tmp_path: Path,
+                                                     flags: tuple[str, ...]) -> None:
+    """A unity build (every source #included into one file, as some firmware builds do): no name
+    is declared twice across the sources (MISRA 5.6's typedef `real` once was)."""
+    name, gen = generated
+    folder = ROOT / "generated" / name
+    unity = tmp_path / "unity.c"
+    unity.write_text("".join(f'#include "{folder / f}"\n' for f in sorted(gen.files)
+                             if f.endswith(".c")))
+    subprocess.run(["gcc", *STRICT, *flags, "-c", str(unity), "-o", str(tmp_path / "unity.o"),
+                    f"-I{folder}"], check=True, capture_output=True, text=True)
 
 
 def _objects(folder: Path, tmp_path: Path, *flags: str) -> list[Path]:

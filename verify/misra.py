@@ -3,7 +3,10 @@
 does not list is a finding.
 
 cppcheck's coverage of each rule is its own (it implements most of the decidable ones); the record
-says what it found and why each is accepted, not that the rules it cannot check are met."""
+says what it found and why each is accepted, not that the rules it cannot check are met: the
+compliance matrix (docs/misra.md) says how each rule is met, and verify/essential.py checks the
+rules cppcheck 2.10 misses. cppcheck's findings outside MISRA are findings too, held to the same
+record."""
 
 from __future__ import annotations
 
@@ -15,8 +18,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 RECORD = Path(__file__).with_name("misra_deviations.md")
-_ROW = re.compile(r"^\|\s*(\d+\.\d+)\s*\|\s*(mandatory|required|advisory)\s*\|([^|]*)\|(.*)\|\s*$")
-_FINDING = re.compile(r"^(.*?)\|(\d+)\|misra-c2012-(\d+\.\d+)$")
+# A row: a MISRA rule and its category, or one of cppcheck's own checks (category "cppcheck").
+_ROW = re.compile(r"^\|\s*(\d+\.\d+|[a-z][A-Za-z0-9_]*)\s*\|\s*"
+                  r"(mandatory|required|advisory|cppcheck)\s*\|([^|]*)\|(.*)\|\s*$")
+# A finding: the addon's rule number, or the id of any other check cppcheck reports (uninitvar,
+# the addon's evidence for mandatory rule 9.1, among them): kept, never dropped.
+_FINDING = re.compile(r"^(.*?)\|(\d+)\|(?:misra-c2012-)?([A-Za-z0-9_.]+)$")
 
 
 @dataclass(frozen=True)

@@ -49,30 +49,28 @@ typedef double ets_marse_real;
 #define ETS_MARSE_GENERATOR_VERSION "0.1.0"
 
 /* ABI guard: in the float build every function has a symbol name of its own (suffix _f), so
- * objects built for float never link with callers compiled for double, or the other way. */
+ * objects built for float never link with callers compiled for double, or the other way. Each
+ * name below is a macro for its float symbol; the double build declares the names themselves
+ * (so no macro shares its name with a declared identifier: MISRA 5.5). */
 #ifdef SMC_USE_FLOAT
-#define ETS_MARSE_SYMBOL(name) ets_marse_##name##_f
-#else
-#define ETS_MARSE_SYMBOL(name) ets_marse_##name
+#define ets_marse_M0 ets_marse_M0_f
+#define ets_marse_C0 ets_marse_C0_f
+#define ets_marse_G0 ets_marse_G0_f
+#define ets_marse_C0qd ets_marse_C0qd_f
+#define ets_marse_dM0dt ets_marse_dM0dt_f
+#define ets_marse_dC0dt ets_marse_dC0dt_f
+#define ets_marse_dG0dt ets_marse_dG0dt_f
+#define ets_marse_f ets_marse_f_f
+#define ets_marse_dfdt ets_marse_dfdt_f
+#define ets_marse_fk ets_marse_fk_f
+#define ets_marse_J_tool ets_marse_J_tool_f
+#define ets_marse_ctrl_dyn ets_marse_ctrl_dyn_f
+#define ets_marse_default_gains ets_marse_default_gains_f
+#define ets_marse_init ets_marse_init_f
+#define ets_marse_reset ets_marse_reset_f
+#define ets_marse_set_gains ets_marse_set_gains_f
+#define ets_marse_step ets_marse_step_f
 #endif
-#define ets_marse_M0 ETS_MARSE_SYMBOL(M0)
-#define ets_marse_C0 ETS_MARSE_SYMBOL(C0)
-#define ets_marse_G0 ETS_MARSE_SYMBOL(G0)
-#define ets_marse_C0qd ETS_MARSE_SYMBOL(C0qd)
-#define ets_marse_dM0dt ETS_MARSE_SYMBOL(dM0dt)
-#define ets_marse_dC0dt ETS_MARSE_SYMBOL(dC0dt)
-#define ets_marse_dG0dt ETS_MARSE_SYMBOL(dG0dt)
-#define ets_marse_f ETS_MARSE_SYMBOL(f)
-#define ets_marse_dfdt ETS_MARSE_SYMBOL(dfdt)
-#define ets_marse_fk ETS_MARSE_SYMBOL(fk)
-#define ets_marse_J_tool ETS_MARSE_SYMBOL(J_tool)
-#define ets_marse_ctrl_dyn ETS_MARSE_SYMBOL(ctrl_dyn)
-#define ets_marse_default_gains ETS_MARSE_SYMBOL(default_gains)
-#define ets_marse_init ETS_MARSE_SYMBOL(init)
-#define ets_marse_reset ETS_MARSE_SYMBOL(reset)
-#define ets_marse_set_gains ETS_MARSE_SYMBOL(set_gains)
-#define ets_marse_step ETS_MARSE_SYMBOL(step)
-
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -245,6 +243,26 @@ typedef struct {
                                          valid */
   int faulted;                        /* 1 after ERR_TIMEOUT, until init or reset */
 } ets_marse_state;
+
+/* The integrator's contract (docs/firmware.md, "The contract"):
+ * - Buffers. tau may be the buffer of q, qd or any array of ref: every input is read before
+ *   tau is written. No buffer passed may overlap the state or the gains, except that init,
+ *   reset and set_gains accept the state's own (q0 = s->q_prev, gains = &s->gains).
+ * - Calls on one state must not preempt one another: a set_gains interrupted by a step (an ISR)
+ *   leaves that step gains half old, half new, each within its range, which no check detects.
+ *   Change gains where steps cannot run (mask the control interrupt around set_gains, or call
+ *   it from the ISR between steps). States of their own may be stepped concurrently: the code
+ *   has no static or global data it writes.
+ * - libm may set errno: ERANGE where exp underflows or pow overflows at extreme inputs (no
+ *   domain error is reachable: every argument is finite and within its domain). Do not read
+ *   errno after a call; -fno-math-errno lets the compiler inline sqrt. The float build calls
+ *   the float functions only.
+ * - The compiler may emit calls to memcpy (struct copies) and memset (array zeroing, at some
+ *   optimisation levels): any C library, or a freestanding one of two functions, provides them.
+ * - In an ISR, the FPU registers are the caller's: on a Cortex-M with FPU keep lazy stacking
+ *   on (FPCCR.ASPEN/LSPEN, the reset default), elsewhere save them as the RTOS does.
+ * - Stack: docs/firmware.md gives step's worst case per target from the compiler's frame sizes
+ *   (-fstack-usage over the call graph); libm's own frames come on top of it. */
 
 /* Defaults from the model file (Table 2 of the paper unless the file says otherwise); tau_max
  * are the model's drive limits, which set_gains may lower but never raise. */

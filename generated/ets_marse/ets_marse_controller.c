@@ -35,12 +35,17 @@
  * switch is at most td / (T + td) of the gap.
  */
 #include "ets_marse.h"
+/* The compiler's own freestanding headers (C99 4p6: provided with no C library): bool, NULL. */
+#include <stdbool.h>
+#include <stddef.h>
 
 #define N ETS_MARSE_N
 #define R ETS_MARSE_R
-enum { NN = N * N }; /* elements of an N x N matrix: an offset that is no int product */
+#define NN (N * N) /* elements of an N x N matrix */
 
-typedef ets_marse_real real;
+/* A macro, not a typedef, so that every source may define it alike: one typedef per source would
+ * be a second declaration of one name (MISRA 5.6) and breaks a C99 unity build. */
+#define real ets_marse_real
 
 /* Drive limits of the model file: no gains, and no memory a caller overwrites, raise them. */
 static const real TAU_LIMIT[N] = { ETS_MARSE_R(40.0), ETS_MARSE_R(40.0), ETS_MARSE_R(15.0),
@@ -76,15 +81,15 @@ static real_bits nonfinite_bit(real x) {
   return (bits_of(x) & EXP_MASK) + (EXP_MASK & ((real_bits)0U - EXP_MASK));
 }
 
-static int is_finite(real x) {
-  return ((nonfinite_bit(x) >> SIGN_SHIFT) == 0U) ? 1 : 0;
+static bool is_finite(real x) {
+  return (nonfinite_bit(x) >> SIGN_SHIFT) == 0U;
 }
 
-static int all_finite(const real *x, int count) {
+static bool all_finite(const real *x, int count) {
   real_bits bad = 0U;
   int i;
   for (i = 0; i < count; ++i) { bad |= nonfinite_bit(x[i]); }
-  return ((bad >> SIGN_SHIFT) == 0U) ? 1 : 0;
+  return (bad >> SIGN_SHIFT) == 0U;
 }
 
 /* The reals' order on integers: order_key(x) < order_key(y) iff x < y, for every x, y but
@@ -96,11 +101,11 @@ static real_bits order_key(real x) {
   return b ^ (((real_bits)0U - (b >> SIGN_SHIFT)) | ((real_bits)1U << SIGN_SHIFT));
 }
 
-/* 1 iff x lies in the reals whose keys are lo..hi (finite bounds): one unsigned comparison,
+/* true iff x lies in the reals whose keys are lo..hi (finite bounds): one unsigned comparison,
  * no branch and no floating-point compare, so a NaN is refused under -ffast-math too and
  * raises no invalid-operation flag. */
-static int within(real x, real_bits lo, real_bits hi) {
-  return ((order_key(x) - lo) <= (hi - lo)) ? 1 : 0;
+static bool within(real x, real_bits lo, real_bits hi) {
+  return (order_key(x) - lo) <= (hi - lo);
 }
 
 
@@ -188,15 +193,19 @@ static void approach_advance(real p, real h, const real prev[3 * N], real off[3 
   }
 }
 
-/* Solve M x = b for symmetric positive-definite M (column-major) by LDL^T; 0 if not SPD. */
-static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
+/* Solve M x = b for symmetric positive-definite M (column-major) by LDL^T; false if not SPD.
+ * L and d start at 0 so that every read follows a write a tool can see (each L[j + k N] and
+ * d[k] read, k < j, was written at column k; MISRA 9.1, cppcheck's uninitvar). */
+static bool solve_spd(const real M[N * N], const real b[N], real x[N]) {
   real L[N * N];
   real d[N];
   int i, j, k;
+  for (i = 0; i < NN; ++i) { L[i] = R(0.0); }
+  for (i = 0; i < N; ++i) { d[i] = R(0.0); }
   for (j = 0; j < N; ++j) {
     real s = M[j + j * N];
     for (k = 0; k < j; ++k) { s -= L[j + k * N] * L[j + k * N] * d[k]; }
-    if (!(s > R(0.0))) { return 0; }
+    if (!(s > R(0.0))) { return false; }
     d[j] = s;
     for (i = j + 1; i < N; ++i) {
       real t = M[i + j * N];
@@ -215,110 +224,110 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
     for (k = i + 1; k < N; ++k) { t -= L[k + i * N] * x[k]; }
     x[i] = t;
   }
-  return 1;
+  return true;
 }
 
 /* Gains are tested on the bits by within(): each range (laws/<name>/) an interval of keys.
- * Each test is essentially Boolean; "? 1 : 0" makes the int it is accumulated into explicit
- * (MISRA 10.3). */
+ * "ok = test && ok" evaluates every test (the test on the left, so the right operand has no
+ * side effect: MISRA 13.5), whichever fails: the check costs the same on every input. */
 
 /* The gains NSOTSMC reads, each within its range. */
-static int nsotsmc_gains_valid(const ets_marse_gains *g) {
-  int i, ok;
-  ok = 1;
+static bool nsotsmc_gains_valid(const ets_marse_gains *g) {
+  int i;
+  bool ok = true;
   for (i = 0; i < N; ++i) {
-    ok &= within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->beta[i], order_key(R(1.0)) + 1U, order_key(R(2.0)) - 1U);
+    ok = within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+    ok = within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+    ok = within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+    ok = within(g->beta[i], order_key(R(1.0)) + 1U, order_key(R(2.0)) - 1U) && ok;
   }
   return ok;
 }
 
 /* The gains SOSMC reads, each within its range. */
-static int sosmc_gains_valid(const ets_marse_gains *g) {
-  int i, ok;
-  ok = 1;
+static bool sosmc_gains_valid(const ets_marse_gains *g) {
+  int i;
+  bool ok = true;
   for (i = 0; i < N; ++i) {
-    ok &= within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+    ok = within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+    ok = within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+    ok = within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
   }
   return ok;
 }
 
 /* The gains COMPUTED_TORQUE reads, each within its range. */
-static int computed_torque_gains_valid(const ets_marse_gains *g) {
-  int i, ok;
-  ok = 1;
-  ok &= within(g->blend_time, order_key(R(0.0)) - 1U, order_key(R(10.0)));
+static bool computed_torque_gains_valid(const ets_marse_gains *g) {
+  int i;
+  bool ok = true;
+  ok = within(g->blend_time, order_key(R(0.0)) - 1U, order_key(R(10.0))) && ok;
   for (i = 0; i < N; ++i) {
-    ok &= within(g->wn[i], order_key(R(0.0)) + 1U, order_key(R(10000.0)) - 1U);
-    ok &= within(g->zeta[i], order_key(R(0.0)) + 1U, order_key(R(100.0)) - 1U);
+    ok = within(g->wn[i], order_key(R(0.0)) + 1U, order_key(R(10000.0)) - 1U) && ok;
+    ok = within(g->zeta[i], order_key(R(0.0)) + 1U, order_key(R(100.0)) - 1U) && ok;
   }
   return ok;
 }
 
 /* The gains TEACH reads, each within its range. */
-static int teach_gains_valid(const ets_marse_gains *g) {
-  int i, ok;
-  ok = 1;
-  ok &= within(g->blend_time, order_key(R(0.0)) - 1U, order_key(R(10.0)));
+static bool teach_gains_valid(const ets_marse_gains *g) {
+  int i;
+  bool ok = true;
+  ok = within(g->blend_time, order_key(R(0.0)) - 1U, order_key(R(10.0))) && ok;
   for (i = 0; i < N; ++i) {
-    ok &= within(g->viscous[i], order_key(R(0.0)) - 1U, order_key(R(10000.0)) - 1U);
-    ok &= within(g->coulomb[i], order_key(R(0.0)) - 1U, order_key(R(10000.0)) - 1U);
-    ok &= within(g->coulomb_speed[i], order_key(R(1e-06)), order_key(R(1000.0)) - 1U);
-    ok &= within(g->speed_limit[i], order_key(R(0.0)) + 1U, order_key(R(1000.0)) - 1U);
-    ok &= within(g->limit_damping[i], order_key(R(0.0)) - 1U, order_key(R(10000.0)) - 1U);
+    ok = within(g->viscous[i], order_key(R(0.0)) - 1U, order_key(R(10000.0)) - 1U) && ok;
+    ok = within(g->coulomb[i], order_key(R(0.0)) - 1U, order_key(R(10000.0)) - 1U) && ok;
+    ok = within(g->coulomb_speed[i], order_key(R(1e-06)), order_key(R(1000.0)) - 1U) && ok;
+    ok = within(g->speed_limit[i], order_key(R(0.0)) + 1U, order_key(R(1000.0)) - 1U) && ok;
+    ok = within(g->limit_damping[i], order_key(R(0.0)) - 1U, order_key(R(10000.0)) - 1U) && ok;
   }
   return ok;
 }
 
 /* The gains every law shares: the sampling period, the estimator and its filter, the torque
  * limits (within the model's drive limits), the refusal budget, and a law of the set. */
-static int shared_gains_valid(const ets_marse_gains *g) {
-  int i, ok;
-  ok = 1;
-  ok &= within(g->td, order_key(R(1e-06)), order_key(R(10.0)));
-  ok &= within(g->lowpass_hz, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-  ok &= within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(R(100.0)));
+static bool shared_gains_valid(const ets_marse_gains *g) {
+  int i;
+  bool ok = true;
+  ok = within(g->td, order_key(R(1e-06)), order_key(R(10.0))) && ok;
+  ok = within(g->lowpass_hz, order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+  ok = within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(R(100.0))) && ok;
   /* Both factors finite and positive first: the product is then a number, never NaN. */
-  ok &= (ok != 0 && g->lowpass_hz * g->td < R(0.5)) ? 1 : 0;
-  ok &= within(g->approach_rate, order_key(R(0.0)) + 1U, order_key(R(10000.0)));
-  ok &= (g->max_missed >= 0) ? 1 : 0;
-  ok &= (g->estimator == ETS_MARSE_ESTIMATOR_BACKWARD || g->estimator ==
-         ETS_MARSE_ESTIMATOR_LOWPASS) ? 1 : 0;
-  ok &= (g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC || g->law ==
-         ETS_MARSE_LAW_COMPUTED_TORQUE || g->law == ETS_MARSE_LAW_TEACH) ? 1 : 0;
+  ok = ok && (g->lowpass_hz * g->td < R(0.5));
+  ok = within(g->approach_rate, order_key(R(0.0)) + 1U, order_key(R(10000.0))) && ok;
+  ok = (g->max_missed >= 0) && ok;
+  ok = ((g->estimator == ETS_MARSE_ESTIMATOR_BACKWARD) || (g->estimator ==
+      ETS_MARSE_ESTIMATOR_LOWPASS)) && ok;
+  ok = ((g->law == ETS_MARSE_LAW_NSOTSMC) || (g->law == ETS_MARSE_LAW_SOSMC) || (g->law ==
+      ETS_MARSE_LAW_COMPUTED_TORQUE) || (g->law == ETS_MARSE_LAW_TEACH)) && ok;
   for (i = 0; i < N; ++i) {
-    ok &= within(g->tau_max[i], order_key(R(0.0)) + 1U, order_key(TAU_LIMIT[i]));
-    ok &= within(g->approach_speed[i], order_key(R(0.0)) + 1U, order_key(R(1000.0)));
+    ok = within(g->tau_max[i], order_key(R(0.0)) + 1U, order_key(TAU_LIMIT[i])) && ok;
+    ok = within(g->approach_speed[i], order_key(R(0.0)) + 1U, order_key(R(1000.0))) && ok;
   }
   return ok;
 }
 
 /* Every gain of every law of the set: what init, reset and set_gains accept, so a switch by
  * set_gains meets valid gains. */
-static int gains_valid(const ets_marse_gains *g) {
-  int ok = shared_gains_valid(g);
-  ok &= nsotsmc_gains_valid(g);
-  ok &= sosmc_gains_valid(g);
-  ok &= computed_torque_gains_valid(g);
-  ok &= teach_gains_valid(g);
+static bool gains_valid(const ets_marse_gains *g) {
+  bool ok = shared_gains_valid(g);
+  ok = nsotsmc_gains_valid(g) && ok;
+  ok = sosmc_gains_valid(g) && ok;
+  ok = computed_torque_gains_valid(g) && ok;
+  ok = teach_gains_valid(g) && ok;
   return ok;
 }
 
 /* The gains a step reads: the shared ones and the running law's, re-checked every sample, so
  * no gain is used unchecked, even one written into the state directly (another law's is
  * checked when that law runs). */
-static int running_gains_valid(const ets_marse_gains *g) {
-  int ok = shared_gains_valid(g);
+static bool running_gains_valid(const ets_marse_gains *g) {
+  bool ok = shared_gains_valid(g);
   switch (g->law) {
-  case ETS_MARSE_LAW_NSOTSMC: ok &= nsotsmc_gains_valid(g); break;
-  case ETS_MARSE_LAW_SOSMC: ok &= sosmc_gains_valid(g); break;
-  case ETS_MARSE_LAW_COMPUTED_TORQUE: ok &= computed_torque_gains_valid(g); break;
-  case ETS_MARSE_LAW_TEACH: ok &= teach_gains_valid(g); break;
-  default: ok = 0; break;
+  case ETS_MARSE_LAW_NSOTSMC: ok = nsotsmc_gains_valid(g) && ok; break;
+  case ETS_MARSE_LAW_SOSMC: ok = sosmc_gains_valid(g) && ok; break;
+  case ETS_MARSE_LAW_COMPUTED_TORQUE: ok = computed_torque_gains_valid(g) && ok; break;
+  case ETS_MARSE_LAW_TEACH: ok = teach_gains_valid(g) && ok; break;
+  default: ok = false; break;
   }
   return ok;
 }
@@ -349,7 +358,7 @@ void ets_marse_default_gains(ets_marse_gains *g) {
   static const real approach_speed[N] = { ETS_MARSE_R(1.0), ETS_MARSE_R(1.0), ETS_MARSE_R(1.0),
       ETS_MARSE_R(1.0), ETS_MARSE_R(1.0), ETS_MARSE_R(1.0), ETS_MARSE_R(1.0) };
   int i;
-  if (!g) { return; }
+  if (g == NULL) { return; }
   for (i = 0; i < N; ++i) {
     g->phi[i] = phi[i];
     g->lambda[i] = lambda[i];
@@ -376,12 +385,12 @@ void ets_marse_default_gains(ets_marse_gains *g) {
 }
 
 /* Clamp to the limits; NaN stays NaN (the caller's finiteness test refuses it). */
-static void clamp_torque(const real *limit, const real in[N], real out[N], int *saturated) {
+static void clamp_torque(const real *limit, const real in[N], real out[N], bool *saturated) {
   int i;
   for (i = 0; i < N; ++i) {
     real t = in[i];
-    if (t > limit[i]) { t = limit[i]; *saturated = 1; }
-    if (t < -limit[i]) { t = -limit[i]; *saturated = 1; }
+    if (t > limit[i]) { t = limit[i]; *saturated = true; }
+    if (t < -limit[i]) { t = -limit[i]; *saturated = true; }
     out[i] = t;
   }
 }
@@ -391,10 +400,17 @@ static void zero_torque(real tau[N]) {
   for (i = 0; i < N; ++i) { tau[i] = R(0.0); }
 }
 
+/* A call refused before it reads its inputs: zero torque. */
+static int zeroed(real tau[N], int status) {
+  zero_torque(tau);
+  return status;
+}
+
 /* The torque of a refused sample: the last one applied, made finite and bounded whatever the
  * memory holds. */
 static void hold_torque(const ets_marse_state *s, real tau[N]) {
-  int i, saturated = 0;
+  int i;
+  bool saturated = false;
   for (i = 0; i < N; ++i) { tau[i] = is_finite(s->tau[i]) ? s->tau[i] : R(0.0); }
   clamp_torque(s->gains.tau_max, tau, tau, &saturated);
 }
@@ -410,6 +426,8 @@ static int state_status(const ets_marse_state *s) {
  * glitching encoder) leaves the state exactly as it was, so the documented recovery (reset
  * after ERR_TIMEOUT) can be retried on the next sample. */
 static int start_at_rest(ets_marse_state *s, const ets_marse_gains *gains, const real q0[N]) {
+  ets_marse_gains gk; /* the inputs, copied first: either may point into s */
+  real q[N];
   /* M0(q0) from the kernel the step calls anyway (M0, then df/dt): no second copy of M0. */
   const real rest[N] = {R(0.0), R(0.0), R(0.0), R(0.0), R(0.0), R(0.0), R(0.0)};
   real dyn[N * N + N];
@@ -417,17 +435,21 @@ static int start_at_rest(ets_marse_state *s, const ets_marse_gains *gains, const
   real G[N];
   real u[N];
   real tau[N];
-  int i, j, saturated = 0;
-  if (!all_finite(q0, N)) { return ETS_MARSE_ERR_NONFINITE; }
-  ets_marse_ctrl_dyn(q0, rest, rest, dyn);
-  ets_marse_G0(q0, G);
-  clamp_torque(gains->tau_max, G, tau, &saturated);
-  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) {
-    return ETS_MARSE_ERR_NUMERIC;
-  }
-  s->gains = *gains;
+  int i, j;
+  bool saturated = false, ok;
+  gk = *gains;
+  for (i = 0; i < N; ++i) { q[i] = q0[i]; }
+  if (!all_finite(q, N)) { return ETS_MARSE_ERR_NONFINITE; }
+  ets_marse_ctrl_dyn(q, rest, rest, dyn);
+  ets_marse_G0(q, G);
+  clamp_torque(gk.tau_max, G, tau, &saturated);
+  ok = all_finite(tau, N);
+  if (ok) { ok = solve_spd(M, tau,
+                           u); } /* a call that writes u: not an operand of || (MISRA 13.5) */
+  if (!ok || !all_finite(u, N)) { return ETS_MARSE_ERR_NUMERIC; }
+  s->gains = gk;
   for (i = 0; i < N; ++i) {
-    s->q_prev[i] = q0[i];
+    s->q_prev[i] = q[i];
     s->vraw_prev[i] = R(0.0);
     for (j = 0; j < 6; ++j) { s->filt[6 * i + j] = R(0.0); }
     s->a_prev[i] = R(0.0);
@@ -442,7 +464,7 @@ static int start_at_rest(ets_marse_state *s, const ets_marse_gains *gains, const
     s->approach[(2 * N) + i] = R(0.0);
     s->blend[i] = R(0.0);
   }
-  s->law_prev = gains->law;
+  s->law_prev = gk.law;
   s->approach_rate = gains->approach_rate;
   s->anchor = 1; /* the first sample starts the approach at the measured state */
   s->steps = 0;
@@ -453,7 +475,7 @@ static int start_at_rest(ets_marse_state *s, const ets_marse_gains *gains, const
 }
 
 int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains, const real q0[N]) {
-  if (!s || !gains || !q0) { return ETS_MARSE_ERR_NULL; }
+  if ((s == NULL) || (gains == NULL) || (q0 == NULL)) { return ETS_MARSE_ERR_NULL; }
   if (!gains_valid(gains)) { return ETS_MARSE_ERR_BAD_GAINS; }
   return start_at_rest(s, gains, q0);
 }
@@ -461,7 +483,7 @@ int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains, const real 
 int ets_marse_reset(ets_marse_state *s, const real q0[N]) {
   ets_marse_gains gains;
   int status;
-  if (!s || !q0) { return ETS_MARSE_ERR_NULL; }
+  if ((s == NULL) || (q0 == NULL)) { return ETS_MARSE_ERR_NULL; }
   status = state_status(s);
   if (status != ETS_MARSE_OK) { return status; }
   if (!gains_valid(&s->gains)) { return ETS_MARSE_ERR_BAD_GAINS; }
@@ -470,10 +492,10 @@ int ets_marse_reset(ets_marse_state *s, const real q0[N]) {
 }
 
 int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains) {
-  if (!s || !gains) { return ETS_MARSE_ERR_NULL; }
+  if ((s == NULL) || (gains == NULL)) { return ETS_MARSE_ERR_NULL; }
   if (s->magic != ETS_MARSE_MAGIC) { return ETS_MARSE_ERR_NOT_INITIALIZED; }
   if (!gains_valid(gains)) { return ETS_MARSE_ERR_BAD_GAINS; }
-  s->gains = *gains;
+  s->gains = *gains; /* exact overlap (gains == &s->gains) is defined for an assignment */
   return ETS_MARSE_OK;
 }
 
@@ -561,7 +583,7 @@ static void law_computed_torque(const law_in *x, real out[N]) {
   real Mq[N * N], cmd[N], h[N], grav[N];
   const real *M = x->M;
   int i, j;
-  if (!M) {
+  if (M == NULL) {
     ets_marse_M0(x->q, Mq);
     M = Mq;
   }
@@ -630,19 +652,22 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   real inv_td, gap_inv, td;
   unsigned long gap; /* samples the differences span */
   real_bits bad;
-  int i, status, lowpassed, anchor, saturated = 0, rate_law;
-  if (!tau) { return ETS_MARSE_ERR_NULL; }
-  zero_torque(tau);
-  if (!s) { return ETS_MARSE_ERR_NULL; }
+  int i, status;
+  bool lowpassed, anchor, ok, saturated = false, rate_law;
+  /* tau may be any input's buffer: it is written only after the last read of q, qd and ref (a
+   * refusal writes it and returns). */
+  if (tau == NULL) { return ETS_MARSE_ERR_NULL; }
+  if (s == NULL) { return zeroed(tau, ETS_MARSE_ERR_NULL); }
   status = state_status(s);
-  if (status != ETS_MARSE_OK) { return status; }
-  if (s->faulted != 0) { return ETS_MARSE_ERR_TIMEOUT; }
-  if (!q || !ref) { return ETS_MARSE_ERR_NULL; }
+  if (status != ETS_MARSE_OK) { return zeroed(tau, status); }
+  if (s->faulted != 0) { return zeroed(tau, ETS_MARSE_ERR_TIMEOUT); }
+  if ((q == NULL) || (ref == NULL)) { return zeroed(tau, ETS_MARSE_ERR_NULL); }
   g = &s->gains;
   /* Every input finite, in one pass and one branch. */
   bad = 0U;
   for (i = 0; i < N; ++i) {
-    bad |= nonfinite_bit(q[i]) | nonfinite_bit(qd ? qd[i] : q[i]) | nonfinite_bit(ref->q[i]) |
+    bad |= nonfinite_bit(q[i]) | nonfinite_bit((qd != NULL) ? qd[i] : q[i]) |
+        nonfinite_bit(ref->q[i]) |
            nonfinite_bit(ref->qd[i]) | nonfinite_bit(ref->qdd[i]) | nonfinite_bit(ref->qddd[i]);
   }
   if ((bad >> SIGN_SHIFT) != 0U) {
@@ -656,8 +681,7 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   lowpass_design(g, &lp); /* a few flops: cheaper than keeping a derived copy in sync */
   /* The filter's states are stepped only while it runs: the backward estimator leaves them as
    * they are, neither read nor copied nor checked. */
-  lowpassed = 0;
-  if (g->estimator == ETS_MARSE_ESTIMATOR_LOWPASS) { lowpassed = 1; }
+  lowpassed = (g->estimator == ETS_MARSE_ESTIMATOR_LOWPASS);
   /*@ split lowpassed; */ /* Frama-C Eva: the two estimators' paths kept apart to the commit */
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
@@ -667,10 +691,10 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   nf = filt;
   for (i = 0; i < N; ++i) {
     real araw, known;
-    vraw[i] = qd ? qd[i] : (q[i] - s->q_prev[i]) * gap_inv;
+    vraw[i] = (qd != NULL) ? qd[i] : (q[i] - s->q_prev[i]) * gap_inv;
     araw = (vraw[i] - s->vraw_prev[i]) * gap_inv;
-    known = qd ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
-    if (lowpassed != 0) {
+    known = (qd != NULL) ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
+    if (lowpassed) {
       v[i] = lowpass(&lp, sf, vraw[i], nf);
       a[i] = lowpass(&lp, &sf[2], araw, &nf[2]);
       known = lowpass(&lp, &sf[4], known, &nf[4]);
@@ -723,12 +747,12 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   case ETS_MARSE_LAW_SOSMC: law_sosmc(&x, out); break;
   case ETS_MARSE_LAW_COMPUTED_TORQUE: law_computed_torque(&x, out); break;
   case ETS_MARSE_LAW_TEACH: law_teach(&x, out); break;
-  default: return refuse(s, ETS_MARSE_ERR_BAD_GAINS, tau); /* state_status refused it already */
+  default: status = ETS_MARSE_ERR_BAD_GAINS; break; /* state_status refused it already */
   }
+  if (status != ETS_MARSE_OK) { return refuse(s, status, tau); }
 
-  rate_law = 0;
-  if (g->law == ETS_MARSE_LAW_NSOTSMC || g->law == ETS_MARSE_LAW_SOSMC) { rate_law = 1; }
-  if (rate_law != 0) {
+  rate_law = (g->law == ETS_MARSE_LAW_NSOTSMC) || (g->law == ETS_MARSE_LAW_SOSMC);
+  if (rate_law) {
     for (i = 0; i < N; ++i) { u[i] = s->u[i] + td * out[i]; }
     /* tau = M0 U, unrolled by the generator (N is known): no loop overhead on the hot path. */
     t[0] = M[0] * u[0] + M[7] * u[1] + M[14] * u[2] + M[21] * u[3] + M[28] * u[4] + M[35] * u[5] +
@@ -760,9 +784,10 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
   clamp_torque(g->tau_max, t, ts, &saturated);
   /* U follows the applied torque: always under a torque law (so a rate law can take over),
    * when saturated under a rate law (anti-windup). */
-  if (!all_finite(ts, N) || ((saturated || !rate_law) && !solve_spd(M, ts, u)) || !all_finite(u, N)
-      ||
-      !all_finite(dfdt, N) || !all_finite(a, N) || (lowpassed != 0 && !all_finite(filt, 6 * N)) ||
+  ok = all_finite(ts, N);
+  if (ok && (saturated || !rate_law)) { ok = solve_spd(M, ts, u); } /* writes u: no operand of || */
+  if (!ok || !all_finite(u, N) ||
+      !all_finite(dfdt, N) || !all_finite(a, N) || (lowpassed && !all_finite(filt, 6 * N)) ||
       (!rate_law && !all_finite(blend, N))) {
     return refuse(s, ETS_MARSE_ERR_NUMERIC, tau);
   }
@@ -772,10 +797,10 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
    * torque law winds nothing up, and anchored at the arm's own acceleration it would feed that
    * acceleration forward while the drives saturate) and while a law that tracks nothing runs
    * (a tracking law taking over starts from the arm). */
-  anchor = 0;
+  anchor = false;
   if (g->law == ETS_MARSE_LAW_NSOTSMC) { anchor = saturated; }
   if (g->law == ETS_MARSE_LAW_SOSMC) { anchor = saturated; }
-  if (g->law == ETS_MARSE_LAW_TEACH) { anchor = 1; }
+  if (g->law == ETS_MARSE_LAW_TEACH) { anchor = true; }
 
   for (i = 0; i < N; ++i) {
     s->q_prev[i] = q[i];
@@ -790,15 +815,16 @@ int ets_marse_step(ets_marse_state *s, const real q[N], const real *qd,
     s->approach[i] = off[i];
     s->approach[N + i] = off[N + i];
     s->approach[(2 * N) + i] = off[(2 * N) + i];
-    tau[i] = ts[i];
   }
+  for (i = 0; i < N; ++i) { tau[i] = ts[i]; } /* after the last read of the inputs */
   s->approach_rate = rate;
-  s->anchor = anchor;
+  s->anchor = 0;
+  if (anchor) { s->anchor = 1; }
   if (!rate_law) { /* the offset is a torque law's; a rate law leaves it (never read after) */
     for (i = 0; i < N; ++i) { s->blend[i] = blend[i]; }
   }
   s->law_prev = g->law;
-  if (lowpassed != 0) {
+  if (lowpassed) {
     for (i = 0; i < 6 * N; ++i) { s->filt[i] = filt[i]; }
   }
   s->steps += 1UL;

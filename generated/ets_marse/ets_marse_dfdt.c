@@ -5,11 +5,7 @@
 
 #define N ETS_MARSE_N
 #define R ETS_MARSE_R
-#define SIN ETS_MARSE_SIN
-#define COS ETS_MARSE_COS
-#define SQRT ETS_MARSE_SQRT
-#define FABS ETS_MARSE_FABS
-typedef ets_marse_real real;
+#define real ets_marse_real /* a macro: every source defines it alike (MISRA 5.6, unity builds) */
 
 void ets_marse_dfdt(const real q[N], const real qd[N], const real qdd[N], real out[7]) {
   real all[56];

@@ -7,9 +7,7 @@
 #define R ETS_MARSE_R
 #define SIN ETS_MARSE_SIN
 #define COS ETS_MARSE_COS
-#define SQRT ETS_MARSE_SQRT
-#define FABS ETS_MARSE_FABS
-typedef ets_marse_real real;
+#define real ets_marse_real /* a macro: every source defines it alike (MISRA 5.6, unity builds) */
 
 void ets_marse_fk(const real q[N], real out[112]) {
   const real t0 = COS(q[0]);

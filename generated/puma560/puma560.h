@@ -48,30 +48,28 @@ typedef double puma560_real;
 #define PUMA560_GENERATOR_VERSION "0.1.0"
 
 /* ABI guard: in the float build every function has a symbol name of its own (suffix _f), so
- * objects built for float never link with callers compiled for double, or the other way. */
+ * objects built for float never link with callers compiled for double, or the other way. Each
+ * name below is a macro for its float symbol; the double build declares the names themselves
+ * (so no macro shares its name with a declared identifier: MISRA 5.5). */
 #ifdef SMC_USE_FLOAT
-#define PUMA560_SYMBOL(name) puma560_##name##_f
-#else
-#define PUMA560_SYMBOL(name) puma560_##name
+#define puma560_M0 puma560_M0_f
+#define puma560_C0 puma560_C0_f
+#define puma560_G0 puma560_G0_f
+#define puma560_C0qd puma560_C0qd_f
+#define puma560_dM0dt puma560_dM0dt_f
+#define puma560_dC0dt puma560_dC0dt_f
+#define puma560_dG0dt puma560_dG0dt_f
+#define puma560_f puma560_f_f
+#define puma560_dfdt puma560_dfdt_f
+#define puma560_fk puma560_fk_f
+#define puma560_J_tool puma560_J_tool_f
+#define puma560_ctrl_dyn puma560_ctrl_dyn_f
+#define puma560_default_gains puma560_default_gains_f
+#define puma560_init puma560_init_f
+#define puma560_reset puma560_reset_f
+#define puma560_set_gains puma560_set_gains_f
+#define puma560_step puma560_step_f
 #endif
-#define puma560_M0 PUMA560_SYMBOL(M0)
-#define puma560_C0 PUMA560_SYMBOL(C0)
-#define puma560_G0 PUMA560_SYMBOL(G0)
-#define puma560_C0qd PUMA560_SYMBOL(C0qd)
-#define puma560_dM0dt PUMA560_SYMBOL(dM0dt)
-#define puma560_dC0dt PUMA560_SYMBOL(dC0dt)
-#define puma560_dG0dt PUMA560_SYMBOL(dG0dt)
-#define puma560_f PUMA560_SYMBOL(f)
-#define puma560_dfdt PUMA560_SYMBOL(dfdt)
-#define puma560_fk PUMA560_SYMBOL(fk)
-#define puma560_J_tool PUMA560_SYMBOL(J_tool)
-#define puma560_ctrl_dyn PUMA560_SYMBOL(ctrl_dyn)
-#define puma560_default_gains PUMA560_SYMBOL(default_gains)
-#define puma560_init PUMA560_SYMBOL(init)
-#define puma560_reset PUMA560_SYMBOL(reset)
-#define puma560_set_gains PUMA560_SYMBOL(set_gains)
-#define puma560_step PUMA560_SYMBOL(step)
-
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -220,6 +218,26 @@ typedef struct {
                                          valid */
   int faulted;                        /* 1 after ERR_TIMEOUT, until init or reset */
 } puma560_state;
+
+/* The integrator's contract (docs/firmware.md, "The contract"):
+ * - Buffers. tau may be the buffer of q, qd or any array of ref: every input is read before
+ *   tau is written. No buffer passed may overlap the state or the gains, except that init,
+ *   reset and set_gains accept the state's own (q0 = s->q_prev, gains = &s->gains).
+ * - Calls on one state must not preempt one another: a set_gains interrupted by a step (an ISR)
+ *   leaves that step gains half old, half new, each within its range, which no check detects.
+ *   Change gains where steps cannot run (mask the control interrupt around set_gains, or call
+ *   it from the ISR between steps). States of their own may be stepped concurrently: the code
+ *   has no static or global data it writes.
+ * - libm may set errno: ERANGE where exp underflows or pow overflows at extreme inputs (no
+ *   domain error is reachable: every argument is finite and within its domain). Do not read
+ *   errno after a call; -fno-math-errno lets the compiler inline sqrt. The float build calls
+ *   the float functions only.
+ * - The compiler may emit calls to memcpy (struct copies) and memset (array zeroing, at some
+ *   optimisation levels): any C library, or a freestanding one of two functions, provides them.
+ * - In an ISR, the FPU registers are the caller's: on a Cortex-M with FPU keep lazy stacking
+ *   on (FPCCR.ASPEN/LSPEN, the reset default), elsewhere save them as the RTOS does.
+ * - Stack: docs/firmware.md gives step's worst case per target from the compiler's frame sizes
+ *   (-fstack-usage over the call graph); libm's own frames come on top of it. */
 
 /* Defaults from the model file (Table 2 of the paper unless the file says otherwise); tau_max
  * are the model's drive limits, which set_gains may lower but never raise. */

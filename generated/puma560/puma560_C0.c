@@ -7,9 +7,7 @@
 #define R PUMA560_R
 #define SIN PUMA560_SIN
 #define COS PUMA560_COS
-#define SQRT PUMA560_SQRT
-#define FABS PUMA560_FABS
-typedef puma560_real real;
+#define real puma560_real /* a macro: every source defines it alike (MISRA 5.6, unity builds) */
 
 static void puma560_C0_column(const real c[N], const real s[N], const real q[N], const real qd[N],
                               const real e[N], real out[6]) {

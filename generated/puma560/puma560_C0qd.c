@@ -7,9 +7,7 @@
 #define R PUMA560_R
 #define SIN PUMA560_SIN
 #define COS PUMA560_COS
-#define SQRT PUMA560_SQRT
-#define FABS PUMA560_FABS
-typedef puma560_real real;
+#define real puma560_real /* a macro: every source defines it alike (MISRA 5.6, unity builds) */
 
 void puma560_C0qd(const real q[N], const real qd[N], real out[6]) {
   const real t0 = SIN(q[1]);

@@ -30,12 +30,17 @@
  * its own samples changes.
  */
 #include "puma560.h"
+/* The compiler's own freestanding headers (C99 4p6: provided with no C library): bool, NULL. */
+#include <stdbool.h>
+#include <stddef.h>
 
 #define N PUMA560_N
 #define R PUMA560_R
-enum { NN = N * N }; /* elements of an N x N matrix: an offset that is no int product */
+#define NN (N * N) /* elements of an N x N matrix */
 
-typedef puma560_real real;
+/* A macro, not a typedef, so that every source may define it alike: one typedef per source would
+ * be a second declaration of one name (MISRA 5.6) and breaks a C99 unity build. */
+#define real puma560_real
 
 /* Drive limits of the model file: no gains, and no memory a caller overwrites, raise them. */
 static const real TAU_LIMIT[N] = { PUMA560_R(97.6), PUMA560_R(186.4), PUMA560_R(89.4),
@@ -71,15 +76,15 @@ static real_bits nonfinite_bit(real x) {
   return (bits_of(x) & EXP_MASK) + (EXP_MASK & ((real_bits)0U - EXP_MASK));
 }
 
-static int is_finite(real x) {
-  return ((nonfinite_bit(x) >> SIGN_SHIFT) == 0U) ? 1 : 0;
+static bool is_finite(real x) {
+  return (nonfinite_bit(x) >> SIGN_SHIFT) == 0U;
 }
 
-static int all_finite(const real *x, int count) {
+static bool all_finite(const real *x, int count) {
   real_bits bad = 0U;
   int i;
   for (i = 0; i < count; ++i) { bad |= nonfinite_bit(x[i]); }
-  return ((bad >> SIGN_SHIFT) == 0U) ? 1 : 0;
+  return (bad >> SIGN_SHIFT) == 0U;
 }
 
 /* The reals' order on integers: order_key(x) < order_key(y) iff x < y, for every x, y but
@@ -91,11 +96,11 @@ static real_bits order_key(real x) {
   return b ^ (((real_bits)0U - (b >> SIGN_SHIFT)) | ((real_bits)1U << SIGN_SHIFT));
 }
 
-/* 1 iff x lies in the reals whose keys are lo..hi (finite bounds): one unsigned comparison,
+/* true iff x lies in the reals whose keys are lo..hi (finite bounds): one unsigned comparison,
  * no branch and no floating-point compare, so a NaN is refused under -ffast-math too and
  * raises no invalid-operation flag. */
-static int within(real x, real_bits lo, real_bits hi) {
-  return ((order_key(x) - lo) <= (hi - lo)) ? 1 : 0;
+static bool within(real x, real_bits lo, real_bits hi) {
+  return (order_key(x) - lo) <= (hi - lo);
 }
 
 
@@ -183,15 +188,19 @@ static void approach_advance(real p, real h, const real prev[3 * N], real off[3 
   }
 }
 
-/* Solve M x = b for symmetric positive-definite M (column-major) by LDL^T; 0 if not SPD. */
-static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
+/* Solve M x = b for symmetric positive-definite M (column-major) by LDL^T; false if not SPD.
+ * L and d start at 0 so that every read follows a write a tool can see (each L[j + k N] and
+ * d[k] read, k < j, was written at column k; MISRA 9.1, cppcheck's uninitvar). */
+static bool solve_spd(const real M[N * N], const real b[N], real x[N]) {
   real L[N * N];
   real d[N];
   int i, j, k;
+  for (i = 0; i < NN; ++i) { L[i] = R(0.0); }
+  for (i = 0; i < N; ++i) { d[i] = R(0.0); }
   for (j = 0; j < N; ++j) {
     real s = M[j + j * N];
     for (k = 0; k < j; ++k) { s -= L[j + k * N] * L[j + k * N] * d[k]; }
-    if (!(s > R(0.0))) { return 0; }
+    if (!(s > R(0.0))) { return false; }
     d[j] = s;
     for (i = j + 1; i < N; ++i) {
       real t = M[i + j * N];
@@ -210,78 +219,78 @@ static int solve_spd(const real M[N * N], const real b[N], real x[N]) {
     for (k = i + 1; k < N; ++k) { t -= L[k + i * N] * x[k]; }
     x[i] = t;
   }
-  return 1;
+  return true;
 }
 
 /* Gains are tested on the bits by within(): each range (laws/<name>/) an interval of keys.
- * Each test is essentially Boolean; "? 1 : 0" makes the int it is accumulated into explicit
- * (MISRA 10.3). */
+ * "ok = test && ok" evaluates every test (the test on the left, so the right operand has no
+ * side effect: MISRA 13.5), whichever fails: the check costs the same on every input. */
 
 /* The gains NSOTSMC reads, each within its range. */
-static int nsotsmc_gains_valid(const puma560_gains *g) {
-  int i, ok;
-  ok = 1;
+static bool nsotsmc_gains_valid(const puma560_gains *g) {
+  int i;
+  bool ok = true;
   for (i = 0; i < N; ++i) {
-    ok &= within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->beta[i], order_key(R(1.0)) + 1U, order_key(R(2.0)) - 1U);
+    ok = within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+    ok = within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+    ok = within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+    ok = within(g->beta[i], order_key(R(1.0)) + 1U, order_key(R(2.0)) - 1U) && ok;
   }
   return ok;
 }
 
 /* The gains SOSMC reads, each within its range. */
-static int sosmc_gains_valid(const puma560_gains *g) {
-  int i, ok;
-  ok = 1;
+static bool sosmc_gains_valid(const puma560_gains *g) {
+  int i;
+  bool ok = true;
   for (i = 0; i < N; ++i) {
-    ok &= within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-    ok &= within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX));
+    ok = within(g->phi[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+    ok = within(g->lambda[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+    ok = within(g->k[i], order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
   }
   return ok;
 }
 
 /* The gains every law shares: the sampling period, the estimator and its filter, the torque
  * limits (within the model's drive limits), the refusal budget, and a law of the set. */
-static int shared_gains_valid(const puma560_gains *g) {
-  int i, ok;
-  ok = 1;
-  ok &= within(g->td, order_key(R(1e-06)), order_key(R(10.0)));
-  ok &= within(g->lowpass_hz, order_key(R(0.0)) + 1U, order_key(REAL_MAX));
-  ok &= within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(R(100.0)));
+static bool shared_gains_valid(const puma560_gains *g) {
+  int i;
+  bool ok = true;
+  ok = within(g->td, order_key(R(1e-06)), order_key(R(10.0))) && ok;
+  ok = within(g->lowpass_hz, order_key(R(0.0)) + 1U, order_key(REAL_MAX)) && ok;
+  ok = within(g->lowpass_zeta, order_key(R(0.0)) + 1U, order_key(R(100.0))) && ok;
   /* Both factors finite and positive first: the product is then a number, never NaN. */
-  ok &= (ok != 0 && g->lowpass_hz * g->td < R(0.5)) ? 1 : 0;
-  ok &= within(g->approach_rate, order_key(R(0.0)) + 1U, order_key(R(10000.0)));
-  ok &= (g->max_missed >= 0) ? 1 : 0;
-  ok &= (g->estimator == PUMA560_ESTIMATOR_BACKWARD || g->estimator == PUMA560_ESTIMATOR_LOWPASS) ?
-      1 : 0;
-  ok &= (g->law == PUMA560_LAW_NSOTSMC || g->law == PUMA560_LAW_SOSMC) ? 1 : 0;
+  ok = ok && (g->lowpass_hz * g->td < R(0.5));
+  ok = within(g->approach_rate, order_key(R(0.0)) + 1U, order_key(R(10000.0))) && ok;
+  ok = (g->max_missed >= 0) && ok;
+  ok = ((g->estimator == PUMA560_ESTIMATOR_BACKWARD) || (g->estimator == PUMA560_ESTIMATOR_LOWPASS))
+      && ok;
+  ok = ((g->law == PUMA560_LAW_NSOTSMC) || (g->law == PUMA560_LAW_SOSMC)) && ok;
   for (i = 0; i < N; ++i) {
-    ok &= within(g->tau_max[i], order_key(R(0.0)) + 1U, order_key(TAU_LIMIT[i]));
-    ok &= within(g->approach_speed[i], order_key(R(0.0)) + 1U, order_key(R(1000.0)));
+    ok = within(g->tau_max[i], order_key(R(0.0)) + 1U, order_key(TAU_LIMIT[i])) && ok;
+    ok = within(g->approach_speed[i], order_key(R(0.0)) + 1U, order_key(R(1000.0))) && ok;
   }
   return ok;
 }
 
 /* Every gain of every law of the set: what init, reset and set_gains accept, so a switch by
  * set_gains meets valid gains. */
-static int gains_valid(const puma560_gains *g) {
-  int ok = shared_gains_valid(g);
-  ok &= nsotsmc_gains_valid(g);
-  ok &= sosmc_gains_valid(g);
+static bool gains_valid(const puma560_gains *g) {
+  bool ok = shared_gains_valid(g);
+  ok = nsotsmc_gains_valid(g) && ok;
+  ok = sosmc_gains_valid(g) && ok;
   return ok;
 }
 
 /* The gains a step reads: the shared ones and the running law's, re-checked every sample, so
  * no gain is used unchecked, even one written into the state directly (another law's is
  * checked when that law runs). */
-static int running_gains_valid(const puma560_gains *g) {
-  int ok = shared_gains_valid(g);
+static bool running_gains_valid(const puma560_gains *g) {
+  bool ok = shared_gains_valid(g);
   switch (g->law) {
-  case PUMA560_LAW_NSOTSMC: ok &= nsotsmc_gains_valid(g); break;
-  case PUMA560_LAW_SOSMC: ok &= sosmc_gains_valid(g); break;
-  default: ok = 0; break;
+  case PUMA560_LAW_NSOTSMC: ok = nsotsmc_gains_valid(g) && ok; break;
+  case PUMA560_LAW_SOSMC: ok = sosmc_gains_valid(g) && ok; break;
+  default: ok = false; break;
   }
   return ok;
 }
@@ -298,7 +307,7 @@ void puma560_default_gains(puma560_gains *g) {
   static const real approach_speed[N] = { PUMA560_R(1.0), PUMA560_R(1.0), PUMA560_R(1.0),
       PUMA560_R(1.0), PUMA560_R(1.0), PUMA560_R(1.0) };
   int i;
-  if (!g) { return; }
+  if (g == NULL) { return; }
   for (i = 0; i < N; ++i) {
     g->phi[i] = phi[i];
     g->lambda[i] = lambda[i];
@@ -317,12 +326,12 @@ void puma560_default_gains(puma560_gains *g) {
 }
 
 /* Clamp to the limits; NaN stays NaN (the caller's finiteness test refuses it). */
-static void clamp_torque(const real *limit, const real in[N], real out[N], int *saturated) {
+static void clamp_torque(const real *limit, const real in[N], real out[N], bool *saturated) {
   int i;
   for (i = 0; i < N; ++i) {
     real t = in[i];
-    if (t > limit[i]) { t = limit[i]; *saturated = 1; }
-    if (t < -limit[i]) { t = -limit[i]; *saturated = 1; }
+    if (t > limit[i]) { t = limit[i]; *saturated = true; }
+    if (t < -limit[i]) { t = -limit[i]; *saturated = true; }
     out[i] = t;
   }
 }
@@ -332,10 +341,17 @@ static void zero_torque(real tau[N]) {
   for (i = 0; i < N; ++i) { tau[i] = R(0.0); }
 }
 
+/* A call refused before it reads its inputs: zero torque. */
+static int zeroed(real tau[N], int status) {
+  zero_torque(tau);
+  return status;
+}
+
 /* The torque of a refused sample: the last one applied, made finite and bounded whatever the
  * memory holds. */
 static void hold_torque(const puma560_state *s, real tau[N]) {
-  int i, saturated = 0;
+  int i;
+  bool saturated = false;
   for (i = 0; i < N; ++i) { tau[i] = is_finite(s->tau[i]) ? s->tau[i] : R(0.0); }
   clamp_torque(s->gains.tau_max, tau, tau, &saturated);
 }
@@ -351,6 +367,8 @@ static int state_status(const puma560_state *s) {
  * glitching encoder) leaves the state exactly as it was, so the documented recovery (reset
  * after ERR_TIMEOUT) can be retried on the next sample. */
 static int start_at_rest(puma560_state *s, const puma560_gains *gains, const real q0[N]) {
+  puma560_gains gk; /* the inputs, copied first: either may point into s */
+  real q[N];
   /* M0(q0) from the kernel the step calls anyway (M0, then df/dt): no second copy of M0. */
   const real rest[N] = {R(0.0), R(0.0), R(0.0), R(0.0), R(0.0), R(0.0)};
   real dyn[N * N + N];
@@ -358,17 +376,21 @@ static int start_at_rest(puma560_state *s, const puma560_gains *gains, const rea
   real G[N];
   real u[N];
   real tau[N];
-  int i, j, saturated = 0;
-  if (!all_finite(q0, N)) { return PUMA560_ERR_NONFINITE; }
-  puma560_ctrl_dyn(q0, rest, rest, dyn);
-  puma560_G0(q0, G);
-  clamp_torque(gains->tau_max, G, tau, &saturated);
-  if (!all_finite(tau, N) || !solve_spd(M, tau, u) || !all_finite(u, N)) {
-    return PUMA560_ERR_NUMERIC;
-  }
-  s->gains = *gains;
+  int i, j;
+  bool saturated = false, ok;
+  gk = *gains;
+  for (i = 0; i < N; ++i) { q[i] = q0[i]; }
+  if (!all_finite(q, N)) { return PUMA560_ERR_NONFINITE; }
+  puma560_ctrl_dyn(q, rest, rest, dyn);
+  puma560_G0(q, G);
+  clamp_torque(gk.tau_max, G, tau, &saturated);
+  ok = all_finite(tau, N);
+  if (ok) { ok = solve_spd(M, tau,
+                           u); } /* a call that writes u: not an operand of || (MISRA 13.5) */
+  if (!ok || !all_finite(u, N)) { return PUMA560_ERR_NUMERIC; }
+  s->gains = gk;
   for (i = 0; i < N; ++i) {
-    s->q_prev[i] = q0[i];
+    s->q_prev[i] = q[i];
     s->vraw_prev[i] = R(0.0);
     for (j = 0; j < 6; ++j) { s->filt[6 * i + j] = R(0.0); }
     s->a_prev[i] = R(0.0);
@@ -392,7 +414,7 @@ static int start_at_rest(puma560_state *s, const puma560_gains *gains, const rea
 }
 
 int puma560_init(puma560_state *s, const puma560_gains *gains, const real q0[N]) {
-  if (!s || !gains || !q0) { return PUMA560_ERR_NULL; }
+  if ((s == NULL) || (gains == NULL) || (q0 == NULL)) { return PUMA560_ERR_NULL; }
   if (!gains_valid(gains)) { return PUMA560_ERR_BAD_GAINS; }
   return start_at_rest(s, gains, q0);
 }
@@ -400,7 +422,7 @@ int puma560_init(puma560_state *s, const puma560_gains *gains, const real q0[N])
 int puma560_reset(puma560_state *s, const real q0[N]) {
   puma560_gains gains;
   int status;
-  if (!s || !q0) { return PUMA560_ERR_NULL; }
+  if ((s == NULL) || (q0 == NULL)) { return PUMA560_ERR_NULL; }
   status = state_status(s);
   if (status != PUMA560_OK) { return status; }
   if (!gains_valid(&s->gains)) { return PUMA560_ERR_BAD_GAINS; }
@@ -409,10 +431,10 @@ int puma560_reset(puma560_state *s, const real q0[N]) {
 }
 
 int puma560_set_gains(puma560_state *s, const puma560_gains *gains) {
-  if (!s || !gains) { return PUMA560_ERR_NULL; }
+  if ((s == NULL) || (gains == NULL)) { return PUMA560_ERR_NULL; }
   if (s->magic != PUMA560_MAGIC) { return PUMA560_ERR_NOT_INITIALIZED; }
   if (!gains_valid(gains)) { return PUMA560_ERR_BAD_GAINS; }
-  s->gains = *gains;
+  s->gains = *gains; /* exact overlap (gains == &s->gains) is defined for an assignment */
   return PUMA560_OK;
 }
 
@@ -522,19 +544,22 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   real inv_td, gap_inv, td;
   unsigned long gap; /* samples the differences span */
   real_bits bad;
-  int i, status, lowpassed, anchor, saturated = 0;
-  if (!tau) { return PUMA560_ERR_NULL; }
-  zero_torque(tau);
-  if (!s) { return PUMA560_ERR_NULL; }
+  int i, status;
+  bool lowpassed, anchor, ok, saturated = false;
+  /* tau may be any input's buffer: it is written only after the last read of q, qd and ref (a
+   * refusal writes it and returns). */
+  if (tau == NULL) { return PUMA560_ERR_NULL; }
+  if (s == NULL) { return zeroed(tau, PUMA560_ERR_NULL); }
   status = state_status(s);
-  if (status != PUMA560_OK) { return status; }
-  if (s->faulted != 0) { return PUMA560_ERR_TIMEOUT; }
-  if (!q || !ref) { return PUMA560_ERR_NULL; }
+  if (status != PUMA560_OK) { return zeroed(tau, status); }
+  if (s->faulted != 0) { return zeroed(tau, PUMA560_ERR_TIMEOUT); }
+  if ((q == NULL) || (ref == NULL)) { return zeroed(tau, PUMA560_ERR_NULL); }
   g = &s->gains;
   /* Every input finite, in one pass and one branch. */
   bad = 0U;
   for (i = 0; i < N; ++i) {
-    bad |= nonfinite_bit(q[i]) | nonfinite_bit(qd ? qd[i] : q[i]) | nonfinite_bit(ref->q[i]) |
+    bad |= nonfinite_bit(q[i]) | nonfinite_bit((qd != NULL) ? qd[i] : q[i]) |
+        nonfinite_bit(ref->q[i]) |
            nonfinite_bit(ref->qd[i]) | nonfinite_bit(ref->qdd[i]) | nonfinite_bit(ref->qddd[i]);
   }
   if ((bad >> SIGN_SHIFT) != 0U) {
@@ -548,8 +573,7 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   lowpass_design(g, &lp); /* a few flops: cheaper than keeping a derived copy in sync */
   /* The filter's states are stepped only while it runs: the backward estimator leaves them as
    * they are, neither read nor copied nor checked. */
-  lowpassed = 0;
-  if (g->estimator == PUMA560_ESTIMATOR_LOWPASS) { lowpassed = 1; }
+  lowpassed = (g->estimator == PUMA560_ESTIMATOR_LOWPASS);
   /*@ split lowpassed; */ /* Frama-C Eva: the two estimators' paths kept apart to the commit */
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
@@ -559,10 +583,10 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   nf = filt;
   for (i = 0; i < N; ++i) {
     real araw, known;
-    vraw[i] = qd ? qd[i] : (q[i] - s->q_prev[i]) * gap_inv;
+    vraw[i] = (qd != NULL) ? qd[i] : (q[i] - s->q_prev[i]) * gap_inv;
     araw = (vraw[i] - s->vraw_prev[i]) * gap_inv;
-    known = qd ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
-    if (lowpassed != 0) {
+    known = (qd != NULL) ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
+    if (lowpassed) {
       v[i] = lowpass(&lp, sf, vraw[i], nf);
       a[i] = lowpass(&lp, &sf[2], araw, &nf[2]);
       known = lowpass(&lp, &sf[4], known, &nf[4]);
@@ -613,8 +637,9 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   switch (g->law) {
   case PUMA560_LAW_NSOTSMC: law_nsotsmc(&x, out); break;
   case PUMA560_LAW_SOSMC: law_sosmc(&x, out); break;
-  default: return refuse(s, PUMA560_ERR_BAD_GAINS, tau); /* state_status refused it already */
+  default: status = PUMA560_ERR_BAD_GAINS; break; /* state_status refused it already */
   }
+  if (status != PUMA560_OK) { return refuse(s, status, tau); }
 
   for (i = 0; i < N; ++i) { u[i] = s->u[i] + td * out[i]; }
   /* tau = M0 U, unrolled by the generator (N is known): no loop overhead on the hot path. */
@@ -625,8 +650,10 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
   t[4] = M[4] * u[0] + M[10] * u[1] + M[16] * u[2] + M[22] * u[3] + M[28] * u[4] + M[34] * u[5];
   t[5] = M[5] * u[0] + M[11] * u[1] + M[17] * u[2] + M[23] * u[3] + M[29] * u[4] + M[35] * u[5];
   clamp_torque(g->tau_max, t, ts, &saturated);
-  if (!all_finite(ts, N) || (saturated && !solve_spd(M, ts, u)) || !all_finite(u, N) ||
-      !all_finite(dfdt, N) || !all_finite(a, N) || (lowpassed != 0 && !all_finite(filt, 6 * N))) {
+  ok = all_finite(ts, N);
+  if (ok && saturated) { ok = solve_spd(M, ts, u); } /* writes u: no operand of || (MISRA 13.5) */
+  if (!ok || !all_finite(u, N) ||
+      !all_finite(dfdt, N) || !all_finite(a, N) || (lowpassed && !all_finite(filt, 6 * N))) {
     return refuse(s, PUMA560_ERR_NUMERIC, tau);
   }
   if (!all_finite(off, 3 * N) || !is_finite(rate)) { return refuse(s, PUMA560_ERR_NUMERIC, tau); }
@@ -635,7 +662,7 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
    * torque law winds nothing up, and anchored at the arm's own acceleration it would feed that
    * acceleration forward while the drives saturate) and while a law that tracks nothing runs
    * (a tracking law taking over starts from the arm). */
-  anchor = 0;
+  anchor = false;
   if (g->law == PUMA560_LAW_NSOTSMC) { anchor = saturated; }
   if (g->law == PUMA560_LAW_SOSMC) { anchor = saturated; }
 
@@ -652,11 +679,12 @@ int puma560_step(puma560_state *s, const real q[N], const real *qd, const puma56
     s->approach[i] = off[i];
     s->approach[N + i] = off[N + i];
     s->approach[(2 * N) + i] = off[(2 * N) + i];
-    tau[i] = ts[i];
   }
+  for (i = 0; i < N; ++i) { tau[i] = ts[i]; } /* after the last read of the inputs */
   s->approach_rate = rate;
-  s->anchor = anchor;
-  if (lowpassed != 0) {
+  s->anchor = 0;
+  if (anchor) { s->anchor = 1; }
+  if (lowpassed) {
     for (i = 0; i < 6 * N; ++i) { s->filt[i] = filt[i]; }
   }
   s->steps += 1UL;

@@ -5,11 +5,7 @@
 
 #define N PUMA560_N
 #define R PUMA560_R
-#define SIN PUMA560_SIN
-#define COS PUMA560_COS
-#define SQRT PUMA560_SQRT
-#define FABS PUMA560_FABS
-typedef puma560_real real;
+#define real puma560_real /* a macro: every source defines it alike (MISRA 5.6, unity builds) */
 
 void puma560_dfdt(const real q[N], const real qd[N], const real qdd[N], real out[6]) {
   real all[42];

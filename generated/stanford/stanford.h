@@ -49,30 +49,28 @@ typedef double stanford_real;
 #define STANFORD_GENERATOR_VERSION "0.1.0"
 
 /* ABI guard: in the float build every function has a symbol name of its own (suffix _f), so
- * objects built for float never link with callers compiled for double, or the other way. */
+ * objects built for float never link with callers compiled for double, or the other way. Each
+ * name below is a macro for its float symbol; the double build declares the names themselves
+ * (so no macro shares its name with a declared identifier: MISRA 5.5). */
 #ifdef SMC_USE_FLOAT
-#define STANFORD_SYMBOL(name) stanford_##name##_f
-#else
-#define STANFORD_SYMBOL(name) stanford_##name
+#define stanford_M0 stanford_M0_f
+#define stanford_C0 stanford_C0_f
+#define stanford_G0 stanford_G0_f
+#define stanford_C0qd stanford_C0qd_f
+#define stanford_dM0dt stanford_dM0dt_f
+#define stanford_dC0dt stanford_dC0dt_f
+#define stanford_dG0dt stanford_dG0dt_f
+#define stanford_f stanford_f_f
+#define stanford_dfdt stanford_dfdt_f
+#define stanford_fk stanford_fk_f
+#define stanford_J_tool stanford_J_tool_f
+#define stanford_ctrl_dyn stanford_ctrl_dyn_f
+#define stanford_default_gains stanford_default_gains_f
+#define stanford_init stanford_init_f
+#define stanford_reset stanford_reset_f
+#define stanford_set_gains stanford_set_gains_f
+#define stanford_step stanford_step_f
 #endif
-#define stanford_M0 STANFORD_SYMBOL(M0)
-#define stanford_C0 STANFORD_SYMBOL(C0)
-#define stanford_G0 STANFORD_SYMBOL(G0)
-#define stanford_C0qd STANFORD_SYMBOL(C0qd)
-#define stanford_dM0dt STANFORD_SYMBOL(dM0dt)
-#define stanford_dC0dt STANFORD_SYMBOL(dC0dt)
-#define stanford_dG0dt STANFORD_SYMBOL(dG0dt)
-#define stanford_f STANFORD_SYMBOL(f)
-#define stanford_dfdt STANFORD_SYMBOL(dfdt)
-#define stanford_fk STANFORD_SYMBOL(fk)
-#define stanford_J_tool STANFORD_SYMBOL(J_tool)
-#define stanford_ctrl_dyn STANFORD_SYMBOL(ctrl_dyn)
-#define stanford_default_gains STANFORD_SYMBOL(default_gains)
-#define stanford_init STANFORD_SYMBOL(init)
-#define stanford_reset STANFORD_SYMBOL(reset)
-#define stanford_set_gains STANFORD_SYMBOL(set_gains)
-#define stanford_step STANFORD_SYMBOL(step)
-
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -221,6 +219,26 @@ typedef struct {
                                          valid */
   int faulted;                        /* 1 after ERR_TIMEOUT, until init or reset */
 } stanford_state;
+
+/* The integrator's contract (docs/firmware.md, "The contract"):
+ * - Buffers. tau may be the buffer of q, qd or any array of ref: every input is read before
+ *   tau is written. No buffer passed may overlap the state or the gains, except that init,
+ *   reset and set_gains accept the state's own (q0 = s->q_prev, gains = &s->gains).
+ * - Calls on one state must not preempt one another: a set_gains interrupted by a step (an ISR)
+ *   leaves that step gains half old, half new, each within its range, which no check detects.
+ *   Change gains where steps cannot run (mask the control interrupt around set_gains, or call
+ *   it from the ISR between steps). States of their own may be stepped concurrently: the code
+ *   has no static or global data it writes.
+ * - libm may set errno: ERANGE where exp underflows or pow overflows at extreme inputs (no
+ *   domain error is reachable: every argument is finite and within its domain). Do not read
+ *   errno after a call; -fno-math-errno lets the compiler inline sqrt. The float build calls
+ *   the float functions only.
+ * - The compiler may emit calls to memcpy (struct copies) and memset (array zeroing, at some
+ *   optimisation levels): any C library, or a freestanding one of two functions, provides them.
+ * - In an ISR, the FPU registers are the caller's: on a Cortex-M with FPU keep lazy stacking
+ *   on (FPCCR.ASPEN/LSPEN, the reset default), elsewhere save them as the RTOS does.
+ * - Stack: docs/firmware.md gives step's worst case per target from the compiler's frame sizes
+ *   (-fstack-usage over the call graph); libm's own frames come on top of it. */
 
 /* Defaults from the model file (Table 2 of the paper unless the file says otherwise); tau_max
  * are the model's drive limits, which set_gains may lower but never raise. */

@@ -7,9 +7,7 @@
 #define R STANFORD_R
 #define SIN STANFORD_SIN
 #define COS STANFORD_COS
-#define SQRT STANFORD_SQRT
-#define FABS STANFORD_FABS
-typedef stanford_real real;
+#define real stanford_real /* a macro: every source defines it alike (MISRA 5.6, unity builds) */
 
 static void stanford_dC0dt_column(const real c[N], const real s[N], const real q[N],
                                   const real qd[N], const real qdd[N], const real e[N],

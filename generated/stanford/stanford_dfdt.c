@@ -5,11 +5,7 @@
 
 #define N STANFORD_N
 #define R STANFORD_R
-#define SIN STANFORD_SIN
-#define COS STANFORD_COS
-#define SQRT STANFORD_SQRT
-#define FABS STANFORD_FABS
-typedef stanford_real real;
+#define real stanford_real /* a macro: every source defines it alike (MISRA 5.6, unity builds) */
 
 void stanford_dfdt(const real q[N], const real qd[N], const real qdd[N], real out[6]) {
   real all[42];

@@ -5,7 +5,7 @@ static void law_computed_torque(const law_in *x, real out[N]) {
   real Mq[N * N], cmd[N], h[N], grav[N];
   const real *M = x->M;
   int i, j;
-  if (!M) {
+  if (M == NULL) {
     {{ prefix }}_M0(x->q, Mq);
     M = Mq;
   }

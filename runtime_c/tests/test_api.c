@@ -399,7 +399,71 @@ static void test_td_changes_at_run_time(void) {
   CHECK(SMC(set_gains)(&s, &g) == SMC_C(ERR_BAD_GAINS), "cutoff above Nyquist refused");
 }
 
+/* tau may be the buffer of any input: the same torques, status and state as with buffers of
+ * their own, on a moving reference, with and without measured velocity, under saturation, and
+ * for init/reset from the state's own memory (q0 = s.q_prev, gains = &s.gains). */
+static void test_outputs_may_alias_the_inputs(void) {
+  smc_gains g;
+  smc_state s0, s1;
+  smc_reference ref;
+  smc_real q[SMC_N], qd[SMC_N], tau[SMC_N], buf[SMC_N], tight[SMC_N];
+  int i, k, use_qd, which, st0, st1, same = 1;
+  SMC(default_gains)(&g);
+  for (i = 0; i < SMC_N; ++i) tight[i] = g.tau_max[i] * (smc_real)0.05;
+  for (which = 0; which < 6; ++which) {
+    for (use_qd = 0; use_qd < 2; ++use_qd) {
+      if (which == 5) for (i = 0; i < SMC_N; ++i) g.tau_max[i] = tight[i]; /* saturating */
+      random_posture(q);
+      SMC(init)(&s0, &g, q);
+      s1 = s0;
+      for (k = 0; k < 60; ++k) {
+        smc_reference r1;
+        smc_real *out;
+        for (i = 0; i < SMC_N; ++i) {
+          q[i] = (smc_real)(0.5 + 0.2 * sin(0.05 * k + i));
+          qd[i] = (smc_real)(0.2 * 20.0 * cos(0.05 * k + i) * 0.05);
+          ref.q[i] = (smc_real)(0.4 + 0.1 * sin(0.03 * k));
+          ref.qd[i] = (smc_real)(0.003 * cos(0.03 * k));
+          ref.qdd[i] = ref.qddd[i] = (smc_real)0.001;
+        }
+        st0 = SMC(step)(&s0, q, use_qd ? qd : NULL, &ref, tau);
+        r1 = ref;
+        memcpy(buf, q, sizeof buf);
+        if (which == 0 || which == 5) { /* tau == q */
+          out = buf;
+          st1 = SMC(step)(&s1, buf, use_qd ? qd : NULL, &r1, out);
+        } else if (which == 4 && use_qd) { /* tau == qd */
+          memcpy(buf, qd, sizeof buf);
+          out = buf;
+          st1 = SMC(step)(&s1, q, buf, &r1, out);
+        } else { /* tau == one of the reference's arrays */
+          out = which == 1 ? r1.q : which == 2 ? r1.qd : which == 3 ? r1.qdd : r1.qddd;
+          st1 = SMC(step)(&s1, q, use_qd ? qd : NULL, &r1, out);
+        }
+        same &= st0 == st1 && memcmp(tau, out, sizeof tau) == 0 &&
+                memcmp(&s0, &s1, sizeof s0) == 0;
+      }
+    }
+  }
+  CHECK(same, "tau aliasing q, qd or an array of ref gives the torques of separate buffers");
+  SMC(default_gains)(&g);
+  random_posture(q);
+  SMC(init)(&s0, &g, q);
+  for (k = 0; k < 5; ++k) drive(&s0, k, 0.3, tau);
+  s1 = s0;
+  st0 = SMC(reset)(&s0, s0.q_prev);
+  memcpy(buf, s1.q_prev, sizeof buf);
+  st1 = SMC(reset)(&s1, buf);
+  CHECK(st0 == st1 && memcmp(&s0, &s1, sizeof s0) == 0, "reset at the state's own q_prev");
+  st0 = SMC(set_gains)(&s0, &s0.gains);
+  CHECK(st0 == SMC_C(OK) && memcmp(&s0, &s1, sizeof s0) == 0, "set_gains of the state's own");
+  st0 = SMC(init)(&s0, &s0.gains, s0.q_prev);
+  st1 = SMC(init)(&s1, &g, buf);
+  CHECK(st0 == st1 && memcmp(&s0, &s1, sizeof s0) == 0, "init from the state's own gains, q");
+}
+
 int main(void) {
+  test_outputs_may_alias_the_inputs();
   test_uninitialised_state_is_refused();
   test_gains_written_into_the_state();
   test_timeout_latches_zero_torque();
