@@ -12,6 +12,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Firmware: firmware.md
+  - MISRA compliance: misra.md
   - Verification: verification.md
   - Simulation: simulation.md
   - FMI tools: fmi.md

@@ -80,6 +80,27 @@ def test_only_math_h_is_included_from_the_c_library(generated) -> None:
             assert all(i in allowed for i in includes), (fname, includes)
 
 
+# Compiler warnings that check MISRA rules cppcheck's addon leaves out or checks less: 5.3
+# (-Wshadow), 8.2 (-Wstrict-prototypes), 8.4 (-Wmissing-prototypes), 8.5 (-Wredundant-decls),
+# 11.8 (-Wcast-qual), 13.2 (-Wsequence-point, in -Wall), 17.3 (-Wimplicit-function-declaration,
+# an error in C99), 17.4 (-Wreturn-type, in -Wall), and the implicit conversions of 10.3/10.4
+# (-Wconversion -Wdouble-promotion).
+MISRA_WARNINGS = ("-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes", "-Wredundant-decls",
+                  "-Wcast-qual", "-Wconversion", "-Wdouble-promotion")
+
+
+@pytest.mark.parametrize("flags", [(), ("-DSMC_USE_FLOAT",)])
+def test_every_source_meets_the_misra_warnings(generated, tmp_path: Path,
+                                               flags: tuple[str, ...]) -> None:
+    name, _ = generated
+    folder = ROOT / "generated" / name
+    for src in sorted(folder.glob("*.c")):
+        proc = subprocess.run(["gcc", *STRICT, *MISRA_WARNINGS, *flags, "-c", str(src), "-o",
+                               str(tmp_path / "o.o"), f"-I{folder}"], capture_output=True,
+                              text=True)
+        assert proc.returncode == 0, f"{src.name} {flags}:\n{proc.stderr[-3000:]}"
+
+
 @pytest.mark.parametrize("flags", [(), ("-DSMC_USE_FLOAT",)])
 def test_every_source_builds_as_one_translation_unit(generated, tmp_path: Path,
                                                      flags: tuple[str, ...]) -> None:

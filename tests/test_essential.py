@@ -4,6 +4,7 @@ gives, and shown to find each rule in a planted source."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -78,3 +79,59 @@ def test_a_planted_source_is_found_under_its_rule(rule: str, body: str, tmp_path
 
 def test_a_clean_source_has_no_finding(tmp_path: Path) -> None:
     assert essential.check_source(_source(tmp_path, CLEAN), tmp_path) == []
+
+
+def _matrix() -> dict[str, tuple[str, str]]:
+    rows = {}
+    for line in (ROOT / "docs" / "misra.md").read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
+        if len(cells) == 3 and re.fullmatch(r"(Dir )?\d+\.\d+", cells[0]):
+            assert cells[0] not in rows, f"{cells[0]} twice"
+            rows[cells[0]] = (cells[1], cells[2])
+    return rows
+
+
+def test_the_compliance_matrix_has_every_guideline_once_and_says_how() -> None:
+    """17 directives and 158 rules (MISRA C:2012 with Amendments 1 and 2), numbered without a
+    gap; each row's evidence names one of the page's words, the record's rules are marked there,
+    and the rules this module checks say so."""
+    from smcgen.verify import misra
+
+    rows = _matrix()
+    directives = [g for g in rows if g.startswith("Dir ")]
+    assert (len(directives), len(rows) - len(directives)) == (17, 158)
+    for prefix in ("Dir ", ""):
+        chapters: dict[int, list[int]] = {}
+        for g in rows:
+            if g.startswith("Dir ") == bool(prefix):
+                major, minor = map(int, g.removeprefix("Dir ").split("."))
+                chapters.setdefault(major, []).append(minor)
+        for major, minors in chapters.items():
+            assert minors == list(range(1, len(minors) + 1)), (prefix, major, minors)
+    words = ("cppcheck", "own", "compiler", "clang-tidy", "Eva", "test", "n/a", "review",
+             "deviation")
+    for g, (category, how) in rows.items():
+        assert category in ("mandatory", "required", "advisory"), g
+        assert any(how.startswith(w) or f"; {w}" in how or f"{w} (" in how or f"{w}:" in how
+                   for w in words), (g, how)
+    for rule, dev in misra.record().items():
+        assert dev.category == rows[rule][0], rule
+        assert "deviation" in rows[rule][1] or "record" in rows[rule][1], rule
+    for rule in ("5.5", "10.1", "10.3", "13.5", "14.4", "16.3"):
+        assert "own" in rows[rule][1], rule
+
+
+def test_the_matrix_credits_cppcheck_only_with_rules_its_addon_implements() -> None:
+    import shutil
+
+    addon = next((p for p in (Path("/usr/lib/x86_64-linux-gnu/cppcheck/addons/misra.py"),
+                              Path("/usr/share/cppcheck/addons/misra.py")) if p.exists()), None)
+    if shutil.which("cppcheck") is None or addon is None:
+        pytest.skip("run ./setup.sh (cppcheck)")
+    implemented = {m.replace("_", ".") for m in re.findall(r"def misra_(\d+_\d+)\(",
+                                                           addon.read_text())}
+    credited = {g for g, (_, how) in _matrix().items()
+                if not g.startswith("Dir ") and "cppcheck" in (
+                    part.strip() for part in how.split(";"))}
+    assert len(credited) > 100
+    assert credited <= implemented, sorted(credited - implemented)

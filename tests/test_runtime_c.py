@@ -107,7 +107,12 @@ def test_c_lowpass_is_python_controls_tustin(built: tuple[str, Path], hz: float,
 # adjacent parameters of one type (q and qd of a kernel, M and b of the LDL^T solve, x and beta
 # of sig_powers). Each is named for its role, and a swap cannot pass verify, which calls every
 # kernel and the step with distinct random arguments against Pinocchio and the reference.
-TIDY_CHECKS = "-*,bugprone-*,cert-*,-bugprone-easily-swappable-parameters"
+# Two readability checks stand for MISRA rules cppcheck's addon does not implement: 8.3 (a
+# declaration and its definition name their parameters alike) and 8.13 (a pointer that could
+# point to const does).
+TIDY_CHECKS = ("-*,bugprone-*,cert-*,-bugprone-easily-swappable-parameters,"
+               "readability-inconsistent-declaration-parameter-name,"
+               "readability-non-const-parameter")
 
 
 @pytest.mark.parametrize("robot", ["ets_marse", "puma560", "stanford"])

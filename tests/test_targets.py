@@ -98,20 +98,26 @@ def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precisio
     m = model("ets_marse")
     cases = targets.worst_case(m, target, precision, tmp_path)
     laws = list(m.controller.laws)
-    for law in laws:
-        for case in ("error+", "error-", "saturate+", "saturate-"):
-            got = {k: v for k, v in cases.items() if k.startswith(f"{law}:") and
-                   k.endswith(case)}
-            assert len(got) == 4, got  # two estimators x measured/estimated velocity
+    variants = [f"{e},{v}" for e in ("backward", "lowpass") for v in ("estimated", "measured")]
+    for law in laws:  # every class, under both estimators and both velocity sources
+        for case in ("error+", "error-", "moving,error+", "moving,error-", "saturate+",
+                     "saturate-", "angle 1e2", "angle 3e38"):
+            got = {f"{law}:{x},{case}": cases.get(f"{law}:{x},{case}") for x in variants}
+            assert None not in got.values(), got
             want = {1} if case.startswith("saturate") else {0, 1}
             assert {s for _, s in got.values()} <= want, got
-        for angle in ("1e2", "1e6", "1e18", "3e38"):
+        for angle in ("1e6", "1e18"):
             assert cases[f"{law}:angle {angle}"][1] >= 0
+    for x in variants:  # beta across its range, off the sqrt shortcut
+        for beta in ("1.01", "1.7", "1.99"):
+            assert cases[f"nsotsmc:{x},moving,beta {beta}"][1] in (0, 1)
+    switches = {k for k in cases if k.startswith("switch:")}
+    assert len(switches) == len(laws) * (len(laws) - 1) * 2, switches
     assert {k.split(":", 1)[1]: s for k, (_, s) in cases.items() if k.startswith("refuse:")} \
         == REFUSALS
     steps = {k: n for k, (n, _) in cases.items() if not k.startswith("refuse:")}
     typical = sorted(n for k, n in steps.items()
-                     if k.startswith(f"{laws[0]}:backward,estimated,error"))
+                     if k.startswith(f"{laws[0]}:{m.controller.estimator},estimated,moving,error"))
     worst = max(steps, key=steps.get)
     # A joint within 16 turns of zero: the angles beyond make libm's argument reduction long.
     plausible = max((k for k in steps if not any(f"angle {a}" in k for a in ("1e6", "1e18",
@@ -120,7 +126,8 @@ def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precisio
     assert steps[worst] >= steps[plausible] >= typical[-1] > 0
     from smcgen.verify.datasheet import instruction_figures
 
-    _docs_quote(target, {k: f"{v:,}" for k, v in instruction_figures(cases, laws[0]).items()})
+    _docs_quote(target, {k: f"{v:,}" for k, v in instruction_figures(
+        cases, laws[0], m.controller.estimator).items()})
     FIGURES.append(
         f"{target} ({precision}) worst case over {len(cases)} adversarial calls: step "
         f"{typical[0]}-{typical[-1]} instructions typical ({laws[0]}), {steps[plausible]} at "

@@ -143,7 +143,8 @@ def build(model, folder: Path | None = None, instructions: bool = True,
                                 stack, path)
             if instructions:
                 cases = targets.worst_case(model, target, precision, tw / "worst", folder)
-                sheet.instructions = instruction_figures(cases, layout_first_law(layout))
+                sheet.instructions = instruction_figures(cases, layout_first_law(layout),
+                                                         model.controller.estimator)
             sheets.append(sheet)
         sheet_eva: dict[str, object] = {}
         sheet_misra: dict[str, object] = {}
@@ -168,10 +169,14 @@ def build(model, folder: Path | None = None, instructions: bool = True,
                      float_vs_double(model, folder), missing)
 
 
-def instruction_figures(cases: dict[str, tuple[int, int]], first_law: str) -> dict[str, int]:
-    """The sheet's instruction rows from targets.worst_case's (instructions, status) per case."""
+def instruction_figures(cases: dict[str, tuple[int, int]], first_law: str,
+                        estimator: str) -> dict[str, int]:
+    """The sheet's instruction rows from targets.worst_case's (instructions, status) per case:
+    typical is the first law tracking a moving reference with the model's estimator (velocity
+    estimated); the worst rows are the maxima over every enumerated case."""
     steps = {k: n for k, (n, _) in cases.items() if not k.startswith("refuse:")}
-    typical = [n for k, n in steps.items() if k.startswith(f"{first_law}:backward,estimated,error")]
+    typical = [n for k, n in steps.items()
+               if k.startswith(f"{first_law}:{estimator},estimated,moving,error")]
     return {"typical": max(typical),
             "worst_within_16_turns": max(n for k, n in steps.items()
                                          if not any(a in k for a in _PLAUSIBLE)),

@@ -36,8 +36,14 @@ from pathlib import Path
 # what the exoskeleton's drives or the paper's trajectories reach.
 BOX = {"q": math.tau, "qd": 20.0, "qdd": 1000.0, "ref.q": math.tau, "ref.qd": 20.0,
        "ref.qdd": 1000.0, "ref.qddd": 1.0e5}
+# -eva-split-return full is part of what is proved: it keeps each function's returns apart by
+# value, so init's refused returns (the state untouched) do not merge with its successful one
+# (the state written). Merged (auto), Eva cannot prove the state's fields initialised at step.
 OPTIONS = ("-eva", "-eva-precision", "2", "-eva-split-return", "full",
            "-warn-special-float", "none", "-eva-print-callstacks")
+# The data models analysed: the host's (LP64) and the 32-bit targets' (ILP32: int, long and
+# pointers of 32 bits, as on Cortex-M and rv32).
+MACHDEPS = {"lp64": "x86_64", "ilp32": "x86_32"}
 _SHOW = re.compile(r"Frama_C_show_each_(\w+):\s*(.*)")
 
 
@@ -175,17 +181,19 @@ def harness(layout: dict) -> str:
 
 
 def analyse(folder: Path, work: Path, precision: str = "double",
-            timeout: float = 600) -> EvaReport:
-    """Run Eva on every source of `folder` from the harness; alarms from the CSV report."""
+            timeout: float = 600, data_model: str = "lp64",
+            options: tuple[str, ...] = OPTIONS) -> EvaReport:
+    """Run Eva on every source of `folder` from the harness, in one of MACHDEPS' data models;
+    alarms from the CSV report."""
     layout_path = next(folder.glob("*_layout.json"))
     layout = json.loads(layout_path.read_text())
     robot = layout["robot"]
     work.mkdir(parents=True, exist_ok=True)
     main = work / f"eva_{robot}_{precision}.c"
     main.write_text(harness(layout))
-    report = work / f"eva_{robot}_{precision}.csv"
+    report = work / f"eva_{robot}_{precision}_{data_model}.csv"
     defines = ["-DSMC_USE_FLOAT"] if precision == "float" else []
-    cmd = ["frama-c", *OPTIONS, "-main", "eva_main",
+    cmd = ["frama-c", *options, "-machdep", MACHDEPS[data_model], "-main", "eva_main",
            "-cpp-extra-args=" + " ".join([f"-I{folder}", *defines]),
            str(main), *sorted(str(c) for c in folder.glob(f"{robot}_*.c")),
            "-then", "-report-csv", str(report)]

@@ -3,10 +3,14 @@
  * counts the instructions QEMU executes between them (smcgen.verify.targets.worst_case) and reads
  * each case's name and status from what this program prints. The cases reach every branch the
  * step has: each law of the set, both estimators, measured and estimated velocity, saturation
- * with both signs of the error, both signs of every switching term, a switch of law (the blend),
- * positions where libm's argument reduction is longest, and every refusal (NULL, garbage state,
- * corrupted gains, non-finite input at the first and the last element, a law that overflows, the
- * sample that latches ERR_TIMEOUT and one after it). */
+ * with both signs of the error, both signs of every switching term, a moving reference (every
+ * derivative non-zero, so every term of every law is evaluated), beta across its legal range,
+ * a switch from every law to every other under both estimators (the blend, U taking over),
+ * positions where libm's argument reduction is longest under every estimator and velocity
+ * source, and every refusal (NULL, garbage state, corrupted gains, non-finite input at the first
+ * and the last element, a law that overflows, the sample that latches ERR_TIMEOUT and one after
+ * it). The classes are enumerated, not sampled: the maximum over them is the bound the docs
+ * quote, and the step's control flow has no other paths (its loops run N times). */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -39,19 +43,38 @@ static int measured_step(const smc_real *qd) {
   return status;
 }
 
-/* init at row 0 of the run shifted by `offset` rad, then WARMUP steps along it: a running state.
- * limit < 1 scales the torque limits down, so that every joint saturates. */
-static int running_limited(int law, int estimator, int measured, smc_real offset, smc_real error,
-                           smc_real limit) {
+/* A reference moving on every joint: 0.3 rad at 0.5 Hz, with all its derivatives. */
+#define MOVE_AMPLITUDE 0.3
+#define MOVE_RATE (2.0 * 3.14159265358979 * 0.5)
+static void move(int k, int i) {
+  const double t = 0.5 + (double)k * (double)gains.td, x = MOVE_RATE * t + (double)i;
+  const double w = MOVE_RATE, a = MOVE_AMPLITUDE;
+  ref.q[i] += (smc_real)(a * sin(x));
+  ref.qd[i] += (smc_real)(a * w * cos(x));
+  ref.qdd[i] += (smc_real)(-a * w * w * sin(x));
+  ref.qddd[i] += (smc_real)(-a * w * w * w * cos(x));
+}
+
+/* init at row 0 of the run shifted by `offset` rad (and moving, if asked), then WARMUP steps
+ * along it: a running state. limit < 1 scales the torque limits down, so that every joint
+ * saturates. beta > 0 sets every joint's beta (a law set with N-SSOTSMC). */
+static int running_at(int law, int estimator, int measured, smc_real offset, smc_real error,
+                      smc_real limit, int moving, double beta) {
   int k, i;
   SMC(default_gains)(&gains);
   gains.law = law;
   gains.estimator = estimator;
   for (i = 0; i < SMC_N; ++i) gains.tau_max[i] *= limit;
+#if SMC_C(HAS_LAW_NSOTSMC)
+  if (beta > 0) for (i = 0; i < SMC_N; ++i) gains.beta[i] = (smc_real)beta;
+#else
+  (void)beta;
+#endif
   for (k = 0; k <= WARMUP; ++k) {
     run_row(k, q, &ref);
     for (i = 0; i < SMC_N; ++i) {
       ref.q[i] += offset;
+      if (moving) move(k, i);
       q[i] = ref.q[i] + error;
       qd_meas[i] = ref.qd[i];
     }
@@ -61,8 +84,32 @@ static int running_limited(int law, int estimator, int measured, smc_real offset
   return 1;
 }
 
+static int running_limited(int law, int estimator, int measured, smc_real offset, smc_real error,
+                           smc_real limit) {
+  return running_at(law, estimator, measured, offset, error, limit, 0, 0);
+}
+
 static int running(int law, int estimator, int measured, smc_real offset, smc_real error) {
   return running_limited(law, estimator, measured, offset, error, 1);
+}
+
+static int moving(int law, int estimator, int measured, smc_real error, double beta) {
+  return running_at(law, estimator, measured, 0, error, 1, 1, beta);
+}
+
+/* The largest offset that keeps every joint of the run's first rows (error included) strictly
+ * inside |q| <= 100 rad. */
+static smc_real within_100(void) {
+  double top = 0;
+  int k, i;
+  for (k = 0; k <= WARMUP; ++k) {
+    run_row(k, q, &ref);
+    for (i = 0; i < SMC_N; ++i) {
+      if (fabs((double)ref.q[i]) > top) top = fabs((double)ref.q[i]);
+      if (fabs((double)q[i]) > top) top = fabs((double)q[i]);
+    }
+  }
+  return (smc_real)(100.0 - 2e-3 - top);
 }
 
 static void law_cases(int law, const char *name) {
@@ -76,6 +123,21 @@ static void law_cases(int law, const char *name) {
       if (running(law, e, m, 0, (smc_real)1e-3)) report(name, detail, measured_step(m ? qd_meas : 0));
       snprintf(detail, sizeof detail, "%s,%s,error-", est[e], v);
       if (running(law, e, m, 0, (smc_real)-1e-3)) report(name, detail, measured_step(m ? qd_meas : 0));
+      snprintf(detail, sizeof detail, "%s,%s,moving,error+", est[e], v);
+      if (moving(law, e, m, (smc_real)1e-3, 0)) report(name, detail, measured_step(m ? qd_meas : 0));
+      snprintf(detail, sizeof detail, "%s,%s,moving,error-", est[e], v);
+      if (moving(law, e, m, (smc_real)-1e-3, 0)) report(name, detail, measured_step(m ? qd_meas : 0));
+#if SMC_C(HAS_LAW_NSOTSMC)
+      if (law == SMC_C(LAW_NSOTSMC)) { /* beta near both ends of (1, 2) and off the sqrt path */
+        static const double betas[] = {1.01, 1.7, 1.99};
+        int b;
+        for (b = 0; b < 3; ++b) {
+          snprintf(detail, sizeof detail, "%s,%s,moving,beta %g", est[e], v, betas[b]);
+          if (moving(law, e, m, (smc_real)1e-3, betas[b]))
+            report(name, detail, measured_step(m ? qd_meas : 0));
+        }
+      }
+#endif
       snprintf(detail, sizeof detail, "%s,%s,saturate+", est[e], v);
       if (running_limited(law, e, m, 0, (smc_real)0.5, (smc_real)1e-3))
         report(name, detail, measured_step(m ? qd_meas : 0));
@@ -84,11 +146,21 @@ static void law_cases(int law, const char *name) {
         report(name, detail, measured_step(m ? qd_meas : 0));
     }
   }
-  /* Positions where sin/cos reduce their argument longest (newlib's Payne-Hanek path). */
-  if (running(law, 0, 0, (smc_real)100, (smc_real)1e-3)) report(name, "angle 1e2", measured_step(0));
+  /* Positions where sin/cos reduce their argument longest (newlib's Payne-Hanek path): the
+   * bounds the docs quote (|q| <= 100 rad, the largest finite float) under every estimator and
+   * velocity source, the ones between with the backward estimator. */
+  for (e = 0; e < 2; ++e) {
+    for (m = 0; m < 2; ++m) {
+      const char *v = m ? "measured" : "estimated";
+      snprintf(detail, sizeof detail, "%s,%s,angle 1e2", est[e], v);
+      if (running(law, e, m, within_100(), (smc_real)1e-3))
+        report(name, detail, measured_step(m ? qd_meas : 0));
+      snprintf(detail, sizeof detail, "%s,%s,angle 3e38", est[e], v);
+      if (running(law, e, m, (smc_real)3e38, 0)) report(name, detail, measured_step(m ? qd_meas : 0));
+    }
+  }
   if (running(law, 0, 0, (smc_real)1e6, (smc_real)1e-3)) report(name, "angle 1e6", measured_step(0));
   if (running(law, 0, 0, (smc_real)1e18, 0)) report(name, "angle 1e18", measured_step(0));
-  if (running(law, 0, 0, (smc_real)3e38, 0)) report(name, "angle 3e38", measured_step(0));
 }
 
 int main(void) {
@@ -98,14 +170,22 @@ int main(void) {
   smc_mark_end();
   report("calibration", "", 0);
   for (l = 0; l < laws; ++l) law_cases(law_codes[l], law_names[l]);
-  /* A switch of law: the blend starts (torque laws) or U takes over the applied torque. */
+  /* A switch of law, from every law to every other, on a moving reference under both
+   * estimators: the blend starts (torque laws) or U takes over the applied torque. */
   for (l = 0; l < laws; ++l) {
-    char detail[64];
-    snprintf(detail, sizeof detail, "from %s", law_names[l]);
-    if (!running(law_codes[l], 0, 0, 0, (smc_real)1e-3)) continue;
-    gains.law = law_codes[(l + 1) % laws];
-    (void)SMC(set_gains)(&state, &gains);
-    report("switch", detail, measured_step(0));
+    int to, e;
+    for (to = 0; to < laws; ++to) {
+      for (e = 0; e < 2; ++e) {
+        char detail[96];
+        if (to == l) continue;
+        snprintf(detail, sizeof detail, "%s to %s,%s", law_names[l], law_names[to],
+                 e ? "lowpass" : "backward");
+        if (!moving(law_codes[l], e, 0, (smc_real)1e-3, 0)) continue;
+        gains.law = law_codes[to];
+        (void)SMC(set_gains)(&state, &gains);
+        report("switch", detail, measured_step(0));
+      }
+    }
   }
   /* Refusals. */
   (void)running(law_codes[0], 0, 0, 0, (smc_real)1e-3);
