@@ -32,17 +32,20 @@ def reports(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, str], e
     torque_only = work / "torque_only"
     write(generate(with_laws("ets_marse", ("computed_torque", "teach"), work / "m"),
                    kernels="controller").files, torque_only, "ets_marse")
-    jobs = {(r, "double"): ROOT / "generated" / r for r in ROBOTS}
-    jobs[("ets_marse", "float")] = ROOT / "generated" / "ets_marse"
-    jobs[("ets_marse torque laws", "double")] = torque_only
+    jobs = {(r, "double"): (ROOT / "generated" / r, "lp64") for r in ROBOTS}
+    jobs[("ets_marse", "float")] = (ROOT / "generated" / "ets_marse", "lp64")
+    jobs[("ets_marse torque laws", "double")] = (torque_only, "lp64")
+    for precision in ("double", "float"):  # the 32-bit targets' data model (Cortex-M, rv32)
+        jobs[("ets_marse ilp32", precision)] = (ROOT / "generated" / "ets_marse", "ilp32")
     with ThreadPoolExecutor(2) as pool:  # frama-c is single-threaded: one per core
         futures = {key: pool.submit(eva.analyse, folder, work / f"{key[0]}_{key[1]}".replace(
-            " ", "_"), key[1]) for key, folder in jobs.items()}
+            " ", "_"), key[1], data_model=dm) for key, (folder, dm) in jobs.items()}
         return {key: f.result() for key, f in futures.items()}
 
 
 @pytest.mark.parametrize("key", [(r, "double") for r in ROBOTS] + [
-    ("ets_marse", "float"), ("ets_marse torque laws", "double")], ids=lambda k: " ".join(k))
+    ("ets_marse", "float"), ("ets_marse torque laws", "double"), ("ets_marse ilp32", "double"),
+    ("ets_marse ilp32", "float")], ids=lambda k: " ".join(k))
 def test_eva_finds_no_run_time_error(reports: dict, key: tuple[str, str]) -> None:
     report = reports[key]
     assert report.ok, "\n".join(str(a) for a in report.alarms)
@@ -51,6 +54,11 @@ def test_eva_finds_no_run_time_error(reports: dict, key: tuple[str, str]) -> Non
     bounds = report.tau_bounds()
     assert len(bounds) == model(robot).n
     for (lo, hi, _), lim in zip(bounds, model(robot).tau_max, strict=True):  # default tau_max
+        assert -lim <= lo <= hi <= lim
+    # and for any gains init accepts (arbitrary bytes that pass its checks): the drives' limits
+    any_gains = report.tau_bounds_any_gains()
+    assert len(any_gains) == model(robot).n
+    for (lo, hi, _), lim in zip(any_gains, model(robot).tau_max, strict=True):
         assert -lim <= lo <= hi <= lim
     # Every kernel but those that solve with M0's pivots is bounded on the box (docs/firmware.md)
     solves = {"f", "dfdt", "ctrl_dyn"}

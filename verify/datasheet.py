@@ -30,6 +30,10 @@ class TargetSheet:
     step_stack: int  # bytes: step's frame plus its deepest call chain (libm excluded)
     step_stack_path: list[str]
     instructions: dict[str, int] = field(default_factory=dict)  # typical / worst figures
+    # bytes the deepest of worst_test.c's calls used, painted under QEMU (libm included), and
+    # that call's name; 0 when the instruction runs were skipped
+    step_stack_painted: int = 0
+    step_stack_painted_case: str = ""
 
 
 @dataclass
@@ -145,6 +149,8 @@ def build(model, folder: Path | None = None, instructions: bool = True,
                 cases = targets.worst_case(model, target, precision, tw / "worst", folder)
                 sheet.instructions = instruction_figures(cases, layout_first_law(layout),
                                                          model.controller.estimator)
+                sheet.step_stack_painted, sheet.step_stack_painted_case = \
+                    targets.painted_stack(model, target, precision, tw / "worst", folder)
             sheets.append(sheet)
         sheet_eva: dict[str, object] = {}
         sheet_misra: dict[str, object] = {}
@@ -198,7 +204,10 @@ def markdown(sheet: Datasheet) -> str:
                                                   for t in sheet.targets]),
             ("stack of step, bytes (libm not included)", [f"{t.step_stack:,}"
                                                           for t in sheet.targets])]
-    labels = {"typical": "instructions per step, tracking (the first law)",
+    if all(t.step_stack_painted for t in sheet.targets):
+        rows.append(("stack of step, bytes, painted (libm included)",
+                     [f"{t.step_stack_painted:,}" for t in sheet.targets]))
+    labels = {"typical": "instructions per step, tracking a moving reference (the first law)",
               "worst_within_16_turns": "instructions per step, worst (abs(q) <= 100 rad)",
               "worst_any_input": "instructions per step, worst (any finite input)",
               "worst_refusal": "instructions of a refused sample, worst"}
@@ -212,6 +221,9 @@ def markdown(sheet: Datasheet) -> str:
     if sheet.targets:
         lines.append(f"Deepest call chain of step: "
                      f"{' -> '.join(sheet.targets[0].step_stack_path)}.")
+        if sheet.targets[0].step_stack_painted:
+            lines.append("Deepest painted stack: " + "; ".join(
+                f"{t.target} {t.step_stack_painted_case}" for t in sheet.targets) + ".")
     if sheet.float_vs_double:
         fd = sheet.float_vs_double
         lines.append(f"Float against double (host builds, {fd['steps']} samples of the "

@@ -84,6 +84,11 @@ class EvaReport:
         NaN possible)."""
         return [_interval(v.split(",")[1]) for v in self.shown.get("tau", [])]
 
+    def tau_bounds_any_gains(self) -> list[tuple[float, float, bool]]:
+        """Per joint, what Eva proves of tau after a step from a state init made with any gains
+        it accepts."""
+        return [_interval(v.split(",")[1]) for v in self.shown.get("tau_any_gains", [])]
+
     def statuses(self, caller: str) -> set[int]:
         values: set[int] = set()
         for v in self.shown.get(f"status_{caller}", []):
@@ -161,6 +166,19 @@ def harness(layout: dict) -> str:
             f"  status = {p}_reset(&s, q);",
             "  Frama_C_show_each_status_reset(status);",
             "}", "",
+            # Any gains init accepts (each arbitrary bytes): the torque bound must hold for
+            # what set_gains lets in, not only for the defaults.
+            "static void eva_any_gains(void) {",
+            f"  {p}_gains g;", f"  {p}_state s;", f"  {p}_reference ref;",
+            "  real q0[N], q[N], qd[N], tau[N];", "  int i, status;",
+            "  any(&g, sizeof g);",
+            f"  box(q0, N, {BOX['q']!r});",
+            f"  if ({p}_init(&s, &g, q0) < 0) return;",
+            f"  box(q, N, {BOX['q']!r}); box(qd, N, {BOX['qd']!r}); reference(&ref);",
+            f"  status = {p}_step(&s, q, Frama_C_nondet(0, 1) ? qd : 0, &ref, tau);",
+            "  Frama_C_show_each_status_any_gains_step(status);",
+            "  for (i = 0; i < N; ++i) Frama_C_show_each_tau_any_gains(i, tau[i]);",
+            "}", "",
             "static void eva_any_bits(void) {",
             f"  {p}_gains g;", f"  {p}_state s;", f"  {p}_reference ref;",
             "  real q[N], qd[N], tau[N];", "  int status;",
@@ -175,7 +193,7 @@ def harness(layout: dict) -> str:
             f"  status = {p}_init(&s, &g, q);",
             "  Frama_C_show_each_status_any_init(status);",
             "}", ""]
-        calls += ["eva_initialised", "eva_any_bits"]
+        calls += ["eva_initialised", "eva_any_gains", "eva_any_bits"]
     lines += ["void eva_main(void) {", *(f"  {c}();" for c in calls), "}", ""]
     return "\n".join(lines)
 

@@ -208,3 +208,30 @@ def worst_case(model, target: str, precision: str, work: Path,
     overhead = counts[0]
     return {name: (count - overhead, int(status))
             for (name, status), count in zip(names[1:], counts[1:], strict=True)}
+
+
+def painted_stack(model, target: str, precision: str, work: Path,
+                  generated: Path | None = None, timeout: float = 300) -> tuple[int, str]:
+    """The deepest stack any of worst_test.c's measured calls uses, libm's frames included:
+    (bytes, the case), from the program built with -DSMC_PAINT_STACK and run untraced (each
+    call paints the stack below its caller first; the smc_mark_* calls between paint and step
+    count too, a few words)."""
+    generated = generated or default_generated(model.name)
+    work.mkdir(parents=True, exist_ok=True)
+    run_header = work / "recorded_run.h"
+    write_run(run_header, reference_run(model, 8), law=0)
+    flags, objs = target_objects(model.name, target, precision,
+                                 work / f"worst_{target}_{precision}", generated)
+    elf = _link(model.name, target, flags, objs, generated, run_header, "worst_test.c",
+                work / f"paint_{target}_{precision}.elf", ("-DSMC_PAINT_STACK",))
+    proc = subprocess.run([*TARGETS[target].qemu, "-kernel", str(elf)], capture_output=True,
+                          text=True, timeout=timeout, check=True)
+    depths = {}
+    for line in proc.stdout.splitlines():
+        if line.strip():
+            name, _, used = line.rsplit(" ", 2)
+            depths[name] = int(used)
+    name = max(depths, key=depths.get)
+    if depths[name] <= 0:
+        raise RuntimeError(f"{target}: no measured call changed the painted stack")
+    return depths[name], name

@@ -384,13 +384,19 @@ void ets_marse_default_gains(ets_marse_gains *g) {
   g->max_missed = 40;
 }
 
-/* Clamp to the limits; NaN stays NaN (the caller's finiteness test refuses it). */
+/* Clamp to the limits; NaN stays NaN (the caller's finiteness test refuses it). The gains'
+ * limit is at most the drive's for every gains the checks accept (a test on the bits), so the
+ * second clamp, to the drive's limit, never acts on them: it states |tau| <= TAU_LIMIT in
+ * comparisons with constants, which an analysis of values proves for any gains set_gains
+ * accepts (Frama-C Eva does not refine a value by a comparison with an interval). */
 static void clamp_torque(const real *limit, const real in[N], real out[N], bool *saturated) {
   int i;
   for (i = 0; i < N; ++i) {
     real t = in[i];
     if (t > limit[i]) { t = limit[i]; *saturated = true; }
     if (t < -limit[i]) { t = -limit[i]; *saturated = true; }
+    if (t > TAU_LIMIT[i]) { t = TAU_LIMIT[i]; *saturated = true; }
+    if (t < -TAU_LIMIT[i]) { t = -TAU_LIMIT[i]; *saturated = true; }
     out[i] = t;
   }
 }

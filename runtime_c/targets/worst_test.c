@@ -10,7 +10,11 @@
  * source, and every refusal (NULL, garbage state, corrupted gains, non-finite input at the first
  * and the last element, a law that overflows, the sample that latches ERR_TIMEOUT and one after
  * it). The classes are enumerated, not sampled: the maximum over them is the bound the docs
- * quote, and the step's control flow has no other paths (its loops run N times). */
+ * quote, and the step's control flow has no other paths (its loops run N times).
+ *
+ * Built with -DSMC_PAINT_STACK (and run without the instruction trace), each measured call also
+ * reports its stack: the bytes below the caller's stack pointer are painted before the call and
+ * the deepest one it changed is found after, libm's frames included. */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -30,16 +34,50 @@ static smc_state state;
 static smc_reference ref;
 static smc_real q[SMC_N], qd_meas[SMC_N], tau[SMC_N];
 
+#ifdef SMC_PAINT_STACK
+#define PAINT_BYTES 12288UL /* over three times the deepest frame chain gcc reports */
+#define PAINT 0xA5U
+static long last_stack = -1; /* bytes the last measured call used; -1: not measured */
+
+static unsigned long stack_pointer(void) {
+  unsigned long sp;
+#if defined(__arm__)
+  __asm__ volatile("mov %0, sp" : "=r"(sp));
+#elif defined(__riscv)
+  __asm__ volatile("mv %0, sp" : "=r"(sp));
+#else
+  sp = (unsigned long)__builtin_frame_address(0);
+#endif
+  return sp;
+}
+#endif
+
 static void report(const char *name, const char *detail, int status) {
+#ifdef SMC_PAINT_STACK
+  printf("%s%s%s %d %ld\n", name, detail[0] ? ":" : "", detail, status, last_stack);
+  last_stack = -1;
+#else
   printf("%s%s%s %d\n", name, detail[0] ? ":" : "", detail, status);
+#endif
 }
 
-/* A step with everything set up, measured. */
+/* A step with everything set up, measured. Painted, no function is called between the paint
+ * and the step, so nothing but the step (and what it calls) writes below the stack pointer. */
 static int measured_step(const smc_real *qd) {
   int status;
+#ifdef SMC_PAINT_STACK
+  const unsigned long sp = stack_pointer();
+  volatile unsigned char *const low = (volatile unsigned char *)(sp - PAINT_BYTES);
+  unsigned long k;
+  for (k = 0; k < PAINT_BYTES; ++k) low[k] = (unsigned char)PAINT;
+#endif
   smc_mark_begin();
   status = SMC(step)(&state, q, qd, &ref, tau);
   smc_mark_end();
+#ifdef SMC_PAINT_STACK
+  for (k = 0; k < PAINT_BYTES && low[k] == (unsigned char)PAINT; ++k) {}
+  last_stack = (long)(PAINT_BYTES - k);
+#endif
   return status;
 }
 
