@@ -101,12 +101,13 @@ DATASHEET_TABLES = (
     ("README.md", "## ETS-MARSE's datasheet", {
         "sizes": "flash .text / .rodata, bytes", "ram": "RAM: sizeof state / gains, bytes",
         "stack": "stack of step, bytes (libm not included)",
-        "typical": "instructions per step, tracking (the first law)",
+        "stack_painted": "stack of step, bytes, painted (libm included)",
+        "typical": "instructions per step, tracking a moving reference (the first law)",
         "worst_within_16_turns": "instructions per step, worst (abs(q) <= 100 rad)",
         "worst_any_input": "instructions per step, worst (any finite input)",
         "worst_refusal": "instructions of a refused sample, worst"}),
     ("docs/firmware.md", "### Worst case on the target", {
-        "typical": "N-SSOTSMC step, tracking",
+        "typical": "N-SSOTSMC step, tracking a moving reference (low-pass estimator)",
         "worst_within_16_turns": r"worst step, \|q\| ≤ 100 rad (computed torque)",
         "worst_any_input": "worst step, any finite input (computed torque at 3·10³⁸ rad)",
         "worst_refusal": "refusals, worst"}),

@@ -44,9 +44,11 @@ SHORT = {
              "prior's 0 (40 directions held)",
     "so101": "record refuses: the prior's N-SSOTSMC (Table 2's gains) lets a joint leave its "
              "range while tracking the excitation in this world",
-    "z1": "record refuses: the prior's N-SSOTSMC lets the gripper joint leave its range "
-          "(1.4-1.9 rad of tracking error; at a 10 s period too, and without the world's "
-          "Coulomb friction on that joint)",
+    "z1": "record refuses: no prior controller tracks the excitation (wrist roll and gripper "
+          "RMS: N-SSOTSMC 59/40 deg, SOSMC 76/23, computed torque 74/22, torques far below "
+          "the limits): the URDF's 1 N m s/rad damping and 1 N m friction on 9e-4 and "
+          "3.2e-4 kg m^2 joints outweigh Table 2's M0-scaled gains and the 20 Hz estimator "
+          "(without that friction and at 100 Hz: 1.0/3.6 deg) -- tuning, not identification",
     "finger_edu": "the prior's controllers do not track this world (N-SSOTSMC 8.2 deg RMS), and "
                   "the held-out torque error is 78 % of the prior's",
 }

@@ -171,6 +171,26 @@ def test_datasheet_command_as_deployed(tmp_path: Path) -> None:
                    f"{m7['step_stack']:,} / {m4['step_stack']:,} B (Cortex-M7 double / M4F float)")
 
 
+@pytest.mark.parametrize("target, precision", PAIRS)
+def test_the_painted_stack_holds_libm_above_the_compilers_frames(tmp_path: Path, target: str,
+                                                                 precision: str) -> None:
+    """Painting under QEMU measures what step's calls use, libm's frames included: more than
+    the frames gcc reports for the controller alone (-fstack-usage over its call graph), and
+    what README's datasheet quotes."""
+    from smcgen.verify.datasheet import call_graph_stack
+
+    m = model("ets_marse")
+    painted, case = targets.painted_stack(m, target, precision, tmp_path)
+    _, objs = targets.target_objects(m.name, target, precision, tmp_path / "su",
+                                     extra=("-fstack-usage", "-fcallgraph-info=su"))
+    suffix = "_f" if precision == "float" else ""
+    static, _ = call_graph_stack(f"{m.name}_step{suffix}", objs)
+    assert static < painted < 3 * static, (static, painted, case)
+    _docs_quote(target, {"stack_painted": f"{painted:,}"})
+    FIGURES.append(f"{target} ({precision}) stack of step: {static:,} B from gcc's frames, "
+                   f"{painted:,} B painted ({case}, libm included)")
+
+
 def _docs_quote(target: str, measured: dict[str, str]) -> None:
     """README's datasheet and docs/firmware.md's worst-case table say what was measured here,
     where the cross compiler is the gcc they name (another gcc makes other code)."""

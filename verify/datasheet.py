@@ -82,7 +82,7 @@ def _struct_sizes(robot: str, tools: str, flags: list[str], folder: Path,
     return sizes
 
 
-def _stack(entry: str, objs: list[Path]) -> tuple[int, list[str]]:
+def call_graph_stack(entry: str, objs: list[Path]) -> tuple[int, list[str]]:
     """Worst stack of step over its call graph, from the .su and .ci files gcc wrote beside
     the objects (-fstack-usage, -fcallgraph-info)."""
     frames: dict[str, int] = {}
@@ -141,7 +141,7 @@ def build(model, folder: Path | None = None, instructions: bool = True,
             sections = _sections(objs, tools)
             sizes = _struct_sizes(robot, tools, flags, folder, tw)
             entry = f"{robot}_step{layout['symbol_suffix'][precision]}"
-            stack, path = _stack(entry, objs)
+            stack, path = call_graph_stack(entry, objs)
             sheet = TargetSheet(target, precision, sections.get(".text", 0),
                                 sections.get(".rodata", 0), sizes["state"], sizes["gains"],
                                 stack, path)
