@@ -42,8 +42,9 @@ SHORT = {
     "so100": "held-out torque error 60 % of the prior's (0.54 -> 0.33 N m): the wrist roll's "
              "and gripper's Coulomb friction (0.7 N m each in this world) stay near the "
              "prior's 0 (40 directions held)",
-    "so101": "record refuses: the prior's N-SSOTSMC (Table 2's gains) lets a joint leave its "
-             "range while tracking the excitation in this world",
+    "so101": "record refuses: the prior's N-SSOTSMC does not track the wrist roll (124 deg "
+             "RMS): the world's Coulomb friction, 2 % of a 10 N m drive limit (0.2 N m), on a "
+             "joint of 5.8e-5 kg m^2 (Z1's class, below)",
     "z1": "record refuses: no prior controller tracks the excitation (wrist roll and gripper "
           "RMS: N-SSOTSMC 59/40 deg, SOSMC 76/23, computed torque 74/22, torques far below "
           "the limits): the URDF's 1 N m s/rad damping and 1 N m friction on 9e-4 and "
