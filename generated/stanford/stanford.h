@@ -233,8 +233,8 @@ typedef struct {
  *   domain error is reachable: every argument is finite and within its domain). Do not read
  *   errno after a call; -fno-math-errno lets the compiler inline sqrt. The float build calls
  *   the float functions only.
- * - The compiler may emit calls to memcpy (struct copies) and memset (array zeroing, at some
- *   optimisation levels): any C library, or a freestanding one of two functions, provides them.
+ * - The compiler emits calls to memcpy (struct copies) and memset (array zeroing) at -O2 on
+ *   every target tried: any C library, or a freestanding one of two functions, provides them.
  * - In an ISR, the FPU registers are the caller's: on a Cortex-M with FPU keep lazy stacking
  *   on (FPCCR.ASPEN/LSPEN, the reset default), elsewhere save them as the RTOS does.
  * - Stack: docs/firmware.md gives step's worst case per target from the compiler's frame sizes
