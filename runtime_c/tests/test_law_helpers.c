@@ -9,8 +9,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include SMC_CONTROLLER_SOURCE
+/* The runtime's names first: the controller source defines its shorthands (N, R, real) as
+ * macros, which would rename what smc_robot.h builds from them after it. */
 #include "smc_robot.h"
+#include SMC_CONTROLLER_SOURCE
 
 #ifdef SMC_USE_FLOAT
 #define EPS 1.1920929e-07L
