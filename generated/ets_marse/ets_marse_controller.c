@@ -41,7 +41,7 @@
 
 #define N ETS_MARSE_N
 #define R ETS_MARSE_R
-#define NN (N * N) /* elements of an N x N matrix */
+#define NN 49 /* elements of an N x N matrix: a literal, so no offset is an int product */
 
 /* A macro, not a typedef, so that every source may define it alike: one typedef per source would
  * be a second declaration of one name (MISRA 5.6) and breaks a C99 unity build. */

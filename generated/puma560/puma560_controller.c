@@ -36,7 +36,7 @@
 
 #define N PUMA560_N
 #define R PUMA560_R
-#define NN (N * N) /* elements of an N x N matrix */
+#define NN 36 /* elements of an N x N matrix: a literal, so no offset is an int product */
 
 /* A macro, not a typedef, so that every source may define it alike: one typedef per source would
  * be a second declaration of one name (MISRA 5.6) and breaks a C99 unity build. */
