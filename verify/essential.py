@@ -34,9 +34,6 @@ _FAKE = {
     "stdbool.h": "typedef _Bool bool;\nenum { false = 0, true = 1 };\n",
     "stddef.h": "#define NULL ((void *)0)\ntypedef unsigned long size_t;\n",
 }
-# What the stand-ins declare: the standard's names, not the unit's.
-_STANDARD = {"bool", "true", "false", "size_t", "sin", "sinf", "cos", "cosf", "sqrt", "sqrtf",
-             "fabs", "fabsf", "exp", "expf", "pow", "powf", "copysign", "copysignf"}
 _RELATIONAL = {"==", "!=", "<", ">", "<=", ">=", "&&", "||"}
 _BITWISE = {"&", "|", "^", "<<", ">>"}
 _ARITHMETIC = {"+", "-", "*", "/", "%", "<", ">", "<=", ">="}
@@ -143,6 +140,7 @@ class _Checker(c_ast.NodeVisitor):
     def __init__(self, unit: _Unit) -> None:
         self.unit = unit
         self.scope: dict[str, Type] = {}
+        self.returns = Type("void")  # the type the function being read returns
         self.found: list[Finding] = []
 
     def report(self, node: c_ast.Node, rule: str) -> None:
@@ -339,6 +337,12 @@ def _declared(ast: c_ast.FileAST) -> set[str]:
         if isinstance(node, _NAMED) and node.name:
             names.add(node.name)
     return names
+
+
+# What the stand-ins declare (their directives aside): the standard's names, not the unit's.
+_STANDARD = _declared(c_parser.CParser().parse("".join(
+    line + "\n" for text in _FAKE.values() for line in text.splitlines()
+    if not line.startswith("#"))))
 
 
 def _macro_clashes(source: Path, include: Path, defines: tuple[str, ...],

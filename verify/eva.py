@@ -221,7 +221,7 @@ def analyse(folder: Path, work: Path, precision: str = "double",
     if run.returncode != 0 or not report.exists():
         raise RuntimeError(f"frama-c failed ({run.returncode}) on {folder}:\n"
                            f"{run.stdout[-3000:]}\n{run.stderr[-3000:]}")
-    (work / f"eva_{robot}_{precision}.log").write_text(run.stdout)
+    (work / f"eva_{robot}_{precision}_{data_model}.log").write_text(run.stdout)
     shown: dict[str, list[str]] = {}
     for message in _messages(run.stdout):
         m = _SHOW.search(message)

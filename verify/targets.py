@@ -185,19 +185,26 @@ def marked_counts(elf: Path, log: Path, nm: str = "arm-none-eabi-nm") -> list[in
     return counts
 
 
-def worst_case(model, target: str, precision: str, work: Path,
-               generated: Path | None = None, timeout: float = 600) -> dict[str, tuple[int, int]]:
-    """Instructions and status of each adversarial call of runtime_c/targets/worst_test.c:
-    QEMU logs every executed instruction's address; the count between the markers' entries,
-    less the markers' own (the calibration case), is the call's."""
+def _worst_program(model, target: str, precision: str, work: Path, generated: Path | None,
+                   stem: str, defines: tuple[str, ...] = ()) -> Path:
+    """runtime_c/targets/worst_test.c linked for `target` against the folder's objects, with
+    the first rows of the exercise as its recorded run."""
     generated = generated or default_generated(model.name)
     work.mkdir(parents=True, exist_ok=True)
     run_header = work / "recorded_run.h"
     write_run(run_header, reference_run(model, 8), law=0)
     flags, objs = target_objects(model.name, target, precision,
                                  work / f"worst_{target}_{precision}", generated)
-    elf = _link(model.name, target, flags, objs, generated, run_header, "worst_test.c",
-                work / f"worst_{target}_{precision}.elf")
+    return _link(model.name, target, flags, objs, generated, run_header, "worst_test.c",
+                 work / f"{stem}_{target}_{precision}.elf", defines)
+
+
+def worst_case(model, target: str, precision: str, work: Path,
+               generated: Path | None = None, timeout: float = 600) -> dict[str, tuple[int, int]]:
+    """Instructions and status of each adversarial call of runtime_c/targets/worst_test.c:
+    QEMU logs every executed instruction's address; the count between the markers' entries,
+    less the markers' own (the calibration case), is the call's."""
+    elf = _worst_program(model, target, precision, work, generated, "worst")
     log = work / f"{elf.stem}.trace"
     proc = subprocess.run([*TARGETS[target].qemu, *TRACE, "-D", str(log), "-kernel", str(elf)],
                           capture_output=True, text=True, timeout=timeout, check=True)
@@ -216,14 +223,8 @@ def painted_stack(model, target: str, precision: str, work: Path,
     (bytes, the case), from the program built with -DSMC_PAINT_STACK and run untraced (each
     call paints the stack below its caller first; the smc_mark_* calls between paint and step
     count too, a few words)."""
-    generated = generated or default_generated(model.name)
-    work.mkdir(parents=True, exist_ok=True)
-    run_header = work / "recorded_run.h"
-    write_run(run_header, reference_run(model, 8), law=0)
-    flags, objs = target_objects(model.name, target, precision,
-                                 work / f"worst_{target}_{precision}", generated)
-    elf = _link(model.name, target, flags, objs, generated, run_header, "worst_test.c",
-                work / f"paint_{target}_{precision}.elf", ("-DSMC_PAINT_STACK",))
+    elf = _worst_program(model, target, precision, work, generated, "paint",
+                         ("-DSMC_PAINT_STACK",))
     proc = subprocess.run([*TARGETS[target].qemu, "-kernel", str(elf)], capture_output=True,
                           text=True, timeout=timeout, check=True)
     depths = {}
