@@ -388,6 +388,7 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
         "estimators": [(k, v, doc) for k, (v, doc) in layout.ESTIMATORS.items()],
         "law_codes": [(law.name, law.code, law.title) for law in laws],
         "magic": f"0x{layout.MAGIC:08X}",
+        "magic_busy": f"0x{layout.MAGIC_BUSY:08X}",
         "structs": [(name, [_field_line(f, cfg) for f in fields])
                     for name, fields in layout.structs(laws).items()],
     }

@@ -36,7 +36,9 @@ def _probe_source(robot: str, manifest: dict) -> str:
     for name, value in manifest["status"].items():
         lines.append(f'  printf("status {name} %d\\n", (int){robot.upper()}_{name});')
         assert isinstance(value, int)
-    lines += [f'  printf("magic %lu\\n", (unsigned long){robot.upper()}_MAGIC);', "  return 0;",
+    lines += [f'  printf("magic %lu\\n", (unsigned long){robot.upper()}_MAGIC);',
+              f'  printf("magic_busy %lu\\n", (unsigned long){robot.upper()}_MAGIC_BUSY);',
+              "  return 0;",
               "}"]
     return "\n".join(lines) + "\n"
 
@@ -67,6 +69,7 @@ def test_ctypes_offsets_match_the_compiler(robot: str, precision: str, tmp_path:
     for code, value in manifest["status"].items():
         assert compiled[f"status {code}"] == value, code
     assert compiled["magic"] == manifest["magic"]
+    assert compiled["magic_busy"] == manifest["magic_busy"] != manifest["magic"]
 
 
 def test_manifest_is_the_layout_module(robot: str) -> None:
@@ -77,3 +80,15 @@ def test_manifest_is_the_layout_module(robot: str) -> None:
     assert manifest.pop("generator") == __version__
     assert set(manifest.pop("kernels")) == set(KERNELS)  # the default profile: all
     assert manifest == layout.manifest(manifest["n"], law_set(m.controller.laws))
+
+
+@pytest.mark.parametrize("laws", [("nsotsmc",), ("nsotsmc", "sosmc", "computed_torque", "teach"),
+                                  ("teach",)])
+def test_the_gains_end_with_max_missed_after_every_real(laws: tuple[str, ...]) -> None:
+    """set_gains copies the gains' bytes through the end of max_missed: it must be the last
+    field, and no real may follow an int (no padding between fields, so no byte copied is
+    uninitialised)."""
+    fields = layout.structs(law_set(laws))["gains"]
+    assert fields[-1].name == "max_missed"
+    kinds = [f.ctype for f in fields]
+    assert kinds == sorted(kinds, key=lambda k: k != "real"), kinds

@@ -35,7 +35,7 @@ def test_ctest_passes(built: tuple[str, Path]) -> None:
     assert proc.returncode == 0, proc.stdout[-6000:]
     for name in ("api", "api_float", "api_fastmath", "api_asan_ubsan", "law_helpers",
                  "law_helpers_float", "law_helpers_fastmath", "eigen_llt", "compiles_as_cxx",
-                 "example_loop"):
+                 "example_loop", "preempt", "preempt_float"):
         assert f" {name} " in proc.stdout, name
 
 

@@ -124,6 +124,9 @@ STATUS: dict[str, tuple[int, str]] = {
                         "ERR_NONFINITE (last torque, counted in missed)"),
     "ERR_TIMEOUT": (-6, "more than gains.max_missed samples refused in a row: zero torque, "
                         "latched until init or reset"),
+    "ERR_BUSY": (-7, "step ran while set_gains was writing the gains of its state (it preempted "
+                     "it): no gain is read, the last torque is held within the drives' limits "
+                     "and the sample counted in missed"),
 }
 
 ESTIMATORS: dict[str, tuple[int, str]] = {
@@ -137,6 +140,7 @@ FUNCTIONS = ("default_gains", "init", "reset", "set_gains", "step")
 SYMBOL_SUFFIX = {"double": "", "float": "_f"}
 
 MAGIC = 0x534D4347  # "SMCG"; fits the 32 bits an unsigned long has everywhere
+MAGIC_BUSY = MAGIC ^ 0xFFFFFFFF  # state.magic while set_gains writes the gains
 
 
 def manifest(n: int, laws: Sequence[Law]) -> dict:
@@ -154,4 +158,5 @@ def manifest(n: int, laws: Sequence[Law]) -> dict:
         "law_memory": {law.name: [m.name for m in law.memory] for law in laws},
         "symbol_suffix": SYMBOL_SUFFIX,
         "magic": MAGIC,
+        "magic_busy": MAGIC_BUSY,
     }

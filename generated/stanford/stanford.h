@@ -146,6 +146,9 @@ void stanford_ctrl_dyn(const stanford_real q[STANFORD_N], const stanford_real qd
 #define STANFORD_ERR_NUMERIC (-5)
 /* more than gains.max_missed samples refused in a row: zero torque, latched until init or reset */
 #define STANFORD_ERR_TIMEOUT (-6)
+/* step ran while set_gains was writing the gains of its state (it preempted it): no gain is
+ * read, the last torque is held within the drives' limits and the sample counted in missed */
+#define STANFORD_ERR_BUSY (-7)
 
 #define STANFORD_ESTIMATOR_BACKWARD 0 /* backward differences (the paper) */
 #define STANFORD_ESTIMATOR_LOWPASS 1 /* second-order low-pass differentiator */
@@ -161,6 +164,7 @@ void stanford_ctrl_dyn(const stanford_real q[STANFORD_N], const stanford_real qd
 #define STANFORD_HAS_LAW_SOSMC 1
 
 #define STANFORD_MAGIC 0x534D4347UL /* state.magic after a successful init */
+#define STANFORD_MAGIC_BUSY 0xACB2BCB8UL /* state.magic while set_gains writes the gains */
 
 typedef struct {
   stanford_real phi[STANFORD_N];      /* varphi of (9), s^(beta-1), > 0 */
@@ -224,11 +228,14 @@ typedef struct {
  * - Buffers. tau may be the buffer of q, qd or any array of ref: every input is read before
  *   tau is written. No buffer passed may overlap the state or the gains, except that init,
  *   reset and set_gains accept the state's own (q0 = s->q_prev, gains = &s->gains).
- * - Calls on one state must not preempt one another: a set_gains interrupted by a step (an ISR)
- *   leaves that step gains half old, half new, each within its range, which no check detects.
- *   Change gains where steps cannot run (mask the control interrupt around set_gains, or call
- *   it from the ISR between steps). States of their own may be stepped concurrently: the code
- *   has no static or global data it writes.
+ * - Preemption. A step may interrupt a set_gains on its state (step in the control ISR,
+ *   set_gains in the main loop): set_gains marks the state MAGIC_BUSY while it writes, through
+ *   volatile stores in program order, and such a step reads no gain, holds the last torque and
+ *   returns ERR_BUSY. Nothing else may interrupt a call on the same state: a set_gains that
+ *   interrupts a step leaves that step gains half old, half new, each within its range, which
+ *   no check detects, and init, reset and step are not re-entrant on one state. So change
+ *   gains from the context that steps or one it preempts. States of their own may be stepped
+ *   concurrently: the code has no static or global data it writes.
  * - libm may set errno: ERANGE where exp underflows or pow overflows at extreme inputs (no
  *   domain error is reachable: every argument is finite and within its domain). Do not read
  *   errno after a call; -fno-math-errno lets the compiler inline sqrt. The float build calls
@@ -237,8 +244,8 @@ typedef struct {
  *   every target tried: any C library, or a freestanding one of two functions, provides them.
  * - In an ISR, the FPU registers are the caller's: on a Cortex-M with FPU keep lazy stacking
  *   on (FPCCR.ASPEN/LSPEN, the reset default), elsewhere save them as the RTOS does.
- * - Stack: docs/firmware.md gives step's worst case per target from the compiler's frame sizes
- *   (-fstack-usage over the call graph); libm's own frames come on top of it. */
+ * - Stack: docs/firmware.md gives step's worst case per target painted under QEMU (libm's
+ *   frames included) beside the compiler's frame sizes over the call graph (libm's left out). */
 
 /* Defaults from the model file (Table 2 of the paper unless the file says otherwise); tau_max
  * are the model's drive limits, which set_gains may lower but never raise. */

@@ -362,8 +362,27 @@ static void hold_torque(const stanford_state *s, real tau[N]) {
   clamp_torque(s->gains.tau_max, tau, tau, &saturated);
 }
 
-/* A state step may use: initialised (MAGIC), and the gains it reads still valid. */
+/* A sample that preempted set_gains: no gain is read (max_missed neither: the next sample
+ * checks the count); the last torque is held within the drives' limits. */
+static int busy(stanford_state *s, real tau[N]) {
+  int i;
+  bool saturated = false;
+  s->missed += 1UL;
+  for (i = 0; i < N; ++i) { tau[i] = is_finite(s->tau[i]) ? s->tau[i] : R(0.0); }
+  clamp_torque(TAU_LIMIT, tau, tau, &saturated);
+  return STANFORD_ERR_BUSY;
+}
+
+/* Volatile, as set_gains's stores of the gains: kept in program order (C99 5.1.2.3). */
+static void store_magic(stanford_state *s, unsigned long magic) {
+  volatile unsigned long *const m = &s->magic;
+  *m = magic;
+}
+
+/* A state step may use: initialised (MAGIC), not being written by set_gains (MAGIC_BUSY), and
+ * the gains it reads still valid. */
 static int state_status(const stanford_state *s) {
+  if (s->magic == STANFORD_MAGIC_BUSY) { return STANFORD_ERR_BUSY; }
   if (s->magic != STANFORD_MAGIC) { return STANFORD_ERR_NOT_INITIALIZED; }
   if (!running_gains_valid(&s->gains)) { return STANFORD_ERR_BAD_GAINS; }
   return STANFORD_OK;
@@ -436,11 +455,24 @@ int stanford_reset(stanford_state *s, const real q0[N]) {
   return start_at_rest(s, &gains, q0);
 }
 
+/* The gains copied byte by byte through a volatile lvalue between two volatile stores of magic:
+ * a step preempting the copy finds MAGIC_BUSY (header: "Preemption"). The copy ends with the
+ * last field (the ints come last: no padding is read). gains == &s->gains copies in place. */
 int stanford_set_gains(stanford_state *s, const stanford_gains *gains) {
+  volatile unsigned char *to;
+  const unsigned char *from;
+  size_t k;
   if ((s == NULL) || (gains == NULL)) { return STANFORD_ERR_NULL; }
+  if (s->magic == STANFORD_MAGIC_BUSY) { return STANFORD_ERR_BUSY; }
   if (s->magic != STANFORD_MAGIC) { return STANFORD_ERR_NOT_INITIALIZED; }
   if (!gains_valid(gains)) { return STANFORD_ERR_BAD_GAINS; }
-  s->gains = *gains; /* exact overlap (gains == &s->gains) is defined for an assignment */
+  to = (volatile unsigned char *)&s->gains;
+  from = (const unsigned char *)gains;
+  store_magic(s, STANFORD_MAGIC_BUSY);
+  for (k = 0U; k < (offsetof(stanford_gains, max_missed) + sizeof gains->max_missed); ++k) {
+    to[k] = from[k];
+  }
+  store_magic(s, STANFORD_MAGIC);
   return STANFORD_OK;
 }
 
@@ -557,8 +589,9 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   if (tau == NULL) { return STANFORD_ERR_NULL; }
   if (s == NULL) { return zeroed(tau, STANFORD_ERR_NULL); }
   status = state_status(s);
-  if (status != STANFORD_OK) { return zeroed(tau, status); }
+  if ((status != STANFORD_OK) && (status != STANFORD_ERR_BUSY)) { return zeroed(tau, status); }
   if (s->faulted != 0) { return zeroed(tau, STANFORD_ERR_TIMEOUT); }
+  if (status == STANFORD_ERR_BUSY) { return busy(s, tau); }
   if ((q == NULL) || (ref == NULL)) { return zeroed(tau, STANFORD_ERR_NULL); }
   g = &s->gains;
   /* Every input finite, in one pass and one branch. */
