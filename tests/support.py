@@ -11,6 +11,7 @@ from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.model import load_model
 from smcgen.derive.robot import RobotModel
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
+from smcgen.verify.datasheet import INSTRUCTION_ROWS
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = sorted((ROOT / "models").glob("*.toml"))
@@ -102,21 +103,21 @@ DATASHEET_TABLES = (
         "sizes": "flash .text / .rodata, bytes", "ram": "RAM: sizeof state / gains, bytes",
         "stack": "stack of step, bytes (libm not included)",
         "stack_painted": "stack of step, bytes, painted (libm included)",
-        "typical": "instructions per step, tracking a moving reference (the first law)",
-        "worst_within_16_turns": "instructions per step, worst (abs(q) <= 100 rad)",
-        "worst_any_input": "instructions per step, worst (any finite input)",
-        "worst_refusal": "instructions of a refused sample, worst"}),
-    ("docs/firmware.md", "### Worst case on the target", {
+        **INSTRUCTION_ROWS}),
+    ("docs/firmware.md", "Instructions per call (QEMU counts instructions, not cycles):", {
         "typical": "N-SSOTSMC step, tracking a moving reference (low-pass estimator)",
-        "worst_within_16_turns": r"worst step, \|q\| ≤ 100 rad (computed torque)",
-        "worst_any_input": "worst step, any finite input (computed torque at 3·10³⁸ rad)",
-        "worst_refusal": "refusals, worst"}),
+        "worst_within_16_turns": r"worst step measured, \|q\| ≤ 100 rad (computed torque)",
+        "bound_within_16_turns": r"bound, \|q\| ≤ 100 rad",
+        "worst_any_input": "worst step measured, any finite input (computed torque at 3·10³⁸ rad)",
+        "bound_any_input": "bound, any finite input",
+        "worst_refusal": "refusals, worst measured",
+        "bound_refusal": "refusals, bound (any input)"}),
 )
 
 
 def quoted_datasheet(column: int) -> dict[str, list[tuple[str, str]]]:
     """Each figure the docs quote for the target of that column: [(file, cell)], from the
-    first table after each DATASHEET_TABLES heading."""
+    first table after each DATASHEET_TABLES marker (a heading or the sentence before it)."""
     out: dict[str, list[tuple[str, str]]] = {}
     for name, heading, labels in DATASHEET_TABLES:
         text = (ROOT / name).read_text()

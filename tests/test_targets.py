@@ -100,22 +100,42 @@ def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precisio
     laws = list(m.controller.laws)
     variants = [f"{e},{v}" for e in ("backward", "lowpass") for v in ("estimated", "measured")]
     for law in laws:  # every class, under both estimators and both velocity sources
-        for case in ("error+", "error-", "moving,error+", "moving,error-", "saturate+",
-                     "saturate-", "angle 1e2", "angle 3e38"):
+        for case in ("error+", "error-", "moving,error+", "moving,error-", "far start",
+                     "saturate+", "saturate-", "angle 1e2", "angle 3e38"):
             got = {f"{law}:{x},{case}": cases.get(f"{law}:{x},{case}") for x in variants}
             assert None not in got.values(), got
             want = {1} if case.startswith("saturate") else {0, 1}
-            assert {s for _, s in got.values()} <= want, got
+            assert {c.status for c in got.values()} <= want, got
         for angle in ("1e6", "1e18"):
-            assert cases[f"{law}:angle {angle}"][1] >= 0
+            assert cases[f"{law}:angle {angle}"].status >= 0
     for x in variants:  # beta across its range, off the sqrt shortcut
         for beta in ("1.01", "1.7", "1.99"):
-            assert cases[f"nsotsmc:{x},moving,beta {beta}"][1] in (0, 1)
+            assert cases[f"nsotsmc:{x},moving,beta {beta}"].status in (0, 1)
     switches = {k for k in cases if k.startswith("switch:")}
     assert len(switches) == len(laws) * (len(laws) - 1) * 2, switches
-    assert {k.split(":", 1)[1]: s for k, (_, s) in cases.items() if k.startswith("refuse:")} \
+    assert {k.split(":", 1)[1]: c.status for k, c in cases.items() if k.startswith("refuse:")} \
         == REFUSALS
-    steps = {k: n for k, (n, _) in cases.items() if not k.startswith("refuse:")}
+    # libm is entered where the kernels and laws call it: sin and cos in every step; exp where
+    # the approach decays (the moving reference is tracked, not re-anchored: every term runs);
+    # pow off beta's sqrt shortcut, twice per joint where |mu2|^(beta-1) is subnormal
+    suffix = "f" if precision == "float" else ""
+
+    def entries(case: str, fn: str) -> int:
+        return sum(1 for name, _ in cases[case].libm if name == f"{fn}{suffix}")
+
+    n = m.n
+    for law in laws:
+        for x in variants:
+            assert entries(f"{law}:{x},moving,error+", "sin") > 0
+            if law != "teach":  # teach tracks nothing: it re-anchors every sample
+                assert cases[f"{law}:{x},moving,error+"].status == 0
+                assert entries(f"{law}:{x},moving,error+", "exp") == 1
+    for x in variants:
+        assert entries(f"nsotsmc:{x},moving,error+", "pow") == 0  # beta 1.5: one sqrt
+        for beta in ("1.01", "1.7", "1.99"):
+            assert entries(f"nsotsmc:{x},moving,beta {beta}", "pow") == n
+        assert entries(f"nsotsmc:{x},subnormal mu2,beta 1.99", "pow") == 2 * n
+    steps = {k: c.instructions for k, c in cases.items() if not k.startswith("refuse:")}
     typical = sorted(n for k, n in steps.items()
                      if k.startswith(f"{laws[0]}:{m.controller.estimator},estimated,moving,error"))
     worst = max(steps, key=steps.get)
@@ -124,16 +144,28 @@ def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precisio
                                                                            "3e38"))),
                     key=steps.get)
     assert steps[worst] >= steps[plausible] >= typical[-1] > 0
+    from smcgen.verify import libm_cost
     from smcgen.verify.datasheet import instruction_figures
 
-    _docs_quote(target, {k: f"{v:,}" for k, v in instruction_figures(
-        cases, laws[0], m.controller.estimator).items()})
+    libm = libm_cost.measured(target, precision, tmp_path / "libm")
+    figures = instruction_figures(cases, laws[0], m.controller.estimator, libm)
+    # the bound holds every measured call, and the search's kept worst arguments are still
+    # the worst of their function and range (libm_worst.json: a regression test)
+    assert figures["bound_within_16_turns"] >= figures["worst_within_16_turns"]
+    assert figures["bound_any_input"] >= figures["worst_any_input"]
+    assert figures["bound_any_input"] >= figures["bound_within_16_turns"]
+    for row in libm_cost.kept(target, precision):
+        top, _ = libm.worst(row.fn, row.within_limit)
+        assert libm.cost[libm.rows.index(row)] == top, (row, top)
+    _docs_quote(target, {k: f"{v:,}" for k, v in figures.items()})
     FIGURES.append(
         f"{target} ({precision}) worst case over {len(cases)} adversarial calls: step "
         f"{typical[0]}-{typical[-1]} instructions typical ({laws[0]}), {steps[plausible]} at "
         f"most for |q| <= 100 rad ({plausible}), {steps[worst]} for any finite input "
-        f"({worst}); refusals {min(n for k, (n, _) in cases.items() if k.startswith('refuse:'))}"
-        f"-{max(n for k, (n, _) in cases.items() if k.startswith('refuse:'))}")
+        f"({worst}); refusals {min(c.instructions for k, c in cases.items() if k.startswith('refuse:'))}"
+        f"-{max(c.instructions for k, c in cases.items() if k.startswith('refuse:'))}; bounds "
+        f"with libm at its worst {figures['bound_within_16_turns']} and "
+        f"{figures['bound_any_input']}")
 
 
 def test_datasheet_command_as_deployed(tmp_path: Path) -> None:

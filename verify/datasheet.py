@@ -1,6 +1,7 @@
 """The controller's datasheet per embedded target, in the precision its FPU runs: flash, RAM,
-worst-case stack of `step`, instructions per step typical and worst, and the static-analysis
-results, each measured from the generated folder (nothing here is a constant)."""
+worst-case stack of `step`, instructions per step typical, worst measured and bounded (each libm
+entry at its function's measured worst, verify/libm_cost.py), and the static-analysis results,
+each measured from the generated folder (nothing here is a constant)."""
 
 from __future__ import annotations
 
@@ -14,9 +15,18 @@ from smcgen.bindings.runtime import read_layout
 
 from smcgen.paths import default_generated
 
-from . import eva, misra, targets
+from . import eva, libm_cost, misra, targets
 
 _PLAUSIBLE = ("angle 1e6", "angle 1e18", "angle 3e38")  # beyond 16 turns: libm's long path
+# The sheet's instruction rows (instruction_figures' keys) and their labels.
+INSTRUCTION_ROWS = {
+    "typical": "instructions per step, tracking a moving reference (the first law)",
+    "worst_within_16_turns": "instructions per step, worst measured (abs(q) <= 100 rad)",
+    "bound_within_16_turns": "instructions per step, bound (abs(q) <= 100 rad; libm at its worst)",
+    "worst_any_input": "instructions per step, worst measured (any finite input)",
+    "bound_any_input": "instructions per step, bound (any finite input; libm at its worst)",
+    "worst_refusal": "instructions of a refused sample, worst measured",
+    "bound_refusal": "instructions of a refused sample, bound (libm at its worst)"}
 
 
 @dataclass
@@ -119,7 +129,9 @@ def float_vs_double(model, folder: Path, steps: int = 400) -> dict[str, float]:
 
 
 def build(model, folder: Path | None = None, instructions: bool = True,
-          analysis: bool = True) -> Datasheet:
+          analysis: bool = True, libm_rounds: int = 0) -> Datasheet:
+    """The sheet of `folder`'s controller; libm_rounds: rounds of the search for libm's worst
+    arguments on top of the systematic and kept ones (verify/libm_cost.py)."""
     folder = folder or default_generated(model.name)
     robot = model.name
     layout = read_layout(folder, robot)
@@ -147,8 +159,9 @@ def build(model, folder: Path | None = None, instructions: bool = True,
                                 stack, path)
             if instructions:
                 cases = targets.worst_case(model, target, precision, tw / "worst", folder)
+                libm = libm_cost.measured(target, precision, tw / "libm", libm_rounds)
                 sheet.instructions = instruction_figures(cases, layout_first_law(layout),
-                                                         model.controller.estimator)
+                                                         model.controller.estimator, libm)
                 sheet.step_stack_painted, sheet.step_stack_painted_case = \
                     targets.painted_stack(model, target, precision, tw / "worst", folder)
             sheets.append(sheet)
@@ -175,20 +188,29 @@ def build(model, folder: Path | None = None, instructions: bool = True,
                      float_vs_double(model, folder), missing)
 
 
-def instruction_figures(cases: dict[str, tuple[int, int]], first_law: str,
-                        estimator: str) -> dict[str, int]:
-    """The sheet's instruction rows from targets.worst_case's (instructions, status) per case:
-    typical is the first law tracking a moving reference with the model's estimator (velocity
-    estimated); the worst rows are the maxima over every enumerated case."""
-    steps = {k: n for k, (n, _) in cases.items() if not k.startswith("refuse:")}
-    typical = [n for k, n in steps.items()
+def instruction_figures(cases: dict[str, targets.WorstCall], first_law: str, estimator: str,
+                        libm: libm_cost.Costs | None = None) -> dict[str, int]:
+    """The sheet's instruction rows from targets.worst_case's calls: typical is the first law
+    tracking a moving reference with the model's estimator (velocity estimated); the worst rows
+    are the maxima over every enumerated case; the bound rows (given libm's measured costs)
+    the same maxima with every libm entry at its function's worst over the range."""
+    steps = {k: c for k, c in cases.items() if not k.startswith("refuse:")}
+    refusals = [c for k, c in cases.items() if k.startswith("refuse:")]
+    plausible = [c for k, c in steps.items() if not any(a in k for a in _PLAUSIBLE)]
+    typical = [c.instructions for k, c in steps.items()
                if k.startswith(f"{first_law}:{estimator},estimated,moving,error")]
-    return {"typical": max(typical),
-            "worst_within_16_turns": max(n for k, n in steps.items()
-                                         if not any(a in k for a in _PLAUSIBLE)),
-            "worst_any_input": max(steps.values()),
-            "worst_refusal": max(n for k, (n, _) in cases.items() if k.startswith("refuse:")),
-            "cases": len(cases)}
+    figures = {"typical": max(typical),
+               "worst_within_16_turns": max(c.instructions for c in plausible),
+               "worst_any_input": max(c.instructions for c in steps.values()),
+               "worst_refusal": max(c.instructions for c in refusals),
+               "cases": len(cases)}
+    if libm is not None:
+        within, anywhere = libm.maxima(within_limit=True), libm.maxima(within_limit=False)
+        figures |= {
+            "bound_within_16_turns": max(libm_cost.bound(c, within) for c in plausible),
+            "bound_any_input": max(libm_cost.bound(c, anywhere) for c in steps.values()),
+            "bound_refusal": max(libm_cost.bound(c, anywhere) for c in refusals)}
+    return figures
 
 
 def layout_first_law(layout: dict) -> str:
@@ -207,11 +229,7 @@ def markdown(sheet: Datasheet) -> str:
     if all(t.step_stack_painted for t in sheet.targets):
         rows.append(("stack of step, bytes, painted (libm included)",
                      [f"{t.step_stack_painted:,}" for t in sheet.targets]))
-    labels = {"typical": "instructions per step, tracking a moving reference (the first law)",
-              "worst_within_16_turns": "instructions per step, worst (abs(q) <= 100 rad)",
-              "worst_any_input": "instructions per step, worst (any finite input)",
-              "worst_refusal": "instructions of a refused sample, worst"}
-    for key, label in labels.items():
+    for key, label in INSTRUCTION_ROWS.items():
         if all(key in t.instructions for t in sheet.targets):
             rows.append((label, [f"{t.instructions[key]:,}" for t in sheet.targets]))
     lines = [f"# {sheet.robot}: controller datasheet ({', '.join(sheet.laws)})", "",

@@ -11,8 +11,11 @@ extra steps, start-up and exit cancelling out (runtime_c/targets/count_test.c)."
 
 from __future__ import annotations
 
+import bisect
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from smcgen.bindings.toolchain import (
@@ -149,40 +152,125 @@ def run_qemu(elf: Path, target: str, timeout: float = 300) -> np.ndarray:
                      if line.strip()])
 
 
-def _symbol(elf: Path, name: str, nm: str = "arm-none-eabi-nm") -> int:
-    out = subprocess.run([nm, str(elf)], capture_output=True, text=True, check=True).stdout
+def _symbols(elf: Path, nm: str) -> list[tuple[int, int, str]]:
+    """(address, size, name) of every defined symbol of `elf`, by address (the Thumb bit is
+    not part of the address)."""
+    out = subprocess.run([nm, "-S", "--defined-only", str(elf)], capture_output=True, text=True,
+                         check=True).stdout
+    found = []
     for line in out.splitlines():
         parts = line.split()
-        if len(parts) == 3 and parts[2] == name:
-            return int(parts[0], 16) & ~1  # the Thumb bit is not part of the address
+        if len(parts) == 4:
+            found.append((int(parts[0], 16) & ~1, int(parts[1], 16), parts[3]))
+        elif len(parts) == 3:
+            found.append((int(parts[0], 16) & ~1, 0, parts[2]))
+    return sorted(found)
+
+
+def _symbol(elf: Path, name: str, nm: str = "arm-none-eabi-nm") -> int:
+    for address, _, symbol in _symbols(elf, nm):
+        if symbol == name:
+            return address
     raise KeyError(f"{name} not in {elf}")
 
 
 # QEMU options that log every executed instruction (one per translation block, unchained).
 TRACE = ("-singlestep", "-d", "exec,nochain")
 
+# The libm functions the generated code calls (the float build's carry an f), whose cost
+# depends on their arguments: each entry into one is timed on its own (MarkedCall.libm).
+LIBM = ("sin", "cos", "pow", "exp", "sqrt")
 
-def marked_counts(elf: Path, log: Path, nm: str = "arm-none-eabi-nm") -> list[int]:
-    """Instructions executed between each entry of smc_mark_begin and the next of
-    smc_mark_end, from a TRACE log (removed after); the markers' own instructions included,
-    a constant the caller calibrates away."""
-    begin, end = _symbol(elf, "smc_mark_begin", nm), _symbol(elf, "smc_mark_end", nm)
-    counts: list[int] = []
-    counting, n = False, 0
+
+@dataclass(frozen=True)
+class MarkedCall:
+    """One call between the markers: its instructions, and each libm entry within it as
+    (function, instructions from its entry to the return into its caller) in order."""
+
+    instructions: int
+    libm: tuple[tuple[str, int], ...] = ()
+
+
+class _Functions:
+    """Which function an address lies in, from the ELF's sized symbols."""
+
+    def __init__(self, symbols: list[tuple[int, int, str]]) -> None:
+        self._sized = [(a, a + n) for a, n, _ in symbols if n > 0]
+        self._starts = [a for a, _ in self._sized]
+
+    def range_of(self, pc: int) -> tuple[int, int]:
+        k = bisect.bisect_right(self._starts, pc) - 1
+        if k < 0 or not self._sized[k][0] <= pc < self._sized[k][1]:
+            raise RuntimeError(f"0x{pc:x} lies in no sized function of the ELF")
+        return self._sized[k]
+
+
+def _trace_pcs(log: Path):
     with log.open("rb") as fh:
         for line in fh:
-            if not line.startswith(b"Trace"):
+            if line.startswith(b"Trace"):
+                yield int(line.split(b"[", 1)[1].split(b"/", 2)[1], 16)
+
+
+def libm_entries(elf: Path, nm: str) -> dict[int, str]:
+    """Address -> name of the LIBM functions (or their float versions) `elf` holds."""
+    names = set(LIBM) | {f"{f}f" for f in LIBM}
+    return {a: n for a, _, n in _symbols(elf, nm) if n in names}
+
+
+def _timed_entries(pcs, entries: dict[int, str], functions: _Functions):
+    """Each pc with, where a libm entry returned into its caller there, (name, instructions).
+    A libm function runs from its entry until the pc is back in the function that called it
+    (libm never calls the caller back); a tail call into libm would never come back and is
+    an error at the end of the trace."""
+    inside, caller, spent, prev = None, (0, 0), 0, 0
+    for pc in pcs:
+        if inside is None:
+            if pc in entries:
+                inside, caller, spent = entries[pc], functions.range_of(prev), 1
+                prev = pc
                 continue
-            pc = int(line.split(b"[", 1)[1].split(b"/", 2)[1], 16)
+            yield pc, None
+        elif caller[0] <= pc < caller[1]:
+            yield pc, (inside, spent)
+            inside = None
+        else:
+            spent += 1
+        prev = pc
+    if inside is not None:
+        raise RuntimeError(f"{inside} never returned to its caller")
+
+
+def marked_calls(elf: Path, log: Path, nm: str = "arm-none-eabi-nm") -> list[MarkedCall]:
+    """Each call between an entry of smc_mark_begin and the next of smc_mark_end, from a TRACE
+    log (removed after): its instructions (the markers' own included, a constant the caller
+    calibrates away) and its libm entries."""
+    symbols = _symbols(elf, nm)
+    named = {n: a for a, _, n in symbols}
+    begin, end = named["smc_mark_begin"], named["smc_mark_end"]
+    calls: list[MarkedCall] = []
+    counting, n, libm = False, 0, []
+    try:
+        for pc, returned in _timed_entries(_trace_pcs(log), libm_entries(elf, nm),
+                                           _Functions(symbols)):
+            if returned is not None and counting:
+                n += returned[1]
+                libm.append(returned)
             if pc == begin:
-                counting, n = True, 0
+                counting, n, libm = True, 0, []
             elif pc == end and counting:
-                counts.append(n)
+                calls.append(MarkedCall(n, tuple(libm)))
                 counting = False
             elif counting:
                 n += 1
-    log.unlink()
-    return counts
+    finally:
+        log.unlink()
+    return calls
+
+
+def marked_counts(elf: Path, log: Path, nm: str = "arm-none-eabi-nm") -> list[int]:
+    """The instructions of each marked call (marked_calls)."""
+    return [c.instructions for c in marked_calls(elf, log, nm)]
 
 
 def _worst_program(model, target: str, precision: str, work: Path, generated: Path | None,
@@ -199,22 +287,31 @@ def _worst_program(model, target: str, precision: str, work: Path, generated: Pa
                  work / f"{stem}_{target}_{precision}.elf", defines)
 
 
+class WorstCall(NamedTuple):
+    """One adversarial call of worst_test.c: instructions (the markers' own removed), the
+    status it returned, and its libm entries (MarkedCall.libm)."""
+
+    instructions: int
+    status: int
+    libm: tuple[tuple[str, int], ...] = ()
+
+
 def worst_case(model, target: str, precision: str, work: Path,
-               generated: Path | None = None, timeout: float = 600) -> dict[str, tuple[int, int]]:
-    """Instructions and status of each adversarial call of runtime_c/targets/worst_test.c:
-    QEMU logs every executed instruction's address; the count between the markers' entries,
-    less the markers' own (the calibration case), is the call's."""
+               generated: Path | None = None, timeout: float = 600) -> dict[str, WorstCall]:
+    """Each adversarial call of runtime_c/targets/worst_test.c by name: QEMU logs every
+    executed instruction's address; the count between the markers' entries, less the markers'
+    own (the calibration case), is the call's."""
     elf = _worst_program(model, target, precision, work, generated, "worst")
     log = work / f"{elf.stem}.trace"
     proc = subprocess.run([*TARGETS[target].qemu, *TRACE, "-D", str(log), "-kernel", str(elf)],
                           capture_output=True, text=True, timeout=timeout, check=True)
-    counts = marked_counts(elf, log, f"{TARGETS[target].tools}nm")
+    calls = marked_calls(elf, log, f"{TARGETS[target].tools}nm")
     names = [line.rsplit(" ", 1) for line in proc.stdout.splitlines() if line.strip()]
-    if len(names) != len(counts):
-        raise RuntimeError(f"{len(names)} cases printed, {len(counts)} measured")
-    overhead = counts[0]
-    return {name: (count - overhead, int(status))
-            for (name, status), count in zip(names[1:], counts[1:], strict=True)}
+    if len(names) != len(calls):
+        raise RuntimeError(f"{len(names)} cases printed, {len(calls)} measured")
+    overhead = calls[0].instructions
+    return {name: WorstCall(call.instructions - overhead, int(status), call.libm)
+            for (name, status), call in zip(names[1:], calls[1:], strict=True)}
 
 
 def painted_stack(model, target: str, precision: str, work: Path,

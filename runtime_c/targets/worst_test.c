@@ -3,14 +3,18 @@
  * counts the instructions QEMU executes between them (smcgen.verify.targets.worst_case) and reads
  * each case's name and status from what this program prints. The cases reach every branch the
  * step has: each law of the set, both estimators, measured and estimated velocity, saturation
- * with both signs of the error, both signs of every switching term, a moving reference (every
- * derivative non-zero, so every term of every law is evaluated), beta across its legal range,
- * a switch from every law to every other under both estimators (the blend, U taking over),
+ * with both signs of the error (the next sample re-anchors), a start far from the reference
+ * (the approach's rate lowered at its anchor), both signs of every switching term, a moving
+ * reference (tracking, every derivative non-zero, so every term of every law is evaluated),
+ * beta across its legal range and near 2 with a subnormal mu2 (sig_powers's second pow), a
+ * switch from every law to every other under both estimators (the blend, U taking over),
  * positions where libm's argument reduction is longest under every estimator and velocity
  * source, and every refusal (NULL, garbage state, corrupted gains, non-finite input at the first
  * and the last element, a law that overflows, the sample that latches ERR_TIMEOUT and one after
- * it). The classes are enumerated, not sampled: the maximum over them is the bound the docs
- * quote, and the step's control flow has no other paths (its loops run N times).
+ * it). The classes are enumerated, not sampled, and the step's control flow has no other paths
+ * (its loops run N times). What libm costs depends on its arguments, not only on the path: the
+ * host times each libm entry of each call and bounds it by that function's measured worst
+ * (smcgen.verify.libm_cost), so the maximum over the cases is the bound the docs quote.
  *
  * Built with -DSMC_PAINT_STACK (and run without the instruction trace), each measured call also
  * reports its stack: the bytes below the caller's stack pointer are painted before the call and
@@ -81,23 +85,28 @@ static int measured_step(const smc_real *qd) {
   return status;
 }
 
-/* A reference moving on every joint: 0.3 rad at 0.5 Hz, with all its derivatives. */
+/* A reference moving on every joint from rest, 0.3 (1 - cos wt) rad at 0.5 Hz with all its
+ * derivatives. The samples here are no closed loop (q is the reference plus the error whatever
+ * the torque), so a law winds up and saturates within a few samples; measured at the third,
+ * the step tracks (neither saturated nor re-anchored) with every derivative non-zero, so every
+ * term of every law is evaluated, sig(mu2)^beta with them. */
 #define MOVE_AMPLITUDE 0.3
 #define MOVE_RATE (2.0 * 3.14159265358979 * 0.5)
+#define MOVING_WARMUP 2
 static void move(int k, int i) {
-  const double t = 0.5 + (double)k * (double)gains.td, x = MOVE_RATE * t + (double)i;
+  const double x = MOVE_RATE * (double)k * (double)gains.td;
   const double w = MOVE_RATE, a = MOVE_AMPLITUDE;
-  ref.q[i] += (smc_real)(a * sin(x));
-  ref.qd[i] += (smc_real)(a * w * cos(x));
-  ref.qdd[i] += (smc_real)(-a * w * w * sin(x));
-  ref.qddd[i] += (smc_real)(-a * w * w * w * cos(x));
+  ref.q[i] += (smc_real)(a * (1.0 - cos(x)));
+  ref.qd[i] += (smc_real)(a * w * sin(x));
+  ref.qdd[i] += (smc_real)(a * w * w * cos(x));
+  ref.qddd[i] += (smc_real)(-a * w * w * w * sin(x));
 }
 
-/* init at row 0 of the run shifted by `offset` rad (and moving, if asked), then WARMUP steps
+/* init at row 0 of the run shifted by `offset` rad (and moving, if asked), then `warmup` steps
  * along it: a running state. limit < 1 scales the torque limits down, so that every joint
  * saturates. beta > 0 sets every joint's beta (a law set with N-SSOTSMC). */
-static int running_at(int law, int estimator, int measured, smc_real offset, smc_real error,
-                      smc_real limit, int moving, double beta) {
+static int running_for(int law, int estimator, int measured, smc_real offset, smc_real error,
+                       smc_real limit, int moving, double beta, int warmup) {
   int k, i;
   SMC(default_gains)(&gains);
   gains.law = law;
@@ -108,7 +117,7 @@ static int running_at(int law, int estimator, int measured, smc_real offset, smc
 #else
   (void)beta;
 #endif
-  for (k = 0; k <= WARMUP; ++k) {
+  for (k = 0; k <= warmup; ++k) {
     run_row(k, q, &ref);
     for (i = 0; i < SMC_N; ++i) {
       ref.q[i] += offset;
@@ -117,8 +126,32 @@ static int running_at(int law, int estimator, int measured, smc_real offset, smc
       qd_meas[i] = ref.qd[i];
     }
     if (k == 0 && SMC(init)(&state, &gains, q) < 0) return 0;
-    if (k < WARMUP) (void)SMC(step)(&state, q, measured ? qd_meas : 0, &ref, tau);
+    if (k < warmup) (void)SMC(step)(&state, q, measured ? qd_meas : 0, &ref, tau);
   }
+  return 1;
+}
+
+static int running_at(int law, int estimator, int measured, smc_real offset, smc_real error,
+                      smc_real limit, int moving, double beta) {
+  return running_for(law, estimator, measured, offset, error, limit, moving, beta,
+                     moving ? MOVING_WARMUP : WARMUP);
+}
+
+/* At rest where the reference is, then a reference accelerating by a subnormal amount: both
+ * estimators see exactly zero velocity and acceleration, so mu2 of (6) is that subnormal and,
+ * with beta near 2, |mu2|^(beta-1) falls below REAL_MIN: sig_powers's second pow,
+ * |mu2|^(2-beta), runs. */
+static int subnormal_mu2(int law, int estimator, int measured, double beta) {
+  int k, i;
+  if (!running_for(law, estimator, measured, 0, 0, 1, 0, beta, 0)) return 0;
+  for (i = 0; i < SMC_N; ++i) {
+    ref.qd[i] = ref.qdd[i] = ref.qddd[i] = 0;
+    ref.q[i] = q[i];
+    qd_meas[i] = 0;
+  }
+  for (k = 0; k < WARMUP; ++k) (void)SMC(step)(&state, q, measured ? qd_meas : 0, &ref, tau);
+  for (i = 0; i < SMC_N; ++i)
+    ref.qdd[i] = sizeof(smc_real) == sizeof(float) ? (smc_real)-1e-44f : (smc_real)-1e-320;
   return 1;
 }
 
@@ -174,8 +207,13 @@ static void law_cases(int law, const char *name) {
           if (moving(law, e, m, (smc_real)1e-3, betas[b]))
             report(name, detail, measured_step(m ? qd_meas : 0));
         }
+        snprintf(detail, sizeof detail, "%s,%s,subnormal mu2,beta 1.99", est[e], v);
+        if (subnormal_mu2(law, e, m, 1.99)) report(name, detail, measured_step(m ? qd_meas : 0));
       }
 #endif
+      snprintf(detail, sizeof detail, "%s,%s,far start", est[e], v); /* approach rate lowered */
+      if (running_for(law, e, m, 0, (smc_real)0.5, 1, 0, 0, 0))
+        report(name, detail, measured_step(m ? qd_meas : 0));
       snprintf(detail, sizeof detail, "%s,%s,saturate+", est[e], v);
       if (running_limited(law, e, m, 0, (smc_real)0.5, (smc_real)1e-3))
         report(name, detail, measured_step(m ? qd_meas : 0));

@@ -81,7 +81,7 @@ def cmd_datasheet(args: argparse.Namespace) -> int:
                          "and QEMU (run ./setup.sh)")
     with common.progress(f"datasheet of {model.name}"):
         sheet = build(model, common.generated(args), instructions=not args.no_instructions,
-                      analysis=not args.no_analysis)
+                      analysis=not args.no_analysis, libm_rounds=args.libm_rounds)
     print(markdown(sheet), end="")
     common.write_json(args.json, sheet.to_json())
     return 0
@@ -152,6 +152,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--no-instructions", action="store_true",
                    help="skip the QEMU runs (sizes, RAM and stack only)")
     d.add_argument("--no-analysis", action="store_true", help="skip Frama-C Eva and cppcheck")
+    d.add_argument("--libm-rounds", type=common.count, default=0, metavar="N",
+                   help="rounds of search for libm's costliest arguments on top of the "
+                   "systematic and kept ones (default 0; python -m smcgen.verify.libm_cost "
+                   "runs the long search and keeps what it finds)")
     common.add_generated(d)
     d.set_defaults(func=cmd_datasheet)
 

@@ -140,6 +140,14 @@ def positive_int(text: str) -> int:
     return value
 
 
+def count(text: str) -> int:
+    """A non-negative integer (0 allowed: none of it)."""
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError("must be 0 or a positive integer")
+    return value
+
+
 def plant(args: argparse.Namespace) -> str:
     """--plant, by default the native C loop for the C controller and Pinocchio's for the
     Python reference."""
