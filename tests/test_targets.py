@@ -101,18 +101,19 @@ def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precisio
     variants = [f"{e},{v}" for e in ("backward", "lowpass") for v in ("estimated", "measured")]
     for law in laws:  # every class, under both estimators and both velocity sources
         for case in ("error+", "error-", "moving,error+", "moving,error-", "far start",
-                     "saturate+", "saturate-", "angle 1e2", "angle 3e38"):
+                     "saturate+", "saturate-", "first saturation", "angle 1e2", "angle 3e38"):
             got = {f"{law}:{x},{case}": cases.get(f"{law}:{x},{case}") for x in variants}
             assert None not in got.values(), got
-            want = {1} if case.startswith("saturate") else {0, 1}
+            want = {1} if "saturat" in case else {0, 1}
             assert {c.status for c in got.values()} <= want, got
         for angle in ("1e6", "1e18"):
             assert cases[f"{law}:angle {angle}"].status >= 0
     for x in variants:  # beta across its range, off the sqrt shortcut
         for beta in ("1.01", "1.7", "1.99"):
             assert cases[f"nsotsmc:{x},moving,beta {beta}"].status in (0, 1)
-    switches = {k for k in cases if k.startswith("switch:")}
-    assert len(switches) == len(laws) * (len(laws) - 1) * 2, switches
+    switches = {k for k in cases if k.startswith("switch:")}  # tracking and saturating
+    assert len(switches) == len(laws) * (len(laws) - 1) * 2 * 2, switches
+    assert {cases[k].status for k in switches if k.endswith(",saturating")} == {1}
     assert {k.split(":", 1)[1]: c.status for k, c in cases.items() if k.startswith("refuse:")} \
         == REFUSALS
     # libm is entered where the kernels and laws call it: sin and cos in every step; exp where
@@ -130,11 +131,15 @@ def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precisio
             if law != "teach":  # teach tracks nothing: it re-anchors every sample
                 assert cases[f"{law}:{x},moving,error+"].status == 0
                 assert entries(f"{law}:{x},moving,error+", "exp") == 1
+                assert entries(f"{law}:{x},first saturation", "exp") == 1  # not anchored
     for x in variants:
         assert entries(f"nsotsmc:{x},moving,error+", "pow") == 0  # beta 1.5: one sqrt
         for beta in ("1.01", "1.7", "1.99"):
             assert entries(f"nsotsmc:{x},moving,beta {beta}", "pow") == n
         assert entries(f"nsotsmc:{x},subnormal mu2,beta 1.99", "pow") == 2 * n
+        saturated = cases[f"nsotsmc:{x},subnormal mu2,beta 1.99,first saturation"]
+        assert saturated.status == 1 and entries(f"nsotsmc:{x},subnormal mu2,beta 1.99,first "
+                                                 "saturation", "pow") == 2 * n
     steps = {k: c.instructions for k, c in cases.items() if not k.startswith("refuse:")}
     typical = sorted(n for k, n in steps.items()
                      if k.startswith(f"{laws[0]}:{m.controller.estimator},estimated,moving,error"))

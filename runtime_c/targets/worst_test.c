@@ -3,7 +3,8 @@
  * counts the instructions QEMU executes between them (smcgen.verify.targets.worst_case) and reads
  * each case's name and status from what this program prints. The cases reach every branch the
  * step has: each law of the set, both estimators, measured and estimated velocity, saturation
- * with both signs of the error (the next sample re-anchors), a start far from the reference
+ * with both signs of the error (the next sample re-anchors) and on a tracking sample (the first
+ * to saturate), a start far from the reference
  * (the approach's rate lowered at its anchor), both signs of every switching term, a moving
  * reference (tracking, every derivative non-zero, so every term of every law is evaluated),
  * beta across its legal range and near 2 with a subnormal mu2 (sig_powers's second pow), a
@@ -160,6 +161,14 @@ static int running_limited(int law, int estimator, int measured, smc_real offset
   return running_at(law, estimator, measured, offset, error, limit, 0, 0);
 }
 
+/* The drives' limits lowered a thousandfold by set_gains on a tracking state: its next sample
+ * is the first to saturate (the approach advancing, U then following the applied torque). */
+static int first_saturation(void) {
+  int i;
+  for (i = 0; i < SMC_N; ++i) gains.tau_max[i] *= (smc_real)1e-3;
+  return SMC(set_gains)(&state, &gains) == SMC_C(OK);
+}
+
 static int running(int law, int estimator, int measured, smc_real offset, smc_real error) {
   return running_limited(law, estimator, measured, offset, error, 1);
 }
@@ -209,6 +218,9 @@ static void law_cases(int law, const char *name) {
         }
         snprintf(detail, sizeof detail, "%s,%s,subnormal mu2,beta 1.99", est[e], v);
         if (subnormal_mu2(law, e, m, 1.99)) report(name, detail, measured_step(m ? qd_meas : 0));
+        snprintf(detail, sizeof detail, "%s,%s,subnormal mu2,beta 1.99,first saturation", est[e], v);
+        if (subnormal_mu2(law, e, m, 1.99) && first_saturation())
+          report(name, detail, measured_step(m ? qd_meas : 0));
       }
 #endif
       snprintf(detail, sizeof detail, "%s,%s,far start", est[e], v); /* approach rate lowered */
@@ -216,6 +228,9 @@ static void law_cases(int law, const char *name) {
         report(name, detail, measured_step(m ? qd_meas : 0));
       snprintf(detail, sizeof detail, "%s,%s,saturate+", est[e], v);
       if (running_limited(law, e, m, 0, (smc_real)0.5, (smc_real)1e-3))
+        report(name, detail, measured_step(m ? qd_meas : 0));
+      snprintf(detail, sizeof detail, "%s,%s,first saturation", est[e], v);
+      if (running(law, e, m, 0, (smc_real)1e-3) && first_saturation())
         report(name, detail, measured_step(m ? qd_meas : 0));
       snprintf(detail, sizeof detail, "%s,%s,saturate-", est[e], v);
       if (running_limited(law, e, m, 0, (smc_real)-0.5, (smc_real)1e-3))
@@ -247,18 +262,24 @@ int main(void) {
   report("calibration", "", 0);
   for (l = 0; l < laws; ++l) law_cases(law_codes[l], law_names[l]);
   /* A switch of law, from every law to every other, on a moving reference under both
-   * estimators: the blend starts (torque laws) or U takes over the applied torque. */
+   * estimators, tracking and on the first saturated sample: the blend starts (torque laws) or
+   * U takes over the applied torque. */
   for (l = 0; l < laws; ++l) {
-    int to, e;
+    int to, e, sat;
     for (to = 0; to < laws; ++to) {
-      for (e = 0; e < 2; ++e) {
+      for (e = 0; e < 4; ++e) {
         char detail[96];
+        sat = e / 2;
         if (to == l) continue;
-        snprintf(detail, sizeof detail, "%s to %s,%s", law_names[l], law_names[to],
-                 e ? "lowpass" : "backward");
-        if (!moving(law_codes[l], e, 0, (smc_real)1e-3, 0)) continue;
+        snprintf(detail, sizeof detail, "%s to %s,%s%s", law_names[l], law_names[to],
+                 (e % 2) ? "lowpass" : "backward", sat ? ",saturating" : "");
+        if (!moving(law_codes[l], e % 2, 0, (smc_real)1e-3, 0)) continue;
         gains.law = law_codes[to];
-        (void)SMC(set_gains)(&state, &gains);
+        if (sat) {
+          if (!first_saturation()) continue;
+        } else {
+          (void)SMC(set_gains)(&state, &gains);
+        }
         report("switch", detail, measured_step(0));
       }
     }
