@@ -2,9 +2,9 @@
 #ifndef ETS_MARSE_H
 #define ETS_MARSE_H
 
-/* ETS-MARSE 7-DOF upper-limb exoskeleton: closed-form dynamics kernels and the N-SSOTSMC + TDE
- * controller (Brahmi et al.),
- * with the conventional SOSMC baseline. C99, only <math.h>, no heap, no writable globals.
+/* ETS-MARSE 7-DOF upper-limb exoskeleton: closed-form dynamics kernels and a controller with the
+ * laws N-SSOTSMC + TDE, conventional SOSMC baseline, computed torque, teach mode.
+ * C99, only <math.h>, no heap, no writable globals.
  *
  * Conventions: SI units (rad, rad/s, N m, kg m^2); arrays of length ETS_MARSE_N are joint-ordered;
  * matrices are column-major (element (i, j) of an n x n matrix at [i + j * n]), as in Eigen.

@@ -2,9 +2,9 @@
 #ifndef PUMA560_H
 #define PUMA560_H
 
-/* Unimation PUMA 560 (Armstrong, Khatib, Burdick 1986): closed-form dynamics kernels and the
- * N-SSOTSMC + TDE controller (Brahmi et al.),
- * with the conventional SOSMC baseline. C99, only <math.h>, no heap, no writable globals.
+/* Unimation PUMA 560 (Armstrong, Khatib, Burdick 1986): closed-form dynamics kernels and a
+ * controller with the laws N-SSOTSMC + TDE, conventional SOSMC baseline.
+ * C99, only <math.h>, no heap, no writable globals.
  *
  * Conventions: SI units (rad, rad/s, N m, kg m^2); arrays of length PUMA560_N are joint-ordered;
  * matrices are column-major (element (i, j) of an n x n matrix at [i + j * n]), as in Eigen.

@@ -2,9 +2,9 @@
 #ifndef STANFORD_H
 #define STANFORD_H
 
-/* Stanford arm (Scheinman), Paul 1981 parameters: closed-form dynamics kernels and the N-SSOTSMC +
- * TDE controller (Brahmi et al.),
- * with the conventional SOSMC baseline. C99, only <math.h>, no heap, no writable globals.
+/* Stanford arm (Scheinman), Paul 1981 parameters: closed-form dynamics kernels and a controller
+ * with the laws N-SSOTSMC + TDE, conventional SOSMC baseline.
+ * C99, only <math.h>, no heap, no writable globals.
  *
  * Conventions: SI units (rad, rad/s, N m, kg m^2; the prismatic joints
  * j3 in m, m/s, N, kg); arrays of length STANFORD_N are joint-ordered;
