@@ -11,15 +11,16 @@ any argument the kernels can pass it:
 - sin, cos: any finite angle, and |q| <= 100 rad for the bound the docs quote beside it;
 - pow(|x|, y): any positive finite |x| (sig(mu2)^beta), y in [0, 1] (beta - 1 and 2 - beta);
 - exp(-x): any x >= 0 (the approach's p h);
-- sqrt: any x >= 0 (where the compiler leaves a call).
+- sqrt: any x >= 0 (the step calls it only where the FPU's instruction gives NaN, which no
+  argument does; measured so that a build that calls it is bounded too).
 
 The arguments are chosen systematically (every binade, subnormals included, and more
 mantissas in every fourth; the nearest representable neighbours of every multiple of pi/2
 within 100 rad; the known hardest argument reductions; each function's range thresholds; a
 uniform sample), then a search mutates the costliest ones (mantissa bits, ulps, binade) and
 keeps what costs more. The worst argument each search found is kept in libm_worst.json and
-measured again every run, so the maximum can only grow. It is a measured maximum, not a proof:
-the docs say so."""
+measured again every run, and a test checks it is still the worst: what one search found is
+never lost. It is a measured maximum, not a proof: the docs say so."""
 
 from __future__ import annotations
 
@@ -60,7 +61,7 @@ class Row:
 
 @dataclass
 class Costs:
-    """Instructions each row's libm entry took (0 where the call was inlined)."""
+    """Instructions each row's libm entry took, from its entry to its return."""
 
     target: str
     precision: str
@@ -68,6 +69,7 @@ class Costs:
     cost: list[int] = field(default_factory=list)
 
     def worst(self, fn: str, within_limit: bool) -> tuple[int, Row | None]:
+        """The most `fn` cost over the rows of the range class, and the row (None if none)."""
         best, arg = 0, None
         for row, c in zip(self.rows, self.cost, strict=True):
             if row.fn == fn and (row.within_limit or not within_limit) and c > best:
