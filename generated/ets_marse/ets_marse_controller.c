@@ -530,7 +530,8 @@ int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains) {
   to = (volatile unsigned char *)&s->gains;
   from = (const unsigned char *)gains;
   store_magic(s, ETS_MARSE_MAGIC_BUSY);
-  for (k = 0U; k < (offsetof(ets_marse_gains, max_missed) + sizeof gains->max_missed); ++k) {
+  for (k = 0U; k < ((size_t)offsetof(ets_marse_gains, max_missed) + sizeof gains->max_missed);
+       ++k) {
     to[k] = from[k];
   }
   store_magic(s, ETS_MARSE_MAGIC);

@@ -469,7 +469,8 @@ int puma560_set_gains(puma560_state *s, const puma560_gains *gains) {
   to = (volatile unsigned char *)&s->gains;
   from = (const unsigned char *)gains;
   store_magic(s, PUMA560_MAGIC_BUSY);
-  for (k = 0U; k < (offsetof(puma560_gains, max_missed) + sizeof gains->max_missed); ++k) {
+  for (k = 0U; k < ((size_t)offsetof(puma560_gains, max_missed) + sizeof gains->max_missed);
+       ++k) {
     to[k] = from[k];
   }
   store_magic(s, PUMA560_MAGIC);

@@ -469,7 +469,8 @@ int stanford_set_gains(stanford_state *s, const stanford_gains *gains) {
   to = (volatile unsigned char *)&s->gains;
   from = (const unsigned char *)gains;
   store_magic(s, STANFORD_MAGIC_BUSY);
-  for (k = 0U; k < (offsetof(stanford_gains, max_missed) + sizeof gains->max_missed); ++k) {
+  for (k = 0U; k < ((size_t)offsetof(stanford_gains, max_missed) + sizeof gains->max_missed);
+       ++k) {
     to[k] = from[k];
   }
   store_magic(s, STANFORD_MAGIC);
