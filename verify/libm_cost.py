@@ -36,7 +36,7 @@ from smcgen.paths import runtime_dir
 
 from . import targets
 
-FUNCTIONS = ("sin", "cos", "pow", "exp", "sqrt")  # libm_cost.c's codes, in this order
+FUNCTIONS = targets.LIBM  # libm_cost.c's codes are their indices (LIBM_SIN = 0, ...)
 ANGLE_LIMIT = 100.0  # rad: the bound the docs quote beside the one for any finite input
 KEPT = Path(__file__).with_name("libm_worst.json")
 # The closest doubles and floats to a multiple of pi/2 (Muller, Elementary Functions, table

@@ -27,7 +27,8 @@ volatile libm_real libm_sink; /* keeps every result, so no call is dropped */
 /* Called through volatile pointers, so that every row enters the library's function: the
  * compiler can neither inline one (sqrt as an instruction, whose call is only the NaN path)
  * nor fold it, in any build of this file. */
-static libm_real (*volatile const unary[])(libm_real) = {SIN, COS, 0, EXP, SQRT};
+static libm_real (*volatile const unary[])(libm_real) = {
+    [LIBM_SIN] = SIN, [LIBM_COS] = COS, [LIBM_EXP] = EXP, [LIBM_SQRT] = SQRT};
 static libm_real (*volatile const binary)(libm_real, libm_real) = POW;
 
 int main(void) {
