@@ -248,6 +248,13 @@ def size_of(objs: list[Path], tool: str = "arm-none-eabi-size") -> dict[str, int
     return {"text": text, "data": data, "bss": bss}
 
 
+# The definitions Pinocchio's CMake config exports, for a translation unit of ours that includes
+# its headers (its joint variant needs the larger MPL limits).
+PINOCCHIO_DEFINES = ("-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+                     "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+                     "-DBOOST_FUSION_INVOKE_MAX_ARITY=12")
+
+
 def cmeel_prefix() -> Path:
     """Where the `pin` wheel keeps Pinocchio's headers and libraries."""
     return Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"

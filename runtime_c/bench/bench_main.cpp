@@ -18,41 +18,50 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <functional>
 #include <random>
 #include <string>
 #include <vector>
 
+#include "model_file.hpp"
 #include "smc_robot.h"
+
+// The peers that generate code (verify/peers.py), each defined in when bench built it: the same
+// M0 and df/dt as ctrl_dyn, in ctrl_dyn's layout.
+#ifdef SMC_PEER_CASADI
+#include "casadi_ctrl_dyn.h"
+#endif
+#ifdef SMC_PEER_CASADI_CSE
+#include "casadi_cse_ctrl_dyn.h"
+#endif
+#ifdef SMC_PEER_CPPADCG
+extern "C" void cppadcg_ctrl_dyn(const double* x, double* y);
+#endif
 
 using Clock = std::chrono::steady_clock;
 constexpr int N = SMC_N;
 using Vec = Eigen::Matrix<double, N, 1>;
 
-static pinocchio::Model load_model(const char* path) {
-  std::ifstream in(path);
-  pinocchio::Model model;
-  double g[3];
-  in >> g[0] >> g[1] >> g[2];
-  model.gravity.linear(Eigen::Vector3d(g[0], g[1], g[2]));
-  for (int i = 0; i < N; ++i) {
-    Eigen::Matrix3d R;
-    Eigen::Vector3d p, c;
-    Eigen::Matrix3d I;
-    double m, arm;
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k) in >> R(r, k);
-    in >> p[0] >> p[1] >> p[2] >> m >> c[0] >> c[1] >> c[2];
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k) in >> I(r, k);
-    in >> arm;
-    const auto id = model.addJoint(static_cast<pinocchio::JointIndex>(i), pinocchio::JointModelRZ(),
-                                   pinocchio::SE3(R, p), "j" + std::to_string(i));
-    model.appendBodyToJoint(id, pinocchio::Inertia(m, c, I), pinocchio::SE3::Identity());
-    model.armature[i] = arm;
+// A CasADi-generated function called as CasADi's C API asks: argument and result pointers and
+// a work vector (its SX code keeps its values in locals, so the vector is not read).
+struct CasadiCall {
+  double w[64];
+  long long iw[64];
+  template <class F>
+  void operator()(F f, const double* q, const double* v, const double* a, double* out) {
+    const double* arg[3] = {q, v, a};
+    double* res[1] = {out};
+    f(arg, res, iw, w, 0);
   }
-  return model;
+};
+
+// The harness's candidates and its count mode: `bench_main MODEL 0 0 count NAME CALLS` runs one
+// candidate CALLS times inside count_calls alone, for valgrind's callgrind to count exactly
+// (verify/bench.py toggles collection on this function's name).
+struct Candidate { const char* name; std::function<void(int)> call; std::vector<double> ns; };
+
+__attribute__((noinline)) void count_calls(Candidate& c, int calls, int states) {
+  for (int k = 0; k < calls; ++k) c.call(k % states);
 }
 
 static double sig_pow(double x, double a) { return std::copysign(std::pow(std::fabs(x), a), x); }
@@ -200,14 +209,14 @@ struct PinocchioController {
 
 int main(int argc, char** argv) {
   if (argc < 4) {
-    std::fprintf(stderr, "usage: bench_main MODEL_FILE ROUNDS BATCH\n");
+    std::fprintf(stderr, "usage: bench_main MODEL_FILE ROUNDS BATCH [count NAME CALLS]\n");
     return 2;
   }
   cpu_set_t set;
   CPU_ZERO(&set);
   CPU_SET(1, &set);
   sched_setaffinity(0, sizeof set, &set);  // best effort: pin to one core
-  const pinocchio::Model model = load_model(argv[1]);
+  const pinocchio::Model model = load_model(argv[1], N);
   const int rounds = std::atoi(argv[2]), batch = std::atoi(argv[3]);
 
   // A rotating set of states: a small periodic motion about a random posture, tracked exactly
@@ -253,6 +262,45 @@ int main(int argc, char** argv) {
         m_diff = std::max(m_diff, std::fabs(out[i * N + j] - ps.dyn.data.M(i, j)));
     }
   }
+  // Each peer against ctrl_dyn: the largest difference relative to the largest |entry| of the
+  // same output block (M0, then df/dt), over the states.
+  std::vector<std::vector<double>> xs(S, std::vector<double>(3 * N));
+  for (int s = 0; s < S; ++s)
+    for (int i = 0; i < N; ++i) {
+      xs[s][i] = qs[s][i]; xs[s][N + i] = vs[s][i]; xs[s][2 * N + i] = as[s][i];
+    }
+  [[maybe_unused]] CasadiCall casadi_call;
+  [[maybe_unused]] auto agreement = [&](const char* name, auto&& run) {
+    double worst_m = 0, worst_d = 0;
+    double mine[N * N + N], theirs[N * N + N];
+    for (int s = 0; s < S; ++s) {
+      SMC(ctrl_dyn)(qs[s].data(), vs[s].data(), as[s].data(), mine);
+      run(s, theirs);
+      double scale_m = 0, scale_d = 0, dm = 0, dd = 0;
+      for (int k = 0; k < N * N; ++k) {
+        scale_m = std::max(scale_m, std::fabs(mine[k]));
+        dm = std::max(dm, std::fabs(mine[k] - theirs[k]));
+      }
+      for (int k = N * N; k < N * N + N; ++k) {
+        scale_d = std::max(scale_d, std::fabs(mine[k]));
+        dd = std::max(dd, std::fabs(mine[k] - theirs[k]));
+      }
+      worst_m = std::max(worst_m, dm / scale_m);
+      worst_d = std::max(worst_d, dd / scale_d);
+    }
+    std::printf("agreement_%s_M0 %.3e\nagreement_%s_dfdt %.3e\n", name, worst_m, name, worst_d);
+  };
+#ifdef SMC_PEER_CASADI
+  agreement("casadi_ctrl_dyn", [&](int s, double* y) {
+    casadi_call(casadi_ctrl_dyn, qs[s].data(), vs[s].data(), as[s].data(), y); });
+#endif
+#ifdef SMC_PEER_CASADI_CSE
+  agreement("casadi_cse_ctrl_dyn", [&](int s, double* y) {
+    casadi_call(casadi_cse_ctrl_dyn, qs[s].data(), vs[s].data(), as[s].data(), y); });
+#endif
+#ifdef SMC_PEER_CPPADCG
+  agreement("cppadcg_ctrl_dyn", [&](int s, double* y) { cppadcg_ctrl_dyn(xs[s].data(), y); });
+#endif
   Vec tau;
   volatile double sink = 0;
 
@@ -262,7 +310,6 @@ int main(int argc, char** argv) {
   const PinocchioController pc0 = pc;
   const auto ps0 = ps;
   const auto pd0 = pd;
-  struct Candidate { const char* name; std::function<void(int)> call; std::vector<double> ns; };
   std::vector<Candidate> cands = {
       {"smcgen_step", [&](int s) { SMC(step)(&st, qs[s].data(), nullptr, &refs[s], out); sink = sink + out[0]; }, {}},
       {"pinocchio_step", [&](int s) { pc.step(qs[s], refs[s], tau); sink = sink + tau[0]; }, {}},
@@ -279,6 +326,17 @@ int main(int argc, char** argv) {
          pinocchio::crba(pc.model, pc.data, qs[s]);
          pinocchio::computeABADerivatives(pc.model, pc.data, qs[s], vs[s], Vec::Zero());
          sink = sink + pc.data.ddq_dq(0, 0); }, {}},
+#ifdef SMC_PEER_CASADI
+      {"casadi_ctrl_dyn", [&](int s) {
+         casadi_call(casadi_ctrl_dyn, qs[s].data(), vs[s].data(), as[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
+#ifdef SMC_PEER_CASADI_CSE
+      {"casadi_cse_ctrl_dyn", [&](int s) {
+         casadi_call(casadi_cse_ctrl_dyn, qs[s].data(), vs[s].data(), as[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
+#ifdef SMC_PEER_CPPADCG
+      {"cppadcg_ctrl_dyn", [&](int s) { cppadcg_ctrl_dyn(xs[s].data(), out); sink = sink + out[0]; }, {}},
+#endif
 #ifdef SMC_HAS_M0
       {"smcgen_M0", [&](int s) { SMC(M0)(qs[s].data(), out); sink = sink + out[0]; }, {}},
 #endif
@@ -323,6 +381,17 @@ int main(int argc, char** argv) {
   for (int l = 0; l < SMC_C(LAWS); ++l)
     cands.push_back({law_labels[l].c_str(), [&, l](int s) {
       SMC(step)(&law_st[l], qs[s].data(), nullptr, &refs[s], out); sink = sink + out[0]; }, {}});
+  if (argc == 7 && std::string(argv[4]) == "count") {
+    // "empty": the loop and the call through std::function alone, subtracted from the others
+    cands.push_back({"empty", [&](int s) { sink = sink + out[s & 3]; }, {}});
+    for (auto& c : cands)
+      if (c.name == std::string(argv[5])) {
+        count_calls(c, std::atoi(argv[6]), S);
+        return sink == 12345.0;
+      }
+    std::fprintf(stderr, "bench_main: no candidate %s\n", argv[5]);
+    return 2;
+  }
   for (int r = 0; r < rounds; ++r) {
     for (auto& c : cands) {
       st = st0;
