@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
 # Set up everything smcgen needs on a fresh Debian machine: compilers, CMake, Eigen, the
-# Cortex-M and RISC-V cross compilers and emulators, Frama-C and cppcheck (apt-get), and a
-# virtual environment with the pinned Python packages (pip). Idempotent: a second run only
+# Cortex-M and RISC-V cross compilers and emulators, Frama-C, cppcheck and valgrind (apt-get),
+# and a virtual environment with the pinned Python packages (pip). Idempotent: a second run only
 # checks.
 set -euo pipefail
 cd "$(dirname "$0")"
 
 debs=(cmake gcc g++ clang clang-tidy cppcheck frama-c-base libclang-rt-14-dev make libeigen3-dev gcc-arm-none-eabi libnewlib-arm-none-eabi
       qemu-system-arm gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf qemu-system-misc
-      python3-venv)
+      valgrind python3-venv)
 missing=()
 for d in "${debs[@]}"; do
   dpkg-query -W -f='${Status}' "$d" 2>/dev/null | grep -q "install ok installed" || missing+=("$d")

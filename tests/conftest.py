@@ -10,6 +10,9 @@ from .support import FIGURES, MODELS
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--update-golden", action="store_true",
                      help="regenerate generated/<robot>/ instead of failing on a stale file")
+    parser.addoption("--bench", action="store_true",
+                     help="also build bench's harness (6 minutes of Pinocchio's templates) and "
+                          "check its peers and counts on the PUMA 560 (tests/test_bench.py)")
     parser.addoption("--all-arms", action="store_true",
                      help="also run the identification of the arms known to fall short "
                           "(tests/test_identify_arms.py's SHORT, strict expected failures)")

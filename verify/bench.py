@@ -21,6 +21,7 @@ import numpy as np
 from smcgen.bindings.runtime import check_generated, read_layout
 from smcgen.bindings.toolchain import (
     CORTEX_M,
+    PINOCCHIO_DEFINES,
     cmeel_prefix,
     compile_objects,
     robot_defines,
@@ -34,7 +35,9 @@ from smcgen.oracle.reference import Gains, ReferenceController
 
 from smcgen.paths import default_generated, models_dir, runtime_dir
 
+from . import host_counts, peers
 from .cpu import host_cpu
+from .peers import Peers
 from .targets import CLOCKS_MHZ, step_instructions
 from .targets import available as cortexm_available
 
@@ -50,36 +53,44 @@ def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
     path.write_text("\n".join(rows) + "\n")
 
 
+VARIANTS = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3"), "O3": ("-O3",)}
+
+
 def _build_bench(model: RobotModel, work: Path, generated: Path,
-                 levels: tuple[str, ...] = ("-O2", "-O3")) -> dict[str, Path]:
+                 levels: tuple[str, ...] = ("-O2", "-O3"),
+                 peers: Peers | None = None) -> dict[str, Path]:
     prefix = cmeel_prefix()
     # The kernels the folder holds (a --kernels controller folder: G0 and ctrl_dyn), timed alone.
     has = [f"-DSMC_HAS_{k}=1" for k in read_layout(generated, model.name)["kernels"]]
     inc = [f"-I{runtime_dir() / 'include'}", f"-I{generated}",
            f"-I{prefix / 'include'}", "-I/usr/include/eigen3"]
-    # The definitions Pinocchio's CMake config exports (its joint variant needs the larger MPL
-    # limits; template instantiation links against libpinocchio_default).
-    pin_defs = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
-                "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
-                "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
+    with_peers = (peers.defines() + peers.include_dirs()) if peers else []
     source = runtime_dir() / "bench" / "bench_main.cpp"
     # The harness (the Pinocchio routes instantiated here, the law by hand) at the same level
-    # as the generated C: -O2, and -O3 for both sides.
-    mains = {}
-    for level in levels:
-        mains[level] = work / f"bench_main{level}.o"
-        subprocess.run(["g++", level, "-std=c++17", "-DNDEBUG", *pin_defs,
-                        *robot_defines(model.name), *has, *inc, "-c", str(source), "-o",
-                        str(mains[level])], check=True, capture_output=True)
-    variants = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3"), "O3": ("-O3",)}
+    # as the generated C: -O2, and -O3 for both sides; template instantiation links against
+    # libpinocchio_default. Minutes each (Pinocchio's templates): the levels compile side by side.
+    mains = {level: work / f"bench_main{level}.o" for level in levels}
+    jobs = [subprocess.Popen(["g++", level, "-std=c++17", "-DNDEBUG", *PINOCCHIO_DEFINES,
+                              "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+                              *robot_defines(model.name), *has, *with_peers, *inc, "-c",
+                              str(source), "-o", str(obj)], stderr=subprocess.PIPE, text=True)
+            for level, obj in mains.items()]
+    for job in jobs:
+        _, err = job.communicate()
+        if job.returncode != 0:
+            raise subprocess.CalledProcessError(job.returncode, job.args, stderr=err)
     exes = {}
-    for name, flags in variants.items():
+    for name, flags in VARIANTS.items():
         if flags[0] not in mains:
             continue
         objs = compile_objects(model.name, work / name, flags=flags, generated=generated)
+        # each peer's generated C by the same compiler at the same flags
+        for p in peers.built if peers else ():
+            objs.append(work / name / f"{p.name}.o")
+            subprocess.run(["gcc", *flags, "-c", str(p.source), "-o", str(objs[-1])],
+                           check=True, capture_output=True)
         exe = work / f"bench_{name}"
-        main_obj = mains[flags[0]]
-        subprocess.run(["g++", str(main_obj), *map(str, objs), f"-L{prefix / 'lib'}",
+        subprocess.run(["g++", str(mains[flags[0]]), *map(str, objs), f"-L{prefix / 'lib'}",
                         "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}", "-lm", "-o",
                         str(exe)], check=True, capture_output=True)
         exes[name] = exe
@@ -258,9 +269,12 @@ def run_bench(model: RobotModel, quick: bool = False,
         work = Path(tmp)
         model_file = work / "model.txt"
         _write_pinocchio_model(model, model_file)
+        built = peers.build(model, model_file, work, cppadcg=not quick)
         # the -O3 harness takes minutes to compile (Pinocchio's templates): not in --quick
-        exes = _build_bench(model, work, generated, ("-O2",) if quick else ("-O2", "-O3"))
+        exes = _build_bench(model, work, generated, ("-O2",) if quick else ("-O2", "-O3"),
+                            built)
         timings = _run_bench(exes, model_file, rounds, batch, repeats)
+        counts = _host_counts(model, work, exes, model_file, built)
         py_ns = _python_step_ns(model, 300 if quick else 3000)
         gen_s = _generate_seconds(model, work)
         compile_s, stack = _compile_seconds(model, work, generated)
@@ -324,11 +338,47 @@ def run_bench(model: RobotModel, quick: bool = False,
         "cortex_m": sizes,
         "cortex_m_instructions_per_step": instructions,
         "simulation": _sim_speeds(model, generated, quick),
-        "skipped": [f"kernel {k} alone: the folder holds no {k}" for k in
-                    (k.name for k in gen.kernels) if k not in present],
+        "peers": _peer_figures(built, timings),
+        "host_counts": counts,
+        "skipped": [*(f"kernel {k} alone: the folder holds no {k}" for k in
+                      (k.name for k in gen.kernels) if k not in present),
+                    *built.skipped,
+                    *(() if counts else ("host counts: valgrind is not installed",))],
     }
     print(markdown(result))
     return result
+
+
+def _peer_figures(built: Peers, timings: dict[str, dict[str, float]]) -> dict[str, Any]:
+    """Each peer's time at each level beside ctrl_dyn's, and its agreement with ctrl_dyn."""
+    o2 = timings["O2"]
+    return {p.name: {"how": p.how,
+                     "ns": {level: t[p.name] for level, t in timings.items()},
+                     "over_smcgen": {level: t[p.name] / t["smcgen_ctrl_dyn"]
+                                     for level, t in timings.items()},
+                     "agreement": {"M0": o2[f"agreement_{p.name}_M0"],
+                                   "dfdt": o2[f"agreement_{p.name}_dfdt"]}}
+            for p in built.built}
+
+
+# What the host counts cover: smcgen's ctrl_dyn and step, each peer, the library's routes.
+COUNTED = ("smcgen_ctrl_dyn", "smcgen_step", *STRONG_ROUTES, *STRONG_STEPS)
+
+
+def _host_counts(model: RobotModel, work: Path, exes: dict[str, Path], model_file: Path,
+                 built: Peers) -> dict[str, Any]:
+    """Exact per-call counts at -O2 and -O3 (callgrind) and ctrl_dyn's objects (objdump)."""
+    if not host_counts.callgrind_available():
+        return {}
+    names = [*COUNTED, *(p.name for p in built.built)]
+    calls = {level: host_counts.per_call(exes[level], model_file, names, work / f"cg_{level}")
+             for level in ("O2", "O3") if level in exes}
+    objects = {level: {"smcgen_ctrl_dyn": host_counts.object_ops(
+                           work / level / f"{model.name}_ctrl_dyn.o"),
+                       **{p.name: host_counts.object_ops(work / level / f"{p.name}.o")
+                          for p in built.built}}
+               for level in calls}
+    return {"per_call": calls, "objects": objects}
 
 
 def _fp_limit_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
@@ -344,6 +394,37 @@ def _fp_limit_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
                      f"{r['dynamics_ns']['smcgen_ctrl_dyn']:.0f} ns against "
                      f"{lim['limit_ns']:.0f} ns: {lim['ratio']:.2f}x the limit, "
                      f"{lim['flops_per_cycle']:.2f} flops per cycle"))
+    return rows
+
+
+def _peer_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
+    rows = []
+    for p in r.get("peers", {}).values():
+        times = ", ".join(f"{p['ns'][lv]:.0f} ns at -{lv.replace('_', ' -march=')} "
+                          f"({p['over_smcgen'][lv]:.2f}x ctrl_dyn's)" for lv in p["ns"])
+        rows.append((f"M0 + df/dt: {p['how']}",
+                     f"{times}; agrees with ctrl_dyn to {p['agreement']['M0']:.1e} (M0), "
+                     f"{p['agreement']['dfdt']:.1e} (df/dt), relative"))
+    return rows
+
+
+def _count_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
+    counts = r.get("host_counts")
+    if not counts:
+        return []
+    rows = []
+    per_call, levels = counts["per_call"], list(counts["per_call"])
+    for name in per_call[levels[0]]:
+        figs = " / ".join(f"{per_call[lv][name]['Ir']:,.0f}" for lv in levels)
+        data = per_call[levels[0]][name]
+        rows.append((f"instructions per call (callgrind, {' / '.join('-' + lv for lv in levels)})"
+                     f": {name}", f"{figs} (data reads + writes at -{levels[0]}: "
+                     f"{data['Dr'] + data['Dw']:,.0f})"))
+    for lv, objects in counts["objects"].items():
+        for name, o in objects.items():
+            rows.append((f"{name}'s object at -{lv}: instructions, flops (FMA as 2), memory "
+                         "operands per flop", f"{o['instructions']:,}, {o['flops']:,}, "
+                         f"{o['memory_operand'] / max(o['flops'], 1):.2f}"))
     return rows
 
 
@@ -383,6 +464,8 @@ def markdown(r: dict[str, Any]) -> str:
          STRONG_ROUTES[r["strongest_route"]]),
         ("strongest route vs ctrl_dyn, largest difference (df/dt, M0)",
          f"{r['strong_route_agreement']['dfdt']:.1e}, {r['strong_route_agreement']['M0']:.1e}"),
+        *_peer_rows(r),
+        *_count_rows(r),
         ("kernels alone (ns)", kernels),
         ("step of each law, from its state after init (ns)",
          ", ".join(f"{k} {v:.0f}" for k, v in r["law_step_ns"].items())),
