@@ -17,6 +17,9 @@ from smcgen.derive.errors import ModelError
 from smcgen.paths import default_generated, runtime_dir
 
 STRICT_C = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
+# Another tool's generated C, compared with ours (verify/peers.py): the same language standard,
+# so the same arithmetic (ISO C turns off gcc's FMA contraction), without our warnings policy.
+PEER_C = ["-std=c99"]
 CORTEX_M = {
     # Cortex-M7 with the double-precision FPU (e.g. STM32H7, the MPS2-AN500 board in QEMU).
     "cortex-m7": ["-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-d16", "-mfloat-abi=hard"],

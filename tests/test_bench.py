@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from smcgen.codegen.generate import generate
 from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.model import load_model
 from smcgen.verify import host_counts, peers
@@ -98,6 +99,25 @@ def test_the_casadi_peer_is_the_graph_smcgen_prints(tmp_path: Path) -> None:
             iw, w = (ctypes.c_longlong * 64)(), (ctypes.c_double * 64)()
             assert f(arg, res, iw, w, 0) == 0
             np.testing.assert_allclose(out, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
+
+
+def test_the_peers_are_counted_on_a_target_as_ctrl_dyn_is(tmp_path: Path) -> None:
+    """kernel_count.c calls ctrl_dyn or a peer; its count is exact and covers the call."""
+    from smcgen.verify import targets
+
+    if not targets.available("cortex-m7"):
+        pytest.skip("no Cortex-M toolchain (setup.sh installs it)")
+    model = load_model(ROOT / "models" / "puma560.toml")
+    peer = peers.casadi_peers(model, tmp_path)[0]
+    mine = targets.kernel_instructions(model, "cortex-m7", tmp_path / "a")
+    theirs = targets.kernel_instructions(model, "cortex-m7", tmp_path / "a",
+                                         peer=(peer.source, peer.macro))
+    assert theirs == targets.kernel_instructions(model, "cortex-m7", tmp_path / "b",
+                                                 peer=(peer.source, peer.macro))
+    # the same graph, one straight-line function each: within a fifth of each other; and the
+    # count covers the call (at least one instruction per two of the printer's flops)
+    assert 0.8 < theirs / mine < 1.25
+    assert mine > 0.5 * generate(model).flops("ctrl_dyn")
 
 
 @pytest.mark.slow

@@ -21,6 +21,7 @@ import numpy as np
 from smcgen.bindings.runtime import check_generated, read_layout
 from smcgen.bindings.toolchain import (
     CORTEX_M,
+    PEER_C,
     PINOCCHIO_DEFINES,
     cmeel_prefix,
     compile_objects,
@@ -38,7 +39,7 @@ from smcgen.paths import default_generated, models_dir, runtime_dir
 from . import host_counts, peers
 from .cpu import host_cpu
 from .peers import Peers
-from .targets import CLOCKS_MHZ, step_instructions
+from .targets import CLOCKS_MHZ, kernel_instructions, step_instructions
 from .targets import available as cortexm_available
 
 
@@ -87,7 +88,7 @@ def _build_bench(model: RobotModel, work: Path, generated: Path,
         # each peer's generated C by the same compiler at the same flags
         for p in peers.built if peers else ():
             objs.append(work / name / f"{p.name}.o")
-            subprocess.run(["gcc", *flags, "-c", str(p.source), "-o", str(objs[-1])],
+            subprocess.run(["gcc", *PEER_C, *flags, "-c", str(p.source), "-o", str(objs[-1])],
                            check=True, capture_output=True)
         exe = work / f"bench_{name}"
         subprocess.run(["g++", str(mains[flags[0]]), *map(str, objs), f"-L{prefix / 'lib'}",
@@ -275,6 +276,7 @@ def run_bench(model: RobotModel, quick: bool = False,
                             built)
         timings = _run_bench(exes, model_file, rounds, batch, repeats)
         counts = _host_counts(model, work, exes, model_file, built)
+        target_counts = _target_counts(model, work, generated, built)
         py_ns = _python_step_ns(model, 300 if quick else 3000)
         gen_s = _generate_seconds(model, work)
         compile_s, stack = _compile_seconds(model, work, generated)
@@ -340,6 +342,7 @@ def run_bench(model: RobotModel, quick: bool = False,
         "simulation": _sim_speeds(model, generated, quick),
         "peers": _peer_figures(built, timings),
         "host_counts": counts,
+        "target_counts": target_counts,
         "skipped": [*(f"kernel {k} alone: the folder holds no {k}" for k in
                       (k.name for k in gen.kernels) if k not in present),
                     *built.skipped,
@@ -381,6 +384,23 @@ def _host_counts(model: RobotModel, work: Path, exes: dict[str, Path], model_fil
     return {"per_call": calls, "objects": objects}
 
 
+# The targets with double-precision FP hardware, where the peers' double C is a fair match.
+DOUBLE_TARGETS = ("cortex-m7", "rv64gc")
+
+
+def _target_counts(model: RobotModel, work: Path, generated: Path,
+                   built: Peers) -> dict[str, dict[str, float]]:
+    """ctrl_dyn's and each peer's instructions per call under QEMU, in double."""
+    out = {}
+    for target in (t for t in DOUBLE_TARGETS if cortexm_available(t)):
+        folder = work / "kernel_counts"
+        out[target] = {"smcgen_ctrl_dyn": kernel_instructions(model, target, folder, generated),
+                       **{p.name: kernel_instructions(model, target, folder, generated,
+                                                      (p.source, p.macro))
+                          for p in built.built}}
+    return out
+
+
 def _fp_limit_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
     cpu, lim = r.get("cpu"), r.get("ctrl_dyn_fp_limit")
     if not cpu:
@@ -408,6 +428,17 @@ def _peer_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
     return rows
 
 
+def _target_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
+    rows = []
+    for target, per in r.get("target_counts", {}).items():
+        mine = per["smcgen_ctrl_dyn"]
+        rows.append((f"{target} double, instructions per call under QEMU: ctrl_dyn; each peer "
+                     "(its ratio to ctrl_dyn)", f"{mine:,.0f}; " + ", ".join(
+                         f"{k} {v:,.0f} ({v / mine:.2f}x)" for k, v in per.items()
+                         if k != "smcgen_ctrl_dyn")))
+    return rows
+
+
 def _count_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
     counts = r.get("host_counts")
     if not counts:
@@ -423,8 +454,11 @@ def _count_rows(r: dict[str, Any]) -> list[tuple[str, str]]:
     for lv, objects in counts["objects"].items():
         for name, o in objects.items():
             rows.append((f"{name}'s object at -{lv}: instructions, flops (FMA as 2), memory "
-                         "operands per flop", f"{o['instructions']:,}, {o['flops']:,}, "
-                         f"{o['memory_operand'] / max(o['flops'], 1):.2f}"))
+                         "operands per flop (literals, stack)",
+                         f"{o['instructions']:,}, {o['flops']:,}, "
+                         f"{o['memory_operand'] / max(o['flops'], 1):.2f} "
+                         f"({o['constant_operand'] / max(o['flops'], 1):.2f}, "
+                         f"{o['stack_operand'] / max(o['flops'], 1):.2f})"))
     return rows
 
 
@@ -466,6 +500,7 @@ def markdown(r: dict[str, Any]) -> str:
          f"{r['strong_route_agreement']['dfdt']:.1e}, {r['strong_route_agreement']['M0']:.1e}"),
         *_peer_rows(r),
         *_count_rows(r),
+        *_target_rows(r),
         ("kernels alone (ns)", kernels),
         ("step of each law, from its state after init (ns)",
          ", ".join(f"{k} {v:.0f}" for k, v in r["law_step_ns"].items())),
