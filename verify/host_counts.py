@@ -8,7 +8,9 @@ Times move with the machine and its load; these do not. Two counters, both exact
   of the "empty" candidate (the loop and the std::function call alone), per call;
 - objdump reads a straight-line kernel's object (ctrl_dyn and the generated peers have no loops,
   so what the object holds is what a call executes): its FP arithmetic instructions, an FMA
-  counted as two flops, and its instructions with a memory operand.
+  counted as two flops, and its instructions with a memory operand, of which those that load a
+  literal (rip-relative) and those on the stack (spills and their reloads); the rest read the
+  inputs and write the outputs.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def object_ops(obj: Path) -> dict[str, int]:
     """FP arithmetic of a straight-line object: flops (FMA 2, packed by its lanes) and mix."""
     text = subprocess.run(["objdump", "-d", "--no-show-raw-insn", str(obj)], check=True,
                           capture_output=True, text=True).stdout
-    flops = arith = memory = total = 0
+    flops = arith = memory = constants = stack = total = 0
     for line in text.splitlines():
         parts = line.split("\t")
         if len(parts) < 2 or not parts[0].strip().endswith(":"):
@@ -70,6 +72,8 @@ def object_ops(obj: Path) -> dict[str, int]:
         mnemonic, operands = fields[0], fields[1] if len(fields) > 1 else ""
         total += 1
         memory += "(%" in operands
+        constants += "(%rip)" in operands  # a literal loaded from .rodata
+        stack += "(%rsp)" in operands or "(%rbp)" in operands  # a spill or its reload
         lanes = 1
         if _PACKED.search(mnemonic):  # 128 or 256 bits of doubles (pd) or floats (ps)
             lanes = (4 if "%ymm" in operands else 2) * (2 if mnemonic.endswith("ps") else 1)
@@ -80,4 +84,4 @@ def object_ops(obj: Path) -> dict[str, int]:
             arith += 1
             flops += lanes
     return {"instructions": total, "fp_arithmetic": arith, "flops": flops,
-            "memory_operand": memory}
+            "memory_operand": memory, "constant_operand": constants, "stack_operand": stack}
