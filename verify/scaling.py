@@ -25,6 +25,7 @@ from smcgen.derive.model import load_model
 from smcgen.derive.model_writer import ModelWriter
 from smcgen.fileio.folder import write
 
+from . import host_counts, peers
 from .bench import (
     STRONG_ROUTES,
     STRONG_STEPS,
@@ -70,7 +71,8 @@ def generic_chain_toml(n: int) -> str:
 
 
 def measure(n: int, work: Path, rounds: int = 200, batch: int = 100,
-            timing: bool = True) -> dict[str, Any]:
+            timing: bool = True, cppadcg: bool = True,
+            tools: Path | None = None) -> dict[str, Any]:
     """One row of the table for the n-joint chain; without `timing`, no bench harness (it
     compiles Pinocchio's templates for the chain: about two minutes per chain here)."""
     work.mkdir(parents=True, exist_ok=True)
@@ -100,12 +102,23 @@ def measure(n: int, work: Path, rounds: int = 200, batch: int = 100,
     pin_file = work / "model.txt"
     _write_pinocchio_model(model, pin_file)
     (work / "bench").mkdir()
-    timings = _run_bench(_build_bench(model, work / "bench", folder, ("-O2",)), pin_file,
-                         rounds, batch, 1)["O2"]
+    built = peers.build(model, pin_file, work / "bench", cppadcg, tools)
+    exes = _build_bench(model, work / "bench", folder, ("-O2",), built)
+    timings = _run_bench(exes, pin_file, rounds, batch, 1)["O2"]
     strong = min(timings[k] for k in STRONG_ROUTES if k != "pinocchio_crba_abaderiv")
+    counted = ["smcgen_ctrl_dyn", *STRONG_ROUTES, *(p.name for p in built.built)]
+    counts = ({k: c["Ir"] for k, c in host_counts.per_call(
+        exes["O2"], pin_file, counted, work / "counts").items()}
+        if host_counts.callgrind_available() else {})
     return {
         **row,
+        "instructions": counts,
+        "peers_ns": {p.name: timings[p.name] for p in built.built},
+        "peers_agreement": max((timings[f"agreement_{p.name}_{part}"] for p in built.built
+                                for part in ("M0", "dfdt")), default=0.0),
+        "peers_skipped": list(built.skipped),
         "ctrl_dyn_ns": timings["smcgen_ctrl_dyn"],
+        **({"ctrl_dyn_instructions": counts["smcgen_ctrl_dyn"]} if counts else {}),
         "pinocchio_crba_abaderiv_ns": timings["pinocchio_crba_abaderiv"],
         "pinocchio_strong_ns": strong,
         "step_ns": timings["smcgen_step"],
@@ -121,10 +134,32 @@ def run_scaling(dofs: tuple[int, ...] = DEFAULT_DOFS, quick: bool = False,
     with tempfile.TemporaryDirectory(prefix="smcgen-scaling-") as tmp:
         for n in dofs:
             rows.append(measure(n, Path(tmp) / f"chain{n}", *((30, 100) if quick else (200, 100)),
-                                timing=timing))
+                                timing=timing, cppadcg=not quick, tools=Path(tmp) / "tools"))
             print(f"chain{n}: done", file=sys.stderr, flush=True)
     print(markdown(rows))
     return rows
+
+
+def _count_lines(rows: list[dict]) -> list[str]:
+    """Instructions per call (callgrind) and the peers' times, where the rows have them."""
+    counted = [r for r in rows if r.get("instructions")]
+    if not counted:
+        return []
+    names = sorted({k for r in counted for k in r["peers_ns"]})
+    lines = ["", "Instructions per call (callgrind, exact), and the peers that generate code "
+             "(time, its ratio to ctrl_dyn's)", "",
+             "| DOF | ctrl_dyn | fewest Pinocchio route (ratio) | "
+             + " | ".join(names) + " |", "|" + "---|" * (3 + len(names))]
+    for r in counted:
+        ins = r["instructions"]
+        fewest = min(ins[k] for k in STRONG_ROUTES)
+        peer_cells = " | ".join(
+            f"{ins[k]:,.0f}; {r['peers_ns'][k]:.0f} ns ({r['peers_ns'][k] / r['ctrl_dyn_ns']:.2f}x)"
+            if k in r["peers_ns"] else "not built" for k in names)
+        lines.append(f"| {r['dof']} | {ins['smcgen_ctrl_dyn']:,.0f} | {fewest:,.0f} "
+                     f"({fewest / ins['smcgen_ctrl_dyn']:.1f}x) | {peer_cells} |")
+    lines += [f"\nskipped: {s}" for s in sorted({s for r in counted for s in r["peers_skipped"]})]
+    return lines
 
 
 def markdown(rows: list[dict]) -> str:
@@ -144,11 +179,13 @@ def markdown(rows: list[dict]) -> str:
             f"| {r['dof']} | {r['generate_s']:.2f} s | {r['compile_all_s']:.1f} / "
             f"{r['compile_controller_s']:.1f} s | {r['all_c_bytes'] / 1024:.0f} / "
             f"{r['controller_c_bytes'] / 1024:.0f} KiB | {r['flops_ctrl_dyn']} " + timed)
+    lines += _count_lines(rows)
     if len(rows) > 1:  # growth exponents between the first and last row
         a, b = rows[0], rows[-1]
         k = math.log(b["dof"] / a["dof"])
         keys = [("flops", "flops_ctrl_dyn"), ("C size", "all_c_bytes"),
-                ("compile", "compile_all_s"), ("ctrl_dyn time", "ctrl_dyn_ns")]
+                ("compile", "compile_all_s"), ("ctrl_dyn time", "ctrl_dyn_ns"),
+                ("ctrl_dyn instructions", "ctrl_dyn_instructions")]
         lines.append("")
         lines.append("growth ~ DOF^p between the ends: " + ", ".join(
             f"{label} p = {math.log(b[key] / a[key]) / k:.1f}" for label, key in keys
