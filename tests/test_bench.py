@@ -101,6 +101,7 @@ def test_the_casadi_peer_is_the_graph_smcgen_prints(tmp_path: Path) -> None:
             np.testing.assert_allclose(out, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
 
 
+@pytest.mark.slow
 def test_the_peers_are_counted_on_a_target_as_ctrl_dyn_is(tmp_path: Path) -> None:
     """kernel_count.c calls ctrl_dyn or a peer; its count is exact and covers the call."""
     from smcgen.verify import targets
