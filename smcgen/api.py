@@ -36,7 +36,6 @@ def generate(model: ModelLike, out: str | Path | None = None, kernels: str = "al
     """Generate into `out` (default `./generated/<robot>`); returns the folder. `kernels`:
     "all", "controller" (what firmware needs) or a comma-separated list."""
     from smcgen.codegen.generate import generate as generate_files
-    from smcgen.commands.code import check_laws
     from smcgen.fileio.folder import write
 
     m = load(model)
@@ -45,6 +44,21 @@ def generate(model: ModelLike, out: str | Path | None = None, kernels: str = "al
     check_laws(m, gen)
     write(gen.files, folder, m.name)
     return folder
+
+
+def check_laws(model: RobotModel, gen) -> None:
+    """Compile a law from SMCGEN_LAW_PATH before its folder is written, so a law that does not
+    build is refused with nothing written (the built-in laws are built by the test suite):
+    bindings/toolchain.py's check_law_build."""
+    import shutil
+
+    from smcgen.bindings.toolchain import check_law_build
+    from smcgen.laws import law_set
+
+    if model.controller is None or shutil.which("gcc") is None:
+        return
+    if not all(law.builtin for law in law_set(model.controller.laws)):
+        check_law_build(gen.files, gen.law_lines, model.name)
 
 
 def check(model: ModelLike, folder: str | Path | None = None, kernels: str = "all") -> str:

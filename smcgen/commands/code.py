@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from smcgen import paths
+from smcgen.api import check_laws
 from smcgen.derive.errors import ModelError
 from smcgen.fileio.atomic import replace_file
 
@@ -60,20 +61,6 @@ def generate_model(model_arg: str, out: str | None = None, check: bool = False,
               "pi/2 taken as "
               f"exact: {', '.join(model.snapped)}")
     return 0
-
-
-def check_laws(model, gen) -> None:
-    """A law from SMCGEN_LAW_PATH is compiled before its folder is written (the built-in ones
-    are built by the test suite): bindings/toolchain.py's check_law_build."""
-    import shutil
-
-    from smcgen.bindings.toolchain import check_law_build
-    from smcgen.laws import law_set
-
-    if model.controller is None or shutil.which("gcc") is None:
-        return
-    if not all(law.builtin for law in law_set(model.controller.laws)):
-        check_law_build(gen.files, gen.law_lines, model.name)
 
 
 def cmd_urdf(args: argparse.Namespace) -> int:
