@@ -5,7 +5,11 @@ from __future__ import annotations
 import argparse
 import re
 import subprocess
+from pathlib import Path
 
+import pytest
+
+from . import import_guard
 from .support import ROOT
 
 # A user's clone has neither the design folder beside the repository nor this machine's paths.
@@ -61,45 +65,22 @@ LEAVES = {"__version__", "paths", "pinned"}
 TOP = {"api", "cli", "commands", "testing", "__main__"}
 
 
-def _imports(path) -> set[str]:
-    import ast
-
-    tree = ast.parse(path.read_text())
-    out = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:  # relative: within the package
-                out.add(f".{node.module or ''}")
-            elif node.module == "smcgen":  # from smcgen import api: the name is the module
-                out.update(f"smcgen.{a.name}" for a in node.names)
-            elif node.module:
-                out.add(node.module)
-        elif isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-    return out
-
-
 def test_packages_import_only_upstream() -> None:
-    bad = []
-    for package, allowed in ALLOWED.items():
-        for path in sorted((ROOT / package).rglob("*.py")):
-            for name in _imports(path):
-                parts = name.split(".")
-                upstream = parts[0] == "smcgen" and len(parts) > 1 and parts[1] in ALLOWED
-                if upstream and parts[1] != package and parts[1] not in allowed:
-                    bad.append(f"{package}/{path.name} imports {name}")
+    """Relative, function-level and importlib imports included (tests/import_guard.py)."""
+    bad = import_guard.layering_violations(ROOT, ALLOWED, TOP)
     assert not bad, "\n".join(bad)
 
 
-def test_no_package_imports_the_top_and_the_leaves_import_nothing() -> None:
+def test_the_grants_themselves_flow_one_way() -> None:
+    assert not import_guard.allowed_cycles(ALLOWED)
+
+
+def test_the_leaves_import_nothing_of_the_project() -> None:
     bad = []
-    for package in ALLOWED:
-        for path in sorted((ROOT / package).rglob("*.py")):
-            bad += [f"{package}/{path.name} imports {name}" for name in _imports(path)
-                    if name.split(".")[:2] in (["smcgen", t] for t in TOP)]
     for leaf in ("__init__.py", "paths.py", "pinned.py"):
-        bad += [f"smcgen/{leaf} imports {name}" for name in _imports(ROOT / "smcgen" / leaf)
-                if name.startswith(("smcgen", "."))]
+        path = ROOT / "smcgen" / leaf
+        bad += [f"smcgen/{leaf} imports {name}" for name in import_guard.imports(path, ROOT)
+                if name.startswith("smcgen")]
     assert not bad, "\n".join(bad)
 
 
@@ -113,37 +94,50 @@ def test_every_module_belongs_to_a_guarded_package() -> None:
     assert top_level <= LEAVES | TOP, sorted(top_level - LEAVES - TOP)
 
 
-def _package_dirs():
-    for package in ALLOWED:
-        yield package, ROOT / package
-        for sub in sorted((ROOT / package).rglob("__init__.py")):
-            if sub.parent != ROOT / package:
-                yield ".".join(sub.parent.relative_to(ROOT).parts), sub.parent
+def test_no_import_cycle_anywhere_in_the_project() -> None:
+    """Across sub-packages too (codegen.c, smcgen.commands), function-level imports counted."""
+    found = import_guard.cycles(ROOT, [*ALLOWED, "smcgen"])
+    assert not found, "\n".join(found)
 
 
-def test_no_import_cycle_within_a_package() -> None:
-    for package, folder in _package_dirs():
-        graph = {p.stem: {n[1:].split(".")[0] for n in _imports(p) if n.startswith(".")}
-                 for p in folder.glob("*.py")}
-        prefix = f"smcgen.{package}."
-        for p in folder.glob("*.py"):
-            graph[p.stem] |= {n[len(prefix):].split(".")[0] for n in _imports(p)
-                              if n.startswith(prefix)}
-        seen: dict[str, int] = {}
+# ---- the guard itself: each kind of violation, planted, fails it --------------------------
 
-        def visit(node: str, trail: tuple[str, ...], graph=graph, seen=seen,
-                  package=package) -> None:
-            if seen.get(node) == 1:
-                raise AssertionError(f"{package}: import cycle {' -> '.join((*trail, node))}")
-            if seen.get(node) == 2 or node not in graph:
-                return
-            seen[node] = 1
-            for nxt in sorted(graph[node]):
-                visit(nxt, (*trail, node))
-            seen[node] = 2
+PLANTED = {
+    # a relative import reaching downstream: derive may not import simulate
+    "relative": ({"derive/x.py": "from ..simulate import loop\n"}, "derive/x.py imports"),
+    # importlib of a literal name, inside a function
+    "importlib": ({"derive/x.py": "import importlib\n\ndef f():\n"
+                                  "    return importlib.import_module('smcgen.verify.bench')\n"},
+                  "derive/x.py imports smcgen.verify.bench"),
+    # a name computed at run time cannot be checked at all
+    "dynamic": ({"derive/x.py": "import importlib\n\ndef f(n):\n"
+                                "    return importlib.import_module(n)\n"},
+                "a dynamic import"),
+    # a sub-package's module importing the top that composes the packages
+    "top": ({"codegen/c/x.py": "from smcgen import api\n"}, "the top"),
+}
 
-        for node in sorted(graph):
-            visit(node, ())
+
+@pytest.mark.parametrize("kind", sorted(PLANTED))
+def test_a_planted_violation_fails_the_guard(tmp_path: Path, kind: str) -> None:
+    files, expected = PLANTED[kind]
+    for name, text in {"derive/__init__.py": "", "codegen/__init__.py": "",
+                       "codegen/c/__init__.py": "", **files}.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    bad = import_guard.layering_violations(tmp_path, ALLOWED, TOP)
+    assert any(expected in line for line in bad), bad
+
+
+def test_a_planted_cycle_through_a_sub_package_fails_the_guard(tmp_path: Path) -> None:
+    for name, text in {"codegen/__init__.py": "", "codegen/c/__init__.py": "",
+                       "codegen/b.py": "from .c import a\n",
+                       "codegen/c/a.py": "def f():\n    from smcgen.codegen import b\n"}.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    assert import_guard.cycles(tmp_path, ["codegen"]) == [
+        "smcgen.codegen.b -> smcgen.codegen.c.a -> smcgen.codegen.b"]
+    assert import_guard.allowed_cycles({**ALLOWED, "derive": {"laws", "verify"}})
 
 
 def test_every_command_is_in_the_help_and_the_readme() -> None:
