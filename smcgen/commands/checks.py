@@ -138,7 +138,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     common.add_generated(fz)
     fz.set_defaults(func=cmd_fuzz)
 
-    b = sub.add_parser("bench", help="speed and size, side by side with Pinocchio and Python")
+    b = sub.add_parser("bench", help="speed and size, side by side with Pinocchio, the code "
+                       "generators CasADi and CppADCodeGen, and Python; exact counts")
     b.add_argument("model", help=common.MODEL_HELP)
     b.add_argument("--json")
     b.add_argument("--quick", action="store_true", help="few repetitions (CI)")
