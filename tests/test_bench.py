@@ -110,11 +110,11 @@ def test_the_peers_are_counted_on_a_target_as_ctrl_dyn_is(tmp_path: Path) -> Non
         pytest.skip("no Cortex-M toolchain (setup.sh installs it)")
     model = load_model(ROOT / "models" / "puma560.toml")
     peer = peers.casadi_peers(model, tmp_path)[0]
-    mine = targets.kernel_instructions(model, "cortex-m7", tmp_path / "a")
-    theirs = targets.kernel_instructions(model, "cortex-m7", tmp_path / "a",
-                                         peer=(peer.source, peer.macro))
-    assert theirs == targets.kernel_instructions(model, "cortex-m7", tmp_path / "b",
-                                                 peer=(peer.source, peer.macro))
+    first = targets.kernel_instructions(model, "cortex-m7", tmp_path / "a",
+                                        peers=((peer.source, peer.macro),))
+    assert first == targets.kernel_instructions(model, "cortex-m7", tmp_path / "b",
+                                                peers=((peer.source, peer.macro),))
+    mine, theirs = first["smcgen_ctrl_dyn"], first[peer.name]
     # the same graph, one straight-line function each: within a fifth of each other; and the
     # count covers the call (at least one instruction per two of the printer's flops)
     assert 0.8 < theirs / mine < 1.25

@@ -391,14 +391,10 @@ DOUBLE_TARGETS = ("cortex-m7", "rv64gc")
 def _target_counts(model: RobotModel, work: Path, generated: Path,
                    built: Peers) -> dict[str, dict[str, float]]:
     """ctrl_dyn's and each peer's instructions per call under QEMU, in double."""
-    out = {}
-    for target in (t for t in DOUBLE_TARGETS if cortexm_available(t)):
-        folder = work / "kernel_counts"
-        out[target] = {"smcgen_ctrl_dyn": kernel_instructions(model, target, folder, generated),
-                       **{p.name: kernel_instructions(model, target, folder, generated,
-                                                      (p.source, p.macro))
-                          for p in built.built}}
-    return out
+    # kernel_instructions keys a peer by its source's stem, which is the peer's name
+    peers = tuple((p.source, p.macro) for p in built.built)
+    return {target: kernel_instructions(model, target, work / "kernel_counts", generated, peers)
+            for target in DOUBLE_TARGETS if cortexm_available(target)}
 
 
 def _fp_limit_rows(r: dict[str, Any]) -> list[tuple[str, str]]:

@@ -140,27 +140,31 @@ def step_instructions(model, target: str, precision: str, work: Path,
 
 
 def kernel_instructions(model, target: str, work: Path, generated: Path | None = None,
-                        peer: tuple[Path, str] | None = None,
-                        calls: tuple[int, int] = (2, 6)) -> float:
-    """Instructions per call of ctrl_dyn in double on `target`, or of a peer's generated C:
-    `peer` is its source and the macro kernel_count.c calls it through (PEER_CASADI or
-    PEER_CPPADCG), compiled by the same compiler at the same flags."""
+                        peers: tuple[tuple[Path, str], ...] = (),
+                        calls: tuple[int, int] = (2, 6)) -> dict[str, float]:
+    """Instructions per call of ctrl_dyn in double on `target` ("smcgen_ctrl_dyn"), and of each
+    peer's generated C (keyed by its source's stem): a peer is its source and the macro
+    kernel_count.c calls it through (PEER_CASADI or PEER_CPPADCG), compiled by the same
+    compiler at the same flags. The folder is compiled once for all of them."""
     generated = generated or default_generated(model.name)
     work.mkdir(parents=True, exist_ok=True)
     flags, objs = target_objects(model.name, target, "double", work / f"kernel_{target}",
                                  generated)
-    tag, defines = "ctrl_dyn", ()
-    if peer is not None:
-        source, macro = peer
-        tag, obj = source.stem, work / f"{source.stem}_{target}.o"
+
+    def per_call(tag: str, extra: list[Path], defines: tuple[str, ...]) -> float:
+        counts = [executed_instructions(
+            _link(model.name, target, flags, [*objs, *extra], generated, work,
+                  "kernel_count.c", work / f"kernel_{tag}_{target}_{k}.elf",
+                  (*defines, f"-DCOUNT_CALLS={k}")), target, work) for k in calls]
+        return (counts[1] - counts[0]) / (calls[1] - calls[0])
+
+    out = {"smcgen_ctrl_dyn": per_call("ctrl_dyn", [], ())}
+    for source, macro in peers:
+        obj = work / f"{source.stem}_{target}.o"
         subprocess.run([TARGETS[target].cc, *PEER_C, "-O2", *flags, "-c", str(source), "-o",
                         str(obj)], check=True, capture_output=True)
-        objs, defines = [*objs, obj], (f"-D{macro}={source.stem}",)
-    counts = [executed_instructions(
-        _link(model.name, target, flags, objs, generated, work, "kernel_count.c",
-              work / f"kernel_{tag}_{target}_{k}.elf", (*defines, f"-DCOUNT_CALLS={k}")),
-        target, work) for k in calls]
-    return (counts[1] - counts[0]) / (calls[1] - calls[0])
+        out[source.stem] = per_call(source.stem, [obj], (f"-D{macro}={source.stem}",))
+    return out
 
 
 # Clocks the share of the 500 us budget is stated at (typical parts: STM32F7/H7 at 216 MHz and
