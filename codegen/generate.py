@@ -16,24 +16,16 @@ from pathlib import Path
 import casadi as ca
 import jinja2
 import numpy as np
+from smcgen.contract import APPROACH, BLEND_TIME, ESTIMATOR_GAINS, Gain
 from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.errors import ModelError
 from smcgen.derive.kernels import KERNELS, of_form
 from smcgen.derive.names import file_label
 from smcgen.derive.robot import RobotModel
 from smcgen.fileio.folder import MANIFEST, manifest_text
-from smcgen.laws import (
-    APPROACH,
-    BLEND_TIME,
-    ESTIMATOR_GAINS,
-    Gain,
-    Law,
-    LawError,
-    gains_of_set,
-    law_set,
-)
+from smcgen.laws import Law, LawError, gains_of_set, law_set
 
-from smcgen import __version__
+from smcgen import __version__, contract
 
 from .c import compose, layout
 from .c.config import CConfig
@@ -265,7 +257,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
         "units": units,
         "kernel_flags": "" if profile == "all" else f" --kernels {profile}",
         "api_functions": [k.name for k in kernels]
-        + (list(layout.FUNCTIONS) if c is not None else []),
+        + (list(contract.FUNCTIONS) if c is not None else []),
     }
     if c is not None:
         ctx.update(_controller_context(model, cfg))
@@ -281,7 +273,7 @@ def _generate(model: RobotModel, progress: Callable[[str], None] | None,
         readme_ctx.update(gains={"tau_max": _plain(model.tau_max)}, gain_rows=[
             (g.name, g.unit, _plain(np.atleast_1d(c.gains[g.name])), g.interval(), g.doc)
             for g in gains_of_set(law_set(c.laws))],
-            status_rows=[(name, v, doc) for name, (v, doc) in layout.STATUS.items()],
+            status_rows=[(name, v, doc) for name, (v, doc) in contract.STATUS.items()],
             approach_rate=_plain(np.atleast_1d(c.gains["approach_rate"])))
     # What tools read to use the folder: which model it was generated from (every command that
     # runs the code checks it), which kernels it holds, and the controller's memory.
@@ -344,8 +336,7 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
     assert c is not None
     laws = law_set(c.laws)
     gains = gains_of_set(laws)
-    estimator = {"backward": f"{cfg.upper}_ESTIMATOR_BACKWARD",
-                 "lowpass": f"{cfg.upper}_ESTIMATOR_LOWPASS"}[c.estimator]
+    estimator = f"{cfg.upper}_ESTIMATOR_{c.estimator.upper()}"  # the header's macro
     env = _env()
     names = {"prefix": cfg.prefix, "U": cfg.upper}
     local = replace(cfg, local=True)  # the controller source #defines R
@@ -384,11 +375,11 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
         "scalar_defaults": [(g.name, literal(float(c.gains[g.name]), cfg))
                             for g in gains if not g.per_joint],
         "status": [(name, f"({v})" if v < 0 else str(v), _c_comment(doc))
-                   for name, (v, doc) in layout.STATUS.items()],
-        "estimators": [(k, v, doc) for k, (v, doc) in layout.ESTIMATORS.items()],
+                   for name, (v, doc) in contract.STATUS.items()],
+        "estimators": [(k, v, doc) for k, (v, doc) in contract.ESTIMATORS.items()],
         "law_codes": [(law.name, law.code, law.title) for law in laws],
-        "magic": f"0x{layout.MAGIC:08X}",
-        "magic_busy": f"0x{layout.MAGIC_BUSY:08X}",
+        "magic": f"0x{contract.MAGIC:08X}",
+        "magic_busy": f"0x{contract.MAGIC_BUSY:08X}",
         "structs": [(name, [_field_line(f, cfg) for f in fields])
                     for name, fields in layout.structs(laws).items()],
     }

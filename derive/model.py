@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from smcgen import contract
 from smcgen import laws as laws_registry
 
 from .errors import ModelError
@@ -38,7 +39,7 @@ from .tables import (
 
 FORMAT_VERSION = 1
 _LENGTH_SCALE = {"m": sp.Integer(1), "mm": sp.Rational(1, 1000)}
-ESTIMATORS = ("backward", "lowpass")
+ESTIMATORS = tuple(contract.ESTIMATORS)
 DEFAULT_FAULT_TIMEOUT = "0.02"  # s of refused samples in a row before the controller faults out
 
 
@@ -306,7 +307,7 @@ def _frames(top: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, len
 
 
 def _controller(cr: TableReader, names: Mapping[str, sp.Expr], n: int) -> ControllerDefaults:
-    sample_time = _estimator_gain(cr, "sample_time", laws_registry.SAMPLE_TIME, names)
+    sample_time = _estimator_gain(cr, "sample_time", contract.SAMPLE_TIME, names)
     timeout = cr.real("fault_timeout", names, default=DEFAULT_FAULT_TIMEOUT, positive=True)
     if timeout > 10.0 or timeout < sample_time:
         raise cr.fail("fault_timeout", f"must lie between sample_time and 10 s, got {timeout:g}")
@@ -334,9 +335,9 @@ def _controller(cr: TableReader, names: Mapping[str, sp.Expr], n: int) -> Contro
     controller = ControllerDefaults(
         sample_time=sample_time,
         estimator=cr.text("estimator", ESTIMATORS),
-        lowpass_cutoff_hz=_estimator_gain(cr, "lowpass_cutoff_hz", laws_registry.LOWPASS_HZ,
+        lowpass_cutoff_hz=_estimator_gain(cr, "lowpass_cutoff_hz", contract.LOWPASS_HZ,
                                           names),
-        lowpass_damping=_estimator_gain(cr, "lowpass_damping", laws_registry.LOWPASS_ZETA,
+        lowpass_damping=_estimator_gain(cr, "lowpass_damping", contract.LOWPASS_ZETA,
                                         names),
         max_missed=round(timeout / sample_time),
         laws=tuple(law_names),
@@ -370,12 +371,12 @@ def with_law_set(model: RobotModel, laws: Sequence[str]) -> RobotModel:
         k: v for k, v in c.gains.items() if k in keep}))
 
 
-def _default(gain: laws_registry.Gain, n: int) -> Any:
+def _default(gain: contract.Gain, n: int) -> Any:
     assert gain.default is not None
     return np.full(n, gain.default) if gain.per_joint else gain.default
 
 
-def _estimator_gain(r: TableReader, key: str, gain: laws_registry.Gain,
+def _estimator_gain(r: TableReader, key: str, gain: contract.Gain,
                     names: Mapping[str, sp.Expr]) -> float:
     """One of the estimator's gains under its model-file key, within the controller's range."""
     value = r.real(key, names)
@@ -385,7 +386,7 @@ def _estimator_gain(r: TableReader, key: str, gain: laws_registry.Gain,
     return value
 
 
-def _gain(r: TableReader, gain: laws_registry.Gain, names: Mapping[str, sp.Expr], n: int) -> Any:
+def _gain(r: TableReader, gain: contract.Gain, names: Mapping[str, sp.Expr], n: int) -> Any:
     """One law gain from its table: per joint a value or an array of n; the law's range."""
     if not r.has(gain.name):
         if gain.default is None:

@@ -21,7 +21,7 @@ import jinja2
 import numpy as np
 from smcgen.bindings.runtime import check_generated, load, py_name, read_layout
 from smcgen.bindings.toolchain import robot_defines, run_build
-from smcgen.codegen.c.layout import STATUS
+from smcgen.contract import STATUS
 from smcgen.derive.errors import ModelError
 from smcgen.derive.robot import RobotModel
 from smcgen.fileio.atomic import replacing

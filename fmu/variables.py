@@ -13,9 +13,9 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from smcgen.codegen.c.layout import STATUS
+from smcgen.contract import APPROACH, BLEND_TIME, ESTIMATOR_GAINS, STATUS, Gain, estimators_text
 from smcgen.derive.robot import RobotModel
-from smcgen.laws import APPROACH, BLEND_TIME, ESTIMATOR_GAINS, Gain, gains_of_set, law_set
+from smcgen.laws import gains_of_set, law_set
 
 if TYPE_CHECKING:
     from smcgen.simulate.world import World
@@ -105,7 +105,7 @@ def _closed(g: Gain) -> tuple[float | None, float | None]:
 
 
 # The integer parameters of the gains struct, described; the law's codes are the set's.
-_INTEGERS = {"estimator": "0: backward differences, 1: second-order low-pass",
+_INTEGERS = {"estimator": estimators_text(),
              "max_missed": "refused samples in a row before ERR_TIMEOUT"}
 TAU_MAX = Gain("tau_max", "N m (N prismatic)", "torque limit, at most the model's drive limit")
 

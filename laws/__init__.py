@@ -25,62 +25,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from smcgen.contract import (  # re-exported: a law's module declares its gains from here
+    APPROACH,
+    BLEND_TIME,
+    RESERVED,
+    Gain,
+)
 
 # What a law's step computes. "rate": dU, the derivative of U = M0^-1 tau (the sliding-mode
 # laws of the paper: tau = M0 (U + td dU), continuous by construction); "torque": tau itself.
 KINDS = ("rate", "torque")
 DEFAULT_LAWS = ("nsotsmc", "sosmc")
 LAW_PATH = "SMCGEN_LAW_PATH"
-PRECISIONS = ("double", "float")  # what the generated code builds in
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,23}")
-
-
-@dataclass(frozen=True)
-class Gain:
-    """One gain of the `gains` struct: per joint (an array of N) or a scalar."""
-
-    name: str  # C field and model-file key
-    unit: str
-    doc: str
-    default: float | None = None  # None: the model file must give it
-    low: float = 0.0  # valid range; open ends unless *_closed
-    high: float = math.inf
-    low_closed: bool = False
-    high_closed: bool = False
-    per_joint: bool = True
-
-    def problem(self, value: float, precisions: Sequence[str] = PRECISIONS) -> str | None:
-        """Why `value` is out of range in one of `precisions`, or None. A model file's value must
-        lie in the range in every precision the code builds in: 1.99999999 rounds to 2 in
-        single precision, which the float build's open bound refuses."""
-        for precision in precisions:
-            # the value and the bounds as the build holds them (its R(1e-06) is 9.99999997e-07)
-            with np.errstate(over="ignore"):  # beyond float's range: inf, refused below
-                x, low, high = (float(np.float32(v)) if precision == "float" else float(v)
-                                for v in (value, self.low, self.high))
-            lo = x >= low if self.low_closed else x > low
-            hi = x <= high if self.high_closed else x < high
-            if not (math.isfinite(x) and lo and hi):
-                rounded = (f" (in single precision it is {x:.9g})"
-                           if x != value and not math.isnan(value) else "")
-                return f"must {self.range_text()}, got {float(value)!r}{rounded}"
-        return None
-
-    def range_text(self) -> str:
-        """The range in words, as error messages and the docs say it."""
-        low = f"{'>=' if self.low_closed else '>'} {self.low:g}"
-        if math.isinf(self.high):
-            return "be positive" if low == "> 0" else f"be {low}"
-        if not (self.low_closed or self.high_closed):
-            return f"lie strictly between {self.low:g} and {self.high:g}"
-        return f"be {low} and {'<=' if self.high_closed else '<'} {self.high:g}"
-
-    def interval(self) -> str:
-        """The range as the header's comments write it: > 0, in (1, 2), in [0, 10]."""
-        if math.isinf(self.high):
-            return f"{'>=' if self.low_closed else '>'} {self.low:g}"
-        left, right = "[" if self.low_closed else "(", "]" if self.high_closed else ")"
-        return f"in {left}{self.low:g}, {self.high:g}{right}"
 
 
 @dataclass(frozen=True)
@@ -142,39 +99,6 @@ class Law:
 
 class LawError(Exception):
     """A law folder or a law set that cannot be used (the message says which and why)."""
-
-
-# Shared by every torque law: how fast the offset that makes a switch bumpless decays.
-BLEND_TIME = Gain("blend_time", "s", "a switch into a torque law starts from the applied "
-                  "torque and reaches the law's own in this time constant; 0: at once",
-                  default=0.05, low=0.0, high=10.0, low_closed=True, high_closed=True,
-                  per_joint=False)
-
-# Shared by every law set: the approach (docs/design.md, "Start and recovery"). The controller
-# tracks the reference plus an offset that starts at the measured error (at the first sample
-# after init or reset, after a saturated sample, while a law that tracks nothing runs) and
-# decays with a triple pole at approach_rate, slowed where needed so that the offset's own
-# position term moves no joint faster than approach_speed.
-APPROACH_RATE = Gain("approach_rate", "1/s", "triple pole of the approach from the measured "
-                     "state to the reference (time to 1 % of a position offset: 8.4 / rate)",
-                     default=12.0, low=0.0, high=1.0e4, high_closed=True, per_joint=False)
-APPROACH_SPEED = Gain("approach_speed", "rad/s (m/s prismatic)", "fastest approach a position "
-                      "offset may command (the approach's rate is lowered to keep to it)",
-                      default=1.0, low=0.0, high=1.0e3, high_closed=True)
-APPROACH = (APPROACH_RATE, APPROACH_SPEED)
-
-# The estimator's gains every law shares (the model file's sample_time, lowpass_cutoff_hz and
-# lowpass_damping), each range one where the step's arithmetic stays finite in both
-# precisions: the second difference divides by td^2, which overflows float below 5.4e-20 s
-# (every step ERR_NUMERIC, then ERR_TIMEOUT), and the filter's 1 + 2 zeta wc td / 2 overflows
-# at a huge damping. 1 us is below any drive's sample period; 10 s is fault_timeout's bound.
-# The cutoff is further held below the Nyquist frequency 1/(2 td) (a product of two).
-SAMPLE_TIME = Gain("td", "s", "sampling period = TDE delay", low=1e-6, low_closed=True,
-                   high=10.0, high_closed=True, per_joint=False)
-LOWPASS_HZ = Gain("lowpass_hz", "Hz", "low-pass cutoff, below 1/(2 td)", per_joint=False)
-LOWPASS_ZETA = Gain("lowpass_zeta", "", "low-pass damping ratio", high=100.0,
-                    high_closed=True, per_joint=False)
-ESTIMATOR_GAINS = (SAMPLE_TIME, LOWPASS_HZ, LOWPASS_ZETA)
 
 
 def _load_folder(folder: Path) -> Law:
@@ -257,11 +181,6 @@ def _checked(law: Law) -> Law:
     return law
 
 
-# Fields of the gains struct every law set has (codegen/c/layout.py), and the names the
-# controller's C gives its own types and macros (real, N, R): no gain may reuse them.
-RESERVED = frozenset({"tau_max", "td", "lowpass_hz", "lowpass_zeta", "estimator", "law",
-                      "max_missed", "blend_time", "approach_rate", "approach_speed",
-                      "real", "N", "R"})
 # Law names whose generated identifiers are the code's own: law_in (the input struct),
 # <ROBOT>_LAW_CODES and <ROBOT>_LAW_NAMES (header.h.j2).
 RESERVED_LAWS = frozenset({"in", "codes", "names"})

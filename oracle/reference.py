@@ -15,12 +15,11 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 from scipy.signal import cont2discrete
+from smcgen.contract import ERR_NONFINITE, ERR_NUMERIC, ERR_TIMEOUT, OK, SATURATED
 from smcgen.derive.robot import RobotModel
 from smcgen.laws import LawInput, law_set
 
 from .pinocchio_model import PinocchioDynamics
-
-OK, SATURATED, ERR_NONFINITE, ERR_NUMERIC, ERR_TIMEOUT = 0, 1, -1, -5, -6
 
 
 @dataclass(frozen=True)
@@ -30,7 +29,7 @@ class Gains:
     td: float
     lowpass_hz: float
     lowpass_zeta: float
-    estimator: str  # "backward" | "lowpass"
+    estimator: str  # a name of contract.ESTIMATORS
     law: str  # a law of the model's set
     max_missed: int  # refused samples in a row before the controller faults out
 

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-from smcgen.codegen.c.layout import STATUS
+from smcgen.contract import SATURATED, refused
 from smcgen.derive.bounds import check_samples
 from smcgen.derive.errors import ModelError
 from smcgen.derive.robot import RobotModel
@@ -103,8 +103,8 @@ class Run:
             "rms_torque_nm_by_joint": {lab: float(np.sqrt(np.mean(tau[:, i] ** 2)))
                                        for i, lab in enumerate(self.labels)},
             "chattering": {"mean_abs_dtau_nm": float(dtau), "power_above_50hz": hf},
-            "saturated_share": float(np.mean(self.status == STATUS["SATURATED"][0])),
-            "errors": int(np.sum(self.status < 0)),
+            "saturated_share": float(np.mean(self.status == SATURATED)),
+            "errors": int(np.sum(refused(self.status))),
             "finite": bool(np.all(np.isfinite(self.tau))),
             "diverged_at_s": None,
             "lost": self.lost(err),

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
-from smcgen.codegen.c.layout import STATUS
+from smcgen.contract import ERR_NONFINITE, STATUS
 from smcgen.derive.bounds import check_samples
 from smcgen.derive.errors import ModelError
 from smcgen.derive.robot import RobotModel
@@ -591,9 +591,9 @@ def _generic_faults(model: RobotModel, joints: tuple[int, ...]) -> FaultPlan:
     push = 0.1 * float(model.tau_max[j])
     return FaultPlan(case=1, start=2.0, duration=6.0, cases=(
         FaultCase("sample lost (NaN)", "one sample of the exercised joint is NaN", "nan", (j,),
-                  samples=1, expect_status=STATUS["ERR_NONFINITE"][0]),
+                  samples=1, expect_status=ERR_NONFINITE),
         FaultCase("dropout burst", "the joint's encoder gives NaN for 20 samples", "nan", (j,),
-                  samples=20, expect_status=STATUS["ERR_NONFINITE"][0]),
+                  samples=20, expect_status=ERR_NONFINITE),
         FaultCase("stuck sensor", "every encoder repeats one sample for 10 samples", "stuck",
                   samples=10),
         FaultCase("sampling jitter", "every period lasts td (1 +- 10 %), uniform", "jitter",

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from smcgen.contract import SATURATED
 from smcgen.derive.robot import RobotModel
 
 from .loop import ControllerLike, Run, simulate
@@ -92,7 +93,7 @@ def excursion(run: Run, offset: StartOffset) -> dict[str, Any]:
         "max_error_ratio_by_joint": ratio.round(4).tolist(),
         "moved_away_deg": float(np.degrees(away.sum(axis=0) * td).max()),
         "settled_error_deg": float(np.degrees(np.abs(e[late]).max())) if late.any() else None,
-        "saturated_share": float(np.mean(run.status == 1)),
+        "saturated_share": float(np.mean(run.status == SATURATED)),
     }
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from smcgen.contract import refused
 from smcgen.derive.errors import ModelError
 from smcgen.derive.robot import RobotModel
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
@@ -129,7 +130,7 @@ def _outcome(mode: str, run: Run, hand: _Hand) -> TeachOutcome:
     return TeachOutcome(mode=mode, rms_force_n=float(np.sqrt(np.mean(forces**2))),
                         peak_force_n=float(forces.max()),
                         rms_lag_mm=1e3 * float(np.sqrt(np.mean(lags**2))),
-                        refused=int(np.sum(run.status < 0)))
+                        refused=int(np.sum(refused(run.status))))
 
 
 def print_teach(outcomes: list[TeachOutcome], spec: TeachSpec) -> None:

@@ -85,7 +85,7 @@ def with_laws(name: str, laws: tuple[str, ...], folder: Path) -> RobotModel:
 
 
 def out_of_range(gain) -> list[float]:
-    """Values a law gain must refuse (smcgen.laws.Gain): NaN, infinities and the nearest
+    """Values a law gain must refuse (smcgen.contract.Gain): NaN, infinities and the nearest
     numbers outside its range at each finite end."""
     import math
 

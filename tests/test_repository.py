@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import re
 import subprocess
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -44,17 +45,20 @@ def test_docs_the_readme_points_to_exist() -> None:
 # writes and the generated folders it owns, serves all but derive; laws, the registry of
 # control laws, is data below them all). Function-level imports count too.
 ALLOWED = {
-    "laws": set(),
-    "derive": {"laws"},
+    "contract": set(),
+    "laws": {"contract"},
+    "derive": {"contract", "laws"},
     "fileio": {"derive"},
     "importers": {"derive", "fileio"},
-    "codegen": {"derive", "fileio", "laws"},
+    "codegen": {"contract", "derive", "fileio", "laws"},
     "bindings": {"derive", "fileio"},
-    "oracle": {"derive", "laws"},
-    "simulate": {"derive", "codegen", "bindings", "oracle", "fileio", "laws"},
-    "verify": {"derive", "codegen", "bindings", "oracle", "simulate", "fileio", "laws"},
-    "identify": {"derive", "codegen", "bindings", "oracle", "simulate", "fileio", "laws"},
-    "fmu": {"derive", "codegen", "bindings", "simulate", "fileio", "laws"},
+    "oracle": {"contract", "derive", "laws"},
+    "simulate": {"contract", "derive", "codegen", "bindings", "oracle", "fileio", "laws"},
+    "verify": {"contract", "derive", "codegen", "bindings", "oracle", "simulate", "fileio",
+               "laws"},
+    "identify": {"contract", "derive", "codegen", "bindings", "oracle", "simulate", "fileio",
+                 "laws"},
+    "fmu": {"contract", "derive", "codegen", "bindings", "simulate", "fileio", "laws"},
 }
 
 
@@ -92,6 +96,25 @@ def test_every_module_belongs_to_a_guarded_package() -> None:
     assert tops <= set(ALLOWED) | {"smcgen", "tests"}, sorted(tops - set(ALLOWED))
     top_level = {p.stem for p in (ROOT / "smcgen").glob("*.py")} - {"__init__"}
     assert top_level <= LEAVES | TOP, sorted(top_level - LEAVES - TOP)
+
+
+def test_the_wheel_lists_every_package_folder() -> None:
+    """pyproject.toml names each package by hand (setuptools' packages): a new law folder, or
+    any other folder of modules under a mapped package, would be missing from the wheel
+    without a word. Every tracked folder with an __init__.py is listed."""
+    tool = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(tool["packages"])
+    files = subprocess.run(["git", "ls-files", "*__init__.py"], cwd=ROOT, check=True,
+                           capture_output=True, text=True).stdout.split()
+    missing = []
+    for package, folder in tool["package-dir"].items():
+        for f in files:
+            if f == f"{folder}/__init__.py" or f.startswith(f"{folder}/"):
+                rel = Path(f).parent.relative_to(folder)
+                name = ".".join((package, *rel.parts))
+                if name not in listed:
+                    missing.append(f"{Path(f).parent}/ ({name})")
+    assert not missing, "not in pyproject.toml's packages: " + ", ".join(sorted(missing))
 
 
 def test_no_import_cycle_anywhere_in_the_project() -> None:

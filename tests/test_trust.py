@@ -23,12 +23,13 @@ import numpy as np
 import pytest
 from smcgen.bindings.runtime import Controller, check_generated, load, py_name
 from smcgen.codegen.generate import generate
+from smcgen.contract import APPROACH, ESTIMATOR_GAINS, Gain
 from smcgen.derive.errors import ModelError
 from smcgen.derive.model import load_model
 from smcgen.derive.names import is_identifier, robot_name_problem, toml_string
 from smcgen.fileio import atomic
 from smcgen.fileio import folder as output
-from smcgen.laws import APPROACH, ESTIMATOR_GAINS, Gain, gains_of_set, law_set
+from smcgen.laws import gains_of_set, law_set
 
 from .support import ROOT, model, out_of_range
 

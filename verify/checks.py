@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 from smcgen.bindings.runtime import Controller, Library, load, py_name
+from smcgen.contract import ESTIMATORS, SATURATED
+from smcgen.contract import refused as contract_refused
 from smcgen.derive.kernels import KERNELS
 from smcgen.derive.robot import RobotModel
 from smcgen.laws import law_set, registry
@@ -297,7 +299,7 @@ def check_steps(model: RobotModel, lib: Library, pd: PinocchioDynamics, law: str
     cases = {"saturated": 0, "rho>0": 0, "rho<0": 0, "first": 0, "switch": 0,
              "status_mismatch": 0}
     for i in range(count):
-        estimator = ("backward", "lowpass")[i % 2]
+        estimator = tuple(ESTIMATORS)[i % 2]
         g = Gains.from_model(model, law, estimator)
         ref_ctrl = ReferenceController(model, pd, g)
         c_ctrl = Controller(lib, law=law, estimator=estimator)
@@ -319,7 +321,7 @@ def check_steps(model: RobotModel, lib: Library, pd: PinocchioDynamics, law: str
         s_c, t_c = c_ctrl.step(q_now, ref)
         s_r, t_r = ref_ctrl.step(q_now, ref)
         cases["status_mismatch"] += s_c != s_r
-        cases["saturated"] += s_r == 1
+        cases["saturated"] += s_r == SATURATED
         rho = ref_ctrl.mem.rho
         cases["rho>0"] += int(np.sum(rho > 0))
         cases["rho<0"] += int(np.sum(rho < 0))
@@ -455,7 +457,7 @@ def check_closed_loop(model: RobotModel, pd: PinocchioDynamics, law: str,
     steps = run.t.size
     if lock.mismatched:
         lock.tau_err.fail()
-    refused = int(np.sum(run.status < 0))
+    refused = int(np.sum(contract_refused(run.status)))
     checks = [Check(f"{law} closed loop torque, C vs reference", lock.tau_err.abs,
                     lock.tau_err.rel, STEP_TOL,
                     f"{steps} steps ({steps * (td or model.controller.sample_time):.1f} s), "
@@ -498,7 +500,7 @@ def check_start_offset(model: RobotModel, pd: PinocchioDynamics, law: str,
         lock.tau_err.fail()
     return [Check(f"{law} start offset, C vs reference", lock.tau_err.abs, lock.tau_err.rel,
                   STEP_TOL, f"{run.t.size} steps from 0.2 rad and 0.6 rad/s off the arm, "
-                  f"saturated {int(np.sum(run.status == 1))}, status mismatches "
+                  f"saturated {int(np.sum(run.status == SATURATED))}, status mismatches "
                   f"{lock.mismatched}"),
             Check(f"{law} start offset state (U, TDE memory, approach)", lock.state_err.abs,
                   lock.state_err.rel, STEP_TOL, f"{run.t.size} steps")]
@@ -587,7 +589,7 @@ def check_switching(model: RobotModel, pd: PinocchioDynamics, duration: float | 
     run = simulate(model, world, exercise, sw, "switching", duration)
     if lock.mismatched:
         lock.tau_err.fail()
-    refused = int(np.sum(run.status < 0))
+    refused = int(np.sum(contract_refused(run.status)))
     count_rms = float(np.sqrt(np.mean(np.square(lock.count_abs))))
     out = [
         Check("switching closed loop torque, C vs reference", lock.tau_err.abs,

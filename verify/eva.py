@@ -143,6 +143,7 @@ def harness(layout: dict) -> str:
         calls.append(f"eva_{name}")
     if "structs" in layout:
         codes = sorted(layout["laws"].values())
+        codes_e = sorted(layout["estimators"].values())  # what gains.estimator may hold
         lines += [
             f"static const int codes[{len(codes)}] = {{{', '.join(map(str, codes))}}};", "",
             "static void reference(" + p + "_reference *ref) {",
@@ -154,7 +155,7 @@ def harness(layout: dict) -> str:
             "  real q0[N], q[N], qd[N], tau[N];", "  int i, status;",
             f"  {p}_default_gains(&g);",
             f"  g.law = codes[Frama_C_interval(0, {len(codes) - 1})];",
-            "  g.estimator = Frama_C_interval(0, 1);",
+            f"  g.estimator = Frama_C_interval({min(codes_e)}, {max(codes_e)});",
             f"  box(q0, N, {BOX['q']!r});",
             f"  if ({p}_init(&s, &g, q0) < 0) return;",
             f"  box(q, N, {BOX['q']!r}); box(qd, N, {BOX['qd']!r}); reference(&ref);",

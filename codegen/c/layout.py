@@ -11,7 +11,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from smcgen.laws import LOWPASS_ZETA, SAMPLE_TIME, Gain, Law, LawError, gains_of_set
+from smcgen.contract import ESTIMATORS, MAGIC, MAGIC_BUSY, SHARED_FIELDS, STATUS, SYMBOL_SUFFIX
+from smcgen.laws import Gain, Law, LawError, gains_of_set
 
 
 @dataclass(frozen=True)
@@ -30,16 +31,9 @@ class Field:
         return f"{base} {self.name}[{size}];"
 
 
-# The gains every law set has, after the laws' own (smcgen.laws: one gain of a name per set).
-COMMON_GAINS: tuple[Field, ...] = (
-    Field("tau_max", "real", 1, "torque limits, N m, (0, drive limit of the model]"),
-    Field("td", "real", 0, f"sampling period = TDE delay, s, {SAMPLE_TIME.interval()}"),
-    Field("lowpass_hz", "real", 0, "low-pass cutoff, Hz, 0 < lowpass_hz < 1/(2 td)"),
-    Field("lowpass_zeta", "real", 0, f"low-pass damping ratio, {LOWPASS_ZETA.interval()}"),
-    Field("estimator", "int", 0, "ROBOT_ESTIMATOR_*"),
-    Field("law", "int", 0, "ROBOT_LAW_*, may change at any sample"),
-    Field("max_missed", "int", 0, "refused samples in a row before ERR_TIMEOUT, >= 0"),
-)
+# The gains every law set has, after the laws' own (the contract's shared fields).
+COMMON_GAINS: tuple[Field, ...] = tuple(Field(f.name, f.ctype, 1 if f.per_joint else 0, f.doc)
+                                        for f in SHARED_FIELDS)
 
 REFERENCE: tuple[Field, ...] = (
     Field("q", "real", 1, "desired position, rad"),
@@ -106,41 +100,6 @@ def structs(laws: Sequence[Law]) -> dict[str, tuple[Field, ...]]:
         "reference": REFERENCE,
         "state": state,
     }
-
-
-# Status codes of init/reset/set_gains/step: name -> (value, meaning). Non-negative: a torque
-# was computed. Negative: the call was refused.
-STATUS: dict[str, tuple[int, str]] = {
-    "OK": (0, "a torque was computed"),
-    "SATURATED": (1, "a torque hit its limit; U and the TDE follow the applied torque"),
-    "ERR_NONFINITE": (-1, "a non-finite input: the last valid torque is written, the sample is "
-                          "counted in missed, nothing else changes"),
-    "ERR_NOT_INITIALIZED": (-2, "the state was never initialised or is corrupted (MAGIC): zero "
-                                "torque"),
-    "ERR_BAD_GAINS": (-3, "gains out of range (at init/set_gains, or found so in the state by "
-                          "step: zero torque)"),
-    "ERR_NULL": (-4, "a required pointer is NULL (zero torque where tau is given)"),
-    "ERR_NUMERIC": (-5, "finite inputs, but the law produced a non-finite value: handled like "
-                        "ERR_NONFINITE (last torque, counted in missed)"),
-    "ERR_TIMEOUT": (-6, "more than gains.max_missed samples refused in a row: zero torque, "
-                        "latched until init or reset"),
-    "ERR_BUSY": (-7, "step ran while set_gains was writing the gains of its state (it preempted "
-                     "it): no gain is read, the last torque is held within the drives' limits "
-                     "and the sample counted in missed"),
-}
-
-ESTIMATORS: dict[str, tuple[int, str]] = {
-    "backward": (0, "backward differences (the paper)"),
-    "lowpass": (1, "second-order low-pass differentiator"),
-}
-
-# The controller's functions (besides one per kernel); in the float build each symbol carries
-# SYMBOL_SUFFIX["float"], the ABI guard of the header.
-FUNCTIONS = ("default_gains", "init", "reset", "set_gains", "step")
-SYMBOL_SUFFIX = {"double": "", "float": "_f"}
-
-MAGIC = 0x534D4347  # "SMCG"; fits the 32 bits an unsigned long has everywhere
-MAGIC_BUSY = MAGIC ^ 0xFFFFFFFF  # state.magic while set_gains writes the gains
 
 
 def manifest(n: int, laws: Sequence[Law]) -> dict:
