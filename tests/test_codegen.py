@@ -274,6 +274,16 @@ def test_a_kernel_list_adds_what_the_controller_needs_and_refuses_unknown_names(
     assert p.returncode == 2 and "unknown kernel mass_matrix" in p.stderr
 
 
+def test_every_controller_template_is_included_once() -> None:
+    """controller.c.j2 is the list of its concerns: a part left out (or included twice) would
+    drop (or repeat) C, which only the golden files of the models that exercise it would see."""
+    templates = ROOT / "codegen" / "c" / "templates"
+    included = re.findall(r'include "(controller_[a-z]+\.c\.j2)"',
+                          (templates / "controller.c.j2").read_text())
+    parts = sorted(p.name for p in templates.glob("controller_*.c.j2"))
+    assert sorted(included) == parts and len(set(included)) == len(included), included
+
+
 @pytest.mark.parametrize("name", ["ets_marse", "puma560", "stanford"])
 def test_generated_lines_are_wrapped_as_c_reads_them(name: str) -> None:
     """Every line within 100 columns; a block comment's continuation keeps its ' * ' column
