@@ -23,7 +23,7 @@ from smcgen.derive.kernels import KERNELS, of_form
 from smcgen.derive.names import file_label
 from smcgen.derive.robot import RobotModel
 from smcgen.fileio.folder import MANIFEST, manifest_text
-from smcgen.laws import Law, LawError, gains_of_set, law_set
+from smcgen.laws import Law, LawError, gains_of_set, helpers_of_set, law_set
 
 from smcgen import __version__, contract
 
@@ -344,7 +344,7 @@ def _controller_context(model: RobotModel, cfg: CConfig) -> dict:
     for law, fragment in zip(laws, fragments, strict=True):
         _check_no_directives(law, fragment)
     return {
-        "fragments": "".join(fragments),
+        "helpers": helpers_of_set(laws),  # what the laws declare they call
         "td": prose(c.sample_time),
         "cutoff": prose(c.lowpass_cutoff_hz), "damping": prose(c.lowpass_damping),
         "max_missed": c.max_missed,

@@ -101,23 +101,6 @@ class ControllerDefaults:
     laws: tuple[str, ...]  # what is generated, the first the default law (smcgen.laws)
     gains: dict[str, Any]  # the laws' gains by name: per joint an array of n, else a float
 
-    # The sliding-mode gains under the names the paper gives them.
-    @property
-    def phi(self) -> np.ndarray:
-        return self.gains["phi"]
-
-    @property
-    def lam(self) -> np.ndarray:
-        return self.gains["lambda"]
-
-    @property
-    def k(self) -> np.ndarray:
-        return self.gains["k"]
-
-    @property
-    def beta(self) -> np.ndarray:
-        return self.gains["beta"]
-
 
 @dataclass(frozen=True)
 class RobotModel:

@@ -84,7 +84,20 @@ class Law:
     table: str | None = None  # its gains' table: [controller.<table>]; None: [controller]
     tracks: bool = True  # follows the reference trajectory (False: the teach mode)
     memory: tuple[LawMemory, ...] = ()  # what it keeps between samples, beyond the shared state
+    # What the tools would otherwise infer from names:
+    switching: str | None = None  # a rate law's K of dU's -K sign(rho) term (verify's float
+    #   check takes out the jumps a sign flip of rho makes); None: no such term
+    spread: tuple[str, ...] = ()  # per-joint gains a campaign's --gain-spread scales, each by
+    #   its own factor per joint ~ Uniform(1 - s, 1 + s)
+    role: str | None = None  # in the paper's comparison: "proposed" or "baseline" (ROLES)
+    label: str = ""  # its short name in tables and figures ("" : its name)
+    color: str = "k"  # its colour in figures (a matplotlib colour)
+    helpers: tuple[str, ...] = ()  # shared C helpers its fragment calls (HELPERS)
     folder: Path | None = None  # set by the registry
+
+    @property
+    def short(self) -> str:
+        return self.label or self.name
 
     @property
     def fragment(self) -> str:
@@ -99,6 +112,16 @@ class Law:
 
 class LawError(Exception):
     """A law folder or a law set that cannot be used (the message says which and why)."""
+
+
+# The shared step's C helpers a fragment may call (codegen/c/templates/controller_numbers.c.j2
+# and controller_solve.c.j2): each is emitted only when a law of the set declares it, or the
+# step needs it anyway (solve_spd, with a rate law).
+HELPERS = {"sign_of": "real sign_of(real x): -1, 0 or 1",
+           "solve_spd": "bool solve_spd(const real M[N * N], const real b[N], real x[N]): M x = b "
+                        "by LDL^T, false if M is not positive definite"}
+ROLES = ("proposed", "baseline")  # the paper's comparison: N-SSOTSMC against SOSMC
+_COMMENT = re.compile(r"/\*.*?\*/|//[^\n]*", re.S)
 
 
 def _load_folder(folder: Path) -> Law:
@@ -174,11 +197,40 @@ def _checked(law: Law) -> Law:
         if g.default is not None and (not _number(g.default) or g.problem(g.default)):
             raise LawError(f"{where}: gain {g.name}'s default "
                            f"{g.problem(g.default) if _number(g.default) else repr(g.default)}")
+    _check_roles(law, where)
     fragment = law.fragment
+    code = _COMMENT.sub(" ", fragment)
+    for h in law.helpers:
+        if h not in HELPERS:
+            raise LawError(f"{where}: helper {h!r} is not one of the shared step's "
+                           f"({', '.join(HELPERS)})")
+    for h in HELPERS:
+        if h not in law.helpers and re.search(rf"\b{h}\s*\(", code):
+            raise LawError(f"{law.folder / 'step.c'}: calls {h}() but the law does not declare "
+                           f"it (helpers=(\"{h}\",) in LAW = Law(...)): {HELPERS[h]}")
     if not re.search(rf"\bstatic\s+void\s+law_{law.name}\s*\(", fragment):
         raise LawError(f"{law.folder / 'step.c'}: defines no static void law_{law.name}(const "
                        "law_in *x, real out[N]) (the function the controller calls)")
     return law
+
+
+def _check_roles(law: Law, where: str) -> None:
+    """The declarations the tools read instead of a gain's name: each names a gain of the law
+    that has the shape its use needs."""
+    own = {g.name: g for g in law.gains}
+    if law.switching is not None:
+        g = own.get(law.switching)
+        if g is None or not g.per_joint or law.kind != "rate":
+            raise LawError(f"{where}: switching {law.switching!r} must name a per-joint gain of "
+                           "a rate law (the K of dU's -K sign(rho) term)")
+    for name in law.spread:
+        if name not in own or not own[name].per_joint or law.spread.count(name) > 1:
+            raise LawError(f"{where}: spread {name!r} must name a per-joint gain of the law, "
+                           "once")
+    if law.role is not None and law.role not in ROLES:
+        raise LawError(f"{where}: role {law.role!r} is not one of {', '.join(ROLES)}")
+    if not isinstance(law.label, str) or not isinstance(law.color, str) or not law.color:
+        raise LawError(f"{where}: label and color must be strings (a matplotlib colour)")
 
 
 # Law names whose generated identifiers are the code's own: law_in (the input struct),
@@ -271,3 +323,28 @@ def gains_of_set(laws: Sequence[Law]) -> tuple[Gain, ...]:
     for g in APPROACH:
         out[g.name] = g
     return tuple(out.values())
+
+
+def spread_gains(laws: Sequence[Law]) -> tuple[str, ...]:
+    """The gains a campaign's gain spread scales in a set: each law's `spread`, each name once,
+    in the order the laws declare them."""
+    return tuple(dict.fromkeys(name for law in laws for name in law.spread))
+
+
+def helpers_of_set(laws: Sequence[Law]) -> tuple[str, ...]:
+    """The shared C helpers the set's fragments call, in HELPERS' order."""
+    wanted = {h for law in laws for h in law.helpers}
+    return tuple(h for h in HELPERS if h in wanted)
+
+
+def by_role(laws: Sequence[Law], role: str) -> Law | None:
+    """The set's law of `role` (ROLES), or None."""
+    return next((law for law in laws if law.role == role), None)
+
+
+def paper_pair() -> tuple[str, str]:
+    """The paper's comparison, proposed then baseline, as the built-in laws declare it."""
+    known = [law for law in registry().values() if law.builtin]
+    proposed, baseline = by_role(known, "proposed"), by_role(known, "baseline")
+    assert proposed is not None and baseline is not None, "a built-in law of each role"
+    return proposed.name, baseline.name

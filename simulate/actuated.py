@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 from smcgen.derive.robot import RobotModel
+from smcgen.laws import paper_pair
 
 from .actuators import ActuatorSpec
 from .c_plant import CLoop
@@ -26,7 +27,6 @@ from .loop import Diverged, PlantDiverged
 from .scenario import Scenario
 from .world import World, build_world
 
-LAWS = ("nsotsmc", "sosmc")
 MAX_SUBSTEPS = 40  # the finest step tried: the criterion's reference, td/80, is twice finer
 
 
@@ -85,7 +85,8 @@ class Row:
     substeps: int  # RK4 steps per sample
 
     def ratio(self, key: str) -> float:
-        a, b = self.metrics["nsotsmc"], self.metrics["sosmc"]
+        proposed, baseline = paper_pair()
+        a, b = self.metrics[proposed], self.metrics[baseline]
         if a["lost"] or b["lost"]:
             return float("nan")
         return a[key] / b[key]
@@ -144,7 +145,7 @@ def run_variants(model: RobotModel, scenario: Scenario, names: tuple[str, ...] |
             res = (first_resonance_hz(world, scenario.exercise.start)
                    if world.drives is not None and world.drives.elastic
                    else base.get(case.number))
-            for law in LAWS:
+            for law in paper_pair():
                 try:
                     run = loop.run(world, scenario.exercise, law, duration=duration)
                 except PlantDiverged as exc:
@@ -161,13 +162,14 @@ def run_variants(model: RobotModel, scenario: Scenario, names: tuple[str, ...] |
 
 def print_rows(rows: list[Row], scenario: Scenario) -> None:
     paper = scenario.reference
+    proposed, baseline = paper_pair()
     print("Table 3 under the drives (native loop): RMS over the exercised joints and all "
           "samples; ratios proposed/SOSMC")
     print(f"{'world':>28} {'case':>4} {'err N-S':>8} {'err SO':>8} {'tau N-S':>8} "
           f"{'tau SO':>8} {'err ratio':>9} {'tau ratio':>9} {'|dtau| N-S':>10} "
           f"{'f_res Hz':>8} {'>f_res':>7} {'RK4':>5} {'counts':>8}")
     for r in rows:
-        a, b = r.metrics["nsotsmc"], r.metrics["sosmc"]
+        a, b = r.metrics[proposed], r.metrics[baseline]
         res = f"{r.resonance_hz:>8.1f}" if r.resonance_hz else f"{'-':>8}"
         above = (f"{a['above_resonance']:>7.2%}" if "above_resonance" in a else f"{'-':>7}")
         cnt = (f"{'td/' + str(r.substeps):>5} "
@@ -180,8 +182,8 @@ def print_rows(rows: list[Row], scenario: Scenario) -> None:
               f"{r.ratio('rms_error_deg'):>9.3f} {r.ratio('rms_torque_nm'):>9.3f} "
               f"{a['chattering']['mean_abs_dtau_nm']:>10.2e} {res} {above} {cnt}{lost}")
     for case in sorted({r.case for r in rows}):
-        if (case, "nsotsmc") in paper and (case, "sosmc") in paper:
-            (ea, ta), (eb, tb) = paper[(case, "nsotsmc")], paper[(case, "sosmc")]
+        if (case, proposed) in paper and (case, baseline) in paper:
+            (ea, ta), (eb, tb) = paper[(case, proposed)], paper[(case, baseline)]
             print(f"paper, case {case}: error {ea:.4f} / {eb:.4f} deg (ratio {ea / eb:.3f}), "
                   f"torque {ta:.4f} / {tb:.4f} N m (ratio {ta / tb:.3f})")
     print("* beyond the scenario's sourced numbers (a sweep, not a claim about the robot). "

@@ -15,7 +15,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-from smcgen.bindings.runtime import Controller, Library, check_generated, read_layout
+from smcgen.bindings.runtime import Controller, Library, check_generated, py_name, read_layout
 from smcgen.bindings.toolchain import STRICT_C, robot_defines, run_build
 from smcgen.codegen.c.plant import plant_source
 from smcgen.derive.bounds import check_samples
@@ -206,10 +206,10 @@ class CLoop:
 
     def run(self, world: World, exercise: Exercise, law: str = "nsotsmc",
             duration: float | None = None, seed: int = 1,
-            gain_scale: np.ndarray | None = None) -> Run:
+            gain_scale: dict[str, np.ndarray] | None = None) -> Run:
         """One closed-loop run, as simulate/loop.py's `simulate` with the same world, exercise
-        and seed (the same reference table and encoder draws). `gain_scale` (3 x n) multiplies
-        the model's phi, lambda and k joint by joint."""
+        and seed (the same reference table and encoder draws). `gain_scale` multiplies each
+        gain it names (a population's draw: the set's spread gains) joint by joint."""
         model = self.model
         td = model.controller.sample_time
         steps = check_samples("--duration", "(option)", duration or exercise.duration, td)
@@ -218,8 +218,8 @@ class CLoop:
         noise = _f64(encoder_noise(seed, steps, n))
         ctrl = self.controller(law)
         if gain_scale is not None:
-            for name, row in zip(("phi", "lambda_", "k"), gain_scale, strict=True):
-                values = getattr(ctrl.gains, name)
+            for name, row in gain_scale.items():
+                values = getattr(ctrl.gains, py_name(name))
                 for i in range(n):
                     values[i] = values[i] * float(row[i])
         q = _f64(exercise.start).copy()

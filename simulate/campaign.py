@@ -34,6 +34,7 @@ import numpy as np
 from smcgen.derive.errors import ModelError
 from smcgen.derive.robot import RobotModel
 from smcgen.fileio.atomic import replace_file, replacing
+from smcgen.laws import DEFAULT_LAWS, paper_pair, registry
 
 from smcgen import __version__
 from smcgen.paths import default_generated
@@ -59,7 +60,7 @@ class Options:
     duration: float | None = None  # s; None: the whole exercise
     gain_spread: float = 0.0
     substeps: int | None = None  # None: chosen by simulate/integration.py's criterion
-    laws: tuple[str, ...] = ("nsotsmc", "sosmc")  # each draw runs each of these
+    laws: tuple[str, ...] = DEFAULT_LAWS  # each draw runs each of these (the paper's pair)
     actuators: bool = False  # worlds with the scenario's drives, springs/bandwidth/delay drawn
     start_offset: bool = False  # each draw also starts away from a reference (posture drawn)
 
@@ -136,7 +137,7 @@ def _row(run: int, bundle: Bundle, options: Options) -> dict[str, Any]:
 
 
 def _start_columns(model: RobotModel, world: Any, loop: Any, options: Options, run: int,
-                   seed: int, gain_scale: np.ndarray | None) -> dict[str, Any]:
+                   seed: int, gain_scale: dict[str, np.ndarray] | None) -> dict[str, Any]:
     """The draw's world from a start the reference is away from (simulate/start_offset.py):
     posture, side and direction drawn from the run's own stream."""
     case = start_offset.draw(model, np.random.default_rng([options.seed, run, 38]))
@@ -390,13 +391,12 @@ def summarise(rows: list[dict[str, Any]], scenario: Scenario | None = None) -> d
                               "p95": float(np.percentile(v, 95)), "worst": float(v.max())}
                              if v.size else None)
         out["controllers"][law] = entry
-    both = [r for r in rows if r.get("nsotsmc_finite") and r.get("sosmc_finite")]
-    out["nsotsmc_better_error_share"] = (
-        float(np.mean([r["nsotsmc_rms_error_deg"] < r["sosmc_rms_error_deg"] for r in both]))
-        if both else None)
-    out["nsotsmc_better_torque_share"] = (
-        float(np.mean([r["nsotsmc_rms_torque_nm"] < r["sosmc_rms_torque_nm"] for r in both]))
-        if both else None)
+    a, b = paper_pair()  # the proposed law against the baseline, draw by draw
+    both = [r for r in rows if r.get(f"{a}_finite") and r.get(f"{b}_finite")]
+    for key, metric in (("error", "rms_error_deg"), ("torque", "rms_torque_nm")):
+        out[f"{a}_better_{key}_share"] = (
+            float(np.mean([r[f"{a}_{metric}"] < r[f"{b}_{metric}"] for r in both]))
+            if both else None)
     return out
 
 
@@ -427,7 +427,8 @@ def print_summary(summary: dict[str, Any], seconds: float | None = None) -> None
         print(f"{law:>15} {'finite runs':>18} {entry['finite']:>10d} of {runs}; diverged "
               f"{entry['diverged']}, lost (strayed further than the motion) "
               f"{entry.get('lost', 0)}, refused samples {entry['refused_samples']}")
-    e, t = summary["nsotsmc_better_error_share"], summary["nsotsmc_better_torque_share"]
+    a, b = (registry()[name] for name in paper_pair())
+    e, t = summary[f"{a.name}_better_error_share"], summary[f"{a.name}_better_torque_share"]
     if e is not None:
-        print(f"N-SSOTSMC beats SOSMC on RMS error in {e:.1%} of the draws, on RMS torque in "
-              f"{t:.1%}")
+        print(f"{a.short} beats {b.short} on RMS error in {e:.1%} of the draws, on RMS torque "
+              f"in {t:.1%}")

@@ -17,7 +17,7 @@ from typing import Any
 
 from smcgen.derive.errors import ModelError
 from smcgen.derive.robot import RobotModel
-from smcgen.laws import registry
+from smcgen.laws import paper_pair, registry
 
 from .loop import LOST_FLOOR_DEG, Diverged, PlantDiverged, Run, make_controller, simulate
 from .scenario import Scenario, load_scenario
@@ -153,7 +153,7 @@ def choose_laws(model: RobotModel, spec: str) -> list[str]:
     if spec == "all":
         names = [law for law in held if registry()[law].tracks]
     elif spec == "both":
-        names = ["nsotsmc", "sosmc"]
+        names = list(paper_pair())
     else:
         names = [x.strip() for x in spec.split(",") if x.strip()]
     missing = [x for x in names if x not in held]
@@ -233,21 +233,22 @@ def print_table(result: Comparison) -> None:
     if any(m["lost"] and m["diverged_at_s"] is None for m in by.values()):
         print("LOST: an exercised joint ended further from its reference than the exercise moves "
               f"it (or {LOST_FLOOR_DEG:g} deg): these figures describe no tracking")
+    known, proposed = registry(), paper_pair()[0]
     for s in sorted({s for s, _ in by}):  # the proposed law against each other one
-        for other in [c for t, c in by if t == s and c != "nsotsmc"]:
-            if (s, "nsotsmc") not in by:
+        for other in [c for t, c in by if t == s and c != proposed]:
+            if (s, proposed) not in by:
                 break
-            a, b = by[(s, "nsotsmc")], by[(s, other)]
+            a, b = by[(s, proposed)], by[(s, other)]
             if a["lost"] or b["lost"] or a["diverged_at_s"] is not None \
                     or b["diverged_at_s"] is not None:
                 continue
-            name = "SOSMC" if other == "sosmc" else other
+            name = known[other].short if other in known else other
             line = (f"{sc.case_label(s) if sc else s}: proposed/{name} error "
                     f"{a['rms_error_deg'] / b['rms_error_deg']:.3f}, torque "
                     f"{a['rms_torque_nm'] / b['rms_torque_nm']:.3f}")
-            if (s, "nsotsmc") in paper and (s, other) in paper:
-                pe = paper[(s, "nsotsmc")][0] / paper[(s, other)][0]
-                pt = paper[(s, "nsotsmc")][1] / paper[(s, other)][1]
+            if (s, proposed) in paper and (s, other) in paper:
+                pe = paper[(s, proposed)][0] / paper[(s, other)][0]
+                pt = paper[(s, proposed)][1] / paper[(s, other)][1]
                 line += f" (paper {pe:.3f}, {pt:.3f})"
             print(line)
     if sc is not None:

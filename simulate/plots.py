@@ -12,17 +12,21 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 from smcgen.derive.robot import RobotModel
+from smcgen.laws import registry
 
 from .loop import Run
 from .scenario import Scenario
 
-STYLE = {"nsotsmc": ("tab:blue", "N-SSOTSMC + TDE"), "sosmc": ("tab:orange", "SOSMC"),
-         "computed_torque": ("tab:green", "computed torque"), "teach": ("tab:gray", "teach")}
+
+def _style(law: str) -> tuple[str, str]:
+    """Colour and label of a law, as it declares them (Law.color, Law.label); a name no law
+    of the registry has (a run read back from an older table) is drawn in black."""
+    known = registry().get(law)
+    return (known.color, known.short) if known else ("k", law)
 
 
 def _styles(laws: list[str]) -> dict[str, tuple[str, str]]:
-    """Colour and label per law present (a law without a style of its own gets black)."""
-    return {law: STYLE.get(law, ("k", law)) for law in laws}
+    return {law: _style(law) for law in laws}
 
 
 def plot_fig3(all_runs: list[Run], model: RobotModel, folder: Path,
@@ -41,7 +45,7 @@ def plot_fig3(all_runs: list[Run], model: RobotModel, folder: Path,
             ax[0].plot(runs[0].t, np.degrees(runs[0].q_d[:, j]), "r", lw=1.2, label="desired")
             ax[1].plot(runs[0].t, np.degrees(runs[0].qd_d[:, j]), "r", lw=1.2, label="desired")
             for run in runs:
-                color, name = STYLE.get(run.controller, ("k", run.controller))
+                color, name = _style(run.controller)
                 ax[0].plot(run.t, np.degrees(run.q[:, j]), color=color, lw=0.8, label=name)
                 ax[1].plot(run.t, np.degrees(run.v[:, j]), color=color, lw=0.8, label=name)
                 ax[2].plot(run.t, np.degrees(run.q[:, j] - run.q_d[:, j]), color=color, lw=0.8,

@@ -12,7 +12,8 @@ The distributions (`scenario.Population`; estimates, also in docs/campaign.md; a
 - friction scale (viscous and Coulomb together) ~ Uniform(0.5, 1.5); disturbance amplitude
   scale ~ Uniform(0.5, 1.5) and every phase ~ Uniform(0, 2 pi); encoder noise ~ Uniform(0, 0.5)
   counts; payload scale (robots without a wearer) ~ Uniform(0.5, 2.5).
-- gains: with a spread s, phi, lambda and k of every joint ~ times Uniform(1 - s, 1 + s).
+- gains: with a spread s, each gain the set's laws declare in `spread` (N-SSOTSMC's and SOSMC's
+  phi, lambda and k), of every joint ~ times Uniform(1 - s, 1 + s).
 - drives (a campaign with --actuators, the scenario's [actuators]): spring scale ~ Uniform(0.7,
   1.3), current-loop bandwidth scale ~ Uniform(0.5, 2), delay ~ whole samples uniform in 0..2.
 
@@ -26,7 +27,9 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from smcgen.derive.errors import ModelError
 from smcgen.derive.robot import RobotModel
+from smcgen.laws import law_set, spread_gains
 
 from .scenario import Case, Population, Scenario, WorldSpec
 
@@ -38,7 +41,7 @@ class Draw:
     case: Case
     world: WorldSpec
     disturbance_scale: float
-    gain_scale: np.ndarray | None  # (3, n): phi, lambda, k factors
+    gain_scale: dict[str, np.ndarray] | None  # per gain of the set's spread: (n,) factors
     drives: tuple[float, float, int] | None = None  # stiffness, bandwidth scales, delay
 
     def columns(self) -> dict[str, float]:
@@ -59,9 +62,9 @@ class Draw:
         if self.drives is not None:
             out["stiffness_scale"], out["bandwidth_scale"], out["delay_samples"] = self.drives
         if self.gain_scale is not None:
-            for g, name in enumerate(("phi", "lambda", "k")):
+            for name, row in self.gain_scale.items():
                 for i in range(n):
-                    out[f"gain_{name}_{i + 1}"] = float(self.gain_scale[g, i])
+                    out[f"gain_{name}_{i + 1}"] = float(row[i])
         return out
 
 
@@ -100,8 +103,16 @@ def draw(model: RobotModel, scenario: Scenario, population: Population, seed: in
         dis_amplitude=spec.dis_amplitude * scale,
         dis_phase=rng.uniform(0.0, 2 * np.pi, spec.dis_phase.shape),
         encoder_noise_counts=float(rng.uniform(*population.encoder_noise)))
-    gains = (rng.uniform(1 - gain_spread, 1 + gain_spread, (3, n)) if gain_spread > 0
-             else None)
+    gains = None
+    if gain_spread > 0:
+        assert model.controller is not None
+        names = spread_gains(law_set(model.controller.laws))
+        if not names:
+            raise ModelError(model.path, "--gain-spread", "no law of the controller's set "
+                             f"({', '.join(model.controller.laws)}) declares gains a spread "
+                             "may scale (Law.spread)")
+        factors = rng.uniform(1 - gain_spread, 1 + gain_spread, (len(names), n))
+        gains = dict(zip(names, factors, strict=True))
     noise_seed = int(rng.integers(2**31))
     drives = None
     if actuators:

@@ -22,10 +22,14 @@ from smcgen.laws import (
     DEFAULT_LAWS,
     KINDS,
     LAW_PATH,
+    ROLES,
     LawError,
     gains_of_set,
+    helpers_of_set,
     law_set,
+    paper_pair,
     registry,
+    spread_gains,
 )
 
 from smcgen import api
@@ -54,6 +58,121 @@ def test_the_builtin_laws_are_declared_once_and_consistently() -> None:
     # a torque law brings the blend time of the bumpless switch; every set the approach's gains
     assert [g.name for g in gains_of_set(law_set(("teach",)))][-3:] == [
         "blend_time", "approach_rate", "approach_speed"]
+    # what the tools read instead of names: the paper's pair is the default set, by its roles
+    assert paper_pair() == DEFAULT_LAWS
+    builtin = [laws[name] for name in BUILTIN]
+    for role in ROLES:
+        assert sum(law.role == role for law in builtin) == 1, role
+    assert spread_gains(law_set(DEFAULT_LAWS)) == ("phi", "lambda", "k")
+    assert helpers_of_set(law_set(("computed_torque",))) == ()
+    assert helpers_of_set(law_set(("teach", "nsotsmc"))) == ("sign_of",)
+
+
+@pytest.mark.parametrize("extra, fragment, match", [
+    ('switching="kq"', "", "switching 'kq' must name a per-joint gain of a rate law"),
+    ('spread=("ks",)', "", "spread 'ks' must name a per-joint gain"),
+    ('spread=("kq", "kq")', "", "spread 'kq' must name a per-joint gain of the law, once"),
+    ('role="winner"', "", "role 'winner' is not one of proposed, baseline"),
+    ('helpers=("memcpy",)', "", "helper 'memcpy' is not one of the shared step's"),
+    ("", "static void law_toy(const law_in *x, real out[N]) { out[0] = sign_of(x->q[0]); }\n",
+     "calls sign_of\\(\\) but the law does not declare it"),
+])
+def test_a_declaration_the_tools_would_misread_is_refused(tmp_path: Path, monkeypatch,
+                                                          extra: str, fragment: str,
+                                                          match: str) -> None:
+    """switching, spread, role and helpers each name something real, or the law does not load
+    (a torque law's switching gain, a spread over a scalar, a helper called undeclared)."""
+    body = f"""\
+from smcgen.laws import Gain, Law
+LAW = Law(name="toy", code=90, title="t", kind="torque",
+          gains=(Gain("kq", "1", "d", default=1.0), Gain("ks", "1", "d", default=1.0,
+                                                         per_joint=False)),
+          kernels=(), reference=lambda x: None, {extra})
+"""
+    _law_folder(tmp_path, "toy", body, fragment)
+    monkeypatch.setenv(LAW_PATH, str(tmp_path))
+    with pytest.raises(LawError, match=match):
+        registry()
+
+
+def test_a_comment_naming_a_helper_is_no_call(tmp_path: Path, monkeypatch) -> None:
+    _law_folder(tmp_path, "toy", _LAW.format(name="toy", code=90, kind="torque", gains=""),
+                "/* not sign_of(x): a comment */\n"
+                "static void law_toy(const law_in *x, real out[N]) { (void)x; (void)out; }\n")
+    monkeypatch.setenv(LAW_PATH, str(tmp_path))
+    assert registry()["toy"].helpers == ()
+
+
+@pytest.mark.parametrize("laws", [("nsotsmc", "sosmc"), ("sosmc",), ("computed_torque",),
+                                  ("teach", "nsotsmc"), ("pid_gravity", "nsotsmc"),
+                                  ("pid_gravity",)])
+def test_every_law_goes_through_the_spread_by_what_it_declares(tmp_path: Path, monkeypatch,
+                                                                laws: tuple[str, ...]) -> None:
+    """A campaign's --gain-spread draws a factor per joint for each gain the set's laws declare
+    in `spread` (the package's laws and one from SMCGEN_LAW_PATH), and refuses, naming the
+    option, a set that declares none (it scaled phi, lambda and k by name, and a set without
+    them ended in an AttributeError)."""
+    from smcgen.derive.errors import ModelError
+    from smcgen.simulate.population import draw
+    from smcgen.simulate.scenario import load_scenario
+
+    monkeypatch.setenv(LAW_PATH, str(FIXTURES))
+    m = with_laws("ets_marse", laws, tmp_path) if "pid_gravity" not in laws else \
+        _with_fixture_law(laws, tmp_path)
+    sc = load_scenario(m)
+    names = spread_gains(law_set(laws))
+    if not names:
+        with pytest.raises(ModelError, match=r"--gain-spread.*Law\.spread"):
+            draw(m, sc, sc.population, 1, 0, gain_spread=0.2)
+        return
+    d = draw(m, sc, sc.population, 1, 0, gain_spread=0.2)
+    assert d.gain_scale is not None and tuple(d.gain_scale) == names
+    for row in d.gain_scale.values():
+        assert row.shape == (m.n,) and np.all(np.abs(row - 1) <= 0.2)
+    assert {f"gain_{name}_1" for name in names} <= set(d.columns())
+    assert draw(m, sc, sc.population, 1, 0).gain_scale is None
+
+
+def _with_fixture_law(laws: tuple[str, ...], folder: Path):
+    import tomlkit
+    from smcgen.derive.model import load_model
+
+    src = with_laws("ets_marse", tuple(x for x in laws if x != "pid_gravity") or ("nsotsmc",),
+                    folder / "base")
+    doc = tomlkit.parse(Path(src.path).read_text())
+    doc["controller"]["laws"] = list(laws)
+    doc["controller"]["pid_gravity"] = {"kp": 150.0, "kd": 15.0, "ki": 40.0}
+    for key in ("phi", "lambda", "k", "beta"):
+        if "nsotsmc" not in laws and key in doc["controller"]:
+            del doc["controller"][key]
+    path = folder / "ets_marse.toml"
+    path.write_text(tomlkit.dumps(doc))
+    return load_model(path)
+
+
+def test_the_loop_scales_the_gains_the_draw_names(tmp_path: Path) -> None:
+    """The C loop applies a draw's factors to the gains they name, and only those."""
+    from smcgen.simulate.c_plant import CLoop
+    from smcgen.simulate.scenario import load_scenario
+    from smcgen.simulate.world import build_world
+
+    from .support import model
+
+    m = model("ets_marse")
+    sc = load_scenario(m)
+    world = build_world(m, sc.world, sc.cases[0])
+    loop = CLoop(m)
+    n = m.n
+    base = loop.run(world, sc.exercise, "nsotsmc", duration=0.2)
+    ones = loop.run(world, sc.exercise, "nsotsmc", duration=0.2,
+                    gain_scale={"k": np.ones(n)})
+    assert np.array_equal(base.tau, ones.tau)
+    more = loop.run(world, sc.exercise, "nsotsmc", duration=0.2,
+                    gain_scale={"k": np.full(n, 1.5)})
+    assert not np.array_equal(base.tau, more.tau)
+    beta = loop.run(world, sc.exercise, "nsotsmc", duration=0.2,
+                    gain_scale={"beta": np.full(n, 1.2)})
+    assert not np.array_equal(base.tau, beta.tau)
 
 
 def _law_folder(root: Path, name: str, body: str, fragment: str = "") -> Path:

@@ -25,7 +25,9 @@ def test_ets_marse_is_table_1() -> None:
     assert float(m.joints[5].theta_offset) == pytest.approx(-np.pi / 2)
     assert list(m.gravity) == [0.0, 0.0, 9.81]
     c = m.controller
-    assert (c.phi[0], c.lam[0], c.k[0], c.beta[0], c.sample_time) == (15.7, 42.2, 15, 1.5, 5e-4)
+    g = c.gains
+    assert (g["phi"][0], g["lambda"][0], g["k"][0], g["beta"][0], c.sample_time) == (
+        15.7, 42.2, 15, 1.5, 5e-4)
 
 
 def _write(tmp_path: Path, text: str) -> Path:

@@ -31,6 +31,7 @@ from smcgen.bindings.toolchain import (
 from smcgen.codegen.generate import generate
 from smcgen.derive.model import with_law_set
 from smcgen.derive.robot import RobotModel
+from smcgen.laws import paper_pair
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
 from smcgen.oracle.reference import Gains, ReferenceController
 
@@ -173,8 +174,8 @@ def _law_set_sizes(model: RobotModel) -> dict[str, int]:
     assert model.controller is not None
     held = model.controller.laws
     sets = [(law,) for law in held]
-    if {"nsotsmc", "sosmc"} <= set(held):
-        sets.append(("nsotsmc", "sosmc"))
+    if set(paper_pair()) <= set(held):
+        sets.append(paper_pair())
     sets.append(held)
     out = {}
     for laws in dict.fromkeys(sets):

@@ -420,9 +420,10 @@ class _Lockstep:
         n = self.c.lib.n
         rest = np.zeros(n)  # M0 from ctrl_dyn, which every controller folder holds
         M = self.c.lib.kernel("ctrl_dyn", q, rest, rest)[:n * n].reshape(n, n, order="F")
-        if not hasattr(self.f.gains, "k"):  # no switching gain: no jump to take out
+        law = {law.code: law for law in registry().values()}.get(int(self.f.gains.law))
+        if law is None or law.switching is None:  # no switching term: no jump to take out
             return t_f
-        k = np.array(self.f.gains.k, dtype=np.float64)
+        k = np.array(getattr(self.f.gains, py_name(law.switching)), dtype=np.float64)
         return t_f + self.f.gains.td * (M @ (k * flip))
 
 

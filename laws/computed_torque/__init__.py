@@ -25,4 +25,5 @@ def reference(x: LawInput) -> LawOutput:
 
 LAW = Law(name="computed_torque", code=2, title="computed torque: M0 (qdd_d - Kd de - Kp e) "
           "+ C0 v + G0", kind="torque", gains=(WN, ZETA), kernels=("M0", "C0qd", "G0"),
-          reference=reference, table="computed_torque")
+          reference=reference, table="computed_torque", label="computed torque",
+          color="tab:green")

@@ -34,4 +34,6 @@ def reference(x: LawInput) -> LawOutput:
 
 
 LAW = Law(name="nsotsmc", code=0, title="N-SSOTSMC + TDE, equations (5)-(16)", kind="rate",
-          gains=(PHI, LAMBDA, K, BETA), kernels=(), reference=reference)
+          gains=(PHI, LAMBDA, K, BETA), kernels=(), reference=reference, switching="k",
+          spread=("phi", "lambda", "k"), role="proposed", label="N-SSOTSMC",
+          color="tab:blue", helpers=("sign_of",))

@@ -25,4 +25,6 @@ def reference(x: LawInput) -> LawOutput:
 
 
 LAW = Law(name="sosmc", code=1, title="conventional SOSMC baseline: beta = 1, no TDE",
-          kind="rate", gains=(PHI, LAMBDA, K), kernels=(), reference=reference)
+          kind="rate", gains=(PHI, LAMBDA, K), kernels=(), reference=reference, switching="k",
+          spread=("phi", "lambda", "k"), role="baseline", label="SOSMC", color="tab:orange",
+          helpers=("sign_of",))

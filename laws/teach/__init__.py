@@ -38,4 +38,5 @@ def reference(x: LawInput) -> LawOutput:
 LAW = Law(name="teach", code=3, title="teach mode: gravity and friction compensated, speed "
           "limited", kind="torque", gains=(VISCOUS, COULOMB, COULOMB_SPEED, SPEED_LIMIT,
                                             LIMIT_DAMPING),
-          kernels=("G0",), reference=reference, table="teach", tracks=False)
+          kernels=("G0",), reference=reference, table="teach", tracks=False, label="teach",
+          color="tab:gray", helpers=("sign_of",))
