@@ -80,47 +80,51 @@ class Dynamics:
         return factors.solve(-drnea)
 
     def expr(self, name: str) -> ca.SX:
-        if name in self._cache:
-            return self._cache[name]
-        qd = self.qd
+        """The kernel's expression in (c, s, q, qd, qdd), as its registry entry builds it."""
+        if name not in self._cache:
+            self._cache[name] = KERNELS[name].build(self)
+        return self._cache[name]
+
+    # What the registry's entries build from (derive/kernels.py: one `build` per kernel).
+    def inertia(self) -> ca.SX:
+        return crba(self.chain, self.vars)
+
+    def gravity(self) -> ca.SX:
+        zero = ca.SX.zeros(self.model.n)
+        return self._rnea(zero, zero)
+
+    def coriolis_torque(self) -> ca.SX:
+        return self._rnea(self.qd, ca.SX.zeros(self.model.n), gravity=False)
+
+    def coriolis(self) -> ca.SX:
+        """C0 = 1/2 d(C0 qd)/d(qd): Christoffel-consistent."""
+        return 0.5 * ca.jacobian(self.expr("C0qd"), self.qd)
+
+    def free_acceleration(self) -> ca.SX:
+        return self._free_accel(self.expr("M0"))[1]
+
+    def free_acceleration_rate(self) -> ca.SX:
+        factors, f = self._free_accel(self.expr("M0"))
+        return self._dfdt(factors, f)
+
+    def poses(self) -> ca.SX:
+        return ca.vertcat(*[ca.reshape(T, 16, 1)
+                            for T in forward_kinematics(self.chain, self.vars)])
+
+    def tool_jacobian(self) -> ca.SX:
         n = self.model.n
-        zero = ca.SX.zeros(n)
-        if name == "M0":
-            out = crba(self.chain, self.vars)
-        elif name == "G0":
-            out = self._rnea(zero, zero)
-        elif name == "C0qd":
-            out = self._rnea(qd, zero, gravity=False)
-        elif name == "dM0dt":
-            out = self.d_dt(self.expr("M0"))
-        elif name == "C0":
-            out = 0.5 * ca.jacobian(self.expr("C0qd"), qd)
-        elif name == "dC0dt":
-            out = self.d_dt(self.expr("C0"), along_qdd=True)
-        elif name == "dG0dt":
-            out = self.d_dt(self.expr("G0"))
-        elif name == "f":
-            out = self._free_accel(self.expr("M0"))[1]
-        elif name == "dfdt":
-            factors, f = self._free_accel(self.expr("M0"))
-            out = self._dfdt(factors, f)
-        elif name == "fk":
-            out = ca.vertcat(*[ca.reshape(T, 16, 1)
-                               for T in forward_kinematics(self.chain, self.vars)])
-        elif name == "J_tool":
-            names = self.model.frame_names
-            index = names.index(self.model.tool_frame)
-            pose = forward_kinematics(self.chain, self.vars)[index]
-            parent = index if index < n else self.model.frames[index - n].parent
-            out = ca.reshape(tool_jacobian(self.chain, self.vars, pose, parent), 6 * n, 1)
-        elif name == "ctrl_dyn":
-            M = self.expr("M0")
-            factors, f = self._free_accel(M)
-            out = ca.vertcat(ca.reshape(M, n * n, 1), self._dfdt(factors, f))
-        else:
-            raise KeyError(name)
-        self._cache[name] = out
-        return out
+        names = self.model.frame_names
+        index = names.index(self.model.tool_frame)
+        pose = forward_kinematics(self.chain, self.vars)[index]
+        parent = index if index < n else self.model.frames[index - n].parent
+        return ca.reshape(tool_jacobian(self.chain, self.vars, pose, parent), 6 * n, 1)
+
+    def controller_dynamics(self) -> ca.SX:
+        """M0, then df/dt from the same factors of it."""
+        n = self.model.n
+        M = self.expr("M0")
+        factors, f = self._free_accel(M)
+        return ca.vertcat(ca.reshape(M, n * n, 1), self._dfdt(factors, f))
 
     def function(self, name: str) -> ca.Function:
         inputs = KERNELS[name].inputs
