@@ -165,10 +165,6 @@ ESTIMATORS: dict[str, tuple[int, str]] = {
 }
 
 
-def estimator_code(name: str) -> int:
-    return ESTIMATORS[name][0]
-
-
 def estimators_text() -> str:
     """The codes in words, as a variable's description says them: "0: backward ..., 1: ..."."""
     return ", ".join(f"{code}: {doc}" for code, doc in ESTIMATORS.values())

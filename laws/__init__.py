@@ -66,6 +66,9 @@ class LawInput:
 
 @dataclass(frozen=True)
 class LawOutput:
+    """What a law's reference step returns at sample k (the C fragment's `out`, `x->rho`,
+    `x->dh` and `x->mem`)."""
+
     out: np.ndarray  # dU (kind "rate") or tau (kind "torque")
     rho: np.ndarray  # the law's sliding variable, for the log (zeros if it has none)
     dh: np.ndarray  # the TDE estimate the law used (zeros if it uses none)
@@ -74,6 +77,11 @@ class LawOutput:
 
 @dataclass(frozen=True)
 class Law:
+    """One control law, as its folder declares it (`LAW = Law(...)` in its `__init__.py`;
+    docs/extending.md, "Adding a law"): the gains its C reads, the kernels it calls, its numpy
+    reference, and what the tools read instead of inferring it from names (switching, spread,
+    role, label, color, helpers). The registry checks every field when it loads the folder."""
+
     name: str
     code: int  # the value of gains.law: stable per law, whatever set a firmware holds
     title: str
