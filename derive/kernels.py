@@ -12,12 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    import casadi as ca
-
-    from .dynamics import Dynamics
+from typing import Any
 
 FORMS = ("expression", "column", "composed")
 SHAPES = ("matrix", "vector", "poses", "jacobian", "matrix_vector")
@@ -29,7 +24,9 @@ class KernelSpec:
     inputs: tuple[str, ...]  # of q, qd, qdd
     doc: str  # the generated header's one line
     shape: str  # SHAPES: n x n, n, 4 x 4 per frame, 6 x n, n x n then n
-    build: Callable[[Dynamics], ca.SX]  # its expression in (c, s, q, qd, qdd)
+    # its expression in (c, s, q, qd, qdd), from a derive.dynamics.Dynamics (typed Any: the
+    # registry is what Dynamics reads, so it may not import it back)
+    build: Callable[[Any], Any]
     form: str = "expression"  # FORMS: printed straight-line, a loop over one column's kernel,
     # or composed from `calls`
     calls: tuple[str, ...] = ()  # a composed kernel's callees, in the order it takes them

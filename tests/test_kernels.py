@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-from smcgen.codegen.generate import COMPOSE, EIGEN_TYPES
+from smcgen.codegen.c.backend import COMPOSE, EIGEN_TYPES
 from smcgen.derive.kernels import FORMS, KERNELS, SHAPES, of_form
 from smcgen.verify.checks import references
 
