@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .rk4 import rk4
+
 ELEMENTS = ("elasticity", "motor_encoder", "current_loop", "ripple", "delay")
 MAX_DELAY = 8  # samples: SMC_SIM_MAX_DELAY of the native loop
 # Per-joint parameters as the native loop reads them (smc_sim.h, smc_sim_drive_param).
@@ -268,20 +270,9 @@ class DrivenPlant:
                    ) -> tuple[np.ndarray, ...]:
         """`substeps` RK4 steps of the whole state from time t, the command held."""
         w = self.world
-        extra = extra or (lambda _t, _q, _v: 0.0)
-        for s in range(substeps):
-            ts = t + s * h
-            d0, dm, d1 = (w.disturbance(y) for y in (ts, ts + 0.5 * h, ts + h))
-            k1 = self.derivative(x, tau, d0 + extra(ts, x[0], x[1]))
-            x2 = tuple(a + 0.5 * h * b for a, b in zip(x, k1, strict=True))
-            k2 = self.derivative(x2, tau, dm + extra(ts + 0.5 * h, x2[0], x2[1]))
-            x3 = tuple(a + 0.5 * h * b for a, b in zip(x, k2, strict=True))
-            k3 = self.derivative(x3, tau, dm + extra(ts + 0.5 * h, x3[0], x3[1]))
-            x4 = tuple(a + h * b for a, b in zip(x, k3, strict=True))
-            k4 = self.derivative(x4, tau, d1 + extra(ts + h, x4[0], x4[1]))
-            x = tuple(a + (h / 6) * (b + 2 * c + 2 * e + f)
-                      for a, b, c, e, f in zip(x, k1, k2, k3, k4, strict=True))
-        return x
+        load = extra or (lambda _t, _q, _v: 0.0)
+        return rk4(lambda ts, y: self.derivative(y, tau, w.disturbance(ts) + load(ts, y[0], y[1])),
+                   x, t, h, substeps)
 
     def advance(self, _world: Any, q: np.ndarray, v: np.ndarray, tau: np.ndarray, t: float,
                 h: float, substeps: int,

@@ -28,6 +28,7 @@ from smcgen.derive.robot import RobotModel
 from smcgen.oracle.reference import Gains, ReferenceController
 
 from .exercise import Exercise
+from .rk4 import State, rk4
 from .world import World
 
 
@@ -157,20 +158,13 @@ def advance(world: World, q: np.ndarray, v: np.ndarray, tau: np.ndarray, t: floa
             ) -> tuple[np.ndarray, np.ndarray]:
     """`substeps` classical RK4 steps of length h from time t with the torque held (zero-order
     hold): the human disturbance and `extra(t, q, v)` load the plant."""
-    acc = world.acceleration
-    extra = extra or (lambda _t, _q, _v: 0.0)
-    for s in range(substeps):
-        ts = t + s * h
-        d0, dm, d1 = (world.disturbance(x) for x in (ts, ts + 0.5 * h, ts + h))
-        a1 = acc(q, v, tau - d0 - extra(ts, q, v))
-        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-        a2 = acc(q2, v2, tau - dm - extra(ts + 0.5 * h, q2, v2))
-        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-        a3 = acc(q3, v3, tau - dm - extra(ts + 0.5 * h, q3, v3))
-        q4, v4 = q + h * v3, v + h * a3
-        a4 = acc(q4, v4, tau - d1 - extra(ts + h, q4, v4))
-        q = q + (h / 6) * (v + 2 * v2 + 2 * v3 + v4)
-        v = v + (h / 6) * (a1 + 2 * a2 + 2 * a3 + a4)
+    load = extra or (lambda _t, _q, _v: 0.0)
+
+    def derivative(ts: float, x: State) -> State:
+        q, v = x
+        return v, world.acceleration(q, v, tau - world.disturbance(ts) - load(ts, q, v))
+
+    q, v = rk4(derivative, (q, v), t, h, substeps)
     return q, v
 
 
