@@ -31,15 +31,6 @@ static void disturbance(const smc_sim_world *w, const double *phases, double t, 
   for (i = 0; i < SMC_N; ++i) out[i] = w->dis_amp[i] * total[i];
 }
 
-/* tau - d(t): the rigid plant's effort before friction. */
-static void loaded(const smc_sim_world *w, const double *phases, const double *tau, double t,
-                   double *out) {
-  double d[SMC_N];
-  int i;
-  disturbance(w, phases, t, d);
-  for (i = 0; i < SMC_N; ++i) out[i] = tau[i] - d[i];
-}
-
 /* cos and sin of every disturbance phase: terms x (cos[SMC_N], sin[SMC_N]). */
 static void phases_of(const smc_sim_world *w, double *out) {
   int i, k;
@@ -61,36 +52,61 @@ static void acceleration(const smc_sim_world *w, const double *q, const double *
   SMC(plant)(q, v, u, w->theta, a);
 }
 
-static void advance(const smc_sim_world *w, const double *phases, double *q, double *v,
-                    const double *tau, double t, double h) {
-  double a1[SMC_N], a2[SMC_N], a3[SMC_N], a4[SMC_N], e0[SMC_N], em[SMC_N], e1[SMC_N];
-  double q2[SMC_N], v2[SMC_N], q3[SMC_N], v3[SMC_N], q4[SMC_N], v4[SMC_N];
+#define SMC_SIM_STATE (5 * SMC_N) /* the largest state: the arm with its drives */
+
+/* d/dt of a plant's state x under the command tau and the disturbance d against the link. */
+typedef void (*derivative_fn)(const smc_sim_world *w, const double *x, const double *tau,
+                              const double *d, double *dx);
+
+/* Classical RK4: w->substeps steps of h from t, the command held; the one stepper of both
+ * plants, as simulate/rk4.py steps them (operation for operation: the loops agree bit for bit).
+ * x holds `size` values, positions first. */
+static void rk4(const smc_sim_world *w, const double *phases, derivative_fn f, int size,
+                double *x, const double *tau, double t, double h) {
+  double k1[SMC_SIM_STATE], k2[SMC_SIM_STATE], k3[SMC_SIM_STATE], k4[SMC_SIM_STATE];
+  double x2[SMC_SIM_STATE], x3[SMC_SIM_STATE], x4[SMC_SIM_STATE];
+  double d0[SMC_N], dm[SMC_N], d1[SMC_N];
   int s, i;
   for (s = 0; s < w->substeps; ++s) {
     const double ts = t + s * h;
-    loaded(w, phases, tau, ts, e0);
-    loaded(w, phases, tau, ts + 0.5 * h, em);
-    loaded(w, phases, tau, ts + h, e1);
-    acceleration(w, q, v, e0, a1);
-    for (i = 0; i < SMC_N; ++i) {
-      q2[i] = q[i] + 0.5 * h * v[i];
-      v2[i] = v[i] + 0.5 * h * a1[i];
+    disturbance(w, phases, ts, d0);
+    disturbance(w, phases, ts + 0.5 * h, dm);
+    disturbance(w, phases, ts + h, d1);
+    f(w, x, tau, d0, k1);
+    for (i = 0; i < size; ++i) x2[i] = x[i] + 0.5 * h * k1[i];
+    f(w, x2, tau, dm, k2);
+    for (i = 0; i < size; ++i) x3[i] = x[i] + 0.5 * h * k2[i];
+    f(w, x3, tau, dm, k3);
+    for (i = 0; i < size; ++i) x4[i] = x[i] + h * k3[i];
+    f(w, x4, tau, d1, k4);
+    for (i = 0; i < size; ++i) {
+      x[i] = x[i] + (h / 6) * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
     }
-    acceleration(w, q2, v2, em, a2);
-    for (i = 0; i < SMC_N; ++i) {
-      q3[i] = q[i] + 0.5 * h * v2[i];
-      v3[i] = v[i] + 0.5 * h * a2[i];
-    }
-    acceleration(w, q3, v3, em, a3);
-    for (i = 0; i < SMC_N; ++i) {
-      q4[i] = q[i] + h * v3[i];
-      v4[i] = v[i] + h * a3[i];
-    }
-    acceleration(w, q4, v4, e1, a4);
-    for (i = 0; i < SMC_N; ++i) {
-      q[i] = q[i] + (h / 6) * (v[i] + 2 * v2[i] + 2 * v3[i] + v4[i]);
-      v[i] = v[i] + (h / 6) * (a1[i] + 2 * a2[i] + 2 * a3[i] + a4[i]);
-    }
+  }
+}
+
+/* d/dt of x = (q, v): the rigid arm, its effort tau - d before friction. */
+static void rigid_derivative(const smc_sim_world *w, const double *x, const double *tau,
+                             const double *d, double *dx) {
+  double effort[SMC_N];
+  int i;
+  for (i = 0; i < SMC_N; ++i) effort[i] = tau[i] - d[i];
+  acceleration(w, x, x + SMC_N, effort, dx + SMC_N);
+  for (i = 0; i < SMC_N; ++i) dx[i] = x[SMC_N + i];
+}
+
+static void advance(const smc_sim_world *w, const double *phases, double *q, double *v,
+                    const double *tau, double t, double h) {
+  double x[2 * SMC_N];
+  int i;
+  for (i = 0; i < SMC_N; ++i) {
+    x[i] = q[i];
+    x[SMC_N + i] = v[i];
+  }
+  rk4(w, phases, rigid_derivative, 2 * SMC_N, x, tau, t, h);
+  for (i = 0; i < SMC_N; ++i) {
+    q[i] = x[i];
+    v[i] = x[SMC_N + i];
   }
 }
 
@@ -168,30 +184,9 @@ static void driven_derivative(const smc_sim_world *w, const double *x, const dou
   }
 }
 
-#define SMC_SIM_STATE (5 * SMC_N)
-
 static void advance_driven(const smc_sim_world *w, const double *phases, double *x,
                            const double *tau, double t, double h) {
-  double k1[SMC_SIM_STATE], k2[SMC_SIM_STATE], k3[SMC_SIM_STATE], k4[SMC_SIM_STATE];
-  double x2[SMC_SIM_STATE], x3[SMC_SIM_STATE], x4[SMC_SIM_STATE];
-  double d0[SMC_N], dm[SMC_N], d1[SMC_N];
-  int s, i;
-  for (s = 0; s < w->substeps; ++s) {
-    const double ts = t + s * h;
-    disturbance(w, phases, ts, d0);
-    disturbance(w, phases, ts + 0.5 * h, dm);
-    disturbance(w, phases, ts + h, d1);
-    driven_derivative(w, x, tau, d0, k1);
-    for (i = 0; i < SMC_SIM_STATE; ++i) x2[i] = x[i] + 0.5 * h * k1[i];
-    driven_derivative(w, x2, tau, dm, k2);
-    for (i = 0; i < SMC_SIM_STATE; ++i) x3[i] = x[i] + 0.5 * h * k2[i];
-    driven_derivative(w, x3, tau, dm, k3);
-    for (i = 0; i < SMC_SIM_STATE; ++i) x4[i] = x[i] + h * k3[i];
-    driven_derivative(w, x4, tau, d1, k4);
-    for (i = 0; i < SMC_SIM_STATE; ++i) {
-      x[i] = x[i] + (h / 6) * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
-    }
-  }
+  rk4(w, phases, driven_derivative, SMC_SIM_STATE, x, tau, t, h);
 }
 
 void smc_sim_advance_driven(const smc_sim_world *w, double *x, const double *tau, double t,
