@@ -239,6 +239,19 @@ def _origin_fields(pl: Placement, verbatim: Origin | None) -> dict[str, list[flo
     return {"xyz": [to_float(v) for v in pl.p_exact], "rpy": list(_rpy(pl.R_exact))}
 
 
+@dataclass
+class _Tree:
+    """The URDF's tree below the base as a serial chain: the moving joints in order, a body
+    per moving joint (the links fixed to it folded in), the fixed links kept as frames."""
+
+    bodies: list[_Body] = field(default_factory=list)
+    chain: list[tuple] = field(default_factory=list)  # (joint, placement, verbatim origin|None)
+    frames: list[tuple[str, int, Placement]] = field(default_factory=list)  # (link, carrier
+    #   body, link -> frame)
+    merged: list[str] = field(default_factory=list)
+    locked: list[str] = field(default_factory=list)  # off the chain to --tip: held at q = 0
+
+
 def import_urdf(path: str | Path, base: str | None = None, tip: str | None = None,
                 name: str | None = None, gravity: Sequence[float] | None = None,
                 effort: float | None = None, velocity: float | None = None) -> ImportedModel:
@@ -247,78 +260,19 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     takes 9.81 down the root link's -z. `effort` and `velocity` stand in for the drive limits
     a joint's URDF lacks (absent, or 0 as ROS-Industrial writes)."""
     file = str(path)
-    limits_given = (effort, velocity)
     for option, value in (("--effort", effort), ("--velocity", velocity)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise ModelError(option, "(option)", f"must be a positive limit, got {value:g}")
     u = _Urdf(file)
-    base = base or u.root
-    if base not in u.links:
-        raise u.fail("--base", f"no link named '{base}' in the URDF")
-    for j in u.path(u.root, base):
-        if j.type != "fixed":
-            raise u.fail("--base", f"link '{base}' moves: joint '{j.name}' ({j.type}) lies "
-                         f"between it and the root link '{u.root}'")
-    if tip is not None and tip not in u.links:
-        raise u.fail("--tip", f"no link named '{tip}' in the URDF")
-    on_chain = {j.name for j in u.path(base, tip) if j.type != "fixed"} if tip else None
+    base, on_chain = _base_and_chain(u, base, tip)
     robot_name = name or _ident(u.robot.name or "robot")
     problem = robot_name_problem(robot_name)
     if problem:
         raise u.fail("robot name", f"'{robot_name}' {problem}; choose one with --name")
-
     label = file_label(Path(file).name)  # it goes into a TOML comment and sources
-    bodies: list[_Body] = []
-    chain: list[tuple] = []  # (joint, placement, verbatim origin or None)
-    frames: list[tuple[str, int, Placement]] = []  # (URDF link, carrier body, link -> frame)
-    merged: list[str] = []
-    locked: list[str] = []
-    supplied: list[str] = []
-    nonphysical: list[str] = []
-    near: list[str] = []
-
-    def walk(link: str, carrier: int, T: Placement, plain: bool) -> None:
-        moving = [j for j in u.children[link] if j.type in _MOVING
-                  and (on_chain is None or j.name in on_chain)]
-        if on_chain is None and len([j for j in u.children[link] if _moves_below(u, j)]) > 1:
-            names = ", ".join(j.name for j in u.children[link] if _moves_below(u, j))
-            raise u.fail(f"link '{link}'", f"branches into several moving chains ({names}): pass "
-                         "--tip LINK to import the chain to one link (the other branches are "
-                         "locked at zero and folded in)")
-        for j in u.children[link]:
-            where = f"joint '{j.name}'"
-            if j.type in ("floating", "planar"):
-                raise u.fail(where, f"is '{j.type}': smcgen takes fixed-base serial chains of "
-                             "revolute, continuous and prismatic joints")
-            if j.type not in (*_MOVING, "fixed"):
-                raise u.fail(where, f"unknown joint type '{j.type}'")
-            origin = _origin(j.origin, where, file)
-            if j in moving:
-                if getattr(j, "mimic", None) is not None:
-                    raise u.fail(where, "is a mimic joint: its motion depends on another joint, "
-                                 "which a serial chain model cannot express")
-                chain.append((j, T @ origin_placement(origin), origin if plain else None))
-                body = _Body([j.child])
-                inert = _inertial(u.links[j.child], file)
-                if inert:
-                    body.add(*inert)
-                bodies.append(body)
-                walk(j.child, len(bodies) - 1, Placement.identity(), True)
-            else:
-                if j.type != "fixed":
-                    locked.append(j.name)  # off the chain to --tip: held at q = 0
-                T2 = T @ origin_placement(origin)
-                frames.append((j.child, carrier, T2))
-                merged.append(j.child)
-                inert = _inertial(u.links[j.child], file)
-                if inert and carrier >= 0:
-                    m, c, Ic = inert
-                    R = sp.Matrix(T2.R_exact)
-                    bodies[carrier].add(m, R * c + sp.Matrix(T2.p_exact), R * Ic * R.T)
-                    bodies[carrier].links.append(j.child)
-                walk(j.child, carrier, T2, False)
-
-    walk(base, -1, Placement.identity(), True)
+    tree = _Tree()
+    _walk(u, tree, on_chain, base, -1, Placement.identity(), True)
+    chain, frames = tree.chain, tree.frames
     if not chain:
         raise u.fail("(tree)", f"no revolute, continuous or prismatic joint below '{base}'")
     if tip is not None and tip not in [j.child for j, _, _ in chain] + [f[0] for f in frames]:
@@ -336,7 +290,8 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     doc = ModelWriter.new([
         f"Imported by smcgen {__version__} from {label} (sha256 {sha[:16]}) by `smcgen import`;",
         f"base link '{base}', {len(chain)} joints to '{chain[-1][0].child}'."
-        + (f" Locked at 0 (off the chain to '{tip}'): {', '.join(locked)}." if locked else ""),
+        + (f" Locked at 0 (off the chain to '{tip}'): {', '.join(tree.locked)}."
+           if tree.locked else ""),
         "Fixed joints are folded into the body they hang on (as Pinocchio's parser does) and",
         "their child links kept as frames. A dynamics-only model: add a [controller] section",
         "(see the README) to generate the controller too. URDF has no armature: set it."])
@@ -350,6 +305,90 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     doc.section("robot", {"name": robot_name, "title": _title(u.robot.name or robot_name),
                           "angle_unit": "rad", "length_unit": "m", "gravity": g,
                           "gravity_source": g_source})
+    supplied, near = _write_joints(doc, u, chain, joint_names, label, (effort, velocity))
+    nonphysical = _write_links(doc, u, tree.bodies, chain, link_names, label)
+    _write_frames(doc, frames, frame_names, link_names, tool_index, label)
+    text = doc.text()
+    _validate(text, file, robot_name)
+    tool = frame_names[tool_index] if tool_index is not None else link_names[-1]
+    return ImportedModel(text=text, name=robot_name,
+                         joints=tuple(j.name for j, _, _ in chain),
+                         links=tuple(j.child for j, _, _ in chain),
+                         frames=tuple(zip(frame_names, (f[0] for f in frames), strict=True)),
+                         tool=tool, merged=tuple(tree.merged), locked=tuple(tree.locked),
+                         supplied=tuple(supplied), nonphysical=tuple(nonphysical),
+                         near_right_angles=tuple(near))
+
+
+def _base_and_chain(u: _Urdf, base: str | None, tip: str | None) -> tuple[str, set[str] | None]:
+    """The base link (the root unless given; nothing may move between them) and, with --tip,
+    the moving joints on the path to it (None: the whole tree, which must not branch)."""
+    base = base or u.root
+    if base not in u.links:
+        raise u.fail("--base", f"no link named '{base}' in the URDF")
+    for j in u.path(u.root, base):
+        if j.type != "fixed":
+            raise u.fail("--base", f"link '{base}' moves: joint '{j.name}' ({j.type}) lies "
+                         f"between it and the root link '{u.root}'")
+    if tip is not None and tip not in u.links:
+        raise u.fail("--tip", f"no link named '{tip}' in the URDF")
+    return base, ({j.name for j in u.path(base, tip) if j.type != "fixed"} if tip else None)
+
+
+def _walk(u: _Urdf, tree: _Tree, on_chain: set[str] | None, link: str, carrier: int,
+          T: Placement, plain: bool) -> None:
+    """Below `link` (on body `carrier`, at T from it; `plain`: no fixed joint since the last
+    moving one): a moving joint starts a body, a fixed one folds its link into the carrier."""
+    file = u.file
+    moving = [j for j in u.children[link] if j.type in _MOVING
+              and (on_chain is None or j.name in on_chain)]
+    if on_chain is None and len([j for j in u.children[link] if _moves_below(u, j)]) > 1:
+        names = ", ".join(j.name for j in u.children[link] if _moves_below(u, j))
+        raise u.fail(f"link '{link}'", f"branches into several moving chains ({names}): pass "
+                     "--tip LINK to import the chain to one link (the other branches are "
+                     "locked at zero and folded in)")
+    for j in u.children[link]:
+        where = f"joint '{j.name}'"
+        if j.type in ("floating", "planar"):
+            raise u.fail(where, f"is '{j.type}': smcgen takes fixed-base serial chains of "
+                         "revolute, continuous and prismatic joints")
+        if j.type not in (*_MOVING, "fixed"):
+            raise u.fail(where, f"unknown joint type '{j.type}'")
+        origin = _origin(j.origin, where, file)
+        if j in moving:
+            if getattr(j, "mimic", None) is not None:
+                raise u.fail(where, "is a mimic joint: its motion depends on another joint, "
+                             "which a serial chain model cannot express")
+            tree.chain.append((j, T @ origin_placement(origin), origin if plain else None))
+            body = _Body([j.child])
+            inert = _inertial(u.links[j.child], file)
+            if inert:
+                body.add(*inert)
+            tree.bodies.append(body)
+            _walk(u, tree, on_chain, j.child, len(tree.bodies) - 1, Placement.identity(), True)
+        else:
+            if j.type != "fixed":
+                tree.locked.append(j.name)
+            T2 = T @ origin_placement(origin)
+            tree.frames.append((j.child, carrier, T2))
+            tree.merged.append(j.child)
+            inert = _inertial(u.links[j.child], file)
+            if inert and carrier >= 0:
+                m, c, Ic = inert
+                R = sp.Matrix(T2.R_exact)
+                tree.bodies[carrier].add(m, R * c + sp.Matrix(T2.p_exact), R * Ic * R.T)
+                tree.bodies[carrier].links.append(j.child)
+            _walk(u, tree, on_chain, j.child, carrier, T2, False)
+
+
+def _write_joints(doc: ModelWriter, u: _Urdf, chain: list[tuple], joint_names: list[str],
+                  label: str, limits_given: tuple[float | None, float | None]
+                  ) -> tuple[list[str], list[str]]:
+    """The [[joints]] entries and their drives; (joints whose limits the options supplied,
+    angles a rounding away from a right angle)."""
+    file = u.file
+    supplied: list[str] = []
+    near: list[str] = []
     for k, (j, pl, verbatim) in enumerate(chain):
         where = f"URDF {label}: joint '{j.name}'"
         axis = [_exact(v, f"joint '{j.name}' <axis>", file) for v in (j.axis or [1.0, 0.0, 0.0])]
@@ -378,6 +417,14 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             "geometry": where + " <origin> and <axis>" + folded, "limits": limit_source,
             "armature": "not in URDF: 0 (set the reflected rotor inertia)",
             "friction": where + " <dynamics damping friction> (0 when absent)"})
+    return supplied, near
+
+
+def _write_links(doc: ModelWriter, u: _Urdf, bodies: list[_Body], chain: list[tuple],
+                 link_names: list[str], label: str) -> list[str]:
+    """The [[links]] entries, one body per moving joint; the links kept as the URDF has them
+    though their inertia is not physical."""
+    nonphysical: list[str] = []
     for k, body in enumerate(bodies):
         link = chain[k][0].child
         if not body.mass > 0:
@@ -395,6 +442,13 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         doc.append("links", {"name": link_names[k]})
         doc.set_body(k, to_float(body.mass), [to_float(v) for v in com], numeric,
                      {"mass": src, "com": src, "inertia": src}, nonphysical=waiver)
+    return nonphysical
+
+
+def _write_frames(doc: ModelWriter, frames: list[tuple[str, int, Placement]],
+                  frame_names: list[str], link_names: list[str], tool_index: int | None,
+                  label: str) -> None:
+    """The [[frames]] entries: the fixed links, on the body each hangs on; one the tool."""
     for k, (link, carrier, pl) in enumerate(frames):
         parent = link_names[carrier] if carrier >= 0 else "base"
         fields = {"name": frame_names[k], "parent": parent, "origin": _origin_fields(pl, None)}
@@ -402,16 +456,6 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             fields["tool"] = True
         fields["source"] = {"geometry": f"URDF {label}: link '{link}', fixed below '{parent}'"}
         doc.append("frames", fields)
-    text = doc.text()
-    _validate(text, file, robot_name)
-    tool = frame_names[tool_index] if tool_index is not None else link_names[-1]
-    return ImportedModel(text=text, name=robot_name,
-                         joints=tuple(j.name for j, _, _ in chain),
-                         links=tuple(j.child for j, _, _ in chain),
-                         frames=tuple(zip(frame_names, (f[0] for f in frames), strict=True)),
-                         tool=tool, merged=tuple(merged), locked=tuple(locked),
-                         supplied=tuple(supplied), nonphysical=tuple(nonphysical),
-                         near_right_angles=tuple(near))
 
 
 def _moves_below(u: _Urdf, joint: object) -> bool:
