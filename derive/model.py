@@ -108,44 +108,9 @@ def load_model(path: str | Path, data: bytes | None = None) -> RobotModel:
     if fmt != FORMAT_VERSION:
         raise top.fail("format", f"unsupported format {fmt!r} (this smcgen reads {FORMAT_VERSION})")
 
-    robot = top.sub("robot")
-    name = robot.text("name")
-    problem = robot_name_problem(name)
-    if problem:
-        raise robot.fail("name", problem)
-    title = robot.text("title")
-    problem = title_problem(title)
-    if problem:
-        raise robot.fail("title", problem)
-    convention = (robot.text("dh_convention", ("modified", "standard"))
-                  if robot.has("dh_convention") else "")
-    angle_unit = robot.text("angle_unit", tuple(ANGLE_SCALE))
-    length = _LENGTH_SCALE[robot.text("length_unit", tuple(_LENGTH_SCALE))]
-    base: dict[str, sp.Expr] = {"pi": sp.pi}
-    snap = robot.real("snap_tolerance", base, default=repr(SNAP_TOLERANCE), nonneg=True)
-    if snap > MAX_SNAP_TOLERANCE:
-        raise robot.fail("snap_tolerance", f"at most {MAX_SNAP_TOLERANCE:g} rad, got {snap:g}")
-    top.snap_tolerance = snap
-    gravity = np.array([float(g) for g in robot.vector("gravity", base, 3)])
-    if not np.all(np.isfinite(gravity)):
-        raise robot.fail("gravity", "must be finite")
-    robot.text("gravity_source")
-    robot.done()
-
-    names = dict(base)
-    constants: dict[str, float] = {}
-    if top.has("constants"):
-        consts = top.sub("constants")
-        for key in consts.table:
-            if not is_identifier(key) or key == "pi":
-                raise consts.fail(key, "constant names are lowercase identifiers other than 'pi'")
-            c = consts.sub(key)
-            names[key] = c.exact("value", names)
-            constants[key] = float(names[key])
-            c.text("source")
-            c.done()
-            consts.used.add(key)
-        consts.done()
+    base: dict[str, sp.Expr] = {"pi": sp.pi}  # what every number may name
+    name, title, convention, angle_unit, length, snap, gravity = _robot(top, base)
+    names, constants = _constants(top, base)
 
     joints: list[Joint] = []
     joint_tables = top.items("joints")
@@ -160,44 +125,12 @@ def load_model(path: str | Path, data: bytes | None = None) -> RobotModel:
 
     links: list[Link] = []
     for lr in top.items("links"):
-        mass = lr.exact("mass", names)
-        if not float(mass) > 0:
-            raise lr.fail("mass", f"must be positive, got {float(mass):g}")
-        com = sp.ImmutableMatrix([v * length for v in lr.vector("com", names, 3)])
-        rows = lr.raw("inertia")
-        if not isinstance(rows, list) or len(rows) != 3:
-            raise lr.fail("inertia", "expected a 3x3 array (three rows of three)")
-        inertia = [[sp.Integer(0)] * 3 for _ in range(3)]
-        for i, row in enumerate(rows):
-            if not isinstance(row, list) or len(row) != 3:
-                raise ModelError(file, f"{lr.field('inertia')}[{i}]", "expected a row of 3 values")
-            for j, v in enumerate(row):
-                try:
-                    inertia[i][j] = parse_value(v, names) * length**2
-                except ExprError as exc:
-                    raise ModelError(file, f"{lr.field('inertia')}[{i}][{j}]", str(exc)) from None
-                problem = float_range_problem(float(inertia[i][j]))
-                if problem:
-                    raise ModelError(file, f"{lr.field('inertia')}[{i}][{j}]", problem)
-        link = Link(name=lr.text("name"), mass_exact=mass, com_exact=com,
-                    inertia_exact=sp.ImmutableMatrix(inertia))
-        waiver = lr.text("nonphysical_inertia", default="")
-        _check_inertia(lr, link.inertia, waived=bool(waiver.strip()))
-        _sources(lr, ("mass", "com", "inertia"))
-        _finite(lr, "mass", link.mass)
-        links.append(link)
+        links.append(_link(lr, names, length))
         lr.done()
 
     if len(links) != len(joints):
         raise top.fail("links", f"{len(links)} links for {len(joints)} joints (one link per joint)")
-    for kind, items in (("joints", joints), ("links", links)):
-        seen: set[str] = set()
-        for i, item in enumerate(items):
-            if not is_identifier(item.name):
-                raise ModelError(file, f"{kind}[{i}].name", "must be a lowercase identifier")
-            if item.name in seen:
-                raise ModelError(file, f"{kind}[{i}].name", f"duplicate name '{item.name}'")
-            seen.add(item.name)
+    _check_names(file, joints, links)
 
     frames = _frames(top, names, angle_unit, length, snapped, links) if top.has("frames") else ()
     controller = _controller(top.sub("controller"), names, len(joints)) \
@@ -219,6 +152,98 @@ def load_model(path: str | Path, data: bytes | None = None) -> RobotModel:
         snap_tolerance=snap,
         frames=frames,
     )
+
+
+def _robot(top: TableReader, base: Mapping[str, sp.Expr]
+           ) -> tuple[str, str, str, str, sp.Expr, float, np.ndarray]:
+    """[robot]: name, title, DH convention ("" without), angle unit, the length unit's scale,
+    the snap tolerance (also set on `top`, for the angles read after it) and gravity."""
+    robot = top.sub("robot")
+    name = robot.text("name")
+    problem = robot_name_problem(name)
+    if problem:
+        raise robot.fail("name", problem)
+    title = robot.text("title")
+    problem = title_problem(title)
+    if problem:
+        raise robot.fail("title", problem)
+    convention = (robot.text("dh_convention", ("modified", "standard"))
+                  if robot.has("dh_convention") else "")
+    angle_unit = robot.text("angle_unit", tuple(ANGLE_SCALE))
+    length = _LENGTH_SCALE[robot.text("length_unit", tuple(_LENGTH_SCALE))]
+    snap = robot.real("snap_tolerance", base, default=repr(SNAP_TOLERANCE), nonneg=True)
+    if snap > MAX_SNAP_TOLERANCE:
+        raise robot.fail("snap_tolerance", f"at most {MAX_SNAP_TOLERANCE:g} rad, got {snap:g}")
+    top.snap_tolerance = snap
+    gravity = np.array([float(g) for g in robot.vector("gravity", base, 3)])
+    if not np.all(np.isfinite(gravity)):
+        raise robot.fail("gravity", "must be finite")
+    robot.text("gravity_source")
+    robot.done()
+    return name, title, convention, angle_unit, length, snap, gravity
+
+
+def _constants(top: TableReader, base: Mapping[str, sp.Expr]
+               ) -> tuple[dict[str, sp.Expr], dict[str, float]]:
+    """[constants]: the names every later number may use (exact), and their values."""
+    names = dict(base)
+    constants: dict[str, float] = {}
+    if top.has("constants"):
+        consts = top.sub("constants")
+        for key in consts.table:
+            if not is_identifier(key) or key == "pi":
+                raise consts.fail(key, "constant names are lowercase identifiers other than 'pi'")
+            c = consts.sub(key)
+            names[key] = c.exact("value", names)
+            constants[key] = float(names[key])
+            c.text("source")
+            c.done()
+            consts.used.add(key)
+        consts.done()
+    return names, constants
+
+
+def _link(lr: TableReader, names: Mapping[str, sp.Expr], length: sp.Expr) -> Link:
+    """One [[links]] entry: a body of positive mass whose inertia is physical (or waived)."""
+    file = lr.file
+    mass = lr.exact("mass", names)
+    if not float(mass) > 0:
+        raise lr.fail("mass", f"must be positive, got {float(mass):g}")
+    com = sp.ImmutableMatrix([v * length for v in lr.vector("com", names, 3)])
+    rows = lr.raw("inertia")
+    if not isinstance(rows, list) or len(rows) != 3:
+        raise lr.fail("inertia", "expected a 3x3 array (three rows of three)")
+    inertia = [[sp.Integer(0)] * 3 for _ in range(3)]
+    for i, row in enumerate(rows):
+        if not isinstance(row, list) or len(row) != 3:
+            raise ModelError(file, f"{lr.field('inertia')}[{i}]", "expected a row of 3 values")
+        for j, v in enumerate(row):
+            try:
+                inertia[i][j] = parse_value(v, names) * length**2
+            except ExprError as exc:
+                raise ModelError(file, f"{lr.field('inertia')}[{i}][{j}]", str(exc)) from None
+            problem = float_range_problem(float(inertia[i][j]))
+            if problem:
+                raise ModelError(file, f"{lr.field('inertia')}[{i}][{j}]", problem)
+    link = Link(name=lr.text("name"), mass_exact=mass, com_exact=com,
+                inertia_exact=sp.ImmutableMatrix(inertia))
+    waiver = lr.text("nonphysical_inertia", default="")
+    _check_inertia(lr, link.inertia, waived=bool(waiver.strip()))
+    _sources(lr, ("mass", "com", "inertia"))
+    _finite(lr, "mass", link.mass)
+    return link
+
+
+def _check_names(file: str, joints: list[Joint], links: list[Link]) -> None:
+    """Joint and link names: lowercase identifiers, each once in its kind."""
+    for kind, items in (("joints", joints), ("links", links)):
+        seen: set[str] = set()
+        for i, item in enumerate(items):
+            if not is_identifier(item.name):
+                raise ModelError(file, f"{kind}[{i}].name", "must be a lowercase identifier")
+            if item.name in seen:
+                raise ModelError(file, f"{kind}[{i}].name", f"duplicate name '{item.name}'")
+            seen.add(item.name)
 
 
 def _joint(jr: TableReader, names: Mapping[str, sp.Expr], angle_unit: str, length: sp.Expr,
