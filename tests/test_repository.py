@@ -43,7 +43,8 @@ def test_docs_the_readme_points_to_exist() -> None:
 # Which packages each package may import (data flows one way: model -> derive -> codegen ->
 # generated -> runtime_c -> bindings -> simulate / verify / identify; fileio, the files smcgen
 # writes and the generated folders it owns, serves all but derive; laws, the registry of
-# control laws, is data below them all). Function-level imports count too.
+# control laws, is data below them all, and contract, the controller's codes and shared gains,
+# below the laws). Function-level imports count too.
 ALLOWED = {
     "contract": set(),
     "laws": {"contract"},
