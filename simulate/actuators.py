@@ -271,8 +271,8 @@ class DrivenPlant:
         """`substeps` RK4 steps of the whole state from time t, the command held."""
         w = self.world
         load = extra or (lambda _t, _q, _v: 0.0)
-        return rk4(lambda ts, y: self.derivative(y, tau, w.disturbance(ts) + load(ts, y[0], y[1])),
-                   x, t, h, substeps)
+        return rk4(lambda ts, y, d: self.derivative(y, tau, d + load(ts, y[0], y[1])),
+                   w.disturbance, x, t, h, substeps)
 
     def advance(self, _world: Any, q: np.ndarray, v: np.ndarray, tau: np.ndarray, t: float,
                 h: float, substeps: int,

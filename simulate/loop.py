@@ -160,11 +160,11 @@ def advance(world: World, q: np.ndarray, v: np.ndarray, tau: np.ndarray, t: floa
     hold): the human disturbance and `extra(t, q, v)` load the plant."""
     load = extra or (lambda _t, _q, _v: 0.0)
 
-    def derivative(ts: float, x: State) -> State:
+    def derivative(ts: float, x: State, d: np.ndarray) -> State:
         q, v = x
-        return v, world.acceleration(q, v, tau - world.disturbance(ts) - load(ts, q, v))
+        return v, world.acceleration(q, v, tau - d - load(ts, q, v))
 
-    q, v = rk4(derivative, (q, v), t, h, substeps)
+    q, v = rk4(derivative, world.disturbance, (q, v), t, h, substeps)
     return q, v
 
 

@@ -369,6 +369,8 @@ class _Lockstep:
         self.count_ctrl = count_ctrl
         self.float_abs: list[float] = []
         self.count_abs: list[float] = []
+        # each law's switching gain by its gains.law code (None: no sign term to take out)
+        self.switching = {law.code: law.switching for law in registry().values()}
         self.sign_flips = 0  # joint-samples where float and double disagree on sign(rho)
         self.skipped = 0  # samples with a flip while saturated: no linear correction exists
         self._before: ctypes.Structure | None = None
@@ -417,13 +419,13 @@ class _Lockstep:
         if s_d != 0 or s_f != 0:
             self.skipped += 1
             return None
+        gain = self.switching.get(int(self.f.gains.law))
+        if gain is None:  # no switching term: no jump to take out
+            return t_f
         n = self.c.lib.n
         rest = np.zeros(n)  # M0 from ctrl_dyn, which every controller folder holds
         M = self.c.lib.kernel("ctrl_dyn", q, rest, rest)[:n * n].reshape(n, n, order="F")
-        law = {law.code: law for law in registry().values()}.get(int(self.f.gains.law))
-        if law is None or law.switching is None:  # no switching term: no jump to take out
-            return t_f
-        k = np.array(getattr(self.f.gains, py_name(law.switching)), dtype=np.float64)
+        k = np.array(getattr(self.f.gains, py_name(gain)), dtype=np.float64)
         return t_f + self.f.gains.td * (M @ (k * flip))
 
 
