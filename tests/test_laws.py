@@ -161,7 +161,7 @@ def test_the_loop_scales_the_gains_the_draw_names(tmp_path: Path) -> None:
     m = model("ets_marse")
     sc = load_scenario(m)
     world = build_world(m, sc.world, sc.cases[0])
-    loop = CLoop(m)
+    loop = CLoop(m, ROOT / "generated" / m.name)  # the shipped folder, from any folder
     n = m.n
     base = loop.run(world, sc.exercise, "nsotsmc", duration=0.2)
     ones = loop.run(world, sc.exercise, "nsotsmc", duration=0.2,
