@@ -19,6 +19,11 @@
    reader's checks. The second term is a tie-breaker (mu = 1e-6): parameters that head a base
    column may move freely; the others (regrouped, or with no effect at all) are held to the
    prior 10^4 times harder, so they keep their prior values unless consistency needs them.
+   Each move is measured in the parameter's prior size (3.), which gives an armature or a
+   friction the prior leaves at 0 the size of the inertia its joint moves and of the drive
+   limit. In `scales`' 1e-3 floors instead, Z1's true armature of 0.87 kg m^2, regrouped
+   under a link's inertia, cost 10^7 where the whole misfit is 10^3: the fit halved a base
+   parameter the data fix to 2 % (held-out error 28 % of the prior's, not 3 %).
 3. A direction of the base parameters the motion barely excites is held at the prior rather
    than refused (a real arm's best excitation often leaves a few: a UR5's reaches a condition
    number of 8e4). The prior is a stated Gaussian one: each base parameter is trusted to
@@ -200,17 +205,18 @@ def pseudo_inertia(t) -> list[list]:
 
 
 def consistency_problem(base: BaseParameters, R: np.ndarray, c: np.ndarray,
-                        prior: np.ndarray, n: int, length: float,
+                        prior: np.ndarray, sizes: np.ndarray,
                         spread: np.ndarray) -> Problem:
     """The problem of the module docstring, its data in extended precision (consistency.py):
     the data's misfit ||R P theta - c||^2, the prior's ||(P theta - P prior) / spread||^2
-    (3.) and the tie-breaker."""
+    (3.) and the tie-breaker, each full parameter's move measured in its `prior_sizes`."""
     ld = np.longdouble
     P = base.matrix.astype(ld)
     L = R.astype(ld) @ P
     Q = P / spread.astype(ld)[:, None]  # the prior's rows
     q = Q @ prior.astype(ld)
-    s = scales(prior, n, length)
+    s = sizes
+    n = prior.size // PARAMS_PER_JOINT
     weight = np.full(prior.size, HOLD)
     weight[list(base.base)] = 1.0
     D2 = (MU * weight / s**2).astype(ld)
@@ -246,12 +252,12 @@ def feasible_start(problem: Problem, prior: np.ndarray, scale: np.ndarray) -> np
 
 
 def consistent_parameters(base: BaseParameters, R: np.ndarray, c: np.ndarray,
-                          prior: np.ndarray, n: int, length: float,
+                          prior: np.ndarray, sizes: np.ndarray,
                           spread: np.ndarray) -> np.ndarray:
     """The full parameters nearest the data's beta that a real body can have (module doc),
     the same bits on every CPU (consistency.py)."""
-    problem = consistency_problem(base, R, c, prior, n, length, spread)
-    start = feasible_start(problem, prior, scales(prior, n, length))
+    problem = consistency_problem(base, R, c, prior, sizes, spread)
+    start = feasible_start(problem, prior, sizes)
     try:
         return problem.solve(start)
     except NotConverged as exc:
@@ -300,11 +306,17 @@ def prior_spread(base: BaseParameters, sizes: np.ndarray) -> np.ndarray:
     return PRIOR_SPREAD * (np.abs(base.matrix) @ sizes)
 
 
+def data_prior_sizes(regressor: Regressor, prior: np.ndarray, length: float,
+                     postures: np.ndarray) -> np.ndarray:
+    """`prior_sizes` for data at these postures (N, n)."""
+    inertia = own_inertia(regressor, prior, postures)
+    return prior_sizes(regressor.model, prior, length, inertia)
+
+
 def data_prior_spread(regressor: Regressor, base: BaseParameters, prior: np.ndarray,
                       length: float, postures: np.ndarray) -> np.ndarray:
     """Each base parameter's prior standard deviation for data at these postures (N, n)."""
-    inertia = own_inertia(regressor, prior, postures)
-    return prior_spread(base, prior_sizes(regressor.model, prior, length, inertia))
+    return prior_spread(base, data_prior_sizes(regressor, prior, length, postures))
 
 
 def held_directions(R: np.ndarray, spread: np.ndarray, beta_prior: np.ndarray,
@@ -339,9 +351,10 @@ def identify(samples: Samples, regressor: Regressor, base: BaseParameters, prior
     beta, std, sigma, condition, R, c = weighted_least_squares(Wb, y)
     scale = scales(prior, regressor.n, length)
     postures = samples.q[np.linspace(0, samples.q.shape[0] - 1, 9).astype(int)]
-    spread = data_prior_spread(regressor, base, prior, length, postures)
+    sizes = data_prior_sizes(regressor, prior, length, postures)
+    spread = prior_spread(base, sizes)
     beta_prior = base.project(prior)
-    theta = consistent_parameters(base, R, c, prior, regressor.n, length, spread)
+    theta = consistent_parameters(base, R, c, prior, sizes, spread)
     held = held_directions(R, spread, beta_prior, beta, base.project(theta))
     return Estimate(base=base, beta=beta, beta_std=std, sigma_joint=sigma, condition=condition,
                     theta=theta, prior=prior, scale=scale, rows=samples.q.shape[0], held=held)

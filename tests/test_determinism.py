@@ -180,7 +180,7 @@ def test_regrouping_and_fit_use_no_blas() -> None:
             "from smcgen.derive.regressor import Regressor\n"
             "from smcgen.identify.base import base_parameters, random_states\n"
             "from smcgen.identify.estimate import weighted_least_squares, consistent_parameters,"
-            " typical_length, data_prior_spread\n"
+            " typical_length, data_prior_sizes, prior_spread\n"
             "from smcgen.identify.workflow import prior_parameters\n"
             f"m = load_model({str(MODELS[0])!r}); reg = Regressor(m); base = base_parameters(m, reg)\n"
             "q, qd, qdd = random_states(m, 400, seed=7)\n"
@@ -190,8 +190,8 @@ def test_regrouping_and_fit_use_no_blas() -> None:
             "* 1.1).astype(float)\n"
             "beta, std, sigma, cond, R, c = weighted_least_squares(Wb, tau + 0.01 * np.sin(q))\n"
             "p, L = prior_parameters(m), typical_length(m)\n"
-            "th = consistent_parameters(base, R, c, p, m.n, L, "
-            "data_prior_spread(reg, base, p, L, q[:9]))\n"
+            "sizes = data_prior_sizes(reg, p, L, q[:9])\n"
+            "th = consistent_parameters(base, R, c, p, sizes, prior_spread(base, sizes))\n"
             "print(hashlib.sha256(base.K.tobytes() + beta.tobytes() + th.tobytes()).hexdigest())")
     outs = {knob: subprocess.run([sys.executable, "-c", code], env=_env(KNOBS[knob]),
                                  check=True, capture_output=True, text=True, cwd=ROOT).stdout

@@ -184,11 +184,11 @@ def _clarabel(args: tuple, problem, tol: float = 1e-12) -> np.ndarray:
     import cvxpy as cp
     from smcgen.identify import estimate
 
-    base, R, c, prior, n, length, spread = args
+    base, R, c, prior, sizes, spread = args
     theta = cp.Variable(prior.size)
     weight = np.full(prior.size, estimate.HOLD)
     weight[list(base.base)] = 1.0
-    hold = np.sqrt(estimate.MU * weight) / estimate.scales(prior, n, length)
+    hold = np.sqrt(estimate.MU * weight) / sizes
     cons = [theta[problem.positive] >= 0]
     for idx, A, delta in problem.bodies:
         X = sum(theta[i] * np.array(A[a], dtype=float) for a, i in enumerate(idx))
@@ -223,7 +223,7 @@ def test_the_consistent_fit_is_the_sdp_solvers_optimum(recorded: dict[str, Path]
         estimate.consistent_parameters = real
     args = captured["args"]
     problem = estimate.consistency_problem(*args)
-    scale = estimate.scales(args[3], args[4], args[5])
+    scale = args[4]  # the prior's sizes, which the fit measures moves in
     ours = ident.estimate.theta
     theirs = _clarabel(args, problem)
     ld = np.longdouble

@@ -39,19 +39,15 @@ REFUSED = {
 # --all-arms (2 minutes more), strictly, so an arm that starts meeting them fails here until it
 # is moved out of this list.
 SHORT = {
-    "so100": "held-out torque error 60 % of the prior's (0.54 -> 0.33 N m): the wrist roll's "
-             "and gripper's Coulomb friction (0.7 N m each in this world) stay near the "
-             "prior's 0 (40 directions held)",
-    "so101": "record refuses: the prior's N-SSOTSMC does not track the wrist roll (124 deg "
-             "RMS): the world's Coulomb friction, 2 % of a 10 N m drive limit (0.2 N m), on a "
-             "joint of 5.8e-5 kg m^2 (Z1's class, below)",
-    "z1": "record refuses: no prior controller tracks the excitation (wrist roll and gripper "
-          "RMS: N-SSOTSMC 59/40 deg, SOSMC 76/23, computed torque 74/22, torques far below "
-          "the limits): the URDF's 1 N m s/rad damping and 1 N m friction on 9e-4 and "
-          "3.2e-4 kg m^2 joints outweigh Table 2's M0-scaled gains and the 20 Hz estimator "
-          "(without that friction and at 100 Hz: 1.0/3.6 deg) -- tuning, not identification",
-    "finger_edu": "the prior's controllers do not track this world (N-SSOTSMC 8.2 deg RMS), and "
-                  "the held-out torque error is 78 % of the prior's",
+    "so100": "held-out torque error 35 % of the prior's (0.47 -> 0.17 N m), 0.40 of it the "
+             "gripper's: least squares alone reads its friction as 1.6 N m s/rad viscous and "
+             "0.24 N m Coulomb where the world has 0.7 and 0.7, 7 of their standard deviations "
+             "off (the wrist roll's 1.2 and 0.51); not the prior's pull, not the disturbance, "
+             "not the filter's cutoff (each tried); a stiffer servo on backward differences "
+             "halves it (17 %) but kicks ETS-MARSE's wrists at start (record.py)",
+    "finger_edu": "held-out torque error 8 % of the prior's, but Table 2's gains do not track "
+                  "this world with either model (SOSMC lost, 14.9 deg RMS; N-SSOTSMC 8.2): "
+                  "tuning, not identification",
 }
 # N-SSOTSMC's RMS error with the identified controller, as a multiple of the prior's at most:
 # its TDE multiplies the acceleration estimate's noise by the model's inertia, so the heavier

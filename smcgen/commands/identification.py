@@ -51,18 +51,20 @@ def cmd_record(args: argparse.Namespace) -> int:
     import numpy as np
 
     from smcgen.identify.excitation import read_trajectory
-    from smcgen.identify.record import record, write_recording
+    from smcgen.identify.record import SERVO, record, write_recording
 
     model = common.load_controlled(args.model)
     common.refuse_existing(args.output, args.force)
     traj = read_trajectory(args.trajectory, model)
-    law = args.controller or model.controller.laws[0]
+    law = args.controller
     run, world = record(model, traj, case=args.case, law=law,
-                        generated=common.generated(args), scenario=args.scenario)
+                        generated=common.generated(args) if law else None,
+                        scenario=args.scenario)
     write_recording(run, model, Path(args.output))
     m = run.metrics()
+    by = law or f"the bench's servo ({SERVO} on the prior)"
     print(f"wrote {args.output}: {run.t.size} samples of case {world.subject}'s world tracked by "
-          f"{law} (RMS error {m['rms_error_deg']:.3f} deg, peak |tau| "
+          f"{by} (RMS error {m['rms_error_deg']:.3f} deg, peak |tau| "
           f"{np.abs(run.tau).max():.2f} N m)")
     return 0
 
@@ -137,7 +139,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     rc.add_argument("-o", "--output", required=True, help="the data CSV to write")
     rc.add_argument("--case", type=int, help="the scenario case whose world (default: the first)")
     rc.add_argument("--controller", default=None, metavar="LAW",
-                    help="a law of the model's set (default its first)")
+                    help="a law of the model's generated set (default: the bench's "
+                         "servo, computed torque on the prior, each joint as stiff as its "
+                         "friction needs)")
     rc.add_argument("--force", action="store_true", help="replace the output file if it exists")
     common.add_scenario(rc)
     common.add_generated(rc)
