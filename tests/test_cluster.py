@@ -269,8 +269,11 @@ def test_every_way_of_not_reaching_a_cluster_is_one_line(tmp_path: Path,
 
 def test_ctrl_c_on_a_local_cluster_is_one_line(client_folder: Path) -> None:
     out = client_folder / "interrupted"
+    # 400 runs: far more than fit in the first part's 5 s, so the part the test waits for is
+    # never the one written as the campaign ends (with 40 the whole campaign could fit in it,
+    # and the Ctrl-C then met a finished run: exit 0, seen once under load)
     proc = subprocess.Popen([sys.executable, "-m", "smcgen", "campaign", "arm.toml", "--runs",
-                             "40", "--duration", "1", "--out", str(out), "--no-progress"],
+                             "400", "--duration", "1", "--out", str(out), "--no-progress"],
                             cwd=client_folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     for _ in range(600):  # until the first rows are flushed
