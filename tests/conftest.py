@@ -13,6 +13,10 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--bench", action="store_true",
                      help="also build bench's harness (6 minutes of Pinocchio's templates) and "
                           "check its peers and counts on the PUMA 560 (tests/test_bench.py)")
+    parser.addoption("--all-targets", action="store_true",
+                     help="also run the adversarial worst case on rv32imafc (float), which "
+                          "the Cortex-M4F's float build and rv64gc's RISC-V build cover "
+                          "in the default suite (tests/test_targets.py)")
     parser.addoption("--all-arms", action="store_true",
                      help="also run the identification of the arms known to fall short "
                           "(tests/test_identify_arms.py's SHORT, strict expected failures)")

@@ -91,10 +91,19 @@ REFUSALS = {"NULL tau": -4, "NULL state": -4, "NULL q": -4, "garbage state": -2,
             "law overflows": -5, "timeout latches": -6, "timeout latched": -6}
 
 
+# Four minutes or more a pair under QEMU: rv32imafc's float build, whose precision the M4F's
+# and whose compiler rv64gc's already take through every case, only with --all-targets.
+SPARED = {("rv32imafc", "float")}
+
+
 @pytest.mark.parametrize("target, precision", PAIRS)
-def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precision: str) -> None:
+def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precision: str,
+                                           request: pytest.FixtureRequest) -> None:
     """Every branch is reached (each case returns the status it was built for) and the maximum
     over the cases is the bound to quote, beside the typical step."""
+    if (target, precision) in SPARED and not request.config.getoption("--all-targets"):
+        pytest.skip("covered by the M4F (float) and rv64gc (RISC-V) pairs; run with "
+                    "--all-targets")
     m = model("ets_marse")
     cases = targets.worst_case(m, target, precision, tmp_path)
     laws = list(m.controller.laws)
