@@ -58,9 +58,10 @@ def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
 VARIANTS = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3"), "O3": ("-O3",)}
 
 
-def _build_bench(model: RobotModel, work: Path, generated: Path,
-                 levels: tuple[str, ...] = ("-O2", "-O3"),
-                 peers: Peers | None = None) -> dict[str, Path]:
+def _start_harness(model: RobotModel, work: Path, generated: Path,
+                   levels: tuple[str, ...] = ("-O2", "-O3"),
+                   peers: Peers | None = None) -> tuple[list[subprocess.Popen], dict[str, Path]]:
+    """The harness's compiles at `levels`, started in the background; `_link_bench` ends them."""
     prefix = cmeel_prefix()
     # The kernels the folder holds (a --kernels controller folder: G0 and ctrl_dyn), timed alone.
     has = [f"-DSMC_HAS_{k}=1" for k in read_layout(generated, model.name)["kernels"]]
@@ -72,15 +73,27 @@ def _build_bench(model: RobotModel, work: Path, generated: Path,
     # as the generated C: -O2, and -O3 for both sides; template instantiation links against
     # libpinocchio_default. Minutes each (Pinocchio's templates): the levels compile side by side.
     mains = {level: work / f"bench_main{level}.o" for level in levels}
-    jobs = [subprocess.Popen(["g++", level, "-std=c++17", "-DNDEBUG", *PINOCCHIO_DEFINES,
-                              "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
-                              *robot_defines(model.name), *has, *with_peers, *inc, "-c",
-                              str(source), "-o", str(obj)], stderr=subprocess.PIPE, text=True)
-            for level, obj in mains.items()]
-    for job in jobs:
-        _, err = job.communicate()
+    jobs = []
+    for level, obj in mains.items():  # stderr to a file: a pipe unread for minutes could fill
+        with open(obj.with_suffix(".err"), "w") as err:
+            jobs.append(subprocess.Popen(
+                ["g++", level, "-std=c++17", "-DNDEBUG", *PINOCCHIO_DEFINES,
+                 "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", *robot_defines(model.name), *has,
+                 *with_peers, *inc, "-c", str(source), "-o", str(obj)], stderr=err))
+    return jobs, mains
+
+
+def _link_bench(model: RobotModel, work: Path, generated: Path,
+                started: tuple[list[subprocess.Popen], dict[str, Path]],
+                peers: Peers | None = None) -> dict[str, Path]:
+    """Wait for the harness's compiles, then build and link one binary per variant."""
+    jobs, mains = started
+    prefix = cmeel_prefix()
+    for job, obj in zip(jobs, mains.values(), strict=True):
+        job.wait()
         if job.returncode != 0:
-            raise subprocess.CalledProcessError(job.returncode, job.args, stderr=err)
+            raise subprocess.CalledProcessError(job.returncode, job.args,
+                                                stderr=obj.with_suffix(".err").read_text())
     exes = {}
     for name, flags in VARIANTS.items():
         if flags[0] not in mains:
@@ -97,6 +110,14 @@ def _build_bench(model: RobotModel, work: Path, generated: Path,
                         str(exe)], check=True, capture_output=True)
         exes[name] = exe
     return exes
+
+
+def _build_bench(model: RobotModel, work: Path, generated: Path,
+                 levels: tuple[str, ...] = ("-O2", "-O3"),
+                 peers: Peers | None = None) -> dict[str, Path]:
+    """The bench binaries, built now (`_start_harness`, then `_link_bench`)."""
+    return _link_bench(model, work, generated,
+                       _start_harness(model, work, generated, levels, peers), peers)
 
 
 def _run_bench(exes: dict[str, Path], model_file: Path, rounds: int, batch: int,
@@ -273,16 +294,22 @@ def run_bench(model: RobotModel, quick: bool = False,
         _write_pinocchio_model(model, model_file)
         built = peers.build(model, model_file, work, cppadcg=not quick)
         # the -O3 harness takes minutes to compile (Pinocchio's templates): not in --quick
-        exes = _build_bench(model, work, generated, ("-O2",) if quick else ("-O2", "-O3"),
-                            built)
+        started = _start_harness(model, work, generated,
+                                 ("-O2",) if quick else ("-O2", "-O3"), built)
+        try:  # meanwhile the counts, which no load changes; every time is taken after
+            target_counts = _target_counts(model, work, generated, built)
+            sizes = cortex_m_sizes(model, work, generated)
+            instructions = cortex_m_instructions(model, work, generated)
+        except BaseException:
+            for job in started[0]:
+                job.kill()
+            raise
+        exes = _link_bench(model, work, generated, started, built)
         timings = _run_bench(exes, model_file, rounds, batch, repeats)
         counts = _host_counts(model, work, exes, model_file, built)
-        target_counts = _target_counts(model, work, generated, built)
         py_ns = _python_step_ns(model, 300 if quick else 3000)
         gen_s = _generate_seconds(model, work)
         compile_s, stack = _compile_seconds(model, work, generated)
-        sizes = cortex_m_sizes(model, work, generated)
-        instructions = cortex_m_instructions(model, work, generated)
         profiles = _profile_sizes(model, work, compile_s, gen.total_bytes, c_source_bytes(gen))
     step_flops = gen.flops("ctrl_dyn")
     o2 = timings["O2"]
