@@ -2,8 +2,8 @@
 
 On a robot's scenario (ETS-MARSE: the perturbed exoskeleton with case 1's wearer attached):
 
-1. `excite` an optimised Fourier trajectory and `record` it on case 1's world with the prior's
-   N-SSOTSMC (encoder positions and applied torques, as a bench would log them);
+1. `excite` an optimised Fourier trajectory and `record` it on case 1's world with the bench's
+   servo (identify/record.py; encoder positions and applied torques, as a bench would log them);
 2. `identify` from that file (Coulomb friction in the world's tanh form) and write the model;
 3. regenerate the controller from the identified model;
 4. compare (a) identified and prior base parameters with the world's true ones, (b) the torque
