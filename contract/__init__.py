@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -62,6 +63,11 @@ class Gain:
         if not (self.low_closed or self.high_closed):
             return f"lie strictly between {self.low:g} and {self.high:g}"
         return f"be {low} and {'<=' if self.high_closed else '<'} {self.high:g}"
+
+    def default_value(self, n: int) -> Any:
+        """The default as the gains hold it: an array of n per joint, else a float."""
+        assert self.default is not None
+        return np.full(n, self.default) if self.per_joint else self.default
 
     def interval(self) -> str:
         """The range as the header's comments write it: > 0, in (1, 2), in [0, 10]."""

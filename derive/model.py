@@ -349,7 +349,7 @@ def _controller(cr: TableReader, names: Mapping[str, sp.Expr], n: int) -> Contro
     for gain in laws_registry.gains_of_set(laws):
         owner = next((law for law in laws if gain in law.gains), None)
         reader = tables.get(owner.table) if owner and owner.table else cr
-        gains[gain.name] = _gain(reader, gain, names, n) if reader else _default(gain, n)
+        gains[gain.name] = _gain(reader, gain, names, n) if reader else gain.default_value(n)
     for reader in tables.values():
         if reader is not None:
             reader.text("source", default="")
@@ -396,11 +396,6 @@ def with_law_set(model: RobotModel, laws: Sequence[str]) -> RobotModel:
         k: v for k, v in c.gains.items() if k in keep}))
 
 
-def _default(gain: contract.Gain, n: int) -> Any:
-    assert gain.default is not None
-    return np.full(n, gain.default) if gain.per_joint else gain.default
-
-
 def _estimator_gain(r: TableReader, key: str, gain: contract.Gain,
                     names: Mapping[str, sp.Expr]) -> float:
     """One of the estimator's gains under its model-file key, within the controller's range."""
@@ -417,7 +412,7 @@ def _gain(r: TableReader, gain: contract.Gain, names: Mapping[str, sp.Expr], n: 
         if gain.default is None:
             raise r.fail(gain.name, "missing required field")
         r.used.add(gain.name)
-        return _default(gain, n)
+        return gain.default_value(n)
     if gain.per_joint:
         values = r.per_joint(gain.name, names, n, positive=False)
     else:

@@ -215,11 +215,10 @@ def consistency_problem(base: BaseParameters, R: np.ndarray, c: np.ndarray,
     L = R.astype(ld) @ P
     Q = P / spread.astype(ld)[:, None]  # the prior's rows
     q = Q @ prior.astype(ld)
-    s = sizes
     n = prior.size // PARAMS_PER_JOINT
     weight = np.full(prior.size, HOLD)
     weight[list(base.base)] = 1.0
-    D2 = (MU * weight / s**2).astype(ld)
+    D2 = (MU * weight / sizes**2).astype(ld)
     H = 2 * (L.T @ L + Q.T @ Q + np.diag(D2))
     g = -2 * (L.T @ c.astype(ld) + Q.T @ q + D2 * prior.astype(ld))
     const = c.astype(ld) @ c.astype(ld) + q @ q + D2 @ prior.astype(ld) ** 2

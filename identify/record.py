@@ -54,8 +54,7 @@ def servo(model: RobotModel, posture: np.ndarray) -> RobotModel:
     c = model.controller
     assert c is not None
     laws = law_set([SERVO])
-    gains = {g.name: c.gains.get(g.name, np.full(model.n, g.default) if g.per_joint
-                                  else g.default) for g in gains_of_set(laws)}
+    gains = {g.name: c.gains.get(g.name, g.default_value(model.n)) for g in gains_of_set(laws)}
     prior = prior_parameters(model)
     inertia = own_inertia(Regressor(model), prior, posture[None, :])
     friction = prior_sizes(model, prior, typical_length(model), inertia).reshape(

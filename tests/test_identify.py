@@ -257,6 +257,21 @@ def test_a_controller_model_of_another_robot_is_refused(recorded: dict[str, Path
     assert p.returncode == 2 and "kinematics" in p.stderr and "Traceback" not in p.stderr
 
 
+def test_record_names_its_servo_and_refuses_a_folder_it_would_not_read(
+        recorded: dict[str, Path], tmp_path: Path) -> None:
+    """Without --controller, record tracks with the servo it generates itself, says so, and
+    refuses --generated (a folder it would silently ignore) before any work."""
+    out = tmp_path / "d.csv"
+    p = smcgen("record", "ets_marse", str(recorded["traj"]), "-o", str(out), "--generated",
+               str(tmp_path))
+    assert p.returncode == 2 and "Traceback" not in p.stderr and not out.exists(), p.stderr
+    assert p.stderr.strip().splitlines() == [
+        "smcgen: error: --generated: (option): names the folder of --controller's law; without "
+        "--controller, record generates the bench's servo itself"], p.stderr
+    p = smcgen("record", "ets_marse", str(recorded["traj"]), "-o", str(out))
+    assert p.returncode == 0 and "tracked by the bench's servo" in p.stdout, p.stderr
+
+
 def _rows(path: Path) -> list[list[str]]:
     with path.open(newline="") as fh:
         return list(csv.reader(fh))

@@ -53,10 +53,13 @@ def cmd_record(args: argparse.Namespace) -> int:
     from smcgen.identify.excitation import read_trajectory
     from smcgen.identify.record import SERVO, record, write_recording
 
+    law = args.controller
+    if args.generated and not law:  # the servo is generated here: the folder would be unread
+        raise ModelError("--generated", "(option)", "names the folder of --controller's law; "
+                         "without --controller, record generates the bench's servo itself")
     model = common.load_controlled(args.model)
     common.refuse_existing(args.output, args.force)
     traj = read_trajectory(args.trajectory, model)
-    law = args.controller
     run, world = record(model, traj, case=args.case, law=law,
                         generated=common.generated(args) if law else None,
                         scenario=args.scenario)
