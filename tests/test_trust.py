@@ -553,7 +553,8 @@ def test_every_command_that_runs_code_refuses_code_of_another_model(
         tmp_path: Path, stale: tuple[Path, Path], command: str) -> None:
     path, gen = stale
     args = {"simulate": ["--duration", "0.05"], "faults": [], "verify": ["--states", "10"],
-            "record": [str(tmp_path / "none.csv"), "-o", str(tmp_path / "r.csv")],
+            "record": [str(tmp_path / "none.csv"), "-o", str(tmp_path / "r.csv"),
+                       "--controller", "nsotsmc"],
             "campaign": ["--runs", "1", "--out", str(tmp_path / "c")],
             "fuzz": ["--seconds", "1", "--work", str(tmp_path / "fz")], "bench": ["--quick"]}
     cmd = [command, str(path), *args[command], "--generated", str(gen)]
