@@ -198,6 +198,43 @@ def write_csv(result: Comparison, folder: Path) -> None:
                     for x in arr[k]])
 
 
+def failures(result: Comparison) -> list[str]:
+    """One line per run that diverged or lost the arm: what `smcgen simulate` exits 1 on. A law
+    of the generated set that loses the arm in its own scenario is a finding about that law and
+    those gains, never a figure to read past."""
+    lines = []
+    for r in result.runs:
+        m = r.metrics()
+        label = (result.scenario.case_label(r.subject) if result.scenario
+                 else f"case {r.subject}")
+        if m["diverged_at_s"] is not None:
+            lines.append(f"{r.controller} in {label}: the plant diverged at t = "
+                         f"{m['diverged_at_s']:.3f} s")
+        elif m["lost"]:
+            worst = max(m["max_error_deg"].items(), key=lambda kv: kv[1])
+            lines.append(f"{r.controller} in {label}: lost the arm (joint {worst[0]} "
+                         f"{worst[1]:.1f} deg from its reference, saturated "
+                         f"{m['saturated_share']:.0%} of the samples)")
+    hint = estimator_hint(result)
+    return lines + ([hint] if lines and hint else [])
+
+
+def estimator_hint(result: Comparison) -> str | None:
+    """Why backward differences may be what lost it: one encoder count, differenced twice over
+    td, is an acceleration the TDE and the second-order surfaces take as real."""
+    import numpy as np
+
+    ctrl, sc = result.model.controller, result.scenario
+    if ctrl is None or sc is None or ctrl.estimator != "backward":
+        return None
+    w = sc.world
+    count = float(np.max(2 * np.pi / (w.encoder_counts * np.asarray(w.gear_ratio))))
+    return (f"estimator = \"backward\": one count of the scenario's encoders ({count:.2g} rad) "
+            f"differenced twice over td = {ctrl.sample_time:g} s reads as "
+            f"{count / ctrl.sample_time**2:.3g} rad/s^2 of acceleration; estimator = "
+            "\"lowpass\" filters it (docs/design.md, Estimator)")
+
+
 def print_table(result: Comparison) -> None:
     """Table 3 analogue with the scenario's published figures beside (the paper's, for
     ETS-MARSE) and the proposed/SOSMC ratios. A run that diverged or strayed further than the

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from smcgen.simulate.comparison import Comparison, print_table
+from smcgen.simulate.comparison import Comparison, failures, print_table
 from smcgen.simulate.loop import Diverged, Run
 from smcgen.simulate.scenario import generic_scenario
 
@@ -75,6 +75,30 @@ def test_a_lost_or_diverged_run_is_flagged_and_forms_no_ratio(
     lines = [line for line in out.splitlines() if " sosmc " in line and "case 1" in line]
     assert lines and lines[0].rstrip().endswith("LOST")
     assert "proposed/SOSMC" not in out  # neither case has two runs that track
+    named = failures(Comparison(m, runs, "c", generic_scenario(m)))
+    assert [line.split(" in ")[0] for line in named] == ["sosmc", "nsotsmc"], named
+    assert "lost the arm" in named[0] and "diverged at t = 1.250 s" in named[1]
+
+
+def test_simulate_fails_on_a_law_that_loses_the_arm_and_names_the_estimator(
+        tmp_path: Path) -> None:
+    """ETS-MARSE with backward differences of its own scenario's encoders: both laws lose the
+    arm (N-SSOTSMC saturating on every sample). The table is printed, but the command exits 1
+    with each run named, so `smcgen run` and a pipeline stop there."""
+    text = (ROOT / "models" / "ets_marse.toml").read_text()
+    changed = text.replace('\nestimator = "lowpass"', '\nestimator = "backward"', 1)
+    assert changed != text
+    (tmp_path / "ets_marse.toml").write_text(changed)
+    (tmp_path / "scenarios").mkdir()
+    shutil.copy(ROOT / "models" / "scenarios" / "ets_marse.toml", tmp_path / "scenarios")
+    assert _run("generate", "ets_marse.toml", cwd=tmp_path).returncode == 0
+    p = _run("simulate", "ets_marse.toml", "--subject", "1", "--duration", "2", cwd=tmp_path)
+    assert p.returncode == 1, p.stdout + p.stderr
+    assert "LOST" in p.stdout and "Traceback" not in p.stderr
+    lines = p.stderr.splitlines()
+    assert any(x.startswith("smcgen simulate: nsotsmc in subject 1: lost the arm")
+               for x in lines), p.stderr
+    assert any('estimator = "backward"' in x and "rad/s^2" in x for x in lines), p.stderr
 
 
 def test_a_continuous_joint_without_limits_needs_them_given(tmp_path: Path) -> None:

@@ -31,7 +31,7 @@ def simulate_model(model_arg: str, subject: str = "all", controller: str = "all"
                    controller_model: str | None = None, generated: Path | None = None,
                    sizes: argparse.Namespace | None = None, actuators: bool = False) -> int:
     """`smcgen simulate`: the comparison of a set of laws, its table printed."""
-    from smcgen.simulate.comparison import print_table, run_comparison
+    from smcgen.simulate.comparison import failures, print_table, run_comparison
     from smcgen.simulate.scenario import load_scenario
 
     model = common.load_controlled(model_arg, sizes)
@@ -47,7 +47,10 @@ def simulate_model(model_arg: str, subject: str = "all", controller: str = "all"
                                 scenario=found, controller_model=ctrl)
     print_table(result)
     common.write_json(json_path, result.to_json())
-    return 0
+    lost = failures(result)
+    for line in lost:
+        print(f"smcgen simulate: {line}", file=sys.stderr)
+    return 1 if lost else 0
 
 
 def simulate_start_offset(args: argparse.Namespace) -> int:
