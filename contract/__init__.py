@@ -6,6 +6,7 @@ verify, the simulations and the FMUs agree on, each spelt here once.
 - `SHARED_FIELDS`, the gains struct's fields after the laws' own;
 - `STATUS`, the codes init, reset, set_gains and step return, and one name per code;
 - `ESTIMATORS`, the velocity and acceleration estimators and their codes;
+- `ANCHORS`, the codes of `state.anchor` (the approach's anchor, the first samples after init);
 - `MAGIC`, the controller's functions and the float build's symbol suffix.
 
 It is below every other package (laws, derive, codegen, oracle, verify, simulate, fmu import
@@ -169,6 +170,19 @@ ESTIMATORS: dict[str, tuple[int, str]] = {
     "backward": (0, "backward differences (the paper)"),
     "lowpass": (1, "second-order low-pass differentiator"),
 }
+
+
+# state.anchor: whether the next sample anchors the approach, and why. init and reset know no
+# position one period before their q0 (firmware may call step with that very sample): the first
+# sample differences no velocity and the second no acceleration (from positions alone; with a
+# measured velocity the first is the second), the TDE reads neither, and each anchors.
+ANCHORS: dict[str, tuple[int, str]] = {
+    "none": (0, "the approach decays"),
+    "now": (1, "the next sample anchors it"),
+    "first": (2, "the first after init/reset: anchors, no differences"),
+    "second": (3, "the second: anchors, no acceleration"),
+}
+ANCHOR_NONE, ANCHOR_NOW, ANCHOR_FIRST, ANCHOR_SECOND = (ANCHORS[k][0] for k in ANCHORS)
 
 
 def estimators_text() -> str:

@@ -15,7 +15,17 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 from scipy.signal import cont2discrete
-from smcgen.contract import ERR_NONFINITE, ERR_NUMERIC, ERR_TIMEOUT, OK, SATURATED
+from smcgen.contract import (
+    ANCHOR_FIRST,
+    ANCHOR_NONE,
+    ANCHOR_NOW,
+    ANCHOR_SECOND,
+    ERR_NONFINITE,
+    ERR_NUMERIC,
+    ERR_TIMEOUT,
+    OK,
+    SATURATED,
+)
 from smcgen.derive.robot import RobotModel
 from smcgen.laws import LawInput, law_set
 
@@ -115,7 +125,7 @@ class Memory:
     law_mem: dict[str, np.ndarray] = field(default_factory=dict)  # "<law>_<name>": a law's own
     approach: np.ndarray = field(default_factory=lambda: np.zeros((3, 0)))  # offset, rate, acc.
     approach_rate: float = 0.0  # its rate since the last anchor
-    anchor: bool = True  # the next sample anchors it at the measured state
+    anchor: int = ANCHOR_FIRST  # whether the next sample anchors it, and why (ANCHORS)
 
 
 class ReferenceController:
@@ -152,7 +162,8 @@ class ReferenceController:
                           law_mem={f"{law.name}_{x.name}": z.copy()
                                    for law in self.laws.values() for x in law.memory},
                           approach=np.zeros((3, n)),
-                          approach_rate=float(self.g.values["approach_rate"]), anchor=True)
+                          approach_rate=float(self.g.values["approach_rate"]),
+                          anchor=ANCHOR_FIRST)
         return SATURATED if np.any(tau != self.dyn.G(q0)) else OK
 
     def step(self, q: np.ndarray, ref: tuple[np.ndarray, ...],
@@ -166,13 +177,20 @@ class ReferenceController:
             return self._refuse(ERR_NONFINITE)
         gap = g.td * (m.missed + 1)
 
+        # After init or reset no position one period before is known: the first sample
+        # differences no velocity, the first two no acceleration (docs/design.md).
+        vel_known = qd is not None or m.anchor != ANCHOR_FIRST
+        acc_known = m.anchor not in (ANCHOR_FIRST, ANCHOR_SECOND)
         # Estimates: velocity and acceleration by backward differences, optionally low-passed.
-        vraw = qd if qd is not None else (q - m.q_prev) / gap
-        araw = (vraw - m.vraw_prev) / gap
+        z = np.zeros(self.model.n)
+        vraw = qd if qd is not None else ((q - m.q_prev) / gap if vel_known else z)
+        araw = (vraw - m.vraw_prev) / gap if acc_known else z
         # What the estimator makes of the known acceleration change df/dt + dU (see (14)).
         known = m.dp_prev if qd is not None else 0.5 * (m.dp_prev + m.dp_prev2)
         filt = (m.filt_v, m.filt_a, m.filt_known)
         if g.estimator == "lowpass":
+            if vel_known and not acc_known:  # from its steady state on the first velocity
+                filt = (np.column_stack([vraw, z]), m.filt_a, m.filt_known)
             (v, fv), (a, fa), (known, fk) = (self.lowpass(s, x) for s, x in
                                              zip(filt, (vraw, araw, known), strict=True))
             filt = (fv, fa, fk)
@@ -180,12 +198,12 @@ class ReferenceController:
             v, a = vraw, araw
 
         # (14): dH_hat = qddd(t - td) - df/dt(t - td) - dU(t - td), td qddd(t - td) = a(k) - a(k-1).
-        dh = (a - m.a_prev) / gap - known
+        dh = (a - m.a_prev) / gap - known if acc_known else z
 
         # The approach: the laws track the reference plus an offset that starts at the measured
         # error and decays with a triple pole.
         q_d, qd_d, qdd_d, qddd_d = ref
-        if m.anchor:
+        if m.anchor != ANCHOR_NONE:
             offset = np.stack([q - q_d, v - qd_d, a - qdd_d])
             rate = Approach.anchor(offset, float(g.values["approach_rate"]),
                                    np.asarray(g.values["approach_speed"]))
@@ -229,7 +247,9 @@ class ReferenceController:
                            tau=tau_sat, dh_hat=res.dh, rho=res.rho, missed=0, blend=blend,
                            law_prev=g.law, law_mem=law_mem, approach=offset,
                            approach_rate=rate,
-                           anchor=(saturated and law.kind == "rate") or not law.tracks)
+                           anchor=ANCHOR_SECOND if not vel_known else ANCHOR_NOW
+                           if (saturated and law.kind == "rate") or not law.tracks
+                           else ANCHOR_NONE)
         return (SATURATED if saturated else OK), tau_sat.copy()
 
     def _refuse(self, status: int) -> tuple[int, np.ndarray]:

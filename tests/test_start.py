@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from smcgen.contract import ERR_TIMEOUT
 from smcgen.derive.model import load_model
 from smcgen.derive.robot import RobotModel
 from smcgen.simulate import start_offset as so
@@ -155,3 +156,61 @@ def test_simulate_start_offset_as_deployed(tmp_path: Path) -> None:
     assert "moved away" in p.stdout and "pass" in p.stdout
     rows = json.loads(out.read_text())["start_offset"]
     assert [r["law"] for r in rows] == ["nsotsmc"] and len(rows[0]["offset"]) == 7
+
+
+@pytest.mark.parametrize("same_sample", [True, False], ids=["reset-then-step", "reset-next-step"])
+def test_the_recovery_from_a_fault_while_the_arm_falls_holds_it(same_sample: bool) -> None:
+    """The documented recovery: 50 ms of NaN samples fault the controller out (zero torque
+    after max_missed), the arm falls, and firmware calls reset at the measured posture, then
+    step with that very sample or with the next. Reset knows no earlier position: before the
+    first two samples after it differenced nothing they could not, the falling elbow (0.45
+    rad/s) read as a step of velocity, 900 rad/s^2, and N-SSOTSMC drove it 37 deg away (31 deg
+    stepping the next sample), still 30 deg off a second later. Now the error grows only by
+    what the approach from the arm's own speed costs, and has settled within 0.5 deg 1 s on."""
+    import ctypes
+
+    from smcgen.bindings.runtime import Controller, load
+    from smcgen.oracle.reference import Approach
+    from smcgen.simulate.loop import simulate
+
+    m = model("ets_marse")
+    lib = load(m)
+    world, exercise = scenario_world(m)
+    td = m.controller.sample_time
+    fault, reset = 200, 300
+
+    class Recovering:
+        def __init__(self) -> None:
+            self.c, self.k = Controller(lib, law="nsotsmc"), 0
+
+        def init(self, q0: np.ndarray) -> int:
+            return self.c.init(q0)
+
+        def step(self, q: np.ndarray, ref: tuple) -> tuple[int, np.ndarray]:
+            self.k += 1
+            if self.k - 1 == reset:
+                q0 = np.ascontiguousarray(q, dtype=np.float64)
+                assert lib.fn("reset")(ctypes.byref(self.c.state), lib._ptr(q0)) >= 0
+                if not same_sample:  # the torque of this sample: none, as while faulted
+                    return 0, np.zeros(m.n)
+            return self.c.step(q, ref)
+
+    hold = so.case(m, exercise.start, size=0.0, speed=0.0, duration=reset * td + 1.2)
+    run = simulate(m, world, hold, Recovering(), "nsotsmc",
+                   fault=lambda k, q: np.full_like(q, np.nan) if fault <= k < reset else q)
+    assert run.status[reset - 1] == ERR_TIMEOUT  # faulted out: zero torque until the reset
+    e = run.q - run.q_d
+    k = reset + (0 if same_sample else 1)
+    growth = np.abs(e[k:]).max(axis=0) - np.abs(e[k])
+    rate = float(m.controller.gains["approach_rate"])
+    t = np.arange(1, 2000) * td
+    cost = np.array([np.abs(Approach.advance(np.stack([np.zeros(m.n), run.v[k], np.zeros(m.n)]),
+                                             rate, float(x))[0]) for x in t]).max(axis=0)
+    later = np.degrees(np.abs(e[k + int(1.0 / td):]).max())
+    FIGURES.append(f"recovery after a fault, ets_marse nsotsmc ({'same' if same_sample else 'next'}"
+                   f" sample): falling at {np.abs(run.v[k]).max():.2f} rad/s, error grew "
+                   f"{np.degrees(growth.max()):.2f} deg (the approach from that speed alone "
+                   f"{np.degrees(cost.max()):.2f}), 1 s on {later:.2f} deg")
+    assert np.abs(run.v[k]).max() > 0.3  # it did fall
+    assert np.all(growth <= cost + np.radians(0.5)), (np.degrees(growth), np.degrees(cost))
+    assert later < 0.5

@@ -20,7 +20,14 @@ from typing import Any
 
 import numpy as np
 from smcgen.bindings.runtime import Controller, Library, load, py_name
-from smcgen.contract import ESTIMATORS, SATURATED
+from smcgen.contract import (
+    ANCHOR_FIRST,
+    ANCHOR_NONE,
+    ANCHOR_NOW,
+    ANCHOR_SECOND,
+    ESTIMATORS,
+    SATURATED,
+)
 from smcgen.contract import refused as contract_refused
 from smcgen.derive.kernels import KERNELS
 from smcgen.derive.robot import RobotModel
@@ -109,6 +116,11 @@ class _Errors:
 
 
 FLOOR = 1e-3  # of a quantity's largest norm over the states: below it, errors are absolute
+
+
+# How often a drawn state's next sample anchors, and why (every code, the first samples after
+# init among them).
+ANCHORS_DRAWN = {ANCHOR_NONE: 0.6, ANCHOR_NOW: 0.2, ANCHOR_FIRST: 0.1, ANCHOR_SECOND: 0.1}
 
 
 def _floored(pairs: list[tuple[float, float]]) -> float:
@@ -249,7 +261,8 @@ def _random_memory(model: RobotModel, rng: np.random.Generator, q: np.ndarray,
                   tau=np.clip(rng.normal(0, 5, n), -model.tau_max, model.tau_max),
                   dh_hat=np.zeros(n), rho=np.zeros(n),
                   approach=rng.normal(0, [[0.05], [0.5], [5.0]], (3, n)),
-                  approach_rate=float(rng.uniform(1.0, 40.0)), anchor=bool(rng.random() < 0.3))
+                  approach_rate=float(rng.uniform(1.0, 40.0)),
+                  anchor=int(rng.choice(list(ANCHORS_DRAWN), p=list(ANCHORS_DRAWN.values()))))
 
 
 def _load_memory(ctrl: Controller, mem: Memory) -> None:
@@ -287,7 +300,7 @@ def _compare_state(ctrl: Controller, mem: Memory, errs: _Errors) -> None:
                             + ([mem.blend] if blend else []) + [mem.law_mem[k] for k in own]))
     if blend and ctrl.state.law_prev != ctrl.lib.law_code(mem.law_prev):
         errs.fail()
-    if bool(ctrl.state.anchor) != mem.anchor:
+    if ctrl.state.anchor != mem.anchor:
         errs.fail()
 
 

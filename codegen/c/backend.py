@@ -300,6 +300,7 @@ def _controller_context(model: RobotModel, cfg: CConfig, templates: Path) -> dic
         "status": [(name, f"({v})" if v < 0 else str(v), _c_comment(doc))
                    for name, (v, doc) in contract.STATUS.items()],
         "estimators": [(k, v, doc) for k, (v, doc) in contract.ESTIMATORS.items()],
+        "anchors": [(k, v, doc) for k, (v, doc) in contract.ANCHORS.items()],
         "law_codes": [(law.name, law.code, law.title) for law in laws],
         "magic": f"0x{contract.MAGIC:08X}",
         "magic_busy": f"0x{contract.MAGIC_BUSY:08X}",

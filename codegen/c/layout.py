@@ -11,7 +11,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from smcgen.contract import ESTIMATORS, MAGIC, MAGIC_BUSY, SHARED_FIELDS, STATUS, SYMBOL_SUFFIX
+from smcgen.contract import (
+    ANCHORS,
+    ESTIMATORS,
+    MAGIC,
+    MAGIC_BUSY,
+    SHARED_FIELDS,
+    STATUS,
+    SYMBOL_SUFFIX,
+)
 from smcgen.laws import Gain, Law, LawError, gains_of_set
 
 
@@ -59,7 +67,7 @@ STATE_HEAD: tuple[Field, ...] = (
     Field("approach", "real", 3, "the approach's offset added to the reference: position, "
           "velocity, acceleration (N each)"),
     Field("approach_rate", "real", 0, "its rate since it was last anchored, 1/s"),
-    Field("anchor", "int", 0, "1: the next sample anchors the approach at the measured state"),
+    Field("anchor", "int", 0, "ANCHOR_*: whether the next sample anchors the approach, and why"),
 )
 # Only when the set has a torque law: what makes a switch into it bumpless.
 STATE_BLEND: tuple[Field, ...] = (
@@ -111,6 +119,7 @@ def manifest(n: int, laws: Sequence[Law]) -> dict:
                            for f in fields] for name, fields in structs(laws).items()},
         "status": {k: v for k, (v, _) in STATUS.items()},
         "estimators": {k: v for k, (v, _) in ESTIMATORS.items()},
+        "anchors": {k: v for k, (v, _) in ANCHORS.items()},
         "laws": {law.name: law.code for law in laws},
         "law_kinds": {law.name: law.kind for law in laws},
         "law_gains": {law.name: [g.name for g in law.gains] for law in laws},

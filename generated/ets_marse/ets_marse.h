@@ -169,6 +169,11 @@ void ets_marse_ctrl_dyn(const ets_marse_real q[ETS_MARSE_N], const ets_marse_rea
 
 #define ETS_MARSE_MAGIC 0x534D4347UL /* state.magic after a successful init */
 #define ETS_MARSE_MAGIC_BUSY 0xACB2BCB8UL /* state.magic while set_gains writes the gains */
+/* state.anchor */
+#define ETS_MARSE_ANCHOR_NONE 0 /* the approach decays */
+#define ETS_MARSE_ANCHOR_NOW 1 /* the next sample anchors it */
+#define ETS_MARSE_ANCHOR_FIRST 2 /* the first after init/reset: anchors, no differences */
+#define ETS_MARSE_ANCHOR_SECOND 3 /* the second: anchors, no acceleration */
 
 typedef struct {
   ets_marse_real phi[ETS_MARSE_N];    /* varphi of (9), s^(beta-1), > 0 */
@@ -236,8 +241,8 @@ typedef struct {
   ets_marse_real approach[3 * ETS_MARSE_N]; /* the approach's offset added to the reference:
                                                position, velocity, acceleration (N each) */
   ets_marse_real approach_rate;       /* its rate since it was last anchored, 1/s */
-  int anchor;                         /* 1: the next sample anchors the approach at the measured
-                                         state */
+  int anchor;                         /* ANCHOR_*: whether the next sample anchors the approach,
+                                         and why */
   ets_marse_real blend[ETS_MARSE_N];  /* offset added to a torque law's output,
                                          decaying with blend_time (left as it was while a rate law
                                          runs) */
@@ -275,14 +280,14 @@ typedef struct {
  * are the model's drive limits, which set_gains may lower but never raise. */
 void ets_marse_default_gains(ets_marse_gains *gains);
 
-/* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
+/* Start at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
  * anything before (stack garbage): init is the one call that does not read it. A refused init,
  * reset or set_gains (negative status) leaves *s exactly as it was. */
 int ets_marse_init(ets_marse_state *s, const ets_marse_gains *gains,
                    const ets_marse_real q0[ETS_MARSE_N]);
 
-/* Forget all memory and start at rest at q0, keeping the gains; the recovery from ERR_TIMEOUT.
- * Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
+/* Forget all memory and start at q0 (moving or not), keeping the gains; the recovery from
+ * ERR_TIMEOUT. Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
 int ets_marse_reset(ets_marse_state *s, const ets_marse_real q0[ETS_MARSE_N]);
 
 /* Replace the gains between steps (U is kept, so the torque stays continuous). td, the

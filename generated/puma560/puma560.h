@@ -164,6 +164,11 @@ void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUM
 
 #define PUMA560_MAGIC 0x534D4347UL /* state.magic after a successful init */
 #define PUMA560_MAGIC_BUSY 0xACB2BCB8UL /* state.magic while set_gains writes the gains */
+/* state.anchor */
+#define PUMA560_ANCHOR_NONE 0 /* the approach decays */
+#define PUMA560_ANCHOR_NOW 1 /* the next sample anchors it */
+#define PUMA560_ANCHOR_FIRST 2 /* the first after init/reset: anchors, no differences */
+#define PUMA560_ANCHOR_SECOND 3 /* the second: anchors, no acceleration */
 
 typedef struct {
   puma560_real phi[PUMA560_N];        /* varphi of (9), s^(beta-1), > 0 */
@@ -215,8 +220,8 @@ typedef struct {
   puma560_real approach[3 * PUMA560_N]; /* the approach's offset added to the reference: position,
                                            velocity, acceleration (N each) */
   puma560_real approach_rate;         /* its rate since it was last anchored, 1/s */
-  int anchor;                         /* 1: the next sample anchors the approach at the measured
-                                         state */
+  int anchor;                         /* ANCHOR_*: whether the next sample anchors the approach,
+                                         and why */
   unsigned long steps;                /* samples that produced a torque */
   unsigned long missed;               /* samples refused in a row (any reason) since the last
                                          valid */
@@ -250,13 +255,13 @@ typedef struct {
  * are the model's drive limits, which set_gains may lower but never raise. */
 void puma560_default_gains(puma560_gains *gains);
 
-/* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
+/* Start at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
  * anything before (stack garbage): init is the one call that does not read it. A refused init,
  * reset or set_gains (negative status) leaves *s exactly as it was. */
 int puma560_init(puma560_state *s, const puma560_gains *gains, const puma560_real q0[PUMA560_N]);
 
-/* Forget all memory and start at rest at q0, keeping the gains; the recovery from ERR_TIMEOUT.
- * Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
+/* Forget all memory and start at q0 (moving or not), keeping the gains; the recovery from
+ * ERR_TIMEOUT. Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
 int puma560_reset(puma560_state *s, const puma560_real q0[PUMA560_N]);
 
 /* Replace the gains between steps (U is kept, so the torque stays continuous). td, the

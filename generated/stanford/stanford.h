@@ -165,6 +165,11 @@ void stanford_ctrl_dyn(const stanford_real q[STANFORD_N], const stanford_real qd
 
 #define STANFORD_MAGIC 0x534D4347UL /* state.magic after a successful init */
 #define STANFORD_MAGIC_BUSY 0xACB2BCB8UL /* state.magic while set_gains writes the gains */
+/* state.anchor */
+#define STANFORD_ANCHOR_NONE 0 /* the approach decays */
+#define STANFORD_ANCHOR_NOW 1 /* the next sample anchors it */
+#define STANFORD_ANCHOR_FIRST 2 /* the first after init/reset: anchors, no differences */
+#define STANFORD_ANCHOR_SECOND 3 /* the second: anchors, no acceleration */
 
 typedef struct {
   stanford_real phi[STANFORD_N];      /* varphi of (9), s^(beta-1), > 0 */
@@ -216,8 +221,8 @@ typedef struct {
   stanford_real approach[3 * STANFORD_N]; /* the approach's offset added to the reference: position,
                                              velocity, acceleration (N each) */
   stanford_real approach_rate;        /* its rate since it was last anchored, 1/s */
-  int anchor;                         /* 1: the next sample anchors the approach at the measured
-                                         state */
+  int anchor;                         /* ANCHOR_*: whether the next sample anchors the approach,
+                                         and why */
   unsigned long steps;                /* samples that produced a torque */
   unsigned long missed;               /* samples refused in a row (any reason) since the last
                                          valid */
@@ -251,14 +256,14 @@ typedef struct {
  * are the model's drive limits, which set_gains may lower but never raise. */
 void stanford_default_gains(stanford_gains *gains);
 
-/* Start at rest at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
+/* Start at q0: U = M0(q0)^-1 G0(q0), so the first torque holds the arm. s may hold
  * anything before (stack garbage): init is the one call that does not read it. A refused init,
  * reset or set_gains (negative status) leaves *s exactly as it was. */
 int stanford_init(stanford_state *s, const stanford_gains *gains,
                   const stanford_real q0[STANFORD_N]);
 
-/* Forget all memory and start at rest at q0, keeping the gains; the recovery from ERR_TIMEOUT.
- * Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
+/* Forget all memory and start at q0 (moving or not), keeping the gains; the recovery from
+ * ERR_TIMEOUT. Refused (ERR_NONFINITE for a NaN in q0), it changes nothing and may be retried. */
 int stanford_reset(stanford_state *s, const stanford_real q0[STANFORD_N]);
 
 /* Replace the gains between steps (U is kept, so the torque stays continuous). td, the

@@ -10,20 +10,16 @@
  * (anti-windup), so the TDE memory holds what the robot received.
  *
  * The laws track the reference plus the approach's offset (docs/design.md, "Start and
- * recovery"): anchored at the measured error on the first sample after init or reset, after a
+ * recovery"): anchored at the measured error on the first two samples after init or reset
+ * (q0 need not be a period old: they difference no velocity, then no acceleration), after a
  * saturated sample and while a law that tracks nothing runs, it decays with a triple pole, so
  * a reference that does not start at the arm is reached without a reaching phase.
  *
- * The TDE estimate (14): dH = (a(k) - a(k-1)) / td - E[df/dt + dU]. The backward second
- * difference a(k) of the positions is the acceleration at t(k-1): it is the newest
- * qdd(t - td), so td qddd(t - td) = a(k) - a(k-1) exactly, and only acceleration-level noise
- * reaches the torque. df/dt(t - td) + dU(t - td) must refer to the same instant: E[.] passes
- * the history of (df/dt + dU) through the map the estimator applies to a true acceleration:
- * z^-1 with measured velocities, (z^-1 + z^-2)/2 with positions only, times the low-pass
- * filter F(z) when that estimator is selected. With a plain one-step delay the loop
- * U -> a -> dH -> U has poles outside the unit circle (z^3 - z^2 + z/2 + 1/2 for backward
- * differences) and with a low-pass estimator it oscillates; matched, the known dynamics
- * cancel and dH estimates only the unknown part.
+ * The TDE estimate (14): dH = (a(k) - a(k-1)) / td - E[df/dt + dU], a(k) the newest
+ * qdd(t - td), E[.] the map the estimator applies to a true acceleration (z^-1 with measured
+ * velocities, (z^-1 + z^-2)/2 with positions only, times F(z) with the low-pass): matched, the
+ * known dynamics cancel; with a plain delay the loop U -> a -> dH -> U is unstable
+ * (docs/design.md, "Discretisation of the TDE").
  *
  * Switching (gains.law may change at any sample, through set_gains): the laws share U and the
  * TDE memory, so the first torque of the new law differs from the last by exactly what one of
@@ -430,7 +426,7 @@ static int start_at_rest(stanford_state *s, const stanford_gains *gains, const r
     s->approach[(2 * N) + i] = R(0.0);
   }
   s->approach_rate = gains->approach_rate;
-  s->anchor = 1; /* the first sample starts the approach at the measured state */
+  s->anchor = STANFORD_ANCHOR_FIRST;
   s->steps = 0;
   s->missed = 0;
   s->faulted = 0;
@@ -584,7 +580,7 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   unsigned long gap; /* samples the differences span */
   real_bits bad;
   int i, status;
-  bool lowpassed, anchor, ok, saturated = false;
+  bool lowpassed, vel_known, acc_known, anchor, ok, saturated = false;
   /* tau may be any input's buffer: it is written only after the last read of q, qd and ref (a
    * refusal writes it and returns). */
   if (tau == NULL) { return STANFORD_ERR_NULL; }
@@ -617,24 +613,28 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   /*@ split lowpassed; */ /* Frama-C Eva: the two estimators' paths kept apart to the commit */
 
   /* Estimator: raw velocity (measured or backward difference), raw acceleration (its backward
-   * difference), optionally both low-passed. known: E[df/dt + dU] of the TDE (14). sf, nf: this
-   * joint's six filter states, now and next (pointers stepped, no int product as an offset). */
+   * difference; none until known, nor the TDE), optionally both low-passed (settled on
+   * the first velocity: state (v, 0)). known: E[df/dt + dU] of the TDE (14). sf, nf: the
+   * joint's six filter states, now and next. */
+  vel_known = (qd != NULL) || (s->anchor != STANFORD_ANCHOR_FIRST);
+  acc_known = (s->anchor != STANFORD_ANCHOR_FIRST) && (s->anchor != STANFORD_ANCHOR_SECOND);
   sf = s->filt;
   nf = filt;
   for (i = 0; i < N; ++i) {
     real araw, known;
-    vraw[i] = (qd != NULL) ? qd[i] : (q[i] - s->q_prev[i]) * gap_inv;
-    araw = (vraw[i] - s->vraw_prev[i]) * gap_inv;
+    vraw[i] = (qd != NULL) ? qd[i] : (vel_known ? ((q[i] - s->q_prev[i]) * gap_inv) : R(0.0));
+    araw = acc_known ? ((vraw[i] - s->vraw_prev[i]) * gap_inv) : R(0.0);
     known = (qd != NULL) ? s->dp_prev[i] : R(0.5) * (s->dp_prev[i] + s->dp_prev2[i]);
     if (lowpassed) {
-      v[i] = lowpass(&lp, sf, vraw[i], nf);
+      const real settled[2] = { vraw[i], R(0.0) };
+      v[i] = lowpass(&lp, (vel_known && !acc_known) ? settled : sf, vraw[i], nf);
       a[i] = lowpass(&lp, &sf[2], araw, &nf[2]);
       known = lowpass(&lp, &sf[4], known, &nf[4]);
     } else {
       v[i] = vraw[i];
       a[i] = araw;
     }
-    dh[i] = (a[i] - s->a_prev[i]) * gap_inv - known; /* (14) */
+    dh[i] = acc_known ? (((a[i] - s->a_prev[i]) * gap_inv) - known) : R(0.0); /* (14) */
     sf = &sf[6];
     nf = &nf[6];
   }
@@ -642,7 +642,7 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   /* The approach: anchored at the measured state (where the tracked reference is the state
    * itself, so the errors are exactly 0 and no sign is taken of rounding), or one step of its
    * decay over the gap. */
-  if (s->anchor != 0) {
+  if (s->anchor != STANFORD_ANCHOR_NONE) {
     rate = approach_anchor(g, ref, q, v, a, off);
     for (i = 0; i < N; ++i) {
       r.q[i] = q[i];
@@ -698,10 +698,8 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   }
   if (!all_finite(off, 3 * N) || !is_finite(rate)) { return refuse(s, STANFORD_ERR_NUMERIC, tau); }
   /* The next sample re-anchors after a saturated sample of a rate law (the arm could not
-   * follow: the approach starts again where it is, so nothing winds up in the surfaces; a
-   * torque law winds nothing up, and anchored at the arm's own acceleration it would feed that
-   * acceleration forward while the drives saturate) and while a law that tracks nothing runs
-   * (a tracking law taking over starts from the arm). */
+   * follow: nothing winds up; a torque law winds nothing up, and re-anchored it would feed the
+   * arm's own acceleration forward) and while a law that tracks nothing runs. */
   anchor = false;
   if (g->law == STANFORD_LAW_NSOTSMC) { anchor = saturated; }
   if (g->law == STANFORD_LAW_SOSMC) { anchor = saturated; }
@@ -722,8 +720,9 @@ int stanford_step(stanford_state *s, const real q[N], const real *qd, const stan
   }
   for (i = 0; i < N; ++i) { tau[i] = ts[i]; } /* after the last read of the inputs */
   s->approach_rate = rate;
-  s->anchor = 0;
-  if (anchor) { s->anchor = 1; }
+  s->anchor = STANFORD_ANCHOR_NONE;
+  if (anchor) { s->anchor = STANFORD_ANCHOR_NOW; }
+  if (!vel_known) { s->anchor = STANFORD_ANCHOR_SECOND; }
   if (lowpassed) {
     for (i = 0; i < 6 * N; ++i) { s->filt[i] = filt[i]; }
   }
