@@ -26,6 +26,7 @@ from .extended import LD, cholesky, cholesky_solve
 
 GAP = 1e-10  # final m / t: the objective within this of its optimum (units: std^2)
 GROWTH = 16.0  # t multiplied per outer iteration
+FLOOR_FALL = 2.0  # a full step's least fall of the decrement before it counts as rounding
 MAX_NEWTON = 200  # per outer iteration; a well-posed problem takes 5-20
 SHIFTS = (1e-18, 1e-16, 1e-14, 1e-12, 1e-10, 1e-8)  # of the unit diagonal, tried in turn
 
@@ -117,7 +118,12 @@ class Problem:
             for _ in range(MAX_NEWTON):
                 step, slope = self.newton(theta, t)
                 lam2 = max(-slope, LD(0))
-                if lam2 <= LD(1e-24) or (best is not None and lam2 >= best):
+                # A full step (lambda < 1/4) of a self-concordant function leaves at most
+                # (lambda / (1 - lambda))^2 <= 0.44 lambda, so lambda^2 falls at least 5-fold:
+                # one that falls less than FLOOR_FALL-fold is the Newton system's rounding, not
+                # progress (it crept 0.0162 -> 0.0161 over 200 steps on efforts recorded in
+                # another unit), and centring has gone as far as this precision allows.
+                if lam2 <= LD(1e-24) or (best is not None and lam2 * FLOOR_FALL >= best):
                     break  # converged, or at the rounding floor of the Newton system
                 lam = np.sqrt(lam2)
                 s = LD(1) if lam < LD(0.25) else 1 / (1 + lam)
