@@ -149,7 +149,8 @@ class ReferenceController:
         self.lowpass = LowPass(gains.lowpass_hz, gains.lowpass_zeta, gains.td)
 
     def init(self, q0: np.ndarray) -> int:
-        """At rest at q0, U0 = M0^-1 G0: the first torque holds the arm (docs/design.md)."""
+        """At q0, U0 = M0^-1 G0: the first torque holds the arm; the first two samples difference
+        only what they can (the arm may be moving: docs/design.md)."""
         n = self.model.n
         self.faulted = False
         tau = np.clip(self.dyn.G(q0), -self.g.tau_max, self.g.tau_max)

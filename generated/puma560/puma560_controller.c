@@ -387,7 +387,7 @@ static int state_status(const puma560_state *s) {
 /* Everything is computed before the state is touched: a refused init or reset (a NaN from a
  * glitching encoder) leaves the state exactly as it was, so the documented recovery (reset
  * after ERR_TIMEOUT) can be retried on the next sample. */
-static int start_at_rest(puma560_state *s, const puma560_gains *gains, const real q0[N]) {
+static int start_at(puma560_state *s, const puma560_gains *gains, const real q0[N]) {
   puma560_gains gk; /* the inputs, copied first: either may point into s */
   real q[N];
   /* M0(q0) from the kernel the step calls anyway (M0, then df/dt): no second copy of M0. */
@@ -437,7 +437,7 @@ static int start_at_rest(puma560_state *s, const puma560_gains *gains, const rea
 int puma560_init(puma560_state *s, const puma560_gains *gains, const real q0[N]) {
   if ((s == NULL) || (gains == NULL) || (q0 == NULL)) { return PUMA560_ERR_NULL; }
   if (!gains_valid(gains)) { return PUMA560_ERR_BAD_GAINS; }
-  return start_at_rest(s, gains, q0);
+  return start_at(s, gains, q0);
 }
 
 int puma560_reset(puma560_state *s, const real q0[N]) {
@@ -448,7 +448,7 @@ int puma560_reset(puma560_state *s, const real q0[N]) {
   if (status != PUMA560_OK) { return status; }
   if (!gains_valid(&s->gains)) { return PUMA560_ERR_BAD_GAINS; }
   gains = s->gains;
-  return start_at_rest(s, &gains, q0);
+  return start_at(s, &gains, q0);
 }
 
 /* The gains copied byte by byte through a volatile lvalue between two volatile stores of magic:

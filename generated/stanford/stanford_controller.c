@@ -387,7 +387,7 @@ static int state_status(const stanford_state *s) {
 /* Everything is computed before the state is touched: a refused init or reset (a NaN from a
  * glitching encoder) leaves the state exactly as it was, so the documented recovery (reset
  * after ERR_TIMEOUT) can be retried on the next sample. */
-static int start_at_rest(stanford_state *s, const stanford_gains *gains, const real q0[N]) {
+static int start_at(stanford_state *s, const stanford_gains *gains, const real q0[N]) {
   stanford_gains gk; /* the inputs, copied first: either may point into s */
   real q[N];
   /* M0(q0) from the kernel the step calls anyway (M0, then df/dt): no second copy of M0. */
@@ -437,7 +437,7 @@ static int start_at_rest(stanford_state *s, const stanford_gains *gains, const r
 int stanford_init(stanford_state *s, const stanford_gains *gains, const real q0[N]) {
   if ((s == NULL) || (gains == NULL) || (q0 == NULL)) { return STANFORD_ERR_NULL; }
   if (!gains_valid(gains)) { return STANFORD_ERR_BAD_GAINS; }
-  return start_at_rest(s, gains, q0);
+  return start_at(s, gains, q0);
 }
 
 int stanford_reset(stanford_state *s, const real q0[N]) {
@@ -448,7 +448,7 @@ int stanford_reset(stanford_state *s, const real q0[N]) {
   if (status != STANFORD_OK) { return status; }
   if (!gains_valid(&s->gains)) { return STANFORD_ERR_BAD_GAINS; }
   gains = s->gains;
-  return start_at_rest(s, &gains, q0);
+  return start_at(s, &gains, q0);
 }
 
 /* The gains copied byte by byte through a volatile lvalue between two volatile stores of magic:
