@@ -251,6 +251,12 @@ def print_table(result: Comparison) -> None:
     if sc is not None and not sc.path:
         print(f"scenario: the generic one ({result.model.name} has no scenario file beside its "
               f"model): {sc.exercise.describe()}; no published figures to compare with")
+    if sc is not None:
+        stable = max(build_world(result.model, sc.world, sc.case(s)).stable_substeps
+                     for s in {r.subject for r in result.runs})
+        if stable > sc.world.substeps:
+            print(f"integration: RK4 at td/{stable}, not the scenario's td/{sc.world.substeps}: "
+                  "the friction at rest is too stiff for a coarser step (docs/simulation.md)")
     ref_head = f" {'paper':>8}" if paper else ""
     print(f"{'case':>10} {'controller':>15} {'rms err (deg)':>14}{ref_head} "
           f"{'rms tau (N m)':>14}{ref_head} {'|dtau| (N m)':>12} {'>50 Hz':>8} {'sat':>6}  flag")

@@ -30,11 +30,12 @@ class StepChoice:
     error_counts: float  # the largest per-sample error found at `substeps`, in counts
     worlds: int
     samples: int
+    reference: int = REFERENCE_SUBSTEPS  # the finer integration it was judged against
 
     def describe(self, td: float) -> str:
         return (f"RK4 at td/{self.substeps} ({td / self.substeps * 1e6:.4g} us): largest "
                 f"per-sample error {self.error_counts:.2g} encoder counts against td/"
-                f"{REFERENCE_SUBSTEPS} over {self.worlds} drawn worlds x {self.samples} samples "
+                f"{self.reference} over {self.worlds} drawn worlds x {self.samples} samples "
                 f"(criterion <= {TOLERANCE_COUNTS:g} counts)")
 
 
@@ -44,7 +45,7 @@ def per_sample_error(loop, world: World, states: list[tuple], td: float, substep
     w = replace(world, substeps=substeps)
     worst = 0.0
     for (q, v, tau, t), q_fine in zip(states, fine, strict=True):
-        q_s, _ = loop.advance(w, q, v, tau, t, td / substeps)
+        q_s, _ = loop.advance(w, q, v, tau, t, td / w.substeps)
         worst = max(worst, float(np.max(np.abs(q_s - q_fine) / world.resolution)))
     return worst
 
@@ -55,19 +56,28 @@ def choose_substeps(loop, worlds: list[World], exercise, td: float,
     """The fewest RK4 steps per sample that meet the criterion in every world of `worlds`
     (each run closed-loop at its own substeps to find the states a campaign meets)."""
     cases = []
+    floor = max(w.stable_substeps for w in worlds)
+    reference = max(reference_substeps(w) for w in worlds)
     for world in worlds:
         run = loop.run(world, exercise, "nsotsmc", duration=duration)
         picks = np.linspace(0, run.t.size - 2, SAMPLES_PER_RUN).astype(int)
         states = [(run.q[k], run.v[k], run.tau[k], k * td) for k in picks]
-        fine_world = replace(world, substeps=REFERENCE_SUBSTEPS)
-        fine = [loop.advance(fine_world, q, v, tau, t, td / REFERENCE_SUBSTEPS)[0]
+        fine_world = replace(world, substeps=reference)
+        fine = [loop.advance(fine_world, q, v, tau, t, td / reference)[0]
                 for q, v, tau, t in states]
         cases.append((world, states, fine))
-    for sub in CANDIDATES:
+    for sub in [floor, *(c for c in CANDIDATES if c > floor)]:
         error = max(per_sample_error(loop, w, s, td, sub, f) for w, s, f in cases)
         if error <= tolerance:
-            return StepChoice(sub, error, len(worlds), SAMPLES_PER_RUN)
-    return StepChoice(CANDIDATES[-1], error, len(worlds), SAMPLES_PER_RUN)
+            return StepChoice(sub, error, len(worlds), SAMPLES_PER_RUN, reference)
+    return StepChoice(max(CANDIDATES[-1], floor), error, len(worlds), SAMPLES_PER_RUN,
+                      reference)
+
+
+def reference_substeps(world: World) -> int:
+    """The finer integration a step is judged against: REFERENCE_SUBSTEPS, or as many times
+    finer than the world's stable step where friction makes that the larger."""
+    return max(REFERENCE_SUBSTEPS, 8 * world.stable_substeps)
 
 
 def driven_substeps(loop, worlds: list[World], exercise, td: float, limit: int,
@@ -100,14 +110,14 @@ def driven_step_error(loop, world: World, exercise, td: float, law: str = "nsots
         return StepChoice(sub, float("inf"), 1, SAMPLES_PER_RUN)
     n, delay = world.model.n, world.drives.delay
     picks = np.linspace(delay, run.t.size - 2, SAMPLES_PER_RUN).astype(int)
-    fine_world = replace(world, substeps=REFERENCE_SUBSTEPS)
+    fine_world = replace(world, substeps=reference_substeps(world))
     coarse_world = replace(world, substeps=sub)
     worst = 0.0
     for k in picks:
         x = np.concatenate([run.q[k], run.v[k], run.drive[k]])
         tau = run.tau[k - delay]  # the command the drive holds over sample k
-        fine = loop.advance_driven(fine_world, x, tau, k * td, td / REFERENCE_SUBSTEPS)
-        coarse = loop.advance_driven(coarse_world, x, tau, k * td, td / sub)
+        fine = loop.advance_driven(fine_world, x, tau, k * td, td / fine_world.substeps)
+        coarse = loop.advance_driven(coarse_world, x, tau, k * td, td / coarse_world.substeps)
         for part in (slice(0, n), slice(2 * n, 3 * n)):
             worst = max(worst, float(np.max(np.abs(coarse[part] - fine[part])
                                             / world.resolution)))

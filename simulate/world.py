@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from smcgen.derive.errors import ModelError
 from smcgen.derive.parameters import joint_frame_parameters
 from smcgen.derive.robot import RobotModel
 from smcgen.oracle.pinocchio_model import from_model
@@ -57,11 +58,16 @@ class World:
     dis_phase: np.ndarray
     resolution: np.ndarray  # rad (m) per encoder count at the joint
     noise_counts: float
-    substeps: int
+    substeps: int  # RK4 steps per sample, never fewer than `stable_substeps`
     case: Case
     drives: Drives | None = None  # None: ideal rigid drives (simulate/actuators.py)
+    stable_substeps: int = 1  # the fewest that integrate this world's friction stably
 
     def __post_init__(self) -> None:
+        # Every step count asked of this world (the scenario's, --substeps, a criterion's
+        # candidates, `replace`) is raised to the stable one: below it the integration, not
+        # the robot, sets what the encoder reads.
+        self.substeps = max(self.substeps, self.stable_substeps)
         self.data = self.pin_model.createData()
         # sin(w t + p) = sin(w t) cos p + cos(w t) sin p: two libm calls per frequency and time
         # instead of one per joint (the native loop does the same, in the same order).
@@ -131,11 +137,12 @@ def build_world(model: RobotModel, spec: WorldSpec, case: Case) -> World:
         pm.armature[i] = link_armature[i]
     theta = joint_frame_parameters(model, bodies, link_armature)
     scale = case.wearer_mass / spec.dis_reference_mass if case.wearer_mass else 1.0
+    viscous = (model.viscous + _added(spec.viscous_added)) * spec.friction_scale
+    coulomb = (model.coulomb + _added(spec.coulomb_added)) * spec.friction_scale
+    stable = stable_substeps(model, pm, viscous + coulomb / spec.coulomb_smoothing)
     return World(
-        model=model, pin_model=pm, theta=theta,
-        viscous=(model.viscous + _added(spec.viscous_added)) * spec.friction_scale,
-        coulomb=(model.coulomb + _added(spec.coulomb_added)) * spec.friction_scale,
-        coulomb_smoothing=spec.coulomb_smoothing,
+        model=model, pin_model=pm, theta=theta, viscous=viscous, coulomb=coulomb,
+        coulomb_smoothing=spec.coulomb_smoothing, stable_substeps=stable,
         dis_amp=spec.dis_amplitude * scale, dis_frequency=spec.dis_frequency,
         dis_weight=spec.dis_weight, dis_phase=spec.dis_phase,
         resolution=2 * np.pi / (spec.encoder_counts * spec.gear_ratio),
@@ -149,3 +156,60 @@ def scenario_world(model: RobotModel, case: int | None = None) -> tuple[World, E
     scenario = load_scenario(model)
     c = scenario.case(case) if case is not None else scenario.cases[0]
     return build_world(model, scenario.world, c), scenario.exercise
+
+
+# Classical RK4 is stable on a decaying mode x' = -lambda x while lambda h <= 2.785; the step is
+# kept within RK4_STABLE of it, a margin for the postures `_postures` does not visit.
+RK4_STABLE = 2.5
+MAX_STABLE_SUBSTEPS = 4000  # beyond: a world no fixed step integrates in reasonable time
+POSTURES = 32
+
+
+def stable_substeps(model: RobotModel, pin_model: pin.Model, slope: np.ndarray) -> int:
+    """The fewest RK4 steps per sample that keep the friction's stiffest mode stable.
+
+    Near rest the world's friction viscous v + coulomb tanh(v / smoothing) is a damper of
+    `slope` = viscous + coulomb / smoothing, and on a light joint it is stiff: a hobby arm's
+    gripper (4.8e-5 kg m^2 against 0.7 N m over 0.01 rad/s) decays at 1.5e6 /s, 77 times what
+    RK4 at td/10 can integrate. Above the limit the joint's simulated velocity chatters by
+    0.07 rad/s at rest, and everything downstream (a recording, its identification, Table 3)
+    describes the integrator. The mode's rate is the largest eigenvalue of M(q)^-1 diag(slope),
+    taken over the range's postures."""
+    if model.controller is None or not np.any(slope > 0):
+        return 1
+    td = model.controller.sample_time
+    data = pin_model.createData()
+    worst = 0.0
+    for q in _postures(model):
+        m = pin.crba(pin_model, data, q)
+        m = np.triu(m) + np.triu(m, 1).T
+        # the eigenvalues of M^-1 D are those of the symmetric L^-1 D L^-T (M = L L^T)
+        li = np.linalg.inv(np.linalg.cholesky(m))
+        worst = max(worst, float(np.linalg.eigvalsh(li @ np.diag(slope) @ li.T)[-1]))
+    # rounded first, so that the last bit of an eigenvalue (which a BLAS kernel may change)
+    # never moves the count
+    need = math.ceil(round(worst * td / RK4_STABLE, 6))
+    if need > MAX_STABLE_SUBSTEPS:
+        j = int(np.argmax(slope))
+        raise ModelError(model.path, "world.coulomb_smoothing", (
+            f"the friction at rest ({slope[j]:.3g} {model.joints[j].motion.effort_unit} per "
+            f"{model.joints[j].motion.position_unit}/s at {model.joints[j].name}, viscous plus "
+            "Coulomb over the smoothing) is too stiff for the world's fixed-step RK4: "
+            f"{need:,} steps per sample, at most {MAX_STABLE_SUBSTEPS:,} (a larger smoothing "
+            "velocity, or less friction on so light a joint)"))
+    return max(1, need)
+
+
+def _postures(model: RobotModel) -> list[np.ndarray]:
+    """The middle of each joint's range and POSTURES fixed draws across it (a full turn, or
+    half a metre, where a joint has no range)."""
+    lo = np.array([j.q_min if np.isfinite(j.q_min) else -span for j, span in
+                   zip(model.joints, _spans(model), strict=True)])
+    hi = np.array([j.q_max if np.isfinite(j.q_max) else span for j, span in
+                   zip(model.joints, _spans(model), strict=True)])
+    draws = np.random.default_rng(0).uniform(size=(POSTURES, model.n))
+    return [0.5 * (lo + hi), *(lo + u * (hi - lo) for u in draws)]
+
+
+def _spans(model: RobotModel) -> list[float]:
+    return [math.pi if j.motion.position_unit == "rad" else 0.5 for j in model.joints]

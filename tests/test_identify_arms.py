@@ -9,7 +9,9 @@ Per arm, with the loop's short settings (3 harmonics, 4 periods of 5 s, 3 s of t
 - the identified file loads (the model reader checks every body's physical consistency);
 - the controller regenerated from it tracks that world at least as well as the prior's with the
   model-based law (SOSMC), and N-SSOTSMC, whose time-delay estimate leaves it nearly blind to
-  the model, stays within its own noise (below).
+  the model, stays within its own noise (below), and tracks the world at all (within a tenth
+  of the exercise's smallest move: a joint friction holds still is not "lost", its error being
+  the motion, not more).
 Arms whose own numbers forbid an excitation are refused with one line naming the field; the arms
 that fall short are listed in SHORT with what was measured."""
 
@@ -23,6 +25,7 @@ from smcgen.derive.errors import ModelError
 from smcgen.derive.model import load_model
 from smcgen.identify.study import run_study
 from smcgen.importers.urdf import import_urdf
+from smcgen.simulate.scenario import load_scenario
 
 from .hidden_world import write_hidden_world
 from .support import FIGURES, controller_toml
@@ -39,21 +42,19 @@ REFUSED = {
 # --all-arms (2 minutes more), strictly, so an arm that starts meeting them fails here until it
 # is moved out of this list.
 SHORT = {
-    "so100": "held-out torque error 35 % of the prior's (0.47 -> 0.17 N m), 0.40 of it the "
-             "gripper's: least squares alone reads its friction as 1.6 N m s/rad viscous and "
-             "0.24 N m Coulomb where the world has 0.7 and 0.7, 7 of their standard deviations "
-             "off (the wrist roll's 1.2 and 0.51); not the prior's pull, not the disturbance, "
-             "not the filter's cutoff (each tried); a stiffer servo on backward differences "
-             "halves it (17 %) but kicks ETS-MARSE's wrists at start (record.py)",
-    "finger_edu": "held-out torque error 8 % of the prior's, but Table 2's gains do not track "
-                  "this world with either model (SOSMC lost, 14.9 deg RMS; N-SSOTSMC 8.2): "
-                  "tuning, not identification",
+    "finger_edu": "held-out torque error 2 % of the prior's, but Table 2's gains do not track "
+                  "this world with either model (N-SSOTSMC 12.6 deg RMS of a 30 deg move, "
+                  "SOSMC 14.7): its URDF's placeholder 1000 N m effort limit makes the world's "
+                  "Coulomb friction (2 % of it) 20 N m on a finger whose gravity load is under "
+                  "0.1 N m, and the distal flexion joint never leaves -15 deg: tuning, not "
+                  "identification",
 }
 # N-SSOTSMC's RMS error with the identified controller, as a multiple of the prior's at most:
 # its TDE multiplies the acceleration estimate's noise by the model's inertia, so the heavier
 # (true) inertia of an identified arm raises its 0.1 deg noise floor a little (UR5: 0.101 ->
 # 0.112 deg) while SOSMC, which uses the model, gains several times.
 TDE_NOISE = 1.15
+TRACKS = 0.1  # of the smallest move of the exercise: N-SSOTSMC's RMS error at most
 
 
 def _arm(name: str, root: Path):
@@ -99,6 +100,12 @@ def test_identification_of_every_arm_meets_its_hidden_truth(name: str, tmp_path:
     load_model(s.identified.path)
     assert recorded["identified"] <= 0.1 * recorded["prior"], recorded
     assert not any(t["lost"]["identified"] for t in s.table3), s.table3
+    # The comparison means something only where the paper's law tracks this world at all: a
+    # joint that friction holds still is not "lost" (its error is the motion, not more), so
+    # N-SSOTSMC, which needs no model, must stay within a tenth of the smallest move.
+    smallest = float(np.degrees(np.abs(load_scenario(m).exercise.amplitude).min()))
+    for case in (1, 2):
+        assert err[(case, "nsotsmc")]["prior"] <= TRACKS * smallest, (err, smallest)
     for case in (1, 2):
         assert err[(case, "sosmc")]["identified"] <= err[(case, "sosmc")]["prior"], err
         assert err[(case, "nsotsmc")]["identified"] <= TDE_NOISE * err[(case, "nsotsmc")]["prior"]

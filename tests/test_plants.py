@@ -280,3 +280,62 @@ def test_a_native_loop_of_other_code_never_runs(tmp_path: Path, monkeypatch) -> 
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=ROOT, env={**os.environ, "SMCGEN_CACHE_DIR": str(tmp_path / "cache")})
     assert out.returncode == 0 and out.stdout.strip() == ids["ets_marse"], out.stderr[-2000:]
+
+
+def _stiff_world(smoothing: float):
+    """ETS-MARSE's case-1 world with its Coulomb friction sharpened to `smoothing` rad/s: at
+    1e-5 the friction at rest is a damper RK4 at the scenario's td/10 cannot integrate."""
+    from smcgen.simulate.scenario import load_scenario
+    from smcgen.simulate.world import build_world
+
+    m = model("ets_marse")
+    sc = load_scenario(m)
+    spec = dataclasses.replace(sc.world, coulomb_smoothing=smoothing)
+    return m, sc, build_world(m, spec, sc.cases[0])
+
+
+def test_a_world_is_integrated_no_coarser_than_its_friction_allows() -> None:
+    """Below the stable step a joint at rest chatters: the integrator, not the robot, sets what
+    the encoder reads (a hobby arm's gripper moved 0.07 rad/s RMS at rest, and identification
+    fitted the chatter). The world raises every step count asked of it to the stable one, and
+    a joint braked by friction comes to rest."""
+    m, sc, world = _stiff_world(1e-5)
+    td = m.controller.sample_time
+    assert world.stable_substeps > sc.world.substeps
+    assert world.substeps == world.stable_substeps
+    assert dataclasses.replace(world, substeps=1).substeps == world.stable_substeps
+    # ETS-MARSE's own world needs no more than its scenario's td/10: its figures stay put
+    _, _, own = _stiff_world(sc.world.coulomb_smoothing)
+    assert own.stable_substeps == 1 and own.substeps == sc.world.substeps
+
+    q = np.asarray(sc.exercise.start, dtype=float)
+    hold = pin.rnea(world.pin_model, world.data, q, np.zeros(m.n), np.zeros(m.n))
+    disturbance = world.disturbance
+    world.disturbance = lambda t: np.zeros(m.n)  # only friction brakes the joints
+    try:
+        tails = {}
+        for sub in (sc.world.substeps, world.substeps):
+            x, v = q.copy(), np.full(m.n, 1e-3)  # rad/s: friction stops it in ms
+            speeds = []
+            for k in range(200):
+                x, v = advance(world, x, v, hold, k * td, td / sub, sub)
+                speeds.append(np.abs(v).max())
+            tails[sub] = max(speeds[-50:])
+    finally:
+        world.disturbance = disturbance
+    FIGURES.append(f"stiff friction at rest: |v| after 0.075 s {tails[sc.world.substeps]:.3g} "
+                   f"rad/s at td/{sc.world.substeps}, {tails[world.substeps]:.3g} at the "
+                   f"world's td/{world.substeps}")
+    # at td/10 the joints chatter across the whole of tanh's linear band, which on a hobby
+    # arm's gripper (0.01 rad/s) read as viscous friction
+    assert tails[world.substeps] < 1e-3 * world.coulomb_smoothing, tails
+    assert tails[sc.world.substeps] > 0.5 * world.coulomb_smoothing, tails
+
+
+def test_a_world_too_stiff_for_a_fixed_step_is_refused() -> None:
+    from smcgen.derive.errors import ModelError
+
+    with pytest.raises(ModelError) as info:
+        _stiff_world(1e-9)
+    assert info.value.field == "world.coulomb_smoothing", str(info.value)
+    assert "steps per sample" in str(info.value)
