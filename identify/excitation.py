@@ -233,74 +233,32 @@ def gravity_centre(prob: _Problem, lo: np.ndarray, hi: np.ndarray,
     return best
 
 
-def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prior: np.ndarray,
-             harmonics: int = 5, period: float = 10.0, periods: int = 2, grid: int | None = None,
-             iterations: int = 60, seed: int = 0) -> tuple[FourierTrajectory, float, float]:
-    """(trajectory, condition number at the start, at the end): SLSQP from a random feasible
-    start, bounds by the module docstring."""
-    from scipy.optimize import minimize
+@dataclass(frozen=True)
+class _Box:
+    """The bounds of the module docstring on the series of `x` (a, b, q0): each joint's centre
+    within its range less POSITION_MARGIN by its radius, its speed within VELOCITY_SHARE of the
+    limit. `margins` >= 0 is the SLSQP constraint; `jacobian` its derivative in x."""
 
-    n, H = model.n, harmonics
-    grid = grid or 12 * H + 8
-    prob = _Problem(model, base, regressor, prior, H, period, grid)
-    S = prob.sensitivities()
-    lo, hi = joint_ranges(model)
-    vmax = model.qd_max
-    span = hi - lo
-    lo_m, hi_m = lo + POSITION_MARGIN * span, hi - POSITION_MARGIN * span
-    w = 2 * np.pi / period * np.arange(1, H + 1)
-    if np.any(np.isfinite(lo) & (lo_m >= hi_m)):
-        raise ModelError(model.path, "position_limits", "a joint's range leaves no room to move")
-    rng = np.random.default_rng(seed)
+    lo: np.ndarray  # the range less the margin, per joint
+    hi: np.ndarray
+    vmax: np.ndarray
+    w: np.ndarray  # the harmonics' angular frequencies (H,)
 
-    def pack(a: np.ndarray, b: np.ndarray, q0: np.ndarray) -> np.ndarray:
+    def pack(self, a: np.ndarray, b: np.ndarray, q0: np.ndarray) -> np.ndarray:
         return np.concatenate([a.ravel(), b.ravel(), q0])
 
-    # a feasible start: random coefficients meeting the rest conditions, scaled into the box
-    a = rng.standard_normal((n, H))
-    a -= a.mean(axis=1, keepdims=True)
-    b = rng.standard_normal((n, H))
-    b -= np.outer((b @ np.arange(1, H + 1)) / np.sum(np.arange(1, H + 1) ** 2), np.arange(1, H + 1))
-    half = 0.5 * (hi_m - lo_m)
-    pos = (np.hypot(a, b) / w).sum(axis=1)
-    vel = np.hypot(a, b).sum(axis=1)
-    k = np.minimum(0.5 * half / pos, 0.5 * VELOCITY_SHARE * vmax / vel)
-    a, b = a * k[:, None], b * k[:, None]
-    for joint, fc in zip(model.joints, prior.reshape(n, PARAMS_PER_JOINT)[:, 12], strict=True):
-        if fc >= TORQUE_SHARE * joint.tau_max:  # Talos's URDF: friction 1 N m, effort 1 N m
-            raise ModelError(model.path, f"joints.{joint.name}.friction", f"Coulomb friction "
-                             f"{fc:g} {joint.motion.effort_unit} takes {fc / joint.tau_max:.0%} "
-                             f"of the drive limit {joint.tau_max:g}: by the model's own numbers "
-                             f"the joint cannot move within {TORQUE_SHARE:.0%} of it (check the "
-                             "friction and the torque_limit)")
-    centre = gravity_centre(prob, lo_m, hi_m, np.random.default_rng([seed, 1]))
-    q0 = centre - (b / w).sum(axis=1)
-    x0 = pack(a, b, q0)
-    for _ in range(20):  # shrink until the prior's efforts fit too
-        if prob.torque_margin(x0, S)[0].min() >= 0:
-            break
-        a, b = 0.7 * a, 0.7 * b
-        x0 = pack(a, b, centre - (b / w).sum(axis=1))
-    else:
-        held = pack(np.zeros_like(a), np.zeros_like(b), centre)
-        if prob.torque_margin(held, S)[0].min() < 0:
-            raise ModelError(model.path, "torque_limit", "no excitation found within the drive "
-                             f"limits at {TORQUE_SHARE:.0%}: holding the arm against gravity "
-                             f"alone exceeds them in every posture tried ({CENTRES} within the "
-                             "joint ranges)")
-        raise ModelError(model.path, "--period", f"no excitation found within the drive limits "
-                         f"at {TORQUE_SHARE:.0%}: at a {period:g} s period even small motions "
-                         "need more effort than the drives give (try a longer --period or "
-                         "fewer --harmonics)")
-    nH = n * H
+    def at(self, a: np.ndarray, b: np.ndarray, centre: np.ndarray) -> np.ndarray:
+        """x of the series (a, b) whose centre is `centre`."""
+        return self.pack(a, b, centre - (b / self.w).sum(axis=1))
 
-    def box(x: np.ndarray) -> np.ndarray:
-        t = prob.split(x)
-        c, r, v = t.bounds()
-        return np.concatenate([c - r - lo_m, hi_m - c - r, VELOCITY_SHARE * vmax - v])
+    def margins(self, prob: _Problem, x: np.ndarray) -> np.ndarray:
+        c, r, v = prob.split(x).bounds()
+        return np.concatenate([c - r - self.lo, self.hi - c - r, VELOCITY_SHARE * self.vmax - v])
 
-    def box_jac(x: np.ndarray) -> np.ndarray:
+    def jacobian(self, prob: _Problem, x: np.ndarray) -> np.ndarray:
         t = prob.split(x)
+        n, H, w = t.a.shape[0], self.w.size, self.w
+        nH = n * H
         amp = np.hypot(t.a, t.b)
         amp = np.where(amp > 1e-12, amp, 1e-12)
         J = np.zeros((3 * n, x.size))
@@ -313,34 +271,104 @@ def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prio
             J[2 * n + i, ia], J[2 * n + i, ib] = -t.a[i] / amp[i], -t.b[i] / amp[i]
         return J
 
-    rest = np.zeros((2 * n, x0.size))
-    for i in range(n):
-        rest[i, i * H:(i + 1) * H] = 1.0  # sum_l a_il = 0
-        rest[n + i, nH + i * H:nH + (i + 1) * H] = np.arange(1, H + 1)  # sum_l l b_il = 0
-    cons = [
-        {"type": "eq", "fun": lambda x: rest @ x, "jac": lambda x: rest},
-        {"type": "ineq", "fun": box, "jac": box_jac},
-        {"type": "ineq", "fun": lambda x: prob.torque_margin(x, S)[0],
-         "jac": lambda x: prob.torque_margin(x, S)[1]},
-    ]
-    start_cond = prob.condition(x0, S)[0]
-
-    def repair(x: np.ndarray) -> np.ndarray | None:
+    def repair(self, prob: _Problem, S: np.ndarray, x: np.ndarray) -> np.ndarray | None:
         """SLSQP may stop (iteration limit) slightly outside the box: shrink each joint's
         amplitudes into it, recentre, and shrink all while the efforts exceed their share."""
+        half = 0.5 * (self.hi - self.lo)
         t = prob.split(x)
         c, r, v = t.bounds()
         k = np.minimum(1.0, np.minimum(half / np.maximum(r, 1e-300),
-                                       VELOCITY_SHARE * vmax / np.maximum(v, 1e-300)))
+                                       VELOCITY_SHARE * self.vmax / np.maximum(v, 1e-300)))
         a, b = t.a * k[:, None], t.b * k[:, None]
         r = r * k
-        c = np.clip(c, lo_m + r, hi_m - r)
+        c = np.clip(c, self.lo + r, self.hi - r)
         for _ in range(40):
-            y = pack(a, b, c - (b / w).sum(axis=1))
-            if box(y).min() >= -1e-12 and prob.torque_margin(y, S)[0].min() >= 0:
+            y = self.at(a, b, c)
+            if self.margins(prob, y).min() >= -1e-12 and prob.torque_margin(y, S)[0].min() >= 0:
                 return y
             a, b = 0.95 * a, 0.95 * b
         return None
+
+
+def _check_movable(model: RobotModel, prior: np.ndarray) -> None:
+    """Refuse a joint whose own friction takes the effort share the excitation may use."""
+    for joint, fc in zip(model.joints, prior.reshape(model.n, PARAMS_PER_JOINT)[:, 12],
+                         strict=True):
+        if fc >= TORQUE_SHARE * joint.tau_max:  # Talos's URDF: friction 1 N m, effort 1 N m
+            raise ModelError(model.path, f"joints.{joint.name}.friction", f"Coulomb friction "
+                             f"{fc:g} {joint.motion.effort_unit} takes {fc / joint.tau_max:.0%} "
+                             f"of the drive limit {joint.tau_max:g}: by the model's own numbers "
+                             f"the joint cannot move within {TORQUE_SHARE:.0%} of it (check the "
+                             "friction and the torque_limit)")
+
+
+def _feasible_start(model: RobotModel, prob: _Problem, S: np.ndarray, box: _Box,
+                    period: float, seed: int) -> np.ndarray:
+    """Random coefficients meeting the rest conditions, scaled into the box about the posture
+    gravity loads least, then shrunk until the prior's efforts fit too."""
+    n, H, w = model.n, box.w.size, box.w
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((n, H))
+    a -= a.mean(axis=1, keepdims=True)
+    b = rng.standard_normal((n, H))
+    b -= np.outer((b @ np.arange(1, H + 1)) / np.sum(np.arange(1, H + 1) ** 2), np.arange(1, H + 1))
+    half = 0.5 * (box.hi - box.lo)
+    pos = (np.hypot(a, b) / w).sum(axis=1)
+    vel = np.hypot(a, b).sum(axis=1)
+    k = np.minimum(0.5 * half / pos, 0.5 * VELOCITY_SHARE * box.vmax / vel)
+    a, b = a * k[:, None], b * k[:, None]
+    centre = gravity_centre(prob, box.lo, box.hi, np.random.default_rng([seed, 1]))
+    for _ in range(20):
+        x0 = box.at(a, b, centre)
+        if prob.torque_margin(x0, S)[0].min() >= 0:
+            return x0
+        a, b = 0.7 * a, 0.7 * b
+    if prob.torque_margin(box.at(0 * a, 0 * b, centre), S)[0].min() < 0:
+        raise ModelError(model.path, "torque_limit", "no excitation found within the drive "
+                         f"limits at {TORQUE_SHARE:.0%}: holding the arm against gravity "
+                         f"alone exceeds them in every posture tried ({CENTRES} within the "
+                         "joint ranges)")
+    raise ModelError(model.path, "--period", f"no excitation found within the drive limits "
+                     f"at {TORQUE_SHARE:.0%}: at a {period:g} s period even small motions "
+                     "need more effort than the drives give (try a longer --period or "
+                     "fewer --harmonics)")
+
+
+def _at_rest(n: int, H: int, size: int) -> np.ndarray:
+    """The rest conditions as rows of a linear equality: sum_l a_il = 0, sum_l l b_il = 0."""
+    rest = np.zeros((2 * n, size))
+    for i in range(n):
+        rest[i, i * H:(i + 1) * H] = 1.0
+        rest[n + i, n * H + i * H:n * H + (i + 1) * H] = np.arange(1, H + 1)
+    return rest
+
+
+def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prior: np.ndarray,
+             harmonics: int = 5, period: float = 10.0, periods: int = 2, grid: int | None = None,
+             iterations: int = 60, seed: int = 0) -> tuple[FourierTrajectory, float, float]:
+    """(trajectory, condition number at the start, at the end): SLSQP from a random feasible
+    start, bounds by the module docstring."""
+    from scipy.optimize import minimize
+
+    H = harmonics
+    prob = _Problem(model, base, regressor, prior, H, period, grid or 12 * H + 8)
+    S = prob.sensitivities()
+    lo, hi = joint_ranges(model)
+    span = hi - lo
+    box = _Box(lo + POSITION_MARGIN * span, hi - POSITION_MARGIN * span, model.qd_max,
+               2 * np.pi / period * np.arange(1, H + 1))
+    if np.any(np.isfinite(lo) & (box.lo >= box.hi)):
+        raise ModelError(model.path, "position_limits", "a joint's range leaves no room to move")
+    _check_movable(model, prior)
+    x0 = _feasible_start(model, prob, S, box, period, seed)
+    rest = _at_rest(model.n, H, x0.size)
+    cons = [
+        {"type": "eq", "fun": lambda x: rest @ x, "jac": lambda x: rest},
+        {"type": "ineq", "fun": lambda x: box.margins(prob, x),
+         "jac": lambda x: box.jacobian(prob, x)},
+        {"type": "ineq", "fun": lambda x: prob.torque_margin(x, S)[0],
+         "jac": lambda x: prob.torque_margin(x, S)[1]},
+    ]
 
     def objective(x: np.ndarray) -> tuple[float, np.ndarray]:
         c, g = prob.condition(x, S)
@@ -348,13 +376,13 @@ def optimise(model: RobotModel, base: BaseParameters, regressor: Regressor, prio
 
     res = minimize(objective, x0, jac=True, method="SLSQP", constraints=cons,
                    options={"maxiter": iterations, "ftol": 1e-6})
-    x = repair(res.x)
+    x = box.repair(prob, S, res.x)
     if x is None:  # the optimiser ended where no shrinking helps: keep the feasible start
         x = x0
     traj = prob.split(x)
     traj = FourierTrajectory(q0=traj.q0, a=traj.a, b=traj.b, period=period, periods=periods,
                              names=tuple(j.name for j in model.joints))
-    return traj, float(start_cond), float(prob.condition(x, S)[0])
+    return traj, float(prob.condition(x0, S)[0]), float(prob.condition(x, S)[0])
 
 
 def write_trajectory(traj: FourierTrajectory, td: float, path: Path) -> None:
