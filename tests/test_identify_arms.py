@@ -7,9 +7,8 @@ Per arm, with the loop's short settings (3 harmonics, 4 periods of 5 s, 3 s of t
   world) is within 10 % of the truth's of what the prior's error is (noise-free: both against the
   true model's torque);
 - the identified file loads (the model reader checks every body's physical consistency);
-- the controller regenerated from it tracks that world at least as well as the prior's with the
-  model-based law (SOSMC), and N-SSOTSMC, whose time-delay estimate leaves it nearly blind to
-  the model, stays within its own noise (below), and tracks the world at all (within a tenth
+- the controller regenerated from it tracks that world at least as well as the prior's, with
+  both laws, in both cases, and N-SSOTSMC tracks the world at all (within a tenth
   of the exercise's smallest move: a joint friction holds still is not "lost", its error being
   the motion, not more).
 Arms whose own numbers forbid an excitation are refused with one line naming the field; the arms
@@ -49,11 +48,6 @@ SHORT = {
                   "0.1 N m, and the distal flexion joint never leaves -15 deg: tuning, not "
                   "identification",
 }
-# N-SSOTSMC's RMS error with the identified controller, as a multiple of the prior's at most:
-# its TDE multiplies the acceleration estimate's noise by the model's inertia, so the heavier
-# (true) inertia of an identified arm raises its 0.1 deg noise floor a little (UR5: 0.101 ->
-# 0.112 deg) while SOSMC, which uses the model, gains several times.
-TDE_NOISE = 1.15
 TRACKS = 0.1  # of the smallest move of the exercise: N-SSOTSMC's RMS error at most
 
 
@@ -96,7 +90,10 @@ def test_identification_of_every_arm_meets_its_hidden_truth(name: str, tmp_path:
         f"{recorded['identified']:.4g} N m ({recorded['identified'] / recorded['prior']:.1%}; "
         f"unseen payload {other['prior']:.4g} -> {other['identified']:.4g}); SOSMC "
         f"{err[(1, 'sosmc')]['prior']:.3f} -> {err[(1, 'sosmc')]['identified']:.3f} deg, "
-        f"N-SSOTSMC {err[(1, 'nsotsmc')]['prior']:.3f} -> {err[(1, 'nsotsmc')]['identified']:.3f}")
+        f"N-SSOTSMC {err[(1, 'nsotsmc')]['prior']:.3f} -> {err[(1, 'nsotsmc')]['identified']:.3f}"
+        f" (case 2: SOSMC {err[(2, 'sosmc')]['prior']:.3f} -> {err[(2, 'sosmc')]['identified']:.3f},"
+        f" N-SSOTSMC {err[(2, 'nsotsmc')]['prior']:.3f} -> "
+        f"{err[(2, 'nsotsmc')]['identified']:.3f})")
     load_model(s.identified.path)
     assert recorded["identified"] <= 0.1 * recorded["prior"], recorded
     assert not any(t["lost"]["identified"] for t in s.table3), s.table3
@@ -108,5 +105,5 @@ def test_identification_of_every_arm_meets_its_hidden_truth(name: str, tmp_path:
         assert err[(case, "nsotsmc")]["prior"] <= TRACKS * smallest, (err, smallest)
     for case in (1, 2):
         assert err[(case, "sosmc")]["identified"] <= err[(case, "sosmc")]["prior"], err
-        assert err[(case, "nsotsmc")]["identified"] <= TDE_NOISE * err[(case, "nsotsmc")]["prior"]
+        assert err[(case, "nsotsmc")]["identified"] <= err[(case, "nsotsmc")]["prior"], err
     assert np.isfinite(s.ident.estimate.condition)
