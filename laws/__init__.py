@@ -5,7 +5,9 @@ A law folder (`laws/<name>/`, or any folder on SMCGEN_LAW_PATH) holds
 - `__init__.py` with `LAW = Law(...)`: its gains (units, ranges, defaults), the kernels its C
   calls, what kind of output it computes, and `reference`, its step written in numpy from the
   paper or the textbook, never from the C;
-- `step.c`, its C fragment: one `static void law_<name>(const law_in *x, real out[N])`.
+- `step.c.j2`, its C fragment, a Jinja template the back end renders into the controller: one
+  `static void law_<name>(const law_in *x, real out[N])`. (`step.c`, the name before it was
+  called a template, is still read on SMCGEN_LAW_PATH.)
 
 Everything that knows a law reads this registry: the model file's `[controller]` reader, the
 generated header, layout and `gains_valid`, the controller's dispatch, the Python reference,
@@ -108,9 +110,14 @@ class Law:
         return self.label or self.name
 
     @property
-    def fragment(self) -> str:
+    def fragment_path(self) -> Path:
+        """Its C fragment's file: the folder's step.c.j2 (or a user law's legacy step.c)."""
         assert self.folder is not None
-        return (self.folder / "step.c").read_text()
+        return fragment_file(self.folder) or self.folder / FRAGMENT
+
+    @property
+    def fragment(self) -> str:
+        return self.fragment_path.read_text()
 
     @property
     def builtin(self) -> bool:
@@ -132,10 +139,27 @@ ROLES = ("proposed", "baseline")  # the paper's comparison: N-SSOTSMC against SO
 _COMMENT = re.compile(r"/\*.*?\*/|//[^\n]*", re.S)
 
 
+FRAGMENT = "step.c.j2"  # a law folder's C fragment, a template of the C back end
+LEGACY_FRAGMENT = "step.c"  # its name before it was called one, still read on SMCGEN_LAW_PATH
+
+
+def fragment_file(folder: Path) -> Path | None:
+    """The folder's C fragment, if it holds one. A built-in law's is step.c.j2 (a stale
+    step.c an old install left beside it is no law's); a user's may be the legacy name, but
+    not both at once, since which one generates would be a guess."""
+    new, old = folder / FRAGMENT, folder / LEGACY_FRAGMENT
+    if folder.parent == Path(__file__).parent:
+        return new if new.is_file() else None
+    if new.is_file() and old.is_file():
+        raise LawError(f"{folder}: holds both {FRAGMENT} and {LEGACY_FRAGMENT} (the fragment's "
+                       f"name before it was a template): keep {FRAGMENT}")
+    return new if new.is_file() else old if old.is_file() else None
+
+
 def _load_folder(folder: Path) -> Law:
     init = folder / "__init__.py"
-    if not init.is_file() or not (folder / "step.c").is_file():
-        raise LawError(f"{folder}: a law folder holds __init__.py and step.c")
+    if not init.is_file() or fragment_file(folder) is None:
+        raise LawError(f"{folder}: a law folder holds __init__.py and {FRAGMENT}")
     if folder.parent == Path(__file__).parent:  # built in: one module object per law
         module = importlib.import_module(f"{__name__}.{folder.name}")
     else:  # a law of the user's, by path (its folder's name is the law's)
@@ -214,10 +238,10 @@ def _checked(law: Law) -> Law:
                            f"({', '.join(HELPERS)})")
     for h in HELPERS:
         if h not in law.helpers and re.search(rf"\b{h}\s*\(", code):
-            raise LawError(f"{law.folder / 'step.c'}: calls {h}() but the law does not declare "
+            raise LawError(f"{law.fragment_path}: calls {h}() but the law does not declare "
                            f"it (helpers=(\"{h}\",) in LAW = Law(...)): {HELPERS[h]}")
     if not re.search(rf"\bstatic\s+void\s+law_{law.name}\s*\(", fragment):
-        raise LawError(f"{law.folder / 'step.c'}: defines no static void law_{law.name}(const "
+        raise LawError(f"{law.fragment_path}: defines no static void law_{law.name}(const "
                        "law_in *x, real out[N]) (the function the controller calls)")
     return law
 
@@ -265,7 +289,7 @@ C_KEYWORDS = frozenset((
 
 def _folders() -> list[Path]:
     here = Path(__file__).parent
-    out = sorted(p for p in here.iterdir() if (p / "step.c").is_file())
+    out = sorted(p for p in here.iterdir() if (p / FRAGMENT).is_file())
     for entry in os.environ.get(LAW_PATH, "").split(os.pathsep):
         if not entry:
             continue
@@ -273,10 +297,10 @@ def _folders() -> list[Path]:
         if not root.is_dir():
             raise LawError(f"{entry}: on {LAW_PATH} but not a folder (it lists folders that "
                            "hold law folders)")
-        if (root / "step.c").is_file():
+        if fragment_file(root) is not None:
             raise LawError(f"{entry}: on {LAW_PATH} is a law folder itself; the path lists "
                            f"the folders that hold law folders: {root.resolve().parent}")
-        out += sorted(p for p in root.iterdir() if (p / "step.c").is_file())
+        out += sorted(p for p in root.iterdir() if p.is_dir() and fragment_file(p) is not None)
     return out
 
 

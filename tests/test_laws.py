@@ -46,7 +46,7 @@ def test_the_builtin_laws_are_declared_once_and_consistently() -> None:
     codes = [law.code for law in laws.values()]
     assert len(codes) == len(set(codes))
     for law in laws.values():
-        assert law.kind in KINDS and (law.folder / "step.c").is_file()
+        assert law.kind in KINDS and (law.folder / "step.c.j2").is_file()
         assert f"static void law_{law.name}(const law_in *x, real out[N])" in law.fragment
         for g in law.gains:
             assert g.default is None or g.problem(g.default) is None, (law.name, g.name)
@@ -101,6 +101,26 @@ def test_a_comment_naming_a_helper_is_no_call(tmp_path: Path, monkeypatch) -> No
                 "static void law_toy(const law_in *x, real out[N]) { (void)x; (void)out; }\n")
     monkeypatch.setenv(LAW_PATH, str(tmp_path))
     assert registry()["toy"].helpers == ()
+
+
+def test_a_law_folder_of_the_fragments_former_name_still_loads(tmp_path: Path,
+                                                               monkeypatch) -> None:
+    """A user's law written when the fragment was `step.c` loads as before, its errors naming
+    that file; a folder holding both names is refused, since which one generates is a guess."""
+    folder = _law_folder(tmp_path, "toy", _LAW.format(name="toy", code=90, kind="torque",
+                                                      gains=""), "/* nothing */\n")
+    (folder / "step.c.j2").rename(folder / "step.c")
+    monkeypatch.setenv(LAW_PATH, str(tmp_path))
+    with pytest.raises(LawError, match="defines no static void law_toy") as info:
+        registry()
+    assert str(folder / "step.c") + ":" in str(info.value)
+    (folder / "step.c").write_text("static void law_toy(const law_in *x, real out[N]) "
+                                   "{ (void)x; (void)out; }\n")
+    assert registry()["toy"].fragment_path == folder / "step.c"
+    (folder / "step.c.j2").write_text((folder / "step.c").read_text())
+    with pytest.raises(LawError, match=r"holds both step\.c\.j2 and step\.c ") as info:
+        registry()
+    assert str(folder) in str(info.value)
 
 
 @pytest.mark.parametrize("laws", [("nsotsmc", "sosmc"), ("sosmc",), ("computed_torque",),
@@ -179,7 +199,7 @@ def _law_folder(root: Path, name: str, body: str, fragment: str = "") -> Path:
     folder = root / name
     folder.mkdir(parents=True)
     (folder / "__init__.py").write_text(textwrap.dedent(body))
-    (folder / "step.c").write_text(fragment or f"static void law_{name}(const law_in *x, "
+    (folder / "step.c.j2").write_text(fragment or f"static void law_{name}(const law_in *x, "
                                                "real out[N]) { (void)x; (void)out; }\n")
     return folder
 
@@ -241,7 +261,7 @@ def test_a_bad_law_folder_is_refused_with_its_path(tmp_path: Path, monkeypatch,
 def test_a_law_whose_c_names_cannot_work_is_refused(tmp_path: Path, monkeypatch, folder: str,
                                                     fragment: str, match: str) -> None:
     """A law named like the code's own identifiers (law_in, <ROBOT>_LAW_CODES), an empty
-    step.c, one defining another function: refused when the law is loaded, not as C that does
+    step.c.j2, one defining another function: refused when the law is loaded, not as C that does
     not compile."""
     _law_folder(tmp_path, folder, _LAW.format(name=folder, code=90, kind="torque", gains=""),
                 fragment)
@@ -417,11 +437,11 @@ def test_a_law_that_exits_at_import_fails_the_command(tmp_path: Path) -> None:
 
 
 def test_a_law_whose_c_does_not_build_is_refused_at_generate(tmp_path: Path) -> None:
-    """The error names the law's step.c and its line (not the generated file's), exit 2, and
+    """The error names the law's step.c.j2 and its line (not the generated file's), exit 2, and
     no folder is written; the same law under verify is never reached."""
     laws = tmp_path / "laws"
     shutil.copytree(FIXTURES / "pid_gravity", laws / "pid_gravity")
-    step = laws / "pid_gravity" / "step.c"
+    step = laws / "pid_gravity" / "step.c.j2"
     lines = step.read_text().splitlines()
     bad = next(k for k, line in enumerate(lines) if "real grav[N];" in line)
     lines[bad] += " undeclared_thing = 3;"
@@ -452,14 +472,14 @@ def test_a_law_whose_c_does_not_build_is_refused_at_generate(tmp_path: Path) -> 
 ])
 def test_a_law_that_breaks_the_headers_promise_is_refused_at_generate(
         tmp_path: Path, prologue: str, body: str, match: str) -> None:
-    """A law's step.c with a static counter (writable data) or malloc (the heap): it builds,
+    """A law's step.c.j2 with a static counter (writable data) or malloc (the heap): it builds,
     warning-free, but the header promises neither; generate refuses it from the object's
     symbols, exit 2, nothing written."""
     import tomlkit
 
     laws = tmp_path / "laws"
     shutil.copytree(FIXTURES / "pid_gravity", laws / "pid_gravity")
-    step = laws / "pid_gravity" / "step.c"
+    step = laws / "pid_gravity" / "step.c.j2"
     text = step.read_text()
     anchor = "  int i;\n"
     assert anchor in text
@@ -483,13 +503,13 @@ def test_a_law_that_breaks_the_headers_promise_is_refused_at_generate(
 ])
 def test_a_law_with_a_preprocessor_directive_is_refused_at_generate(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, prologue: str) -> None:
-    """A macro in a law's step.c is pasted ahead of the shared step, so it can switch off the
+    """A macro in a law's step.c.j2 is pasted ahead of the shared step, so it can switch off the
     saturation of every law (fmin as its first argument) while the object's symbols show
     nothing: any directive is refused, spelt with a trigraph, a digraph, after a comment,
-    spliced by a backslash or produced by the Jinja template, with the step.c and its line."""
+    spliced by a backslash or produced by the Jinja template, with the step.c.j2 and its line."""
     laws = tmp_path / "laws"
     shutil.copytree(FIXTURES / "pid_gravity", laws / "pid_gravity")
-    step = laws / "pid_gravity" / "step.c"
+    step = laws / "pid_gravity" / "step.c.j2"
     step.write_text("/* a law */\n" + prologue + step.read_text())
     monkeypatch.setenv(LAW_PATH, str(laws))
     m = with_laws("ets_marse", ("pid_gravity", "nsotsmc"), tmp_path / "base")
@@ -532,7 +552,7 @@ def test_a_law_reading_one_past_an_array_fails_verify(tmp_path: Path, where: str
 
     laws = tmp_path / "laws"
     shutil.copytree(FIXTURES / "pid_gravity", laws / "pid_gravity")
-    step = laws / "pid_gravity" / "step.c"
+    step = laws / "pid_gravity" / "step.c.j2"
     text = step.read_text()
     assert planted in text
     step.write_text(text.replace(planted, bad, 1))

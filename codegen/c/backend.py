@@ -92,8 +92,8 @@ def _check_no_directives(law: Law, fragment: str) -> None:
     lines = directive_lines(fragment)
     if lines:
         text = fragment.splitlines()[lines[0] - 1].strip()
-        raise LawError(f"{law.folder / 'step.c'}:{lines[0]}: a preprocessor directive "
-                       f"({text[:40]!r}): a law's step.c holds C functions only, since its "
+        raise LawError(f"{law.fragment_path}:{lines[0]}: a preprocessor directive "
+                       f"({text[:40]!r}): a law's fragment holds C functions only, since its "
                        "macros, pragmas and includes would reach the shared step and every "
                        "other law; write a static function or a const instead")
 
@@ -279,7 +279,7 @@ def _controller_context(model: RobotModel, cfg: CConfig, templates: Path) -> dic
         "laws": [{"name": law.name, "upper": law.name.upper(), "code": law.code,
                   "title": law.title, "kind": law.kind, "tracks": law.tracks,
                   "memory": [m.name for m in law.memory],
-                  "fragment": fragment, "source": str(law.folder / "step.c"),
+                  "fragment": fragment, "source": str(law.fragment_path),
                   "joint_checks": [_range_check(g, f"g->{g.name}[i]", local)
                                    for g in _gains_read(law) if g.per_joint],
                   "scalar_checks": [_range_check(g, f"g->{g.name}", local)

@@ -534,7 +534,7 @@ int ets_marse_set_gains(ets_marse_state *s, const ets_marse_gains *gains) {
   return ETS_MARSE_OK;
 }
 
-/* What a law's step sees (laws/<name>/step.c: one static function each). */
+/* What a law's step sees (laws/<name>/step.c.j2: one static function each). */
 typedef struct {
   const ets_marse_gains *g;
   const ets_marse_reference *ref; /* the reference plus the approach's offset */

@@ -473,7 +473,7 @@ int puma560_set_gains(puma560_state *s, const puma560_gains *gains) {
   return PUMA560_OK;
 }
 
-/* What a law's step sees (laws/<name>/step.c: one static function each). */
+/* What a law's step sees (laws/<name>/step.c.j2: one static function each). */
 typedef struct {
   const puma560_gains *g;
   const puma560_reference *ref; /* the reference plus the approach's offset */

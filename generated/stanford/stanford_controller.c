@@ -473,7 +473,7 @@ int stanford_set_gains(stanford_state *s, const stanford_gains *gains) {
   return STANFORD_OK;
 }
 
-/* What a law's step sees (laws/<name>/step.c: one static function each). */
+/* What a law's step sees (laws/<name>/step.c.j2: one static function each). */
 typedef struct {
   const stanford_gains *g;
   const stanford_reference *ref; /* the reference plus the approach's offset */
