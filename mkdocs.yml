@@ -22,6 +22,7 @@ nav:
   - ETS-MARSE parameters: ets-marse-parameters.md
   - Extending: extending.md
   - API reference: api.md
+  - Changelog: changelog.md
 markdown_extensions:
   - tables
   - admonition

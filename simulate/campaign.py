@@ -176,7 +176,8 @@ def _with_step(model: RobotModel, scenario: Scenario, generated: Path, library: 
 
     td = model.controller.sample_time
     if options.substeps:
-        print(f"integration: RK4 at td/{options.substeps} (--substeps)")
+        print(f"integration: RK4 at td/{options.substeps} (--substeps; a drawn world whose "
+              "friction needs a finer step to be stable gets it: docs/simulation.md)")
         return options
     loop = CLoop(model, generated, library)
     draws = [draw(model, scenario, scenario.population, options.seed, run, options.gain_spread,
