@@ -170,33 +170,36 @@ def stable_substeps(model: RobotModel, pin_model: pin.Model, slope: np.ndarray) 
 
     Near rest the world's friction viscous v + coulomb tanh(v / smoothing) is a damper of
     `slope` = viscous + coulomb / smoothing, and on a light joint it is stiff: a hobby arm's
-    gripper (4.8e-5 kg m^2 against 0.7 N m over 0.01 rad/s) decays at 1.5e6 /s, 77 times what
-    RK4 at td/10 can integrate. Above the limit the joint's simulated velocity chatters by
-    0.07 rad/s at rest, and everything downstream (a recording, its identification, Table 3)
+    gripper (4.8e-5 kg m^2 against 0.7 N m over 0.01 rad/s) decays at 1.5e6 /s: lambda h = 74
+    at td/10, where RK4 needs at most 2.785. Beyond it the joint's simulated velocity chatters
+    by 0.07 rad/s at rest, and everything downstream (a recording, its identification, Table 3)
     describes the integrator. The mode's rate is the largest eigenvalue of M(q)^-1 diag(slope),
     taken over the range's postures."""
     if model.controller is None or not np.any(slope > 0):
         return 1
     td = model.controller.sample_time
     data = pin_model.createData()
-    worst = 0.0
+    worst, stiffest = 0.0, 0
     for q in _postures(model):
         m = pin.crba(pin_model, data, q)
         m = np.triu(m) + np.triu(m, 1).T
         # the eigenvalues of M^-1 D are those of the symmetric L^-1 D L^-T (M = L L^T)
         li = np.linalg.inv(np.linalg.cholesky(m))
-        worst = max(worst, float(np.linalg.eigvalsh(li @ np.diag(slope) @ li.T)[-1]))
+        rate = float(np.linalg.eigvalsh(li @ np.diag(slope) @ li.T)[-1])
+        if rate > worst:  # the joint it is mostly: the largest of M^-1's diagonal times slope
+            worst, stiffest = rate, int(np.argmax(slope * np.diag(li.T @ li)))
     # rounded first, so that the last bit of an eigenvalue (which a BLAS kernel may change)
     # never moves the count
     need = math.ceil(round(worst * td / RK4_STABLE, 6))
     if need > MAX_STABLE_SUBSTEPS:
-        j = int(np.argmax(slope))
+        j = stiffest
         raise ModelError(model.path, "world.coulomb_smoothing", (
             f"the friction at rest ({slope[j]:.3g} {model.joints[j].motion.effort_unit} per "
             f"{model.joints[j].motion.position_unit}/s at {model.joints[j].name}, viscous plus "
             "Coulomb over the smoothing) is too stiff for the world's fixed-step RK4: "
-            f"{need:,} steps per sample, at most {MAX_STABLE_SUBSTEPS:,} (a larger smoothing "
-            "velocity, or less friction on so light a joint)"))
+            f"{need:,} steps per sample, at most {MAX_STABLE_SUBSTEPS:,} (in this model's "
+            "scenario: a larger [world] coulomb_smoothing, or less friction on so light a "
+            "joint)"))
     return max(1, need)
 
 
