@@ -41,7 +41,7 @@ from smcgen.paths import default_generated
 
 from . import start_offset
 from .bundle import Bundle, pack, unpack
-from .cluster import WORKER_WAIT, client_for, connect, worker_address
+from .cluster import WORKER_WAIT, client_for, connect, interrupt_held, worker_address
 from .loop import Run
 from .population import draw
 from .scenario import Scenario, load_scenario
@@ -295,37 +295,40 @@ def run_campaign(model: RobotModel, runs: int, out: Path, options: Options = Opt
     """Run (or resume) a campaign of `runs` draws into `out`; returns every row, by run. The
     runs carry their inputs by content (simulate/bundle.py), so workers need no path of ours;
     nothing is written to `out` before the cluster is reached."""
-    from dask.distributed import as_completed
+    with interrupt_held():  # the start, until the runs are submitted: a Ctrl-C is raised after
+        from dask.distributed import as_completed
 
-    from .c_plant import build
+        from .c_plant import build
 
-    if model.controller is None:
-        raise ModelError(model.path, "controller", "a campaign needs a [controller] section")
-    scenario = load_scenario(model, scenario_file)  # a bad file fails before any worker starts
-    if scheduler:  # a scheduler that is not there is said at once, before local work
-        connect(scheduler, worker_wait).close()
-    generated = (generated or default_generated(model.name)).resolve()
-    library = build(model, generated)  # checks the code is the model's; shipped to workers
-    options = _with_step(model, scenario, generated, library, options)
-    bundle = pack(model, scenario, generated, library)
-    identity = _identity(model, bundle, options)
-    claimed = _check_folder(out, identity)
-    rows = {r["run"]: r for r in _read_parts(out, bundle.hashes) if r["run"] < runs}
+        if model.controller is None:
+            raise ModelError(model.path, "controller", "a campaign needs a [controller] section")
+        scenario = load_scenario(model, scenario_file)  # a bad file fails before any worker
+        if scheduler:  # a scheduler that is not there is said at once, before local work
+            connect(scheduler, worker_wait).close()
+        generated = (generated or default_generated(model.name)).resolve()
+        library = build(model, generated)  # checks the code is the model's; shipped to workers
+        options = _with_step(model, scenario, generated, library, options)
+        bundle = pack(model, scenario, generated, library)
+        identity = _identity(model, bundle, options)
+        claimed = _check_folder(out, identity)
+        rows = {r["run"]: r for r in _read_parts(out, bundle.hashes) if r["run"] < runs}
     todo = [i for i in range(runs) if i not in rows]
     bar = None
     if todo:
         with client_for(scheduler, workers, worker_wait) as client:
-            if not claimed:  # the cluster is there: now the folder is the campaign's
-                _claim(out, identity)
-            (out / PARTS).mkdir(exist_ok=True)
-            parts = len(list((out / PARTS).glob("part-*.parquet*")))
-            if progress:
-                from tqdm import tqdm
+            with interrupt_held():
+                if not claimed:  # the cluster is there: now the folder is the campaign's
+                    _claim(out, identity)
+                (out / PARTS).mkdir(exist_ok=True)
+                parts = len(list((out / PARTS).glob("part-*.parquet*")))
+                if progress:
+                    from tqdm import tqdm
 
-                bar = tqdm(total=runs, initial=len(rows), unit="run",
-                           desc=f"campaign {model.name}", dynamic_ncols=True)
-            shipped = client.scatter(bundle, broadcast=True)
-            futures = client.map(run_draw, todo, bundle=shipped, options=options, pure=False)
+                    bar = tqdm(total=runs, initial=len(rows), unit="run",
+                               desc=f"campaign {model.name}", dynamic_ncols=True)
+                shipped = client.scatter(bundle, broadcast=True)
+                futures = client.map(run_draw, todo, bundle=shipped, options=options,
+                                     pure=False)
             batch: list[dict[str, Any]] = []
             last = time.monotonic()
             try:

@@ -103,6 +103,29 @@ def _within(make: Any, seconds: float) -> Any:
 
 
 @contextmanager
+def interrupt_held() -> Iterator[None]:
+    """Ctrl-C recorded while the body runs and raised as KeyboardInterrupt after it. The body is
+    a campaign's start (imports, building, the cluster's start, shipping the inputs), where a
+    library that catches every exception (an optional import's bare except, distributed's
+    synchronous calls) swallowed the KeyboardInterrupt: a campaign interrupted in its first
+    15 s ran to its end and exited 0. Only the main thread receives signals; elsewhere this
+    holds nothing."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hit: list[int] = []
+    old = signal.signal(signal.SIGINT, lambda _sig, _frame: hit.append(1))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if hit:
+        raise KeyboardInterrupt
+
+
+@contextmanager
 def client_for(scheduler: str | None, workers: int,
                worker_wait: float = WORKER_WAIT) -> Iterator[Any]:
     """A Client of `scheduler`, or of a LocalCluster of `workers` single-threaded processes."""
@@ -110,27 +133,30 @@ def client_for(scheduler: str | None, workers: int,
 
     environ = dict(os.environ)  # distributed's nanny sets OPENBLAS_NUM_THREADS=1 and the like
     with _quiet_dask():  # in this process's environment: every later subprocess inherited it
-        cluster = None
-        if scheduler:
-            client = connect(scheduler, worker_wait)
-        else:
-            # The worker processes inherit SIGINT ignored (Python keeps an inherited SIG_IGN),
-            # so Ctrl-C interrupts the client alone, which then closes them.
-            old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-            try:
-                # dashboard_address=None still binds the HTTP server to 8787 ("Port 8787 is
-                # already in use" when another cluster runs): a free loopback port instead.
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address="127.0.0.1:0",
-                                       silence_logs=logging.CRITICAL)
-            finally:
-                signal.signal(signal.SIGINT, old)
-            client = Client(cluster)
-        _restore(environ)
+        cluster = client = None
         try:
+            if scheduler:
+                client = connect(scheduler, worker_wait)
+            else:
+                # The worker processes inherit SIGINT ignored (Python keeps an inherited SIG_IGN),
+                # so Ctrl-C interrupts the client alone, which then closes them. A Ctrl-C in
+                # this window (a second or two) is lost: neither a Python handler nor a blocked
+                # SIGINT reaches the spawned workers (tried: each then printed a traceback).
+                old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+                try:
+                    # dashboard_address=None still binds the HTTP server to 8787 ("Port 8787
+                    # is already in use" when another cluster runs): a free loopback port.
+                    cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                           processes=True, dashboard_address="127.0.0.1:0",
+                                           silence_logs=logging.CRITICAL)
+                finally:
+                    signal.signal(signal.SIGINT, old)
+                client = Client(cluster)
+            _restore(environ)
             yield client
         finally:
-            client.close()
+            if client is not None:
+                client.close()
             if cluster is not None:
                 cluster.close()
             _restore(environ)

@@ -179,15 +179,16 @@ def stable_substeps(model: RobotModel, pin_model: pin.Model, slope: np.ndarray) 
         return 1
     td = model.controller.sample_time
     data = pin_model.createData()
-    worst, stiffest = 0.0, 0
-    for q in _postures(model):
-        m = pin.crba(pin_model, data, q)
-        m = np.triu(m) + np.triu(m, 1).T
-        # the eigenvalues of M^-1 D are those of the symmetric L^-1 D L^-T (M = L L^T)
-        li = np.linalg.inv(np.linalg.cholesky(m))
-        rate = float(np.linalg.eigvalsh(li @ np.diag(slope) @ li.T)[-1])
-        if rate > worst:  # the joint it is mostly: the largest of M^-1's diagonal times slope
-            worst, stiffest = rate, int(np.argmax(slope * np.diag(li.T @ li)))
+    m = np.array([pin.crba(pin_model, data, q) for q in _postures(model)])
+    m = np.triu(m) + np.swapaxes(np.triu(m, 1), 1, 2)
+    # the eigenvalues of M^-1 D are those of the symmetric L^-1 D L^-T (M = L L^T); one
+    # batched call per step over the postures
+    li = np.linalg.inv(np.linalg.cholesky(m))
+    rates = np.linalg.eigvalsh(li @ (slope[:, None] * np.swapaxes(li, 1, 2)))[:, -1]
+    k = int(np.argmax(rates))
+    worst = float(rates[k])
+    # the joint the mode is mostly: the largest of M^-1's diagonal times the slope
+    stiffest = int(np.argmax(slope * np.einsum("kji,kji->ki", li, li)[k]))
     # rounded first, so that the last bit of an eigenvalue (which a BLAS kernel may change)
     # never moves the count
     need = math.ceil(round(worst * td / RK4_STABLE, 6))

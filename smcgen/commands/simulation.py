@@ -131,20 +131,26 @@ def cmd_teach(args: argparse.Namespace) -> int:
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
+    from smcgen.simulate.cluster import interrupt_held
 
-    from smcgen.simulate.campaign import Options, print_summary, run_campaign, summarise
-    from smcgen.simulate.scenario import load_scenario
-
-    model = common.load_controlled(args.model, args)
-    out = Path(args.out) if args.out else Path.cwd() / "campaign" / model.name
-    from smcgen.simulate.comparison import choose_laws
-
-    options = Options(seed=args.seed, duration=args.duration, gain_spread=args.gain_spread,
-                      substeps=args.substeps, laws=tuple(choose_laws(model, args.controller)),
-                      actuators=args.actuators, start_offset=args.start_offset)
-    if args.actuators:
-        load_scenario(model, args.scenario).actuated()  # a clear error without drives
     t0 = time.perf_counter()
+    try:
+        with interrupt_held():  # a Ctrl-C during the imports is not a library's to swallow
+            from smcgen.simulate.campaign import Options, print_summary, run_campaign, summarise
+            from smcgen.simulate.comparison import choose_laws
+            from smcgen.simulate.scenario import load_scenario
+
+            model = common.load_controlled(args.model, args)
+            options = Options(seed=args.seed, duration=args.duration,
+                              gain_spread=args.gain_spread, substeps=args.substeps,
+                              laws=tuple(choose_laws(model, args.controller)),
+                              actuators=args.actuators, start_offset=args.start_offset)
+            if args.actuators:
+                load_scenario(model, args.scenario).actuated()  # a clear error without drives
+    except KeyboardInterrupt:
+        print("smcgen campaign: interrupted before any run started", file=sys.stderr)
+        return 130
+    out = Path(args.out) if args.out else Path.cwd() / "campaign" / model.name
     try:
         rows = run_campaign(model, args.runs, out, options, scheduler=args.scheduler,
                             workers=args.workers, generated=common.generated(args),
