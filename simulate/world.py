@@ -186,14 +186,12 @@ def stable_substeps(model: RobotModel, pin_model: pin.Model, slope: np.ndarray) 
     li = np.linalg.inv(np.linalg.cholesky(m))
     rates = np.linalg.eigvalsh(li @ (slope[:, None] * np.swapaxes(li, 1, 2)))[:, -1]
     k = int(np.argmax(rates))
-    worst = float(rates[k])
-    # the joint the mode is mostly: the largest of M^-1's diagonal times the slope
-    stiffest = int(np.argmax(slope * np.einsum("kji,kji->ki", li, li)[k]))
     # rounded first, so that the last bit of an eigenvalue (which a BLAS kernel may change)
     # never moves the count
-    need = math.ceil(round(worst * td / RK4_STABLE, 6))
+    need = math.ceil(round(float(rates[k]) * td / RK4_STABLE, 6))
     if need > MAX_STABLE_SUBSTEPS:
-        j = stiffest
+        # the joint the mode is mostly: the largest of M^-1's diagonal times the slope
+        j = int(np.argmax(slope * np.einsum("kji,kji->ki", li, li)[k]))
         raise ModelError(model.path, "world.coulomb_smoothing", (
             f"the friction at rest ({slope[j]:.3g} {model.joints[j].motion.effort_unit} per "
             f"{model.joints[j].motion.position_unit}/s at {model.joints[j].name}, viscous plus "
@@ -207,13 +205,8 @@ def stable_substeps(model: RobotModel, pin_model: pin.Model, slope: np.ndarray) 
 def _postures(model: RobotModel) -> list[np.ndarray]:
     """The middle of each joint's range and POSTURES fixed draws across it (a full turn, or
     half a metre, where a joint has no range)."""
-    lo = np.array([j.q_min if np.isfinite(j.q_min) else -span for j, span in
-                   zip(model.joints, _spans(model), strict=True)])
-    hi = np.array([j.q_max if np.isfinite(j.q_max) else span for j, span in
-                   zip(model.joints, _spans(model), strict=True)])
+    span = np.array([math.pi if j.motion.position_unit == "rad" else 0.5 for j in model.joints])
+    lo = np.where(np.isfinite(model.q_min), model.q_min, -span)
+    hi = np.where(np.isfinite(model.q_max), model.q_max, span)
     draws = np.random.default_rng(0).uniform(size=(POSTURES, model.n))
     return [0.5 * (lo + hi), *(lo + u * (hi - lo) for u in draws)]
-
-
-def _spans(model: RobotModel) -> list[float]:
-    return [math.pi if j.motion.position_unit == "rad" else 0.5 for j in model.joints]
