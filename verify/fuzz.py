@@ -6,7 +6,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from smcgen.bindings.runtime import check_generated, read_layout
+from smcgen.bindings.runtime import check_generated
 from smcgen.bindings.toolchain import robot_defines
 from smcgen.derive.robot import RobotModel
 
@@ -23,16 +23,12 @@ def build_fuzzer(model: RobotModel, work: Path, fast_math: bool = False,
     checks must hold there too)."""
     gen = (generated or default_generated(model.name)).resolve()
     check_generated(model, gen)
-    # Each kernel the folder holds as SMC_HAS_<name> = its output size, and the largest.
-    sizes = {k: v["out"] for k, v in read_layout(gen, model.name)["kernels"].items()}
-    kernels = [f"-DSMC_HAS_{k}={size}" for k, size in sizes.items()]
-    kernels.append(f"-DSMC_FUZZ_OUT={max(sizes.values())}")
     limits = [f"-DSMC_FUZZ_Q_MIN={{{', '.join(repr(float(x)) for x in model.q_min)}}}",
               f"-DSMC_FUZZ_Q_MAX={{{', '.join(repr(float(x)) for x in model.q_max)}}}"]
     exe = work / f"fuzz_{model.name}{'_fastmath' if fast_math else ''}"
     opt = ["-Ofast"] if fast_math else ["-O1"]
     subprocess.run(["clang", "-g", *opt, "-fsanitize=fuzzer,address,undefined",
-                    "-fno-sanitize-recover=all", *robot_defines(model.name), *kernels, *limits,
+                    "-fno-sanitize-recover=all", *robot_defines(model.name), *limits,
                     f"-I{gen}", f"-I{runtime_dir() / 'include'}",
                     str(runtime_dir() / "fuzz" / "fuzz_step.c"),
                     *map(str, sorted(gen.glob("*.c"))), "-lm", "-o", str(exe)],

@@ -48,10 +48,8 @@ typedef double ets_marse_real;
 #define ETS_MARSE_MODEL_SHA256 "4e03eb86cd6a13302eec2502fadd4e346e750ffa720e47169e8fe1abd45bf976"
 #define ETS_MARSE_GENERATOR_VERSION "0.1.0"
 
-/* ABI guard: in the float build every function has a symbol name of its own (suffix _f), so
- * objects built for float never link with callers compiled for double, or the other way. Each
- * name below is a macro for its float symbol; the double build declares the names themselves
- * (so no macro shares its name with a declared identifier: MISRA 5.5). */
+/* ABI guard: the float build's symbols end in _f, so float and double objects never link
+ * together; the double build declares the names themselves (no macro names one: MISRA 5.5). */
 #ifdef SMC_USE_FLOAT
 #define ets_marse_M0 ets_marse_M0_f
 #define ets_marse_C0 ets_marse_C0_f
@@ -123,6 +121,20 @@ void ets_marse_J_tool(const ets_marse_real q[ETS_MARSE_N], ets_marse_real out[42
 void ets_marse_ctrl_dyn(const ets_marse_real q[ETS_MARSE_N], const ets_marse_real qd[ETS_MARSE_N],
                         const ets_marse_real qdd[ETS_MARSE_N], ets_marse_real out[56]);
 
+/* The kernels above, for code that visits each: SMC_KERNEL(name, Q, Q_QD or Q_QD_QDD, size). */
+#define ETS_MARSE_KERNELS \
+  SMC_KERNEL(M0, Q, 49) \
+  SMC_KERNEL(C0, Q_QD, 49) \
+  SMC_KERNEL(G0, Q, 7) \
+  SMC_KERNEL(C0qd, Q_QD, 7) \
+  SMC_KERNEL(dM0dt, Q_QD, 49) \
+  SMC_KERNEL(dC0dt, Q_QD_QDD, 49) \
+  SMC_KERNEL(dG0dt, Q_QD, 7) \
+  SMC_KERNEL(f, Q_QD, 7) \
+  SMC_KERNEL(dfdt, Q_QD_QDD, 7) \
+  SMC_KERNEL(fk, Q, 112) \
+  SMC_KERNEL(J_tool, Q, 42) \
+  SMC_KERNEL(ctrl_dyn, Q_QD_QDD, 56)
 
 /* ---- Controller ---- */
 

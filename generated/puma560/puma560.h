@@ -47,10 +47,8 @@ typedef double puma560_real;
 #define PUMA560_MODEL_SHA256 "f170dd9875ff74c41d21ab31fd18ff6ab63ac8e2cd3666ac92c450261a2ae102"
 #define PUMA560_GENERATOR_VERSION "0.1.0"
 
-/* ABI guard: in the float build every function has a symbol name of its own (suffix _f), so
- * objects built for float never link with callers compiled for double, or the other way. Each
- * name below is a macro for its float symbol; the double build declares the names themselves
- * (so no macro shares its name with a declared identifier: MISRA 5.5). */
+/* ABI guard: the float build's symbols end in _f, so float and double objects never link
+ * together; the double build declares the names themselves (no macro names one: MISRA 5.5). */
 #ifdef SMC_USE_FLOAT
 #define puma560_M0 puma560_M0_f
 #define puma560_C0 puma560_C0_f
@@ -122,6 +120,20 @@ void puma560_J_tool(const puma560_real q[PUMA560_N], puma560_real out[36]);
 void puma560_ctrl_dyn(const puma560_real q[PUMA560_N], const puma560_real qd[PUMA560_N],
                       const puma560_real qdd[PUMA560_N], puma560_real out[42]);
 
+/* The kernels above, for code that visits each: SMC_KERNEL(name, Q, Q_QD or Q_QD_QDD, size). */
+#define PUMA560_KERNELS \
+  SMC_KERNEL(M0, Q, 36) \
+  SMC_KERNEL(C0, Q_QD, 36) \
+  SMC_KERNEL(G0, Q, 6) \
+  SMC_KERNEL(C0qd, Q_QD, 6) \
+  SMC_KERNEL(dM0dt, Q_QD, 36) \
+  SMC_KERNEL(dC0dt, Q_QD_QDD, 36) \
+  SMC_KERNEL(dG0dt, Q_QD, 6) \
+  SMC_KERNEL(f, Q_QD, 6) \
+  SMC_KERNEL(dfdt, Q_QD_QDD, 6) \
+  SMC_KERNEL(fk, Q, 96) \
+  SMC_KERNEL(J_tool, Q, 36) \
+  SMC_KERNEL(ctrl_dyn, Q_QD_QDD, 42)
 
 /* ---- Controller ---- */
 

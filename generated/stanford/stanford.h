@@ -48,10 +48,8 @@ typedef double stanford_real;
 #define STANFORD_MODEL_SHA256 "ac8a55c403d1a39c96bbb2552b019b3049cc77b4b090f77f84f3076392dcf14b"
 #define STANFORD_GENERATOR_VERSION "0.1.0"
 
-/* ABI guard: in the float build every function has a symbol name of its own (suffix _f), so
- * objects built for float never link with callers compiled for double, or the other way. Each
- * name below is a macro for its float symbol; the double build declares the names themselves
- * (so no macro shares its name with a declared identifier: MISRA 5.5). */
+/* ABI guard: the float build's symbols end in _f, so float and double objects never link
+ * together; the double build declares the names themselves (no macro names one: MISRA 5.5). */
 #ifdef SMC_USE_FLOAT
 #define stanford_M0 stanford_M0_f
 #define stanford_C0 stanford_C0_f
@@ -123,6 +121,20 @@ void stanford_J_tool(const stanford_real q[STANFORD_N], stanford_real out[36]);
 void stanford_ctrl_dyn(const stanford_real q[STANFORD_N], const stanford_real qd[STANFORD_N],
                        const stanford_real qdd[STANFORD_N], stanford_real out[42]);
 
+/* The kernels above, for code that visits each: SMC_KERNEL(name, Q, Q_QD or Q_QD_QDD, size). */
+#define STANFORD_KERNELS \
+  SMC_KERNEL(M0, Q, 36) \
+  SMC_KERNEL(C0, Q_QD, 36) \
+  SMC_KERNEL(G0, Q, 6) \
+  SMC_KERNEL(C0qd, Q_QD, 6) \
+  SMC_KERNEL(dM0dt, Q_QD, 36) \
+  SMC_KERNEL(dC0dt, Q_QD_QDD, 36) \
+  SMC_KERNEL(dG0dt, Q_QD, 6) \
+  SMC_KERNEL(f, Q_QD, 6) \
+  SMC_KERNEL(dfdt, Q_QD_QDD, 6) \
+  SMC_KERNEL(fk, Q, 96) \
+  SMC_KERNEL(J_tool, Q, 36) \
+  SMC_KERNEL(ctrl_dyn, Q_QD_QDD, 42)
 
 /* ---- Controller ---- */
 

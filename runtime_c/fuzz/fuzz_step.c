@@ -53,12 +53,17 @@ static void check_torque(const smc_gains *g, const double *tau) {
     if (!finite_one(tau[i]) || fabs(tau[i]) > g->tau_max[i]) abort();
 }
 
+/* Room for the largest output of the folder's kernels (SMC_KERNELS). */
+#define SMC_KERNEL(name, inputs, size) double name[size];
+typedef union { SMC_KERNELS } kernel_out;
+#undef SMC_KERNEL
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   static const int codes[] = SMC_C(LAW_CODES); /* every law the controller holds */
   smc_gains g;
   smc_state s;
   smc_reference ref;
-  double q[SMC_N], qd[SMC_N], tau[SMC_N], before[SMC_N], out[SMC_FUZZ_OUT];
+  double q[SMC_N], qd[SMC_N], tau[SMC_N], before[SMC_N], out[sizeof(kernel_out) / sizeof(double)];
   int i, k, status;
   uint8_t mode;
   if (size < 1) return 0;
@@ -118,26 +123,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
       q[i] = x < q_min[i] ? q_min[i] : (x > q_max[i] ? q_max[i] : x);
       qd[i] = finite_one(qd[i]) && fabs(qd[i]) < 10.0 ? qd[i] : 1.0;
     }
-    /* G0 is in every controller folder; the others where the folder has them
-     * (SMC_HAS_<kernel>, from the layout's kernel list). */
-#ifdef SMC_HAS_M0
-    SMC(M0)(q, out);
-    if (!finite_all(out, SMC_N * SMC_N)) abort();
-#endif
-    SMC(G0)(q, out);
-    if (!finite_all(out, SMC_N)) abort();
-#ifdef SMC_HAS_f
-    SMC(f)(q, qd, out);
-    if (!finite_all(out, SMC_N)) abort();
-#endif
-#ifdef SMC_HAS_ctrl_dyn
-    SMC(ctrl_dyn)(q, qd, qd, out);
-    if (!finite_all(out, SMC_N * SMC_N + SMC_N)) abort();
-#endif
-#ifdef SMC_HAS_fk
-    SMC(fk)(q, out);
-    if (!finite_all(out, SMC_HAS_fk)) abort();
-#endif
+    /* Every kernel the folder holds (the header's list), at qdd = qd. */
+#define SMC_KERNEL(name, inputs, size)                  \
+    SMC(name)(SMC_ARGS_##inputs(q, qd, qd), out);       \
+    if (!finite_all(out, size)) abort();
+    SMC_KERNELS
+#undef SMC_KERNEL
   }
   return 0;
 }

@@ -12,6 +12,14 @@
 #define SMC_C(name) SMC_CAT(SMC_ROBOT_UPPER, name)
 
 #define SMC_N SMC_C(N)
+/* The folder's kernels: define SMC_KERNEL(name, inputs, out_size), then expand SMC_KERNELS; the
+ * inputs' token (Q, Q_QD, Q_QD_QDD) picks the arguments, SMC_ARGS_<inputs>(q, qd, qdd). */
+#define SMC_KERNELS SMC_KERNELS_(SMC_ROBOT_UPPER)
+#define SMC_KERNELS_(upper) SMC_KERNELS__(upper) /* not SMC_C, so that SMC() works inside */
+#define SMC_KERNELS__(upper) upper##_KERNELS
+#define SMC_ARGS_Q(q, qd, qdd) q
+#define SMC_ARGS_Q_QD(q, qd, qdd) q, qd
+#define SMC_ARGS_Q_QD_QDD(q, qd, qdd) q, qd, qdd
 typedef SMC(real) smc_real;
 typedef SMC(gains) smc_gains;
 typedef SMC(state) smc_state;
