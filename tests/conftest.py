@@ -11,7 +11,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--update-golden", action="store_true",
                      help="regenerate generated/<robot>/ instead of failing on a stale file")
     parser.addoption("--bench", action="store_true",
-                     help="also build bench's harness (6 minutes of Pinocchio's templates) and "
+                     help="also build bench's harness (minutes of Pinocchio's templates) and "
                           "check its peers and counts on the PUMA 560 (tests/test_bench.py)")
     parser.addoption("--all-targets", action="store_true",
                      help="also run the adversarial worst case on rv32imafc (float), which "

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from smcgen.bindings.runtime import read_layout
 from smcgen.codegen.generate import generate
 from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.model import load_model
@@ -128,7 +129,7 @@ def test_the_harness_times_and_counts_each_peer_exactly(tmp_path: Path,
     from smcgen.paths import default_generated
 
     if not request.config.getoption("--bench"):
-        pytest.skip("builds bench's harness (6 minutes); run with --bench")
+        pytest.skip("builds bench's harness (minutes of Pinocchio's templates); run with --bench")
 
     model = load_model(ROOT / "models" / "puma560.toml")
     model_file = tmp_path / "model.txt"
@@ -138,6 +139,10 @@ def test_the_harness_times_and_counts_each_peer_exactly(tmp_path: Path,
     assert built.skipped and "CppADCodeGen" in built.skipped[0]
     exes = _build_bench(model, tmp_path, default_generated(model.name), ("-O2",), built)
     o2 = _run_bench(exes, model_file, 3, 10, 1)["O2"]
+    # every kernel of the folder timed alone, from the header's list (no list of the harness's)
+    held = read_layout(default_generated(model.name), model.name)["kernels"]
+    assert {f"smcgen_{k}" for k in held} <= set(o2), set(o2)
+    assert all(o2[f"smcgen_{k}"] > 0 for k in held)
     for p in built.built:
         assert o2[p.name] > 0
         assert o2[f"agreement_{p.name}_M0"] <= 1e-12

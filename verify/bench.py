@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -58,45 +61,89 @@ def _write_pinocchio_model(model: RobotModel, path: Path) -> None:
 VARIANTS = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3"), "O3": ("-O3",)}
 
 
+# The harness's translation units (runtime_c/bench), the longest compile first so that the
+# cores finish together: the route families (the RNEA on dual numbers about 7 minutes of
+# Pinocchio's templates at -O2, the fixed-size route and the library's less), then the timing
+# loop, which includes no Pinocchio header.
+HARNESS_UNITS = ("routes_dual", "routes_fixed", "routes_library", "bench_main")
+
+
+class _Compiles:
+    """The harness's compiles, run in the background at most `os.cpu_count()` at a time (each
+    unit at each level: Pinocchio's templates take minutes, the cores build them side by
+    side); `wait` raises on the first that failed, `kill` ends those still running."""
+
+    def __init__(self, commands: list[tuple[list[str], Path]]) -> None:
+        self._live: list[subprocess.Popen] = []
+        self._lock = threading.Lock()
+        self._killed = False
+        self._pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 2)
+        self._futures = [self._pool.submit(self._run, cmd, obj) for cmd, obj in commands]
+
+    def _run(self, cmd: list[str], obj: Path) -> None:
+        with open(obj.with_suffix(".err"), "w") as err:  # a pipe unread for minutes could fill
+            with self._lock:
+                if self._killed:
+                    return
+                job = subprocess.Popen(cmd, stderr=err)
+                self._live.append(job)
+            job.wait()
+        if job.returncode != 0 and not self._killed:
+            raise subprocess.CalledProcessError(job.returncode, cmd,
+                                                stderr=obj.with_suffix(".err").read_text())
+
+    def wait(self) -> None:
+        try:
+            for future in self._futures:
+                future.result()
+        except BaseException:
+            self.kill()
+            raise
+        self._pool.shutdown()
+
+    def kill(self) -> None:
+        with self._lock:
+            self._killed = True
+            for job in self._live:
+                job.kill()
+        self._pool.shutdown(cancel_futures=True)
+
+
 def _start_harness(model: RobotModel, work: Path, generated: Path,
                    levels: tuple[str, ...] = ("-O2", "-O3"),
-                   peers: Peers | None = None) -> tuple[list[subprocess.Popen], dict[str, Path]]:
+                   peers: Peers | None = None) -> tuple[_Compiles, dict[str, list[Path]]]:
     """The harness's compiles at `levels`, started in the background; `_link_bench` ends them."""
     prefix = cmeel_prefix()
-    # The kernels the folder holds (a --kernels controller folder: G0 and ctrl_dyn), timed alone.
-    has = [f"-DSMC_HAS_{k}=1" for k in read_layout(generated, model.name)["kernels"]]
     inc = [f"-I{runtime_dir() / 'include'}", f"-I{generated}",
            f"-I{prefix / 'include'}", "-I/usr/include/eigen3"]
     with_peers = (peers.defines() + peers.include_dirs()) if peers else []
-    source = runtime_dir() / "bench" / "bench_main.cpp"
-    # The harness (the Pinocchio routes instantiated here, the law by hand) at the same level
-    # as the generated C: -O2, and -O3 for both sides; template instantiation links against
-    # libpinocchio_default. Minutes each (Pinocchio's templates): the levels compile side by side.
-    mains = {level: work / f"bench_main{level}.o" for level in levels}
-    jobs = []
-    for level, obj in mains.items():  # stderr to a file: a pipe unread for minutes could fill
-        with open(obj.with_suffix(".err"), "w") as err:
-            jobs.append(subprocess.Popen(
-                ["g++", level, "-std=c++17", "-DNDEBUG", *PINOCCHIO_DEFINES,
-                 "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", *robot_defines(model.name), *has,
-                 *with_peers, *inc, "-c", str(source), "-o", str(obj)], stderr=err))
-    return jobs, mains
+    # Each unit at the same level as the generated C: -O2, and -O3 for both sides; template
+    # instantiation links against libpinocchio_default.
+    objects: dict[str, list[Path]] = {level: [] for level in levels}
+    commands = []
+    for unit in HARNESS_UNITS:
+        for level in levels:
+            obj = work / f"{unit}{level}.o"
+            objects[level].append(obj)
+            commands.append((["g++", level, "-std=c++17", "-DNDEBUG", *PINOCCHIO_DEFINES,
+                              "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+                              *robot_defines(model.name),
+                              *(with_peers if unit == "bench_main" else []), *inc, "-c",
+                              str(runtime_dir() / "bench" / f"{unit}.cpp"), "-o", str(obj)],
+                             obj))
+    return _Compiles(commands), objects
 
 
 def _link_bench(model: RobotModel, work: Path, generated: Path,
-                started: tuple[list[subprocess.Popen], dict[str, Path]],
+                started: tuple[_Compiles, dict[str, list[Path]]],
                 peers: Peers | None = None) -> dict[str, Path]:
     """Wait for the harness's compiles, then build and link one binary per variant."""
-    jobs, mains = started
+    compiles, harness = started
     prefix = cmeel_prefix()
-    for job, obj in zip(jobs, mains.values(), strict=True):
-        job.wait()
-        if job.returncode != 0:
-            raise subprocess.CalledProcessError(job.returncode, job.args,
-                                                stderr=obj.with_suffix(".err").read_text())
+    compiles.wait()
     exes = {}
     for name, flags in VARIANTS.items():
-        if flags[0] not in mains:
+        if flags[0] not in harness:
             continue
         objs = compile_objects(model.name, work / name, flags=flags, generated=generated)
         # each peer's generated C by the same compiler at the same flags
@@ -105,9 +152,10 @@ def _link_bench(model: RobotModel, work: Path, generated: Path,
             subprocess.run(["gcc", *PEER_C, *flags, "-c", str(p.source), "-o", str(objs[-1])],
                            check=True, capture_output=True)
         exe = work / f"bench_{name}"
-        subprocess.run(["g++", str(mains[flags[0]]), *map(str, objs), f"-L{prefix / 'lib'}",
-                        "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}", "-lm", "-o",
-                        str(exe)], check=True, capture_output=True)
+        subprocess.run(["g++", *map(str, harness[flags[0]]), *map(str, objs),
+                        f"-L{prefix / 'lib'}", "-lpinocchio_default",
+                        f"-Wl,-rpath,{prefix / 'lib'}", "-lm", "-o", str(exe)],
+                       check=True, capture_output=True)
         exes[name] = exe
     return exes
 
@@ -301,8 +349,7 @@ def run_bench(model: RobotModel, quick: bool = False,
             sizes = cortex_m_sizes(model, work, generated)
             instructions = cortex_m_instructions(model, work, generated)
         except BaseException:
-            for job in started[0]:
-                job.kill()
+            started[0].kill()
             raise
         exes = _link_bench(model, work, generated, started, built)
         timings = _run_bench(exes, model_file, rounds, batch, repeats)

@@ -4,26 +4,21 @@
 // batch of calls over a rotating set of random states; the figure is the median over rounds
 // of the per-call time. Usage: bench_main MODEL_FILE ROUNDS BATCH. MODEL_FILE (written by
 // `smcgen bench`) holds the Pinocchio joint placements and inertias of the same robot.
-#include "dual.hpp"  // before Pinocchio: Eigen must know the scalar where it is used
-
-#include <pinocchio/algorithm/aba-derivatives.hpp>
-#include <pinocchio/algorithm/cholesky.hpp>
-#include <pinocchio/algorithm/crba.hpp>
-#include <pinocchio/algorithm/rnea-derivatives.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
-#include <pinocchio/multibody.hpp>
 #include <sched.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <functional>
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
 
-#include "model_file.hpp"
+#include "routes.hpp"  // the Pinocchio routes, each compiled apart (routes_*.cpp)
 #include "smc_robot.h"
 
 // The peers that generate code (verify/peers.py), each defined in when bench built it: the same
@@ -40,7 +35,7 @@ extern "C" void cppadcg_ctrl_dyn(const double* x, double* y);
 
 using Clock = std::chrono::steady_clock;
 constexpr int N = SMC_N;
-using Vec = Eigen::Matrix<double, N, 1>;
+using Vec = std::array<double, N>;
 
 // A CasADi-generated function called as CasADi's C API asks: argument and result pointers and
 // a work vector (its SX code keeps its values in locals, so the vector is not read).
@@ -58,154 +53,11 @@ struct CasadiCall {
 // The harness's candidates and its count mode: `bench_main MODEL 0 0 count NAME CALLS` runs one
 // candidate CALLS times inside count_calls alone, for valgrind's callgrind to count exactly
 // (verify/bench.py toggles collection on this function's name).
-struct Candidate { const char* name; std::function<void(int)> call; std::vector<double> ns; };
+struct Candidate { std::string name; std::function<void(int)> call; std::vector<double> ns; };
 
 __attribute__((noinline)) void count_calls(Candidate& c, int calls, int states) {
   for (int k = 0; k < calls; ++k) c.call(k % states);
 }
-
-static double sig_pow(double x, double a) { return std::copysign(std::pow(std::fabs(x), a), x); }
-
-// The generated step's choice: one sqrt where beta = 1.5 makes the exponents 1.5 and 0.5.
-static double sig_pow_fast(double x, double a) {
-  const double m = std::fabs(x);
-  if (a == 1.5) return std::copysign(m * std::sqrt(m), x);
-  if (a == 0.5) return std::copysign(std::sqrt(m), x);
-  return std::copysign(std::pow(m, a), x);
-}
-
-// M0 and df/dt the strongest way found with Pinocchio's public API: crba, the tree-structured
-// Cholesky (cholesky::decompose), nonLinearEffects and a solve for f; then df/dt =
-// -M0^-1 (dtau/dq qd + dtau/dv qdd) from computeRNEADerivatives at a = f, with the same factors.
-// With V = Eigen::VectorXd the calls run the wheel's compiled instantiations (built with the
-// wheel's flags); with V = Vec (fixed size) they are instantiated here, at the bench's flags.
-template <class V>
-struct PinocchioDynamics {
-  pinocchio::Model model;
-  pinocchio::Data data;
-  V q, v, a, f, dfdt;
-  explicit PinocchioDynamics(const pinocchio::Model& m)
-      : model(m), data(m), q(N), v(N), a(N), f(N), dfdt(N) {}
-  void run(const double* q_in, const double* v_in, const double* a_in) {
-    q = Eigen::Map<const Vec>(q_in);
-    v = Eigen::Map<const Vec>(v_in);
-    a = Eigen::Map<const Vec>(a_in);
-    pinocchio::crba(model, data, q);
-    pinocchio::cholesky::decompose(model, data);
-    pinocchio::nonLinearEffects(model, data, q, v);
-    f = -data.nle;
-    pinocchio::cholesky::solve(model, data, f);
-    pinocchio::computeRNEADerivatives(model, data, q, v, f);
-    dfdt.noalias() = -(data.dtau_dq * v);
-    dfdt.noalias() -= data.dtau_dv * a;
-    pinocchio::cholesky::solve(model, data, dfdt);
-  }
-};
-
-// The same M0 and f, then df/dt from one RNEA pass on dual numbers along (qd, qdd) at a = f:
-// the directional derivative of the inverse dynamics, without forming dtau/dq and dtau/dv
-// (the RNEA on the dual scalar is instantiated here, at the bench's flags).
-struct PinocchioDualDynamics {
-  pinocchio::Model model;
-  pinocchio::Data data;
-  pinocchio::ModelTpl<Dual> dmodel;
-  pinocchio::DataTpl<Dual> ddata;
-  Eigen::VectorXd f, dfdt;
-  Eigen::Matrix<Dual, N, 1> qe, ve, ae;
-  explicit PinocchioDualDynamics(const pinocchio::Model& m)
-      : model(m), data(m), dmodel(m.cast<Dual>()), ddata(dmodel), f(N), dfdt(N) {}
-  void run(const double* q_in, const double* v_in, const double* a_in) {
-    const Eigen::Map<const Vec> q(q_in), v(v_in), a(a_in);
-    pinocchio::crba(model, data, q);
-    pinocchio::cholesky::decompose(model, data);
-    pinocchio::nonLinearEffects(model, data, q, v);
-    f = -data.nle;
-    pinocchio::cholesky::solve(model, data, f);
-    for (int i = 0; i < N; ++i) {
-      qe[i] = Dual(q[i], v[i]);
-      ve[i] = Dual(v[i], a[i]);
-      ae[i] = Dual(f[i]);
-    }
-    pinocchio::rnea(dmodel, ddata, qe, ve, ae);
-    for (int i = 0; i < N; ++i) dfdt[i] = -ddata.tau[i].d;
-    pinocchio::cholesky::solve(model, data, dfdt);
-  }
-};
-
-// The law on the strongest Pinocchio routes: the same arithmetic as the generated step.
-template <class Dynamics>
-struct PinocchioStrongController {
-  Dynamics dyn;
-  smc_gains g;
-  Vec q_prev, v_prev, a_prev, dp1, dp2, u;
-  explicit PinocchioStrongController(const pinocchio::Model& m) : dyn(m) {
-    SMC(default_gains)(&g);
-    q_prev.setZero(); v_prev.setZero(); a_prev.setZero(); dp1.setZero(); dp2.setZero();
-    u.setZero();
-  }
-  void step(const Vec& q, const smc_reference& ref, Vec& tau) {
-    const double inv_td = 1.0 / g.td;
-    const Vec v = (q - q_prev) * inv_td;
-    const Vec a = (v - v_prev) * inv_td;
-    dyn.run(q.data(), v.data(), a.data());
-    const Vec dfdt = dyn.dfdt;
-    Vec du;
-    for (int i = 0; i < N; ++i) {
-      const double e = q[i] - ref.q[i], de = v[i] - ref.qd[i], dde = a[i] - ref.qdd[i];
-      const double mu1 = de + g.lambda[i] * e, mu2 = dde + g.lambda[i] * de;
-      const double rho = mu1 + g.phi[i] * sig_pow_fast(mu2, g.beta[i]);
-      const double dh = (a[i] - a_prev[i]) * inv_td - 0.5 * (dp1[i] + dp2[i]);
-      du[i] = -dfdt[i] - dh + ref.qddd[i] - g.lambda[i] * dde -
-              sig_pow_fast(mu2, 2 - g.beta[i]) / (g.beta[i] * g.phi[i]) -
-              g.k[i] * ((rho > 0) - (rho < 0));
-    }
-    const Vec un = u + g.td * du;
-    dyn.data.M.template triangularView<Eigen::StrictlyLower>() =
-        dyn.data.M.transpose().template triangularView<Eigen::StrictlyLower>();
-    tau = (dyn.data.M * un).cwiseMax(-Eigen::Map<const Vec>(g.tau_max))
-              .cwiseMin(Eigen::Map<const Vec>(g.tau_max));
-    dp2 = dp1;
-    dp1 = dfdt + du;
-    q_prev = q; v_prev = v; a_prev = a; u = un;
-  }
-};
-
-// The same law as the generated step (backward differences, positions only), written the way a
-// user of Pinocchio would: crba for M, computeABADerivatives for df/dt, Eigen for the rest.
-struct PinocchioController {
-  pinocchio::Model model;
-  pinocchio::Data data;
-  smc_gains g;
-  Vec q_prev, v_prev, a_prev, dp1, dp2, u;
-  explicit PinocchioController(const pinocchio::Model& m) : model(m), data(m) {
-    SMC(default_gains)(&g);
-    q_prev.setZero(); v_prev.setZero(); a_prev.setZero(); dp1.setZero(); dp2.setZero();
-    u.setZero();
-  }
-  void step(const Vec& q, const smc_reference& ref, Vec& tau) {
-    const Vec v = (q - q_prev) / g.td;
-    const Vec a = (v - v_prev) / g.td;
-    pinocchio::crba(model, data, q);
-    data.M.triangularView<Eigen::StrictlyLower>() = data.M.transpose().triangularView<Eigen::StrictlyLower>();
-    pinocchio::computeABADerivatives(model, data, q, v, Vec::Zero());
-    const Vec dfdt = data.ddq_dq * v + data.ddq_dv * a;
-    Vec du;
-    for (int i = 0; i < N; ++i) {
-      const double e = q[i] - ref.q[i], de = v[i] - ref.qd[i], dde = a[i] - ref.qdd[i];
-      const double mu1 = de + g.lambda[i] * e, mu2 = dde + g.lambda[i] * de;
-      const double rho = mu1 + g.phi[i] * sig_pow(mu2, g.beta[i]);
-      const double dh = (a[i] - a_prev[i]) / g.td - 0.5 * (dp1[i] + dp2[i]);
-      du[i] = -dfdt[i] - dh + ref.qddd[i] - g.lambda[i] * dde -
-              sig_pow(mu2, 2 - g.beta[i]) / (g.beta[i] * g.phi[i]) -
-              g.k[i] * ((rho > 0) - (rho < 0));
-    }
-    const Vec un = u + g.td * du;
-    tau = (data.M * un).cwiseMax(-Eigen::Map<const Vec>(g.tau_max)).cwiseMin(Eigen::Map<const Vec>(g.tau_max));
-    dp2 = dp1;
-    dp1 = dfdt + du;
-    q_prev = q; v_prev = v; a_prev = a; u = un;
-  }
-};
 
 int main(int argc, char** argv) {
   if (argc < 4) {
@@ -216,7 +68,7 @@ int main(int argc, char** argv) {
   CPU_ZERO(&set);
   CPU_SET(1, &set);
   sched_setaffinity(0, sizeof set, &set);  // best effort: pin to one core
-  const pinocchio::Model model = load_model(argv[1], N);
+  const char* model_file = argv[1];
   const int rounds = std::atoi(argv[2]), batch = std::atoi(argv[3]);
 
   // A rotating set of states: a small periodic motion about a random posture, tracked exactly
@@ -243,23 +95,26 @@ int main(int argc, char** argv) {
   g.estimator = SMC_C(ESTIMATOR_BACKWARD);
   smc_state st;
   SMC(init)(&st, &g, qs[0].data());
-  PinocchioController pc(model);
-  PinocchioStrongController<PinocchioDynamics<Eigen::VectorXd>> ps(model);
-  PinocchioStrongController<PinocchioDualDynamics> pd(model);
-  PinocchioDynamics<Vec> pf(model);
+  const auto pc = make_user_controller(model_file);
+  const auto ps = make_strong_controller(make_strong_dynamics(model_file));
+  const auto pd = make_strong_controller(make_dual_dynamics(model_file));
+  const auto pf = make_fixed_dynamics(model_file);
+  DynamicsRoute& user_dyn = pc->dynamics();
+  DynamicsRoute& strong_dyn = ps->dynamics();
+  DynamicsRoute& dual_dyn = pd->dynamics();
   // Big enough for every kernel's output (fk writes 16 doubles per frame: more than N * N + N).
   double out[4096];
   // The strong route computes what ctrl_dyn computes: the largest difference over the states.
   double dfdt_diff = 0, m_diff = 0;
   for (int s = 0; s < S; ++s) {
     SMC(ctrl_dyn)(qs[s].data(), vs[s].data(), as[s].data(), out);
-    ps.dyn.run(qs[s].data(), vs[s].data(), as[s].data());
-    pd.dyn.run(qs[s].data(), vs[s].data(), as[s].data());
+    strong_dyn.run(qs[s].data(), vs[s].data(), as[s].data());
+    dual_dyn.run(qs[s].data(), vs[s].data(), as[s].data());
     for (int i = 0; i < N; ++i) {
-      dfdt_diff = std::max(dfdt_diff, std::fabs(out[N * N + i] - ps.dyn.dfdt[i]));
-      dfdt_diff = std::max(dfdt_diff, std::fabs(out[N * N + i] - pd.dyn.dfdt[i]));
-      for (int j = i; j < N; ++j)
-        m_diff = std::max(m_diff, std::fabs(out[i * N + j] - ps.dyn.data.M(i, j)));
+      dfdt_diff = std::max(dfdt_diff, std::fabs(out[N * N + i] - strong_dyn.dfdt()[i]));
+      dfdt_diff = std::max(dfdt_diff, std::fabs(out[N * N + i] - dual_dyn.dfdt()[i]));
+      for (int j = i; j < N; ++j)  // the upper triangle, which every route fills
+        m_diff = std::max(m_diff, std::fabs(out[i * N + j] - strong_dyn.M()[i + j * N]));
     }
   }
   // Each peer against ctrl_dyn: the largest difference relative to the largest |entry| of the
@@ -301,31 +156,26 @@ int main(int argc, char** argv) {
 #ifdef SMC_PEER_CPPADCG
   agreement("cppadcg_ctrl_dyn", [&](int s, double* y) { cppadcg_ctrl_dyn(xs[s].data(), y); });
 #endif
-  Vec tau;
+  double tau[N];
   volatile double sink = 0;
 
   // Each batch starts from the state after init (restored outside the timed region): with no
   // plant closing the loop, the switching term would otherwise wind U up into saturation.
   const smc_state st0 = st;
-  const PinocchioController pc0 = pc;
-  const auto ps0 = ps;
-  const auto pd0 = pd;
+  for (ControllerRoute* c : {pc.get(), ps.get(), pd.get()}) c->save();
   std::vector<Candidate> cands = {
       {"smcgen_step", [&](int s) { SMC(step)(&st, qs[s].data(), nullptr, &refs[s], out); sink = sink + out[0]; }, {}},
-      {"pinocchio_step", [&](int s) { pc.step(qs[s], refs[s], tau); sink = sink + tau[0]; }, {}},
-      {"pinocchio_strong_step", [&](int s) { ps.step(qs[s], refs[s], tau); sink = sink + tau[0]; }, {}},
-      {"pinocchio_dual_step", [&](int s) { pd.step(qs[s], refs[s], tau); sink = sink + tau[0]; }, {}},
+      {"pinocchio_step", [&](int s) { pc->step(qs[s].data(), refs[s], tau); sink = sink + tau[0]; }, {}},
+      {"pinocchio_strong_step", [&](int s) { ps->step(qs[s].data(), refs[s], tau); sink = sink + tau[0]; }, {}},
+      {"pinocchio_dual_step", [&](int s) { pd->step(qs[s].data(), refs[s], tau); sink = sink + tau[0]; }, {}},
       {"pinocchio_dual_dyn", [&](int s) {
-         pd.dyn.run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + pd.dyn.dfdt[0]; }, {}},
+         dual_dyn.run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + dual_dyn.dfdt()[0]; }, {}},
       {"pinocchio_strong_dyn", [&](int s) {
-         ps.dyn.run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + ps.dyn.dfdt[0]; }, {}},
+         strong_dyn.run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + strong_dyn.dfdt()[0]; }, {}},
       {"pinocchio_strong_dyn_fixed", [&](int s) {
-         pf.run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + pf.dfdt[0]; }, {}},
-      {"smcgen_ctrl_dyn", [&](int s) { SMC(ctrl_dyn)(qs[s].data(), vs[s].data(), as[s].data(), out); sink = sink + out[0]; }, {}},
+         pf->run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + pf->dfdt()[0]; }, {}},
       {"pinocchio_crba_abaderiv", [&](int s) {
-         pinocchio::crba(pc.model, pc.data, qs[s]);
-         pinocchio::computeABADerivatives(pc.model, pc.data, qs[s], vs[s], Vec::Zero());
-         sink = sink + pc.data.ddq_dq(0, 0); }, {}},
+         user_dyn.run(qs[s].data(), vs[s].data(), as[s].data()); sink = sink + user_dyn.dfdt()[0]; }, {}},
 #ifdef SMC_PEER_CASADI
       {"casadi_ctrl_dyn", [&](int s) {
          casadi_call(casadi_ctrl_dyn, qs[s].data(), vs[s].data(), as[s].data(), out); sink = sink + out[0]; }, {}},
@@ -337,35 +187,14 @@ int main(int argc, char** argv) {
 #ifdef SMC_PEER_CPPADCG
       {"cppadcg_ctrl_dyn", [&](int s) { cppadcg_ctrl_dyn(xs[s].data(), out); sink = sink + out[0]; }, {}},
 #endif
-#ifdef SMC_HAS_M0
-      {"smcgen_M0", [&](int s) { SMC(M0)(qs[s].data(), out); sink = sink + out[0]; }, {}},
-#endif
-      {"smcgen_G0", [&](int s) { SMC(G0)(qs[s].data(), out); sink = sink + out[0]; }, {}},
-#ifdef SMC_HAS_C0qd
-      {"smcgen_C0qd", [&](int s) { SMC(C0qd)(qs[s].data(), vs[s].data(), out); sink = sink + out[0]; }, {}},
-#endif
-#ifdef SMC_HAS_C0
-      {"smcgen_C0", [&](int s) { SMC(C0)(qs[s].data(), vs[s].data(), out); sink = sink + out[0]; }, {}},
-#endif
-#ifdef SMC_HAS_dM0dt
-      {"smcgen_dM0dt", [&](int s) { SMC(dM0dt)(qs[s].data(), vs[s].data(), out); sink = sink + out[0]; }, {}},
-#endif
-#ifdef SMC_HAS_dC0dt
-      {"smcgen_dC0dt", [&](int s) { SMC(dC0dt)(qs[s].data(), vs[s].data(), as[s].data(), out); sink = sink + out[0]; }, {}},
-#endif
-#ifdef SMC_HAS_dG0dt
-      {"smcgen_dG0dt", [&](int s) { SMC(dG0dt)(qs[s].data(), vs[s].data(), out); sink = sink + out[0]; }, {}},
-#endif
-#ifdef SMC_HAS_f
-      {"smcgen_f", [&](int s) { SMC(f)(qs[s].data(), vs[s].data(), out); sink = sink + out[0]; }, {}},
-#endif
-#ifdef SMC_HAS_dfdt
-      {"smcgen_dfdt", [&](int s) { SMC(dfdt)(qs[s].data(), vs[s].data(), as[s].data(), out); sink = sink + out[0]; }, {}},
-#endif
-#ifdef SMC_HAS_fk
-      {"smcgen_fk", [&](int s) { SMC(fk)(qs[s].data(), out); sink = sink + out[0]; }, {}},
-#endif
   };
+  // Every kernel the folder holds, alone (the header's list): smcgen_<name>.
+#define SMC_KERNEL(name, inputs, size)                                                        \
+  cands.push_back({"smcgen_" #name, [&](int s) {                                              \
+    SMC(name)(SMC_ARGS_##inputs(qs[s].data(), vs[s].data(), as[s].data()), out);              \
+    sink = sink + out[0]; }, {}});
+  SMC_KERNELS
+#undef SMC_KERNEL
   // The step of each law the controller holds, from its own state after init (the default
   // law's is smcgen_step above): what a firmware pays per law.
   static const char* const law_names[] = SMC_C(LAW_NAMES);
@@ -379,13 +208,13 @@ int main(int argc, char** argv) {
     law_labels[l] = std::string("smcgen_law_") + law_names[l];
   }
   for (int l = 0; l < SMC_C(LAWS); ++l)
-    cands.push_back({law_labels[l].c_str(), [&, l](int s) {
+    cands.push_back({law_labels[l], [&, l](int s) {
       SMC(step)(&law_st[l], qs[s].data(), nullptr, &refs[s], out); sink = sink + out[0]; }, {}});
   if (argc == 7 && std::string(argv[4]) == "count") {
     // "empty": the loop and the call through std::function alone, subtracted from the others
     cands.push_back({"empty", [&](int s) { sink = sink + out[s & 3]; }, {}});
     for (auto& c : cands)
-      if (c.name == std::string(argv[5])) {
+      if (c.name == argv[5]) {
         count_calls(c, std::atoi(argv[6]), S);
         return sink == 12345.0;
       }
@@ -396,12 +225,7 @@ int main(int argc, char** argv) {
     for (auto& c : cands) {
       st = st0;
       law_st = law_st0;
-      pc.q_prev = pc0.q_prev; pc.v_prev = pc0.v_prev; pc.a_prev = pc0.a_prev;
-      pc.dp1 = pc0.dp1; pc.dp2 = pc0.dp2; pc.u = pc0.u;
-      ps.q_prev = ps0.q_prev; ps.v_prev = ps0.v_prev; ps.a_prev = ps0.a_prev;
-      ps.dp1 = ps0.dp1; ps.dp2 = ps0.dp2; ps.u = ps0.u;
-      pd.q_prev = pd0.q_prev; pd.v_prev = pd0.v_prev; pd.a_prev = pd0.a_prev;
-      pd.dp1 = pd0.dp1; pd.dp2 = pd0.dp2; pd.u = pd0.u;
+      for (ControllerRoute* r : {pc.get(), ps.get(), pd.get()}) r->restore();
       const auto t0 = Clock::now();
       for (int b = 0; b < batch; ++b) c.call(b % S);
       const auto t1 = Clock::now();
@@ -445,7 +269,7 @@ int main(int argc, char** argv) {
   std::printf("strong_route_dfdt_diff %.3e\nstrong_route_M_diff %.3e\n", dfdt_diff, m_diff);
   for (auto& c : cands) {
     std::nth_element(c.ns.begin(), c.ns.begin() + c.ns.size() / 2, c.ns.end());
-    std::printf("%s %.1f\n", c.name, c.ns[c.ns.size() / 2]);
+    std::printf("%s %.1f\n", c.name.c_str(), c.ns[c.ns.size() / 2]);
   }
   return sink == 12345.0;
 }

@@ -10,10 +10,12 @@
 #include <stdexcept>
 #include <string>
 
-inline pinocchio::Model load_model(const char* path, int joints) {
+// `Model` a pinocchio::ModelTpl<double> of any joint collection that holds JointModelRZ.
+template <class Model = pinocchio::Model>
+Model load_model(const char* path, int joints) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error(std::string("cannot read ") + path);
-  pinocchio::Model model;
+  Model model;
   double g[3];
   in >> g[0] >> g[1] >> g[2];
   model.gravity.linear(Eigen::Vector3d(g[0], g[1], g[2]));
@@ -27,7 +29,7 @@ inline pinocchio::Model load_model(const char* path, int joints) {
     for (int r = 0; r < 3; ++r)
       for (int k = 0; k < 3; ++k) in >> I(r, k);
     in >> arm;
-    const auto id = model.addJoint(static_cast<pinocchio::JointIndex>(i), pinocchio::JointModelRZ(),
+    const auto id = model.addJoint(static_cast<pinocchio::JointIndex>(i), typename Model::JointCollection::JointModelRZ(),
                                    pinocchio::SE3(R, p), "j" + std::to_string(i));
     model.appendBodyToJoint(id, pinocchio::Inertia(m, c, I), pinocchio::SE3::Identity());
     model.armature[i] = arm;
