@@ -68,9 +68,14 @@ def host_torques(model, rows: np.ndarray, precision: str,
 
 
 def write_run(path: Path, rows: np.ndarray, law: int) -> None:
-    """The recorded run as a C header: rows of q, q_d, qd_d, qdd_d, qddd_d."""
+    """The recorded run as a C header: rows of q, q_d, qd_d, qdd_d, qddd_d, in the build's
+    precision (the compiler rounds the literals, as a cast at run time would), so that no
+    conversion is counted with the step: on the M4F each double-to-float cast is a soft-float
+    call, about 500 instructions per step for the run's 35 values."""
     lines = [f"#define RUN_STEPS {rows.shape[0]}", f"#define RUN_LAW {law}",
-             f"static const double run_data[{rows.shape[0]}][{rows.shape[1]}] = {{"]
+             "#ifdef SMC_USE_FLOAT", "typedef float run_real;", "#else",
+             "typedef double run_real;", "#endif",
+             f"static const run_real run_data[{rows.shape[0]}][{rows.shape[1]}] = {{"]
     lines += ["  {" + ", ".join(repr(float(x)) for x in row) + "}," for row in rows]
     lines.append("};")
     path.write_text("\n".join(lines) + "\n")

@@ -4,7 +4,7 @@
 #define SMC_RUN_ROW_H
 
 static void run_row(int k, smc_real q[SMC_N], smc_reference *ref) {
-  const double *row = run_data[k % RUN_STEPS];
+  const run_real *row = run_data[k % RUN_STEPS]; /* the step's precision */
   int i;
   for (i = 0; i < SMC_N; ++i) {
     q[i] = (smc_real)row[i];
