@@ -3,6 +3,9 @@ site_description: Verified embedded C for sliding-mode control of robots from a 
 docs_dir: docs
 site_dir: build/site
 strict: true
+# the pages' tables rendered from the commands' JSON at build time (docs/data/)
+hooks:
+  - verify/doc_tables.py
 theme:
   name: material
   features:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from functools import cache
@@ -96,38 +97,21 @@ def out_of_range(gain) -> list[float]:
     return bad
 
 
-# The datasheet's figures as README and docs/firmware.md quote them: (file, the text its table
-# follows, each figure's row label there). Columns are the targets in verify/targets' order.
-DATASHEET_TABLES = (
-    ("README.md", "## ETS-MARSE's datasheet", {
-        "sizes": "flash .text / .rodata, bytes", "ram": "RAM: sizeof state / gains, bytes",
-        "stack": "stack of step, bytes (libm not included)",
-        "stack_painted": "stack of step, bytes, painted (libm included)",
-        **INSTRUCTION_ROWS}),
-    ("docs/firmware.md", "Instructions per call (QEMU counts instructions, not cycles):", {
-        "typical": "N-SSOTSMC step, tracking a moving reference (low-pass estimator)",
-        "worst_within_16_turns": r"worst step measured, \|q\| ≤ 100 rad (computed torque)",
-        "bound_within_16_turns": r"bound, \|q\| ≤ 100 rad",
-        "worst_any_input": "worst step measured, any finite input (computed torque at 3·10³⁸ rad)",
-        "bound_any_input": "bound, any finite input",
-        "worst_refusal": "refusals, worst measured",
-        "bound_refusal": "refusals, bound (any input)"}),
-)
+def quoted_datasheet(target: str) -> dict[str, list[tuple[str, str]]]:
+    """Each figure the docs show for `target`: [(file, figure as shown)], from the JSON that
+    README's and docs/firmware.md's tables are rendered from (verify/doc_tables.py; the test of
+    that module holds the pages to it)."""
+    from smcgen.verify import doc_tables
 
-
-def quoted_datasheet(column: int) -> dict[str, list[tuple[str, str]]]:
-    """Each figure the docs quote for the target of that column: [(file, cell)], from the
-    first table after each DATASHEET_TABLES marker (a heading or the sentence before it)."""
-    out: dict[str, list[tuple[str, str]]] = {}
-    for name, heading, labels in DATASHEET_TABLES:
-        text = (ROOT / name).read_text()
-        rows = {}
-        for line in text[text.index(heading):].split("\n\n|", 1)[1].split("\n\n")[0].split("\n"):
-            cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
-            rows[cells[0]] = cells[1:]
-        for key, label in labels.items():
-            out.setdefault(key, []).append((name, rows[label][column]))
-    return out
+    path = doc_tables.data_file("datasheet", "ets_marse")
+    sheet = json.loads(path.read_text())
+    t = next(t for t in sheet["targets"] if t["target"] == target)
+    shown = {"sizes": f"{t['flash_text']:,} / {t['flash_rodata']:,}",
+             "ram": f"{t['ram_state']:,} / {t['ram_gains']:,}", "stack": f"{t['step_stack']:,}",
+             "stack_painted": f"{t['step_stack_painted']:,}",
+             **{k: f"{v:,}" for k, v in t["instructions"].items() if k in INSTRUCTION_ROWS}}
+    name = str(path.relative_to(ROOT))
+    return {k: [(name, v)] for k, v in shown.items()}
 
 
 def cross_gcc_is_the_docs(cc: str) -> bool:

@@ -238,15 +238,18 @@ def test_the_painted_stack_holds_libm_above_the_compilers_frames(tmp_path: Path,
 
 
 def _docs_quote(target: str, measured: dict[str, str]) -> None:
-    """README's datasheet and docs/firmware.md's worst-case table say what was measured here,
-    where the cross compiler is the gcc they name (another gcc makes other code)."""
+    """The datasheet's JSON that README's and docs/firmware.md's tables are rendered from says
+    what was measured here, where the cross compiler is the gcc README names (another gcc
+    makes other code)."""
     if not cross_gcc_is_the_docs(targets.TARGETS[target].cc):
         FIGURES.append(f"{target}: not the gcc README's datasheet names; its figures not compared")
         return
-    quoted = quoted_datasheet(list(targets.TARGETS).index(target))
+    quoted = quoted_datasheet(target)
     stale = [f"{name} {key} {cell} (measured {measured[key]})" for key in measured
              if key in quoted for name, cell in quoted[key] if cell != measured[key]]
-    assert not stale, f"{target}: regenerate the tables with smcgen datasheet: {stale}"
+    assert not stale, (f"{target}: rewrite docs/data/datasheet-ets_marse.json with smcgen "
+                       f"datasheet ets_marse --json, then pytest tests/test_doc_tables.py "
+                       f"--update-golden: {stale}")
 
 
 @pytest.mark.parametrize("target, precision, law", [

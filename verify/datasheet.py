@@ -59,6 +59,11 @@ class Datasheet:
     def to_json(self) -> dict:
         return asdict(self)
 
+    @classmethod
+    def from_json(cls, data: dict) -> Datasheet:
+        """The sheet `to_json` wrote (docs/data/datasheet-<robot>.json)."""
+        return cls(**{**data, "targets": [TargetSheet(**t) for t in data["targets"]]})
+
 
 def _sections(objs: list[Path], tools: str) -> dict[str, int]:
     out = subprocess.run([f"{tools}size", "-A", *map(str, objs)], check=True,
@@ -218,8 +223,21 @@ def layout_first_law(layout: dict) -> str:
     return min(laws, key=laws.get) if laws else ""
 
 
-def markdown(sheet: Datasheet) -> str:
+def _instruction_rows(sheet: Datasheet) -> list[tuple[str, list[str]]]:
+    return [(label, [f"{t.instructions[key]:,}" for t in sheet.targets])
+            for key, label in INSTRUCTION_ROWS.items()
+            if all(key in t.instructions for t in sheet.targets)]
+
+
+def _table(sheet: Datasheet, rows: list[tuple[str, list[str]]]) -> str:
     cols = [f"{t.target} ({t.precision})" for t in sheet.targets]
+    lines = ["| | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    lines += [f"| {label} | " + " | ".join(vals) + " |" for label, vals in rows]
+    return "\n".join(lines) + "\n"
+
+
+def table(sheet: Datasheet) -> str:
+    """The sheet's table: sizes, stack and instructions per target (markdown)."""
     rows = [("flash .text / .rodata, bytes", [f"{t.flash_text:,} / {t.flash_rodata:,}"
                                               for t in sheet.targets]),
             ("RAM: sizeof state / gains, bytes", [f"{t.ram_state:,} / {t.ram_gains:,}"
@@ -229,13 +247,17 @@ def markdown(sheet: Datasheet) -> str:
     if all(t.step_stack_painted for t in sheet.targets):
         rows.append(("stack of step, bytes, painted (libm included)",
                      [f"{t.step_stack_painted:,}" for t in sheet.targets]))
-    for key, label in INSTRUCTION_ROWS.items():
-        if all(key in t.instructions for t in sheet.targets):
-            rows.append((label, [f"{t.instructions[key]:,}" for t in sheet.targets]))
+    return _table(sheet, rows + _instruction_rows(sheet))
+
+
+def instruction_table(sheet: Datasheet) -> str:
+    """The sheet's instruction rows alone (markdown)."""
+    return _table(sheet, _instruction_rows(sheet))
+
+
+def markdown(sheet: Datasheet) -> str:
     lines = [f"# {sheet.robot}: controller datasheet ({', '.join(sheet.laws)})", "",
-             "| | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
-    lines += [f"| {label} | " + " | ".join(vals) + " |" for label, vals in rows]
-    lines.append("")
+             table(sheet)]
     if sheet.targets:
         lines.append(f"Deepest call chain of step: "
                      f"{' -> '.join(sheet.targets[0].step_stack_path)}.")
