@@ -165,3 +165,26 @@ def test_each_judged_figure_is_printed_in_its_unit_beside_its_tolerance(capsys) 
     assert "judged" in out[0] and "2.10e-01 counts    5e-01  pass" in out[1]
     assert "5.00e-16 rel    1e-12  pass" in out[2]
     assert [c["unit"] for c in report.to_json()["checks"]] == ["counts", "rel"]
+
+
+def test_the_ci_recipe_says_what_the_command_line_takes(tmp_path: Path) -> None:
+    """Every `smcgen` line of docs/verification.md's CI job parses with the command line's own
+    parser, and its first step, run as written on a folder generate wrote, passes."""
+    import re
+    import shlex
+
+    from smcgen.cli import parser
+
+    text = (ROOT / "docs" / "verification.md").read_text()
+    recipe = text.split("## In your CI", 1)[1].split("```yaml", 1)[1].split("```", 1)[0]
+    lines = [m.group(1) for m in re.finditer(r"- run: smcgen (.+)", recipe)]
+    assert [shlex.split(c)[0] for c in lines] == ["generate", "verify", "fuzz", "fuzz"]
+    for command in lines:
+        parser().parse_args(shlex.split(command))  # argparse exits 2 on an unknown option
+    folder = tmp_path / "firmware" / "smcgen"
+    args = ["generate", str(ROOT / "models" / "ets_marse.toml"), "--out", str(folder)]
+    assert subprocess.run([sys.executable, "-m", "smcgen", *args],
+                          capture_output=True).returncode == 0
+    check = subprocess.run([sys.executable, "-m", "smcgen", *args, "--check"],
+                           capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout + check.stderr
