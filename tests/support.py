@@ -12,7 +12,6 @@ from smcgen.derive.dynamics import Dynamics
 from smcgen.derive.model import load_model
 from smcgen.derive.robot import RobotModel
 from smcgen.oracle.pinocchio_model import PinocchioDynamics, from_model
-from smcgen.verify.datasheet import INSTRUCTION_ROWS
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = sorted((ROOT / "models").glob("*.toml"))
@@ -97,21 +96,16 @@ def out_of_range(gain) -> list[float]:
     return bad
 
 
-def quoted_datasheet(target: str) -> dict[str, list[tuple[str, str]]]:
-    """Each figure the docs show for `target`: [(file, figure as shown)], from the JSON that
-    README's and docs/firmware.md's tables are rendered from (verify/doc_tables.py; the test of
-    that module holds the pages to it)."""
+def quoted_datasheet(target: str) -> dict[str, int]:
+    """The figures the docs show for `target`, from the JSON that README's and
+    docs/firmware.md's tables are rendered from (verify/doc_tables.py, whose test holds the
+    pages to it): each number of the target's sheet by its field name, the instruction counts
+    by their keys."""
     from smcgen.verify import doc_tables
 
-    path = doc_tables.data_file("datasheet", "ets_marse")
-    sheet = json.loads(path.read_text())
+    sheet = json.loads(doc_tables.data_file("datasheet", "ets_marse").read_text())
     t = next(t for t in sheet["targets"] if t["target"] == target)
-    shown = {"sizes": f"{t['flash_text']:,} / {t['flash_rodata']:,}",
-             "ram": f"{t['ram_state']:,} / {t['ram_gains']:,}", "stack": f"{t['step_stack']:,}",
-             "stack_painted": f"{t['step_stack_painted']:,}",
-             **{k: f"{v:,}" for k, v in t["instructions"].items() if k in INSTRUCTION_ROWS}}
-    name = str(path.relative_to(ROOT))
-    return {k: [(name, v)] for k, v in shown.items()}
+    return {**{k: v for k, v in t.items() if isinstance(v, int)}, **t["instructions"]}
 
 
 def cross_gcc_is_the_docs(cc: str) -> bool:

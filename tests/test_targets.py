@@ -171,7 +171,7 @@ def test_worst_case_over_adversarial_steps(tmp_path: Path, target: str, precisio
     for row in libm_cost.kept(target, precision):
         top, _ = libm.worst(row.fn, row.within_limit)
         assert libm.cost[libm.rows.index(row)] == top, (row, top)
-    _docs_quote(target, {k: f"{v:,}" for k, v in figures.items()})
+    _docs_quote(target, figures)
     FIGURES.append(
         f"{target} ({precision}) worst case over {len(cases)} adversarial calls: step "
         f"{typical[0]}-{typical[-1]} instructions typical ({laws[0]}), {steps[plausible]} at "
@@ -209,9 +209,8 @@ def test_datasheet_command_as_deployed(tmp_path: Path) -> None:
     fd = sheet["float_vs_double"]
     assert 0 < fd["max_rel"] <= FLOAT_TOL and fd["steps"] == 400
     for target, t in by.items():
-        _docs_quote(target, {"sizes": f"{t['flash_text']:,} / {t['flash_rodata']:,}",
-                             "ram": f"{t['ram_state']:,} / {t['ram_gains']:,}",
-                             "stack": f"{t['step_stack']:,}"})
+        _docs_quote(target, {k: t[k] for k in ("flash_text", "flash_rodata", "ram_state",
+                                                "ram_gains", "step_stack")})
     FIGURES.append(f"datasheet ets_marse: flash {m7['flash_text']:,} / {m4['flash_text']:,} B, "
                    f"state {m7['ram_state']:,} / {m4['ram_state']:,} B, stack of step "
                    f"{m7['step_stack']:,} / {m4['step_stack']:,} B (Cortex-M7 double / M4F float)")
@@ -232,12 +231,12 @@ def test_the_painted_stack_holds_libm_above_the_compilers_frames(tmp_path: Path,
     suffix = "_f" if precision == "float" else ""
     static, _ = call_graph_stack(f"{m.name}_step{suffix}", objs)
     assert static < painted < 3 * static, (static, painted, case)
-    _docs_quote(target, {"stack_painted": f"{painted:,}"})
+    _docs_quote(target, {"step_stack_painted": painted})
     FIGURES.append(f"{target} ({precision}) stack of step: {static:,} B from gcc's frames, "
                    f"{painted:,} B painted ({case}, libm included)")
 
 
-def _docs_quote(target: str, measured: dict[str, str]) -> None:
+def _docs_quote(target: str, measured: dict[str, int]) -> None:
     """The datasheet's JSON that README's and docs/firmware.md's tables are rendered from says
     what was measured here, where the cross compiler is the gcc README names (another gcc
     makes other code)."""
@@ -245,8 +244,8 @@ def _docs_quote(target: str, measured: dict[str, str]) -> None:
         FIGURES.append(f"{target}: not the gcc README's datasheet names; its figures not compared")
         return
     quoted = quoted_datasheet(target)
-    stale = [f"{name} {key} {cell} (measured {measured[key]})" for key in measured
-             if key in quoted for name, cell in quoted[key] if cell != measured[key]]
+    stale = [f"{key} {quoted[key]:,} (measured {value:,})" for key, value in measured.items()
+             if key in quoted and quoted[key] != value]
     assert not stale, (f"{target}: rewrite docs/data/datasheet-ets_marse.json with smcgen "
                        f"datasheet ets_marse --json, then pytest tests/test_doc_tables.py "
                        f"--update-golden: {stale}")

@@ -62,9 +62,8 @@ VARIANTS = {"O2": ("-O2",), "O2_x86-64-v3": ("-O2", "-march=x86-64-v3"), "O3": (
 
 
 # The harness's translation units (runtime_c/bench), the longest compile first so that the
-# cores finish together: the route families (the RNEA on dual numbers about 7 minutes of
-# Pinocchio's templates at -O2, the fixed-size route and the library's less), then the timing
-# loop, which includes no Pinocchio header.
+# cores finish together: the route families (minutes of Pinocchio's templates each), then the
+# timing loop, which includes no Pinocchio header.
 HARNESS_UNITS = ("routes_dual", "routes_fixed", "routes_library", "bench_main")
 
 

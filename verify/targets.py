@@ -71,7 +71,7 @@ def write_run(path: Path, rows: np.ndarray, law: int) -> None:
     """The recorded run as a C header: rows of q, q_d, qd_d, qdd_d, qddd_d, in the build's
     precision (the compiler rounds the literals, as a cast at run time would), so that no
     conversion is counted with the step: on the M4F each double-to-float cast is a soft-float
-    call, about 500 instructions per step for the run's 35 values."""
+    call, 732 of the 9,804 instructions per step counted before for the run's 35 values."""
     lines = [f"#define RUN_STEPS {rows.shape[0]}", f"#define RUN_LAW {law}",
              "#ifdef SMC_USE_FLOAT", "typedef float run_real;", "#else",
              "typedef double run_real;", "#endif",

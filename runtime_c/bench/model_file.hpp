@@ -29,7 +29,8 @@ Model load_model(const char* path, int joints) {
     for (int r = 0; r < 3; ++r)
       for (int k = 0; k < 3; ++k) in >> I(r, k);
     in >> arm;
-    const auto id = model.addJoint(static_cast<pinocchio::JointIndex>(i), typename Model::JointCollection::JointModelRZ(),
+    const auto id = model.addJoint(static_cast<pinocchio::JointIndex>(i),
+                                   typename Model::JointCollection::JointModelRZ(),
                                    pinocchio::SE3(R, p), "j" + std::to_string(i));
     model.appendBodyToJoint(id, pinocchio::Inertia(m, c, I), pinocchio::SE3::Identity());
     model.armature[i] = arm;
